@@ -1,0 +1,643 @@
+"""Machine description: a TOML file read into typed, validated, frozen dataclasses.
+
+A machine file describes one machine: sampling, the Y and A axis mechanics, the slide and the
+bridge, the lumped design model of seed Fig. 4 (DESIGN.md section 3), every drive (motor data and
+cascade-controller settings) and the couplings (gantry groups, main-sub pairs). SI units and
+radians inside; a key names its unit where it is not SI (``max_speed_rpm``).
+
+>>> from feeddrive import load_machine, reference_machine_path
+>>> m = load_machine(reference_machine_path())
+>>> m.drives["Y1"].motor.peak_torque
+70.0
+
+Every problem with a file raises :class:`MachineConfigError` (a ``ValueError``) whose message
+names the file and the dotted key, e.g. ``reference.toml: drives.Y1.motor.inertia: expected a
+positive finite number, got -1.0``. No other exception type escapes :func:`load_machine` for a
+bad file.
+"""
+from __future__ import annotations
+
+import collections.abc
+import copy
+import dataclasses
+import math
+import os
+import re
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+from .atomicio import atomic_write_text
+from .cache import stable_hash
+from .mbs_models.geometry import BridgeStructure, ModalSettings, SlideStructure, StructuralMaterial
+
+__all__ = [
+    "MachineConfigError", "Machine", "load_machine", "machine_from_dict", "dump_machine",
+    "save_machine", "reference_machine_path", "SamplingCfg", "YAxisCfg", "AAxisCfg", "SlideCfg",
+    "BridgeCfg", "LumpedCfg", "MotorCfg", "CurrentFilterCfg", "DriveControlCfg", "DriveCfg",
+    "GantryCfg", "MainSubCfg", "StructureCfg", "AxisLimits",
+]
+
+
+class MachineConfigError(ValueError):
+    """A machine description is invalid; the message names the file and the dotted key."""
+
+    def __init__(self, source: str, key: str, problem: str):
+        self.source, self.key, self.problem = source, key, problem
+        where = f"{source}: {key}" if key else source
+        super().__init__(f"{where}: {problem}")
+
+
+# --------------------------------------------------------------------------- field specs ---
+def _num(check: str = "positive", doc: str = "", default=dataclasses.MISSING):
+    """A float field with a range check: positive, nonnegative, unit (0..1), any."""
+    return field(default=default, metadata={"check": check, "doc": doc})
+
+
+def _count(check: str = "nonnegative", doc: str = "", default=dataclasses.MISSING):
+    return field(default=default, metadata={"check": check, "doc": doc, "int": True})
+
+
+def _choice(*choices: str, default=dataclasses.MISSING, doc: str = ""):
+    return field(default=default, metadata={"choices": choices, "doc": doc})
+
+
+@dataclass(frozen=True)
+class MachineInfo:
+    name: str
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class EnvironmentCfg:
+    gravity: float = _num("nonnegative", "m/s^2 along -y", 9.81)
+
+
+@dataclass(frozen=True)
+class SamplingCfg:
+    """Controller cycles (s) and dead times (whole samples)."""
+    current_cycle: float = _num(doc="s")
+    speed_cycle: float = _num(doc="s, whole multiple of current_cycle")
+    position_cycle: float = _num(doc="s, whole multiple of speed_cycle")
+    interpolator_cycle: float = _num(doc="s, whole multiple of position_cycle")
+    measurement_delay: int = _count(doc="samples of each loop's cycle", default=1)
+    computation_delay: int = _count(doc="samples of each loop's cycle", default=1)
+    setpoint_delay: int = _count(doc="position cycles", default=1)
+
+    def ratio(self, slow: str, fast: str) -> int:
+        """Whole-number ratio of two cycles, e.g. ``ratio("speed_cycle", "current_cycle")``."""
+        return int(round(getattr(self, slow) / getattr(self, fast)))
+
+
+@dataclass(frozen=True)
+class YAxisCfg:
+    pitch: float = _num(doc="m/rev")
+    screw_stiffness: float = _num(doc="N/m per drive, axial")
+    screw_damping: float = _num("nonnegative", "N s/m per drive")
+    guide_friction: float = _num("nonnegative", "N s/m, viscous, whole slide")
+    guide_stiffness: float = _num(doc="N/m per column, normal to the rails")
+    sync_limit: float = _num(doc="m, gantry synchronism limit")
+    max_velocity: float = _num(doc="m/s")
+    max_acceleration: float = _num(doc="m/s^2")
+    max_jerk: float = _num(doc="m/s^3")
+
+
+@dataclass(frozen=True)
+class AAxisCfg:
+    gear_ratio: float = _num(doc="motor/load")
+    gear_stiffness: float = _num(doc="N m/rad per side, load side")
+    gear_damping: float = _num("nonnegative", "N m s/rad per side, load side")
+    backlash: float = _num("nonnegative", "rad per mesh, load side (full dead band)")
+    bearing_friction: float = _num("nonnegative", "N m s/rad, both bearings")
+    sync_limit: float = _num(doc="rad, gantry synchronism limit")
+    max_velocity: float = _num(doc="rad/s")
+    max_acceleration: float = _num(doc="rad/s^2")
+    max_jerk: float = _num(doc="rad/s^3")
+
+
+@dataclass(frozen=True)
+class SlideCfg:
+    mass: float = _num(doc="kg, Y carriage")
+    screw_distance: float = _num(doc="m, between Y1 and Y2")
+
+
+@dataclass(frozen=True)
+class BridgeCfg:
+    mass: float = _num(doc="kg, bridge + load")
+    inertia: float = _num(doc="kg m^2 about the centre of mass, parallel to A")
+    eccentricity: float = _num("nonnegative", "m, centre of mass from the A axis")
+
+
+@dataclass(frozen=True)
+class LumpedCfg:
+    """The lumped design model of seed Fig. 4 (keywords of :class:`feeddrive.flatness.YAModel`)."""
+    J_MY: float = _num(doc="kg m^2, all Y motors")
+    p: float = _num(doc="m/rev")
+    c_N: float = _num(doc="N/m, screw/nut, all drives")
+    m_Y: float = _num(doc="kg")
+    m_L: float = _num(doc="kg")
+    J_L: float = _num(doc="kg m^2")
+    e: float = _num("nonnegative", "m")
+    i_G: float = _num(doc="-")
+    c_G: float = _num(doc="N m/rad, load side, all sides")
+    J_MA: float = _num(doc="kg m^2, all A motors")
+    d_y: float = _num("nonnegative", "N s/m", 0.0)
+    d_L: float = _num("nonnegative", "N m s/rad", 0.0)
+    d_N: float = _num("nonnegative", "N s/m", 0.0)
+    d_G: float = _num("nonnegative", "N m s/rad", 0.0)
+    d_MY: float = _num("nonnegative", "N m s/rad", 0.0)
+    d_MA: float = _num("nonnegative", "N m s/rad", 0.0)
+
+
+@dataclass(frozen=True)
+class MotorCfg:
+    inertia: float = _num(doc="kg m^2, motor side")
+    torque_constant: float = _num(doc="N m/A")
+    resistance: float = _num(doc="ohm")
+    inductance: float = _num(doc="H")
+    peak_torque: float = _num(doc="N m")
+    max_speed_rpm: float = _num(doc="rpm")
+    dc_link_voltage: float = _num(doc="V", default=600.0)
+
+    @property
+    def max_speed(self) -> float:
+        """Maximum motor speed in rad/s."""
+        return self.max_speed_rpm * 2.0 * math.pi / 60.0
+
+    @property
+    def peak_current(self) -> float:
+        """Current limit in A (peak torque / torque constant)."""
+        return self.peak_torque / self.torque_constant
+
+
+@dataclass(frozen=True)
+class CurrentFilterCfg:
+    """A current-setpoint filter.
+
+    ``lowpass``: PT2 with natural frequency ``frequency`` (Hz) and ``damping``.
+    ``notch``: general second order (s^2/wz^2 + 2 dz s/wz + 1)/(s^2/wp^2 + 2 dp s/wp + 1) with
+    wp = 2 pi ``frequency``, dp = ``damping``, wz = 2 pi ``zero_frequency`` (default: frequency),
+    dz = ``zero_damping`` (0: full notch).
+    """
+    type: str = _choice("lowpass", "notch")
+    frequency: float = _num(doc="Hz")
+    damping: float = _num(doc="-", default=0.7)
+    zero_frequency: float = _num("nonnegative", "Hz, notch only; 0: equal to frequency", 0.0)
+    zero_damping: float = _num("nonnegative", "-, notch only", 0.0)
+
+
+@dataclass(frozen=True)
+class DriveControlCfg:
+    K_pi: float = _num(doc="V/A")
+    T_ni: float = _num(doc="s")
+    K_pn: float = _num(doc="N m s/rad")
+    T_nn: float = _num(doc="s")
+    K_v: float = _num(doc="1/s")
+    speed_ffw: float = _num("unit", "0..1", 1.0)
+    torque_ffw: float = _num("unit", "0..1", 1.0)
+    speed_setpoint_filter: float = _num("nonnegative", "s, PT1 time constant; 0: off", 0.0)
+    current_filters: tuple[CurrentFilterCfg, ...] = ()
+
+
+@dataclass(frozen=True)
+class DriveCfg:
+    axis: str = _choice("Y", "A")
+    location: str = _choice("left", "right")
+    motor: MotorCfg
+    control: DriveControlCfg
+    position_feedback: str = _choice("motor", "direct", default="motor", doc="encoder used by the position loop")
+
+
+@dataclass(frozen=True)
+class GantryCfg:
+    guide: str
+    synchronized: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class MainSubCfg:
+    main: str
+    sub: str
+    K_pp: float = _num(doc="(rad/s)/(N m)")
+    T_np: float = _num(doc="s")
+    tension_torque: float = _num("nonnegative", "N m, motor side")
+    T_ep: float = _num(doc="s")
+    weighting: float = _num("unit", "share of the main", 0.5)
+
+
+@dataclass(frozen=True)
+class StructureCfg:
+    """Geometry, material and modal settings of the flexible bodies (see mbs_models.geometry)."""
+    material: StructuralMaterial = StructuralMaterial()
+    bridge: BridgeStructure = BridgeStructure()
+    slide: SlideStructure = SlideStructure()
+    modal: ModalSettings = ModalSettings()
+
+
+@dataclass(frozen=True)
+class AxisLimits:
+    """Limits of one axis for path planning.
+
+    ``torque`` and ``speed`` are motor side (N m summed over the axis' motors, rad/s);
+    ``velocity``, ``acceleration``, ``jerk`` load side (m/s... for Y, rad/s... for A).
+    """
+    torque: float
+    speed: float
+    velocity: float
+    acceleration: float
+    jerk: float
+
+
+# ------------------------------------------------------------------------------ machine ---
+@dataclass(frozen=True)
+class Machine:
+    """A validated machine description. Build it with :func:`load_machine`."""
+    machine: MachineInfo
+    sampling: SamplingCfg
+    y_axis: YAxisCfg
+    a_axis: AAxisCfg
+    slide: SlideCfg
+    bridge: BridgeCfg
+    lumped_model: LumpedCfg
+    drives: Mapping[str, DriveCfg]
+    gantry: Mapping[str, GantryCfg]
+    main_sub: Mapping[str, MainSubCfg]
+    environment: EnvironmentCfg = EnvironmentCfg()
+    structure: StructureCfg = StructureCfg()
+    source: str = field(default="<dict>", compare=False)
+
+    # -- views -----------------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.machine.name
+
+    def axis_drives(self, axis: str) -> tuple[str, ...]:
+        """Names of the drives of ``axis`` ("Y" or "A") in file order."""
+        return tuple(n for n, d in self.drives.items() if d.axis == axis)
+
+    def lumped(self) -> dict[str, float]:
+        """Keywords for :class:`feeddrive.flatness.YAModel` (the ``[lumped]`` table plus gravity)."""
+        out = dataclasses.asdict(self.lumped_model)
+        out["g"] = self.environment.gravity
+        return out
+
+    def derived_lumped(self) -> dict[str, float]:
+        """The lumped model as it follows from the detailed data (drives, axes, slide, bridge)."""
+        y, a = self.axis_drives("Y"), self.axis_drives("A")
+        return {
+            "J_MY": sum(self.drives[n].motor.inertia for n in y),
+            "p": self.y_axis.pitch,
+            "c_N": self.y_axis.screw_stiffness * len(y),
+            "m_Y": self.slide.mass,
+            "m_L": self.bridge.mass,
+            "J_L": self.bridge.inertia,
+            "e": self.bridge.eccentricity,
+            "i_G": self.a_axis.gear_ratio,
+            "c_G": self.a_axis.gear_stiffness * len({self.drives[n].location for n in a}),
+            "J_MA": sum(self.drives[n].motor.inertia for n in a),
+            "d_y": self.y_axis.guide_friction,
+            "d_L": self.a_axis.bearing_friction,
+            "d_N": self.y_axis.screw_damping * len(y),
+            "d_G": self.a_axis.gear_damping * len({self.drives[n].location for n in a}),
+            "d_MY": 0.0,
+            "d_MA": 0.0,
+            "g": self.environment.gravity,
+        }
+
+    def axis_limits(self, axis: str) -> AxisLimits:
+        """Path-planning limits of ``axis`` (see :class:`AxisLimits`)."""
+        names = self.axis_drives(axis)
+        if not names:
+            raise ValueError(f"machine {self.name!r} has no drives on axis {axis!r}")
+        cfg = self.y_axis if axis == "Y" else self.a_axis
+        return AxisLimits(
+            torque=sum(self.drives[n].motor.peak_torque for n in names),
+            speed=min(self.drives[n].motor.max_speed for n in names),
+            velocity=cfg.max_velocity, acceleration=cfg.max_acceleration, jerk=cfg.max_jerk)
+
+    def motor_per_load(self, axis: str) -> float:
+        """Motor angle per load unit: 2 pi / pitch (rad/m) for Y, gear ratio for A."""
+        return 2.0 * math.pi / self.y_axis.pitch if axis == "Y" else self.a_axis.gear_ratio
+
+    # -- conversion ------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict with the file's keys (the inverse of :func:`machine_from_dict`)."""
+        out = _to_plain(self)
+        out.pop("source", None)
+        out["lumped"] = out.pop("lumped_model")
+        for k in _SLIDE_OWNED:
+            out["structure"]["slide"].pop(k)
+        return out
+
+    def digest(self) -> str:
+        """Stable hash of the description (not of the file's formatting)."""
+        return stable_hash(self.to_dict())
+
+    def with_values(self, values: Mapping[str, Any]) -> "Machine":
+        """A copy with dotted keys replaced, e.g. ``{"drives.Y1.control.K_v": 30.0}``; validated."""
+        data = self.to_dict()
+        for key, value in values.items():
+            parts = key.split(".")
+            node = data
+            for i, part in enumerate(parts[:-1]):
+                if not isinstance(node, dict) or part not in node:
+                    raise MachineConfigError(self.source, key, f"no such key ({'.'.join(parts[:i + 1])})")
+                node = node[part]
+            if not isinstance(node, dict) or parts[-1] not in node and not _is_optional_key(data, parts):
+                raise MachineConfigError(self.source, key, "no such key")
+            node[parts[-1]] = value
+        return machine_from_dict(data, source=f"{self.source} (modified)")
+
+
+def _is_optional_key(data: dict, parts: list[str]) -> bool:
+    """True if ``parts`` names a key that the schema knows but the dict omits (has a default)."""
+    try:
+        cls = _schema_class_for(parts[:-1])
+    except KeyError:
+        return False
+    return cls is not None and parts[-1] in {f.name for f in dataclasses.fields(cls)}
+
+
+def _schema_class_for(parts: list[str]):
+    """The dataclass that the dotted path ``parts`` names in the file schema, else None."""
+    cls: Any = _FileSchema
+    in_mapping = False
+    for part in parts:
+        if in_mapping:
+            in_mapping = False
+            continue
+        if not dataclasses.is_dataclass(cls):
+            return None
+        tp = typing.get_type_hints(cls).get(part)
+        if tp is None:
+            return None
+        inner = _mapping_value(tp)
+        cls, in_mapping = (inner, True) if inner is not None else (tp, False)
+    return cls if dataclasses.is_dataclass(cls) and not in_mapping else None
+
+
+# ------------------------------------------------------------------------- file schema ---
+@dataclass(frozen=True)
+class _FileSchema:
+    """The top-level tables of a machine file."""
+    machine: MachineInfo
+    sampling: SamplingCfg
+    y_axis: YAxisCfg
+    a_axis: AAxisCfg
+    slide: SlideCfg
+    bridge: BridgeCfg
+    lumped: LumpedCfg
+    drives: dict[str, DriveCfg]
+    gantry: dict[str, GantryCfg]
+    main_sub: dict[str, MainSubCfg] = field(default_factory=dict)
+    environment: EnvironmentCfg = EnvironmentCfg()
+    structure: StructureCfg = StructureCfg()
+
+
+def _mapping_value(tp):
+    """The value type of ``dict[str, X]`` / ``Mapping[str, X]``, else None."""
+    if typing.get_origin(tp) in (dict, collections.abc.Mapping):
+        return typing.get_args(tp)[1]
+    return None
+
+
+def _fail(src: str, key: str, msg: str) -> typing.NoReturn:
+    raise MachineConfigError(src, key, msg)
+
+
+def _convert(value, tp, src: str, key: str, meta: Mapping[str, Any]):
+    """Convert a TOML value to the annotated type ``tp``, validating it."""
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, value, src, key)
+    inner = _mapping_value(tp)
+    if inner is not None:
+        if not isinstance(value, dict):
+            _fail(src, key, f"expected a table of {inner.__name__} entries, got {type(value).__name__}")
+        return MappingProxyType({str(k): _convert(v, inner, src, f"{key}.{k}", {}) for k, v in value.items()})
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        (elem, _ellipsis) = typing.get_args(tp)
+        if isinstance(value, (str, dict)) or not isinstance(value, (list, tuple)):
+            _fail(src, key, f"expected an array, got {type(value).__name__} {value!r}")
+        return tuple(_convert(v, elem, src, f"{key}[{i}]", {}) for i, v in enumerate(value))
+    if tp is str:
+        if not isinstance(value, str):
+            _fail(src, key, f"expected a string, got {type(value).__name__} {value!r}")
+        choices = meta.get("choices")
+        if choices and value not in choices:
+            _fail(src, key, f"expected one of {', '.join(map(repr, choices))}, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            _fail(src, key, f"expected true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            _fail(src, key, f"expected a whole number, got {type(value).__name__} {value!r}")
+        _check_range(value, meta.get("check", "nonnegative"), src, key)
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            _fail(src, key, f"expected a number, got {type(value).__name__} {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            _fail(src, key, f"expected a finite number, got {value!r}")
+        _check_range(value, meta.get("check", "any"), src, key)
+        return value
+    raise TypeError(f"unsupported schema type {tp!r} at {key}")  # a bug in the schema, not the file
+
+
+def _check_range(value, check: str, src: str, key: str) -> None:
+    ok = {"positive": value > 0, "nonnegative": value >= 0, "unit": 0 <= value <= 1, "any": True}[check]
+    if not ok:
+        what = {"positive": "a positive", "nonnegative": "a non-negative", "unit": "a"}[check]
+        rng = " in [0, 1]" if check == "unit" else ""
+        _fail(src, key, f"expected {what} finite number{rng}, got {value!r}")
+
+
+def _build(cls, data, src: str, key: str):
+    """Build dataclass ``cls`` from the TOML table ``data`` (strict: unknown/missing keys fail)."""
+    where = key or "top level"
+    if not isinstance(data, dict):
+        _fail(src, key, f"expected a table, got {type(data).__name__} {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "source"}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        _fail(src, f"{key}.{unknown[0]}" if key else unknown[0],
+              f"unknown key in {where}; expected one of: {', '.join(fields)}")
+    kwargs = {}
+    for name, f in fields.items():
+        sub = f"{key}.{name}" if key else name
+        if name not in data:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                _fail(src, sub, "missing key")
+            continue
+        kwargs[name] = _convert(data[name], hints[name], src, sub, f.metadata)
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:  # __post_init__ checks of subsystem dataclasses: "Class.field: problem"
+        m = re.match(r"^\w+\.(\w+): (.*)$", str(exc), re.S)
+        if m and m.group(1) in fields:
+            _fail(src, f"{key}.{m.group(1)}" if key else m.group(1), m.group(2))
+        _fail(src, key, str(exc))
+    except TypeError as exc:
+        _fail(src, key, f"missing or invalid entries: {exc}")
+
+
+def _cross_check(fs: _FileSchema, src: str) -> None:
+    """Relations between tables: cycles, drive names, couplings."""
+    s = fs.sampling
+    for slow, fast in (("speed_cycle", "current_cycle"), ("position_cycle", "speed_cycle"),
+                       ("interpolator_cycle", "position_cycle")):
+        r = getattr(s, slow) / getattr(s, fast)
+        if abs(r - round(r)) > 1e-9 * r or round(r) < 1:
+            _fail(src, f"sampling.{slow}",
+                  f"expected a whole multiple (>= 1) of sampling.{fast} = {getattr(s, fast)!r}, "
+                  f"got {getattr(s, slow)!r} (ratio {r:.6g})")
+    if not fs.drives:
+        _fail(src, "drives", "expected at least one drive")
+    for name, d in fs.drives.items():
+        nyquist = 0.5 / s.speed_cycle
+        for i, flt in enumerate(d.control.current_filters):
+            for attr in ("frequency", "zero_frequency"):
+                fval = getattr(flt, attr)
+                if fval >= nyquist:
+                    _fail(src, f"drives.{name}.control.current_filters[{i}].{attr}",
+                          f"expected below the speed-loop Nyquist frequency {nyquist:g} Hz, got {fval!r}")
+    used: dict[str, str] = {}
+    for gname, g in fs.gantry.items():
+        members = (g.guide, *g.synchronized)
+        if not g.synchronized:
+            _fail(src, f"gantry.{gname}.synchronized", "expected at least one synchronized axis")
+        for i, m in enumerate(members):
+            k = f"gantry.{gname}.guide" if i == 0 else f"gantry.{gname}.synchronized[{i - 1}]"
+            if m not in fs.drives:
+                _fail(src, k, f"unknown drive {m!r}; drives are: {', '.join(fs.drives)}")
+            if m in used:
+                _fail(src, k, f"drive {m!r} is already in gantry group {used[m]!r}")
+            used[m] = gname
+            if fs.drives[m].axis != fs.drives[g.guide].axis:
+                _fail(src, k, f"drive {m!r} is on axis {fs.drives[m].axis}, the guide on {fs.drives[g.guide].axis}")
+    subs: set[str] = set()
+    for pname, p in fs.main_sub.items():
+        for role in ("main", "sub"):
+            n = getattr(p, role)
+            if n not in fs.drives:
+                _fail(src, f"main_sub.{pname}.{role}", f"unknown drive {n!r}; drives are: {', '.join(fs.drives)}")
+        if p.main == p.sub:
+            _fail(src, f"main_sub.{pname}.sub", f"expected a drive other than the main {p.main!r}")
+        if p.sub in subs or p.sub in used:
+            _fail(src, f"main_sub.{pname}.sub", f"drive {p.sub!r} is already coupled elsewhere")
+        subs.add(p.sub)
+        if fs.drives[p.main].axis != fs.drives[p.sub].axis:
+            _fail(src, f"main_sub.{pname}.sub", "main and sub must be on the same axis")
+    for axis in ("Y", "A"):
+        if not any(d.axis == axis for d in fs.drives.values()):
+            _fail(src, "drives", f"expected at least one drive on axis {axis}")
+
+
+#: keys of SlideStructure that the [slide] table owns (stated once, injected into the structure)
+_SLIDE_OWNED = ("mass", "screw_distance")
+
+
+def machine_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Machine:
+    """Validate a nested dict (as read from TOML) into a :class:`Machine`."""
+    data = copy.deepcopy(dict(data))
+    slide_struct = data.get("structure", {}).get("slide", {}) if isinstance(data.get("structure"), dict) else {}
+    if isinstance(slide_struct, dict):
+        for k in _SLIDE_OWNED:
+            if k in slide_struct:
+                _fail(source, f"structure.slide.{k}", f"set it once, as slide.{k}")
+    fs = _build(_FileSchema, data, source, "")
+    _cross_check(fs, source)
+    slide = dataclasses.replace(fs.structure.slide, **{k: getattr(fs.slide, k) for k in _SLIDE_OWNED})
+    try:
+        structure = dataclasses.replace(fs.structure, slide=slide)
+    except ValueError as exc:
+        _fail(source, "structure.slide", f"inconsistent with the [slide] table: {exc}")
+    fs = dataclasses.replace(fs, structure=structure)
+    kw = {f.name: getattr(fs, f.name) for f in dataclasses.fields(fs)}
+    kw["lumped_model"] = kw.pop("lumped")
+    return Machine(**kw, source=source)
+
+
+def load_machine(path: str | os.PathLike) -> Machine:
+    """Read and validate a machine file.
+
+    Raises
+    ------
+    MachineConfigError
+        The file is missing, is not valid TOML, or any key is unknown, missing or invalid.
+    """
+    path = Path(path)
+    src = path.name if path.parent == Path(reference_machine_path()).parent else str(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise MachineConfigError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise MachineConfigError(src, "", f"not UTF-8 text ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise MachineConfigError(src, "", f"invalid TOML: {exc}") from None
+    return machine_from_dict(data, source=src)
+
+
+def reference_machine_path() -> Path:
+    """Path of the shipped reference machine file."""
+    return Path(__file__).resolve().parent / "machines" / "reference.toml"
+
+
+# ---------------------------------------------------------------------------- writing ---
+def _to_plain(obj):
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, Mapping):
+        return {k: _to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, tuple):
+        return [_to_plain(v) for v in obj]
+    return obj
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def _emit_table(lines: list[str], name: str, table: dict) -> None:
+    scalars = {k: v for k, v in table.items() if not isinstance(v, dict)}
+    tables = {k: v for k, v in table.items() if isinstance(v, dict)}
+    if scalars or not tables:
+        lines.append(f"\n[{name}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in scalars.items()]
+    for k, v in tables.items():
+        _emit_table(lines, f"{name}.{k}", v)
+
+
+def dump_machine(machine: Machine) -> str:
+    """TOML text of ``machine``; ``load`` of it gives an equal :class:`Machine` (round trip)."""
+    lines = [f"# feeddrive machine description ({machine.name}), written by feeddrive"]
+    for name, table in machine.to_dict().items():
+        _emit_table(lines, name, table)
+    return "\n".join(lines) + "\n"
+
+
+def save_machine(machine: Machine, path: str | os.PathLike) -> Path:
+    """Write ``machine`` to ``path`` as TOML, atomically."""
+    return atomic_write_text(path, dump_machine(machine))

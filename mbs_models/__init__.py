@@ -1,0 +1,1 @@
+"""feeddrive.mbs_models"""
