@@ -1,0 +1,206 @@
+"""Standard NC feedforward, the exact-feedforward input and the time alignment.
+
+Standard feedforward (per drive, motor side)::
+
+    w_ffw = speed_ffw * motor_per_load * v(tau + speed_advance)                       rad/s
+    i_ffw = torque_ffw * share * J_axis * motor_per_load * a(tau + torque_advance) / k_T   A
+
+with ``v``, ``a`` the NC's central differences of its fine-interpolated setpoint,
+``J_axis`` the rigid inertia of the whole axis reflected to one motor side (:func:`rigid_axis_inertia`)
+and ``share`` the drive's share of the axis torque (:func:`axis_torque_shares`).
+
+Time alignment (:func:`default_timing`), per axis from its guide drive, with cycles T_c, T_n, T_p
+and the dead times d_m (measurement) and d_c (computation) of each loop::
+
+    position_delay = d_m,p T_p
+        the setpoint is delayed like the position measurement (symmetrisation);
+    speed_advance  = d_c,p T_p + (T_p - T_n)/2 + tau_F - d_m,n T_n
+        computation delay and hold of the position loop, the speed-setpoint PT1's mean delay
+        tau_F = a T_n/(1 - a), less the speed measurement delay (the speed feedforward meets the
+        measured speed);
+    torque_advance = d_c,p T_p + d_c,n T_n + T_p/2 + tau_i
+        computation delays of position and speed loop, the holds (T_p - T_n)/2 + (T_n - T_c)/2,
+        the half current cycle of the cycle-mean torque and tau_i, the low-frequency group delay
+        of the closed current loop T_i(z) (:func:`feeddrive.control.freqresp.dc_group_delay`).
+
+These advances are exact for a constant-acceleration segment and first-order accurate otherwise.
+"""
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+import numpy as np
+
+from .drive import DrivePars
+from .errors import ControlConfigError
+from .freqresp import current_loop_responses, dc_group_delay
+from .setpoints import AxisSetpoints, ExactFeedforward, FeedforwardTiming, Interpolator
+
+__all__ = ["rigid_axis_inertia", "axis_torque_shares", "split_axis_torque", "holding_torques",
+           "default_timing", "exact_feedforward", "drive_setpoint_arrays"]
+
+
+def rigid_axis_inertia(machine, axis: str) -> float:
+    """Rigid inertia of ``axis`` reflected to the motor side (kg m^2), from the lumped model.
+
+    Y: ``J_MY + (m_Y + m_L) (p / 2 pi)^2``; A: ``J_MA + (J_L + m_L e^2) / i_G^2``. One motor
+    carrying this inertia alone would need the torque of the whole axis.
+    """
+    lp = machine.lumped_model
+    if axis == "Y":
+        k = lp.p / (2.0 * math.pi)
+        return lp.J_MY + (lp.m_Y + lp.m_L) * k * k
+    if axis == "A":
+        return lp.J_MA + (lp.J_L + lp.m_L * lp.e ** 2) / lp.i_G ** 2
+    raise ControlConfigError("feedforward", "axis", f"expected 'Y' or 'A', got {axis!r}")
+
+
+def axis_torque_shares(machine, axis: str) -> dict[str, float]:
+    """Share of the axis torque per drive (sums to 1).
+
+    The axis torque is split equally over its units (a main-sub pair or a single drive; the
+    gantry members are equal), inside a pair by the ``weighting`` (main ``w``, sub ``1 - w``).
+    """
+    names = machine.axis_drives(axis)
+    pairs = [p for p in machine.main_sub.values() if p.main in names]
+    in_pair = {p.main for p in pairs} | {p.sub for p in pairs}
+    units = len(pairs) + sum(1 for n in names if n not in in_pair)
+    shares = {n: 1.0 / units for n in names if n not in in_pair}
+    for p in pairs:
+        shares[p.main] = p.weighting / units
+        shares[p.sub] = (1.0 - p.weighting) / units
+    return {n: shares[n] for n in names}
+
+
+def split_axis_torque(machine, axis: str, M, include_tension: bool = False) -> dict[str, np.ndarray]:
+    """Per-drive motor torques (N m) from the axis' total motor torque ``M`` (N m, array).
+
+    ``include_tension``: add the main-sub tension torque (main +, sub -). The controller bank adds
+    the (prefiltered) tension through the main-sub coupling itself, so the torque feedforward
+    given to the bank must exclude it (the default).
+    """
+    M = np.asarray(M, dtype=float)
+    out = {n: s * M for n, s in axis_torque_shares(machine, axis).items()}
+    if include_tension:
+        for p in machine.main_sub.values():
+            if p.main in out:
+                out[p.main] = out[p.main] + p.tension_torque
+                out[p.sub] = out[p.sub] - p.tension_torque
+    return out
+
+
+def holding_torques(machine, phi_L: float = 0.0) -> dict[str, float]:
+    """Static motor torques (N m) per drive that hold the axes at rest against gravity.
+
+    Y: ``(m_Y + m_L) g / motor_per_load`` (the weight through the screws); A: the eccentric
+    bridge, ``m_L g e cos(phi_L) / i_G``; split by :func:`split_axis_torque` (no tension). Pass
+    as ``initial_torque`` to :meth:`ControllerBank.from_machine` to start a gravity-loaded model
+    in equilibrium instead of letting the speed integrators catch the weight.
+    """
+    lp = machine.lumped_model
+    g = machine.environment.gravity
+    out: dict[str, float] = {}
+    axes = {"Y": (lp.m_Y + lp.m_L) * g * lp.p / (2.0 * math.pi), "A": lp.m_L * g * lp.e * math.cos(phi_L) / lp.i_G}
+    for axis, M in axes.items():
+        if machine.axis_drives(axis):
+            out.update({n: float(v) for n, v in split_axis_torque(machine, axis, M).items()})
+    return {n: out[n] for n in machine.drives}
+
+
+def default_timing(pars: DrivePars) -> FeedforwardTiming:
+    """Default time alignment from the sampling and delay settings of ``pars`` (module docstring)."""
+    Tc, Tn, Tp = pars.current.cycle, pars.speed.cycle, pars.position.cycle
+    a = -pars.speed_setpoint_filter_coefficients().a1
+    tau_F = a * Tn / (1.0 - a)
+    f0 = 1e-4 / Tc  # 1.6 Hz at 62.5 us: far below the current-loop bandwidth
+    tau_i = dc_group_delay(lambda f: current_loop_responses(pars, f)[0], f0)
+    dcp, dcn, dmp, dmn = (pars.position.computation_delay, pars.speed.computation_delay,
+                          pars.position.measurement_delay, pars.speed.measurement_delay)
+    return FeedforwardTiming(position_delay=dmp * Tp,
+                             speed_advance=dcp * Tp + 0.5 * (Tp - Tn) + tau_F - dmn * Tn,
+                             torque_advance=dcp * Tp + dcn * Tn + 0.5 * Tp + tau_i)
+
+
+def exact_feedforward(machine, t, ff: Mapping[str, np.ndarray], Y=None, PHI=None) -> ExactFeedforward:
+    """Per-drive exact feedforward from :meth:`feeddrive.flatness.YAModel.feedforward`.
+
+    Parameters
+    ----------
+    machine : Machine
+    t : (N,) array
+        Time grid of ``ff``, s.
+    ff : mapping
+        ``M_Y``, ``M_A`` (total motor torques, N m), ``phi_Y``, ``phi_A`` (motor angles, rad),
+        ``dphi_Y``, ``dphi_A`` (motor speeds, rad/s).
+    Y, PHI : (k, N) arrays, optional
+        Flat outputs (row 0: y in m, phi_L in rad) for drives with a direct measuring system;
+        without them those drives get ``phi / motor_per_load`` too.
+
+    Returns
+    -------
+    ExactFeedforward
+        Position setpoints in each drive's feedback units, motor speeds, torques split by
+        :func:`split_axis_torque` (tension excluded: the bank's main-sub coupling adds it).
+    """
+    t = np.asarray(t, dtype=float)
+    pos, spd, trq = {}, {}, {}
+    for axis, flat in (("Y", Y), ("A", PHI)):
+        mpl = machine.motor_per_load(axis)
+        phi = np.asarray(ff[f"phi_{axis}"], dtype=float)
+        dphi = np.asarray(ff[f"dphi_{axis}"], dtype=float)
+        trq.update(split_axis_torque(machine, axis, ff[f"M_{axis}"]))
+        for n in machine.axis_drives(axis):
+            direct = machine.drives[n].position_feedback == "direct" and flat is not None
+            pos[n] = np.asarray(flat, dtype=float)[0] if direct else phi / mpl
+            spd[n] = dphi
+    return ExactFeedforward(t, pos, spd, trq)
+
+
+def drive_setpoint_arrays(machine, pars: Mapping[str, DrivePars], setpoints: AxisSetpoints | None,
+                          axis: str, t_pos: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per drive of ``axis``: (x_set (load units), w_ffw (rad/s), i_ffw (A)) at the position ticks ``t_pos``.
+
+    Includes the setpoint transmission delay (``sampling.setpoint_delay`` position cycles), the
+    time alignment and the feedforward weights. ``setpoints`` None: hold position 0, no feedforward.
+    """
+    names = machine.axis_drives(axis)
+    if setpoints is None:
+        setpoints = AxisSetpoints(axis, 0.0, feedforward="none")
+    guide = next((g.guide for g in machine.gantry.values() if g.guide in names), None)
+    guide = guide or next(n for n in names if pars[n].position_control)
+    gp = pars[guide]
+    Tp = gp.position.cycle
+    timing = setpoints.timing or default_timing(gp)
+    tau = np.asarray(t_pos, dtype=float) - machine.sampling.setpoint_delay * Tp
+    t_x = tau - timing.position_delay
+    t_v = tau + timing.speed_advance
+    t_a = tau + timing.torque_advance
+    out = {}
+    if setpoints.feedforward == "exact":
+        ex = setpoints.exact
+        for n in names:
+            p = pars[n]
+            x = ex.sample("position", n, t_x) if p.position_control else np.zeros_like(tau)
+            w = p.speed_ffw * ex.sample("speed", n, t_v) if p.position_control else np.zeros_like(tau)
+            i = p.torque_ffw * ex.sample("torque", n, t_a) / p.k_T
+            out[n] = (x, w, i)
+        return out
+    owner = f"setpoints of axis {axis!r}"
+    margin = 4.0 * machine.sampling.interpolator_cycle + 2.0 * Tp
+    span = (min(t_x.min(), t_v.min(), t_a.min()) - margin, max(t_x.max(), t_v.max(), t_a.max()) + margin)
+    ipo = Interpolator(setpoints.position, machine.sampling.interpolator_cycle, span,
+                       setpoints.interpolation, owner)
+    x = ipo(t_x)
+    if setpoints.feedforward == "standard":
+        v, _ = ipo.derivatives(t_v, Tp)
+        _, a = ipo.derivatives(t_a, Tp)
+    else:
+        v = a = np.zeros_like(tau)
+    J = rigid_axis_inertia(machine, axis)
+    shares = axis_torque_shares(machine, axis)
+    for n in names:
+        p = pars[n]
+        mpl = p.motor_per_load
+        out[n] = (x, p.speed_ffw * mpl * v, p.torque_ffw * shares[n] * J * mpl * a / p.k_T)
+    return out

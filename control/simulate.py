@@ -1,0 +1,218 @@
+"""Plant-free closed-loop simulator for tests and quick studies (pure numpy, no Exudyn).
+
+A linear mechanical plant is given as continuous matrices ``x' = A x + B M`` (``M``: the drives'
+motor torques, N m) with outputs per drive ``motor_angle = C_angle x`` (rad),
+``motor_speed = C_speed x`` (rad/s) and ``load_position = C_load x`` (m or rad). It is discretised
+with a zero-order hold at the bank's current cycle (exact for the held cycle-mean torque the
+bank returns) and stepped alternately with :meth:`ControllerBank.step`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy.linalg import expm
+
+__all__ = ["LinearPlant", "rigid_inertia", "two_mass", "star", "combine", "machine_plant", "simulate", "SimResult"]
+
+
+@dataclass(frozen=True)
+class LinearPlant:
+    """Continuous linear mechanics (see the module docstring); matrices as float arrays."""
+    A: np.ndarray
+    B: np.ndarray
+    C_angle: np.ndarray
+    C_speed: np.ndarray
+    C_load: np.ndarray
+
+    def __post_init__(self):
+        for k in ("A", "B", "C_angle", "C_speed", "C_load"):
+            object.__setattr__(self, k, np.atleast_2d(np.asarray(getattr(self, k), dtype=float)))
+        n, m = self.B.shape
+        if self.A.shape != (n, n):
+            raise ValueError(f"LinearPlant: A: expected shape {(n, n)}, got {self.A.shape}")
+        for k in ("C_angle", "C_speed", "C_load"):
+            if getattr(self, k).shape != (m, n):
+                raise ValueError(f"LinearPlant: {k}: expected shape {(m, n)}, got {getattr(self, k).shape}")
+
+    @property
+    def n_drives(self) -> int:
+        return self.B.shape[1]
+
+    def discretize(self, T_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Zero-order-hold discretisation ``(A_d, B_d)`` over ``T_s`` (s), via the augmented matrix exponential."""
+        n, m = self.B.shape
+        aug = np.zeros((n + m, n + m))
+        aug[:n, :n] = self.A
+        aug[:n, n:] = self.B
+        E = expm(aug * T_s)
+        return E[:n, :n], E[:n, n:]
+
+
+def rigid_inertia(J: float, motor_per_load: float = 1.0, damping: float = 0.0) -> LinearPlant:
+    """One drive on a rigid inertia ``J`` (kg m^2, motor side) with viscous ``damping`` (N m s/rad).
+
+    States ``[angle, speed]``; load position = angle / motor_per_load.
+    """
+    return LinearPlant(A=[[0.0, 1.0], [0.0, -damping / J]], B=[[0.0], [1.0 / J]],
+                       C_angle=[[1.0, 0.0]], C_speed=[[0.0, 1.0]], C_load=[[1.0 / motor_per_load, 0.0]])
+
+
+def two_mass(J_M: float, J_L: float, c: float, d: float = 0.0, motor_per_load: float = 1.0,
+             d_L: float = 0.0) -> LinearPlant:
+    """One drive on a two-mass oscillator, all motor side.
+
+    ``J_M``, ``J_L`` (kg m^2), shaft stiffness ``c`` (N m/rad), damping ``d`` (N m s/rad), load
+    viscous friction ``d_L``. States ``[phi_M, w_M, phi_L, w_L]``; the direct measuring system
+    reads ``phi_L / motor_per_load``.
+    """
+    A = [[0, 1, 0, 0],
+         [-c / J_M, -d / J_M, c / J_M, d / J_M],
+         [0, 0, 0, 1],
+         [c / J_L, d / J_L, -c / J_L, -(d + d_L) / J_L]]
+    return LinearPlant(A=A, B=[[0], [1 / J_M], [0], [0]], C_angle=[[1, 0, 0, 0]], C_speed=[[0, 1, 0, 0]],
+                       C_load=[[0, 0, 1 / motor_per_load, 0]])
+
+
+def star(motor_inertias: Sequence[float], stiffness: Sequence[float], load_inertia: float,
+         motor_per_load: Sequence[float], damping: Sequence[float] | float = 0.0,
+         load_damping: float = 0.0) -> LinearPlant:
+    """Several drives, each motor tied by its own spring to one common rigid load, load side.
+
+    Parameters (load side: m, kg, N/m for a linear axis; rad, kg m^2, N m/rad for a rotary one)
+    ----------
+    motor_inertias : motor inertias, kg m^2 (motor side; reflected with motor_per_load^2)
+    stiffness : spring of each drive to the load, load side
+    load_inertia : common load mass or inertia
+    motor_per_load : per drive, motor angle per load unit
+    damping : spring damping per drive, load side; load_damping: viscous load friction
+
+    States ``[x_1, v_1, ..., x_n, v_n, x_L, v_L]`` (load units); torque M_i acts as force M_i * mpl_i.
+    """
+    n = len(motor_inertias)
+    damping = np.broadcast_to(np.asarray(damping, dtype=float), (n,))
+    N = 2 * n + 2
+    A = np.zeros((N, N))
+    B = np.zeros((N, n))
+    Ca, Cs, Cl = np.zeros((n, N)), np.zeros((n, N)), np.zeros((n, N))
+    L = 2 * n
+    A[L, L + 1] = 1.0
+    A[L + 1, L + 1] -= load_damping / load_inertia
+    for i, (J, c, g, dd) in enumerate(zip(motor_inertias, stiffness, motor_per_load, damping)):
+        m = J * g * g
+        x, v = 2 * i, 2 * i + 1
+        A[x, v] = 1.0
+        A[v, x] -= c / m
+        A[v, L] += c / m
+        A[v, v] -= dd / m
+        A[v, L + 1] += dd / m
+        A[L + 1, L] -= c / load_inertia
+        A[L + 1, x] += c / load_inertia
+        A[L + 1, L + 1] -= dd / load_inertia
+        A[L + 1, v] += dd / load_inertia
+        B[v, i] = g / m
+        Ca[i, x] = g
+        Cs[i, v] = g
+        Cl[i, L] = 1.0
+    return LinearPlant(A, B, Ca, Cs, Cl)
+
+
+def combine(*plants: LinearPlant) -> LinearPlant:
+    """Uncoupled plants side by side (block diagonal); drives in the order given."""
+    N = sum(p.A.shape[0] for p in plants)
+    n = sum(p.n_drives for p in plants)
+    A, B = np.zeros((N, N)), np.zeros((N, n))
+    Ca, Cs, Cl = np.zeros((n, N)), np.zeros((n, N)), np.zeros((n, N))
+    o = d = 0
+    for p in plants:
+        s, m = p.A.shape[0], p.n_drives
+        A[o:o + s, o:o + s] = p.A
+        B[o:o + s, d:d + m] = p.B
+        Ca[d:d + m, o:o + s] = p.C_angle
+        Cs[d:d + m, o:o + s] = p.C_speed
+        Cl[d:d + m, o:o + s] = p.C_load
+        o, d = o + s, d + m
+    return LinearPlant(A, B, Ca, Cs, Cl)
+
+
+def machine_plant(machine) -> LinearPlant:
+    """A linear test plant of a machine's drives (file order): one :func:`star` per axis.
+
+    Y: the drives' screws (``y_axis.screw_stiffness`` each) to slide + bridge (``m_Y + m_L``),
+    guide friction; A: each drive tied with half its side's ``gear_stiffness`` to the bridge
+    (``J_L + m_L e^2``), bearing friction. No gravity, tilt, backlash or coupling of the axes;
+    for controller tests, not a machine model.
+    """
+    names = tuple(machine.drives)
+    blocks = []
+    for axis in ("Y", "A"):
+        ds = machine.axis_drives(axis)
+        if not ds:
+            continue
+        mpl = machine.motor_per_load(axis)
+        J = [machine.drives[n].motor.inertia for n in ds]
+        if axis == "Y":
+            c = [machine.y_axis.screw_stiffness] * len(ds)
+            dmp = machine.y_axis.screw_damping
+            load, ld = machine.slide.mass + machine.bridge.mass, machine.y_axis.guide_friction
+        else:
+            per_side = {}
+            for n in ds:
+                per_side[machine.drives[n].location] = per_side.get(machine.drives[n].location, 0) + 1
+            c = [machine.a_axis.gear_stiffness / per_side[machine.drives[n].location] for n in ds]
+            dmp = machine.a_axis.gear_damping / 2.0
+            load = machine.bridge.inertia + machine.bridge.mass * machine.bridge.eccentricity ** 2
+            ld = machine.a_axis.bearing_friction
+        blocks.append((ds, star(J, c, load, [mpl] * len(ds), dmp, ld)))
+    N = sum(p.A.shape[0] for _, p in blocks)
+    n = len(names)
+    A, B = np.zeros((N, N)), np.zeros((N, n))
+    Ca, Cs, Cl = np.zeros((n, N)), np.zeros((n, N)), np.zeros((n, N))
+    o = 0
+    for ds, p in blocks:
+        s = p.A.shape[0]
+        cols = [names.index(d) for d in ds]
+        A[o:o + s, o:o + s] = p.A
+        B[o:o + s, cols] = p.B
+        Ca[cols, o:o + s] = p.C_angle
+        Cs[cols, o:o + s] = p.C_speed
+        Cl[cols, o:o + s] = p.C_load
+        o += s
+    return LinearPlant(A, B, Ca, Cs, Cl)
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """``t`` (n,) s; ``x`` (n, n_states) plant states at ``t``; ``torque`` (n, n_drives) N m held from ``t``."""
+    t: np.ndarray
+    x: np.ndarray
+    torque: np.ndarray
+
+
+def simulate(bank, plant: LinearPlant, t_end: float, x0=None,
+             disturbance: Callable[[float], np.ndarray] | None = None, n_cycles: int = 1) -> SimResult:
+    """Run ``bank`` on ``plant`` from ``bank``'s current state for ``t_end`` seconds.
+
+    ``disturbance(t)`` adds motor torques (N m, per drive) held over each step. ``n_cycles``
+    current cycles are taken per bank call (the plant is stepped with the returned mean torque).
+    """
+    if plant.n_drives != len(bank.drive_names):
+        raise ValueError(f"simulate: the plant has {plant.n_drives} inputs, the bank {len(bank.drive_names)} drives")
+    T = bank.cycle * n_cycles
+    Ad, Bd = plant.discretize(T)
+    n = int(round(t_end / T))
+    x = np.zeros(plant.A.shape[0]) if x0 is None else np.asarray(x0, dtype=float).copy()
+    xs = np.empty((n, x.size))
+    tq = np.empty((n, plant.n_drives))
+    ts = np.empty(n)
+    Ca, Cs, Cl = plant.C_angle, plant.C_speed, plant.C_load
+    t0 = bank.n_calls * bank.cycle
+    for k in range(n):
+        t = t0 + k * T
+        M = bank.step(t, Ca @ x, Cs @ x, Cl @ x, n_cycles=n_cycles)
+        ts[k], xs[k], tq[k] = t, x, M
+        if disturbance is not None:
+            M = M + np.asarray(disturbance(t), dtype=float)
+        x = Ad @ x + Bd @ M
+    return SimResult(ts, xs, tq)

@@ -1,0 +1,650 @@
+"""Measured data from the real machine: CSV readers and writers, deviation metrics between
+measurement and simulation, and overlays on existing plots.
+
+File formats
+------------
+Both formats are plain-text CSV (UTF-8, a byte-order mark is accepted):
+
+* Lines whose first non-blank character is ``#`` are comments, anywhere in the file. A comment
+  of the form ``# key: value`` is kept as metadata (``metadata[key] = value``, both stripped);
+  other comments are ignored. Blank lines are ignored.
+* The first other line is the header: the column names, case-insensitive, surrounding blanks
+  and double quotes stripped. Columns may come in any order; unknown columns are ignored by
+  the FRF reader and kept by the trace reader.
+* The field separator is ``;`` if the header contains one, else ``,`` (Sinumerik exports use
+  either). Every data line has as many fields as the header.
+* Numbers use a decimal point (``1.5``, ``-2e-3``); a decimal comma is rejected with a hint.
+  NaN and inf are rejected.
+
+Measured FRF (:func:`read_frf_csv`, :func:`write_frf_csv`, :class:`MeasuredFRF`)::
+
+    # source: Sinumerik One, measuring function speed controller plant
+    # pose: Y = 0 mm, A = 90 deg
+    frequency_hz,magnitude_db,phase_deg,coherence
+    1.0,-21.3,-92.1,0.998
+    1.5,-24.9,-91.4,0.999
+
+  ``frequency_hz`` in Hz, strictly increasing, >= 0; ``magnitude_db`` as ``20 log10 |H|`` in dB;
+  ``phase_deg`` in degrees (wrapped or unwrapped); optional ``coherence`` in [0, 1].
+
+Measured time trace (:func:`read_trace_csv`, :func:`write_trace_csv`, :class:`MeasuredTrace`)::
+
+    # axis: Y
+    time_s;position_m;following_error_m
+    0.000;0.100000;0.0
+    0.001;0.100002;-1.2e-6
+
+  ``time_s`` in s, strictly increasing, plus one or more signal columns named with their SI
+  unit (``position_m``, ``position_rad``, ``following_error_m``, ``speed_rad_s``, ...).
+
+Errors in a file raise :class:`MeasurementFileError` (a ``ValueError``) whose message names the
+file, the line number (1-based) and the column: missing columns, non-numeric values, NaN/inf,
+non-increasing frequency/time, wrong field counts, an empty file or one without data lines.
+
+Deviations
+----------
+:func:`frf_deviation` interpolates a simulated complex FRF onto the measured frequencies
+(magnitude in dB and unwrapped phase, linearly in ``log10 f``) and reports the magnitude
+deviation (dB) and the phase deviation (deg, wrapped to (-180, 180]) as ``simulated -
+measured``: max of the absolute value, RMS and mean, optionally only where the measured
+coherence exceeds a threshold and within a frequency range. :func:`trace_deviation` resamples a
+simulated signal linearly onto the measured times and reports RMS, max and mean of
+``simulated - measured``.
+
+Overlays
+--------
+:func:`overlay_frf` adds a measured FRF to existing Bode axes (magnitude, phase, optionally
+coherence; e.g. those of :meth:`feeddrive.studies.signals.FRFEstimate.plot`),
+:func:`overlay_trace` a measured signal to an existing time axis.
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Iterator, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..atomicio import atomic_write_text
+
+__all__ = ["MeasurementFileError", "MeasuredFRF", "MeasuredTrace", "read_frf_csv",
+           "write_frf_csv", "read_trace_csv", "write_trace_csv", "FRFDeviation",
+           "frf_deviation", "TraceDeviation", "trace_deviation", "overlay_frf", "overlay_trace",
+           "wrap_phase_deg", "FRF_COLUMNS", "TIME_COLUMN"]
+
+#: Required columns of a measured FRF file (``coherence`` is optional).
+FRF_COLUMNS = ("frequency_hz", "magnitude_db", "phase_deg")
+#: The time column of a measured trace file.
+TIME_COLUMN = "time_s"
+
+_META = re.compile(r"#\s*([^:]+?)\s*:\s*(.*?)\s*$")
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
+
+
+class MeasurementFileError(ValueError):
+    """A measured data file is malformed; the message names file, line and column."""
+
+
+def wrap_phase_deg(x: ArrayLike) -> np.ndarray:
+    """Wrap angles in degrees to (-180, 180]."""
+    return 180.0 - np.mod(180.0 - np.asarray(x, float), 360.0)
+
+
+# ------------------------------------------------------------------------ data classes ---
+def _check_axis(name: str, x: np.ndarray, *, nonneg: bool = False) -> np.ndarray:
+    x = np.asarray(x, float)
+    if x.ndim != 1 or x.size < 1:
+        raise ValueError(f"{name} must be a non-empty 1-D array, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} contains NaN or inf")
+    if np.any(np.diff(x) <= 0):
+        k = int(np.nonzero(np.diff(x) <= 0)[0][0])
+        raise ValueError(f"{name} must be strictly increasing: {name}[{k + 1}] = "
+                         f"{float(x[k + 1])!r} follows {float(x[k])!r}")
+    if nonneg and x[0] < 0:
+        raise ValueError(f"{name} must be >= 0, got {float(x[0])!r}")
+    return x
+
+
+def _check_values(name: str, x, n: int) -> np.ndarray:
+    x = np.asarray(x, float)
+    if x.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return x
+
+
+def _check_metadata(metadata) -> dict[str, str]:
+    md = {str(k).strip(): str(v).strip() for k, v in dict(metadata or {}).items()}
+    for k, v in md.items():
+        if not k or ":" in k or "\n" in k or "\r" in k or "\n" in v or "\r" in v:
+            raise ValueError(f"metadata key {k!r} / value {v!r}: keys must be non-empty "
+                             f"without ':' and neither may contain line breaks")
+    return md
+
+
+@dataclass(frozen=True, eq=False)
+class MeasuredFRF:
+    """A measured frequency response. Unpacks as ``f, H = frf``.
+
+    Attributes
+    ----------
+    f : ndarray (n,)
+        Frequencies, Hz, strictly increasing, >= 0.
+    magnitude_db : ndarray (n,)
+        ``20 log10 |H|``, dB.
+    phase_deg : ndarray (n,)
+        Phase, deg.
+    coherence : ndarray (n,) or None
+        Coherence in [0, 1], if measured.
+    name : str
+        A label (the file name when read).
+    metadata : dict
+        ``key: value`` comments of the file.
+    """
+    f: np.ndarray
+    magnitude_db: np.ndarray
+    phase_deg: np.ndarray
+    coherence: np.ndarray | None = None
+    name: str = ""
+    metadata: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        f = _check_axis("frequency_hz", self.f, nonneg=True)
+        object.__setattr__(self, "f", f)
+        object.__setattr__(self, "magnitude_db", _check_values("magnitude_db", self.magnitude_db, f.size))
+        object.__setattr__(self, "phase_deg", _check_values("phase_deg", self.phase_deg, f.size))
+        if self.coherence is not None:
+            c = _check_values("coherence", self.coherence, f.size)
+            if np.any((c < 0) | (c > 1)):
+                raise ValueError("coherence must lie in [0, 1]")
+            object.__setattr__(self, "coherence", c)
+        object.__setattr__(self, "metadata", _check_metadata(self.metadata))
+
+    @classmethod
+    def from_complex(cls, f: ArrayLike, H: ArrayLike, coherence: ArrayLike | None = None, *,
+                     name: str = "", metadata: Mapping[str, str] | None = None,
+                     unwrap: bool = False, drop_nonfinite: bool = False) -> "MeasuredFRF":
+        """Build from a complex response (e.g. a SISO :class:`~feeddrive.studies.signals.FRFEstimate`).
+
+        ``unwrap`` stores the unwrapped phase; ``drop_nonfinite`` drops points where ``H`` (or
+        the coherence) is not finite or ``H == 0`` (e.g. the DC bin of an estimate).
+        """
+        f = np.asarray(f, float)
+        H = np.asarray(H, complex)
+        c = None if coherence is None else np.asarray(coherence, float)
+        if H.shape != f.shape or (c is not None and c.shape != f.shape):
+            raise ValueError(f"H and coherence must have the shape of f {f.shape}, got "
+                             f"{H.shape} and {None if c is None else c.shape}")
+        if drop_nonfinite:
+            ok = np.isfinite(H) & (H != 0)
+            if c is not None:
+                ok &= np.isfinite(c)
+            f, H, c = f[ok], H[ok], (None if c is None else c[ok])
+        ph = np.angle(H)
+        if unwrap:
+            ph = np.unwrap(ph)
+        with np.errstate(divide="ignore"):
+            mag = 20.0 * np.log10(np.abs(H))
+        return cls(f, mag, np.degrees(ph), c, name, metadata or {})
+
+    @property
+    def H(self) -> np.ndarray:
+        """Complex response ``10**(magnitude_db/20) exp(j phase)``."""
+        return 10.0 ** (self.magnitude_db / 20.0) * np.exp(1j * np.radians(self.phase_deg))
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        return iter((self.f, self.H))
+
+    def __len__(self) -> int:
+        return self.f.size
+
+
+@dataclass(frozen=True, eq=False)
+class MeasuredTrace:
+    """A measured time trace: a time axis and named signals.
+
+    Attributes
+    ----------
+    t : ndarray (n,)
+        Times, s, strictly increasing.
+    signals : dict of str -> ndarray (n,)
+        Signals by column name (in file order), SI units as the names say.
+    name : str
+        A label (the file name when read).
+    metadata : dict
+        ``key: value`` comments of the file.
+    """
+    t: np.ndarray
+    signals: Mapping[str, np.ndarray]
+    name: str = ""
+    metadata: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        t = _check_axis(TIME_COLUMN, self.t)
+        sig = {}
+        for k, v in dict(self.signals).items():
+            key = str(k).strip().lower()
+            if not _NAME.match(key) or key == TIME_COLUMN:
+                raise ValueError(f"signal name {k!r} must be an identifier other than "
+                                 f"{TIME_COLUMN!r}")
+            if key in sig:
+                raise ValueError(f"duplicate signal name {key!r}")
+            sig[key] = _check_values(key, v, t.size)
+        if not sig:
+            raise ValueError("a trace needs at least one signal besides time_s")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "signals", sig)
+        object.__setattr__(self, "metadata", _check_metadata(self.metadata))
+
+    @property
+    def names(self) -> list[str]:
+        """Signal names in order."""
+        return list(self.signals)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        key = name.strip().lower()
+        if key == TIME_COLUMN:
+            return self.t
+        try:
+            return self.signals[key]
+        except KeyError:
+            raise KeyError(f"trace {self.name or '<unnamed>'} has no signal {name!r}; "
+                           f"signals: {', '.join(self.signals)}") from None
+
+    def __len__(self) -> int:
+        return self.t.size
+
+
+# ------------------------------------------------------------------------ parsing ---
+def _err(path, line, msg) -> MeasurementFileError:
+    where = f"{path}" if line is None else f"{path}: line {line}"
+    return MeasurementFileError(f"{where}: {msg}")
+
+
+def _read_table(path, *, kind: str, axis: str, required: Sequence[str]):
+    """Parse a CSV file: returns columns {name: ndarray}, line numbers, metadata."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise MeasurementFileError(f"{path}: no such file") from None
+    except UnicodeDecodeError as exc:
+        raise MeasurementFileError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    metadata: dict[str, str] = {}
+    header = None
+    sep = ","
+    rows: list[tuple[int, list[str]]] = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line:
+            continue
+        if line.startswith("#"):
+            m = _META.match(line)
+            if m:
+                metadata[m.group(1)] = m.group(2)
+            continue
+        if header is None:
+            sep = ";" if ";" in line else ","
+            header = [h.strip().strip('"').strip().lower() for h in line.split(sep)]
+            header_line = lineno
+            for i, h in enumerate(header):
+                if not h:
+                    raise _err(path, lineno, f"header column {i + 1} has no name (header: {line!r})")
+                if header.index(h) != i:
+                    raise _err(path, lineno, f"column {h!r} appears twice in the header")
+            continue
+        fields = [v.strip().strip('"').strip() for v in line.split(sep)]
+        if len(fields) != len(header):
+            raise _err(path, lineno, f"{len(fields)} fields with separator {sep!r}, the header "
+                       f"has {len(header)} ({', '.join(header)})")
+        rows.append((lineno, fields))
+    if header is None:
+        raise _err(path, None, f"empty file: no header line (expected a {kind} header with "
+                   f"columns {', '.join(required)})")
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise _err(path, header_line, f"missing column(s) {', '.join(map(repr, missing))}; "
+                   f"header has {', '.join(header)}; expected {', '.join(required)}")
+    if not rows:
+        raise _err(path, None, f"no data lines after the header (line {header_line})")
+    data = np.empty((len(rows), len(header)))
+    for r, (lineno, fields) in enumerate(rows):
+        for c, v in enumerate(fields):
+            data[r, c] = _parse_number(path, lineno, header[c], v, sep)
+    lines = np.array([ln for ln, _ in rows])
+    cols = {h: data[:, i] for i, h in enumerate(header)}
+    x = cols[axis]
+    bad = np.nonzero(np.diff(x) <= 0)[0]
+    if bad.size:
+        k = int(bad[0])
+        raise _err(path, lines[k + 1], f"column {axis!r}: {float(x[k + 1])!r} does not increase "
+                   f"(previous value {float(x[k])!r} on line {lines[k]}); expected strictly "
+                   f"increasing")
+    return cols, header, lines, metadata
+
+
+def _parse_number(path, lineno, column, v, sep) -> float:
+    if v == "":
+        raise _err(path, lineno, f"column {column!r}: empty value; expected a number")
+    try:
+        x = float(v)
+    except ValueError:
+        hint = ""
+        if re.fullmatch(r"[+-]?\d+,\d*([eE][+-]?\d+)?", v):
+            hint = " (decimal comma? use a decimal point)"
+        raise _err(path, lineno, f"column {column!r}: {v!r} is not a number{hint}") from None
+    if not math.isfinite(x):
+        raise _err(path, lineno, f"column {column!r}: {v!r} is not a finite number (NaN/inf)")
+    return x
+
+
+def read_frf_csv(path: str | os.PathLike) -> MeasuredFRF:
+    """Read a measured FRF file (format: module docstring).
+
+    Returns
+    -------
+    MeasuredFRF
+        ``name`` is the file name; unknown columns are ignored.
+
+    Raises
+    ------
+    MeasurementFileError
+        Naming file, line and column, for any malformed content.
+    """
+    cols, header, lines, metadata = _read_table(path, kind="FRF", axis="frequency_hz",
+                                                required=FRF_COLUMNS)
+    f = cols["frequency_hz"]
+    if f[0] < 0:
+        raise _err(path, lines[0], f"column 'frequency_hz': {float(f[0])!r} < 0; expected >= 0 Hz")
+    coh = cols.get("coherence")
+    if coh is not None:
+        bad = np.nonzero((coh < 0) | (coh > 1))[0]
+        if bad.size:
+            k = int(bad[0])
+            raise _err(path, lines[k], f"column 'coherence': {float(coh[k])!r} outside [0, 1]")
+    return MeasuredFRF(f, cols["magnitude_db"], cols["phase_deg"], coh, Path(path).name, metadata)
+
+
+def read_trace_csv(path: str | os.PathLike, columns: Sequence[str] | None = None) -> MeasuredTrace:
+    """Read a measured time trace file (format: module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+    columns : sequence of str, optional
+        Signal columns that must be present (besides ``time_s``).
+
+    Returns
+    -------
+    MeasuredTrace
+        All columns but ``time_s`` as signals, in file order.
+    """
+    req = [TIME_COLUMN] + [c.strip().lower() for c in (columns or [])]
+    cols, header, lines, metadata = _read_table(path, kind="trace", axis=TIME_COLUMN, required=req)
+    sig = {h: cols[h] for h in header if h != TIME_COLUMN}
+    if not sig:
+        raise _err(path, None, f"no signal column besides {TIME_COLUMN!r}; expected e.g. "
+                   f"position_m or position_rad")
+    for h in sig:
+        if not _NAME.match(h):
+            raise _err(path, None, f"column name {h!r} is not an identifier (letters, digits, _)")
+    return MeasuredTrace(cols[TIME_COLUMN], sig, Path(path).name, metadata)
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))          # shortest repr that round-trips exactly
+
+
+def _check_sep(sep: str) -> str:
+    if sep not in (",", ";"):
+        raise ValueError(f"sep must be ',' or ';', got {sep!r}")
+    return sep
+
+
+def _meta_lines(metadata: Mapping[str, str]) -> list[str]:
+    return [f"# {k}: {v}" for k, v in _check_metadata(metadata).items()]
+
+
+def write_frf_csv(path: str | os.PathLike, frf: MeasuredFRF, *, sep: str = ",") -> Path:
+    """Write a :class:`MeasuredFRF` atomically in the FRF file format; returns the path.
+
+    Values are written with Python's shortest round-tripping float representation, so reading
+    the file back gives identical arrays and metadata.
+    """
+    sep = _check_sep(sep)
+    names = list(FRF_COLUMNS) + (["coherence"] if frf.coherence is not None else [])
+    arrays = [frf.f, frf.magnitude_db, frf.phase_deg] + (
+        [frf.coherence] if frf.coherence is not None else [])
+    out = ["# feeddrive measured FRF (frequency in Hz, magnitude in dB, phase in deg)"]
+    out += _meta_lines(frf.metadata)
+    out.append(sep.join(names))
+    out += [sep.join(_fmt(a[i]) for a in arrays) for i in range(frf.f.size)]
+    return atomic_write_text(path, "\n".join(out) + "\n")
+
+
+def write_trace_csv(path: str | os.PathLike, trace: MeasuredTrace, *, sep: str = ",") -> Path:
+    """Write a :class:`MeasuredTrace` atomically in the trace file format; returns the path."""
+    sep = _check_sep(sep)
+    names = [TIME_COLUMN] + trace.names
+    arrays = [trace.t] + [trace.signals[n] for n in trace.names]
+    out = ["# feeddrive measured time trace (time in s, signals in the units of their names)"]
+    out += _meta_lines(trace.metadata)
+    out.append(sep.join(names))
+    out += [sep.join(_fmt(a[i]) for a in arrays) for i in range(trace.t.size)]
+    return atomic_write_text(path, "\n".join(out) + "\n")
+
+
+# ------------------------------------------------------------------------ deviations ---
+@dataclass(frozen=True, eq=False)
+class FRFDeviation:
+    """Deviation ``simulated - measured`` of an FRF at the measured frequencies used.
+
+    Attributes
+    ----------
+    n_points : int
+        Number of measured points compared.
+    f_min_hz, f_max_hz : float
+        Range of the compared frequencies, Hz.
+    magnitude_db_max, magnitude_db_rms, magnitude_db_mean : float
+        Max of the absolute value, RMS and mean of the magnitude deviation, dB.
+    phase_deg_max, phase_deg_rms, phase_deg_mean : float
+        Same for the phase deviation wrapped to (-180, 180], deg.
+    f : ndarray
+        The compared frequencies, Hz.
+    magnitude_diff_db, phase_diff_deg : ndarray
+        The deviations there.
+    """
+    n_points: int
+    f_min_hz: float
+    f_max_hz: float
+    magnitude_db_max: float
+    magnitude_db_rms: float
+    magnitude_db_mean: float
+    phase_deg_max: float
+    phase_deg_rms: float
+    phase_deg_mean: float
+    f: np.ndarray
+    magnitude_diff_db: np.ndarray
+    phase_diff_deg: np.ndarray
+
+    def as_dict(self) -> dict[str, float]:
+        """The scalar fields as floats."""
+        return {k: float(v) for k, v in asdict(self).items() if np.ndim(v) == 0}
+
+
+def frf_deviation(measured: MeasuredFRF, f_sim: ArrayLike, H_sim: ArrayLike, *,
+                  coherence_min: float | None = None,
+                  f_range: tuple[float, float] | None = None) -> FRFDeviation:
+    """Deviation of a simulated FRF from a measured one.
+
+    Parameters
+    ----------
+    measured : MeasuredFRF
+    f_sim : array_like (m,)
+        Simulated frequencies, Hz, strictly increasing (points at f <= 0 are ignored).
+    H_sim : array_like complex (m,)
+        Simulated response, same unit as the measured one.
+    coherence_min : float, optional
+        Use only measured points with ``coherence > coherence_min`` (needs a coherence column).
+    f_range : (float, float), optional
+        Use only measured points with ``f_range[0] <= f <= f_range[1]`` (Hz); it must lie within
+        the simulated range. Default: the overlap of the measured (f > 0) and simulated ranges.
+
+    Returns
+    -------
+    FRFDeviation
+
+    Notes
+    -----
+    The simulated magnitude (dB) and unwrapped phase are interpolated linearly in ``log10 f``,
+    which follows resonances far better than interpolating real and imaginary parts.
+    """
+    f_sim = np.asarray(f_sim, float)
+    H_sim = np.asarray(H_sim, complex)
+    if f_sim.shape != H_sim.shape or f_sim.ndim != 1:
+        raise ValueError(f"f_sim and H_sim must be 1-D of equal shape, got {f_sim.shape} and "
+                         f"{H_sim.shape}")
+    keep = (f_sim > 0) & np.isfinite(H_sim) & (H_sim != 0)
+    fs, Hs = f_sim[keep], H_sim[keep]
+    if fs.size < 2:
+        raise ValueError("the simulated FRF needs at least 2 finite, nonzero points at f > 0 Hz")
+    _check_axis("f_sim", fs)
+    lo_sim, hi_sim = fs[0], fs[-1]
+    if f_range is None:
+        lo, hi = lo_sim, hi_sim
+    else:
+        lo, hi = map(float, f_range)
+        if lo < lo_sim * (1 - 1e-12) or hi > hi_sim * (1 + 1e-12):
+            raise ValueError(f"f_range {f_range!r} Hz exceeds the simulated range "
+                             f"[{lo_sim:g}, {hi_sim:g}] Hz")
+    fm = measured.f
+    use = (fm > 0) & (fm >= lo) & (fm <= hi)
+    if coherence_min is not None:
+        if measured.coherence is None:
+            raise ValueError(f"coherence_min given but the measured FRF {measured.name!r} has "
+                             f"no coherence column")
+        use &= measured.coherence > coherence_min
+    if not use.any():
+        raise ValueError(f"no measured point of {measured.name or 'the FRF'!r} in "
+                         f"[{lo:g}, {hi:g}] Hz" + ("" if coherence_min is None else
+                                                   f" with coherence > {coherence_min:g}"))
+    x = np.log10(fm[use])
+    lfs = np.log10(fs)
+    mag_sim = np.interp(x, lfs, 20.0 * np.log10(np.abs(Hs)))
+    ph_sim = np.interp(x, lfs, np.degrees(np.unwrap(np.angle(Hs))))
+    dm = mag_sim - measured.magnitude_db[use]
+    dp = wrap_phase_deg(ph_sim - measured.phase_deg[use])
+    return FRFDeviation(
+        n_points=int(use.sum()), f_min_hz=float(fm[use][0]), f_max_hz=float(fm[use][-1]),
+        magnitude_db_max=float(np.max(np.abs(dm))), magnitude_db_rms=float(np.sqrt(np.mean(dm ** 2))),
+        magnitude_db_mean=float(np.mean(dm)),
+        phase_deg_max=float(np.max(np.abs(dp))), phase_deg_rms=float(np.sqrt(np.mean(dp ** 2))),
+        phase_deg_mean=float(np.mean(dp)),
+        f=fm[use], magnitude_diff_db=dm, phase_diff_deg=dp)
+
+
+@dataclass(frozen=True)
+class TraceDeviation:
+    """Deviation ``simulated - measured`` of a signal at the measured times used.
+
+    Attributes
+    ----------
+    n_points : int
+    t_min, t_max : float
+        Range of the compared times, s.
+    rms, max_abs, mean : float
+        RMS, max of the absolute value and mean of the difference (unit of the signal).
+    """
+    n_points: int
+    t_min: float
+    t_max: float
+    rms: float
+    max_abs: float
+    mean: float
+
+    def as_dict(self) -> dict[str, float]:
+        """Field name -> float."""
+        return {k: float(v) for k, v in asdict(self).items()}
+
+
+def trace_deviation(measured: MeasuredTrace, column: str, t_sim: ArrayLike, x_sim: ArrayLike, *,
+                    t_range: tuple[float, float] | None = None,
+                    time_shift: float = 0.0) -> TraceDeviation:
+    """Deviation of a simulated signal from a measured trace column.
+
+    The simulated signal (times ``t_sim + time_shift``, s) is resampled linearly onto the
+    measured times that lie within its time range (and within ``t_range``, s).
+    """
+    xm = measured[column]
+    t_sim = _check_axis("t_sim", np.asarray(t_sim, float) + float(time_shift))
+    x_sim = _check_values("x_sim", x_sim, t_sim.size)
+    tm = measured.t
+    use = (tm >= t_sim[0]) & (tm <= t_sim[-1])
+    if t_range is not None:
+        use &= (tm >= t_range[0]) & (tm <= t_range[1])
+    if not use.any():
+        raise ValueError(f"no measured time of {measured.name or 'the trace'!r} lies in the "
+                         f"simulated range [{t_sim[0]:g}, {t_sim[-1]:g}] s"
+                         + ("" if t_range is None else f" and t_range {t_range!r} s"))
+    d = np.interp(tm[use], t_sim, x_sim) - xm[use]
+    return TraceDeviation(int(use.sum()), float(tm[use][0]), float(tm[use][-1]),
+                          float(np.sqrt(np.mean(d ** 2))), float(np.max(np.abs(d))),
+                          float(np.mean(d)))
+
+
+# ------------------------------------------------------------------------ overlays ---
+def overlay_frf(axes: Sequence, measured: MeasuredFRF, *, label: str | None = None,
+                coherence_min: float | None = None, **kwargs) -> list:
+    """Add a measured FRF to existing Bode axes.
+
+    Parameters
+    ----------
+    axes : sequence of matplotlib axes
+        ``(magnitude, phase)`` or ``(magnitude, phase, coherence)``, frequency in Hz on x,
+        magnitude in dB, phase in deg (e.g. the axes returned by ``FRFEstimate.plot``).
+    measured : MeasuredFRF
+    label : str, optional
+        Legend label; default the measurement's name.
+    coherence_min : float, optional
+        Draw only points whose coherence exceeds this.
+    **kwargs
+        Passed to ``Axes.plot`` (default a dashed black line).
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        The added lines (magnitude, phase[, coherence]).
+    """
+    axes = list(axes)
+    if len(axes) < 2:
+        raise ValueError(f"need (magnitude, phase[, coherence]) axes, got {len(axes)}")
+    sel = measured.f > 0
+    if coherence_min is not None and measured.coherence is not None:
+        sel &= measured.coherence > coherence_min
+    style = {"color": "k", "linestyle": "--", "linewidth": 1.0} | kwargs
+    lab = measured.name if label is None else label
+    f = measured.f[sel]
+    lines = axes[0].plot(f, measured.magnitude_db[sel], label=lab, **style)
+    lines += axes[1].plot(f, measured.phase_deg[sel], **style)
+    if len(axes) > 2 and measured.coherence is not None:
+        lines += axes[2].plot(f, measured.coherence[sel], **style)
+    return lines
+
+
+def overlay_trace(ax, measured: MeasuredTrace, column: str, *, scale: float = 1.0,
+                  time_offset: float = 0.0, label: str | None = None, **kwargs) -> list:
+    """Add a measured signal to an existing time axis.
+
+    ``scale`` multiplies the values (e.g. 1e6 for um on a um axis), ``time_offset`` (s) is
+    added to the times; kwargs go to ``Axes.plot`` (default a dashed black line). Returns the
+    added lines.
+    """
+    style = {"color": "k", "linestyle": "--", "linewidth": 1.0} | kwargs
+    lab = f"{measured.name} {column}".strip() if label is None else label
+    return ax.plot(measured.t + time_offset, scale * measured[column], label=lab, **style)

@@ -1,0 +1,567 @@
+"""Metrics of positioning moves (time domain) and of control loops (frequency domain).
+
+Positioning
+-----------
+:func:`positioning_metrics` evaluates a rest-to-rest move from sampled time, setpoint and actual
+position: following error (``setpoint - actual``, peak and RMS over the record), overshoot beyond
+the end position (signed in the direction of motion), residual vibration after the end of the
+move, and the settling time into a tolerance band (default :func:`tolerance_for` the axis:
+1 um for linear, 1 arcsec for rotary axes). :func:`standstill_metrics` gives the cross-axis
+disturbance of an axis that should stand still while another one moves (seed Fig. 5 c, d).
+
+Loops
+-----
+From a frequency response (frequencies in Hz, complex values):
+
+* :func:`stability_margins` of an open loop: gain margin (dB) at the phase crossovers, phase margin
+  (deg) at the gain crossovers, interpolated linearly in log frequency (magnitude in dB, unwrapped
+  phase); of several crossings the worst (smallest) margin is reported.
+* :func:`bandwidth` of a closed loop: first frequency where the magnitude falls below
+  ``level_db`` (-3 dB) relative to the low-frequency gain; :func:`phase_bandwidth`: first
+  frequency where the phase reaches -90 (or -180) deg.
+* :func:`resonance_peak` of a closed loop: the largest magnitude (dB, absolute and relative to
+  the low-frequency gain) and its frequency.
+* :func:`plant_resonances`: local maxima (and optionally minima: antiresonances) of a plant
+  magnitude with a minimum prominence in dB.
+
+All results are frozen dataclasses with ``as_dict()`` (floats only, suited for a study table).
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.signal import find_peaks
+
+__all__ = ["LINEAR_TOLERANCE_M", "ROTARY_TOLERANCE_RAD", "tolerance_for",
+           "PositioningMetrics", "positioning_metrics", "StandstillMetrics", "standstill_metrics",
+           "end_of_move", "Margins", "stability_margins", "bandwidth", "phase_bandwidth",
+           "ResonancePeak", "resonance_peak", "Resonance", "plant_resonances"]
+
+#: Default settling band of a linear axis, m (1 um).
+LINEAR_TOLERANCE_M = 1e-6
+#: Default settling band of a rotary axis, rad (1 arcsec).
+ROTARY_TOLERANCE_RAD = math.pi / (180.0 * 3600.0)
+
+_LINEAR_NAMES = set("XYZUVW")
+_ROTARY_NAMES = set("ABC")
+
+
+def tolerance_for(axis: str) -> float:
+    """Default settling tolerance of an axis.
+
+    Parameters
+    ----------
+    axis : str
+        ``"linear"`` or ``"rotary"``, or an axis name: X, Y, Z, U, V, W (linear), A, B, C (rotary),
+        optionally followed by digits (``"Y1"``, ``"A2"``); case-insensitive.
+
+    Returns
+    -------
+    float
+        1e-6 m for a linear axis, 1 arcsec = pi/648000 rad for a rotary axis.
+    """
+    name = str(axis).strip().upper()
+    if name == "LINEAR":
+        return LINEAR_TOLERANCE_M
+    if name == "ROTARY":
+        return ROTARY_TOLERANCE_RAD
+    m = re.fullmatch(r"([A-Z])\d*", name)
+    if m and m.group(1) in _LINEAR_NAMES:
+        return LINEAR_TOLERANCE_M
+    if m and m.group(1) in _ROTARY_NAMES:
+        return ROTARY_TOLERANCE_RAD
+    raise ValueError(f"unknown axis {axis!r}: expected 'linear', 'rotary' or an axis name "
+                     f"X/Y/Z/U/V/W (linear) or A/B/C (rotary), optionally with digits")
+
+
+# ------------------------------------------------------------------------- time domain ---
+def _time_arrays(t, *signals, names):
+    t = np.asarray(t, float)
+    if t.ndim != 1 or t.size < 2:
+        raise ValueError(f"t must be a 1-D array of at least 2 times in s, got shape {t.shape}")
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise ValueError("t must be finite and strictly increasing")
+    out = [t]
+    for name, x in zip(names, signals):
+        x = np.asarray(x, float)
+        if x.shape != t.shape:
+            raise ValueError(f"{name} must have the shape of t {t.shape}, got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"{name} contains NaN or inf")
+        out.append(x)
+    return out
+
+
+def end_of_move(t: ArrayLike, setpoint: ArrayLike, rtol: float = 1e-9) -> float:
+    """Time at which the setpoint reaches its final value for good, s.
+
+    The first sample from which on ``|setpoint - setpoint[-1]| <= rtol * max(|stroke|, tiny)``.
+    """
+    t, s = _time_arrays(t, setpoint, names=("setpoint",))
+    stroke = np.max(np.abs(s - s[-1]))
+    if stroke == 0.0:
+        return float(t[0])
+    off = np.nonzero(np.abs(s - s[-1]) > rtol * stroke)[0]
+    return float(t[min(off[-1] + 1, t.size - 1)])
+
+
+@dataclass(frozen=True)
+class PositioningMetrics:
+    """Metrics of one rest-to-rest positioning move (units of the position: m or rad).
+
+    Attributes
+    ----------
+    peak_following_error : float
+        ``max |setpoint - actual|`` over the record.
+    rms_following_error : float
+        RMS of ``setpoint - actual`` over the record.
+    overshoot : float
+        ``max(direction (actual - end_position))`` for ``t >= t_end``; positive beyond the end
+        position in the direction of motion, negative if the axis stays short of it.
+    residual_amplitude : float
+        ``(max - min) / 2`` of ``actual - end_position`` (optionally linearly detrended) in the
+        window ``[t_end, t_end + window]``.
+    settling_time : float
+        Time after ``t_end`` from which on ``|actual - end_position| <= tolerance`` (interpolated
+        linearly at the last exit); ``0`` if never outside, ``inf`` if outside at the last sample.
+    tolerance : float
+        The settling band used.
+    t_end : float
+        End of the move (setpoint at its final value), s.
+    end_position : float
+        Final setpoint.
+    stroke : float
+        ``end_position - setpoint[0]``.
+    """
+    peak_following_error: float
+    rms_following_error: float
+    overshoot: float
+    residual_amplitude: float
+    settling_time: float
+    tolerance: float
+    t_end: float
+    end_position: float
+    stroke: float
+
+    @property
+    def settled(self) -> bool:
+        """The axis entered the band and stayed within it until the end of the record."""
+        return math.isfinite(self.settling_time)
+
+    def as_dict(self) -> dict[str, float]:
+        """Field name -> float."""
+        return {k: float(v) for k, v in asdict(self).items()}
+
+
+def _settling_time(t: np.ndarray, dev: np.ndarray, tol: float, t0: float) -> float:
+    """Time after t0 from which on |dev| <= tol; linear interpolation at the last exit."""
+    outside = np.abs(dev) > tol
+    if not outside.any():
+        return 0.0
+    k = np.nonzero(outside)[0][-1]
+    if k == dev.size - 1:
+        return math.inf
+    a0, a1 = abs(dev[k]), abs(dev[k + 1])
+    # |dev| crosses tol between k and k+1 (|dev| may change sign in between: interpolate |dev|)
+    frac = (a0 - tol) / (a0 - a1) if a0 != a1 else 0.0
+    return float(max(t[k] + frac * (t[k + 1] - t[k]), t0) - t0)
+
+
+def positioning_metrics(t: ArrayLike, setpoint: ArrayLike, actual: ArrayLike,
+                        t_end: float | None = None, *, axis: str = "linear",
+                        tolerance: float | None = None, window: float | None = None,
+                        detrend: bool = False) -> PositioningMetrics:
+    """Positioning metrics of a rest-to-rest move.
+
+    Parameters
+    ----------
+    t : array_like (N,)
+        Times, s, strictly increasing.
+    setpoint, actual : array_like (N,)
+        Position setpoint and actual position (m or rad).
+    t_end : float, optional
+        End of the move, s; default :func:`end_of_move` of the setpoint.
+    axis : str, optional
+        For the default tolerance (:func:`tolerance_for`).
+    tolerance : float, optional
+        Settling band half-width (m or rad); overrides ``axis``.
+    window : float, optional
+        Length of the residual-vibration window after ``t_end``, s; default to the record end.
+    detrend : bool, optional
+        Remove a least-squares straight line from the residual before taking peak-to-peak / 2
+        (a slow creep then does not count as vibration).
+
+    Returns
+    -------
+    PositioningMetrics
+    """
+    t, s, x = _time_arrays(t, setpoint, actual, names=("setpoint", "actual"))
+    t_end = end_of_move(t, s) if t_end is None else float(t_end)
+    if not t[0] <= t_end < t[-1]:
+        raise ValueError(f"t_end = {t_end!r} s must lie in [t[0], t[-1]) = [{t[0]}, {t[-1]}) s")
+    tol = tolerance_for(axis) if tolerance is None else float(tolerance)
+    if not tol > 0:
+        raise ValueError(f"tolerance must be > 0, got {tol!r}")
+    end = float(s[-1])
+    stroke = end - float(s[0])
+    e = s - x
+    after = t >= t_end
+    dev = x[after] - end
+    overshoot = float(np.max(np.sign(stroke) * dev)) if stroke != 0 else math.nan
+    t_win_end = t[-1] if window is None else t_end + float(window)
+    w = after & (t <= t_win_end)
+    res = x[w] - end
+    if detrend and res.size >= 2:
+        res = res - np.polyval(np.polyfit(t[w] - t_end, res, 1), t[w] - t_end)
+    resid = float(0.5 * (res.max() - res.min())) if res.size else math.nan
+    return PositioningMetrics(
+        peak_following_error=float(np.max(np.abs(e))),
+        rms_following_error=float(np.sqrt(np.mean(e ** 2))),
+        overshoot=overshoot, residual_amplitude=resid,
+        settling_time=_settling_time(t[after], dev, tol, t_end),
+        tolerance=tol, t_end=t_end, end_position=end, stroke=stroke)
+
+
+@dataclass(frozen=True)
+class StandstillMetrics:
+    """Disturbance of an axis that should stand still (units of the position: m or rad).
+
+    Attributes
+    ----------
+    peak_disturbance : float
+        ``max |actual - reference|``.
+    rms_disturbance : float
+        RMS of ``actual - reference``.
+    half_peak_to_peak : float
+        ``(max - min) / 2`` of ``actual``.
+    t_peak : float
+        Time of the peak, s.
+    reference : float
+        The standstill position used.
+    """
+    peak_disturbance: float
+    rms_disturbance: float
+    half_peak_to_peak: float
+    t_peak: float
+    reference: float
+
+    def as_dict(self) -> dict[str, float]:
+        """Field name -> float."""
+        return {k: float(v) for k, v in asdict(self).items()}
+
+
+def standstill_metrics(t: ArrayLike, actual: ArrayLike, reference: float | None = None, *,
+                       t_range: tuple[float, float] | None = None) -> StandstillMetrics:
+    """Peak cross-axis disturbance of an axis that should stand still.
+
+    Parameters
+    ----------
+    t, actual : array_like (N,)
+        Times (s) and actual position (m or rad).
+    reference : float, optional
+        Standstill position; default ``actual`` at the first sample of the range.
+    t_range : (float, float), optional
+        Evaluate only ``t_range[0] <= t <= t_range[1]`` (s).
+    """
+    t, x = _time_arrays(t, actual, names=("actual",))
+    if t_range is not None:
+        sel = (t >= t_range[0]) & (t <= t_range[1])
+        if not sel.any():
+            raise ValueError(f"t_range {t_range!r} s contains no sample of t "
+                             f"[{t[0]}, {t[-1]}] s")
+        t, x = t[sel], x[sel]
+    ref = float(x[0]) if reference is None else float(reference)
+    d = x - ref
+    k = int(np.argmax(np.abs(d)))
+    return StandstillMetrics(peak_disturbance=float(abs(d[k])),
+                             rms_disturbance=float(np.sqrt(np.mean(d ** 2))),
+                             half_peak_to_peak=float(0.5 * (x.max() - x.min())),
+                             t_peak=float(t[k]), reference=ref)
+
+
+# -------------------------------------------------------------------- frequency domain ---
+def _frf_arrays(f, H, name="H"):
+    f = np.asarray(f, float)
+    H = np.asarray(H, complex)
+    if f.ndim != 1 or f.size < 2:
+        raise ValueError(f"f must be a 1-D array of at least 2 frequencies in Hz, got shape {f.shape}")
+    if H.shape != f.shape:
+        raise ValueError(f"{name} must have the shape of f {f.shape}, got {H.shape}")
+    keep = (f > 0) & np.isfinite(f) & np.isfinite(H) & (H != 0)
+    f, H = f[keep], H[keep]
+    if f.size < 2:
+        raise ValueError(f"{name} needs at least 2 finite, nonzero values at f > 0 Hz")
+    if np.any(np.diff(f) <= 0):
+        raise ValueError("f must be strictly increasing")
+    return f, H
+
+
+def _crossings(logf: np.ndarray, g: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
+    """Interpolated positions (in logf) where g crosses level, and the interval indices."""
+    d = g - level
+    idx = np.nonzero((d[:-1] == 0) | (np.sign(d[:-1]) * np.sign(d[1:]) < 0))[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(d[idx] == 0, 0.0, d[idx] / (d[idx] - d[idx + 1]))
+    return logf[idx] + frac * (logf[idx + 1] - logf[idx]), idx
+
+
+def _interp_at(logf, x, at):
+    return np.interp(at, logf, x)
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Stability margins of an open loop.
+
+    Attributes
+    ----------
+    gain_margin_db : float
+        ``-20 log10 |L|`` at the phase crossover with the smallest margin, dB (``inf`` if the phase
+        never reaches -180 deg + k 360 deg).
+    phase_margin_deg : float
+        ``180 + angle L`` (wrapped to (-180, 180]) at the gain crossover with the smallest margin,
+        deg (``inf`` if |L| never crosses 1).
+    f_phase_crossover_hz : float
+        Frequency of that phase crossover, Hz (nan if none).
+    f_gain_crossover_hz : float
+        Frequency of that gain crossover, Hz (nan if none).
+    n_phase_crossovers, n_gain_crossovers : int
+        Number of crossings found.
+    """
+    gain_margin_db: float
+    phase_margin_deg: float
+    f_phase_crossover_hz: float
+    f_gain_crossover_hz: float
+    n_phase_crossovers: int
+    n_gain_crossovers: int
+
+    def as_dict(self) -> dict[str, float]:
+        """Field name -> float."""
+        return {k: float(v) for k, v in asdict(self).items()}
+
+
+def _wrap180(x):
+    """Wrap degrees to (-180, 180]."""
+    return 180.0 - np.mod(180.0 - np.asarray(x, float), 360.0)
+
+
+def stability_margins(f: ArrayLike, L: ArrayLike) -> Margins:
+    """Gain and phase margins of an open-loop frequency response.
+
+    Parameters
+    ----------
+    f : array_like (n,)
+        Frequencies, Hz, increasing (points at f <= 0 or non-finite values are ignored).
+    L : array_like complex (n,)
+        Open-loop response (negative feedback assumed: the closed loop is ``L / (1 + L)``).
+
+    Returns
+    -------
+    Margins
+
+    Notes
+    -----
+    Magnitude (dB) and unwrapped phase (deg) are interpolated linearly in ``log10 f`` between
+    the grid points; the grid must resolve the phase (no jumps of 180 deg between neighbours).
+    The gain margin is counted at every crossing of the phase with -180 + k 360 deg; a negative
+    gain margin means the loop gain exceeds 1 there.
+    """
+    f, L = _frf_arrays(f, L, "L")
+    lf = np.log10(f)
+    mag = 20 * np.log10(np.abs(L))
+    ph = np.degrees(np.unwrap(np.angle(L)))
+    # gain crossovers: |L| = 0 dB
+    x_gc, _ = _crossings(lf, mag, 0.0)
+    pm = _wrap180(180.0 + _interp_at(lf, ph, x_gc))
+    # phase crossovers: phase = -180 + k 360
+    x_pc, gm = [], []
+    kmin = math.floor((ph.min() - 180.0) / 360.0)
+    kmax = math.ceil((ph.max() + 180.0) / 360.0)
+    for k in range(kmin, kmax + 1):
+        xs, _ = _crossings(lf, ph, -180.0 + 360.0 * k)
+        x_pc.extend(xs)
+        gm.extend(-_interp_at(lf, mag, xs))
+    if pm.size:
+        i = int(np.argmin(pm))
+        pm_v, f_gc = float(pm[i]), float(10 ** x_gc[i])
+    else:
+        pm_v, f_gc = math.inf, math.nan
+    if gm:
+        j = int(np.argmin(gm))
+        gm_v, f_pc = float(gm[j]), float(10 ** x_pc[j])
+    else:
+        gm_v, f_pc = math.inf, math.nan
+    return Margins(gm_v, pm_v, f_pc, f_gc, len(gm), int(pm.size))
+
+
+def _low_frequency_gain(H: np.ndarray) -> float:
+    return float(np.abs(H[0]))
+
+
+def bandwidth(f: ArrayLike, T: ArrayLike, level_db: float = -3.0) -> float:
+    """Closed-loop bandwidth: first frequency where ``|T|`` falls below ``level_db``.
+
+    Parameters
+    ----------
+    f : array_like (n,)
+        Frequencies, Hz, increasing; the lowest one (> 0) gives the reference gain.
+    T : array_like complex (n,)
+        Closed-loop response.
+    level_db : float, optional
+        Level relative to the low-frequency gain ``|T(f[0])|``, dB (negative).
+
+    Returns
+    -------
+    float
+        Frequency, Hz, interpolated linearly in log frequency on the dB magnitude; ``nan`` if
+        the magnitude stays above the level.
+    """
+    f, T = _frf_arrays(f, T, "T")
+    rel = 20 * np.log10(np.abs(T) / _low_frequency_gain(T))
+    below = np.nonzero(rel < level_db)[0]
+    if below.size == 0:
+        return math.nan
+    k = int(below[0])
+    if k == 0:
+        return float(f[0])
+    lf = np.log10(f)
+    frac = (rel[k - 1] - level_db) / (rel[k - 1] - rel[k])
+    return float(10 ** (lf[k - 1] + frac * (lf[k] - lf[k - 1])))
+
+
+def phase_bandwidth(f: ArrayLike, T: ArrayLike, phase_deg: float = -90.0) -> float:
+    """First frequency where the unwrapped closed-loop phase falls to ``phase_deg``, Hz.
+
+    The phase is unwrapped from the lowest frequency (taken near 0 deg for a closed loop with
+    unit DC gain) and interpolated linearly in log frequency; ``nan`` if it is never reached.
+    """
+    f, T = _frf_arrays(f, T, "T")
+    ph = np.degrees(np.unwrap(np.angle(T)))
+    below = np.nonzero(ph <= phase_deg)[0]
+    if below.size == 0:
+        return math.nan
+    k = int(below[0])
+    if k == 0:
+        return float(f[0])
+    lf = np.log10(f)
+    frac = (ph[k - 1] - phase_deg) / (ph[k - 1] - ph[k])
+    return float(10 ** (lf[k - 1] + frac * (lf[k] - lf[k - 1])))
+
+
+@dataclass(frozen=True)
+class ResonancePeak:
+    """The largest magnitude of a closed loop.
+
+    Attributes
+    ----------
+    f_hz : float
+        Frequency of the peak, Hz (parabolic interpolation on dB over log f).
+    magnitude_db : float
+        Peak magnitude, dB (absolute).
+    relative_db : float
+        Peak magnitude relative to the low-frequency gain, dB.
+    """
+    f_hz: float
+    magnitude_db: float
+    relative_db: float
+
+    def as_dict(self) -> dict[str, float]:
+        """Field name -> float."""
+        return {k: float(v) for k, v in asdict(self).items()}
+
+
+def _parabolic_peak(lf: np.ndarray, y: np.ndarray, k: int) -> tuple[float, float]:
+    """Vertex of the parabola through the 3 points around index k (x = log10 f)."""
+    if k == 0 or k == y.size - 1:
+        return float(lf[k]), float(y[k])
+    x0, x1, x2 = lf[k - 1:k + 2]
+    y0, y1, y2 = y[k - 1:k + 2]
+    A = np.array([[x0 ** 2, x0, 1.0], [x1 ** 2, x1, 1.0], [x2 ** 2, x2, 1.0]])
+    a, b, c = np.linalg.solve(A, [y0, y1, y2])
+    if a >= 0:
+        return float(x1), float(y1)
+    xv = -b / (2 * a)
+    return float(xv), float(c - b * b / (4 * a))
+
+
+def resonance_peak(f: ArrayLike, T: ArrayLike) -> ResonancePeak:
+    """Resonance peak of a closed loop (the global maximum of ``|T|``).
+
+    Returns the interpolated frequency (Hz) and magnitude (dB, absolute and relative to the
+    low-frequency gain ``|T(f[0])|``). A monotonically falling response gives the first point
+    (``relative_db = 0``).
+    """
+    f, T = _frf_arrays(f, T, "T")
+    db = 20 * np.log10(np.abs(T))
+    k = int(np.argmax(db))
+    x, y = _parabolic_peak(np.log10(f), db, k)
+    return ResonancePeak(10 ** x, y, y - 20 * math.log10(_low_frequency_gain(T)))
+
+
+@dataclass(frozen=True)
+class Resonance:
+    """A resonance (or antiresonance) of a plant FRF.
+
+    Attributes
+    ----------
+    f_hz : float
+        Frequency, Hz (parabolic interpolation on dB over log f).
+    magnitude_db : float
+        Magnitude there, dB.
+    prominence_db : float
+        Prominence of the peak (of the dip for an antiresonance), dB.
+    kind : str
+        ``"resonance"`` or ``"antiresonance"``.
+    """
+    f_hz: float
+    magnitude_db: float
+    prominence_db: float
+    kind: str = "resonance"
+
+    def as_dict(self) -> dict[str, float | str]:
+        """Field name -> value."""
+        return asdict(self)
+
+
+def plant_resonances(f: ArrayLike, G: ArrayLike, *, prominence_db: float = 3.0,
+                     antiresonances: bool = False,
+                     f_range: tuple[float, float] | None = None) -> list[Resonance]:
+    """Resonances of a plant FRF: local maxima of ``|G|`` (dB) with a minimum prominence.
+
+    Parameters
+    ----------
+    f : array_like (n,)
+        Frequencies, Hz, increasing.
+    G : array_like complex (n,)
+        Plant response (e.g. motor speed per torque).
+    prominence_db : float, optional
+        Minimum prominence, dB (:func:`scipy.signal.find_peaks`): how far a peak stands out
+        over the higher of the two minima that separate it from higher terrain.
+    antiresonances : bool, optional
+        Also return local minima (with the same prominence in the inverted magnitude).
+    f_range : (float, float), optional
+        Only peaks with ``f_range[0] <= f <= f_range[1]`` (Hz).
+
+    Returns
+    -------
+    list of Resonance
+        Sorted by frequency.
+    """
+    f, G = _frf_arrays(f, G, "G")
+    db = 20 * np.log10(np.abs(G))
+    lf = np.log10(f)
+    out: list[Resonance] = []
+    for kind, sign in (("resonance", 1.0), ("antiresonance", -1.0)):
+        if kind == "antiresonance" and not antiresonances:
+            continue
+        idx, props = find_peaks(sign * db, prominence=prominence_db)
+        for k, prom in zip(idx, props["prominences"]):
+            x, y = _parabolic_peak(lf, sign * db, int(k))
+            if f_range is not None and not f_range[0] <= 10 ** x <= f_range[1]:
+                continue
+            out.append(Resonance(float(10 ** x), float(sign * y), float(prom), kind))
+    return sorted(out, key=lambda r: r.f_hz)
