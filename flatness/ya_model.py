@@ -1,0 +1,530 @@
+"""The lumped Y/A model of seed Fig. 4 (DESIGN.md section 3) and its exact feedforward.
+
+Generalised coordinates ``q = [phi_Y, y, phi_A, phi_L]`` with ``k = p / (2 pi)``:
+
+    T = 1/2 J_MY phi_Y'^2 + 1/2 m_Y y'^2 + 1/2 J_MA phi_A'^2 + 1/2 J_L phi_L'^2
+        + 1/2 m_L (y'^2 + 2 e cos(phi_L) y' phi_L' + e^2 phi_L'^2)
+    V = (m_Y + m_L) g y + m_L g e sin(phi_L) + 1/2 c_N (k phi_Y - y)^2 + 1/2 c_G (phi_A/i_G - phi_L)^2
+    R = 1/2 (d_MY phi_Y'^2 + d_y y'^2 + d_MA phi_A'^2 + d_L phi_L'^2)
+        + 1/2 d_N (k phi_Y' - y')^2 + 1/2 d_G (phi_A'/i_G - phi_L')^2
+    Q = [M_Y, 0, M_A, 0]
+
+The equations of motion, the affine state-space form, the flat parametrisation and the relative
+degree analysis are all derived symbolically from ``T, V, R, Q`` by the generic code in
+:mod:`~feeddrive.flatness.lagrange`, :mod:`~feeddrive.flatness.flat` and
+:mod:`~feeddrive.flatness.analysis`; the generated numeric code is cached on disk.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+from scipy.integrate import solve_ivp
+from scipy.interpolate import make_interp_spline
+from scipy.linalg import eigh
+
+from .analysis import relative_degree
+from .codegen import CodeCache, compile_function, generate_source
+from .flat import CompiledFlatParametrisation, flat_parametrisation
+from .lagrange import LagrangeModel, affine_system, equations_of_motion
+from .stable_inversion import (hermite_refine, integrate_zero_dynamics, quintic_midpoint,
+                               substeps_needed)
+
+__all__ = ["YAModel", "ya_lagrange_model", "SimulationResult", "REQUIRED_PARAMETERS",
+           "OPTIONAL_PARAMETERS", "STATE_NAMES"]
+
+#: Keywords of :class:`YAModel` that must be given (finite, > 0), SI units.
+REQUIRED_PARAMETERS = ("J_MY", "p", "c_N", "m_Y", "m_L", "J_L", "e", "i_G", "c_G", "J_MA")
+#: Optional keywords (finite, >= 0) and their defaults.
+OPTIONAL_PARAMETERS = {"d_MY": 0.0, "d_y": 0.0, "d_MA": 0.0, "d_L": 0.0, "d_N": 0.0, "d_G": 0.0,
+                       "g": 9.81}
+#: State order of the affine system and of :class:`SimulationResult` (seed eq. 10).
+STATE_NAMES = ("phi_Y", "dphi_Y", "y", "dy", "phi_A", "dphi_A", "phi_L", "dphi_L")
+
+_PARAMETER_ORDER = REQUIRED_PARAMETERS + tuple(OPTIONAL_PARAMETERS)
+_REST_TOLERANCE = 1e-9      # |derivative at t[0]| <= this * max |derivative| counts as rest
+_FORCING_TOLERANCE = 1e-12  # interpolation error of the zero-dynamics forcing, relative
+_COARSE_DEFECT = 1e-10      # 4th-order Taylor defect per sample interval (relative) above which
+                            # the grid counts as coarse and the forcing's error is estimated
+
+
+def ya_lagrange_model(screw_damped: bool = True, gear_damped: bool = True) -> LagrangeModel:
+    """Symbolic definition of the Y/A model (module docstring).
+
+    Parameters
+    ----------
+    screw_damped, gear_damped : bool
+        Keep the coupling dampers ``d_N`` / ``d_G`` in ``R``; with ``False`` they are removed
+        structurally (relative degree 4 for that output instead of 3).
+    """
+    par = {name: sp.Symbol(name, positive=True) for name in _PARAMETER_ORDER}
+    phi_Y, y, phi_A, phi_L = q = sp.symbols("phi_Y y phi_A phi_L", real=True)
+    dphi_Y, dy, dphi_A, dphi_L = dq = sp.symbols("dphi_Y dy dphi_A dphi_L", real=True)
+    M_Y, M_A = u = sp.symbols("M_Y M_A", real=True)
+    J_MY, p, c_N, m_Y, m_L, J_L, e, i_G, c_G, J_MA = (par[n] for n in REQUIRED_PARAMETERS)
+    d_MY, d_y, d_MA, d_L, d_N, d_G, g = (par[n] for n in OPTIONAL_PARAMETERS)
+    k = p / (2 * sp.pi)
+    d_N = d_N if screw_damped else 0
+    d_G = d_G if gear_damped else 0
+    T = (J_MY * dphi_Y ** 2 + m_Y * dy ** 2 + J_MA * dphi_A ** 2 + J_L * dphi_L ** 2
+         + m_L * (dy ** 2 + 2 * e * sp.cos(phi_L) * dy * dphi_L + e ** 2 * dphi_L ** 2)) / 2
+    V = ((m_Y + m_L) * g * y + m_L * g * e * sp.sin(phi_L)
+         + c_N * (k * phi_Y - y) ** 2 / 2 + c_G * (phi_A / i_G - phi_L) ** 2 / 2)
+    R = ((d_MY * dphi_Y ** 2 + d_y * dy ** 2 + d_MA * dphi_A ** 2 + d_L * dphi_L ** 2) / 2
+         + d_N * (k * dphi_Y - dy) ** 2 / 2 + d_G * (dphi_A / i_G - dphi_L) ** 2 / 2)
+    return LagrangeModel(q, dq, T, V, R, (M_Y, 0, M_A, 0), u,
+                         tuple(par[n] for n in _PARAMETER_ORDER))
+
+
+def _derive_bundle(screw_damped: bool, gear_damped: bool) -> dict:
+    """Derive equations of motion, flat parametrisation and dynamics code (slow, cached)."""
+    model = ya_lagrange_model(screw_damped, gear_damped)
+    eom = equations_of_motion(model)
+    system = affine_system(eom)
+    y, phi_L = model.coordinates[1], model.coordinates[3]
+    flat = flat_parametrisation(eom, [y, phi_L], order=4)
+    u = sp.Matrix(system.inputs)
+    rhs = system.drift + system.input_fields * u
+    par = list(model.parameters)
+    return {
+        "flat": flat.to_bundle(),
+        "rhs_source": generate_source("rhs", list(system.state) + list(u) + par, list(rhs),
+                                      backend="math"),
+        "mass_source": generate_source("mass", list(model.coordinates) + par,
+                                       list(eom.mass_matrix)),
+        "stiffness_source": generate_source("stiffness", list(model.coordinates) + par,
+                                            list(eom.stiffness_matrix())),
+    }
+
+
+def _derive_analysis(screw_damped: bool, gear_damped: bool) -> dict:
+    """Relative degree, decoupling matrix ``D(x)`` and ``b(x)`` of seed eq. 6 (slow, cached)."""
+    model = ya_lagrange_model(screw_damped, gear_damped)
+    system = affine_system(equations_of_motion(model))
+    y, phi_L = model.coordinates[1], model.coordinates[3]
+    rd = relative_degree(system, [y, phi_L])
+    args = list(system.state) + list(model.parameters)
+    return {
+        "relative_degree": list(rd.degrees),
+        "regular": bool(rd.regular),
+        "decoupling_source": generate_source("decoupling", args, list(rd.decoupling_matrix)),
+        "b_source": generate_source("b", args, list(rd.b)),
+    }
+
+
+def _cached(product: str, screw_damped: bool, gear_damped: bool, cache: CodeCache, derive,
+            fields: tuple) -> dict:
+    """Load the ``product`` bundle of a model variant from ``cache``, deriving it on a miss.
+
+    The key hashes the model's symbolic definition (with sympy, feeddrive and code-generator
+    versions, see :meth:`CodeCache.key`); a bundle lacking one of ``fields`` counts as a miss.
+    """
+    definition = {"product": product, "model": ya_lagrange_model(screw_damped, gear_damped).definition(),
+                  "outputs": ["y", "phi_L"]}
+    key = cache.key(definition)
+    bundle = cache.load(key)
+    if bundle is None or any(f not in bundle for f in fields):
+        bundle = derive(screw_damped, gear_damped)
+        cache.store(key, bundle)
+    return bundle
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Forward simulation of the Y/A model.
+
+    Attributes
+    ----------
+    t : (N,) ndarray
+        Times, s.
+    x : (8, N) ndarray
+        States in the order :data:`STATE_NAMES` (rad, m, rad/s, m/s).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """State row by name, e.g. ``result["y"]``."""
+        if name not in STATE_NAMES:
+            raise KeyError(f"unknown state {name!r}; expected one of {STATE_NAMES}")
+        return self.x[STATE_NAMES.index(name)]
+
+
+class YAModel:
+    """Lumped nonlinear Y/A model with flatness-based exact feedforward (seed eq. 7).
+
+    Parameters
+    ----------
+    J_MY : float
+        Y motors + couplings + spindles, lumped, kg m^2 (motor side).
+    p : float
+        Ball-screw pitch, m/rev; ``k = p / (2 pi)`` m/rad.
+    c_N : float
+        Screw/nut axial stiffness, N/m (load side).
+    m_Y : float
+        Y carriage mass, kg.
+    m_L, J_L : float
+        Bridge + load mass (kg) and inertia about its centre of mass (kg m^2).
+    e : float
+        Centre-of-mass offset from the A axis, m; the centre of mass is at height
+        ``y + e sin(phi_L)``.
+    i_G : float
+        Gear ratio motor / load.
+    c_G : float
+        Gear stiffness, N m/rad (load side).
+    J_MA : float
+        All A motors, kg m^2 (motor side).
+    d_MY, d_y, d_MA, d_L : float, optional
+        Viscous friction of Y motor (N m s/rad), guide (N s/m), A motor (N m s/rad), bearings
+        (N m s/rad). Default 0.
+    d_N, d_G : float, optional
+        Coupling dampers parallel to ``c_N`` (N s/m) and ``c_G`` (N m s/rad). Default 0; if
+        positive, that output has relative degree 3 and a stable zero dynamics.
+    g : float, optional
+        Gravity, m/s^2, acting along -y. Default 9.81.
+    cache : CodeCache, optional
+        Where the generated code is cached; default ``cache_dir("flatness")``.
+
+    Notes
+    -----
+    Sign conventions: ``y`` up (m), ``phi_L`` the bridge angle (rad), ``phi_Y`` and ``phi_A`` the
+    motor angles (rad) with ``k phi_Y = y + s`` (``s`` the screw deflection, m, positive when the
+    screw pushes the slide up) and ``phi_A / i_G = phi_L + w`` (``w`` the gear twist, rad).
+    ``M_Y``, ``M_A`` are the total motor torques on the motor side (N m), positive in the sense of
+    ``phi_Y``, ``phi_A``. At rest they hold gravity: ``M_Y = k (m_Y + m_L) g`` and
+    ``M_A = m_L g e cos(phi_L) / i_G``. ``phi_L = 0`` puts the centre of mass level with the A axis
+    (largest gravity torque); a negative offset ``e`` is the same model with ``phi_L`` shifted by
+    pi, so ``e`` must be positive here.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from feeddrive.flatness import YAModel, rest_to_rest
+    >>> model = YAModel(J_MY=0.024, p=0.02, c_N=8e8, m_Y=1200, m_L=1800, J_L=250, e=0.04,
+    ...                 i_G=120, c_G=5e7, J_MA=0.016, d_y=3000, d_L=300)
+    >>> t = np.linspace(0.0, 0.6, 601)
+    >>> ff = model.feedforward(t, rest_to_rest(4, t, 0.05, 0.55, 0.0, 0.3),
+    ...                        rest_to_rest(4, t, 0.05, 0.55, 0.0, np.pi / 2))
+    >>> round(float(ff["M_Y"][0]), 3)     # k (m_Y + m_L) g
+    93.679
+    """
+
+    def __init__(self, *, cache: CodeCache | None = None, **params):
+        self._params = self._validate(params)
+        self._cache = cache if cache is not None else CodeCache()
+        self.screw_damped = self._params["d_N"] > 0
+        self.gear_damped = self._params["d_G"] > 0
+        bundle = _cached("dynamics", self.screw_damped, self.gear_damped, self._cache, _derive_bundle,
+                         ("flat", "rhs_source", "mass_source", "stiffness_source"))
+        self._flat = CompiledFlatParametrisation(bundle["flat"])
+        self._rhs = compile_function(bundle["rhs_source"], "rhs")
+        self._mass = compile_function(bundle["mass_source"], "mass")
+        self._stiffness = compile_function(bundle["stiffness_source"], "stiffness")
+        self._analysis = None
+
+    def __repr__(self) -> str:
+        changed = {k: v for k, v in self._params.items() if OPTIONAL_PARAMETERS.get(k) != v}
+        return f"YAModel({', '.join(f'{k}={v:g}' for k, v in changed.items())})"
+
+    # ---- parameters -------------------------------------------------------------------------
+    @staticmethod
+    def _validate(params: dict) -> dict:
+        unknown = sorted(set(params) - set(_PARAMETER_ORDER))
+        if unknown:
+            raise ValueError(f"unknown YAModel keyword(s) {unknown}; expected {list(_PARAMETER_ORDER)}")
+        missing = [n for n in REQUIRED_PARAMETERS if n not in params]
+        if missing:
+            raise ValueError(f"missing YAModel keyword(s) {missing}")
+        values = {}
+        for name in _PARAMETER_ORDER:
+            raw = params.get(name, OPTIONAL_PARAMETERS.get(name))
+            try:
+                value = float(raw)
+            except (TypeError, ValueError):
+                raise ValueError(f"YAModel keyword {name} must be a real number, got {raw!r}") from None
+            if not math.isfinite(value):
+                raise ValueError(f"YAModel keyword {name} must be finite, got {value}")
+            if name in REQUIRED_PARAMETERS and value <= 0:
+                raise ValueError(f"YAModel keyword {name} must be positive, got {value}")
+            if value < 0:
+                raise ValueError(f"YAModel keyword {name} must be non-negative, got {value}")
+            values[name] = value
+        return values
+
+    @property
+    def parameters(self) -> dict:
+        """The model parameters (SI), including defaults."""
+        return dict(self._params)
+
+    @property
+    def k(self) -> float:
+        """Screw lead per radian, m/rad."""
+        return self._params["p"] / (2 * math.pi)
+
+    def _par(self, names) -> list:
+        return [self._params[n] for n in names]
+
+    # ---- analysis ---------------------------------------------------------------------------
+    def _load_analysis(self):
+        if self._analysis is None:
+            bundle = _cached("analysis", self.screw_damped, self.gear_damped, self._cache,
+                             _derive_analysis, ("relative_degree", "regular", "decoupling_source",
+                                                "b_source"))
+            self._analysis = (bundle["relative_degree"],
+                              compile_function(bundle["decoupling_source"], "decoupling"),
+                              compile_function(bundle["b_source"], "b"), bundle["regular"])
+        return self._analysis
+
+    @property
+    def relative_degree(self) -> list:
+        """Relative degrees of the outputs ``[y, phi_L]`` (seed eq. 6).
+
+        ``[4, 4]`` without coupling dampers, ``[3, 3]`` with both ``d_N, d_G > 0``: vector
+        relative degrees with a regular decoupling matrix. With exactly one coupling damper the
+        per-output degrees are ``[3, 3]`` as well (the mass coupling ``m_L e cos(phi_L)`` carries
+        the damper's force into the other output's third derivative) but ``D(x)`` is singular
+        (:attr:`decoupling_regular` is ``False``); the flat parametrisation used by
+        :meth:`feedforward` is still exact.
+        """
+        return list(self._load_analysis()[0])
+
+    @property
+    def decoupling_regular(self) -> bool:
+        """Whether the decoupling matrix ``D(x)`` of seed eq. 6 is regular."""
+        return bool(self._load_analysis()[3])
+
+    def decoupling(self, x):
+        """``D(x)`` (2 x 2 [x N]) and ``b(x)`` (2 [x N]) of seed eq. 6 at states ``x`` (8 [x N])."""
+        _, d_fn, b_fn, _ = self._load_analysis()
+        x = np.asarray(x, dtype=float)
+        par = self._par(_PARAMETER_ORDER)
+        shape = x.shape[1:]
+        d = np.array([np.broadcast_to(v, shape) for v in d_fn(*x, *par)]).reshape((2, 2) + shape)
+        b = np.array([np.broadcast_to(v, shape) for v in b_fn(*x, *par)])
+        return d, b
+
+    # ---- feedforward ------------------------------------------------------------------------
+    @staticmethod
+    def _check_inputs(t, Y, PHI):
+        t = np.asarray(t, dtype=float)
+        if t.ndim != 1 or t.size < 2:
+            raise ValueError(f"t must be a 1-D array of at least 2 samples, got shape {t.shape}")
+        if not np.all(np.isfinite(t)):
+            raise ValueError("t contains NaN or infinite values")
+        if np.any(np.diff(t) <= 0):
+            raise ValueError("t must be strictly increasing")
+        arrays = []
+        for name, a in (("Y", Y), ("PHI", PHI)):
+            a = np.asarray(a, dtype=float)
+            if a.ndim != 2 or a.shape[0] < 5 or a.shape[1] != t.size:
+                raise ValueError(f"{name} must have shape (5, N) = (5, {t.size}) (derivative orders "
+                                 f"0..4 in rows), got {a.shape}")
+            a = a[:5]
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} contains NaN or infinite values")
+            scale = np.max(np.abs(a[1:]), axis=1)
+            moving = np.abs(a[1:, 0]) > _REST_TOLERANCE * scale
+            if np.any(moving):
+                orders = [int(i) + 1 for i in np.flatnonzero(moving)]
+                raise ValueError(f"{name} does not start at rest: derivative order(s) {orders} are "
+                                 f"non-zero at t[0]; the feedforward integrates from rest")
+            arrays.append(a)
+        return t, arrays[0], arrays[1]
+
+    def feedforward(self, t, Y, PHI) -> dict:
+        """Exact feedforward for the flat outputs ``y(t)``, ``phi_L(t)`` (seed eq. 7).
+
+        Parameters
+        ----------
+        t : (N,) array
+            Strictly increasing times, s.
+        Y, PHI : (5, N) arrays
+            ``y`` (m) and ``phi_L`` (rad) and their derivatives of orders 0..4 (rows); the
+            trajectory must start at rest (orders 1..4 zero at ``t[0]``).
+
+        Returns
+        -------
+        dict of (N,) arrays
+            ``M_Y``, ``M_A`` (total motor torques, N m, motor side), ``phi_Y``, ``dphi_Y``,
+            ``ddphi_Y``, ``phi_A``, ``dphi_A``, ``ddphi_A`` (motor angles in rad and their
+            derivatives), ``screw_deflection`` ``s = k phi_Y - y`` (m), ``gear_twist``
+            ``w = phi_A / i_G - phi_L`` (rad), and ``x`` (8, N), the state in the order
+            :data:`STATE_NAMES`.
+
+        Notes
+        -----
+        Without coupling dampers the motor angles follow algebraically from the outputs, e.g.
+        ``phi_Y = (y + F_N / c_N) / k`` with the screw force ``F_N`` from the slide's equation
+        (``(m_Y + m_L) g`` at rest). With ``d_N > 0`` (``d_G > 0``) the first-order zero dynamics
+        of ``phi_Y`` (``phi_A``) is integrated from rest by exact discretisation
+        (:func:`~feeddrive.flatness.stable_inversion.integrate_zero_dynamics`); on coarse grids
+        between samples on the degree-9 Hermite interpolant of the given jets (exact for
+        ``rest_to_rest(4, ...)`` trajectories), so the result does not depend on the sampling.
+
+        Raises
+        ------
+        ValueError
+            For wrong shapes, non-increasing ``t``, NaN/inf values, or a trajectory that does not
+            start at rest.
+        """
+        t, Y, PHI = self._check_inputs(t, Y, PHI)
+        n = t.size
+        jet = list(Y) + list(PHI)
+        par = self._par(self._flat.parameters)
+        actuated = {}
+        for ax in self._flat.axes:
+            values = self._axis_values(ax, jet, par, n)
+            if ax["damped"]:
+                output = {"y": Y, "phi_L": PHI}[ax["output"]]
+                lam = float(values[1][0])
+                zeta = self._invert_zero_dynamics(ax, t, Y, PHI, values, par)
+                values = tuple(z + lam * output[i] for i, z in enumerate(zeta))
+            actuated[ax["actuated"]] = values
+        act = [v for ax in self._flat.axes for v in actuated[ax["actuated"]]]
+        M_Y, M_A = (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
+                    for v in self._flat.inputs(jet, act, par))
+        phi_Y, dphi_Y, ddphi_Y = (np.array(a) for a in actuated["phi_Y"])
+        phi_A, dphi_A, ddphi_A = (np.array(a) for a in actuated["phi_A"])
+        x = np.array([phi_Y, dphi_Y, Y[0], Y[1], phi_A, dphi_A, PHI[0], PHI[1]])
+        return {"M_Y": M_Y, "M_A": M_A, "phi_Y": phi_Y, "dphi_Y": dphi_Y, "ddphi_Y": ddphi_Y,
+                "phi_A": phi_A, "dphi_A": dphi_A, "ddphi_A": ddphi_A,
+                "screw_deflection": self.k * phi_Y - Y[0],
+                "gear_twist": phi_A / self._params["i_G"] - PHI[0], "x": x}
+
+    def _axis_values(self, ax, jet, par, n):
+        return [np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in
+                self._flat.axis(ax, jet, par)]
+
+    @staticmethod
+    def _taylor_defect(t, Y, PHI) -> float:
+        """Max over outputs and intervals of |y(t+h) - Taylor_4(y, t)(h)| / range of y."""
+        h = np.diff(t)
+        defect = 0.0
+        for jet in (Y, PHI):
+            span = float(np.ptp(jet[0]))
+            if span > 0:
+                taylor = sum(jet[k, :-1] * h ** k / math.factorial(k) for k in range(5))
+                defect = max(defect, float(np.max(np.abs(jet[0, 1:] - taylor))) / span)
+        return defect
+
+    def _invert_zero_dynamics(self, ax, t, Y, PHI, values, par):
+        """Stable inversion of one axis' zero dynamics along the samples: ``zeta, zeta', zeta''``.
+
+        The forcing ``beta`` is known at the samples (with ``beta'``, ``beta''``); between them
+        the integrator uses its quintic Hermite interpolant. On a coarse grid (the outputs'
+        4th-order Taylor expansion over one interval misses their next sample by more than
+        1e-10 of their range) that interpolant's error is estimated at the interval midpoints
+        against ``beta`` evaluated on the degree-9 Hermite interpolant of the outputs' jets
+        (exact for seed-eq.-8 polynomials with r <= 4); if it exceeds
+        ``1e-12 max|beta - beta(t_0)|``, the zero dynamics is integrated on a grid refined by
+        :func:`hermite_refine` and read back at the samples. (On fine grids the estimate would
+        be rounding noise, and the interpolation error is negligible anyway.)
+        """
+        alpha, _, beta, dbeta, ddbeta = values
+        alpha = float(alpha[0])
+        if self._taylor_defect(t, Y, PHI) <= _COARSE_DEFECT:
+            return integrate_zero_dynamics(t, alpha, beta, dbeta, ddbeta)
+
+        def refined(m):
+            t_fine, y_fine = hermite_refine(t, Y, m)
+            return t_fine, list(y_fine) + list(hermite_refine(t, PHI, m)[1])
+
+        _, mid = refined(2)
+        mid_values = self._axis_values(ax, [row[1::2] for row in mid], par, t.size - 1)
+        error = float(np.max(np.abs(mid_values[2] - quintic_midpoint(t, beta, dbeta, ddbeta))))
+        variation = float(np.max(np.abs(beta - beta[0])))
+        m = substeps_needed(error, _FORCING_TOLERANCE * variation) if variation > 0 else 1
+        if m == 1:
+            return integrate_zero_dynamics(t, alpha, beta, dbeta, ddbeta)
+        t_fine, fine = refined(m)
+        fine_values = self._axis_values(ax, fine, par, t_fine.size)
+        xi = integrate_zero_dynamics(t_fine, alpha, *fine_values[2:])
+        return tuple(a[::m] for a in xi)
+
+    # ---- forward simulation -----------------------------------------------------------------
+    def rhs(self, x, M_Y: float, M_A: float) -> list:
+        """State derivative ``f(x) + g_Y M_Y + g_A M_A`` (seed eq. 10a) at one state (8,)."""
+        return self._rhs(*x, M_Y, M_A, *self._par(_PARAMETER_ORDER))
+
+    def simulate(self, t, M_Y, M_A, x0, rtol: float = 1e-12, atol: float = 1e-12,
+                 method: str = "DOP853") -> SimulationResult:
+        """Forward simulation of the full nonlinear model with scipy ``solve_ivp``.
+
+        Parameters
+        ----------
+        t : (N,) array
+            Output times, s (strictly increasing); the simulation runs from ``t[0]`` to ``t[-1]``.
+        M_Y, M_A : (N,) arrays or callables
+            Motor torques (N m) sampled at ``t`` (interpolated by a quintic spline) or functions
+            of time.
+        x0 : (8,) array
+            Initial state in the order :data:`STATE_NAMES`.
+        rtol, atol : float
+            Integration tolerances.
+        method : str
+            ``solve_ivp`` method.
+        """
+        t = np.asarray(t, dtype=float)
+        if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
+            raise ValueError("t must be a strictly increasing 1-D array of at least 2 samples")
+        x0 = np.asarray(x0, dtype=float)
+        if x0.shape != (8,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"x0 must be a finite array of shape (8,), got {x0.shape}")
+        if callable(M_Y) and callable(M_A):
+            torques = lambda s: (M_Y(s), M_A(s))  # noqa: E731
+        else:
+            samples = np.column_stack([np.asarray(M_Y, dtype=float), np.asarray(M_A, dtype=float)])
+            if samples.shape != (t.size, 2):
+                raise ValueError("M_Y and M_A must both be callables or arrays of shape (N,)")
+            spline = make_interp_spline(t, samples, k=5 if t.size > 5 else t.size - 1)
+            torques = spline
+        par = self._par(_PARAMETER_ORDER)
+        rhs = self._rhs
+
+        def fun(s, x):
+            m_y, m_a = torques(s)
+            return rhs(*x, m_y, m_a, *par)
+
+        sol = solve_ivp(fun, (t[0], t[-1]), x0, method=method, t_eval=t, rtol=rtol, atol=atol)
+        if not sol.success:
+            raise RuntimeError(f"forward simulation failed: {sol.message}")
+        return SimulationResult(sol.t, sol.y)
+
+    # ---- linearisation ----------------------------------------------------------------------
+    def static_state(self, y: float = 0.0, phi_L: float = 0.0) -> np.ndarray:
+        """Equilibrium state (8,) at rest at ``y`` (m), ``phi_L`` (rad), held by the motors."""
+        Y = np.zeros((5, 2))
+        PHI = np.zeros((5, 2))
+        Y[0], PHI[0] = y, phi_L
+        return self.feedforward([0.0, 1.0], Y, PHI)["x"][:, 0]
+
+    def linearization(self, phi_L: float = 0.0):
+        """Mass and stiffness matrices ``M``, ``K`` (4 x 4, order ``q``) at rest at ``phi_L``.
+
+        ``K = d(h - Q)/dq`` includes the gravity term ``-m_L g e sin(phi_L)`` of the bridge.
+        """
+        q = self.static_state(0.0, phi_L)[0::2]
+        par = self._par(_PARAMETER_ORDER)
+        m = np.array([np.asarray(v, dtype=float) for v in self._mass(*q, *par)]).reshape(4, 4)
+        k = np.array([np.asarray(v, dtype=float) for v in self._stiffness(*q, *par)]).reshape(4, 4)
+        return m, k
+
+    def eigenfrequencies(self, phi_L: float = 0.0) -> dict:
+        """Undamped first resonances of the linearised model at rest at ``phi_L`` (rad), Hz.
+
+        Returns
+        -------
+        dict
+            ``{"Y": f_Y, "A": f_A}``: the modes holding the most strain energy of the screw
+            spring ``c_N`` and of the gear spring ``c_G``, respectively.
+        """
+        m, k = self.linearization(phi_L)
+        lam, vec = eigh(k, m)
+        kk, i_G = self.k, self._params["i_G"]
+        screw = self._params["c_N"] * (kk * vec[0] - vec[1]) ** 2
+        gear = self._params["c_G"] * (vec[2] / i_G - vec[3]) ** 2
+        return {"Y": math.sqrt(lam[np.argmax(screw)]) / (2 * math.pi),
+                "A": math.sqrt(lam[np.argmax(gear)]) / (2 * math.pi)}

@@ -1,0 +1,229 @@
+"""Feedforward study: a joint Y/A rest-to-rest move with the flatness-based exact feedforward.
+
+For a machine's lumped model (DESIGN.md section 3) and drive limits, the study plans a joint
+polynomial move (seed eq. 8, r = 4) of ``y`` and ``phi_L``, finds the shortest common transition
+time within the velocity, acceleration, motor-speed and torque limits
+(:func:`feeddrive.flatness.transition.optimal_transition_time`), computes the exact feedforward
+torques and motor angles (seed eq. 7), and checks them by a forward simulation of the nonlinear
+lumped model. It writes ``feedforward.csv`` (curves), ``feedforward.json`` (figures) and
+``feedforward.png`` into the output folder, each atomically.
+"""
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..atomicio import atomic_write_bytes, atomic_write_text
+from ..flatness import YAModel
+from ..flatness.transition import AxisLimits, TransitionResult, joint_move, optimal_transition_time
+
+__all__ = ["FeedforwardStudyResult", "run_feedforward_study", "CSV_COLUMNS"]
+
+#: Columns of ``feedforward.csv`` and their units.
+CSV_COLUMNS = {
+    "t": "s", "y": "m", "dy": "m/s", "ddy": "m/s^2", "phi_L": "rad", "dphi_L": "rad/s",
+    "ddphi_L": "rad/s^2", "M_Y": "N m", "M_A": "N m", "phi_Y": "rad", "dphi_Y": "rad/s",
+    "phi_A": "rad", "dphi_A": "rad/s", "screw_deflection": "m", "gear_twist": "rad",
+}
+
+
+@dataclass(frozen=True)
+class FeedforwardStudyResult:
+    """Result of :func:`run_feedforward_study`.
+
+    Attributes
+    ----------
+    machine_name : str
+    t : (N,) ndarray
+        Time, s (the move runs from ``t_S`` to ``t_S + t_T``).
+    Y, PHI : (5, N) ndarrays
+        Planned ``y`` (m) and ``phi_L`` (rad) with derivatives 0..4.
+    feedforward : dict of ndarrays
+        :meth:`YAModel.feedforward` output.
+    transition : TransitionResult
+        Optimised transition time and binding constraint.
+    limits : dict
+        ``{"Y": AxisLimits, "A": AxisLimits}``.
+    t_S : float
+        Start of the move, s.
+    tracking : dict
+        Forward-simulation check: max ``|y_sim - y|`` (m) and ``|phi_L,sim - phi_L|`` (rad);
+        empty if not simulated.
+    files : dict
+        Paths of the written files by kind (``"csv"``, ``"json"``, ``"png"``).
+    """
+
+    machine_name: str
+    t: np.ndarray
+    Y: np.ndarray
+    PHI: np.ndarray
+    feedforward: dict
+    transition: TransitionResult
+    limits: dict
+    t_S: float
+    tracking: dict = field(default_factory=dict)
+    files: dict = field(default_factory=dict)
+
+    @property
+    def t_T(self) -> float:
+        """Optimised transition time, s."""
+        return self.transition.t_T
+
+    def figures(self) -> dict:
+        """The study's scalar figures (JSON-serialisable)."""
+        ff = self.feedforward
+        return {
+            "machine": self.machine_name, "t_T": self.t_T, "binding": self.transition.binding,
+            "kinematic_bound": self.transition.kinematic_bound, "ratios": dict(self.transition.ratios),
+            "y_move": [float(self.Y[0, 0]), float(self.Y[0, -1])],
+            "phi_move_deg": [math.degrees(self.PHI[0, 0]), math.degrees(self.PHI[0, -1])],
+            "peak_M_Y": float(np.max(np.abs(ff["M_Y"]))), "peak_M_A": float(np.max(np.abs(ff["M_A"]))),
+            "hold_M_Y": float(ff["M_Y"][0]), "hold_M_A": float(ff["M_A"][0]),
+            "tracking": dict(self.tracking),
+        }
+
+    def summary(self) -> str:
+        """One-line summary."""
+        ff = self.feedforward
+        text = (f"{self.machine_name}: y {self.Y[0, 0]:g}->{self.Y[0, -1]:g} m, "
+                f"A {math.degrees(self.PHI[0, 0]):g}->{math.degrees(self.PHI[0, -1]):g} deg in "
+                f"t_T = {self.t_T:.4f} s (binding {self.transition.binding}); peak |M_Y| "
+                f"{np.max(np.abs(ff['M_Y'])):.1f}/{self.limits['Y'].torque:g} N m, peak |M_A| "
+                f"{np.max(np.abs(ff['M_A'])):.1f}/{self.limits['A'].torque:g} N m")
+        if self.tracking:
+            text += (f"; simulated tracking error {self.tracking['y']:.1e} m, "
+                     f"{self.tracking['phi_L']:.1e} rad")
+        return text
+
+    def plot(self, path: str | os.PathLike | None = None):
+        """Figure of positions, torques and motor speeds (matplotlib, Agg; no window).
+
+        Parameters
+        ----------
+        path : path-like, optional
+            If given, the PNG is written there atomically.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        ff, t = self.feedforward, self.t
+        fig = Figure(figsize=(10, 7.5), layout="constrained")
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(3, 2, sharex=True)
+        rows = [
+            ((self.Y[0] * 1e3, "y (mm)"), (np.degrees(self.PHI[0]), "phi_L (deg)")),
+            ((ff["M_Y"], "M_Y (N m)"), (ff["M_A"], "M_A (N m)")),
+            ((ff["dphi_Y"], "dphi_Y (rad/s)"), (ff["dphi_A"], "dphi_A (rad/s)")),
+        ]
+        limits = [(None, None), (self.limits["Y"].torque, self.limits["A"].torque),
+                  (self.limits["Y"].speed, self.limits["A"].speed)]
+        for i, row in enumerate(rows):
+            for j, (values, label) in enumerate(row):
+                ax = axes[i, j]
+                ax.plot(t, values, lw=1.2)
+                if limits[i][j] is not None:
+                    for s in (1, -1):
+                        ax.axhline(s * limits[i][j], color="0.5", ls="--", lw=0.8)
+                ax.set_ylabel(label)
+                ax.grid(True, lw=0.3)
+        for ax in axes[-1]:
+            ax.set_xlabel("t (s)")
+        fig.suptitle(f"{self.machine_name}: exact feedforward, t_T = {self.t_T:.4f} s "
+                     f"(binding {self.transition.binding})")
+        if path is not None:
+            buf = io.BytesIO()
+            fig.savefig(buf, format="png", dpi=110)
+            atomic_write_bytes(path, buf.getvalue())
+        return fig
+
+    def table(self) -> np.ndarray:
+        """The CSV curves, shape (N, len(CSV_COLUMNS))."""
+        ff = self.feedforward
+        cols = {"t": self.t, "y": self.Y[0], "dy": self.Y[1], "ddy": self.Y[2], "phi_L": self.PHI[0],
+                "dphi_L": self.PHI[1], "ddphi_L": self.PHI[2]}
+        cols.update({k: ff[k] for k in CSV_COLUMNS if k not in cols})
+        return np.column_stack([cols[k] for k in CSV_COLUMNS])
+
+
+def _machine_inputs(machine):
+    """Lumped keywords, limits and name from a Machine or a plain mapping."""
+    if isinstance(machine, Mapping):
+        try:
+            lumped, limits = dict(machine["lumped"]), machine["limits"]
+        except KeyError as exc:
+            raise ValueError(f"machine mapping lacks key {exc.args[0]!r} (expected 'lumped', "
+                             "'limits' and optionally 'name')") from None
+        name = str(machine.get("name", "machine"))
+        lim = {ax: AxisLimits.from_object(limits[ax] if ax in limits else {}, ax) for ax in ("Y", "A")}
+        return lumped, lim, name
+    lim = {ax: AxisLimits.from_object(machine.axis_limits(ax), ax) for ax in ("Y", "A")}
+    return machine.lumped(), lim, machine.name
+
+
+def run_feedforward_study(machine, out_dir, y_move=(0.0, 0.3), a_move_deg=(0.0, 90.0), *,
+                          r: int = 4, samples: int = 4001, t_pad: float = 0.1,
+                          simulate: bool = True) -> FeedforwardStudyResult:
+    """Plan a joint Y/A move with the optimised transition time and its exact feedforward.
+
+    Parameters
+    ----------
+    machine : feeddrive.Machine or mapping
+        A machine (``machine.lumped()``, ``machine.axis_limits("Y" | "A")``), or a mapping with
+        ``"lumped"`` (YAModel keywords), ``"limits"`` (``{"Y": {...}, "A": {...}}`` with
+        ``torque``, ``speed``, ``velocity``, ``acceleration``) and optionally ``"name"``.
+    out_dir : path-like
+        Folder for ``feedforward.csv``, ``feedforward.json``, ``feedforward.png``.
+    y_move : (float, float)
+        Start and end of the slide position ``y``, m.
+    a_move_deg : (float, float)
+        Start and end of the bridge angle ``phi_L``, degrees.
+    r : int
+        Order parameter of the polynomials (4: continuous torques with the exact feedforward).
+    samples : int
+        Samples of the move itself (the pads add proportionally more).
+    t_pad : float
+        Rest before and after the move, s.
+    simulate : bool
+        Check the feedforward by a forward simulation of the lumped model (adds ~1 s).
+    """
+    lumped, limits, name = _machine_inputs(machine)
+    if not (math.isfinite(t_pad) and t_pad >= 0):
+        raise ValueError(f"t_pad must be finite and >= 0, got {t_pad}")
+    model = YAModel(**lumped)
+    y_move = tuple(float(v) for v in y_move)
+    phi_move = tuple(math.radians(float(v)) for v in a_move_deg)
+    transition = optimal_transition_time(model, y_move, phi_move, limits["Y"], limits["A"], r=r)
+    t_T = transition.t_T
+    n = int(samples * (t_T + 2 * t_pad) / t_T) + 1
+    t = np.linspace(0.0, t_T + 2 * t_pad, n)
+    Y, PHI = joint_move(t, t_T, y_move, phi_move, r=r, t_S=t_pad)
+    ff = model.feedforward(t, Y[:5], PHI[:5])
+    tracking = {}
+    if simulate:
+        sim = model.simulate(t, ff["M_Y"], ff["M_A"], ff["x"][:, 0])
+        tracking = {"y": float(np.max(np.abs(sim["y"] - Y[0]))),
+                    "phi_L": float(np.max(np.abs(sim["phi_L"] - PHI[0])))}
+    result = FeedforwardStudyResult(name, t, Y[:5], PHI[:5], ff, transition, limits, t_pad, tracking)
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = {"csv": out / "feedforward.csv", "json": out / "feedforward.json",
+             "png": out / "feedforward.png"}
+    buf = io.StringIO()
+    header = ",".join(CSV_COLUMNS) + "\n# units: " + ",".join(CSV_COLUMNS.values())
+    np.savetxt(buf, result.table(), delimiter=",", header=header, comments="", fmt="%.17g")
+    atomic_write_text(files["csv"], buf.getvalue())
+    atomic_write_text(files["json"], json.dumps(result.figures(), indent=1))
+    result.plot(files["png"])
+    return replace(result, files=files)

@@ -1,0 +1,67 @@
+"""Feedforward study on the reference machine."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+import feeddrive
+from feeddrive.flatness import YAModel
+from feeddrive.flatness.transition import optimal_transition_time
+from feeddrive.studies.feedforward import CSV_COLUMNS, run_feedforward_study
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return feeddrive.load_machine(feeddrive.reference_machine_path())
+
+
+@pytest.fixture(scope="module")
+def result(reference, tmp_path_factory):
+    return run_feedforward_study(reference, tmp_path_factory.mktemp("ff"), samples=1001)
+
+
+def test_files_and_figures(result):
+    assert set(result.files) == {"csv", "json", "png"}
+    assert result.files["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    data = np.loadtxt(result.files["csv"], delimiter=",", skiprows=2)
+    header = result.files["csv"].read_text().splitlines()[0].split(",")
+    assert header == list(CSV_COLUMNS) and data.shape == (result.t.size, len(CSV_COLUMNS))
+    np.testing.assert_array_equal(data[:, header.index("M_Y")], result.feedforward["M_Y"])  # %.17g
+    figures = json.loads(result.files["json"].read_text())
+    assert figures["t_T"] == result.t_T and figures["binding"] == result.transition.binding
+    line = result.summary()
+    assert "\n" not in line and f"{result.t_T:.4f}" in line
+    assert result.plot() is not None
+
+
+def test_move_and_limits(result, reference):
+    # end points of the planned move; feedforward within the machine's limits
+    assert result.Y[0, 0] == 0.0 and result.Y[0, -1] == 0.3
+    assert result.PHI[0, -1] == pytest.approx(math.pi / 2, rel=1e-15)
+    for ax, key in (("Y", "M_Y"), ("A", "M_A")):
+        lim = reference.axis_limits(ax)
+        assert np.max(np.abs(result.feedforward[key])) <= lim.torque * (1 + 1e-6)
+    # the optimised t_T is the optimiser's answer for the machine's model and limits
+    model = YAModel(**reference.lumped())
+    direct = optimal_transition_time(model, (0.0, 0.3), (0.0, math.pi / 2),
+                                     reference.axis_limits("Y"), reference.axis_limits("A"))
+    assert result.t_T == pytest.approx(direct.t_T, rel=1e-9)
+    # the gravity hold at rest: M_Y = k (m_Y + m_L) g (closed form, rel 1e-10 as in the model tests)
+    par = reference.lumped()
+    hold = par["p"] / (2 * math.pi) * (par["m_Y"] + par["m_L"]) * par["g"]
+    assert result.feedforward["M_Y"][0] == pytest.approx(hold, rel=1e-10)
+    # forward simulation of the lumped model with these torques stays on the plan
+    assert result.tracking["y"] < 1e-8 and result.tracking["phi_L"] < 1e-7
+
+
+def test_dict_machine_and_errors(reference, tmp_path):
+    machine = {"name": "dict", "lumped": reference.lumped(),
+               "limits": {"Y": dict(torque=140.0, speed=314.16, velocity=1.0, acceleration=4.0),
+                          "A": dict(torque=160.0, speed=314.16, velocity=2.5, acceleration=8.0)}}
+    res = run_feedforward_study(machine, tmp_path, a_move_deg=(0.0, 30.0), samples=501,
+                                simulate=False)
+    assert res.machine_name == "dict" and res.tracking == {}
+    assert res.PHI[0, -1] == pytest.approx(math.pi / 6)
+    with pytest.raises(ValueError, match="limits"):
+        run_feedforward_study({"lumped": reference.lumped()}, tmp_path)
