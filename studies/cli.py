@@ -1,0 +1,384 @@
+"""The ``feeddrive`` command line (also ``python -m feeddrive.studies.cli``).
+
+Subcommands
+-----------
+``check``        validate a machine file; prints ``OK`` and a short summary, or the one-line error
+``study``        run a parameter study from a study TOML file (format: :mod:`feeddrive.studies.cases`)
+``feedforward``  the feedforward study (:func:`feeddrive.studies.feedforward.run_feedforward_study`)
+``demo``         the main job on the reference machine (for now: the feedforward study)
+``modes``        and further subcommands registered by other modules (see below)
+
+Every subcommand has ``--machine FILE`` (default: the shipped reference machine) and ``--out DIR``.
+Exit codes: 0 success; 1 an error (one line ``feeddrive: error: ...`` on stderr); 2 bad arguments;
+3 a study ran but some of its cases failed (see its report.md); 130 interrupted.
+
+Extension points
+----------------
+Subcommands of other subpackages are registered from the static table :data:`PLUGIN_COMMANDS`:
+``(name, module, add_parser_function, run_function)``. When ``module`` exists, the CLI calls
+``add_parser_function(subparsers)`` (it adds and returns the subcommand's parser) and runs
+``run_function(args) -> int`` for it; when it does not exist, the subcommand is simply absent.
+Modules are imported when the parser is built, so they should import heavy dependencies inside
+their run function.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+import math
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from .. import __version__
+from ..machine import Machine, MachineConfigError, load_machine, reference_machine_path
+
+__all__ = ["main", "build_parser", "PLUGIN_COMMANDS"]
+
+#: Subcommands provided by other modules: (name, module, add-parser function, run function).
+PLUGIN_COMMANDS: tuple[tuple[str, str, str, str], ...] = (
+    ("modes", "feeddrive.mbs_models.modes_cli", "add_modes_parser", "run_modes"),
+    ("move", "feeddrive.studies.move_cli", "add_move_parser", "run_move"),
+    ("frf", "feeddrive.studies.frf_cli", "add_frf_parser", "run_frf"),
+    ("sweep", "feeddrive.studies.sweep_cli", "add_sweep_parser", "run_sweep"),
+)
+
+_FEEDFORWARD_MODULE = "feeddrive.studies.feedforward"
+
+_STUDY_EPILOG = """study file example (all tables optional; cases = parameters x grid x random):
+
+  study = "lumped_modes"          # registered name or "package.module:function"
+  machine = "reference"           # or a machine file relative to the study file
+  [settings]
+  model = "derived"
+  [parameters]                    # zipped lists (equal length)
+  "drives.Y1.motor.inertia" = [0.010, 0.014]
+  "drives.Y2.motor.inertia" = [0.010, 0.014]
+  [grid]                          # cartesian product
+  "y_axis.screw_stiffness" = [3e8, 4e8]
+  "settings.phi_L" = [0.0, 0.5]
+  [random]
+  samples = 8
+  seed = 1
+  "bridge.inertia" = { low = 200.0, high = 300.0 }
+  "a_axis.gear_stiffness" = { low = 1e7, high = 1e8, distribution = "loguniform" }
+"""
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _error(text: str) -> None:
+    print(f"feeddrive: error: {_one_line(text)}", file=sys.stderr)
+
+
+def _warn(text: str) -> None:
+    print(f"feeddrive: warning: {_one_line(text)}", file=sys.stderr)
+
+
+def _machine_path(args: argparse.Namespace) -> Path:
+    return Path(args.machine) if getattr(args, "machine", None) else Path(reference_machine_path())
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return n
+
+
+def _common(out_default: str | None, out_help: str,
+            machine_help: str = "machine description (TOML); default: the shipped reference machine"
+            ) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--machine", metavar="FILE", default=None, help=machine_help)
+    p.add_argument("--out", metavar="DIR", default=out_default, help=out_help)
+    return p
+
+
+# ------------------------------------------------------------------------------ check ---
+def _lumped_deviation(m: Machine) -> list[str]:
+    """Keys where the [lumped] design table differs from the lumped model derived from the data."""
+    lumped, derived = m.lumped(), m.derived_lumped()
+    out = []
+    for k, v in lumped.items():
+        d = derived.get(k)
+        if d is None or math.isclose(v, d, rel_tol=1e-9, abs_tol=1e-12):
+            continue
+        rel = f" ({(v - d) / d:+.1%})" if d else ""
+        out.append(f"{k} {v:g} vs {d:g}{rel}")
+    return out
+
+
+def _check_summary(m: Machine, path: Path) -> dict[str, Any]:
+    from .lumped_modes import lumped_modes
+
+    s = m.sampling
+    drives = {ax: list(m.axis_drives(ax)) for ax in ("Y", "A")}
+    modes_derived = lumped_modes(m, {"model": "derived"})
+    modes_lumped = lumped_modes(m, {"model": "lumped"})
+    return {
+        "file": str(path), "machine": m.name, "digest": m.digest(), "drives": drives,
+        "gantry": {k: [g.guide, *g.synchronized] for k, g in m.gantry.items()},
+        "main_sub": {k: [p.main, p.sub] for k, p in m.main_sub.items()},
+        "sampling_s": {"current": s.current_cycle, "speed": s.speed_cycle, "position": s.position_cycle,
+                       "interpolator": s.interpolator_cycle},
+        "lumped_deviation": _lumped_deviation(m),
+        "lumped_modes_derived": modes_derived, "lumped_modes_design": modes_lumped,
+    }
+
+
+def _run_check(args: argparse.Namespace) -> int:
+    path = Path(args.file) if args.file else _machine_path(args)
+    m = load_machine(path)
+    info = _check_summary(m, path)
+    s = m.sampling
+    dev = info["lumped_deviation"]
+    md, ml = info["lumped_modes_derived"], info["lumped_modes_design"]
+    lines = [
+        f"OK {path}: machine {m.name!r}, digest {info['digest']}",
+        f"  drives: Y: {', '.join(info['drives']['Y'])}; A: {', '.join(info['drives']['A'])}",
+        "  gantry: " + ("; ".join(f"{k}: {' + '.join(v)}" for k, v in info["gantry"].items()) or "none")
+        + "; main-sub: " + ("; ".join(f"{k}: {' / '.join(v)}" for k, v in info["main_sub"].items()) or "none"),
+        f"  cycles: current {s.current_cycle * 1e6:g} us, speed {s.speed_cycle * 1e6:g} us, "
+        f"position {s.position_cycle * 1e3:g} ms, interpolator {s.interpolator_cycle * 1e3:g} ms",
+        "  [lumped] vs detailed data: " + ("; ".join(dev) if dev else "equal"),
+        f"  lumped modes (detailed data): Y {md['f_Y_hz']:.1f} Hz, A {md['f_A_hz']:.1f} Hz; "
+        f"([lumped] table): Y {ml['f_Y_hz']:.1f} Hz, A {ml['f_A_hz']:.1f} Hz",
+    ]
+    print("\n".join(lines))
+    if args.out:
+        from ..atomicio import atomic_write_text
+        out = Path(args.out) / "check.json"
+        atomic_write_text(out, json.dumps(info, indent=1) + "\n")
+        print(f"  written: {out}")
+    return 0
+
+
+# ------------------------------------------------------------------------------ study ---
+def _run_study(args: argparse.Namespace) -> int:
+    from .cases import load_study
+    from .registry import default_registry
+
+    if args.list:
+        reg = default_registry()
+        for name in reg.names():
+            func = reg.resolve(name)
+            doc = (func.__doc__ or "").strip().splitlines()
+            print(f"{name:20s} {doc[0] if doc else ''}")
+        return 0
+    if not args.file:
+        raise ValueError("study: give a study file (feeddrive study FILE.toml), or --list")
+    executor = args.executor or ("dask" if args.scheduler else "processes")
+    study = load_study(args.file, machine=args.machine)
+    out = Path(args.out) if args.out else Path("results") / Path(args.file).stem
+    cache: Any = False if args.no_cache else (args.cache_dir or True)
+    result = study.run(out, executor=executor, workers=args.workers, scheduler=args.scheduler, cache=cache,
+                       progress=not args.no_progress, figures=not args.no_figures)
+    info = result.info
+    print(f"{info.title}: {info.n_cases} cases ({info.n_ok} ok, {info.n_failed} failed, "
+          f"{info.n_cached} from the cache) in {info.wall_seconds:.1f} s; executor: {info.executor}")
+    print(f"report: {result.files['report.md']}")
+    if info.n_failed:
+        first = result.table.failed[0]
+        _error(f"{info.n_failed} of {info.n_cases} cases failed (first: case {first.index}: {first.error}); "
+               f"see {result.files['report.md']}")
+        return 3
+    return 0
+
+
+# ------------------------------------------------------------------------ feedforward ---
+def _import_optional(module: str):
+    """Import ``module``; None if it (or its parent package) does not exist."""
+    try:
+        if importlib.util.find_spec(module) is None:
+            return None
+    except ModuleNotFoundError:
+        return None
+    return importlib.import_module(module)
+
+
+def _file_sha256(path: Path) -> str:
+    import hashlib
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _feedforward(machine_path: Path, out: Path, title: str, argv: Sequence[str], **study_kw) -> int:
+    mod = _import_optional(_FEEDFORWARD_MODULE)
+    if mod is None or not hasattr(mod, "run_feedforward_study"):
+        raise ValueError(f"the feedforward study is not available in this installation "
+                         f"({_FEEDFORWARD_MODULE}.run_feedforward_study is missing)")
+    machine = load_machine(machine_path)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    result = mod.run_feedforward_study(machine, out, **study_kw)
+    summary = result.summary() if hasattr(result, "summary") else str(result)
+    print(json.dumps(summary, indent=1, default=repr) if isinstance(summary, dict) else str(summary))
+    figures_of = getattr(result, "figures", None)
+    scalars = figures_of() if callable(figures_of) else None
+    if isinstance(scalars, dict) and not isinstance(summary, dict):
+        summary = {"summary": str(summary), **scalars}
+
+    def fresh(p: Path) -> bool:
+        return p.is_file() and p.stat().st_mtime >= started - 1.0
+
+    made = sorted(p for p in out.rglob("*") if fresh(p) and p.name not in ("report.md", "summary.json"))
+    figures = [p for p in made if p.suffix.lower() in (".png", ".svg", ".pdf")]
+    files = [p for p in made if p not in figures]
+    if not fresh(out / "report.md"):
+        from datetime import datetime, timezone
+
+        from .report import write_run_report
+        facts = {
+            "study": f"feedforward (`{_FEEDFORWARD_MODULE}.run_feedforward_study`)",
+            "machine": f"`{machine.name}` ({machine.source})",
+            "machine file": f"`{machine_path}` (sha256 `{_file_sha256(machine_path)[:16]}`)",
+            "machine digest": f"`{machine.digest()}`",
+            "package version": f"feeddrive {__version__}",
+            "date (UTC)": datetime.fromtimestamp(started, timezone.utc).replace(microsecond=0).isoformat(),
+            "wall time": f"{time.time() - started:.1f} s",
+            "executor": "serial (this process)",
+            "command": "`feeddrive " + " ".join(shlex.quote(a) for a in argv) + "`",
+        }
+        write_run_report(out, title=title, facts=facts, summary=summary, figures=figures, files=files)
+    print(f"report: {out / 'report.md'}")
+    return 0
+
+
+def _run_feedforward(args: argparse.Namespace) -> int:
+    kw = {k: tuple(v) for k, v in (("y_move", args.y_move), ("a_move_deg", args.a_move_deg)) if v is not None}
+    return _feedforward(_machine_path(args), Path(args.out), "Feedforward study", args._argv, **kw)
+
+
+def _run_demo(args: argparse.Namespace) -> int:
+    return _feedforward(_machine_path(args), Path(args.out), "feeddrive demo: feedforward study on the "
+                        + ("reference machine" if not args.machine else f"machine {args.machine}"), args._argv)
+
+
+# ----------------------------------------------------------------------------- parser ---
+def _add_plugins(sub, stderr_warnings: bool) -> None:
+    for name, module, add_name, run_name in PLUGIN_COMMANDS:
+        try:
+            mod = _import_optional(module)
+        except Exception as exc:  # noqa: BLE001 - a broken plugin must not break the CLI
+            if stderr_warnings:
+                _warn(f"subcommand {name!r} unavailable: {type(exc).__name__}: {exc}")
+            continue
+        if mod is None:
+            continue
+        add: Callable | None = getattr(mod, add_name, None)
+        run: Callable | None = getattr(mod, run_name, None)
+        if add is None or run is None:
+            if stderr_warnings:
+                _warn(f"subcommand {name!r} unavailable: {module} lacks {add_name} or {run_name}")
+            continue
+        parser = add(sub) or sub.choices.get(name)
+        if parser is None:
+            if stderr_warnings:
+                _warn(f"subcommand {name!r} unavailable: {module}.{add_name} added no parser {name!r}")
+            continue
+        for flag, kw in (("--machine", dict(metavar="FILE", default=None,
+                                            help="machine description (TOML); default: the reference machine")),
+                         ("--out", dict(metavar="DIR", default=f"results/{name}", help="output folder"))):
+            try:
+                parser.add_argument(flag, **kw)
+            except argparse.ArgumentError:
+                pass  # the plugin defines it itself
+        if parser.get_default("_run") is None:
+            parser.set_defaults(_run=run)
+
+
+def build_parser(*, plugin_warnings: bool = True) -> argparse.ArgumentParser:
+    """The ``feeddrive`` argument parser with every available subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="feeddrive",
+        description="Machine-tool feed-drive simulation: machine files, studies, parameter studies.",
+        epilog="Run 'feeddrive SUBCOMMAND --help' for the options of a subcommand.")
+    parser.add_argument("--version", action="version", version=f"feeddrive {__version__}")
+    sub = parser.add_subparsers(title="subcommands", metavar="SUBCOMMAND")
+
+    p = sub.add_parser("check", help="validate a machine file",
+                       parents=[_common(None, "also write check.json there")],
+                       description="Validate a machine file: prints OK and a short summary (drives, couplings, "
+                                   "cycles, lumped model vs detailed data, lumped resonances), or the one-line "
+                                   "error naming the key; exits non-zero on an error.")
+    p.add_argument("file", nargs="?", metavar="FILE", help="machine file (same as --machine)")
+    p.set_defaults(_run=_run_check)
+
+    p = sub.add_parser("study", help="run a parameter study from a study TOML file",
+                       parents=[_common(None, "output folder (default: results/<study file name>)",
+                                        "machine description (TOML), replacing the study file's 'machine'; "
+                                        "default: the study file's machine (itself defaulting to the shipped "
+                                        "reference machine)")],
+                       description="Run a parameter study declared in a TOML file (see the README, section "
+                                   "'Scripting a study'). Finished cases are cached, so an interrupted study "
+                                   "resumes; report.md, summary.json, cases.csv and figures go to --out.",
+                       epilog=_STUDY_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", nargs="?", metavar="FILE", help="study file (TOML)")
+    p.add_argument("--executor", choices=("serial", "processes", "dask"), default=None,
+                   help="where the cases run (default: processes; dask when --scheduler is given)")
+    p.add_argument("--workers", type=_positive_int, metavar="N", default=None,
+                   help="local worker processes (processes, Dask LocalCluster); default: one per core")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (implies --executor dask)")
+    p.add_argument("--no-cache", action="store_true", help="compute every case, read and write no cache")
+    p.add_argument("--cache-dir", metavar="DIR", default=None,
+                   help="case cache folder (default: $FEEDDRIVE_CACHE/study_cases)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="write no figures")
+    p.add_argument("--list", action="store_true", help="list the registered studies and exit")
+    p.set_defaults(_run=_run_study)
+
+    p = sub.add_parser("feedforward", help="feedforward study: a joint Y/A move and its exact feedforward",
+                       parents=[_common("results/feedforward", "output folder (default: results/feedforward)")],
+                       description="Run the feedforward study of feeddrive.studies.feedforward on the machine "
+                                   "and write its tables, figures and report.md into --out.")
+    p.add_argument("--y-move", nargs=2, type=float, metavar=("START", "END"), default=None,
+                   help="slide move y, m (default: the study's own, 0 -> 0.3)")
+    p.add_argument("--a-move-deg", nargs=2, type=float, metavar=("START", "END"), default=None,
+                   help="bridge move phi_L, degrees (default: the study's own, 0 -> 90)")
+    p.set_defaults(_run=_run_feedforward)
+
+    p = sub.add_parser("demo", help="the main job on the reference machine",
+                       parents=[_common("results/demo", "output folder (default: results/demo)")],
+                       description="The README's main job: for now the feedforward study on the reference "
+                                   "machine, written into --out with report.md.")
+    p.set_defaults(_run=_run_demo)
+
+    _add_plugins(sub, plugin_warnings)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``feeddrive`` command line; returns the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, bad arguments
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    args._argv = list(sys.argv[1:] if argv is None else argv)
+    run = getattr(args, "_run", None)
+    if run is None:
+        parser.print_usage(sys.stderr)
+        _error("a subcommand is required (check, study, feedforward, demo, ...)")
+        return 2
+    try:
+        return int(run(args) or 0)
+    except (MachineConfigError, ValueError, FileNotFoundError, OSError) as exc:
+        _error(str(exc))
+        return 1
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,440 @@
+"""Results of a parameter study: one :class:`CaseResult` per case, the :class:`StudyTable` of all
+cases, the :class:`RunInfo` of a run and the on-disk :class:`CaseCache` that makes an interrupted
+study resume where it stopped.
+
+The table is ordered by case index, whatever executor ran the cases and in whatever order they
+finished; run-dependent data (timing, whether a case came from the cache) stays in the
+:class:`CaseResult` objects and out of :attr:`StudyTable.rows` and the CSV, so that two runs of the
+same study give equal tables.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator, Mapping, Sequence
+
+import numpy as np
+
+from ..atomicio import atomic_write_text
+from ..cache import cache_dir, stable_hash
+
+__all__ = ["CaseResult", "StudyTable", "RunInfo", "StudyResult", "CaseCache", "case_key",
+           "encode_metrics", "decode_metrics"]
+
+
+# ------------------------------------------------------------------------------ cases ---
+@dataclass(frozen=True)
+class CaseResult:
+    """The outcome of one case.
+
+    Attributes
+    ----------
+    index : int
+        Position of the case in the study (0-based).
+    parameters : dict
+        The varied values of this case, dotted key -> value.
+    status : str
+        ``"ok"`` or ``"failed"``.
+    metrics : dict
+        Metric name -> float (empty for a failed case).
+    error_type, error_message : str
+        Exception type name and message of a failed case (empty when ok).
+    seconds : float
+        Computing time of the case (of the original computation for a cached case).
+    cached : bool
+        The result was read from the case cache instead of being computed in this run.
+    key : str
+        The cache key of the case.
+    traceback : str
+        Formatted traceback of a failed case (empty when ok).
+    """
+    index: int
+    parameters: Mapping[str, Any]
+    status: str
+    metrics: Mapping[str, float] = field(default_factory=dict)
+    error_type: str = ""
+    error_message: str = ""
+    seconds: float = 0.0
+    cached: bool = False
+    key: str = ""
+    traceback: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def error(self) -> str:
+        """``"Type: message"`` of a failed case, else ``""``."""
+        return f"{self.error_type}: {self.error_message}" if self.error_type else ""
+
+
+# ------------------------------------------------------------------------------ table ---
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+class StudyTable:
+    """The metrics of every case of a study, in case order.
+
+    Parameters
+    ----------
+    parameters : sequence of str
+        The varied (dotted) keys, in declaration order.
+    cases : sequence of CaseResult
+        Any order; the table sorts them by index.
+
+    Notes
+    -----
+    ``table[name]`` is a float array of a parameter or metric column (NaN where a case failed or a
+    value is not numeric); ``x, y = table.xy(param, metric)`` gives the two columns of the
+    successful cases, sorted by ``x``. Iterating gives the rows (dicts).
+    """
+
+    def __init__(self, parameters: Sequence[str], cases: Sequence[CaseResult]):
+        self.parameters: tuple[str, ...] = tuple(parameters)
+        self.cases: tuple[CaseResult, ...] = tuple(sorted(cases, key=lambda c: c.index))
+        names: dict[str, None] = {}
+        for c in self.cases:
+            for m in c.metrics:
+                names.setdefault(m, None)
+        self.metrics: tuple[str, ...] = tuple(names)
+
+    # -- views -------------------------------------------------------------------------------
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """``case``, the parameters, ``status``, the metrics, ``error``."""
+        return ("case", *self.parameters, "status", *self.metrics, "error")
+
+    @property
+    def rows(self) -> tuple[dict[str, Any], ...]:
+        """One dict per case with the keys of :attr:`columns` (metrics NaN for a failed case)."""
+        out = []
+        for c in self.cases:
+            row: dict[str, Any] = {"case": c.index}
+            row.update({p: c.parameters.get(p) for p in self.parameters})
+            row["status"] = c.status
+            row.update({m: float(c.metrics.get(m, math.nan)) for m in self.metrics})
+            row["error"] = c.error
+            out.append(row)
+        return tuple(out)
+
+    @property
+    def failed(self) -> tuple[CaseResult, ...]:
+        return tuple(c for c in self.cases if not c.ok)
+
+    @property
+    def succeeded(self) -> tuple[CaseResult, ...]:
+        return tuple(c for c in self.cases if c.ok)
+
+    def varied(self) -> tuple[str, ...]:
+        """The parameters that take more than one value in the table."""
+        return tuple(p for p in self.parameters
+                     if len({json.dumps(c.parameters.get(p), sort_keys=True, default=repr) for c in self.cases}) > 1)
+
+    def __len__(self) -> int:
+        return len(self.cases)
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        return iter(self.rows)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name in self.metrics:
+            return np.array([float(c.metrics.get(name, math.nan)) for c in self.cases])
+        if name in self.parameters or name == "case":
+            vals = [c.index if name == "case" else c.parameters.get(name) for c in self.cases]
+            return np.array([float(v) if _is_number(v) else math.nan for v in vals])
+        raise KeyError(f"no column {name!r}; parameters: {', '.join(self.parameters) or '(none)'}; "
+                       f"metrics: {', '.join(self.metrics) or '(none)'}")
+
+    def xy(self, over: str, metric: str, where: Sequence[bool] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, y)``: parameter ``over`` and ``metric`` of the successful cases, sorted by ``x``.
+
+        ``where`` (one bool per row) selects a subset of the cases.
+        """
+        x, y = self[over], self[metric]
+        ok = np.array([c.ok for c in self.cases], dtype=bool) & np.isfinite(x)
+        if where is not None:
+            ok &= np.asarray(where, dtype=bool)
+        order = np.argsort(x[ok], kind="stable")
+        return x[ok][order], y[ok][order]
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, StudyTable):
+            return NotImplemented
+        return self.columns == other.columns and _rows_equal(self.rows, other.rows)
+
+    def __repr__(self) -> str:
+        return (f"StudyTable({len(self)} cases, {len(self.failed)} failed; parameters: "
+                f"{', '.join(self.parameters) or '-'}; metrics: {', '.join(self.metrics) or '-'})")
+
+    # -- output ------------------------------------------------------------------------------
+    def to_csv(self, path: str | os.PathLike | None = None) -> str:
+        """The table as CSV text (floats with full precision); written atomically to ``path`` if given."""
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(self.columns)
+        for row in self.rows:
+            w.writerow([_csv_value(row[c]) for c in self.columns])
+        text = buf.getvalue()
+        if path is not None:
+            atomic_write_text(path, text)
+        return text
+
+    def to_markdown(self, digits: int = 6) -> str:
+        """The table as a GitHub markdown table (numbers to ``digits`` significant digits)."""
+        cols = self.columns if self.failed else tuple(c for c in self.columns if c != "error")
+
+        def cell(v: Any) -> str:
+            if isinstance(v, float):
+                return "" if math.isnan(v) else f"{v:.{digits}g}"
+            return str(v).replace("|", "\\|").replace("\n", " ")
+        lines = ["| " + " | ".join(f"`{c}`" if "." in c else c for c in cols) + " |",
+                 "|" + "|".join("---:" if c not in ("status", "error") else ":---" for c in cols) + "|"]
+        lines += ["| " + " | ".join(cell(r[c]) for c in cols) + " |" for r in self.rows]
+        return "\n".join(lines)
+
+    def plot(self, metric: str | None = None, over: str | None = None, by: str | None = None, ax=None,
+             fmt: str = "o-", **kwargs):
+        """Plot ``metric`` over the parameter ``over``, one line per value of ``by``.
+
+        Parameters
+        ----------
+        metric : str, optional
+            Default: the first metric.
+        over : str, optional
+            Default: the only varied parameter (an error if there are several).
+        by : str, optional
+            A second parameter: one line per distinct value.
+        ax : matplotlib Axes, optional
+        fmt : str
+            Matplotlib format string (``"o"``: markers only).
+        **kwargs
+            Passed to ``Axes.plot``.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        import matplotlib.pyplot as plt
+
+        if not self.metrics:
+            raise ValueError("StudyTable.plot: no metrics to plot (all cases failed?)")
+        metric = metric or self.metrics[0]
+        if metric not in self.metrics:
+            raise ValueError(f"StudyTable.plot: unknown metric {metric!r}; metrics: {', '.join(self.metrics)}")
+        if over is None:
+            varied = self.varied()
+            if len(varied) != 1:
+                raise ValueError(f"StudyTable.plot: give over= (varied parameters: {', '.join(varied) or 'none'})")
+            over = varied[0]
+        if over not in self.parameters:
+            raise ValueError(f"StudyTable.plot: unknown parameter {over!r}; parameters: "
+                             f"{', '.join(self.parameters) or '(none)'}")
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6.0, 4.0))
+        if by is None:
+            x, y = self.xy(over, metric)
+            ax.plot(x, y, fmt, **kwargs)
+        else:
+            if by not in self.parameters:
+                raise ValueError(f"StudyTable.plot: unknown parameter by={by!r}")
+            labels = [_fmt(c.parameters.get(by)) for c in self.cases]
+            for label in dict.fromkeys(labels):
+                x, y = self.xy(over, metric, where=[lb == label for lb in labels])
+                ax.plot(x, y, fmt, label=f"{by} = {label}", **kwargs)
+            ax.legend(fontsize="small")
+        ax.set_xlabel(over)
+        ax.set_ylabel(metric)
+        ax.grid(True, alpha=0.3)
+        return ax
+
+    @classmethod
+    def from_csv(cls, path: str | os.PathLike) -> "StudyTable":
+        """Read a table written by :meth:`to_csv` (values as numbers where they parse)."""
+        with open(path, newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            header = next(reader)
+            rows = list(reader)
+        i_status, i_error = header.index("status"), header.index("error")
+        params, metrics = header[1:i_status], header[i_status + 1:i_error]
+        cases = []
+        for r in rows:
+            status = r[i_status]
+            err = r[i_error]
+            etype, _, emsg = err.partition(": ")
+            cases.append(CaseResult(
+                index=int(r[0]), parameters={p: _parse(v) for p, v in zip(params, r[1:i_status])},
+                status=status,
+                metrics={m: float(v) for m, v in zip(metrics, r[i_status + 1:i_error])} if status == "ok" else {},
+                error_type=etype, error_message=emsg))
+        return cls(params, cases)
+
+
+def _csv_value(v: Any) -> str:
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (list, dict)):
+        return json.dumps(v)
+    return "" if v is None else str(v)
+
+
+def _parse(text: str) -> Any:
+    for conv in (int, float, json.loads):
+        try:
+            return conv(text)
+        except (ValueError, TypeError):
+            pass
+    return text
+
+
+def _rows_equal(a: Sequence[dict], b: Sequence[dict]) -> bool:
+    if len(a) != len(b):
+        return False
+    for ra, rb in zip(a, b):
+        if ra.keys() != rb.keys():
+            return False
+        for k in ra:
+            va, vb = ra[k], rb[k]
+            if isinstance(va, float) and isinstance(vb, float) and math.isnan(va) and math.isnan(vb):
+                continue
+            if va != vb:
+                return False
+    return True
+
+
+# --------------------------------------------------------------------------- run info ---
+@dataclass(frozen=True)
+class RunInfo:
+    """What was run: enough to reproduce it and to hand the result on."""
+    title: str
+    study: str
+    study_function: str
+    machine_name: str
+    machine_source: str
+    machine_digest: str
+    machine_file: str
+    machine_file_sha256: str
+    version: str
+    settings: Mapping[str, Any]
+    space: Mapping[str, Any]
+    executor: str
+    started: str
+    finished: str
+    wall_seconds: float
+    n_cases: int
+    n_ok: int
+    n_failed: int
+    n_cached: int
+    python: str
+    platform: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """A finished parameter study: the table, what was run and the files written.
+
+    ``table, info = result`` unpacks it.
+    """
+    table: StudyTable
+    info: RunInfo
+    out_dir: Path | None = None
+    files: Mapping[str, Path] = field(default_factory=dict)
+
+    def __iter__(self):
+        return iter((self.table, self.info))
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary: run info, counts, the metrics of every case, failures, files."""
+        return {
+            "run": self.info.to_dict(),
+            "parameters": list(self.table.parameters),
+            "metrics": list(self.table.metrics),
+            "cases": [{"case": c.index, "parameters": dict(c.parameters), "status": c.status,
+                       "metrics": encode_metrics(c.metrics), "error_type": c.error_type,
+                       "error_message": c.error_message, "seconds": c.seconds, "cached": c.cached,
+                       "key": c.key} for c in self.table.cases],
+            "failed": [{"case": c.index, "error_type": c.error_type, "error_message": c.error_message}
+                       for c in self.table.failed],
+            "files": {k: str(v) for k, v in self.files.items()},
+        }
+
+    def plot(self, metric: str | None = None, over: str | None = None, by: str | None = None, ax=None,
+             fmt: str = "o-", **kwargs):
+        """Shortcut for :meth:`StudyTable.plot`."""
+        return self.table.plot(metric, over=over, by=by, ax=ax, fmt=fmt, **kwargs)
+
+
+# ------------------------------------------------------------------------------ cache ---
+def encode_metrics(metrics: Mapping[str, float]) -> dict[str, float | str]:
+    """Metrics for strict JSON: non-finite floats as the strings ``"nan"``, ``"inf"``, ``"-inf"``."""
+    return {k: (float(v) if math.isfinite(v) else repr(float(v))) for k, v in metrics.items()}
+
+
+def decode_metrics(data: Mapping[str, float | str]) -> dict[str, float]:
+    """Inverse of :func:`encode_metrics`."""
+    return {k: float(v) for k, v in data.items()}
+
+
+def case_key(*, machine_digest: str, study: str, settings: Mapping[str, Any], version: str) -> str:
+    """Cache key of a case: a hash of the machine digest, study name, settings and package version."""
+    return stable_hash({"machine": machine_digest, "study": study, "settings": settings, "version": version},
+                       length=32)
+
+
+class CaseCache:
+    """Finished cases as small JSON files ``<key>.json`` in one folder, written atomically.
+
+    Parameters
+    ----------
+    folder : path, optional
+        Default: ``cache_dir("study_cases")`` (``$FEEDDRIVE_CACHE/study_cases``).
+
+    Only successful cases are stored (metrics in the order the study function returned them); a failed case is computed again on the next run. A file that
+    cannot be read (or belongs to another key) counts as missing.
+    """
+
+    def __init__(self, folder: str | os.PathLike | None = None):
+        self.folder = Path(folder) if folder is not None else cache_dir("study_cases")
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def path(self, key: str) -> Path:
+        return self.folder / f"{key}.json"
+
+    def load(self, key: str) -> dict[str, Any] | None:
+        """The stored record of ``key`` (with decoded ``metrics``), or None."""
+        try:
+            rec = json.loads(self.path(key).read_text(encoding="utf-8"))
+            if rec.get("key") != key or not isinstance(rec.get("metrics"), dict):
+                return None
+            rec["metrics"] = decode_metrics(rec["metrics"])
+            return rec
+        except (OSError, ValueError, TypeError, AttributeError):
+            return None
+
+    def store(self, key: str, record: Mapping[str, Any]) -> Path:
+        """Write ``record`` (``metrics`` are encoded for strict JSON) atomically."""
+        rec = dict(record)
+        rec["key"] = key
+        rec["metrics"] = encode_metrics(rec.get("metrics", {}))
+        return atomic_write_text(self.path(key), json.dumps(rec, indent=1, default=repr) + "\n")
+
+    def __contains__(self, key: str) -> bool:
+        return self.load(key) is not None
+
+    def __repr__(self) -> str:
+        return f"CaseCache({str(self.folder)!r})"

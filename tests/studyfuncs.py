@@ -1,0 +1,52 @@
+"""Test-only study functions (importable by worker processes and Dask workers: the tests put this
+folder on ``sys.path`` / ``PYTHONPATH``). Not part of the package."""
+from __future__ import annotations
+
+import os
+import time
+import uuid
+from pathlib import Path
+
+
+def _mark(settings: dict, tag: str) -> None:
+    """One marker file per computation, if ``settings["marker_dir"]`` is given."""
+    folder = settings.get("marker_dir")
+    if folder:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        (Path(folder) / f"{tag}-{os.getpid()}-{uuid.uuid4().hex}.mark").write_text(tag)
+
+
+def inertia_metrics(machine, settings):
+    """Metrics that follow exactly from the case: bridge inertia, a Y1 gain and a settings scale."""
+    _mark(settings, f"{machine.bridge.inertia!r}")
+    scale = float(settings.get("scale", 1.0))
+    return {"J_L_scaled": scale * machine.bridge.inertia,
+            "K_v_Y1": machine.drives["Y1"].control.K_v,
+            "ratio": machine.bridge.inertia / machine.slide.mass}
+
+
+def fail_above(machine, settings):
+    """Raises for a bridge inertia above ``settings["limit"]``."""
+    _mark(settings, "f")
+    if machine.bridge.inertia > settings["limit"]:
+        raise RuntimeError(f"inertia {machine.bridge.inertia:g} above limit {settings['limit']:g}")
+    return {"J_L": machine.bridge.inertia}
+
+
+def bad_return(machine, settings):
+    """Returns a value that is not a dict of metrics."""
+    return [1.0, 2.0]
+
+
+def sleepy(machine, settings):
+    """Sleeps ``settings["sleep"]`` s per case; one marker per computation."""
+    _mark(settings, f"{machine.bridge.inertia!r}")
+    time.sleep(float(settings.get("sleep", 0.2)))
+    return {"J_L": machine.bridge.inertia, "twice": 2.0 * machine.bridge.inertia}
+
+
+def crash_above(machine, settings):
+    """Kills its own process (as a crash in compiled code would) above ``settings["limit"]``."""
+    if machine.bridge.inertia > settings["limit"]:
+        os._exit(3)
+    return {"J_L": machine.bridge.inertia}
