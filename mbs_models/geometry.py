@@ -95,6 +95,9 @@ class BridgeStructure:
         Length (x) of each journal, m.
     flange_diameter : float
         Diameter of each gear flange (hub the A gear wheel is bolted to), m; square of equal area.
+        The default (0.3949 m) makes that square (0.350 m) flush with the box's inner faces, which
+        keeps the structured mesh coarse; a square face close to (not on) another face gives thin
+        elements (still accurate, more coordinates).
     flange_thickness : float
         Thickness (x) of each gear flange, m.
     clamp_length : float
@@ -109,7 +112,7 @@ class BridgeStructure:
     end_plate_thickness: float = 0.04
     journal_diameter: float = 0.2
     journal_length: float = 0.15
-    flange_diameter: float = 0.36
+    flange_diameter: float = 0.35 * 2.0 / math.sqrt(math.pi)  # 0.3949 m, see the docstring
     flange_thickness: float = 0.04
     clamp_length: float = 0.3
 
@@ -162,6 +165,10 @@ class SlideStructure:
     ``bearing_seat_diameter``). At each beam end, centred on x = +-screw_distance/2, the ball-screw
     nut and the guide shoes of that column act on the beam-end region of x-length ``column_length``.
 
+    The diaphragms are ``beam_wall`` thick, centred under the cheeks (so the bearing-seat nodes
+    are symmetric about the seat centre). The cheeks' softest direction is bending along x
+    (out of their plane): the first free-free slide modes (about 140-180 Hz) are cheek modes.
+
     The structural FE mass of this shape is not exactly the described slide mass (nuts, shoes,
     covers, lubrication, cable chain are not modelled as structure): the modal model scales the
     density by a non-structural mass factor ``mass / structural_mass`` so that the FE mass equals
@@ -198,13 +205,13 @@ class SlideStructure:
 
     mass: float = 1200.0
     screw_distance: float = 2.0
-    beam_length: float = 2.3
-    beam_height: float = 0.45
+    beam_length: float = 2.25
+    beam_height: float = 0.4
     beam_depth: float = 0.45
-    beam_wall: float = 0.03
+    beam_wall: float = 0.025
     axis_height: float = 0.35
     cheek_spacing: float = 1.65
-    cheek_thickness: float = 0.08
+    cheek_thickness: float = 0.09
     cheek_top: float = 0.2
     bearing_seat_diameter: float = 0.2
     column_length: float = 0.2
@@ -243,13 +250,14 @@ class ModalSettings:
         fixed-interface eigenfrequency), dimensionless, >= 0.
     element_size : float
         Target edge length of the quadratic hexahedra in the large directions, m (walls get one
-        element through the thickness).
+        element through the thickness). The default 0.15 m changes the first eight free-free
+        frequencies of bridge and slide by less than 1 % against 0.1 m.
     """
 
     bridge_eigenmodes: int = 8
     slide_eigenmodes: int = 8
     modal_damping: float = 0.02
-    element_size: float = 0.1
+    element_size: float = 0.15
 
     def __post_init__(self):
         name = type(self).__name__
