@@ -1,0 +1,140 @@
+"""The Exudyn coupling: one pre-step function per machine that runs the controller bank.
+
+Per solver step (DESIGN.md section 6) Exudyn calls the pre-step function with ``t`` = the end of
+the step while the state is still the one at its start. The coupling
+
+1. reads the sensors at the step start ``t_k = t - h``: motor encoders (angle, speed) of every
+   drive and its direct measuring system (linear scale of a Y drive, rotary encoder of the bridge
+   side of an A drive),
+2. calls ``bank.step(t_k, motor_angle, motor_speed, load_position, n_cycles)`` once, with
+   ``n_cycles = h / bank.cycle`` (the solver step is a whole number of current cycles),
+3. converts the motor air-gap torques to load-side loads (force M / k on a Y motor mass, torque
+   M i_G on an A rotor and -M i_G on the slide) and writes them with ``mbs.SetLoadParameter``;
+   they act over the step [t_k, t_k + h] (zero-order hold; the bank adds its own dead times),
+4. stores time, the measured values and the torques in preallocated arrays.
+
+A non-finite measurement stops the simulation (the pre-step function returns False) and is
+recorded in :attr:`ExudynCoupling.failure` for the caller's error message.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["ExudynCoupling", "attach_controller", "CouplingError", "steps_for"]
+
+
+class CouplingError(ValueError):
+    """The controller bank does not fit the machine model or the solver step."""
+
+
+def attach_controller(model, bank) -> None:
+    """Remember ``bank`` as the model's controller (the pre-step function is set per simulation)."""
+    names = tuple(getattr(bank, "drive_names", ()))
+    missing = [n for n in names if n not in model.drives]
+    extra = [n for n in model.drives if n not in names]
+    if missing or extra:
+        raise CouplingError(f"controller bank drives {names} do not match the machine model's drives "
+                            f"{tuple(model.drives)} (unknown: {missing}, without controller: {extra})")
+    model.controller = bank
+
+
+class ExudynCoupling:
+    """The pre-step function of one simulation (callable ``(mbs, t) -> bool``).
+
+    Parameters
+    ----------
+    model : feeddrive.mbs_models.assembly.MachineModel
+    bank : controller bank (see module docstring)
+    step : float
+        Solver step, s; a whole multiple of ``bank.cycle``.
+    n_steps : int
+        Number of solver steps (sizes the arrays).
+    """
+
+    def __init__(self, model, bank, step: float, n_steps: int):
+        from ..mbs_models.assembly import apply_motor_torque
+        from ..mbs_models.sensors import load_position_sensor
+
+        attach_controller(model, bank)
+        ratio = step / bank.cycle
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            raise CouplingError(f"solver step {step!r} s is not a whole multiple of the controller's current cycle "
+                                f"{bank.cycle!r} s")
+        self.model = model
+        self.bank = bank
+        self.mbs = model.mbs
+        self.step = float(step)
+        self.n_cycles = int(round(ratio))
+        self.names = tuple(bank.drive_names)
+        drives = [model.drives[n] for n in self.names]
+        self._drives = drives
+        self._apply = apply_motor_torque
+        sens = model.sensors
+        self._angle = [sens[f"motor_angle:{n}"] for n in self.names]
+        self._speed = [sens[f"motor_speed:{n}"] for n in self.names]
+        pos_names = [load_position_sensor(model, n) for n in self.names]
+        unique = list(dict.fromkeys(pos_names))  # drives of one side share their bridge encoder
+        self._pos_unique = [sens[n] for n in unique]
+        self._pos_index = np.array([unique.index(n) for n in pos_names])
+        self._pos = [sens[n] for n in pos_names]
+        n = len(self.names)
+        self.t = np.zeros(n_steps + 1)
+        self.torque = np.zeros((n_steps + 1, n))
+        self.motor_angle = np.zeros((n_steps + 1, n))
+        self.motor_speed = np.zeros((n_steps + 1, n))
+        self.load_position = np.zeros((n_steps + 1, n))
+        self.rows = 0
+        self.failure: str | None = None
+
+    def _read(self, specs) -> np.ndarray:
+        get = self.mbs.GetSensorValues
+        out = np.empty(len(specs))
+        for i, s in enumerate(specs):
+            raw = get(s.sensor)
+            out[i] = s.scale * (raw[s.component] if np.ndim(raw) else raw) + s.bias
+        return out
+
+    def __call__(self, mbs, t: float) -> bool:
+        t_k = t - self.step
+        ang, spd = self._read(self._angle), self._read(self._speed)
+        pos = self._read(self._pos_unique)[self._pos_index]
+        if not (np.all(np.isfinite(ang)) and np.all(np.isfinite(spd)) and np.all(np.isfinite(pos))):
+            self.failure = f"non-finite measurement at t = {t_k:.6g} s"
+            return False
+        k = int(round(t_k / self.bank.cycle))
+        torque = self.bank.step(k * self.bank.cycle, ang, spd, pos, n_cycles=self.n_cycles)
+        if not np.all(np.isfinite(torque)):
+            self.failure = f"controller returned non-finite torques at t = {t_k:.6g} s"
+            return False
+        for M, d in zip(torque, self._drives):
+            self._apply(mbs, d, float(M))
+        r = self.rows
+        if r < self.t.size:
+            self.t[r] = t_k
+            self.torque[r] = torque
+            self.motor_angle[r] = ang
+            self.motor_speed[r] = spd
+            self.load_position[r] = pos
+            self.rows = r + 1
+        return True
+
+    @property
+    def last(self) -> dict:
+        """The last logged measurements and torques (for error messages)."""
+        if self.rows == 0:
+            return {}
+        r = self.rows - 1
+        return {"t": float(self.t[r]),
+                **{f"motor_angle:{n}": float(self.motor_angle[r, i]) for i, n in enumerate(self.names)},
+                **{f"load_position:{n}": float(self.load_position[r, i]) for i, n in enumerate(self.names)},
+                **{f"torque:{n}": float(self.torque[r, i]) for i, n in enumerate(self.names)}}
+
+
+def steps_for(t_end: float, step: float) -> int:
+    """Number of solver steps for ``t_end`` (rounded to the nearest whole step)."""
+    n = int(round(t_end / step))
+    if n < 1 or not math.isfinite(t_end):
+        raise CouplingError(f"t_end = {t_end!r} s is shorter than one step ({step!r} s)")
+    return n

@@ -1,0 +1,385 @@
+"""Linearisation of the machine model at its static equilibrium: M, K, D, inputs, outputs, FRFs, modes.
+
+The mechanics is linearised as ``ComputeLinearizedSystem(..., projectIntoConstraintNullspace=True)``
+does, at the initial state (the static equilibrium that :func:`~.assembly.build_machine` set, with
+its holding torques applied), but with the complete tangent stiffness: K from central differences
+of the static residual along the constraint nullspace, so it contains the Jacobian of the loads
+(gravity on the eccentric bridge: the pendulum stiffness -m_L g e sin A) and the geometric
+stiffness of loaded joints, both missing from Exudyn's function (its K is kept as ``K_analytic``).
+With the nullspace ``N`` of the constraint Jacobian (rows orthonormal), ``q = q0 + N^T z`` and
+
+    M z'' + D z' + K z = B u,     y = C_q z + C_v z'
+
+where ``u`` are the motor air-gap torques (N m, motor side, drive order) and ``y`` the sensors
+(:mod:`.sensors`). ``B`` comes from the change of Exudyn's ODE2 right-hand side per unit motor
+torque; ``C_q``, ``C_v`` from central differences of the sensor readings. The gear meshes are
+linearised in tooth contact (dead band closed, as under tension). Controllers are not part of it:
+close the loops in numpy/scipy with these matrices.
+
+Mode labels come from where a mode stores its strain energy: the ball screws (Y drive train),
+the gear meshes (A drive train), the rest (guide shoes, bearings' structure, FE modes).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+import exudyn as exu
+
+from .assembly import MachineModel, apply_motor_torque, static_settings
+
+__all__ = ["LinearModel", "ModesResult", "linearize", "modal_analysis", "modes", "RIGID_BODY_LIMIT_HZ"]
+
+#: Hz, modes below this are reported as rigid-body modes (free motors: 0 Hz; gravity pendulum of the
+#: eccentric bridge well below)
+RIGID_BODY_LIMIT_HZ = 1.0
+
+
+@dataclass
+class LinearModel:
+    """The linearised machine (see module docstring). Shapes: n = len(z), m inputs, p outputs."""
+
+    M: np.ndarray
+    K: np.ndarray
+    D: np.ndarray
+    B: np.ndarray
+    C_q: np.ndarray
+    C_v: np.ndarray
+    nullspace: np.ndarray
+    q0: np.ndarray
+    inputs: tuple
+    outputs: tuple
+    K_analytic: np.ndarray | None = None
+
+    def output_index(self, name: str) -> int:
+        try:
+            return self.outputs.index(name)
+        except ValueError:
+            raise KeyError(f"no sensor {name!r}; sensors: {', '.join(self.outputs)}") from None
+
+    def input_index(self, name: str) -> int:
+        try:
+            return self.inputs.index(name)
+        except ValueError:
+            raise KeyError(f"no drive {name!r}; drives: {', '.join(self.inputs)}") from None
+
+    def frf(self, frequencies_hz, inputs=None, outputs=None) -> np.ndarray:
+        """Frequency responses, complex array (n_freq, n_outputs, n_inputs): sensor unit per N m.
+
+        ``inputs``/``outputs``: drive / sensor names (default all).
+        """
+        ii = [self.input_index(n) for n in (self.inputs if inputs is None else inputs)]
+        oo = [self.output_index(n) for n in (self.outputs if outputs is None else outputs)]
+        B = self.B[:, ii]
+        Cq, Cv = self.C_q[oo], self.C_v[oo]
+        out = np.empty((len(np.atleast_1d(frequencies_hz)), len(oo), len(ii)), complex)
+        for k, f in enumerate(np.atleast_1d(frequencies_hz)):
+            w = 2.0 * np.pi * f
+            X = np.linalg.solve(self.K - w * w * self.M + 1j * w * self.D, B)
+            out[k] = (Cq + 1j * w * Cv) @ X
+        return out
+
+    def state_space(self):
+        """(A, B, C, D) of x = [z, z']: continuous time, inputs motor torques, outputs sensors."""
+        n = self.M.shape[0]
+        Minv = np.linalg.inv(self.M)
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ self.K, -Minv @ self.D]])
+        Bs = np.vstack([np.zeros_like(self.B), Minv @ self.B])
+        Cs = np.hstack([self.C_q, self.C_v])
+        return A, Bs, Cs, np.zeros((Cs.shape[0], Bs.shape[1]))
+
+
+@dataclass
+class ModesResult:
+    """Undamped eigenfrequencies and mode shapes of the open-loop mechanics (motors free).
+
+    ``frequencies_hz`` = sqrt(|lambda|) / 2 pi; ``eigenvalues`` lambda (1/s^2, negative for an unstable
+    mode, e.g. the bridge's inverted gravity pendulum around A = 90 deg);
+    ``labels``: one per mode (see :func:`modal_analysis`); ``energy``: per mode the strain-energy
+    fractions ``screws`` (Y drive train), ``meshes`` (A drive train), ``other``; ``shapes``: mode
+    shapes in the ODE2 coordinates (columns, modal mass 1); ``deflections``: per mode the screw and
+    mesh deflections keyed by sensor name.
+    """
+
+    frequencies_hz: np.ndarray
+    labels: list
+    energy: list
+    shapes: np.ndarray
+    deflections: list
+    pose: object = None
+    variant: str = ""
+    n_modal_coordinates: int = 0
+    eigenvalues: np.ndarray | None = None
+    linear_model: LinearModel | None = field(default=None, repr=False)
+
+    def find(self, label: str) -> list:
+        """Indices of the modes with ``label``."""
+        return [i for i, l in enumerate(self.labels) if l == label]
+
+    def to_dict(self) -> dict:
+        return {
+            "pose": {"Y": self.pose.y, "A_deg": self.pose.a_deg} if self.pose is not None else None,
+            "variant": self.variant,
+            "n_modal_coordinates": self.n_modal_coordinates,
+            "frequencies_hz": [float(f) for f in self.frequencies_hz],
+            "labels": list(self.labels),
+            "energy": [{k: float(v) for k, v in e.items()} for e in self.energy],
+        }
+
+
+def _ode2_matrices(mbs):
+    """M, K, D of the ODE2 coordinates and the constraint Jacobian C (n_ode2 x n_ae) at the current state.
+
+    Like ``ComputeLinearizedSystem``, but K includes the Jacobian of the loads (gravity on the
+    eccentric bridge gives the pendulum stiffness -m g e sin A, which Exudyn's function omits).
+    """
+    ss = static_settings()
+    solver = exu.MainSolverStatic()
+    solver.InitializeSolver(mbs, ss)
+    n2 = solver.GetODE2size()
+    n1 = solver.GetODE1size()
+    solver.ComputeMassMatrix(mbs)
+    M = np.array(solver.GetSystemMassMatrix())[:n2, :n2]
+    solver.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=-1.0, scalarFactor_ODE2_t=0.0, scalarFactor_ODE1=0.0,
+                                  computeLoadsJacobian=1)
+    solver.ComputeJacobianAE(mbs, scalarFactor_ODE2=1.0, scalarFactor_ODE2_t=0.0, scalarFactor_ODE1=0.0,
+                             velocityLevel=False)
+    J = np.array(solver.GetSystemJacobian())
+    K = J[:n2, :n2]
+    C = J[:n2, n2 + n1:]
+    solver.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=0.0, scalarFactor_ODE2_t=-1.0, scalarFactor_ODE1=0.0,
+                                  computeLoadsJacobian=0)
+    D = np.array(solver.GetSystemJacobian())[:n2, :n2]
+    solver.FinalizeSolver(mbs, ss)
+    return M, K, D, C
+
+
+def _residual(mbs, q: np.ndarray) -> np.ndarray:
+    """ODE2 part of the static residual (forces minus constraint forces C_q^T lambda) at ``q``."""
+    sd = mbs.systemData
+    sd.SetODE2Coordinates(q, exu.ConfigurationType.Initial)  # the solver starts from the initial state
+    ss = static_settings()
+    solver = exu.MainSolverStatic()
+    solver.InitializeSolver(mbs, ss)
+    solver.ComputeNewtonResidual(mbs, ss)
+    r = np.array(solver.GetSystemResidual())[:q.size]
+    solver.FinalizeSolver(mbs, ss)
+    return r
+
+
+def _tangent_stiffness(mbs, N: np.ndarray) -> np.ndarray:
+    """K N^T = -d(residual)/dq N^T at fixed multipliers, central differences along the nullspace.
+
+    Complete tangent: springs, loads (gravity on eccentric masses) and the geometric stiffness
+    of loaded joints (e.g. the workpiece hanging on its clamp joint off the A axis), which
+    Exudyn's ``ComputeLinearizedSystem`` leaves out.
+    """
+    sd = mbs.systemData
+    ini = exu.ConfigurationType.Initial
+    q0 = np.array(sd.GetODE2Coordinates(ini))
+    eps = 1e-7
+    out = np.zeros((N.shape[1], N.shape[0]))
+    try:
+        for j in range(N.shape[0]):
+            out[:, j] = -(_residual(mbs, q0 + eps * N[j]) - _residual(mbs, q0 - eps * N[j])) / (2 * eps)
+    finally:
+        sd.SetODE2Coordinates(q0, ini)
+        sd.SetODE2Coordinates(q0)
+    return out
+
+
+def _nullspace(C: np.ndarray, n: int, tol: float = 1e-12) -> np.ndarray:
+    """Rows: an orthonormal basis of the coordinates the constraints allow (SVD of C)."""
+    if C.size == 0:
+        return np.eye(n)
+    U, sv, _ = scipy.linalg.svd(C)
+    rank = int((np.abs(sv) > tol).sum())
+    return U[:, rank:].T
+
+
+def _rhs(mbs, solver) -> np.ndarray:
+    solver.ComputeODE2RHS(mbs)
+    return np.array(solver.GetSystemResidual())
+
+
+def _input_matrix(model: MachineModel, n_ode2: int) -> np.ndarray:
+    mbs = model.mbs
+    ss = static_settings()
+    solver = exu.MainSolverStatic()
+    solver.InitializeSolver(mbs, ss)
+    saved = np.array(model.load_values if model.load_values is not None else np.zeros(len(model.drives)))
+    for d in model.drives.values():
+        apply_motor_torque(mbs, d, 0.0)
+    r0 = _rhs(mbs, solver)[:n_ode2]
+    B = np.zeros((n_ode2, len(model.drives)))
+    for j, d in enumerate(model.drives.values()):
+        apply_motor_torque(mbs, d, 1.0)
+        B[:, j] = _rhs(mbs, solver)[:n_ode2] - r0
+        apply_motor_torque(mbs, d, 0.0)
+    solver.FinalizeSolver(mbs, ss)
+    for M, d in zip(saved, model.drives.values()):
+        apply_motor_torque(mbs, d, float(M))
+    return B
+
+
+def _output_matrices(model: MachineModel, N: np.ndarray, names) -> tuple[np.ndarray, np.ndarray]:
+    """Central differences of the sensors along the nullspace directions (positions and velocities)."""
+    sd = model.mbs.systemData
+    q0 = np.array(sd.GetODE2Coordinates())
+    v0 = np.array(sd.GetODE2Coordinates_t())
+    specs = [model.sensors[n] for n in names]
+    from .assembly import read_sensor
+
+    def read():
+        return np.array([read_sensor(model.mbs, s) for s in specs])
+
+    n_z = N.shape[0]
+    Cq = np.zeros((len(specs), n_z))
+    Cv = np.zeros((len(specs), n_z))
+    eps = 1e-7
+    for j in range(n_z):
+        dq = eps * N[j]
+        sd.SetODE2Coordinates(q0 + dq)
+        yp = read()
+        sd.SetODE2Coordinates(q0 - dq)
+        ym = read()
+        Cq[:, j] = (yp - ym) / (2 * eps)
+        sd.SetODE2Coordinates(q0)
+        sd.SetODE2Coordinates_t(v0 + dq)
+        yp = read()
+        sd.SetODE2Coordinates_t(v0 - dq)
+        ym = read()
+        Cv[:, j] = (yp - ym) / (2 * eps)
+        sd.SetODE2Coordinates_t(v0)
+    return Cq, Cv
+
+
+def _with_derived_outputs(model: MachineModel, names: tuple, Cq: np.ndarray, Cv: np.ndarray):
+    """Append ``canting`` and ``torsion`` (see :func:`~.sensors.derived_signals`), linear in the sensors."""
+    rows = {}
+    side = {d.side: n for n, d in model.drives.items() if d.axis == "Y"}
+    if "left" in side and "right" in side:
+        w = np.zeros(len(names))
+        w[names.index(f"scale:{side['right']}")] = 1.0 / model.machine.slide.screw_distance
+        w[names.index(f"scale:{side['left']}")] = -1.0 / model.machine.slide.screw_distance
+        rows["canting"] = w
+    if "encoder:left" in names and "encoder:right" in names:
+        w = np.zeros(len(names))
+        w[names.index("encoder:right")], w[names.index("encoder:left")] = 1.0, -1.0
+        rows["torsion"] = w
+    if not rows:
+        return names, Cq, Cv
+    W = np.array(list(rows.values()))
+    return names + tuple(rows), np.vstack([Cq, W @ Cq]), np.vstack([Cv, W @ Cv])
+
+
+def linearize(model: MachineModel) -> LinearModel:
+    """Linearise ``model`` at its initial state (its static equilibrium), meshes in tooth contact."""
+    mbs = model.mbs
+    sd = mbs.systemData
+    ini = exu.ConfigurationType.Initial
+    cur = exu.ConfigurationType.Current
+    sd.SetODE2Coordinates(sd.GetODE2Coordinates(ini), cur)
+    sd.SetODE2Coordinates_t(sd.GetODE2Coordinates_t(ini), cur)
+    sd.SetDataCoordinates(sd.GetDataCoordinates(ini), cur)
+    sd.SetAECoordinates(sd.GetAECoordinates(ini), cur)
+    if model.dead_band is not None:
+        model.dead_band.set_active(False)
+    saved = None if model.load_values is None else np.array(model.load_values)
+    try:
+        if model.holding_torques is not None:
+            model.set_motor_torques(model.holding_torques)  # the loads of the equilibrium
+        Mq, Kq, Dq, Cc = _ode2_matrices(mbs)
+        N = _nullspace(Cc, Mq.shape[0])
+        M, D = N @ Mq @ N.T, N @ Dq @ N.T
+        K = N @ _tangent_stiffness(mbs, N)
+        K_exudyn = N @ Kq @ N.T  # Exudyn's analytic K (+ loads), without the joints' geometric stiffness
+        n_ode2 = N.shape[1]
+        B = N @ _input_matrix(model, n_ode2)
+        names = tuple(model.sensors)
+        Cq, Cv = _output_matrices(model, N, names)
+        names, Cq, Cv = _with_derived_outputs(model, names, Cq, Cv)
+    finally:
+        if model.dead_band is not None:
+            model.dead_band.set_active(True)
+        if saved is not None:
+            model.set_motor_torques(saved)
+    return LinearModel(M=np.asarray(M), K=np.asarray(K), D=np.asarray(D), B=B, C_q=Cq, C_v=Cv, nullspace=N,
+                       q0=np.array(sd.GetODE2Coordinates(ini)), inputs=tuple(model.drives), outputs=names,
+                       K_analytic=K_exudyn)
+
+
+def _label(f, e_screw, e_mesh, screws, meshes, model) -> str:
+    if f < RIGID_BODY_LIMIT_HZ:
+        return "rigid body"
+    if e_screw >= 0.5:
+        s = np.array(list(screws.values()))
+        return "Y drive train, in phase" if np.all(s * s[0] > 0) else "Y drive train, antiphase (canting)"
+    if e_mesh >= 0.5:
+        g = {n: v for n, v in meshes.items()}
+        vals = np.array(list(g.values()))
+        ref = vals[np.argmax(np.abs(vals))]
+        if np.all(vals * ref > 0):
+            return "A drive train, in phase"
+        side_sum = {}
+        for n, v in g.items():
+            side_sum.setdefault(model.drives[n.split(":", 1)[1]].side, []).append(v)
+        sums = {k: np.sum(v) for k, v in side_sum.items()}
+        if len(sums) == 2 and sums["left"] * sums["right"] < 0 and \
+                min(abs(sums["left"]), abs(sums["right"])) > 0.1 * np.max(np.abs(vals)):
+            return "A drive train, left/right antiphase (torsion)"
+        return "A drive train, main/sub antiphase"
+    return "structure" if model.variant == "flexible" else "guide shoes / slide"
+
+
+def modal_analysis(model: MachineModel, lin: LinearModel | None = None) -> ModesResult:
+    """Eigenfrequencies (Hz, ascending), mode shapes and labels of the undamped open-loop mechanics.
+
+    Labels: ``rigid body`` (below :data:`RIGID_BODY_LIMIT_HZ`), ``Y drive train, in phase`` /
+    ``antiphase (canting)`` (at least half the strain energy in the screws), ``A drive train, in
+    phase`` / ``left/right antiphase (torsion)`` / ``main/sub antiphase`` (at least half in the
+    meshes), else ``guide shoes / slide`` (rigid) or ``structure`` (flexible).
+    """
+    lin = linearize(model) if lin is None else lin
+    Ks = 0.5 * (lin.K + lin.K.T)
+    Ms = 0.5 * (lin.M + lin.M.T)
+    lam, Phi = scipy.linalg.eigh(Ks, Ms)
+    order = np.argsort(np.abs(lam))  # ascending frequency (an unstable mode has lambda < 0)
+    lam, Phi = lam[order], Phi[:, order]
+    f = np.sqrt(np.abs(lam)) / (2 * np.pi)
+    screw_names = [n for n in lin.outputs if n.startswith("screw:")]
+    mesh_names = [n for n in lin.outputs if n.startswith("mesh:")]
+    ks = {n: model.machine.y_axis.screw_stiffness for n in screw_names}
+    km = {n: model.drives[n.split(":", 1)[1]].mesh_stiffness for n in mesh_names}
+    labels, energy, defl = [], [], []
+    for i in range(len(f)):
+        phi = Phi[:, i]
+        y = lin.C_q @ phi
+        screws = {n: y[lin.output_index(n)] for n in screw_names}
+        meshes = {n: y[lin.output_index(n)] for n in mesh_names}
+        total = max(abs(lam[i]), 1e-300)  # phi^T K phi with phi^T M phi = 1
+        e_s = sum(ks[n] * v * v for n, v in screws.items()) / total
+        e_m = sum(km[n] * v * v for n, v in meshes.items()) / total
+        if f[i] < RIGID_BODY_LIMIT_HZ:
+            e_s = e_m = 0.0
+        labels.append(_label(f[i], e_s, e_m, screws, meshes, model))
+        energy.append({"screws": min(e_s, 1.0), "meshes": min(e_m, 1.0), "other": max(0.0, 1.0 - e_s - e_m)})
+        defl.append({**screws, **meshes})
+    return ModesResult(frequencies_hz=f, labels=labels, energy=energy, shapes=lin.nullspace.T @ Phi,
+                       deflections=defl, pose=model.pose, variant=model.variant,
+                       n_modal_coordinates=model.n_modal_coordinates, eigenvalues=lam, linear_model=lin)
+
+
+def modes(machine, pose=None, variant: str = "rigid", **build_kw) -> ModesResult:
+    """Open-loop modes of ``machine`` at ``pose`` (motors free, no controller): build, bring into
+    static equilibrium, linearise (meshes in contact) and solve the eigenproblem.
+
+    ``build_kw`` go to :func:`~.assembly.build_machine` (e.g. ``modal_models``).
+    """
+    from .assembly import build_machine
+    from .poses import Pose
+
+    model = build_machine(machine, Pose() if pose is None else pose, variant=variant, **build_kw)
+    return modal_analysis(model)

@@ -1,0 +1,112 @@
+"""``feeddrive modes``: eigenfrequencies of the open-loop machine mechanics at a pose.
+
+    feeddrive modes --machine FILE --pose Y=0.0,A=90 [--rigid] [--json] [--max-frequency HZ] [--out DIR]
+    python -m feeddrive.mbs_models.modes_cli --machine FILE --pose Y=0.0,A=90
+
+Motors free, no controller (rigid-body modes at 0 Hz, then drive-train and structural
+resonances), linearised in the static equilibrium of the pose (Y in m, A in degrees). Default
+variant: flexible (modal bodies of slide and bridge); ``--rigid`` for rigid bodies. Text output:
+one line per mode (frequency in Hz and label); ``--json``: a JSON object with ``frequencies_hz``
+(list of numbers), ``labels``, ``pose``, ``variant``. With ``--out DIR`` the JSON is also written
+to ``DIR/modes.json``. Exit codes: 0 success, 1 error (one line on stderr), 2 bad arguments.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+__all__ = ["add_modes_parser", "run_modes", "main"]
+
+
+def _pose(text: str):
+    from .poses import Pose, PoseError
+
+    try:
+        return Pose.parse(text)
+    except PoseError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def _add_arguments(p: argparse.ArgumentParser, with_common: bool) -> None:
+    p.add_argument("--pose", type=_pose, default="Y=0,A=0", metavar="Y=..,A=..",
+                   help="pose: Y travel in m, A angle in degrees (default Y=0,A=0)")
+    p.add_argument("--rigid", action="store_true", help="rigid variant (default: flexible, modal bodies)")
+    p.add_argument("--json", action="store_true", help="print a JSON object (frequencies_hz, labels, ...)")
+    p.add_argument("--max-frequency", type=_positive, default=None, metavar="HZ",
+                   help="list modes up to this frequency only")
+    if with_common:
+        p.add_argument("--machine", metavar="FILE", default=None,
+                       help="machine description (TOML); default: the reference machine")
+        p.add_argument("--out", metavar="DIR", default=None, help="also write modes.json into this folder")
+
+
+def add_modes_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the ``modes`` subcommand to an argparse ``subparsers`` object; returns its parser."""
+    p = subparsers.add_parser("modes", help="eigenfrequencies of the open-loop mechanics at a pose",
+                              description=__doc__.split("\n\n")[1] if __doc__ else None)
+    _add_arguments(p, with_common=True)
+    p.set_defaults(_run=run_modes)
+    return p
+
+
+def run_modes(args) -> int:
+    """Run ``modes`` for parsed ``args``; prints the result; returns the exit code."""
+    from .. import load_machine, reference_machine_path
+    from ..machine import MachineConfigError
+    from .assembly import ModelAssemblyError
+    from .linearize import modes
+
+    pose = args.pose if not isinstance(args.pose, str) else _pose(args.pose)
+    variant = "rigid" if args.rigid else "flexible"
+    try:
+        machine = load_machine(args.machine or reference_machine_path())
+        result = modes(machine, pose, variant)
+    except (MachineConfigError, ModelAssemblyError, ValueError, OSError) as exc:
+        print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
+    keep = [i for i, f in enumerate(result.frequencies_hz)
+            if args.max_frequency is None or f <= args.max_frequency]
+    data = result.to_dict()
+    data["frequencies_hz"] = [data["frequencies_hz"][i] for i in keep]
+    data["labels"] = [data["labels"][i] for i in keep]
+    data["energy"] = [data["energy"][i] for i in keep]
+    data["machine"] = machine.name
+    if getattr(args, "out", None):
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "modes.json").write_text(json.dumps(data, indent=2) + "\n")
+    if args.json:
+        print(json.dumps(data))
+    else:
+        print(f"# {machine.name}: open-loop modes at {pose.label()}, {variant} variant"
+              f"{f', {result.n_modal_coordinates} modal coordinates' if result.n_modal_coordinates else ''}")
+        for f, label in zip(data["frequencies_hz"], data["labels"]):
+            print(f"{f:12.3f} Hz  {label}")
+    return 0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m feeddrive.mbs_models.modes_cli",
+                                description="Eigenfrequencies of the open-loop machine mechanics at a pose.")
+    _add_arguments(p, with_common=True)
+    try:
+        args = p.parse_args(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 0
+    return run_modes(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

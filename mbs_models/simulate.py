@@ -1,0 +1,253 @@
+"""Time simulation of an assembled machine model (implicit, fixed step), with robust error reports.
+
+Solver: Exudyn's implicit generalized-alpha (index-3 constraints) with a fixed step, by default
+one current cycle; ``spectral_radius`` 1 is the energy-conserving trapezoidal limit, below 1 it
+damps the highest (numerical, FE) frequencies. Modified Newton (Jacobian kept while it converges)
+is the default. For speed, set ``sys.exudynFast = True`` before the first ``import exudyn`` (it
+must come before importing feeddrive); the bench measures both.
+
+A run that diverges (``exudyn.SolverError``) or produces non-finite values stops with a
+:class:`SimulationError` naming the simulated time, the pose and the last sensor values.
+Solution files for Exudyn's SolutionViewer are only written when ``solution_file`` is given.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import exudyn as exu
+
+from .assembly import MachineModel, read_sensor
+from .sensors import derived_signals
+
+__all__ = ["SimulationError", "SimulationResult", "simulate", "dynamic_settings"]
+
+
+class SimulationError(RuntimeError):
+    """A time simulation failed; the message names time, pose and the last sensor values."""
+
+
+@dataclass
+class SimulationResult:
+    """Sensor time series of one run.
+
+    ``t`` (n,) s, the end of each step (the first entry is t = 0, the initial state);
+    ``signals[name]`` (n,) in the sensor's unit (see :mod:`.sensors`), plus ``canting`` and
+    ``torsion``; ``torque`` (n_steps, n_drives) the motor torques (N m) applied during each step
+    (``torque_t`` their start times); ``controller_log``: the bank's log if a controller ran.
+    """
+
+    t: np.ndarray
+    signals: dict
+    drive_names: tuple
+    torque_t: np.ndarray
+    torque: np.ndarray
+    wall_time: float
+    steps: int
+    step: float
+    pose: object
+    variant: str
+    solution_file: Path | None = None
+    controller_log: object = None
+    coupling: object = field(default=None, repr=False)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise KeyError(f"no signal {name!r}; signals: {', '.join(self.signals)}") from None
+
+    @property
+    def wall_time_per_simulated_second(self) -> float:
+        return self.wall_time / max(self.t[-1] - self.t[0], 1e-300)
+
+
+def dynamic_settings(t_end: float, step: float, spectral_radius: float = 0.9, modified_newton: bool = True,
+                     solution_file: str | Path | None = None, solution_period: float | None = None,
+                     sparse: bool = False) -> "exu.SimulationSettings":
+    """Simulation settings of :func:`simulate` (see module docstring)."""
+    ss = exu.SimulationSettings()
+    ti = ss.timeIntegration
+    ti.endTime = float(t_end)
+    ti.numberOfSteps = int(round(t_end / step))
+    ti.verboseMode = 0
+    ti.adaptiveStep = False
+    ti.newton.useModifiedNewton = bool(modified_newton)
+    ti.newton.relativeTolerance = 1e-8
+    ti.newton.absoluteTolerance = 1e-8
+    ti.generalizedAlpha.spectralRadius = float(spectral_radius)
+    ti.generalizedAlpha.computeInitialAccelerations = True
+    ss.show.computationTime = False
+    ss.show.statistics = False
+    ss.solution.sensors.writePeriod = float(step)
+    ss.solution.file.writeInitialValues = True
+    if solution_file is not None:
+        ss.solution.file.write = True
+        ss.solution.file.name = str(solution_file)
+        ss.solution.file.writePeriod = float(solution_period or step)
+    else:
+        ss.solution.file.write = False
+    if sparse:
+        ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+    return ss
+
+
+_REPORTED = ("scale:Y1", "scale:Y2", "encoder:left", "encoder:right", "motor_speed:Y1", "motor_speed:A_left_main")
+
+
+def _last_values(model: MachineModel) -> str:
+    """The last stored (finite) values of the main sensors, with their time, for error messages."""
+    out = []
+    t_last = None
+    for name in _REPORTED:
+        spec = model.sensors.get(name)
+        if spec is None:
+            continue
+        try:
+            data = np.asarray(model.mbs.GetSensorStoredData(spec.sensor))
+            rows = data[np.all(np.isfinite(data), axis=1)] if data.ndim == 2 and len(data) else data
+            if data.ndim == 2 and len(rows):
+                t_last = rows[-1, 0]
+                out.append(f"{name}={spec.scale * rows[-1, 1 + spec.component] + spec.bias:.6g}")
+            else:
+                out.append(f"{name}={read_sensor(model.mbs, spec):.6g}")
+        except Exception:  # noqa: BLE001 - a report must not fail on a broken state
+            out.append(f"{name}=?")
+    when = f" (at t = {t_last:.6g} s)" if t_last is not None else ""
+    return ", ".join(out) + when
+
+
+class _PreStep:
+    """The pre-step function of a run: controller coupling or torque schedule, then a monitor."""
+
+    def __init__(self, model, step, coupling=None, torque_fn=None, monitor=None, monitor_every=1):
+        self.model, self.step = model, step
+        self.coupling, self.torque_fn = coupling, torque_fn
+        self.monitor, self.monitor_every = monitor, max(int(monitor_every), 1)
+        self.calls = 0
+        self.torque_t, self.torque = [], []
+        self.failure = None
+
+    def __call__(self, mbs, t):
+        ok = True
+        if self.coupling is not None:
+            ok = self.coupling(mbs, t)
+        elif self.torque_fn is not None:
+            t_k = t - self.step
+            tq = np.asarray(self.torque_fn(t_k), float)
+            self.model.set_motor_torques(tq)
+            self.torque_t.append(t_k)
+            self.torque.append(tq)
+        if self.monitor is not None and self.calls % self.monitor_every == 0:
+            self.monitor(self.model, t - self.step)
+        self.calls += 1
+        return ok
+
+
+def simulate(model: MachineModel, t_end: float, step: float | None = None, torques=None, controller=None,
+             spectral_radius: float = 0.9, modified_newton: bool = True,
+             solution_file: str | Path | None = None, solution_period: float | None = None,
+             monitor=None, monitor_every: int = 1) -> SimulationResult:
+    """Simulate ``model`` from its initial state (the static equilibrium) for ``t_end`` seconds.
+
+    Parameters
+    ----------
+    step : float, optional
+        Solver step, s (default: the machine's current cycle); with a controller a whole multiple
+        of its cycle.
+    torques : None | "holding" | array (n_drives,) | callable
+        Motor torques (N m, motor side) without a controller: None keeps the present loads (zero
+        unless :meth:`MachineModel.set_motor_torques` was called), ``"holding"`` the static holding
+        torques (the machine stays in its equilibrium), an array constant torques, a callable
+        ``f(t) -> (n_drives,)`` torques held over each step from its start time ``t``.
+    controller : controller bank, optional
+        Default: the one given to :func:`build_machine`. Runs through the pre-step coupling
+        (:mod:`feeddrive.control.exudyn_coupling`).
+    spectral_radius, modified_newton : see module docstring.
+    solution_file : path, optional
+        Write an Exudyn solution file (for ``SolutionViewer``), every ``solution_period`` s.
+    monitor : callable ``(model, t)``, optional
+        Called at the start of every ``monitor_every``-th step with the state at time ``t``.
+    """
+    from ..control.exudyn_coupling import ExudynCoupling, steps_for
+
+    mbs = model.mbs
+    step = float(model.machine.sampling.current_cycle if step is None else step)
+    n = steps_for(t_end, step)
+    t_end = n * step
+    bank = controller if controller is not None else model.controller
+    coupling = None
+    torque_fn = None
+    if bank is not None:
+        coupling = ExudynCoupling(model, bank, step, n)
+        if hasattr(bank, "reset"):
+            bank.reset()
+    elif callable(torques):
+        torque_fn = torques
+        model.set_motor_torques(torque_fn(0.0))
+    elif isinstance(torques, str):
+        if torques != "holding":
+            raise ValueError(f"torques: expected None, 'holding', an array or a callable, got {torques!r}")
+        model.set_motor_torques(model.holding_torques)
+    elif torques is not None:
+        model.set_motor_torques(torques)
+    pre = None
+    if coupling is not None or torque_fn is not None or monitor is not None:
+        pre = _PreStep(model, step, coupling, torque_fn, monitor, monitor_every)
+        mbs.SetPreStepUserFunction(pre)
+    else:
+        mbs.SetPreStepUserFunction(0)
+    if solution_file is not None:
+        Path(solution_file).parent.mkdir(parents=True, exist_ok=True)
+    ss = dynamic_settings(t_end, step, spectral_radius, modified_newton, solution_file, solution_period,
+                          sparse=model.variant == "flexible")
+    t0 = time.perf_counter()
+    try:
+        ok = exu.SolveDynamic(mbs, ss)
+    except exu.SolverError as exc:
+        t_fail = mbs.systemData.GetTime()
+        raise SimulationError(
+            f"simulation of {model.machine.name!r} ({model.variant}) diverged at t = {t_fail:.6g} s, "
+            f"pose {model.pose.label()}: {exc}; last sensor values: {_last_values(model)}") from None
+    finally:
+        if pre is not None:
+            mbs.SetPreStepUserFunction(0)
+    wall = time.perf_counter() - t0
+    if coupling is not None and coupling.failure:
+        raise SimulationError(f"simulation of {model.machine.name!r} ({model.variant}) stopped, pose "
+                              f"{model.pose.label()}: {coupling.failure}; last values: {coupling.last}")
+    if ok is False:
+        raise SimulationError(f"simulation of {model.machine.name!r} ({model.variant}) stopped at "
+                              f"t = {mbs.systemData.GetTime():.6g} s, pose {model.pose.label()}; "
+                              f"last sensor values: {_last_values(model)}")
+    signals, t = {}, None
+    stored = {}
+    for name, spec in model.sensors.items():
+        if spec.sensor not in stored:
+            stored[spec.sensor] = np.asarray(mbs.GetSensorStoredData(spec.sensor))
+        data = stored[spec.sensor]
+        if t is None:
+            t = data[:, 0].copy()
+        signals[name] = spec.scale * data[:, 1 + spec.component] + spec.bias
+    signals.update(derived_signals(model, signals))
+    bad = [k for k, v in signals.items() if not np.all(np.isfinite(v))]
+    if bad:
+        i = int(min(np.argmax(~np.isfinite(signals[k])) for k in bad))
+        last = {k: float(v[max(i - 1, 0)]) for k, v in signals.items() if k.startswith(("scale", "encoder"))}
+        raise SimulationError(f"simulation of {model.machine.name!r} ({model.variant}) produced non-finite "
+                              f"values ({', '.join(bad[:4])}) at t = {t[i]:.6g} s, pose {model.pose.label()}; "
+                              f"last finite values: {last}")
+    if coupling is not None:
+        torque_t, torque = coupling.t[:coupling.rows].copy(), coupling.torque[:coupling.rows].copy()
+    elif torque_fn is not None:
+        torque_t, torque = np.array(pre.torque_t), np.array(pre.torque).reshape(len(pre.torque_t), -1)
+    else:
+        torque_t = t[:-1].copy()
+        torque = np.tile(model.load_values, (len(torque_t), 1))
+    return SimulationResult(t=t, signals=signals, drive_names=tuple(model.drives), torque_t=torque_t,
+                            torque=torque, wall_time=wall, steps=n, step=step, pose=model.pose,
+                            variant=model.variant, solution_file=Path(solution_file) if solution_file else None,
+                            controller_log=getattr(bank, "log", None), coupling=coupling)
