@@ -45,6 +45,7 @@ PLUGIN_COMMANDS: tuple[tuple[str, str, str, str], ...] = (
     ("move", "feeddrive.studies.move_cli", "add_move_parser", "run_move"),
     ("frf", "feeddrive.studies.frf_cli", "add_frf_parser", "run_frf"),
     ("sweep", "feeddrive.studies.sweep_cli", "add_sweep_parser", "run_sweep"),
+    ("tune", "feeddrive.studies.tune_cli", "add_tune_parser", "run_tune"),
 )
 
 _FEEDFORWARD_MODULE = "feeddrive.studies.feedforward"
