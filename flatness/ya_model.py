@@ -35,7 +35,10 @@ from .stable_inversion import (hermite_refine, integrate_zero_dynamics, quintic_
 __all__ = ["YAModel", "ya_lagrange_model", "SimulationResult", "REQUIRED_PARAMETERS",
            "OPTIONAL_PARAMETERS", "STATE_NAMES"]
 
-#: Keywords of :class:`YAModel` that must be given (finite, > 0), SI units.
+#: Required keywords that may be zero (the centre-of-mass offset: COM on the A axis).
+_MAY_BE_ZERO = frozenset({"e"})
+
+#: Keywords of :class:`YAModel` that must be given (finite, > 0 but for ``_MAY_BE_ZERO``), SI units.
 REQUIRED_PARAMETERS = ("J_MY", "p", "c_N", "m_Y", "m_L", "J_L", "e", "i_G", "c_G", "J_MA")
 #: Optional keywords (finite, >= 0) and their defaults.
 OPTIONAL_PARAMETERS = {"d_MY": 0.0, "d_y": 0.0, "d_MA": 0.0, "d_L": 0.0, "d_N": 0.0, "d_G": 0.0,
@@ -197,7 +200,8 @@ class YAModel:
     ``phi_Y``, ``phi_A``. At rest they hold gravity: ``M_Y = k (m_Y + m_L) g`` and
     ``M_A = m_L g e cos(phi_L) / i_G``. ``phi_L = 0`` puts the centre of mass level with the A axis
     (largest gravity torque); a negative offset ``e`` is the same model with ``phi_L`` shifted by
-    pi, so ``e`` must be positive here.
+    pi, so ``e`` must be non-negative here (``e = 0``: centre of mass on the A axis, no gravity
+    torque and no Y/A coupling).
 
     Examples
     --------
@@ -247,7 +251,7 @@ class YAModel:
                 raise ValueError(f"YAModel keyword {name} must be a real number, got {raw!r}") from None
             if not math.isfinite(value):
                 raise ValueError(f"YAModel keyword {name} must be finite, got {value}")
-            if name in REQUIRED_PARAMETERS and value <= 0:
+            if name in REQUIRED_PARAMETERS and name not in _MAY_BE_ZERO and value <= 0:
                 raise ValueError(f"YAModel keyword {name} must be positive, got {value}")
             if value < 0:
                 raise ValueError(f"YAModel keyword {name} must be non-negative, got {value}")

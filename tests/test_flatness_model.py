@@ -224,3 +224,25 @@ def test_move_ends_in_the_static_state_of_the_end_pose(params):
     assert ff["phi_A"][-1] == pytest.approx(params["i_G"] * (PHI[0, -1] + M_G / params["c_G"]),
                                             rel=1e-12)
     assert abs(ff["dphi_Y"][-1]) < 1e-9 * np.max(np.abs(ff["dphi_Y"]))
+
+
+@pytest.mark.parametrize("params", [REFERENCE, DAMPED], ids=["undamped", "damped"])
+def test_centre_of_mass_on_the_axis(params):
+    """e = 0 is allowed (COM on the A axis): the feedforward is still exact in a forward simulation,
+    and with no coupling the A torque is the pure inertia + friction torque of the drive train."""
+    model = YAModel(**{**params, "e": 0.0})
+    t = np.linspace(0.0, 0.4, 2001)
+    Y, PHI = move(t)
+    ff = model.feedforward(t, Y, PHI)
+    res = model.simulate(t, ff["M_Y"], ff["M_A"], ff["x"][:, 0])
+    # same bounds as the e > 0 forward-simulation tests (integrator tolerance 1e-12)
+    assert np.max(np.abs(res["y"] - Y[0])) < 1e-8
+    assert np.max(np.abs(res["phi_L"] - PHI[0])) < 1e-7
+    if params is REFERENCE:
+        p = {**params, "e": 0.0}
+        # rigid gear (d_G = 0): M_A = i_G J_MA phi_A'' + (J_L phi_L'' + d_L phi_L') / i_G, phi_A = i_G (phi_L + twist)
+        J_L, i_G = p["J_L"], p["i_G"]
+        twist_acc = ff["ddphi_A"] / i_G - PHI[2]
+        expected = p["J_MA"] * ff["ddphi_A"] + (J_L * PHI[2] + p["d_L"] * PHI[1]) / i_G
+        assert np.allclose(ff["M_A"], expected, rtol=1e-9, atol=1e-9 * np.max(np.abs(expected)))
+        assert np.max(np.abs(twist_acc)) > 0  # the gear twists: the check above is not trivial
