@@ -14,6 +14,12 @@ position loop (every ``T_p / T_c``-th call, first), the speed loop (every ``T_n 
 call) and the current loop (every call), each as measure -> feedback -> output -> update, then
 the log row is saved. Setpoints and feedforward are precomputed for every position tick up to
 ``t_end`` (held after it).
+
+Measuring-function excitation (off by default): ``excitation={drive: DriveExcitation(...)}``
+adds, as an NC's measuring function injects them, a torque-setpoint and / or a speed-setpoint
+sequence (one value per speed cycle) and / or a position-setpoint sequence (one value per
+position cycle) to a drive, and can switch its position controller off (speed control); each
+sequence is zero after its end. Without it the bank runs exactly as before.
 """
 from __future__ import annotations
 
@@ -30,7 +36,7 @@ from .gantry import GantryGroup, GantryPars
 from .mainsub import MainSubCoupling, MainSubPars
 from .setpoints import AxisSetpoints
 
-__all__ = ["ControllerBank", "BankLog", "DriveSetpoints", "DRIVE_LOG_FIELDS"]
+__all__ = ["ControllerBank", "BankLog", "DriveSetpoints", "DriveExcitation", "DRIVE_LOG_FIELDS"]
 
 #: per-drive logged quantities (units: load m or rad; motor rad/s; A; N m; V)
 DRIVE_LOG_FIELDS = ("position_setpoint", "position_actual", "following_error", "speed_setpoint",
@@ -47,6 +53,50 @@ class DriveSetpoints:
     position: np.ndarray
     speed_ffw: np.ndarray
     current_ffw: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class DriveExcitation:
+    """Additive excitation of one drive, as an NC's measuring function injects it.
+
+    Parameters
+    ----------
+    torque : array_like, optional
+        N m (motor side), one value per speed cycle ``j_n = 0, 1, ...``: added to the torque
+        (current) setpoint after the current-setpoint filters, before the current limit and the
+        speed loop's computation delay (so the main-sub equalisation sees it).
+    speed : array_like, optional
+        rad/s (motor side), one value per speed cycle: added to the speed setpoint before the
+        speed-setpoint filter (a sub drive: in addition to its main's command).
+    position : array_like, optional
+        Load units (m or rad), one value per position cycle ``j = 0, 1, ...``: added to the
+        position setpoint of a position-controlled drive.
+    position_loop : bool
+        False: the drive's position controller is off (speed control; the speed setpoint is the
+        speed feedforward plus ``speed``), as for a speed-loop or plant measurement.
+
+    Each sequence counts from t = 0 and is zero after its last value.
+    """
+    torque: np.ndarray | None = None
+    speed: np.ndarray | None = None
+    position: np.ndarray | None = None
+    position_loop: bool = True
+
+    def __post_init__(self):
+        for key in ("torque", "speed", "position"):
+            v = getattr(self, key)
+            if v is None:
+                continue
+            a = np.asarray(v, dtype=float).ravel()
+            if a.size == 0 or not np.all(np.isfinite(a)):
+                raise ControlConfigError("excitation", key, "expected a non-empty finite array")
+            object.__setattr__(self, key, a)
+        if not isinstance(self.position_loop, (bool, np.bool_)):
+            raise ControlConfigError("excitation", "position_loop", f"expected True or False, got {self.position_loop!r}")
+
+
+def _at(a: list | None, j: int) -> float:
+    return a[j] if a is not None and j < len(a) else 0.0
 
 
 class _Record:
@@ -150,11 +200,14 @@ class ControllerBank:
         Log a row every ``decimation`` calls (>= 1).
     initial_torque : mapping drive -> N m, optional
         Steady holding torque to start from (e.g. the weight of the vertical axis).
+    excitation : mapping drive -> DriveExcitation, optional
+        Measuring-function excitation (see :class:`DriveExcitation`); None: none.
     """
 
     def __init__(self, drives: Sequence[DrivePars], setpoints: Mapping[str, DriveSetpoints] | None = None,
                  gantry: Sequence[GantryPars] = (), main_sub: Sequence[MainSubPars] = (), *,
-                 t_end: float = 1.0, decimation: int = 1, initial_torque: Mapping[str, float] | None = None):
+                 t_end: float = 1.0, decimation: int = 1, initial_torque: Mapping[str, float] | None = None,
+                 excitation: Mapping[str, DriveExcitation] | None = None):
         drives = tuple(drives)
         if not drives:
             raise ControlConfigError("bank", "drives", "expected at least one drive")
@@ -227,6 +280,22 @@ class ControllerBank:
                     raise ControlConfigError(f"drive {n!r}", f"setpoints.{key}", "expected a non-empty finite array")
                 arrs.append(a.tolist())
             self._sp.append(arrs)
+        # measuring-function excitation -------------------------------------------------------
+        self.excitation = dict(excitation or {})
+        self._exc = None
+        if self.excitation:
+            for n, e in self.excitation.items():
+                if n not in names:
+                    raise ControlConfigError(f"drive {n!r}", "excitation", f"unknown drive; drives are: {', '.join(names)}")
+                if not isinstance(e, DriveExcitation):
+                    raise ControlConfigError(f"drive {n!r}", "excitation", f"expected a DriveExcitation, got {type(e).__name__}")
+                if e.position is not None and not drives[names.index(n)].position_control:
+                    raise ControlConfigError(f"drive {n!r}", "excitation.position",
+                                             "a speed-controlled sub has no position setpoint")
+            lst = (lambda a: None if a is None else a.tolist())
+            self._exc = [(lst(e.torque), lst(e.speed), lst(e.position), bool(e.position_loop)) if e is not None
+                         else (None, None, None, True)
+                         for e in (self.excitation.get(n) for n in names)]
         self.log = BankLog(names, self.gantry_pars, self.main_sub_pars,
                            int(math.floor(self.t_end / (self.cycle * decimation) + 1e-9)) + 1, decimation)
         self.reset()
@@ -237,7 +306,8 @@ class ControllerBank:
                      t_end: float = 1.0, decimation: int = 1, sync_check: bool = True,
                      voltage_limit_factor: float = DEFAULT_VOLTAGE_LIMIT_FACTOR,
                      initial_torque: Mapping[str, float] | None = None,
-                     drive_overrides: Mapping[str, Mapping] | None = None) -> "ControllerBank":
+                     drive_overrides: Mapping[str, Mapping] | None = None,
+                     excitation: Mapping[str, DriveExcitation] | None = None) -> "ControllerBank":
         """The bank of ``machine``: its drives in file order, its gantry groups and main-sub pairs.
 
         Parameters
@@ -250,6 +320,8 @@ class ControllerBank:
             ``u_max = factor * dc_link_voltage`` (see :mod:`feeddrive.control.drive`).
         drive_overrides : mapping drive -> mapping of DrivePars fields, optional
             E.g. ``{"Y1": {"K_pn": 5.0}}`` for studies.
+        excitation : mapping drive -> DriveExcitation, optional
+            Measuring-function excitation (see :class:`DriveExcitation`).
         """
         if isinstance(setpoints, AxisSetpoints):
             setpoints = [setpoints]
@@ -276,7 +348,7 @@ class ControllerBank:
         gantry = [GantryPars.from_machine(machine, g, enabled=sync_check) for g in machine.gantry]
         main_sub = [MainSubPars.from_machine(machine, p) for p in machine.main_sub]
         return cls(tuple(pars.values()), sp, gantry, main_sub, t_end=t_end, decimation=decimation,
-                   initial_torque=initial_torque)
+                   initial_torque=initial_torque, excitation=excitation)
 
     # -- running ---------------------------------------------------------------------------
     def reset(self) -> None:
@@ -349,6 +421,7 @@ class ControllerBank:
         drives = self.drives
         x_meas = self._x_meas
         x_act = self._x_act
+        exc = self._exc
         if k % self.position_ratio == 0:
             j = k // self.position_ratio
             direct, inv_mpl = self._direct, self._inv_mpl
@@ -358,7 +431,11 @@ class ControllerBank:
                 jj = j if j < len(xs) else len(xs) - 1
                 x = pos[i] if direct[i] else ang[i] * inv_mpl[i]
                 x_act[i] = x
-                x_meas[i] = drives[i].position_tick(x, xs[jj], sp[1][jj], sp[2][jj])
+                if exc is None:
+                    x_meas[i] = drives[i].position_tick(x, xs[jj], sp[1][jj], sp[2][jj])
+                else:
+                    e = exc[i]
+                    x_meas[i] = drives[i].position_tick(x, xs[jj] + _at(e[2], j), sp[1][jj], sp[2][jj], e[3])
             for i, im in self._subs:
                 ci = self._sp[i][2]
                 main, sub = drives[im], drives[i]
@@ -377,8 +454,14 @@ class ControllerBank:
                 corr[isub] += c.dn
                 tens[im] += c.tension
                 tens[isub] -= c.tension
-            for i, d in enumerate(drives):
-                d.speed_tick(spd[i], corr[i], tens[i])
+            if exc is None:
+                for i, d in enumerate(drives):
+                    d.speed_tick(spd[i], corr[i], tens[i])
+            else:
+                jn = k // self.speed_ratio
+                for i, d in enumerate(drives):
+                    e = exc[i]
+                    d.speed_tick(spd[i], corr[i], tens[i], _at(e[1], jn), _at(e[0], jn))
         log = self.log
         if k % log.decimation == 0:
             row = [t]

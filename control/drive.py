@@ -305,16 +305,21 @@ class CascadeDrive:
         self.torque = torque
 
     # -- position loop ---------------------------------------------------------------------
-    def position_tick(self, x: float, x_set: float, w_ffw: float, i_ffw: float) -> float:
+    def position_tick(self, x: float, x_set: float, w_ffw: float, i_ffw: float, closed: bool = True) -> float:
         """Position cycle: measured position ``x`` (load units, now), setpoint and feedforward.
 
         ``w_ffw`` is motor-side speed (rad/s), ``i_ffw`` current (A), both weighted already.
-        Returns the delayed measurement the controller used.
+        ``closed=False`` switches the position controller off (speed control, as an NC's
+        measuring function of the speed loop does): the speed command is ``w_ffw`` alone, the
+        position is still measured. Returns the delayed measurement the controller used.
         """
         x_m = self._x_meas_delay.step(x)
         self.x_set = x_set
         self.x_meas = x_m
-        self.feed_speed(self._kv * (x_set - x_m) + w_ffw, i_ffw)
+        if closed:
+            self.feed_speed(self._kv * (x_set - x_m) + w_ffw, i_ffw)
+        else:
+            self.feed_speed(w_ffw, i_ffw)
         return x_m
 
     def feed_speed(self, w_cmd: float, i_ffw: float) -> None:
@@ -328,11 +333,17 @@ class CascadeDrive:
         self.i_ffw = self._i_ffw_delay.step(i_ffw)
 
     # -- speed loop ------------------------------------------------------------------------
-    def speed_tick(self, w: float, dw: float = 0.0, tension: float = 0.0) -> None:
+    def speed_tick(self, w: float, dw: float = 0.0, tension: float = 0.0, dw_set: float = 0.0,
+                   dM: float = 0.0) -> None:
         """Speed cycle: measured motor speed ``w`` (rad/s, now), main-sub speed correction ``dw``
-        (rad/s) and tension torque (N m)."""
+        (rad/s) and tension torque (N m).
+
+        Excitation of a measuring function (both 0 by default): ``dw_set`` (rad/s) is added to the
+        speed setpoint before the setpoint filter, ``dM`` (N m) to the torque setpoint after the
+        current-setpoint filters (before the current limit and the computation delay).
+        """
         w_m = self._w_meas_delay.step(w)
-        w_ref = self.setpoint_filter.step(self.w_set) + dw
+        w_ref = self.setpoint_filter.step(self.w_set + dw_set) + dw
         w_max = self._w_max
         if w_ref > w_max:
             w_ref = w_max
@@ -342,7 +353,7 @@ class CascadeDrive:
         m = pi.output(w_ref - w_m)
         for f in self.filters:
             m = f.step(m)
-        i = m * self._inv_kT + self.i_ffw + tension * self._inv_kT
+        i = m * self._inv_kT + self.i_ffw + (tension + dM) * self._inv_kT
         i_max = self._i_max
         i_lim = i_max if i > i_max else (-i_max if i < -i_max else i)
         pi.update((i_lim - i) * self._aw_kT)

@@ -51,9 +51,14 @@ class ExudynCoupling:
         Solver step, s; a whole multiple of ``bank.cycle``.
     n_steps : int
         Number of solver steps (sizes the arrays).
+    predictor : "held" | "inertia"
+        How the bank's cycles inside one solver step see the motor (only matters when the step is
+        longer than one current cycle): ``"held"`` one ``bank.step(..., n_cycles)`` call (speed held,
+        angle extrapolated); ``"inertia"`` one call per cycle with the motor inertia integrated
+        over the step (:mod:`feeddrive.control.substep`).
     """
 
-    def __init__(self, model, bank, step: float, n_steps: int):
+    def __init__(self, model, bank, step: float, n_steps: int, predictor: str = "held"):
         from ..mbs_models.assembly import apply_motor_torque
         from ..mbs_models.sensors import load_position_sensor
 
@@ -87,6 +92,16 @@ class ExudynCoupling:
         self.load_position = np.zeros((n_steps + 1, n))
         self.rows = 0
         self.failure: str | None = None
+        from .substep import PREDICTORS, SubstepPredictor
+        if predictor not in PREDICTORS:
+            raise CouplingError(f"predictor: expected one of {', '.join(PREDICTORS)}, got {predictor!r}")
+        self.predictor = predictor
+        self._substep = None
+        if predictor == "inertia" and self.n_cycles > 1:
+            hold = model.holding_torques if model.holding_torques is not None else np.zeros(n)
+            hold = {d: float(v) for d, v in zip(model.drives, hold)}
+            self._substep = SubstepPredictor(bank, self.n_cycles,
+                                             initial_load_torque=[hold.get(nm, 0.0) for nm in self.names])
 
     def _read(self, specs) -> np.ndarray:
         get = self.mbs.GetSensorValues
@@ -104,7 +119,10 @@ class ExudynCoupling:
             self.failure = f"non-finite measurement at t = {t_k:.6g} s"
             return False
         k = int(round(t_k / self.bank.cycle))
-        torque = self.bank.step(k * self.bank.cycle, ang, spd, pos, n_cycles=self.n_cycles)
+        if self._substep is not None:
+            torque = self._substep.step(k * self.bank.cycle, ang, spd, pos)
+        else:
+            torque = self.bank.step(k * self.bank.cycle, ang, spd, pos, n_cycles=self.n_cycles)
         if not np.all(np.isfinite(torque)):
             self.failure = f"controller returned non-finite torques at t = {t_k:.6g} s"
             return False

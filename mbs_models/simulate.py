@@ -150,7 +150,8 @@ class _PreStep:
 def simulate(model: MachineModel, t_end: float, step: float | None = None, torques=None, controller=None,
              spectral_radius: float = 0.9, modified_newton: bool = True,
              solution_file: str | Path | None = None, solution_period: float | None = None,
-             monitor=None, monitor_every: int = 1) -> SimulationResult:
+             monitor=None, monitor_every: int = 1, solver: str = "default",
+             predictor: str = "held") -> SimulationResult:
     """Simulate ``model`` from its initial state (the static equilibrium) for ``t_end`` seconds.
 
     Parameters
@@ -171,7 +172,13 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         Write an Exudyn solution file (for ``SolutionViewer``), every ``solution_period`` s.
     monitor : callable ``(model, t)``, optional
         Called at the start of every ``monitor_every``-th step with the state at time ``t``.
+    solver : "default" | "fast" | "reference"
+        Named solver configuration (:mod:`.solver_settings`); the physics are the same.
+    predictor : "held" | "inertia"
+        With a controller and a step of several current cycles: how the bank's cycles inside a
+        step see the motor (:class:`feeddrive.control.exudyn_coupling.ExudynCoupling`).
     """
+    from .solver_settings import apply_solver, deactivate_idle_connectors, restore_connectors
     from ..control.exudyn_coupling import ExudynCoupling, steps_for
 
     mbs = model.mbs
@@ -182,9 +189,13 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
     coupling = None
     torque_fn = None
     if bank is not None:
-        coupling = ExudynCoupling(model, bank, step, n)
+        coupling = ExudynCoupling(model, bank, step, n, predictor=predictor)
         if hasattr(bank, "reset"):
             bank.reset()
+        # the loads at t = 0 enter the initial accelerations: the bank's starting torques (not what
+        # an earlier run left behind), as the first pre-step would set them
+        start = getattr(bank, "initial_torque", None) or {}
+        model.set_motor_torques([float(start.get(nm, 0.0)) for nm in model.drives])
     elif callable(torques):
         torque_fn = torques
         model.set_motor_torques(torque_fn(0.0))
@@ -204,6 +215,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         Path(solution_file).parent.mkdir(parents=True, exist_ok=True)
     ss = dynamic_settings(t_end, step, spectral_radius, modified_newton, solution_file, solution_period,
                           sparse=model.variant == "flexible")
+    apply_solver(ss, solver)
+    idle = deactivate_idle_connectors(model)
     t0 = time.perf_counter()
     try:
         ok = exu.SolveDynamic(mbs, ss)
@@ -213,6 +226,7 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
             f"simulation of {model.machine.name!r} ({model.variant}) diverged at t = {t_fail:.6g} s, "
             f"pose {model.pose.label()}: {exc}; last sensor values: {_last_values(model)}") from None
     finally:
+        restore_connectors(model, idle)
         if pre is not None:
             mbs.SetPreStepUserFunction(0)
     wall = time.perf_counter() - t0

@@ -35,6 +35,9 @@ __all__ = ["BUILTIN_STUDIES", "StudyRegistry", "default_registry", "resolve_stud
 #: The built-in study functions: name -> ``"module:function"`` (imported lazily, on first use).
 BUILTIN_STUDIES: Mapping[str, str] = MappingProxyType({
     "lumped_modes": "feeddrive.studies.lumped_modes:lumped_modes",
+    "frf": "feeddrive.studies.frf:frf_case",
+    "pose_sweep": "feeddrive.studies.sweep:pose_case",
+    "positioning": "feeddrive.studies.positioning:positioning_case",
 })
 
 StudyFunction = Callable[[Any, dict], Mapping[str, float]]

@@ -49,11 +49,8 @@ def test_check_reference_ok(capsys, tmp_path):
     ("[bridge]\n", "[bridge]\nstiffness = 1.0\n", "bridge.stiffness"),                 # unknown key
     ("mass = 1200.0 ", 'mass = "heavy" ', "slide.mass"),                                 # wrong type
     ("inertia = 250.0 ", "inertia = nan ", "bridge.inertia"),                            # NaN
-    ("K_v = 40.0\nspeed_ffw = 1.0\ntorque_ffw = 1.0\nspeed_setpoint_filter = 0.0\n"
-     'current_filters = [ { type = "lowpass", frequency = 1500.0, damping = 0.7 } ]\n\n[drives.Y2]',
-     "K_v = -40.0\nspeed_ffw = 1.0\ntorque_ffw = 1.0\nspeed_setpoint_filter = 0.0\n"
-     'current_filters = [ { type = "lowpass", frequency = 1500.0, damping = 0.7 } ]\n\n[drives.Y2]',
-     "drives.Y1.control.K_v"),                                                            # out of range
+    ("[drives.Y1.control]\nK_pi = 16.0\n", "[drives.Y1.control]\nK_pi = -16.0\n",
+     "drives.Y1.control.K_pi"),                                                           # out of range
 ])
 def test_check_bad_file_one_line_naming_the_key(capsys, tmp_path, old, new, key):
     assert REF.count(old) == 1, old

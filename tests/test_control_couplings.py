@@ -79,8 +79,10 @@ def test_equalisation_steady_split_follows_the_weighting(machine, w):
     load = np.zeros(len(m.drives))
     load[i] = 8.0                      # a constant external torque on one motor of the A axis
 
-    bank = ControllerBank.from_machine(m, None, t_end=1.0)
-    simulate(bank, machine_plant(m), 1.0, disturbance=lambda t: load if t > 0.05 else 0 * load)
+    # 2 s: the slowest closed-loop pole of the equalisation (T_np) with the reference speed loops
+    # has decayed below the 1e-4 tolerance by then
+    bank = ControllerBank.from_machine(m, None, t_end=2.0)
+    simulate(bank, machine_plant(m), 2.0, disturbance=lambda t: load if t > 0.05 else 0 * load)
     log = bank.log
     total = 0.0
     for pair in ("A_left", "A_right"):

@@ -131,7 +131,10 @@ def test_exact_feedforward_routing_and_benefit(machine):
 def test_tuning_and_kv_units(machine):
     assert kv_to_si(1.0) == pytest.approx(16.6667, rel=1e-5) and KV_UNIT == pytest.approx(1000 / 60)
     assert kv_from_si(kv_to_si(2.4)) == pytest.approx(2.4)
-    g = cascade_gains(machine, "Y1")
+    # one PT2 current-setpoint filter, so the equivalent delay below is written out in closed form
+    m1 = machine.with_values({"drives.Y1.control.current_filters":
+                              [{"type": "lowpass", "frequency": 1500.0, "damping": 0.7}]})
+    g = cascade_gains(m1, "Y1")
     # magnitude optimum: T_sigma,i = 2.5 T_c, K_pi = L/(2 T_sigma,i): 5 mH / 312.5 us = 16 V/A
     assert g.K_pi == pytest.approx(16.0) and g.T_ni == pytest.approx(0.01)
     J = rigid_axis_inertia(machine, "Y") / 2

@@ -111,7 +111,7 @@ def test_round_trip_is_exact(ref, tmp_path):
 
 def test_with_values_validates(ref):
     m = ref.with_values({"drives.Y1.control.K_v": 30.0})
-    assert m.drives["Y1"].control.K_v == 30.0 and ref.drives["Y1"].control.K_v == 40.0
+    assert m.drives["Y1"].control.K_v == 30.0 and ref.drives["Y1"].control.K_v == 29.0
     assert m.digest() != ref.digest()
     with pytest.raises(MachineConfigError, match=r"drives\.Y1\.control\.K_v"):
         ref.with_values({"drives.Y1.control.K_v": -1.0})

@@ -97,7 +97,7 @@ def test_serial_run_values_cache_and_report(tmp_path, ref):
     np.testing.assert_allclose(t["ratio"], np.array([200, 200, 250, 250, 300, 300]) / ref.slide.mass)
     assert t.parameters == ("bridge.inertia", "settings.scale")
     assert t.rows[1] == {"case": 1, "bridge.inertia": 200.0, "settings.scale": 3.0, "status": "ok",
-                         "J_L_scaled": 600.0, "K_v_Y1": 40.0, "ratio": 200.0 / 1200.0, "error": ""}
+                         "J_L_scaled": 600.0, "K_v_Y1": ref.drives["Y1"].control.K_v, "ratio": 200.0 / 1200.0, "error": ""}
     # the rerun takes everything from the cache: no computation, the same table
     res2 = study.run(tmp_path / "out", executor="serial", progress=False)
     assert markers(mdir) == 6 and res2.info.n_cached == 6 and res2.table == t
@@ -168,8 +168,10 @@ def test_processes_executor_gives_the_serial_table(tmp_path, ref):
 
 
 def test_unknown_study_and_executor(ref):
-    with pytest.raises(ValueError, match="unknown study; registered: lumped_modes"):
+    from feeddrive.studies.registry import BUILTIN_STUDIES
+    with pytest.raises(ValueError, match="unknown study; registered: ") as info:
         ParameterStudy("nope", ref).run(executor="serial", progress=False)
+    assert all(name in str(info.value) for name in BUILTIN_STUDIES)
     with pytest.raises(ValueError, match="executor: expected one of serial, processes, dask"):
         ParameterStudy("lumped_modes", ref).run(executor="threads", progress=False)
 

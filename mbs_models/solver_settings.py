@@ -1,0 +1,71 @@
+"""Named solver configurations of :func:`feeddrive.mbs_models.simulate.simulate` (issue 6).
+
+``simulate(model, t_end, ..., solver=NAME)`` with NAME one of :data:`SOLVERS`:
+
+* ``"default"`` -- the settings :func:`~feeddrive.mbs_models.simulate.dynamic_settings` has
+  always used: generalized-alpha, modified Newton (Jacobian kept while it converges), Newton
+  tolerances 1e-8, discontinuous iterations as Exudyn's default.
+* ``"fast"`` -- the same integrator and physics; Newton tolerances 1e-6 (relative and absolute;
+  measured on the flexible machine: the results move by ~1e-8 of their values, the iterations per
+  step drop from ~2.9 to ~2.7 and the Jacobian updates from 3 to 1 per 50 steps), the Jacobian
+  reused over steps; meant for mechanics steps of several current cycles with the ``"inertia"``
+  predictor of the coupling (:mod:`feeddrive.control.substep`). Set ``sys.exudynFast = True``
+  before importing exudyn for its C++ core without range checks (about 2x).
+* ``"reference"`` -- the straightforward configuration the fast ones are checked against: full
+  Newton (Jacobian in every iteration), numerical ODE2 Jacobians
+  (``newton.numericalDifferentiation.forODE2 = True``), tolerances 1e-8; used with the mechanics
+  step equal to the current cycle.
+
+Independently of the configuration, :func:`deactivate_idle_connectors` switches off, for the
+duration of a run, connectors that exert nothing (zero stiffness and damping: the A motor
+encoders outside the static solve); their sensors still read the same values (measured: equal to
+the last digit), each saves about 60-80 us per residual on a modal-body marker.
+"""
+from __future__ import annotations
+
+import exudyn as exu
+
+__all__ = ["SOLVERS", "apply_solver", "deactivate_idle_connectors", "restore_connectors"]
+
+SOLVERS = ("default", "fast", "reference")
+
+
+def apply_solver(ss: "exu.SimulationSettings", name: str) -> "exu.SimulationSettings":
+    """Modify the settings ``ss`` (from ``dynamic_settings``) in place for configuration ``name``."""
+    if name not in SOLVERS:
+        raise ValueError(f"solver: expected one of {', '.join(SOLVERS)}, got {name!r}")
+    nt = ss.timeIntegration.newton
+    if name == "fast":
+        nt.useModifiedNewton = True
+        nt.modifiedNewtonJacUpdatePerStep = False
+        nt.relativeTolerance = 1e-6
+        nt.absoluteTolerance = 1e-6
+        ss.timeIntegration.adaptiveStep = False
+    elif name == "reference":
+        nt.useModifiedNewton = False
+        nt.numericalDifferentiation.forODE2 = True
+        nt.relativeTolerance = 1e-8
+        nt.absoluteTolerance = 1e-8
+        ss.timeIntegration.adaptiveStep = False
+    return ss
+
+
+def deactivate_idle_connectors(model) -> list:
+    """Switch off the drives' encoder connectors that have zero stiffness and damping; returns them."""
+    mbs = model.mbs
+    off = []
+    for d in model.drives.values():
+        enc = getattr(d, "encoder", None)
+        if enc is None:
+            continue
+        p = mbs.GetObject(enc)
+        if p.get("activeConnector", True) and float(p["stiffness"]) == 0.0 and float(p["damping"]) == 0.0:
+            mbs.SetObjectParameter(enc, "activeConnector", False)
+            off.append(enc)
+    return off
+
+
+def restore_connectors(model, connectors) -> None:
+    """Undo :func:`deactivate_idle_connectors`."""
+    for c in connectors:
+        model.mbs.SetObjectParameter(c, "activeConnector", True)

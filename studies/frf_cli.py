@@ -1,0 +1,153 @@
+"""``feeddrive frf``: the FRF study of seed Fig. 3 at a pose (:func:`feeddrive.studies.frf.run_frf_study`).
+
+    feeddrive frf --machine FILE --pose Y=0,A=90 [--flexible] [--no-simulated] [--axes Y,A]
+                  [--f-min HZ] [--f-max HZ] [--excite all|guide] [--measured Y:plant=FILE ...]
+                  [--n-bits N] [--periods N] --out DIR
+
+Speed-controlled plant, closed speed loop and closed position loop of each axis, linearised (with
+the discrete controllers) and from a simulated NC measurement (PRBS, H1 / indirect estimate);
+bandwidths, resonance peaks and margins in report.md and summary.json, Bode figures frf_<axis>.png,
+FRF tables frf_<axis>_<method>.csv. Default variant rigid; --flexible for the modal bodies (the
+time simulation of the flexible variant takes 40-77 s per simulated second; with --no-simulated
+only the linearised FRFs are computed). Exit codes: 0 success, 1 error (one line on stderr), 2 bad
+arguments.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["add_frf_parser", "run_frf", "main"]
+
+
+def _pose(text: str):
+    from ..mbs_models.poses import Pose, PoseError
+
+    try:
+        return Pose.parse(text)
+    except PoseError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def _int_range(lo: int, hi: int):
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"expected {lo}..{hi}, got {v}")
+        return v
+    return conv
+
+
+def _axes(text: str) -> tuple:
+    axes = tuple(a.strip().upper() for a in text.split(",") if a.strip())
+    if not axes or any(a not in ("Y", "A") for a in axes) or len(set(axes)) != len(axes):
+        raise argparse.ArgumentTypeError(f"expected a comma list of Y and A, got {text!r}")
+    return axes
+
+
+def _measured(text: str) -> tuple:
+    key, sep, path = text.partition("=")
+    a, _, kind = key.partition(":")
+    from .frf import KINDS
+
+    if not sep or not path or a.upper() not in ("Y", "A") or kind not in KINDS:
+        raise argparse.ArgumentTypeError(f"expected AXIS:KIND=FILE with KIND one of {', '.join(KINDS)}, got {text!r}")
+    return f"{a.upper()}:{kind}", path
+
+
+def add_frf_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the ``frf`` subcommand to an argparse ``subparsers`` object; returns its parser."""
+    p = subparsers.add_parser("frf", help="FRFs of the Y and A axes at a pose (seed Fig. 3)",
+                              description=__doc__.split("\n\n")[2] if __doc__ else None)
+    _add_arguments(p)
+    p.set_defaults(_run=run_frf)
+    return p
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--machine", metavar="FILE", default=None,
+                   help="machine description (TOML); default: the reference machine")
+    p.add_argument("--out", metavar="DIR", default="results/frf", help="output folder (default results/frf)")
+    p.add_argument("--pose", type=_pose, default="Y=0,A=90", metavar="Y=..,A=..",
+                   help="pose: Y travel in m, A angle in degrees (default Y=0,A=90)")
+    p.add_argument("--flexible", action="store_true", help="flexible variant (modal bodies); default rigid")
+    p.add_argument("--no-simulated", action="store_true", help="linearised FRFs only (no time simulation)")
+    p.add_argument("--axes", type=_axes, default=("Y", "A"), metavar="Y,A", help="axes (default Y,A)")
+    p.add_argument("--f-min", type=_positive, default=1.0, metavar="HZ", help="lowest frequency (default 1)")
+    p.add_argument("--f-max", type=_positive, default=1000.0, metavar="HZ", help="highest frequency (default 1000)")
+    p.add_argument("--excite", choices=("all", "guide"), default="all",
+                   help="excite every drive of the axis (default) or the guide drive only")
+    p.add_argument("--measured", type=_measured, action="append", default=[], metavar="AXIS:KIND=FILE",
+                   help="measured FRF (CSV) to overlay and compare, e.g. Y:plant=y_plant.csv (repeatable)")
+    p.add_argument("--n-bits", type=_int_range(4, 20), default=11, metavar="N",
+                   help="PRBS register length of the speed-cycle measurements (default 11)")
+    p.add_argument("--n-bits-position", type=_int_range(4, 20), default=9, metavar="N",
+                   help="PRBS register length of the position-loop measurement (default 9)")
+    p.add_argument("--periods", type=_int_range(1, 100), default=2, metavar="N",
+                   help="PRBS periods averaged (default 2)")
+    p.add_argument("--settle-periods", type=_int_range(1, 100), default=3, metavar="N",
+                   help="PRBS periods dropped at the start (transient; default 3)")
+
+
+def run_frf(args) -> int:
+    """Run ``frf`` for parsed ``args``; prints a summary; returns the exit code."""
+    from .. import load_machine, reference_machine_path
+    from ..machine import MachineConfigError
+    from ..mbs_models.assembly import ModelAssemblyError
+    from .frf import MeasurementSettings, run_frf_study
+
+    pose = args.pose if not isinstance(args.pose, str) else _pose(args.pose)
+    if args.f_min >= args.f_max:
+        print("feeddrive: error: --f-min must be below --f-max", file=sys.stderr)
+        return 2
+    try:
+        machine = load_machine(args.machine or reference_machine_path())
+        res = run_frf_study(machine, Path(args.out), pose=pose, variant="flexible" if args.flexible else "rigid",
+                            axes=args.axes, f_min=args.f_min, f_max=args.f_max,
+                            methods=("linearised",) if args.no_simulated else ("linearised", "simulated"),
+                            measured=dict(args.measured), excite=args.excite,
+                            measurement=MeasurementSettings(n_bits=args.n_bits, n_bits_position=args.n_bits_position,
+                                                            periods=args.periods,
+                                                            settle_periods=args.settle_periods))
+    except (MachineConfigError, ModelAssemblyError, ValueError, OSError) as exc:
+        print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
+    print(f"# {machine.name}: FRFs at {pose.label()}, {res.variant} variant -> {args.out}")
+    for a, d in res.metrics.items():
+        for meth, mt in d.items():
+            print(f"{a} {meth:10s}: speed loop bw {mt[f'{a}_bw_speed_hz']:.1f} Hz, gm {mt[f'{a}_gm_speed_db']:.1f} dB, "
+                  f"pm {mt[f'{a}_pm_speed_deg']:.1f} deg; position loop bw {mt[f'{a}_bw_position_hz']:.1f} Hz, "
+                  f"gm {mt[f'{a}_gm_position_db']:.1f} dB, pm {mt[f'{a}_pm_position_deg']:.1f} deg")
+    for k, dv in res.deviations.items():
+        print(f"deviation {k}: magnitude max {dv.magnitude_db_max:.2f} dB, phase max {dv.phase_deg_max:.1f} deg")
+    print(f"wall time {res.wall_seconds:.1f} s")
+    return 0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m feeddrive.studies.frf_cli",
+                                description="FRFs of the Y and A axes at a pose (seed Fig. 3).")
+    _add_arguments(p)
+    try:
+        args = p.parse_args(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 0
+    return run_frf(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,144 @@
+"""``feeddrive move``: the positioning study of seed Fig. 5 from the command line.
+
+    feeddrive move --machine FILE --out DIR [--flexible] [--y-move 0,0.1] [--a-move-deg 0,30]
+                   [--t-settle S] [--t-pre S] [--t-T S] [--scenarios joint,a_only,y_only]
+                   [--feedforwards scurve_standard,poly_exact,poly_exact_aligned]
+                   [--spectral-radius R] [--measured a=FILE ...]
+
+Simulates rest-to-rest moves of Y and A on the machine model (default rigid; ``--flexible`` for
+the modal bodies) with the s-curve + standard feedforward and the polynomial + exact feedforward
+(seed-like and time-aligned), and writes ``positioning.png``, ``metrics.csv``, ``metrics.md``,
+``traces/*.csv``, ``summary.json`` and ``report.md`` into ``--out`` (see
+:mod:`feeddrive.studies.positioning`). Exit codes: 0 success, 1 an error (one line on stderr),
+2 bad arguments.
+"""
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+__all__ = ["add_move_parser", "run_move"]
+
+
+def _pair(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        a, b = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START,END (two numbers), got {text!r}") from None
+    if not all(map(lambda v: v == v and abs(v) != float("inf"), (a, b))):
+        raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
+    return a, b
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (v > 0 and v != float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def _nonnegative(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (v >= 0 and v != float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return v
+
+
+def _names(choices):
+    def parse(text: str) -> tuple[str, ...]:
+        names = tuple(n.strip() for n in text.split(",") if n.strip())
+        bad = [n for n in names if n not in choices]
+        if not names or bad:
+            raise argparse.ArgumentTypeError(f"expected a comma-separated list of {', '.join(choices)}; "
+                                             f"got {text!r}")
+        return names
+    return parse
+
+
+def _spectral_radius(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
+    return v
+
+
+def _measured(text: str) -> tuple[str, str]:
+    panel, sep, path = text.partition("=")
+    if not sep or panel.strip() not in ("a", "b", "c", "d") or not path.strip():
+        raise argparse.ArgumentTypeError(f"expected PANEL=FILE with PANEL one of a, b, c, d; got {text!r}")
+    return panel.strip(), path.strip()
+
+
+def add_move_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the ``move`` subcommand to an argparse ``subparsers`` object; returns its parser."""
+    from .positioning import FEEDFORWARD_VARIANTS, SCENARIOS
+
+    p = subparsers.add_parser(
+        "move", help="positioning study: rest-to-rest moves of Y and A (seed Fig. 5)",
+        description=__doc__.split("\n\n")[2].replace("\n", " ") if __doc__ else None)
+    p.add_argument("--machine", metavar="FILE", default=None,
+                   help="machine description (TOML); default: the shipped reference machine")
+    p.add_argument("--out", metavar="DIR", default="results/move", help="output folder (default: results/move)")
+    p.add_argument("--flexible", action="store_true", help="flexible variant (modal bodies; default: rigid)")
+    p.add_argument("--y-move", type=_pair, default=(0.0, 0.1), metavar="START,END",
+                   help="Y move, m (default 0,0.1)")
+    p.add_argument("--a-move-deg", type=_pair, default=(0.0, 30.0), metavar="START,END",
+                   help="A move, degrees (default 0,30)")
+    p.add_argument("--t-settle", type=_positive, default=0.3, metavar="S",
+                   help="simulated time after the end of the move, s (default 0.3)")
+    p.add_argument("--t-pre", type=_nonnegative, default=0.2, metavar="S",
+                   help="rest before the move, s (default 0.2)")
+    p.add_argument("--t-T", dest="t_T", type=_positive, default=None, metavar="S",
+                   help="common transition time, s (default: the optimised one of the polynomial move)")
+    p.add_argument("--scenarios", type=_names(tuple(SCENARIOS)), default=tuple(SCENARIOS),
+                   metavar="LIST", help=f"comma-separated, of {', '.join(SCENARIOS)} (default: all)")
+    p.add_argument("--feedforwards", type=_names(tuple(FEEDFORWARD_VARIANTS)),
+                   default=("scurve_standard", "poly_exact", "poly_exact_aligned"), metavar="LIST",
+                   help=f"comma-separated, of {', '.join(FEEDFORWARD_VARIANTS)} "
+                        "(default: scurve_standard,poly_exact,poly_exact_aligned)")
+    p.add_argument("--spectral-radius", type=_spectral_radius, default=None, metavar="R",
+                   help="spectral radius of the generalized-alpha solver, 0..1 (default: the simulator's 0.9; "
+                        "0.6 damps the highest modal frequencies of the flexible variant more)")
+    p.add_argument("--measured", type=_measured, action="append", default=[], metavar="PANEL=FILE",
+                   help="measured trace for a panel of seed Fig. 5 (a joint/Y, b joint/A, c A moves/Y, "
+                        "d Y moves/A), time 0 at the move start; repeatable")
+    p.set_defaults(_run=run_move)
+    return p
+
+
+def run_move(args) -> int:
+    """Run ``move`` for parsed ``args``; prints the summary; returns the exit code."""
+    from .. import load_machine, reference_machine_path
+    from ..machine import MachineConfigError
+    from .positioning import run_positioning_study
+
+    argv = getattr(args, "_argv", None)
+    command = "feeddrive " + " ".join(shlex.quote(a) for a in argv) if argv is not None else None
+    try:
+        path = args.machine or reference_machine_path()
+        machine = load_machine(path)
+        result = run_positioning_study(
+            machine, args.out, variant="flexible" if args.flexible else "rigid",
+            y_move=args.y_move, a_move_deg=args.a_move_deg, scenarios=args.scenarios,
+            feedforwards=args.feedforwards, t_T=args.t_T, t_settle=args.t_settle, t_pre=args.t_pre,
+            measured=dict(args.measured), command=command, machine_file=path,
+            simulation=None if args.spectral_radius is None else {"spectral_radius": args.spectral_radius})
+    except (MachineConfigError, ValueError, RuntimeError, OSError) as exc:
+        print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
+    print(result.summary())
+    print(f"report: {result.files['report.md']}")
+    return 0

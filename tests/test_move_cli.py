@@ -1,0 +1,81 @@
+"""``feeddrive move``: help, a tiny rigid run, bad arguments."""
+import csv
+import json
+
+import pytest
+
+from feeddrive.studies.cli import main
+
+TINY = ["--y-move", "0,0.002", "--a-move-deg", "0,0.5", "--t-pre", "0.03", "--t-settle", "0.05",
+        "--scenarios", "y_only", "--feedforwards", "scurve_standard,poly_exact_aligned"]
+
+
+@pytest.fixture(autouse=True)
+def _isolated(tmp_path, monkeypatch):
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_move_is_listed_and_has_help(capsys):
+    code, out, _ = run(capsys, "--help")
+    assert code == 0 and "move" in out
+    code, out, _ = run(capsys, "move", "--help")
+    assert code == 0
+    for flag in ("--flexible", "--y-move", "--a-move-deg", "--t-settle", "--scenarios", "--machine", "--out"):
+        assert flag in out
+
+
+def test_tiny_move_runs_and_writes_the_study(capsys, tmp_path):
+    out_dir = tmp_path / "move"
+    code, out, err = run(capsys, "move", "--out", str(out_dir), "--spectral-radius", "0.8", *TINY)
+    assert code == 0, err
+    assert "y_only" in out and f"report: {out_dir / 'report.md'}" in out
+    rows = list(csv.DictReader(open(out_dir / "metrics.csv", newline="")))
+    assert {(r["feedforward"], r["axis"]) for r in rows} == {
+        (f, a) for f in ("scurve_standard", "poly_exact_aligned") for a in ("Y", "A", "WCP")}
+    summary = json.loads((out_dir / "summary.json").read_text())
+    assert summary["run"]["model variant"] == "rigid"
+    assert summary["run"]["command"].startswith("`feeddrive move --out")
+    assert "sha256" in summary["run"]["machine file"]
+    assert summary["run"]["simulation options"] == "spectral_radius = 0.8"
+    assert (out_dir / "positioning.png").is_file()
+    assert sorted(p.name for p in (out_dir / "traces").iterdir()) == [
+        "y_only_poly_exact_aligned.csv", "y_only_scurve_standard.csv"]
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--y-move", "0"], "--y-move: expected START,END"),
+    (["--a-move-deg", "0,x"], "--a-move-deg: expected START,END"),
+    (["--scenarios", "both"], "--scenarios: expected a comma-separated list"),
+    (["--feedforwards", "magic"], "--feedforwards: expected a comma-separated list"),
+    (["--t-settle", "-1"], "--t-settle: expected a positive number"),
+    (["--measured", "e=x.csv"], "--measured: expected PANEL=FILE"),
+    (["--spectral-radius", "1.5"], "--spectral-radius: expected a number in [0, 1]"),
+])
+def test_bad_arguments_exit_2(capsys, args, expect):
+    code, _, err = run(capsys, "move", *args)
+    assert code == 2 and expect in err
+
+
+def one_error_line(err: str) -> str:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("feeddrive: error: ")
+    return lines[0]
+
+
+def test_errors_exit_1_with_one_line(capsys, tmp_path):
+    code, _, err = run(capsys, "move", "--out", str(tmp_path / "o"), "--y-move", "0,0", "--scenarios", "y_only")
+    assert code == 1 and "move of Y has zero length" in one_error_line(err)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[machine]\nname = 1\n")
+    code, _, err = run(capsys, "move", "--machine", str(bad), "--out", str(tmp_path / "o"), *TINY)
+    assert code == 1 and "bad.toml" in one_error_line(err)
+    code, _, err = run(capsys, "move", "--out", str(tmp_path / "o"), "--t-T", "0.01", *TINY)
+    assert code == 1 and "shorter than the s-curve" in one_error_line(err)

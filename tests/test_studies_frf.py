@@ -1,0 +1,216 @@
+"""FRF study (seed Fig. 3): linearised vs simulated NC measurement, an independent two-mass closed
+form, the study outputs and the ``feeddrive frf`` command line.
+
+Time-domain tests use the rigid variant: its simulation runs ~3 s per simulated second here, the
+flexible one 40-77 s (too slow for a test); the linearised functions are the same for both.
+"""
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from feeddrive import load_machine, reference_machine_path
+from feeddrive.control.drive import DrivePars
+from feeddrive.control.freqresp import current_loop_responses
+from feeddrive.machine import machine_from_dict
+from feeddrive.mbs_models.assembly import ROTOR_CARRIER_MASS
+from feeddrive.mbs_models.poses import Pose
+from feeddrive.studies.frf import (DEFAULT_POSE, MeasurementSettings, axis_frfs, excitation_plan, frf_case,
+                                   run_frf_study, simulated_axis_frfs)
+from feeddrive.studies.measurements import MeasuredFRF, write_frf_csv
+
+POSE = DEFAULT_POSE
+
+
+@pytest.fixture(scope="module")
+def machine():
+    return load_machine(reference_machine_path())
+
+
+def _compare(sim, lin_fn, f_max, min_fraction=0.8):
+    """Max |dB| and |deg| of sim vs linearised where coherence > 0.9 and f <= f_max."""
+    band = (sim.f <= f_max)
+    ok = band & (np.nan_to_num(sim.coherence) > 0.9)
+    assert ok.sum() >= max(5, min_fraction * band.sum()), (ok.sum(), band.sum())
+    lin = lin_fn(sim.f[ok])
+    dm = 20 * np.log10(np.abs(sim.H[ok]) / np.abs(lin))
+    dp = np.degrees(np.angle(sim.H[ok] / lin))
+    return float(np.abs(dm).max()), float(np.abs(dp).max())
+
+
+@pytest.mark.parametrize("axis", ["Y", "A"])
+def test_linearised_and_simulated_measurement_agree(machine, axis):
+    """Rigid variant, all drives of the axis excited (gantry + main-sub), PRBS, H1 / indirect.
+
+    The reference A speed controllers (K_pn 2.1 N m s/rad) are unstable on this model (gain margin
+    -1.6 dB at 375 Hz, see test_reference_a_speed_loop_has_negative_gain_margin): with the whole
+    machine speed-controlled the A axis runs into a limit cycle that also swamps the Y measurement.
+    Both axes are therefore measured with the A speed controllers at K_pn = 1.0 (gain margin +6 dB);
+    everything else is the reference machine.
+    """
+    m = machine.with_values({f"drives.{n}.control.K_pn": 1.0 for n in machine.axis_drives("A")})
+    st = MeasurementSettings(n_bits=10, n_bits_position=8, periods=2, settle_periods=1 if axis == "Y" else 4)
+    sim = simulated_axis_frfs(m, POSE, axis, "rigid", settings=st)
+    for kind, f_max in (("plant", 300.0), ("speed_closed", 300.0), ("position_closed", 100.0)):
+        dm, dp = _compare(sim[kind], lambda f: axis_frfs(m, POSE, axis, f, "rigid")[kind].H, f_max)
+        assert dm < 1.0 and dp < 10.0, (kind, dm, dp)
+
+
+def test_untuned_a_speed_loop_has_negative_gain_margin(machine):
+    """The first (untuned) A gains of the reference machine, K_pn = 2.1 N m s/rad with only a PT2
+    filter, give the linearised A speed loop a negative gain margin near the slide/rotor resonance
+    at ~340 Hz (the simulated speed-controlled axis then runs into a limit cycle); the shipped, tuned
+    gains (notches at the resonances) and a lower K_pn both give a positive margin."""
+    f = np.logspace(0, 3.3, 600)
+    untuned = {f"drives.{n}.control.{k}": v for n in machine.axis_drives("A") for k, v in
+               (("K_pn", 2.1), ("T_nn", 12e-3),
+                ("current_filters", [{"type": "lowpass", "frequency": 1500.0, "damping": 0.7}]))}
+    m0 = machine.with_values(untuned)
+    mt = axis_frfs(m0, POSE, "A", f, "rigid").metrics()
+    assert mt["A_gm_speed_db"] < 0
+    assert 300 < mt["A_peak_speed_hz"] < 450
+    m2 = m0.with_values({f"drives.{n}.control.K_pn": 1.0 for n in machine.axis_drives("A")})
+    assert axis_frfs(m2, POSE, "A", f, "rigid").metrics()["A_gm_speed_db"] > 3
+    assert axis_frfs(machine, POSE, "A", f, "rigid").metrics()["A_gm_speed_db"] > 6
+
+
+def one_drive_machine(m):
+    d = m.to_dict()
+    for n in ("Y2", "A_left_sub", "A_right_main", "A_right_sub"):
+        del d["drives"][n]
+    d["gantry"], d["main_sub"] = {}, {}
+    d["y_axis"]["guide_stiffness"] *= 1000.0     # slide rigid in the guides: a pure two-mass Y axis
+    return machine_from_dict(d, source="one drive per axis")
+
+
+def two_mass_zoh(J_M, J_L, c, d, d_L, k_L, T, f):
+    """Motor speed per motor torque of a two-mass system, ZOH-sampled at T: C (zI - A_d)^-1 B_d."""
+    A = np.array([[0, 1, 0, 0],
+                  [-c / J_M, -d / J_M, c / J_M, d / J_M],
+                  [0, 0, 0, 1],
+                  [c / J_L, d / J_L, -(c + k_L) / J_L, -(d + d_L) / J_L]], float)
+    B = np.array([0, 1 / J_M, 0, 0.0])
+    aug = np.zeros((5, 5))
+    aug[:4, :4], aug[:4, 4] = A, B
+    E = expm(aug * T)
+    Ad, Bd = E[:4, :4], E[:4, 4]
+    C = np.array([0, 1.0, 0, 0])
+    z = np.exp(2j * np.pi * f * T)
+    return np.array([C @ np.linalg.solve(zi * np.eye(4) - Ad, Bd) for zi in z])
+
+
+def closed_speed_loop(p: DrivePars, P, f):
+    """z-domain closed speed loop around the sampled plant P (current cycle T_c, speed cycle 2 T_c)."""
+    Tc, Tn = p.current.cycle, p.speed.cycle
+    zc, zn = np.exp(2j * np.pi * f * Tc), np.exp(2j * np.pi * f * Tn)
+    C = p.K_pn * (1 + Tn / (p.T_nn * (zn - 1)))
+    for fc in p.filter_coefficients:
+        C = C * fc.frequency_response(f)
+    Dn, Mn = zn ** -p.speed.computation_delay, zn ** -p.speed.measurement_delay
+    N = int(round(Tn / Tc))
+    Hn = (1 - zc ** -N) / (N * (1 - zc ** -1))
+    Ti, Ye = current_loop_responses(p, f)
+    fwd = C * Dn * Hn * Ti
+    return P * fwd / (1 + P * (fwd * Mn + p.k_T * Ye))
+
+
+@pytest.mark.parametrize("axis", ["Y", "A"])
+def test_one_drive_closed_speed_loop_equals_two_mass_closed_form(machine, axis):
+    m1 = one_drive_machine(machine)
+    f = np.logspace(0, math.log10(500), 120)
+    # without gravity: with 1000x stiffer guides the static solve under gravity is ill-conditioned;
+    # linear meshes: with the backlash dead band (a symbolic user function) and one mesh per side
+    # the linearisation loses the mesh damping (10x deviation at the A resonance; with the
+    # reference machine's two meshes per side both give the same FRFs)
+    lin = axis_frfs(m1, POSE, axis, f, "rigid", build_kw={"gravity": False, "backlash": False})
+    name = m1.axis_drives(axis)[0]
+    p = DrivePars.from_machine(m1, name)
+    Tc = m1.sampling.current_cycle
+    if axis == "Y":
+        k = m1.y_axis.pitch / (2 * math.pi)
+        m_tot = m1.slide.mass + m1.bridge.mass + ROTOR_CARRIER_MASS * len(m1.axis_drives("A"))
+        pm = (m1.drives[name].motor.inertia, m_tot * k ** 2, m1.y_axis.screw_stiffness * k ** 2)
+        P = two_mass_zoh(*pm, m1.y_axis.screw_damping * k ** 2, m1.y_axis.guide_friction * k ** 2, 0.0, Tc, f)
+    else:
+        i = m1.a_axis.gear_ratio
+        b = m1.bridge
+        J_A = b.inertia + b.mass * b.eccentricity ** 2                    # about the A axis
+        pm = (m1.drives[name].motor.inertia, J_A / i ** 2, m1.a_axis.gear_stiffness / i ** 2)
+        P = two_mass_zoh(*pm, m1.a_axis.gear_damping / i ** 2, m1.a_axis.bearing_friction / i ** 2, 0.0, Tc, f)
+    # the plant first (motor speed over torque): within 3 % (complex) away from the antiresonance
+    # and resonance, 15 % within +-15 % of them (the 0.02 % guide and pitch compliance of the
+    # machine shifts the frequencies slightly; the dip is 50 dB deep)
+    err = np.abs(lin.plant.H / P - 1)
+    J_M, J_L, c = pm
+    f_a, f_r = math.sqrt(c / J_L) / (2 * math.pi), math.sqrt(c * (1 / J_M + 1 / J_L)) / (2 * math.pi)
+    near = (np.abs(f / f_a - 1) < 0.15) | (np.abs(f / f_r - 1) < 0.15)
+    assert err[~near].max() < 0.03 and err[near].max() < 0.15, (err[~near].max(), err[near].max())
+    T = closed_speed_loop(p, P, f)
+    dm = 20 * np.log10(np.abs(lin.speed_closed.H / T))
+    dp = np.degrees(np.angle(lin.speed_closed.H / T))
+    for mask, tol_db, tol_deg in ((~near, 0.1, 0.5), (near, 1.0, 5.0)):
+        assert np.abs(dm[mask]).max() < tol_db and np.abs(dp[mask]).max() < tol_deg, \
+            (np.abs(dm[mask]).max(), np.abs(dp[mask]).max())
+    # and it is a real closed loop: unity at low frequency, below -3 dB at 500 Hz (beyond the
+    # bandwidth; the tuned loop's gain crossover is near 240 Hz, so |T(500 Hz)| is about 0.56)
+    assert abs(abs(T[0]) - 1) < 0.05 and abs(T[-1]) < 1 / math.sqrt(2)
+
+
+def test_excitation_plan_names_the_drives(machine):
+    plan = excitation_plan(machine, "A")
+    assert plan["measured"] == ("A_left_main",)
+    assert plan["plant"] == machine.axis_drives("A")
+    assert plan["position_closed"] == ("A_left_main", "A_right_main")       # subs follow their main
+    g = excitation_plan(machine, "A", "guide")
+    assert g["plant"] == ("A_left_main",) and g["speed_closed"] == ("A_left_main", "A_left_sub")
+    with pytest.raises(ValueError, match="axis"):
+        excitation_plan(machine, "X")
+    with pytest.raises(ValueError, match="excite"):
+        excitation_plan(machine, "Y", "some")
+
+
+def test_study_outputs_and_measured_overlay(machine, tmp_path):
+    f = np.logspace(0, 3, 200)
+    ref = axis_frfs(machine, POSE, "Y", f, "rigid").speed_closed
+    # a "measurement": the linearised closed speed loop, 1 dB higher -> deviation +1 dB
+    meas = MeasuredFRF.from_complex(f, ref.H * 10 ** (1 / 20), np.full(f.size, 0.99), name="Y speed")
+    path = write_frf_csv(tmp_path / "y_speed.csv", meas)
+    res = run_frf_study(machine, tmp_path / "out", methods=("linearised",), axes=("Y",), n_freqs=200,
+                        measured={"Y:speed_closed": path})
+    dev = res.deviations["Y:speed_closed:linearised"]
+    assert dev.magnitude_db_mean == pytest.approx(-1.0, abs=0.02) and dev.phase_deg_max < 0.5
+    for name in ("report.md", "summary.json", "frf_Y_linearised.csv", "frf_Y.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 100, name
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["metrics"]["Y"]["linearised"]["Y_bw_speed_hz"] == pytest.approx(res.metrics["Y"]["linearised"]["Y_bw_speed_hz"])
+    assert s["measured_drive"]["Y"] == "Y1"
+    with pytest.raises(ValueError, match="measured"):
+        run_frf_study(machine, None, methods=("linearised",), measured={"Y:nonsense": path})
+    with pytest.raises(ValueError, match="methods"):
+        run_frf_study(machine, None, methods=("guessed",))
+
+
+def test_frf_case_metrics(machine):
+    out = frf_case(machine, {"a_deg": 90, "n_freqs": 300})
+    lin = axis_frfs(machine, POSE, "Y", np.logspace(0, 3, 300), "rigid").metrics()
+    assert out["Y_bw_speed_hz"] == pytest.approx(lin["Y_bw_speed_hz"])
+    # a slower speed controller gives a lower speed-loop bandwidth
+    slow = machine.with_values({"drives.Y1.control.K_pn": 4.0, "drives.Y2.control.K_pn": 4.0})
+    assert frf_case(slow, {"axes": ["Y"]})["Y_bw_speed_hz"] < 0.8 * out["Y_bw_speed_hz"]
+    assert 0 < out["Y_pm_speed_deg"] < 90 and out["Y_gm_speed_db"] > 0
+
+
+def test_frf_cli_tiny_and_bad_arguments(tmp_path, capsys):
+    from feeddrive.studies.cli import main
+
+    assert main(["frf", "--pose", "Y=0,A=90", "--no-simulated", "--axes", "Y", "--out", str(tmp_path)]) == 0
+    assert "Y linearised" in capsys.readouterr().out
+    assert (tmp_path / "frf_Y.png").exists() and (tmp_path / "report.md").exists()
+    assert main(["frf", "--pose", "Y=0,B=3", "--out", str(tmp_path)]) == 2
+    assert main(["frf", "--axes", "X", "--out", str(tmp_path)]) == 2
+    assert main(["frf", "--f-min", "100", "--f-max", "10", "--no-simulated", "--out", str(tmp_path)]) == 2
+    assert main(["frf", "--machine", str(tmp_path / "missing.toml"), "--no-simulated", "--out", str(tmp_path)]) == 1
+    assert main(["frf", "--help"]) == 0
+    assert "--no-simulated" in capsys.readouterr().out

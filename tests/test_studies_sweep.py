@@ -1,0 +1,74 @@
+"""Pose sweeps: serial and process executors give the same table; the metrics follow the
+independent modal analysis; the ``feeddrive sweep`` command line."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from feeddrive import load_machine, reference_machine_path
+from feeddrive.mbs_models.linearize import modes
+from feeddrive.mbs_models.poses import Pose
+from feeddrive.studies.registry import default_registry
+from feeddrive.studies.sweep import pose_case, run_pose_sweep
+from feeddrive.studies.sweep_cli import parse_range
+
+
+@pytest.fixture(scope="module")
+def machine():
+    return load_machine(reference_machine_path())
+
+
+def test_serial_and_processes_give_the_same_table(machine, tmp_path):
+    a = [0.0, 45.0, 90.0, 135.0]
+    ser = run_pose_sweep(machine, tmp_path / "s", a_deg=a, y=(0.0, 0.2), executor="serial")
+    par = run_pose_sweep(machine, tmp_path / "p", a_deg=a, y=(0.0, 0.2), executor="processes", workers=2)
+    assert ser.table == par.table and len(ser.table) == 8
+    assert ser.wall_seconds > 0 and "processes" in par.executor
+    assert (tmp_path / "s" / "pose_sweep.csv").read_text() == (tmp_path / "p" / "pose_sweep.csv").read_text()
+    for name in ("sweep_modes.png", "sweep_bandwidth.png", "report.md", "summary.json"):
+        assert (tmp_path / "s" / name).stat().st_size > 100
+    assert json.loads((tmp_path / "p" / "summary.json").read_text())["n_poses"] == 8
+    # rows: y outer, A inner
+    assert list(ser.table["settings.a_deg"]) == a * 2 and list(ser.table["settings.y"]) == [0.0] * 4 + [0.2] * 4
+
+
+def test_pose_case_modes_are_the_modal_analysis(machine):
+    out = pose_case(machine, {"y": 0.1, "a_deg": 30.0})
+    r = modes(machine, Pose(0.1, math.radians(30.0)), "rigid", backlash=False)
+    el = [f for f in r.frequencies_hz if f >= 1.0]
+    assert [out[f"f_mode{i}_hz"] for i in range(1, 4)] == pytest.approx(el[:3], rel=1e-9)
+    f_y = [f for f, l in zip(r.frequencies_hz, r.labels) if l == "Y drive train, in phase"][0]
+    assert out["f_Y_drive_hz"] == pytest.approx(f_y, rel=1e-9)
+    assert 20 < out["Y_bw_speed_hz"] < 200 and math.isfinite(out["A_gm_speed_db"])
+
+
+def test_registry_has_frf_and_pose_sweep():
+    reg = default_registry()
+    assert reg.resolve("pose_sweep") is pose_case
+    assert reg.resolve("frf").__name__ == "frf_case"
+
+
+def test_parse_range():
+    assert parse_range("0:360:90") == [0.0, 90.0, 180.0, 270.0]
+    assert parse_range("0,0.1") == [0.0, 0.1]
+    for bad in ("0:10", "10:0:5", "a,b", "0:10:0", ""):
+        with pytest.raises(Exception):
+            parse_range(bad)
+
+
+def test_sweep_cli_tiny_and_bad_arguments(tmp_path, capsys):
+    from feeddrive.studies.cli import main
+
+    out = tmp_path / "sw"
+    assert main(["sweep", "--a-deg", "0:180:90", "--y", "0", "--executor", "serial", "--no-figures",
+                 "--out", str(out)]) == 0
+    assert "2 poses" in capsys.readouterr().out
+    assert (out / "pose_sweep.csv").read_text().count("\n") == 3
+    assert main(["sweep", "--a-deg", "10:0:5", "--out", str(out)]) == 2
+    assert main(["sweep", "--executor", "threads", "--out", str(out)]) == 2
+    assert main(["sweep", "--workers", "0", "--out", str(out)]) == 2
+    assert main(["sweep", "--machine", str(tmp_path / "missing.toml"), "--a-deg", "0", "--executor", "serial",
+                 "--out", str(out)]) == 1
+    assert main(["sweep", "--help"]) == 0
+    assert "--a-deg" in capsys.readouterr().out
