@@ -5,7 +5,7 @@ Subcommands
 ``check``        validate a machine file; prints ``OK`` and a short summary, or the one-line error
 ``study``        run a parameter study from a study TOML file (format: :mod:`feeddrive.studies.cases`)
 ``feedforward``  the feedforward study (:func:`feeddrive.studies.feedforward.run_feedforward_study`)
-``demo``         the main job on the reference machine (for now: the feedforward study)
+``demo``         the main job on the reference machine: the seed study (feedforward, Fig. 3, Fig. 5)
 ``modes``        and further subcommands registered by other modules (see below)
 
 Every subcommand has ``--machine FILE`` (default: the shipped reference machine) and ``--out DIR``.
@@ -49,6 +49,7 @@ PLUGIN_COMMANDS: tuple[tuple[str, str, str, str], ...] = (
 )
 
 _FEEDFORWARD_MODULE = "feeddrive.studies.feedforward"
+_SEED_STUDY_MODULE = "feeddrive.studies.seed_study"
 
 _STUDY_EPILOG = """study file example (all tables optional; cases = parameters x grid x random):
 
@@ -212,15 +213,16 @@ def _file_sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _feedforward(machine_path: Path, out: Path, title: str, argv: Sequence[str], **study_kw) -> int:
-    mod = _import_optional(_FEEDFORWARD_MODULE)
-    if mod is None or not hasattr(mod, "run_feedforward_study"):
-        raise ValueError(f"the feedforward study is not available in this installation "
-                         f"({_FEEDFORWARD_MODULE}.run_feedforward_study is missing)")
+def _run_reported(module: str, function: str, machine_path: Path, out: Path, title: str, argv: Sequence[str],
+                  **study_kw) -> int:
+    """Run ``module.function(machine, out, **study_kw)`` and leave report.md + summary.json in ``out``."""
+    mod = _import_optional(module)
+    if mod is None or not hasattr(mod, function):
+        raise ValueError(f"the study is not available in this installation ({module}.{function} is missing)")
     machine = load_machine(machine_path)
     out.mkdir(parents=True, exist_ok=True)
     started = time.time()
-    result = mod.run_feedforward_study(machine, out, **study_kw)
+    result = getattr(mod, function)(machine, out, **study_kw)
     summary = result.summary() if hasattr(result, "summary") else str(result)
     print(json.dumps(summary, indent=1, default=repr) if isinstance(summary, dict) else str(summary))
     figures_of = getattr(result, "figures", None)
@@ -239,7 +241,7 @@ def _feedforward(machine_path: Path, out: Path, title: str, argv: Sequence[str],
 
         from .report import write_run_report
         facts = {
-            "study": f"feedforward (`{_FEEDFORWARD_MODULE}.run_feedforward_study`)",
+            "study": f"`{module}.{function}`",
             "machine": f"`{machine.name}` ({machine.source})",
             "machine file": f"`{machine_path}` (sha256 `{_file_sha256(machine_path)[:16]}`)",
             "machine digest": f"`{machine.digest()}`",
@@ -256,12 +258,14 @@ def _feedforward(machine_path: Path, out: Path, title: str, argv: Sequence[str],
 
 def _run_feedforward(args: argparse.Namespace) -> int:
     kw = {k: tuple(v) for k, v in (("y_move", args.y_move), ("a_move_deg", args.a_move_deg)) if v is not None}
-    return _feedforward(_machine_path(args), Path(args.out), "Feedforward study", args._argv, **kw)
+    return _run_reported(_FEEDFORWARD_MODULE, "run_feedforward_study", _machine_path(args), Path(args.out),
+                         "Feedforward study", args._argv, **kw)
 
 
 def _run_demo(args: argparse.Namespace) -> int:
-    return _feedforward(_machine_path(args), Path(args.out), "feeddrive demo: feedforward study on the "
-                        + ("reference machine" if not args.machine else f"machine {args.machine}"), args._argv)
+    return _run_reported(_SEED_STUDY_MODULE, "run_seed_study", _machine_path(args), Path(args.out),
+                         "feeddrive demo: the seed study (Fig. 3 FRFs, Fig. 5 positioning, exact feedforward) on the "
+                         + ("reference machine" if not args.machine else f"machine {args.machine}"), args._argv)
 
 
 # ----------------------------------------------------------------------------- parser ---

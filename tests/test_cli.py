@@ -149,8 +149,8 @@ def test_demo_and_feedforward_hand_off_and_report(capsys, tmp_path, monkeypatch)
 
     monkeypatch.setitem(sys.modules, "feeddrive.studies.feedforward",
                         _fake_module("feeddrive.studies.feedforward", run_feedforward_study=run_feedforward_study))
-    out = tmp_path / "demo"
-    code, stdout, err = run(capsys, "demo", "--out", str(out))
+    out = tmp_path / "ff"
+    code, stdout, err = run(capsys, "feedforward", "--out", str(out))
     assert code == 0, err
     assert calls == [("reference", out)] and "peak |e| 1.25 um" in stdout
     report = (out / "report.md").read_text()
@@ -164,8 +164,32 @@ def test_demo_and_feedforward_hand_off_and_report(capsys, tmp_path, monkeypatch)
 
 def test_feedforward_absent_is_a_one_line_error(capsys, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "feeddrive.studies.feedforward", _fake_module("feeddrive.studies.feedforward"))
-    code, _, err = run(capsys, "demo", "--out", str(tmp_path))
+    code, _, err = run(capsys, "feedforward", "--out", str(tmp_path))
     assert code == 1 and "not available" in one_error_line(err)
+
+
+def test_demo_hands_off_to_the_seed_study(capsys, tmp_path, monkeypatch):
+    calls = []
+
+    class Result:
+        def summary(self):
+            return {"t_T_feedforward_s": 1.5, "wall_seconds": {"frf": 2.0}}
+
+    def run_seed_study(machine, out_dir):
+        calls.append((machine.name, Path(out_dir)))
+        (Path(out_dir) / "frf").mkdir(parents=True)
+        (Path(out_dir) / "frf" / "frf_Y.png").write_bytes(b"\x89PNG fake")
+        return Result()
+
+    monkeypatch.setitem(sys.modules, "feeddrive.studies.seed_study",
+                        _fake_module("feeddrive.studies.seed_study", run_seed_study=run_seed_study))
+    out = tmp_path / "demo"
+    code, stdout, err = run(capsys, "demo", "--out", str(out))
+    assert code == 0, err
+    assert calls == [("reference", out)]
+    report = (out / "report.md").read_text()
+    assert "](frf/frf_Y.png)" in report and "seed_study.run_seed_study" in report
+    assert json.loads((out / "summary.json").read_text())["summary"]["t_T_feedforward_s"] == 1.5
 
 
 def test_plugin_subcommands_present_only_when_their_module_exists(capsys, tmp_path, monkeypatch):
