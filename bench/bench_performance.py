@@ -448,7 +448,7 @@ def main(argv=None) -> int:
     p.add_argument("--t-exudyn", type=float, default=0.1, help="machine time of the nonlinear Exudyn runs (a'), s")
     p.add_argument("--t-reference", type=float, default=0.05, help="machine time of (c), s (it costs ~400 s/s)")
     p.add_argument("--repeat", type=int, default=3, help="repetitions of (a) and (b) (median reported)")
-    p.add_argument("--a-kpn", type=float, default=0.525, help="A speed-loop gain K_pn, N m s/rad (0: machine file)")
+    p.add_argument("--a-kpn", type=float, default=0.0, help="A speed-loop gain K_pn, N m s/rad (0: the machine file's)")
     p.add_argument("--out", default=str(REPO / "results" / "bench"), help="output folder for CSV, PNG, JSON")
     p.add_argument("--quick", action="store_true", help="short machine times and small scaling sets")
     p.add_argument("--no-scaling", action="store_true", help="only item 1")
