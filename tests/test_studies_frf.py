@@ -42,16 +42,12 @@ def _compare(sim, lin_fn, f_max, min_fraction=0.8):
 
 @pytest.mark.parametrize("axis", ["Y", "A"])
 def test_linearised_and_simulated_measurement_agree(machine, axis):
-    """Rigid variant, all drives of the axis excited (gantry + main-sub), PRBS, H1 / indirect.
-
-    The reference A speed controllers (K_pn 2.1 N m s/rad) are unstable on this model (gain margin
-    -1.6 dB at 375 Hz, see test_reference_a_speed_loop_has_negative_gain_margin): with the whole
-    machine speed-controlled the A axis runs into a limit cycle that also swamps the Y measurement.
-    Both axes are therefore measured with the A speed controllers at K_pn = 1.0 (gain margin +6 dB);
-    everything else is the reference machine.
-    """
-    m = machine.with_values({f"drives.{n}.control.K_pn": 1.0 for n in machine.axis_drives("A")})
-    st = MeasurementSettings(n_bits=10, n_bits_position=8, periods=2, settle_periods=1 if axis == "Y" else 4)
+    """The shipped reference machine, rigid variant (a time-domain measurement of the flexible
+    machine costs 20-40 s per simulated second), all drives of the axis excited (gantry +
+    main-sub), PRBS, H1 / indirect method; Y = 0, A = 90 deg as seed Fig. 3."""
+    m = machine
+    st = MeasurementSettings(n_bits=10, n_bits_position=8, periods=2 if axis == "Y" else 4,
+                             settle_periods=1 if axis == "Y" else 6)   # A: slow poles (T_nn 20 ms)
     sim = simulated_axis_frfs(m, POSE, axis, "rigid", settings=st)
     for kind, f_max in (("plant", 300.0), ("speed_closed", 300.0), ("position_closed", 100.0)):
         dm, dp = _compare(sim[kind], lambda f: axis_frfs(m, POSE, axis, f, "rigid")[kind].H, f_max)
