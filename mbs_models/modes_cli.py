@@ -17,26 +17,13 @@ import json
 import sys
 from pathlib import Path
 
+from ..cli_args import parse_standalone, pose as _pose, positive_float as _positive
+
 __all__ = ["add_modes_parser", "run_modes", "main"]
 
 
-def _pose(text: str):
-    from .poses import Pose, PoseError
-
-    try:
-        return Pose.parse(text)
-    except PoseError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
 
 
 def _add_arguments(p: argparse.ArgumentParser, with_common: bool) -> None:
@@ -98,13 +85,10 @@ def run_modes(args) -> int:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m feeddrive.mbs_models.modes_cli",
-                                description="Eigenfrequencies of the open-loop machine mechanics at a pose.")
-    _add_arguments(p, with_common=True)
-    try:
-        args = p.parse_args(argv)
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 0
+    args = parse_standalone("python -m feeddrive.mbs_models.modes_cli", "Eigenfrequencies of the open-loop machine mechanics at a pose.",
+                            lambda p: _add_arguments(p, with_common=True), argv)
+    if isinstance(args, int):
+        return args
     return run_modes(args)
 
 

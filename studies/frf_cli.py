@@ -18,26 +18,13 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..cli_args import parse_standalone, pose as _pose, positive_float as _positive
+
 __all__ = ["add_frf_parser", "run_frf", "main"]
 
 
-def _pose(text: str):
-    from ..mbs_models.poses import Pose, PoseError
-
-    try:
-        return Pose.parse(text)
-    except PoseError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
 
 
 def _int_range(lo: int, hi: int):
@@ -139,13 +126,10 @@ def run_frf(args) -> int:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m feeddrive.studies.frf_cli",
-                                description="FRFs of the Y and A axes at a pose (seed Fig. 3).")
-    _add_arguments(p)
-    try:
-        args = p.parse_args(argv)
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 0
+    args = parse_standalone("python -m feeddrive.studies.frf_cli", "FRFs of the Y and A axes at a pose (seed Fig. 3).",
+                            _add_arguments, argv)
+    if isinstance(args, int):
+        return args
     return run_frf(args)
 
 

@@ -18,6 +18,8 @@ import argparse
 import shlex
 import sys
 
+from ..cli_args import nonnegative_float as _nonnegative, positive_float as _positive
+
 __all__ = ["add_move_parser", "run_move"]
 
 
@@ -34,24 +36,8 @@ def _pair(text: str) -> tuple[float, float]:
     return a, b
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (v > 0 and v != float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
 
 
-def _nonnegative(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (v >= 0 and v != float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return v
 
 
 def _names(choices):

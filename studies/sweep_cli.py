@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cli_args import parse_standalone
+
 __all__ = ["add_sweep_parser", "run_sweep", "main", "parse_range"]
 
 
@@ -95,13 +97,10 @@ def run_sweep(args) -> int:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m feeddrive.studies.sweep_cli",
-                                description="Pose-dependence sweep of the linearised machine.")
-    _add_arguments(p)
-    try:
-        args = p.parse_args(argv)
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 0
+    args = parse_standalone("python -m feeddrive.studies.sweep_cli", "Pose-dependence sweep of the linearised machine.",
+                            _add_arguments, argv)
+    if isinstance(args, int):
+        return args
     return run_sweep(args)
 
 

@@ -25,17 +25,11 @@ import shlex
 import sys
 from pathlib import Path
 
+from ..cli_args import nonnegative_float as _nonneg, parse_standalone
+
 __all__ = ["add_tune_parser", "run_tune", "parse_measured", "main"]
 
 
-def _nonneg(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not v >= 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return v
 
 
 def parse_measured(text: str):
@@ -124,13 +118,10 @@ def run_tune(args) -> int:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m feeddrive.studies.tune_cli",
-                                description="Pose-robust tuning of speed loops, filters and K_v.")
-    _add_arguments(p, with_common=True)
-    try:
-        args = p.parse_args(argv)
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 0
+    args = parse_standalone("python -m feeddrive.studies.tune_cli", "Pose-robust tuning of speed loops, filters and K_v.",
+                            lambda p: _add_arguments(p, with_common=True), argv)
+    if isinstance(args, int):
+        return args
     args._argv = ["tune"] + list(sys.argv[1:] if argv is None else argv)
     return run_tune(args)
 
