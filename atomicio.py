@@ -8,7 +8,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_bytes", "atomic_write_text"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_save_figure"]
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
@@ -34,3 +34,12 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
 def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> Path:
     """Write ``text`` to ``path`` atomically (see :func:`atomic_write_bytes`)."""
     return atomic_write_bytes(path, text.encode(encoding))
+
+
+def atomic_save_figure(fig, path: str | os.PathLike, dpi: int = 110, format: str = "png") -> Path:
+    """Render the matplotlib figure ``fig`` (``format``, ``dpi``) and write it to ``path`` atomically."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format=format, dpi=dpi)
+    return atomic_write_bytes(path, buf.getvalue())

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomicio import atomic_save_figure
 from .fem_mode_type import classify_mode
 
 __all__ = ["plot_mode_shape", "plot_fe_mode", "plot_modal_model_mode"]
@@ -83,7 +84,7 @@ def plot_mode_shape(nodes, triangles, shape, frequency=None, kind=None, label="M
         parts.append(kind)
     ax.set_title(", ".join(parts))
     if path is not None:
-        fig.savefig(Path(path))
+        atomic_save_figure(fig, path, format=Path(path).suffix.lstrip(".").lower() or "png")
     return fig
 
 

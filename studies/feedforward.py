@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomicio import atomic_write_bytes, atomic_write_text
+from ..atomicio import atomic_save_figure, atomic_write_text
 from ..flatness import YAModel
 from ..flatness.transition import AxisLimits, TransitionResult, joint_move, optimal_transition_time
 
@@ -142,9 +142,7 @@ class FeedforwardStudyResult:
         fig.suptitle(f"{self.machine_name}: exact feedforward, t_T = {self.t_T:.4f} s "
                      f"(binding {self.transition.binding})")
         if path is not None:
-            buf = io.BytesIO()
-            fig.savefig(buf, format="png", dpi=110)
-            atomic_write_bytes(path, buf.getvalue())
+            atomic_save_figure(fig, path)
         return fig
 
     def table(self) -> np.ndarray:

@@ -694,11 +694,8 @@ class FRFStudyResult:
         fig.suptitle(f"{axis} axis at {self.pose.label()}, {self.variant} variant")
         fig.tight_layout()
         if path is not None:
-            from ..atomicio import atomic_write_bytes
-            import io
-            buf = io.BytesIO()
-            fig.savefig(buf, format="png", dpi=110)
-            atomic_write_bytes(path, buf.getvalue())
+            from ..atomicio import atomic_save_figure
+            atomic_save_figure(fig, path)
             plt.close(fig)
         return fig
 

@@ -61,7 +61,6 @@ in the trace format of :mod:`feeddrive.studies.measurements`), ``summary.json`` 
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import math
 import os
@@ -74,7 +73,7 @@ from typing import Any
 
 import numpy as np
 
-from ..atomicio import atomic_write_bytes, atomic_write_text
+from ..atomicio import atomic_save_figure, atomic_write_text
 
 __all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "SCENARIOS", "PANELS", "METRIC_FIELDS",
            "MovePlan", "MoveRun", "PositioningStudyResult", "plan_moves", "simulate_move",
@@ -683,9 +682,7 @@ class PositioningStudyResult:
                      f"A {math.degrees(p.a_move[0]):g} -> {math.degrees(p.a_move[1]):g} deg, t_T = {p.t_T:.3f} s",
                      fontsize=11)
         if path is not None:
-            buf = io.BytesIO()
-            fig.savefig(buf, format="png", dpi=110)
-            atomic_write_bytes(path, buf.getvalue())
+            atomic_save_figure(fig, path)
         return fig
 
 

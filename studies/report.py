@@ -17,7 +17,7 @@ import re
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from ..atomicio import atomic_write_text
+from ..atomicio import atomic_save_figure, atomic_write_text
 from .results import StudyResult, StudyTable
 
 __all__ = ["write_study_outputs", "render_study_report", "study_figures", "write_run_report",
@@ -77,10 +77,7 @@ def study_figures(table: StudyTable, out_dir: str | os.PathLike, *, max_paramete
                 fig.suptitle(f"metrics over {p}")
                 fig.tight_layout()
                 path = out_dir / f"fig_{_slug(p)}.png"
-                path.parent.mkdir(parents=True, exist_ok=True)
-                tmp = path.with_name(f".{path.name}.tmp.png")
-                fig.savefig(tmp, dpi=110)
-                os.replace(tmp, path)
+                atomic_save_figure(fig, path)
                 paths.append(path)
             finally:
                 plt.close(fig)

@@ -112,12 +112,8 @@ class PoseSweepResult:
         ax.legend(fontsize=7, ncol=2)
         fig.tight_layout()
         if path is not None:
-            import io
-
-            from ..atomicio import atomic_write_bytes
-            buf = io.BytesIO()
-            fig.savefig(buf, format="png", dpi=110)
-            atomic_write_bytes(path, buf.getvalue())
+            from ..atomicio import atomic_save_figure
+            atomic_save_figure(fig, path)
             plt.close(fig)
         return fig
 

@@ -46,7 +46,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..atomicio import atomic_write_bytes, atomic_write_text
+from ..atomicio import atomic_save_figure, atomic_write_text
 from ..control.autotune import (AxisLoops, PlantCase, SpeedSettings, TuneBounds, TuneRequirements,
                                 TuneResult, TuningInfeasibleError, default_frequencies, refine_frequencies,
                                 symmetry_modes, tune_axis_loops)
@@ -366,11 +366,8 @@ def _bode_figure(path: Path, axis: str, r: TuneResult, loops: AxisLoops) -> Path
         a.set_xlabel("frequency (Hz)")
     fig.suptitle(f"axis {axis}: Bode plots of the worst pose, before (dashed) and after (solid)")
     fig.tight_layout()
-    import io
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90)
+    atomic_save_figure(fig, path, dpi=90)
     plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
     return path
 
 
