@@ -597,15 +597,19 @@ def _zero_torsional_offsets(model: MachineModel) -> None:
             d.lock_target = d.lock_target0 = float(mbs.GetObjectOutput(d.encoder, exu.OutputVariableType.Rotation))
 
 
+def copy_state(mbs, source, target) -> None:
+    """Copy the state (ODE2 coordinates and velocities, AE and data coordinates) of configuration
+    ``source`` into ``target`` (``exu.ConfigurationType`` members)."""
+    sd = mbs.systemData
+    sd.SetODE2Coordinates(sd.GetODE2Coordinates(source), target)
+    sd.SetODE2Coordinates_t(sd.GetODE2Coordinates_t(source), target)
+    sd.SetAECoordinates(sd.GetAECoordinates(source), target)
+    sd.SetDataCoordinates(sd.GetDataCoordinates(source), target)
+
+
 def set_state_as_initial(mbs) -> None:
     """Copy the current state (coordinates, velocities, data) into the initial state."""
-    sd = mbs.systemData
-    cur = exu.ConfigurationType.Current
-    ini = exu.ConfigurationType.Initial
-    sd.SetODE2Coordinates(sd.GetODE2Coordinates(cur), ini)
-    sd.SetODE2Coordinates_t(sd.GetODE2Coordinates_t(cur), ini)
-    sd.SetAECoordinates(sd.GetAECoordinates(cur), ini)
-    sd.SetDataCoordinates(sd.GetDataCoordinates(cur), ini)
+    copy_state(mbs, exu.ConfigurationType.Current, exu.ConfigurationType.Initial)
 
 
 def static_settings() -> "exu.SimulationSettings":

@@ -28,7 +28,7 @@ import scipy.linalg
 
 import exudyn as exu
 
-from .assembly import MachineModel, apply_motor_torque, static_settings
+from .assembly import MachineModel, apply_motor_torque, copy_state, static_settings
 
 __all__ = ["LinearModel", "ModesResult", "linearize", "modal_analysis", "modes", "RIGID_BODY_LIMIT_HZ"]
 
@@ -280,11 +280,7 @@ def linearize(model: MachineModel) -> LinearModel:
     mbs = model.mbs
     sd = mbs.systemData
     ini = exu.ConfigurationType.Initial
-    cur = exu.ConfigurationType.Current
-    sd.SetODE2Coordinates(sd.GetODE2Coordinates(ini), cur)
-    sd.SetODE2Coordinates_t(sd.GetODE2Coordinates_t(ini), cur)
-    sd.SetDataCoordinates(sd.GetDataCoordinates(ini), cur)
-    sd.SetAECoordinates(sd.GetAECoordinates(ini), cur)
+    copy_state(mbs, ini, exu.ConfigurationType.Current)
     if model.dead_band is not None:
         model.dead_band.set_active(False)
     saved = None if model.load_values is None else np.array(model.load_values)
