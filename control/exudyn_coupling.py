@@ -7,7 +7,10 @@ the step while the state is still the one at its start. The coupling
    drive and its direct measuring system (linear scale of a Y drive, rotary encoder of the bridge
    side of an A drive),
 2. calls ``bank.step(t_k, motor_angle, motor_speed, load_position, n_cycles)`` once, with
-   ``n_cycles = h / bank.cycle`` (the solver step is a whole number of current cycles),
+   ``n_cycles = h / bank.cycle`` (the solver step is a whole number of current cycles); with a
+   solver step of a whole fraction ``bank.cycle / m`` only at the first of the ``m`` steps of
+   each current cycle, the loads then held over the cycle (mechanics sub-steps: a check that
+   the mechanics' time discretisation has converged, see ``bench/bench_performance.py``),
 3. converts the motor air-gap torques to load-side loads (force M / k on a Y motor mass, torque
    M i_G on an A rotor and -M i_G on the slide) and writes them with ``mbs.SetLoadParameter``;
    they act over the step [t_k, t_k + h] (zero-order hold; the bank adds its own dead times),
@@ -48,7 +51,10 @@ class ExudynCoupling:
     model : feeddrive.mbs_models.assembly.MachineModel
     bank : controller bank (see module docstring)
     step : float
-        Solver step, s; a whole multiple of ``bank.cycle``.
+        Solver step, s; a whole multiple of ``bank.cycle``, or a whole fraction ``bank.cycle / m``
+        (``m`` mechanics sub-steps per current cycle: the bank runs at the first of them and its
+        torques are held over the cycle, as the inverter holds them; for checking that the
+        mechanics' own discretisation has converged).
     n_steps : int
         Number of solver steps (sizes the arrays).
     predictor : "held" | "inertia"
@@ -64,14 +70,19 @@ class ExudynCoupling:
 
         attach_controller(model, bank)
         ratio = step / bank.cycle
-        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
-            raise CouplingError(f"solver step {step!r} s is not a whole multiple of the controller's current cycle "
-                                f"{bank.cycle!r} s")
+        inv = bank.cycle / step
+        whole = ratio >= 1 - 1e-9 and abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio)
+        divides = inv >= 2 - 1e-9 and abs(inv - round(inv)) <= 1e-9 * inv
+        if not (whole or divides):
+            raise CouplingError(f"solver step {step!r} s is neither a whole multiple nor a whole fraction of the "
+                                f"controller's current cycle {bank.cycle!r} s")
         self.model = model
         self.bank = bank
         self.mbs = model.mbs
         self.step = float(step)
-        self.n_cycles = int(round(ratio))
+        self.n_cycles = int(round(ratio)) if whole else 1
+        self.substeps = 1 if whole else int(round(inv))
+        self._calls = 0
         self.names = tuple(bank.drive_names)
         drives = [model.drives[n] for n in self.names]
         self._drives = drives
@@ -113,6 +124,10 @@ class ExudynCoupling:
 
     def __call__(self, mbs, t: float) -> bool:
         t_k = t - self.step
+        call = self._calls
+        self._calls = call + 1
+        if call % self.substeps:
+            return True  # a mechanics sub-step inside a current cycle: the loads stay as they are
         ang, spd = self._read(self._angle), self._read(self._speed)
         pos = self._read(self._pos_unique)[self._pos_index]
         if not (np.all(np.isfinite(ang)) and np.all(np.isfinite(spd)) and np.all(np.isfinite(pos))):

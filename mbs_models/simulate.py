@@ -158,7 +158,7 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
     ----------
     step : float, optional
         Solver step, s (default: the machine's current cycle); with a controller a whole multiple
-        of its cycle.
+        of its cycle, or a whole fraction of it (mechanics sub-steps, torques held over the cycle).
     torques : None | "holding" | array (n_drives,) | callable
         Motor torques (N m, motor side) without a controller: None keeps the present loads (zero
         unless :meth:`MachineModel.set_motor_torques` was called), ``"holding"`` the static holding

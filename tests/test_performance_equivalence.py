@@ -12,9 +12,13 @@ numerical Jacobians, mechanics step = current cycle:
 
 * the sampled LTI model (exact zero-order hold at the current cycle) with the controller bank:
   following errors within 1 % (Y) / 2.5 % (A) of their peak. The remainder is (c)'s own
-  time-discretisation error at the current cycle: replaying the same torques open loop, Exudyn at a
-  quarter of the step comes 4x closer to the LTI result (within 1 % of the range), and the sampled
-  model's modal frequencies equal the linearisation's;
+  time-discretisation error at the current cycle: closing the same loops around Exudyn with 2 and 4
+  mechanics sub-steps per current cycle (torques held over the cycle), the deviation from the LTI
+  result halves with each halving of the step (first order: the integrator sees a torque held
+  over a step as acting half a step late), and the Richardson extrapolation of the two finest runs
+  equals the LTI result to 0.2 % of the peak (measured 0.006 % Y, 0.04 % A). Open loop, replaying
+  the same torques, Exudyn at a quarter of the step comes 4x closer to the LTI result, and the
+  sampled model's modal frequencies equal the linearisation's;
 * Exudyn with solver "fast" / "default" (modified Newton, tolerances, idle connectors off):
   following errors within 0.01 % of their peak.
 """
@@ -123,6 +127,37 @@ def test_the_remainder_is_the_reference_integrators_step_error(model, lti_run):
         assert dev[4][k] < 0.5 * dev[1][k], (k, dev)
 
 
+def test_closed_loop_exudyn_converges_to_the_lti_result(machine, model, lti_run):
+    """Mechanics sub-steps (step = cycle / m, torques held over the cycle): first-order convergence
+    of the nonlinear closed loop to the sampled LTI closed loop, and Richardson agreement."""
+    bank_l, _ = lti_run
+    Tc = machine.sampling.current_cycle
+    banks, dev = {}, {}
+    for m in (1, 2, 4):
+        bank = _bank(machine, model)
+        res = simulate(model, T, step=Tc / m, controller=bank, solver="default")
+        assert res.steps == m * bank.n_calls  # the bank runs once per current cycle
+        assert res.torque.shape == (bank.n_calls, len(model.drives))
+        assert np.allclose(np.diff(res.torque_t), Tc)
+        banks[m], dev[m] = bank, _fe_dev(bank, bank_l)
+    for n in bank_l.drive_names:
+        assert 1.7 < dev[1][n] / dev[2][n] < 2.4, (n, dev)  # first order in the step
+        assert 1.7 < dev[2][n] / dev[4][n] < 2.4, (n, dev)
+        f2, f4 = banks[2].log.drive(n).following_error, banks[4].log.drive(n).following_error
+        fl = bank_l.log.drive(n).following_error
+        extrapolated = 2.0 * f4 - f2
+        assert np.max(np.abs(extrapolated - fl)) < 2e-3 * np.max(np.abs(fl)), n
+
+
+def test_coupling_rejects_steps_that_do_not_fit_the_current_cycle(machine, model):
+    from feeddrive.control.exudyn_coupling import CouplingError
+
+    Tc = machine.sampling.current_cycle
+    for step in (0.7 * Tc, 1.5 * Tc, Tc / 2.5):
+        with pytest.raises(CouplingError, match="current cycle"):
+            simulate(model, 0.001, step=step, controller=_bank(machine, model, 0.001))
+
+
 def test_sampled_model_has_the_linearisation_frequencies(model, sampled):
     ma = modal_analysis(model, sampled.linear_model)
     f_lin = np.array([f for f in ma.frequencies_hz if f > 1.0])
@@ -227,3 +262,16 @@ def test_coupling_inertia_predictor_with_two_cycles(machine, model, reference_ru
     assert max(dev[n] for n in dev if n.startswith("Y")) < 0.03, dev
     with pytest.raises(ValueError, match="predictor"):
         simulate(model, 0.001, controller=_bank(machine, model, 0.001), predictor="crystal-ball")
+
+
+def test_without_numba_the_python_loop_runs(machine, model, sampled, lti_run, monkeypatch):
+    from feeddrive.control import bank_kernel
+
+    bank_l, res_l = lti_run
+    monkeypatch.setattr(bank_kernel, "numba", None)
+    assert not bank_kernel.available() and not bank_kernel.supports(bank_l)
+    bank = _bank(machine, model)
+    res = simulate_linear(model, T, controller=bank, sampled=sampled)  # compiled=None: falls back
+    np.testing.assert_allclose(res["scale:Y1"], res_l["scale:Y1"], rtol=0, atol=1e-12 * np.ptp(res_l["scale:Y1"]))
+    with pytest.raises(ValueError, match="numba"):
+        simulate_linear(model, T, controller=_bank(machine, model), sampled=sampled, compiled=True)
