@@ -89,9 +89,21 @@ def sampled_linear_model(model: MachineModel, step: float | None = None, lin=Non
                               step=h, outputs=tuple(lin.outputs), inputs=tuple(lin.inputs), linear_model=lin)
 
 
+def _compiled(request: bool | None, possible: bool, needs: str) -> bool:
+    """Whether to run compiled: ``request`` None -> where possible; True -> required."""
+    from ..control import bank_kernel
+
+    if request is None:
+        return possible
+    if request and not possible:
+        raise ValueError(f"compiled=True: the compiled loop needs {needs}, and numba "
+                         f"({'installed' if bank_kernel.available() else 'not installed'})")
+    return bool(request)
+
+
 def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=None,
                     sampled: SampledLinearModel | None = None, predictor: str = "held",
-                    step: float | None = None) -> SimulationResult:
+                    step: float | None = None, compiled: bool | None = None) -> SimulationResult:
     """Simulate the linearised ``model`` for ``t_end`` s from its equilibrium (see module docstring).
 
     ``torques`` / ``controller`` as in :func:`~.simulate.simulate` (``torques=None`` keeps the
@@ -100,7 +112,13 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
     one bank call per step, the exact ZOH of the bank); ``predictor`` as in :func:`simulate` for
     steps of several cycles. A bank may control a subset of the drives (e.g. the Y axis only):
     the others keep their holding torques.
+
+    ``compiled``: run the loop compiled (:mod:`feeddrive.control.bank_kernel`, numba; the same
+    results as the Python loop to the last digit): None (default) where possible -- numba
+    installed, a :class:`~feeddrive.control.bank.ControllerBank` without excitation, one current
+    cycle per step, or constant torques --, False never, True always (an error where it cannot).
     """
+    from ..control import bank_kernel  # imports numba (if installed) on first use only
     from ..control.exudyn_coupling import attach_controller, steps_for
     from ..control.substep import PREDICTORS, SubstepPredictor
     from .sensors import load_position_sensor
@@ -154,7 +172,16 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
         step_fn = bank.step
         dot = np.dot
         isfinite = np.isfinite
-        for k in range(n):
+        use = _compiled(compiled, bank_kernel.supports(bank) and n_cycles == 1,
+                        "a ControllerBank without excitation at one current cycle per step")
+        if use:
+            try:
+                X, Ub = bank_kernel.run_with_sampled_plant(bank, n, Phi, Gb, Cm, ym0, u0b, x)
+            except FloatingPointError:
+                raise SimulationError(f"linear simulation of {model.machine.name!r} produced non-finite values "
+                                      f"at t = {bank.n_calls * h:.6g} s, pose {model.pose.label()}") from None
+            U[:, order] = Ub
+        for k in range(0 if use else n):
             y = ym0 + dot(Cm, x)
             if not isfinite(y).all():
                 raise SimulationError(f"linear simulation of {model.machine.name!r} produced non-finite values "
@@ -171,6 +198,7 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
         U[:, free] = u0[free]  # drives without a controller keep their holding torques
     else:
         if callable(torques):
+            _compiled(compiled, False, "constant torques or a controller bank (not a torque function)")
             for k in range(n):
                 tq = np.asarray(torques(k * h), float)
                 x = np.dot(Phi, x) + np.dot(Gam, tq - u0)
@@ -185,9 +213,12 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
                 if tq.shape != (nd,):
                     raise ValueError(f"expected {nd} torques ({', '.join(drives)}), got {tq.shape}")
             g = np.dot(Gam, tq - u0)
-            for k in range(n):
-                x = np.dot(Phi, x) + g
-                X[k + 1] = x
+            if _compiled(compiled, bank_kernel.available(), "numba"):
+                X = bank_kernel.run_sampled_plant(n, Phi, g, x)
+            else:
+                for k in range(n):
+                    x = np.dot(Phi, x) + g
+                    X[k + 1] = x
             U[:] = tq
     wall = time.perf_counter() - t0
     Y = X @ C.T + y0

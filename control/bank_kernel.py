@@ -1,0 +1,537 @@
+"""Compiled current cycles of a :class:`~feeddrive.control.bank.ControllerBank` (numba).
+
+The Python bank costs 10-13 us per current cycle for the six reference drives; a sampled LTI
+plant step (:func:`feeddrive.mbs_models.lti.simulate_linear`) costs 1.5 us. So there the whole
+closed loop -- measurements, bank cycle, plant step -- runs in one compiled loop
+(:func:`run_with_sampled_plant`): the bank's arithmetic in the bank's order, so the torques,
+states and log rows equal the Python bank's to the last digit (``tests/test_control_bank_kernel.py``),
+at 0.12 us per cycle for the bank (measured, ``bench/bench_control.py``) and about 2.5 us per
+cycle for the closed loop with the 118-state flexible machine (``bench/bench_performance.py``).
+
+How it works: :func:`pack` copies the parameters and the state of every element of a bank
+(drives: PI controllers, RL circuits, filters, dead-time buffers; main-sub couplings; gantry
+groups; setpoint tables; log buffer) into flat arrays, the kernel advances those, and
+:func:`unpack` writes the state back, so the bank continues (in Python or compiled) as if it had
+been stepped in Python; its log is filled in place. A gantry trip stops the loop and raises the
+bank's :class:`~feeddrive.control.errors.SynchronismError` at the same cycle.
+:func:`run_measured` runs the bank on given measurement sequences (no plant).
+
+Not covered (the caller uses the Python bank): measuring-function excitation, several current
+cycles per plant step. Without numba (``pip install numba``, part of the ``fast`` and ``all``
+extras) :func:`available` is False and everything runs in Python.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["available", "supports", "pack", "unpack", "run_measured", "run_with_sampled_plant",
+           "run_sampled_plant"]
+
+try:  # numba is optional: without it the Python bank runs
+    import numba
+except ImportError:  # pragma: no cover - exercised only without numba
+    numba = None
+
+if numba is not None:
+    _njit = numba.njit(cache=True, nogil=True)
+else:  # pragma: no cover - the kernels stay plain Python functions, and are not used
+    def _njit(f):
+        return f
+
+# columns of the packed drive arrays
+_P_KV, _P_KT, _P_AW, _P_AWKT, _P_INVKT, _P_IMAX, _P_UMAX, _P_WMAX = range(8)
+_P_CKP, _P_CRATIO, _P_SKP, _P_SRATIO, _P_A, _P_B, _P_M, _P_H, _P_KE = range(8, 17)
+_S_XSET, _S_XMEAS, _S_WCMD, _S_WSET, _S_WREF, _S_WMEAS, _S_IFFW, _S_ICMD, _S_ISET, _S_IMEAS, _S_U, _S_TQ = range(12)
+_S_CX, _S_CE, _S_SX, _S_SE, _S_I = range(12, 17)
+# dead times per drive, in this order
+_DELAYS = ("_x_meas_delay", "_w_cmd_delay", "_i_ffw_delay", "_w_meas_delay", "_i_cmd_delay", "_i_meas_delay",
+           "_u_delay")
+_D_XM, _D_WCMD, _D_IFFW, _D_WM, _D_ICMD, _D_IM, _D_U = range(7)
+# integer bank state
+_K, _PR, _SR, _DEC, _ROWS, _CAP, _TRUNC = range(7)
+
+
+def available() -> bool:
+    """True if numba is installed (the compiled kernels can be used)."""
+    return numba is not None
+
+
+def supports(bank) -> bool:
+    """True if :func:`run_with_sampled_plant` can run ``bank`` (a ControllerBank without excitation)."""
+    from .bank import ControllerBank
+
+    return available() and isinstance(bank, ControllerBank) and bank._exc is None
+
+
+# ------------------------------------------------------------------------------ packing ---
+def _filter_coeffs(f) -> list:
+    return [f._b0, f._b1, f._b2, f._a1, f._a2]
+
+
+def pack(bank) -> dict:
+    """The parameters and the present state of ``bank`` as flat arrays (see module docstring)."""
+    if bank._exc is not None:
+        raise ValueError("bank_kernel.pack: a bank with measuring-function excitation runs in Python")
+    drives = bank.drives
+    nd = len(drives)
+    n_filt = max(len(d.filters) for d in drives)
+    max_delay = max(1, max(getattr(d, name).n for d in drives for name in _DELAYS))
+    DP = np.zeros((nd, 17))
+    DS = np.zeros((nd, 17))
+    FC = np.zeros((nd, 1 + n_filt, 5))
+    FS = np.zeros((nd, 1 + n_filt, 2))
+    NF = np.zeros(nd, np.int64)
+    DB = np.zeros((nd, len(_DELAYS), max_delay))
+    DL = np.zeros((nd, len(_DELAYS)), np.int64)
+    DI = np.zeros((nd, len(_DELAYS)), np.int64)
+    for i, d in enumerate(drives):
+        cp, sp, rl = d.current_pi, d.speed_pi, d.circuit
+        DP[i] = [d._kv, d._kT, d._aw, d._aw_kT, d._inv_kT, d._i_max, d._u_max, d._w_max,
+                 cp._kp, cp._ratio, sp._kp, sp._ratio, rl._a, rl._b, rl._m, rl._h, rl._kE]
+        DS[i] = [d.x_set, d.x_meas, d.w_cmd, d.w_set, d.w_ref, d.w_meas, d.i_ffw, d.i_cmd, d.i_set, d.i_meas,
+                 d.u, d.torque, cp.x, cp._e, sp.x, sp._e, rl.i]
+        for f_i, f in enumerate((d.setpoint_filter,) + tuple(d.filters)):
+            FC[i, f_i] = _filter_coeffs(f)
+            FS[i, f_i] = [f._s1, f._s2]
+        NF[i] = len(d.filters)
+        for s, name in enumerate(_DELAYS):
+            dl = getattr(d, name)
+            DL[i, s], DI[i, s] = dl.n, dl._i
+            DB[i, s, :dl.n] = dl._buf
+    # setpoint tables: value at position tick j, held after the end exactly as the bank indexes them
+    subs = dict(bank._subs)
+    L = 1 + max(len(a) for s in bank._sp for a in s)
+    SP = np.zeros((nd, 3, L))
+    j = np.arange(L)
+    for i, s in enumerate(bank._sp):
+        n_idx = len(s[2]) if i in subs else len(s[0])  # a sub indexes its own current feedforward
+        for c in range(3):
+            a = np.asarray(s[c], float)
+            if i in subs and c < 2:
+                continue  # a sub uses only its current feedforward
+            SP[i, c] = a[np.minimum(j, n_idx - 1)]
+    g = bank.gantry_groups
+    n_mem = max([len(x.members) for x in g] or [1])
+    GG = np.array([x.guide for x in g], np.int64)
+    GM = np.zeros((len(g), n_mem), np.int64)
+    GN = np.array([len(x.members) for x in g], np.int64)
+    GLIM = np.array([x._limit for x in g], float)
+    GEN = np.array([1 if x.pars.enabled else 0 for x in g], np.int64)
+    GD = np.zeros((len(g), n_mem))
+    for q, x in enumerate(g):
+        GM[q, :len(x.members)] = x.members
+        GD[q, :len(x.members)] = x.difference
+    cpl = bank.couplings
+    CI = np.array([[im, isub] for _, im, isub in cpl], np.int64).reshape(len(cpl), 2)
+    CP = np.zeros((len(cpl), 9))
+    CS = np.zeros((len(cpl), 7))
+    for q, (c, _, _) in enumerate(cpl):
+        tf = c.tension_filter
+        CP[q] = [c.pi._kp, c.pi._ratio, c._w, c._Mp] + _filter_coeffs(tf)
+        CS[q] = [c.pi.x, c.pi._e, tf._s1, tf._s2, c.difference, c.dn, c.tension]
+    log = bank.log
+    KS = np.array([bank._k, bank.position_ratio, bank.speed_ratio, log.decimation, log.rows, log.capacity,
+                   1 if log.truncated else 0], np.int64)
+    return {"DP": DP, "DS": DS, "FC": FC, "FS": FS, "NF": NF, "DB": DB, "DL": DL, "DI": DI,
+            "POS": np.array(bank._pos, np.int64), "DIRECT": np.array(bank._direct, np.int64),
+            "INV_MPL": np.array(bank._inv_mpl, float), "SP": SP,
+            "SUBS": np.array(bank._subs, np.int64).reshape(len(bank._subs), 2),
+            "XM": np.array(bank._x_meas, float), "XA": np.array(bank._x_act, float),
+            "GG": GG, "GM": GM, "GN": GN, "GLIM": GLIM, "GEN": GEN, "GD": GD, "CI": CI, "CP": CP, "CS": CS,
+            "KS": KS, "LOG": log._buf, "WORK": np.zeros((2, nd)), "INFO": np.zeros(6)}
+
+
+def unpack(bank, p: dict) -> None:
+    """Write the state of the packed arrays ``p`` back into ``bank`` (the log was filled in place)."""
+    DS, FS, DB, DL, DI = p["DS"], p["FS"], p["DB"], p["DL"], p["DI"]
+    for i, d in enumerate(bank.drives):
+        (d.x_set, d.x_meas, d.w_cmd, d.w_set, d.w_ref, d.w_meas, d.i_ffw, d.i_cmd, d.i_set, d.i_meas, d.u,
+         d.torque, d.current_pi.x, d.current_pi._e, d.speed_pi.x, d.speed_pi._e, d.circuit.i) = DS[i].tolist()
+        for f_i, f in enumerate((d.setpoint_filter,) + tuple(d.filters)):
+            f._s1, f._s2 = FS[i, f_i].tolist()
+        for s, name in enumerate(_DELAYS):
+            dl = getattr(d, name)
+            dl._i = int(DI[i, s])
+            dl._buf = DB[i, s, :int(DL[i, s])].tolist()
+    for q, x in enumerate(bank.gantry_groups):
+        x.difference = p["GD"][q, :len(x.members)].tolist()
+    for q, (c, _, _) in enumerate(bank.couplings):
+        (c.pi.x, c.pi._e, c.tension_filter._s1, c.tension_filter._s2, c.difference, c.dn,
+         c.tension) = p["CS"][q].tolist()
+    bank._x_meas = p["XM"].tolist()
+    bank._x_act = p["XA"].tolist()
+    KS = p["KS"]
+    bank._k = int(KS[_K])
+    bank.log.rows = int(KS[_ROWS])
+    bank.log.truncated = bool(KS[_TRUNC])
+
+
+# ------------------------------------------------------------------------------ kernels ---
+
+
+@_njit
+def _run(mode, n, Tc, Phi, Gb, Cm, ym0, u0b, x0, X, U, YM, DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP,
+         SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CP, CS, KS, LOG, WORK, INFO):
+    """``n`` current cycles of the bank (one function: no call boundary per cycle).
+
+    ``mode`` 0: the measurements are the rows of ``YM`` ([angles, speeds, positions] in bank order),
+    the torques go to ``U``; ``mode`` 1: the plant ``x(k+1) = Phi x(k) + Gb (u(k) - u0b)``,
+    ``y(k) = ym0 + Cm x(k)`` from ``x0``, states to ``X[1:]``, torques to ``U``. Returns
+    ``(status, cycles done)``: status 0 done, 1 gantry trip (INFO: group, member, t, difference,
+    limit), 2 non-finite measurement.
+    """
+    nd = DP.shape[0]
+    nx = Phi.shape[0]
+    ny = 3 * nd
+    tq_out = np.empty(nd)
+    y = np.empty(ny)
+    xs = x0.copy()  # plant state
+    xsn = np.empty(nx)
+    du = np.empty(nd)
+    gu = np.empty(nx)
+    o_ang, o_spd, o_pos = 0, nd, 2 * nd
+    k0 = KS[_K]
+    for k in range(n):
+        t = (k0 + k) * Tc
+        if mode == 1:
+            np.dot(Cm, xs, y)
+            for r in range(ny):
+                y[r] = ym0[r] + y[r]
+                if not np.isfinite(y[r]):
+                    return 2, k
+        else:
+            for r in range(ny):
+                y[r] = YM[k, r]
+        # ---- one current cycle: the scheduling of ControllerBank._cycle, in its order. The element
+        # updates (Delay.step ring buffers, DiscreteFilter.step, PIController, RLCircuit) are written
+        # out in place: a helper function taking the arrays costs reference counting of every array
+        # per call (measured: 0.74 instead of 0.12 us per cycle for the six drives) ----
+        kc = KS[_K]  # the bank's cycle count (= k0 + k)
+        if kc % KS[_PR] == 0:
+            j = kc // KS[_PR]
+            L = SP.shape[2]
+            jj = j if j < L else L - 1
+            n_pos = POS.shape[0]
+            for q in range(n_pos + SUBS.shape[0]):  # the position drives, then the subs (the bank's order)
+                if q < n_pos:  # position tick: measure, delay, P controller with speed feedforward
+                    i = POS[q]
+                    im = i
+                    x = y[o_pos + i] if DIRECT[i] else y[o_ang + i] * INV_MPL[i]
+                    XA[i] = x
+                    n_d = DL[i, _D_XM]
+                    if n_d == 0:
+                        x_m = x
+                    else:
+                        j_d = DI[i, _D_XM]
+                        x_m = DB[i, _D_XM, j_d]
+                        DB[i, _D_XM, j_d] = x
+                        DI[i, _D_XM] = j_d + 1 if j_d + 1 < n_d else 0
+                    x_set = SP[i, 0, jj]
+                    DS[i, _S_XSET] = x_set
+                    DS[i, _S_XMEAS] = x_m
+                    w_c = DP[i, _P_KV] * (x_set - x_m) + SP[i, 1, jj]
+                else:  # a sub takes its main's speed command
+                    i = SUBS[q - n_pos, 0]
+                    im = SUBS[q - n_pos, 1]
+                    w_c = DS[im, _S_WCMD]
+                # feed_speed: speed command and current feedforward through the computation delay
+                i_f = SP[i, 2, jj]
+                DS[i, _S_WCMD] = w_c
+                n_d = DL[i, _D_WCMD]
+                if n_d == 0:
+                    DS[i, _S_WSET] = w_c
+                else:
+                    j_d = DI[i, _D_WCMD]
+                    DS[i, _S_WSET] = DB[i, _D_WCMD, j_d]
+                    DB[i, _D_WCMD, j_d] = w_c
+                    DI[i, _D_WCMD] = j_d + 1 if j_d + 1 < n_d else 0
+                n_d = DL[i, _D_IFFW]
+                if n_d == 0:
+                    DS[i, _S_IFFW] = i_f
+                else:
+                    j_d = DI[i, _D_IFFW]
+                    DS[i, _S_IFFW] = DB[i, _D_IFFW, j_d]
+                    DB[i, _D_IFFW, j_d] = i_f
+                    DI[i, _D_IFFW] = j_d + 1 if j_d + 1 < n_d else 0
+                if q < n_pos:
+                    XM[i] = x_m
+                else:
+                    DS[i, _S_XSET] = DS[im, _S_XSET]
+                    v = y[o_ang + i] * INV_MPL[i]
+                    XA[i] = v
+                    XM[i] = v
+            for g in range(GG.shape[0]):
+                xg = XM[GG[g]]
+                for m in range(GN[g]):
+                    GD[g, m] = XM[GM[g, m]] - xg
+                if GEN[g]:
+                    lim = GLIM[g]
+                    for m in range(GN[g]):
+                        d = GD[g, m]
+                        if d > lim or d < -lim:
+                            INFO[0] = g
+                            INFO[1] = m
+                            INFO[2] = t
+                            INFO[3] = d
+                            INFO[4] = lim
+                            return 1, k
+        if kc % KS[_SR] == 0:
+            for i in range(nd):
+                WORK[0, i] = 0.0  # speed corrections of the main-sub couplings
+                WORK[1, i] = 0.0  # tension torques
+            for c in range(CI.shape[0]):
+                im = CI[c, 0]
+                isub = CI[c, 1]
+                M_main = DS[im, _S_ICMD] * DP[im, _P_KT]
+                M_sub = DS[isub, _S_ICMD] * DP[isub, _P_KT]
+                Mp = CS[c, 6]
+                w = CP[c, 2]
+                e = (1.0 - w) * (M_main - Mp) - w * (M_sub + Mp)
+                CS[c, 4] = e
+                CS[c, 1] = e
+                dn = CP[c, 0] * e + CS[c, 0]
+                CS[c, 5] = dn
+                CS[c, 0] += CP[c, 1] * (CP[c, 0] * CS[c, 1] + 0.0)
+                xf = CP[c, 3]  # the tension PT1 (coefficients CP[c, 4:9], state CS[c, 2:4])
+                yf = CP[c, 4] * xf + CS[c, 2]
+                CS[c, 2] = CP[c, 5] * xf - CP[c, 7] * yf + CS[c, 3]
+                CS[c, 3] = CP[c, 6] * xf - CP[c, 8] * yf
+                CS[c, 6] = yf
+                WORK[0, im] -= dn
+                WORK[0, isub] += dn
+                WORK[1, im] += yf
+                WORK[1, isub] -= yf
+            for i in range(nd):
+                w_in = y[o_spd + i]
+                n_d = DL[i, _D_WM]
+                if n_d == 0:
+                    w_m = w_in
+                else:
+                    j_d = DI[i, _D_WM]
+                    w_m = DB[i, _D_WM, j_d]
+                    DB[i, _D_WM, j_d] = w_in
+                    DI[i, _D_WM] = j_d + 1 if j_d + 1 < n_d else 0
+                xf = DS[i, _S_WSET] + 0.0  # the speed-setpoint filter (FC[i, 0])
+                yf = FC[i, 0, 0] * xf + FS[i, 0, 0]
+                FS[i, 0, 0] = FC[i, 0, 1] * xf - FC[i, 0, 3] * yf + FS[i, 0, 1]
+                FS[i, 0, 1] = FC[i, 0, 2] * xf - FC[i, 0, 4] * yf
+                w_ref = yf + WORK[0, i]
+                w_max = DP[i, _P_WMAX]
+                if w_ref > w_max:
+                    w_ref = w_max
+                elif w_ref < -w_max:
+                    w_ref = -w_max
+                e = w_ref - w_m
+                DS[i, _S_SE] = e
+                m = DP[i, _P_SKP] * e + DS[i, _S_SX]
+                for f in range(1, 1 + NF[i]):  # the current-setpoint filters
+                    yf = FC[i, f, 0] * m + FS[i, f, 0]
+                    FS[i, f, 0] = FC[i, f, 1] * m - FC[i, f, 3] * yf + FS[i, f, 1]
+                    FS[i, f, 1] = FC[i, f, 2] * m - FC[i, f, 4] * yf
+                    m = yf
+                inv_kT = DP[i, _P_INVKT]
+                cur = m * inv_kT + DS[i, _S_IFFW] + (WORK[1, i] + 0.0) * inv_kT
+                i_max = DP[i, _P_IMAX]
+                i_lim = i_max if cur > i_max else (-i_max if cur < -i_max else cur)
+                DS[i, _S_SX] += DP[i, _P_SRATIO] * (DP[i, _P_SKP] * DS[i, _S_SE] + (i_lim - cur) * DP[i, _P_AWKT])
+                DS[i, _S_WREF] = w_ref
+                DS[i, _S_WMEAS] = w_m
+                DS[i, _S_ICMD] = i_lim
+                n_d = DL[i, _D_ICMD]
+                if n_d == 0:
+                    DS[i, _S_ISET] = i_lim
+                else:
+                    j_d = DI[i, _D_ICMD]
+                    DS[i, _S_ISET] = DB[i, _D_ICMD, j_d]
+                    DB[i, _D_ICMD, j_d] = i_lim
+                    DI[i, _D_ICMD] = j_d + 1 if j_d + 1 < n_d else 0
+        log = kc % KS[_DEC] == 0
+        r = KS[_ROWS]
+        write = log and r < KS[_CAP]
+        if write:
+            LOG[r, 0] = t
+        for i in range(nd):
+            # the current loop and the motor circuit (CascadeDrive.current_tick)
+            i_act = DS[i, _S_I]
+            n_d = DL[i, _D_IM]
+            if n_d == 0:
+                i_m = i_act
+            else:
+                j_d = DI[i, _D_IM]
+                i_m = DB[i, _D_IM, j_d]
+                DB[i, _D_IM, j_d] = i_act
+                DI[i, _D_IM] = j_d + 1 if j_d + 1 < n_d else 0
+            e = DS[i, _S_ISET] - i_m
+            DS[i, _S_CE] = e
+            u = DP[i, _P_CKP] * e + DS[i, _S_CX]
+            u_max = DP[i, _P_UMAX]
+            u_lim = u_max if u > u_max else (-u_max if u < -u_max else u)
+            DS[i, _S_CX] += DP[i, _P_CRATIO] * (DP[i, _P_CKP] * DS[i, _S_CE] + (u_lim - u) * DP[i, _P_AW])
+            DS[i, _S_IMEAS] = i_m
+            n_d = DL[i, _D_U]
+            if n_d == 0:
+                u_app = u_lim
+            else:
+                j_d = DI[i, _D_U]
+                u_app = DB[i, _D_U, j_d]
+                DB[i, _D_U, j_d] = u_lim
+                DI[i, _D_U] = j_d + 1 if j_d + 1 < n_d else 0
+            DS[i, _S_U] = u_app
+            w_in = y[o_spd + i]
+            v = u_app - DP[i, _P_KE] * w_in
+            DS[i, _S_I] = DP[i, _P_A] * i_act + DP[i, _P_B] * v
+            tq = DP[i, _P_KT] * (DP[i, _P_M] * i_act + DP[i, _P_H] * v)
+            DS[i, _S_TQ] = tq
+            tq_out[i] = tq
+            if write:
+                b = 1 + 9 * i
+                x_set = DS[i, _S_XSET]
+                LOG[r, b] = x_set
+                LOG[r, b + 1] = XA[i]
+                LOG[r, b + 2] = x_set - XM[i]
+                LOG[r, b + 3] = DS[i, _S_WREF]
+                LOG[r, b + 4] = w_in
+                LOG[r, b + 5] = DS[i, _S_ISET]
+                LOG[r, b + 6] = i_act
+                LOG[r, b + 7] = tq
+                LOG[r, b + 8] = u_app
+        if write:
+            col = 1 + 9 * nd
+            for g in range(GG.shape[0]):
+                for m in range(GN[g]):
+                    LOG[r, col] = GD[g, m]
+                    col += 1
+            for c in range(CI.shape[0]):
+                LOG[r, col] = CS[c, 4]
+                LOG[r, col + 1] = CS[c, 6]
+                col += 2
+            KS[_ROWS] = r + 1
+        elif log:
+            KS[_TRUNC] = 1
+        KS[_K] = kc + 1
+        # ---- end of the cycle ----
+        for i in range(nd):
+            U[k, i] = tq_out[i]
+        if mode == 1:
+            for i in range(nd):
+                du[i] = tq_out[i] - u0b[i]
+            np.dot(Phi, xs, xsn)
+            np.dot(Gb, du, gu)
+            for r in range(nx):
+                xsn[r] = xsn[r] + gu[r]
+            X[k + 1] = xsn
+            xs, xsn = xsn, xs
+    return 0, n
+
+
+@_njit
+def _open_loop(n, Phi, g, x0, X):
+    nx = Phi.shape[0]
+    x = x0.copy()
+    xn = np.empty(nx)
+    for k in range(n):
+        np.dot(Phi, x, xn)
+        for r in range(nx):
+            xn[r] = xn[r] + g[r]
+        X[k + 1] = xn
+        x, xn = xn, x
+
+
+_ORDER = ("DP", "DS", "FC", "FS", "NF", "DB", "DL", "DI", "POS", "DIRECT", "INV_MPL", "SP", "SUBS", "XM", "XA",
+          "GG", "GM", "GN", "GLIM", "GEN", "GD", "CI", "CP", "CS", "KS", "LOG", "WORK", "INFO")
+
+
+def _require_numba() -> None:
+    if numba is None:
+        raise RuntimeError("bank_kernel: numba is not installed (pip install numba)")
+
+
+def _raise_trip(bank, p) -> None:
+    from .errors import SynchronismError
+
+    g_i, m_i, t, d, lim = p["INFO"][:5].tolist()
+    g = bank.gantry_groups[int(g_i)].pars
+    raise SynchronismError(g.name, g.guide, g.synchronized[int(m_i)], t, d, lim)
+
+
+def run_measured(bank, motor_angle, motor_speed, load_position) -> np.ndarray:
+    """Step ``bank`` (compiled) with given measurements, one row per current cycle.
+
+    The compiled equivalent of ``[bank.step(k * cycle, a[k], w[k], x[k]) for k ...]`` from the
+    bank's present cycle on: ``(n, n_drives)`` arrays in bank drive order (rad, rad/s, load
+    units); returns the torques ``(n, n_drives)``, N m. Raises the bank's SynchronismError at a
+    gantry trip (the bank is left at that cycle).
+    """
+    if not supports(bank):
+        raise ValueError("run_measured: expected a ControllerBank without excitation, and numba")
+    nb = len(bank.drive_names)
+    arrs = [np.ascontiguousarray(a, dtype=float) for a in (motor_angle, motor_speed, load_position)]
+    if any(a.ndim != 2 or a.shape[1] != nb or a.shape[0] != arrs[0].shape[0] for a in arrs):
+        raise ValueError(f"run_measured: expected three (n, {nb}) arrays, got {[a.shape for a in arrs]}")
+    TQ = np.zeros_like(arrs[0])
+    p = pack(bank)
+    dummy = np.zeros((1, 1))
+    status, k = _run(0, arrs[0].shape[0], float(bank.cycle), dummy, dummy, dummy, np.zeros(1), np.zeros(1), np.zeros(1),
+                     dummy, TQ, np.hstack(arrs), *(p[key] for key in _ORDER))
+    unpack(bank, p)
+    if status == 1:
+        _raise_trip(bank, p)
+    return TQ
+
+
+def run_with_sampled_plant(bank, n: int, Phi, Gb, Cm, ym0, u0b, x0=None):
+    """Close ``bank`` around the sampled plant for ``n`` current cycles (compiled).
+
+    Plant: ``x(k+1) = Phi x(k) + Gb (u(k) - u0b)``, measurements ``y(k) = ym0 + Cm x(k)`` with
+    ``y = [motor angles, motor speeds, load positions]`` in bank drive order (rad, rad/s, load
+    units), ``u`` the bank's torques (N m, bank order). The bank continues from its present state
+    (cycle ``bank.n_calls``); its state and log afterwards are those of ``n`` calls of
+    ``bank.step``.
+
+    Returns
+    -------
+    X : (n + 1, n_states) ndarray
+        Plant states, ``X[0] = x0`` (default zeros).
+    U : (n, n_drives) ndarray
+        Torques applied in each cycle.
+
+    Raises
+    ------
+    SynchronismError
+        A gantry group tripped (the bank is left at that cycle, as the Python bank would be).
+    FloatingPointError
+        Non-finite measurements; the message names the cycle.
+    """
+    if not supports(bank):
+        raise ValueError("run_with_sampled_plant: expected a ControllerBank without excitation, and numba")
+    _require_numba()
+    Phi, Gb, Cm = (np.ascontiguousarray(a, dtype=float) for a in (Phi, Gb, Cm))
+    ym0, u0b = np.ascontiguousarray(ym0, float), np.ascontiguousarray(u0b, float)
+    nb = len(bank.drive_names)
+    if Gb.shape != (Phi.shape[0], nb) or Cm.shape != (3 * nb, Phi.shape[0]) or ym0.shape != (3 * nb,) \
+            or u0b.shape != (nb,):
+        raise ValueError(f"run_with_sampled_plant: shapes Phi {Phi.shape}, Gb {Gb.shape}, Cm {Cm.shape}, ym0 "
+                         f"{ym0.shape}, u0b {u0b.shape} do not fit {nb} drives")
+    X = np.empty((int(n) + 1, Phi.shape[0]))
+    X[0] = 0.0 if x0 is None else x0
+    U = np.empty((int(n), nb))
+    p = pack(bank)
+    status, k = _run(1, int(n), float(bank.cycle), Phi, Gb, Cm, ym0, u0b, X[0].copy(), X, U, np.zeros((1, 1)),
+                     *(p[key] for key in _ORDER))
+    unpack(bank, p)
+    if status == 1:
+        _raise_trip(bank, p)
+    if status == 2:
+        raise FloatingPointError(f"non-finite measurement in cycle {bank.n_calls} (t = {bank.n_calls * bank.cycle:.6g} s)")
+    return X, U
+
+
+def run_sampled_plant(n: int, Phi, g, x0=None):
+    """``x(k+1) = Phi x(k) + g`` for ``n`` steps (compiled; the plant loop of
+    :func:`run_with_sampled_plant` without the bank). Returns ``X`` (n + 1, n_states)."""
+    _require_numba()
+    Phi, g = np.ascontiguousarray(Phi, float), np.ascontiguousarray(g, float)
+    X = np.empty((int(n) + 1, Phi.shape[0]))
+    X[0] = 0.0 if x0 is None else x0
+    _open_loop(int(n), Phi, g, X[0].copy(), X)
+    return X

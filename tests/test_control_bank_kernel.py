@@ -1,0 +1,173 @@
+"""The compiled bank (numba) is the Python bank: same torques, log and state, cycle by cycle.
+
+Independent reference: :meth:`ControllerBank.step` (itself checked against closed-form z-domain
+responses in test_control_closedloop.py). The kernel does the bank's arithmetic in the bank's
+order, so the results are compared for equality (the sampled plant through the same BLAS), and
+the state written back is checked by continuing in Python.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from feeddrive import load_machine, reference_machine_path
+from feeddrive.control import bank_kernel
+from feeddrive.control.bank import ControllerBank, DriveExcitation
+from feeddrive.control.drive import LoopTiming
+from feeddrive.control.errors import SynchronismError
+from feeddrive.control.setpoints import AxisSetpoints
+
+pytestmark = pytest.mark.skipif(not bank_kernel.available(), reason="numba not installed")
+
+
+@pytest.fixture(scope="module")
+def machine():
+    return load_machine(reference_machine_path())
+
+
+def _setpoints():
+    t = np.array([0.0, 0.004, 0.006, 0.008, 10.0])
+    return [AxisSetpoints("Y", position=(t, np.array([0.0, 0.0, 2e-4, 4e-4, 4e-4]))),
+            AxisSetpoints("A", position=(t, np.array([0.0, 0.0, 1e-3, 2e-3, 2e-3])))]
+
+
+def _bank(machine, t_end=0.05, **kw):
+    hold = {"Y1": 60.0, "Y2": 58.0, "A_left_main": 3.0, "A_left_sub": -2.0, "A_right_main": 3.0, "A_right_sub": -2.0}
+    return ControllerBank.from_machine(machine, _setpoints(), t_end=t_end, initial_torque=hold, **kw)
+
+
+def _measurements(n, nb, seed=0, scale=1.0):
+    rng = np.random.default_rng(seed)
+    ang = np.cumsum(rng.normal(0.0, 2e-3 * scale, (n, nb)), axis=0)
+    spd = rng.normal(0.0, 2.0 * scale, (n, nb))
+    pos = np.cumsum(rng.normal(0.0, 2e-6 * scale, (n, nb)), axis=0)
+    return ang, spd, pos
+
+
+def _python_run(bank, ang, spd, pos, k0=0):
+    return np.array([bank.step((k0 + k) * bank.cycle, ang[k], spd[k], pos[k]) for k in range(len(ang))])
+
+
+def _state(bank):
+    """Every state variable of a bank, flattened (drives, filters, delays, couplings, gantry, counters)."""
+    out = [float(bank.n_calls)] + list(bank._x_meas) + list(bank._x_act)
+    for d in bank.drives:
+        out += [d.x_set, d.x_meas, d.w_cmd, d.w_set, d.w_ref, d.w_meas, d.i_ffw, d.i_cmd, d.i_set, d.i_meas, d.u,
+                d.torque, d.current_pi.x, d.speed_pi.x, d.circuit.i]
+        for f in (d.setpoint_filter,) + tuple(d.filters):
+            out += [f._s1, f._s2]
+        for name in bank_kernel._DELAYS:
+            dl = getattr(d, name)
+            out += list(dl._buf) + [float(dl._i)]
+    for c, _, _ in bank.couplings:
+        out += [c.pi.x, c.tension_filter._s1, c.tension_filter._s2, c.difference, c.dn, c.tension]
+    for g in bank.gantry_groups:
+        out += list(g.difference)
+    return np.array(out)
+
+
+def _compare(machine, n=1200, seed=0, scale=1.0, **kw):
+    ref, fast = _bank(machine, **kw), _bank(machine, **kw)
+    ang, spd, pos = _measurements(n, len(ref.drive_names), seed, scale)
+    t_ref = _python_run(ref, ang, spd, pos)
+    t_fast = bank_kernel.run_measured(fast, ang, spd, pos)
+    np.testing.assert_array_equal(t_fast, t_ref)
+    assert fast.log.rows == ref.log.rows and fast.log.truncated == ref.log.truncated
+    np.testing.assert_array_equal(fast.log._buf, ref.log._buf)
+    np.testing.assert_array_equal(_state(fast), _state(ref))
+    # the state written back is complete: both continue identically in Python
+    a2, s2, p2 = _measurements(100, len(ref.drive_names), seed + 1, scale)
+    np.testing.assert_array_equal(_python_run(fast, a2, s2, p2, n), _python_run(ref, a2, s2, p2, n))
+    return ref
+
+
+def test_reference_bank_cycle_by_cycle(machine):
+    ref = _compare(machine)
+    # the run exercised what it claims: setpoint ramps, both main-sub couplings, current and voltage limits
+    assert np.ptp(ref.log.drive("Y1").position_setpoint) > 1e-4
+    assert set(ref.log.main_sub) == {"A_left", "A_right"}
+    for rec in ref.log.main_sub.values():
+        assert np.ptp(rec.tension) > 1.0 and np.ptp(rec.torque_difference) > 0.0
+    for name, d in zip(ref.drive_names, ref.drives):
+        log = ref.log.drive(name)
+        assert np.max(np.abs(log.current_setpoint)) == pytest.approx(d.pars.i_max), name
+        assert np.max(np.abs(log.voltage)) == pytest.approx(d.pars.u_max), name
+
+
+def test_delays_filters_decimation_and_truncation(machine):
+    timing = {"current": LoopTiming(machine.sampling.current_cycle, 2, 3),
+              "speed": LoopTiming(machine.sampling.speed_cycle, 3, 2),
+              "position": LoopTiming(machine.sampling.position_cycle, 2, 1)}
+    ov = {n: dict(timing, speed_setpoint_filter=0.002) for n in machine.drives}
+    _compare(machine, drive_overrides=ov, decimation=3, seed=3)
+    # a log shorter than the run: the rows beyond its capacity are dropped, as in Python
+    _compare(machine, n=900, t_end=0.02, seed=4)
+
+
+def test_without_anti_windup_and_saturated(machine):
+    ov = {n: {"anti_windup": False} for n in machine.drives}
+    _compare(machine, drive_overrides=ov, scale=30.0, seed=5, sync_check=False)
+
+
+def test_gantry_trip_at_the_same_cycle(machine):
+    ref, fast = _bank(machine), _bank(machine)
+    n = 800
+    ang, spd, pos = _measurements(n, 6, 7)
+    iy2 = ref.drive_names.index("Y2")
+    pos[400:, iy2] += 0.01  # a 10 mm synchronism difference from cycle 400 on
+    with pytest.raises(SynchronismError) as e_ref:
+        _python_run(ref, ang, spd, pos)
+    with pytest.raises(SynchronismError) as e_fast:
+        bank_kernel.run_measured(fast, ang, spd, pos)
+    assert str(e_fast.value) == str(e_ref.value)
+    assert fast.n_calls == ref.n_calls
+    np.testing.assert_array_equal(_state(fast), _state(ref))
+
+
+def test_excitation_banks_are_not_compiled(machine):
+    exc = {"Y1": DriveExcitation(torque=np.ones(10))}
+    bank = _bank(machine, excitation=exc)
+    assert not bank_kernel.supports(bank)
+    with pytest.raises(ValueError, match="excitation"):
+        bank_kernel.run_measured(bank, *_measurements(5, 6))
+    with pytest.raises(ValueError, match="arrays"):
+        bank_kernel.run_measured(_bank(machine), np.zeros((5, 5)), np.zeros((5, 6)), np.zeros((5, 6)))
+
+
+def test_sampled_plant_loop_equals_the_python_loop(machine):
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.mbs_models.lti import sampled_linear_model, simulate_linear
+    from feeddrive.mbs_models.poses import Pose
+
+    model = build_machine(machine, Pose(0.0, 0.0), variant="rigid", backlash=False)
+    sampled = sampled_linear_model(model)
+    hold = dict(zip(model.drives, model.holding_torques))
+    runs = {}
+    for compiled in (False, True):
+        bank = ControllerBank.from_machine(machine, _setpoints(), t_end=0.03, initial_torque=hold)
+        runs[compiled] = (simulate_linear(model, 0.03, controller=bank, sampled=sampled, compiled=compiled), bank)
+    (r_py, b_py), (r_c, b_c) = runs[False], runs[True]
+    np.testing.assert_array_equal(r_c.torque, r_py.torque)
+    for k in ("scale:Y1", "encoder:left", "motor_speed:A_left_sub", "wcp:y"):
+        np.testing.assert_array_equal(r_c[k], r_py[k])
+    np.testing.assert_array_equal(b_c.log._buf, b_py.log._buf)
+    assert np.ptp(r_py["scale:Y1"]) > 1e-4  # it moved
+    model.controller = None
+    hold_py = simulate_linear(model, 0.01, torques=model.holding_torques * 1.01, sampled=sampled, compiled=False)
+    hold_c = simulate_linear(model, 0.01, torques=model.holding_torques * 1.01, sampled=sampled, compiled=True)
+    np.testing.assert_array_equal(hold_c["scale:Y1"], hold_py["scale:Y1"])
+    with pytest.raises(ValueError, match="compiled=True"):
+        simulate_linear(model, 0.01, torques=lambda t: model.holding_torques, sampled=sampled, compiled=True)
+    exc_bank = ControllerBank.from_machine(machine, _setpoints(), t_end=0.01, initial_torque=hold,
+                                           excitation={"Y1": DriveExcitation(torque=np.ones(4))})
+    with pytest.raises(ValueError, match="compiled=True"):
+        simulate_linear(model, 0.01, controller=exc_bank, sampled=sampled, compiled=True)
+
+
+def test_pack_unpack_round_trip_changes_nothing(machine):
+    bank = _bank(machine)
+    ang, spd, pos = _measurements(50, 6, 9)
+    _python_run(bank, ang, spd, pos)
+    before = _state(bank)
+    bank_kernel.unpack(bank, bank_kernel.pack(bank))
+    np.testing.assert_array_equal(_state(bank), before)
