@@ -8,7 +8,9 @@ Measured:
 * the split by call type: current loop only, + speed loop (every 2nd), + position loop (16th);
 * for comparison, the current-loop cycle alone written vectorised over the drives with numpy
   (the other implementation strategy; the bank uses plain floats per drive);
-* the plant-free simulator (bank + linear machine plant) per simulated current cycle.
+* the plant-free simulator (bank + linear machine plant) per simulated current cycle;
+* the compiled bank (:mod:`feeddrive.control.bank_kernel`, numba) per current cycle, fed the same
+  measurements, and its speed-up over ``bank.step`` (skipped without numba).
 
 ``bank.step`` figures are the best of five runs (the machine is shared; the load average is
 printed); the split is the median over one run.
@@ -85,6 +87,21 @@ def bench_numpy_current_cycle(n=6, calls=32000):
     return (time.perf_counter() - t0) / calls * 1e6
 
 
+def bench_compiled(machine, decimation=1, calls=16000, repeat=5):
+    from feeddrive.control import bank_kernel
+
+    rng = np.random.default_rng(0)
+    meas = [np.tile(rng.normal(size=6) * s, (calls, 1)) for s in (1.0, 1.0, 1e-5)]
+    bank_kernel.run_measured(_bank(machine, decimation), *(m[:10] for m in meas))  # compile (or load the cache)
+    best = float("inf")
+    for _ in range(repeat):
+        bank = _bank(machine, decimation)
+        t0 = time.perf_counter()
+        bank_kernel.run_measured(bank, *meas)
+        best = min(best, (time.perf_counter() - t0) / calls)
+    return best * 1e6
+
+
 def bench_simulate(machine, t_end=0.5):
     bank = _bank(machine, 1, t_end)
     plant = machine_plant(machine)
@@ -110,6 +127,14 @@ def main() -> None:
     print(f"  medians weighted by the schedule  : {sched:6.2f} us/call (8 + 7 + 1 of 16 calls)")
     print(f"  numpy-vectorised current cycle only: {bench_numpy_current_cycle():6.2f} us/cycle (comparison)")
     print(f"  simulate(bank, machine_plant)     : {bench_simulate(machine):6.2f} us per current cycle")
+    from feeddrive.control import bank_kernel
+    if bank_kernel.available():
+        py = bench_step(machine, 1)
+        for dec in (1, 16):
+            us = bench_compiled(machine, dec)
+            print(f"  compiled bank, log every {dec:2d}. cycle: {us:6.3f} us/cycle ({py / us:5.0f} x faster than bank.step)")
+    else:
+        print("  compiled bank: numba not installed")
 
 
 if __name__ == "__main__":

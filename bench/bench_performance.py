@@ -4,12 +4,9 @@
 
 Scenario: the flexible reference machine (8 + 8 eigenmodes, 46 modal coordinates) at Y = 0, A = 0,
 six drives with their cascade controllers (current 62.5 us, speed 125 us, position 1 ms, gantry,
-main-sub with tension), holding the pose, a 10 um Y setpoint step at 20 ms and a 20 urad A step at
-50 ms (through the interpolator). Backlash off (the linearised path needs the meshes in contact;
-with the tension the sub meshes would cross the dead band during the ramp). The A speed-loop gain is
-set to ``--a-kpn`` (default 0.525 N m s/rad): with the machine file's 2.1 the A speed loops are
-unstable on the flexible machine (growing 400 Hz oscillation into the current limit after ~0.1 s,
-measured; also with K_pn 1.05), which makes every comparison meaningless. ``--a-kpn 0`` keeps 2.1.
+main-sub with tension) and the machine file's (tuned) gains, holding the pose, a 10 um Y setpoint
+step at 20 ms and a 20 urad A step at 50 ms (through the interpolator). Backlash off (the
+linearised path needs the meshes in contact). ``--a-kpn`` overrides the A speed-loop gain.
 
 Item 1, in one process and in turn (``sys.exudynFast = True`` unless ``--no-exudyn-fast``):
 
@@ -24,7 +21,18 @@ Item 1, in one process and in turn (``sys.exudynFast = True`` unless ``--no-exud
 
 Prints wall time per simulated second, the ratios a/b and c/a, and the agreement of (a) and (a')
 with (c) (following errors against their peak; modal frequencies of the sampled model against the
-linearisation). Item 3 (skipped with ``--no-scaling``): CSV files and ``scaling.png`` in ``--out``.
+linearisation). Then:
+
+* the floor of the nonlinear model (``floor.csv``): one Newton residual, its parts, one Jacobian,
+  the share of each connector group, Newton iterations per step in the closed loop, and what that
+  means for the wall time at one current cycle per step;
+* the convergence of the nonlinear closed loop in its mechanics step (``convergence.csv``): 1, 2,
+  4, 8 mechanics sub-steps per current cycle against the LTI closed loop, and their Richardson
+  extrapolation; this measures (c)'s own discretisation error;
+* the levers table (``levers.csv``), with the deviation from (c) and from the converged solution,
+  and ``front.png``: CPU time against accuracy for every configuration.
+
+Item 3 (skipped with ``--no-scaling``): CSV files and ``scaling.png`` in ``--out``.
 """
 from __future__ import annotations
 
@@ -144,6 +152,7 @@ def timed(label, fn, repeat=1):
 
 # ---------------------------------------------------------------------------- item 1 ---
 def core(args, machine) -> dict:
+    from feeddrive.control import bank_kernel
     from feeddrive.mbs_models.assembly import build_machine
     from feeddrive.mbs_models.linearize import modal_analysis
     from feeddrive.mbs_models.lti import sampled_linear_model, simulate_linear
@@ -164,16 +173,27 @@ def core(args, machine) -> dict:
     # (a) fast: LTI + bank
     banks = []
 
-    def run_a():
+    def run_a(compiled):
         b = make_bank(machine, model, T, args.a_kpn)
         banks.append(b)
-        return simulate_linear(model, T, controller=b, sampled=sampled)
-    out["a_wall_per_s"], out["a_walls"], res_a = timed("a", run_a, args.repeat)
+        return simulate_linear(model, T, controller=b, sampled=sampled, compiled=compiled)
+    out["compiled"] = compiled = bank_kernel.available()
+    # the compiled loop (numba, compiled or loaded from its cache by a first short run)
+    if compiled:
+        run_a(True)
+        simulate_linear(model, 0.01, torques="holding", sampled=sampled, compiled=True)
+    rep_fast = max(args.repeat, 7) if compiled else args.repeat  # a compiled run takes 0.05 s: more repeats
+    out["a_wall_per_s"], out["a_walls"], res_a = timed("a", lambda: run_a(compiled), rep_fast)
     bank_a = banks[-1]
+    out["a_python_wall_per_s"], _, res_a_py = timed("a_python", lambda: run_a(False), args.repeat)
+    out["a_python_vs_compiled_max_dev"] = float(max(np.max(np.abs(res_a_py[k] - res_a[k])) / max(np.ptp(res_a[k]), 1e-300)
+                                                    for k in ("scale:Y1", "encoder:left", "motor_speed:A_left_sub")))
     # (b) the LTI with constant holding torques, and with (a)'s torques replayed open loop
     model.controller = None
     out["b_wall_per_s"], out["b_walls"], _ = timed(
-        "b", lambda: simulate_linear(model, T, torques="holding", sampled=sampled), args.repeat)
+        "b", lambda: simulate_linear(model, T, torques="holding", sampled=sampled, compiled=compiled), rep_fast)
+    out["b_python_wall_per_s"], _, _ = timed(
+        "b_python", lambda: simulate_linear(model, T, torques="holding", sampled=sampled, compiled=False), args.repeat)
     U, h = res_a.torque, sampled.step
     replay = lambda t: U[min(int(t / h + 1e-6), len(U) - 1)]  # noqa: E731
     out["b_replay_wall_per_s"], _, res_b = timed(
@@ -197,6 +217,8 @@ def core(args, machine) -> dict:
     out["cpu_per_s"] = dict(CPU)
     out["_ref_bank"] = bank_c
     out["ratio_a_over_b"] = out["a_wall_per_s"] / out["b_wall_per_s"]
+    out["ratio_a_over_b_best"] = min(out["a_walls"]) / min(out["b_walls"])  # fastest of the repeats each
+    out["ratio_a_over_b_python"] = out["a_python_wall_per_s"] / out["b_python_wall_per_s"]
     out["ratio_a_over_b_replay"] = out["a_wall_per_s"] / out["b_replay_wall_per_s"]
     out["ratio_c_over_a"] = out["c_wall_per_s"] / out["a_wall_per_s"]
     out["ratio_a_exudyn_over_b_exudyn"] = out["a_exudyn_wall_per_s"] / out["b_exudyn_wall_per_s"]
@@ -215,9 +237,10 @@ def core(args, machine) -> dict:
     return out
 
 
-def levers(args, machine, ref_bank=None) -> list:
+def levers(args, machine, ref_bank=None, converged_bank=None) -> list:
     """The Exudyn levers one by one (nonlinear flexible machine with the bank): wall and CPU per simulated
-    second and the following-error deviation from (c) (``ref_bank``, same scenario)."""
+    second and the following-error deviation from (c) (``ref_bank``, same scenario) and from the
+    converged solution (``converged_bank``: the LTI run over the same time, see :func:`convergence`)."""
     import feeddrive.mbs_models.solver_settings as sset
     from feeddrive.mbs_models.assembly import build_machine
     from feeddrive.mbs_models.poses import Pose
@@ -233,7 +256,9 @@ def levers(args, machine, ref_bank=None) -> list:
              ("'fast' solver, idle encoders off", dict(solver="fast"), True),
              ("'fast', step 2 cycles, speed held", dict(solver="fast", step=2 * Tc), True),
              ("'fast', step 2 cycles, inertia predictor", dict(solver="fast", step=2 * Tc, predictor="inertia"), True),
-             ("'fast', step 4 cycles, inertia predictor", dict(solver="fast", step=4 * Tc, predictor="inertia"), True)]
+             ("'fast', step 4 cycles, inertia predictor", dict(solver="fast", step=4 * Tc, predictor="inertia"), True),
+             ("'fast', step 8 cycles, inertia predictor", dict(solver="fast", step=8 * Tc, predictor="inertia"), True),
+             ("'fast', step 16 cycles, inertia predictor", dict(solver="fast", step=16 * Tc, predictor="inertia"), True)]
     for label, kw, idle_off in cases:
         try:
             if not idle_off:
@@ -247,27 +272,232 @@ def levers(args, machine, ref_bank=None) -> list:
             dev = fe_agreement(bank, ref_bank)
             row["fe_dev_y_pct"] = 100 * max(v for n, v in dev.items() if machine.drives[n].axis == "Y")
             row["fe_dev_a_pct"] = 100 * max(v for n, v in dev.items() if machine.drives[n].axis == "A")
+        if converged_bank is not None:
+            dev = fe_agreement(bank, converged_bank)
+            row["conv_dev_y_pct"] = 100 * max(v for n, v in dev.items() if machine.drives[n].axis == "Y")
+            row["conv_dev_a_pct"] = 100 * max(v for n, v in dev.items() if machine.drives[n].axis == "A")
         rows.append(row)
         print(f"  lever: {label:44s} wall {wall:7.2f} s/s, CPU {row['cpu_per_s']:7.2f} s/s"
               + (f", fe deviation from (c): Y {row['fe_dev_y_pct']:.2f} %, A {row['fe_dev_a_pct']:.2f} %"
-                 if ref_bank is not None else ""), flush=True)
+                 if ref_bank is not None else "")
+              + (f", from the converged: Y {row['conv_dev_y_pct']:.2f} %, A {row['conv_dev_a_pct']:.2f} %"
+                 if converged_bank is not None else ""), flush=True)
     return rows
+
+
+def _best_us(fn, n: int, repeat: int = 5) -> float:
+    """Best of ``repeat`` means over ``n`` calls, microseconds per call."""
+    fn()
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / n)
+    return 1e6 * best
+
+
+CONNECTOR_GROUPS = (("guide shoes (6-D spring-dampers, slide)", ("guide_column_",)),
+                    ("ball screws (Cartesian springs, slide)", ("screw_",)),
+                    ("motor locks (coordinate springs)", ("lock_",)),
+                    ("A bearings (joints slide-bridge)", ("bearing_left", "bearing_right")),
+                    ("A bearing friction (torsional, slide-bridge)", ("bearing_friction_",)),
+                    ("A rotor bearings (joints, rotor-slide)", ("rotor_bearing_",)),
+                    ("A gear meshes (torsional, rotor-bridge)", ("mesh_",)),
+                    ("workpiece clamp (joint, bridge)", ("workpiece_clamp",)))
+
+
+def floor(args, machine) -> dict:
+    """Where the time of one nonlinear Exudyn step goes: the cost of one Newton residual (and its
+    parts: ODE2 right-hand side, constraint equations, mass matrix), of one Jacobian, and of each
+    group of connectors (measured by switching the group off), with the Newton statistics of the
+    closed loop; from them the floor of the nonlinear model at a mechanics step of one current cycle.
+    """
+    import exudyn as exu
+
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.mbs_models.poses import Pose
+    from feeddrive.mbs_models.simulate import dynamic_settings, simulate
+    from feeddrive.mbs_models.solver_settings import apply_solver, deactivate_idle_connectors, restore_connectors
+
+    model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
+    mbs = model.mbs
+    Tc = machine.sampling.current_cycle
+    model.set_motor_torques(model.holding_torques)
+    idle = deactivate_idle_connectors(model)
+    ss = apply_solver(dynamic_settings(0.01, Tc, sparse=True), "fast")
+    solver = exu.MainSolverImplicitSecondOrder()
+    solver.InitializeSolver(mbs, ss)
+    n = 30 if args.quick else 200
+    res = lambda: solver.ComputeNewtonResidual(mbs, ss)  # noqa: E731
+    out = {"residual_us": _best_us(res, n), "ode2_rhs_us": _best_us(lambda: solver.ComputeODE2RHS(mbs), n),
+           "algebraic_equations_us": _best_us(lambda: solver.ComputeAlgebraicEquations(mbs), n),
+           "mass_matrix_us": _best_us(lambda: solver.ComputeMassMatrix(mbs), n),
+           "jacobian_us": _best_us(lambda: solver.ComputeNewtonJacobian(mbs, ss), 3 if args.quick else 10, 3),
+           "groups": []}
+    names = {i: mbs.GetObject(i)["name"] for i in range(mbs.systemData.NumberOfObjects())}
+    active = [i for i in names if mbs.GetObject(i).get("activeConnector", False)]
+    for label, prefixes in CONNECTOR_GROUPS:
+        items = [i for i in active if names[i].startswith(prefixes)]
+        if not items:
+            continue
+        for i in items:
+            mbs.SetObjectParameter(i, "activeConnector", False)
+        solver.InitializeSolver(mbs, ss)
+        without = _best_us(res, n)
+        for i in items:
+            mbs.SetObjectParameter(i, "activeConnector", True)
+        out["groups"].append({"group": label, "count": len(items), "residual_share_us": out["residual_us"] - without})
+    for i in active:
+        mbs.SetObjectParameter(i, "activeConnector", False)
+    solver.InitializeSolver(mbs, ss)
+    out["bodies_only_residual_us"] = _best_us(res, n)  # the modal and rigid bodies, no connector
+    for i in active:
+        mbs.SetObjectParameter(i, "activeConnector", True)
+    restore_connectors(model, idle)
+    # Newton statistics of the closed loop ('fast' settings, the item-1 scenario)
+    T = args.t_exudyn
+    c0 = time.process_time()
+    r = simulate(model, T, controller=make_bank(machine, model, T, args.a_kpn), solver="fast")
+    cpu = (time.process_time() - c0) / T
+    it = mbs.sys["dynamicSolver"].it
+    steps = r.steps
+    out.update(steps=steps, newton_iterations_per_step=it.newtonStepsCount / steps,
+               jacobians_per_step=it.newtonJacobiCount / steps, closed_loop_cpu_per_s=cpu)
+    # one residual per iteration plus the one that starts the step
+    per_step = ((1.0 + out["newton_iterations_per_step"]) * out["residual_us"]
+                + out["jacobians_per_step"] * out["jacobian_us"])
+    out["model_cpu_per_s"] = per_step * 1e-6 / Tc
+    # the floor at step = current cycle: one residual to start the step and one to accept it
+    out["floor_cpu_per_s_at_current_cycle"] = 2.0 * out["residual_us"] * 1e-6 / Tc
+    out["residual_us_budget_for_real_time"] = 0.5 * Tc * 1e6
+    print(f"  one residual {out['residual_us']:.0f} us (ODE2 right-hand side {out['ode2_rhs_us']:.0f}, constraints "
+          f"{out['algebraic_equations_us']:.0f}, mass matrix {out['mass_matrix_us']:.0f}; bodies alone "
+          f"{out['bodies_only_residual_us']:.0f}), one Jacobian {out['jacobian_us']:.0f} us", flush=True)
+    for g in out["groups"]:
+        print(f"    {g['group']:46s} x{g['count']}: {g['residual_share_us']:6.1f} us of the residual")
+    print(f"  closed loop: {out['newton_iterations_per_step']:.2f} Newton iterations and "
+          f"{out['jacobians_per_step']:.3f} Jacobians per step -> model {out['model_cpu_per_s']:.1f} CPU s/s, "
+          f"measured {cpu:.1f}; floor at one current cycle per step (2 residuals): "
+          f"{out['floor_cpu_per_s_at_current_cycle']:.1f} s/s (real time needs <= "
+          f"{out['residual_us_budget_for_real_time']:.0f} us per residual)", flush=True)
+    return out
+
+
+def convergence(args, machine) -> dict:
+    """The straightforward solution's own time-discretisation error, closed loop.
+
+    The nonlinear Exudyn closed loop (solver "default", the same physics as (c)) with 1, 2, 4 (and
+    8) mechanics sub-steps per current cycle (bank once per cycle, torques held over it), against
+    the LTI closed loop (exact zero-order hold) over ``args.t_exudyn``; and the Richardson
+    extrapolation of the two finest runs (first order) against the LTI. Returns the rows and the LTI
+    bank (the converged reference for the levers).
+    """
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.mbs_models.lti import sampled_linear_model, simulate_linear
+    from feeddrive.mbs_models.poses import Pose
+    from feeddrive.mbs_models.simulate import simulate
+
+    model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
+    T, Tc = args.t_exudyn, machine.sampling.current_cycle
+    bank_l = make_bank(machine, model, T, args.a_kpn)
+    sampled = sampled_linear_model(model)
+    c0 = time.process_time()
+    simulate_linear(model, T, controller=bank_l, sampled=sampled)
+    rows = [{"configuration": "LTI, exact ZOH (a)", "mechanics_step_us": Tc * 1e6,
+             "cpu_per_s": (time.process_time() - c0) / T, "dev_y_pct": 0.0, "dev_a_pct": 0.0}]
+    banks = {}
+    for m in ((1, 2, 4) if args.quick else (1, 2, 4, 8)):
+        bank = make_bank(machine, model, T, args.a_kpn)
+        c0 = time.process_time()
+        simulate(model, T, step=Tc / m, controller=bank, solver="default")
+        cpu = (time.process_time() - c0) / T
+        banks[m] = bank
+        dev = fe_agreement(bank, bank_l)
+        rows.append({"configuration": f"Exudyn, {m} mechanics step(s) per current cycle", "mechanics_step_us": Tc / m * 1e6,
+                     "cpu_per_s": cpu,
+                     "dev_y_pct": 100 * max(v for n, v in dev.items() if machine.drives[n].axis == "Y"),
+                     "dev_a_pct": 100 * max(v for n, v in dev.items() if machine.drives[n].axis == "A")})
+    m2, m1 = sorted(banks)[-1], sorted(banks)[-2]
+    rich = {}
+    for n in bank_l.drive_names:
+        fl = bank_l.log.drive(n).following_error
+        k = min(fl.size, banks[m1].log.rows, banks[m2].log.rows)
+        ex = 2.0 * banks[m2].log.drive(n).following_error[:k] - banks[m1].log.drive(n).following_error[:k]
+        rich[n] = float(np.max(np.abs(ex - fl[:k])) / max(np.max(np.abs(fl[:k])), 1e-300))
+    rows.append({"configuration": f"Richardson from {m1} and {m2} sub-steps", "mechanics_step_us": float("nan"),
+                 "cpu_per_s": float("nan"),
+                 "dev_y_pct": 100 * max(v for n, v in rich.items() if machine.drives[n].axis == "Y"),
+                 "dev_a_pct": 100 * max(v for n, v in rich.items() if machine.drives[n].axis == "A")})
+    for r in rows:
+        print(f"  {r['configuration']:46s} CPU {r['cpu_per_s']:7.2f} s/s, following-error deviation from the LTI: "
+              f"Y {r['dev_y_pct']:.3f} %, A {r['dev_a_pct']:.3f} % of the peak", flush=True)
+    return {"rows": rows, "lti_bank": bank_l}
+
+
+def plot_front(path: Path, conv_rows: list, lever_rows: list, core_c: dict) -> None:
+    """Speed against accuracy: CPU per simulated second vs the A following-error deviation from the
+    converged solution (the LTI run; the LTI point itself: its deviation from the Richardson
+    extrapolation of the sub-stepped Exudyn runs), for the mechanics steps measured."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    sub = [r for r in conv_rows if r["configuration"].startswith("Exudyn,")]
+    rich = [r for r in conv_rows if r["configuration"].startswith("Richardson")]
+    lti = [r for r in conv_rows if r["configuration"].startswith("LTI")]
+    if sub:
+        ax.loglog([r["cpu_per_s"] for r in sub], [r["dev_a_pct"] for r in sub], "o-",
+                  label="Exudyn 'default', step = T_c / m (closed loop at the real rates)")
+        for r in sub:
+            m = round(1e6 * 62.5e-6 / r["mechanics_step_us"]) if r["mechanics_step_us"] else 1
+            ax.annotate("T_c" if m == 1 else f"T_c/{m}", (r["cpu_per_s"], r["dev_a_pct"]), fontsize=7,
+                        xytext=(4, 3), textcoords="offset points")
+    steps = [r for r in lever_rows if "conv_dev_a_pct" in r and "step" in r["lever"] and "inertia" in r["lever"]]
+    one = [r for r in lever_rows if r.get("lever") == "'fast' solver, idle encoders off" and "conv_dev_a_pct" in r]
+    front = one + steps
+    if front:
+        ax.loglog([r["cpu_per_s"] for r in front], [r["conv_dev_a_pct"] for r in front], "s-",
+                  label="Exudyn 'fast', step = n T_c, inertia predictor")
+        for r in front:
+            n = r["lever"].split("step ")[1].split(" ")[0] if "step " in r["lever"] else "1"
+            ax.annotate(f"{n} T_c" if n != "1" else "T_c", (r["cpu_per_s"], r["conv_dev_a_pct"]), fontsize=7,
+                        xytext=(4, 3), textcoords="offset points")
+    if lti and rich:
+        ax.loglog([lti[0]["cpu_per_s"]], [max(rich[0]["dev_a_pct"], 1e-4)], "*", ms=14,
+                  label="LTI, exact ZOH (a): deviation from the Richardson extrapolation")
+    ax.axvline(1.0, color="k", lw=0.8, ls="--")
+    ax.axhline(1.0, color="r", lw=0.8, ls="--")
+    ax.set_xlabel("CPU s per simulated s (one core)")
+    ax.set_ylabel("A following error: max deviation from the converged solution, % of peak")
+    ax.set_title("flexible reference machine, six cascades; dashed: real time, 1 %", fontsize=9)
+    ax.legend(fontsize=7, loc="center left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def print_core(c: dict) -> None:
     print(f"flexible machine, {c['n_modal_coordinates']} modal coordinates ({c['n_ode2']} ODE2, LTI states "
           f"{c['n_states_lti']}), pose {c['pose']}; linearise + discretise {c['linearise_and_discretise_s']:.2f} s")
     print("wall time per simulated second:")
-    print(f"  (a)  fast (LTI, exact ZOH, bank)           {c['a_wall_per_s']:8.3f} s   (runs: "
+    how = "compiled loop" if c["compiled"] else "Python loop, numba not installed"
+    print(f"  (a)  fast (LTI, exact ZOH, bank; {how}) {c['a_wall_per_s']:8.3f} s   (runs: "
           f"{', '.join(f'{w:.3f}' for w in c['a_walls'])}; {c['t_sim']:g} s simulated)")
-    print(f"  (b)  LTI, constant holding torques         {c['b_wall_per_s']:8.3f} s")
+    print(f"       the same with the Python bank and loop {c['a_python_wall_per_s']:8.3f} s   (results differ by "
+          f"{100 * c['a_python_vs_compiled_max_dev']:.2g} % of the range)")
+    print(f"  (b)  LTI, constant holding torques         {c['b_wall_per_s']:8.3f} s   (Python loop "
+          f"{c['b_python_wall_per_s']:.3f} s)")
     print(f"       LTI, torques of (a) replayed          {c['b_replay_wall_per_s']:8.3f} s   (deviation "
           f"{100 * c['b_replay_max_dev']:.2g} % of range)")
     print(f"  (a') Exudyn nonlinear, solver 'fast'       {c['a_exudyn_wall_per_s']:8.3f} s   ({c['t_exudyn']:g} s simulated)")
     print(f"       Exudyn, constant holding torques      {c['b_exudyn_wall_per_s']:8.3f} s")
     print(f"       Exudyn, torques of (a') replayed      {c['b_exudyn_replay_wall_per_s']:8.3f} s")
     print(f"  (c)  straightforward (full Newton, num. Jacobians) {c['c_wall_per_s']:8.2f} s   ({c['t_reference']:g} s simulated)")
-    print(f"ratios: a/b {c['ratio_a_over_b']:.2f} (a/b_replay {c['ratio_a_over_b_replay']:.2f}), c/a "
+    print(f"ratios: a/b {c['ratio_a_over_b']:.2f} of the medians, {c['ratio_a_over_b_best']:.2f} of the fastest runs "
+          f"(Python loops: {c['ratio_a_over_b_python']:.2f}; against the replay, a Python loop: "
+          f"{c['ratio_a_over_b_replay']:.2f}), c/a "
           f"{c['ratio_c_over_a']:.0f}; Exudyn: a'/b' {c['ratio_a_exudyn_over_b_exudyn']:.2f} "
           f"(a'/b'_replay {c['ratio_a_exudyn_over_b_exudyn_replay']:.2f}), c/a' {c['ratio_c_over_a_exudyn']:.1f}")
     print("CPU (process) time per simulated second: " + ", ".join(f"{k} {v:.3g}" for k, v in c["cpu_per_s"].items()))
@@ -482,10 +712,18 @@ def main(argv=None) -> int:
     results["core"] = c = core(args, machine)
     ref_bank = c.pop("_ref_bank")
     print_core(c)
+    print("floor of the nonlinear Exudyn model (flexible machine, 'fast' settings):", flush=True)
+    results["floor"] = fl = floor(args, machine)
+    write_csv(out_dir / "floor.csv", [{"item": k, "value": v} for k, v in fl.items() if k != "groups"] + fl["groups"])
+    print(f"convergence of the nonlinear closed loop in its mechanics step ({args.t_exudyn:g} s):", flush=True)
+    conv = convergence(args, machine)
+    results["convergence"] = conv["rows"]
+    write_csv(out_dir / "convergence.csv", conv["rows"])
+    lever_rows = []
     if not args.no_levers:
         print("Exudyn levers (nonlinear flexible machine + bank, "
               f"{args.t_exudyn:g} s; deviation over the {args.t_reference:g} s of (c)):", flush=True)
-        results["levers"] = lever_rows = levers(args, machine, ref_bank)
+        results["levers"] = lever_rows = levers(args, machine, ref_bank, conv["lti_bank"])
         if getattr(sys, "exudynFast", False):  # the same levers in regular Exudyn (a child process)
             child = subprocess.run([sys.executable, os.path.abspath(__file__), "--no-exudyn-fast", "--levers-only",
                                     "--t-exudyn", str(args.t_exudyn), "--a-kpn", str(args.a_kpn)],
@@ -499,6 +737,7 @@ def main(argv=None) -> int:
             else:
                 print("  regular-Exudyn lever run failed:", (child.stderr.strip().splitlines() or ["?"])[-1])
         write_csv(out_dir / "levers.csv", lever_rows)
+    plot_front(out_dir / "front.png", conv["rows"], lever_rows, c)
     modal, drives, times, sweep_rows, sweep = [], [], [], [], None
     if not args.no_scaling:
         print("scaling:", flush=True)
