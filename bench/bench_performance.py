@@ -182,7 +182,7 @@ def core(args, machine) -> dict:
     if compiled:
         run_a(True)
         simulate_linear(model, 0.01, torques="holding", sampled=sampled, compiled=True)
-    rep_fast = max(args.repeat, 7) if compiled else args.repeat  # a compiled run takes 0.05 s: more repeats
+    rep_fast = max(args.repeat, 15) if compiled else args.repeat  # a compiled run takes 0.04 s: more repeats
     out["a_wall_per_s"], out["a_walls"], res_a = timed("a", lambda: run_a(compiled), rep_fast)
     bank_a = banks[-1]
     out["a_python_wall_per_s"], _, res_a_py = timed("a_python", lambda: run_a(False), args.repeat)

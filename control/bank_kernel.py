@@ -1,12 +1,16 @@
 """Compiled current cycles of a :class:`~feeddrive.control.bank.ControllerBank` (numba).
 
 The Python bank costs 10-13 us per current cycle for the six reference drives; a sampled LTI
-plant step (:func:`feeddrive.mbs_models.lti.simulate_linear`) costs 1.5 us. So there the whole
+plant step (:func:`feeddrive.mbs_models.lti.simulate_linear`) costs 1.6 us. So there the whole
 closed loop -- measurements, bank cycle, plant step -- runs in one compiled loop
-(:func:`run_with_sampled_plant`): the bank's arithmetic in the bank's order, so the torques,
-states and log rows equal the Python bank's to the last digit (``tests/test_control_bank_kernel.py``),
-at 0.12 us per cycle for the bank (measured, ``bench/bench_control.py``) and about 2.5 us per
-cycle for the closed loop with the 118-state flexible machine (``bench/bench_performance.py``).
+(:func:`run_with_sampled_plant`). The bank's arithmetic is done in the bank's order: torques,
+states and log rows equal the Python bank's to the last digit when it is fed the same
+measurements (:func:`run_measured`; ``tests/test_control_bank_kernel.py``), 0.12 us per cycle
+(``bench/bench_control.py``). With the plant, the measurements are formed at the rates the bank
+samples them (motor speeds every cycle, stacked into the state product; angles and load
+positions at the position ticks) and the torque input is added column by column: the same
+results as the Python loop up to rounding (2e-11 of the range over 1 s of the flexible
+machine), 2.2 us per cycle for the 118-state flexible machine (``bench/bench_performance.py``).
 
 How it works: :func:`pack` copies the parameters and the state of every element of a bank
 (drives: PI controllers, RL circuits, filters, dead-time buffers; main-sub couplings; gantry
@@ -170,35 +174,50 @@ def unpack(bank, p: dict) -> None:
 
 
 @_njit
-def _run(mode, n, Tc, Phi, Gb, Cm, ym0, u0b, x0, X, U, YM, DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP,
+def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM, DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP,
          SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CP, CS, KS, LOG, WORK, INFO):
     """``n`` current cycles of the bank (one function: no call boundary per cycle).
 
     ``mode`` 0: the measurements are the rows of ``YM`` ([angles, speeds, positions] in bank order),
-    the torques go to ``U``; ``mode`` 1: the plant ``x(k+1) = Phi x(k) + Gb (u(k) - u0b)``,
-    ``y(k) = ym0 + Cm x(k)`` from ``x0``, states to ``X[1:]``, torques to ``U``. Returns
-    ``(status, cycles done)``: status 0 done, 1 gantry trip (INFO: group, member, t, difference,
-    limit), 2 non-finite measurement.
+    the torques go to ``U``; ``mode`` 1: the plant ``x(k+1) = Phi x(k) + GbT.T (u(k) - u0b)`` from
+    ``x0`` with the measurements ``ym0 + [Capos[:nd]; Cspd; Capos[nd:]] x(k)`` (speeds every
+    cycle, angles and positions at the position ticks, the only cycles the bank reads them), states
+    to ``X[1:]``, torques to ``U``. Returns ``(status, cycles done)``: status 0 done, 1 gantry trip
+    (INFO: group, member, t, difference, limit), 2 non-finite measurement.
     """
     nd = DP.shape[0]
-    nx = Phi.shape[0]
+    nx = X.shape[1]
+    nz = Phi.shape[0]  # mode 1: nx state rows + nd speed rows
     ny = 3 * nd
     tq_out = np.empty(nd)
     y = np.empty(ny)
     xs = x0.copy()  # plant state
-    xsn = np.empty(nx)
-    du = np.empty(nd)
-    gu = np.empty(nx)
+    zs = np.empty(nz)
+    ys = np.empty(nd)
+    yap = np.empty(2 * nd)
     o_ang, o_spd, o_pos = 0, nd, 2 * nd
     k0 = KS[_K]
+    # the schedule as counters (no integer division per cycle): phases of the position, speed and
+    # log cycles and the position-tick index
+    ph_p, ph_s, ph_d, j_p = k0 % KS[_PR], k0 % KS[_SR], k0 % KS[_DEC], k0 // KS[_PR]
+    if mode == 1:  # the motor speeds at the first cycle (then from the stacked plant product)
+        np.dot(Cspd, xs, ys)
     for k in range(n):
         t = (k0 + k) * Tc
         if mode == 1:
-            np.dot(Cm, xs, y)
-            for r in range(ny):
-                y[r] = ym0[r] + y[r]
-                if not np.isfinite(y[r]):
+            # measurements at the rates the bank samples them: the motor speeds every cycle (current
+            # loop back-EMF, speed loop), angles and load positions at the position ticks only
+            for r in range(nd):
+                y[o_spd + r] = ym0[o_spd + r] + ys[r]
+                if not np.isfinite(y[o_spd + r]):
                     return 2, k
+            if ph_p == 0:
+                np.dot(Capos, xs, yap)
+                for r in range(nd):
+                    y[o_ang + r] = ym0[o_ang + r] + yap[r]
+                    y[o_pos + r] = ym0[o_pos + r] + yap[nd + r]
+                    if not (np.isfinite(y[o_ang + r]) and np.isfinite(y[o_pos + r])):
+                        return 2, k
         else:
             for r in range(ny):
                 y[r] = YM[k, r]
@@ -207,8 +226,8 @@ def _run(mode, n, Tc, Phi, Gb, Cm, ym0, u0b, x0, X, U, YM, DP, DS, FC, FS, NF, D
         # out in place: a helper function taking the arrays costs reference counting of every array
         # per call (measured: 0.74 instead of 0.12 us per cycle for the six drives) ----
         kc = KS[_K]  # the bank's cycle count (= k0 + k)
-        if kc % KS[_PR] == 0:
-            j = kc // KS[_PR]
+        if ph_p == 0:
+            j = j_p
             L = SP.shape[2]
             jj = j if j < L else L - 1
             n_pos = POS.shape[0]
@@ -275,7 +294,7 @@ def _run(mode, n, Tc, Phi, Gb, Cm, ym0, u0b, x0, X, U, YM, DP, DS, FC, FS, NF, D
                             INFO[3] = d
                             INFO[4] = lim
                             return 1, k
-        if kc % KS[_SR] == 0:
+        if ph_s == 0:
             for i in range(nd):
                 WORK[0, i] = 0.0  # speed corrections of the main-sub couplings
                 WORK[1, i] = 0.0  # tension torques
@@ -345,7 +364,7 @@ def _run(mode, n, Tc, Phi, Gb, Cm, ym0, u0b, x0, X, U, YM, DP, DS, FC, FS, NF, D
                     DS[i, _S_ISET] = DB[i, _D_ICMD, j_d]
                     DB[i, _D_ICMD, j_d] = i_lim
                     DI[i, _D_ICMD] = j_d + 1 if j_d + 1 < n_d else 0
-        log = kc % KS[_DEC] == 0
+        log = ph_d == 0
         r = KS[_ROWS]
         write = log and r < KS[_CAP]
         if write:
@@ -409,18 +428,28 @@ def _run(mode, n, Tc, Phi, Gb, Cm, ym0, u0b, x0, X, U, YM, DP, DS, FC, FS, NF, D
         elif log:
             KS[_TRUNC] = 1
         KS[_K] = kc + 1
+        ph_p += 1
+        if ph_p == KS[_PR]:
+            ph_p = 0
+            j_p += 1
+        ph_s = ph_s + 1 if ph_s + 1 < KS[_SR] else 0
+        ph_d = ph_d + 1 if ph_d + 1 < KS[_DEC] else 0
         # ---- end of the cycle ----
         for i in range(nd):
             U[k, i] = tq_out[i]
         if mode == 1:
-            for i in range(nd):
-                du[i] = tq_out[i] - u0b[i]
-            np.dot(Phi, xs, xsn)
-            np.dot(Gb, du, gu)
+            # one product for the next state and the next motor speeds: Phi is stacked with
+            # Cspd Phi (and GbT with Cspd Gb), so the speeds cost 6 more rows, not another call
+            np.dot(Phi, xs, zs)
+            for i in range(nd):  # + Gamma (u - u0), column by column (a BLAS call costs more here)
+                d_u = tq_out[i] - u0b[i]
+                for r in range(nz):
+                    zs[r] += GbT[i, r] * d_u
             for r in range(nx):
-                xsn[r] = xsn[r] + gu[r]
-            X[k + 1] = xsn
-            xs, xsn = xsn, xs
+                xs[r] = zs[r]
+            for r in range(nd):
+                ys[r] = zs[nx + r]
+            X[k + 1] = xs
     return 0, n
 
 
@@ -471,8 +500,8 @@ def run_measured(bank, motor_angle, motor_speed, load_position) -> np.ndarray:
     TQ = np.zeros_like(arrs[0])
     p = pack(bank)
     dummy = np.zeros((1, 1))
-    status, k = _run(0, arrs[0].shape[0], float(bank.cycle), dummy, dummy, dummy, np.zeros(1), np.zeros(1), np.zeros(1),
-                     dummy, TQ, np.hstack(arrs), *(p[key] for key in _ORDER))
+    status, k = _run(0, arrs[0].shape[0], float(bank.cycle), dummy, dummy, dummy, dummy, np.zeros(1), np.zeros(1),
+                     np.zeros(1), dummy, TQ, np.hstack(arrs), *(p[key] for key in _ORDER))
     unpack(bank, p)
     if status == 1:
         _raise_trip(bank, p)
@@ -516,8 +545,12 @@ def run_with_sampled_plant(bank, n: int, Phi, Gb, Cm, ym0, u0b, x0=None):
     X[0] = 0.0 if x0 is None else x0
     U = np.empty((int(n), nb))
     p = pack(bank)
-    status, k = _run(1, int(n), float(bank.cycle), Phi, Gb, Cm, ym0, u0b, X[0].copy(), X, U, np.zeros((1, 1)),
-                     *(p[key] for key in _ORDER))
+    Cspd = np.ascontiguousarray(Cm[nb:2 * nb])
+    Capos = np.ascontiguousarray(np.vstack([Cm[:nb], Cm[2 * nb:]]))
+    Phi_z = np.ascontiguousarray(np.vstack([Phi, Cspd @ Phi]))      # next state and next motor speeds
+    GbT_z = np.ascontiguousarray(np.vstack([Gb, Cspd @ Gb]).T)
+    status, k = _run(1, int(n), float(bank.cycle), Phi_z, GbT_z, Cspd, Capos, ym0, u0b,
+                     X[0].copy(), X, U, np.zeros((1, 1)), *(p[key] for key in _ORDER))
     unpack(bank, p)
     if status == 1:
         _raise_trip(bank, p)

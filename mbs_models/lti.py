@@ -114,7 +114,7 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
     the others keep their holding torques.
 
     ``compiled``: run the loop compiled (:mod:`feeddrive.control.bank_kernel`, numba; the same
-    results as the Python loop to the last digit): None (default) where possible -- numba
+    results as the Python loop up to rounding): None (default) where possible -- numba
     installed, a :class:`~feeddrive.control.bank.ControllerBank` without excitation, one current
     cycle per step, or constant torques --, False never, True always (an error where it cannot).
     """

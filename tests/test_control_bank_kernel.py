@@ -2,8 +2,9 @@
 
 Independent reference: :meth:`ControllerBank.step` (itself checked against closed-form z-domain
 responses in test_control_closedloop.py). The kernel does the bank's arithmetic in the bank's
-order, so the results are compared for equality (the sampled plant through the same BLAS), and
-the state written back is checked by continuing in Python.
+order, so its results are compared for equality, and the state written back is checked by
+continuing in Python. The closed loop with a sampled plant sums the plant products in another
+order: compared to 1e-9 of the range (measured 2e-11 over 1 s of the flexible machine).
 """
 from __future__ import annotations
 
@@ -147,10 +148,16 @@ def test_sampled_plant_loop_equals_the_python_loop(machine):
         bank = ControllerBank.from_machine(machine, _setpoints(), t_end=0.03, initial_torque=hold)
         runs[compiled] = (simulate_linear(model, 0.03, controller=bank, sampled=sampled, compiled=compiled), bank)
     (r_py, b_py), (r_c, b_c) = runs[False], runs[True]
-    np.testing.assert_array_equal(r_c.torque, r_py.torque)
+    # the bank is exact; the plant products are summed in another order (stacked state and speed
+    # rows, the input added column by column): rounding differences only
+    # (absolute floor 1e-12 in SI units: some logged differences are themselves rounding noise ~1e-15)
+    close = lambda a, b: np.testing.assert_allclose(a, b, rtol=0, atol=max(1e-9 * np.ptp(b), 1e-12))  # noqa: E731
+    close(r_c.torque, r_py.torque)
     for k in ("scale:Y1", "encoder:left", "motor_speed:A_left_sub", "wcp:y"):
-        np.testing.assert_array_equal(r_c[k], r_py[k])
-    np.testing.assert_array_equal(b_c.log._buf, b_py.log._buf)
+        close(r_c[k], r_py[k])
+    for k in range(1, b_py.log._buf.shape[1]):
+        close(b_c.log._buf[:, k], b_py.log._buf[:, k])
+    assert b_c.log.rows == b_py.log.rows == b_py.n_calls == b_c.n_calls
     assert np.ptp(r_py["scale:Y1"]) > 1e-4  # it moved
     model.controller = None
     hold_py = simulate_linear(model, 0.01, torques=model.holding_torques * 1.01, sampled=sampled, compiled=False)
