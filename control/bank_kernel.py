@@ -61,7 +61,7 @@ def available() -> bool:
 
 
 def supports(bank) -> bool:
-    """True if :func:`run_with_sampled_plant` can run ``bank`` (a ControllerBank without excitation)."""
+    """True if the kernels can run ``bank``: numba installed, a ControllerBank without excitation."""
     from .bank import ControllerBank
 
     return available() and isinstance(bank, ControllerBank) and bank._exc is None
@@ -171,11 +171,10 @@ def unpack(bank, p: dict) -> None:
 
 
 # ------------------------------------------------------------------------------ kernels ---
-
-
 @_njit
-def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM, DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP,
-         SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CP, CS, KS, LOG, WORK, INFO):
+def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
+         DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP, SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CP, CS,
+         KS, LOG, WORK, INFO):
     """``n`` current cycles of the bank (one function: no call boundary per cycle).
 
     ``mode`` 0: the measurements are the rows of ``YM`` ([angles, speeds, positions] in bank order),
@@ -555,7 +554,8 @@ def run_with_sampled_plant(bank, n: int, Phi, Gb, Cm, ym0, u0b, x0=None):
     if status == 1:
         _raise_trip(bank, p)
     if status == 2:
-        raise FloatingPointError(f"non-finite measurement in cycle {bank.n_calls} (t = {bank.n_calls * bank.cycle:.6g} s)")
+        raise FloatingPointError(f"non-finite measurement in cycle {bank.n_calls} "
+                                 f"(t = {bank.n_calls * bank.cycle:.6g} s)")
     return X, U
 
 

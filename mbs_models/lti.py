@@ -181,19 +181,20 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
                 raise SimulationError(f"linear simulation of {model.machine.name!r} produced non-finite values "
                                       f"at t = {bank.n_calls * h:.6g} s, pose {model.pose.label()}") from None
             U[:, order] = Ub
-        for k in range(0 if use else n):
-            y = ym0 + dot(Cm, x)
-            if not isfinite(y).all():
-                raise SimulationError(f"linear simulation of {model.machine.name!r} produced non-finite values "
-                                      f"at t = {k * h:.6g} s, pose {model.pose.label()}")
-            tk = k * n_cycles * Tc
-            if sub is not None:
-                tq = sub.step(tk, y[:nb], y[nb:2 * nb], y[2 * nb:])
-            else:
-                tq = step_fn(tk, y[:nb], y[nb:2 * nb], y[2 * nb:], n_cycles=n_cycles)
-            x = dot(Phi, x) + dot(Gb, tq - u0b)
-            X[k + 1] = x
-            U[k, order] = tq
+        else:
+            for k in range(n):
+                y = ym0 + dot(Cm, x)
+                if not isfinite(y).all():
+                    raise SimulationError(f"linear simulation of {model.machine.name!r} produced non-finite values "
+                                          f"at t = {k * h:.6g} s, pose {model.pose.label()}")
+                tk = k * n_cycles * Tc
+                if sub is not None:
+                    tq = sub.step(tk, y[:nb], y[nb:2 * nb], y[2 * nb:])
+                else:
+                    tq = step_fn(tk, y[:nb], y[nb:2 * nb], y[2 * nb:], n_cycles=n_cycles)
+                x = dot(Phi, x) + dot(Gb, tq - u0b)
+                X[k + 1] = x
+                U[k, order] = tq
         free = [i for i in range(nd) if i not in order]
         U[:, free] = u0[free]  # drives without a controller keep their holding torques
     else:
