@@ -109,8 +109,16 @@ def end_of_move(t: ArrayLike, setpoint: ArrayLike, rtol: float = 1e-9) -> float:
     return float(t[min(off[-1] + 1, t.size - 1)])
 
 
+class _FloatRecord:
+    """Base of the metric records whose fields are all numbers: ``as_dict`` gives floats."""
+
+    def as_dict(self) -> dict[str, float]:
+        """Field name -> float."""
+        return {k: float(v) for k, v in asdict(self).items()}
+
+
 @dataclass(frozen=True)
-class PositioningMetrics:
+class PositioningMetrics(_FloatRecord):
     """Metrics of one rest-to-rest positioning move (units of the position: m or rad).
 
     Attributes
@@ -151,10 +159,6 @@ class PositioningMetrics:
     def settled(self) -> bool:
         """The axis entered the band and stayed within it until the end of the record."""
         return math.isfinite(self.settling_time)
-
-    def as_dict(self) -> dict[str, float]:
-        """Field name -> float."""
-        return {k: float(v) for k, v in asdict(self).items()}
 
 
 def _settling_time(t: np.ndarray, dev: np.ndarray, tol: float, t0: float) -> float:
@@ -227,7 +231,7 @@ def positioning_metrics(t: ArrayLike, setpoint: ArrayLike, actual: ArrayLike,
 
 
 @dataclass(frozen=True)
-class StandstillMetrics:
+class StandstillMetrics(_FloatRecord):
     """Disturbance of an axis that should stand still (units of the position: m or rad).
 
     Attributes
@@ -248,10 +252,6 @@ class StandstillMetrics:
     half_peak_to_peak: float
     t_peak: float
     reference: float
-
-    def as_dict(self) -> dict[str, float]:
-        """Field name -> float."""
-        return {k: float(v) for k, v in asdict(self).items()}
 
 
 def standstill_metrics(t: ArrayLike, actual: ArrayLike, reference: float | None = None, *,
@@ -314,7 +314,7 @@ def _interp_at(logf, x, at):
 
 
 @dataclass(frozen=True)
-class Margins:
+class Margins(_FloatRecord):
     """Stability margins of an open loop.
 
     Attributes
@@ -338,10 +338,6 @@ class Margins:
     f_gain_crossover_hz: float
     n_phase_crossovers: int
     n_gain_crossovers: int
-
-    def as_dict(self) -> dict[str, float]:
-        """Field name -> float."""
-        return {k: float(v) for k, v in asdict(self).items()}
 
 
 def _wrap180(x):
@@ -453,7 +449,7 @@ def phase_bandwidth(f: ArrayLike, T: ArrayLike, phase_deg: float = -90.0) -> flo
 
 
 @dataclass(frozen=True)
-class ResonancePeak:
+class ResonancePeak(_FloatRecord):
     """The largest magnitude of a closed loop.
 
     Attributes
@@ -468,10 +464,6 @@ class ResonancePeak:
     f_hz: float
     magnitude_db: float
     relative_db: float
-
-    def as_dict(self) -> dict[str, float]:
-        """Field name -> float."""
-        return {k: float(v) for k, v in asdict(self).items()}
 
 
 def _parabolic_peak(lf: np.ndarray, y: np.ndarray, k: int) -> tuple[float, float]:
