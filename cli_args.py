@@ -10,7 +10,7 @@ import argparse
 import math
 from typing import Callable, Sequence
 
-__all__ = ["pose", "positive_float", "nonnegative_float", "parse_standalone"]
+__all__ = ["pose", "positive_float", "nonnegative_float", "add_machine_argument", "parse_standalone"]
 
 
 def pose(text: str):
@@ -47,6 +47,12 @@ def nonnegative_float(text: str) -> float:
     if not v >= 0:
         raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
     return v
+
+
+def add_machine_argument(p: argparse.ArgumentParser) -> None:
+    """The ``--machine FILE`` option every subcommand has (default: the reference machine)."""
+    p.add_argument("--machine", metavar="FILE", default=None,
+                   help="machine description (TOML); default: the reference machine")
 
 
 def parse_standalone(prog: str, description: str, add_arguments: Callable[[argparse.ArgumentParser], None],

@@ -17,7 +17,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..cli_args import parse_standalone, pose as _pose, positive_float as _positive
+from ..cli_args import add_machine_argument, parse_standalone, pose as _pose, positive_float as _positive
 
 __all__ = ["add_modes_parser", "run_modes", "main"]
 
@@ -34,8 +34,7 @@ def _add_arguments(p: argparse.ArgumentParser, with_common: bool) -> None:
     p.add_argument("--max-frequency", type=_positive, default=None, metavar="HZ",
                    help="list modes up to this frequency only")
     if with_common:
-        p.add_argument("--machine", metavar="FILE", default=None,
-                       help="machine description (TOML); default: the reference machine")
+        add_machine_argument(p)
         p.add_argument("--out", metavar="DIR", default=None, help="also write modes.json into this folder")
 
 

@@ -18,7 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..cli_args import parse_standalone, pose as _pose, positive_float as _positive
+from ..cli_args import add_machine_argument, parse_standalone, pose as _pose, positive_float as _positive
 
 __all__ = ["add_frf_parser", "run_frf", "main"]
 
@@ -66,8 +66,7 @@ def add_frf_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--machine", metavar="FILE", default=None,
-                   help="machine description (TOML); default: the reference machine")
+    add_machine_argument(p)
     p.add_argument("--out", metavar="DIR", default="results/frf", help="output folder (default results/frf)")
     p.add_argument("--pose", type=_pose, default="Y=0,A=90", metavar="Y=..,A=..",
                    help="pose: Y travel in m, A angle in degrees (default Y=0,A=90)")

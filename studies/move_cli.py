@@ -18,7 +18,7 @@ import argparse
 import shlex
 import sys
 
-from ..cli_args import nonnegative_float as _nonnegative, positive_float as _positive
+from ..cli_args import add_machine_argument, nonnegative_float as _nonnegative, positive_float as _positive
 
 __all__ = ["add_move_parser", "run_move"]
 
@@ -75,8 +75,7 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "move", help="positioning study: rest-to-rest moves of Y and A (seed Fig. 5)",
         description=__doc__.split("\n\n")[2].replace("\n", " ") if __doc__ else None)
-    p.add_argument("--machine", metavar="FILE", default=None,
-                   help="machine description (TOML); default: the shipped reference machine")
+    add_machine_argument(p)
     p.add_argument("--out", metavar="DIR", default="results/move", help="output folder (default: results/move)")
     p.add_argument("--flexible", action="store_true", help="flexible variant (modal bodies; default: rigid)")
     p.add_argument("--y-move", type=_pair, default=(0.0, 0.1), metavar="START,END",

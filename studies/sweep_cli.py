@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli_args import parse_standalone
+from ..cli_args import add_machine_argument, parse_standalone
 
 __all__ = ["add_sweep_parser", "run_sweep", "main", "parse_range"]
 
@@ -53,8 +53,7 @@ def _positive_int(text: str) -> int:
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--machine", metavar="FILE", default=None,
-                   help="machine description (TOML); default: the reference machine")
+    add_machine_argument(p)
     p.add_argument("--out", metavar="DIR", default="results/sweep", help="output folder (default results/sweep)")
     p.add_argument("--a-deg", type=parse_range, default="0:360:5", metavar="START:STOP:STEP",
                    help="A angles in degrees (default 0:360:5)")

@@ -25,7 +25,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from ..cli_args import nonnegative_float as _nonneg, parse_standalone
+from ..cli_args import add_machine_argument, nonnegative_float as _nonneg, parse_standalone
 
 __all__ = ["add_tune_parser", "run_tune", "parse_measured", "main"]
 
@@ -63,8 +63,7 @@ def _add_arguments(p: argparse.ArgumentParser, with_common: bool) -> None:
     p.add_argument("--no-positioning", action="store_true",
                    help="skip the Fig. 5 positioning runs with the old and the new gains")
     if with_common:
-        p.add_argument("--machine", metavar="FILE", default=None,
-                       help="machine description (TOML); default: the reference machine")
+        add_machine_argument(p)
         p.add_argument("--out", metavar="DIR", default="results/tune", help="output folder (default results/tune)")
 
 
