@@ -14,8 +14,8 @@ __all__ = ["pose", "positive_float", "nonnegative_float", "add_machine_argument"
 
 
 def pose(text: str):
-    """argparse type: a pose ``Y=0.0,A=90`` (A in degrees) as :class:`feeddrive.mbs_models.poses.Pose`."""
-    from .mbs_models.poses import Pose, PoseError
+    """argparse type: a pose ``Y=0.0,A=90`` (A in degrees) as :class:`feeddrive.pose.Pose`."""
+    from .pose import Pose, PoseError
 
     try:
         return Pose.parse(text)

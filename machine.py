@@ -32,7 +32,7 @@ from typing import Any, Mapping
 
 from .atomicio import atomic_write_text
 from .cache import stable_hash
-from .mbs_models.geometry import BridgeStructure, ModalSettings, SlideStructure, StructuralMaterial
+from .structure import BridgeStructure, ModalSettings, SlideStructure, StructuralMaterial
 
 __all__ = [
     "MachineConfigError", "Machine", "load_machine", "machine_from_dict", "dump_machine",

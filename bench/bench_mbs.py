@@ -27,8 +27,8 @@ def run_cases(t_rigid: float, t_flexible: float) -> dict:
     from feeddrive.control.bank import ControllerBank
     from feeddrive.mbs_models.assembly import build_machine
     from feeddrive.mbs_models.linearize import modal_analysis
-    from feeddrive.mbs_models.poses import Pose
-    from feeddrive.mbs_models.simulate import simulate
+    from feeddrive.pose import Pose
+    from feeddrive.simulation.exudyn_engine import simulate
 
     machine = load_machine(reference_machine_path())
     pose = Pose(0.0, math.radians(90.0))

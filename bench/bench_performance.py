@@ -10,7 +10,7 @@ linearised path needs the meshes in contact). ``--a-kpn`` overrides the A speed-
 
 Item 1, in one process and in turn (``sys.exudynFast = True`` unless ``--no-exudyn-fast``):
 
-(a)  fast: the mechanics as the sampled LTI linearisation (:mod:`feeddrive.mbs_models.lti`: exact
+(a)  fast: the mechanics as the sampled LTI linearisation (:mod:`feeddrive.simulation.lti_engine`: exact
      zero-order hold over the current cycle, same M, K, D, modes), one bank call per current cycle;
 (a') the nonlinear Exudyn model, solver ``"fast"``, idle encoder connectors off, step = current
      cycle (``--t-exudyn`` of machine time);
@@ -155,9 +155,9 @@ def core(args, machine) -> dict:
     from feeddrive.control import bank_kernel
     from feeddrive.mbs_models.assembly import build_machine
     from feeddrive.mbs_models.linearize import modal_analysis
-    from feeddrive.mbs_models.lti import sampled_linear_model, simulate_linear
-    from feeddrive.mbs_models.poses import Pose
-    from feeddrive.mbs_models.simulate import simulate
+    from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
+    from feeddrive.pose import Pose
+    from feeddrive.simulation.exudyn_engine import simulate
 
     pose = Pose(0.0, 0.0)
     T, T_exu, T_ref = args.t, args.t_exudyn, args.t_reference
@@ -189,7 +189,6 @@ def core(args, machine) -> dict:
     out["a_python_vs_compiled_max_dev"] = float(max(np.max(np.abs(res_a_py[k] - res_a[k])) / max(np.ptp(res_a[k]), 1e-300)
                                                     for k in ("scale:Y1", "encoder:left", "motor_speed:A_left_sub")))
     # (b) the LTI with constant holding torques, and with (a)'s torques replayed open loop
-    model.controller = None
     out["b_wall_per_s"], out["b_walls"], _ = timed(
         "b", lambda: simulate_linear(model, T, torques="holding", sampled=sampled, compiled=compiled), rep_fast)
     out["b_python_wall_per_s"], _, _ = timed(
@@ -204,7 +203,6 @@ def core(args, machine) -> dict:
     bank_e = make_bank(machine, model, T_exu, args.a_kpn)
     out["a_exudyn_wall_per_s"], _, res_e = timed("a_exudyn", lambda: simulate(model, T_exu, controller=bank_e,
                                                                                solver="fast"))
-    model.controller = None
     out["b_exudyn_wall_per_s"], _, _ = timed("b_exudyn", lambda: simulate(model, T_exu, torques="holding",
                                                                            solver="fast"))
     replay_e = lambda t: res_e.torque[min(int(t / h + 1e-6), len(res_e.torque) - 1)]  # noqa: E731
@@ -243,8 +241,8 @@ def levers(args, machine, ref_bank=None, converged_bank=None) -> list:
     converged solution (``converged_bank``: the LTI run over the same time, see :func:`convergence`)."""
     import feeddrive.mbs_models.solver_settings as sset
     from feeddrive.mbs_models.assembly import build_machine
-    from feeddrive.mbs_models.poses import Pose
-    from feeddrive.mbs_models.simulate import simulate
+    from feeddrive.pose import Pose
+    from feeddrive.simulation.exudyn_engine import simulate
 
     model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
     Tc = machine.sampling.current_cycle
@@ -316,8 +314,8 @@ def floor(args, machine) -> dict:
     import exudyn as exu
 
     from feeddrive.mbs_models.assembly import build_machine
-    from feeddrive.mbs_models.poses import Pose
-    from feeddrive.mbs_models.simulate import dynamic_settings, simulate
+    from feeddrive.pose import Pose
+    from feeddrive.simulation.exudyn_engine import dynamic_settings, simulate
     from feeddrive.mbs_models.solver_settings import apply_solver, deactivate_idle_connectors, restore_connectors
 
     model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
@@ -394,9 +392,9 @@ def convergence(args, machine) -> dict:
     bank (the converged reference for the levers).
     """
     from feeddrive.mbs_models.assembly import build_machine
-    from feeddrive.mbs_models.lti import sampled_linear_model, simulate_linear
-    from feeddrive.mbs_models.poses import Pose
-    from feeddrive.mbs_models.simulate import simulate
+    from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
+    from feeddrive.pose import Pose
+    from feeddrive.simulation.exudyn_engine import simulate
 
     model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
     T, Tc = args.t_exudyn, machine.sampling.current_cycle
@@ -514,9 +512,9 @@ def print_core(c: dict) -> None:
 def scaling_modal(args, machine, rows_out: list) -> None:
     from feeddrive.mbs_models.assembly import build_machine
     from feeddrive.mbs_models.fem_modal import bridge_modal_model, slide_modal_model
-    from feeddrive.mbs_models.lti import sampled_linear_model, simulate_linear
-    from feeddrive.mbs_models.poses import Pose
-    from feeddrive.mbs_models.simulate import simulate
+    from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
+    from feeddrive.pose import Pose
+    from feeddrive.simulation.exudyn_engine import simulate
 
     s = machine.structure
     for n in args.eigenmodes:
@@ -537,13 +535,12 @@ def scaling_modal(args, machine, rows_out: list) -> None:
 
 def scaling_drives(args, machine, rows_out: list) -> None:
     from feeddrive.mbs_models.assembly import build_machine
-    from feeddrive.mbs_models.lti import sampled_linear_model, simulate_linear
-    from feeddrive.mbs_models.poses import Pose
+    from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
+    from feeddrive.pose import Pose
 
     model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
     sampled = sampled_linear_model(model)
     for label, axes in (("none (holding torques)", ()), ("Y (2)", ("Y",)), ("A (4)", ("A",)), ("Y+A (6)", ("Y", "A"))):
-        model.controller = None
         if axes:
             bank = make_bank(machine, model, args.t_scale, args.a_kpn, axes)
             r = simulate_linear(model, args.t_scale, controller=bank, sampled=sampled)
@@ -560,8 +557,8 @@ def scaling_time(args, machine, rows_out: list) -> None:
     import resource
 
     from feeddrive.mbs_models.assembly import build_machine
-    from feeddrive.mbs_models.lti import sampled_linear_model, simulate_linear
-    from feeddrive.mbs_models.poses import Pose
+    from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
+    from feeddrive.pose import Pose
 
     model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
     sampled = sampled_linear_model(model)
@@ -576,7 +573,7 @@ def scaling_time(args, machine, rows_out: list) -> None:
 def _modes_at(a_deg: float) -> list:
     from feeddrive import load_machine, reference_machine_path
     from feeddrive.mbs_models.linearize import modes
-    from feeddrive.mbs_models.poses import Pose
+    from feeddrive.pose import Pose
 
     m = load_machine(reference_machine_path())
     r = modes(m, Pose(0.0, math.radians(a_deg)), "flexible")

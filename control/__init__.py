@@ -16,7 +16,8 @@ Modules (one concern each):
 ``bank``           ControllerBank (the contract with the Exudyn coupling), BankLog
 ``freqresp``       element frequency responses, controller transfer matrices, loop closure
 ``tuning``         initial gains (magnitude / symmetric optimum), K_v unit conversion
-``simulate``       plant-free closed-loop simulator (linear plants, ZOH)
+``substep``        several bank cycles per mechanics step (motor-inertia predictor)
+``bank_kernel``    the bank compiled (numba, optional)
 =================  ===========================================================================
 """
 from .bank import BankLog, ControllerBank, DriveSetpoints

@@ -38,7 +38,7 @@ position with the motor encoder (``x = w/(j w motor_per_load)``).
 Method (:func:`tune_axis_loops`), deterministic:
 
 1. **Resonances** (:func:`resonance_clusters`): the peaks of ``|G_ii|`` and of the common mode
-   ``|sum_j G_ij|`` of every drive at every case (:func:`~feeddrive.studies.metrics.plant_resonances`,
+   ``|sum_j G_ij|`` of every drive at every case (:func:`~feeddrive.analysis.metrics.plant_resonances`,
    prominence >= 3 dB, in ``[notch_min_hz, notch_max_hz]``), clustered in frequency order (a cluster
    reaches at most ``cluster_tolerance``, relative, above its lowest member). Up to ``max_notches`` of the ``max_candidates`` most prominent
    clusters get a notch, chosen by greedy forward selection (add the notch that most improves the
@@ -71,7 +71,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ..machine import CurrentFilterCfg
-from ..studies.metrics import Margins, bandwidth, plant_resonances, resonance_peak
+from ..analysis.metrics import Margins, bandwidth, plant_resonances, resonance_peak
 from .drive import DrivePars
 from .filters import from_filter_cfg
 from .freqresp import delay_response, drive_responses, pi_response
@@ -327,7 +327,7 @@ def loop_margins(f, L) -> Margins:
     * phase margin: at every gain crossover ``|L| = 1`` the angular distance of ``L`` from -1,
       ``180 - |wrap(angle L)|`` deg (0..180), the smallest counts. A resonance that crosses 0 dB
       with phase lead (a phase-stabilised resonance) is as good as its distance from -1;
-      :func:`~feeddrive.studies.metrics.stability_margins` reports such a crossing as negative.
+      :func:`~feeddrive.analysis.metrics.stability_margins` reports such a crossing as negative.
     * nominal stability (Nyquist on the grid): the crossings of the unwrapped phase with
       -180 + k 360 deg where ``|L| > 1`` (left of -1) must cancel (as many downwards as upwards);
       they do for a phase-stabilised resonance circle or a conditionally stable double integrator,
@@ -339,7 +339,7 @@ def loop_margins(f, L) -> Margins:
     Magnitude (dB) and unwrapped phase are interpolated linearly in ``log10 f`` (the grid must
     resolve the phase). Where the loop has one gain crossover with phase in (-180, 0] deg and
     no phase crossover with ``|L| > 1``, the result equals
-    :func:`~feeddrive.studies.metrics.stability_margins`.
+    :func:`~feeddrive.analysis.metrics.stability_margins`.
     """
     f = np.asarray(f, float)
     L = np.asarray(L, complex)

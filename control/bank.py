@@ -1,6 +1,6 @@
 """One controller bank per machine: all drives stepped together once per current cycle.
 
-Contract with the Exudyn coupling (:mod:`feeddrive.control.exudyn_coupling`)::
+Contract with the Exudyn coupling (:mod:`feeddrive.simulation.exudyn_coupling`)::
 
     bank = ControllerBank.from_machine(machine, setpoints, t_end=2.0)
     bank.drive_names        # tuple[str, ...] in machine file order

@@ -1,7 +1,7 @@
 """Compiled current cycles of a :class:`~feeddrive.control.bank.ControllerBank` (numba).
 
 The Python bank costs 10-13 us per current cycle for the six reference drives; a sampled LTI
-plant step (:func:`feeddrive.mbs_models.lti.simulate_linear`) costs 1.6 us. So there the whole
+plant step (:func:`feeddrive.simulation.lti_engine.simulate_linear`) costs 1.6 us. So there the whole
 closed loop -- measurements, bank cycle, plant step -- runs in one compiled loop
 (:func:`run_with_sampled_plant`). The bank's arithmetic is done in the bank's order: torques,
 states and log rows equal the Python bank's to the last digit when it is fed the same

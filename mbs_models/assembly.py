@@ -61,8 +61,9 @@ import exudyn as exu
 import exudyn.itemInterface as eii
 
 from .backlash import DeadBand
+from .sensors import SensorSpec, add_sensors
 from .fem_mesh import _bridge_regions, _slide_regions
-from .poses import Pose
+from ..pose import Pose
 from .rigid_bodies import (MassProperties, MassPropertiesError, bridge_structure_properties, combine,
                            slide_structure_properties, workpiece_properties)
 
@@ -204,19 +205,6 @@ class GuideHandle:
     stiffness: np.ndarray
 
 
-@dataclass(frozen=True)
-class SensorSpec:
-    """A measured signal: ``value = scale * raw[component] + bias`` of an Exudyn sensor."""
-
-    name: str
-    sensor: int
-    component: int
-    scale: float
-    bias: float
-    unit: str
-    description: str
-
-
 @dataclass
 class MachineModel:
     """An assembled machine: Exudyn system plus handles of parts, drives and sensors.
@@ -257,7 +245,6 @@ class MachineModel:
     gravity: float = 0.0
     static_solved: bool = False
     load_values: np.ndarray | None = None
-    controller: object = None
 
     @property
     def drive_names(self) -> tuple:
@@ -367,7 +354,7 @@ def _modal_models(machine, modal_models):
 
 
 # ---------------------------------------------------------------------------- builder ---
-def build_machine(machine, pose: Pose = Pose(), variant: str = "rigid", controller=None,
+def build_machine(machine, pose: Pose = Pose(), variant: str = "rigid",
                   backlash: bool = True, gravity: bool = True, damping: bool = True,
                   modal_models: Mapping | None = None, equilibrium: bool = True) -> MachineModel:
     """Assemble ``machine`` in ``pose`` and (by default) bring it into static equilibrium.
@@ -379,10 +366,6 @@ def build_machine(machine, pose: Pose = Pose(), variant: str = "rigid", controll
         Y travel (m) and A angle (rad) of the build pose.
     variant : "rigid" | "flexible"
         Rigid bodies, or Craig-Bampton bodies for slide and bridge (FE models built or cached).
-    controller : controller bank or None
-        If given, attached with :func:`feeddrive.control.exudyn_coupling.attach_controller`
-        (``step`` = one current cycle); otherwise the motors are free (zero torque) until
-        :meth:`MachineModel.set_motor_torques`.
     backlash : bool
         Gear dead band per mesh (``a_axis.backlash``); False: linear meshes.
     gravity, damping : bool
@@ -461,7 +444,6 @@ def build_machine(machine, pose: Pose = Pose(), variant: str = "rigid", controll
 
     mbs.Assemble()
     _zero_torsional_offsets(model)
-    from .sensors import add_sensors
     add_sensors(model)
     mbs.Assemble()
     if equilibrium:
@@ -469,9 +451,6 @@ def build_machine(machine, pose: Pose = Pose(), variant: str = "rigid", controll
     else:
         model.holding_torques = np.zeros(len(model.drives))
     model.load_values = np.zeros(len(model.drives))
-    if controller is not None:
-        from ..control.exudyn_coupling import attach_controller
-        attach_controller(model, controller)  # the pre-step function is set by simulate()
     return model
 
 

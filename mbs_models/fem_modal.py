@@ -42,7 +42,7 @@ import numpy as np
 from ..atomicio import atomic_write_bytes
 from ..cache import cache_dir, stable_hash
 from .fem_mesh import FEMesh, bridge_mesh, slide_mesh
-from .geometry import BridgeStructure, ModalSettings, SlideStructure, StructuralMaterial
+from ..structure import BridgeStructure, ModalSettings, SlideStructure, StructuralMaterial
 
 __all__ = [
     "Interface",
@@ -436,7 +436,7 @@ def bridge_modal_model(structure: BridgeStructure = BridgeStructure(),
     """Modal model of the bridge (structure only), interfaces ``left`` (floating frame), ``right``, ``clamp``.
 
     With the defaults: 6 x 2 + 8 = 20 modal coordinates. Bridge body frame (see
-    :mod:`feeddrive.mbs_models.geometry`); the workpiece is not included (the assembly adds it).
+    :mod:`feeddrive.structure`); the workpiece is not included (the assembly adds it).
     """
     return _structure_modal_model("bridge", bridge_mesh, structure, material, settings,
                                   settings.bridge_eigenmodes, BRIDGE_INTERFACES, use_cache)
@@ -449,7 +449,7 @@ def slide_modal_model(structure: SlideStructure = SlideStructure(),
     (floating frame), ``bearing_right``, ``column_left``, ``column_right``.
 
     With the defaults: 6 x 3 + 8 = 26 modal coordinates. Slide body frame (see
-    :mod:`feeddrive.mbs_models.geometry`).
+    :mod:`feeddrive.structure`).
     """
     return _structure_modal_model("slide", slide_mesh, structure, material, settings,
                                   settings.slide_eigenmodes, SLIDE_INTERFACES, use_cache)

@@ -375,7 +375,7 @@ def modes(machine, pose=None, variant: str = "rigid", **build_kw) -> ModesResult
     ``build_kw`` go to :func:`~.assembly.build_machine` (e.g. ``modal_models``).
     """
     from .assembly import build_machine
-    from .poses import Pose
+    from ..pose import Pose
 
     model = build_machine(machine, Pose() if pose is None else pose, variant=variant, **build_kw)
     return modal_analysis(model)

@@ -20,17 +20,31 @@ Derived (:func:`derived_signals`): ``canting`` (rad) = (scale right - scale left
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 import exudyn as exu
 import exudyn.itemInterface as eii
 
-__all__ = ["add_sensors", "derived_signals", "load_position_sensor"]
+__all__ = ["SensorSpec", "add_sensors", "derived_signals", "load_position_sensor"]
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """A measured signal: ``value = scale * raw[component] + bias`` of an Exudyn sensor."""
+
+    name: str
+    sensor: int
+    component: int
+    scale: float
+    bias: float
+    unit: str
+    description: str
 
 
 def add_sensors(model) -> None:
     """Create the Exudyn sensors (internal storage, no files) and their :class:`SensorSpec` s."""
-    from .assembly import SensorSpec
 
     mbs = model.mbs
     OVT = exu.OutputVariableType

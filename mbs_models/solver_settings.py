@@ -1,8 +1,8 @@
-"""Named solver configurations of :func:`feeddrive.mbs_models.simulate.simulate` (issue 6).
+"""Named solver configurations of :func:`feeddrive.simulation.exudyn_engine.simulate` (issue 6).
 
 ``simulate(model, t_end, ..., solver=NAME)`` with NAME one of :data:`SOLVERS`:
 
-* ``"default"`` -- the settings :func:`~feeddrive.mbs_models.simulate.dynamic_settings` has
+* ``"default"`` -- the settings :func:`~feeddrive.simulation.exudyn_engine.dynamic_settings` has
   always used: generalized-alpha, modified Newton (Jacobian kept while it converges), Newton
   tolerances 1e-8, discontinuous iterations as Exudyn's default.
 * ``"fast"`` -- the same integrator and physics; Newton tolerances 1e-6 (relative and absolute;

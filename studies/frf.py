@@ -13,7 +13,7 @@ Three FRFs per axis, each computed two ways:
     :func:`~feeddrive.control.freqresp.close_position_loops`).
 ``simulated``
     A time simulation of the machine with the controller bank
-    (:func:`feeddrive.mbs_models.simulate.simulate`) in which the bank's measuring-function
+    (:func:`feeddrive.simulation.exudyn_engine.simulate`) in which the bank's measuring-function
     excitation (:class:`feeddrive.control.bank.DriveExcitation`) injects a seeded PRBS (default)
     or band-limited noise, and the FRF is estimated from the logged signals as the NC does it
     (:mod:`feeddrive.studies.signals`: H1 estimate and coherence; indirect estimate for the
@@ -68,7 +68,7 @@ from typing import Any, Iterator, Mapping, Sequence
 import numpy as np
 
 from ..atomicio import atomic_write_text
-from ..mbs_models.poses import Pose
+from ..pose import Pose
 
 __all__ = ["FRF", "AxisFRFs", "FRFStudyResult", "MeasurementSettings", "KINDS", "METHODS",
            "excitation_plan", "linear_model", "axis_frfs", "simulated_axis_frfs", "frf_metrics",
@@ -460,7 +460,7 @@ def _simulate_measurement(machine, pose, variant, kind, plan, settings, amplitud
     """One simulated measurement: returns ``(log, excitation array, L, dt_signal)``."""
     from ..control.bank import ControllerBank, DriveExcitation
     from ..mbs_models.assembly import build_machine
-    from ..mbs_models.simulate import simulate
+    from ..simulation.exudyn_engine import simulate
 
     s = machine.sampling
     pos_kind = kind == "position_closed"
@@ -584,7 +584,7 @@ def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 
     coherence above ``coherence_min`` and report ``coherent_fraction_<kind>``, the fraction of
     their lines that pass (a limit cycle or an unsettled transient shows as a low fraction).
     """
-    from .metrics import bandwidth, plant_resonances, resonance_peak, stability_margins
+    from ..analysis.metrics import bandwidth, plant_resonances, resonance_peak, stability_margins
 
     a = r.axis
     out: dict[str, float] = {}

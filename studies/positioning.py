@@ -360,7 +360,7 @@ class MoveRun:
 
     def metrics(self, machine, tolerance: Mapping[str, float]) -> list[dict[str, Any]]:
         """Metric rows for Y, A and WCP (fields :data:`METRIC_FIELDS`, see the module docstring)."""
-        from .metrics import positioning_metrics
+        from ..analysis.metrics import positioning_metrics
 
         sel = self.t >= self.t_S - 1e-12
         t = self.t[sel]
@@ -450,7 +450,7 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
         Global (y, z) of the A axis at the start, m (the centre of the nominal WCP path);
         default: (measured Y, 0).
     simulation : mapping, optional
-        Further keywords of :func:`feeddrive.mbs_models.simulate.simulate` (e.g.
+        Further keywords of :func:`feeddrive.simulation.exudyn_engine.simulate` (e.g.
         ``spectral_radius``, ``modified_newton``).
 
     Returns
@@ -461,7 +461,7 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     from ..control.feedforward import exact_feedforward
     from ..control.setpoints import ExactFeedforward
     from ..flatness import YAModel
-    from ..mbs_models.simulate import simulate
+    from ..simulation.exudyn_engine import simulate
 
     s = machine.sampling
     delay = s.setpoint_delay * s.position_cycle
@@ -688,7 +688,7 @@ class PositioningStudyResult:
 
 # ------------------------------------------------------------------------------- study ---
 def _tolerances(tolerance) -> dict[str, float]:
-    from .metrics import tolerance_for
+    from ..analysis.metrics import tolerance_for
 
     tol = {"Y": tolerance_for("Y"), "A": tolerance_for("A")}
     if tolerance is None:
@@ -764,7 +764,7 @@ def run_positioning_study(machine, out_dir=None, *, variant: str = "rigid", pose
         Rest before the move, s (the main-sub tension comes in meanwhile).
     tolerance : mapping, optional
         Settling bands ``{"Y": m, "A": rad}``; default 1 um and 1 arcsec
-        (:func:`feeddrive.studies.metrics.tolerance_for`); the WCP uses Y's.
+        (:func:`feeddrive.analysis.metrics.tolerance_for`); the WCP uses Y's.
     measured : mapping panel -> path or MeasuredTrace, optional
         Measured traces for the panels ``"a"``..``"d"`` (:data:`PANELS`), in the trace format of
         :mod:`feeddrive.studies.measurements`, time 0 at the start of the move, with a column
@@ -784,7 +784,7 @@ def run_positioning_study(machine, out_dir=None, *, variant: str = "rigid", pose
         The machine's file, for the report (its sha256); default ``machine.source`` if that is
         an existing file.
     simulation : mapping, optional
-        Further keywords of :func:`feeddrive.mbs_models.simulate.simulate` for every run (solver
+        Further keywords of :func:`feeddrive.simulation.exudyn_engine.simulate` for every run (solver
         settings such as ``spectral_radius`` or ``modified_newton``).
 
     Returns
@@ -792,7 +792,7 @@ def run_positioning_study(machine, out_dir=None, *, variant: str = "rigid", pose
     PositioningStudyResult
     """
     from .. import __version__
-    from ..mbs_models.poses import Pose
+    from ..pose import Pose
     from .measurements import MeasuredTrace, trace_deviation, write_trace_csv
     from .report import write_run_report
 

@@ -74,7 +74,7 @@ def run_seed_study(machine, out_dir: str | os.PathLike, *, frf_pose=None, positi
     ----------
     machine : feeddrive.Machine
     out_dir : path
-    frf_pose : feeddrive.mbs_models.poses.Pose, optional
+    frf_pose : feeddrive.pose.Pose, optional
         Pose of the FRFs (default Y = 0, A = 90 deg as seed Fig. 3).
     positioning : mapping, optional
         Keywords for :func:`~feeddrive.studies.positioning.run_positioning_study`.
@@ -82,7 +82,7 @@ def run_seed_study(machine, out_dir: str | os.PathLike, *, frf_pose=None, positi
         Also the linearised FRFs of the flexible machine (builds and caches its modal models on
         first use).
     """
-    from ..mbs_models.poses import Pose
+    from ..pose import Pose
     from .feedforward import run_feedforward_study
     from .frf import run_frf_study
     from .positioning import run_positioning_study

@@ -24,7 +24,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..atomicio import atomic_write_text
-from ..mbs_models.poses import Pose
+from ..pose import Pose
 
 __all__ = ["pose_case", "run_pose_sweep", "PoseSweepResult", "N_MODES"]
 

@@ -64,9 +64,9 @@ CONTROLLER_KEYS = ("K_pn", "T_nn", "current_filters", "K_v")
 def parse_pose_grid(text: str):
     """Poses of a grid ``"Y=0,0.3;A=0,90"`` (Y in m, A in degrees; cartesian product, Y outer).
 
-    Either part may be left out (0). Returns a tuple of :class:`~feeddrive.mbs_models.poses.Pose`.
+    Either part may be left out (0). Returns a tuple of :class:`~feeddrive.pose.Pose`.
     """
-    from ..mbs_models.poses import Pose, PoseError
+    from ..pose import Pose, PoseError
 
     values = {"Y": [0.0], "A": [0.0]}
     seen = set()
@@ -150,7 +150,7 @@ def axis_cases(machine, axis: str, poses, variant: str = "rigid", frequencies=No
 
     ``measured``: mapping pose (Pose or text ``"Y=0,A=90"``) -> CSV path or MeasuredFRF.
     """
-    from ..mbs_models.poses import Pose
+    from ..pose import Pose
 
     f = default_frequencies() if frequencies is None else np.asarray(frequencies, float)
     _, drives, ms = _axis_parts(machine, axis)

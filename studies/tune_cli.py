@@ -34,7 +34,7 @@ __all__ = ["add_tune_parser", "run_tune", "parse_measured", "main"]
 
 def parse_measured(text: str):
     """``"Y=0,A=90=path.csv"`` -> ``(Pose, Path)`` (the pose spelling of ``feeddrive modes --pose``)."""
-    from ..mbs_models.poses import Pose
+    from ..pose import Pose
 
     if "=" not in text:
         raise ValueError(f"--measured {text!r}: expected POSE=CSV, e.g. 'Y=0,A=90=meas.csv'")

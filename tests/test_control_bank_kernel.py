@@ -137,8 +137,8 @@ def test_excitation_banks_are_not_compiled(machine):
 
 def test_sampled_plant_loop_equals_the_python_loop(machine):
     from feeddrive.mbs_models.assembly import build_machine
-    from feeddrive.mbs_models.lti import sampled_linear_model, simulate_linear
-    from feeddrive.mbs_models.poses import Pose
+    from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
+    from feeddrive.pose import Pose
 
     model = build_machine(machine, Pose(0.0, 0.0), variant="rigid", backlash=False)
     sampled = sampled_linear_model(model)
@@ -159,7 +159,6 @@ def test_sampled_plant_loop_equals_the_python_loop(machine):
         close(b_c.log._buf[:, k], b_py.log._buf[:, k])
     assert b_c.log.rows == b_py.log.rows == b_py.n_calls == b_c.n_calls
     assert np.ptp(r_py["scale:Y1"]) > 1e-4  # it moved
-    model.controller = None
     hold_py = simulate_linear(model, 0.01, torques=model.holding_torques * 1.01, sampled=sampled, compiled=False)
     hold_c = simulate_linear(model, 0.01, torques=model.holding_torques * 1.01, sampled=sampled, compiled=True)
     np.testing.assert_array_equal(hold_c["scale:Y1"], hold_py["scale:Y1"])

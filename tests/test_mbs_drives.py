@@ -11,8 +11,8 @@ import pytest
 from feeddrive import load_machine, reference_machine_path
 from feeddrive.mbs_models.assembly import ModelAssemblyError, build_machine
 from feeddrive.mbs_models.backlash import dead_band_torque
-from feeddrive.mbs_models.poses import Pose, PoseError
-from feeddrive.mbs_models.simulate import SimulationError, simulate
+from feeddrive.pose import Pose, PoseError
+from feeddrive.simulation.exudyn_engine import SimulationError, simulate
 
 
 @pytest.fixture(scope="module")
@@ -113,7 +113,7 @@ def test_controller_bank_holds_the_pose_with_the_holding_torques(machine):
 
 def test_coupling_rejects_a_step_that_is_not_whole_cycles(machine):
     from feeddrive.control.bank import ControllerBank
-    from feeddrive.control.exudyn_coupling import CouplingError
+    from feeddrive.simulation.exudyn_coupling import CouplingError
 
     model = build_machine(machine, Pose())
     bank = ControllerBank.from_machine(machine, t_end=0.01)

@@ -14,8 +14,8 @@ from feeddrive import load_machine, reference_machine_path
 from feeddrive.mbs_models.assembly import ROTOR_CARRIER_MASS, build_machine
 from feeddrive.mbs_models.fem_modal import bridge_modal_model, slide_modal_model
 from feeddrive.mbs_models.linearize import modal_analysis
-from feeddrive.mbs_models.poses import Pose
-from feeddrive.mbs_models.simulate import simulate
+from feeddrive.pose import Pose
+from feeddrive.simulation.exudyn_engine import simulate
 
 POSE = Pose(0.0, math.radians(90.0))
 STIFFNESS_FACTOR = 1.0e3

@@ -9,11 +9,11 @@ import scipy.linalg
 from feeddrive import load_machine, reference_machine_path
 from feeddrive.mbs_models.assembly import ROTOR_CARRIER_MASS, build_machine, solve_equilibrium
 from feeddrive.mbs_models.linearize import linearize, modal_analysis
-from feeddrive.mbs_models.poses import Pose
+from feeddrive.pose import Pose
 from feeddrive.mbs_models.rigid_bodies import (blocks_mass_properties, bridge_structure_properties, combine,
                                                workpiece_properties)
 from feeddrive.mbs_models.fem_mesh import Block
-from feeddrive.mbs_models.simulate import simulate
+from feeddrive.simulation.exudyn_engine import simulate
 
 
 @pytest.fixture(scope="module")

@@ -35,9 +35,9 @@ from feeddrive.control.setpoints import AxisSetpoints
 from feeddrive.control.substep import SubstepPredictor
 from feeddrive.mbs_models.assembly import build_machine
 from feeddrive.mbs_models.linearize import modal_analysis
-from feeddrive.mbs_models.lti import sampled_linear_model, simulate_linear
-from feeddrive.mbs_models.poses import Pose
-from feeddrive.mbs_models.simulate import simulate
+from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
+from feeddrive.pose import Pose
+from feeddrive.simulation.exudyn_engine import simulate
 from feeddrive.mbs_models.solver_settings import SOLVERS, apply_solver
 
 T = 0.03
@@ -115,7 +115,6 @@ def test_the_remainder_is_the_reference_integrators_step_error(model, lti_run):
     _, res_a = lti_run
     U, h = res_a.torque, res_a.step
     f = lambda t: U[min(int(math.floor(t / h + 1e-6)), len(U) - 1)]  # noqa: E731
-    model.controller = None
     dev = {}
     for div in (1, 4):
         model.set_motor_torques(U[0])
@@ -150,7 +149,7 @@ def test_closed_loop_exudyn_converges_to_the_lti_result(machine, model, lti_run)
 
 
 def test_coupling_rejects_steps_that_do_not_fit_the_current_cycle(machine, model):
-    from feeddrive.control.exudyn_coupling import CouplingError
+    from feeddrive.simulation.exudyn_coupling import CouplingError
 
     Tc = machine.sampling.current_cycle
     for step in (0.7 * Tc, 1.5 * Tc, Tc / 2.5):
@@ -196,7 +195,7 @@ def test_idle_encoder_connectors_are_restored_and_change_nothing(machine, model,
 
 
 def test_solver_configurations(machine):
-    from feeddrive.mbs_models.simulate import dynamic_settings
+    from feeddrive.simulation.exudyn_engine import dynamic_settings
 
     ss = apply_solver(dynamic_settings(0.01, 62.5e-6), "reference")
     assert not ss.timeIntegration.newton.useModifiedNewton
@@ -209,7 +208,6 @@ def test_solver_configurations(machine):
 
 
 def test_simulate_linear_holds_and_partial_bank(machine, model, sampled):
-    model.controller = None
     rest = simulate_linear(model, 0.01, torques="holding", sampled=sampled)
     for k in ("scale:Y1", "encoder:left", "motor_angle:A_left_main"):
         assert np.ptp(rest[k]) < 1e-12
@@ -222,7 +220,6 @@ def test_simulate_linear_holds_and_partial_bank(machine, model, sampled):
     ia = list(model.drives).index("A_left_main")
     assert np.all(r.torque[:, ia] == model.holding_torques[ia])
     assert y_only.n_calls == r.steps
-    assert model.controller is None  # a partial bank is not attached
 
 
 class _InertiaBank:

@@ -1,4 +1,4 @@
-"""Tests of feeddrive.studies.metrics against closed forms.
+"""Tests of feeddrive.analysis.metrics against closed forms.
 
 Time domain: a move with a known following-error shape and a damped sine (or exponential)
 after the end of the move. Frequency domain: first-order and PT2 closed loops, an integrator
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq, minimize_scalar
 
-from feeddrive.studies.metrics import (LINEAR_TOLERANCE_M, ROTARY_TOLERANCE_RAD, Margins,
+from feeddrive.analysis.metrics import (LINEAR_TOLERANCE_M, ROTARY_TOLERANCE_RAD, Margins,
                                        PositioningMetrics, bandwidth, end_of_move,
                                        phase_bandwidth, plant_resonances, positioning_metrics,
                                        resonance_peak, stability_margins, standstill_metrics,

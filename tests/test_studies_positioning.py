@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from feeddrive import load_machine, reference_machine_path
-from feeddrive.mbs_models.poses import Pose
+from feeddrive.pose import Pose
 from feeddrive.studies.measurements import MeasuredTrace, read_trace_csv, write_trace_csv
 from feeddrive.studies.positioning import (FEEDFORWARD_VARIANTS, METRIC_FIELDS, MoveVariant, plan_moves,
                                            positioning_case, run_positioning_study)
@@ -142,7 +142,7 @@ def _lumped_cross_disturbance(machine, plan, moving):
     Y: F = -m_L e (cos phi phi'' - sin phi phi'^2), M = F p / 2 pi; A: M_L = -m_L e cos(phi) y'',
     M = M_L / i_G, split over the axis' drives."""
     from feeddrive.control import AxisSetpoints, ControllerBank
-    from feeddrive.control.simulate import machine_plant, simulate
+    from feeddrive.simulation.lumped_plant import machine_plant, simulate
 
     lp = machine.lumped_model
     t_end = plan.t_E + 0.1

@@ -8,7 +8,7 @@ import pytest
 
 from feeddrive import load_machine, reference_machine_path
 from feeddrive.mbs_models.linearize import modes
-from feeddrive.mbs_models.poses import Pose
+from feeddrive.pose import Pose
 from feeddrive.studies.registry import default_registry
 from feeddrive.studies.sweep import pose_case, run_pose_sweep
 from feeddrive.studies.sweep_cli import parse_range

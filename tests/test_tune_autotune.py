@@ -14,7 +14,7 @@ from feeddrive.control.autotune import (AxisLoops, PlantCase, SpeedSettings, Tun
                                         TuningInfeasibleError, loop_margins, notch_filters, resonance_clusters,
                                         tune_axis_loops)
 from feeddrive.control.drive import DrivePars
-from feeddrive.studies.metrics import bandwidth, resonance_peak, stability_margins
+from feeddrive.analysis.metrics import bandwidth, resonance_peak, stability_margins
 
 F = np.geomspace(1.0, 3900.0, 1500)
 # motor, load (kg m^2), spring (N m/rad: resonance 600 Hz), damping (N m s/rad)

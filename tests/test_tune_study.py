@@ -16,9 +16,9 @@ from feeddrive.control.mainsub import MainSubPars
 from feeddrive.control.pi import PIPars
 from feeddrive.mbs_models.assembly import build_machine
 from feeddrive.mbs_models.linearize import linearize
-from feeddrive.mbs_models.poses import Pose
+from feeddrive.pose import Pose
 from feeddrive.studies.measurements import MeasuredFRF, write_frf_csv
-from feeddrive.studies.metrics import bandwidth, resonance_peak
+from feeddrive.analysis.metrics import bandwidth, resonance_peak
 from feeddrive.studies.tune import parse_pose_grid, run_tune_study, tune_axis
 
 F = np.geomspace(1.0, 3900.0, 700)

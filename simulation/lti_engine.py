@@ -29,8 +29,8 @@ import scipy.linalg
 
 import exudyn as exu
 
-from .assembly import MachineModel
-from .simulate import SimulationError, SimulationResult
+from ..mbs_models.assembly import MachineModel
+from .exudyn_engine import SimulationError, SimulationResult
 
 __all__ = ["SampledLinearModel", "sampled_linear_model", "simulate_linear"]
 
@@ -58,7 +58,7 @@ class SampledLinearModel:
 
 def _equilibrium_outputs(model: MachineModel, names) -> np.ndarray:
     """Sensor values (and derived ones) at the model's initial state."""
-    from .sensors import derived_signals
+    from ..mbs_models.sensors import derived_signals
 
     sd = model.mbs.systemData
     ini, cur = exu.ConfigurationType.Initial, exu.ConfigurationType.Current
@@ -73,7 +73,7 @@ def _equilibrium_outputs(model: MachineModel, names) -> np.ndarray:
 
 def sampled_linear_model(model: MachineModel, step: float | None = None, lin=None) -> SampledLinearModel:
     """Linearise ``model`` (or use ``lin``) and discretise it exactly over ``step`` (default: current cycle)."""
-    from .linearize import linearize
+    from ..mbs_models.linearize import linearize
 
     h = float(model.machine.sampling.current_cycle if step is None else step)
     lin = linearize(model) if lin is None else lin
@@ -119,9 +119,9 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
     cycle per step, or constant torques --, False never, True always (an error where it cannot).
     """
     from ..control import bank_kernel  # imports numba (if installed) on first use only
-    from ..control.exudyn_coupling import attach_controller, steps_for
+    from .exudyn_coupling import steps_for
     from ..control.substep import PREDICTORS, SubstepPredictor
-    from .sensors import load_position_sensor
+    from ..mbs_models.sensors import load_position_sensor
 
     if sampled is None:
         sampled = sampled_linear_model(model, step)
@@ -129,7 +129,7 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
         raise ValueError(f"step {step!r} differs from the sampled model's {sampled.step!r}")
     h = sampled.step
     n = steps_for(t_end, h)
-    bank = controller if controller is not None else model.controller
+    bank = controller
     drives = tuple(model.drives)
     nd = len(drives)
     Phi, Gam, C, y0, u0 = sampled.Phi, sampled.Gamma, sampled.C, sampled.y0, sampled.u0
@@ -145,14 +145,12 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
         names = tuple(bank.drive_names)
         unknown = [nm for nm in names if nm not in drives]
         if unknown:
-            from ..control.exudyn_coupling import CouplingError
+            from .exudyn_coupling import CouplingError
             raise CouplingError(f"controller bank drives {unknown} are not drives of the machine model {drives}")
-        if set(names) == set(drives):
-            attach_controller(model, bank)
         ratio = h / bank.cycle
         n_cycles = int(round(ratio))
         if n_cycles < 1 or abs(ratio - n_cycles) > 1e-9 * max(1.0, ratio):
-            from ..control.exudyn_coupling import CouplingError
+            from .exudyn_coupling import CouplingError
             raise CouplingError(f"step {h!r} s is not a whole multiple of the controller's current cycle {bank.cycle!r} s")
         if hasattr(bank, "reset"):
             bank.reset()

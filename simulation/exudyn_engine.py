@@ -20,8 +20,8 @@ import numpy as np
 
 import exudyn as exu
 
-from .assembly import MachineModel, read_sensor
-from .sensors import derived_signals
+from ..mbs_models.assembly import MachineModel, read_sensor
+from ..mbs_models.sensors import derived_signals
 
 __all__ = ["SimulationError", "SimulationResult", "simulate", "dynamic_settings"]
 
@@ -165,8 +165,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         torques (the machine stays in its equilibrium), an array constant torques, a callable
         ``f(t) -> (n_drives,)`` torques held over each step from its start time ``t``.
     controller : controller bank, optional
-        Default: the one given to :func:`build_machine`. Runs through the pre-step coupling
-        (:mod:`feeddrive.control.exudyn_coupling`).
+        The sampled controllers of every drive; runs through the pre-step coupling
+        (:mod:`feeddrive.simulation.exudyn_coupling`).
     spectral_radius, modified_newton : see module docstring.
     solution_file : path, optional
         Write an Exudyn solution file (for ``SolutionViewer``), every ``solution_period`` s.
@@ -176,16 +176,16 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         Named solver configuration (:mod:`.solver_settings`); the physics are the same.
     predictor : "held" | "inertia"
         With a controller and a step of several current cycles: how the bank's cycles inside a
-        step see the motor (:class:`feeddrive.control.exudyn_coupling.ExudynCoupling`).
+        step see the motor (:class:`feeddrive.simulation.exudyn_coupling.ExudynCoupling`).
     """
-    from .solver_settings import apply_solver, deactivate_idle_connectors, restore_connectors
-    from ..control.exudyn_coupling import ExudynCoupling, steps_for
+    from ..mbs_models.solver_settings import apply_solver, deactivate_idle_connectors, restore_connectors
+    from .exudyn_coupling import ExudynCoupling, steps_for
 
     mbs = model.mbs
     step = float(model.machine.sampling.current_cycle if step is None else step)
     n = steps_for(t_end, step)
     t_end = n * step
-    bank = controller if controller is not None else model.controller
+    bank = controller
     coupling = None
     torque_fn = None
     if bank is not None:

@@ -25,22 +25,21 @@ import math
 
 import numpy as np
 
-__all__ = ["ExudynCoupling", "attach_controller", "CouplingError", "steps_for"]
+__all__ = ["ExudynCoupling", "check_bank", "CouplingError", "steps_for"]
 
 
 class CouplingError(ValueError):
     """The controller bank does not fit the machine model or the solver step."""
 
 
-def attach_controller(model, bank) -> None:
-    """Remember ``bank`` as the model's controller (the pre-step function is set per simulation)."""
+def check_bank(model, bank) -> None:
+    """Check that ``bank`` controls exactly the drives of ``model`` (raises :class:`CouplingError`)."""
     names = tuple(getattr(bank, "drive_names", ()))
     missing = [n for n in names if n not in model.drives]
     extra = [n for n in model.drives if n not in names]
     if missing or extra:
         raise CouplingError(f"controller bank drives {names} do not match the machine model's drives "
                             f"{tuple(model.drives)} (unknown: {missing}, without controller: {extra})")
-    model.controller = bank
 
 
 class ExudynCoupling:
@@ -68,7 +67,7 @@ class ExudynCoupling:
         from ..mbs_models.assembly import apply_motor_torque
         from ..mbs_models.sensors import load_position_sensor
 
-        attach_controller(model, bank)
+        check_bank(model, bank)
         ratio = step / bank.cycle
         inv = bank.cycle / step
         whole = ratio >= 1 - 1e-9 and abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio)
@@ -103,7 +102,7 @@ class ExudynCoupling:
         self.load_position = np.zeros((n_steps + 1, n))
         self.rows = 0
         self.failure: str | None = None
-        from .substep import PREDICTORS, SubstepPredictor
+        from ..control.substep import PREDICTORS, SubstepPredictor
         if predictor not in PREDICTORS:
             raise CouplingError(f"predictor: expected one of {', '.join(PREDICTORS)}, got {predictor!r}")
         self.predictor = predictor
