@@ -36,7 +36,7 @@ from .structure import BridgeStructure, ModalSettings, SlideStructure, Structura
 
 __all__ = [
     "MachineConfigError", "Machine", "load_machine", "machine_from_dict", "dump_machine",
-    "save_machine", "reference_machine_path", "SamplingCfg", "YAxisCfg", "AAxisCfg", "SlideCfg",
+    "save_machine", "reference_machine_path", "shipped_machines", "expand_axis_keys", "SamplingCfg", "YAxisCfg", "AAxisCfg", "SlideCfg",
     "BridgeCfg", "LumpedCfg", "MotorCfg", "CurrentFilterCfg", "DriveControlCfg", "DriveCfg",
     "GantryCfg", "MainSubCfg", "StructureCfg", "AxisLimits",
 ]
@@ -337,8 +337,16 @@ class Machine:
         return stable_hash(self.to_dict())
 
     def with_values(self, values: Mapping[str, Any]) -> "Machine":
-        """A copy with dotted keys replaced, e.g. ``{"drives.Y1.control.K_v": 30.0}``; validated."""
+        """A copy with dotted keys replaced, e.g. ``{"drives.Y1.control.K_v": 30.0}``; validated.
+
+        An axis-level key ``axes.<axis>.<table>.<key>`` (e.g. ``axes.A.control.K_pn``) sets the
+        key in every drive of that axis (``drives.<drive>.<table>.<key>``); a per-drive key given
+        too overrides it, whatever the order.
+        """
         data = self.to_dict()
+        axis_keys = {k: v for k, v in values.items() if k.split(".", 1)[0] == "axes"}
+        values = {**expand_axis_keys(axis_keys, self.drives, self.source),
+                  **{k: v for k, v in values.items() if k not in axis_keys}}
         for key, value in values.items():
             parts = key.split(".")
             node = data
@@ -350,6 +358,57 @@ class Machine:
                 raise MachineConfigError(self.source, key, "no such key")
             node[parts[-1]] = value
         return machine_from_dict(data, source=f"{self.source} (modified)")
+
+
+def expand_axis_keys(values: Mapping[str, Any], drives: Mapping[str, Any], source: str = "<dict>") -> dict:
+    """``axes.<axis>.<table>.<key>`` -> ``drives.<drive>.<table>.<key>`` for every drive of the axis.
+
+    ``drives`` maps drive names to their configuration (objects or dicts with an ``axis``).
+    Raises :class:`MachineConfigError` for a malformed key or an axis without drives.
+    """
+    out = {}
+    for key, value in values.items():
+        parts = key.split(".")
+        if len(parts) < 4 or parts[0] != "axes" or parts[2] not in ("control", "motor"):
+            raise MachineConfigError(source, key, "expected axes.<Y|A>.<control|motor>.<key>")
+        names = [n for n, d in drives.items()
+                 if (d.get("axis") if isinstance(d, Mapping) else getattr(d, "axis", None)) == parts[1]]
+        if not names:
+            raise MachineConfigError(source, key, f"axis {parts[1]!r} has no drives "
+                                                  f"(axes with drives: {', '.join(sorted({(d.get('axis') if isinstance(d, Mapping) else d.axis) for d in drives.values()}))})")
+        for n in names:
+            out[".".join(["drives", n, *parts[2:]])] = value
+    return out
+
+
+def _flatten(table: Mapping[str, Any], prefix: str) -> dict:
+    out = {}
+    for k, v in table.items():
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, f"{prefix}.{k}"))
+        else:
+            out[f"{prefix}.{k}"] = v
+    return out
+
+
+def _apply_axes_table(data: dict, source: str) -> None:
+    """Expand a machine file's ``[axes.<axis>.<table>]`` into its drives (per-drive keys win)."""
+    axes = data.pop("axes", None)
+    if axes is None:
+        return
+    if not isinstance(axes, Mapping):
+        _fail(source, "axes", f"expected a table of axes (axes.Y, axes.A), got {axes!r}")
+    drives = data.get("drives")
+    if not isinstance(drives, Mapping):
+        _fail(source, "axes", "axis-level keys need a [drives] table")
+    for key, value in expand_axis_keys(_flatten(axes, "axes"), drives, source).items():
+        parts = key.split(".")
+        node = drives[parts[1]]
+        for part in parts[2:-1]:
+            if not isinstance(node, dict):
+                _fail(source, key, "expected a table")
+            node = node.setdefault(part, {})
+        node.setdefault(parts[-1], value)
 
 
 def _is_optional_key(data: dict, parts: list[str]) -> bool:
@@ -547,6 +606,7 @@ _SLIDE_OWNED = ("mass", "screw_distance")
 def machine_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Machine:
     """Validate a nested dict (as read from TOML) into a :class:`Machine`."""
     data = copy.deepcopy(dict(data))
+    _apply_axes_table(data, source)
     slide_struct = data.get("structure", {}).get("slide", {}) if isinstance(data.get("structure"), dict) else {}
     if isinstance(slide_struct, dict):
         for k in _SLIDE_OWNED:
@@ -565,14 +625,33 @@ def machine_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Machin
     return Machine(**kw, source=source)
 
 
+def shipped_machines() -> tuple[str, ...]:
+    """Names of the machine files shipped with the package (``"reference"`` first)."""
+    names = sorted(p.stem for p in reference_machine_path().parent.glob("*.toml"))
+    return tuple(sorted(names, key=lambda n: n != "reference"))
+
+
 def load_machine(path: str | os.PathLike) -> Machine:
     """Read and validate a machine file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A machine file, or the name of a shipped machine (:func:`shipped_machines`, e.g.
+        ``"reference"``): a plain name without a suffix or a folder that is not a file in the
+        working directory.
 
     Raises
     ------
     MachineConfigError
         The file is missing, is not valid TOML, or any key is unknown, missing or invalid.
     """
+    if isinstance(path, str) and path and not Path(path).suffix and Path(path).name == path \
+            and not Path(path).exists():
+        if path not in shipped_machines():
+            raise MachineConfigError(path, "", f"no such file, and not a shipped machine "
+                                               f"(shipped: {', '.join(shipped_machines())})")
+        path = reference_machine_path().parent / f"{path}.toml"
     path = Path(path)
     src = path.name if path.parent == Path(reference_machine_path()).parent else str(path)
     try:

@@ -17,22 +17,36 @@ class PoseError(ValueError):
     """A pose could not be read."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Pose:
-    """A machine pose: ``y`` travel of the Y slide (m), ``a`` angle of the A axis (rad)."""
+    """A machine pose: travel ``y`` of the Y slide (m) and angle ``a_deg`` of the A axis (deg).
+
+    Degrees, as on the command line, in study settings and machine files; :attr:`a` gives the
+    angle in radians (the unit inside the models). Keywords only, so that a radian value can never
+    be taken for degrees: ``Pose(y=0.1, a_deg=90.0)``, or :meth:`from_radians`.
+    """
 
     y: float = 0.0
-    a: float = 0.0
+    a_deg: float = 0.0
 
     def __post_init__(self):
-        for name in ("y", "a"):
+        for name in ("y", "a_deg"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise PoseError(f"Pose.{name}: expected a finite number, got {v!r}")
+            object.__setattr__(self, name, float(v))
 
     @property
-    def a_deg(self) -> float:
-        return math.degrees(self.a)
+    def a(self) -> float:
+        """The A angle, rad."""
+        return math.radians(self.a_deg)
+
+    @classmethod
+    def from_radians(cls, y: float, a: float) -> "Pose":
+        """The pose at travel ``y`` (m) and A angle ``a`` (rad)."""
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a):
+            raise PoseError(f"Pose.a: expected a finite number (rad), got {a!r}")
+        return cls(y=y, a_deg=math.degrees(a))
 
     @classmethod
     def parse(cls, text: str) -> "Pose":
@@ -47,7 +61,7 @@ class Pose:
                     values[m.group(1).upper()] = float(m.group(2))
                 except ValueError:
                     raise PoseError(f"pose {text!r}: {m.group(2)!r} is not a number") from None
-        return cls(y=values["Y"], a=math.radians(values["A"]))
+        return cls(y=values["Y"], a_deg=values["A"])
 
     def label(self) -> str:
         return f"Y={self.y:g} m, A={self.a_deg:g} deg"

@@ -31,12 +31,12 @@ def run_cases(t_rigid: float, t_flexible: float) -> dict:
     from feeddrive.simulation.exudyn_engine import simulate
 
     machine = load_machine(reference_machine_path())
-    pose = Pose(0.0, math.radians(90.0))
+    pose = Pose(y=0.0, a_deg=90.0)
     out = {"exudyn": exu.__version__, "exudyn_fast": bool(getattr(sys, "exudynFast", False)),
            "step_s": machine.sampling.current_cycle, "pose": pose.label(), "cases": {}}
     for variant, t_sim in (("rigid", t_rigid), ("flexible", t_flexible)):
         t0 = time.perf_counter()
-        model = build_machine(machine, pose, variant=variant)
+        model = build_machine(machine, pose, model=variant)
         t_build = time.perf_counter() - t0
         t0 = time.perf_counter()
         modes = modal_analysis(model)

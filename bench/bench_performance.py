@@ -115,8 +115,8 @@ def fe_agreement(bank, ref_bank) -> dict:
     out = {}
     n = ref_bank.log.rows
     for name in ref_bank.drive_names:
-        fr = ref_bank.log.drive(name).following_error[:n]
-        fa = bank.log.drive(name).following_error[:n]
+        fr = ref_bank.log.drive(name).control_deviation[:n]
+        fa = bank.log.drive(name).control_deviation[:n]
         out[name] = float(np.max(np.abs(fa - fr)) / max(np.max(np.abs(fr)), 1e-300))
     return out
 
@@ -159,9 +159,9 @@ def core(args, machine) -> dict:
     from feeddrive.pose import Pose
     from feeddrive.simulation.exudyn_engine import simulate
 
-    pose = Pose(0.0, 0.0)
+    pose = Pose(y=0.0, a_deg=0.0)
     T, T_exu, T_ref = args.t, args.t_exudyn, args.t_reference
-    model = build_machine(machine, pose, variant="flexible", backlash=False)
+    model = build_machine(machine, pose, model="flexible", backlash=False)
     t0 = time.perf_counter()
     sampled = sampled_linear_model(model)
     t_lin = time.perf_counter() - t0
@@ -225,7 +225,7 @@ def core(args, machine) -> dict:
     # agreement with (c)
     out["fe_dev_a_vs_c"] = fe_agreement(bank_a, bank_c)
     out["fe_dev_a_exudyn_vs_c"] = fe_agreement(bank_e, bank_c)
-    out["fe_peak_c"] = {n: float(np.max(np.abs(bank_c.log.drive(n).following_error))) for n in bank_c.drive_names}
+    out["fe_peak_c"] = {n: float(np.max(np.abs(bank_c.log.drive(n).control_deviation))) for n in bank_c.drive_names}
     ma = modal_analysis(model, sampled.linear_model)
     f_lin = np.array([f for f in ma.frequencies_hz if f > 1.0][:12])
     f_lti = sampled_frequencies(sampled, count=len(f_lin))
@@ -244,7 +244,7 @@ def levers(args, machine, ref_bank=None, converged_bank=None) -> list:
     from feeddrive.pose import Pose
     from feeddrive.simulation.exudyn_engine import simulate
 
-    model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="flexible", backlash=False)
     Tc = machine.sampling.current_cycle
     T = args.t_exudyn
     keep = sset.deactivate_idle_connectors
@@ -318,7 +318,7 @@ def floor(args, machine) -> dict:
     from feeddrive.simulation.exudyn_engine import dynamic_settings, simulate
     from feeddrive.mbs_models.solver_settings import apply_solver, deactivate_idle_connectors, restore_connectors
 
-    model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="flexible", backlash=False)
     mbs = model.mbs
     Tc = machine.sampling.current_cycle
     model.set_motor_torques(model.holding_torques)
@@ -396,7 +396,7 @@ def convergence(args, machine) -> dict:
     from feeddrive.pose import Pose
     from feeddrive.simulation.exudyn_engine import simulate
 
-    model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="flexible", backlash=False)
     T, Tc = args.t_exudyn, machine.sampling.current_cycle
     bank_l = make_bank(machine, model, T, args.a_kpn)
     sampled = sampled_linear_model(model)
@@ -419,9 +419,9 @@ def convergence(args, machine) -> dict:
     m2, m1 = sorted(banks)[-1], sorted(banks)[-2]
     rich = {}
     for n in bank_l.drive_names:
-        fl = bank_l.log.drive(n).following_error
+        fl = bank_l.log.drive(n).control_deviation
         k = min(fl.size, banks[m1].log.rows, banks[m2].log.rows)
-        ex = 2.0 * banks[m2].log.drive(n).following_error[:k] - banks[m1].log.drive(n).following_error[:k]
+        ex = 2.0 * banks[m2].log.drive(n).control_deviation[:k] - banks[m1].log.drive(n).control_deviation[:k]
         rich[n] = float(np.max(np.abs(ex - fl[:k])) / max(np.max(np.abs(fl[:k])), 1e-300))
     rows.append({"configuration": f"Richardson from {m1} and {m2} sub-steps", "mechanics_step_us": float("nan"),
                  "cpu_per_s": float("nan"),
@@ -520,7 +520,7 @@ def scaling_modal(args, machine, rows_out: list) -> None:
     for n in args.eigenmodes:
         st = dataclasses.replace(s.modal, bridge_eigenmodes=n, slide_eigenmodes=n)
         models = {"slide": slide_modal_model(s.slide, s.material, st), "bridge": bridge_modal_model(s.bridge, s.material, st)}
-        model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False, modal_models=models)
+        model = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="flexible", backlash=False, modal_models=models)
         sampled = sampled_linear_model(model)
         r = simulate_linear(model, args.t_scale, controller=make_bank(machine, model, args.t_scale, args.a_kpn),
                             sampled=sampled)
@@ -538,7 +538,7 @@ def scaling_drives(args, machine, rows_out: list) -> None:
     from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
     from feeddrive.pose import Pose
 
-    model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="flexible", backlash=False)
     sampled = sampled_linear_model(model)
     for label, axes in (("none (holding torques)", ()), ("Y (2)", ("Y",)), ("A (4)", ("A",)), ("Y+A (6)", ("Y", "A"))):
         if axes:
@@ -560,7 +560,7 @@ def scaling_time(args, machine, rows_out: list) -> None:
     from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
     from feeddrive.pose import Pose
 
-    model = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="flexible", backlash=False)
     sampled = sampled_linear_model(model)
     for T in args.times:
         r = simulate_linear(model, T, controller=make_bank(machine, model, T, args.a_kpn), sampled=sampled)
@@ -576,7 +576,7 @@ def _modes_at(a_deg: float) -> list:
     from feeddrive.pose import Pose
 
     m = load_machine(reference_machine_path())
-    r = modes(m, Pose(0.0, math.radians(a_deg)), "flexible")
+    r = modes(m, Pose(y=0.0, a_deg=a_deg), "flexible")
     return [float(f) for f in r.frequencies_hz if f > 1.0][:6]
 
 

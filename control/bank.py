@@ -39,7 +39,7 @@ from .setpoints import AxisSetpoints
 __all__ = ["ControllerBank", "BankLog", "DriveSetpoints", "DriveExcitation", "DRIVE_LOG_FIELDS"]
 
 #: per-drive logged quantities (units: load m or rad; motor rad/s; A; N m; V)
-DRIVE_LOG_FIELDS = ("position_setpoint", "position_actual", "following_error", "speed_setpoint",
+DRIVE_LOG_FIELDS = ("position_setpoint", "position_actual", "control_deviation", "speed_setpoint",
                     "speed_actual", "current_setpoint", "current_actual", "torque", "voltage")
 
 
@@ -117,7 +117,7 @@ class BankLog:
     * ``t`` -- (n,) s
     * ``drive(name)`` / ``drives[name]`` -- fields of :data:`DRIVE_LOG_FIELDS`, (n,) each:
       ``position_setpoint`` and ``position_actual`` (load units, the drive's feedback system; a
-      sub: its main's setpoint and its motor encoder), ``following_error`` (setpoint minus the
+      sub: its main's setpoint and its motor encoder), ``control_deviation`` (setpoint minus the
       delayed measurement the controller used), ``speed_setpoint`` (after filter and main-sub
       correction) and ``speed_actual`` (motor, rad/s), ``current_setpoint`` (applied) and
       ``current_actual`` (at the cycle start, A), ``torque`` (mean air-gap torque of the cycle,

@@ -3,7 +3,7 @@ workpiece, four A motors on two gear wheels, gravity (rigid and flexible variant
 
 Frames and pose
 ---------------
-Global: x along A, y up, z towards the operator. At pose ``Pose(y=Y, a=A)`` the slide frame
+Global: x along A, y up, z towards the operator. At pose ``Pose(y=Y, a_deg=A)`` the slide frame
 (origin on the A axis midway between the bearing cheeks, axes global) sits at ``(0, Y, 0)``.
 The bridge frame (origin on the A axis at mid-length, +y the clamping-face normal) is turned
 ``Rx(A - 90 deg)``: the A angle equals the lumped model's ``phi_L`` (DESIGN.md section 3), the
@@ -69,7 +69,7 @@ from .rigid_bodies import (MassProperties, MassPropertiesError, bridge_structure
 
 __all__ = ["ModelAssemblyError", "MachineModel", "PartHandle", "DriveHandle", "SensorSpec", "GuideHandle",
            "build_machine", "VARIANTS", "ROTOR_CARRIER_MASS", "solve_equilibrium",
-           "bridge_rotation", "set_state_as_initial"]
+           "bridge_rotation", "set_state_as_initial", "bring_to_rest"]
 
 VARIANTS = ("rigid", "flexible")
 #: kg, translational mass of each A rotor carrier (part of the moving slide assembly)
@@ -245,6 +245,8 @@ class MachineModel:
     gravity: float = 0.0
     static_solved: bool = False
     load_values: np.ndarray | None = None
+    motor_offsets: dict = field(default_factory=dict)
+    rest_axis_centre: np.ndarray | None = None
 
     @property
     def drive_names(self) -> tuple:
@@ -262,6 +264,14 @@ class MachineModel:
         for M, d in zip(tq, self.drives.values()):
             apply_motor_torque(self.mbs, d, float(M))
         self.load_values = tq.copy()
+
+    def axis_centre(self) -> np.ndarray:
+        """Global (y, z) of the A axis in the current state, m: the mean of the bridge's bearing points."""
+        bridge = self.parts["bridge"]
+        points = [np.asarray(self.mbs.GetMarkerOutput(bridge.add_marker(self.mbs, side, rotation=bridge.rotation.T),
+                                                      exu.OutputVariableType.Position), float)
+                  for side in ("left", "right")]
+        return np.mean(points, axis=0)[1:3]
 
     def sensor_values(self, names=None) -> dict:
         """Current values of the sensors (all, or ``names``)."""
@@ -354,17 +364,23 @@ def _modal_models(machine, modal_models):
 
 
 # ---------------------------------------------------------------------------- builder ---
-def build_machine(machine, pose: Pose = Pose(), variant: str = "rigid",
+def build_machine(machine, pose: Pose = Pose(), model: str = "rigid",
                   backlash: bool = True, gravity: bool = True, damping: bool = True,
-                  modal_models: Mapping | None = None, equilibrium: bool = True) -> MachineModel:
-    """Assemble ``machine`` in ``pose`` and (by default) bring it into static equilibrium.
+                  modal_models: Mapping | None = None, equilibrium: bool = True,
+                  at_rest: bool = True) -> MachineModel:
+    """Assemble ``machine`` in ``pose`` and (by default) bring it to rest there.
+
+    At rest means: static equilibrium under gravity with every motor held, the held motor
+    positions offset by the static deflection (screws, gears) so that the direct measuring
+    systems (linear scales, bridge encoders) read the pose exactly, and this state set as the
+    initial state. Driven by :attr:`MachineModel.holding_torques` the machine stays there.
 
     Parameters
     ----------
     machine : feeddrive.Machine
     pose : Pose
         Y travel (m) and A angle (rad) of the build pose.
-    variant : "rigid" | "flexible"
+    model : "rigid" | "flexible"
         Rigid bodies, or Craig-Bampton bodies for slide and bridge (FE models built or cached).
     backlash : bool
         Gear dead band per mesh (``a_axis.backlash``); False: linear meshes.
@@ -375,7 +391,12 @@ def build_machine(machine, pose: Pose = Pose(), variant: str = "rigid",
         ``{"slide": ModalModel, "bridge": ModalModel}`` to use instead of building them.
     equilibrium : bool
         Solve the static equilibrium (motors held) and set it as the initial state.
+    at_rest : bool
+        With ``equilibrium``: correct the held motor positions so that the measuring systems
+        read the pose (:func:`bring_to_rest`); False: the motors are held at their nominal pose
+        positions and the measuring systems read the pose minus the static sag.
     """
+    variant = model  # the model kind ("rigid" | "flexible")
     if variant not in VARIANTS:
         raise ModelAssemblyError(f"unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}")
     if not isinstance(pose, Pose):
@@ -448,6 +469,8 @@ def build_machine(machine, pose: Pose = Pose(), variant: str = "rigid",
     mbs.Assemble()
     if equilibrium:
         solve_equilibrium(model)
+        if at_rest:
+            bring_to_rest(model)
     else:
         model.holding_torques = np.zeros(len(model.drives))
     model.load_values = np.zeros(len(model.drives))
@@ -658,6 +681,31 @@ def solve_equilibrium(model: MachineModel, motor_offsets: Mapping[str, float] | 
     model.holding_torques = holding
     model.static_solved = True
     return holding
+
+
+def bring_to_rest(model: MachineModel, tolerance: float = 1e-12, iterations: int = 4) -> dict:
+    """Offset the held motor positions so that the measuring systems read the pose exactly.
+
+    Each pass reads the deviation of every drive's direct measuring system from the pose (scale
+    minus Y, m; bridge encoder of the drive's side minus A, rad) and shifts the held motor
+    position by it (:func:`solve_equilibrium` with ``motor_offsets``). The static deflection is
+    linear in the load, so one pass leaves a residual of the order of the geometric change (below
+    1e-11 m / rad on the reference machine). Returns the offsets per drive (load side, m / rad).
+    """
+    offsets = {n: 0.0 for n in model.drives}
+    pose = model.pose
+    for _ in range(int(iterations)):
+        sv = model.sensor_values()
+        dev = {n: (sv[f"scale:{n}"] - pose.y) if d.axis == "Y" else (sv[f"encoder:{d.side}"] - pose.a)
+               for n, d in model.drives.items()}
+        if max(abs(v) for v in dev.values()) < tolerance:
+            break
+        for n in offsets:
+            offsets[n] -= dev[n]
+        solve_equilibrium(model, offsets)
+    model.motor_offsets = offsets
+    model.rest_axis_centre = model.axis_centre()
+    return offsets
 
 
 def _mesh_deflection(mbs, d: DriveHandle) -> float:

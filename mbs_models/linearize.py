@@ -368,14 +368,15 @@ def modal_analysis(model: MachineModel, lin: LinearModel | None = None) -> Modes
                        n_modal_coordinates=model.n_modal_coordinates, eigenvalues=lam, linear_model=lin)
 
 
-def modes(machine, pose=None, variant: str = "rigid", **build_kw) -> ModesResult:
+def modes(machine, pose=None, model: str = "rigid", **build_kw) -> ModesResult:
     """Open-loop modes of ``machine`` at ``pose`` (motors free, no controller): build, bring into
     static equilibrium, linearise (meshes in contact) and solve the eigenproblem.
 
     ``build_kw`` go to :func:`~.assembly.build_machine` (e.g. ``modal_models``).
     """
+    variant = model  # the model kind ("rigid" | "flexible")
     from .assembly import build_machine
     from ..pose import Pose
 
-    model = build_machine(machine, Pose() if pose is None else pose, variant=variant, **build_kw)
+    model = build_machine(machine, Pose() if pose is None else pose, model=variant, **build_kw)
     return modal_analysis(model)

@@ -13,7 +13,6 @@ Solution files for Exudyn's SolutionViewer are only written when ``solution_file
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -22,47 +21,9 @@ import exudyn as exu
 
 from ..mbs_models.assembly import MachineModel, read_sensor
 from ..mbs_models.sensors import derived_signals
+from .result import SimulationError, SimulationResult
 
 __all__ = ["SimulationError", "SimulationResult", "simulate", "dynamic_settings"]
-
-
-class SimulationError(RuntimeError):
-    """A time simulation failed; the message names time, pose and the last sensor values."""
-
-
-@dataclass
-class SimulationResult:
-    """Sensor time series of one run.
-
-    ``t`` (n,) s, the end of each step (the first entry is t = 0, the initial state);
-    ``signals[name]`` (n,) in the sensor's unit (see :mod:`.sensors`), plus ``canting`` and
-    ``torsion``; ``torque`` (n_steps, n_drives) the motor torques (N m) applied during each step
-    (``torque_t`` their start times); ``controller_log``: the bank's log if a controller ran.
-    """
-
-    t: np.ndarray
-    signals: dict
-    drive_names: tuple
-    torque_t: np.ndarray
-    torque: np.ndarray
-    wall_time: float
-    steps: int
-    step: float
-    pose: object
-    variant: str
-    solution_file: Path | None = None
-    controller_log: object = None
-    coupling: object = field(default=None, repr=False)
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        try:
-            return self.signals[name]
-        except KeyError:
-            raise KeyError(f"no signal {name!r}; signals: {', '.join(self.signals)}") from None
-
-    @property
-    def wall_time_per_simulated_second(self) -> float:
-        return self.wall_time / max(self.t[-1] - self.t[0], 1e-300)
 
 
 def dynamic_settings(t_end: float, step: float, spectral_radius: float = 0.9, modified_newton: bool = True,
@@ -217,7 +178,7 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
                           sparse=model.variant == "flexible")
     apply_solver(ss, solver)
     idle = deactivate_idle_connectors(model)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         ok = exu.SolveDynamic(mbs, ss)
     except exu.SolverError as exc:
@@ -229,7 +190,7 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         restore_connectors(model, idle)
         if pre is not None:
             mbs.SetPreStepUserFunction(0)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     if coupling is not None and coupling.failure:
         raise SimulationError(f"simulation of {model.machine.name!r} ({model.variant}) stopped, pose "
                               f"{model.pose.label()}: {coupling.failure}; last values: {coupling.last}")
@@ -262,6 +223,6 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         torque_t = t[:-1].copy()
         torque = np.tile(model.load_values, (len(torque_t), 1))
     return SimulationResult(t=t, signals=signals, drive_names=tuple(model.drives), torque_t=torque_t,
-                            torque=torque, wall_time=wall, steps=n, step=step, pose=model.pose,
+                            torque=torque, wall_time=wall, cpu_time=cpu, steps=n, step=step, pose=model.pose,
                             variant=model.variant, solution_file=Path(solution_file) if solution_file else None,
                             controller_log=getattr(bank, "log", None), coupling=coupling)

@@ -138,7 +138,7 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
     X[0] = x
     U = np.empty((n, nd))
     torque_t = h * np.arange(n)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if bank is not None:
         if predictor not in PREDICTORS:
             raise ValueError(f"predictor: expected one of {', '.join(PREDICTORS)}, got {predictor!r}")
@@ -219,12 +219,12 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
                     x = np.dot(Phi, x) + g
                     X[k + 1] = x
             U[:] = tq
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     Y = X @ C.T + y0
     if not np.all(np.isfinite(Y)):
         raise SimulationError(f"linear simulation of {model.machine.name!r} produced non-finite values, "
                               f"pose {model.pose.label()}")
     signals = {nm: Y[:, i].copy() for i, nm in enumerate(sampled.outputs)}
     return SimulationResult(t=h * np.arange(n + 1), signals=signals, drive_names=drives, torque_t=torque_t,
-                            torque=U, wall_time=wall, steps=n, step=h, pose=model.pose,
-                            variant=f"{model.variant}-linear", controller_log=getattr(bank, "log", None))
+                            torque=U, wall_time=wall, cpu_time=cpu, steps=n, step=h, pose=model.pose,
+                            variant=f"{model.variant}-linear", engine="lti", controller_log=getattr(bank, "log", None))

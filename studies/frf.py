@@ -51,7 +51,7 @@ Python
 >>> from feeddrive import load_machine, reference_machine_path
 >>> from feeddrive.studies.frf import axis_frfs, run_frf_study
 >>> m = load_machine(reference_machine_path())
->>> r = axis_frfs(m, Pose(0.0, math.radians(90)), "Y", np.logspace(0, 3, 300), "rigid")   # doctest: +SKIP
+>>> r = axis_frfs(m, Pose(y=0.0, a_deg=90), "Y", np.logspace(0, 3, 300), "rigid")   # doctest: +SKIP
 >>> f, H = r.speed_closed                                                                   # doctest: +SKIP
 >>> run_frf_study(m, "results/frf")                                                         # doctest: +SKIP
 """
@@ -71,13 +71,13 @@ from ..atomicio import atomic_write_text
 from ..pose import Pose
 
 __all__ = ["FRF", "AxisFRFs", "FRFStudyResult", "MeasurementSettings", "KINDS", "METHODS",
-           "excitation_plan", "linear_model", "axis_frfs", "simulated_axis_frfs", "frf_metrics",
+           "frf", "excitation_plan", "linear_model", "axis_frfs", "simulated_axis_frfs", "frf_metrics",
            "run_frf_study", "frf_case", "DEFAULT_POSE"]
 
 #: the three FRFs of an axis (seed Fig. 3 a, b, c)
 KINDS = ("plant", "speed_closed", "position_closed")
 METHODS = ("linearised", "simulated")
-DEFAULT_POSE = Pose(0.0, math.radians(90.0))
+DEFAULT_POSE = Pose(y=0.0, a_deg=90.0)
 _TITLES = {"plant": "speed-controlled plant", "speed_closed": "closed speed loop",
            "position_closed": "closed position loop"}
 _UNITS = {"plant": "rad/s per N m", "speed_closed": "1", "position_closed": "1"}
@@ -241,6 +241,10 @@ class MeasurementSettings:
         Gear dead band in the simulated machine (the tension keeps the meshes in contact).
     step : float or None
         Solver step, s (None: the current cycle).
+    engine : str
+        The engine of the simulated machine (:data:`feeddrive.simulation.engines.ENGINES`):
+        ``"exudyn"`` the nonlinear machine (backlash, the reference), ``"lti"`` its linearisation
+        at the pose (the measurement then meets the linearised FRF up to the estimate's own error).
     """
     signal: str = "prbs"
     n_bits: int = 11
@@ -253,8 +257,12 @@ class MeasurementSettings:
     seed: int = 0
     backlash: bool = True
     step: float | None = None
+    engine: str = "exudyn"
 
     def __post_init__(self):
+        from ..simulation.engines import check_engine
+
+        check_engine(self.engine)
         if self.signal not in ("prbs", "noise"):
             raise ValueError(f"signal: expected 'prbs' or 'noise', got {self.signal!r}")
         for k in ("n_bits", "n_bits_position"):
@@ -319,18 +327,19 @@ def _drive_pars(machine):
     return drives, ms
 
 
-def linear_model(machine, pose: Pose, variant: str = "rigid", **build_kw):
+def linear_model(machine, pose: Pose, model: str = "rigid", **build_kw):
     """``(model, lin)``: the machine built at ``pose`` (static equilibrium) and its linearisation.
 
     The meshes are built linear (``backlash=False`` unless given): the linearisation assumes tooth
     contact anyway, and with the dead band's symbolic user function and one mesh per side the
     linearised mesh damping was found missing.
     """
+    variant = model  # the model kind ("rigid" | "flexible")
     from ..mbs_models.assembly import build_machine
     from ..mbs_models.linearize import linearize
 
     build_kw = {"backlash": False} | dict(build_kw)
-    model = build_machine(machine, pose, variant=variant, **build_kw)
+    model = build_machine(machine, pose, model=variant, **build_kw)
     return model, linearize(model)
 
 
@@ -373,7 +382,7 @@ def _frf(f, H, kind, method, coherence=None, label="") -> FRF:
                _UNITS.get(kind, ""), None if coherence is None else np.asarray(coherence, float), label)
 
 
-def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, variant: str = "rigid", *,
+def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, model: str = "rigid", *,
               excite: str = "all", model_and_lin=None, build_kw: Mapping | None = None) -> AxisFRFs:
     """Linearised FRFs of one axis (plant, closed speed loop, closed position loop, open loops).
 
@@ -385,7 +394,7 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, v
     axis : {"Y", "A"}
     freqs : array_like, optional
         Frequencies, Hz (default ``logspace(0, 3, 400)``).
-    variant : {"rigid", "flexible"}
+    model : {"rigid", "flexible"}
     excite : {"all", "guide"}
         See the module docstring.
     model_and_lin : (MachineModel, LinearModel), optional
@@ -398,6 +407,7 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, v
     AxisFRFs
         ``plant`` in rad/s per N m (motor side), the closed loops dimensionless.
     """
+    variant = model  # the model kind ("rigid" | "flexible")
     from ..control.freqresp import close_position_loops, close_speed_loops, drive_responses
 
     t0 = time.perf_counter()
@@ -460,7 +470,7 @@ def _simulate_measurement(machine, pose, variant, kind, plan, settings, amplitud
     """One simulated measurement: returns ``(log, excitation array, L, dt_signal)``."""
     from ..control.bank import ControllerBank, DriveExcitation
     from ..mbs_models.assembly import build_machine
-    from ..simulation.exudyn_engine import simulate
+    from ..simulation.engines import run_engine
 
     s = machine.sampling
     pos_kind = kind == "position_closed"
@@ -476,7 +486,7 @@ def _simulate_measurement(machine, pose, variant, kind, plan, settings, amplitud
         if n in plan[kind]:
             kw[key] = r
         exc[n] = DriveExcitation(**kw)
-    model = build_machine(machine, pose, variant=variant, backlash=settings.backlash, **model_kw)
+    model = build_machine(machine, pose, model=variant, backlash=settings.backlash, **model_kw)
     from ..control.setpoints import AxisSetpoints
 
     hold = [AxisSetpoints(ax, position=x, feedforward="none")            # hold the pose
@@ -484,11 +494,11 @@ def _simulate_measurement(machine, pose, variant, kind, plan, settings, amplitud
     bank = ControllerBank.from_machine(machine, hold, t_end=t_end + 2 * s.position_cycle, sync_check=False,
                                        initial_torque=dict(zip(model.drives, model.holding_torques)),
                                        excitation=exc)
-    simulate(model, t_end, step=settings.step, controller=bank)
+    run_engine(settings.engine, model, bank, t_end, step=settings.step)
     return bank.log, r, L, dt
 
 
-def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", variant: str = "rigid", *,
+def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", model: str = "rigid", *,
                         excite: str = "all", settings: MeasurementSettings | None = None,
                         kinds: Sequence[str] = KINDS, build_kw: Mapping | None = None) -> AxisFRFs:
     """FRFs of one axis from simulated NC measurements (see the module docstring).
@@ -500,6 +510,7 @@ def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", var
         Nyquist frequency of its cycle), with its coherence; an FRF not in ``kinds`` is empty.
         The open loops use the simulated plant / closed position loop with the controller model.
     """
+    variant = model  # the model kind ("rigid" | "flexible")
     from .signals import closed_loop_plant_estimate, frf_estimate
 
     t0 = time.perf_counter()
@@ -551,6 +562,48 @@ def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", var
                                        Tp.coherence),
                     measured_drive=guide, excited={k: plan[k] for k in KINDS},
                     wall_seconds=time.perf_counter() - t0)
+
+
+def frf(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", model: str = "rigid", *,
+        method: str = "linearised", freqs=None, excite: str = "all",
+        settings: MeasurementSettings | None = None) -> AxisFRFs:
+    """FRFs of one axis at a pose (paper Fig. 3): plant, closed speed loop, closed position loop.
+
+    Parameters
+    ----------
+    machine : feeddrive.Machine, str or path-like
+        The machine, a machine file or a shipped name (``"reference"``).
+    pose : Pose
+    axis : {"Y", "A"}
+    model : {"rigid", "flexible"}
+    method : {"linearised", "simulated"}
+        The controllers' discrete frequency responses closed around the linearised MIMO plant,
+        or a simulated NC measurement (PRBS excitation, H1 estimate, coherence) on the engine of
+        ``settings.engine``.
+    freqs : array_like, optional
+        Frequencies of the linearised FRFs, Hz.
+    excite : {"all", "guide"}
+        Excite every drive of the axis or the guide drive only.
+    settings : MeasurementSettings, optional
+        Of the simulated measurement.
+
+    Returns
+    -------
+    AxisFRFs
+        With ``.plot()``; the plant in rad/s per N m (motor side), the closed loops dimensionless.
+    """
+    from ..machine import Machine, load_machine
+
+    machine = machine if isinstance(machine, Machine) else load_machine(machine)
+    if method == "linearised":
+        if settings is not None:
+            raise ValueError("settings: only for method='simulated'")
+        return axis_frfs(machine, pose, axis, freqs, model, excite=excite)
+    if method == "simulated":
+        if freqs is not None:
+            raise ValueError("freqs: only for method='linearised' (a measurement has its own frequency lines)")
+        return simulated_axis_frfs(machine, pose, axis, model, excite=excite, settings=settings)
+    raise ValueError(f"method: expected 'linearised' or 'simulated', got {method!r}")
 
 
 # ------------------------------------------------------------------------------ metrics ---
@@ -744,7 +797,7 @@ def _csv(r: AxisFRFs) -> str:
 
 
 def run_frf_study(machine, out_dir: str | os.PathLike | None, *, pose: Pose = DEFAULT_POSE,
-                  variant: str = "rigid", axes: Sequence[str] = ("Y", "A"), f_min: float = 1.0,
+                  model: str = "rigid", axes: Sequence[str] = ("Y", "A"), f_min: float = 1.0,
                   f_max: float = 1000.0, n_freqs: int = 400, methods: Sequence[str] = METHODS,
                   measured: Mapping[str, str | os.PathLike] | None = None, excite: str = "all",
                   measurement: MeasurementSettings | None = None, sim_variant: str | None = None,
@@ -759,7 +812,7 @@ def run_frf_study(machine, out_dir: str | os.PathLike | None, *, pose: Pose = DE
         (atomic writes); None: nothing written.
     pose : Pose
         Default Y = 0, A = 90 deg.
-    variant : {"rigid", "flexible"}
+    model : {"rigid", "flexible"}
         Of the linearised model (and of the simulation unless ``sim_variant``).
     axes : sequence of {"Y", "A"}
     f_min, f_max, n_freqs : float, float, int
@@ -777,6 +830,7 @@ def run_frf_study(machine, out_dir: str | os.PathLike | None, *, pose: Pose = DE
     coherence_min : float
         Simulated points used for metrics and plots.
     """
+    variant = model  # the model kind ("rigid" | "flexible")
     from .measurements import frf_deviation, read_frf_csv
 
     t0 = time.perf_counter()
@@ -860,7 +914,7 @@ def frf_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     ``Y_pm_speed_deg``, ...).
     """
     s = dict(settings)
-    pose = Pose(float(s.get("y", 0.0)), math.radians(float(s.get("a_deg", 90.0))))
+    pose = Pose(y=float(s.get("y", 0.0)), a_deg=float(s.get("a_deg", 90.0)))
     variant = str(s.get("variant", "rigid"))
     f = np.logspace(math.log10(float(s.get("f_min", 1.0))), math.log10(float(s.get("f_max", 1000.0))),
                     int(s.get("n_freqs", 400)))

@@ -102,7 +102,7 @@ def run_frf(args) -> int:
         return 2
     try:
         machine = load_machine(args.machine or reference_machine_path())
-        res = run_frf_study(machine, Path(args.out), pose=pose, variant="flexible" if args.flexible else "rigid",
+        res = run_frf_study(machine, Path(args.out), pose=pose, model="flexible" if args.flexible else "rigid",
                             axes=args.axes, f_min=args.f_min, f_max=args.f_max,
                             methods=("linearised",) if args.no_simulated else ("linearised", "simulated"),
                             measured=dict(args.measured), excite=args.excite,

@@ -116,7 +116,7 @@ def run_move(args) -> int:
         path = args.machine or reference_machine_path()
         machine = load_machine(path)
         result = run_positioning_study(
-            machine, args.out, variant="flexible" if args.flexible else "rigid",
+            machine, args.out, model="flexible" if args.flexible else "rigid",
             y_move=args.y_move, a_move_deg=args.a_move_deg, scenarios=args.scenarios,
             feedforwards=args.feedforwards, t_T=args.t_T, t_settle=args.t_settle, t_pre=args.t_pre,
             measured=dict(args.measured), command=command, machine_file=path,

@@ -74,446 +74,17 @@ from typing import Any
 import numpy as np
 
 from ..atomicio import atomic_save_figure, atomic_write_text
+from ..simulation.moves import (DISPLAY_UNITS as _DISPLAY, FEEDFORWARD_VARIANTS, METRIC_FIELDS, SCENARIOS,
+                                MovePlan, MoveRun, MoveVariant, checked_number as _finite,
+                                checked_pair as _pair, plan_moves, simulate_move, variant_of as _variant)
+
+#: The four panels of paper Fig. 5: panel -> (scenario, axis).
+PANELS: Mapping[str, tuple[str, str]] = {"a": ("joint", "Y"), "b": ("joint", "A"),
+                                         "c": ("a_only", "Y"), "d": ("y_only", "A")}
 
 __all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "SCENARIOS", "PANELS", "METRIC_FIELDS",
            "MovePlan", "MoveRun", "PositioningStudyResult", "plan_moves", "simulate_move",
            "run_positioning_study", "positioning_case", "POSITIONING_CASE_SETTINGS"]
-
-#: Scenarios: name -> the axes that move.
-SCENARIOS: Mapping[str, tuple[str, ...]] = {"joint": ("Y", "A"), "a_only": ("A",), "y_only": ("Y",)}
-
-#: The four panels of seed Fig. 5: panel -> (scenario, axis).
-PANELS: Mapping[str, tuple[str, str]] = {"a": ("joint", "Y"), "b": ("joint", "A"),
-                                         "c": ("a_only", "Y"), "d": ("y_only", "A")}
-
-#: Metric columns of the table (units of the row's axis: m or rad; times in s).
-METRIC_FIELDS = ("peak_following_error", "rms_following_error", "overshoot", "residual_amplitude",
-                 "settling_time", "final_error", "peak_disturbance", "peak_torque_ratio")
-
-_AXIS_UNIT = {"Y": "m", "A": "rad", "WCP": "m"}
-_DISPLAY = {"Y": (1e6, "um"), "A": (180.0 * 3600.0 / math.pi, "arcsec"), "WCP": (1e6, "um")}
-
-
-@dataclass(frozen=True)
-class MoveVariant:
-    """How an axis is told to move.
-
-    Parameters
-    ----------
-    name : str
-        Label in tables and file names (letters, digits, ``_``).
-    trajectory : {"scurve", "polynomial"}
-        Jerk-limited 7-phase s-curve (stretched to ``t_T``) or the rest-to-rest polynomial of
-        seed eq. 8 with r = 4.
-    feedforward : {"standard", "exact", "none"}
-        Standard NC feedforward, the exact (flatness) feedforward of the lumped model (position,
-        speed and torque setpoints per drive), or position setpoints only.
-    aligned : bool
-        Time-align the feedforward (:func:`feeddrive.control.feedforward.default_timing`);
-        False: position, speed and current setpoints of one instant reach the drive together.
-    label : str
-        Legend text.
-    """
-    name: str
-    trajectory: str
-    feedforward: str
-    aligned: bool = True
-    label: str = ""
-
-    def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name or not self.name.replace("_", "a").isalnum():
-            raise ValueError(f"MoveVariant.name: expected letters, digits and '_', got {self.name!r}")
-        if self.trajectory not in ("scurve", "polynomial"):
-            raise ValueError(f"MoveVariant {self.name!r}: trajectory: expected 'scurve' or 'polynomial', "
-                             f"got {self.trajectory!r}")
-        if self.feedforward not in ("standard", "exact", "none"):
-            raise ValueError(f"MoveVariant {self.name!r}: feedforward: expected 'standard', 'exact' or "
-                             f"'none', got {self.feedforward!r}")
-        if not self.label:
-            object.__setattr__(self, "label", self.name)
-
-
-#: Built-in variants (the first three are the study's default).
-FEEDFORWARD_VARIANTS: Mapping[str, MoveVariant] = {
-    v.name: v for v in (
-        MoveVariant("scurve_standard", "scurve", "standard", True, "s-curve + standard feedforward"),
-        MoveVariant("poly_exact", "polynomial", "exact", False, "polynomial + exact feedforward (seed)"),
-        MoveVariant("poly_exact_aligned", "polynomial", "exact", True,
-                    "polynomial + exact feedforward, time-aligned"),
-        MoveVariant("scurve_standard_unaligned", "scurve", "standard", False,
-                    "s-curve + standard feedforward, not time-aligned"),
-        MoveVariant("poly_standard", "polynomial", "standard", True, "polynomial + standard feedforward"),
-        MoveVariant("scurve_none", "scurve", "none", True, "s-curve, no feedforward"),
-    )}
-
-
-def _variant(v) -> MoveVariant:
-    if isinstance(v, MoveVariant):
-        return v
-    if isinstance(v, str) and v in FEEDFORWARD_VARIANTS:
-        return FEEDFORWARD_VARIANTS[v]
-    raise ValueError(f"unknown feedforward variant {v!r}; expected a MoveVariant or one of: "
-                     f"{', '.join(FEEDFORWARD_VARIANTS)}")
-
-
-def _finite(name: str, v, *, positive=False, nonneg=False) -> float:
-    if isinstance(v, bool):
-        raise ValueError(f"{name}: expected a number, got {v!r}")
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a number, got {v!r}") from None
-    if not math.isfinite(v) or (positive and v <= 0) or (nonneg and v < 0):
-        need = "> 0" if positive else ">= 0" if nonneg else "finite"
-        raise ValueError(f"{name}: expected a finite number {need}, got {v!r}")
-    return v
-
-
-def _pair(name: str, v) -> tuple[float, float]:
-    try:
-        a, b = v
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected (start, end), got {v!r}") from None
-    return _finite(f"{name}[0]", a), _finite(f"{name}[1]", b)
-
-
-# ----------------------------------------------------------------------------- planning ---
-@dataclass(frozen=True)
-class MovePlan:
-    """The planned moves of a study (shared by every scenario and variant).
-
-    Attributes
-    ----------
-    y_move : (float, float)
-        Start and end of Y, m.
-    a_move : (float, float)
-        Start and end of A, rad.
-    t_S : float
-        Start of the move in the simulation, s (after the rest ``t_pre``).
-    t_T : float
-        Transition time of every variant, s.
-    t_T_source : str
-        ``"optimal"`` (the polynomial's shortest within the limits), ``"scurve_minimum"`` (the
-        s-curves needed longer) or ``"given"``.
-    limit_ratios : dict
-        Peak / limit of the polynomial joint move at ``t_T`` (velocity, acceleration, motor speed,
-        torque per axis; :func:`feeddrive.flatness.transition.optimal_transition_time`).
-    scurve_minimum : dict
-        Shortest s-curve duration per axis within the NC limits, s.
-    """
-    y_move: tuple
-    a_move: tuple
-    t_S: float
-    t_T: float
-    t_T_source: str
-    limit_ratios: Mapping[str, float]
-    scurve_minimum: Mapping[str, float]
-
-    @property
-    def t_E(self) -> float:
-        """End of the planned move, s."""
-        return self.t_S + self.t_T
-
-    def moves(self, scenario: str) -> dict[str, tuple[float, float]]:
-        """Start and end per axis in ``scenario`` (a standing axis keeps its start)."""
-        moving = SCENARIOS[scenario]
-        return {"Y": self.y_move if "Y" in moving else (self.y_move[0],) * 2,
-                "A": self.a_move if "A" in moving else (self.a_move[0],) * 2}
-
-    def trajectory(self, variant: MoveVariant, scenario: str, machine, t) -> dict[str, np.ndarray]:
-        """Planned position and derivatives 0..4 per axis, ``(5, N)``, on the grid ``t`` (s)."""
-        from ..flatness import SCurve, rest_to_rest
-
-        out = {}
-        for axis, (s, e) in self.moves(scenario).items():
-            if variant.trajectory == "polynomial":
-                out[axis] = (rest_to_rest(4, t, self.t_S, self.t_E, s, e) if s != e
-                             else np.vstack([np.full(np.shape(t), s), np.zeros((4, np.size(t)))]))
-            else:
-                lim = machine.axis_limits(axis)
-                sc = SCurve(s, e, lim.velocity, lim.acceleration, lim.jerk, t_S=self.t_S)
-                out[axis] = sc.with_duration(max(self.t_T, sc.minimum_duration)).evaluate(t, 4)
-        return out
-
-
-def plan_moves(machine, y_move, a_move, *, t_T: float | None = None, t_pre: float = 0.2) -> MovePlan:
-    """Common transition time and limits of the moves (see :class:`MovePlan`).
-
-    Parameters
-    ----------
-    machine : feeddrive.Machine
-    y_move : (float, float)
-        Y start and end, m.
-    a_move : (float, float)
-        A start and end, rad.
-    t_T : float, optional
-        Transition time, s; default the optimised one of the polynomial joint move, lengthened to
-        the s-curves' minimum if they need longer.
-    t_pre : float
-        Rest before the move, s (the move starts at ``t_S = t_pre``).
-
-    Raises
-    ------
-    ValueError
-        Both moves of zero length, or a given ``t_T`` below the s-curves' minimum duration.
-    """
-    from ..flatness import SCurve, YAModel
-    from ..flatness.transition import AxisLimits, optimal_transition_time
-
-    y_move, a_move = _pair("y_move", y_move), _pair("a_move", a_move)
-    t_pre = _finite("t_pre", t_pre, nonneg=True)
-    if y_move[0] == y_move[1] and a_move[0] == a_move[1]:
-        raise ValueError("y_move and a_move are both of zero length: nothing moves")
-    lim = {ax: AxisLimits.from_object(machine.axis_limits(ax), ax) for ax in ("Y", "A")}
-    mins = {}
-    for ax, (s, e) in (("Y", y_move), ("A", a_move)):
-        nc = machine.axis_limits(ax)
-        mins[ax] = SCurve(s, e, nc.velocity, nc.acceleration, nc.jerk).minimum_duration
-    model = YAModel(**machine.lumped())
-    t_opt = optimal_transition_time(model, y_move, a_move, lim["Y"], lim["A"])
-    if t_T is None:
-        t_T, source = t_opt.t_T, "optimal"
-        if max(mins.values()) > t_T:
-            t_T, source = max(mins.values()), "scurve_minimum"
-    else:
-        t_T, source = _finite("t_T", t_T, positive=True), "given"
-        worst = max(mins, key=mins.get)
-        if t_T < mins[worst] * (1 - 1e-12):
-            raise ValueError(f"t_T = {t_T:g} s is shorter than the s-curve of axis {worst} needs within "
-                             f"its NC limits ({mins[worst]:.6g} s)")
-    ratios = _limit_ratios(model, y_move, a_move, lim, t_T)
-    return MovePlan(y_move, a_move, t_pre, float(t_T), source, ratios, mins)
-
-
-def _limit_ratios(model, y_move, a_move, lim, t_T, samples=2001) -> dict[str, float]:
-    from ..flatness.transition import joint_move, polynomial_peak_factors
-
-    c_v, c_a = polynomial_peak_factors(4)
-    t = np.linspace(0.0, t_T, samples)
-    Y, PHI = joint_move(t, t_T, y_move, a_move)
-    ff = model.feedforward(t, Y[:5], PHI[:5])
-    out = {}
-    for ax, mv, key in (("Y", y_move, "Y"), ("A", a_move, "A")):
-        d = abs(mv[1] - mv[0])
-        out[f"{ax}.velocity"] = d * c_v / t_T / lim[ax].velocity
-        out[f"{ax}.acceleration"] = d * c_a / t_T ** 2 / lim[ax].acceleration
-        out[f"{ax}.torque"] = float(np.max(np.abs(ff[f"M_{key}"])) / lim[ax].torque)
-        out[f"{ax}.speed"] = float(np.max(np.abs(ff[f"dphi_{key}"])) / lim[ax].speed)
-    return out
-
-
-# ---------------------------------------------------------------------------- one run ---
-@dataclass(frozen=True, eq=False)
-class MoveRun:
-    """Signals of one simulated move (scenario x variant), at the output sample time.
-
-    Attributes
-    ----------
-    scenario : str
-    variant : MoveVariant
-    t : (n,) ndarray
-        Simulation time, s (the move starts at ``t_S``).
-    reference, actual : dict "Y" | "A" -> (n,) ndarray
-        Reference (planned, delayed by the setpoint transmission) and measured position (m, rad).
-    wcp_error : (n, 2) ndarray
-        Workpiece centre point minus its nominal path, global y and z, m.
-    torque : dict "Y" | "A" -> (n,) ndarray
-        Sum of the axis' motor torques, N m (held over each step).
-    t_S, t_E : float
-        Start and end of the move (reference), s.
-    wall_time : float
-        Wall time of the simulation, s.
-    """
-    scenario: str
-    variant: MoveVariant
-    t: np.ndarray
-    reference: Mapping[str, np.ndarray]
-    actual: Mapping[str, np.ndarray]
-    wcp_error: np.ndarray
-    torque: Mapping[str, np.ndarray]
-    t_S: float
-    t_E: float
-    wall_time: float
-
-    def error(self, axis: str) -> np.ndarray:
-        """Following error: reference minus actual (m, rad); ``"WCP"``: ``|wcp_error|`` (m)."""
-        if axis == "WCP":
-            return np.hypot(self.wcp_error[:, 0], self.wcp_error[:, 1])
-        return self.reference[axis] - self.actual[axis]
-
-    def moving(self, axis: str) -> bool:
-        return axis in SCENARIOS[self.scenario]
-
-    def trace_columns(self) -> dict[str, np.ndarray]:
-        """The signals as trace-file columns (names with their SI unit)."""
-        cols = {}
-        for axis, u in (("Y", "m"), ("A", "rad")):
-            a = axis.lower()
-            cols[f"{a}_reference_{u}"] = self.reference[axis]
-            cols[f"{a}_actual_{u}"] = self.actual[axis]
-            cols[f"{a}_following_error_{u}"] = self.error(axis)
-        cols["wcp_error_y_m"] = self.wcp_error[:, 0]
-        cols["wcp_error_z_m"] = self.wcp_error[:, 1]
-        cols["y_torque_nm"] = self.torque["Y"]
-        cols["a_torque_nm"] = self.torque["A"]
-        return cols
-
-    def metrics(self, machine, tolerance: Mapping[str, float]) -> list[dict[str, Any]]:
-        """Metric rows for Y, A and WCP (fields :data:`METRIC_FIELDS`, see the module docstring)."""
-        from ..analysis.metrics import positioning_metrics
-
-        sel = self.t >= self.t_S - 1e-12
-        t = self.t[sel]
-        rows = []
-        for axis in ("Y", "A", "WCP"):
-            e = self.error(axis)[sel]
-            tol = tolerance["Y" if axis == "WCP" else axis]
-            row = {"scenario": self.scenario, "feedforward": self.variant.name, "axis": axis,
-                   "role": "path" if axis == "WCP" else "moving" if self.moving(axis) else "standstill",
-                   "unit": _AXIS_UNIT[axis], "tolerance": tol}
-            if axis == "WCP":
-                # |e| >= 0: the settling band and the residual of the error magnitude
-                pm = positioning_metrics(t, np.zeros_like(e), e, self.t_E, tolerance=tol)
-                vals = {"overshoot": math.nan, "peak_disturbance": math.nan,
-                        "residual_amplitude": float(np.max(e[t >= self.t_E])),
-                        "peak_torque_ratio": math.nan}
-            else:
-                ref, act = self.reference[axis][sel], self.actual[axis][sel]
-                pm = positioning_metrics(t, ref, act, self.t_E, tolerance=tol)
-                lim = machine.axis_limits(axis).torque
-                vals = {"overshoot": pm.overshoot if self.moving(axis) else math.nan,
-                        "residual_amplitude": pm.residual_amplitude,
-                        "peak_disturbance": math.nan if self.moving(axis) else pm.peak_following_error,
-                        "peak_torque_ratio": float(np.max(np.abs(self.torque[axis][sel])) / lim)}
-            vals.update(peak_following_error=pm.peak_following_error,
-                        rms_following_error=pm.rms_following_error,
-                        settling_time=pm.settling_time, final_error=float(abs(e[-1])))
-            row.update({k: float(vals[k]) for k in METRIC_FIELDS})
-            rows.append(row)
-        return rows
-
-
-def _sensor_mean(res, names) -> np.ndarray:
-    return np.mean([res[n] for n in names], axis=0)
-
-
-def _start_model(machine, pose, variant: str):
-    """The machine model at ``pose`` in static equilibrium, the measuring systems reading the pose.
-
-    The held motor positions are offset by the static deflection (screws, gears): one linear
-    correction of :func:`feeddrive.mbs_models.assembly.solve_equilibrium` (residual below
-    1e-11 m / rad on the reference machine). Returns the model and the global (y, z) of the A
-    axis in that state (mean of the two bearing points of the bridge), m.
-    """
-    import exudyn as exu
-
-    from ..mbs_models.assembly import build_machine, solve_equilibrium
-
-    model = build_machine(machine, pose, variant=variant)
-    offsets = {n: 0.0 for n in model.drives}
-    for _ in range(3):
-        sv = model.sensor_values()
-        dev = {n: (sv[f"scale:{n}"] - pose.y) if d.axis == "Y" else (sv[f"encoder:{d.side}"] - pose.a)
-               for n, d in model.drives.items()}
-        if max(abs(v) for v in dev.values()) < 1e-12:
-            break
-        for n in offsets:
-            offsets[n] -= dev[n]
-        solve_equilibrium(model, offsets)
-    bridge = model.parts["bridge"]
-    # the bearing markers of the bridge (shared with the bearings: no new item is added)
-    points = [np.asarray(model.mbs.GetMarkerOutput(bridge.add_marker(model.mbs, side, rotation=bridge.rotation.T),
-                                                   exu.OutputVariableType.Position), float)
-              for side in ("left", "right")]
-    return model, np.mean(points, axis=0)[1:3]
-
-
-def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVariant, *,
-                  t_settle: float, sample_time: float = 2.5e-4, axis_centre=None,
-                  simulation: Mapping[str, Any] | None = None) -> MoveRun:
-    """Simulate one move of ``plan`` on ``model`` (built by the study at the move's start pose).
-
-    Parameters
-    ----------
-    machine : feeddrive.Machine
-    model : feeddrive.mbs_models.assembly.MachineModel
-        In its initial state (the study's start model; a simulation leaves it reusable).
-    plan : MovePlan
-    scenario : str
-        A key of :data:`SCENARIOS`.
-    variant : MoveVariant
-    t_settle : float
-        Simulated time after the end of the planned move, s.
-    sample_time : float
-        Output sample time, s (a whole number of solver steps, at least one).
-    axis_centre : (float, float), optional
-        Global (y, z) of the A axis at the start, m (the centre of the nominal WCP path);
-        default: (measured Y, 0).
-    simulation : mapping, optional
-        Further keywords of :func:`feeddrive.simulation.exudyn_engine.simulate` (e.g.
-        ``spectral_radius``, ``modified_newton``).
-
-    Returns
-    -------
-    MoveRun
-    """
-    from ..control import AxisSetpoints, ControllerBank, FeedforwardTiming
-    from ..control.feedforward import exact_feedforward
-    from ..control.setpoints import ExactFeedforward
-    from ..flatness import YAModel
-    from ..simulation.exudyn_engine import simulate
-
-    s = machine.sampling
-    delay = s.setpoint_delay * s.position_cycle
-    t_end = plan.t_E + t_settle
-    step = s.current_cycle
-    # planned trajectories on a fine grid (held outside it by the setpoint samplers)
-    t_grid = np.arange(0.0, t_end + 4 * s.interpolator_cycle + step, step)
-    traj = plan.trajectory(variant, scenario, machine, t_grid)
-    timing = None if variant.aligned else FeedforwardTiming()
-    holding = dict(zip(model.drives, (float(v) for v in model.holding_torques)))
-    setpoints = []
-    if variant.feedforward == "exact":
-        ff = YAModel(**machine.lumped()).feedforward(t_grid, traj["Y"], traj["A"])
-        ex = exact_feedforward(machine, t_grid, ff, traj["Y"], traj["A"])
-        # the speed integrators start with the holding torques: feed the change of the exact
-        # torque from the rest (its static part is gravity, held already)
-        torque = {n: v - v[0] for n, v in ex.torque.items()}
-        ex = ExactFeedforward(ex.t, ex.position, ex.speed, torque)
-        for axis in ("Y", "A"):
-            setpoints.append(AxisSetpoints(axis, (t_grid, traj[axis][0]), feedforward="exact", exact=ex,
-                                           timing=timing))
-    else:
-        for axis in ("Y", "A"):
-            setpoints.append(AxisSetpoints(axis, (t_grid, traj[axis][0]), feedforward=variant.feedforward,
-                                           timing=timing))
-    bank = ControllerBank.from_machine(machine, setpoints, t_end=t_end + s.position_cycle,
-                                       decimation=int(round(s.position_cycle / s.current_cycle)),
-                                       initial_torque=holding)
-    res = simulate(model, t_end, controller=bank, **dict(simulation or {}))
-    k = max(1, int(round(sample_time / res.step)))
-    t = res.t[::k]
-    y_names = [f"scale:{n}" for n in machine.axis_drives("Y")]
-    a_names = sorted({f"encoder:{model.drives[n].side}" for n in machine.axis_drives("A")})
-    actual = {"Y": _sensor_mean(res, y_names)[::k], "A": _sensor_mean(res, a_names)[::k]}
-    reference = {ax: np.interp(t - delay, t_grid, traj[ax][0]) for ax in ("Y", "A")}
-    # WCP: start point carried along the planned kinematics (axis on y = Y, z = 0; Rx(A))
-    wy, wz = res["wcp:y"][::k], res["wcp:z"][::k]
-    c_y, c_z = (actual["Y"][0], 0.0) if axis_centre is None else map(float, axis_centre)
-    r_y, r_z = wy[0] - c_y, wz[0] - c_z
-    da = reference["A"] - actual["A"][0]
-    c, sn = np.cos(da), np.sin(da)
-    nom_y = c_y + (reference["Y"] - actual["Y"][0]) + c * r_y - sn * r_z
-    nom_z = c_z + sn * r_y + c * r_z
-    wcp_error = np.column_stack([wy - nom_y, wz - nom_z])
-    # torques are held over the steps starting at torque_t: sample at the step start <= t
-    names = list(res.drive_names)
-    idx = np.clip(np.searchsorted(res.torque_t, t, side="right") - 1, 0, len(res.torque_t) - 1)
-    torque = {ax: res.torque[idx][:, [names.index(n) for n in machine.axis_drives(ax)]].sum(axis=1)
-              for ax in ("Y", "A")}
-    return MoveRun(scenario, variant, t, reference, actual, wcp_error, torque, plan.t_S, plan.t_E + delay,
-                   res.wall_time)
-
 
 # ------------------------------------------------------------------------------ result ---
 @dataclass(frozen=True, eq=False)
@@ -724,7 +295,7 @@ def _read_measured(measured) -> dict[str, tuple]:
     return out
 
 
-def run_positioning_study(machine, out_dir=None, *, variant: str = "rigid", pose=None,
+def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=None,
                           y_move=(0.0, 0.1), a_move_deg=(0.0, 30.0),
                           scenarios: Sequence[str] = ("joint", "a_only", "y_only"),
                           feedforwards: Sequence[str | MoveVariant] = ("scurve_standard", "poly_exact",
@@ -743,10 +314,10 @@ def run_positioning_study(machine, out_dir=None, *, variant: str = "rigid", pose
     machine : feeddrive.Machine
     out_dir : path-like, optional
         Output folder; None: write nothing.
-    variant : {"rigid", "flexible"}
+    model : {"rigid", "flexible"}
         Machine model variant.
     pose : Pose, optional
-        Start pose; default ``Pose(y_move[0], radians(a_move_deg[0]))``; if given it must equal
+        Start pose; default ``Pose(y=y_move[0], a_deg=a_move_deg[0])``; if given it must equal
         the starts of the moves.
     y_move : (float, float)
         Y start and end, m.
@@ -791,6 +362,7 @@ def run_positioning_study(machine, out_dir=None, *, variant: str = "rigid", pose
     -------
     PositioningStudyResult
     """
+    variant = model  # the model kind ("rigid" | "flexible")
     from .. import __version__
     from ..pose import Pose
     from .measurements import MeasuredTrace, trace_deviation, write_trace_csv
@@ -802,7 +374,7 @@ def run_positioning_study(machine, out_dir=None, *, variant: str = "rigid", pose
     y_move = _pair("y_move", y_move)
     a_deg = _pair("a_move_deg", a_move_deg)
     a_move = (math.radians(a_deg[0]), math.radians(a_deg[1]))
-    start = Pose(y_move[0], a_move[0])
+    start = Pose.from_radians(y_move[0], a_move[0])
     if pose is None:
         pose = start
     elif not isinstance(pose, Pose):
@@ -838,7 +410,10 @@ def run_positioning_study(machine, out_dir=None, *, variant: str = "rigid", pose
                              f"{'Y' if 'Y' in moving and y_move[0] == y_move[1] else 'A'} has zero length")
     plan = plan_moves(machine, y_move, a_move, t_T=t_T, t_pre=t_pre)
 
-    model, centre = _start_model(machine, pose, variant)
+    from ..mbs_models.assembly import build_machine
+
+    model = build_machine(machine, pose, model=variant)
+    centre = model.rest_axis_centre
     runs: dict[tuple, MoveRun] = {}
     rows: list[dict] = []
     for sc in scenarios:

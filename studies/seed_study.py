@@ -88,7 +88,7 @@ def run_seed_study(machine, out_dir: str | os.PathLike, *, frf_pose=None, positi
     from .positioning import run_positioning_study
 
     out = Path(out_dir)
-    pose = Pose(0.0, math.radians(90.0)) if frf_pose is None else frf_pose
+    pose = Pose(y=0.0, a_deg=90.0) if frf_pose is None else frf_pose
     wall: dict[str, float] = {}
 
     def timed(name, func, *args, **kw):
@@ -98,9 +98,9 @@ def run_seed_study(machine, out_dir: str | os.PathLike, *, frf_pose=None, positi
         return res
 
     ff = timed("feedforward", run_feedforward_study, machine, out / "feedforward")
-    frf = timed("frf", run_frf_study, machine, out / "frf", pose=pose, variant="rigid")
+    frf = timed("frf", run_frf_study, machine, out / "frf", pose=pose, model="rigid")
     frf_flex = (timed("frf_flexible", run_frf_study, machine, out / "frf_flexible", pose=pose,
-                      variant="flexible", methods=("linearised",)) if flexible_frf else None)
-    pos = timed("positioning", run_positioning_study, machine, out / "positioning", variant="rigid",
+                      model="flexible", methods=("linearised",)) if flexible_frf else None)
+    pos = timed("positioning", run_positioning_study, machine, out / "positioning", model="rigid",
                 **dict(positioning or {}))
     return SeedStudyResult(out, ff, frf, frf_flex, pos, wall)

@@ -53,7 +53,7 @@ def pose_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     from .frf import axis_frfs, frf_metrics, linear_model
 
     s = dict(settings)
-    pose = Pose(float(s.get("y", 0.0)), math.radians(float(s.get("a_deg", 90.0))))
+    pose = Pose(y=float(s.get("y", 0.0)), a_deg=float(s.get("a_deg", 90.0)))
     variant = str(s.get("variant", "rigid"))
     n_modes = int(s.get("n_modes", N_MODES))
     f = np.logspace(math.log10(float(s.get("f_min", 1.0))), math.log10(float(s.get("f_max", 1000.0))),
@@ -130,7 +130,7 @@ _FIGURES = {
 
 
 def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arange(0, 360, 5), y=(0.0,),
-                   variant: str = "rigid", executor: str | Any = "processes", workers: int | None = 2,
+                   model: str = "rigid", executor: str | Any = "processes", workers: int | None = 2,
                    scheduler: str | None = None, settings: Mapping[str, Any] | None = None,
                    progress: bool = False, figures: bool = True) -> PoseSweepResult:
     """Linearised metrics of :func:`pose_case` over the poses ``y x a_deg``.
@@ -145,7 +145,7 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
         A angles, deg.
     y : sequence of float
         Y travels, m.
-    variant : {"rigid", "flexible"}
+    model : {"rigid", "flexible"}
     executor : {"serial", "processes", "dask"} or Executor
     workers : int, optional
         Local worker processes.
@@ -157,6 +157,7 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
     PoseSweepResult
         Rows in case order (y outer, A inner); ``wall_seconds`` of the whole sweep.
     """
+    variant = model  # the model kind ("rigid" | "flexible")
     from .cases import ParameterStudy
 
     a_list = [float(a) for a in np.atleast_1d(np.asarray(a_deg, float))]

@@ -85,7 +85,7 @@ def run_sweep(args) -> int:
     y = args.y if not isinstance(args.y, str) else parse_range(args.y)
     try:
         machine = load_machine(args.machine or reference_machine_path())
-        res = run_pose_sweep(machine, Path(args.out), a_deg=a, y=y, variant="flexible" if args.flexible else "rigid",
+        res = run_pose_sweep(machine, Path(args.out), a_deg=a, y=y, model="flexible" if args.flexible else "rigid",
                              executor=args.executor, workers=args.workers, figures=not args.no_figures)
     except (MachineConfigError, ModelAssemblyError, ValueError, RuntimeError, OSError) as exc:
         print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)

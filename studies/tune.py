@@ -88,7 +88,7 @@ def parse_pose_grid(text: str):
         if not vals or not all(math.isfinite(v) for v in vals):
             raise PoseError(f"pose grid {text!r}: expected finite numbers for {key}")
         values[key] = vals
-    return tuple(Pose(y, math.radians(a)) for y in values["Y"] for a in values["A"])
+    return tuple(Pose(y=y, a_deg=a) for y in values["Y"] for a in values["A"])
 
 
 def _axis_parts(machine, axis: str):
@@ -115,7 +115,7 @@ def _model_case(machine, axis, pose, variant, f, drives, main_sub, modal_models=
     from ..mbs_models.sensors import load_position_sensor
 
     kw = {} if modal_models is None else {"modal_models": modal_models}
-    model = build_machine(machine, pose, variant=variant, **kw)
+    model = build_machine(machine, pose, model=variant, **kw)
     lin = linearize(model)
     names = [d.name for d in drives]
     fb = [load_position_sensor(model, d.name) if d.position_feedback == "direct" else f"motor_angle:{d.name}"
@@ -144,12 +144,13 @@ def _measured_case(pose, src) -> PlantCase:
     return PlantCase.measured(f"measured {label}", frf.f[keep], frf.H[keep])
 
 
-def axis_cases(machine, axis: str, poses, variant: str = "rigid", frequencies=None, measured=None,
+def axis_cases(machine, axis: str, poses, model: str = "rigid", frequencies=None, measured=None,
                modal_models=None) -> list[PlantCase]:
     """Plant cases of ``axis``: one per pose of the model, then one per measured FRF.
 
     ``measured``: mapping pose (Pose or text ``"Y=0,A=90"``) -> CSV path or MeasuredFRF.
     """
+    variant = model  # the model kind ("rigid" | "flexible")
     from ..pose import Pose
 
     f = default_frequencies() if frequencies is None else np.asarray(frequencies, float)
@@ -243,13 +244,14 @@ def _filter_text(f) -> str:
 
 
 def tune_machine(machine, axes: Sequence[str] = ("Y", "A"), poses=None,
-                 requirements: TuneRequirements = TuneRequirements(), variant: str = "rigid",
+                 requirements: TuneRequirements = TuneRequirements(), model: str = "rigid",
                  measured: Mapping[str, Mapping] | None = None, bounds: TuneBounds = TuneBounds(),
                  frequencies=None, modal_models=None) -> MachineTuneResult:
     """Tune ``axes`` and equalise their position gains (module docstring).
 
     ``measured``: per axis a mapping pose -> CSV path / MeasuredFRF (see :func:`axis_cases`).
     """
+    variant = model  # the model kind ("rigid" | "flexible")
     t0 = time.time()
     poses = parse_pose_grid(DEFAULT_POSE_GRID) if poses is None else tuple(poses)
     axes = tuple(dict.fromkeys(axes))
@@ -379,7 +381,7 @@ def _positioning(machine, tuned, out_dir: Path, variant: str, kw: Mapping[str, A
     out = {}
     for label, m in (("before", machine), ("after", tuned)):
         try:
-            res = run_positioning_study(m, out_dir / f"positioning_{label}", variant=variant, **kw)
+            res = run_positioning_study(m, out_dir / f"positioning_{label}", model=variant, **kw)
             out[label] = {"rows": [dict(r) for r in res.rows], "error": None}
         except Exception as exc:  # noqa: BLE001 - a failing run (diverging, synchronism trip) is a result
             out[label] = {"rows": [], "error": f"{type(exc).__name__}: {exc}"}
@@ -414,7 +416,7 @@ def _positioning_lines(pos: Mapping[str, Any]) -> list[str]:
 
 
 def run_tune_study(machine, out_dir, *, axes: Sequence[str] = ("Y", "A"), poses=None,
-                   requirements: TuneRequirements = TuneRequirements(), variant: str = "rigid",
+                   requirements: TuneRequirements = TuneRequirements(), model: str = "rigid",
                    measured: Mapping[str, Mapping] | None = None, bounds: TuneBounds = TuneBounds(),
                    frequencies=None, positioning: bool = True, positioning_kw: Mapping[str, Any] | None = None,
                    command: str | None = None) -> tuple[MachineTuneResult, dict[str, Path]]:
@@ -423,6 +425,7 @@ def run_tune_study(machine, out_dir, *, axes: Sequence[str] = ("Y", "A"), poses=
     gains (``positioning_before/``, ``positioning_after/``; ``positioning_kw`` go to
     :func:`feeddrive.studies.positioning.run_positioning_study`, default the joint move with the
     standard s-curve feedforward). Returns ``(result, files)``."""
+    variant = model  # the model kind ("rigid" | "flexible")
     from .. import __version__
     from ..control.tuning import kv_from_si
     from ..machine import save_machine

@@ -100,7 +100,7 @@ def run_tune(args) -> int:
         argv = getattr(args, "_argv", None)
         command = "feeddrive " + " ".join(shlex.quote(a) for a in argv) if argv else "feeddrive tune"
         mt, files = run_tune_study(machine, args.out, axes=axes, poses=poses, requirements=req,
-                                   variant="flexible" if args.flexible else "rigid", measured=measured,
+                                   model="flexible" if args.flexible else "rigid", measured=measured,
                                    positioning=not args.no_positioning, command=command)
     except (MachineConfigError, TuningInfeasibleError, ValueError, OSError) as exc:
         print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)

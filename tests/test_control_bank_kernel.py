@@ -140,7 +140,7 @@ def test_sampled_plant_loop_equals_the_python_loop(machine):
     from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
     from feeddrive.pose import Pose
 
-    model = build_machine(machine, Pose(0.0, 0.0), variant="rigid", backlash=False)
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="rigid", backlash=False)
     sampled = sampled_linear_model(model)
     hold = dict(zip(model.drives, model.holding_torques))
     runs = {}

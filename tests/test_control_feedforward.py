@@ -95,7 +95,7 @@ def test_feedforward_and_alignment_cut_the_following_error(machine):
     for key, sp in {"none": AxisSetpoints("Y", quintic, feedforward="none"),
                     "unaligned": AxisSetpoints("Y", quintic, timing=FeedforwardTiming()),
                     "aligned": AxisSetpoints("Y", quintic)}.items():
-        fe[key] = np.abs(_run(machine, sp).log.drive("Y1").following_error).max()
+        fe[key] = np.abs(_run(machine, sp).log.drive("Y1").control_deviation).max()
     assert fe["unaligned"] < 0.1 * fe["none"]
     assert fe["aligned"] < 0.25 * fe["unaligned"]
 
@@ -122,7 +122,7 @@ def test_exact_feedforward_routing_and_benefit(machine):
     np.testing.assert_allclose(log.drive("Y1").position_setpoint[::16], expected, atol=1e-15)
     unaligned = _run(machine, AxisSetpoints("Y", traj, feedforward="exact", exact=ex, timing=FeedforwardTiming()))
     standard = _run(machine, AxisSetpoints("Y", traj))
-    fe = {k: np.abs(b.log.drive("Y1").following_error).max() for k, b in
+    fe = {k: np.abs(b.log.drive("Y1").control_deviation).max() for k, b in
           (("exact", exact), ("unaligned", unaligned), ("standard", standard))}
     assert fe["exact"] < 0.25 * fe["unaligned"]     # measured 9.2e-6 vs 1.8e-4 m
     assert fe["exact"] < 0.7 * fe["standard"]       # measured 9.2e-6 vs 2.1e-5 m
@@ -174,7 +174,7 @@ def test_default_timing_is_a_local_optimum(machine):
 
     def fe(tm):
         bank = _run(machine, AxisSetpoints("Y", quintic, timing=tm), t_end=0.25)
-        return np.abs(bank.log.drive("Y1").following_error).max()
+        return np.abs(bank.log.drive("Y1").control_deviation).max()
     best = fe(d)
     for dt in (-0.25e-3, 0.25e-3):
         assert fe(FeedforwardTiming(d.position_delay, d.speed_advance + dt, d.torque_advance)) > 1.2 * best

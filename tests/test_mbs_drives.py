@@ -37,7 +37,7 @@ def _a_torques(machine, model, tension, amplitude, f_hz=10.0, t_ramp=0.05, t_sta
 
 
 def _lost_motion(machine, tension):
-    model = build_machine(machine, Pose(0.0, math.radians(90.0)), gravity=False)
+    model = build_machine(machine, Pose(y=0.0, a_deg=90.0), gravity=False)
     res = simulate(model, 0.3, torques=_a_torques(machine, model, tension, amplitude=0.5))
     sel = res.t > 0.15
     return {n: res[f"mesh:{n}"][sel] for n in model.drives if model.drives[n].axis == "A"}
@@ -87,7 +87,7 @@ def test_symbolic_dead_band_equals_reference_law(machine):
 def test_controller_bank_holds_the_pose_with_the_holding_torques(machine):
     from feeddrive.control.bank import ControllerBank
 
-    model = build_machine(machine, Pose(0.0, 0.0))
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0))
     bank = ControllerBank.from_machine(machine, t_end=0.05,
                                        initial_torque=dict(zip(model.drives, model.holding_torques)))
     res = simulate(model, 0.04, controller=bank)
@@ -124,7 +124,7 @@ def test_coupling_rejects_a_step_that_is_not_whole_cycles(machine):
 def test_coupling_with_two_cycles_per_step(machine):
     from feeddrive.control.bank import ControllerBank
 
-    model = build_machine(machine, Pose(0.0, 0.0))
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0))
     bank = ControllerBank.from_machine(machine, t_end=0.03,
                                        initial_torque=dict(zip(model.drives, model.holding_torques)))
     res = simulate(model, 0.02, step=2 * machine.sampling.current_cycle, controller=bank)
@@ -142,27 +142,27 @@ def test_missing_interface_is_named(machine):
     slide = _fake_modal(["bearing_left", "bearing_right", "column_left"])
     bridge = _fake_modal(["left", "right", "clamp"])
     with pytest.raises(ModelAssemblyError, match=r"part 'slide' lacks interface\(s\) 'column_right'"):
-        build_machine(machine, variant="flexible", modal_models={"slide": slide, "bridge": bridge})
+        build_machine(machine, model="flexible", modal_models={"slide": slide, "bridge": bridge})
 
 
 def test_zero_modes_is_named(machine):
     slide = _fake_modal(["bearing_left", "bearing_right", "column_left", "column_right"])
     bridge = _fake_modal(["left", "right", "clamp"], n=0)
     with pytest.raises(ModelAssemblyError, match="part 'bridge' has zero modes"):
-        build_machine(machine, variant="flexible", modal_models={"slide": slide, "bridge": bridge})
+        build_machine(machine, model="flexible", modal_models={"slide": slide, "bridge": bridge})
 
 
 def test_unknown_body_is_named(machine):
     bridge = _fake_modal(["left", "right", "clamp"])
     with pytest.raises(ModelAssemblyError, match="unknown part 'slid'"):
-        build_machine(machine, variant="flexible", modal_models={"slid": bridge, "bridge": bridge})
+        build_machine(machine, model="flexible", modal_models={"slid": bridge, "bridge": bridge})
     with pytest.raises(ModelAssemblyError, match="no modal model for part 'slide'"):
-        build_machine(machine, variant="flexible", modal_models={"bridge": bridge})
+        build_machine(machine, model="flexible", modal_models={"bridge": bridge})
 
 
 def test_unknown_variant_and_drive_offsets(machine):
     with pytest.raises(ModelAssemblyError, match="unknown variant 'elastic'"):
-        build_machine(machine, variant="elastic")
+        build_machine(machine, model="elastic")
     from feeddrive.mbs_models.assembly import solve_equilibrium
     model = build_machine(machine, equilibrium=False)
     with pytest.raises(ModelAssemblyError, match="unknown drive.*'Y3'"):
@@ -176,7 +176,7 @@ def test_bridge_lighter_than_its_structure_is_named(machine):
 
 
 def test_non_finite_run_reports_time_pose_and_sensors(machine):
-    model = build_machine(machine, Pose(0.2, math.radians(30.0)))
+    model = build_machine(machine, Pose(y=0.2, a_deg=30.0))
     with pytest.raises(SimulationError) as info:
         simulate(model, 0.01, torques=lambda t: np.full(6, np.nan) if t > 0.004 else model.holding_torques)
     msg = str(info.value)

@@ -17,7 +17,7 @@ from feeddrive.mbs_models.linearize import modal_analysis
 from feeddrive.pose import Pose
 from feeddrive.simulation.exudyn_engine import simulate
 
-POSE = Pose(0.0, math.radians(90.0))
+POSE = Pose(y=0.0, a_deg=90.0)
 STIFFNESS_FACTOR = 1.0e3
 
 
@@ -44,7 +44,7 @@ def _stiffened(model, factor):
 
 @pytest.fixture(scope="module")
 def rigid_modes(machine):
-    return modal_analysis(build_machine(machine, POSE, variant="rigid"))
+    return modal_analysis(build_machine(machine, POSE, model="rigid"))
 
 
 def _drive_train(modes):
@@ -56,7 +56,7 @@ def _drive_train(modes):
 
 
 def test_flexible_builds_in_gravity_equilibrium(machine, modal_models):
-    model = build_machine(machine, Pose(0.2, math.radians(30.0)), variant="flexible", modal_models=modal_models)
+    model = build_machine(machine, Pose(y=0.2, a_deg=30.0), model="flexible", modal_models=modal_models)
     # Craig-Bampton: 6 (interfaces - 1) + eigenmodes: slide 4 interfaces, bridge 3
     assert model.n_modal_coordinates == (6 * 3 + 4) + (6 * 2 + 4)
     k = machine.y_axis.pitch / (2 * math.pi)
@@ -76,7 +76,7 @@ def test_flexible_builds_in_gravity_equilibrium(machine, modal_models):
 
 def test_stiff_flexible_variant_equals_rigid(machine, modal_models, rigid_modes):
     stiff = {k: _stiffened(v, STIFFNESS_FACTOR) for k, v in modal_models.items()}
-    flex = modal_analysis(build_machine(machine, POSE, variant="flexible", modal_models=stiff))
+    flex = modal_analysis(build_machine(machine, POSE, model="flexible", modal_models=stiff))
     fY_r, fA_r = _drive_train(rigid_modes)
     fY_f, fA_f = _drive_train(flex)
     # E x 1000 puts the structure's modes ~30x higher: what is left are the same masses and
@@ -86,7 +86,7 @@ def test_stiff_flexible_variant_equals_rigid(machine, modal_models, rigid_modes)
 
 
 def test_flexible_drive_trains_are_softer(machine, modal_models, rigid_modes):
-    flex = modal_analysis(build_machine(machine, POSE, variant="flexible", modal_models=modal_models))
+    flex = modal_analysis(build_machine(machine, POSE, model="flexible", modal_models=modal_models))
     fY_r, fA_r = _drive_train(rigid_modes)
     fY_f, fA_f = _drive_train(flex)
     # elastic structure in series with the screws and gears: lower (or equal), never higher
@@ -102,7 +102,7 @@ def test_flexible_drive_trains_are_softer(machine, modal_models, rigid_modes):
 def test_flexible_bridge_twists_under_antisymmetric_drive_torques(machine, modal_models):
     from feeddrive.mbs_models.linearize import linearize
 
-    lin = linearize(build_machine(machine, POSE, variant="flexible", modal_models=modal_models))
+    lin = linearize(build_machine(machine, POSE, model="flexible", modal_models=modal_models))
     H = lin.frf([5.0], inputs=["A_left_main", "A_right_main"], outputs=["torsion"])[0, 0]
     # left against right twists the bridge; both together turn it (the structure is symmetric in x)
     assert abs(H[0] - H[1]) > 20 * abs(H[0] + H[1])

@@ -60,7 +60,7 @@ def in_phase(modes, label, group):
 
 @pytest.mark.parametrize("y,a_deg", [(0.0, 0.0), (0.0, 90.0), (0.0, 180.0), (0.4, 90.0), (-0.3, 0.0)])
 def test_drive_train_resonances_equal_lumped_model(stiff_guides, y, a_deg):
-    model = build_machine(stiff_guides, Pose(y, math.radians(a_deg)), variant="rigid")
+    model = build_machine(stiff_guides, Pose(y=y, a_deg=a_deg), model="rigid")
     modes = modal_analysis(model)
     f_Y, f_A = lumped_frequencies(stiff_guides.derived_lumped(), math.radians(a_deg))
     # 0.5 %: the machine has the same parameters; what differs is the 0.4 kg of rotor carriers
@@ -76,7 +76,7 @@ def test_drive_train_resonances_equal_lumped_model(stiff_guides, y, a_deg):
 
 def test_main_sub_and_torsion_modes_follow_from_one_mesh(machine):
     # main vs sub on one gear wheel (bridge at rest): one rotor i_G^2 J_M on one mesh c/2
-    model = build_machine(machine, Pose(0.0, math.radians(45.0)))
+    model = build_machine(machine, Pose(y=0.0, a_deg=45.0))
     modes = modal_analysis(model)
     J = machine.a_axis.gear_ratio ** 2 * machine.drives["A_left_main"].motor.inertia
     f_ms = math.sqrt(0.5 * machine.a_axis.gear_stiffness / J) / (2 * math.pi)
@@ -89,7 +89,7 @@ def test_main_sub_and_torsion_modes_follow_from_one_mesh(machine):
 def test_static_equilibrium_holding_torques(machine):
     for a_deg in (0.0, 60.0, 90.0, 200.0):
         a = math.radians(a_deg)
-        model = build_machine(machine, Pose(0.25, a))
+        model = build_machine(machine, Pose.from_radians(0.25, a))
         k = machine.y_axis.pitch / (2 * math.pi)
         weight = (machine.slide.mass + machine.bridge.mass + 4 * ROTOR_CARRIER_MASS) * machine.environment.gravity
         tq = dict(zip(model.drives, model.holding_torques))
@@ -115,7 +115,7 @@ def test_static_equilibrium_holding_torques(machine):
 
 
 def test_sensors_read_the_pose(machine):
-    pose = Pose(0.3, math.radians(120.0))
+    pose = Pose(y=0.3, a_deg=120.0)
     model = build_machine(machine, pose, gravity=False)
     v = model.sensor_values()
     assert v["scale:Y1"] == pytest.approx(0.3, abs=1e-12)
@@ -132,7 +132,7 @@ def test_sensors_read_the_pose(machine):
 
 def test_canting_from_position_offset_matches_statics(machine):
     delta = 20e-6  # m, Y1 held 20 um higher than Y2
-    model = build_machine(machine, Pose(0.1, 0.0), gravity=False, equilibrium=False)
+    model = build_machine(machine, Pose(y=0.1, a_deg=0.0), gravity=False, equilibrium=False)
     solve_equilibrium(model, motor_offsets={"Y1": delta})
     v = model.sensor_values()
     k = machine.y_axis.pitch / (2 * math.pi)
@@ -163,7 +163,7 @@ def test_canting_from_position_offset_matches_statics(machine):
 def test_energy_conserved_without_damping_gravity_control(machine):
     from feeddrive.mbs_models.energy import mechanical_energy
 
-    model = build_machine(machine, Pose(0.0, math.radians(30.0)), gravity=False, damping=False, backlash=False)
+    model = build_machine(machine, Pose(y=0.0, a_deg=30.0), gravity=False, damping=False, backlash=False)
     # kick: Y1 motor and the left main rotor moving, everything else at rest
     sd = model.mbs.systemData
     v = np.array(sd.GetODE2Coordinates_t(exu.ConfigurationType.Initial))
@@ -186,7 +186,7 @@ def test_energy_conserved_without_damping_gravity_control(machine):
 
 
 def test_frf_low_frequency_is_the_rigid_y_axis(machine):
-    model = build_machine(machine, Pose(0.0, math.radians(90.0)))
+    model = build_machine(machine, Pose(y=0.0, a_deg=90.0))
     lin = linearize(model)
     k = machine.y_axis.pitch / (2 * math.pi)
     J_eq = sum(machine.drives[n].motor.inertia for n in ("Y1", "Y2")) + \
@@ -202,7 +202,7 @@ def test_frf_low_frequency_is_the_rigid_y_axis(machine):
 
 @pytest.mark.parametrize("a_deg", [90.0, 270.0])
 def test_frf_low_frequency_is_the_rigid_a_axis_with_gravity_pendulum(machine, a_deg):
-    model = build_machine(machine, Pose(0.0, math.radians(a_deg)))
+    model = build_machine(machine, Pose(y=0.0, a_deg=a_deg))
     lin = linearize(model)
     a = machine.a_axis
     b = machine.bridge
@@ -226,7 +226,7 @@ def test_frf_low_frequency_is_the_rigid_a_axis_with_gravity_pendulum(machine, a_
 
 
 def test_encoder_speed_is_the_derivative_of_the_encoder_angle(machine):
-    lin = linearize(build_machine(machine, Pose(0.1, math.radians(40.0))))
+    lin = linearize(build_machine(machine, Pose(y=0.1, a_deg=40.0)))
     for name in machine.drives:
         ia, iv = lin.output_index(f"motor_angle:{name}"), lin.output_index(f"motor_speed:{name}")
         scale = np.abs(lin.C_q[ia]).max()
@@ -237,7 +237,7 @@ def test_encoder_speed_is_the_derivative_of_the_encoder_angle(machine):
 
 
 def test_free_y_axis_accelerates_as_statics_of_inertia_predict(machine):
-    model = build_machine(machine, Pose(0.0, 0.0), gravity=False)
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0), gravity=False)
     res = simulate(model, 0.05, torques=[1.0, 1.0, 0.0, 0.0, 0.0, 0.0])
     k = machine.y_axis.pitch / (2 * math.pi)
     J_eq = 0.024 + (machine.slide.mass + machine.bridge.mass + 4 * ROTOR_CARRIER_MASS) * k * k
@@ -266,7 +266,7 @@ def test_union_of_overlapping_blocks_counts_overlap_once():
 
 
 def test_canting_and_torsion_outputs_of_the_linear_model(machine):
-    model = build_machine(machine, Pose(0.0, math.radians(90.0)))
+    model = build_machine(machine, Pose(y=0.0, a_deg=90.0))
     lin = linearize(model)
     f = [5.0]
     # canting from an antisymmetric Y torque pair, none from a symmetric one (the machine is symmetric in x)

@@ -51,7 +51,7 @@ def machine():
 
 @pytest.fixture(scope="module")
 def model(machine):
-    return build_machine(machine, Pose(0.0, 0.0), variant="rigid", backlash=False)
+    return build_machine(machine, Pose(y=0.0, a_deg=0.0), model="rigid", backlash=False)
 
 
 @pytest.fixture(scope="module")
@@ -70,8 +70,8 @@ def _bank(machine, model, t_end=T):
 def _fe_dev(bank, ref):
     out = {}
     for n in ref.drive_names:
-        fr = ref.log.drive(n).following_error
-        fa = bank.log.drive(n).following_error[:fr.size]
+        fr = ref.log.drive(n).control_deviation
+        fa = bank.log.drive(n).control_deviation[:fr.size]
         out[n] = float(np.max(np.abs(fa - fr)) / np.max(np.abs(fr)))
     return out
 
@@ -99,7 +99,7 @@ def test_lti_with_bank_matches_the_straightforward_run(machine, reference_run, l
         limit = 0.01 if machine.drives[n].axis == "Y" else 0.025
         assert d < limit, (n, dev)
     # the peaks are real motions, not noise: the Y step and the A step
-    assert np.max(np.abs(bank_c.log.drive("Y1").following_error)) > 5e-6
+    assert np.max(np.abs(bank_c.log.drive("Y1").control_deviation)) > 5e-6
     assert np.ptp(res_c["encoder:left"]) > 1e-5
     # same signals, same shapes
     assert set(res_c.signals) <= set(res_a.signals)
@@ -142,8 +142,8 @@ def test_closed_loop_exudyn_converges_to_the_lti_result(machine, model, lti_run)
     for n in bank_l.drive_names:
         assert 1.7 < dev[1][n] / dev[2][n] < 2.4, (n, dev)  # first order in the step
         assert 1.7 < dev[2][n] / dev[4][n] < 2.4, (n, dev)
-        f2, f4 = banks[2].log.drive(n).following_error, banks[4].log.drive(n).following_error
-        fl = bank_l.log.drive(n).following_error
+        f2, f4 = banks[2].log.drive(n).control_deviation, banks[4].log.drive(n).control_deviation
+        fl = bank_l.log.drive(n).control_deviation
         extrapolated = 2.0 * f4 - f2
         assert np.max(np.abs(extrapolated - fl)) < 2e-3 * np.max(np.abs(fl)), n
 

@@ -234,7 +234,7 @@ def test_measured_trace_overlay_and_deviation(machine, tmp_path):
 
 def test_bad_inputs_are_named(machine):
     with pytest.raises(ValueError, match="differs from the start of the moves"):
-        run_positioning_study(machine, None, pose=Pose(0.1, 0.0))
+        run_positioning_study(machine, None, pose=Pose(y=0.1, a_deg=0.0))
     with pytest.raises(ValueError, match="unknown scenario 'both'"):
         run_positioning_study(machine, None, scenarios=["both"])
     with pytest.raises(ValueError, match="unknown feedforward variant 'magic'"):

@@ -35,7 +35,7 @@ def test_serial_and_processes_give_the_same_table(machine, tmp_path):
 
 def test_pose_case_modes_are_the_modal_analysis(machine):
     out = pose_case(machine, {"y": 0.1, "a_deg": 30.0})
-    r = modes(machine, Pose(0.1, math.radians(30.0)), "rigid", backlash=False)
+    r = modes(machine, Pose(y=0.1, a_deg=30.0), "rigid", backlash=False)
     el = [f for f in r.frequencies_hz if f >= 1.0]
     assert [out[f"f_mode{i}_hz"] for i in range(1, 4)] == pytest.approx(el[:3], rel=1e-9)
     f_y = [f for f, l in zip(r.frequencies_hz, r.labels) if l == "Y drive train, in phase"][0]

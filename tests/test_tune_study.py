@@ -22,7 +22,7 @@ from feeddrive.analysis.metrics import bandwidth, resonance_peak
 from feeddrive.studies.tune import parse_pose_grid, run_tune_study, tune_axis
 
 F = np.geomspace(1.0, 3900.0, 700)
-POSES = (Pose(0.0, 0.0), Pose(0.3, math.radians(90.0)))
+POSES = (Pose(y=0.0, a_deg=0.0), Pose(y=0.3, a_deg=90.0))
 REQ = TuneRequirements()
 
 
@@ -82,7 +82,7 @@ def _flatten(d, prefix=""):
 def test_pose_grid_parsing():
     poses = parse_pose_grid("Y=0,0.3;A=0,90")
     assert [(p.y, round(p.a_deg, 9)) for p in poses] == [(0.0, 0.0), (0.0, 90.0), (0.3, 0.0), (0.3, 90.0)]
-    assert parse_pose_grid("A=45") == (Pose(0.0, math.radians(45.0)),)
+    assert parse_pose_grid("A=45") == (Pose(y=0.0, a_deg=45.0),)
     with pytest.raises(ValueError, match="pose grid"):
         parse_pose_grid("Y=0;Y=1")
     with pytest.raises(ValueError, match="pose grid"):

@@ -1,0 +1,56 @@
+"""The result of one simulation run (every engine), and the error a failed run raises."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["SimulationError", "SimulationResult"]
+
+
+class SimulationError(RuntimeError):
+    """A time simulation failed; the message names time, pose and the last sensor values."""
+
+
+@dataclass
+class SimulationResult:
+    """Sensor time series of one run.
+
+    ``t`` (n,) s, the end of each step (the first entry is t = 0, the initial state);
+    ``signals[name]`` (n,) in the sensor's unit (see :mod:`feeddrive.mbs_models.sensors`), plus
+    ``canting`` and ``torsion``; ``torque`` (n_steps, n_drives) the motor torques (N m) applied
+    during each step (``torque_t`` their start times); ``controller_log``: the bank's log if a
+    controller ran; ``engine`` the engine that ran it; ``wall_time`` and ``cpu_time`` (s) of the
+    time integration alone (the process's CPU time, all threads).
+    """
+
+    t: np.ndarray
+    signals: dict
+    drive_names: tuple
+    torque_t: np.ndarray
+    torque: np.ndarray
+    wall_time: float
+    steps: int
+    step: float
+    pose: object
+    variant: str
+    engine: str = "exudyn"
+    cpu_time: float = float("nan")
+    solution_file: Path | None = None
+    controller_log: object = None
+    coupling: object = field(default=None, repr=False)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise KeyError(f"no signal {name!r}; signals: {', '.join(self.signals)}") from None
+
+    @property
+    def wall_time_per_simulated_second(self) -> float:
+        return self.wall_time / max(self.t[-1] - self.t[0], 1e-300)
+
+    @property
+    def cpu_time_per_simulated_second(self) -> float:
+        return self.cpu_time / max(self.t[-1] - self.t[0], 1e-300)

@@ -1,0 +1,330 @@
+"""The entry point: a machine at a pose, a model kind and an engine; moves on it.
+
+>>> import feeddrive as fd
+>>> sim = fd.Simulation(fd.load_machine("reference"), pose=fd.Pose(y=0.0, a_deg=0.0),
+...                     model="rigid", engine="exudyn")              # doctest: +SKIP
+>>> res = sim.move(y=(0.0, 0.01), a_deg=(0.0, 3.0), feedforward="poly_exact")  # doctest: +SKIP
+>>> t, e = res.following_error("Y")                                   # doctest: +SKIP
+
+The machine model is built once, at rest at the pose (static equilibrium, the measuring systems
+reading the pose), and reused by every move (a run leaves it as it was). A move plans the
+trajectories (:func:`~.moves.plan_moves`), builds the controller bank with its setpoints
+(holding torques as the starting torques, the log as long as the run), runs it through the
+engine and returns a :class:`MoveResult`. For a bank of your own use :func:`simulate`.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ..pose import Pose
+from .engines import DEFAULT_ENGINE, check_engine, engine_options, run_engine
+from .moves import (DISPLAY_UNITS, SCENARIOS, MovePlan, MoveRun, MoveVariant, checked_pair, plan_moves,
+                    simulate_move, variant_of)
+from .result import SimulationResult
+
+__all__ = ["MODELS", "Simulation", "MoveResult", "TimeSignal", "simulate", "check_model"]
+
+#: Model kinds: rigid bodies, or Craig-Bampton (floating-frame modal) slide and bridge.
+MODELS = ("rigid", "flexible")
+
+
+def check_model(model: str) -> str:
+    """``model`` if it names a model kind (:data:`MODELS`), else ValueError."""
+    if model not in MODELS:
+        raise ValueError(f"model: expected one of {', '.join(MODELS)}, got {model!r}")
+    return model
+
+
+class TimeSignal(NamedTuple):
+    """A signal over time: ``t`` (s) and ``value`` (SI unit of the signal); unpacks as ``t, value``."""
+
+    t: np.ndarray
+    value: np.ndarray
+
+
+def simulate(machine_model, bank, t_stop: float, engine: str = DEFAULT_ENGINE, **options) -> SimulationResult:
+    """Run your own controller bank on a machine model (the low level of :class:`Simulation`).
+
+    Parameters
+    ----------
+    machine_model : feeddrive.mbs_models.assembly.MachineModel
+        At rest at its pose (:func:`feeddrive.mbs_models.assembly.build_machine`).
+    bank : feeddrive.control.ControllerBank
+        Controllers of the model's drives; its log must cover ``t_stop``.
+    t_stop : float
+        Simulated time, s.
+    engine : str
+        :data:`feeddrive.simulation.engines.ENGINES`.
+    **options
+        Engine options (:func:`feeddrive.simulation.engines.engine_options`).
+    """
+    return run_engine(engine, machine_model, bank, t_stop, **options)
+
+
+class Simulation:
+    """A machine at a pose, ready to move.
+
+    Parameters
+    ----------
+    machine : feeddrive.Machine, str or path-like
+        The machine, a machine file or the name of a shipped machine (``"reference"``).
+    pose : Pose, optional
+        Where the machine rests before a move (default: Y = 0, A = 0).
+    model : {"rigid", "flexible"}
+        Rigid bodies, or Craig-Bampton slide and bridge (modal models built or taken from the
+        cache).
+    engine : {"exudyn", "lti"}
+        How the mechanics are run (:mod:`feeddrive.simulation.engines`).
+    backlash : bool
+        Gear dead band per mesh.
+    modal_models : mapping, optional
+        ``{"slide": ..., "bridge": ...}`` modal models to use instead of building them.
+    **options
+        Options of the engine for every run (e.g. ``solver="fast"`` for ``exudyn``).
+    """
+
+    def __init__(self, machine, pose: Pose | None = None, *, model: str = "rigid", engine: str = DEFAULT_ENGINE,
+                 backlash: bool = True, modal_models: Mapping | None = None, **options: Any):
+        from ..machine import Machine, load_machine
+
+        self.machine = machine if isinstance(machine, Machine) else load_machine(machine)
+        if pose is None:
+            pose = Pose()
+        if not isinstance(pose, Pose):
+            raise ValueError(f"pose: expected a feeddrive.Pose, got {type(pose).__name__}")
+        self.pose = pose
+        self.model = check_model(model)
+        self.engine = check_engine(engine)
+        unknown = sorted(set(options) - set(engine_options(self.engine)))
+        if unknown:
+            raise ValueError(f"engine {self.engine!r}: unknown option(s) {', '.join(unknown)}; "
+                             f"it takes: {', '.join(engine_options(self.engine))}")
+        self.engine_options = dict(options)
+        self.backlash = bool(backlash)
+        self._modal_models = modal_models
+        self._machine_model = None
+
+    def __repr__(self) -> str:
+        return (f"Simulation({self.machine.name!r}, pose={self.pose.label()!r}, model={self.model!r}, "
+                f"engine={self.engine!r})")
+
+    @property
+    def machine_model(self):
+        """The machine model at rest at :attr:`pose` (built on first use)."""
+        if self._machine_model is None:
+            from ..mbs_models.assembly import build_machine
+
+            self._machine_model = build_machine(self.machine, self.pose, model=self.model,
+                                                backlash=self.backlash, modal_models=self._modal_models)
+        return self._machine_model
+
+    def plan(self, y=None, a_deg=None, *, t_T: float | None = None, t_pre: float = 0.2) -> MovePlan:
+        """The planned move (common transition time, limit ratios) from the pose.
+
+        ``y``: end (m) or ``(start, end)``; ``a_deg``: end (deg) or ``(start, end)``; a start must
+        be the pose's; an axis left out stands still.
+        """
+        y_move = self._axis_move("y", y, self.pose.y)
+        a_move_deg = self._axis_move("a_deg", a_deg, self.pose.a_deg)
+        # in radians from the model's own pose angle: the move starts exactly there
+        a_move = (self.pose.a, self.pose.a + math.radians(a_move_deg[1] - a_move_deg[0]))
+        return plan_moves(self.machine, y_move, a_move, t_T=t_T, t_pre=t_pre)
+
+    def _axis_move(self, name: str, value, start: float) -> tuple[float, float]:
+        if value is None:
+            return (start, start)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return checked_pair(name, (start, value))
+        pair = checked_pair(name, value)
+        if abs(pair[0] - start) > 1e-12 * max(1.0, abs(start)):
+            raise ValueError(f"{name}: the move starts at {pair[0]:g}, but the simulation rests at "
+                             f"{self.pose.label()}: start the move at the pose, or give only its end")
+        return (start, pair[1])
+
+    def move(self, y=None, a_deg=None, feedforward: str | MoveVariant = "poly_exact", *,
+             t_T: float | None = None, t_settle: float = 0.3, t_pre: float = 0.2,
+             sample_time: float = 2.5e-4) -> "MoveResult":
+        """Simulate one rest-to-rest move from the pose.
+
+        Parameters
+        ----------
+        y : float or (float, float), optional
+            Y end, m, or (start, end) with start = the pose's Y; None: Y stands still.
+        a_deg : float or (float, float), optional
+            A end, deg, or (start, end); None: A stands still.
+        feedforward : str or MoveVariant
+            A name of :data:`feeddrive.simulation.moves.FEEDFORWARD_VARIANTS` (the names
+            ``feeddrive move --feedforwards`` takes).
+        t_T : float, optional
+            Transition time, s (default: the shortest polynomial move within the limits).
+        t_settle : float
+            Simulated time after the end of the move, s.
+        t_pre : float
+            Rest before the move, s (the main-sub tension comes in meanwhile).
+        sample_time : float
+            Sample time of the result's signals, s.
+        """
+        variant = variant_of(feedforward)
+        plan = self.plan(y, a_deg, t_T=t_T, t_pre=t_pre)
+        moving = tuple(ax for ax, (s, e) in plan.moves("joint").items() if s != e)
+        scenario = {("Y", "A"): "joint", ("Y",): "y_only", ("A",): "a_only"}[moving]
+        run = simulate_move(self.machine, self.machine_model, plan, scenario, variant, t_settle=t_settle,
+                            sample_time=sample_time, engine=self.engine, simulation=self.engine_options)
+        return MoveResult(run=run, plan=plan, machine=self.machine, pose=self.pose, model=self.model)
+
+
+@dataclass(frozen=True, eq=False)
+class MoveResult:
+    """One simulated move: signals, following errors and metrics, grouped by axis.
+
+    Attributes
+    ----------
+    run : MoveRun
+        The signals at the sample time (reference, measured, WCP error, axis torques).
+    plan : MovePlan
+    machine : feeddrive.Machine
+    pose : Pose
+        The rest pose the move starts from.
+    model : str
+        The model kind.
+    """
+
+    run: MoveRun
+    plan: MovePlan
+    machine: Any
+    pose: Pose
+    model: str
+
+    @property
+    def engine(self) -> str:
+        """The engine that ran the move."""
+        return self.run.engine
+
+    @property
+    def t(self) -> np.ndarray:
+        """Time, s (the move starts at :attr:`MovePlan.t_S`)."""
+        return self.run.t
+
+    @property
+    def feedforward(self) -> str:
+        return self.run.variant.name
+
+    def following_error(self, axis: str) -> TimeSignal:
+        """Following error of ``axis``: the planned trajectory delayed by the setpoint transmission
+        minus the measured value (Y: mean of the linear scales, m; A: mean of the bridge encoders,
+        rad); ``"WCP"``: the distance of the workpiece centre point from its nominal path, m."""
+        return TimeSignal(self.run.t, self.run.error(_axis(axis, wcp=True)))
+
+    def position(self, axis: str) -> TimeSignal:
+        """Measured position of ``axis`` (m or rad)."""
+        return TimeSignal(self.run.t, self.run.actual[_axis(axis)])
+
+    def reference(self, axis: str) -> TimeSignal:
+        """Reference of ``axis``: the plan delayed by the setpoint transmission (m or rad)."""
+        return TimeSignal(self.run.t, self.run.reference[_axis(axis)])
+
+    def metrics(self, tolerance: Mapping[str, float] | None = None) -> dict[str, dict[str, float]]:
+        """Metrics per measured axis (``"Y"``, ``"A"``, ``"WCP"``), SI units (m, rad, s).
+
+        ``tolerance``: settling bands ``{"Y": m, "A": rad}`` (default 1 um, 1 arcsec).
+        """
+        from ..analysis.metrics import tolerance_for
+
+        tol = {"Y": tolerance_for("Y"), "A": tolerance_for("A"), **dict(tolerance or {})}
+        return {r["axis"]: {k: v for k, v in r.items() if k not in ("scenario", "feedforward", "axis")}
+                for r in self.run.metrics(self.machine, tol)}
+
+    def to_pandas(self):
+        """The signals as a :class:`pandas.DataFrame` indexed by time (columns named with their unit)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("MoveResult.to_pandas needs pandas (pip install pandas)") from None
+        df = pd.DataFrame(self.run.trace_columns(), index=pd.Index(self.run.t, name="time_s"))
+        df.attrs.update(self._facts())
+        return df
+
+    def _facts(self) -> dict[str, Any]:
+        return {"machine": self.machine.name, "machine_digest": self.machine.digest(), "model": self.model,
+                "engine": self.engine, "feedforward": self.feedforward, "scenario": self.run.scenario,
+                "pose": {"y_m": self.pose.y, "a_deg": self.pose.a_deg},
+                "y_move_m": list(self.plan.y_move), "a_move_deg": [math.degrees(v) for v in self.plan.a_move],
+                "t_S": self.plan.t_S, "t_T": self.plan.t_T, "t_E": self.run.t_E,
+                "wall_time_s": self.run.wall_time, "cpu_time_s": self.run.cpu_time}
+
+    def plot(self, axes=None):
+        """Following errors of Y and A and the WCP deviation over time from the move start.
+
+        Draws into ``axes`` (a sequence of three matplotlib axes) or a new pyplot figure (shown
+        by ``plt.show()``; the backend is the user's). Returns the figure.
+        """
+        import matplotlib.pyplot as plt
+
+        if axes is None:
+            fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True, layout="constrained")
+        else:
+            axes = list(axes)
+            if len(axes) != 3:
+                raise ValueError(f"axes: expected three axes (Y, A, WCP), got {len(axes)}")
+            fig = axes[0].figure
+        t = self.run.t - self.run.t_S
+        for ax, axis in zip(axes, ("Y", "A", "WCP")):
+            scale, unit = DISPLAY_UNITS[axis]
+            ax.plot(t, scale * self.run.error(axis), label=self.run.variant.label)
+            what = "deviation" if axis == "WCP" else ("following error" if self.run.moving(axis) else "disturbance")
+            ax.set_ylabel(f"{axis} {what} ({unit})")
+            ax.axvline(self.run.t_E - self.run.t_S, color="0.6", lw=0.8, ls="--")
+            ax.grid(True, alpha=0.3)
+        axes[-1].set_xlabel("time from the move start (s)")
+        axes[0].set_title(f"{self.machine.name}: {self.run.scenario} move, {self.model} model, engine {self.engine}")
+        axes[0].legend(loc="best", fontsize="small")
+        return fig
+
+    def save(self, out_dir: str | os.PathLike) -> dict[str, Path]:
+        """Write ``trace.csv`` (the signals), ``metrics.json`` and ``move.png`` to ``out_dir``.
+
+        Every file is written atomically; returns the paths by name.
+        """
+        from ..atomicio import atomic_save_figure, atomic_write_text
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        cols = self.run.trace_columns()
+        header = ",".join(["time_s", *cols])
+        data = np.column_stack([self.run.t, *cols.values()])
+        lines = [f"# {k}: {json.dumps(v)}" for k, v in self._facts().items()] + [header]
+        lines += [",".join(repr(float(x)) for x in row) for row in data]
+        files = {"trace.csv": atomic_write_text(out / "trace.csv", "\n".join(lines) + "\n")}
+        body = {**self._facts(), "metrics": _json_safe(self.metrics())}
+        files["metrics.json"] = atomic_write_text(out / "metrics.json",
+                                                  json.dumps(body, indent=1, allow_nan=False) + "\n")
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(8, 7), layout="constrained")
+        self.plot(fig.subplots(3, 1, sharex=True))
+        files["move.png"] = atomic_save_figure(fig, out / "move.png")
+        return files
+
+
+def _axis(axis: str, wcp: bool = False) -> str:
+    allowed = ("Y", "A", "WCP") if wcp else ("Y", "A")
+    if axis not in allowed:
+        raise ValueError(f"axis: expected one of {', '.join(allowed)}, got {axis!r}")
+    return axis
+
+
+def _json_safe(obj):
+    """NaN/inf -> None (strict JSON: an undefined metric, e.g. the overshoot of a standing axis)."""
+    if isinstance(obj, Mapping):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
