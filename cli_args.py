@@ -55,6 +55,29 @@ def add_machine_argument(p: argparse.ArgumentParser) -> None:
                    help="machine description (TOML); default: the reference machine")
 
 
+#: the model kinds on the command line (``--model``) and their default, the same for every subcommand
+MODEL_CHOICES = ("rigid", "flexible")
+DEFAULT_MODEL = "rigid"
+
+
+def add_model_argument(p: argparse.ArgumentParser) -> None:
+    """``--model rigid|flexible`` (default rigid), with ``--rigid`` / ``--flexible`` as aliases."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--model", choices=MODEL_CHOICES, default=DEFAULT_MODEL,
+                   help=f"machine model: rigid bodies or flexible (Craig-Bampton slide and bridge); "
+                        f"default {DEFAULT_MODEL}")
+    g.add_argument("--rigid", dest="model", action="store_const", const="rigid", help="same as --model rigid")
+    g.add_argument("--flexible", dest="model", action="store_const", const="flexible",
+                   help="same as --model flexible")
+
+
+def add_engine_argument(p: argparse.ArgumentParser, engines: Sequence[str], default: str, what: str = "") -> None:
+    """``--engine NAME`` of ``engines`` (the names of :mod:`feeddrive.simulation.engines`)."""
+    p.add_argument("--engine", choices=tuple(engines), default=default,
+                   help=f"simulation engine{' of ' + what if what else ''}: {', '.join(engines)} (default {default}); "
+                        "exudyn = the nonlinear machine, lti = its linearisation at the pose")
+
+
 def parse_standalone(prog: str, description: str, add_arguments: Callable[[argparse.ArgumentParser], None],
                      argv: Sequence[str] | None):
     """Parse ``argv`` for a subcommand run alone: the namespace, or the exit code of ``--help``

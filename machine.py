@@ -241,14 +241,37 @@ class StructureCfg:
 class AxisLimits:
     """Limits of one axis for path planning.
 
-    ``torque`` and ``speed`` are motor side (N m summed over the axis' motors, rad/s);
-    ``velocity``, ``acceleration``, ``jerk`` load side (m/s... for Y, rad/s... for A).
+    Attributes
+    ----------
+    torque : float
+        Peak motor torque, N m, summed over the axis' motors (motor side).
+    speed : float
+        Maximum motor speed, rad/s.
+    velocity, acceleration, jerk : float
+        Load-side limits (m/s, m/s^2, m/s^3 for Y; rad/s, rad/s^2, rad/s^3 for A); ``jerk``
+        is only used by the s-curves (default: unlimited).
     """
     torque: float
     speed: float
     velocity: float
     acceleration: float
-    jerk: float
+    jerk: float = math.inf
+
+    @classmethod
+    def from_object(cls, obj, axis: str) -> "AxisLimits":
+        """Read the limits from any object with these attributes (or a mapping; ``jerk`` optional)."""
+        values = {}
+        for name in ("torque", "speed", "velocity", "acceleration", "jerk"):
+            value = obj.get(name) if isinstance(obj, Mapping) else getattr(obj, name, None)
+            if value is None:
+                if name == "jerk":
+                    continue
+                raise ValueError(f"limits of axis {axis} lack {name!r}")
+            value = float(value)
+            if not (value > 0 and (math.isfinite(value) or name == "jerk")):
+                raise ValueError(f"limit {axis}.{name} must be positive and finite, got {value}")
+            values[name] = value
+        return cls(**values)
 
 
 # ------------------------------------------------------------------------------ machine ---

@@ -320,11 +320,11 @@ class Margins(_FloatRecord):
     Attributes
     ----------
     gain_margin_db : float
-        ``-20 log10 |L|`` at the phase crossover with the smallest margin, dB (``inf`` if the phase
-        never reaches -180 deg + k 360 deg).
+        ``-20 log10 |L|`` at the phase crossover with the smallest margin, dB (``inf`` if there is
+        none; negative if the loop encircles -1, see :func:`stability_margins`).
     phase_margin_deg : float
-        ``180 + angle L`` (wrapped to (-180, 180]) at the gain crossover with the smallest margin,
-        deg (``inf`` if |L| never crosses 1).
+        Angular distance of ``L`` from -1 at the gain crossover with the smallest one, 0..180 deg
+        (``inf`` if |L| never crosses 1).
     f_phase_crossover_hz : float
         Frequency of that phase crossover, Hz (nan if none).
     f_gain_crossover_hz : float
@@ -346,14 +346,14 @@ def _wrap180(x):
 
 
 def stability_margins(f: ArrayLike, L: ArrayLike) -> Margins:
-    """Gain and phase margins of an open-loop frequency response.
+    """Gain and phase margins of an open-loop frequency response (negative feedback).
 
     Parameters
     ----------
     f : array_like (n,)
         Frequencies, Hz, increasing (points at f <= 0 or non-finite values are ignored).
     L : array_like complex (n,)
-        Open-loop response (negative feedback assumed: the closed loop is ``L / (1 + L)``).
+        Open-loop response (the closed loop is ``L / (1 + L)``).
 
     Returns
     -------
@@ -361,37 +361,46 @@ def stability_margins(f: ArrayLike, L: ArrayLike) -> Margins:
 
     Notes
     -----
+    * Phase margin: at every gain crossover ``|L| = 1`` the angular distance of ``L`` from -1,
+      ``180 - |wrap(angle L)|`` deg (0..180); the smallest counts. A resonance that crosses
+      0 dB with phase lead (phase-stabilised) is as good as its distance from -1.
+    * Nominal stability on the grid (Nyquist): the crossings of the unwrapped phase with
+      -180 + k 360 deg where ``|L| > 1`` must cancel (as many downwards as upwards); they do for
+      a phase-stabilised resonance or a conditionally stable loop, not when -1 is encircled.
+    * Gain margin: if stable, ``-20 log10 |L|`` at the phase crossovers with ``|L| < 1``, the
+      smallest counts (``inf`` if none); if not, the (negative) margin at the crossing with the
+      largest ``|L|``.
+
     Magnitude (dB) and unwrapped phase (deg) are interpolated linearly in ``log10 f`` between
     the grid points; the grid must resolve the phase (no jumps of 180 deg between neighbours).
-    The gain margin is counted at every crossing of the phase with -180 + k 360 deg; a negative
-    gain margin means the loop gain exceeds 1 there.
     """
     f, L = _frf_arrays(f, L, "L")
     lf = np.log10(f)
-    mag = 20 * np.log10(np.abs(L))
+    mag = 20.0 * np.log10(np.maximum(np.abs(L), 1e-300))
     ph = np.degrees(np.unwrap(np.angle(L)))
-    # gain crossovers: |L| = 0 dB
     x_gc, _ = _crossings(lf, mag, 0.0)
-    pm = _wrap180(180.0 + _interp_at(lf, ph, x_gc))
-    # phase crossovers: phase = -180 + k 360
-    x_pc, gm = [], []
-    kmin = math.floor((ph.min() - 180.0) / 360.0)
-    kmax = math.ceil((ph.max() + 180.0) / 360.0)
-    for k in range(kmin, kmax + 1):
-        xs, _ = _crossings(lf, ph, -180.0 + 360.0 * k)
-        x_pc.extend(xs)
-        gm.extend(-_interp_at(lf, mag, xs))
-    if pm.size:
-        i = int(np.argmin(pm))
-        pm_v, f_gc = float(pm[i]), float(10 ** x_gc[i])
+    if x_gc.size:
+        dist = 180.0 - np.abs(_wrap180(_interp_at(lf, ph, x_gc)))
+        i = int(np.argmin(dist))
+        pm, f_gc = float(dist[i]), float(10 ** x_gc[i])
     else:
-        pm_v, f_gc = math.inf, math.nan
-    if gm:
-        j = int(np.argmin(gm))
-        gm_v, f_pc = float(gm[j]), float(10 ** x_pc[j])
+        pm, f_gc = math.inf, math.nan
+    xs, gms, net = [], [], 0
+    for k in range(math.floor((ph.min() - 180.0) / 360.0), math.ceil((ph.max() + 180.0) / 360.0) + 1):
+        x, _ = _crossings(lf, ph, -180.0 + 360.0 * k)
+        g = -_interp_at(lf, mag, x)
+        slope = _interp_at(lf, ph, x + 1e-9) - _interp_at(lf, ph, x - 1e-9)
+        net += int(np.sum((g < 0) & (slope < 0))) - int(np.sum((g < 0) & (slope > 0)))
+        xs.extend(x)
+        gms.extend(g)
+    xs, gms = np.array(xs), np.array(gms)
+    if net != 0:
+        j = int(np.argmin(gms))
     else:
-        gm_v, f_pc = math.inf, math.nan
-    return Margins(gm_v, pm_v, f_pc, f_gc, len(gm), int(pm.size))
+        ok = np.nonzero(gms >= 0)[0]
+        j = int(ok[np.argmin(gms[ok])]) if ok.size else -1
+    gm, f_pc = (float(gms[j]), float(10 ** xs[j])) if j >= 0 else (math.inf, math.nan)
+    return Margins(gm, pm, f_pc, f_gc, int(xs.size), int(x_gc.size))
 
 
 def _low_frequency_gain(H: np.ndarray) -> float:

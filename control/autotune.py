@@ -20,7 +20,7 @@ as :func:`feeddrive.control.freqresp.close_speed_loops` (``c`` the speed control
   gantry units and the main-sub pairs), ``L_v = v^T (S^-1 - I) v`` with ``S = (I + E G)^-1``: for a
   machine symmetric in its drives these are the exact decoupled loops (characteristic loci; the
   off-diagonal modal coupling of the reference machine is below 1e-6 of the loop gain). Margins by
-  :func:`loop_margins` (phase margin: angular distance from -1 at every gain crossover; gain
+  :func:`~feeddrive.analysis.metrics.stability_margins` (phase margin: angular distance from -1 at every gain crossover; gain
   margin at the -180 deg crossings with ``|L| < 1``; an encirclement of -1 found on the grid gives
   a negative gain margin); the worst mode counts;
 * **speed bandwidth and peak**: the axis' closed speed loop ``T 1`` (every drive gets the same speed
@@ -71,16 +71,16 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ..machine import CurrentFilterCfg
-from ..analysis.metrics import Margins, bandwidth, plant_resonances, resonance_peak
+from ..analysis.metrics import Margins, bandwidth, plant_resonances, resonance_peak, stability_margins
 from .drive import DrivePars
 from .filters import from_filter_cfg
-from .freqresp import delay_response, drive_responses, pi_response
+from .freqresp import drive_responses, equalisation_matrix, pi_response
 from .mainsub import MainSubPars
 from .pi import PIPars
 
 __all__ = ["TuneRequirements", "TuneBounds", "PlantCase", "ResonanceCluster", "SpeedSettings",
            "CaseEvaluation", "TuneResult", "TuningInfeasibleError", "default_frequencies",
-           "resonance_clusters", "notch_filters", "loop_margins", "refine_frequencies", "symmetry_modes",
+           "resonance_clusters", "notch_filters", "refine_frequencies", "symmetry_modes",
            "AxisLoops", "evaluate", "tune_axis_loops", "largest_position_gain"]
 
 _BIG = 100.0
@@ -312,67 +312,6 @@ class TuningInfeasibleError(ValueError):
 
 
 # ---------------------------------------------------------------------------- loops ---
-def _level_crossings(x: np.ndarray, y: np.ndarray, level: float) -> np.ndarray:
-    """Positions (in x) where y crosses level, linear interpolation between grid points."""
-    d = y - level
-    idx = np.nonzero((d[:-1] == 0) | (d[:-1] * d[1:] < 0))[0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        frac = np.where(d[idx] == 0, 0.0, d[idx] / (d[idx] - d[idx + 1]))
-    return x[idx] + frac * (x[idx + 1] - x[idx])
-
-
-def loop_margins(f, L) -> Margins:
-    """Robust margins of an open loop ``L`` (negative feedback) on the grid ``f`` (Hz).
-
-    * phase margin: at every gain crossover ``|L| = 1`` the angular distance of ``L`` from -1,
-      ``180 - |wrap(angle L)|`` deg (0..180), the smallest counts. A resonance that crosses 0 dB
-      with phase lead (a phase-stabilised resonance) is as good as its distance from -1;
-      :func:`~feeddrive.analysis.metrics.stability_margins` reports such a crossing as negative.
-    * nominal stability (Nyquist on the grid): the crossings of the unwrapped phase with
-      -180 + k 360 deg where ``|L| > 1`` (left of -1) must cancel (as many downwards as upwards);
-      they do for a phase-stabilised resonance circle or a conditionally stable double integrator,
-      they do not when -1 is encircled.
-    * gain margin: if stable, ``-20 log10 |L|`` at the phase crossovers with ``|L| < 1``, the
-      smallest counts (``inf`` if none); if not, the (negative) margin at the crossing with the
-      largest ``|L|``.
-
-    Magnitude (dB) and unwrapped phase are interpolated linearly in ``log10 f`` (the grid must
-    resolve the phase). Where the loop has one gain crossover with phase in (-180, 0] deg and
-    no phase crossover with ``|L| > 1``, the result equals
-    :func:`~feeddrive.analysis.metrics.stability_margins`.
-    """
-    f = np.asarray(f, float)
-    L = np.asarray(L, complex)
-    lf = np.log10(f)
-    mag = 20.0 * np.log10(np.maximum(np.abs(L), 1e-300))
-    ph = np.degrees(np.unwrap(np.angle(L)))
-    x_gc = _level_crossings(lf, mag, 0.0)
-    if x_gc.size:
-        phi = np.interp(x_gc, lf, ph)
-        dist = 180.0 - np.abs(180.0 - np.mod(180.0 - phi, 360.0))
-        i = int(np.argmin(dist))
-        pm, f_gc = float(dist[i]), float(10 ** x_gc[i])
-    else:
-        pm, f_gc = math.inf, math.nan
-    xs, gms, net = [], [], 0
-    for k in range(math.floor((ph.min() - 180.0) / 360.0), math.ceil((ph.max() + 180.0) / 360.0) + 1):
-        level = -180.0 + 360.0 * k
-        x = _level_crossings(lf, ph, level)
-        g = -np.interp(x, lf, mag)
-        slope = np.interp(x + 1e-9, lf, ph) - np.interp(x - 1e-9, lf, ph)
-        net += int(np.sum((g < 0) & (slope < 0))) - int(np.sum((g < 0) & (slope > 0)))
-        xs.extend(x)
-        gms.extend(g)
-    xs, gms = np.array(xs), np.array(gms)
-    if net != 0:
-        j = int(np.argmin(gms))
-    else:
-        ok = np.nonzero(gms >= 0)[0]
-        j = int(ok[np.argmin(gms[ok])]) if ok.size else -1
-    gm, f_pc = (float(gms[j]), float(10 ** xs[j])) if j >= 0 else (math.inf, math.nan)
-    return Margins(gm, pm, f_pc, f_gc, int(xs.size), int(x_gc.size))
-
-
 def _diag_vec(rs, attr, n_f):
     return np.stack([np.broadcast_to(np.asarray(getattr(r, attr), complex), (n_f,)) for r in rs], axis=-1)
 
@@ -512,14 +451,7 @@ class AxisLoops:
         f = case.f
         rs = [drive_responses(d, f) for d in drives]
         names = [d.name for d in drives]
-        Q = np.zeros((f.size, n, n), complex)
-        for p in main_sub:
-            m, s, w = names.index(p.main), names.index(p.sub), p.weighting
-            Ceq = pi_response(PIPars(p.K_pp, p.T_np, p.T_s), f) * delay_response(1, p.T_s, f)
-            Q[:, m, m] += -Ceq * (1 - w)
-            Q[:, m, s] += Ceq * w
-            Q[:, s, m] += Ceq * (1 - w)
-            Q[:, s, s] += -Ceq * w
+        Q = equalisation_matrix(f, names, main_sub)
         kT = np.array([r.k_T for r in rs])
         mpl = np.array([r.motor_per_load for r in rs])
         if case.G_x is None:
@@ -606,7 +538,7 @@ class AxisLoops:
         pm, gm, fg, fp, mode_pm, mode_gm = math.inf, math.inf, math.nan, math.nan, "", ""
         for i, name in enumerate(p["modes"]):
             L = np.einsum("i,fij,j->f", V[:, i], LE, V[:, i])
-            m = loop_margins(f, L)
+            m = stability_margins(f, L)
             if m.phase_margin_deg < pm:
                 pm, fg, mode_pm = m.phase_margin_deg, m.f_gain_crossover_hz, name
             if m.gain_margin_db < gm:
@@ -657,7 +589,7 @@ class AxisLoops:
             bw = min(bw, f[-1] if math.isnan(b) else b)
         Lm, _ = self.position_modal_loops(k, s, K_v)
         for j in range(Lm.shape[1]):
-            m = loop_margins(f, Lm[:, j])
+            m = stability_margins(f, Lm[:, j])
             pm, gm = min(pm, m.phase_margin_deg), min(gm, m.gain_margin_db)
         return dataclasses.replace(speed, K_v=float(K_v), position_peak_db=pk, position_bandwidth_hz=bw,
                                    position_phase_margin_deg=pm, position_gain_margin_db=gm)

@@ -38,7 +38,7 @@ from .pi import PIPars
 
 __all__ = ["pi_response", "filter_response", "delay_response", "hold_response", "zoh_response",
            "rl_response", "current_loop_responses", "DriveResponses", "drive_responses",
-           "speed_controller_response", "close_speed_loops", "close_position_loops", "dc_group_delay"]
+           "speed_controller_response", "equalisation_matrix", "close_speed_loops", "close_position_loops", "dc_group_delay"]
 
 
 def _z(f, T_s) -> np.ndarray:
@@ -190,6 +190,31 @@ def _check_G(G, n_f: int, n: int, name: str) -> np.ndarray:
     return G
 
 
+def equalisation_matrix(f, names: Sequence[str], main_sub: Sequence[MainSubPars]) -> np.ndarray:
+    """Main-sub torque equalisation ``Q``: ``(n_f, n, n)`` from torque setpoints to speed corrections.
+
+    Per coupling the PI controller ``C_eq`` (K_pp, T_np) acts on the weighted torque difference
+    of the previous speed cycle (``z^-1``) and adds opposite speed corrections to main and sub:
+    row main ``[-C_eq (1 - w), C_eq w]``, row sub ``[C_eq (1 - w), -C_eq w]`` (``w`` the weighting).
+    ``names``: the drives in matrix order.
+    """
+    f = np.asarray(f, dtype=float)
+    names = list(names)
+    n = len(names)
+    Q = np.zeros((f.size, n, n), dtype=complex)
+    for p in main_sub:
+        for role in ("main", "sub"):
+            if getattr(p, role) not in names:
+                raise ValueError(f"{p.owner}: {role}: unknown drive {getattr(p, role)!r}; drives are: {', '.join(names)}")
+        m, s, w = names.index(p.main), names.index(p.sub), p.weighting
+        Ceq = pi_response(PIPars(p.K_pp, p.T_np, p.T_s), f) * delay_response(1, p.T_s, f)
+        Q[:, m, m] += -Ceq * (1 - w)
+        Q[:, m, s] += Ceq * w
+        Q[:, s, m] += Ceq * (1 - w)
+        Q[:, s, s] += -Ceq * w
+    return Q
+
+
 def _torque_response(G, f, drives: Sequence[DrivePars], main_sub: Sequence[MainSubPars]):
     """``Gamma`` (speed setpoints -> torques) with the speed and current loops closed."""
     f = np.asarray(f, dtype=float)
@@ -200,18 +225,7 @@ def _torque_response(G, f, drives: Sequence[DrivePars], main_sub: Sequence[MainS
     KT = _diag(rs, "k_T")
     KTinv = np.linalg.inv(KT)
     Cn = _diag(rs, "C_n")
-    Q = np.zeros((f.size, n, n), dtype=complex)
-    for p in main_sub:
-        for role in ("main", "sub"):
-            if getattr(p, role) not in names:
-                raise ValueError(f"{p.owner}: {role}: unknown drive {getattr(p, role)!r}; drives are: {', '.join(names)}")
-        m, s, w = names.index(p.main), names.index(p.sub), p.weighting
-        # equalisation on the previous speed cycle's torque setpoints: z_n^-1
-        Ceq = pi_response(PIPars(p.K_pp, p.T_np, p.T_s), f) * delay_response(1, p.T_s, f)
-        Q[:, m, m] += -Ceq * (1 - w)
-        Q[:, m, s] += Ceq * w
-        Q[:, s, m] += Ceq * (1 - w)
-        Q[:, s, s] += -Ceq * w
+    Q = equalisation_matrix(f, names, main_sub)
     I = np.eye(n)
     A = np.linalg.solve(I - KTinv @ Cn @ Q @ KT, KTinv @ Cn)
     B = KT @ _diag(rs, "T_i") @ _diag(rs, "H_n") @ _diag(rs, "D_n") @ A

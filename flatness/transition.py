@@ -16,46 +16,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
+from ..machine import AxisLimits
 from .trajectory import rest_to_rest, rest_to_rest_coefficients
 
 __all__ = ["AxisLimits", "TransitionResult", "polynomial_peak_factors", "joint_move",
            "optimal_transition_time"]
 
-_LIMIT_NAMES = ("torque", "speed", "velocity", "acceleration")
-
-
-@dataclass(frozen=True)
-class AxisLimits:
-    """Planning limits of one axis.
-
-    Attributes
-    ----------
-    torque : float
-        Peak motor torque, N m, summed over the axis' motors (motor side).
-    speed : float
-        Maximum motor speed, rad/s.
-    velocity, acceleration : float
-        Load-side limits (m/s, m/s^2 for Y; rad/s, rad/s^2 for A).
-    """
-
-    torque: float
-    speed: float
-    velocity: float
-    acceleration: float
-
-    @classmethod
-    def from_object(cls, obj, axis: str) -> "AxisLimits":
-        """Read the four limits from any object with these attributes (or a mapping)."""
-        values = {}
-        for name in _LIMIT_NAMES:
-            value = obj.get(name) if isinstance(obj, dict) else getattr(obj, name, None)
-            if value is None:
-                raise ValueError(f"limits of axis {axis} lack {name!r}")
-            value = float(value)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"limit {axis}.{name} must be positive and finite, got {value}")
-            values[name] = value
-        return cls(**values)
 
 
 @dataclass(frozen=True)

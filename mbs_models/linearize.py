@@ -121,7 +121,7 @@ class ModesResult:
     def to_dict(self) -> dict:
         return {
             "pose": {"Y": self.pose.y, "A_deg": self.pose.a_deg} if self.pose is not None else None,
-            "variant": self.variant,
+            "model": self.variant,
             "n_modal_coordinates": self.n_modal_coordinates,
             "frequencies_hz": [float(f) for f in self.frequencies_hz],
             "labels": list(self.labels),

@@ -17,7 +17,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..cli_args import add_machine_argument, parse_standalone, pose as _pose, positive_float as _positive
+from ..cli_args import add_machine_argument, add_model_argument, parse_standalone, pose as _pose, positive_float as _positive
 
 __all__ = ["add_modes_parser", "run_modes", "main"]
 
@@ -29,7 +29,7 @@ __all__ = ["add_modes_parser", "run_modes", "main"]
 def _add_arguments(p: argparse.ArgumentParser, with_common: bool) -> None:
     p.add_argument("--pose", type=_pose, default="Y=0,A=0", metavar="Y=..,A=..",
                    help="pose: Y travel in m, A angle in degrees (default Y=0,A=0)")
-    p.add_argument("--rigid", action="store_true", help="rigid variant (default: flexible, modal bodies)")
+    add_model_argument(p)
     p.add_argument("--json", action="store_true", help="print a JSON object (frequencies_hz, labels, ...)")
     p.add_argument("--max-frequency", type=_positive, default=None, metavar="HZ",
                    help="list modes up to this frequency only")
@@ -55,7 +55,7 @@ def run_modes(args) -> int:
     from .linearize import modes
 
     pose = args.pose if not isinstance(args.pose, str) else _pose(args.pose)
-    variant = "rigid" if args.rigid else "flexible"
+    variant = args.model
     try:
         machine = load_machine(args.machine or reference_machine_path())
         result = modes(machine, pose, variant)

@@ -25,12 +25,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 import exudyn as exu
 
 from ..mbs_models.assembly import MachineModel
-from .exudyn_engine import SimulationError, SimulationResult
+from .discretize import zoh
+from .result import SimulationError, SimulationResult
 
 __all__ = ["SampledLinearModel", "sampled_linear_model", "simulate_linear"]
 
@@ -78,13 +78,10 @@ def sampled_linear_model(model: MachineModel, step: float | None = None, lin=Non
     h = float(model.machine.sampling.current_cycle if step is None else step)
     lin = linearize(model) if lin is None else lin
     A, Bs, Cs, _ = lin.state_space()
-    n, m = A.shape[0], Bs.shape[1]
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n] = A * h
-    aug[:n, n:] = Bs * h
-    E = scipy.linalg.expm(aug)
+    Phi, Gamma = zoh(A, Bs, h)
+    m = Bs.shape[1]
     u0 = np.zeros(m) if model.holding_torques is None else np.asarray(model.holding_torques, float)
-    return SampledLinearModel(Phi=np.ascontiguousarray(E[:n, :n]), Gamma=np.ascontiguousarray(E[:n, n:]),
+    return SampledLinearModel(Phi=Phi, Gamma=Gamma,
                               C=np.ascontiguousarray(Cs), y0=_equilibrium_outputs(model, lin.outputs), u0=u0,
                               step=h, outputs=tuple(lin.outputs), inputs=tuple(lin.inputs), linear_model=lin)
 

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy.linalg import expm
+
+from .discretize import zoh
 
 __all__ = ["LinearPlant", "rigid_inertia", "two_mass", "star", "combine", "machine_plant", "simulate", "SimResult"]
 
@@ -42,12 +43,7 @@ class LinearPlant:
 
     def discretize(self, T_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Zero-order-hold discretisation ``(A_d, B_d)`` over ``T_s`` (s), via the augmented matrix exponential."""
-        n, m = self.B.shape
-        aug = np.zeros((n + m, n + m))
-        aug[:n, :n] = self.A
-        aug[:n, n:] = self.B
-        E = expm(aug * T_s)
-        return E[:n, :n], E[:n, n:]
+        return zoh(self.A, self.B, T_s)
 
 
 def rigid_inertia(J: float, motor_per_load: float = 1.0, damping: float = 0.0) -> LinearPlant:

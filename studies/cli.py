@@ -56,7 +56,7 @@ _STUDY_EPILOG = """study file example (all tables optional; cases = parameters x
   study = "lumped_modes"          # registered name or "package.module:function"
   machine = "reference"           # or a machine file relative to the study file
   [settings]
-  model = "derived"
+  parameters = "derived"
   [parameters]                    # zipped lists (equal length)
   "drives.Y1.motor.inertia" = [0.010, 0.014]
   "drives.Y2.motor.inertia" = [0.010, 0.014]
@@ -125,8 +125,8 @@ def _check_summary(m: Machine, path: Path) -> dict[str, Any]:
 
     s = m.sampling
     drives = {ax: list(m.axis_drives(ax)) for ax in ("Y", "A")}
-    modes_derived = lumped_modes(m, {"model": "derived"})
-    modes_lumped = lumped_modes(m, {"model": "lumped"})
+    modes_derived = lumped_modes(m, {"parameters": "derived"})
+    modes_lumped = lumped_modes(m, {"parameters": "lumped"})
     return {
         "file": str(path), "machine": m.name, "digest": m.digest(), "drives": drives,
         "gantry": {k: [g.guide, *g.synchronized] for k, g in m.gantry.items()},

@@ -72,7 +72,7 @@ from ..pose import Pose
 
 __all__ = ["FRF", "AxisFRFs", "FRFStudyResult", "MeasurementSettings", "KINDS", "METHODS",
            "frf", "excitation_plan", "linear_model", "axis_frfs", "simulated_axis_frfs", "frf_metrics",
-           "run_frf_study", "frf_case", "DEFAULT_POSE"]
+           "run_frf_study", "frf_case", "FRF_CASE_SETTINGS", "DEFAULT_POSE"]
 
 #: the three FRFs of an axis (seed Fig. 3 a, b, c)
 KINDS = ("plant", "speed_closed", "position_closed")
@@ -706,7 +706,7 @@ class FRFStudyResult:
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary: pose, variant, metrics per axis and method, deviations."""
-        return {"pose": {"Y_m": self.pose.y, "A_deg": self.pose.a_deg}, "variant": self.variant,
+        return {"pose": {"Y_m": self.pose.y, "A_deg": self.pose.a_deg}, "model": self.variant,
                 "metrics": {a: {m: dict(v) for m, v in d.items()} for a, d in self.metrics.items()},
                 "excited": {a: {k: list(v) for k, v in next(iter(d.values())).excited.items()}
                             for a, d in self.results.items()},
@@ -905,22 +905,27 @@ def run_frf_study(machine, out_dir: str | os.PathLike | None, *, pose: Pose = DE
     return replace(res, files=files)
 
 
+#: Settings of :func:`frf_case` and their defaults.
+FRF_CASE_SETTINGS: Mapping[str, Any] = {"y": 0.0, "a_deg": 90.0, "model": "rigid", "axes": ("Y", "A"),
+                                        "excite": "all", "f_min": 1.0, "f_max": 1000.0, "n_freqs": 400}
+
+
 def frf_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     """Study function (registry name ``"frf"``): linearised FRF metrics at a pose.
 
-    Settings (all optional): ``y`` (m, default 0), ``a_deg`` (default 90), ``variant``
-    (``"rigid"``), ``axes`` (``["Y", "A"]``), ``excite`` (``"all"``), ``f_min``/``f_max`` (Hz,
-    1/1000), ``n_freqs`` (400). Returns :func:`frf_metrics` of every axis (``Y_bw_speed_hz``,
-    ``Y_pm_speed_deg``, ...).
+    Settings (:data:`FRF_CASE_SETTINGS`, all optional; another key is an error): ``y`` (m,
+    default 0), ``a_deg`` (default 90), ``model`` (``"rigid"``), ``axes`` (``["Y", "A"]``),
+    ``excite`` (``"all"``), ``f_min``/``f_max`` (Hz, 1/1000), ``n_freqs`` (400). Returns
+    :func:`frf_metrics` of every axis (``Y_bw_speed_hz``, ``Y_pm_speed_deg``, ...).
     """
-    s = dict(settings)
-    pose = Pose(y=float(s.get("y", 0.0)), a_deg=float(s.get("a_deg", 90.0)))
-    variant = str(s.get("variant", "rigid"))
-    f = np.logspace(math.log10(float(s.get("f_min", 1.0))), math.log10(float(s.get("f_max", 1000.0))),
-                    int(s.get("n_freqs", 400)))
-    ml = linear_model(machine, pose, variant)
+    from .settings import study_settings
+
+    s = study_settings("frf", settings, FRF_CASE_SETTINGS)
+    pose = Pose(y=float(s["y"]), a_deg=float(s["a_deg"]))
+    model = str(s["model"])
+    f = np.logspace(math.log10(float(s["f_min"])), math.log10(float(s["f_max"])), int(s["n_freqs"]))
+    ml = linear_model(machine, pose, model)
     out: dict[str, float] = {}
-    for a in s.get("axes", ("Y", "A")):
-        out.update(frf_metrics(axis_frfs(machine, pose, a, f, variant, excite=str(s.get("excite", "all")),
-                                         model_and_lin=ml)))
+    for a in s["axes"]:
+        out.update(frf_metrics(axis_frfs(machine, pose, a, f, model, excite=str(s["excite"]), model_and_lin=ml)))
     return out

@@ -18,7 +18,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..cli_args import add_machine_argument, parse_standalone, pose as _pose, positive_float as _positive
+from ..cli_args import add_engine_argument, add_machine_argument, add_model_argument, parse_standalone, pose as _pose, positive_float as _positive
+
+from ..simulation.engines import DEFAULT_ENGINE, ENGINES
 
 __all__ = ["add_frf_parser", "run_frf", "main"]
 
@@ -70,7 +72,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="DIR", default="results/frf", help="output folder (default results/frf)")
     p.add_argument("--pose", type=_pose, default="Y=0,A=90", metavar="Y=..,A=..",
                    help="pose: Y travel in m, A angle in degrees (default Y=0,A=90)")
-    p.add_argument("--flexible", action="store_true", help="flexible variant (modal bodies); default rigid")
+    add_model_argument(p)
+    add_engine_argument(p, ENGINES, DEFAULT_ENGINE, "the simulated measurement")
     p.add_argument("--no-simulated", action="store_true", help="linearised FRFs only (no time simulation)")
     p.add_argument("--axes", type=_axes, default=("Y", "A"), metavar="Y,A", help="axes (default Y,A)")
     p.add_argument("--f-min", type=_positive, default=1.0, metavar="HZ", help="lowest frequency (default 1)")
@@ -102,17 +105,19 @@ def run_frf(args) -> int:
         return 2
     try:
         machine = load_machine(args.machine or reference_machine_path())
-        res = run_frf_study(machine, Path(args.out), pose=pose, model="flexible" if args.flexible else "rigid",
+        res = run_frf_study(machine, Path(args.out), pose=pose, model=args.model,
                             axes=args.axes, f_min=args.f_min, f_max=args.f_max,
                             methods=("linearised",) if args.no_simulated else ("linearised", "simulated"),
                             measured=dict(args.measured), excite=args.excite,
                             measurement=MeasurementSettings(n_bits=args.n_bits, n_bits_position=args.n_bits_position,
                                                             periods=args.periods,
-                                                            settle_periods=args.settle_periods))
+                                                            settle_periods=args.settle_periods,
+                                                            engine=args.engine))
     except (MachineConfigError, ModelAssemblyError, ValueError, OSError) as exc:
         print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
-    print(f"# {machine.name}: FRFs at {pose.label()}, {res.variant} variant -> {args.out}")
+    engine = f", simulated on engine {args.engine}" if not args.no_simulated else ""
+    print(f"# {machine.name}: FRFs at {pose.label()}, {res.variant} model{engine} -> {args.out}")
     for a, d in res.metrics.items():
         for meth, mt in d.items():
             print(f"{a} {meth:10s}: speed loop bw {mt[f'{a}_bw_speed_hz']:.1f} Hz, gm {mt[f'{a}_gm_speed_db']:.1f} dB, "

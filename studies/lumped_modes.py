@@ -28,7 +28,7 @@ import scipy.linalg
 __all__ = ["lumped_modes", "lumped_matrices", "LUMPED_MODES_SETTINGS"]
 
 #: Settings of :func:`lumped_modes` and their defaults.
-LUMPED_MODES_SETTINGS: Mapping[str, Any] = {"phi_L": 0.0, "model": "derived"}
+LUMPED_MODES_SETTINGS: Mapping[str, Any] = {"phi_L": 0.0, "parameters": "derived"}
 
 
 def lumped_matrices(params: Mapping[str, float], phi_L: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -70,7 +70,7 @@ def lumped_modes(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     machine : feeddrive.Machine
     settings : dict
         ``phi_L`` (rad, default 0): bridge angle of the linearisation.
-        ``model`` (``"derived"`` (default) or ``"lumped"``): take the lumped parameters as they
+        ``parameters`` (``"derived"`` (default) or ``"lumped"``): take the lumped parameters as they
         follow from the detailed data (:meth:`Machine.derived_lumped`) or from the file's
         ``[lumped]`` design table (:meth:`Machine.lumped`).
 
@@ -93,13 +93,13 @@ def lumped_modes(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     phi_L = settings.get("phi_L", LUMPED_MODES_SETTINGS["phi_L"])
     if isinstance(phi_L, bool) or not isinstance(phi_L, (int, float)) or not math.isfinite(phi_L):
         raise ValueError(f"lumped_modes: settings.phi_L: expected a finite number (rad), got {phi_L!r}")
-    model = settings.get("model", LUMPED_MODES_SETTINGS["model"])
-    if model == "derived":
+    source = settings.get("parameters", LUMPED_MODES_SETTINGS["parameters"])
+    if source == "derived":
         params = machine.derived_lumped()
-    elif model == "lumped":
+    elif source == "lumped":
         params = machine.lumped()
     else:
-        raise ValueError(f"lumped_modes: settings.model: expected 'derived' or 'lumped', got {model!r}")
+        raise ValueError(f"lumped_modes: settings.parameters: expected 'derived' or 'lumped', got {source!r}")
 
     M, K, D = lumped_matrices(params, float(phi_L))
     w2, V = scipy.linalg.eigh(K, M)            # ascending; M-normalised: V^T M V = I

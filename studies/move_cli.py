@@ -18,7 +18,9 @@ import argparse
 import shlex
 import sys
 
-from ..cli_args import add_machine_argument, nonnegative_float as _nonnegative, positive_float as _positive
+from ..cli_args import add_engine_argument, add_machine_argument, add_model_argument, nonnegative_float as _nonnegative, positive_float as _positive
+
+from ..simulation.engines import DEFAULT_ENGINE, ENGINES
 
 __all__ = ["add_move_parser", "run_move"]
 
@@ -77,7 +79,8 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
         description=__doc__.split("\n\n")[2].replace("\n", " ") if __doc__ else None)
     add_machine_argument(p)
     p.add_argument("--out", metavar="DIR", default="results/move", help="output folder (default: results/move)")
-    p.add_argument("--flexible", action="store_true", help="flexible variant (modal bodies; default: rigid)")
+    add_model_argument(p)
+    add_engine_argument(p, ENGINES, DEFAULT_ENGINE, "the moves")
     p.add_argument("--y-move", type=_pair, default=(0.0, 0.1), metavar="START,END",
                    help="Y move, m (default 0,0.1)")
     p.add_argument("--a-move-deg", type=_pair, default=(0.0, 30.0), metavar="START,END",
@@ -116,7 +119,7 @@ def run_move(args) -> int:
         path = args.machine or reference_machine_path()
         machine = load_machine(path)
         result = run_positioning_study(
-            machine, args.out, model="flexible" if args.flexible else "rigid",
+            machine, args.out, model=args.model, engine=args.engine,
             y_move=args.y_move, a_move_deg=args.a_move_deg, scenarios=args.scenarios,
             feedforwards=args.feedforwards, t_T=args.t_T, t_settle=args.t_settle, t_pre=args.t_pre,
             measured=dict(args.measured), command=command, machine_file=path,

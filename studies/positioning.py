@@ -171,7 +171,7 @@ class PositioningStudyResult:
         def clean(v):
             return v if not isinstance(v, float) or math.isfinite(v) else (None if math.isnan(v) else str(v))
         return {
-            "machine": self.machine_name, "model_variant": self.model_variant,
+            "machine": self.machine_name, "model": self.model_variant, "engine": self.engine,
             "pose": {"y_m": self.pose.y, "a_deg": math.degrees(self.pose.a)},
             "y_move_m": list(p.y_move), "a_move_deg": [math.degrees(v) for v in p.a_move],
             "t_S_s": p.t_S, "t_T_s": p.t_T, "t_T_source": p.t_T_source,
@@ -183,10 +183,15 @@ class PositioningStudyResult:
             "measured": {k: dict(v) for k, v in self.measured.items()},
         }
 
+    @property
+    def engine(self) -> str:
+        """The engine of the runs (one for all)."""
+        return next(iter(self.runs.values())).engine if self.runs else ""
+
     def summary(self) -> str:
         """A few lines: the move, and per panel of seed Fig. 5 the peak error of each variant."""
         p = self.plan
-        lines = [f"{self.machine_name} ({self.model_variant}): Y {p.y_move[0]:g} -> {p.y_move[1]:g} m, "
+        lines = [f"{self.machine_name} ({self.model_variant} model, engine {self.engine}): Y {p.y_move[0]:g} -> {p.y_move[1]:g} m, "
                  f"A {math.degrees(p.a_move[0]):g} -> {math.degrees(p.a_move[1]):g} deg in t_T = "
                  f"{p.t_T:.4f} s ({p.t_T_source}); wall time {self.wall_time:.1f} s"]
         for panel, (scn, axis) in PANELS.items():
@@ -306,7 +311,8 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
                           sample_time: float = 2.5e-4, figure: bool = True,
                           command: str | None = None,
                           machine_file: str | os.PathLike | None = None,
-                          simulation: Mapping[str, Any] | None = None) -> PositioningStudyResult:
+                          simulation: Mapping[str, Any] | None = None,
+                          engine: str = "exudyn") -> PositioningStudyResult:
     """Positioning study of seed Fig. 5 (module docstring).
 
     Parameters
@@ -315,7 +321,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     out_dir : path-like, optional
         Output folder; None: write nothing.
     model : {"rigid", "flexible"}
-        Machine model variant.
+        The model kind.
     pose : Pose, optional
         Start pose; default ``Pose(y=y_move[0], a_deg=a_move_deg[0])``; if given it must equal
         the starts of the moves.
@@ -355,8 +361,11 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
         The machine's file, for the report (its sha256); default ``machine.source`` if that is
         an existing file.
     simulation : mapping, optional
-        Further keywords of :func:`feeddrive.simulation.exudyn_engine.simulate` for every run (solver
-        settings such as ``spectral_radius`` or ``modified_newton``).
+        Options of the engine for every run (:func:`feeddrive.simulation.engines.run_engine`;
+        for ``exudyn`` solver settings such as ``spectral_radius`` or ``modified_newton``).
+    engine : str
+        The engine of every run (:data:`feeddrive.simulation.engines.ENGINES`), recorded in the
+        report and the summary.
 
     Returns
     -------
@@ -368,9 +377,12 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     from .measurements import MeasuredTrace, trace_deviation, write_trace_csv
     from .report import write_run_report
 
+    from ..simulation.engines import check_engine
+
     started = time.time()
     if variant not in ("rigid", "flexible"):
-        raise ValueError(f"variant: expected 'rigid' or 'flexible', got {variant!r}")
+        raise ValueError(f"model: expected 'rigid' or 'flexible', got {variant!r}")
+    check_engine(engine)
     y_move = _pair("y_move", y_move)
     a_deg = _pair("a_move_deg", a_move_deg)
     a_move = (math.radians(a_deg[0]), math.radians(a_deg[1]))
@@ -419,7 +431,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     for sc in scenarios:
         for v in variants:
             run = simulate_move(machine, model, plan, sc, v, t_settle=t_settle, sample_time=sample_time,
-                                axis_centre=centre, simulation=simulation)
+                                axis_centre=centre, engine=engine, simulation=simulation)
             runs[(sc, v.name)] = run
             rows.extend(run.metrics(machine, tol))
 
@@ -436,7 +448,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
             r = runs[(scn, mv)]
             x = r.error(axis) if col.startswith("following_error") else r.actual[axis]
             d = trace_deviation(trace, col, r.t - r.t_S, x)
-            deviations[panel] = {"file": trace.name, "column": col, "variant": mv, **d.as_dict()}
+            deviations[panel] = {"file": trace.name, "column": col, "feedforward": mv, **d.as_dict()}
 
     result = PositioningStudyResult(machine.name, variant, pose, plan, runs, tuple(rows), deviations,
                                     time.time() - started)
@@ -448,7 +460,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     files: dict[str, Path] = {}
     for (sc, vn), r in runs.items():
         p = out / "traces" / f"{sc}_{vn}.csv"
-        meta = {"scenario": sc, "feedforward": vn, "machine": machine.name, "model variant": variant,
+        meta = {"scenario": sc, "feedforward": vn, "machine": machine.name, "model": variant, "engine": engine,
                 "t_S": repr(r.t_S), "t_E": repr(r.t_E)}
         write_trace_csv(p, MeasuredTrace(r.t, r.trace_columns(), p.name, meta))
         files[f"traces/{p.name}"] = p
@@ -470,7 +482,8 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
                          if src else "(built in Python)"),
         "machine digest": f"`{machine.digest()}`",
         "package version": f"feeddrive {__version__}",
-        "model variant": variant,
+        "model": variant,
+        "engine": engine,
         "pose": pose.label(),
         "moves": f"Y {y_move[0]:g} -> {y_move[1]:g} m, A {a_deg[0]:g} -> {a_deg[1]:g} deg",
         "transition time": f"{plan.t_T:.6g} s ({plan.t_T_source})",
@@ -499,7 +512,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     if deviations:
         text += "\n## Measured traces\n\n| panel | file | column | variant | RMS | max | mean |\n|:---|:---|:---|:---|---:|---:|---:|\n"
         for panel, d in deviations.items():
-            text += (f"| {panel} | {d['file']} | {d['column']} | {d['variant']} | {d['rms']:.4g} | "
+            text += (f"| {panel} | {d['file']} | {d['column']} | {d['feedforward']} | {d['rms']:.4g} | "
                      f"{d['max_abs']:.4g} | {d['mean']:.4g} |\n")
     atomic_write_text(report, text)
     data = json.loads(files["summary.json"].read_text())
@@ -511,7 +524,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
 # --------------------------------------------------------------------- parameter study ---
 #: Settings of :func:`positioning_case` and their defaults.
 POSITIONING_CASE_SETTINGS: Mapping[str, Any] = {
-    "variant": "rigid", "y_move": (0.0, 0.1), "a_move_deg": (0.0, 30.0), "scenarios": ("joint",),
+    "model": "rigid", "engine": "exudyn", "y_move": (0.0, 0.1), "a_move_deg": (0.0, 30.0), "scenarios": ("joint",),
     "feedforwards": ("scurve_standard", "poly_exact", "poly_exact_aligned"), "t_T": None,
     "t_settle": 0.3, "t_pre": 0.2, "tolerance": None, "axes": ("Y", "A", "WCP"),
 }
@@ -524,7 +537,7 @@ def positioning_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     ----------
     machine : feeddrive.Machine
     settings : dict
-        Keywords of :func:`run_positioning_study` (``variant``, ``y_move``, ``a_move_deg``,
+        Keywords of :func:`run_positioning_study` (``model``, ``engine``, ``y_move``, ``a_move_deg``,
         ``scenarios`` (default ``("joint",)``), ``feedforwards``, ``t_T``, ``t_settle``,
         ``t_pre``, ``tolerance``) and ``axes`` (rows to report, default Y, A, WCP).
 
@@ -534,11 +547,9 @@ def positioning_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
         ``"<scenario>.<feedforward>.<axis>.<metric>"`` for :data:`METRIC_FIELDS` (SI units; NaN
         where a metric does not apply, inf when the axis did not settle) and ``"t_T"`` (s).
     """
-    unknown = sorted(set(settings) - set(POSITIONING_CASE_SETTINGS))
-    if unknown:
-        raise ValueError(f"positioning: unknown setting {unknown[0]!r}; expected one of: "
-                         f"{', '.join(POSITIONING_CASE_SETTINGS)}")
-    kw = {**POSITIONING_CASE_SETTINGS, **settings}
+    from .settings import study_settings
+
+    kw = study_settings("positioning", settings, POSITIONING_CASE_SETTINGS)
     axes = tuple(kw.pop("axes"))
     for a in axes:
         if a not in ("Y", "A", "WCP"):

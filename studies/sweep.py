@@ -26,16 +26,22 @@ import numpy as np
 from ..atomicio import atomic_write_text
 from ..pose import Pose
 
-__all__ = ["pose_case", "run_pose_sweep", "PoseSweepResult", "N_MODES"]
+__all__ = ["pose_case", "run_pose_sweep", "PoseSweepResult", "N_MODES", "POSE_CASE_SETTINGS"]
 
 #: open-loop eigenfrequencies reported per pose (above the rigid-body limit)
 N_MODES = 6
+
+#: Settings of :func:`pose_case` and their defaults.
+POSE_CASE_SETTINGS: Mapping[str, Any] = {"y": 0.0, "a_deg": 90.0, "model": "rigid", "axes": ("Y", "A"),
+                                         "excite": "all", "f_min": 1.0, "f_max": 1000.0, "n_freqs": 300,
+                                         "n_modes": N_MODES}
 
 
 def pose_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     """Study function (registry name ``"pose_sweep"``): linearised metrics at one pose.
 
-    Settings: ``y`` (m, default 0), ``a_deg`` (deg, default 90), ``variant`` (``"rigid"``),
+    Settings (:data:`POSE_CASE_SETTINGS`; another key is an error): ``y`` (m, default 0),
+    ``a_deg`` (deg, default 90), ``model`` (``"rigid"``),
     ``axes`` (``["Y", "A"]``), ``excite`` (``"all"``), ``f_min``/``f_max`` (Hz, 1/1000),
     ``n_freqs`` (300), ``n_modes`` (:data:`N_MODES`).
 
@@ -52,12 +58,13 @@ def pose_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     from ..mbs_models.linearize import RIGID_BODY_LIMIT_HZ, modal_analysis
     from .frf import axis_frfs, frf_metrics, linear_model
 
-    s = dict(settings)
-    pose = Pose(y=float(s.get("y", 0.0)), a_deg=float(s.get("a_deg", 90.0)))
-    variant = str(s.get("variant", "rigid"))
-    n_modes = int(s.get("n_modes", N_MODES))
-    f = np.logspace(math.log10(float(s.get("f_min", 1.0))), math.log10(float(s.get("f_max", 1000.0))),
-                    int(s.get("n_freqs", 300)))
+    from .settings import study_settings
+
+    s = study_settings("pose", settings, POSE_CASE_SETTINGS)
+    pose = Pose(y=float(s["y"]), a_deg=float(s["a_deg"]))
+    variant = str(s["model"])
+    n_modes = int(s["n_modes"])
+    f = np.logspace(math.log10(float(s["f_min"])), math.log10(float(s["f_max"])), int(s["n_freqs"]))
     model, lin = linear_model(machine, pose, variant)
     modes = modal_analysis(model, lin)
     out: dict[str, float] = {}
@@ -67,8 +74,8 @@ def pose_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     for ax, lab in (("Y", "Y drive train, in phase"), ("A", "A drive train, in phase")):
         fr = [x for x, l in el if l == lab]
         out[f"f_{ax}_drive_hz"] = float(fr[0]) if fr else math.nan
-    for a in s.get("axes", ("Y", "A")):
-        out.update(frf_metrics(axis_frfs(machine, pose, a, f, variant, excite=str(s.get("excite", "all")),
+    for a in s["axes"]:
+        out.update(frf_metrics(axis_frfs(machine, pose, a, f, variant, excite=str(s["excite"]),
                                          model_and_lin=(model, lin))))
     return out
 
@@ -166,7 +173,7 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
         raise ValueError("a_deg and y: expected at least one value each")
     if not all(math.isfinite(v) for v in a_list + y_list):
         raise ValueError("a_deg and y: expected finite numbers")
-    base = {"variant": variant} | dict(settings or {})
+    base = {"model": variant} | dict(settings or {})
     t0 = time.perf_counter()
     study = ParameterStudy(pose_case, machine=machine, settings=base,
                            grid={"settings.y": y_list, "settings.a_deg": a_list},
@@ -193,7 +200,7 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
             p = d / f"sweep_{name}.png"
             out.plot(metrics, p, ylabel=ylabel)
             files[f"figure_{name}"] = p
-    summary = {"machine": machine.name, "variant": variant, "y_m": y_list, "a_deg": a_list,
+    summary = {"machine": machine.name, "model": variant, "y_m": y_list, "a_deg": a_list,
                "n_poses": len(table), "executor": res.info.executor, "wall_seconds": wall}
     p = d / "summary.json"
     atomic_write_text(p, json.dumps(summary, indent=2) + "\n")

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli_args import add_machine_argument, parse_standalone
+from ..cli_args import add_machine_argument, add_model_argument, parse_standalone
 
 __all__ = ["add_sweep_parser", "run_sweep", "main", "parse_range"]
 
@@ -58,7 +58,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--a-deg", type=parse_range, default="0:360:5", metavar="START:STOP:STEP",
                    help="A angles in degrees (default 0:360:5)")
     p.add_argument("--y", type=parse_range, default="0", metavar="Y1,Y2,..", help="Y travels in m (default 0)")
-    p.add_argument("--flexible", action="store_true", help="flexible variant (modal bodies); default rigid")
+    add_model_argument(p)
     p.add_argument("--executor", choices=("serial", "processes"), default="processes",
                    help="where the poses run (default processes)")
     p.add_argument("--workers", type=_positive_int, default=2, metavar="N", help="worker processes (default 2)")
@@ -85,7 +85,7 @@ def run_sweep(args) -> int:
     y = args.y if not isinstance(args.y, str) else parse_range(args.y)
     try:
         machine = load_machine(args.machine or reference_machine_path())
-        res = run_pose_sweep(machine, Path(args.out), a_deg=a, y=y, model="flexible" if args.flexible else "rigid",
+        res = run_pose_sweep(machine, Path(args.out), a_deg=a, y=y, model=args.model,
                              executor=args.executor, workers=args.workers, figures=not args.no_figures)
     except (MachineConfigError, ModelAssemblyError, ValueError, RuntimeError, OSError) as exc:
         print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)

@@ -224,7 +224,7 @@ class MachineTuneResult:
         from ..control.tuning import kv_from_si
 
         out = {"K_v_1_per_s": self.K_v, "K_v_m_min_mm": kv_from_si(self.K_v), "K_v_limit": self.K_v_limit,
-               "variant": self.variant}
+               "model": self.variant}
         for a, r in self.results.items():
             out[f"{a}: worst-pose speed bandwidth before (Hz)"] = r.worst_bandwidth_before_hz
             out[f"{a}: worst-pose speed bandwidth after (Hz)"] = r.worst_bandwidth_hz
@@ -476,7 +476,7 @@ def run_tune_study(machine, out_dir, *, axes: Sequence[str] = ("Y", "A"), poses=
     lines += ["", "Margins: each loop broken at the torques along the axis' symmetry modes (common, gantry "
               "antiphase, main/sub antiphase) with the couplings closed; phase margin = angular distance from -1 at "
               "every gain crossover, gain margin at the -180 deg crossings with |L| < 1, an encirclement of -1 on the "
-              "grid counts as a negative gain margin (`feeddrive.control.autotune.loop_margins`). Bandwidth and peak: the axis' closed speed loop (all drives "
+              "grid counts as a negative gain margin (`feeddrive.analysis.metrics.stability_margins`). Bandwidth and peak: the axis' closed speed loop (all drives "
               "the same speed setpoint), -3 dB and peak relative to 1 Hz; position loop the same for the fed-back "
               "positions.", ""]
     for a, r in mt.results.items():

@@ -25,7 +25,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from ..cli_args import add_machine_argument, nonnegative_float as _nonneg, parse_standalone
+from ..cli_args import add_machine_argument, add_model_argument, nonnegative_float as _nonneg, parse_standalone
 
 __all__ = ["add_tune_parser", "run_tune", "parse_measured", "main"]
 
@@ -53,7 +53,7 @@ def _add_arguments(p: argparse.ArgumentParser, with_common: bool) -> None:
                    help=f"pose grid, Y in m x A in deg (default {DEFAULT_POSE_GRID!r})")
     p.add_argument("--measured", metavar="POSE=CSV", action="append", default=[],
                    help="measured common-mode plant FRF of the axis at a pose (repeatable)")
-    p.add_argument("--flexible", action="store_true", help="flexible variant (default: rigid)")
+    add_model_argument(p)
     p.add_argument("--phase-margin", type=_nonneg, default=45.0, metavar="DEG", help="default 45")
     p.add_argument("--gain-margin", type=_nonneg, default=6.0, metavar="DB", help="default 6")
     p.add_argument("--max-peak", type=_nonneg, default=3.0, metavar="DB",
@@ -100,7 +100,7 @@ def run_tune(args) -> int:
         argv = getattr(args, "_argv", None)
         command = "feeddrive " + " ".join(shlex.quote(a) for a in argv) if argv else "feeddrive tune"
         mt, files = run_tune_study(machine, args.out, axes=axes, poses=poses, requirements=req,
-                                   model="flexible" if args.flexible else "rigid", measured=measured,
+                                   model=args.model, measured=measured,
                                    positioning=not args.no_positioning, command=command)
     except (MachineConfigError, TuningInfeasibleError, ValueError, OSError) as exc:
         print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)

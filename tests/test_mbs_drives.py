@@ -200,7 +200,7 @@ def test_modes_cli_json_rigid(capsys):
     data = json.loads(capsys.readouterr().out)
     f = data["frequencies_hz"]
     assert all(isinstance(x, float) for x in f) and f == sorted(f)
-    assert data["variant"] == "rigid" and data["pose"]["A_deg"] == pytest.approx(90.0)
+    assert data["model"] == "rigid" and data["pose"]["A_deg"] == pytest.approx(90.0)
     assert any(102.0 < x < 104.0 for x in f)  # the in-phase A drive train
     assert len(data["labels"]) == len(f)
 

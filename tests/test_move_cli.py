@@ -40,7 +40,7 @@ def test_tiny_move_runs_and_writes_the_study(capsys, tmp_path):
     assert {(r["feedforward"], r["axis"]) for r in rows} == {
         (f, a) for f in ("scurve_standard", "poly_exact_aligned") for a in ("Y", "A", "WCP")}
     summary = json.loads((out_dir / "summary.json").read_text())
-    assert summary["run"]["model variant"] == "rigid"
+    assert summary["run"]["model"] == "rigid" and summary["run"]["engine"] == "exudyn"
     assert summary["run"]["command"].startswith("`feeddrive move --out")
     assert "sha256" in summary["run"]["machine file"]
     assert summary["run"]["simulation options"] == "spectral_radius = 0.8"

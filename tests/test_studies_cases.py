@@ -182,7 +182,7 @@ study = "lumped_modes"
 machine = "reference"
 name = "screw and bridge"
 [settings]
-model = "derived"
+parameters = "derived"
 [parameters]
 "drives.Y1.motor.inertia" = [0.010, 0.014]
 "drives.Y2.motor.inertia" = [0.010, 0.014]
@@ -201,7 +201,7 @@ def test_study_file_round_trip(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text(STUDY_TOML)
     study = load_study(f)
-    assert study.name == "screw and bridge" and study.settings == {"model": "derived"}
+    assert study.name == "screw and bridge" and study.settings == {"parameters": "derived"}
     assert study.space.keys == ("drives.Y1.motor.inertia", "drives.Y2.motor.inertia", "y_axis.screw_stiffness",
                                 "settings.phi_L", "bridge.inertia", "a_axis.gear_stiffness")
     cases = study.cases()
@@ -210,7 +210,7 @@ def test_study_file_round_trip(tmp_path):
     res = study.run(tmp_path / "out", executor="serial", progress=False)
     assert not res.table.failed
     c = cases[5]
-    expected = ParameterStudy("lumped_modes", settings={"model": "derived", "phi_L": c.values["settings.phi_L"]},
+    expected = ParameterStudy("lumped_modes", settings={"parameters": "derived", "phi_L": c.values["settings.phi_L"]},
                               parameters={k: [v] for k, v in c.values.items() if not k.startswith("settings.")}
                               ).run(executor="serial", cache=False, progress=False)
     assert res.table.rows[5]["f_A_hz"] == expected.table.rows[0]["f_A_hz"]

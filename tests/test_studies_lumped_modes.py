@@ -68,13 +68,13 @@ def test_matrices_rigid_modes_and_gravity_term(ref):
 
 
 def test_design_table_and_settings_errors(ref):
-    design = lumped_modes(ref, {"model": "lumped"})
-    derived = lumped_modes(ref, {"model": "derived"})
+    design = lumped_modes(ref, {"parameters": "lumped"})
+    derived = lumped_modes(ref, {"parameters": "derived"})
     assert design["f_Y_hz"] == pytest.approx(derived["f_Y_hz"])   # same stiffness and inertias
     assert design["zeta_Y"] < derived["zeta_Y"]                     # the design table has d_N = 0
     with pytest.raises(ValueError, match="unknown setting 'phi'"):
         lumped_modes(ref, {"phi": 0.1})
-    with pytest.raises(ValueError, match="settings.model"):
-        lumped_modes(ref, {"model": "fem"})
+    with pytest.raises(ValueError, match="settings.parameters"):
+        lumped_modes(ref, {"parameters": "fem"})
     with pytest.raises(ValueError, match="settings.phi_L"):
         lumped_modes(ref, {"phi_L": "zero"})

@@ -248,7 +248,7 @@ def test_worst_of_three_gain_crossovers():
     idx = np.nonzero(np.sign(g[:-1]) != np.sign(g[1:]))[0]
     roots = [brentq(lambda f: abs(L_of(f)) - 1, fine[i], fine[i + 1], xtol=1e-12) for i in idx]
     assert len(roots) == 3
-    pms = [(180 + math.degrees(np.angle(L_of(r))) + 180) % 360 - 180 for r in roots]
+    pms = [180 - abs(math.degrees(np.angle(L_of(r)))) for r in roots]   # distance from -1
     worst = int(np.argmin(pms))
     m = stability_margins(F, L_of(F))
     assert m.n_gain_crossovers == 3

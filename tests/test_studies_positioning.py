@@ -225,7 +225,7 @@ def test_measured_trace_overlay_and_deviation(machine, tmp_path):
         "following_error_m": run.error("Y")[keep][::4] + offset}, metadata={"axis": "Y"}))
     res = run_positioning_study(machine, tmp_path / "out", measured={"a": path}, **kw)
     d = res.measured["a"]
-    assert d["column"] == "following_error_m" and d["variant"] == "scurve_standard"
+    assert d["column"] == "following_error_m" and d["feedforward"] == "scurve_standard"
     assert d["mean"] == pytest.approx(-offset, rel=1e-6) and d["rms"] == pytest.approx(offset, rel=1e-6)
     assert "## Measured traces" in (tmp_path / "out" / "report.md").read_text()
     with pytest.raises(ValueError, match="unknown panel 'e'"):

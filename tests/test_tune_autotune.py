@@ -11,7 +11,7 @@ import pytest
 
 from feeddrive import load_machine, reference_machine_path
 from feeddrive.control.autotune import (AxisLoops, PlantCase, SpeedSettings, TuneBounds, TuneRequirements,
-                                        TuningInfeasibleError, loop_margins, notch_filters, resonance_clusters,
+                                        TuningInfeasibleError, notch_filters, resonance_clusters,
                                         tune_axis_loops)
 from feeddrive.control.drive import DrivePars
 from feeddrive.analysis.metrics import bandwidth, resonance_peak, stability_margins
@@ -154,34 +154,25 @@ def test_impossible_requirement_names_case_and_resonance(drive):
     assert f"{ei.value.resonance_hz:.1f} Hz" in msg
 
 
-def test_loop_margins_agree_with_stability_margins_on_a_simple_loop():
-    s = 2j * np.pi * F
-    L = 300.0 / s * np.exp(-s * 4e-4) / (1 + s / 2000.0)
-    a, b = loop_margins(F, L), stability_margins(F, L)
-    assert a.phase_margin_deg == pytest.approx(b.phase_margin_deg, abs=1e-9)
-    assert a.gain_margin_db == pytest.approx(b.gain_margin_db, abs=1e-9)
-
-
-def test_loop_margins_phase_lead_crossing_and_conditional_stability():
-    # a loop crossing 0 dB at +40 deg phase: 140 deg away from -1 (stability_margins: -140)
+def test_margins_phase_lead_crossing_and_conditional_stability():
+    # a loop crossing 0 dB at +40 deg phase: 140 deg away from -1
     f = np.geomspace(1, 1000, 800)
     L = 2.0 * np.exp(1j * np.radians(40.0)) * (f / 10.0) ** -1.0
-    assert loop_margins(f, L).phase_margin_deg == pytest.approx(140.0, abs=1e-6)
-    assert stability_margins(f, L).phase_margin_deg == pytest.approx(-140.0, abs=1e-6)
+    assert stability_margins(f, L).phase_margin_deg == pytest.approx(140.0, abs=1e-6)
     s = 2j * np.pi * f
     w = 2 * np.pi
     base = (1 + s / (w * 0.3)) / (1 + s / (w * 1.5)) / s ** 2 * np.exp(-s * 2e-4)
     # conditionally stable: the phase dips below -180 deg with |L| >> 1 and comes back before the
     # gain crossover (a gain-reduction margin, not counted); the margin is at the crossing with |L| < 1
     L3 = 3e4 * base * ((1 + s / (w * 8)) / (1 + s / (w * 3))) ** 2 * (1 + s / (w * 20)) / (1 + s / (w * 200))
-    lm, sm = loop_margins(f, L3), stability_margins(f, L3)
-    assert sm.gain_margin_db < 0 < lm.gain_margin_db
+    lm = stability_margins(f, L3)
+    assert 0 < lm.gain_margin_db
     mag, ph = 20 * np.log10(abs(L3)), np.degrees(np.unwrap(np.angle(L3)))
     k = [i for i in range(f.size - 1) if (ph[i] + 180) * (ph[i + 1] + 180) < 0 and mag[i] < 0]
     assert len(k) == 1 and lm.gain_margin_db == pytest.approx(-mag[k[0]], abs=0.1)
     # the same lag without the lead back: -1 encircled -> negative gain margin
     L2 = 3e5 * base * ((1 + s / (w * 60)) / (1 + s / (w * 6))) ** 2
-    assert loop_margins(f, L2).gain_margin_db < 0
+    assert stability_margins(f, L2).gain_margin_db < 0
 
 
 def test_resonance_clusters_cover_the_pose_spread(drive):
