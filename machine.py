@@ -1,7 +1,7 @@
 """Machine description: a TOML file read into typed, validated, frozen dataclasses.
 
 A machine file describes one machine: sampling, the Y and A axis mechanics, the slide and the
-bridge, the lumped design model of seed Fig. 4 (DESIGN.md section 3), every drive (motor data and
+bridge, the lumped design model of paper Fig. 4 (docs/lumped_model.md), every drive (motor data and
 cascade-controller settings) and the couplings (gantry groups, main-sub pairs). SI units and
 radians inside; a key names its unit where it is not SI (``max_speed_rpm``).
 
@@ -133,7 +133,7 @@ class BridgeCfg:
 
 @dataclass(frozen=True)
 class LumpedCfg:
-    """The lumped design model of seed Fig. 4 (keywords of :class:`feeddrive.flatness.YAModel`)."""
+    """The lumped design model of paper Fig. 4 (keywords of :class:`feeddrive.flatness.YAModel`)."""
     J_MY: float = _num(doc="kg m^2, all Y motors")
     p: float = _num(doc="m/rev")
     c_N: float = _num(doc="N/m, screw/nut, all drives")

@@ -1,4 +1,4 @@
-"""Performance benchmark of the full flexible machine with its controllers, and how the cost grows (issue 6).
+"""Performance benchmark of the full flexible machine with its controllers, and how the cost grows.
 
     .venv/bin/python bench/bench_performance.py [--t 1.0] [--out results/bench] [--quick] [--repeat 3]
 
@@ -8,7 +8,7 @@ main-sub with tension) and the machine file's (tuned) gains, holding the pose, a
 step at 20 ms and a 20 urad A step at 50 ms (through the interpolator). Backlash off (the
 linearised path needs the meshes in contact). ``--a-kpn`` overrides the A speed-loop gain.
 
-Item 1, in one process and in turn (``sys.exudynFast = True`` unless ``--no-exudyn-fast``):
+The main comparison, in one process and in turn (``sys.exudynFast = True`` unless ``--no-exudyn-fast``):
 
 (a)  fast: the mechanics as the sampled LTI linearisation (:mod:`feeddrive.mbs_models.lti`: exact
      zero-order hold over the current cycle, same M, K, D, modes), one bank call per current cycle;
@@ -32,7 +32,7 @@ linearisation). Then:
 * the levers table (``levers.csv``), with the deviation from (c) and from the converged solution,
   and ``front.png``: CPU time against accuracy for every configuration.
 
-Item 3 (skipped with ``--no-scaling``): CSV files and ``scaling.png`` in ``--out``.
+Scaling (skipped with ``--no-scaling``): CSV files and ``scaling.png`` in ``--out``.
 """
 from __future__ import annotations
 

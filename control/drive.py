@@ -1,6 +1,6 @@
 """One sampled cascade drive: PI current loop on the RL motor, PI speed loop, P position loop.
 
-Signal flow of one drive (seed Fig. 1), all dead times whole samples of the loop's own cycle::
+Signal flow of one drive (paper Fig. 1), all dead times whole samples of the loop's own cycle::
 
     position (cycle T_p): x_m = x(t - d_m T_p)
                           w_cmd = K_v * motor_per_load * (x_set - x_m) + w_ffw        (rad/s, motor)

@@ -1,6 +1,6 @@
 """The Exudyn coupling: one pre-step function per machine that runs the controller bank.
 
-Per solver step (DESIGN.md section 6) Exudyn calls the pre-step function with ``t`` = the end of
+Per solver step Exudyn calls the pre-step function with ``t`` = the end of
 the step while the state is still the one at its start. The coupling
 
 1. reads the sensors at the step start ``t_k = t - h``: motor encoders (angle, speed) of every

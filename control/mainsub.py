@@ -1,4 +1,4 @@
-"""Main-sub coupling: torque equalisation and tensioning torque (seed Fig. 1).
+"""Main-sub coupling: torque equalisation and tensioning torque (paper Fig. 1).
 
 The main's position controller gives the speed setpoint to main and sub; the sub runs
 speed-controlled only (the bank feeds it the main's ``w_cmd``). Once per speed cycle::

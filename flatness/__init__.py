@@ -1,11 +1,11 @@
 """feeddrive.flatness: sympy-derived lumped models, flatness analysis and exact feedforward.
 
-* :mod:`.lagrange` - Lagrange equations of motion and the input-affine state form (seed eqs. 9-10).
-* :mod:`.analysis` - Lie derivatives, vector relative degree, decoupling matrix (seed eqs. 4-6).
+* :mod:`.lagrange` - Lagrange equations of motion and the input-affine state form (paper eqs. 9-10).
+* :mod:`.analysis` - Lie derivatives, vector relative degree, decoupling matrix (paper eqs. 4-6).
 * :mod:`.flat` - flat parametrisation of spring-coupled chains; :mod:`.stable_inversion` for the
   zero dynamics left by coupling dampers.
-* :mod:`.ya_model` - the lumped Y/A model (DESIGN.md section 3) with exact feedforward (seed eq. 7).
-* :mod:`.trajectory` - rest-to-rest polynomials (seed eq. 8), jerk-limited s-curves.
+* :mod:`.ya_model` - the lumped Y/A model (docs/lumped_model.md) with exact feedforward (paper eq. 7).
+* :mod:`.trajectory` - rest-to-rest polynomials (paper eq. 8), jerk-limited s-curves.
 * :mod:`.transition` - shortest transition time within velocity, acceleration and torque limits.
 """
 from .trajectory import SCurve, rest_to_rest, rest_to_rest_coefficients, scurve, synchronize

@@ -1,9 +1,9 @@
-"""Lie derivatives, vector relative degree and decoupling matrix (seed eqs. 4-7).
+"""Lie derivatives, vector relative degree and decoupling matrix (paper eqs. 4-7).
 
 For ``x' = f(x) + sum_j g_j(x) u_j`` and outputs ``y_l = h_l(x)`` the relative degree ``r_l`` is
 the smallest ``k`` with ``L_gj L_f^(k-1) h_l != 0`` for some input ``j``; then
 
-    y_l^(r_l) = L_f^(r_l) h_l + sum_j L_gj L_f^(r_l - 1) h_l u_j          (seed eq. 6)
+    y_l^(r_l) = L_f^(r_l) h_l + sum_j L_gj L_f^(r_l - 1) h_l u_j          (paper eq. 6)
 
 with ``b(x)`` the vector of ``L_f^(r_l) h_l`` and ``D(x)`` the decoupling matrix.
 """
@@ -54,14 +54,14 @@ class RelativeDegree:
     degrees : list of int
         Vector relative degree ``[r_1, ..., r_m]``.
     lie_series : list of list of sympy.Expr
-        ``[h_l, L_f h_l, ..., L_f^(r_l) h_l]`` per output (the rows of seed eq. 5 plus ``b_l``).
+        ``[h_l, L_f h_l, ..., L_f^(r_l) h_l]`` per output (the rows of paper eq. 5 plus ``b_l``).
     decoupling_matrix : sympy.Matrix
-        ``D(x)`` of seed eq. 6, m x m.
+        ``D(x)`` of paper eq. 6, m x m.
     b : sympy.Matrix
         ``[L_f^(r_l) h_l]``, m x 1.
     regular : bool
         ``D(x)`` is not identically singular. Only then is ``degrees`` a vector relative degree
-        and seed eq. 7 applicable; otherwise ``degrees`` are the per-output relative degrees
+        and paper eq. 7 applicable; otherwise ``degrees`` are the per-output relative degrees
         (the outputs may still be flat, e.g. through a dynamic extension).
     """
 

@@ -18,7 +18,7 @@ most its velocity (a damper in parallel):
   Subtracting ``lam q_u`` symbolically removes the large rigid-body part from ``beta``, so the
   numeric integration works on the small deflection.
 
-The actuated equations then give the inputs ``u = B_a^-1 (M ddq + h - Q0)_a`` (seed eq. 7
+The actuated equations then give the inputs ``u = B_a^-1 (M ddq + h - Q0)_a`` (paper eq. 7
 evaluated along the flat parametrisation).
 """
 from __future__ import annotations

@@ -3,13 +3,13 @@
 A model is given by its kinetic energy ``T``, potential energy ``V``, Rayleigh dissipation
 function ``R`` and generalised forces ``Q`` as sympy expressions in the coordinates ``q`` and
 velocities ``dq`` (plain symbols, not functions of time). :func:`equations_of_motion` applies
-Lagrange's equation (seed eq. 9),
+Lagrange's equation (paper eq. 9),
 
     d/dt dL/d(dq_k) - dL/dq_k + dR/d(dq_k) = Q_k,   L = T - V,
 
 and returns ``M(q) ddq + h(q, dq) = Q``. :func:`affine_system` rewrites it as the input-affine
-first-order system of seed eq. 10, ``x' = f(x) + sum_j g_j(x) u_j`` with the state ordered
-``x = [q_1, dq_1, q_2, dq_2, ...]`` as in the seed paper.
+first-order system of paper eq. 10, ``x' = f(x) + sum_j g_j(x) u_j`` with the state ordered
+``x = [q_1, dq_1, q_2, dq_2, ...]`` as in the paper.
 """
 from __future__ import annotations
 
@@ -120,7 +120,7 @@ class EquationsOfMotion:
 
 
 def equations_of_motion(model: LagrangeModel) -> EquationsOfMotion:
-    """Derive ``M(q) ddq + h(q, dq) = Q`` by Lagrange's equation (seed eq. 9).
+    """Derive ``M(q) ddq + h(q, dq) = Q`` by Lagrange's equation (paper eq. 9).
 
     The total time derivative ``d/dt dL/d(dq)`` is expanded by the chain rule, so
     ``M = d^2 T / d(dq)^2`` and ``h = d^2 T/(d(dq) dq) dq - dL/dq + dR/d(dq)``.
@@ -147,7 +147,7 @@ def equations_of_motion(model: LagrangeModel) -> EquationsOfMotion:
 
 @dataclass(frozen=True)
 class AffineSystem:
-    """Input-affine first-order system ``x' = f(x) + G(x) u`` (seed eq. 4a / 10a).
+    """Input-affine first-order system ``x' = f(x) + G(x) u`` (paper eq. 4a / 10a).
 
     Attributes
     ----------
@@ -177,7 +177,7 @@ def _inverse(matrix: sp.Matrix) -> sp.Matrix:
 
 
 def affine_system(eom: EquationsOfMotion) -> AffineSystem:
-    """First-order input-affine form of ``eom`` (seed eq. 10).
+    """First-order input-affine form of ``eom`` (paper eq. 10).
 
     ``ddq = M^-1 (Q0 - h) + M^-1 B u`` with ``Q = Q0 + B u``.
 

@@ -81,7 +81,7 @@ def hermite_refine(t, jet, substeps: int) -> tuple[np.ndarray, np.ndarray]:
 
     On each interval the polynomial of degree ``2 n - 1`` matching all ``n`` given derivatives
     (orders ``0..n-1``) at both ends is evaluated at ``substeps`` equal sub-intervals. For
-    ``n = 5`` that is degree 9: exact for the seed-eq.-8 polynomials with ``r <= 4``, and
+    ``n = 5`` that is degree 9: exact for the paper-eq.-8 polynomials with ``r <= 4``, and
     O(h^10) otherwise.
 
     Parameters

@@ -1,4 +1,4 @@
-"""Rest-to-rest setpoint trajectories: polynomials of seed eq. 8 and jerk-limited s-curves.
+"""Rest-to-rest setpoint trajectories: polynomials of paper eq. 8 and jerk-limited s-curves.
 
 All functions return an array of shape ``(n_derivs + 1, N)`` whose rows are the derivative
 orders ``0..n_derivs`` (position, velocity, acceleration, jerk, ...) on the time grid ``t``.
@@ -41,7 +41,7 @@ def _check_positive(name: str, value) -> float:
 
 
 def rest_to_rest_coefficients(r: int) -> list[Fraction]:
-    """Exact coefficients ``gamma_i``, ``i = r+1 .. 2r+1``, of seed eq. 8.
+    """Exact coefficients ``gamma_i``, ``i = r+1 .. 2r+1``, of paper eq. 8.
 
     The polynomial ``p(tau) = sum_i gamma_i tau^i`` satisfies ``p(0) = 0``, ``p(1) = 1`` and
     ``p^(k)(0) = p^(k)(1) = 0`` for ``k = 1..r``. Closed form (the ``r``-th smoothstep):
@@ -57,7 +57,7 @@ def rest_to_rest_coefficients(r: int) -> list[Fraction]:
 
 def rest_to_rest(r: int, t, t_S: float, t_E: float, y_S: float, y_E: float,
                  n_derivs: int | None = None) -> np.ndarray:
-    """Polynomial rest-to-rest trajectory of degree ``2r+1`` (seed eq. 8) and its derivatives.
+    """Polynomial rest-to-rest trajectory of degree ``2r+1`` (paper eq. 8) and its derivatives.
 
     Parameters
     ----------

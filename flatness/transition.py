@@ -1,6 +1,6 @@
 """Shortest transition time of a joint Y/A rest-to-rest polynomial move within drive limits.
 
-Both axes follow seed eq. 8 with the same start ``t_S = 0`` and end ``t_E = t_T``. A transition
+Both axes follow paper eq. 8 with the same start ``t_S = 0`` and end ``t_E = t_T``. A transition
 time is feasible if, per axis, the load-side velocity and acceleration and the motor-side speed
 and torque (the exact feedforward, gravity included) stay within the limits. The velocity and
 acceleration peaks scale exactly as ``1/t_T`` and ``1/t_T^2``, which gives a kinematic lower
@@ -82,7 +82,7 @@ class TransitionResult:
 
 
 def polynomial_peak_factors(r: int) -> tuple[float, float]:
-    """``max |p'|`` and ``max |p''|`` of the normalised seed-eq.-8 polynomial on [0, 1].
+    """``max |p'|`` and ``max |p''|`` of the normalised paper-eq.-8 polynomial on [0, 1].
 
     The velocity maximum is at ``tau = 1/2`` (symmetry); the acceleration maximum is found on a
     grid and refined with a bounded scalar search (relative accuracy ~1e-12).
@@ -124,7 +124,7 @@ def optimal_transition_time(model, y_move, phi_move, limits_y, limits_a, r: int 
     limits_y, limits_a : AxisLimits or object/mapping with ``torque``, ``speed``, ``velocity``,
         ``acceleration``
     r : int
-        Polynomial order parameter of seed eq. 8 (4 for the exact feedforward).
+        Polynomial order parameter of paper eq. 8 (4 for the exact feedforward).
     samples : int
         Time samples per evaluation of the torque and motor-speed peaks.
     rtol : float

@@ -1,4 +1,4 @@
-"""The lumped Y/A model of seed Fig. 4 (DESIGN.md section 3) and its exact feedforward.
+"""The lumped Y/A model of paper Fig. 4 (docs/lumped_model.md) and its exact feedforward.
 
 Generalised coordinates ``q = [phi_Y, y, phi_A, phi_L]`` with ``k = p / (2 pi)``:
 
@@ -43,7 +43,7 @@ REQUIRED_PARAMETERS = ("J_MY", "p", "c_N", "m_Y", "m_L", "J_L", "e", "i_G", "c_G
 #: Optional keywords (finite, >= 0) and their defaults.
 OPTIONAL_PARAMETERS = {"d_MY": 0.0, "d_y": 0.0, "d_MA": 0.0, "d_L": 0.0, "d_N": 0.0, "d_G": 0.0,
                        "g": 9.81}
-#: State order of the affine system and of :class:`SimulationResult` (seed eq. 10).
+#: State order of the affine system and of :class:`SimulationResult` (paper eq. 10).
 STATE_NAMES = ("phi_Y", "dphi_Y", "y", "dy", "phi_A", "dphi_A", "phi_L", "dphi_L")
 
 _PARAMETER_ORDER = REQUIRED_PARAMETERS + tuple(OPTIONAL_PARAMETERS)
@@ -103,7 +103,7 @@ def _derive_bundle(screw_damped: bool, gear_damped: bool) -> dict:
 
 
 def _derive_analysis(screw_damped: bool, gear_damped: bool) -> dict:
-    """Relative degree, decoupling matrix ``D(x)`` and ``b(x)`` of seed eq. 6 (slow, cached)."""
+    """Relative degree, decoupling matrix ``D(x)`` and ``b(x)`` of paper eq. 6 (slow, cached)."""
     model = ya_lagrange_model(screw_damped, gear_damped)
     system = affine_system(equations_of_motion(model))
     y, phi_L = model.coordinates[1], model.coordinates[3]
@@ -157,7 +157,7 @@ class SimulationResult:
 
 
 class YAModel:
-    """Lumped nonlinear Y/A model with flatness-based exact feedforward (seed eq. 7).
+    """Lumped nonlinear Y/A model with flatness-based exact feedforward (paper eq. 7).
 
     Parameters
     ----------
@@ -284,7 +284,7 @@ class YAModel:
 
     @property
     def relative_degree(self) -> list:
-        """Relative degrees of the outputs ``[y, phi_L]`` (seed eq. 6).
+        """Relative degrees of the outputs ``[y, phi_L]`` (paper eq. 6).
 
         ``[4, 4]`` without coupling dampers, ``[3, 3]`` with both ``d_N, d_G > 0``: vector
         relative degrees with a regular decoupling matrix. With exactly one coupling damper the
@@ -297,11 +297,11 @@ class YAModel:
 
     @property
     def decoupling_regular(self) -> bool:
-        """Whether the decoupling matrix ``D(x)`` of seed eq. 6 is regular."""
+        """Whether the decoupling matrix ``D(x)`` of paper eq. 6 is regular."""
         return bool(self._load_analysis()[3])
 
     def decoupling(self, x):
-        """``D(x)`` (2 x 2 [x N]) and ``b(x)`` (2 [x N]) of seed eq. 6 at states ``x`` (8 [x N])."""
+        """``D(x)`` (2 x 2 [x N]) and ``b(x)`` (2 [x N]) of paper eq. 6 at states ``x`` (8 [x N])."""
         _, d_fn, b_fn, _ = self._load_analysis()
         x = np.asarray(x, dtype=float)
         par = self._par(_PARAMETER_ORDER)
@@ -339,7 +339,7 @@ class YAModel:
         return t, arrays[0], arrays[1]
 
     def feedforward(self, t, Y, PHI) -> dict:
-        """Exact feedforward for the flat outputs ``y(t)``, ``phi_L(t)`` (seed eq. 7).
+        """Exact feedforward for the flat outputs ``y(t)``, ``phi_L(t)`` (paper eq. 7).
 
         Parameters
         ----------
@@ -422,7 +422,7 @@ class YAModel:
         4th-order Taylor expansion over one interval misses their next sample by more than
         1e-10 of their range) that interpolant's error is estimated at the interval midpoints
         against ``beta`` evaluated on the degree-9 Hermite interpolant of the outputs' jets
-        (exact for seed-eq.-8 polynomials with r <= 4); if it exceeds
+        (exact for paper-eq.-8 polynomials with r <= 4); if it exceeds
         ``1e-12 max|beta - beta(t_0)|``, the zero dynamics is integrated on a grid refined by
         :func:`hermite_refine` and read back at the samples. (On fine grids the estimate would
         be rounding noise, and the interpolation error is negligible anyway.)
@@ -450,7 +450,7 @@ class YAModel:
 
     # ---- forward simulation -----------------------------------------------------------------
     def rhs(self, x, M_Y: float, M_A: float) -> list:
-        """State derivative ``f(x) + g_Y M_Y + g_A M_A`` (seed eq. 10a) at one state (8,)."""
+        """State derivative ``f(x) + g_Y M_Y + g_A M_A`` (paper eq. 10a) at one state (8,)."""
         return self._rhs(*x, M_Y, M_A, *self._par(_PARAMETER_ORDER))
 
     def simulate(self, t, M_Y, M_A, x0, rtol: float = 1e-12, atol: float = 1e-12,

@@ -6,7 +6,7 @@ Frames and pose
 Global: x along A, y up, z towards the operator. At pose ``Pose(y=Y, a=A)`` the slide frame
 (origin on the A axis midway between the bearing cheeks, axes global) sits at ``(0, Y, 0)``.
 The bridge frame (origin on the A axis at mid-length, +y the clamping-face normal) is turned
-``Rx(A - 90 deg)``: the A angle equals the lumped model's ``phi_L`` (DESIGN.md section 3), the
+``Rx(A - 90 deg)``: the A angle equals the lumped model's ``phi_L`` (docs/lumped_model.md), the
 centre of mass of bridge + load at height ``Y + e sin A``; at A = 90 deg the clamping face points up.
 
 Parts

@@ -1,6 +1,6 @@
 """Parametric descriptions of the flexible structures (bridge, Y slide) and the modal settings.
 
-Small frozen dataclasses with reference defaults (DESIGN.md section 4). The machine loader maps
+Small frozen dataclasses with reference defaults (docs/reference_machine.md). The machine loader maps
 TOML tables onto them field by field; every field is validated in ``__post_init__`` and a bad
 value raises :class:`ValueError` naming the field.
 

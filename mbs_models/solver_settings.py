@@ -1,4 +1,4 @@
-"""Named solver configurations of :func:`feeddrive.mbs_models.simulate.simulate` (issue 6).
+"""Named solver configurations of :func:`feeddrive.mbs_models.simulate.simulate`.
 
 ``simulate(model, t_end, ..., solver=NAME)`` with NAME one of :data:`SOLVERS`:
 

@@ -5,7 +5,7 @@ Subcommands
 ``check``        validate a machine file; prints ``OK`` and a short summary, or the one-line error
 ``study``        run a parameter study from a study TOML file (format: :mod:`feeddrive.studies.cases`)
 ``feedforward``  the feedforward study (:func:`feeddrive.studies.feedforward.run_feedforward_study`)
-``demo``         the main job on the reference machine: the seed study (feedforward, Fig. 3, Fig. 5)
+``demo``         the main job on the reference machine: the paper's studies (feedforward, Fig. 3, Fig. 5)
 ``modes``        and further subcommands registered by other modules (see below)
 
 Every subcommand has ``--machine FILE`` (default: the shipped reference machine) and ``--out DIR``.
@@ -264,7 +264,7 @@ def _run_feedforward(args: argparse.Namespace) -> int:
 
 def _run_demo(args: argparse.Namespace) -> int:
     return _run_reported(_SEED_STUDY_MODULE, "run_seed_study", _machine_path(args), Path(args.out),
-                         "feeddrive demo: the seed study (Fig. 3 FRFs, Fig. 5 positioning, exact feedforward) on the "
+                         "feeddrive demo: the paper's studies (Fig. 3 FRFs, Fig. 5 positioning, exact feedforward) on the "
                          + ("reference machine" if not args.machine else f"machine {args.machine}"), args._argv)
 
 

@@ -1,10 +1,10 @@
 """Feedforward study: a joint Y/A rest-to-rest move with the flatness-based exact feedforward.
 
-For a machine's lumped model (DESIGN.md section 3) and drive limits, the study plans a joint
-polynomial move (seed eq. 8, r = 4) of ``y`` and ``phi_L``, finds the shortest common transition
+For a machine's lumped model (docs/lumped_model.md) and drive limits, the study plans a joint
+polynomial move (paper eq. 8, r = 4) of ``y`` and ``phi_L``, finds the shortest common transition
 time within the velocity, acceleration, motor-speed and torque limits
 (:func:`feeddrive.flatness.transition.optimal_transition_time`), computes the exact feedforward
-torques and motor angles (seed eq. 7), and checks them by a forward simulation of the nonlinear
+torques and motor angles (paper eq. 7), and checks them by a forward simulation of the nonlinear
 lumped model. It writes ``feedforward.csv`` (curves), ``feedforward.json`` (figures) and
 ``feedforward.png`` into the output folder, each atomically.
 """

@@ -1,4 +1,4 @@
-"""FRF study (seed Fig. 3): speed-controlled plant, closed speed loop and closed position loop of
+"""FRF study (paper Fig. 3): speed-controlled plant, closed speed loop and closed position loop of
 the Y and A axes at a pose, linearised and as a simulated NC measurement.
 
 Three FRFs per axis, each computed two ways:
@@ -74,7 +74,7 @@ __all__ = ["FRF", "AxisFRFs", "FRFStudyResult", "MeasurementSettings", "KINDS", 
            "excitation_plan", "linear_model", "axis_frfs", "simulated_axis_frfs", "frf_metrics",
            "run_frf_study", "frf_case", "DEFAULT_POSE"]
 
-#: the three FRFs of an axis (seed Fig. 3 a, b, c)
+#: the three FRFs of an axis (paper Fig. 3 a, b, c)
 KINDS = ("plant", "speed_closed", "position_closed")
 METHODS = ("linearised", "simulated")
 DEFAULT_POSE = Pose(0.0, math.radians(90.0))
@@ -706,7 +706,7 @@ def _fmt(v: float, d: int = 1) -> str:
 
 def _report(res: FRFStudyResult) -> str:
     lines = [f"# FRF study: {res.pose.label()}, {res.variant} variant", ""]
-    lines += ["Seed Fig. 3: (a) speed-controlled plant (motor speed over motor torque), (b) closed speed loop, "
+    lines += ["Paper Fig. 3: (a) speed-controlled plant (motor speed over motor torque), (b) closed speed loop, "
               "(c) closed position loop; linearised model with the discrete controllers, and simulated NC "
               "measurements (H1 / indirect estimate, coherence).", ""]
     s = res.summary()
@@ -749,7 +749,7 @@ def run_frf_study(machine, out_dir: str | os.PathLike | None, *, pose: Pose = DE
                   measured: Mapping[str, str | os.PathLike] | None = None, excite: str = "all",
                   measurement: MeasurementSettings | None = None, sim_variant: str | None = None,
                   coherence_min: float = 0.9, figures: bool = True) -> FRFStudyResult:
-    """The FRF study of seed Fig. 3 for the axes at ``pose``.
+    """The FRF study of paper Fig. 3 for the axes at ``pose``.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""``feeddrive frf``: the FRF study of seed Fig. 3 at a pose (:func:`feeddrive.studies.frf.run_frf_study`).
+"""``feeddrive frf``: the FRF study of paper Fig. 3 at a pose (:func:`feeddrive.studies.frf.run_frf_study`).
 
     feeddrive frf --machine FILE --pose Y=0,A=90 [--flexible] [--no-simulated] [--axes Y,A]
                   [--f-min HZ] [--f-max HZ] [--excite all|guide] [--measured Y:plant=FILE ...]
@@ -58,7 +58,7 @@ def _measured(text: str) -> tuple:
 
 def add_frf_parser(subparsers) -> argparse.ArgumentParser:
     """Add the ``frf`` subcommand to an argparse ``subparsers`` object; returns its parser."""
-    p = subparsers.add_parser("frf", help="FRFs of the Y and A axes at a pose (seed Fig. 3)",
+    p = subparsers.add_parser("frf", help="FRFs of the Y and A axes at a pose (paper Fig. 3)",
                               description=__doc__.split("\n\n")[2] if __doc__ else None)
     _add_arguments(p)
     p.set_defaults(_run=run_frf)
@@ -125,7 +125,7 @@ def run_frf(args) -> int:
 
 
 def main(argv=None) -> int:
-    args = parse_standalone("python -m feeddrive.studies.frf_cli", "FRFs of the Y and A axes at a pose (seed Fig. 3).",
+    args = parse_standalone("python -m feeddrive.studies.frf_cli", "FRFs of the Y and A axes at a pose (paper Fig. 3).",
                             _add_arguments, argv)
     if isinstance(args, int):
         return args

@@ -1,4 +1,4 @@
-"""Built-in study ``lumped_modes``: eigenfrequencies of the lumped Y/A model (DESIGN.md section 3).
+"""Built-in study ``lumped_modes``: eigenfrequencies of the lumped Y/A model (docs/lumped_model.md).
 
 The lumped model has the coordinates q = [phi_Y, y, phi_A, phi_L] with k = p / (2 pi)::
 
@@ -37,7 +37,7 @@ def lumped_matrices(params: Mapping[str, float], phi_L: float = 0.0) -> tuple[np
     Parameters
     ----------
     params : mapping
-        The lumped symbols of DESIGN.md section 3 (``J_MY, p, c_N, m_Y, m_L, J_L, e, i_G, c_G,
+        The lumped symbols of docs/lumped_model.md (``J_MY, p, c_N, m_Y, m_L, J_L, e, i_G, c_G,
         J_MA``; optional ``d_y, d_L, d_N, d_G, d_MY, d_MA`` (default 0) and ``g`` (default 9.81)),
         e.g. ``machine.derived_lumped()`` or ``machine.lumped()``.
     phi_L : float

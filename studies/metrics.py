@@ -7,7 +7,7 @@ position: following error (``setpoint - actual``, peak and RMS over the record),
 the end position (signed in the direction of motion), residual vibration after the end of the
 move, and the settling time into a tolerance band (default :func:`tolerance_for` the axis:
 1 um for linear, 1 arcsec for rotary axes). :func:`standstill_metrics` gives the cross-axis
-disturbance of an axis that should stand still while another one moves (seed Fig. 5 c, d).
+disturbance of an axis that should stand still while another one moves (paper Fig. 5 c, d).
 
 Loops
 -----

@@ -1,4 +1,4 @@
-"""``feeddrive move``: the positioning study of seed Fig. 5 from the command line.
+"""``feeddrive move``: the positioning study of paper Fig. 5 from the command line.
 
     feeddrive move --machine FILE --out DIR [--flexible] [--y-move 0,0.1] [--a-move-deg 0,30]
                    [--t-settle S] [--t-pre S] [--t-T S] [--scenarios joint,a_only,y_only]
@@ -7,7 +7,7 @@
 
 Simulates rest-to-rest moves of Y and A on the machine model (default rigid; ``--flexible`` for
 the modal bodies) with the s-curve + standard feedforward and the polynomial + exact feedforward
-(seed-like and time-aligned), and writes ``positioning.png``, ``metrics.csv``, ``metrics.md``,
+(paper-like and time-aligned), and writes ``positioning.png``, ``metrics.csv``, ``metrics.md``,
 ``traces/*.csv``, ``summary.json`` and ``report.md`` into ``--out`` (see
 :mod:`feeddrive.studies.positioning`). Exit codes: 0 success, 1 an error (one line on stderr),
 2 bad arguments.
@@ -73,7 +73,7 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
     from .positioning import FEEDFORWARD_VARIANTS, SCENARIOS
 
     p = subparsers.add_parser(
-        "move", help="positioning study: rest-to-rest moves of Y and A (seed Fig. 5)",
+        "move", help="positioning study: rest-to-rest moves of Y and A (paper Fig. 5)",
         description=__doc__.split("\n\n")[2].replace("\n", " ") if __doc__ else None)
     add_machine_argument(p)
     p.add_argument("--out", metavar="DIR", default="results/move", help="output folder (default: results/move)")
@@ -98,7 +98,7 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
                    help="spectral radius of the generalized-alpha solver, 0..1 (default: the simulator's 0.9; "
                         "0.6 damps the highest modal frequencies of the flexible variant more)")
     p.add_argument("--measured", type=_measured, action="append", default=[], metavar="PANEL=FILE",
-                   help="measured trace for a panel of seed Fig. 5 (a joint/Y, b joint/A, c A moves/Y, "
+                   help="measured trace for a panel of paper Fig. 5 (a joint/Y, b joint/A, c A moves/Y, "
                         "d Y moves/A), time 0 at the move start; repeatable")
     p.set_defaults(_run=run_move)
     return p

@@ -1,10 +1,10 @@
-"""Positioning study (seed Fig. 5): rest-to-rest moves of Y and A on the machine model.
+"""Positioning study (paper Fig. 5): rest-to-rest moves of Y and A on the machine model.
 
 For one machine, one pose and one move of each axis, the study simulates the closed-loop machine
 (:mod:`feeddrive.mbs_models`, rigid or flexible, with the sampled controller bank of
 :mod:`feeddrive.control`) in three *scenarios*
 
-* ``"joint"``  -- Y and A move together: the Y response (seed Fig. 5 a) and the A response (b);
+* ``"joint"``  -- Y and A move together: the Y response (paper Fig. 5 a) and the A response (b);
 * ``"a_only"`` -- only A moves: the Y response, the cross-axis disturbance of Y (c);
 * ``"y_only"`` -- only Y moves: the A response, the cross-axis disturbance of A (d);
 
@@ -12,13 +12,13 @@ each with several *feedforward variants* (:data:`FEEDFORWARD_VARIANTS`, or :clas
 
 * ``"scurve_standard"`` -- jerk-limited 7-phase s-curve with the standard NC feedforward (speed
   and rigid-inertia torque from the interpolator; time-aligned by
-  :func:`feeddrive.control.feedforward.default_timing`), the seed's reference;
-* ``"poly_exact"`` -- the polynomial rest-to-rest trajectory (seed eq. 8, r = 4) with the
+  :func:`feeddrive.control.feedforward.default_timing`), the paper's reference;
+* ``"poly_exact"`` -- the polynomial rest-to-rest trajectory (paper eq. 8, r = 4) with the
   flatness-based exact feedforward of the lumped model, given to the drives as position, speed and
-  current setpoints at the same instant (no time alignment): as the seed does it;
+  current setpoints at the same instant (no time alignment): as the paper does it;
 * ``"poly_exact_aligned"`` -- the same with the delay-aware time alignment of
   :mod:`feeddrive.control` (speed and torque feedforward advanced by the loop delays, the position
-  setpoint delayed like the measurement), the gain beyond the seed's result.
+  setpoint delayed like the measurement), the gain beyond the paper's result.
 
 All variants have the same transition time ``t_T`` (default: the shortest polynomial move within
 the machine's velocity, acceleration, motor-speed and torque limits,
@@ -52,7 +52,7 @@ Before the move the machine rests ``t_pre`` seconds: the model starts in its sta
 with the motors turned so that the direct measuring systems read the pose exactly (no sag
 transient), the main-sub tension is brought in by its prefilter during that time.
 
-Outputs (``out_dir``): ``positioning.png`` (four panels like seed Fig. 5: following error over
+Outputs (``out_dir``): ``positioning.png`` (four panels like paper Fig. 5: following error over
 time relative to the move start, one line per variant), ``metrics.csv`` and ``metrics.md`` (one
 row per scenario, variant and measured axis), ``traces/<scenario>_<variant>.csv`` (the signals
 in the trace format of :mod:`feeddrive.studies.measurements`), ``summary.json`` and
@@ -82,7 +82,7 @@ __all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "SCENARIOS", "PANELS", "METRIC
 #: Scenarios: name -> the axes that move.
 SCENARIOS: Mapping[str, tuple[str, ...]] = {"joint": ("Y", "A"), "a_only": ("A",), "y_only": ("Y",)}
 
-#: The four panels of seed Fig. 5: panel -> (scenario, axis).
+#: The four panels of paper Fig. 5: panel -> (scenario, axis).
 PANELS: Mapping[str, tuple[str, str]] = {"a": ("joint", "Y"), "b": ("joint", "A"),
                                          "c": ("a_only", "Y"), "d": ("y_only", "A")}
 
@@ -104,7 +104,7 @@ class MoveVariant:
         Label in tables and file names (letters, digits, ``_``).
     trajectory : {"scurve", "polynomial"}
         Jerk-limited 7-phase s-curve (stretched to ``t_T``) or the rest-to-rest polynomial of
-        seed eq. 8 with r = 4.
+        paper eq. 8 with r = 4.
     feedforward : {"standard", "exact", "none"}
         Standard NC feedforward, the exact (flatness) feedforward of the lumped model (position,
         speed and torque setpoints per drive), or position setpoints only.
@@ -137,7 +137,7 @@ class MoveVariant:
 FEEDFORWARD_VARIANTS: Mapping[str, MoveVariant] = {
     v.name: v for v in (
         MoveVariant("scurve_standard", "scurve", "standard", True, "s-curve + standard feedforward"),
-        MoveVariant("poly_exact", "polynomial", "exact", False, "polynomial + exact feedforward (seed)"),
+        MoveVariant("poly_exact", "polynomial", "exact", False, "polynomial + exact feedforward (as in the paper)"),
         MoveVariant("poly_exact_aligned", "polynomial", "exact", True,
                     "polynomial + exact feedforward, time-aligned"),
         MoveVariant("scurve_standard_unaligned", "scurve", "standard", False,
@@ -613,7 +613,7 @@ class PositioningStudyResult:
         }
 
     def summary(self) -> str:
-        """A few lines: the move, and per panel of seed Fig. 5 the peak error of each variant."""
+        """A few lines: the move, and per panel of paper Fig. 5 the peak error of each variant."""
         p = self.plan
         lines = [f"{self.machine_name} ({self.model_variant}): Y {p.y_move[0]:g} -> {p.y_move[1]:g} m, "
                  f"A {math.degrees(p.a_move[0]):g} -> {math.degrees(p.a_move[1]):g} deg in t_T = "
@@ -632,7 +632,7 @@ class PositioningStudyResult:
         return "\n".join(lines)
 
     def plot(self, path: str | os.PathLike | None = None, measured: Mapping[str, Any] | None = None):
-        """Four panels like seed Fig. 5: following error over time from the move start.
+        """Four panels like paper Fig. 5: following error over time from the move start.
 
         Parameters
         ----------
@@ -713,7 +713,7 @@ def _read_measured(measured) -> dict[str, tuple]:
     for panel, src in dict(measured or {}).items():
         if panel not in PANELS:
             raise ValueError(f"measured: unknown panel {panel!r}; expected one of {', '.join(PANELS)} "
-                             "(seed Fig. 5: a joint/Y, b joint/A, c A moves/Y, d Y moves/A)")
+                             "(paper Fig. 5: a joint/Y, b joint/A, c A moves/Y, d Y moves/A)")
         trace = read_trace_csv(src) if isinstance(src, (str, os.PathLike)) else src
         axis = PANELS[panel][1]
         col = next((c for c in _MEASURED_COLUMNS[axis] if c in trace.signals), None)
@@ -736,7 +736,7 @@ def run_positioning_study(machine, out_dir=None, *, variant: str = "rigid", pose
                           command: str | None = None,
                           machine_file: str | os.PathLike | None = None,
                           simulation: Mapping[str, Any] | None = None) -> PositioningStudyResult:
-    """Positioning study of seed Fig. 5 (module docstring).
+    """Positioning study of paper Fig. 5 (module docstring).
 
     Parameters
     ----------
@@ -912,7 +912,7 @@ def run_positioning_study(machine, out_dir=None, *, variant: str = "rigid", pose
     summary = {"summary": result.summary(), **result.figures()}
     summary.pop("metrics")
     report_files = [p for k, p in files.items() if k != "positioning.png"]
-    files.update(write_run_report(out, title="Positioning study (seed Fig. 5)", facts=facts,
+    files.update(write_run_report(out, title="Positioning study (paper Fig. 5)", facts=facts,
                                   summary=summary, figures=figures, files=report_files))
     # report.md: append the metrics table; summary.json: the full figures (metrics included)
     report = files["report.md"]

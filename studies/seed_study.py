@@ -1,4 +1,4 @@
-"""The seed study: what ``make demo`` runs on the shipped reference machine.
+"""The paper's studies: what ``make demo`` runs on the shipped reference machine.
 
 It chains the studies that reproduce the seed paper's results on one machine and writes each into
 its own sub-folder of ``out_dir``, with one ``report.md`` on top that links them:
@@ -7,7 +7,7 @@ its own sub-folder of ``out_dir``, with one ``report.md`` on top that links them
     Joint Y/A rest-to-rest move, optimised transition time, exact feedforward torques and motor
     angles (:func:`feeddrive.studies.feedforward.run_feedforward_study`).
 ``frf/``
-    Seed Fig. 3 at Y = 0, A = 90 deg: speed-controlled plant, closed speed loop, closed position
+    Paper Fig. 3 at Y = 0, A = 90 deg: speed-controlled plant, closed speed loop, closed position
     loop of Y and A, linearised (controllers' discrete frequency responses closed around the
     MIMO plant) and simulated measurement (PRBS in the time domain, H1 and coherence), rigid
     variant (:func:`feeddrive.studies.frf.run_frf_study`).
@@ -15,8 +15,8 @@ its own sub-folder of ``out_dir``, with one ``report.md`` on top that links them
     The same FRFs of the flexible machine (Craig-Bampton slide and bridge), linearised only: a
     time-domain measurement of the flexible machine costs 20-40 s per simulated second.
 ``positioning/``
-    Seed Fig. 5: joint and single-axis moves, s-curve + standard NC feedforward against the
-    polynomial + exact feedforward (as in the seed, and time-aligned), rigid variant
+    Paper Fig. 5: joint and single-axis moves, s-curve + standard NC feedforward against the
+    polynomial + exact feedforward (as in the paper, and time-aligned), rigid variant
     (:func:`feeddrive.studies.positioning.run_positioning_study`).
 """
 from __future__ import annotations
@@ -68,14 +68,14 @@ class SeedStudyResult:
 
 def run_seed_study(machine, out_dir: str | os.PathLike, *, frf_pose=None, positioning: Mapping[str, Any] | None = None,
                    flexible_frf: bool = True) -> SeedStudyResult:
-    """Run the seed study on ``machine`` into ``out_dir`` (see the module docstring).
+    """Run the paper's studies on ``machine`` into ``out_dir`` (see the module docstring).
 
     Parameters
     ----------
     machine : feeddrive.Machine
     out_dir : path
     frf_pose : feeddrive.mbs_models.poses.Pose, optional
-        Pose of the FRFs (default Y = 0, A = 90 deg as seed Fig. 3).
+        Pose of the FRFs (default Y = 0, A = 90 deg as paper Fig. 3).
     positioning : mapping, optional
         Keywords for :func:`~feeddrive.studies.positioning.run_positioning_study`.
     flexible_frf : bool

@@ -1,4 +1,4 @@
-"""Pose-robust commissioning of the Y and A axes (issue 7): pose grid, plant FRFs, files, report.
+"""Pose-robust commissioning of the Y and A axes: pose grid, plant FRFs, files, report.
 
 The tuner core is :mod:`feeddrive.control.autotune` (plant FRFs in, gains out); this module feeds
 it the linearised machine over a pose grid (and measured FRFs), writes the tuned machine file and
@@ -492,7 +492,7 @@ def run_tune_study(machine, out_dir, *, axes: Sequence[str] = ("Y", "A"), poses=
                   f"Optimiser: {r.info.get('method')}, {r.info.get('evaluations')} evaluations, "
                   f"{r.info.get('nelder_mead_message')}", ""]
     if pos is not None:
-        lines += ["## Positioning (seed Fig. 5 study, old and new gains)", "",
+        lines += ["## Positioning (paper Fig. 5 study, old and new gains)", "",
                   f"`feeddrive.studies.positioning.run_positioning_study`, {variant} variant; details in "
                   "[positioning_before/report.md](positioning_before/report.md) and "
                   "[positioning_after/report.md](positioning_after/report.md).", "", *_positioning_lines(pos), ""]

@@ -1,4 +1,4 @@
-"""``feeddrive tune``: pose-robust commissioning of the Y and A axes (issue 7).
+"""``feeddrive tune``: pose-robust commissioning of the Y and A axes.
 
     feeddrive tune --machine FILE --axis Y|A|both [--poses GRID] [--measured POSE=CSV ...] --out DIR
                    [--flexible] [--phase-margin DEG] [--gain-margin DB] [--max-peak DB]
@@ -9,7 +9,7 @@ gain K_v of the axis so that every pose of the grid meets the margins, maximisin
 speed-loop bandwidth (:mod:`feeddrive.studies.tune`, :mod:`feeddrive.control.autotune`). Writes
 ``DIR/<machine name>_tuned.toml`` (only controller keys changed), ``report.md`` (margins and
 bandwidths per pose before and after, Bode plots of the worst pose, positioning metrics of the
-seed Fig. 5 study with the old and the new gains), ``summary.json``, ``cases.csv``.
+paper Fig. 5 study with the old and the new gains), ``summary.json``, ``cases.csv``.
 
 ``--poses "Y=0,0.3;A=0,90,180,270"``: Y travel in m x A angle in degrees (cartesian product).
 ``--measured "Y=0,A=90=meas.csv"``: a measured common-mode plant FRF of the tuned axis at a pose

@@ -83,7 +83,7 @@ def test_box_first_bending_within_timoshenko(box_modes):
     A, I, k = box_props(0.4, 0.4, 0.025)
     As, Is, ks = solid_props(0.4, 0.4)
     f_ref = timoshenko_free_free([(0.025, As, Is, ks), (3.0 - 0.05, A, I, k), (0.025, As, Is, ks)], 600)[0]
-    # 12 % (issue 4): shear lag and wall flexibility of the section are not in beam theory;
+    # 12 %: shear lag and wall flexibility of the section are not in beam theory;
     # measured here -0.6 % at L/h = 7.5 (about -12 % at L/h = 3.75, the bridge proportion)
     assert f_fe == pytest.approx(f_ref, rel=0.12)
     # both bending planes (square section) must agree
@@ -102,7 +102,7 @@ def test_box_first_torsion_within_bredt(box_modes):
     Ip_solid = b**4 / 6
     f_ref = torsion_free_free([(t, G * J_solid, RHO * Ip_solid), (3.0 - 2 * t, G * J_bredt, RHO * Ip_box),
                                (t, G * J_solid, RHO * Ip_solid)], 900)[0]
-    # 12 % (issue 4): Bredt is a thin-wall idealisation, the end diaphragms enter as solid
+    # 12 %: Bredt is a thin-wall idealisation, the end diaphragms enter as solid
     # St-Venant squares; measured +1.7 %
     assert f_fe == pytest.approx(f_ref, rel=0.12)
 
@@ -158,7 +158,7 @@ def test_supported_bridge_gravity_sag_within_timoshenko():
     m_box = 0.5 * np.clip(xe - xs, 0.0, None)
     v_box = -0.5 * (xs <= xe)
     sag_box_ref = 2 * (np.trapezoid(M * m_box / EI, xs) + np.trapezoid(V * v_box / kGA, xs))
-    # 15 % (issue 4) on the box's own sag (midspan relative to the box ends): beam theory lacks
+    # 15 % on the box's own sag (midspan relative to the box ends): beam theory lacks
     # shear lag and section distortion; measured about 7 %
     assert sag_box_fe == pytest.approx(sag_box_ref, rel=0.15)
     # The absolute sag adds the local flexibility of the end plates where the journals enter

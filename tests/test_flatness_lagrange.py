@@ -13,7 +13,7 @@ REFERENCE = dict(J_MY=0.024, p=0.02, c_N=8e8, m_Y=1200.0, m_L=1800.0, J_L=250.0,
 
 
 def hand_written_residual(model):
-    """DESIGN.md section 3 equations, derived by hand (M ddq + h - Q, rows phi_Y, y, phi_A, phi_L)."""
+    """The equations of docs/lumped_model.md, derived by hand (M ddq + h - Q, rows phi_Y, y, phi_A, phi_L)."""
     s = {str(p): p for p in model.parameters}
     phi_Y, y, phi_A, phi_L = model.coordinates
     dphi_Y, dy, dphi_A, dphi_L = model.velocities
@@ -116,7 +116,7 @@ def test_relative_degree_of_ya_model(d_N, d_G, expected, regular):
 
 
 @pytest.mark.parametrize("d_N, d_G", [(0.0, 0.0), (4e4, 4e3)])
-def test_seed_eq7_equals_flat_parametrisation(d_N, d_G):
+def test_paper_eq7_equals_flat_parametrisation(d_N, d_G):
     # u* = D^-1(x_d) (y^(r) - b(x_d)) evaluated from the Lie-derivative analysis must equal the
     # torques of the flat parametrisation along the whole move; both are exact, so only
     # rounding in the (large) generated expressions remains: 1e-7 of the peak torque.

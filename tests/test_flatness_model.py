@@ -82,7 +82,7 @@ def test_static_holding_torques_and_offsets(params):
 
 # ------------------------------------------------------- hand-written equations, random sets ---
 def residuals(par, Y, PHI, ff):
-    """The four equations of DESIGN.md section 3 written out by hand (numpy)."""
+    """The four equations of docs/lumped_model.md written out by hand (numpy)."""
     k = par["p"] / (2 * math.pi)
     g = par.get("g", 9.81)
     d = {n: par.get(n, 0.0) for n in ("d_MY", "d_y", "d_MA", "d_L", "d_N", "d_G")}
@@ -154,7 +154,7 @@ def test_forward_simulation_tracks_planned_trajectory(params, tol_y, tol_phi):
 # ---------------------------------------------------------------------- eigenfrequencies ---
 def test_reference_eigenfrequencies(model):
     f = model.eigenfrequencies(0.0)
-    # DESIGN.md: "Y about 124 Hz, A about 103 Hz"
+    # docs/reference_machine.md: Y 124.1 Hz, A 102.4 Hz at phi_L = 0
     assert abs(f["Y"] - 124.0) < 1.0 and abs(f["A"] - 103.0) < 1.0
 
 

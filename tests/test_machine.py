@@ -88,7 +88,7 @@ def dump_raw(data: dict) -> str:
 
 
 def test_reference_values_match_design(ref):
-    # DESIGN.md section 4, the reference machine
+    # docs/reference_machine.md, the reference machine
     assert ref.sampling.current_cycle == 62.5e-6 and ref.sampling.position_cycle == 1e-3
     assert ref.drives["Y1"].motor.inertia == 0.012 and ref.y_axis.screw_stiffness == 4e8
     assert ref.drives["A_left_main"].motor.peak_torque == 40.0 and ref.a_axis.gear_ratio == 120.0

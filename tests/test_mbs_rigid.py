@@ -23,7 +23,7 @@ def machine():
 
 @pytest.fixture(scope="module")
 def stiff_guides(machine):
-    # The lumped model of DESIGN.md section 3 has a rigid guiding system; with the reference guide
+    # The lumped model (docs/lumped_model.md) has a rigid guiding system; with the reference guide
     # shoes (2e9 N/m) the slide's pitch mode (~134 Hz) couples with the in-phase Y mode (129 vs
     # 124 Hz). Guide shoes 1000x stiffer move the guide/pitch modes above 1.6 kHz, so the drive
     # trains separate (the coupling then shifts them by ~(124/1600)^2 * coupling < 0.05 %).
@@ -31,7 +31,7 @@ def stiff_guides(machine):
 
 
 def lumped_frequencies(p, phi_L):
-    """Hand linearisation of the lumped T, V (DESIGN.md section 3) at rest at phi_L.
+    """Hand linearisation of the lumped T, V (docs/lumped_model.md) at rest at phi_L.
 
     T = 1/2 qd^T M(q) qd: M is read off the quadratic form; at rest the dM/dq terms vanish.
     V = (m_Y + m_L) g y + m_L g e sin(phi_L) + 1/2 c_N (k phi_Y - y)^2 + 1/2 c_G (phi_A/i_G - phi_L)^2:
@@ -67,7 +67,7 @@ def test_drive_train_resonances_equal_lumped_model(stiff_guides, y, a_deg):
     # (0.007 %), the finite guide stiffness (< 0.05 %) and the slide/bridge rotations
     assert in_phase(modes, "Y drive train, in phase", "screws") == pytest.approx(f_Y, rel=5e-3)
     assert in_phase(modes, "A drive train, in phase", "meshes") == pytest.approx(f_A, rel=5e-3)
-    # reference values of DESIGN.md section 4 (lumped, motors free): about 124 Hz and 103 Hz
+    # docs/reference_machine.md (lumped, motors free): 124.1 / 123.7 Hz and 102.4 / 102.5 Hz
     assert f_Y == pytest.approx(124.0, abs=1.0) and f_A == pytest.approx(103.0, abs=1.0)
     # two rigid-body modes (motors free: Y and A turn as a whole), the rest is elastic
     assert sum(1 for f in modes.frequencies_hz if f < 1.0) == 2

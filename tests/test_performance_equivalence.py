@@ -1,4 +1,4 @@
-"""The fast configurations give the results of the straightforward one (issue 6), so speed never
+"""The fast configurations give the results of the straightforward one, so speed never
 silently changes results.
 
 Runs on the rigid variant (the same code paths as the flexible machine: assembly, linearisation,

@@ -1,4 +1,4 @@
-"""The seed study behind ``make demo``: every part runs, files land in their sub-folders, and the
+"""The paper's studies behind ``make demo``: every part runs, files land in their sub-folders, and the
 flat summary agrees with the sub-studies' own results (small moves, rigid variant, no flexible FRF)."""
 import json
 import math

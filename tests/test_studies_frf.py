@@ -1,4 +1,4 @@
-"""FRF study (seed Fig. 3): linearised vs simulated NC measurement, an independent two-mass closed
+"""FRF study (paper Fig. 3): linearised vs simulated NC measurement, an independent two-mass closed
 form, the study outputs and the ``feeddrive frf`` command line.
 
 Time-domain tests use the rigid variant: its simulation runs ~3 s per simulated second here, the
@@ -44,7 +44,7 @@ def _compare(sim, lin_fn, f_max, min_fraction=0.8):
 def test_linearised_and_simulated_measurement_agree(machine, axis):
     """The shipped reference machine, rigid variant (a time-domain measurement of the flexible
     machine costs 20-40 s per simulated second), all drives of the axis excited (gantry +
-    main-sub), PRBS, H1 / indirect method; Y = 0, A = 90 deg as seed Fig. 3."""
+    main-sub), PRBS, H1 / indirect method; Y = 0, A = 90 deg as paper Fig. 3."""
     m = machine
     st = MeasurementSettings(n_bits=10, n_bits_position=8, periods=2 if axis == "Y" else 4,
                              settle_periods=1 if axis == "Y" else 6)   # A: slow poles (T_nn 20 ms)

@@ -1,4 +1,4 @@
-"""Positioning study (seed Fig. 5) on the rigid machine model, small moves.
+"""Positioning study (paper Fig. 5) on the rigid machine model, small moves.
 
 The machine is the reference machine with the A speed-loop gain lowered to K_pn = 1.0 N m s/rad:
 with the committed 2.1 N m s/rad the A loops of the rigid Exudyn machine (guides 2e9 N/m) go into
@@ -107,7 +107,7 @@ def test_exact_feedforward_cuts_the_peak_following_error_of_the_joint_move(study
 
 
 def test_unaligned_exact_feedforward_leads_by_the_measurement_delay(study, machine):
-    """Without time alignment (the seed's way) the position loop compares the setpoint with a
+    """Without time alignment (the paper's way) the position loop compares the setpoint with a
     measurement one position cycle old and drives the axis ahead of the reference by about that
     delay: a following error of about -v_peak T_p (hand estimate). Measured 111 um vs 99 um."""
     res, _ = study
@@ -176,7 +176,7 @@ def test_cross_axis_disturbance_is_physical_and_of_the_lumped_order(study, machi
     machine 1.41 um (Y while A moves) and 1.75 arcsec (A while Y moves); the plant-free lumped
     estimate gives 1.16 um and 1.60 arcsec (ratios 1.21 and 1.09; the rigid machine adds the
     guides, canting and the slide's reaction to the A motors). The exact feedforward includes the
-    coupling and cuts it (measured to 0.31 / 0.066 um and 0.21 / 0.11 arcsec, seed / aligned)."""
+    coupling and cuts it (measured to 0.31 / 0.066 um and 0.21 / 0.11 arcsec, paper-like / aligned)."""
     res, _ = study
     for moving, standing, scale in (("A", "Y", 1e-6), ("Y", "A", ARCSEC)):
         scenario = "a_only" if moving == "A" else "y_only"

@@ -1,4 +1,4 @@
-"""Rest-to-rest polynomials of seed eq. 8."""
+"""Rest-to-rest polynomials of paper eq. 8."""
 import math
 from fractions import Fraction
 
