@@ -23,8 +23,9 @@ Each returns an :class:`Excitation` (unpackable ``t, u = exc``).
 FRF estimation
 --------------
 :func:`frf_estimate` forms Welch-averaged auto and cross power spectral densities (one-sided,
-unit**2/Hz) of segments of ``nperseg`` samples (given, or ``ceil(1/(resolution_hz dt))``),
-windowed (Hann by default) with fractional ``overlap``, and returns
+unit**2/Hz; :func:`scipy.signal.welch` and :func:`scipy.signal.csd` in :func:`welch_spectra`) of
+segments of ``nperseg`` samples (given, or ``ceil(1/(resolution_hz dt))``), windowed (Hann by
+default) with fractional ``overlap``, and returns
 
 * ``H1 = S_yu / S_uu`` (unbiased by output noise, the default estimate),
 * ``H2 = S_yy / S_uy`` (unbiased by input noise), with ``S_uy = conj(S_yu)``,
@@ -309,20 +310,25 @@ def segment_length(dt: float, *, nperseg: int | None = None,
     return max(2, int(math.ceil(1.0 / (resolution_hz * dt) - 1e-9)))
 
 
-def _segments(x: np.ndarray, nperseg: int, step: int, n_seg: int, detrend) -> np.ndarray:
-    idx = np.arange(n_seg)[:, None] * step + np.arange(nperseg)[None, :]
-    seg = x[..., idx]                                # (..., n_seg, nperseg)
+def _scipy_detrend(detrend):
+    """``detrend`` as :func:`scipy.signal.welch` takes it (``False`` for none)."""
     if detrend in (None, False, "none"):
-        return seg
+        return False
     if detrend not in ("constant", "linear"):
         raise ValueError(f"detrend must be 'constant', 'linear' or None, got {detrend!r}")
-    return _sps.detrend(seg, axis=-1, type=detrend)
+    return detrend
 
 
 def welch_spectra(u: ArrayLike, y: ArrayLike, dt: float, *, nperseg: int | None = None,
                   resolution_hz: float | None = None, overlap: float = 0.5,
                   window: str | tuple = "hann", detrend: str | None = "constant"):
     """Welch-averaged one-sided auto and cross spectral densities.
+
+    :func:`scipy.signal.welch` and :func:`scipy.signal.csd` with ``nperseg`` samples per
+    segment, ``noverlap = nperseg - step`` (``step = max(1, nperseg - round(overlap nperseg))``),
+    the periodic window, per-segment detrending, density scaling (unit**2/Hz: ``2 dt |X|^2 /
+    sum(w^2)``, DC and the Nyquist bin of an even ``nperseg`` not doubled), the mean over the
+    ``1 + (N - nperseg) // step`` full segments (trailing samples unused).
 
     Parameters
     ----------
@@ -374,16 +380,12 @@ def welch_spectra(u: ArrayLike, y: ArrayLike, dt: float, *, nperseg: int | None 
         raise ValueError(f"overlap must be in [0, 1), got {overlap!r}")
     step = max(1, L - int(round(overlap * L)))
     n_seg = 1 + (u.size - L) // step
-    w = _sps.get_window(window, L)
-    U = np.fft.rfft(_segments(u, L, step, n_seg, detrend) * w, axis=-1)
-    Y = np.fft.rfft(_segments(y, L, step, n_seg, detrend) * w, axis=-1)
-    scale = np.full(U.shape[-1], 2.0 * dt / np.sum(w ** 2))
-    scale[0] /= 2.0
-    if L % 2 == 0:
-        scale[-1] /= 2.0
-    S_uu = np.mean(np.abs(U) ** 2, axis=-2) * scale
-    S_yy = np.mean(np.abs(Y) ** 2, axis=-2) * scale
-    S_yu = np.mean(Y * np.conj(U), axis=-2) * scale
+    kw = dict(fs=1.0 / dt, window=window, nperseg=L, noverlap=L - step,
+              detrend=_scipy_detrend(detrend), return_onesided=True, scaling="density",
+              average="mean", axis=-1)
+    _, S_uu = _sps.welch(u, **kw)
+    _, S_yy = _sps.welch(y, **kw)
+    _, S_yu = _sps.csd(u, y, **kw)                 # scipy: E[conj(U) Y] = S_yu
     return np.fft.rfftfreq(L, dt), S_uu, S_yy, S_yu, n_seg, L
 
 

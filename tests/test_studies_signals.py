@@ -385,3 +385,62 @@ def test_indirect_estimate_compensates_a_delayed_torque_record():
     rel = np.abs(fixed.H[m] - ref.H[m]) / np.abs(ref.H[m])
     assert rel.max() < 0.01
     assert np.max(np.abs(raw.H[m] - ref.H[m]) / np.abs(ref.H[m])) > 0.3
+
+
+# ----------------------------------------------------------- the spectra are scipy's Welch ---
+def _hand_welch(u, y, dt, L, step, window, detrend):
+    """Welch's method written out: segments, detrend, window, rfft, density scaling, mean."""
+    n_seg = 1 + (u.size - L) // step
+    idx = np.arange(n_seg)[:, None] * step + np.arange(L)[None, :]
+    w = sps.get_window(window, L)
+
+    def spectra(x):
+        seg = x[..., idx]
+        if detrend:
+            seg = sps.detrend(seg, axis=-1, type=detrend)
+        return np.fft.rfft(seg * w, axis=-1)
+
+    U, Y = spectra(u), spectra(y)
+    scale = np.full(U.shape[-1], 2.0 * dt / np.sum(w ** 2))
+    scale[0] /= 2.0
+    if L % 2 == 0:
+        scale[-1] /= 2.0
+    return (np.mean(np.abs(U) ** 2, axis=-2) * scale, np.mean(np.abs(Y) ** 2, axis=-2) * scale,
+            np.mean(Y * np.conj(U), axis=-2) * scale, n_seg)
+
+
+@pytest.mark.parametrize("L, overlap, window, detrend", [
+    (256, 0.5, "hann", "constant"), (255, 0.5, "hann", "constant"), (300, 0.3, ("tukey", 0.25), "linear"),
+    (511, 0.0, "boxcar", None)])
+def test_welch_spectra_equal_the_written_out_method_and_scipy(L, overlap, window, detrend):
+    """Welch spectra, H1, H2 and coherence equal Welch's method written out (segments of L
+    samples, step L - round(overlap L), per-segment detrend, periodic window, one-sided density
+    scaling) and scipy.signal.coherence, to 1e-12 of the largest value (rounding only)."""
+    rng = np.random.default_rng(3)
+    n = 4000
+    u = rng.standard_normal(n) + 0.3
+    b, a = resonant_filter()
+    y = np.vstack([sps.lfilter(b, a, u) + 0.05 * rng.standard_normal(n),
+                   np.cumsum(u) * DT + 0.01 * rng.standard_normal(n)])
+    step = max(1, L - int(round(overlap * L)))
+    S_uu_h, S_yy_h, S_yu_h, n_seg_h = _hand_welch(u, y, DT, L, step, window, detrend)
+    f, S_uu, S_yy, S_yu, n_seg, L_used = welch_spectra(u, y, DT, nperseg=L, overlap=overlap,
+                                                        window=window, detrend=detrend)
+    assert (n_seg, L_used) == (n_seg_h, L)
+    np.testing.assert_array_equal(f, np.fft.rfftfreq(L, DT))
+    for got, ref in ((S_uu, S_uu_h), (S_yy, S_yy_h), (S_yu, S_yu_h)):
+        assert got.shape == ref.shape
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
+    est = frf_estimate(u, y, DT, nperseg=L, overlap=overlap, window=window, detrend=detrend)
+    m = f > 0
+    np.testing.assert_allclose(est.H[:, m], (S_yu_h / S_uu_h)[:, m], rtol=1e-12)
+    np.testing.assert_allclose(est.H2[:, m], (S_yy_h / np.conj(S_yu_h))[:, m], rtol=1e-12)
+    _, coh = sps.coherence(u, y, fs=FS, window=window, nperseg=L, noverlap=L - step,
+                           detrend=detrend if detrend else False)
+    np.testing.assert_allclose(est.coherence[:, m], coh[:, m], rtol=0, atol=1e-12)
+
+
+def test_welch_rejects_an_unknown_detrend():
+    u = np.zeros(100)
+    with pytest.raises(ValueError, match="detrend must be 'constant', 'linear' or None, got 'quadratic'"):
+        welch_spectra(u, u, DT, nperseg=50, detrend="quadratic")
