@@ -30,6 +30,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
+import tomli_w
+
 from .atomicio import atomic_write_text
 from .cache import stable_hash
 from .mbs_models.geometry import BridgeStructure, ModalSettings, SlideStructure, StructuralMaterial
@@ -604,38 +606,16 @@ def _to_plain(obj):
     return obj
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
-    raise TypeError(f"cannot write {v!r} to TOML")
-
-
-def _emit_table(lines: list[str], name: str, table: dict) -> None:
-    scalars = {k: v for k, v in table.items() if not isinstance(v, dict)}
-    tables = {k: v for k, v in table.items() if isinstance(v, dict)}
-    if scalars or not tables:
-        lines.append(f"\n[{name}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in scalars.items()]
-    for k, v in tables.items():
-        _emit_table(lines, f"{name}.{k}", v)
-
-
 def dump_machine(machine: Machine) -> str:
-    """TOML text of ``machine``; ``load`` of it gives an equal :class:`Machine` (round trip)."""
-    lines = [f"# feeddrive machine description ({machine.name}), written by feeddrive"]
-    for name, table in machine.to_dict().items():
-        _emit_table(lines, name, table)
-    return "\n".join(lines) + "\n"
+    """TOML text of ``machine``; ``load`` of it gives an equal :class:`Machine` (round trip).
+
+    Written with ``tomli_w``: keys that are not bare TOML keys (a drive named ``"Y 1"``, a name
+    with a dot or a quote) are quoted, strings escaped, floats written exactly (``repr``).
+    """
+    # the name in a comment line: no line breaks or control characters, whatever it holds
+    name = " ".join("".join(c if c.isprintable() else " " for c in str(machine.name)).split())
+    header = f"# feeddrive machine description ({name}), written by feeddrive\n\n"
+    return header + tomli_w.dumps(machine.to_dict())
 
 
 def save_machine(machine: Machine, path: str | os.PathLike) -> Path:

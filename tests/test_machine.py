@@ -109,6 +109,37 @@ def test_round_trip_is_exact(ref, tmp_path):
     assert again.digest() == ref.digest()
 
 
+def _renamed(ref, names: dict, machine_name: str | None = None):
+    """The reference machine with drives renamed (couplings follow), via the plain dict."""
+    data = ref.to_dict()
+    data["drives"] = {names.get(k, k): v for k, v in data["drives"].items()}
+    for g in data["gantry"].values():
+        g["guide"] = names.get(g["guide"], g["guide"])
+        g["synchronized"] = [names.get(n, n) for n in g["synchronized"]]
+    for p in data["main_sub"].values():
+        p["main"], p["sub"] = names.get(p["main"], p["main"]), names.get(p["sub"], p["sub"])
+    if machine_name is not None:
+        data["machine"]["name"] = machine_name
+    return machine_from_dict(data, "renamed")
+
+
+def test_round_trip_with_names_that_need_quoting(ref, tmp_path):
+    # a space, a dot, a quote, a backslash and a non-ASCII letter in drive names: legal names
+    # that are not bare TOML keys; a line break in the machine name (which the header shows)
+    names = {"Y1": "Y 1", "A_left_main": 'A.left "main"', "A_right_sub": "A\\right sub \u00e4"}
+    m = _renamed(ref, names, machine_name="reference\n[drives.X]")
+    assert "Y 1" in m.drives and 'A.left "main"' in m.drives
+    text = dump_machine(m)
+    assert tomllib.loads(text)["drives"]["Y 1"]["axis"] == "Y"      # valid TOML
+    path = save_machine(m, tmp_path / "quoted.toml")
+    again = load_machine(path)
+    assert again.digest() == m.digest()
+    assert list(again.drives) == list(m.drives)
+    assert again.gantry["Y"].guide == "Y 1" and again.main_sub["A_left"].main == 'A.left "main"'
+    assert again.name == "reference\n[drives.X]"
+    assert dump_machine(again) == text
+
+
 def test_with_values_validates(ref):
     m = ref.with_values({"drives.Y1.control.K_v": 30.0})
     assert m.drives["Y1"].control.K_v == 30.0 and ref.drives["Y1"].control.K_v == 29.0
