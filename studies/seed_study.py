@@ -1,6 +1,6 @@
 """The paper's studies: what ``make demo`` runs on the shipped reference machine.
 
-It chains the studies that reproduce the seed paper's results on one machine and writes each into
+It chains the studies that reproduce the paper's results on one machine and writes each into
 its own sub-folder of ``out_dir``, with one ``report.md`` on top that links them:
 
 ``feedforward/``
