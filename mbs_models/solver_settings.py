@@ -1,4 +1,4 @@
-"""Named solver configurations of :func:`feeddrive.simulation.exudyn_engine.simulate` (issue 6).
+"""Named solver configurations of :func:`feeddrive.simulation.exudyn_engine.simulate`.
 
 ``simulate(model, t_end, ..., solver=NAME)`` with NAME one of :data:`SOLVERS`:
 

@@ -67,7 +67,7 @@ class MoveVariant:
         Label in tables and file names (letters, digits, ``_``).
     trajectory : {"scurve", "polynomial"}
         Jerk-limited 7-phase s-curve (stretched to ``t_T``) or the rest-to-rest polynomial of
-        seed eq. 8 with r = 4.
+        paper eq. 8 with r = 4.
     feedforward : {"standard", "exact", "none"}
         Standard NC feedforward, the exact (flatness) feedforward of the lumped model (position,
         speed and torque setpoints per drive), or position setpoints only.
@@ -100,7 +100,7 @@ class MoveVariant:
 FEEDFORWARD_VARIANTS: Mapping[str, MoveVariant] = {
     v.name: v for v in (
         MoveVariant("scurve_standard", "scurve", "standard", True, "s-curve + standard feedforward"),
-        MoveVariant("poly_exact", "polynomial", "exact", False, "polynomial + exact feedforward (seed)"),
+        MoveVariant("poly_exact", "polynomial", "exact", False, "polynomial + exact feedforward (as in the paper)"),
         MoveVariant("poly_exact_aligned", "polynomial", "exact", True,
                     "polynomial + exact feedforward, time-aligned"),
         MoveVariant("scurve_standard_unaligned", "scurve", "standard", False,
