@@ -8,7 +8,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_save_figure"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_save_figure", "new_figure"]
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
@@ -43,3 +43,19 @@ def atomic_save_figure(fig, path: str | os.PathLike, dpi: int = 110, format: str
     buf = io.BytesIO()
     fig.savefig(buf, format=format, dpi=dpi)
     return atomic_write_bytes(path, buf.getvalue())
+
+
+def new_figure(to_file: bool, **kwargs):
+    """A matplotlib figure: for a file a plain :class:`~matplotlib.figure.Figure` (no pyplot
+    state, any backend, nothing to close), else a pyplot figure that ``plt.show()`` displays.
+
+    The backend is never switched: that is the user's (``MPLBACKEND``, ``matplotlib.use``).
+    ``kwargs`` go to the figure (``figsize``, ``layout``, ...).
+    """
+    if to_file:
+        from matplotlib.figure import Figure
+
+        return Figure(**kwargs)
+    import matplotlib.pyplot as plt
+
+    return plt.figure(**kwargs)

@@ -1,13 +1,13 @@
 """``feeddrive modes``: eigenfrequencies of the open-loop machine mechanics at a pose.
 
-    feeddrive modes --machine FILE --pose Y=0.0,A=90 [--rigid] [--json] [--max-frequency HZ] [--out DIR]
+    feeddrive modes --machine FILE --pose Y=0.0,A=90 [--model rigid|flexible] [--json] [--max-frequency HZ] [--out DIR]
     python -m feeddrive.mbs_models.modes_cli --machine FILE --pose Y=0.0,A=90
 
 Motors free, no controller (rigid-body modes at 0 Hz, then drive-train and structural
-resonances), linearised in the static equilibrium of the pose (Y in m, A in degrees). Default
-variant: flexible (modal bodies of slide and bridge); ``--rigid`` for rigid bodies. Text output:
-one line per mode (frequency in Hz and label); ``--json``: a JSON object with ``frequencies_hz``
-(list of numbers), ``labels``, ``pose``, ``variant``. With ``--out DIR`` the JSON is also written
+resonances), linearised in the static equilibrium of the pose (Y in m, A in degrees). Model:
+``--model rigid`` (default, as every subcommand) or ``flexible`` (modal bodies of slide and
+bridge). Text output: one line per mode (frequency in Hz and label); ``--json``: a JSON object
+with ``frequencies_hz`` (list of numbers), ``labels``, ``pose``, ``model``. With ``--out DIR`` the JSON is also written
 to ``DIR/modes.json``. Exit codes: 0 success, 1 error (one line on stderr), 2 bad arguments.
 """
 from __future__ import annotations

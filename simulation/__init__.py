@@ -4,3 +4,10 @@
 Exudyn machine) never import each other; this package runs a controller bank on a machine
 model through an *engine*.
 """
+
+from .engines import DEFAULT_ENGINE, ENGINES, EngineError, run_engine
+from .result import SimulationError, SimulationResult
+from .simulation import MODELS, MoveResult, Simulation, TimeSignal, simulate
+
+__all__ = ["Simulation", "MoveResult", "TimeSignal", "simulate", "run_engine", "ENGINES", "DEFAULT_ENGINE",
+           "MODELS", "EngineError", "SimulationError", "SimulationResult"]

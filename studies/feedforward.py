@@ -103,7 +103,7 @@ class FeedforwardStudyResult:
         return text
 
     def plot(self, path: str | os.PathLike | None = None):
-        """Figure of positions, torques and motor speeds (matplotlib, Agg; no window).
+        """Figure of positions, torques and motor speeds (a pyplot figure, or with ``path`` a plain Figure written there).
 
         Parameters
         ----------
@@ -114,12 +114,10 @@ class FeedforwardStudyResult:
         -------
         matplotlib.figure.Figure
         """
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+        from ..atomicio import new_figure
 
         ff, t = self.feedforward, self.t
-        fig = Figure(figsize=(10, 7.5), layout="constrained")
-        FigureCanvasAgg(fig)
+        fig = new_figure(path is not None, figsize=(10, 7.5), layout="constrained")
         axes = fig.subplots(3, 2, sharex=True)
         rows = [
             ((self.Y[0] * 1e3, "y (mm)"), (np.degrees(self.PHI[0]), "phi_L (deg)")),

@@ -716,13 +716,12 @@ class FRFStudyResult:
 
     def plot(self, axis: str, path: str | os.PathLike | None = None, *, coherence_min: float = 0.9):
         """The Fig. 3 style figure of one axis (three columns, all methods and measurements)."""
-        import matplotlib
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
+        from ..atomicio import new_figure
 
         from .measurements import overlay_frf
 
-        fig, axes = plt.subplots(2, 3, sharex="col", figsize=(14, 6.5))
+        fig = new_figure(path is not None, figsize=(14, 6.5))
+        axes = fig.subplots(2, 3, sharex="col")
         styles = {"linearised": {"color": "C0"}, "simulated": {"color": "C1", "marker": ".", "markersize": 3,
                                                                 "linestyle": "none"}}
         for meth, r in self.results[axis].items():
@@ -749,7 +748,6 @@ class FRFStudyResult:
         if path is not None:
             from ..atomicio import atomic_save_figure
             atomic_save_figure(fig, path)
-            plt.close(fig)
         return fig
 
 

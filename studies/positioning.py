@@ -221,13 +221,10 @@ class PositioningStudyResult:
         -------
         matplotlib.figure.Figure
         """
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
+        from ..atomicio import new_figure
         from .measurements import overlay_trace
 
-        fig = Figure(figsize=(11, 7.5), layout="constrained")
-        FigureCanvasAgg(fig)
+        fig = new_figure(path is not None, figsize=(11, 7.5), layout="constrained")
         axes = fig.subplots(2, 2, sharex=True)
         titles = {"a": "(a) joint move: Y", "b": "(b) joint move: A", "c": "(c) A moves: Y",
                   "d": "(d) Y moves: A"}

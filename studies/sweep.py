@@ -99,11 +99,10 @@ class PoseSweepResult:
 
     def plot(self, metrics: Sequence[str], path: str | os.PathLike | None = None, *, ylabel: str = ""):
         """Lines over the A angle (one line per Y and metric); returns the figure."""
-        import matplotlib
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
+        from ..atomicio import new_figure
 
-        fig, ax = plt.subplots(figsize=(8, 4.2))
+        fig = new_figure(path is not None, figsize=(8, 4.2))
+        ax = fig.subplots()
         ys = sorted(set(float(v) for v in self.table["settings.y"]))
         for metric in metrics:
             if metric not in self.table.columns:
@@ -121,7 +120,6 @@ class PoseSweepResult:
         if path is not None:
             from ..atomicio import atomic_save_figure
             atomic_save_figure(fig, path)
-            plt.close(fig)
         return fig
 
 

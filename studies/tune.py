@@ -313,9 +313,7 @@ def _pose_table(r: TuneResult) -> list[str]:
 
 
 def _bode_figure(path: Path, axis: str, r: TuneResult, loops: AxisLoops) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..atomicio import new_figure
 
     k = [c.name for c in loops.cases].index(r.worst_case)
     case = loops.cases[k]
@@ -323,7 +321,8 @@ def _bode_figure(path: Path, axis: str, r: TuneResult, loops: AxisLoops) -> Path
     d0 = loops.drives[0]
     before = SpeedSettings(d0.K_pn, d0.T_nn, tuple(d0.current_filters))
     K_v_before = r.before[k].K_v
-    fig, ax = plt.subplots(3, 2, figsize=(12, 10), sharex=True)
+    fig = new_figure(True, figsize=(12, 10))
+    ax = fig.subplots(3, 2, sharex=True)
 
     def db(H):
         return 20 * np.log10(np.abs(H))
@@ -369,7 +368,6 @@ def _bode_figure(path: Path, axis: str, r: TuneResult, loops: AxisLoops) -> Path
     fig.suptitle(f"axis {axis}: Bode plots of the worst pose, before (dashed) and after (solid)")
     fig.tight_layout()
     atomic_save_figure(fig, path, dpi=90)
-    plt.close(fig)
     return path
 
 
