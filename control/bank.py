@@ -352,17 +352,26 @@ class ControllerBank:
 
     # -- running ---------------------------------------------------------------------------
     def reset(self) -> None:
-        """Back to the initial state (time 0, log emptied)."""
-        for n, d in zip(self.drive_names, self.drives):
-            d.reset(torque=self.initial_torque.get(n, 0.0))
+        """Back to the initial state (time 0, log emptied): every drive at rest at its first
+        position setpoint (a sub at its main's), holding its initial torque.
+
+        The position measurement buffers, the held measurement and the setpoint start at that
+        position, so that a machine resting at its setpoint starts without a transient (at any
+        pose, not only at 0).
+        """
+        start = [float(sp[0][0]) for sp in self._sp]
+        for i, im in self._subs:
+            start[i] = start[im]
+        for n, d, x0 in zip(self.drive_names, self.drives, start):
+            d.reset(torque=self.initial_torque.get(n, 0.0), position=x0)
         for c, _, _ in self.couplings:
             c.reset()
         for g in self.gantry_groups:
             g.reset()
         self.log.reset()
         self._k = 0
-        self._x_meas = [0.0] * len(self.drives)
-        self._x_act = [0.0] * len(self.drives)
+        self._x_meas = list(start)
+        self._x_act = list(start)
 
     @property
     def n_calls(self) -> int:

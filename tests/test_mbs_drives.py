@@ -87,7 +87,8 @@ def test_symbolic_dead_band_equals_reference_law(machine):
 def test_controller_bank_holds_the_pose_with_the_holding_torques(machine):
     from feeddrive.control.bank import ControllerBank
 
-    model = build_machine(machine, Pose(y=0.0, a_deg=0.0))
+    # motors held at their nominal pose positions (not at rest): the scales start sagged
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0), at_rest=False)
     bank = ControllerBank.from_machine(machine, t_end=0.05,
                                        initial_torque=dict(zip(model.drives, model.holding_torques)))
     res = simulate(model, 0.04, controller=bank)
@@ -121,10 +122,39 @@ def test_coupling_rejects_a_step_that_is_not_whole_cycles(machine):
         simulate(model, 0.01, step=1.5 * machine.sampling.current_cycle, controller=bank)
 
 
+def test_machine_at_rest_reads_the_pose_and_stays_there(machine):
+    """build_machine's default start: the measuring systems read the pose (the motors carry the
+    static deflection); the controllers holding the pose start from it, at any pose alike."""
+    from feeddrive.control.bank import ControllerBank
+    from feeddrive.control.setpoints import AxisSetpoints
+
+    dev = {}
+    for pose in (Pose(y=0.0, a_deg=0.0), Pose(y=0.2, a_deg=30.0)):
+        model = build_machine(machine, pose)
+        sv = model.sensor_values()
+        for n, d in model.drives.items():
+            read = sv[f"scale:{n}"] - pose.y if d.axis == "Y" else sv[f"encoder:{d.side}"] - pose.a
+            assert abs(read) < 1e-11, n
+        # the held motor positions differ from the nominal ones by the static sag (screws)
+        assert 1e-5 < abs(model.motor_offsets["Y1"]) < 1e-4
+        hold = [AxisSetpoints("Y", position=pose.y, feedforward="none"),
+                AxisSetpoints("A", position=pose.a, feedforward="none")]
+        bank = ControllerBank.from_machine(machine, hold, t_end=0.05,
+                                           initial_torque=dict(zip(model.drives, model.holding_torques)))
+        res = simulate(model, 0.04, controller=bank)
+        dev[pose] = (np.max(np.abs(res["scale:Y1"] - pose.y)), np.max(np.abs(res["encoder:left"] - pose.a)))
+    # the only transient is the main-sub tension coming in (T_ep): below 1 um and 0.1 mrad, and the
+    # same at both poses within 15 % (the gravity torque on the meshes differs with A); a bank
+    # starting its measurement buffers at 0 instead of the pose would jump by the pose itself
+    (y0, a0), (y1, a1) = dev.values()
+    assert y0 < 1e-6 and a0 < 1e-4
+    assert y1 == pytest.approx(y0, rel=0.15) and a1 == pytest.approx(a0, rel=0.15)
+
+
 def test_coupling_with_two_cycles_per_step(machine):
     from feeddrive.control.bank import ControllerBank
 
-    model = build_machine(machine, Pose(y=0.0, a_deg=0.0))
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0), at_rest=False)
     bank = ControllerBank.from_machine(machine, t_end=0.03,
                                        initial_torque=dict(zip(model.drives, model.holding_torques)))
     res = simulate(model, 0.02, step=2 * machine.sampling.current_cycle, controller=bank)
