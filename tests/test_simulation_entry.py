@@ -1,0 +1,118 @@
+"""The simulation entry: ``Simulation(machine, pose, model, engine).move()`` and its result.
+
+Checked against independent paths: the ``feeddrive move`` command line (its trace files are
+what users compare with), the other engine, and the input checks users meet first.
+"""
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+import feeddrive as fd
+from feeddrive.simulation.engines import EngineError
+
+TINY = dict(y=(0.0, 0.005), a_deg=(0.0, 1.0))      # small: the lti engine's domain too
+
+
+@pytest.fixture(scope="module")
+def machine():
+    return fd.load_machine("reference")
+
+
+@pytest.fixture(scope="module")
+def sim(machine):
+    return fd.Simulation(machine, pose=fd.Pose(y=0.0, a_deg=0.0), model="rigid", engine="exudyn")
+
+
+@pytest.fixture(scope="module")
+def res(sim):
+    return sim.move(**TINY, feedforward="poly_exact_aligned", t_settle=0.1, t_pre=0.05)
+
+
+def test_following_error_is_what_feeddrive_move_reports(res, tmp_path_factory):
+    """The same move through the command line: its trace's following error equals the entry's."""
+    from feeddrive.studies.cli import main
+
+    out = tmp_path_factory.mktemp("move")
+    code = main(["move", "--out", str(out), "--y-move", "0,0.005", "--a-move-deg", "0,1", "--scenarios", "joint",
+                 "--feedforwards", "poly_exact_aligned", "--t-settle", "0.1", "--t-pre", "0.05"])
+    assert code == 0
+    rows = [r for r in csv.reader(l for l in open(out / "traces" / "joint_poly_exact_aligned.csv") if not l.startswith("#"))]
+    head, data = rows[0], np.array(rows[1:], float)
+    t, e = res.following_error("Y")
+    assert np.array_equal(data[:, head.index("time_s")], t)
+    assert np.array_equal(data[:, head.index("y_following_error_m")], e)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["run"]["engine"] == "exudyn" and summary["run"]["model"] == "rigid"
+
+
+def test_result_unpacks_plots_and_saves(res, tmp_path):
+    t, e = res.following_error("A")
+    assert t.shape == e.shape and t[0] == 0.0
+    assert res.engine == "exudyn" and res.model == "rigid" and res.feedforward == "poly_exact_aligned"
+    m = res.metrics()
+    assert set(m) == {"Y", "A", "WCP"}
+    ty, ey = res.following_error("Y")
+    assert m["Y"]["peak_following_error"] == pytest.approx(np.max(np.abs(ey[ty >= res.plan.t_S - 1e-12])), rel=1e-12)
+    df = res.to_pandas()
+    assert df.index.name == "time_s" and "y_following_error_m" in df and df.attrs["engine"] == "exudyn"
+    fig = res.plot()
+    assert len(fig.axes) == 3
+    import matplotlib.pyplot as plt
+    assert plt.fignum_exists(fig.number)       # a pyplot figure: plt.show() shows it
+    plt.close(fig)
+    files = res.save(tmp_path / "out")
+    body = json.loads(files["metrics.json"].read_text())        # strict JSON (no bare NaN)
+    assert body["engine"] == "exudyn" and body["metrics"]["WCP"]["overshoot"] is None
+    assert files["move.png"].read_bytes()[:4] == b"\x89PNG"
+    lines = [l for l in files["trace.csv"].read_text().splitlines() if not l.startswith("#")]
+    assert lines[0].startswith("time_s,") and len(lines) == t.size + 1
+
+
+def test_lti_engine_agrees_on_a_small_move(machine, res):
+    """The linearisation at the pose, sampled exactly, against the nonlinear machine on a move that
+    stays in the lti domain. Tolerance: the Exudyn run at one step per current cycle carries a
+    first-order time-discretisation error of ~0.5 % (Y) and ~5 % (A) of the peak (the bench's
+    convergence study); 2 % and 8 % leave room for it."""
+    lti = fd.Simulation(machine, pose=fd.Pose(y=0.0, a_deg=0.0), engine="lti").move(
+        **TINY, feedforward="poly_exact_aligned", t_settle=0.1, t_pre=0.05)
+    assert lti.engine == "lti"
+    for axis, tol in (("Y", 0.02), ("A", 0.08)):
+        a, b = lti.metrics()[axis]["peak_following_error"], res.metrics()[axis]["peak_following_error"]
+        assert a == pytest.approx(b, rel=tol), axis
+
+
+def test_lti_engine_warns_outside_its_domain(machine, capsys):
+    sim = fd.Simulation(machine, engine="lti")
+    sim.move(a_deg=5.0, feedforward="scurve_standard", t_settle=0.05, t_pre=0.02)
+    assert "engine 'lti' is the linearisation" in capsys.readouterr().err
+
+
+def test_input_errors(machine, sim):
+    with pytest.raises(TypeError):
+        fd.Pose(0.0, 1.57)                                   # keywords only: never radians for degrees
+    assert fd.Pose.from_radians(0.1, math.pi / 2) == fd.Pose(y=0.1, a_deg=90.0)
+    with pytest.raises(ValueError, match="starts at the pose|start the move at the pose"):
+        sim.move(y=(0.1, 0.2))
+    with pytest.raises(EngineError, match="engine: expected one of exudyn, lti"):
+        fd.Simulation(machine, engine="fastest")
+    with pytest.raises(ValueError, match="unknown option"):
+        fd.Simulation(machine, engine="lti", solver="fast")
+    with pytest.raises(ValueError, match="model: expected one of rigid, flexible"):
+        fd.Simulation(machine, model="elastic")
+    with pytest.raises(ValueError, match="unknown feedforward variant"):
+        sim.move(y=0.001, feedforward="exact")
+    with pytest.raises(fd.MachineConfigError, match="not a shipped machine"):
+        fd.load_machine("referenc")
+
+
+def test_axis_level_keys_set_every_drive_and_per_drive_keys_win(machine):
+    m = machine.with_values({"axes.A.control.K_pn": 3.3, "drives.A_left_sub.control.K_pn": 2.0})
+    k = {n: d.control.K_pn for n, d in m.drives.items() if d.axis == "A"}
+    assert k == {"A_left_main": 3.3, "A_left_sub": 2.0, "A_right_main": 3.3, "A_right_sub": 3.3}
+    explicit = machine.with_values({f"drives.{n}.control.K_pn": v for n, v in k.items()})
+    assert m.digest() == explicit.digest()             # the digest is over the expanded values
+    with pytest.raises(fd.MachineConfigError, match="axes.B.control.K_pn"):
+        machine.with_values({"axes.B.control.K_pn": 1.0})
