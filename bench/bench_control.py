@@ -25,7 +25,7 @@ import numpy as np
 
 from feeddrive import load_machine, reference_machine_path
 from feeddrive.control import AxisSetpoints, ControllerBank
-from feeddrive.simulation.lumped_plant import machine_plant, simulate
+from feeddrive.simulation.lumped_plant import machine_plant, simulate_lumped_plant as simulate
 
 
 def _bank(machine, decimation=1, t_end=2.0):

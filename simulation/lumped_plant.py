@@ -15,7 +15,7 @@ import numpy as np
 
 from .discretize import zoh
 
-__all__ = ["LinearPlant", "rigid_inertia", "two_mass", "star", "combine", "machine_plant", "simulate", "SimResult"]
+__all__ = ["LinearPlant", "rigid_inertia", "two_mass", "star", "combine", "machine_plant", "simulate_lumped_plant", "LumpedPlantResult"]
 
 
 @dataclass(frozen=True)
@@ -179,22 +179,22 @@ def machine_plant(machine) -> LinearPlant:
 
 
 @dataclass(frozen=True)
-class SimResult:
+class LumpedPlantResult:
     """``t`` (n,) s; ``x`` (n, n_states) plant states at ``t``; ``torque`` (n, n_drives) N m held from ``t``."""
     t: np.ndarray
     x: np.ndarray
     torque: np.ndarray
 
 
-def simulate(bank, plant: LinearPlant, t_end: float, x0=None,
-             disturbance: Callable[[float], np.ndarray] | None = None, n_cycles: int = 1) -> SimResult:
+def simulate_lumped_plant(bank, plant: LinearPlant, t_end: float, x0=None,
+             disturbance: Callable[[float], np.ndarray] | None = None, n_cycles: int = 1) -> LumpedPlantResult:
     """Run ``bank`` on ``plant`` from ``bank``'s current state for ``t_end`` seconds.
 
     ``disturbance(t)`` adds motor torques (N m, per drive) held over each step. ``n_cycles``
     current cycles are taken per bank call (the plant is stepped with the returned mean torque).
     """
     if plant.n_drives != len(bank.drive_names):
-        raise ValueError(f"simulate: the plant has {plant.n_drives} inputs, the bank {len(bank.drive_names)} drives")
+        raise ValueError(f"simulate_lumped_plant: the plant has {plant.n_drives} inputs, the bank {len(bank.drive_names)} drives")
     T = bank.cycle * n_cycles
     Ad, Bd = plant.discretize(T)
     n = int(round(t_end / T))
@@ -211,4 +211,4 @@ def simulate(bank, plant: LinearPlant, t_end: float, x0=None,
         if disturbance is not None:
             M = M + np.asarray(disturbance(t), dtype=float)
         x = Ad @ x + Bd @ M
-    return SimResult(ts, xs, tq)
+    return LumpedPlantResult(ts, xs, tq)

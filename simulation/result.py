@@ -54,3 +54,28 @@ class SimulationResult:
     @property
     def cpu_time_per_simulated_second(self) -> float:
         return self.cpu_time / max(self.t[-1] - self.t[0], 1e-300)
+
+    def to_pandas(self):
+        """The signals as a :class:`pandas.DataFrame` indexed by time ``t`` (s); the torques,
+        held over each step from ``torque_t``, as ``torque:<drive>`` sampled at ``t``."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("SimulationResult.to_pandas needs pandas (pip install pandas)") from None
+        cols = dict(self.signals)
+        if len(self.torque_t):
+            idx = np.clip(np.searchsorted(self.torque_t, self.t, side="right") - 1, 0, len(self.torque_t) - 1)
+            cols.update({f"torque:{n}": self.torque[idx, i] for i, n in enumerate(self.drive_names)})
+        df = pd.DataFrame(cols, index=pd.Index(self.t, name="time_s"))
+        df.attrs.update({"engine": self.engine, "model": self.variant, "step_s": self.step,
+                         "wall_time_s": self.wall_time, "cpu_time_s": self.cpu_time})
+        return df
+
+    def save(self, out_dir) -> Path:
+        """Write the signals as ``signals.csv`` (time first, full precision) to ``out_dir``, atomically."""
+        from ..atomicio import atomic_write_text
+
+        df = self.to_pandas()
+        head = [f"# engine: {self.engine}", f"# model: {self.variant}", f"# step_s: {self.step!r}"]
+        return atomic_write_text(Path(out_dir) / "signals.csv",
+                                 "\n".join(head) + "\n" + df.to_csv(float_format="%.17g"))

@@ -8,7 +8,7 @@ from feeddrive.control.bank import ControllerBank
 from feeddrive.control.errors import SynchronismError
 from feeddrive.control.feedforward import rigid_axis_inertia
 from feeddrive.control.setpoints import AxisSetpoints
-from feeddrive.simulation.lumped_plant import combine, machine_plant, simulate, two_mass
+from feeddrive.simulation.lumped_plant import combine, machine_plant, simulate_lumped_plant as simulate, two_mass
 
 
 @pytest.fixture(scope="module")

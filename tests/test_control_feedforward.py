@@ -9,7 +9,7 @@ from feeddrive.control import (AxisSetpoints, ControllerBank, DrivePars, Feedfor
                                axis_torque_shares, default_timing, exact_feedforward, rigid_axis_inertia,
                                split_axis_torque)
 from feeddrive.control.drive import CascadeDrive, LoopTiming
-from feeddrive.simulation.lumped_plant import machine_plant, simulate
+from feeddrive.simulation.lumped_plant import machine_plant, simulate_lumped_plant as simulate
 from feeddrive.control.tuning import KV_UNIT, cascade_gains, kv_from_si, kv_to_si
 
 T_S, T_E, STROKE = 0.02, 0.17, 0.01

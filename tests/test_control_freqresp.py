@@ -14,7 +14,7 @@ from feeddrive.control.bank import ControllerBank, DriveSetpoints
 from feeddrive.control.drive import CascadeDrive, DrivePars, LoopTiming
 from feeddrive.control.freqresp import close_position_loops, close_speed_loops, delay_response
 from feeddrive.control.mainsub import MainSubPars
-from feeddrive.simulation.lumped_plant import rigid_inertia, simulate, star, two_mass
+from feeddrive.simulation.lumped_plant import rigid_inertia, simulate_lumped_plant as simulate, star, two_mass
 from feeddrive.machine import CurrentFilterCfg
 
 T = 125e-6

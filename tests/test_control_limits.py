@@ -7,7 +7,7 @@ import pytest
 from feeddrive import load_machine, reference_machine_path
 from feeddrive.control.bank import ControllerBank, DriveSetpoints
 from feeddrive.control.drive import CascadeDrive, DrivePars
-from feeddrive.simulation.lumped_plant import rigid_inertia, simulate
+from feeddrive.simulation.lumped_plant import rigid_inertia, simulate_lumped_plant as simulate
 
 J_Y = 0.0272   # half the rigid Y axis (one of two drives), motor side, kg m^2
 

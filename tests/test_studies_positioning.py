@@ -142,7 +142,7 @@ def _lumped_cross_disturbance(machine, plan, moving):
     Y: F = -m_L e (cos phi phi'' - sin phi phi'^2), M = F p / 2 pi; A: M_L = -m_L e cos(phi) y'',
     M = M_L / i_G, split over the axis' drives."""
     from feeddrive.control import AxisSetpoints, ControllerBank
-    from feeddrive.simulation.lumped_plant import machine_plant, simulate
+    from feeddrive.simulation.lumped_plant import machine_plant, simulate_lumped_plant as simulate
 
     lp = machine.lumped_model
     t_end = plan.t_E + 0.1
