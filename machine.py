@@ -202,6 +202,7 @@ class DriveControlCfg:
     torque_ffw: float = _num("unit", "0..1", 1.0)
     speed_setpoint_filter: float = _num("nonnegative", "s, PT1 time constant; 0: off", 0.0)
     current_filters: tuple[CurrentFilterCfg, ...] = ()
+    emf_precontrol: bool = field(default=False, metadata={"doc": "back-EMF voltage feedforward in the current loop"})
 
 
 @dataclass(frozen=True)

@@ -352,26 +352,22 @@ class ControllerBank:
 
     # -- running ---------------------------------------------------------------------------
     def reset(self) -> None:
-        """Back to the initial state (time 0, log emptied): every drive at rest at its first
-        position setpoint (a sub at its main's), holding its initial torque.
+        """Back to the initial state (time 0, log emptied), every drive holding its initial torque.
 
-        The position measurement buffers, the held measurement and the setpoint start at that
-        position, so that a machine resting at its setpoint starts without a transient (at any
-        pose, not only at 0).
+        At the first position tick each drive's position measurement buffer is filled with its
+        first measurement (:meth:`CascadeDrive.start_at`): the machine was at rest there before,
+        so a machine resting at any pose starts without a transient.
         """
-        start = [float(sp[0][0]) for sp in self._sp]
-        for i, im in self._subs:
-            start[i] = start[im]
-        for n, d, x0 in zip(self.drive_names, self.drives, start):
-            d.reset(torque=self.initial_torque.get(n, 0.0), position=x0)
+        for n, d in zip(self.drive_names, self.drives):
+            d.reset(torque=self.initial_torque.get(n, 0.0))
         for c, _, _ in self.couplings:
             c.reset()
         for g in self.gantry_groups:
             g.reset()
         self.log.reset()
         self._k = 0
-        self._x_meas = list(start)
-        self._x_act = list(start)
+        self._x_meas = [0.0] * len(self.drives)
+        self._x_act = [0.0] * len(self.drives)
 
     @property
     def n_calls(self) -> int:
@@ -440,6 +436,8 @@ class ControllerBank:
                 jj = j if j < len(xs) else len(xs) - 1
                 x = pos[i] if direct[i] else ang[i] * inv_mpl[i]
                 x_act[i] = x
+                if k == 0:
+                    drives[i].start_at(x)
                 if exc is None:
                     x_meas[i] = drives[i].position_tick(x, xs[jj], sp[1][jj], sp[2][jj])
                 else:

@@ -44,7 +44,7 @@ else:  # pragma: no cover - the kernels stay plain Python functions, and are not
 
 # columns of the packed drive arrays
 _P_KV, _P_KT, _P_AW, _P_AWKT, _P_INVKT, _P_IMAX, _P_UMAX, _P_WMAX = range(8)
-_P_CKP, _P_CRATIO, _P_SKP, _P_SRATIO, _P_A, _P_B, _P_M, _P_H, _P_KE = range(8, 17)
+_P_CKP, _P_CRATIO, _P_SKP, _P_SRATIO, _P_A, _P_B, _P_M, _P_H, _P_KE, _P_KEMF = range(8, 18)
 _S_XSET, _S_XMEAS, _S_WCMD, _S_WSET, _S_WREF, _S_WMEAS, _S_IFFW, _S_ICMD, _S_ISET, _S_IMEAS, _S_U, _S_TQ = range(12)
 _S_CX, _S_CE, _S_SX, _S_SE, _S_I = range(12, 17)
 # dead times per drive, in this order
@@ -80,7 +80,7 @@ def pack(bank) -> dict:
     nd = len(drives)
     n_filt = max(len(d.filters) for d in drives)
     max_delay = max(1, max(getattr(d, name).n for d in drives for name in _DELAYS))
-    DP = np.zeros((nd, 17))
+    DP = np.zeros((nd, 18))
     DS = np.zeros((nd, 17))
     FC = np.zeros((nd, 1 + n_filt, 5))
     FS = np.zeros((nd, 1 + n_filt, 2))
@@ -91,7 +91,7 @@ def pack(bank) -> dict:
     for i, d in enumerate(drives):
         cp, sp, rl = d.current_pi, d.speed_pi, d.circuit
         DP[i] = [d._kv, d._kT, d._aw, d._aw_kT, d._inv_kT, d._i_max, d._u_max, d._w_max,
-                 cp._kp, cp._ratio, sp._kp, sp._ratio, rl._a, rl._b, rl._m, rl._h, rl._kE]
+                 cp._kp, cp._ratio, sp._kp, sp._ratio, rl._a, rl._b, rl._m, rl._h, rl._kE, d._k_emf]
         DS[i] = [d.x_set, d.x_meas, d.w_cmd, d.w_set, d.w_ref, d.w_meas, d.i_ffw, d.i_cmd, d.i_set, d.i_meas,
                  d.u, d.torque, cp.x, cp._e, sp.x, sp._e, rl.i]
         for f_i, f in enumerate((d.setpoint_filter,) + tuple(d.filters)):
@@ -237,6 +237,9 @@ def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
                     x = y[o_pos + i] if DIRECT[i] else y[o_ang + i] * INV_MPL[i]
                     XA[i] = x
                     n_d = DL[i, _D_XM]
+                    if kc == 0:  # CascadeDrive.start_at: the buffer holds the first measurement
+                        for jb in range(n_d):
+                            DB[i, _D_XM, jb] = x
                     if n_d == 0:
                         x_m = x
                     else:
@@ -381,7 +384,7 @@ def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
                 DI[i, _D_IM] = j_d + 1 if j_d + 1 < n_d else 0
             e = DS[i, _S_ISET] - i_m
             DS[i, _S_CE] = e
-            u = DP[i, _P_CKP] * e + DS[i, _S_CX]
+            u = DP[i, _P_CKP] * e + DS[i, _S_CX] + DP[i, _P_KEMF] * DS[i, _S_WMEAS]
             u_max = DP[i, _P_UMAX]
             u_lim = u_max if u > u_max else (-u_max if u < -u_max else u)
             DS[i, _S_CX] += DP[i, _P_CRATIO] * (DP[i, _P_CKP] * DS[i, _S_CE] + (u_lim - u) * DP[i, _P_AW])

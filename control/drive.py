@@ -117,6 +117,10 @@ class DrivePars:
     anti_windup : bool
         Back-calculation of the speed and current integrators at the limits (False only to show
         windup in studies and tests).
+    emf_precontrol : bool
+        Voltage feedforward of the back-EMF in the current loop: ``k_E * w_meas`` (the speed
+        loop's measured motor speed) added to the current controller's output before the voltage
+        limit, so that the PI controller only acts on the resistive and inductive voltage.
     """
     name: str
     axis: str
@@ -144,6 +148,7 @@ class DrivePars:
     current_filters: tuple = ()
     k_E: float | None = None
     anti_windup: bool = True
+    emf_precontrol: bool = False
     filter_coefficients: tuple[FilterCoefficients, ...] = field(init=False, repr=False, compare=False)
 
     @property
@@ -237,7 +242,8 @@ class DrivePars:
             u_max=voltage_limit_factor * m.dc_link_voltage,
             motor_per_load=machine.motor_per_load(d.axis), position_feedback=d.position_feedback,
             position_control=position_control, speed_ffw=c.speed_ffw, torque_ffw=c.torque_ffw,
-            speed_setpoint_filter=c.speed_setpoint_filter, current_filters=tuple(c.current_filters))
+            speed_setpoint_filter=c.speed_setpoint_filter, current_filters=tuple(c.current_filters),
+            emf_precontrol=c.emf_precontrol)
         kw.update(overrides)
         return cls(**kw)
 
@@ -272,6 +278,7 @@ class CascadeDrive:
         self._i_max = p.i_max
         self._u_max = p.u_max
         self._w_max = p.max_speed
+        self._k_emf = p.emf_constant if p.emf_precontrol else 0.0
         self.reset()
 
     def reset(self, torque: float = 0.0, position: float = 0.0, speed: float = 0.0) -> None:
@@ -288,7 +295,7 @@ class CascadeDrive:
         for f in self.filters:
             f.reset(torque)
         self.setpoint_filter.reset(speed)
-        self.current_pi.reset(u0)
+        self.current_pi.reset(u0 - self._k_emf * speed)
         self.circuit.reset(i0)
         self._x_meas_delay.reset(position)
         self._w_cmd_delay.reset(speed)
@@ -305,6 +312,11 @@ class CascadeDrive:
         self.torque = torque
 
     # -- position loop ---------------------------------------------------------------------
+    def start_at(self, x: float) -> None:
+        """The drive has rested at ``x`` (load units): its position measurement buffer holds ``x``."""
+        self._x_meas_delay.reset(x)
+        self.x_meas = x
+
     def position_tick(self, x: float, x_set: float, w_ffw: float, i_ffw: float, closed: bool = True) -> float:
         """Position cycle: measured position ``x`` (load units, now), setpoint and feedforward.
 
@@ -371,7 +383,7 @@ class CascadeDrive:
         circuit = self.circuit
         i_m = self._i_meas_delay.step(circuit.i)
         pi = self.current_pi
-        u = pi.output(self.i_set - i_m)
+        u = pi.output(self.i_set - i_m) + self._k_emf * self.w_meas
         u_max = self._u_max
         u_lim = u_max if u > u_max else (-u_max if u < -u_max else u)
         pi.update((u_lim - u) * self._aw)

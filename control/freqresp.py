@@ -162,11 +162,17 @@ def drive_responses(pars: DrivePars, f) -> DriveResponses:
     f = np.asarray(f, dtype=float)
     T_i, Y_e = current_loop_responses(pars, f)
     Tn, Tp, Tc = pars.speed.cycle, pars.position.cycle, pars.current.cycle
+    M_n = delay_response(pars.speed.measurement_delay, Tn, f)
+    H_n = hold_response(pars.speed_ratio, Tc, f)
+    if pars.emf_precontrol:
+        # the voltage feedforward k_E w_meas (the speed loop's measurement, held over the speed
+        # cycle, then the current loop's computation delay) cancels the back-EMF up to its lag
+        Y_e = Y_e * (1.0 - delay_response(pars.current.computation_delay, Tc, f) * M_n * H_n)
     return DriveResponses(
         f=f, T_i=T_i, Y_e=Y_e, C_n=speed_controller_response(pars, f),
         D_n=delay_response(pars.speed.computation_delay, Tn, f),
-        M_n=delay_response(pars.speed.measurement_delay, Tn, f),
-        H_n=hold_response(pars.speed_ratio, Tc, f),
+        M_n=M_n,
+        H_n=H_n,
         F_n=filter_response(pars.speed_setpoint_filter_coefficients(), f),
         D_p=delay_response(pars.position.computation_delay, Tp, f),
         M_p=delay_response(pars.position.measurement_delay, Tp, f),

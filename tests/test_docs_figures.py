@@ -86,7 +86,7 @@ def test_reference_machine_lumped_resonances(machine):
     for phi_deg, f_Y, f_A in rows:
         phi = math.radians(phi_deg)
         for source in ("lumped", "derived"):
-            out = lumped_modes(machine, {"model": source, "phi_L": phi})
+            out = lumped_modes(machine, {"parameters": source, "phi_L": phi})
             assert out["f_Y_hz"] == pytest.approx(f_Y, abs=HZ_TOLERANCE), (phi_deg, source)
             assert out["f_A_hz"] == pytest.approx(f_A, abs=HZ_TOLERANCE), (phi_deg, source)
         f = model.eigenfrequencies(phi)
@@ -104,12 +104,12 @@ def test_mbs_model_quotes_the_same_lumped_resonances():
 
 
 def test_rigid_machine_modes_quoted_in_mbs_model(machine):
-    """docs/mbs_model.md, rigid machine at Y = 0, A = 90 deg (``feeddrive modes --rigid``)."""
+    """docs/mbs_model.md, rigid machine at Y = 0, A = 90 deg (``feeddrive modes --model rigid``)."""
     from feeddrive.mbs_models.linearize import modal_analysis
     from feeddrive.mbs_models.assembly import build_machine
-    from feeddrive.mbs_models.poses import Pose
+    from feeddrive.pose import Pose
 
-    modes = modal_analysis(build_machine(machine, Pose(0.0, math.radians(90.0)), variant="rigid"))
+    modes = modal_analysis(build_machine(machine, Pose(y=0.0, a_deg=90.0), model="rigid"))
     f = list(modes.frequencies_hz)
 
     def first(label):
