@@ -105,6 +105,7 @@ class YAxisCfg:
     max_velocity: float = _num(doc="m/s")
     max_acceleration: float = _num(doc="m/s^2")
     max_jerk: float = _num(doc="m/s^3")
+    travel: tuple[float, ...] = field(default=(), metadata={"doc": "[min, max] m of the slide; [] unlimited"})
 
 
 @dataclass(frozen=True)
@@ -118,6 +119,7 @@ class AAxisCfg:
     max_velocity: float = _num(doc="rad/s")
     max_acceleration: float = _num(doc="rad/s^2")
     max_jerk: float = _num(doc="rad/s^3")
+    range: tuple[float, ...] = field(default=(), metadata={"doc": "[min, max] deg of the A axis; [] unlimited"})
 
 
 @dataclass(frozen=True)
@@ -361,6 +363,20 @@ class Machine:
     def digest(self) -> str:
         """Stable hash of the description (not of the file's formatting)."""
         return stable_hash(self.to_dict())
+
+    def check_position(self, axis: str, value: float, what: str = "position") -> None:
+        """Raise ValueError if ``value`` (Y in m, A in deg) lies outside ``y_axis.travel`` /
+        ``a_axis.range`` (an empty limit is unlimited); the message names the key and the file."""
+        key, lim, unit = (("y_axis.travel", self.y_axis.travel, "m") if axis == "Y"
+                          else ("a_axis.range", self.a_axis.range, "deg"))
+        if lim and not (lim[0] - 1e-12 <= value <= lim[1] + 1e-12):
+            raise ValueError(f"{what} {axis} = {value:g} {unit} is outside {key} = [{lim[0]:g}, {lim[1]:g}] {unit} "
+                             f"of {self.source}")
+
+    def check_pose(self, pose, what: str = "pose") -> None:
+        """:meth:`check_position` for both axes of a :class:`feeddrive.Pose`."""
+        self.check_position("Y", pose.y, what)
+        self.check_position("A", pose.a_deg, what)
 
     def with_values(self, values: Mapping[str, Any]) -> "Machine":
         """A copy with dotted keys replaced, e.g. ``{"drives.Y1.control.K_v": 30.0}``; validated.
@@ -623,6 +639,9 @@ def _cross_check(fs: _FileSchema, src: str) -> None:
     for axis in ("Y", "A"):
         if not any(d.axis == axis for d in fs.drives.values()):
             _fail(src, "drives", f"expected at least one drive on axis {axis}")
+    for key, lim in (("y_axis.travel", fs.y_axis.travel), ("a_axis.range", fs.a_axis.range)):
+        if lim and (len(lim) != 2 or not lim[0] < lim[1]):
+            _fail(src, key, f"expected [min, max] with min < max (or [] for unlimited), got {list(lim)}")
 
 
 #: keys of SlideStructure that the [slide] table owns (stated once, injected into the structure)

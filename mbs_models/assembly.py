@@ -401,6 +401,10 @@ def build_machine(machine, pose: Pose = Pose(), model: str = "rigid",
         raise ModelAssemblyError(f"unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}")
     if not isinstance(pose, Pose):
         raise ModelAssemblyError(f"pose must be a Pose, got {type(pose).__name__}")
+    try:
+        machine.check_pose(pose)
+    except ValueError as exc:
+        raise ModelAssemblyError(str(exc)) from None
     g = machine.environment.gravity if gravity else 0.0
     s = machine.structure
     SC = exu.SystemContainer()

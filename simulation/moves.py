@@ -230,6 +230,10 @@ def plan_moves(machine, y_move, a_move, *, t_T: float | None = None, t_pre: floa
     t_pre = checked_number("t_pre", t_pre, nonneg=True)
     if y_move[0] == y_move[1] and a_move[0] == a_move[1]:
         raise ValueError("y_move and a_move are both of zero length: nothing moves")
+    for name, y in (("start", y_move[0]), ("end", y_move[1])):
+        machine.check_position("Y", y, f"the move's {name}:")
+    for name, a in (("start", a_move[0]), ("end", a_move[1])):
+        machine.check_position("A", math.degrees(a), f"the move's {name}:")
     lim = {ax: AxisLimits.from_object(machine.axis_limits(ax), ax) for ax in ("Y", "A")}
     mins = {}
     for ax, (s, e) in (("Y", y_move), ("A", a_move)):
