@@ -171,7 +171,11 @@ def drive_setpoint_arrays(machine, pars: Mapping[str, DrivePars], setpoints: Axi
     guide = guide or next(n for n in names if pars[n].position_control)
     gp = pars[guide]
     Tp = gp.position.cycle
-    timing = setpoints.timing or default_timing(gp)
+    timing = setpoints.timing
+    if timing == "aligned":
+        timing = default_timing(gp)
+    elif timing == "none":
+        timing = FeedforwardTiming()
     tau = np.asarray(t_pos, dtype=float) - machine.sampling.setpoint_delay * Tp
     t_x = tau - timing.position_delay
     t_v = tau + timing.speed_advance

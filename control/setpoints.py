@@ -199,19 +199,23 @@ class AxisSetpoints:
         Required with ``feedforward="exact"``.
     interpolation : {"cubic", "linear"}
         Fine interpolation from the interpolator to the position cycle.
-    timing : FeedforwardTiming, optional
-        Time alignment; None: :func:`~feeddrive.control.feedforward.default_timing` of the
-        axis' guide drive.
+    timing : {"aligned", "none"} or FeedforwardTiming
+        Time alignment: ``"aligned"`` (default) the delay-aware alignment
+        :func:`~feeddrive.control.feedforward.default_timing` of the axis' guide drive;
+        ``"none"`` position, speed and torque setpoints of one instant reach the drive together;
+        or explicit advances and delays.
     """
     axis: str
     position: Any = 0.0
     feedforward: str = "standard"
     exact: ExactFeedforward | None = None
     interpolation: str = "cubic"
-    timing: FeedforwardTiming | None = None
+    timing: FeedforwardTiming | str = "aligned"
 
     def __post_init__(self):
         o = f"setpoints of axis {self.axis!r}"
+        if not isinstance(self.timing, FeedforwardTiming) and self.timing not in ("aligned", "none"):
+            raise ControlConfigError(o, "timing", f"expected 'aligned', 'none' or a FeedforwardTiming, got {self.timing!r}")
         if self.axis not in ("Y", "A"):
             raise ControlConfigError("setpoints", "axis", f"expected 'Y' or 'A', got {self.axis!r}")
         if self.feedforward not in ("standard", "exact", "none"):

@@ -404,7 +404,7 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     -------
     MoveRun
     """
-    from ..control import AxisSetpoints, ControllerBank, FeedforwardTiming
+    from ..control import AxisSetpoints, ControllerBank
     from ..control.feedforward import exact_feedforward
     from ..control.setpoints import ExactFeedforward
     from ..flatness import YAModel
@@ -417,7 +417,7 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     # planned trajectories on a fine grid (held outside it by the setpoint samplers)
     t_grid = np.arange(0.0, t_end + 4 * s.interpolator_cycle + step, step)
     traj = plan.trajectory(variant, scenario, machine, t_grid)
-    timing = None if variant.aligned else FeedforwardTiming()
+    timing = "aligned" if variant.aligned else "none"
     holding = dict(zip(model.drives, (float(v) for v in model.holding_torques)))
     setpoints = []
     if variant.feedforward == "exact":

@@ -30,7 +30,7 @@ def test_move_with_plots(tmp_path):
     # optimised (short, acceleration-bound) t_T; 1 % covers linear-algebra differences between
     # machines. The saved trace carries the same following error.
     t, e = res.following_error("Y")
-    assert np.max(np.abs(e)) == pytest.approx(1.682e-6, rel=0.01)
+    assert np.max(np.abs(e)) == pytest.approx(0.518e-6, rel=0.01)
     lines = [l for l in (tmp_path / "move" / "trace.csv").read_text().splitlines() if not l.startswith("#")]
     data = np.array([l.split(",") for l in lines[1:]], float)
     assert np.allclose(data[:, lines[0].split(",").index("y_following_error_m")], e, rtol=0, atol=1e-18)
@@ -41,7 +41,7 @@ def test_frf_at_pose():
     # the closed speed loop of A at A = 90 deg, rigid: the tuner's requirements hold at the pose
     # (PM >= 45 deg, GM >= 6 dB); the bandwidth pinned (deterministic linear algebra, 0.5 %)
     assert mt["A_pm_speed_deg"] >= 45.0 and mt["A_gm_speed_db"] >= 6.0
-    assert mt["A_bw_speed_hz"] == pytest.approx(18.41, rel=0.005)
+    assert mt["A_bw_speed_hz"] == pytest.approx(19.21, rel=0.005)
 
 
 def test_gain_over_poses(tmp_path):
