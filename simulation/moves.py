@@ -5,14 +5,16 @@ machine's limits) and then run per *scenario* (which axes move, :data:`SCENARIOS
 *feedforward variant* (:data:`FEEDFORWARD_VARIANTS`, or an own :class:`MoveVariant`):
 
 * ``"scurve_standard"`` -- jerk-limited 7-phase s-curve with the standard NC feedforward (speed
-  and rigid-inertia torque from the interpolator; time-aligned by
-  :func:`feeddrive.control.feedforward.default_timing`), the paper's reference;
+  and rigid-inertia torque from the interpolator), the paper's reference;
 * ``"poly_exact"`` -- the polynomial rest-to-rest trajectory (paper eq. 8, r = 4) with the
-  flatness-based exact feedforward of the lumped model, given to the drives as position, speed and
-  current setpoints at the same instant (no time alignment): as the paper does it;
-* ``"poly_exact_aligned"`` -- the same with the delay-aware time alignment of
-  :mod:`feeddrive.control` (speed and torque feedforward advanced by the loop delays, the position
-  setpoint delayed like the measurement).
+  flatness-based exact feedforward of the lumped model: the paper's method. It changes the
+  trajectory and the feedforward values, not the NC's setpoint timing: the same timing rule as
+  ``scurve_standard`` (:func:`feeddrive.control.feedforward.default_timing`: speed and torque
+  feedforward advanced by the loop delays, the position setpoint delayed like the measurement);
+* ``"poly_exact_untimed"`` -- an ablation outside the default set: the same setpoints given to
+  the drives as position, speed and current setpoints of one instant; the axis then runs ahead
+  of the reference by about ``v T_p`` (its position loop compares with a measurement one cycle
+  old).
 
 All variants have the same transition time; the s-curves are stretched in time to it
 (:meth:`feeddrive.flatness.SCurve.with_duration`). An axis that stands still in a scenario keeps
@@ -43,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "SCENARIOS", "METRIC_FIELDS", "MovePlan", "MoveRun",
+__all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "DEFAULT_FEEDFORWARDS", "SCENARIOS", "METRIC_FIELDS", "MovePlan", "MoveRun",
            "plan_moves", "simulate_move", "variant_of", "checked_number", "checked_pair", "DISPLAY_UNITS"]
 
 #: Scenarios: name -> the axes that move.
@@ -96,18 +98,22 @@ class MoveVariant:
             object.__setattr__(self, "label", self.name)
 
 
-#: Built-in variants (the first three are the study's default).
+#: Built-in variants (:data:`DEFAULT_FEEDFORWARDS` are the positioning study's default).
 FEEDFORWARD_VARIANTS: Mapping[str, MoveVariant] = {
     v.name: v for v in (
         MoveVariant("scurve_standard", "scurve", "standard", True, "s-curve + standard feedforward"),
-        MoveVariant("poly_exact", "polynomial", "exact", False, "polynomial + exact feedforward (as in the paper)"),
-        MoveVariant("poly_exact_aligned", "polynomial", "exact", True,
-                    "polynomial + exact feedforward, time-aligned"),
+        MoveVariant("poly_exact", "polynomial", "exact", True, "polynomial + exact feedforward (paper)"),
+        MoveVariant("poly_exact_untimed", "polynomial", "exact", False,
+                    "polynomial + exact feedforward, untimed (ablation)"),
         MoveVariant("scurve_standard_unaligned", "scurve", "standard", False,
                     "s-curve + standard feedforward, not time-aligned"),
         MoveVariant("poly_standard", "polynomial", "standard", True, "polynomial + standard feedforward"),
         MoveVariant("scurve_none", "scurve", "none", True, "s-curve, no feedforward"),
     )}
+
+
+#: The variants ``feeddrive move`` and the positioning study run by default.
+DEFAULT_FEEDFORWARDS = ("scurve_standard", "poly_exact")
 
 
 def variant_of(v) -> MoveVariant:

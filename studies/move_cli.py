@@ -1,16 +1,18 @@
 """``feeddrive move``: the positioning study of paper Fig. 5 from the command line.
 
-    feeddrive move --machine FILE --out DIR [--flexible] [--y-move 0,0.1] [--a-move-deg 0,30]
+    feeddrive move --machine FILE --out DIR [--model rigid|flexible] [--engine exudyn|lti]
+                   [--y-move 0,0.1] [--a-move-deg 0,30]
                    [--t-settle S] [--t-pre S] [--t-T S] [--scenarios joint,a_only,y_only]
-                   [--feedforwards scurve_standard,poly_exact,poly_exact_aligned]
+                   [--feedforwards scurve_standard,poly_exact]
                    [--spectral-radius R] [--measured a=FILE ...]
 
-Simulates rest-to-rest moves of Y and A on the machine model (default rigid; ``--flexible`` for
-the modal bodies) with the s-curve + standard feedforward and the polynomial + exact feedforward
-(paper-like and time-aligned), and writes ``positioning.png``, ``metrics.csv``, ``metrics.md``,
+Simulates rest-to-rest moves of Y and A on the machine model (default rigid; ``--model flexible``
+for the modal bodies) with the s-curve + standard feedforward and the polynomial + exact
+feedforward (the paper's method; ``poly_exact_untimed`` is its untimed ablation), and writes ``positioning.png``, ``metrics.csv``, ``metrics.md``,
 ``traces/*.csv``, ``summary.json`` and ``report.md`` into ``--out`` (see
-:mod:`feeddrive.studies.positioning`). Exit codes: 0 success, 1 an error (one line on stderr),
-2 bad arguments.
+:mod:`feeddrive.studies.positioning`). A run that fails (diverges, trips the synchronism
+supervision) is reported in the summary and the report, and the others are written. Exit codes:
+0 success, 1 an error (one line on stderr), 2 bad arguments, 3 some runs failed.
 """
 from __future__ import annotations
 
@@ -72,7 +74,7 @@ def _measured(text: str) -> tuple[str, str]:
 
 def add_move_parser(subparsers) -> argparse.ArgumentParser:
     """Add the ``move`` subcommand to an argparse ``subparsers`` object; returns its parser."""
-    from .positioning import FEEDFORWARD_VARIANTS, SCENARIOS
+    from .positioning import DEFAULT_FEEDFORWARDS, FEEDFORWARD_VARIANTS, SCENARIOS
 
     p = subparsers.add_parser(
         "move", help="positioning study: rest-to-rest moves of Y and A (paper Fig. 5)",
@@ -94,9 +96,9 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--scenarios", type=_names(tuple(SCENARIOS)), default=tuple(SCENARIOS),
                    metavar="LIST", help=f"comma-separated, of {', '.join(SCENARIOS)} (default: all)")
     p.add_argument("--feedforwards", type=_names(tuple(FEEDFORWARD_VARIANTS)),
-                   default=("scurve_standard", "poly_exact", "poly_exact_aligned"), metavar="LIST",
+                   default=DEFAULT_FEEDFORWARDS, metavar="LIST",
                    help=f"comma-separated, of {', '.join(FEEDFORWARD_VARIANTS)} "
-                        "(default: scurve_standard,poly_exact,poly_exact_aligned)")
+                        f"(default: {','.join(DEFAULT_FEEDFORWARDS)})")
     p.add_argument("--spectral-radius", type=_spectral_radius, default=None, metavar="R",
                    help="spectral radius of the generalized-alpha solver, 0..1 (default: the simulator's 0.9; "
                         "0.6 damps the highest modal frequencies of the flexible variant more)")
@@ -129,4 +131,6 @@ def run_move(args) -> int:
         return 1
     print(result.summary())
     print(f"report: {result.files['report.md']}")
-    return 0
+    for (sc, vn), msg in result.failed.items():
+        print(f"feeddrive: run {sc}/{vn} failed: {msg}", file=sys.stderr)
+    return 3 if result.failed else 0

@@ -10,15 +10,13 @@ For one machine, one pose and one move of each axis, the study simulates the clo
 
 each with several *feedforward variants* (:data:`FEEDFORWARD_VARIANTS`, or :class:`MoveVariant`):
 
-* ``"scurve_standard"`` -- jerk-limited 7-phase s-curve with the standard NC feedforward (speed
-  and rigid-inertia torque from the interpolator; time-aligned by
-  :func:`feeddrive.control.feedforward.default_timing`), the paper's reference;
-* ``"poly_exact"`` -- the polynomial rest-to-rest trajectory (paper eq. 8, r = 4) with the
-  flatness-based exact feedforward of the lumped model, given to the drives as position, speed and
-  current setpoints at the same instant (no time alignment): as the paper does it;
-* ``"poly_exact_aligned"`` -- the same with the delay-aware time alignment of
-  :mod:`feeddrive.control` (speed and torque feedforward advanced by the loop delays, the position
-  setpoint delayed like the measurement), the gain beyond the paper's result.
+* ``"scurve_standard"`` -- jerk-limited s-curve with the standard NC feedforward, the paper's reference;
+* ``"poly_exact"`` -- polynomial trajectory (paper eq. 8) with the exact feedforward, with the
+  same setpoint timing rule: the paper's method;
+* ``"poly_exact_untimed"`` -- an ablation: the same setpoints of one instant, untimed;
+
+(:mod:`feeddrive.simulation.moves` describes them); the default set is
+:data:`~feeddrive.simulation.moves.DEFAULT_FEEDFORWARDS`.
 
 All variants have the same transition time ``t_T`` (default: the shortest polynomial move within
 the machine's velocity, acceleration, motor-speed and torque limits,
@@ -74,7 +72,7 @@ from typing import Any
 import numpy as np
 
 from ..atomicio import atomic_save_figure, atomic_write_text
-from ..simulation.moves import (DISPLAY_UNITS as _DISPLAY, FEEDFORWARD_VARIANTS, METRIC_FIELDS, SCENARIOS,
+from ..simulation.moves import (DEFAULT_FEEDFORWARDS, DISPLAY_UNITS as _DISPLAY, FEEDFORWARD_VARIANTS, METRIC_FIELDS, SCENARIOS,
                                 MovePlan, MoveRun, MoveVariant, checked_number as _finite,
                                 checked_pair as _pair, plan_moves, simulate_move, variant_of as _variant)
 
@@ -82,7 +80,7 @@ from ..simulation.moves import (DISPLAY_UNITS as _DISPLAY, FEEDFORWARD_VARIANTS,
 PANELS: Mapping[str, tuple[str, str]] = {"a": ("joint", "Y"), "b": ("joint", "A"),
                                          "c": ("a_only", "Y"), "d": ("y_only", "A")}
 
-__all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "SCENARIOS", "PANELS", "METRIC_FIELDS",
+__all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "DEFAULT_FEEDFORWARDS", "SCENARIOS", "PANELS", "METRIC_FIELDS",
            "MovePlan", "MoveRun", "PositioningStudyResult", "plan_moves", "simulate_move",
            "run_positioning_study", "positioning_case", "POSITIONING_CASE_SETTINGS"]
 
@@ -109,6 +107,9 @@ class PositioningStudyResult:
         Wall time of the whole study, s.
     files : dict
         Written files by name.
+    failed : dict (scenario, variant name) -> str
+        Runs that failed (diverged, tripped the synchronism supervision), with the one-line
+        reason; the other runs are complete.
     """
     machine_name: str
     model_variant: str
@@ -119,17 +120,18 @@ class PositioningStudyResult:
     measured: Mapping[str, Any] = field(default_factory=dict)
     wall_time: float = 0.0
     files: Mapping[str, Path] = field(default_factory=dict)
+    failed: Mapping[tuple, str] = field(default_factory=dict)
 
     def __iter__(self):
         return iter((self.rows, self.runs))
 
     @property
     def scenarios(self) -> tuple[str, ...]:
-        return tuple(dict.fromkeys(s for s, _ in self.runs))
+        return tuple(dict.fromkeys(s for s, _ in [*self.runs, *self.failed]))
 
     @property
     def variants(self) -> tuple[str, ...]:
-        return tuple(dict.fromkeys(v for _, v in self.runs))
+        return tuple(dict.fromkeys(v for _, v in [*self.runs, *self.failed]))
 
     def metric(self, scenario: str, feedforward: str, axis: str, name: str) -> float:
         """One value of the table (units: m or rad; s)."""
@@ -181,6 +183,7 @@ class PositioningStudyResult:
             "run_wall_time_s": {f"{s}/{v}": r.wall_time for (s, v), r in self.runs.items()},
             "metrics": [{k: clean(v) for k, v in r.items()} for r in self.rows],
             "measured": {k: dict(v) for k, v in self.measured.items()},
+            "failed": {f"{s}/{v}": msg for (s, v), msg in self.failed.items()},
         }
 
     @property
@@ -200,6 +203,9 @@ class PositioningStudyResult:
             sc, unit = _DISPLAY[axis]
             parts = []
             for v in self.variants:
+                if (scn, v) in self.failed:
+                    parts.append(f"{v} failed")
+                    continue
                 r = self.metric(scn, v, axis, "peak_following_error")
                 st = self.metric(scn, v, axis, "settling_time")
                 parts.append(f"{v} {r * sc:.3g} {unit} (settled {st * 1e3:.0f} ms)" if math.isfinite(st)
@@ -300,8 +306,7 @@ def _read_measured(measured) -> dict[str, tuple]:
 def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=None,
                           y_move=(0.0, 0.1), a_move_deg=(0.0, 30.0),
                           scenarios: Sequence[str] = ("joint", "a_only", "y_only"),
-                          feedforwards: Sequence[str | MoveVariant] = ("scurve_standard", "poly_exact",
-                                                                      "poly_exact_aligned"),
+                          feedforwards: Sequence[str | MoveVariant] = DEFAULT_FEEDFORWARDS,
                           t_T: float | None = None, t_settle: float = 0.3, t_pre: float = 0.2,
                           tolerance: Mapping[str, float] | None = None,
                           measured: Mapping[str, Any] | None = None, measured_variant: str | None = None,
@@ -374,7 +379,9 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     from .measurements import MeasuredTrace, trace_deviation, write_trace_csv
     from .report import write_run_report
 
+    from ..control.errors import SynchronismError
     from ..simulation.engines import check_engine
+    from ..simulation.result import SimulationError
 
     started = time.time()
     if variant not in ("rigid", "flexible"):
@@ -425,10 +432,16 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     centre = model.rest_axis_centre
     runs: dict[tuple, MoveRun] = {}
     rows: list[dict] = []
+    failed: dict[tuple, str] = {}
     for sc in scenarios:
         for v in variants:
-            run = simulate_move(machine, model, plan, sc, v, t_settle=t_settle, sample_time=sample_time,
-                                axis_centre=centre, engine=engine, simulation=simulation)
+            try:
+                run = simulate_move(machine, model, plan, sc, v, t_settle=t_settle, sample_time=sample_time,
+                                    axis_centre=centre, engine=engine, simulation=simulation)
+            except (SimulationError, SynchronismError) as exc:
+                # one run that diverges or trips the supervision does not take the others with it
+                failed[(sc, v.name)] = " ".join(str(exc).split())
+                continue
             runs[(sc, v.name)] = run
             rows.extend(run.metrics(machine, tol))
 
@@ -442,13 +455,15 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
             scn, axis = PANELS[panel]
             if scn not in scenarios:
                 raise ValueError(f"measured[{panel!r}]: scenario {scn!r} was not run")
+            if (scn, mv) not in runs:
+                continue                     # that run failed: reported below, nothing to compare
             r = runs[(scn, mv)]
             x = r.error(axis) if col.startswith("following_error") else r.actual[axis]
             d = trace_deviation(trace, col, r.t - r.t_S, x)
             deviations[panel] = {"file": trace.name, "column": col, "feedforward": mv, **d.as_dict()}
 
     result = PositioningStudyResult(machine.name, variant, pose, plan, runs, tuple(rows), deviations,
-                                    time.time() - started)
+                                    time.time() - started, failed=failed)
     if out_dir is None:
         return result
 
@@ -506,6 +521,9 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
              "A: mean of the rotary encoders) and at the workpiece centre point (WCP, |deviation from "
              "the nominal path|). FE = following error (reference - actual) from the move start; "
              "standstill rows: deviation from the rest position.\n\n" + result.to_markdown())
+    if failed:
+        text += "\n## Failed runs\n\n| scenario | feedforward | reason |\n|:---|:---|:---|\n"
+        text += "".join(f"| {sc} | {vn} | {msg} |\n" for (sc, vn), msg in failed.items())
     if deviations:
         text += "\n## Measured traces\n\n| panel | file | column | variant | RMS | max | mean |\n|:---|:---|:---|:---|---:|---:|---:|\n"
         for panel, d in deviations.items():
@@ -522,7 +540,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
 #: Settings of :func:`positioning_case` and their defaults.
 POSITIONING_CASE_SETTINGS: Mapping[str, Any] = {
     "model": "rigid", "engine": "exudyn", "y_move": (0.0, 0.1), "a_move_deg": (0.0, 30.0), "scenarios": ("joint",),
-    "feedforwards": ("scurve_standard", "poly_exact", "poly_exact_aligned"), "t_T": None,
+    "feedforwards": DEFAULT_FEEDFORWARDS, "t_T": None,
     "t_settle": 0.3, "t_pre": 0.2, "tolerance": None, "axes": ("Y", "A", "WCP"),
 }
 
@@ -554,6 +572,8 @@ def positioning_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     for k in ("y_move", "a_move_deg", "scenarios", "feedforwards"):
         kw[k] = tuple(kw[k])
     res = run_positioning_study(machine, None, **kw)
+    if res.failed:
+        raise RuntimeError("positioning: " + "; ".join(f"{sc}/{vn} failed: {msg}" for (sc, vn), msg in res.failed.items()))
     out: dict[str, float] = {"t_T": res.plan.t_T}
     for r in res.rows:
         if r["axis"] in axes:

@@ -7,7 +7,7 @@ import pytest
 from feeddrive.studies.cli import main
 
 TINY = ["--y-move", "0,0.002", "--a-move-deg", "0,0.5", "--t-pre", "0.03", "--t-settle", "0.05",
-        "--scenarios", "y_only", "--feedforwards", "scurve_standard,poly_exact_aligned"]
+        "--scenarios", "y_only", "--feedforwards", "scurve_standard,poly_exact"]
 
 
 @pytest.fixture(autouse=True)
@@ -38,7 +38,7 @@ def test_tiny_move_runs_and_writes_the_study(capsys, tmp_path):
     assert "y_only" in out and f"report: {out_dir / 'report.md'}" in out
     rows = list(csv.DictReader(open(out_dir / "metrics.csv", newline="")))
     assert {(r["feedforward"], r["axis"]) for r in rows} == {
-        (f, a) for f in ("scurve_standard", "poly_exact_aligned") for a in ("Y", "A", "WCP")}
+        (f, a) for f in ("scurve_standard", "poly_exact") for a in ("Y", "A", "WCP")}
     summary = json.loads((out_dir / "summary.json").read_text())
     assert summary["run"]["model"] == "rigid" and summary["run"]["engine"] == "exudyn"
     assert summary["run"]["command"].startswith("`feeddrive move --out")
@@ -46,7 +46,7 @@ def test_tiny_move_runs_and_writes_the_study(capsys, tmp_path):
     assert summary["run"]["simulation options"] == "spectral_radius = 0.8"
     assert (out_dir / "positioning.png").is_file()
     assert sorted(p.name for p in (out_dir / "traces").iterdir()) == [
-        "y_only_poly_exact_aligned.csv", "y_only_scurve_standard.csv"]
+        "y_only_poly_exact.csv", "y_only_scurve_standard.csv"]
 
 
 @pytest.mark.parametrize("args, expect", [
@@ -79,3 +79,29 @@ def test_errors_exit_1_with_one_line(capsys, tmp_path):
     assert code == 1 and "bad.toml" in one_error_line(err)
     code, _, err = run(capsys, "move", "--out", str(tmp_path / "o"), "--t-T", "0.01", *TINY)
     assert code == 1 and "shorter than the s-curve" in one_error_line(err)
+
+
+def test_a_failed_run_is_reported_and_the_others_written(capsys, tmp_path, monkeypatch):
+    """One run diverging (here: made to) does not take the others with it: exit 3, the finished
+    runs written, the failure in the summary, the report and summary.json."""
+    from feeddrive.simulation.result import SimulationError
+    from feeddrive.studies import positioning
+
+    real = positioning.simulate_move
+
+    def flaky(machine, model, plan, scenario, variant, **kw):
+        if variant.name == "poly_exact":
+            raise SimulationError("simulation diverged at t = 0.1 s (test)")
+        return real(machine, model, plan, scenario, variant, **kw)
+
+    monkeypatch.setattr(positioning, "simulate_move", flaky)
+    out_dir = tmp_path / "move"
+    code, out, err = run(capsys, "move", "--out", str(out_dir), *TINY)
+    assert code == 3
+    assert "run y_only/poly_exact failed: simulation diverged at t = 0.1 s (test)" in err
+    assert "poly_exact failed" in out
+    assert (out_dir / "traces" / "y_only_scurve_standard.csv").is_file()
+    assert not (out_dir / "traces" / "y_only_poly_exact.csv").exists()
+    assert "## Failed runs" in (out_dir / "report.md").read_text()
+    summary = json.loads((out_dir / "summary.json").read_text())
+    assert summary["summary"]["failed"] == {"y_only/poly_exact": "simulation diverged at t = 0.1 s (test)"}

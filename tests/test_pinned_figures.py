@@ -22,10 +22,10 @@ def fig5():
     sim = fd.Simulation(fd.load_machine("reference"), pose=fd.Pose(y=0.0, a_deg=0.0), model="rigid",
                         engine="exudyn")
     runs = {("joint", v): sim.move(y=0.1, a_deg=30.0, feedforward=v)
-            for v in ("scurve_standard", "poly_exact", "poly_exact_aligned")}
+            for v in ("scurve_standard", "poly_exact_untimed", "poly_exact")}
     t_T = runs[("joint", "scurve_standard")].plan.t_T           # equal t_T in every scenario, as the study
     runs.update({("y_only", v): sim.move(y=0.1, feedforward=v, t_T=t_T)
-                 for v in ("scurve_standard", "poly_exact_aligned")})
+                 for v in ("scurve_standard", "poly_exact")})
     return runs
 
 
@@ -42,25 +42,25 @@ def test_joint_move_peak_following_errors(fig5):
     """README: Y 1.59 um (s-curve + standard feedforward) -> 0.31 um (time-aligned exact); A of the
     s-curve 7.6 arcsec (with the back-EMF precontrol of the current loops)."""
     assert _m(fig5, "joint", "scurve_standard", "Y")["peak_following_error"] == pytest.approx(1.59 * UM, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact_aligned", "Y")["peak_following_error"] == pytest.approx(0.31 * UM, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "Y")["peak_following_error"] == pytest.approx(0.31 * UM, rel=0.01)
     assert _m(fig5, "joint", "scurve_standard", "A")["peak_following_error"] == pytest.approx(7.6 * ARCSEC, rel=0.01)
 
 
 def test_joint_move_y_settling(fig5):
     """README: inside the 1 um band when the move ends (0 ms) against 7 ms."""
-    assert _m(fig5, "joint", "poly_exact_aligned", "Y")["settling_time"] == pytest.approx(0.0, abs=2e-3)
+    assert _m(fig5, "joint", "poly_exact", "Y")["settling_time"] == pytest.approx(0.0, abs=2e-3)
     assert _m(fig5, "joint", "scurve_standard", "Y")["settling_time"] == pytest.approx(0.007, abs=2e-3)
 
 
 def test_untimed_exact_feedforward_runs_ahead(fig5):
     """README: the paper-style exact feedforward runs ahead of the delayed setpoint (322 um peak)."""
-    assert _m(fig5, "joint", "poly_exact", "Y")["peak_following_error"] == pytest.approx(322 * UM, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact_untimed", "Y")["peak_following_error"] == pytest.approx(322 * UM, rel=0.01)
 
 
 def test_a_disturbance_while_y_moves(fig5):
     """README: the disturbance of A while Y moves, 2.07 arcsec -> 0.107 arcsec."""
     assert _m(fig5, "y_only", "scurve_standard", "A")["peak_disturbance"] == pytest.approx(2.07 * ARCSEC, rel=0.01)
-    assert _m(fig5, "y_only", "poly_exact_aligned", "A")["peak_disturbance"] == pytest.approx(0.107 * ARCSEC, rel=0.01)
+    assert _m(fig5, "y_only", "poly_exact", "A")["peak_disturbance"] == pytest.approx(0.107 * ARCSEC, rel=0.01)
 
 
 def test_emf_precontrol_effect():

@@ -15,7 +15,7 @@ def result(tmp_path_factory):
     m = load_machine(reference_machine_path())
     return run_seed_study(m, out, flexible_frf=False,
                           positioning=dict(y_move=(0.0, 0.01), a_move_deg=(0.0, 3.0), scenarios=("joint",),
-                                           feedforwards=("scurve_standard", "poly_exact_aligned"), t_settle=0.15))
+                                           feedforwards=("scurve_standard", "poly_exact"), t_settle=0.15))
 
 
 def test_parts_write_their_files(result):
@@ -31,8 +31,8 @@ def test_summary_is_the_sub_studies_figures(result):
     json.dumps(s)                      # JSON-ready
     assert s["feedforward.t_T_s"] == result.feedforward.t_T
     pos = result.positioning
-    assert s["positioning.joint.poly_exact_aligned.Y.peak_following_error_um"] == pytest.approx(
-        pos.metric("joint", "poly_exact_aligned", "Y", "peak_following_error") * 1e6)
+    assert s["positioning.joint.poly_exact.Y.peak_following_error_um"] == pytest.approx(
+        pos.metric("joint", "poly_exact", "Y", "peak_following_error") * 1e6)
     assert s["positioning.joint.scurve_standard.A.peak_following_error_arcsec"] == pytest.approx(
         pos.metric("joint", "scurve_standard", "A", "peak_following_error") * 180 / math.pi * 3600)
     rig = result.frf.summary()["metrics"]["Y"]["linearised"]

@@ -28,7 +28,7 @@ def sim(machine):
 
 @pytest.fixture(scope="module")
 def res(sim):
-    return sim.move(**TINY, feedforward="poly_exact_aligned", t_settle=0.1, t_pre=0.05)
+    return sim.move(**TINY, feedforward="poly_exact", t_settle=0.1, t_pre=0.05)
 
 
 def test_following_error_is_what_feeddrive_move_reports(res, tmp_path_factory):
@@ -37,9 +37,9 @@ def test_following_error_is_what_feeddrive_move_reports(res, tmp_path_factory):
 
     out = tmp_path_factory.mktemp("move")
     code = main(["move", "--out", str(out), "--y-move", "0,0.005", "--a-move-deg", "0,1", "--scenarios", "joint",
-                 "--feedforwards", "poly_exact_aligned", "--t-settle", "0.1", "--t-pre", "0.05"])
+                 "--feedforwards", "poly_exact", "--t-settle", "0.1", "--t-pre", "0.05"])
     assert code == 0
-    rows = [r for r in csv.reader(l for l in open(out / "traces" / "joint_poly_exact_aligned.csv") if not l.startswith("#"))]
+    rows = [r for r in csv.reader(l for l in open(out / "traces" / "joint_poly_exact.csv") if not l.startswith("#"))]
     head, data = rows[0], np.array(rows[1:], float)
     t, e = res.following_error("Y")
     assert np.array_equal(data[:, head.index("time_s")], t)
@@ -51,7 +51,7 @@ def test_following_error_is_what_feeddrive_move_reports(res, tmp_path_factory):
 def test_result_unpacks_plots_and_saves(res, tmp_path):
     t, e = res.following_error("A")
     assert t.shape == e.shape and t[0] == 0.0
-    assert res.engine == "exudyn" and res.model == "rigid" and res.feedforward == "poly_exact_aligned"
+    assert res.engine == "exudyn" and res.model == "rigid" and res.feedforward == "poly_exact"
     m = res.metrics()
     assert set(m) == {"Y", "A", "WCP"}
     ty, ey = res.following_error("Y")
@@ -77,7 +77,7 @@ def test_lti_engine_agrees_on_a_small_move(machine, res):
     first-order time-discretisation error of ~0.5 % (Y) and ~5 % (A) of the peak (the bench's
     convergence study); 2 % and 8 % leave room for it."""
     lti = fd.Simulation(machine, pose=fd.Pose(y=0.0, a_deg=0.0), engine="lti").move(
-        **TINY, feedforward="poly_exact_aligned", t_settle=0.1, t_pre=0.05)
+        **TINY, feedforward="poly_exact", t_settle=0.1, t_pre=0.05)
     assert lti.engine == "lti"
     for axis, tol in (("Y", 0.02), ("A", 0.08)):
         a, b = lti.metrics()[axis]["peak_following_error"], res.metrics()[axis]["peak_following_error"]

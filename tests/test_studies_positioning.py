@@ -34,7 +34,7 @@ def machine():
 def study(machine, tmp_path_factory):
     out = tmp_path_factory.mktemp("positioning")
     res = run_positioning_study(machine, out, y_move=Y_MOVE, a_move_deg=A_MOVE_DEG, t_pre=T_PRE,
-                                t_settle=T_SETTLE)
+                                t_settle=T_SETTLE, feedforwards=("scurve_standard", "poly_exact_untimed", "poly_exact"))
     return res, out
 
 
@@ -58,7 +58,7 @@ def test_study_runs_and_writes_its_files(study):
     assert len(summary["summary"]["metrics"]) == 27
     report = (out / "report.md").read_text()
     assert "![positioning.png](positioning.png)" in report and "## Metrics" in report
-    assert "| joint | poly_exact_aligned | Y (um) |" in report
+    assert "| joint | poly_exact | Y (um) |" in report
     assert "(a) joint, Y" in res.summary()
     assert res.plot() is not None
 
@@ -102,7 +102,7 @@ def test_exact_feedforward_cuts_the_peak_following_error_of_the_joint_move(study
     res, _ = study
     for axis, bound in (("Y", 0.75), ("A", 0.95)):
         std = res.metric("joint", "scurve_standard", axis, "peak_following_error")
-        exact = res.metric("joint", "poly_exact_aligned", axis, "peak_following_error")
+        exact = res.metric("joint", "poly_exact", axis, "peak_following_error")
         assert exact < bound * std, (axis, exact, std)
 
 
@@ -112,16 +112,16 @@ def test_unaligned_exact_feedforward_leads_by_the_measurement_delay(study, machi
     delay: a following error of about -v_peak T_p (hand estimate). Measured 111 um vs 99 um."""
     res, _ = study
     from feeddrive.flatness.transition import polynomial_peak_factors
-    run = res.runs[("joint", "poly_exact")]
+    run = res.runs[("joint", "poly_exact_untimed")]
     c_v, _ = polynomial_peak_factors(4)
     v_peak = (Y_MOVE[1] - Y_MOVE[0]) * c_v / res.plan.t_T
     lead = v_peak * machine.sampling.measurement_delay * machine.sampling.position_cycle
     e = run.error("Y")
     assert e.min() < 0 and 0.7 * lead < -e.min() < 1.5 * lead
-    assert res.metric("joint", "poly_exact", "Y", "overshoot") > 1e-6      # it runs past the end (15 um)
+    assert res.metric("joint", "poly_exact_untimed", "Y", "overshoot") > 1e-6      # it runs past the end (15 um)
 
 
-@pytest.mark.parametrize("ff", ["poly_exact", "poly_exact_aligned"])
+@pytest.mark.parametrize("ff", ["poly_exact_untimed", "poly_exact"])
 def test_exact_variants_settle_into_the_tolerance_band(study, ff):
     res, _ = study
     for scenario in ("joint", "a_only", "y_only"):
@@ -184,7 +184,7 @@ def test_cross_axis_disturbance_is_physical_and_of_the_lumped_order(study, machi
         estimate = _lumped_cross_disturbance(machine, res.plan, moving)
         assert d_std > 0.3 * scale                                           # clearly non-zero
         assert 0.6 < d_std / estimate < 1.6, (standing, d_std, estimate)
-        for ff in ("poly_exact", "poly_exact_aligned"):
+        for ff in ("poly_exact_untimed", "poly_exact"):
             assert res.metric(scenario, ff, standing, "peak_disturbance") < 0.5 * d_std
 
 
