@@ -373,7 +373,11 @@ def stability_margins(f: ArrayLike, L: ArrayLike) -> Margins:
 
     Magnitude (dB) and unwrapped phase (deg) are interpolated linearly in ``log10 f`` between
     the grid points; the grid must resolve the phase (no jumps of 180 deg between neighbours).
+    A loop that is zero at every frequency (no coupling at all) has infinite margins.
     """
+    La = np.asarray(L, complex)
+    if La.shape == np.shape(f) and not np.any(np.isfinite(La) & (La != 0)):
+        return Margins(math.inf, math.inf, math.nan, math.nan, 0, 0)
     f, L = _frf_arrays(f, L, "L")
     lf = np.log10(f)
     mag = 20.0 * np.log10(np.maximum(np.abs(L), 1e-300))

@@ -22,12 +22,13 @@ N = 2 ** 14
 MPL = 2 * math.pi / 0.02
 
 
-def pars(name="X", feedback="motor", position_control=True, K_pn=4.0):
+def pars(name="X", feedback="motor", position_control=True, K_pn=4.0, emf_precontrol=False):
     lt = LoopTiming(T, 1, 1)
     return DrivePars(name=name, axis="A", current=lt, speed=lt, position=lt, K_pi=8.0, T_ni=0.01, K_pn=K_pn,
                      T_nn=0.012, K_v=30.0, R=0.5, L=5e-3, k_T=2.0, inertia=0.012, peak_torque=1e6,
                      max_speed=1e6, u_max=1e9, motor_per_load=MPL, position_feedback=feedback,
-                     position_control=position_control, current_filters=(CurrentFilterCfg("lowpass", 1500.0, 0.7),))
+                     position_control=position_control, current_filters=(CurrentFilterCfg("lowpass", 1500.0, 0.7),),
+                     emf_precontrol=emf_precontrol)
 
 
 def sampled_frf(plant, C, f):
@@ -44,10 +45,14 @@ def dft(h):
 F = np.arange(1, N // 2) / (N * T)
 
 
+@pytest.mark.parametrize("emf", [False, True], ids=["no-emf-precontrol", "emf-precontrol"])
 @pytest.mark.parametrize("plant", [rigid_inertia(0.0272, MPL, 0.01), two_mass(0.012, 0.015, 3000.0, 0.3, MPL)],
                          ids=["rigid", "two-mass"])
-def test_speed_loop_closure_equals_dft(plant):
-    p = pars()
+def test_speed_loop_closure_equals_dft(plant, emf):
+    """The closed speed loop's frequency response against the DFT of the simulated impulse
+    response (one rate for all loops: exact). With the back-EMF precontrol the current loop's
+    speed path is ``Y_e (1 - D_c M_n)``: the voltage feedforward of the delayed measured speed."""
+    p = pars(emf_precontrol=emf)
     Tn = close_speed_loops(sampled_frf(plant, plant.C_speed, F), F, [p])[:, 0, 0]
     d = CascadeDrive(p)
     Ad, Bd = plant.discretize(T)

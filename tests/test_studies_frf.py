@@ -108,6 +108,8 @@ def closed_speed_loop(p: DrivePars, P, f):
     N = int(round(Tn / Tc))
     Hn = (1 - zc ** -N) / (N * (1 - zc ** -1))
     Ti, Ye = current_loop_responses(p, f)
+    if p.emf_precontrol:   # k_E * measured speed, held over the speed cycle, after the current computation delay
+        Ye = Ye * (1 - zc ** -p.current.computation_delay * Mn * Hn)
     fwd = C * Dn * Hn * Ti
     return P * fwd / (1 + P * (fwd * Mn + p.k_T * Ye))
 

@@ -88,6 +88,8 @@ def own_open_loop(d, settings, G, f):
     H = (1 - zc ** -N) / (N * (1 - zc ** -1))
     Ti, Ye = own_current_loop(d, f)
     zn = z_of(f, Tn)
+    if d.emf_precontrol:   # k_E w_meas: speed measurement delay, held over the speed cycle, computation delay
+        Ye = Ye * (1 - zc ** -d.current.computation_delay * zn ** -d.speed.measurement_delay * H)
     B = Ti * H * C / zn
     return B / zn * G + d.k_T * Ye * G, B
 
