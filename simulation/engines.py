@@ -77,6 +77,10 @@ def run_engine(engine: str, model, bank, t_end: float, *, a_excursion_deg: float
         Options of the engine (:func:`engine_options`); an option it does not take is an error.
     """
     check_engine(engine)
+    t_bank = getattr(bank, "t_end", None)
+    if t_bank is not None and t_bank < t_end * (1 - 1e-12):
+        raise EngineError(f"the controller bank's setpoints and log cover {t_bank:g} s, shorter than the run "
+                          f"({t_end:g} s): build it with t_end >= {t_end:g}")
     unknown = sorted(set(options) - set(_OPTIONS[engine]))
     if unknown:
         raise EngineError(f"engine {engine!r}: unknown option(s) {', '.join(unknown)}; "
