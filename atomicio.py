@@ -1,22 +1,54 @@
-"""Atomic file writes: write to a temporary file in the target folder, then rename.
+"""Atomic file writes: write to a temporary file in the target folder, then rename; strict JSON.
 
 A reader never sees a half-written file, and an interrupted writer leaves the old file (or none).
+
+Permissions: a result (the default) gets the mode a plain ``open()`` would give it, ``0666`` minus
+the process umask (``0644`` under umask 022), so a result folder can be handed on as it is. A cache
+entry (``private=True``, see :mod:`feeddrive.cache`) is ``0600`` whatever the umask.
+
+JSON: every JSON file the package writes goes through :func:`json_text`, which refuses NaN and
+infinities (they are not JSON) and names where in the object such a value sits.
 """
 from __future__ import annotations
 
+import json
+import math
 import os
 import tempfile
+import threading
 from pathlib import Path
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_save_figure"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_save_figure",
+           "json_text", "current_umask"]
+
+_UMASK_LOCK = threading.Lock()
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; parent folders are created. Returns the path."""
+def current_umask() -> int:
+    """The process umask (read from ``/proc`` where it can be, without changing it)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    with _UMASK_LOCK:
+        mask = os.umask(0o077)
+        os.umask(mask)
+    return mask
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, private: bool = False) -> Path:
+    """Write ``data`` to ``path`` atomically; parent folders are created. Returns the path.
+
+    ``private=False`` (results): mode ``0666 & ~umask``; ``private=True`` (caches): ``0600``.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o600 if private else 0o666 & ~current_umask())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
@@ -31,9 +63,73 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     return path
 
 
-def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> Path:
+def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8", *,
+                      private: bool = False) -> Path:
     """Write ``text`` to ``path`` atomically (see :func:`atomic_write_bytes`)."""
-    return atomic_write_bytes(path, text.encode(encoding))
+    return atomic_write_bytes(path, text.encode(encoding), private=private)
+
+
+def _plain(obj):
+    """``default`` of :func:`json_text`: numpy scalars and arrays, paths; anything else by repr."""
+    try:
+        import numpy as np
+    except ImportError:  # pragma: no cover - numpy is a dependency
+        np = None
+    if np is not None:
+        if isinstance(obj, np.ndarray):
+            return obj.tolist()
+        if isinstance(obj, np.generic):
+            return obj.item()
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    if isinstance(obj, (set, frozenset)):
+        return sorted(obj, key=repr)
+    return repr(obj)
+
+
+def _first_non_finite(obj, where: str = ""):
+    """``(key path, value)`` of the first NaN/inf in ``obj``, or ``None``."""
+    if isinstance(obj, float):
+        return None if math.isfinite(obj) else (where or "(top level)", obj)
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            hit = _first_non_finite(v, f"{where}.{k}" if where else str(k))
+            if hit:
+                return hit
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            hit = _first_non_finite(v, f"{where}[{i}]")
+            if hit:
+                return hit
+    else:
+        plain = _plain(obj) if not isinstance(obj, (str, int, type(None))) else None
+        if isinstance(plain, (float, list, dict)):
+            return _first_non_finite(plain, where)
+    return None
+
+
+def json_text(obj, *, indent: int | None = 1, sort_keys: bool = False, what: str = "JSON") -> str:
+    """Strict JSON text of ``obj`` plus a newline (``indent=None``: one line, no newline).
+
+    NaN and infinities raise ``ValueError`` naming ``what`` and the key path of the value: a value
+    that may be undefined is written as ``null`` by its producer, with the reason.
+    """
+    try:
+        text = json.dumps(obj, indent=indent, sort_keys=sort_keys, allow_nan=False, default=_plain)
+    except ValueError:
+        hit = _first_non_finite(obj)
+        if hit is None:
+            raise
+        raise ValueError(f"{what}: {hit[0]} is {hit[1]!r}, which JSON cannot hold "
+                         f"(expected a finite number or null)") from None
+    return text if indent is None else text + "\n"
+
+
+def atomic_write_json(path: str | os.PathLike, obj, *, indent: int | None = 1,
+                      sort_keys: bool = False, private: bool = False) -> Path:
+    """Write ``obj`` as strict JSON (:func:`json_text`) to ``path`` atomically."""
+    return atomic_write_text(path, json_text(obj, indent=indent, sort_keys=sort_keys, what=str(path)),
+                             private=private)
 
 
 def atomic_save_figure(fig, path: str | os.PathLike, dpi: int = 110, format: str = "png") -> Path:

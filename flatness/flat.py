@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from .codegen import compile_function, generate_source
+from .codegen import InvalidProgram, compile_program, generate_program
 from .lagrange import EquationsOfMotion
 
 __all__ = ["jet_symbols", "total_derivative", "AxisParametrisation", "FlatParametrisation",
@@ -96,7 +96,7 @@ class FlatParametrisation:
     input_names: tuple = field(default=())
 
     def to_bundle(self) -> dict:
-        """Generated source of the numeric functions plus the metadata to rebuild them."""
+        """Expression programs of the numeric functions plus the metadata to rebuild them (data)."""
         jet_args = [s for jet in self.jets for s in jet]
         act_args = [s for triple in self.actuated_symbols for s in triple]
         par = list(self.parameters)
@@ -105,14 +105,14 @@ class FlatParametrisation:
             name = f"axis_{ax.actuated}"
             axes.append({"output": str(ax.output), "actuated": str(ax.actuated), "damped": ax.damped,
                          "function": name,
-                         "source": generate_source(name, jet_args + par, ax.expressions)})
+                         "program": generate_program(name, jet_args + par, ax.expressions)})
         return {
             "jet_arguments": [str(s) for s in jet_args],
             "actuated_arguments": [str(s) for s in act_args],
             "parameters": [str(s) for s in par],
             "inputs": list(self.input_names),
             "axes": axes,
-            "input_source": generate_source("inputs", jet_args + act_args + par, self.inputs),
+            "input_program": generate_program("inputs", jet_args + act_args + par, self.inputs),
         }
 
 
@@ -203,17 +203,27 @@ class CompiledFlatParametrisation:
     Parameters
     ----------
     bundle : dict
-        Generated sources and metadata (as stored in the cache).
+        Expression programs and metadata (as stored in the cache); a bundle that does not have
+        that form raises :class:`~feeddrive.flatness.codegen.InvalidProgram`.
     """
 
     def __init__(self, bundle: dict):
-        self.jet_arguments = tuple(bundle["jet_arguments"])
-        self.actuated_arguments = tuple(bundle["actuated_arguments"])
-        self.parameters = tuple(bundle["parameters"])
-        self.input_names = tuple(bundle["inputs"])
-        self.axes = tuple({**ax, "call": compile_function(ax["source"], ax["function"])}
-                          for ax in bundle["axes"])
-        self._inputs = compile_function(bundle["input_source"], "inputs")
+        try:
+            self.jet_arguments = tuple(bundle["jet_arguments"])
+            self.actuated_arguments = tuple(bundle["actuated_arguments"])
+            self.parameters = tuple(bundle["parameters"])
+            self.input_names = tuple(bundle["inputs"])
+            self.axes = tuple({"output": ax["output"], "actuated": ax["actuated"],
+                               "damped": ax["damped"], "call": compile_program(ax["program"])}
+                              for ax in bundle["axes"])
+            self._inputs = compile_program(bundle["input_program"])
+        except (KeyError, TypeError) as exc:
+            raise InvalidProgram(f"flat parametrisation bundle lacks {exc}") from None
+        names = (*self.jet_arguments, *self.actuated_arguments, *self.parameters, *self.input_names,
+                 *(ax["output"] for ax in self.axes), *(ax["actuated"] for ax in self.axes))
+        if not all(isinstance(n, str) for n in names) or \
+                not all(isinstance(ax["damped"], bool) for ax in self.axes):
+            raise InvalidProgram("flat parametrisation bundle: names must be strings, 'damped' booleans")
 
     def axis(self, ax: dict, jet_values, parameter_values):
         """Evaluate one axis' expressions (see :class:`AxisParametrisation`)."""

@@ -26,7 +26,7 @@ from scipy.interpolate import make_interp_spline
 from scipy.linalg import eigh
 
 from .analysis import relative_degree
-from .codegen import CodeCache, compile_function, generate_source
+from .codegen import CodeCache, InvalidProgram, compile_program, generate_program
 from .flat import CompiledFlatParametrisation, flat_parametrisation
 from .lagrange import LagrangeModel, affine_system, equations_of_motion
 from .stable_inversion import (hermite_refine, integrate_zero_dynamics, quintic_midpoint,
@@ -93,12 +93,12 @@ def _derive_bundle(screw_damped: bool, gear_damped: bool) -> dict:
     par = list(model.parameters)
     return {
         "flat": flat.to_bundle(),
-        "rhs_source": generate_source("rhs", list(system.state) + list(u) + par, list(rhs),
-                                      backend="math"),
-        "mass_source": generate_source("mass", list(model.coordinates) + par,
-                                       list(eom.mass_matrix)),
-        "stiffness_source": generate_source("stiffness", list(model.coordinates) + par,
-                                            list(eom.stiffness_matrix())),
+        "rhs_program": generate_program("rhs", list(system.state) + list(u) + par, list(rhs),
+                                        backend="math"),
+        "mass_program": generate_program("mass", list(model.coordinates) + par,
+                                         list(eom.mass_matrix)),
+        "stiffness_program": generate_program("stiffness", list(model.coordinates) + par,
+                                              list(eom.stiffness_matrix())),
     }
 
 
@@ -112,26 +112,43 @@ def _derive_analysis(screw_damped: bool, gear_damped: bool) -> dict:
     return {
         "relative_degree": list(rd.degrees),
         "regular": bool(rd.regular),
-        "decoupling_source": generate_source("decoupling", args, list(rd.decoupling_matrix)),
-        "b_source": generate_source("b", args, list(rd.b)),
+        "decoupling_program": generate_program("decoupling", args, list(rd.decoupling_matrix)),
+        "b_program": generate_program("b", args, list(rd.b)),
     }
 
 
-def _cached(product: str, screw_damped: bool, gear_damped: bool, cache: CodeCache, derive,
-            fields: tuple) -> dict:
-    """Load the ``product`` bundle of a model variant from ``cache``, deriving it on a miss.
+def _cached(product: str, screw_damped: bool, gear_damped: bool, cache: CodeCache, derive, build):
+    """``build(bundle)`` of the ``product`` bundle of a model variant, from ``cache`` or derived.
 
     The key hashes the model's symbolic definition (with sympy, feeddrive and code-generator
-    versions, see :meth:`CodeCache.key`); a bundle lacking one of ``fields`` counts as a miss.
+    versions, see :meth:`CodeCache.key`). The bundle is data (expression programs); one that
+    ``build`` refuses (:class:`~feeddrive.flatness.codegen.InvalidProgram`, a missing field) is
+    reported, derived again and overwritten.
     """
     definition = {"product": product, "model": ya_lagrange_model(screw_damped, gear_damped).definition(),
                   "outputs": ["y", "phi_L"]}
     key = cache.key(definition)
     bundle = cache.load(key)
-    if bundle is None or any(f not in bundle for f in fields):
-        bundle = derive(screw_damped, gear_damped)
-        cache.store(key, bundle)
-    return bundle
+    if bundle is not None:
+        try:
+            return build(bundle)
+        except (InvalidProgram, KeyError, TypeError) as exc:
+            cache.reject(key, f"not a {product} bundle ({type(exc).__name__}: {exc})")
+    bundle = derive(screw_damped, gear_damped)
+    cache.store(key, bundle)
+    return build(bundle)
+
+
+def _int_list(value) -> list:
+    if not (isinstance(value, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in value)):
+        raise InvalidProgram(f"expected a list of integers, got {value!r:.80}")
+    return value
+
+
+def _boolean(value) -> bool:
+    if not isinstance(value, bool):
+        raise InvalidProgram(f"expected a boolean, got {value!r:.80}")
+    return value
 
 
 @dataclass(frozen=True)
@@ -221,12 +238,10 @@ class YAModel:
         self._cache = cache if cache is not None else CodeCache()
         self.screw_damped = self._params["d_N"] > 0
         self.gear_damped = self._params["d_G"] > 0
-        bundle = _cached("dynamics", self.screw_damped, self.gear_damped, self._cache, _derive_bundle,
-                         ("flat", "rhs_source", "mass_source", "stiffness_source"))
-        self._flat = CompiledFlatParametrisation(bundle["flat"])
-        self._rhs = compile_function(bundle["rhs_source"], "rhs")
-        self._mass = compile_function(bundle["mass_source"], "mass")
-        self._stiffness = compile_function(bundle["stiffness_source"], "stiffness")
+        self._flat, self._rhs, self._mass, self._stiffness = _cached(
+            "dynamics", self.screw_damped, self.gear_damped, self._cache, _derive_bundle,
+            lambda b: (CompiledFlatParametrisation(b["flat"]), compile_program(b["rhs_program"]),
+                       compile_program(b["mass_program"]), compile_program(b["stiffness_program"])))
         self._analysis = None
 
     def __repr__(self) -> str:
@@ -274,12 +289,10 @@ class YAModel:
     # ---- analysis ---------------------------------------------------------------------------
     def _load_analysis(self):
         if self._analysis is None:
-            bundle = _cached("analysis", self.screw_damped, self.gear_damped, self._cache,
-                             _derive_analysis, ("relative_degree", "regular", "decoupling_source",
-                                                "b_source"))
-            self._analysis = (bundle["relative_degree"],
-                              compile_function(bundle["decoupling_source"], "decoupling"),
-                              compile_function(bundle["b_source"], "b"), bundle["regular"])
+            self._analysis = _cached(
+                "analysis", self.screw_damped, self.gear_damped, self._cache, _derive_analysis,
+                lambda b: (_int_list(b["relative_degree"]), compile_program(b["decoupling_program"]),
+                           compile_program(b["b_program"]), _boolean(b["regular"])))
         return self._analysis
 
     @property

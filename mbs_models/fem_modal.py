@@ -20,7 +20,10 @@ Cache
 A reduced model is written to ``feeddrive.cache.cache_dir("modal")`` keyed by a stable hash of
 geometry, material, mesh and mode settings and the exudyn version. The cache keeps what the
 simulation needs (exudyn's reduced-order data, interfaces, frequencies), not the full M and K:
-a model loaded from the cache has ``fem.massMatrix is None`` (rebuild the mesh for them).
+a model loaded from the cache has ``fem.massMatrix is None`` (rebuild the mesh for them). An entry
+is one NPZ of plain numeric arrays and a JSON ``info`` text, written private (``0600``) and read
+with ``allow_pickle=False``; an entry that is not exactly that is reported (``CacheWarning``) and
+rebuilt.
 
 Determinism: ARPACK's start vector makes the eigenvectors of degenerate (repeated) eigenvalues an
 arbitrary basis of their eigenspace; each eigenmode's sign is normalised (positive projection on a
@@ -30,8 +33,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import pickle
 import time
 import zipfile
 from dataclasses import asdict, dataclass, field, replace
@@ -39,8 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomicio import atomic_write_bytes
-from ..cache import cache_dir, stable_hash
+from ..cache import cache_dir, reject_entry, stable_hash, write_cache_bytes
 from .fem_mesh import FEMesh, bridge_mesh, slide_mesh
 from .geometry import BridgeStructure, ModalSettings, SlideStructure, StructuralMaterial
 
@@ -62,7 +62,7 @@ __all__ = [
     "CACHE_FORMAT",
 ]
 
-CACHE_FORMAT = 2  # bump when the cached content changes
+CACHE_FORMAT = 3  # bump when the cached content changes
 
 
 @dataclass(frozen=True, eq=False)
@@ -267,54 +267,112 @@ def _interfaces_from_fem(fem, names) -> dict:
     return {k: out[k] for k in names}
 
 
-def _cache_paths(name: str, key: str) -> tuple[Path, Path]:
-    d = cache_dir("modal")
-    return d / f"{name}-{key}.reduced.npz", d / f"{name}-{key}.meta.npz"
+def _cache_path(name: str, key: str) -> Path:
+    return cache_dir("modal") / f"{name}-{key}.npz"
 
 
-def _save_cache(model: ModalModel, key: str) -> Path:
-    reduced_path, meta_path = _cache_paths(model.name, key)
-    tmp = reduced_path.with_name(f".{reduced_path.stem}.{os.getpid()}.tmp.npz")
-    model.reduced.SaveToFile(str(tmp))  # exudyn's own format (NPZ)
-    os.replace(tmp, reduced_path)
+#: Arrays of exudyn's ``ObjectFFRFreducedOrderInterface`` that the cache keeps (plain numbers).
+_REDUCED_ARRAYS = ("modeBasis", "trigList", "massMatrixReduced", "stiffnessMatrixReduced", "infoList",
+                   "xRef", "inertiaLocal", "Mtt", "totalMass", "chiU", "chiUtilde", "mPsiTildePsi",
+                   "mPsiTildePsiTilde", "mPhitTPsi", "mPhitTPsiTilde", "mXRefTildePsi",
+                   "mXRefTildePsiTilde")
+
+
+def _save_cache(model: ModalModel, key: str) -> Path | None:
+    """Write the model as one NPZ of plain numeric arrays plus a JSON ``info`` string (no pickle).
+
+    Returns the file, or ``None`` if the model holds data the cache does not keep.
+    """
+    data = model.reduced.GetDictionary()
+    if data.get("postProcessingModes"):
+        return None  # stress modes are not cached (not used by the simulation)
     names = list(model.interfaces)
     arrays = {
         "info": np.array(json.dumps({"name": model.name, "interfaces": names, "format": CACHE_FORMAT,
-                                     "n_eigenmodes": model.n_eigenmodes, "modal_damping": model.modal_damping})),
-        "free_free_frequencies": model.free_free_frequencies,
+                                     "n_eigenmodes": int(model.n_eigenmodes),
+                                     "modal_damping": float(model.modal_damping),
+                                     "rigid_body_node_type": str(data["rigidBodyNodeType"])},
+                                    allow_nan=False)),
+        "free_free_frequencies": np.asarray(model.free_free_frequencies, dtype=float),
         "eigen_values": np.asarray(model.fem.eigenValues, dtype=float),
         "triangles": np.asarray(model.fem.GetSurfaceTriangles(), dtype=np.int64),
     }
+    for k in _REDUCED_ARRAYS:
+        arrays[f"reduced_{k}"] = np.asarray(data[k])
     for i, n in enumerate(names):
         arrays[f"nodes_{i}"] = model.interfaces[n].nodes
         arrays[f"weights_{i}"] = model.interfaces[n].weights
+    for k, a in arrays.items():
+        if k != "info" and a.dtype.kind not in "fiu":
+            return None  # not plain numbers: not cached
     buf = io.BytesIO()
     np.savez(buf, **arrays)
-    atomic_write_bytes(meta_path, buf.getvalue())  # written last: its presence marks a complete entry
-    return reduced_path
+    return write_cache_bytes(_cache_path(model.name, key), buf.getvalue())
+
+
+class _BadEntry(ValueError):
+    pass
+
+
+def _numeric(meta, k: str, kind: str, ndim: int | None = None) -> np.ndarray:
+    a = np.array(meta[k])
+    if a.dtype.kind not in kind or (ndim is not None and a.ndim != ndim):
+        raise _BadEntry(f"array {k!r} is {a.dtype} with {a.ndim} dimension(s)")
+    if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
+        raise _BadEntry(f"array {k!r} holds NaN or inf")
+    return a
 
 
 def _load_cache(name: str, key: str):
-    """Return the cached ModalModel or None (absent or unreadable entries are rebuilt)."""
+    """Return the cached ModalModel or None (absent or unreadable entries are rebuilt).
+
+    The entry is read with ``allow_pickle=False`` and checked (plain numeric arrays of consistent
+    shapes, JSON metadata); anything else is reported (``CacheWarning``) and rebuilt.
+    """
     from exudyn.FEM import FEMinterface, ObjectFFRFreducedOrderInterface
 
-    reduced_path, meta_path = _cache_paths(name, key)
-    if not (reduced_path.is_file() and meta_path.is_file()):
+    path = _cache_path(name, key)
+    if not path.is_file():
         return None
     t0 = time.perf_counter()
     try:
-        with np.load(meta_path, allow_pickle=False) as meta:
-            info = json.loads(str(meta["info"]))
-            if info.get("format") != CACHE_FORMAT:
-                return None
-            ff = np.array(meta["free_free_frequencies"])
-            ev = np.array(meta["eigen_values"])
-            trigs = np.array(meta["triangles"])
-            sets = [(n, np.array(meta[f"nodes_{i}"]), np.array(meta[f"weights_{i}"]))
-                    for i, n in enumerate(info["interfaces"])]
+        with np.load(path, allow_pickle=False) as meta:
+            raw = np.array(meta["info"])
+            if raw.dtype.kind != "U" or raw.ndim != 0:
+                raise _BadEntry("'info' is not a text")
+            info = json.loads(str(raw))
+            if not isinstance(info, dict) or info.get("format") != CACHE_FORMAT:
+                raise _BadEntry(f"format {info.get('format') if isinstance(info, dict) else info!r}, "
+                                f"expected {CACHE_FORMAT}")
+            interfaces = info["interfaces"]
+            n_eig, damping, node_type = info["n_eigenmodes"], info["modal_damping"], info["rigid_body_node_type"]
+            if not (isinstance(interfaces, list) and all(isinstance(n, str) for n in interfaces)
+                    and isinstance(n_eig, int) and isinstance(damping, float) and 0.0 <= damping < 1.0
+                    and isinstance(node_type, str) and node_type.startswith("NodeType.")):
+                raise _BadEntry("metadata of the wrong types")
+            ff = _numeric(meta, "free_free_frequencies", "f", 1)
+            ev = _numeric(meta, "eigen_values", "f", 1)
+            trigs = _numeric(meta, "triangles", "iu", 2)
+            data = {k: _numeric(meta, f"reduced_{k}", "fiu") for k in _REDUCED_ARRAYS}
+            sets = [(n, _numeric(meta, f"nodes_{i}", "iu", 1), _numeric(meta, f"weights_{i}", "f", 1))
+                    for i, n in enumerate(interfaces)]
+        n_dof = data["xRef"].size
+        if (data["infoList"].shape != (6,) or data["modeBasis"].ndim != 2
+                or data["modeBasis"].shape[0] != n_dof or n_dof % 3
+                or any(idx.size and (idx.min() < 0 or idx.max() >= n_dof // 3) for _, idx, _ in sets)
+                or (trigs.size and (trigs.min() < 0 or trigs.max() >= n_dof // 3))):
+            raise _BadEntry("array shapes or node numbers do not fit together")
         reduced = ObjectFFRFreducedOrderInterface()
-        reduced.LoadFromFile(str(reduced_path))
-    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError):
+        data["totalMass"] = float(data["totalMass"])
+        data["rigidBodyNodeType"] = node_type
+        data["postProcessingModes"] = {}
+        data["infoList"] = [int(v) for v in data["infoList"]]
+        reduced.SetWithDictionary(data)
+        reduced.massMatrixFFRFreduced = np.zeros((reduced.nODE2FFRFreduced, reduced.nODE2FFRFreduced))
+        reduced.massMatrixFFRFreduced[0:3, 0:3] = reduced.Mtt
+        reduced.massMatrixFFRFreduced[reduced.nODE2rigid:, reduced.nODE2rigid:] = reduced.massMatrixReduced
+    except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as exc:
+        reject_entry(path, f"{type(exc).__name__}: {exc}")
         return None  # unreadable entry: rebuilt and overwritten
     fem = FEMinterface()
     fem.nodes = {"Position": np.asarray(reduced.xRef).reshape(-1, 3)}
@@ -322,9 +380,9 @@ def _load_cache(name: str, key: str):
     fem.nodeSets = [{"Name": n, "NodeNumbers": i, "NodeWeights": w, "type": "boundary"} for n, i, w in sets]
     fem.modeBasis = {"matrix": reduced.modeBasis, "type": "HCBmodes"}
     fem.eigenValues = ev
-    fem.metaData = {"source": f"feeddrive cache {reduced_path.name}"}
-    return _finish(name, fem, reduced, info["interfaces"], info["n_eigenmodes"], ff, info["modal_damping"],
-                   time.perf_counter() - t0, True, reduced_path)
+    fem.metaData = {"source": f"feeddrive cache {path.name}"}
+    return _finish(name, fem, reduced, interfaces, n_eig, ff, damping,
+                   time.perf_counter() - t0, True, path)
 
 
 def _finish(name, fem, reduced, names, n_eigenmodes, ff, damping, build_time, from_cache, cache_file):

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from feeddrive.cache import CacheWarning
 from feeddrive.flatness import YAModel, rest_to_rest, ya_model
 from feeddrive.flatness.codegen import CodeCache, compile_function, generate_source
 
@@ -29,7 +30,8 @@ def test_warm_start_does_not_derive(tmp_path, monkeypatch):
     files = list(tmp_path.glob("*.json"))
     assert len(files) == 1
     stored = json.loads(files[0].read_text())
-    assert "def rhs(" in stored["rhs_source"]          # generated source text, not a pickle
+    assert stored["rhs_program"]["name"] == "rhs"      # expression data, neither source nor pickle
+    assert not any("def " in line for line in files[0].read_text().splitlines())
 
     def refuse(*args):
         raise AssertionError("derivation must not run on a warm start")
@@ -47,7 +49,9 @@ def test_corrupt_cache_is_rederived(tmp_path, monkeypatch):
     calls = []
     derive = ya_model._derive_bundle
     monkeypatch.setattr(ya_model, "_derive_bundle", lambda *a: calls.append(a) or derive(*a))
-    np.testing.assert_array_equal(evaluate(YAModel(**REFERENCE, cache=cache)), reference)
+    with pytest.warns(CacheWarning, match="not valid JSON"):
+        again = evaluate(YAModel(**REFERENCE, cache=cache))
+    np.testing.assert_array_equal(again, reference)
     assert len(calls) == 1 and json.loads(path.read_text())["key"] == path.stem
 
 
