@@ -7,7 +7,8 @@ the process umask (``0644`` under umask 022), so a result folder can be handed o
 entry (``private=True``, see :mod:`feeddrive.cache`) is ``0600`` whatever the umask.
 
 JSON: every JSON file the package writes goes through :func:`json_text`, which refuses NaN and
-infinities (they are not JSON) and names where in the object such a value sits.
+infinities (they are not JSON) and names where in the object such a value sits; a declared
+:class:`~feeddrive.undefined.Undefined` value is written as ``null`` and its reason kept.
 """
 from __future__ import annotations
 
@@ -17,6 +18,8 @@ import os
 import tempfile
 import threading
 from pathlib import Path
+
+from .undefined import Undefined
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_save_figure",
            "json_text", "current_umask"]
@@ -108,12 +111,30 @@ def _first_non_finite(obj, where: str = ""):
     return None
 
 
+def _nulls(obj, where: str, reasons: dict):
+    """Copy of ``obj`` with every :class:`Undefined` replaced by ``None`` (reasons by key path)."""
+    if isinstance(obj, Undefined):
+        reasons[where or "(top level)"] = obj.reason
+        return None
+    if isinstance(obj, dict):
+        return {k: _nulls(v, f"{where}.{k}" if where else str(k), reasons) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_nulls(v, f"{where}[{i}]", reasons) for i, v in enumerate(obj)]
+    return obj
+
+
 def json_text(obj, *, indent: int | None = 1, sort_keys: bool = False, what: str = "JSON") -> str:
     """Strict JSON text of ``obj`` plus a newline (``indent=None``: one line, no newline).
 
-    NaN and infinities raise ``ValueError`` naming ``what`` and the key path of the value: a value
-    that may be undefined is written as ``null`` by its producer, with the reason.
+    A declared :class:`~feeddrive.undefined.Undefined` value becomes ``null``; when ``obj`` is a
+    dict, the reasons go into its key ``"undefined"`` (key path -> reason). Any other NaN or
+    infinity raises ``ValueError`` naming ``what`` and the key path of the value.
     """
+    reasons: dict[str, str] = {}
+    obj = _nulls(obj, "", reasons)
+    if reasons and isinstance(obj, dict):
+        key = "undefined" if "undefined" not in obj else "undefined_values"
+        obj = {**obj, key: reasons}
     try:
         text = json.dumps(obj, indent=indent, sort_keys=sort_keys, allow_nan=False, default=_plain)
     except ValueError:

@@ -79,7 +79,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.child:
         sys.exudynFast = True
-        print(json.dumps(run_cases(args.t_rigid, args.t_flexible)))
+        from feeddrive.atomicio import json_text
+        print(json_text(run_cases(args.t_rigid, args.t_flexible), indent=None))
         return 0
     results = [run_cases(args.t_rigid, args.t_flexible)]
     _print(results[0])
@@ -92,8 +93,8 @@ def main(argv=None) -> int:
         else:
             print("exudynFast run failed:", child.stderr.strip().splitlines()[-1:] or "?")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(results, fh, indent=2)
+        from feeddrive.atomicio import atomic_write_json
+        atomic_write_json(args.json, results, indent=2)
     return 0
 
 

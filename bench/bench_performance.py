@@ -703,7 +703,8 @@ def main(argv=None) -> int:
     machine = load_machine(reference_machine_path())
     if args.levers_only:
         rows = levers(args, machine, None)
-        print(json.dumps(rows, default=float))
+        from feeddrive.atomicio import json_text
+        print(json_text(rows, indent=None))
         return 0
     info = machine_info()
     print(f"machine: {info['nproc']} x {info['cpu']}, Python {info['python']}, exudyn {info['exudyn']} "
@@ -755,8 +756,8 @@ def main(argv=None) -> int:
         results.update(scaling_modal=modal, scaling_drives=drives, scaling_time=times)
         plot(out_dir / "scaling.png", modal, drives, times, sweep_rows, sweep, c)
     results["machine"]["loadavg_end"] = list(os.getloadavg())
-    with open(out_dir / "bench_performance.json", "w") as fh:
-        json.dump(results, fh, indent=2, default=float)
+    from feeddrive.atomicio import atomic_write_json
+    atomic_write_json(out_dir / "bench_performance.json", results, indent=2)
     print(f"load at the end: {', '.join(f'{v:.2f}' for v in results['machine']['loadavg_end'])}; "
           f"results in {out_dir}", flush=True)
     return 0

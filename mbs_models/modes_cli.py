@@ -13,10 +13,10 @@ to ``DIR/modes.json``. Exit codes: 0 success, 1 error (one line on stderr), 2 ba
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
+from ..atomicio import atomic_write_json, json_text
 from ..cli_args import add_machine_argument, parse_standalone, pose as _pose, positive_float as _positive
 
 __all__ = ["add_modes_parser", "run_modes", "main"]
@@ -72,9 +72,9 @@ def run_modes(args) -> int:
     if getattr(args, "out", None):
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "modes.json").write_text(json.dumps(data, indent=2) + "\n")
+        atomic_write_json(out / "modes.json", data, indent=2)
     if args.json:
-        print(json.dumps(data))
+        print(json_text(data, indent=None))
     else:
         print(f"# {machine.name}: open-loop modes at {pose.label()}, {variant} variant"
               f"{f', {result.n_modal_coordinates} modal coordinates' if result.n_modal_coordinates else ''}")

@@ -80,9 +80,9 @@ import numpy as np
 
 from .. import __version__
 from ..machine import Machine, MachineConfigError, load_machine, reference_machine_path
-from .executors import CaseOutcome, CaseTask, Executor, execute_case, make_executor
+from .executors import CaseOutcome, CaseTask, Executor, check_metrics, execute_case, make_executor
 from .registry import StudyRegistry, resolve_study, study_identity
-from .results import CaseCache, CaseResult, RunInfo, StudyResult, StudyTable, case_key
+from .results import TABLE_COLUMNS, CaseCache, CaseResult, RunInfo, StudyResult, StudyTable, case_key
 
 __all__ = ["StudyConfigError", "Uniform", "LogUniform", "RandomSample", "ParameterSpace", "Case",
            "ParameterStudy", "load_study", "SETTINGS_PREFIX"]
@@ -411,6 +411,7 @@ class ParameterStudy:
         store = None if cache is False or cache is None else (cache if isinstance(cache, CaseCache)
                                                               else CaseCache(None if cache is True else cache))
         cases = self.cases()
+        columns = (*TABLE_COLUMNS, *self.space.keys)  # metric names must differ from these
         tasks: list[CaseTask] = []
         keys: list[str] = []
         for case in cases:
@@ -422,13 +423,19 @@ class ParameterStudy:
                                          f"{_short(case.values)})") from None
             settings = case.settings(self.settings)
             keys.append(case_key(machine_digest=m.digest(), study=name, settings=settings, version=__version__))
-            tasks.append(CaseTask(case.index, name, func, m.to_dict(), f"{base.source} case {case.index}", settings))
+            tasks.append(CaseTask(case.index, name, func, m.to_dict(), f"{base.source} case {case.index}", settings,
+                                  columns))
 
         results: dict[int, CaseResult] = {}
         if store is not None:
             for case, key in zip(cases, keys):
                 rec = store.load(key)
                 if rec is not None:
+                    try:  # a record from another version may hold what a case may not return
+                        check_metrics(name, rec["metrics"], columns)
+                    except (TypeError, ValueError) as exc:
+                        store.reject(key, str(exc))
+                        continue
                     results[case.index] = CaseResult(case.index, case.values, "ok", rec["metrics"],
                                                      seconds=float(rec.get("seconds", 0.0)), cached=True, key=key)
         todo = [t for t in tasks if t.index not in results]

@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
-import json
 import math
 import shlex
 import sys
@@ -158,9 +157,9 @@ def _run_check(args: argparse.Namespace) -> int:
     ]
     print("\n".join(lines))
     if args.out:
-        from ..atomicio import atomic_write_text
+        from ..atomicio import atomic_write_json
         out = Path(args.out) / "check.json"
-        atomic_write_text(out, json.dumps(info, indent=1) + "\n")
+        atomic_write_json(out, info)
         print(f"  written: {out}")
     return 0
 
@@ -224,7 +223,8 @@ def _run_reported(module: str, function: str, machine_path: Path, out: Path, tit
     started = time.time()
     result = getattr(mod, function)(machine, out, **study_kw)
     summary = result.summary() if hasattr(result, "summary") else str(result)
-    print(json.dumps(summary, indent=1, default=repr) if isinstance(summary, dict) else str(summary))
+    from ..atomicio import json_text
+    print(json_text(summary).rstrip("\n") if isinstance(summary, dict) else str(summary))
     figures_of = getattr(result, "figures", None)
     scalars = figures_of() if callable(figures_of) else None
     if isinstance(scalars, dict) and not isinstance(summary, dict):

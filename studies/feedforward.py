@@ -11,7 +11,6 @@ lumped model. It writes ``feedforward.csv`` (curves), ``feedforward.json`` (figu
 from __future__ import annotations
 
 import io
-import json
 import math
 import os
 from collections.abc import Mapping
@@ -20,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomicio import atomic_save_figure, atomic_write_text
+from ..atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
 from ..flatness import YAModel
 from ..flatness.transition import AxisLimits, TransitionResult, joint_move, optimal_transition_time
 
@@ -222,6 +221,6 @@ def run_feedforward_study(machine, out_dir, y_move=(0.0, 0.3), a_move_deg=(0.0, 
     header = ",".join(CSV_COLUMNS) + "\n# units: " + ",".join(CSV_COLUMNS.values())
     np.savetxt(buf, result.table(), delimiter=",", header=header, comments="", fmt="%.17g")
     atomic_write_text(files["csv"], buf.getvalue())
-    atomic_write_text(files["json"], json.dumps(result.figures(), indent=1))
+    atomic_write_json(files["json"], result.figures())
     result.plot(files["png"])
     return replace(result, files=files)

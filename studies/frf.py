@@ -57,7 +57,6 @@ Python
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -67,8 +66,9 @@ from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from ..atomicio import atomic_write_text
+from ..atomicio import atomic_write_json, atomic_write_text
 from ..mbs_models.poses import Pose
+from ..undefined import Undefined
 
 __all__ = ["FRF", "AxisFRFs", "FRFStudyResult", "MeasurementSettings", "KINDS", "METHODS",
            "excitation_plan", "linear_model", "axis_frfs", "simulated_axis_frfs", "frf_metrics",
@@ -562,7 +562,8 @@ def _first_crossover_margin(f: np.ndarray, L: np.ndarray) -> tuple[float, float]
     lf = np.log10(f)
     down = np.nonzero((mag[:-1] >= 0.0) & (mag[1:] < 0.0))[0]
     if down.size == 0:
-        return math.inf, math.nan
+        why = "no gain crossover (|L| never falls through 1)"
+        return Undefined(why, math.inf), Undefined(why)
     k = int(down[0])
     t = mag[k] / (mag[k] - mag[k + 1])
     x = lf[k] + t * (lf[k + 1] - lf[k])
@@ -572,7 +573,8 @@ def _first_crossover_margin(f: np.ndarray, L: np.ndarray) -> tuple[float, float]
 
 def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 3,
                 plant_range: tuple[float, float] = (5.0, 1000.0)) -> dict[str, float]:
-    """Scalar metrics of one axis' FRFs (keys prefixed ``<axis>_``; nan where not defined).
+    """Scalar metrics of one axis' FRFs (keys prefixed ``<axis>_``; a metric without a value is a
+    :class:`~feeddrive.undefined.Undefined` with the reason).
 
     ``bw_speed_hz``, ``bw_position_hz`` (-3 dB), ``peak_speed_hz``/``_db`` and
     ``peak_position_hz``/``_db`` (resonance peak relative to the low-frequency gain, dB),
@@ -588,7 +590,8 @@ def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 
 
     a = r.axis
     out: dict[str, float] = {}
-    nan = math.nan
+    def nan(why):
+        return Undefined(why)
 
     def sel(frf: FRF):
         m = frf.valid(coherence_min if r.method != "linearised" else None)
@@ -601,7 +604,8 @@ def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 
             pk = resonance_peak(f, H)
             out[f"{a}_peak_{tag}_hz"], out[f"{a}_peak_{tag}_db"] = pk.f_hz, pk.relative_db
         else:
-            out[f"{a}_bw_{tag}_hz"] = out[f"{a}_peak_{tag}_hz"] = out[f"{a}_peak_{tag}_db"] = nan
+            out[f"{a}_bw_{tag}_hz"] = out[f"{a}_peak_{tag}_hz"] = out[f"{a}_peak_{tag}_db"] = nan(
+                f"fewer than 2 usable frequency lines in the {tag} closed loop")
     for tag, frf in (("speed", r.speed_open), ("position", r.position_open)):
         f, H = sel(frf)
         if f.size >= 2:
@@ -610,21 +614,23 @@ def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 
             out[f"{a}_gm_{tag}_db"], out[f"{a}_pm_{tag}_deg"], out[f"{a}_fc_{tag}_hz"] = mg.gain_margin_db, pm, fc
             out[f"{a}_pm_min_{tag}_deg"] = mg.phase_margin_deg
         else:
-            out[f"{a}_gm_{tag}_db"] = out[f"{a}_pm_{tag}_deg"] = out[f"{a}_fc_{tag}_hz"] = nan
-            out[f"{a}_pm_min_{tag}_deg"] = nan
+            why = nan(f"fewer than 2 usable frequency lines in the {tag} open loop")
+            out[f"{a}_gm_{tag}_db"] = out[f"{a}_pm_{tag}_deg"] = out[f"{a}_fc_{tag}_hz"] = why
+            out[f"{a}_pm_min_{tag}_deg"] = why
     if r.method != "linearised":
         for kind in KINDS:
             frf = r[kind]
             out[f"{a}_coherent_fraction_{kind}"] = (float(np.mean(frf.valid(coherence_min)))
-                                                    if frf.f.size else nan)
+                                                    if frf.f.size else nan(f"no {kind} frequency lines"))
     f, H = sel(r.plant)
     res = plant_resonances(f, H, f_range=plant_range) if f.size >= 3 else []
     res = sorted(res, key=lambda x: -x.prominence_db)[:n_resonances]
     res = sorted(res, key=lambda x: x.f_hz)
     for i in range(n_resonances):
-        out[f"{a}_plant_res{i + 1}_hz"] = res[i].f_hz if i < len(res) else nan
-        out[f"{a}_plant_res{i + 1}_db"] = res[i].magnitude_db if i < len(res) else nan
-    return {k: float(v) for k, v in out.items()}
+        why = f"fewer than {i + 1} plant resonances in {plant_range[0]:g}..{plant_range[1]:g} Hz"
+        out[f"{a}_plant_res{i + 1}_hz"] = res[i].f_hz if i < len(res) else nan(why)
+        out[f"{a}_plant_res{i + 1}_db"] = res[i].magnitude_db if i < len(res) else nan(why)
+    return {k: v if isinstance(v, Undefined) else float(v) for k, v in out.items()}
 
 
 # ------------------------------------------------------------------------------ the study ---
@@ -843,7 +849,7 @@ def run_frf_study(machine, out_dir: str | os.PathLike | None, *, pose: Pose = DE
             files[f"figure_{a}"] = p
     res = replace(res, files=files, wall_seconds=time.perf_counter() - t0)
     p = out / "summary.json"
-    atomic_write_text(p, json.dumps(res.summary(), indent=2, allow_nan=True) + "\n")
+    atomic_write_json(p, res.summary(), indent=2)
     files["summary"] = p
     p = out / "report.md"
     atomic_write_text(p, _report(res))

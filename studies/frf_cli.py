@@ -89,6 +89,12 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="PRBS periods dropped at the start (transient; default 3)")
 
 
+def _value(x: float, unit: str) -> str:
+    """``"12.3 Hz"``, or ``"undefined (reason)"`` for a metric declared undefined."""
+    reason = getattr(x, "reason", None)
+    return f"undefined ({reason})" if reason is not None else f"{x:.1f} {unit}"
+
+
 def run_frf(args) -> int:
     """Run ``frf`` for parsed ``args``; prints a summary; returns the exit code."""
     from .. import load_machine, reference_machine_path
@@ -115,9 +121,10 @@ def run_frf(args) -> int:
     print(f"# {machine.name}: FRFs at {pose.label()}, {res.variant} variant -> {args.out}")
     for a, d in res.metrics.items():
         for meth, mt in d.items():
-            print(f"{a} {meth:10s}: speed loop bw {mt[f'{a}_bw_speed_hz']:.1f} Hz, gm {mt[f'{a}_gm_speed_db']:.1f} dB, "
-                  f"pm {mt[f'{a}_pm_speed_deg']:.1f} deg; position loop bw {mt[f'{a}_bw_position_hz']:.1f} Hz, "
-                  f"gm {mt[f'{a}_gm_position_db']:.1f} dB, pm {mt[f'{a}_pm_position_deg']:.1f} deg")
+            v = lambda name, unit: _value(mt[f"{a}_{name}"], unit)  # noqa: E731
+            print(f"{a} {meth:10s}: speed loop bw {v('bw_speed_hz', 'Hz')}, gm {v('gm_speed_db', 'dB')}, "
+                  f"pm {v('pm_speed_deg', 'deg')}; position loop bw {v('bw_position_hz', 'Hz')}, "
+                  f"gm {v('gm_position_db', 'dB')}, pm {v('pm_position_deg', 'deg')}")
     for k, dv in res.deviations.items():
         print(f"deviation {k}: magnitude max {dv.magnitude_db_max:.2f} dB, phase max {dv.phase_deg_max:.1f} deg")
     print(f"wall time {res.wall_seconds:.1f} s")

@@ -25,6 +25,8 @@ from typing import Any, Mapping
 import numpy as np
 import scipy.linalg
 
+from ..undefined import Undefined
+
 __all__ = ["lumped_modes", "lumped_matrices", "LUMPED_MODES_SETTINGS"]
 
 #: Settings of :func:`lumped_modes` and their defaults.
@@ -117,5 +119,6 @@ def lumped_modes(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     for axis, j in (("Y", j_Y), ("A", j_A)):
         omega = math.sqrt(max(w2[j], 0.0))
         out[f"f_{axis}_hz"] = omega / (2.0 * math.pi)
-        out[f"zeta_{axis}"] = float(V[:, j] @ D @ V[:, j]) / (2.0 * omega) if omega > 0 else math.nan
+        out[f"zeta_{axis}"] = float(V[:, j] @ D @ V[:, j]) / (2.0 * omega) if omega > 0 else Undefined(
+            "zero eigenfrequency (a rigid-body mode)")
     return {k_: out[k_] for k_ in ("f_Y_hz", "f_A_hz", "zeta_Y", "zeta_A")}

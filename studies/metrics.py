@@ -36,6 +36,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.signal import find_peaks
 
+from ..undefined import Undefined
+
 __all__ = ["LINEAR_TOLERANCE_M", "ROTARY_TOLERANCE_RAD", "tolerance_for",
            "PositioningMetrics", "positioning_metrics", "StandstillMetrics", "standstill_metrics",
            "end_of_move", "Margins", "stability_margins", "bandwidth", "phase_bandwidth",
@@ -113,8 +115,8 @@ class _FloatRecord:
     """Base of the metric records whose fields are all numbers: ``as_dict`` gives floats."""
 
     def as_dict(self) -> dict[str, float]:
-        """Field name -> float."""
-        return {k: float(v) for k, v in asdict(self).items()}
+        """Field name -> float (a declared :class:`~feeddrive.undefined.Undefined` kept as it is)."""
+        return {k: v if isinstance(v, Undefined) else float(v) for k, v in asdict(self).items()}
 
 
 @dataclass(frozen=True)
@@ -168,7 +170,7 @@ def _settling_time(t: np.ndarray, dev: np.ndarray, tol: float, t0: float) -> flo
         return 0.0
     k = np.nonzero(outside)[0][-1]
     if k == dev.size - 1:
-        return math.inf
+        return Undefined("does not settle within the tolerance band before the record ends", math.inf)
     a0, a1 = abs(dev[k]), abs(dev[k + 1])
     # |dev| crosses tol between k and k+1 (|dev| may change sign in between: interpolate |dev|)
     frac = (a0 - tol) / (a0 - a1) if a0 != a1 else 0.0
@@ -215,13 +217,13 @@ def positioning_metrics(t: ArrayLike, setpoint: ArrayLike, actual: ArrayLike,
     e = s - x
     after = t >= t_end
     dev = x[after] - end
-    overshoot = float(np.max(np.sign(stroke) * dev)) if stroke != 0 else math.nan
+    overshoot = float(np.max(np.sign(stroke) * dev)) if stroke != 0 else Undefined("no stroke: the setpoint does not move")
     t_win_end = t[-1] if window is None else t_end + float(window)
     w = after & (t <= t_win_end)
     res = x[w] - end
     if detrend and res.size >= 2:
         res = res - np.polyval(np.polyfit(t[w] - t_end, res, 1), t[w] - t_end)
-    resid = float(0.5 * (res.max() - res.min())) if res.size else math.nan
+    resid = float(0.5 * (res.max() - res.min())) if res.size else Undefined("no samples in the residual window")
     return PositioningMetrics(
         peak_following_error=float(np.max(np.abs(e))),
         rms_following_error=float(np.sqrt(np.mean(e ** 2))),
@@ -385,12 +387,14 @@ def stability_margins(f: ArrayLike, L: ArrayLike) -> Margins:
         i = int(np.argmin(pm))
         pm_v, f_gc = float(pm[i]), float(10 ** x_gc[i])
     else:
-        pm_v, f_gc = math.inf, math.nan
+        pm_v = Undefined("no gain crossover (|L| never crosses 1)", math.inf)
+        f_gc = Undefined("no gain crossover (|L| never crosses 1)")
     if gm:
         j = int(np.argmin(gm))
         gm_v, f_pc = float(gm[j]), float(10 ** x_pc[j])
     else:
-        gm_v, f_pc = math.inf, math.nan
+        gm_v = Undefined("no phase crossover (the phase never reaches -180 deg)", math.inf)
+        f_pc = Undefined("no phase crossover (the phase never reaches -180 deg)")
     return Margins(gm_v, pm_v, f_pc, f_gc, len(gm), int(pm.size))
 
 
@@ -420,7 +424,7 @@ def bandwidth(f: ArrayLike, T: ArrayLike, level_db: float = -3.0) -> float:
     rel = 20 * np.log10(np.abs(T) / _low_frequency_gain(T))
     below = np.nonzero(rel < level_db)[0]
     if below.size == 0:
-        return math.nan
+        return Undefined(f"|T| stays above {level_db:g} dB up to {float(f[-1]):g} Hz")
     k = int(below[0])
     if k == 0:
         return float(f[0])
@@ -439,7 +443,7 @@ def phase_bandwidth(f: ArrayLike, T: ArrayLike, phase_deg: float = -90.0) -> flo
     ph = np.degrees(np.unwrap(np.angle(T)))
     below = np.nonzero(ph <= phase_deg)[0]
     if below.size == 0:
-        return math.nan
+        return Undefined(f"the phase stays above {phase_deg:g} deg up to {float(f[-1]):g} Hz")
     k = int(below[0])
     if k == 0:
         return float(f[0])

@@ -73,7 +73,8 @@ from typing import Any
 
 import numpy as np
 
-from ..atomicio import atomic_save_figure, atomic_write_text
+from ..atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
+from ..undefined import Undefined
 
 __all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "SCENARIOS", "PANELS", "METRIC_FIELDS",
            "MovePlan", "MoveRun", "PositioningStudyResult", "plan_moves", "simulate_move",
@@ -374,21 +375,23 @@ class MoveRun:
             if axis == "WCP":
                 # |e| >= 0: the settling band and the residual of the error magnitude
                 pm = positioning_metrics(t, np.zeros_like(e), e, self.t_E, tolerance=tol)
-                vals = {"overshoot": math.nan, "peak_disturbance": math.nan,
+                vals = {"overshoot": Undefined("not defined for the path deviation"),
+                        "peak_disturbance": Undefined("not defined for the path deviation"),
                         "residual_amplitude": float(np.max(e[t >= self.t_E])),
-                        "peak_torque_ratio": math.nan}
+                        "peak_torque_ratio": Undefined("not defined for the path deviation")}
             else:
                 ref, act = self.reference[axis][sel], self.actual[axis][sel]
                 pm = positioning_metrics(t, ref, act, self.t_E, tolerance=tol)
                 lim = machine.axis_limits(axis).torque
-                vals = {"overshoot": pm.overshoot if self.moving(axis) else math.nan,
+                vals = {"overshoot": pm.overshoot if self.moving(axis) else Undefined("the axis stands still"),
                         "residual_amplitude": pm.residual_amplitude,
-                        "peak_disturbance": math.nan if self.moving(axis) else pm.peak_following_error,
+                        "peak_disturbance": (Undefined("the axis moves") if self.moving(axis)
+                                             else pm.peak_following_error),
                         "peak_torque_ratio": float(np.max(np.abs(self.torque[axis][sel])) / lim)}
             vals.update(peak_following_error=pm.peak_following_error,
                         rms_following_error=pm.rms_following_error,
                         settling_time=pm.settling_time, final_error=float(abs(e[-1])))
-            row.update({k: float(vals[k]) for k in METRIC_FIELDS})
+            row.update({k: vals[k] if isinstance(vals[k], Undefined) else float(vals[k]) for k in METRIC_FIELDS})
             rows.append(row)
         return rows
 
@@ -929,7 +932,7 @@ def run_positioning_study(machine, out_dir=None, *, variant: str = "rigid", pose
     atomic_write_text(report, text)
     data = json.loads(files["summary.json"].read_text())
     data["summary"] = {"summary": result.summary(), **result.figures()}
-    atomic_write_text(files["summary.json"], json.dumps(data, indent=1, default=repr) + "\n")
+    atomic_write_json(files["summary.json"], data)
     return replace(result, files=files)
 
 
@@ -956,8 +959,9 @@ def positioning_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     Returns
     -------
     dict
-        ``"<scenario>.<feedforward>.<axis>.<metric>"`` for :data:`METRIC_FIELDS` (SI units; NaN
-        where a metric does not apply, inf when the axis did not settle) and ``"t_T"`` (s).
+        ``"<scenario>.<feedforward>.<axis>.<metric>"`` for :data:`METRIC_FIELDS` (SI units; a
+        :class:`~feeddrive.undefined.Undefined` where a metric does not apply or the axis did not
+        settle, with the reason) and ``"t_T"`` (s).
     """
     unknown = sorted(set(settings) - set(POSITIONING_CASE_SETTINGS))
     if unknown:

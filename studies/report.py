@@ -17,7 +17,7 @@ import re
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from ..atomicio import atomic_save_figure, atomic_write_text
+from ..atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
 from .results import StudyResult, StudyTable
 
 __all__ = ["write_study_outputs", "render_study_report", "study_figures", "write_run_report",
@@ -189,7 +189,7 @@ def write_study_outputs(result: StudyResult, out_dir: str | os.PathLike, *, figu
     files["summary.json"] = out_dir / "summary.json"
     files["report.md"] = out_dir / "report.md"
     full = StudyResult(result.table, result.info, out_dir, files)
-    atomic_write_text(files["summary.json"], json.dumps(full.summary(), indent=1, default=repr) + "\n")
+    atomic_write_json(files["summary.json"], full.summary())
     atomic_write_text(files["report.md"], render_study_report(full, files, out_dir))
     return files
 
@@ -266,6 +266,6 @@ def write_run_report(out_dir: str | os.PathLike, *, title: str, facts: Mapping[s
     report, summ = out_dir / "report.md", out_dir / "summary.json"
     data = {"run": dict(facts), "summary": summary if isinstance(summary, Mapping) else str(summary),
             "figures": [str(f) for f in figures], "files": [str(f) for f in files]}
-    atomic_write_text(summ, json.dumps(data, indent=1, default=repr) + "\n")
+    atomic_write_json(summ, data)
     atomic_write_text(report, render_run_report(title, facts, summary, figures, files, out_dir))
     return {"report.md": report, "summary.json": summ}

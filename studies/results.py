@@ -20,11 +20,12 @@ from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from ..atomicio import atomic_write_text
-from ..cache import cache_dir, stable_hash
+from ..atomicio import atomic_write_text, json_text
+from ..cache import cache_dir, read_cache_json, reject_entry, stable_hash, write_cache_text
+from ..undefined import Undefined
 
 __all__ = ["CaseResult", "StudyTable", "RunInfo", "StudyResult", "CaseCache", "case_key",
-           "encode_metrics", "decode_metrics"]
+           "encode_metrics", "decode_metrics", "undefined_reasons", "TABLE_COLUMNS"]
 
 
 # ------------------------------------------------------------------------------ cases ---
@@ -41,7 +42,8 @@ class CaseResult:
     status : str
         ``"ok"`` or ``"failed"``.
     metrics : dict
-        Metric name -> float (empty for a failed case).
+        Metric name -> float (empty for a failed case); a metric without a value is a
+        :class:`~feeddrive.undefined.Undefined` (NaN or inf with its reason).
     error_type, error_message : str
         Exception type name and message of a failed case (empty when ok).
     seconds : float
@@ -79,6 +81,14 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
 
 
+def _metric_value(v: Any) -> float:
+    return v if isinstance(v, Undefined) else float(v)
+
+
+#: Columns of every study table besides the varied keys and the metrics.
+TABLE_COLUMNS = ("case", "status", "error")
+
+
 def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.6g}"
@@ -97,6 +107,10 @@ class StudyTable:
 
     Notes
     -----
+    Metric names never share a column name (``case``, ``status``, ``error``, a varied key): such a
+    metric is refused when the case runs (the case fails), and a table built from such cases raises
+    ``ValueError``.
+
     ``table[name]`` is a float array of a parameter or metric column (NaN where a case failed or a
     value is not numeric); ``x, y = table.xy(param, metric)`` gives the two columns of the
     successful cases, sorted by ``x``. Iterating gives the rows (dicts).
@@ -110,6 +124,10 @@ class StudyTable:
             for m in c.metrics:
                 names.setdefault(m, None)
         self.metrics: tuple[str, ...] = tuple(names)
+        clash = [m for m in self.metrics if m in TABLE_COLUMNS or m in self.parameters]
+        if clash:
+            raise ValueError(f"StudyTable: metric {clash[0]!r} has the name of a table column; metric names "
+                             f"must differ from {', '.join((*TABLE_COLUMNS, *self.parameters))}")
 
     # -- views -------------------------------------------------------------------------------
     @property
@@ -119,13 +137,14 @@ class StudyTable:
 
     @property
     def rows(self) -> tuple[dict[str, Any], ...]:
-        """One dict per case with the keys of :attr:`columns` (metrics NaN for a failed case)."""
+        """One dict per case with the keys of :attr:`columns` (metrics NaN for a failed case;
+        :class:`~feeddrive.undefined.Undefined` where a metric has no value)."""
         out = []
         for c in self.cases:
             row: dict[str, Any] = {"case": c.index}
             row.update({p: c.parameters.get(p) for p in self.parameters})
             row["status"] = c.status
-            row.update({m: float(c.metrics.get(m, math.nan)) for m in self.metrics})
+            row.update({m: _metric_value(c.metrics.get(m, math.nan)) for m in self.metrics})
             row["error"] = c.error
             out.append(row)
         return tuple(out)
@@ -197,6 +216,8 @@ class StudyTable:
         cols = self.columns if self.failed else tuple(c for c in self.columns if c != "error")
 
         def cell(v: Any) -> str:
+            if isinstance(v, Undefined):
+                return "undefined"
             if isinstance(v, float):
                 return "" if math.isnan(v) else f"{v:.{digits}g}"
             return str(v).replace("|", "\\|").replace("\n", " ")
@@ -277,12 +298,15 @@ class StudyTable:
             cases.append(CaseResult(
                 index=int(r[0]), parameters={p: _parse(v) for p, v in zip(params, r[1:i_status])},
                 status=status,
-                metrics={m: float(v) for m, v in zip(metrics, r[i_status + 1:i_error])} if status == "ok" else {},
+                metrics={m: (float(v) if v != "" else Undefined("no value in the CSV"))
+                         for m, v in zip(metrics, r[i_status + 1:i_error])} if status == "ok" else {},
                 error_type=etype, error_message=emsg))
         return cls(params, cases)
 
 
 def _csv_value(v: Any) -> str:
+    if isinstance(v, Undefined):
+        return ""  # no value; the reason is in summary.json
     if isinstance(v, float):
         return repr(v)
     if isinstance(v, (list, dict)):
@@ -365,7 +389,8 @@ class StudyResult:
             "parameters": list(self.table.parameters),
             "metrics": list(self.table.metrics),
             "cases": [{"case": c.index, "parameters": dict(c.parameters), "status": c.status,
-                       "metrics": encode_metrics(c.metrics), "error_type": c.error_type,
+                       "metrics": encode_metrics(c.metrics), "undefined": undefined_reasons(c.metrics),
+                       "error_type": c.error_type,
                        "error_message": c.error_message, "seconds": c.seconds, "cached": c.cached,
                        "key": c.key} for c in self.table.cases],
             "failed": [{"case": c.index, "error_type": c.error_type, "error_message": c.error_message}
@@ -380,14 +405,44 @@ class StudyResult:
 
 
 # ------------------------------------------------------------------------------ cache ---
-def encode_metrics(metrics: Mapping[str, float]) -> dict[str, float | str]:
-    """Metrics for strict JSON: non-finite floats as the strings ``"nan"``, ``"inf"``, ``"-inf"``."""
-    return {k: (float(v) if math.isfinite(v) else repr(float(v))) for k, v in metrics.items()}
+def encode_metrics(metrics: Mapping[str, float]) -> dict[str, float | None]:
+    """Metrics for strict JSON: a declared :class:`~feeddrive.undefined.Undefined` as ``null``
+    (its reason: :func:`undefined_reasons`); any other non-finite value raises ``ValueError``."""
+    out: dict[str, float | None] = {}
+    for k, v in metrics.items():
+        if isinstance(v, Undefined):
+            out[k] = None
+        elif not math.isfinite(v):
+            raise ValueError(f"metric {k!r} is {v!r}: not finite and not declared undefined")
+        else:
+            out[k] = float(v)
+    return out
 
 
-def decode_metrics(data: Mapping[str, float | str]) -> dict[str, float]:
-    """Inverse of :func:`encode_metrics`."""
-    return {k: float(v) for k, v in data.items()}
+def undefined_reasons(metrics: Mapping[str, float]) -> dict[str, dict[str, str]]:
+    """``{name: {"reason": ..., "value": "nan" | "inf" | "-inf"}}`` of the undefined metrics."""
+    return {k: {"reason": v.reason, "value": repr(float(v))} for k, v in metrics.items()
+            if isinstance(v, Undefined)}
+
+
+def decode_metrics(data: Mapping[str, float | None], undefined: Mapping[str, Any] | None = None) -> dict[str, float]:
+    """Inverse of :func:`encode_metrics` plus :func:`undefined_reasons`.
+
+    Raises ``ValueError`` for a value that is not a finite number, or ``null`` without a reason.
+    """
+    undefined = undefined or {}
+    out: dict[str, float] = {}
+    for k, v in data.items():
+        if v is None:
+            u = undefined.get(k)
+            if not isinstance(u, Mapping) or u.get("value") not in ("nan", "inf", "-inf"):
+                raise ValueError(f"metric {k!r} is null without a reason")
+            out[k] = Undefined(u.get("reason"), float(u["value"]))
+        elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"metric {k!r} is {v!r}; expected a finite number")
+        else:
+            out[k] = float(v)
+    return out
 
 
 def case_key(*, machine_digest: str, study: str, settings: Mapping[str, Any], version: str) -> str:
@@ -404,34 +459,47 @@ class CaseCache:
     folder : path, optional
         Default: ``cache_dir("study_cases")`` (``$FEEDDRIVE_CACHE/study_cases``).
 
-    Only successful cases are stored (metrics in the order the study function returned them); a failed case is computed again on the next run. A file that
-    cannot be read (or belongs to another key) counts as missing.
+    Only successful cases are stored (metrics in the order the study function returned them,
+    undefined ones as ``null`` with their reasons); a failed case is computed again on the next
+    run. A file that cannot be read, belongs to another key or holds values that are not finite
+    numbers counts as missing (with a :class:`~feeddrive.cache.CacheWarning`). Entries are private
+    to the user (``0600``).
     """
 
     def __init__(self, folder: str | os.PathLike | None = None):
         self.folder = Path(folder) if folder is not None else cache_dir("study_cases")
-        self.folder.mkdir(parents=True, exist_ok=True)
+        self.folder.mkdir(mode=0o700, parents=True, exist_ok=True)
 
     def path(self, key: str) -> Path:
         return self.folder / f"{key}.json"
 
     def load(self, key: str) -> dict[str, Any] | None:
         """The stored record of ``key`` (with decoded ``metrics``), or None."""
+        path = self.path(key)
+        rec = read_cache_json(path)
+        if rec is None:
+            return None
         try:
-            rec = json.loads(self.path(key).read_text(encoding="utf-8"))
-            if rec.get("key") != key or not isinstance(rec.get("metrics"), dict):
-                return None
-            rec["metrics"] = decode_metrics(rec["metrics"])
+            if not isinstance(rec, dict) or rec.get("key") != key or not isinstance(rec.get("metrics"), dict):
+                raise ValueError(f"not a case record for key {key}")
+            rec["metrics"] = decode_metrics(rec["metrics"], rec.get("undefined"))
             return rec
-        except (OSError, ValueError, TypeError, AttributeError):
+        except (ValueError, TypeError, AttributeError) as exc:
+            reject_entry(path, str(exc))
             return None
 
     def store(self, key: str, record: Mapping[str, Any]) -> Path:
-        """Write ``record`` (``metrics`` are encoded for strict JSON) atomically."""
+        """Write ``record`` (``metrics`` are encoded for strict JSON) atomically, mode ``0600``."""
         rec = dict(record)
         rec["key"] = key
-        rec["metrics"] = encode_metrics(rec.get("metrics", {}))
-        return atomic_write_text(self.path(key), json.dumps(rec, indent=1, default=repr) + "\n")
+        metrics = rec.get("metrics", {})
+        rec["metrics"] = encode_metrics(metrics)
+        rec["undefined"] = undefined_reasons(metrics)
+        return write_cache_text(self.path(key), json_text(rec, what=str(self.path(key))))
+
+    def reject(self, key: str, reason: str) -> None:
+        """Report the stored record of ``key`` as unusable (the case is computed again)."""
+        reject_entry(self.path(key), reason)
 
     def __contains__(self, key: str) -> bool:
         return self.load(key) is not None

@@ -13,7 +13,6 @@ pose), written as ``pose_sweep.csv`` with lines-over-pose figures and a ``report
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -23,8 +22,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..atomicio import atomic_write_text
+from ..atomicio import atomic_write_json, atomic_write_text
 from ..mbs_models.poses import Pose
+from ..undefined import Undefined
 
 __all__ = ["pose_case", "run_pose_sweep", "PoseSweepResult", "N_MODES"]
 
@@ -63,10 +63,11 @@ def pose_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     out: dict[str, float] = {}
     el = [(fr, lab) for fr, lab in zip(modes.frequencies_hz, modes.labels) if fr >= RIGID_BODY_LIMIT_HZ]
     for i in range(n_modes):
-        out[f"f_mode{i + 1}_hz"] = float(el[i][0]) if i < len(el) else math.nan
+        out[f"f_mode{i + 1}_hz"] = (float(el[i][0]) if i < len(el) else
+                                   Undefined(f"fewer than {i + 1} elastic modes"))
     for ax, lab in (("Y", "Y drive train, in phase"), ("A", "A drive train, in phase")):
         fr = [x for x, l in el if l == lab]
-        out[f"f_{ax}_drive_hz"] = float(fr[0]) if fr else math.nan
+        out[f"f_{ax}_drive_hz"] = float(fr[0]) if fr else Undefined(f"no mode labelled {lab!r}")
     for a in s.get("axes", ("Y", "A")):
         out.update(frf_metrics(axis_frfs(machine, pose, a, f, variant, excite=str(s.get("excite", "all")),
                                          model_and_lin=(model, lin))))
@@ -195,7 +196,7 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
     summary = {"machine": machine.name, "variant": variant, "y_m": y_list, "a_deg": a_list,
                "n_poses": len(table), "executor": res.info.executor, "wall_seconds": wall}
     p = d / "summary.json"
-    atomic_write_text(p, json.dumps(summary, indent=2) + "\n")
+    atomic_write_json(p, summary, indent=2)
     files["summary"] = p
     lines = [f"# Pose sweep: {machine.name}, {variant} variant", "",
              f"{len(table)} poses (Y = {', '.join(f'{v:g}' for v in y_list)} m; A = {a_list[0]:g} .. "

@@ -34,7 +34,6 @@ Python::
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
@@ -46,7 +45,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..atomicio import atomic_save_figure, atomic_write_text
+from ..atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
 from ..control.autotune import (AxisLoops, PlantCase, SpeedSettings, TuneBounds, TuneRequirements,
                                 TuneResult, TuningInfeasibleError, default_frequencies, refine_frequencies,
                                 symmetry_modes, tune_axis_loops)
@@ -501,7 +500,7 @@ def run_tune_study(machine, out_dir, *, axes: Sequence[str] = ("Y", "A"), poses=
     files["report.md"] = atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
     summary = {"summary": mt.summary(), "axes": {a: r.as_dict() for a, r in mt.results.items()},
                "K_v_feasible": dict(mt.K_v_feasible), "positioning": pos}
-    files["summary.json"] = atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, default=repr) + "\n")
+    files["summary.json"] = atomic_write_json(out / "summary.json", summary)
     for p_ in figs:
         files[p_.name] = p_
     return mt, files

@@ -50,3 +50,26 @@ def crash_above(machine, settings):
     if machine.bridge.inertia > settings["limit"]:
         os._exit(3)
     return {"J_L": machine.bridge.inertia}
+
+
+def value_metric(machine, settings):
+    """One metric ``settings["name"]`` (default ``"x"``) = ``float(settings["value"])`` ("nan", "inf"...)."""
+    _mark(settings, "v")
+    return {"J_L": machine.bridge.inertia, settings.get("name", "x"): float(settings.get("value", 1.0))}
+
+
+def undefined_metric(machine, settings):
+    """A declared-undefined metric next to a number."""
+    from feeddrive.undefined import Undefined
+
+    _mark(settings, "u")
+    return {"J_L": machine.bridge.inertia, "pm_deg": Undefined("no gain crossover", float("inf"))}
+
+
+def exits(machine, settings):
+    """Calls ``sys.exit`` above ``settings["limit"]``."""
+    import sys
+
+    if machine.bridge.inertia > settings["limit"]:
+        sys.exit(4)
+    return {"J_L": machine.bridge.inertia}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import os
 import pickle
 from pathlib import Path
@@ -170,3 +171,225 @@ def test_modal_cache_with_pickle_is_rebuilt_not_unpickled(tmp_path, monkeypatch,
     assert again.from_cache
     for k in ("modeBasis", "massMatrixReduced", "stiffnessMatrixReduced", "mPsiTildePsi", "chiU"):
         assert np.array_equal(np.asarray(getattr(again.reduced, k)), np.asarray(getattr(warm.reduced, k))), k
+
+
+# ---------------------------------------------------------------------------------------------
+# Non-finite results: declared undefined -> null with the reason; anything else fails the case
+# ---------------------------------------------------------------------------------------------
+
+def _strict_json(path):
+    def refuse(constant):
+        raise AssertionError(f"{path}: bare {constant} is not JSON")
+
+    return json.loads(Path(path).read_text(), parse_constant=refuse)
+
+
+@pytest.fixture()
+def ref(tmp_path, monkeypatch):
+    from feeddrive import load_machine, reference_machine_path
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    return load_machine(reference_machine_path())
+
+
+def _study(ref, func, settings=None, **kw):
+    from feeddrive.studies.cases import ParameterStudy
+
+    return ParameterStudy(f"studyfuncs:{func}", ref, settings=settings or {},
+                          grid=kw.pop("grid", {"bridge.inertia": [250.0, 270.0]}), **kw)
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_non_finite_metric_fails_the_case_and_is_not_cached(tmp_path, ref, value):
+    from feeddrive.studies.results import CaseCache
+
+    cache = CaseCache(tmp_path / "cases")
+    res = _study(ref, "value_metric", {"value": value, "marker_dir": str(tmp_path / "m")}).run(
+        tmp_path / "out", executor="serial", cache=cache, progress=False, figures=False)
+    assert [c.status for c in res.table.cases] == ["failed", "failed"]
+    assert res.table.cases[0].error == (f"ValueError: study 'studyfuncs:value_metric': metric 'x' is "
+                                        f"{float(value)!r}; expected a finite number (a metric that can have "
+                                        f"no value returns feeddrive.undefined.Undefined(reason))")
+    assert not list((tmp_path / "cases").glob("*.json"))  # nothing cached
+    summary = _strict_json(tmp_path / "out" / "summary.json")
+    assert summary["run"]["n_failed"] == 2
+
+
+def test_declared_undefined_metric_is_null_with_reason_everywhere(tmp_path, ref):
+    from feeddrive.studies.results import CaseCache, StudyTable
+    from feeddrive.undefined import Undefined
+
+    cache = CaseCache(tmp_path / "cases")
+    study = _study(ref, "undefined_metric", {"marker_dir": str(tmp_path / "m")})
+    res = study.run(tmp_path / "out", executor="serial", cache=cache, progress=False, figures=False)
+    assert [c.status for c in res.table.cases] == ["ok", "ok"]
+    pm = res.table.rows[0]["pm_deg"]
+    assert isinstance(pm, Undefined) and pm == math.inf and pm.reason == "no gain crossover"
+    summary = _strict_json(tmp_path / "out" / "summary.json")
+    case = summary["cases"][0]
+    assert case["metrics"] == {"J_L": 250.0, "pm_deg": None}
+    assert case["undefined"] == {"pm_deg": {"reason": "no gain crossover", "value": "inf"}}
+    (entry, *_) = sorted((tmp_path / "cases").glob("*.json"))
+    assert _strict_json(entry)["metrics"]["pm_deg"] is None
+    assert "undefined" in (tmp_path / "out" / "report.md").read_text()
+    assert (tmp_path / "out" / "cases.csv").read_text().splitlines()[1].endswith(",250.0,,")
+    assert StudyTable.from_csv(tmp_path / "out" / "cases.csv").cases[0].metrics["J_L"] == 250.0
+    again = study.run(executor="serial", cache=cache, progress=False)  # from the cache: same reason
+    assert again.info.n_cached == 2 and again.table == res.table
+    assert again.table.rows[1]["pm_deg"].reason == "no gain crossover"
+
+
+def test_cached_non_finite_record_of_an_older_version_is_recomputed(tmp_path, ref):
+    from feeddrive.studies.results import CaseCache
+
+    cache = CaseCache(tmp_path / "cases")
+    study = _study(ref, "value_metric", {"value": 2.0, "marker_dir": str(tmp_path / "m")})
+    study.run(executor="serial", cache=cache, progress=False)
+    for f in (tmp_path / "cases").glob("*.json"):  # the old encoding: non-finite floats as strings
+        rec = json.loads(f.read_text())
+        rec["metrics"]["x"] = "nan"
+        f.write_text(json.dumps(rec))
+    with pytest.warns(CacheWarning, match="expected a finite number"):
+        again = study.run(executor="serial", cache=cache, progress=False)
+    assert again.info.n_cached == 0 and again.table.rows[0]["x"] == 2.0
+
+
+def test_json_text_is_strict_and_names_the_place():
+    from feeddrive.atomicio import json_text
+    from feeddrive.undefined import Undefined
+
+    with pytest.raises(ValueError, match=r"out\.json: cases\[1\]\.metrics\.pm is nan"):
+        json_text({"cases": [{}, {"metrics": {"pm": float("nan")}}]}, what="out.json")
+    with pytest.raises(ValueError, match=r"a\[1\] is inf"):
+        json_text({"a": np.array([1.0, np.inf])})
+    text = json_text({"gm": Undefined("no phase crossover", math.inf), "f": np.float64(2.5)})
+    assert json.loads(text) == {"gm": None, "f": 2.5, "undefined": {"gm": "no phase crossover"}}
+    with pytest.raises(ValueError, match="finite"):
+        Undefined("finite values are not undefined", 1.0)
+
+
+def test_run_report_summary_is_strict(tmp_path):
+    from feeddrive.studies.report import write_run_report
+    from feeddrive.undefined import Undefined
+
+    files = write_run_report(tmp_path, title="t", facts={}, summary={"bw_hz": Undefined("above range"), "x": 1.0})
+    assert _strict_json(files["summary.json"])["undefined"] == {"summary.bw_hz": "above range"}
+    with pytest.raises(ValueError, match="summary.bw_hz is nan"):
+        write_run_report(tmp_path / "b", title="t", facts={}, summary={"bw_hz": float("nan")})
+    assert not (tmp_path / "b" / "summary.json").exists()
+
+
+def test_no_json_writer_bypasses_the_strict_helper():
+    """Every JSON file or JSON print of the package goes through atomicio.json_text."""
+    import re
+
+    root = Path(__file__).resolve().parents[1]
+    offenders = []
+    for f in root.rglob("*.py"):
+        rel = f.relative_to(root).as_posix()
+        if rel.startswith(("tests/", ".")) or rel == "atomicio.py":
+            continue
+        for n, line in enumerate(f.read_text().splitlines(), 1):
+            if re.search(r"json\.dump\(|allow_nan\s*=\s*True", line) or (
+                    "json.dumps(" in line and re.search(r"write|print\(", line)):
+                offenders.append(f"{rel}:{n}: {line.strip()}")
+    assert not offenders, "\n".join(offenders)
+
+
+def test_metrics_from_the_margin_functions_are_declared():
+    from feeddrive.studies.metrics import bandwidth, positioning_metrics, stability_margins
+    from feeddrive.undefined import Undefined
+
+    f = np.logspace(0, 2, 50)
+    m = stability_margins(f, 0.1 / (1 + 1j * f / 10))  # |L| < 1 everywhere, phase > -180
+    assert isinstance(m.phase_margin_deg, Undefined) and isinstance(m.gain_margin_db, Undefined)
+    assert isinstance(m.as_dict()["f_gain_crossover_hz"], Undefined)
+    assert isinstance(bandwidth(f, np.ones_like(f, dtype=complex)), Undefined)
+    t = np.linspace(0, 1, 101)
+    pm = positioning_metrics(t, np.zeros_like(t), 1e-3 * np.ones_like(t), 0.5)
+    assert isinstance(pm.settling_time, Undefined) and isinstance(pm.overshoot, Undefined)
+
+
+def test_frf_printer_says_undefined_with_the_reason():
+    from feeddrive.studies.frf_cli import _value
+    from feeddrive.undefined import Undefined
+
+    assert _value(Undefined("no gain crossover", math.inf), "deg") == "undefined (no gain crossover)"
+    assert _value(12.345, "Hz") == "12.3 Hz"
+
+
+# ---------------------------------------------------------------------------------------------
+# Metric names never overwrite table columns
+# ---------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name, what", [("error", "the table column"), ("status", "the table column"),
+                                        ("case", "the table column"), ("bridge.inertia", "the varied key")])
+def test_metric_named_like_a_column_fails_the_case(tmp_path, ref, name, what):
+    res = _study(ref, "value_metric", {"name": name, "value": 7.0}).run(
+        tmp_path / "out", executor="serial", cache=False, progress=False)
+    assert [c.status for c in res.table.cases] == ["failed", "failed"]
+    assert res.table.cases[0].error_message == (
+        f"study 'studyfuncs:value_metric': metric {name!r} has the name of {what} {name!r}; metric names "
+        f"must differ from the table columns (case, status, error, bridge.inertia): rename the metric")
+    rows = res.table.rows
+    assert [r["case"] for r in rows] == [0, 1] and [r["bridge.inertia"] for r in rows] == [250.0, 270.0]
+    assert [r["status"] for r in rows] == ["failed", "failed"]
+    assert rows[0]["error"].startswith("ValueError: study")
+    lines = (tmp_path / "out" / "cases.csv").read_text().splitlines()
+    assert lines[0] == "case,bridge.inertia,status,error" and lines[1].startswith("0,250.0,failed,")
+
+
+def test_table_refuses_cases_whose_metrics_clash_with_columns():
+    from feeddrive.studies.results import CaseResult, StudyTable
+
+    with pytest.raises(ValueError, match="metric 'status' has the name of a table column"):
+        StudyTable(["a"], [CaseResult(0, {"a": 1}, "ok", {"status": 1.0})])
+
+
+# ---------------------------------------------------------------------------------------------
+# Permissions: results follow the umask (can be handed on), caches are private
+# ---------------------------------------------------------------------------------------------
+
+@pytest.fixture()
+def umask():
+    old = os.umask(0o022)
+    yield lambda mask: os.umask(mask)
+    os.umask(old)
+
+
+def _mode(p) -> int:
+    return os.stat(p).st_mode & 0o777
+
+
+@pytest.mark.parametrize("mask, file_mode, dir_mode", [(0o022, 0o644, 0o755), (0o002, 0o664, 0o775),
+                                                       (0o077, 0o600, 0o700)])
+def test_results_follow_the_umask_and_caches_are_private(tmp_path, ref, umask, mask, file_mode, dir_mode):
+    umask(mask)
+    cache = tmp_path / "cache"  # FEEDDRIVE_CACHE (set by the ref fixture)
+    study = _study(ref, "inertia_metrics")
+    study.run(tmp_path / "out" / "run", executor="serial", progress=False)
+    out = tmp_path / "out" / "run"
+    written = sorted(out.iterdir())
+    assert {p.name for p in written} >= {"cases.csv", "summary.json", "report.md", "fig_bridge.inertia.png"}
+    assert {p.name: _mode(p) for p in written} == {p.name: file_mode for p in written}
+    assert _mode(out) == dir_mode and _mode(out.parent) == dir_mode
+    entries = list((cache / "study_cases").glob("*.json"))
+    assert len(entries) == 2 and all(_mode(p) == 0o600 for p in entries)
+    assert _mode(cache) == 0o700 and _mode(cache / "study_cases") == 0o700
+
+
+def test_atomic_writers_public_and_private(tmp_path, umask, monkeypatch):
+    from feeddrive.atomicio import atomic_write_bytes, atomic_write_json
+    from feeddrive.cache import cache_dir, write_cache_json
+
+    umask(0o027)
+    assert _mode(atomic_write_bytes(tmp_path / "r.bin", b"x")) == 0o640
+    assert _mode(atomic_write_json(tmp_path / "r.json", {"a": 1})) == 0o640
+    assert _mode(atomic_write_bytes(tmp_path / "p.bin", b"x", private=True)) == 0o600
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    os.chmod(shared, 0o777)  # an existing cache folder open to others is made private
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(shared))
+    d = cache_dir("flatness")
+    assert _mode(shared) == 0o700 and _mode(d) == 0o700
+    assert _mode(write_cache_json(d / "e.json", {"a": 1})) == 0o600

@@ -252,12 +252,18 @@ def test_study_file_machine_path_is_relative_to_the_file(tmp_path, ref):
 
 def test_case_cache_ignores_corrupt_files(tmp_path):
     cache = CaseCache(tmp_path / "c")
-    cache.store("k1", {"metrics": {"a": 1.0, "b": float("nan"), "c": float("-inf")}})
+    from feeddrive.undefined import Undefined
+
+    cache.store("k1", {"metrics": {"a": 1.0, "b": Undefined("no crossing"), "c": Undefined("never", -math.inf)}})
     rec = cache.load("k1")
     assert rec["metrics"]["a"] == 1.0 and math.isnan(rec["metrics"]["b"]) and rec["metrics"]["c"] == -math.inf
+    assert rec["metrics"]["b"].reason == "no crossing"
     assert list(rec["metrics"]) == ["a", "b", "c"]
+    with pytest.raises(ValueError, match="'b' is nan"):
+        cache.store("k3", {"metrics": {"a": 1.0, "b": float("nan")}})
     (tmp_path / "c" / "k2.json").write_text('{"key": "k2", "metr')
-    assert cache.load("k2") is None and "k2" not in cache and "k1" in cache
+    with pytest.warns(UserWarning, match="k2.json"):
+        assert cache.load("k2") is None and "k2" not in cache and "k1" in cache
 
 
 def test_readme_study_file_example_is_valid(tmp_path):
