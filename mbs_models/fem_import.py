@@ -8,7 +8,8 @@ Abaqus
 ------
 * input file (``.inp``): a ``*Part`` (or ``*Instance``) header directly followed by ``*Node``
   (lines ``id, x, y, z``, ids 1..n in order) and one ``*Element, type=...`` block of
-  C3D4, C3D8(R), C3D10 or C3D20(R) elements. Keywords as Abaqus/CAE writes them (``*Part``,
+  C3D4, C3D8(R), C3D10 (also the hybrid and modified C3D10H, C3D10MH, C3D10HS: the same
+  10-node tetrahedron, Tet10) or C3D20(R) elements. Keywords as Abaqus/CAE writes them (``*Part``,
   ``*Node``, ``*Element``): exudyn's reader is case-sensitive.
 * matrices (``*MATRIX OUTPUT, STIFFNESS, MASS, FORMAT=COORDINATE``): lines ``row col value``,
   1-based global DOF ``3 (node - 1) + k``. Both triangles (as Abaqus writes them) or one
@@ -21,7 +22,12 @@ Ansys
 * mass / stiffness matrices: MatrixMarket coordinate ``symmetric`` files (``*SMAT`` + ``*EXPORT,
   MMF``), one triangle, 1-based rows/cols in the solver's DOF order.
 * DOF mapping vector (MatrixMarket array ``n 1``): the node number of each 3-DOF block.
-* elements (optional ``.txt``): a header line, then ``number type n1 n2 ...``.
+* elements (optional ``.txt``): a header line, then ``number type n1 n2 ...`` with node numbers
+  of the nodes file.
+
+Interfaces (:func:`set_interfaces`): at least 3 distinct nodes that do not lie on one line (an
+RBE2 interface on collinear nodes leaves a rotation unconstrained and a singular reduced mass
+matrix).
 """
 from __future__ import annotations
 
@@ -43,7 +49,8 @@ __all__ = [
     "modal_model_from_ansys",
 ]
 
-_ABAQUS_ELEMENT_NODES = {"C3D4": 4, "C3D8": 8, "C3D8R": 8, "C3D10": 10, "C3D20": 20, "C3D20R": 20}
+_ABAQUS_ELEMENT_NODES = {"C3D4": 4, "C3D8": 8, "C3D8R": 8, "C3D10": 10, "C3D10H": 10, "C3D10MH": 10,
+                         "C3D10HS": 10, "C3D20": 20, "C3D20R": 20}
 
 
 class FEMImportError(ValueError):
@@ -134,8 +141,10 @@ def _validate_abaqus_input(path) -> tuple[str, int]:
             conn = [int(f) for f in fields[1:]]
         except ValueError:
             raise FEMImportError(f"{path}: line {first_line + 1}: non-integer node numbers") from None
-        if min(conn) < 1 or max(conn) > n:
-            raise FEMImportError(f"{path}: line {first_line + 1}: element refers to a node outside 1..{n}")
+        bad = [c for c in conn if not 1 <= c <= n]
+        if bad:
+            raise FEMImportError(f"{path}: line {first_line + 1}: element refers to node {bad[0]}, which is not "
+                                 f"in the '*Node' block (nodes 1..{n})")
         n_elements += 1
         i += 1
     if n_elements == 0:
@@ -357,6 +366,15 @@ def import_ansys(nodes_file, mass_file, stiffness_file, dof_mapping_file, elemen
             if len(r) < 3 or r[0] != str(k + 1):
                 raise FEMImportError(f"{elements_file}: line {k + 2}: expected 'number type nodes...' numbered "
                                      f"from 1 without gaps")
+            try:
+                conn = [int(v) for v in r[2:]]
+            except ValueError:
+                raise FEMImportError(f"{elements_file}: line {k + 2}: non-integer node numbers in "
+                                     f"{' '.join(r[2:])!r}") from None
+            bad = [c for c in conn if not 1 <= c <= n_nodes]
+            if bad:
+                raise FEMImportError(f"{elements_file}: line {k + 2}: element {r[0]} refers to node {bad[0]}, "
+                                     f"which is not in the nodes file {nodes_file} (nodes 1..{n_nodes})")
         fem.ReadElementsFromAnsys(str(elements_file))
     for attr, path, what in (("massMatrix", mass_file, "mass matrix"),
                              ("stiffnessMatrix", stiffness_file, "stiffness matrix")):
@@ -374,6 +392,19 @@ def nodes_in_box(fem, lower, upper) -> np.ndarray:
     return np.flatnonzero(Block(tuple(lower), tuple(upper)).contains(fem.GetNodePositionsAsArray(), tol=1e-9))
 
 
+def _check_spans_a_plane(name: str, positions: np.ndarray) -> None:
+    """Refuse interface nodes on one line (or one point): rank of the centred coordinates < 2."""
+    centred = positions - positions.mean(axis=0)
+    s = np.linalg.svd(centred, compute_uv=False)
+    scale = max(float(np.abs(positions).max()), float(s[0]) if s.size else 0.0, 1e-300)
+    rank = int(np.sum(s > 1e-9 * scale))
+    if rank < 2:
+        shape = "one point" if rank == 0 else "one line"
+        raise ValueError(f"interface {name!r}: its {positions.shape[0]} nodes lie on {shape} (rank {rank} of the "
+                         f"centred node coordinates, 2 or 3 needed): a rigid interface on them leaves a rotation "
+                         f"free and the reduced mass matrix singular; select nodes spanning a face")
+
+
 def set_interfaces(fem, interfaces) -> list[str]:
     """Store interface node sets (uniform weights) in ``fem``; returns the names in order.
 
@@ -381,6 +412,12 @@ def set_interfaces(fem, interfaces) -> list[str]:
     ----------
     interfaces : dict[str, array_like of int]
         Interface name -> node indices (0-based); the first becomes the floating frame.
+
+    Raises
+    ------
+    ValueError
+        Fewer than 3 nodes, indices out of range, nodes shared with an earlier interface, or nodes
+        on one line (rank < 2 of their centred coordinates).
     """
     n = fem.NumberOfNodes()
     sets, seen = [], set()
@@ -392,6 +429,7 @@ def set_interfaces(fem, interfaces) -> list[str]:
             raise ValueError(f"interface {name!r}: node indices must lie in 0..{n - 1}")
         if seen.intersection(idx.tolist()):
             raise ValueError(f"interface {name!r}: shares nodes with an earlier interface")
+        _check_spans_a_plane(name, fem.GetNodePositionsAsArray()[idx])
         seen.update(idx.tolist())
         sets.append({"Name": name, "NodeNumbers": idx, "NodeWeights": np.full(idx.size, 1.0 / idx.size),
                      "type": "boundary"})

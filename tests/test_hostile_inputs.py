@@ -393,3 +393,93 @@ def test_atomic_writers_public_and_private(tmp_path, umask, monkeypatch):
     d = cache_dir("flatness")
     assert _mode(shared) == 0o700 and _mode(d) == 0o700
     assert _mode(write_cache_json(d / "e.json", {"a": 1})) == 0o600
+
+
+# ---------------------------------------------------------------------------------------------
+# FE import: bad node numbers, collinear interfaces, Tet10 variants
+# ---------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def beam_files(tmp_path_factory):
+    from test_fem_import import beam as _beam_fixture, write_ansys
+
+    beam = _beam_fixture.__wrapped__()
+    folder = tmp_path_factory.mktemp("ansys")
+    return folder, beam, write_ansys(folder, beam)
+
+
+def test_ansys_elements_with_unknown_node_numbers_name_file_and_node(beam_files):
+    from feeddrive.mbs_models.fem_import import FEMImportError, import_ansys
+
+    folder, beam, (nodes, mfile, kfile, mapping, _) = beam_files
+    n = beam[0].shape[0]
+    elements = folder / "elements.txt"
+    elements.write_text("Elementnummer\tTyp\tKnoten\n1\tHex8\t1 2 3 4 5 6 7 8\n"
+                        f"2\tHex8\t1 2 3 {n + 7} {n + 9} 6 7 8\n")
+    with pytest.raises(FEMImportError, match=rf"elements\.txt: line 3: element 2 refers to node {n + 7}, which is "
+                                             rf"not in the nodes file .*nodes\.txt \(nodes 1\.\.{n}\)"):
+        import_ansys(nodes, mfile, kfile, mapping, elements)
+    elements.write_text("Elementnummer\tTyp\tKnoten\n1\tHex8\t1 2 3 4 5 6 7 x\n")
+    with pytest.raises(FEMImportError, match=r"elements\.txt: line 2: non-integer node numbers"):
+        import_ansys(nodes, mfile, kfile, mapping, elements)
+    elements.write_text("Elementnummer\tTyp\tKnoten\n1\tHex8\t1 2 3 4 0 6 7 8\n")
+    with pytest.raises(FEMImportError, match="refers to node 0"):
+        import_ansys(nodes, mfile, kfile, mapping, elements)
+
+
+def test_abaqus_element_with_unknown_node_names_it(tmp_path, beam_files):
+    from feeddrive.mbs_models.fem_import import FEMImportError, import_abaqus
+    from test_fem_import import write_abaqus
+
+    _, beam, _ = beam_files
+    inp, mfile, kfile = write_abaqus(tmp_path, beam)
+    n = beam[0].shape[0]
+    lines = inp.read_text().splitlines()
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("*Element")) + 2
+    lines[k] = lines[k].rsplit(",", 1)[0] + f", {n + 5}"
+    inp.write_text("\n".join(lines) + "\n")
+    with pytest.raises(FEMImportError, match=rf"beam\.inp: line {k + 1}: element refers to node {n + 5}, which "
+                                             rf"is not in the '\*Node' block \(nodes 1\.\.{n}\)"):
+        import_abaqus(inp, mfile, kfile)
+
+
+def _fem_with_nodes(points):
+    from exudyn.FEM import FEMinterface
+
+    fem = FEMinterface()
+    fem.nodes = {"Position": np.asarray(points, dtype=float)}
+    return fem
+
+
+def test_collinear_or_coincident_interface_nodes_are_refused():
+    from feeddrive.mbs_models.fem_import import set_interfaces
+
+    line = [[0.0, 0.0, z] for z in np.linspace(0.0, 0.1, 5)]  # a rounded end face cut by a thin box
+    plane = [[0.0, y, z] for y in (0.0, 0.01) for z in (0.0, 0.05, 0.1)]
+    fem = _fem_with_nodes(line + plane + [[1.0, 2.0, 3.0]] * 3)
+    with pytest.raises(ValueError, match=r"interface 'tip': its 5 nodes lie on one line \(rank 1 of the centred "
+                                         r"node coordinates, 2 or 3 needed\)"):
+        set_interfaces(fem, {"root": range(5, 11), "tip": range(0, 5)})
+    assert set_interfaces(fem, {"root": range(5, 11)}) == ["root"]
+    fem2 = _fem_with_nodes([[1.0, 2.0, 3.0]] * 3 + plane)
+    with pytest.raises(ValueError, match="lie on one point"):
+        set_interfaces(fem2, {"p": [0, 1, 2]})
+
+
+@pytest.mark.parametrize("etype", ["C3D10H", "C3D10MH", "C3D10HS", "C3D10"])
+def test_abaqus_tet10_variants_are_read_as_tet10(tmp_path, etype):
+    from feeddrive.mbs_models.fem_import import import_abaqus
+
+    corners = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
+    edges = [(0, 1), (1, 2), (2, 0), (0, 3), (1, 3), (2, 3)]
+    p = np.vstack([corners, [(corners[a] + corners[b]) / 2 for a, b in edges]])
+    lines = ["*Heading", "*Part, name=tet", "*Node"]
+    lines += [f"{i + 1}, {x:.17g}, {y:.17g}, {z:.17g}" for i, (x, y, z) in enumerate(p)]
+    lines += [f"*Element, type={etype}", "1, " + ", ".join(str(i + 1) for i in range(10)), "*End Part"]
+    inp = tmp_path / "tet.inp"
+    inp.write_text("\n".join(lines) + "\n")
+    for name in ("MASS1", "STIF1"):
+        (tmp_path / f"tet_{name}.mtx").write_text("\n".join(f"{i} {i} 1.0" for i in range(1, 31)) + "\n")
+    fem = import_abaqus(inp, tmp_path / "tet_MASS1.mtx", tmp_path / "tet_STIF1.mtx")
+    assert fem.NumberOfNodes() == 10
+    assert [list(e) for e in fem.elements[0]["Tet10"]] == [list(range(10))]
