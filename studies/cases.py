@@ -33,6 +33,7 @@ TOML (``feeddrive study FILE``)
     study = "lumped_modes"         # a registered name or an import path "package.module:function"
     machine = "reference"          # "reference" (default) or a machine file, relative to this file
     name = "screw stiffness"       # optional: title of the report (default: the file name)
+    timeout_s = 600                # optional: a case running longer fails ("timeout after 600 s")
 
     [settings]                     # passed to the study function as a dict
     phi_L = 0.0
@@ -80,7 +81,8 @@ import numpy as np
 
 from .. import __version__
 from ..machine import Machine, MachineConfigError, load_machine, reference_machine_path
-from .executors import CaseOutcome, CaseTask, Executor, check_metrics, execute_case, make_executor
+from .executors import (CaseOutcome, CaseTask, Executor, _check_timeout, check_metrics, execute_case,
+                        make_executor)
 from .registry import StudyRegistry, resolve_study, study_identity
 from .results import TABLE_COLUMNS, CaseCache, CaseResult, RunInfo, StudyResult, StudyTable, case_key
 
@@ -319,6 +321,9 @@ class ParameterStudy:
         Where study names are looked up (default: :func:`~feeddrive.studies.registry.default_registry`).
     source : str
         Where the declaration came from (a study file), for reports.
+    timeout : float, optional
+        Per-case timeout in seconds (a study file's ``timeout_s``); :meth:`run` uses it unless
+        given its own.
     """
     study: str | Callable
     machine: Machine | str | os.PathLike | None = None
@@ -330,6 +335,7 @@ class ParameterStudy:
     registry: StudyRegistry | None = None
     source: str = "<python>"
     machine_file: Path | None = None
+    timeout: float | None = None
 
     def __post_init__(self):
         if self.machine is None or (isinstance(self.machine, str) and self.machine == "reference"):
@@ -345,6 +351,10 @@ class ParameterStudy:
         if not isinstance(self.settings, Mapping):
             raise StudyConfigError(self.source, "settings", f"expected a table, got {self.settings!r}")
         self.settings = _plain(self.settings)
+        try:
+            self.timeout = _check_timeout(self.timeout)
+        except ValueError as exc:
+            raise StudyConfigError(self.source, "timeout", str(exc)) from None
         self.space  # validate now
 
     @property
@@ -372,7 +382,7 @@ class ParameterStudy:
     def run(self, out_dir: str | os.PathLike | None = None, *, executor: str | Executor | None = None,
             workers: int | None = None, scheduler: str | None = None,
             cache: bool | str | os.PathLike | CaseCache = True, progress: bool = True,
-            figures: bool = True) -> StudyResult:
+            figures: bool = True, timeout: float | None = None) -> StudyResult:
         """Run every case not yet in the cache and collect the table.
 
         Parameters
@@ -391,6 +401,13 @@ class ParameterStudy:
             Show a progress bar (tqdm, on stderr).
         figures : bool
             Plot every metric over every varied numeric parameter into ``out_dir``.
+        timeout : float, optional
+            Per-case limit, s (default: the study's ``timeout``, else none). A case that runs longer
+            fails with ``TimeoutError: timeout after N s`` and is not cached. ``processes``: its
+            worker is killed and replaced; ``dask``: the future is cancelled and its worker
+            restarted where possible; ``serial``: ``SIGALRM`` (POSIX main thread; a blocking call
+            into compiled code is interrupted only when it returns). See
+            :mod:`feeddrive.studies.executors`.
 
         Returns
         -------
@@ -402,6 +419,8 @@ class ParameterStudy:
             A case sets an unknown key or an invalid value (nothing has been computed).
         ValueError
             Unknown study, bad executor arguments.
+        KeyboardInterrupt
+            After recording (and caching) the cases that finished before it.
         """
         from tqdm.auto import tqdm
 
@@ -443,20 +462,32 @@ class ParameterStudy:
         ex = make_executor(executor, workers=workers, scheduler=scheduler)
         bar = tqdm(total=len(cases), initial=n_cached, desc=self.title, unit="case", disable=not progress,
                    file=sys.stderr, dynamic_ncols=True)
+        timeout = self.timeout if timeout is None else timeout
         n_failed = 0
+
+        def take(pos, outcome, exc):
+            nonlocal n_failed
+            task = todo[pos]
+            if exc is not None:  # infrastructure failure (worker lost, timeout, pickling, ...)
+                outcome = CaseOutcome(task.index, False, error_type=type(exc).__name__,
+                                      error_message=" ".join(str(exc).split()) or repr(exc))
+            res = self._record(cases[task.index], keys[task.index], outcome, store, name)
+            results[task.index] = res
+            n_failed += not res.ok
+            bar.update(1)
+            if n_failed:
+                bar.set_postfix(failed=n_failed, refresh=False)
+
         try:
             with ex:
-                for pos, outcome, exc in ex.imap_unordered(execute_case, todo):
-                    task = todo[pos]
-                    if exc is not None:  # infrastructure failure (worker lost, pickling, ...)
-                        outcome = CaseOutcome(task.index, False, error_type=type(exc).__name__,
-                                              error_message=" ".join(str(exc).split()) or repr(exc))
-                    res = self._record(cases[task.index], keys[task.index], outcome, store, name)
-                    results[task.index] = res
-                    n_failed += not res.ok
-                    bar.update(1)
-                    if n_failed:
-                        bar.set_postfix(failed=n_failed, refresh=False)
+                try:
+                    for item in ex.imap_unordered(execute_case, todo, timeout=timeout):
+                        take(*item)
+                except KeyboardInterrupt:  # keep what finished meanwhile, then stop
+                    for item in ex.drain():
+                        if todo[item[0]].index not in results:
+                            take(*item)
+                    raise
                 executor_desc = ex.describe()
         finally:
             bar.close()
@@ -496,7 +527,7 @@ def _short(values: Mapping[str, Any]) -> str:
 
 
 # ------------------------------------------------------------------------------- TOML ---
-_TOP_KEYS = ("study", "machine", "name", "description", "settings", "parameters", "grid", "random")
+_TOP_KEYS = ("study", "machine", "name", "description", "timeout_s", "settings", "parameters", "grid", "random")
 
 
 def _flatten(block: Mapping[str, Any], prefix: str, leaf: Callable[[Any], bool]) -> dict[str, Any]:
@@ -547,6 +578,10 @@ def load_study(path: str | os.PathLike, *, machine: Machine | str | os.PathLike 
     for key in ("name", "description"):
         if key in data and not isinstance(data[key], str):
             raise StudyConfigError(src, key, f"expected a string, got {data[key]!r}")
+    timeout = data.get("timeout_s")
+    if timeout is not None and (isinstance(timeout, bool) or not isinstance(timeout, (int, float))
+                                or not math.isfinite(timeout) or timeout <= 0):
+        raise StudyConfigError(src, "timeout_s", f"expected a number of seconds > 0, got {timeout!r}")
     if machine is None:
         m = data.get("machine", "reference")
         if not isinstance(m, str) or not m:
@@ -593,7 +628,8 @@ def load_study(path: str | os.PathLike, *, machine: Machine | str | os.PathLike 
     try:
         return ParameterStudy(study, machine=machine, settings=tables["settings"], parameters=parameters,
                               grid=grid, random=random, name=data.get("name") or path.stem,
-                              registry=registry, source=src)
+                              registry=registry, source=src,
+                              timeout=float(timeout) if timeout is not None else None)
     except StudyConfigError as exc:
         if exc.source == src:
             raise

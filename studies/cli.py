@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from .. import __version__
+from ..cli_args import positive_float
 from ..machine import Machine, MachineConfigError, load_machine, reference_machine_path
 
 __all__ = ["main", "build_parser", "PLUGIN_COMMANDS"]
@@ -183,7 +184,7 @@ def _run_study(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("results") / Path(args.file).stem
     cache: Any = False if args.no_cache else (args.cache_dir or True)
     result = study.run(out, executor=executor, workers=args.workers, scheduler=args.scheduler, cache=cache,
-                       progress=not args.no_progress, figures=not args.no_figures)
+                       progress=not args.no_progress, figures=not args.no_figures, timeout=args.timeout)
     info = result.info
     print(f"{info.title}: {info.n_cases} cases ({info.n_ok} ok, {info.n_failed} failed, "
           f"{info.n_cached} from the cache) in {info.wall_seconds:.1f} s; executor: {info.executor}")
@@ -339,6 +340,9 @@ def build_parser(*, plugin_warnings: bool = True) -> argparse.ArgumentParser:
                    help="case cache folder (default: $FEEDDRIVE_CACHE/study_cases)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="write no figures")
+    p.add_argument("--timeout", type=positive_float, metavar="S", default=None,
+                   help="per-case limit in seconds, replacing the study file's timeout_s: a longer case "
+                        "fails (processes: its worker is killed and replaced)")
     p.add_argument("--list", action="store_true", help="list the registered studies and exit")
     p.set_defaults(_run=_run_study)
 

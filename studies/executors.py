@@ -3,12 +3,19 @@
 An executor runs one top-level function over a list of items and yields ``(position, result,
 exception)`` triples as the items finish, in any order (exactly one of ``result`` and ``exception``
 is None); the caller puts them back in case order. All three are context managers that release
-their workers on exit, also on an error or ``KeyboardInterrupt``.
+their workers on exit, also on an error or ``KeyboardInterrupt``; :meth:`Executor.drain` then
+gives the cases that finished meanwhile, so that the caller can record them.
+
+Per-case ``timeout`` (s): ``processes`` kills the worker, the case fails with ``TimeoutError:
+timeout after N s`` and a fresh worker takes its place; ``dask`` cancels the future and restarts
+the worker that runs it where the cluster allows (else the task is abandoned and runs on until it
+returns); ``serial`` raises ``TimeoutError`` in the study function by ``SIGALRM`` (POSIX, main
+thread only; not inside a blocking call into compiled code).
 
 =============  ===================================================================================
 ``serial``     :class:`SerialExecutor`: one after the other in this process (debugging, profiling)
-``processes``  :class:`ProcessExecutor`: a ``concurrent.futures.ProcessPoolExecutor`` with the
-               ``spawn`` start method (the default; one worker per core)
+``processes``  :class:`ProcessExecutor`: local worker processes started with ``spawn`` (the
+               default; one worker per core)
 ``dask``       :class:`DaskExecutor`: Dask distributed, on the scheduler at ``scheduler`` (e.g.
                ``tcp://10.0.0.5:8786``) or, without one, on a ``LocalCluster`` of processes
 =============  ===================================================================================
@@ -25,10 +32,13 @@ import math
 import multiprocessing
 import os
 import pickle
+import signal
+import sys
+import threading
 import time
 import traceback as _traceback
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from multiprocessing.connection import wait as mp_wait
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
@@ -139,6 +149,20 @@ def execute_case(task: CaseTask) -> CaseOutcome:
 
 
 # -------------------------------------------------------------------------- executors ---
+def _check_timeout(timeout: float | None) -> float | None:
+    """A per-case timeout: ``None`` or a finite number of seconds > 0."""
+    if timeout is None:
+        return None
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not math.isfinite(timeout) \
+            or timeout <= 0:
+        raise ValueError(f"timeout: expected a number of seconds > 0, got {timeout!r}")
+    return float(timeout)
+
+
+def _timeout_error(timeout: float) -> TimeoutError:
+    return TimeoutError(f"timeout after {timeout:g} s")
+
+
 class Executor:
     """Base of the executors: a context manager with :meth:`imap_unordered` and :meth:`describe`."""
 
@@ -157,20 +181,64 @@ class Executor:
         """One line for reports, e.g. ``processes (2 workers, spawn)``."""
         return self.name
 
-    def imap_unordered(self, fn: Callable, items: Sequence[Any]) -> Iterator[tuple[int, Any, BaseException | None]]:
-        """Yield ``(position, fn(items[position]), None)`` or ``(position, None, exception)``."""
+    def imap_unordered(self, fn: Callable, items: Sequence[Any], timeout: float | None = None
+                       ) -> Iterator[tuple[int, Any, BaseException | None]]:
+        """Yield ``(position, fn(items[position]), None)`` or ``(position, None, exception)``.
+
+        ``timeout`` (s): a case that runs longer fails with ``TimeoutError("timeout after N s")``
+        (how it is stopped depends on the executor, see its notes).
+        """
         raise NotImplementedError
+
+    def drain(self) -> list[tuple[int, Any, BaseException | None]]:
+        """Results that finished but were not yielded yet (after an interruption); then empty."""
+        return []
+
+
+class _Alarm:
+    """SIGALRM after ``timeout`` s raises ``TimeoutError`` in the main thread (POSIX)."""
+
+    def __init__(self, timeout: float | None):
+        self.timeout = timeout
+
+    def __enter__(self):
+        if self.timeout is not None:
+            def ring(signum, frame):
+                raise _timeout_error(self.timeout)
+            self._old = signal.signal(signal.SIGALRM, ring)
+            signal.setitimer(signal.ITIMER_REAL, self.timeout)
+        return self
+
+    def __exit__(self, *exc):
+        if self.timeout is not None:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, self._old)
 
 
 class SerialExecutor(Executor):
-    """Run the cases one after the other in this process."""
+    """Run the cases one after the other in this process.
+
+    Notes
+    -----
+    ``timeout`` uses ``SIGALRM`` and therefore needs POSIX and the main thread (else
+    ``ValueError``). The alarm raises ``TimeoutError`` inside the study function the next time
+    Python code runs: a case blocked inside compiled code (a long solver call) is stopped only when
+    that call returns, and a study function that catches every exception can swallow it. Use the
+    ``processes`` executor for a hard limit.
+    """
 
     name = "serial"
 
-    def imap_unordered(self, fn, items):
+    def imap_unordered(self, fn, items, timeout=None):
+        timeout = _check_timeout(timeout)
+        if timeout is not None and (not hasattr(signal, "setitimer")
+                                    or threading.current_thread() is not threading.main_thread()):
+            raise ValueError("timeout with the serial executor needs SIGALRM (POSIX) and the main thread; "
+                             "use executor='processes'")
         for i, item in enumerate(items):
             try:
-                res = fn(item)
+                with _Alarm(timeout):
+                    res = fn(item)
             except Exception as exc:  # noqa: BLE001
                 yield i, None, exc
             else:
@@ -185,8 +253,81 @@ def _check_workers(workers: int | None) -> int | None:
     return workers
 
 
+#: How often a worker process checks that the process that started it is still alive, s.
+PARENT_POLL_SECONDS = 0.5
+
+
+def _watch_parent(parent_pid: int, poll: float) -> None:
+    while True:
+        time.sleep(poll)
+        if os.getppid() != parent_pid:
+            os._exit(70)  # orphaned: the study that started us is gone
+
+
+def _worker_main(conn, parent_pid: int, poll: float) -> None:
+    """Loop of a worker process: receive ``(position, fn, item)``, send ``(position, result, exc)``.
+
+    Ctrl-C is left to the parent (which records what finished, then stops the workers); a
+    watchdog thread ends the process when its parent is gone (``kill -9`` of the study).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent_pid, poll), daemon=True,
+                     name="feeddrive-parent-watchdog").start()
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        if msg is None:
+            return
+        pos, fn, item = msg
+        try:
+            out = (pos, fn(item), None)
+        except BaseException as exc:  # noqa: BLE001 - reported to the parent as the case's error
+            out = (pos, None, exc)
+        try:
+            conn.send(out)
+        except Exception as exc:  # noqa: BLE001 - an unpicklable result or exception
+            conn.send((pos, None, RuntimeError(f"the result could not be sent back from the worker process "
+                                               f"({type(exc).__name__}: {exc})")))
+
+
+class _Worker:
+    """One worker process and its pipe."""
+
+    def __init__(self, ctx):
+        self.conn, child = ctx.Pipe(duplex=True)
+        self.proc = ctx.Process(target=_worker_main, args=(child, os.getpid(), PARENT_POLL_SECONDS),
+                                daemon=True, name="feeddrive-study-worker")
+        self.proc.start()
+        child.close()
+        self.pos: int | None = None
+        self.started = 0.0
+
+    def send(self, pos: int, fn, item) -> None:
+        self.conn.send((pos, fn, item))
+        self.pos, self.started = pos, time.monotonic()
+
+    def result(self):
+        """The finished result if one is waiting, else ``None`` (non-blocking)."""
+        try:
+            if self.pos is not None and self.conn.poll():
+                out = self.conn.recv()
+                self.pos = None
+                return out
+        except (EOFError, OSError):
+            pass
+        return None
+
+    def stop(self) -> None:
+        if self.proc.is_alive():
+            self.proc.kill()
+        self.proc.join(5.0)
+        self.conn.close()
+
+
 class ProcessExecutor(Executor):
-    """Local worker processes (``concurrent.futures.ProcessPoolExecutor``, ``spawn`` start method).
+    """Local worker processes (``spawn`` start method), one case per worker at a time.
 
     Parameters
     ----------
@@ -196,8 +337,14 @@ class ProcessExecutor(Executor):
     Notes
     -----
     A case that kills its worker process (``os._exit``, a crash in compiled code, the OOM killer)
-    breaks the whole pool; the cases lost with it are then run again one at a time in fresh
-    single-worker pools, so that only the culprit fails (``BrokenProcessPool``).
+    fails alone (``BrokenProcessPool``); a fresh worker takes the dead one's place, so the pool
+    keeps its size. With ``timeout``, a case running longer has its worker killed and fails with
+    ``TimeoutError: timeout after N s``; the pool regrows the same way.
+
+    Workers ignore Ctrl-C: on ``KeyboardInterrupt`` in this process, :meth:`drain` returns the
+    cases that finished meanwhile (the caller records them), then :meth:`close` stops the workers.
+    A worker whose parent disappears (``kill -9`` of the study) notices within
+    :data:`PARENT_POLL_SECONDS` and exits.
 
     With ``spawn`` each worker is a fresh interpreter that imports the study function's module, so
     the function must be defined at a module's top level (a script's functions work when the script
@@ -208,14 +355,16 @@ class ProcessExecutor(Executor):
 
     def __init__(self, workers: int | None = None):
         self.workers = _check_workers(workers)
-        self._pool: ProcessPoolExecutor | None = None
+        self._pool: list[_Worker] = []
+        self._unreported: list[tuple[int, Any, BaseException | None]] = []
         self._used = 0
 
     def describe(self) -> str:
         n = self._used or self.workers or os.cpu_count() or 1
         return f"processes ({n} worker{'s' if n != 1 else ''}, spawn)"
 
-    def imap_unordered(self, fn, items):
+    def imap_unordered(self, fn, items, timeout=None):
+        timeout = _check_timeout(timeout)
         if not items:
             return
         for what, obj in (("function", fn), ("first case", items[0])):
@@ -225,56 +374,70 @@ class ProcessExecutor(Executor):
                 raise ValueError(f"processes executor: the {what} cannot be sent to worker processes "
                                  f"({type(exc).__name__}: {exc}); define study functions at a module's "
                                  f"top level, or use executor='serial' or 'dask'") from None
+        ctx = multiprocessing.get_context("spawn")
         n = min(self.workers or os.cpu_count() or 1, len(items))
         self._used = n
-        lost: list[int] = []
+        queue = list(range(len(items)))[::-1]  # pop() gives the lowest position first
+        self.close()
+        self._pool = [_Worker(ctx) for _ in range(n)]
         try:
-            # round 1: all items on n workers; a worker that dies breaks the whole pool
-            for i, res, exc in self._run_pool(fn, items, range(len(items)), n):
-                if isinstance(exc, BrokenProcessPool):
-                    lost.append(i)
-                else:
-                    yield i, res, exc
-            # round 2: the items lost with a broken pool, one at a time on a single worker, so that
-            # only the item that kills its worker fails (the pool is renewed after each death)
-            queue = sorted(lost)
-            while queue:
-                for i, res, exc in self._run_pool(fn, items, queue, 1):
-                    if isinstance(exc, BrokenProcessPool):
-                        queue = queue[queue.index(i) + 1:]
-                        yield i, None, BrokenProcessPool(
-                            "the worker process died while computing this case (killed, out of memory, or "
-                            "a crash in compiled code)")
-                        break
-                    yield i, res, exc
-                else:
-                    queue = []
+            while queue or any(w.pos is not None for w in self._pool):
+                for k, w in enumerate(self._pool):
+                    if w.pos is None and queue:
+                        try:
+                            w.send(queue[-1], fn, items[queue[-1]])
+                        except (OSError, ValueError):  # died before its first case: replace it
+                            w.stop()
+                            self._pool[k] = _Worker(ctx)
+                            continue
+                        queue.pop()
+                busy = [w for w in self._pool if w.pos is not None]
+                wait_s = None
+                if timeout is not None and busy:
+                    wait_s = max(0.0, min(w.started for w in busy) + timeout - time.monotonic())
+                mp_wait([x for w in busy for x in (w.conn, w.proc.sentinel)], timeout=wait_s)
+                for k, w in enumerate(self._pool):
+                    if w.pos is None:
+                        continue
+                    out = w.result()
+                    if out is not None:
+                        yield out
+                    elif not w.proc.is_alive():
+                        pos, code = w.pos, w.proc.exitcode
+                        w.stop()
+                        self._pool[k] = _Worker(ctx)
+                        yield pos, None, BrokenProcessPool(
+                            f"the worker process died while computing this case (exit code {code}: killed, "
+                            f"out of memory, or a crash in compiled code)")
+                    elif timeout is not None and time.monotonic() - w.started >= timeout:
+                        pos = w.pos
+                        w.stop()
+                        self._pool[k] = _Worker(ctx)
+                        yield pos, None, _timeout_error(timeout)
         finally:
             self.close()
 
-    def _run_pool(self, fn, items, positions, n):
-        """Run ``items[positions]`` on a fresh pool of ``n`` workers; single-worker pools run in order."""
-        self.close()
-        self._pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
-        futures = {}
-        for k, i in enumerate(positions):
-            try:
-                futures[self._pool.submit(fn, items[i])] = i
-            except BrokenProcessPool as exc:  # a worker died already: the rest is lost as well
-                for j in list(positions)[k:]:
-                    yield j, None, exc
-                break
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in sorted(done, key=futures.__getitem__):
-                exc = f.exception()
-                yield futures[f], (None if exc else f.result()), exc
+    def drain(self):
+        for w in self._pool:
+            out = w.result()
+            if out is not None:
+                self._unreported.append(out)
+        out, self._unreported = self._unreported, []
+        return out
 
     def close(self) -> None:
-        pool, self._pool = self._pool, None
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+        pool, self._pool = self._pool, []
+        for w in pool:  # keep what finished (for drain), then stop
+            out = w.result()
+            if out is not None:
+                self._unreported.append(out)
+        for w in pool:
+            try:
+                w.conn.send(None)
+            except (OSError, ValueError):
+                pass
+        for w in pool:
+            w.stop()
 
 
 class DaskExecutor(Executor):
@@ -288,10 +451,17 @@ class DaskExecutor(Executor):
     workers : int, optional
         Worker processes of the local cluster (default ``os.cpu_count()``); ignored with a scheduler.
     timeout : float
-        Seconds to wait for the scheduler connection.
+        Seconds to wait for the scheduler connection, and for a first worker when the scheduler
+        has none (a message on stderr says so; then ``ValueError``).
 
     Notes
     -----
+    With a per-case ``timeout`` at most one case per worker thread is in flight and its clock
+    starts when it is submitted; a case that runs longer fails with ``TimeoutError: timeout after
+    N s``, its future is cancelled and the worker running it is restarted (workers with a nanny,
+    as a ``LocalCluster`` and ``dask worker`` start them); a worker without a nanny cannot be
+    stopped, the task is abandoned and runs on until it returns.
+
     The workers must be able to import the study function's module (``PYTHONPATH`` on the
     workers, or install the package that holds it there). Requires ``dask[distributed]``.
     """
@@ -307,6 +477,9 @@ class DaskExecutor(Executor):
         self._client = None
         self._cluster = None
         self._desc = ""
+        self._live: list = []
+        self._reported: set = set()
+        self._position: dict = {}
 
     def _start(self):
         try:
@@ -332,29 +505,109 @@ class DaskExecutor(Executor):
     def describe(self) -> str:
         return self._desc or (f"dask (scheduler {self.scheduler})" if self.scheduler else "dask (LocalCluster)")
 
-    def imap_unordered(self, fn, items):
+    def imap_unordered(self, fn, items, timeout=None):
+        timeout = _check_timeout(timeout)
         if not items:
             return
         import distributed
 
         if self._client is None:
             self._start()
-        futures = self._client.map(fn, list(items), pure=False)
-        position = {f.key: i for i, f in enumerate(futures)}
+        self._await_workers()
+        if timeout is None:
+            futures = self._client.map(fn, list(items), pure=False)
+        else:  # one case per worker thread in flight, so that a case's clock starts when it can run
+            futures = []
+        self._position = position = {f.key: i for i, f in enumerate(futures)}
+        self._live = list(futures)
+        self._reported = set()
         try:
-            for f in distributed.as_completed(futures, loop=self._client.loop):
-                i = position[f.key]
-                try:
-                    res = f.result()
-                except Exception as exc:  # noqa: BLE001 - a lost worker, an unpicklable result, ...
-                    yield i, None, exc
-                else:
-                    yield i, res, None
-                f.release()
+            if timeout is None:
+                for f in distributed.as_completed(futures, loop=self._client.loop):
+                    yield self._outcome(f, position[f.key])
+            else:
+                yield from self._run_with_timeout(fn, items, timeout)
         finally:
-            for f in futures:
+            for f in self._live:
                 if not f.done():
                     f.cancel()
+
+    def _outcome(self, f, i):
+        self._reported.add(f.key)
+        try:
+            res = f.result()
+        except Exception as exc:  # noqa: BLE001 - a lost worker, an unpicklable result, ...
+            out = (i, None, exc)
+        else:
+            out = (i, res, None)
+        f.release()
+        return out
+
+    def _slots(self) -> int:
+        info = self._client.scheduler_info().get("workers", {})
+        return max(1, sum(int(w.get("nthreads", 1)) for w in info.values()))
+
+    def _run_with_timeout(self, fn, items, timeout):
+        import distributed
+
+        queue = list(range(len(items)))[::-1]
+        running: dict[Any, tuple[int, float]] = {}  # future -> (position, submitted)
+        while queue or running:
+            while queue and len(running) < self._slots():
+                i = queue.pop()
+                f = self._client.submit(fn, items[i], pure=False)
+                self._live.append(f)
+                self._position[f.key] = i
+                running[f] = (i, time.monotonic())
+            first = min(t for _, t in running.values())
+            try:
+                distributed.wait(list(running), timeout=max(0.05, first + timeout - time.monotonic()),
+                                 return_when="FIRST_COMPLETED")
+            except distributed.TimeoutError:
+                pass
+            now = time.monotonic()
+            for f, (i, t) in list(running.items()):
+                if f.done():
+                    del running[f]
+                    yield self._outcome(f, i)
+                elif now - t >= timeout:
+                    del running[f]
+                    self._abandon(f)
+                    self._reported.add(f.key)
+                    yield i, None, _timeout_error(timeout)
+
+    def _abandon(self, future) -> None:
+        """Cancel a timed-out case and restart the worker running it (if the cluster allows)."""
+        try:
+            busy = [w for w, keys in self._client.processing().items() if future.key in keys]
+        except Exception:  # noqa: BLE001
+            busy = []
+        future.cancel()
+        if busy:
+            try:
+                self._client.restart_workers(busy, timeout=self.timeout, raise_for_error=False)
+            except Exception:  # noqa: BLE001 - no nanny: the task runs on until it returns
+                pass
+
+    def _await_workers(self) -> None:
+        """A scheduler without workers: say so on stderr, wait ``timeout`` s, then fail clearly."""
+        if self._cluster is not None or self._client.scheduler_info().get("workers"):
+            return
+        print(f"feeddrive: dask scheduler {self.scheduler} has no workers; waiting up to {self.timeout:g} s "
+              f"for one to connect", file=sys.stderr, flush=True)
+        try:
+            self._client.wait_for_workers(1, timeout=self.timeout)
+        except (TimeoutError, OSError) as exc:
+            raise ValueError(f"dask executor: no worker connected to scheduler {self.scheduler} within "
+                             f"{self.timeout:g} s ({type(exc).__name__}); start workers "
+                             f"(dask worker {self.scheduler}) or use executor='processes'") from None
+
+    def drain(self):
+        out = []
+        for f in getattr(self, "_live", []):
+            if f.key not in self._reported and f.done() and f.status == "finished":
+                out.append(self._outcome(f, self._position[f.key]))
+        return out
 
     def close(self) -> None:
         client, self._client = self._client, None

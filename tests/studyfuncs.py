@@ -73,3 +73,26 @@ def exits(machine, settings):
     if machine.bridge.inertia > settings["limit"]:
         sys.exit(4)
     return {"J_L": machine.bridge.inertia}
+
+
+def sleep_above(machine, settings):
+    """Sleeps ``settings["long"]`` s above ``settings["limit"]``, else ``settings["short"]`` s; marks."""
+    _mark(settings, f"{machine.bridge.inertia!r}")
+    long = machine.bridge.inertia > settings["limit"]
+    time.sleep(float(settings["long"] if long else settings.get("short", 0.05)))
+    return {"J_L": machine.bridge.inertia}
+
+
+def crash_or_mark(machine, settings):
+    """Kills its process above ``settings["limit"]``; else sleeps ``settings["sleep"]`` s and marks."""
+    if machine.bridge.inertia > settings["limit"]:
+        os._exit(3)
+    time.sleep(float(settings.get("sleep", 0.3)))
+    _mark(settings, f"{machine.bridge.inertia!r}")
+    return {"J_L": machine.bridge.inertia}
+
+
+def nap(seconds):
+    """Executor-level test function: sleeps and returns ``seconds``."""
+    time.sleep(seconds)
+    return seconds

@@ -483,3 +483,175 @@ def test_abaqus_tet10_variants_are_read_as_tet10(tmp_path, etype):
     fem = import_abaqus(inp, tmp_path / "tet_MASS1.mtx", tmp_path / "tet_STIF1.mtx")
     assert fem.NumberOfNodes() == 10
     assert [list(e) for e in fem.elements[0]["Tet10"]] == [list(range(10))]
+
+
+# ---------------------------------------------------------------------------------------------
+# Per-case timeout; worker processes: parent death, regrowth, Ctrl-C, SystemExit, Dask without workers
+# ---------------------------------------------------------------------------------------------
+
+TESTS = Path(__file__).resolve().parent
+
+
+def _markers(folder: Path) -> list[tuple[str, int]]:
+    """(tag, pid) of the marker files the study functions wrote."""
+    out = []
+    for f in folder.glob("*.mark") if folder.exists() else ():
+        tag, pid, _ = f.name[:-5].rsplit("-", 2)
+        out.append((tag, int(pid)))
+    return out
+
+
+def test_processes_timeout_kills_the_case_not_the_study(tmp_path, ref):
+    import time
+
+    study = _study(ref, "sleep_above", {"limit": 260.0, "long": 60.0, "marker_dir": str(tmp_path / "m")},
+                   grid={"bridge.inertia": [270.0, 250.0, 251.0, 252.0]})
+    t0 = time.monotonic()
+    res = study.run(executor="processes", workers=2, cache=tmp_path / "cases", progress=False, timeout=1.5)
+    assert time.monotonic() - t0 < 30.0
+    assert [c.status for c in res.table.cases] == ["failed", "ok", "ok", "ok"]
+    assert res.table.cases[0].error == "TimeoutError: timeout after 1.5 s"
+    assert len(list((tmp_path / "cases").glob("*.json"))) == 3  # the timed-out case is not cached
+
+
+def test_serial_timeout_by_alarm_and_study_file_and_cli(tmp_path):
+    from feeddrive.studies.cli import main
+
+    f = tmp_path / "s.toml"
+    f.write_text('study = "studyfuncs:sleep_above"\ntimeout_s = 30\n[settings]\nlimit = 260.0\nlong = 30.0\n'
+                 '[grid]\n"bridge.inertia" = [250.0, 270.0]\n')
+    out = tmp_path / "out"
+    code = main(["study", str(f), "--executor", "serial", "--timeout", "0.5", "--out", str(out), "--no-progress",
+                 "--no-figures", "--no-cache"])
+    assert code == 3
+    summary = _strict_json(out / "summary.json")
+    assert [c["status"] for c in summary["cases"]] == ["ok", "failed"]
+    assert summary["cases"][1]["error_type"] == "TimeoutError"
+    assert summary["cases"][1]["error_message"] == "timeout after 0.5 s"
+    f.write_text('study = "studyfuncs:sleep_above"\ntimeout_s = -1\n')
+    assert main(["study", str(f), "--executor", "serial", "--out", str(out), "--no-progress"]) == 1
+
+
+def test_timeout_is_checked():
+    from feeddrive.studies.cases import ParameterStudy, StudyConfigError
+
+    with pytest.raises(StudyConfigError, match=r"timeout: timeout: expected a number of seconds > 0, got 0"):
+        ParameterStudy("studyfuncs:nap", timeout=0)
+
+
+def test_pool_regrows_after_a_worker_dies(tmp_path, ref):
+    mdir = tmp_path / "m"
+    study = _study(ref, "crash_or_mark", {"limit": 260.0, "sleep": 0.8, "marker_dir": str(mdir)},
+                   grid={"bridge.inertia": [300.0, 250.0, 251.0, 252.0, 253.0, 254.0, 255.0, 256.0]})
+    res = study.run(executor="processes", workers=2, cache=False, progress=False)
+    assert [c.status for c in res.table.cases] == ["failed"] + ["ok"] * 7
+    assert res.table.cases[0].error_type == "BrokenProcessPool"
+    assert len({pid for _, pid in _markers(mdir)}) == 2  # the other cases ran on two workers again
+
+
+def test_a_study_function_calling_sys_exit_is_a_failed_case(ref):
+    res = _study(ref, "exits", {"limit": 260.0}).run(executor="serial", cache=False, progress=False)
+    assert [c.status for c in res.table.cases] == ["ok", "failed"]
+    assert res.table.cases[1].error == "SystemExit: 4"
+
+
+def test_ctrl_c_keeps_the_cases_that_finished_meanwhile(tmp_path, ref, monkeypatch):
+    import time
+
+    from feeddrive.studies.cases import ParameterStudy
+
+    record = ParameterStudy._record
+    calls = []
+
+    def slow_then_interrupt(*args):  # the user presses Ctrl-C while the first result is recorded
+        calls.append(args[0].index)
+        out = record(*args)
+        if len(calls) == 1:
+            time.sleep(2.0)  # meanwhile the second case finishes in its worker
+            raise KeyboardInterrupt
+        return out
+
+    monkeypatch.setattr(ParameterStudy, "_record", staticmethod(slow_then_interrupt))
+    study = _study(ref, "sleep_above", {"limit": 260.0, "long": 60.0, "short": 0.2},
+                   grid={"bridge.inertia": [250.0, 251.0, 270.0, 271.0]})
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        study.run(executor="processes", workers=2, cache=tmp_path / "cases", progress=False)
+    assert time.monotonic() - t0 < 30.0
+    assert sorted(calls) == [0, 1]
+    assert len(list((tmp_path / "cases").glob("*.json"))) == 2
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_workers_exit_when_the_study_is_killed(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import feeddrive
+
+    mdir = tmp_path / "m"
+    script = ("from feeddrive.studies.cases import ParameterStudy\n"
+              f"ParameterStudy('studyfuncs:sleepy', settings={{'sleep': 120, 'marker_dir': {str(mdir)!r}}},\n"
+              "               grid={'bridge.inertia': [250.0, 260.0]}).run(executor='processes', workers=2,\n"
+              "               cache=False, progress=False)\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(TESTS), str(Path(feeddrive.__file__).parents[1])]))
+    proc = subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    pids: set[int] = set()
+    try:
+        deadline = time.monotonic() + 60
+        while len(pids) < 2:
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "the workers did not start"
+            time.sleep(0.1)
+            pids = {pid for _, pid in _markers(mdir)}
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+        deadline = time.monotonic() + 10
+        while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(_alive(p) for p in pids), "orphaned workers still running"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for p in pids:
+            if _alive(p):
+                os.kill(p, signal.SIGKILL)
+
+
+def test_dask_scheduler_without_workers_says_so_and_fails(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    import subprocess
+    import sys
+    import time
+
+    from feeddrive.studies.executors import DaskExecutor
+
+    sched = tmp_path / "scheduler.json"
+    proc = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                             "--port", "0", "--no-dashboard", "--scheduler-file", str(sched)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not sched.exists() or not sched.read_text().strip():
+            assert proc.poll() is None and time.monotonic() < deadline, "scheduler did not start"
+            time.sleep(0.1)
+        time.sleep(0.2)
+        address = json.loads(sched.read_text())["address"]
+        with DaskExecutor(address, timeout=1.0) as ex:
+            with pytest.raises(ValueError, match=rf"no worker connected to scheduler {address} within 1 s"):
+                list(ex.imap_unordered(str, [1, 2]))
+        assert f"dask scheduler {address} has no workers; waiting up to 1 s" in capsys.readouterr().err
+    finally:
+        proc.terminate()
+        proc.wait(10)
