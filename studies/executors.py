@@ -548,8 +548,6 @@ class DaskExecutor(Executor):
         return max(1, sum(int(w.get("nthreads", 1)) for w in info.values()))
 
     def _run_with_timeout(self, fn, items, timeout):
-        import distributed
-
         queue = list(range(len(items)))[::-1]
         running: dict[Any, tuple[int, float]] = {}  # future -> (position, submitted)
         while queue or running:
@@ -559,12 +557,9 @@ class DaskExecutor(Executor):
                 self._live.append(f)
                 self._position[f.key] = i
                 running[f] = (i, time.monotonic())
-            first = min(t for _, t in running.values())
-            try:
-                distributed.wait(list(running), timeout=max(0.05, first + timeout - time.monotonic()),
-                                 return_when="FIRST_COMPLETED")
-            except distributed.TimeoutError:
-                pass
+            deadline = min(t for _, t in running.values()) + timeout
+            while not any(f.done() for f in running) and time.monotonic() < deadline:
+                time.sleep(0.05)  # future states are kept up to date by the client's own thread
             now = time.monotonic()
             for f, (i, t) in list(running.items()):
                 if f.done():

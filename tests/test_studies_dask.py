@@ -119,3 +119,14 @@ def test_unreachable_scheduler_is_a_clean_error():
     with pytest.raises(ValueError, match="cannot connect to scheduler"):
         from feeddrive.studies.executors import DaskExecutor
         study.run(executor=DaskExecutor("tcp://127.0.0.1:9", timeout=1.0), cache=False, progress=False)
+
+
+def test_local_cluster_timeout_fails_the_case_and_restarts_its_worker():
+    ref = load_machine(reference_machine_path())
+    study = ParameterStudy("studyfuncs:sleep_above", ref, settings={"limit": 260.0, "long": 60.0, "short": 0.1},
+                           grid={"bridge.inertia": [270.0, 250.0, 251.0]})
+    t0 = time.monotonic()
+    res = study.run(executor="dask", workers=1, cache=False, progress=False, timeout=2.0)
+    assert [c.status for c in res.table.cases] == ["failed", "ok", "ok"]
+    assert res.table.cases[0].error == "TimeoutError: timeout after 2 s"
+    assert time.monotonic() - t0 < 45.0  # the one worker was restarted, not left sleeping for 60 s
