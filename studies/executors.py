@@ -298,7 +298,7 @@ class _Worker:
     def __init__(self, ctx):
         self.conn, child = ctx.Pipe(duplex=True)
         self.proc = ctx.Process(target=_worker_main, args=(child, os.getpid(), PARENT_POLL_SECONDS),
-                                daemon=True, name="feeddrive-study-worker")
+                                daemon=False, name="feeddrive-study-worker")  # may start processes itself
         self.proc.start()
         child.close()
         self.pos: int | None = None

@@ -96,3 +96,10 @@ def nap(seconds):
     """Executor-level test function: sleeps and returns ``seconds``."""
     time.sleep(seconds)
     return seconds
+
+
+def nap_or_die(seconds):
+    """Executor-level test function: a negative ``seconds`` kills the process, else :func:`nap`."""
+    if seconds < 0:
+        os._exit(3)
+    return nap(seconds)

@@ -540,13 +540,21 @@ def test_timeout_is_checked():
 
 
 def test_pool_regrows_after_a_worker_dies(tmp_path, ref):
-    mdir = tmp_path / "m"
-    study = _study(ref, "crash_or_mark", {"limit": 260.0, "sleep": 0.8, "marker_dir": str(mdir)},
-                   grid={"bridge.inertia": [300.0, 250.0, 251.0, 252.0, 253.0, 254.0, 255.0, 256.0]})
+    from feeddrive.studies.executors import ProcessExecutor
+    from studyfuncs import nap_or_die
+
+    with ProcessExecutor(2) as ex:
+        it = ex.imap_unordered(nap_or_die, [-1, 0.5, 0.5, 0.5, 0.5])
+        pos, res, exc = next(it)  # the first case kills its worker at once
+        assert pos == 0 and type(exc).__name__ == "BrokenProcessPool" and "exit code 3" in str(exc)
+        assert len(ex._pool) == 2 and all(w.proc.is_alive() for w in ex._pool)  # regrown to its size
+        rest = sorted(next(it)[:2] for _ in range(4))
+    assert rest == [(1, 0.5), (2, 0.5), (3, 0.5), (4, 0.5)]
+    study = _study(ref, "crash_or_mark", {"limit": 260.0, "sleep": 0.1},
+                   grid={"bridge.inertia": [300.0, 250.0, 251.0, 252.0]})
     res = study.run(executor="processes", workers=2, cache=False, progress=False)
-    assert [c.status for c in res.table.cases] == ["failed"] + ["ok"] * 7
+    assert [c.status for c in res.table.cases] == ["failed", "ok", "ok", "ok"]
     assert res.table.cases[0].error_type == "BrokenProcessPool"
-    assert len({pid for _, pid in _markers(mdir)}) == 2  # the other cases ran on two workers again
 
 
 def test_a_study_function_calling_sys_exit_is_a_failed_case(ref):
@@ -562,17 +570,21 @@ def test_ctrl_c_keeps_the_cases_that_finished_meanwhile(tmp_path, ref, monkeypat
 
     record = ParameterStudy._record
     calls = []
+    mdir = tmp_path / "m"
 
     def slow_then_interrupt(*args):  # the user presses Ctrl-C while the first result is recorded
         calls.append(args[0].index)
         out = record(*args)
         if len(calls) == 1:
-            time.sleep(2.0)  # meanwhile the second case finishes in its worker
+            deadline = time.monotonic() + 30  # meanwhile the other fast case finishes in its worker
+            while len([t for t, _ in _markers(mdir) if t in ("250.0", "251.0")]) < 2 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            time.sleep(1.0)
             raise KeyboardInterrupt
         return out
 
     monkeypatch.setattr(ParameterStudy, "_record", staticmethod(slow_then_interrupt))
-    study = _study(ref, "sleep_above", {"limit": 260.0, "long": 60.0, "short": 0.2},
+    study = _study(ref, "sleep_above", {"limit": 260.0, "long": 60.0, "short": 0.2, "marker_dir": str(mdir)},
                    grid={"bridge.inertia": [250.0, 251.0, 270.0, 271.0]})
     t0 = time.monotonic()
     with pytest.raises(KeyboardInterrupt):
