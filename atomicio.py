@@ -45,10 +45,14 @@ def current_umask() -> int:
 def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, private: bool = False) -> Path:
     """Write ``data`` to ``path`` atomically; parent folders are created. Returns the path.
 
-    ``private=False`` (results): mode ``0666 & ~umask``; ``private=True`` (caches): ``0600``.
+    ``private=False`` (results): mode ``0666 & ~umask``; ``private=True`` (caches): ``0600``, and a
+    missing parent folder is created ``0700``.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    if private:
+        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    else:
+        path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         os.fchmod(fd, 0o600 if private else 0o666 & ~current_umask())

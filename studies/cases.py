@@ -354,7 +354,7 @@ class ParameterStudy:
         try:
             self.timeout = _check_timeout(self.timeout)
         except ValueError as exc:
-            raise StudyConfigError(self.source, "timeout", str(exc)) from None
+            raise StudyConfigError(self.source, "timeout", str(exc).removeprefix("timeout: ")) from None
         self.space  # validate now
 
     @property

@@ -265,7 +265,8 @@ def _watch_parent(parent_pid: int, poll: float) -> None:
 
 
 def _worker_main(conn, parent_pid: int, poll: float) -> None:
-    """Loop of a worker process: receive ``(position, fn, item)``, send ``(position, result, exc)``.
+    """Loop of a worker process: receive ``(position, fn, item)``, send ``("started", position)``,
+    then ``(position, result, exc)``.
 
     Ctrl-C is left to the parent (which records what finished, then stops the workers); a
     watchdog thread ends the process when its parent is gone (``kill -9`` of the study).
@@ -280,7 +281,8 @@ def _worker_main(conn, parent_pid: int, poll: float) -> None:
             return
         if msg is None:
             return
-        pos, fn, item = msg
+        pos, fn, item = msg  # unpickled: the study function's module is imported
+        conn.send(("started", pos))  # the case's clock (timeout) starts now
         try:
             out = (pos, fn(item), None)
         except BaseException as exc:  # noqa: BLE001 - reported to the parent as the case's error
@@ -302,17 +304,20 @@ class _Worker:
         self.proc.start()
         child.close()
         self.pos: int | None = None
-        self.started = 0.0
+        self.started: float | None = None  # when the worker began the case (None: not yet)
 
     def send(self, pos: int, fn, item) -> None:
         self.conn.send((pos, fn, item))
-        self.pos, self.started = pos, time.monotonic()
+        self.pos, self.started = pos, None
 
     def result(self):
         """The finished result if one is waiting, else ``None`` (non-blocking)."""
         try:
-            if self.pos is not None and self.conn.poll():
+            while self.pos is not None and self.conn.poll():
                 out = self.conn.recv()
+                if len(out) == 2:  # ("started", position)
+                    self.started = time.monotonic()
+                    continue
                 self.pos = None
                 return out
         except (EOFError, OSError):
@@ -339,7 +344,8 @@ class ProcessExecutor(Executor):
     A case that kills its worker process (``os._exit``, a crash in compiled code, the OOM killer)
     fails alone (``BrokenProcessPool``); a fresh worker takes the dead one's place, so the pool
     keeps its size. With ``timeout``, a case running longer has its worker killed and fails with
-    ``TimeoutError: timeout after N s``; the pool regrows the same way.
+    ``TimeoutError: timeout after N s``; the pool regrows the same way. A case's clock starts when
+    its worker has received it (worker start-up and the import of the study module do not count).
 
     Workers ignore Ctrl-C: on ``KeyboardInterrupt`` in this process, :meth:`drain` returns the
     cases that finished meanwhile (the caller records them), then :meth:`close` stops the workers.
@@ -393,8 +399,9 @@ class ProcessExecutor(Executor):
                         queue.pop()
                 busy = [w for w in self._pool if w.pos is not None]
                 wait_s = None
-                if timeout is not None and busy:
-                    wait_s = max(0.0, min(w.started for w in busy) + timeout - time.monotonic())
+                running = [w.started for w in busy if w.started is not None]
+                if timeout is not None and running:
+                    wait_s = max(0.0, min(running) + timeout - time.monotonic())
                 mp_wait([x for w in busy for x in (w.conn, w.proc.sentinel)], timeout=wait_s)
                 for k, w in enumerate(self._pool):
                     if w.pos is None:
@@ -409,7 +416,8 @@ class ProcessExecutor(Executor):
                         yield pos, None, BrokenProcessPool(
                             f"the worker process died while computing this case (exit code {code}: killed, "
                             f"out of memory, or a crash in compiled code)")
-                    elif timeout is not None and time.monotonic() - w.started >= timeout:
+                    elif (timeout is not None and w.started is not None
+                          and time.monotonic() - w.started >= timeout):
                         pos = w.pos
                         w.stop()
                         self._pool[k] = _Worker(ctx)

@@ -386,6 +386,8 @@ def test_atomic_writers_public_and_private(tmp_path, umask, monkeypatch):
     assert _mode(atomic_write_bytes(tmp_path / "r.bin", b"x")) == 0o640
     assert _mode(atomic_write_json(tmp_path / "r.json", {"a": 1})) == 0o640
     assert _mode(atomic_write_bytes(tmp_path / "p.bin", b"x", private=True)) == 0o600
+    assert _mode(atomic_write_bytes(tmp_path / "new" / "p.bin", b"x", private=True)) == 0o600
+    assert _mode(tmp_path / "new") == 0o700
     shared = tmp_path / "shared"
     shared.mkdir()
     os.chmod(shared, 0o777)  # an existing cache folder open to others is made private
@@ -535,7 +537,7 @@ def test_serial_timeout_by_alarm_and_study_file_and_cli(tmp_path):
 def test_timeout_is_checked():
     from feeddrive.studies.cases import ParameterStudy, StudyConfigError
 
-    with pytest.raises(StudyConfigError, match=r"timeout: timeout: expected a number of seconds > 0, got 0"):
+    with pytest.raises(StudyConfigError, match=r"^<python>: timeout: expected a number of seconds > 0, got 0$"):
         ParameterStudy("studyfuncs:nap", timeout=0)
 
 
