@@ -385,6 +385,7 @@ class ProcessExecutor(Executor):
         self._used = n
         queue = list(range(len(items)))[::-1]  # pop() gives the lowest position first
         self.close()
+        self._unreported = []
         self._pool = [_Worker(ctx) for _ in range(n)]
         try:
             while queue or any(w.pos is not None for w in self._pool):
