@@ -36,6 +36,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.signal import find_peaks
 
+from ..undefined import Undefined
+
 __all__ = ["LINEAR_TOLERANCE_M", "ROTARY_TOLERANCE_RAD", "tolerance_for",
            "PositioningMetrics", "positioning_metrics", "StandstillMetrics", "standstill_metrics",
            "end_of_move", "Margins", "stability_margins", "bandwidth", "phase_bandwidth",
@@ -113,8 +115,8 @@ class _FloatRecord:
     """Base of the metric records whose fields are all numbers: ``as_dict`` gives floats."""
 
     def as_dict(self) -> dict[str, float]:
-        """Field name -> float."""
-        return {k: float(v) for k, v in asdict(self).items()}
+        """Field name -> float (a declared :class:`~feeddrive.undefined.Undefined` kept as it is)."""
+        return {k: v if isinstance(v, Undefined) else float(v) for k, v in asdict(self).items()}
 
 
 @dataclass(frozen=True)
@@ -168,7 +170,7 @@ def _settling_time(t: np.ndarray, dev: np.ndarray, tol: float, t0: float) -> flo
         return 0.0
     k = np.nonzero(outside)[0][-1]
     if k == dev.size - 1:
-        return math.inf
+        return Undefined("does not settle within the tolerance band before the record ends", math.inf)
     a0, a1 = abs(dev[k]), abs(dev[k + 1])
     # |dev| crosses tol between k and k+1 (|dev| may change sign in between: interpolate |dev|)
     frac = (a0 - tol) / (a0 - a1) if a0 != a1 else 0.0
@@ -215,13 +217,13 @@ def positioning_metrics(t: ArrayLike, setpoint: ArrayLike, actual: ArrayLike,
     e = s - x
     after = t >= t_end
     dev = x[after] - end
-    overshoot = float(np.max(np.sign(stroke) * dev)) if stroke != 0 else math.nan
+    overshoot = float(np.max(np.sign(stroke) * dev)) if stroke != 0 else Undefined("no stroke: the setpoint does not move")
     t_win_end = t[-1] if window is None else t_end + float(window)
     w = after & (t <= t_win_end)
     res = x[w] - end
     if detrend and res.size >= 2:
         res = res - np.polyval(np.polyfit(t[w] - t_end, res, 1), t[w] - t_end)
-    resid = float(0.5 * (res.max() - res.min())) if res.size else math.nan
+    resid = float(0.5 * (res.max() - res.min())) if res.size else Undefined("no samples in the residual window")
     return PositioningMetrics(
         peak_following_error=float(np.max(np.abs(e))),
         rms_following_error=float(np.sqrt(np.mean(e ** 2))),
@@ -377,7 +379,8 @@ def stability_margins(f: ArrayLike, L: ArrayLike) -> Margins:
     """
     La = np.asarray(L, complex)
     if La.shape == np.shape(f) and not np.any(np.isfinite(La) & (La != 0)):
-        return Margins(math.inf, math.inf, math.nan, math.nan, 0, 0)
+        why = "the loop is zero at every frequency"
+        return Margins(Undefined(why, math.inf), Undefined(why, math.inf), Undefined(why), Undefined(why), 0, 0)
     f, L = _frf_arrays(f, L, "L")
     lf = np.log10(f)
     mag = 20.0 * np.log10(np.maximum(np.abs(L), 1e-300))
@@ -388,7 +391,8 @@ def stability_margins(f: ArrayLike, L: ArrayLike) -> Margins:
         i = int(np.argmin(dist))
         pm, f_gc = float(dist[i]), float(10 ** x_gc[i])
     else:
-        pm, f_gc = math.inf, math.nan
+        pm = Undefined("no gain crossover (|L| never crosses 1)", math.inf)
+        f_gc = Undefined("no gain crossover (|L| never crosses 1)")
     xs, gms, net = [], [], 0
     for k in range(math.floor((ph.min() - 180.0) / 360.0), math.ceil((ph.max() + 180.0) / 360.0) + 1):
         x, _ = _crossings(lf, ph, -180.0 + 360.0 * k)
@@ -403,7 +407,12 @@ def stability_margins(f: ArrayLike, L: ArrayLike) -> Margins:
     else:
         ok = np.nonzero(gms >= 0)[0]
         j = int(ok[np.argmin(gms[ok])]) if ok.size else -1
-    gm, f_pc = (float(gms[j]), float(10 ** xs[j])) if j >= 0 else (math.inf, math.nan)
+    if j >= 0:
+        gm, f_pc = float(gms[j]), float(10 ** xs[j])
+    else:
+        why = "no phase crossover (the phase never reaches -180 deg)" if not xs.size else \
+            "no phase crossover with |L| < 1"
+        gm, f_pc = Undefined(why, math.inf), Undefined(why)
     return Margins(gm, pm, f_pc, f_gc, int(xs.size), int(x_gc.size))
 
 
@@ -433,7 +442,7 @@ def bandwidth(f: ArrayLike, T: ArrayLike, level_db: float = -3.0) -> float:
     rel = 20 * np.log10(np.abs(T) / _low_frequency_gain(T))
     below = np.nonzero(rel < level_db)[0]
     if below.size == 0:
-        return math.nan
+        return Undefined(f"|T| stays above {level_db:g} dB up to {float(f[-1]):g} Hz")
     k = int(below[0])
     if k == 0:
         return float(f[0])
@@ -452,7 +461,7 @@ def phase_bandwidth(f: ArrayLike, T: ArrayLike, phase_deg: float = -90.0) -> flo
     ph = np.degrees(np.unwrap(np.angle(T)))
     below = np.nonzero(ph <= phase_deg)[0]
     if below.size == 0:
-        return math.nan
+        return Undefined(f"the phase stays above {phase_deg:g} deg up to {float(f[-1]):g} Hz")
     k = int(below[0])
     if k == 0:
         return float(f[0])

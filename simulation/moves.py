@@ -45,6 +45,8 @@ from typing import Any
 
 import numpy as np
 
+from ..undefined import Undefined
+
 __all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "DEFAULT_FEEDFORWARDS", "SCENARIOS", "METRIC_FIELDS", "MovePlan", "MoveRun",
            "plan_moves", "simulate_move", "variant_of", "checked_number", "checked_pair", "DISPLAY_UNITS"]
 
@@ -356,21 +358,23 @@ class MoveRun:
             if axis == "WCP":
                 # |e| >= 0: the settling band and the residual of the error magnitude
                 pm = positioning_metrics(t, np.zeros_like(e), e, self.t_E, tolerance=tol)
-                vals = {"overshoot": math.nan, "peak_disturbance": math.nan,
+                vals = {"overshoot": Undefined("not defined for the path deviation"),
+                        "peak_disturbance": Undefined("not defined for the path deviation"),
                         "residual_amplitude": float(np.max(e[t >= self.t_E])),
-                        "peak_torque_ratio": math.nan}
+                        "peak_torque_ratio": Undefined("not defined for the path deviation")}
             else:
                 ref, act = self.reference[axis][sel], self.actual[axis][sel]
                 pm = positioning_metrics(t, ref, act, self.t_E, tolerance=tol)
                 lim = machine.axis_limits(axis).torque
-                vals = {"overshoot": pm.overshoot if self.moving(axis) else math.nan,
+                vals = {"overshoot": pm.overshoot if self.moving(axis) else Undefined("the axis stands still"),
                         "residual_amplitude": pm.residual_amplitude,
-                        "peak_disturbance": math.nan if self.moving(axis) else pm.peak_following_error,
+                        "peak_disturbance": (Undefined("the axis moves") if self.moving(axis)
+                                             else pm.peak_following_error),
                         "peak_torque_ratio": float(np.max(np.abs(self.torque[axis][sel])) / lim)}
             vals.update(peak_following_error=pm.peak_following_error,
                         rms_following_error=pm.rms_following_error,
                         settling_time=pm.settling_time, final_error=float(abs(e[-1])))
-            row.update({k: float(vals[k]) for k in METRIC_FIELDS})
+            row.update({k: vals[k] if isinstance(vals[k], Undefined) else float(vals[k]) for k in METRIC_FIELDS})
             rows.append(row)
         return rows
 

@@ -291,9 +291,11 @@ class MoveResult:
     def save(self, out_dir: str | os.PathLike) -> dict[str, Path]:
         """Write ``trace.csv`` (the signals), ``metrics.json`` and ``move.png`` to ``out_dir``.
 
-        Every file is written atomically; returns the paths by name.
+        Every file is written atomically; ``metrics.json`` is strict JSON (a metric that does not
+        apply, e.g. the overshoot of a standing axis, is ``null`` with its reason under
+        ``"undefined"``). Returns the paths by name.
         """
-        from ..atomicio import atomic_save_figure, atomic_write_text
+        from ..atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
@@ -303,9 +305,7 @@ class MoveResult:
         lines = [f"# {k}: {json.dumps(v)}" for k, v in self._facts().items()] + [header]
         lines += [",".join(repr(float(x)) for x in row) for row in data]
         files = {"trace.csv": atomic_write_text(out / "trace.csv", "\n".join(lines) + "\n")}
-        body = {**self._facts(), "metrics": _json_safe(self.metrics())}
-        files["metrics.json"] = atomic_write_text(out / "metrics.json",
-                                                  json.dumps(body, indent=1, allow_nan=False) + "\n")
+        files["metrics.json"] = atomic_write_json(out / "metrics.json", {**self._facts(), "metrics": self.metrics()})
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=(8, 7), layout="constrained")
@@ -319,12 +319,3 @@ def _axis(axis: str, wcp: bool = False) -> str:
     if axis not in allowed:
         raise ValueError(f"axis: expected one of {', '.join(allowed)}, got {axis!r}")
     return axis
-
-
-def _json_safe(obj):
-    """NaN/inf -> None (strict JSON: an undefined metric, e.g. the overshoot of a standing axis)."""
-    if isinstance(obj, Mapping):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj

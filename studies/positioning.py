@@ -71,10 +71,11 @@ from typing import Any
 
 import numpy as np
 
-from ..atomicio import atomic_save_figure, atomic_write_text
+from ..atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
 from ..simulation.moves import (DEFAULT_FEEDFORWARDS, DISPLAY_UNITS as _DISPLAY, FEEDFORWARD_VARIANTS, METRIC_FIELDS, SCENARIOS,
                                 MovePlan, MoveRun, MoveVariant, checked_number as _finite,
                                 checked_pair as _pair, plan_moves, simulate_move, variant_of as _variant)
+from ..undefined import Undefined
 
 #: The four panels of paper Fig. 5: panel -> (scenario, axis).
 PANELS: Mapping[str, tuple[str, str]] = {"a": ("joint", "Y"), "b": ("joint", "A"),
@@ -532,7 +533,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     atomic_write_text(report, text)
     data = json.loads(files["summary.json"].read_text())
     data["summary"] = {"summary": result.summary(), **result.figures()}
-    atomic_write_text(files["summary.json"], json.dumps(data, indent=1, default=repr) + "\n")
+    atomic_write_json(files["summary.json"], data)
     return replace(result, files=files)
 
 
@@ -559,8 +560,9 @@ def positioning_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     Returns
     -------
     dict
-        ``"<scenario>.<feedforward>.<axis>.<metric>"`` for :data:`METRIC_FIELDS` (SI units; NaN
-        where a metric does not apply, inf when the axis did not settle) and ``"t_T"`` (s).
+        ``"<scenario>.<feedforward>.<axis>.<metric>"`` for :data:`METRIC_FIELDS` (SI units; a
+        :class:`~feeddrive.undefined.Undefined` where a metric does not apply or the axis did not
+        settle, with the reason) and ``"t_T"`` (s).
     """
     from .settings import study_settings
 

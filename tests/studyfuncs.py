@@ -50,3 +50,56 @@ def crash_above(machine, settings):
     if machine.bridge.inertia > settings["limit"]:
         os._exit(3)
     return {"J_L": machine.bridge.inertia}
+
+
+def value_metric(machine, settings):
+    """One metric ``settings["name"]`` (default ``"x"``) = ``float(settings["value"])`` ("nan", "inf"...)."""
+    _mark(settings, "v")
+    return {"J_L": machine.bridge.inertia, settings.get("name", "x"): float(settings.get("value", 1.0))}
+
+
+def undefined_metric(machine, settings):
+    """A declared-undefined metric next to a number."""
+    from feeddrive.undefined import Undefined
+
+    _mark(settings, "u")
+    return {"J_L": machine.bridge.inertia, "pm_deg": Undefined("no gain crossover", float("inf"))}
+
+
+def exits(machine, settings):
+    """Calls ``sys.exit`` above ``settings["limit"]``."""
+    import sys
+
+    if machine.bridge.inertia > settings["limit"]:
+        sys.exit(4)
+    return {"J_L": machine.bridge.inertia}
+
+
+def sleep_above(machine, settings):
+    """Sleeps ``settings["long"]`` s above ``settings["limit"]``, else ``settings["short"]`` s; marks."""
+    _mark(settings, f"{machine.bridge.inertia!r}")
+    long = machine.bridge.inertia > settings["limit"]
+    time.sleep(float(settings["long"] if long else settings.get("short", 0.05)))
+    return {"J_L": machine.bridge.inertia}
+
+
+def crash_or_mark(machine, settings):
+    """Kills its process above ``settings["limit"]``; else sleeps ``settings["sleep"]`` s and marks."""
+    if machine.bridge.inertia > settings["limit"]:
+        os._exit(3)
+    time.sleep(float(settings.get("sleep", 0.3)))
+    _mark(settings, f"{machine.bridge.inertia!r}")
+    return {"J_L": machine.bridge.inertia}
+
+
+def nap(seconds):
+    """Executor-level test function: sleeps and returns ``seconds``."""
+    time.sleep(seconds)
+    return seconds
+
+
+def nap_or_die(seconds):
+    """Executor-level test function: a negative ``seconds`` kills the process, else :func:`nap`."""
+    if seconds < 0:
+        os._exit(3)
+    return nap(seconds)

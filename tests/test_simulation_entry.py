@@ -66,6 +66,7 @@ def test_result_unpacks_plots_and_saves(res, tmp_path):
     files = res.save(tmp_path / "out")
     body = json.loads(files["metrics.json"].read_text())        # strict JSON (no bare NaN)
     assert body["engine"] == "exudyn" and body["metrics"]["WCP"]["overshoot"] is None
+    assert body["undefined"]["metrics.WCP.overshoot"] == "not defined for the path deviation"
     assert files["move.png"].read_bytes()[:4] == b"\x89PNG"
     lines = [l for l in files["trace.csv"].read_text().splitlines() if not l.startswith("#")]
     assert lines[0].startswith("time_s,") and len(lines) == t.size + 1
