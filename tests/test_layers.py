@@ -2,7 +2,7 @@
 
 Layers, bottom to top (a module may import its own layer and the layers below):
 
-0. machine data and tools: ``machine``, ``structure``, ``pose``, ``cache``, ``atomicio``,
+0. machine data and tools: ``machine``, ``structure``, ``pose``, ``cache``, ``atomicio``, ``undefined``,
    ``cli_args``, ``flatness``, ``analysis``
 1. ``control`` (numpy/scipy, numba optional) and ``mbs_models`` (Exudyn), which never import
    each other
@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = "feeddrive"
 SKIP_DIRS = {"tests", "bench", "examples", ".venv", "build", "dist", ".git"}
 
-LAYER = {"machine": 0, "structure": 0, "pose": 0, "cache": 0, "atomicio": 0, "cli_args": 0,
+LAYER = {"machine": 0, "structure": 0, "pose": 0, "cache": 0, "atomicio": 0, "cli_args": 0, "undefined": 0,
          "flatness": 0, "analysis": 0, "machines": 0,
          "control": 1, "mbs_models": 1,
          "simulation": 2,
