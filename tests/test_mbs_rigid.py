@@ -58,7 +58,7 @@ def in_phase(modes, label, group):
     return modes.frequencies_hz[max(idx, key=lambda i: modes.energy[i][group])]
 
 
-@pytest.mark.parametrize("y,a_deg", [(0.0, 0.0), (0.0, 90.0), (0.0, 180.0), (0.4, 90.0), (-0.3, 0.0)])
+@pytest.mark.parametrize("y,a_deg", [(0.0, 0.0), (0.0, 90.0), (0.0, 180.0), (0.4, 90.0), (0.8, 0.0)])
 def test_drive_train_resonances_equal_lumped_model(stiff_guides, y, a_deg):
     model = build_machine(stiff_guides, Pose(y=y, a_deg=a_deg), model="rigid")
     modes = modal_analysis(model)

@@ -72,16 +72,18 @@ def test_result_unpacks_plots_and_saves(res, tmp_path):
     assert lines[0].startswith("time_s,") and len(lines) == t.size + 1
 
 
-def test_lti_engine_agrees_on_a_small_move(machine, res):
+def test_lti_engine_agrees_on_a_small_move(machine):
     """The linearisation at the pose, sampled exactly, against the nonlinear machine on a move that
-    stays in the lti domain. Tolerance: the Exudyn run at one step per current cycle carries a
-    first-order time-discretisation error of ~0.5 % (Y) and ~5 % (A) of the peak (the bench's
-    convergence study); 2 % and 8 % leave room for it."""
-    lti = fd.Simulation(machine, pose=fd.Pose(y=0.0, a_deg=0.0), engine="lti").move(
-        **TINY, feedforward="poly_exact", t_settle=0.1, t_pre=0.05)
-    assert lti.engine == "lti"
-    for axis, tol in (("Y", 0.02), ("A", 0.08)):
-        a, b = lti.metrics()[axis]["peak_following_error"], res.metrics()[axis]["peak_following_error"]
+    stays in the lti domain, both with the meshes in contact (the lti model cannot open them; with
+    the dead band the A error of this move is 41 instead of 8.5 urad). Measured at one Exudyn step
+    per current cycle: Y 6 %, A 7 %; with 4 mechanics sub-steps 3 % and 1.3 %, so the rest is the
+    Exudyn run's time discretisation. Tolerances 8 % and 9 %."""
+    kw = dict(**TINY, feedforward="poly_exact", t_settle=0.1, t_pre=0.05)
+    lti = fd.Simulation(machine, pose=fd.Pose(y=0.0, a_deg=0.0), engine="lti").move(**kw)
+    exu = fd.Simulation(machine, pose=fd.Pose(y=0.0, a_deg=0.0), engine="exudyn", backlash=False).move(**kw)
+    assert lti.engine == "lti" and exu.engine == "exudyn"
+    for axis, tol in (("Y", 0.08), ("A", 0.09)):
+        a, b = lti.metrics()[axis]["peak_following_error"], exu.metrics()[axis]["peak_following_error"]
         assert a == pytest.approx(b, rel=tol), axis
 
 
