@@ -118,7 +118,9 @@ class PartHandle:
     n_modal: int = 0
     model: object = None
     gravity_load: int | None = None
+    interface_bodies: bool = False
     _markers: dict = field(default_factory=dict, repr=False)
+    _interface_body: dict = field(default_factory=dict, repr=False)
 
     def global_point(self, interface: str) -> np.ndarray:
         return self.position + self.rotation @ self.points[interface]
@@ -131,6 +133,12 @@ class PartHandle:
         ones in the 8 diagonal directions): with RBE2 static modes and fixed-interface eigenmodes an
         interface moves rigidly, so any non-collinear node set gives the same frame, and a marker
         over all interface nodes costs hundreds of microseconds per evaluation.
+
+        With ``interface_bodies`` (flexible parts), every marker of an interface is instead a
+        ``MarkerBodyRigid`` on that interface's rigid interface body (:meth:`interface_body`):
+        the modal-body marker is then evaluated once per residual, by the one joint that fixes the
+        interface body, instead of once for every connector, joint, load and sensor on the
+        interface (each evaluation ~1 us per marker node at 26 modes).
         """
         if interface not in self.points:
             raise ModelAssemblyError(
@@ -142,6 +150,10 @@ class PartHandle:
             return self._markers[key]
         if not self.flexible:
             m = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=self.body, localHT=exu.HT(rotation=R, translation=target)))
+        elif self.interface_bodies:
+            body = self.interface_body(mbs, interface)
+            m = mbs.AddMarker(eii.MarkerBodyRigid(
+                bodyNumber=body, localHT=exu.HT(rotation=R, translation=target - self.points[interface])))
         else:
             nodes = self._marker_nodes(interface)
             centre = self.model.node_positions[nodes].mean(axis=0)
@@ -151,6 +163,50 @@ class PartHandle:
                 localHT=exu.HT(rotation=R, translation=target - centre)))
         self._markers[key] = m
         return m
+
+    def modal_marker(self, mbs, interface: str) -> int:
+        """The ``MarkerSuperElementRigid`` of ``interface`` on the modal body: frame at the
+        interface centre, axes of the body frame (flexible parts only)."""
+        key = ("modal", interface)
+        if key not in self._markers:
+            nodes = self._marker_nodes(interface)
+            centre = self.model.node_positions[nodes].mean(axis=0)
+            self._markers[key] = mbs.AddMarker(eii.MarkerSuperElementRigid(
+                bodyNumber=self.body, meshNodeNumbers=[int(i) for i in nodes],
+                weightingFactors=[1.0 / len(nodes)] * len(nodes),
+                localHT=exu.HT(rotation=np.eye(3), translation=self.points[interface] - centre)))
+        return self._markers[key]
+
+    def set_interface_body(self, interface: str, body: int) -> None:
+        """Use the rigid body ``body`` (frame at the interface centre, axes of the part frame in the
+        build pose, already fixed to the interface) as the interface body of ``interface``."""
+        self._interface_body[interface] = int(body)
+
+    def interface_body(self, mbs, interface: str) -> int:
+        """The rigid interface body of ``interface`` (created on first use).
+
+        A massless ``ObjectRigidBody`` (Rxyz node) with its frame at the interface centre and the
+        axes of the part frame in the build pose, fixed in all six directions to the modal body by
+        one ``ObjectJointGeneric`` through :meth:`modal_marker`. Massless and rigidly fixed, it adds
+        neither inertia nor compliance: a connector on it loads the interface exactly as a
+        connector on the modal-body marker, and a sensor on it reads the interface frame (the
+        marker's frame, which turns with the interface).
+        """
+        if interface not in self._interface_body:
+            from exudyn.rigidBodyUtilities import RotationMatrix2RotXYZ
+
+            p = self.global_point(interface)
+            node = mbs.AddNode(eii.NodeRigidBodyRxyz(
+                referenceCoordinates=list(p) + list(RotationMatrix2RotXYZ(self.rotation))))
+            body = mbs.AddObject(eii.ObjectRigidBody(name=f"{self.name}_{interface}_interface", nodeNumber=node,
+                                                     mass=0.0, inertia=[0.0] * 6))
+            m_body = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=body, localHT=exu.HT(rotation=np.eye(3),
+                                                                                       translation=[0.0, 0.0, 0.0])))
+            mbs.AddObject(eii.ObjectJointGeneric(name=f"{self.name}_{interface}_interface_joint",
+                                                 markerNumbers=[self.modal_marker(mbs, interface), m_body],
+                                                 constrainedAxes=[1, 1, 1, 1, 1, 1]))
+            self._interface_body[interface] = body
+        return self._interface_body[interface]
 
     def _marker_nodes(self, interface: str) -> np.ndarray:
         itf = self.model.interfaces[interface]
@@ -356,7 +412,8 @@ def _modal_models(machine, modal_models):
 # ---------------------------------------------------------------------------- builder ---
 def build_machine(machine, pose: Pose = Pose(), variant: str = "rigid",
                   backlash: bool = True, gravity: bool = True, damping: bool = True,
-                  modal_models: Mapping | None = None, equilibrium: bool = True) -> MachineModel:
+                  modal_models: Mapping | None = None, equilibrium: bool = True,
+                  interface_bodies: bool = True) -> MachineModel:
     """Assemble ``machine`` in ``pose`` and (by default) bring it into static equilibrium.
 
     Parameters
@@ -375,6 +432,11 @@ def build_machine(machine, pose: Pose = Pose(), variant: str = "rigid",
         ``{"slide": ModalModel, "bridge": ModalModel}`` to use instead of building them.
     equilibrium : bool
         Solve the static equilibrium (motors held) and set it as the initial state.
+    interface_bodies : bool
+        Flexible variant: connect every connector, joint, load and sensor of an interface through
+        one massless rigid interface body fixed to the modal body (:meth:`PartHandle.interface_body`;
+        the same physics, about 2.5x cheaper per simulated second); False: each of them on its own
+        modal-body marker. The workpiece is the clamp's interface body. No effect on the rigid variant.
     """
     if variant not in VARIANTS:
         raise ModelAssemblyError(f"unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}")
@@ -407,17 +469,21 @@ def build_machine(machine, pose: Pose = Pose(), variant: str = "rigid",
         parts["slide"] = _add_flexible_part(mbs, "slide", models["slide"], slide_pos, np.eye(3), g)
         parts["bridge"] = _add_flexible_part(mbs, "bridge", models["bridge"], slide_pos, R_b, g)
         bridge = parts["bridge"]
+        for part in (parts["slide"], bridge):
+            part.interface_bodies = bool(interface_bodies)
         # the workpiece frame sits at the clamp point, its centre of mass offset in it (the gravity
         # pendulum stiffness then comes from the load Jacobian and from the clamp joint's geometric
         # stiffness, both in the linearisation of :mod:`.linearize`)
         clamp = bridge.global_point("clamp")
         wp_props = MassProperties(wp.mass, wp.com - bridge.points["clamp"], wp.inertia)
         parts["workpiece"] = _add_rigid_part(mbs, "workpiece", wp_props, clamp, R_b, {"clamp": np.zeros(3)}, g)
-        m_clamp = bridge.add_marker(mbs, "clamp")
+        m_clamp = bridge.modal_marker(mbs, "clamp") if interface_bodies else bridge.add_marker(mbs, "clamp")
         m_wp = mbs.AddMarker(eii.MarkerBodyRigid(
             bodyNumber=parts["workpiece"].body, localHT=exu.HT(rotation=np.eye(3), translation=[0.0, 0.0, 0.0])))
         mbs.AddObject(eii.ObjectJointGeneric(name="workpiece_clamp", markerNumbers=[m_clamp, m_wp],
                                              constrainedAxes=[1, 1, 1, 1, 1, 1]))
+        if interface_bodies:  # the workpiece frame is the clamp frame: it is the clamp's interface body
+            bridge.set_interface_body("clamp", parts["workpiece"].body)
     else:
         slide_props = slide_structure_properties(s.slide, machine.slide.mass)
         parts["slide"] = _add_rigid_part(mbs, "slide", slide_props, slide_pos, np.eye(3),
