@@ -20,7 +20,7 @@ import numpy as np
 
 import exudyn as exu
 
-from ..mbs_models.assembly import MachineModel, read_sensor
+from ..mbs_models.assembly import MachineModel, apply_motor_torque, read_sensor
 from ..mbs_models.sensors import derived_signals
 
 __all__ = ["SimulationError", "SimulationResult", "simulate", "dynamic_settings"]
@@ -123,9 +123,10 @@ def _last_values(model: MachineModel) -> str:
 class _PreStep:
     """The pre-step function of a run: controller coupling or torque schedule, then a monitor."""
 
-    def __init__(self, model, step, coupling=None, torque_fn=None, monitor=None, monitor_every=1):
+    def __init__(self, model, step, coupling=None, torque_fn=None, monitor=None, monitor_every=1, hold=None):
         self.model, self.step = model, step
         self.coupling, self.torque_fn = coupling, torque_fn
+        self.hold = hold  # ImpulseHold of a torque schedule, or None (written as it is)
         self.monitor, self.monitor_every = monitor, max(int(monitor_every), 1)
         self.calls = 0
         self.torque_t, self.torque = [], []
@@ -138,7 +139,12 @@ class _PreStep:
         elif self.torque_fn is not None:
             t_k = t - self.step
             tq = np.asarray(self.torque_fn(t_k), float)
-            self.model.set_motor_torques(tq)
+            if self.hold is None:
+                self.model.set_motor_torques(tq)
+            else:
+                for M, d in zip(self.hold(tq), self.model.drives.values()):
+                    apply_motor_torque(mbs, d, M)
+                self.model.load_values = tq.copy()
             self.torque_t.append(t_k)
             self.torque.append(tq)
         if self.monitor is not None and self.calls % self.monitor_every == 0:
@@ -151,7 +157,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
              spectral_radius: float = 0.9, modified_newton: bool = True,
              solution_file: str | Path | None = None, solution_period: float | None = None,
              monitor=None, monitor_every: int = 1, solver: str = "default",
-             predictor: str = "held") -> SimulationResult:
+             predictor: str = "held", substeps: int | None = None, hold: str = "impulse",
+             compiled: bool | None = None) -> SimulationResult:
     """Simulate ``model`` from its initial state (the static equilibrium) for ``t_end`` seconds.
 
     Parameters
@@ -177,19 +184,38 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
     predictor : "held" | "inertia"
         With a controller and a step of several current cycles: how the bank's cycles inside a
         step see the motor (:class:`feeddrive.simulation.exudyn_coupling.ExudynCoupling`).
+    substeps : int, optional
+        Mechanics sub-steps per current cycle: ``step = current_cycle / substeps`` (give
+        ``step`` or ``substeps``, not both); the controller's torques are held over each cycle.
+    hold : "impulse" | "step"
+        How torques held over a step (controller or torque schedule) are written to the
+        integrator: ``"impulse"`` (default) with the exact impulse and timing of the zero-order
+        hold (second order in the step), ``"step"`` as they are (the torque acts on the mean half
+        a step late: first order); see :mod:`feeddrive.simulation.exudyn_coupling`.
+    compiled : bool, optional
+        Run the controller bank compiled inside the coupling (numba): None (default) where
+        possible, False never, True always (an error where it cannot).
     """
     from ..mbs_models.solver_settings import apply_solver, deactivate_idle_connectors, restore_connectors
-    from .exudyn_coupling import ExudynCoupling, steps_for
+    from .exudyn_coupling import HOLDS, ExudynCoupling, ImpulseHold, steps_for
 
     mbs = model.mbs
-    step = float(model.machine.sampling.current_cycle if step is None else step)
+    cycle = float(model.machine.sampling.current_cycle)
+    if substeps is not None:
+        if step is not None:
+            raise ValueError("simulate: give step or substeps, not both")
+        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps: expected a whole number >= 1, got {substeps!r}")
+        step = cycle / int(substeps)
+    step = float(cycle if step is None else step)
     n = steps_for(t_end, step)
     t_end = n * step
     bank = controller
     coupling = None
     torque_fn = None
     if bank is not None:
-        coupling = ExudynCoupling(model, bank, step, n, predictor=predictor)
+        coupling = ExudynCoupling(model, bank, step, n, predictor=predictor, hold=hold,
+                                  spectral_radius=spectral_radius, compiled=compiled)
         if hasattr(bank, "reset"):
             bank.reset()
         # the loads at t = 0 enter the initial accelerations: the bank's starting torques (not what
@@ -207,7 +233,12 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         model.set_motor_torques(torques)
     pre = None
     if coupling is not None or torque_fn is not None or monitor is not None:
-        pre = _PreStep(model, step, coupling, torque_fn, monitor, monitor_every)
+        fn_hold = None
+        if torque_fn is not None and hold == "impulse":
+            fn_hold = ImpulseHold(spectral_radius, model.load_values)
+        elif hold not in HOLDS:
+            raise ValueError(f"hold: expected one of {', '.join(HOLDS)}, got {hold!r}")
+        pre = _PreStep(model, step, coupling, torque_fn, monitor, monitor_every, fn_hold)
         mbs.SetPreStepUserFunction(pre)
     else:
         mbs.SetPreStepUserFunction(0)
@@ -226,6 +257,10 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
             f"simulation of {model.machine.name!r} ({model.variant}) diverged at t = {t_fail:.6g} s, "
             f"pose {model.pose.label()}: {exc}; last sensor values: {_last_values(model)}") from None
     finally:
+        if coupling is not None:
+            coupling.finish()
+        if pre is not None and pre.hold is not None and model.load_values is not None:
+            model.set_motor_torques(model.load_values)  # the held torque, not the integrator's value
         restore_connectors(model, idle)
         if pre is not None:
             mbs.SetPreStepUserFunction(0)
