@@ -11,6 +11,11 @@
   reused over steps; meant for mechanics steps of several current cycles with the ``"inertia"``
   predictor of the coupling (:mod:`feeddrive.control.substep`). Set ``sys.exudynFast = True``
   before importing exudyn for its C++ core without range checks (about 2x).
+* ``"lean"`` -- the default of :func:`~feeddrive.simulation.exudyn_engine.simulate`: ``"fast"``
+  with the relative Newton tolerance 1e-5, for one current cycle (or less) per step. Measured on
+  the flexible machine on the default positioning moves: 1.47 instead of 2.11 Newton iterations
+  per step, 26 % less CPU time, following errors within 0.005 % of their peak of ``"fast"``'s
+  (the time discretisation at one current cycle per step: 0.1-0.2 %).
 * ``"reference"`` -- the straightforward configuration the fast ones are checked against: full
   Newton (Jacobian in every iteration), numerical ODE2 Jacobians
   (``newton.numericalDifferentiation.forODE2 = True``), tolerances 1e-8; used with the mechanics
@@ -27,7 +32,7 @@ import exudyn as exu
 
 __all__ = ["SOLVERS", "apply_solver", "deactivate_idle_connectors", "restore_connectors"]
 
-SOLVERS = ("default", "fast", "reference")
+SOLVERS = ("default", "fast", "reference", "lean")
 
 
 def apply_solver(ss: "exu.SimulationSettings", name: str) -> "exu.SimulationSettings":
@@ -35,12 +40,14 @@ def apply_solver(ss: "exu.SimulationSettings", name: str) -> "exu.SimulationSett
     if name not in SOLVERS:
         raise ValueError(f"solver: expected one of {', '.join(SOLVERS)}, got {name!r}")
     nt = ss.timeIntegration.newton
-    if name == "fast":
+    if name in ("fast", "lean"):
         nt.useModifiedNewton = True
         nt.modifiedNewtonJacUpdatePerStep = False
         nt.relativeTolerance = 1e-6
         nt.absoluteTolerance = 1e-6
         ss.timeIntegration.adaptiveStep = False
+        if name == "lean":
+            nt.relativeTolerance = 1e-5
     elif name == "reference":
         nt.useModifiedNewton = False
         nt.numericalDifferentiation.forODE2 = True

@@ -156,7 +156,7 @@ class _PreStep:
 def simulate(model: MachineModel, t_end: float, step: float | None = None, torques=None, controller=None,
              spectral_radius: float = 0.9, modified_newton: bool = True,
              solution_file: str | Path | None = None, solution_period: float | None = None,
-             monitor=None, monitor_every: int = 1, solver: str = "default",
+             monitor=None, monitor_every: int = 1, solver: str = "lean",
              predictor: str = "held", substeps: int | None = None, hold: str = "impulse",
              compiled: bool | None = None) -> SimulationResult:
     """Simulate ``model`` from its initial state (the static equilibrium) for ``t_end`` seconds.
@@ -179,8 +179,9 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         Write an Exudyn solution file (for ``SolutionViewer``), every ``solution_period`` s.
     monitor : callable ``(model, t)``, optional
         Called at the start of every ``monitor_every``-th step with the state at time ``t``.
-    solver : "default" | "fast" | "reference"
-        Named solver configuration (:mod:`.solver_settings`); the physics are the same.
+    solver : "lean" | "fast" | "default" | "reference"
+        Named solver configuration (:mod:`feeddrive.mbs_models.solver_settings`); the physics are
+        the same. Default ``"lean"`` (modified Newton, relative tolerance 1e-5).
     predictor : "held" | "inertia"
         With a controller and a step of several current cycles: how the bank's cycles inside a
         step see the motor (:class:`feeddrive.simulation.exudyn_coupling.ExudynCoupling`).

@@ -14,13 +14,16 @@ numerical Jacobians, mechanics step = current cycle:
   following errors within 1 % (Y) / 2.5 % (A) of their peak. The remainder is (c)'s own
   time-discretisation error at the current cycle: closing the same loops around Exudyn with 2 and 4
   mechanics sub-steps per current cycle (torques held over the cycle), the deviation from the LTI
-  result halves with each halving of the step (first order: the integrator sees a torque held
-  over a step as acting half a step late), and the Richardson extrapolation of the two finest runs
-  equals the LTI result to 0.2 % of the peak (measured 0.006 % Y, 0.04 % A). Open loop, replaying
-  the same torques, Exudyn at a quarter of the step comes 4x closer to the LTI result, and the
-  sampled model's modal frequencies equal the linearisation's;
-* Exudyn with solver "fast" / "default" (modified Newton, tolerances, idle connectors off):
-  following errors within 0.01 % of their peak.
+  result falls 4x with each halving of the step (second order: the coupling writes the held
+  torques so that the integrator sees their exact impulse, ``hold="impulse"``; written as they are,
+  ``hold="step"``, it sees them half a step late and the deviation only halves), and the Richardson
+  extrapolation of the two finest runs equals the LTI result to 0.02 % of the peak. Open loop,
+  replaying the same torques, Exudyn at a quarter of the step comes 16x closer to the LTI result,
+  and the sampled model's modal frequencies equal the linearisation's;
+* Exudyn with solver "lean" / "fast" / "default" (modified Newton, tolerances, idle connectors
+  off): following errors within 0.01 % of their peak;
+* the compiled bank inside the coupling: torques and log equal to the Python bank's to the last
+  digit; the generalized-alpha hold correction on a free mass: the exact zero-order-hold impulse.
 """
 from __future__ import annotations
 
@@ -123,29 +126,154 @@ def test_the_remainder_is_the_reference_integrators_step_error(model, lti_run):
                     for k in ("scale:Y1", "motor_speed:Y1", "encoder:left", "motor_speed:A_left_main")}
     for k in dev[1]:
         assert dev[4][k] < 0.01, (k, dev)
-        assert dev[4][k] < 0.5 * dev[1][k], (k, dev)
+        assert dev[4][k] < 0.15 * dev[1][k], (k, dev)  # second order: 1/16
 
 
 def test_closed_loop_exudyn_converges_to_the_lti_result(machine, model, lti_run):
-    """Mechanics sub-steps (step = cycle / m, torques held over the cycle): first-order convergence
-    of the nonlinear closed loop to the sampled LTI closed loop, and Richardson agreement."""
+    """Mechanics sub-steps (``substeps=m``: step = cycle / m, torques held over the cycle):
+    second-order convergence of the nonlinear closed loop to the sampled LTI closed loop (exact
+    zero-order hold), and Richardson agreement (measured ratios 4.0, Richardson 1e-5 Y / 4e-5 A)."""
     bank_l, _ = lti_run
     Tc = machine.sampling.current_cycle
     banks, dev = {}, {}
     for m in (1, 2, 4):
         bank = _bank(machine, model)
-        res = simulate(model, T, step=Tc / m, controller=bank, solver="default")
+        res = simulate(model, T, substeps=m, controller=bank, solver="default")
         assert res.steps == m * bank.n_calls  # the bank runs once per current cycle
+        assert res.step == pytest.approx(Tc / m)
         assert res.torque.shape == (bank.n_calls, len(model.drives))
         assert np.allclose(np.diff(res.torque_t), Tc)
         banks[m], dev[m] = bank, _fe_dev(bank, bank_l)
     for n in bank_l.drive_names:
-        assert 1.7 < dev[1][n] / dev[2][n] < 2.4, (n, dev)  # first order in the step
-        assert 1.7 < dev[2][n] / dev[4][n] < 2.4, (n, dev)
+        assert 3.5 < dev[1][n] / dev[2][n] < 4.6, (n, dev)  # second order in the step
+        assert 3.5 < dev[2][n] / dev[4][n] < 4.6, (n, dev)
         f2, f4 = banks[2].log.drive(n).following_error, banks[4].log.drive(n).following_error
         fl = bank_l.log.drive(n).following_error
-        extrapolated = 2.0 * f4 - f2
-        assert np.max(np.abs(extrapolated - fl)) < 2e-3 * np.max(np.abs(fl)), n
+        extrapolated = (4.0 * f4 - f2) / 3.0
+        assert np.max(np.abs(extrapolated - fl)) < 2e-4 * np.max(np.abs(fl)), n
+    # at one current cycle per step: within 0.5 % of the peak following error of the exact hold
+    assert max(dev[1].values()) < 5e-3, dev[1]
+
+
+def test_held_torques_written_as_they_are_are_first_order(machine, model, lti_run):
+    """``hold="step"``: the integrator sees each held torque half a step late; the deviation
+    from the exact hold only halves with the step (and is ~10x larger at one cycle per step)."""
+    bank_l, _ = lti_run
+    dev, dev_impulse = {}, None
+    for m in (1, 2):
+        bank = _bank(machine, model)
+        simulate(model, T, substeps=m, controller=bank, solver="default", hold="step")
+        dev[m] = _fe_dev(bank, bank_l)
+    bank = _bank(machine, model)
+    simulate(model, T, controller=bank, solver="default")
+    dev_impulse = _fe_dev(bank, bank_l)
+    for n in bank_l.drive_names:
+        assert 1.7 < dev[1][n] / dev[2][n] < 2.4, (n, dev)
+        assert dev[1][n] > 5.0 * dev_impulse[n], (n, dev[1], dev_impulse)
+
+
+def test_impulse_hold_gives_a_free_mass_the_exact_zero_order_hold():
+    """Exudyn's generalized-alpha on a free mass with a random torque held over each step: with
+    the written values of :class:`ImpulseHold` the velocities are the exact ``sum h u / m`` (to
+    rounding) for every spectral radius, the positions too for rho = 1 and within
+    ``(gamma - 1/2)^2 / 4`` of the change of ``u`` below; as they are, the velocities lag."""
+    import exudyn as exu
+    import exudyn.itemInterface as eii
+
+    from feeddrive.simulation.exudyn_coupling import ImpulseHold
+
+    n, h, mass = 40, 1e-3, 2.0
+    u = np.random.default_rng(3).normal(size=n)
+    v_exact = np.r_[0.0, np.cumsum(u * h / mass)]
+    x_exact = np.r_[0.0, np.cumsum(v_exact[:-1] * h + u * h * h / (2 * mass))]
+
+    def run(rho, corrected):
+        SC = exu.SystemContainer()
+        mbs = SC.AddSystem()
+        node = mbs.AddNode(eii.Node1D(referenceCoordinates=[0.0]))
+        mbs.AddObject(eii.ObjectMass1D(nodeNumber=node, mass=mass))
+        load = mbs.AddLoad(eii.LoadCoordinate(markerNumber=mbs.AddMarker(eii.MarkerNodeCoordinate(
+            nodeNumber=node, coordinate=0)), load=0.0))
+        OVT = exu.OutputVariableType
+        sv = mbs.AddSensor(eii.SensorNode(nodeNumber=node, outputVariableType=OVT.Coordinates_t, storeInternal=True))
+        sx = mbs.AddSensor(eii.SensorNode(nodeNumber=node, outputVariableType=OVT.Coordinates, storeInternal=True))
+        mbs.Assemble()
+        hold = ImpulseHold(rho, [0.0])
+        calls = [0]
+
+        def pre(mbs, t):
+            k = calls[0]
+            calls[0] += 1
+            uk = float(u[k]) if k < n else 0.0
+            mbs.SetLoadParameter(load, "load", hold([uk])[0] if corrected else uk)
+            return True
+
+        mbs.SetPreStepUserFunction(pre)
+        ss = exu.SimulationSettings()
+        ss.timeIntegration.endTime, ss.timeIntegration.numberOfSteps = n * h, n
+        ss.timeIntegration.verboseMode = 0
+        ss.timeIntegration.generalizedAlpha.spectralRadius = rho
+        ss.solution.file.write = False
+        ss.show.computationTime = False
+        ss.solution.sensors.writePeriod = h
+        exu.SolveDynamic(mbs, ss)
+        v = np.asarray(mbs.GetSensorStoredData(sv))[:, 1]
+        x = np.asarray(mbs.GetSensorStoredData(sx))[:, 1]
+        return np.max(np.abs(v - v_exact)) / np.ptp(v_exact), np.max(np.abs(x - x_exact)) / np.ptp(x_exact)
+
+    for rho in (1.0, 0.9, 0.6):
+        dv, dx = run(rho, True)
+        assert dv < 1e-12, (rho, dv)
+        gamma = 0.5 + (1.0 - rho) / (1.0 + rho)
+        assert dx < (1e-12 if rho == 1.0 else 4.0 * (gamma - 0.5) ** 2), (rho, dx)
+        dv_plain, _ = run(rho, False)
+        assert dv_plain > 0.05, (rho, dv_plain)
+
+
+def test_compiled_bank_in_the_coupling_equals_the_python_bank(machine, model):
+    """Torques, the bank's state and its log equal to the last digit; a bank with
+    measuring-function excitation falls back to Python (and ``compiled=True`` refuses it)."""
+    from feeddrive.control import bank_kernel
+    from feeddrive.control.bank import DriveExcitation
+    from feeddrive.simulation.exudyn_coupling import CouplingError, ExudynCoupling
+
+    if not bank_kernel.available():
+        pytest.skip("numba not installed")
+    runs = {}
+    for compiled in (False, True):
+        bank = _bank(machine, model, 0.02)
+        res = simulate(model, 0.02, controller=bank, compiled=compiled)
+        assert res.coupling.compiled is compiled
+        runs[compiled] = (bank, res)
+    (b0, r0), (b1, r1) = runs[False], runs[True]
+    assert b0.n_calls == b1.n_calls == r0.steps
+    assert np.array_equal(r0.torque, r1.torque)
+    assert np.array_equal(b0.log._buf[:b0.log.rows], b1.log._buf[:b1.log.rows])
+    for d0, d1 in zip(b0.drives, b1.drives):
+        assert (d0.speed_pi.x, d0.current_pi.x, d0.torque) == (d1.speed_pi.x, d1.current_pi.x, d1.torque)
+    assert np.array_equal(r0["scale:Y1"], r1["scale:Y1"])
+    sp = [AxisSetpoints(ax, position=(np.array([0.0, 1.0]), np.zeros(2))) for ax in ("Y", "A")]
+    exc = ControllerBank.from_machine(machine, sp, t_end=0.02,
+                                      initial_torque=dict(zip(model.drives, model.holding_torques)),
+                                      excitation={"Y1": DriveExcitation(torque=np.full(40, 0.1))})
+    assert not bank_kernel.supports(exc)
+    assert not ExudynCoupling(model, exc, machine.sampling.current_cycle, 10).compiled
+    with pytest.raises(CouplingError, match="compiled"):
+        ExudynCoupling(model, exc, machine.sampling.current_cycle, 10, compiled=True)
+
+
+def test_substeps_keyword(machine, model):
+    Tc = machine.sampling.current_cycle
+    a = simulate(model, 0.002, substeps=2, controller=_bank(machine, model, 0.002))
+    b = simulate(model, 0.002, step=Tc / 2, controller=_bank(machine, model, 0.002))
+    assert a.step == b.step == pytest.approx(Tc / 2)
+    assert np.array_equal(a["scale:Y1"], b["scale:Y1"])
+    with pytest.raises(ValueError, match="substeps"):
+        simulate(model, 0.002, substeps=2, step=Tc / 2)
+    with pytest.raises(ValueError, match="substeps"):
+        simulate(model, 0.002, substeps=0)
+    with pytest.raises(ValueError, match="hold"):
+        simulate(model, 0.002, controller=_bank(machine, model, 0.002), hold="late")
 
 
 def test_coupling_rejects_steps_that_do_not_fit_the_current_cycle(machine, model):
@@ -170,7 +298,7 @@ def test_sampled_model_has_the_linearisation_frequencies(model, sampled):
 
 def test_exudyn_fast_solver_matches_reference(machine, model, reference_run):
     bank_c, res_c = reference_run
-    for solver in ("fast", "default"):
+    for solver in ("lean", "fast", "default"):
         bank = _bank(machine, model)
         res = simulate(model, T, controller=bank, solver=solver)
         dev = _fe_dev(bank, bank_c)
@@ -204,7 +332,9 @@ def test_solver_configurations(machine):
     assert ss.timeIntegration.newton.useModifiedNewton and not ss.timeIntegration.adaptiveStep
     with pytest.raises(ValueError, match="solver"):
         apply_solver(dynamic_settings(0.01, 62.5e-6), "turbo")
-    assert SOLVERS == ("default", "fast", "reference")
+    ss = apply_solver(dynamic_settings(0.01, 62.5e-6), "lean")
+    assert ss.timeIntegration.newton.useModifiedNewton and ss.timeIntegration.newton.relativeTolerance == 1e-5
+    assert SOLVERS == ("default", "fast", "reference", "lean")
 
 
 def test_simulate_linear_holds_and_partial_bank(machine, model, sampled):

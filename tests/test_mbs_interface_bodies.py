@@ -1,0 +1,112 @@
+"""Interface bodies of the flexible variant: the same physics as markers on the modal bodies.
+
+With ``interface_bodies=True`` (default) every connector, joint, load and sensor of an interface
+acts on one massless rigid body fixed in all six directions to the modal body at the interface
+(one modal-body marker per interface); ``False`` puts each of them on its own modal-body marker.
+A massless body held rigidly by a joint adds no inertia and no compliance, so the constrained
+dynamics are the same: the reference here is the model without interface bodies.
+
+Coarse modal models (element size 0.4 m, 4 eigenmodes per body, cached after the first build),
+backlash off.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from feeddrive import load_machine, reference_machine_path
+from feeddrive.control.bank import ControllerBank
+from feeddrive.control.setpoints import AxisSetpoints
+from feeddrive.mbs_models.assembly import build_machine
+from feeddrive.mbs_models.fem_modal import bridge_modal_model, slide_modal_model
+from feeddrive.mbs_models.linearize import RIGID_BODY_LIMIT_HZ, modal_analysis
+from feeddrive.pose import Pose
+from feeddrive.simulation.exudyn_engine import simulate
+
+POSE = Pose(0.05, math.radians(30.0))
+
+
+@pytest.fixture(scope="module")
+def machine():
+    m = load_machine(reference_machine_path())
+    return m.with_values({"structure.modal.element_size": 0.4, "structure.modal.bridge_eigenmodes": 4,
+                          "structure.modal.slide_eigenmodes": 4})
+
+
+@pytest.fixture(scope="module")
+def modal_models(machine):
+    s = machine.structure
+    return {"slide": slide_modal_model(s.slide, s.material, s.modal),
+            "bridge": bridge_modal_model(s.bridge, s.material, s.modal)}
+
+
+@pytest.fixture(scope="module")
+def pair(machine, modal_models):
+    """(without, with) interface bodies, same pose, in static equilibrium."""
+    return tuple(build_machine(machine, POSE, variant="flexible", backlash=False, modal_models=modal_models,
+                               interface_bodies=ib) for ib in (False, True))
+
+
+def _count(model, type_name):
+    mbs = model.mbs
+    return sum(1 for i in range(mbs.systemData.NumberOfMarkers()) if mbs.GetMarker(i)["markerType"] == type_name)
+
+
+def test_one_modal_marker_per_interface(pair):
+    old, new = pair
+    # slide: 2 bearings + 2 columns, bridge: 2 flanges + clamp
+    assert _count(new, "SuperElementRigid") == 7
+    assert _count(old, "SuperElementRigid") > 3 * 7
+    names = [new.mbs.GetObject(i)["name"] for i in range(new.mbs.systemData.NumberOfObjects())]
+    # the clamp's interface body is the workpiece: six new bodies
+    assert sum(n.endswith("_interface") for n in names) == 6
+    assert sum(n.endswith("_interface_joint") for n in names) == 6
+
+
+def test_static_equilibrium_is_the_same(pair):
+    old, new = pair
+    assert np.allclose(new.holding_torques, old.holding_torques, rtol=1e-8, atol=0.0)
+    so, sn = old.sensor_values(), new.sensor_values()
+    assert set(so) == set(sn)
+    for k in so:
+        assert sn[k] == pytest.approx(so[k], abs=1e-11), k  # m, rad, rad/s
+
+
+def test_eigenfrequencies_are_the_same(pair):
+    """Linearised at the equilibrium (nullspace of the constraints: the interface bodies' 36
+    coordinates drop out), the eigenfrequencies agree to 1e-5 (the central-difference tangent
+    stiffness; measured 1e-6 on the 8 + 8 mode machine)."""
+    old, new = pair
+    fo, fn = modal_analysis(old).frequencies_hz, modal_analysis(new).frequencies_hz
+    assert fo.shape == fn.shape
+    elastic = fo > RIGID_BODY_LIMIT_HZ
+    assert elastic.sum() >= 20
+    assert np.allclose(fn[elastic], fo[elastic], rtol=1e-5, atol=0.0)
+
+
+def test_closed_loop_is_the_same(machine, pair):
+    """10 um Y and 20 urad A setpoint steps, 15 ms, six controlled drives, one current cycle per
+    step: every signal within 1e-4 of its range (measured 2e-5 on the 8 + 8 mode machine: the
+    Newton tolerance of the fast solver)."""
+    t = np.array([0.0, 0.002, 0.0025, 0.003, 1.0])
+    sp = [AxisSetpoints("Y", position=(t, np.array([0.0, 0.0, 5e-6, 10e-6, 10e-6]))),
+          AxisSetpoints("A", position=(t, np.array([0.0, 0.0, 1e-5, 2e-5, 2e-5])))]
+    res = []
+    for model in pair:
+        bank = ControllerBank.from_machine(machine, sp, t_end=0.03,
+                                           initial_torque=dict(zip(model.drives, model.holding_torques)))
+        res.append(simulate(model, 0.015, controller=bank))
+    old, new = res
+    for k in ("scale:Y1", "scale:Y2", "encoder:left", "encoder:right", "motor_speed:Y1", "motor_speed:A_left_main",
+              "mesh:A_right_sub", "screw:Y2", "wcp:y", "wcp:z"):
+        rng = np.ptp(old[k])
+        assert rng > 0, k
+        assert np.max(np.abs(new[k] - old[k])) < 1e-4 * rng, k
+    assert np.max(np.abs(new.torque - old.torque)) < 1e-4 * np.ptp(old.torque, axis=0).max()
+
+
+def test_rigid_variant_is_unchanged(machine):
+    a = build_machine(machine, POSE, variant="rigid", backlash=False, interface_bodies=True)
+    b = build_machine(machine, POSE, variant="rigid", backlash=False, interface_bodies=False)
+    assert a.mbs.systemData.NumberOfObjects() == b.mbs.systemData.NumberOfObjects()
+    assert np.array_equal(a.holding_torques, b.holding_torques)
