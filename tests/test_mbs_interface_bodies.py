@@ -47,16 +47,23 @@ def pair(machine, modal_models):
                                interface_bodies=ib) for ib in (False, True))
 
 
-def _count(model, type_name):
-    mbs = model.mbs
-    return sum(1 for i in range(mbs.systemData.NumberOfMarkers()) if mbs.GetMarker(i)["markerType"] == type_name)
+def _uses(model, type_name):
+    """How often markers of ``type_name`` are used by an object, load or sensor (each use is one
+    marker evaluation per residual)."""
+    mbs, sd = model.mbs, model.mbs.systemData
+    used = []
+    for i in range(sd.NumberOfObjects()):
+        used += [int(m) for m in mbs.GetObject(i).get("markerNumbers", [])]
+    used += [int(mbs.GetLoad(i)["markerNumber"]) for i in range(sd.NumberOfLoads())]
+    used += [int(mbs.GetSensor(i).get("markerNumber", -1)) for i in range(sd.NumberOfSensors())]
+    return sum(1 for m in used if m >= 0 and mbs.GetMarker(m)["markerType"] == type_name)
 
 
 def test_one_modal_marker_per_interface(pair):
     old, new = pair
     # slide: 2 bearings + 2 columns, bridge: 2 flanges + clamp
-    assert _count(new, "SuperElementRigid") == 7
-    assert _count(old, "SuperElementRigid") > 3 * 7
+    assert _uses(new, "SuperElementRigid") == 7
+    assert _uses(old, "SuperElementRigid") > 3 * 7
     names = [new.mbs.GetObject(i)["name"] for i in range(new.mbs.systemData.NumberOfObjects())]
     # the clamp's interface body is the workpiece: six new bodies
     assert sum(n.endswith("_interface") for n in names) == 6
