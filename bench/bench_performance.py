@@ -388,7 +388,8 @@ def convergence(args, machine) -> dict:
     The nonlinear Exudyn closed loop (solver "default", the same physics as (c)) with 1, 2, 4 (and
     8) mechanics sub-steps per current cycle (bank once per cycle, torques held over it), against
     the LTI closed loop (exact zero-order hold) over ``args.t_exudyn``; and the Richardson
-    extrapolation of the two finest runs (first order) against the LTI. Returns the rows and the LTI
+    extrapolation of the two finest runs (second order: the default ``hold="impulse"``) against the
+    LTI. Returns the rows and the LTI
     bank (the converged reference for the levers).
     """
     from feeddrive.mbs_models.assembly import build_machine
@@ -421,7 +422,7 @@ def convergence(args, machine) -> dict:
     for n in bank_l.drive_names:
         fl = bank_l.log.drive(n).following_error
         k = min(fl.size, banks[m1].log.rows, banks[m2].log.rows)
-        ex = 2.0 * banks[m2].log.drive(n).following_error[:k] - banks[m1].log.drive(n).following_error[:k]
+        ex = (4.0 * banks[m2].log.drive(n).following_error[:k] - banks[m1].log.drive(n).following_error[:k]) / 3.0
         rich[n] = float(np.max(np.abs(ex - fl[:k])) / max(np.max(np.abs(fl[:k])), 1e-300))
     rows.append({"configuration": f"Richardson from {m1} and {m2} sub-steps", "mechanics_step_us": float("nan"),
                  "cpu_per_s": float("nan"),

@@ -12,10 +12,13 @@
   predictor of the coupling (:mod:`feeddrive.control.substep`). Set ``sys.exudynFast = True``
   before importing exudyn for its C++ core without range checks (about 2x).
 * ``"lean"`` -- the default of :func:`~feeddrive.simulation.exudyn_engine.simulate`: ``"fast"``
-  with the relative Newton tolerance 1e-5, for one current cycle (or less) per step. Measured on
-  the flexible machine on the default positioning moves: 1.47 instead of 2.11 Newton iterations
-  per step, 26 % less CPU time, following errors within 0.005 % of their peak of ``"fast"``'s
-  (the time discretisation at one current cycle per step: 0.1-0.2 %).
+  with the relative Newton tolerance 1e-5, for one current cycle (or less) per step, and the
+  modified-Newton Jacobian renewed every :data:`LEAN_JACOBIAN_PERIOD` of simulated time (by the
+  pre-step function; the Jacobian of the flexible machine goes stale within a few steps of a move:
+  with a fresh one a step takes one iteration). Measured on the flexible machine on the default
+  positioning moves (first 0.1 s): 1.4 instead of 2.1 (``"fast"``: 2.1 to 3.2) Newton iterations
+  per step, following errors within 0.005 % of their peak of ``"fast"``'s (the time
+  discretisation at one current cycle per step: 0.1-0.2 %).
 * ``"reference"`` -- the straightforward configuration the fast ones are checked against: full
   Newton (Jacobian in every iteration), numerical ODE2 Jacobians
   (``newton.numericalDifferentiation.forODE2 = True``), tolerances 1e-8; used with the mechanics
@@ -30,9 +33,14 @@ from __future__ import annotations
 
 import exudyn as exu
 
-__all__ = ["SOLVERS", "apply_solver", "deactivate_idle_connectors", "restore_connectors"]
+__all__ = ["SOLVERS", "LEAN_JACOBIAN_PERIOD", "apply_solver", "jacobian_period", "deactivate_idle_connectors",
+           "restore_connectors"]
 
 SOLVERS = ("default", "fast", "reference", "lean")
+#: s of simulated time between two Jacobian updates of solver "lean" (measured on the flexible
+#: machine: every 8 steps costs more in Jacobians than it saves in iterations, every 32 is ~10 %
+#: cheaper than none)
+LEAN_JACOBIAN_PERIOD = 2.0e-3
 
 
 def apply_solver(ss: "exu.SimulationSettings", name: str) -> "exu.SimulationSettings":
@@ -41,7 +49,8 @@ def apply_solver(ss: "exu.SimulationSettings", name: str) -> "exu.SimulationSett
         raise ValueError(f"solver: expected one of {', '.join(SOLVERS)}, got {name!r}")
     nt = ss.timeIntegration.newton
     if name in ("fast", "lean"):
-        nt.useModifiedNewton = True
+        if name == "fast":
+            nt.useModifiedNewton = True  # "lean" keeps the caller's choice (modified by default)
         nt.modifiedNewtonJacUpdatePerStep = False
         nt.relativeTolerance = 1e-6
         nt.absoluteTolerance = 1e-6
@@ -55,6 +64,13 @@ def apply_solver(ss: "exu.SimulationSettings", name: str) -> "exu.SimulationSett
         nt.absoluteTolerance = 1e-8
         ss.timeIntegration.adaptiveStep = False
     return ss
+
+
+def jacobian_period(name: str, step: float) -> int:
+    """Solver steps between two requested Jacobian updates of configuration ``name`` (0: none)."""
+    if name != "lean":
+        return 0
+    return max(1, int(round(LEAN_JACOBIAN_PERIOD / float(step))))
 
 
 def deactivate_idle_connectors(model) -> list:

@@ -2,9 +2,12 @@
 
 Solver: Exudyn's implicit generalized-alpha (index-3 constraints) with a fixed step, by default
 one current cycle; ``spectral_radius`` 1 is the energy-conserving trapezoidal limit, below 1 it
-damps the highest (numerical, FE) frequencies. Modified Newton (Jacobian kept while it converges)
-is the default. For speed, set ``sys.exudynFast = True`` before the first ``import exudyn`` (it
-must come before importing feeddrive); the bench measures both.
+damps the highest (numerical, FE) frequencies. Modified Newton (Jacobian kept while it converges,
+solver ``"lean"``) is the default. The torques held over a step are written so that the integrator
+sees their exact impulse (``hold="impulse"``): second order in the step, ``substeps`` mechanics
+steps per current cycle for convergence checks. For speed, set ``sys.exudynFast = True`` before
+the first ``import exudyn`` (it must come before importing feeddrive); the bench measures both
+(``bench/bench_exudyn_machine.py``: today's and the current configuration of the flexible machine).
 
 A run that diverges (``exudyn.SolverError``) or produces non-finite values stops with a
 :class:`SimulationError` naming the simulated time, the pose and the last sensor values.
@@ -127,6 +130,7 @@ class _PreStep:
         self.model, self.step = model, step
         self.coupling, self.torque_fn = coupling, torque_fn
         self.hold = hold  # ImpulseHold of a torque schedule, or None (written as it is)
+        self.jacobian_period = 0  # steps between requested Jacobian updates (0: as the solver decides)
         self.monitor, self.monitor_every = monitor, max(int(monitor_every), 1)
         self.calls = 0
         self.torque_t, self.torque = [], []
@@ -134,6 +138,10 @@ class _PreStep:
 
     def __call__(self, mbs, t):
         ok = True
+        if self.jacobian_period and self.calls % self.jacobian_period == 0 and self.calls:
+            solver = mbs.sys.get("dynamicSolver")  # the running solver (SolveDynamic stores it)
+            if solver is not None:
+                solver.conv.jacobianUpdateRequested = True
         if self.coupling is not None:
             ok = self.coupling(mbs, t)
         elif self.torque_fn is not None:
@@ -197,7 +205,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         Run the controller bank compiled inside the coupling (numba): None (default) where
         possible, False never, True always (an error where it cannot).
     """
-    from ..mbs_models.solver_settings import apply_solver, deactivate_idle_connectors, restore_connectors
+    from ..mbs_models.solver_settings import (apply_solver, deactivate_idle_connectors, jacobian_period,
+                                              restore_connectors)
     from .exudyn_coupling import HOLDS, ExudynCoupling, ImpulseHold, steps_for
 
     mbs = model.mbs
@@ -240,6 +249,7 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         elif hold not in HOLDS:
             raise ValueError(f"hold: expected one of {', '.join(HOLDS)}, got {hold!r}")
         pre = _PreStep(model, step, coupling, torque_fn, monitor, monitor_every, fn_hold)
+        pre.jacobian_period = jacobian_period(solver, step)
         mbs.SetPreStepUserFunction(pre)
     else:
         mbs.SetPreStepUserFunction(0)

@@ -7,7 +7,9 @@ Three FRFs per axis, each computed two ways:
     The machine model (:func:`feeddrive.mbs_models.linearize.linearize`) gives ``G(jw)``, all
     motor torques -> all motor speeds and -> all fed-back positions (MIMO: gantry and main-sub
     drives included). It is sampled with a zero-order hold at the current cycle
-    (``G zoh_response(T_c)``: the bank's torque is held over each cycle) and the controllers of
+    (``G zoh_response(T_c)``: the bank's torque is held over each cycle; the time simulation
+    writes the held torques with their exact impulse, ``hold="impulse"``, so it holds them the
+    same way, without an extra half-cycle delay) and the controllers of
     all drives are closed around it with their discrete frequency responses
     (:func:`feeddrive.control.freqresp.close_speed_loops` /
     :func:`~feeddrive.control.freqresp.close_position_loops`).

@@ -19,7 +19,7 @@ from feeddrive.control.bank import ControllerBank
 from feeddrive.control.setpoints import AxisSetpoints
 from feeddrive.mbs_models.assembly import build_machine
 from feeddrive.mbs_models.fem_modal import bridge_modal_model, slide_modal_model
-from feeddrive.mbs_models.linearize import RIGID_BODY_LIMIT_HZ, modal_analysis
+from feeddrive.mbs_models.linearize import RIGID_BODY_LIMIT_HZ, modes
 from feeddrive.pose import Pose
 from feeddrive.simulation.exudyn_engine import simulate
 
@@ -79,12 +79,12 @@ def test_static_equilibrium_is_the_same(pair):
         assert sn[k] == pytest.approx(so[k], abs=1e-11), k  # m, rad, rad/s
 
 
-def test_eigenfrequencies_are_the_same(pair):
+def test_eigenfrequencies_are_the_same(machine, modal_models):
     """Linearised at the equilibrium (nullspace of the constraints: the interface bodies' 36
     coordinates drop out), the eigenfrequencies agree to 1e-5 (the central-difference tangent
     stiffness; measured 1e-6 on the 8 + 8 mode machine)."""
-    old, new = pair
-    fo, fn = modal_analysis(old).frequencies_hz, modal_analysis(new).frequencies_hz
+    fo, fn = (modes(machine, POSE, variant="flexible", backlash=False, modal_models=modal_models,
+                    interface_bodies=ib).frequencies_hz for ib in (False, True))
     assert fo.shape == fn.shape
     elastic = fo > RIGID_BODY_LIMIT_HZ
     assert elastic.sum() >= 20

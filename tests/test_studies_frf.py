@@ -54,6 +54,29 @@ def test_linearised_and_simulated_measurement_agree(machine, axis):
         assert dm < 1.0 and dp < 10.0, (kind, dm, dp)
 
 
+@pytest.mark.parametrize("hold, lag_us", [("impulse", 0.0), ("step", 31.25)])
+def test_simulated_plant_has_no_half_cycle_lag(machine, monkeypatch, hold, lag_us):
+    """The linearised plant is sampled with the exact zero-order hold of the current cycle
+    (``G zoh_response(T_c)``); the simulation writes the held torques with their exact impulse
+    (``hold="impulse"``, the default), so the simulated measurement has no extra delay: the
+    phase difference fitted as a delay is below 2 us (measured 0.1 us). Written as they are
+    (``hold="step"``) the torques act half a current cycle late (31 us, measured 31.4 us)."""
+    import functools
+
+    import feeddrive.simulation.exudyn_engine as engine
+
+    monkeypatch.setattr(engine, "simulate", functools.partial(engine.simulate, hold=hold))
+    st = MeasurementSettings(n_bits=10, n_bits_position=8, periods=2, settle_periods=1)
+    fr = simulated_axis_frfs(machine, POSE, "Y", "rigid", settings=st, kinds=("plant",))["plant"]
+    ok = (fr.f <= 300.0) & (np.nan_to_num(fr.coherence) > 0.9)
+    assert ok.sum() >= 20
+    lin = axis_frfs(machine, POSE, "Y", fr.f[ok], "rigid")["plant"].H
+    w = 2 * np.pi * fr.f[ok]
+    dp = np.angle(fr.H[ok] / lin)
+    delay = -np.sum(dp * w) / np.sum(w * w)  # least squares: phase difference = -w delay
+    assert abs(delay - lag_us * 1e-6) < 2e-6, delay
+
+
 def test_untuned_a_speed_loop_has_negative_gain_margin(machine):
     """The first (untuned) A gains of the reference machine, K_pn = 2.1 N m s/rad with only a PT2
     filter, give the linearised A speed loop a negative gain margin near the slide/rotor resonance
