@@ -14,10 +14,11 @@ Configurations (the same physics: see ``tests/test_mbs_interface_bodies.py``):
   (``build_machine(..., interface_bodies=False)``), the Python bank in the pre-step, every
   measurement read every cycle, held torques written as they are (``hold="step"``); solver
   ``"default"`` (what ``feeddrive move --flexible`` used) and ``"fast"``;
-* **new** -- one massless rigid interface body per interface, the compiled bank in the pre-step,
-  the impulse-exact hold (``hold="impulse"``); the defaults of
-  :func:`feeddrive.simulation.exudyn_engine.simulate`, at 1, 2, 4 and 8 mechanics sub-steps per
-  current cycle.
+* **new** -- one massless rigid interface body per interface (its modal marker on two centred
+  node pairs), the compiled bank in the pre-step, measurements read where the bank reads them, the
+  impulse-exact hold (``hold="impulse"``), solver ``"lean"`` (relative Newton tolerance 1e-5,
+  Jacobian renewed every 2 ms); the defaults of :func:`feeddrive.simulation.exudyn_engine.simulate`,
+  at 1, 2, 4 and 8 mechanics sub-steps per current cycle.
 
 Columns: CPU s per simulated s (``time.process_time``), one Newton residual and one Jacobian of the
 model (best of repeats, microseconds / milliseconds), Newton iterations per step, deviation of the

@@ -172,7 +172,7 @@ def test_energy_conserved_without_damping_gravity_control(machine):
     sd.SetODE2Coordinates_t(v, exu.ConfigurationType.Initial)
     energies = []
     simulate(model, 0.5, spectral_radius=1.0, monitor=lambda m, t: energies.append(mechanical_energy(m)),
-             monitor_every=200)
+             monitor_every=200, solver="default")  # Newton tolerance 1e-8
     energies.append(mechanical_energy(model))
     E = np.array([e["total"] for e in energies])
     kinetic = np.array([e["kinetic"] for e in energies])
