@@ -21,7 +21,7 @@ Configurations (the same physics: see ``tests/test_mbs_interface_bodies.py``):
   at 1, 2, 4 and 8 mechanics sub-steps per current cycle.
 
 Columns: CPU s per simulated s (``time.process_time``), one Newton residual and one Jacobian of the
-model (best of repeats, microseconds / milliseconds), Newton iterations per step, deviation of the
+model (CPU time, best of repeats, microseconds / milliseconds), Newton iterations per step, deviation of the
 axis following errors (Y: mean of the linear scales, A: mean of the rotary encoders; reference
 minus actual, sampled every 0.25 ms) from the converged solution, in % of the peak following
 error. Converged solution: Richardson extrapolation (second order) of the new configuration at 4
@@ -50,13 +50,14 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _best_us(fn, n: int, repeat: int = 5) -> float:
+    """Best of ``repeat`` means over ``n`` calls, CPU microseconds per call."""
     fn()
     best = math.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(n):
             fn()
-        best = min(best, (time.perf_counter() - t0) / n)
+        best = min(best, (time.process_time() - t0) / n)
     return 1e6 * best
 
 

@@ -12,13 +12,15 @@
   predictor of the coupling (:mod:`feeddrive.control.substep`). Set ``sys.exudynFast = True``
   before importing exudyn for its C++ core without range checks (about 2x).
 * ``"lean"`` -- the default of :func:`~feeddrive.simulation.exudyn_engine.simulate`: ``"fast"``
-  with the relative Newton tolerance 1e-5, for one current cycle (or less) per step, and the
-  modified-Newton Jacobian renewed every :data:`LEAN_JACOBIAN_PERIOD` of simulated time (by the
-  pre-step function; the Jacobian of the flexible machine goes stale within a few steps of a move:
-  with a fresh one a step takes one iteration). Measured on the flexible machine on the default
-  positioning moves (first 0.1 s): 1.4 instead of 2.1 (``"fast"``: 2.1 to 3.2) Newton iterations
-  per step, following errors within 0.005 % of their peak of ``"fast"``'s (the time
-  discretisation at one current cycle per step: 0.1-0.2 %).
+  with the relative Newton tolerance :func:`lean_tolerance` (1e-4 at one current cycle per step,
+  falling with the square of the step like the time-discretisation error, so that sub-stepped
+  runs still converge to the solution of the mechanics), and the modified-Newton Jacobian renewed
+  every :data:`LEAN_JACOBIAN_PERIOD` of simulated time (by the pre-step function; during a move the
+  Jacobian of the flexible machine goes stale within a few steps: with a fresh one a step takes
+  one iteration). Measured on the flexible machine, first 0.3 s of the default positioning moves,
+  one current cycle per step: 1.66 instead of 3.17 (``"fast"``) Newton iterations per step,
+  following errors within 0.007 % (Y) / 0.04 % (A) of their peak of ``"default"``'s (tolerance
+  1e-8); the time discretisation there: 0.02 % / 0.1 %.
 * ``"reference"`` -- the straightforward configuration the fast ones are checked against: full
   Newton (Jacobian in every iteration), numerical ODE2 Jacobians
   (``newton.numericalDifferentiation.forODE2 = True``), tolerances 1e-8; used with the mechanics
@@ -33,14 +35,16 @@ from __future__ import annotations
 
 import exudyn as exu
 
-__all__ = ["SOLVERS", "LEAN_JACOBIAN_PERIOD", "apply_solver", "jacobian_period", "deactivate_idle_connectors",
-           "restore_connectors"]
+__all__ = ["SOLVERS", "LEAN_JACOBIAN_PERIOD", "LEAN_TOLERANCE", "apply_solver", "lean_tolerance", "jacobian_period",
+           "deactivate_idle_connectors", "restore_connectors"]
 
 SOLVERS = ("default", "fast", "reference", "lean")
 #: s of simulated time between two Jacobian updates of solver "lean" (measured on the flexible
 #: machine: every 8 steps costs more in Jacobians than it saves in iterations, every 32 is ~10 %
 #: cheaper than none)
 LEAN_JACOBIAN_PERIOD = 2.0e-3
+#: relative Newton tolerance of solver "lean" at one current cycle per step (see lean_tolerance)
+LEAN_TOLERANCE = 1.0e-4
 
 
 def apply_solver(ss: "exu.SimulationSettings", name: str) -> "exu.SimulationSettings":
@@ -56,7 +60,7 @@ def apply_solver(ss: "exu.SimulationSettings", name: str) -> "exu.SimulationSett
         nt.absoluteTolerance = 1e-6
         ss.timeIntegration.adaptiveStep = False
         if name == "lean":
-            nt.relativeTolerance = 1e-5
+            nt.relativeTolerance = LEAN_TOLERANCE  # simulate scales it with the step (lean_tolerance)
     elif name == "reference":
         nt.useModifiedNewton = False
         nt.numericalDifferentiation.forODE2 = True
@@ -64,6 +68,12 @@ def apply_solver(ss: "exu.SimulationSettings", name: str) -> "exu.SimulationSett
         nt.absoluteTolerance = 1e-8
         ss.timeIntegration.adaptiveStep = False
     return ss
+
+
+def lean_tolerance(step: float, cycle: float) -> float:
+    """Relative Newton tolerance of ``"lean"`` at solver step ``step`` (s) for the current cycle
+    ``cycle`` (s): ``LEAN_TOLERANCE min(1, (step / cycle)^2)``."""
+    return LEAN_TOLERANCE * min(1.0, (float(step) / float(cycle)) ** 2)
 
 
 def jacobian_period(name: str, step: float) -> int:

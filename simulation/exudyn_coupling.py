@@ -221,7 +221,7 @@ class ExudynCoupling:
 
     @staticmethod
     def _reader(specs):
-        """``[(sensor, component or None, scale, bias)]``: component None for a scalar sensor."""
+        """``[(sensor, component, scale, bias)]`` (the component is used where the sensor is a vector)."""
         return [(s.sensor, s.component, s.scale, s.bias) for s in specs]
 
     def _read(self, get, reader) -> list:

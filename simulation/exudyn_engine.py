@@ -189,7 +189,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         Called at the start of every ``monitor_every``-th step with the state at time ``t``.
     solver : "lean" | "fast" | "default" | "reference"
         Named solver configuration (:mod:`feeddrive.mbs_models.solver_settings`); the physics are
-        the same. Default ``"lean"`` (modified Newton, relative tolerance 1e-5).
+        the same. Default ``"lean"`` (modified Newton, relative tolerance 1e-4 at one current cycle
+        per step, falling with the square of the step; Jacobian renewed every 2 ms).
     predictor : "held" | "inertia"
         With a controller and a step of several current cycles: how the bank's cycles inside a
         step see the motor (:class:`feeddrive.simulation.exudyn_coupling.ExudynCoupling`).
@@ -206,7 +207,7 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         possible, False never, True always (an error where it cannot).
     """
     from ..mbs_models.solver_settings import (apply_solver, deactivate_idle_connectors, jacobian_period,
-                                              restore_connectors)
+                                              lean_tolerance, restore_connectors)
     from .exudyn_coupling import HOLDS, ExudynCoupling, ImpulseHold, steps_for
 
     mbs = model.mbs
@@ -258,6 +259,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
     ss = dynamic_settings(t_end, step, spectral_radius, modified_newton, solution_file, solution_period,
                           sparse=model.variant == "flexible")
     apply_solver(ss, solver)
+    if solver == "lean":
+        ss.timeIntegration.newton.relativeTolerance = lean_tolerance(step, cycle)
     idle = deactivate_idle_connectors(model)
     t0 = time.perf_counter()
     try:

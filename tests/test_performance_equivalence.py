@@ -41,7 +41,7 @@ from feeddrive.mbs_models.linearize import modal_analysis
 from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
 from feeddrive.pose import Pose
 from feeddrive.simulation.exudyn_engine import simulate
-from feeddrive.mbs_models.solver_settings import SOLVERS, apply_solver
+from feeddrive.mbs_models.solver_settings import SOLVERS, apply_solver, jacobian_period, lean_tolerance
 
 T = 0.03
 A_KPN = 0.525
@@ -333,7 +333,10 @@ def test_solver_configurations(machine):
     with pytest.raises(ValueError, match="solver"):
         apply_solver(dynamic_settings(0.01, 62.5e-6), "turbo")
     ss = apply_solver(dynamic_settings(0.01, 62.5e-6), "lean")
-    assert ss.timeIntegration.newton.useModifiedNewton and ss.timeIntegration.newton.relativeTolerance == 1e-5
+    assert ss.timeIntegration.newton.useModifiedNewton and ss.timeIntegration.newton.relativeTolerance == 1e-4
+    assert lean_tolerance(62.5e-6, 62.5e-6) == 1e-4 and lean_tolerance(31.25e-6, 62.5e-6) == pytest.approx(2.5e-5)
+    assert lean_tolerance(125e-6, 62.5e-6) == 1e-4
+    assert jacobian_period("lean", 62.5e-6) == 32 and jacobian_period("fast", 62.5e-6) == 0
     assert SOLVERS == ("default", "fast", "reference", "lean")
 
 
