@@ -13,7 +13,8 @@ Parts
 -----
 * **Slide**: rigid body (rigid variant) or Craig-Bampton body (flexible), interfaces
   ``bearing_left/right`` and ``column_left/right`` (nut + guide shoes of each column, on the rear
-  face at x = -+screw_distance/2).
+  face at x = -+screw_distance/2). Flexible parts carry everything of an interface on one
+  massless rigid interface body fixed to the modal body there (:meth:`PartHandle.interface_body`).
 * **Guide shoes**, per column: a 6-D spring-damper to ground at the column interface; stiffness
   ``guide_stiffness`` in x and z (normal to the rails), 0 in y (free travel), rotational
   stiffness ``guide_stiffness * h^2 / 4`` about x and z (two shoes per column, upper and lower, at
@@ -138,7 +139,7 @@ class PartHandle:
         ``MarkerBodyRigid`` on that interface's rigid interface body (:meth:`interface_body`):
         the modal-body marker is then evaluated once per residual, by the one joint that fixes the
         interface body, instead of once for every connector, joint, load and sensor on the
-        interface (each evaluation ~1 us per marker node at 26 modes).
+        interface (an evaluation costs in proportion to the marker's nodes times the modes).
         """
         if interface not in self.points:
             raise ModelAssemblyError(
