@@ -12,16 +12,16 @@
   predictor of the coupling (:mod:`feeddrive.control.substep`). Set ``sys.exudynFast = True``
   before importing exudyn for its C++ core without range checks (about 2x).
 * ``"lean"`` -- the default of :func:`~feeddrive.simulation.exudyn_engine.simulate`: ``"fast"``
-  with the relative Newton tolerance :func:`lean_tolerance` (1e-5 at one current cycle per step,
-  falling with the square of the step like the time-discretisation error, so that sub-stepped
-  runs still converge to the solution of the mechanics), and the modified-Newton Jacobian renewed
-  every :data:`LEAN_JACOBIAN_PERIOD` of simulated time (by the pre-step function; during a move the
-  Jacobian of the flexible machine goes stale within a few steps: with a fresh one a step takes
-  one iteration). Measured on the flexible machine, first 0.3 s of the default positioning moves,
-  one current cycle per step: 2.1 instead of 3.2 (``"fast"``) Newton iterations per step,
-  following errors within 0.001 % (Y) / 0.002 % (A) of their peak of ``"default"``'s (tolerance
-  1e-8); the time discretisation there: 0.02 % / 0.1 %. (A tolerance of 1e-4 saves another 13 %
-  but moves the results by 0.04 % and masks the convergence in the step.)
+  with the relative Newton tolerance :func:`lean_tolerance` (1e-4 at one current cycle per step,
+  falling with the cube of the step: faster than the second-order time-discretisation error, so
+  that sub-stepped runs converge to the solution of the mechanics at second order), and the
+  modified-Newton Jacobian renewed every :data:`LEAN_JACOBIAN_PERIOD` of simulated time (by the
+  pre-step function; during a move the Jacobian of the flexible machine goes stale within a few
+  steps: with a fresh one a step takes one iteration). Measured on the flexible machine, first
+  0.3 s of the default positioning moves, one current cycle per step: 1.7 instead of 3.2
+  (``"fast"``) Newton iterations per step, following errors within 0.007 % (Y) / 0.04 % (A) of
+  their peak of ``"default"``'s (tolerance 1e-8; at 1e-5: 2.1 iterations, 0.001 % / 0.002 %); the
+  time discretisation there: 0.02 % / 0.1 %.
 * ``"reference"`` -- the straightforward configuration the fast ones are checked against: full
   Newton (Jacobian in every iteration), numerical ODE2 Jacobians
   (``newton.numericalDifferentiation.forODE2 = True``), tolerances 1e-8; used with the mechanics
@@ -45,7 +45,7 @@ SOLVERS = ("default", "fast", "reference", "lean")
 #: cheaper than none)
 LEAN_JACOBIAN_PERIOD = 2.0e-3
 #: relative Newton tolerance of solver "lean" at one current cycle per step (see lean_tolerance)
-LEAN_TOLERANCE = 1.0e-5
+LEAN_TOLERANCE = 1.0e-4
 
 
 def apply_solver(ss: "exu.SimulationSettings", name: str) -> "exu.SimulationSettings":
@@ -73,8 +73,8 @@ def apply_solver(ss: "exu.SimulationSettings", name: str) -> "exu.SimulationSett
 
 def lean_tolerance(step: float, cycle: float) -> float:
     """Relative Newton tolerance of ``"lean"`` at solver step ``step`` (s) for the current cycle
-    ``cycle`` (s): ``LEAN_TOLERANCE min(1, (step / cycle)^2)``."""
-    return LEAN_TOLERANCE * min(1.0, (float(step) / float(cycle)) ** 2)
+    ``cycle`` (s): ``LEAN_TOLERANCE min(1, (step / cycle)^3)``."""
+    return LEAN_TOLERANCE * min(1.0, (float(step) / float(cycle)) ** 3)
 
 
 def jacobian_period(name: str, step: float) -> int:

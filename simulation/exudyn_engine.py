@@ -189,8 +189,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         Called at the start of every ``monitor_every``-th step with the state at time ``t``.
     solver : "lean" | "fast" | "default" | "reference"
         Named solver configuration (:mod:`feeddrive.mbs_models.solver_settings`); the physics are
-        the same. Default ``"lean"`` (modified Newton, relative tolerance 1e-5 at one current cycle
-        per step, falling with the square of the step; Jacobian renewed every 2 ms).
+        the same. Default ``"lean"`` (modified Newton, relative tolerance 1e-4 at one current cycle
+        per step, falling with the cube of the step; Jacobian renewed every 2 ms).
     predictor : "held" | "inertia"
         With a controller and a step of several current cycles: how the bank's cycles inside a
         step see the motor (:class:`feeddrive.simulation.exudyn_coupling.ExudynCoupling`).

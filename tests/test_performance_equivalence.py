@@ -333,9 +333,9 @@ def test_solver_configurations(machine):
     with pytest.raises(ValueError, match="solver"):
         apply_solver(dynamic_settings(0.01, 62.5e-6), "turbo")
     ss = apply_solver(dynamic_settings(0.01, 62.5e-6), "lean")
-    assert ss.timeIntegration.newton.useModifiedNewton and ss.timeIntegration.newton.relativeTolerance == 1e-5
-    assert lean_tolerance(62.5e-6, 62.5e-6) == 1e-5 and lean_tolerance(31.25e-6, 62.5e-6) == pytest.approx(2.5e-6)
-    assert lean_tolerance(125e-6, 62.5e-6) == 1e-5
+    assert ss.timeIntegration.newton.useModifiedNewton and ss.timeIntegration.newton.relativeTolerance == 1e-4
+    assert lean_tolerance(62.5e-6, 62.5e-6) == 1e-4 and lean_tolerance(31.25e-6, 62.5e-6) == pytest.approx(1.25e-5)
+    assert lean_tolerance(125e-6, 62.5e-6) == 1e-4
     assert jacobian_period("lean", 62.5e-6) == 32 and jacobian_period("fast", 62.5e-6) == 0
     assert SOLVERS == ("default", "fast", "reference", "lean")
 
