@@ -460,7 +460,8 @@ def build_machine(machine, pose: Pose = Pose(), variant: str = "rigid",
     interface_bodies : bool
         Flexible variant: connect every connector, joint, load and sensor of an interface through
         one massless rigid interface body fixed to the modal body (:meth:`PartHandle.interface_body`;
-        the same physics, about 2.5x cheaper per simulated second); False: each of them on its own
+        the same physics; measured on the reference machine: a Newton residual 2.7x and a Jacobian
+        5x cheaper, ``bench/bench_exudyn_machine.py``); False: each of them on its own
         modal-body marker. The workpiece is the clamp's interface body. No effect on the rigid variant.
     """
     if variant not in VARIANTS:
