@@ -2,9 +2,12 @@
 
 Solver: Exudyn's implicit generalized-alpha (index-3 constraints) with a fixed step, by default
 one current cycle; ``spectral_radius`` 1 is the energy-conserving trapezoidal limit, below 1 it
-damps the highest (numerical, FE) frequencies. Modified Newton (Jacobian kept while it converges)
-is the default. For speed, set ``sys.exudynFast = True`` before the first ``import exudyn`` (it
-must come before importing feeddrive); the bench measures both.
+damps the highest (numerical, FE) frequencies. Modified Newton (Jacobian kept while it converges,
+solver ``"lean"``) is the default. The torques held over a step are written so that the integrator
+sees their exact impulse (``hold="impulse"``): second order in the step, ``substeps`` mechanics
+steps per current cycle for convergence checks. For speed, set ``sys.exudynFast = True`` before
+the first ``import exudyn`` (it must come before importing feeddrive); the bench measures both
+(``bench/bench_exudyn_machine.py``: today's and the current configuration of the flexible machine).
 
 A run that diverges (``exudyn.SolverError``) or produces non-finite values stops with a
 :class:`SimulationError` naming the simulated time, the pose and the last sensor values.
@@ -19,7 +22,7 @@ import numpy as np
 
 import exudyn as exu
 
-from ..mbs_models.assembly import MachineModel, read_sensor
+from ..mbs_models.assembly import MachineModel, apply_motor_torque, read_sensor
 from ..mbs_models.sensors import derived_signals
 from .result import SimulationError, SimulationResult
 
@@ -84,9 +87,11 @@ def _last_values(model: MachineModel) -> str:
 class _PreStep:
     """The pre-step function of a run: controller coupling or torque schedule, then a monitor."""
 
-    def __init__(self, model, step, coupling=None, torque_fn=None, monitor=None, monitor_every=1):
+    def __init__(self, model, step, coupling=None, torque_fn=None, monitor=None, monitor_every=1, hold=None):
         self.model, self.step = model, step
         self.coupling, self.torque_fn = coupling, torque_fn
+        self.hold = hold  # ImpulseHold of a torque schedule, or None (written as it is)
+        self.jacobian_period = 0  # steps between requested Jacobian updates (0: as the solver decides)
         self.monitor, self.monitor_every = monitor, max(int(monitor_every), 1)
         self.calls = 0
         self.torque_t, self.torque = [], []
@@ -94,12 +99,21 @@ class _PreStep:
 
     def __call__(self, mbs, t):
         ok = True
+        if self.jacobian_period and self.calls % self.jacobian_period == 0 and self.calls:
+            solver = mbs.sys.get("dynamicSolver")  # the running solver (SolveDynamic stores it)
+            if solver is not None:
+                solver.conv.jacobianUpdateRequested = True
         if self.coupling is not None:
             ok = self.coupling(mbs, t)
         elif self.torque_fn is not None:
             t_k = t - self.step
             tq = np.asarray(self.torque_fn(t_k), float)
-            self.model.set_motor_torques(tq)
+            if self.hold is None:
+                self.model.set_motor_torques(tq)
+            else:
+                for M, d in zip(self.hold(tq), self.model.drives.values()):
+                    apply_motor_torque(mbs, d, M)
+                self.model.load_values = tq.copy()
             self.torque_t.append(t_k)
             self.torque.append(tq)
         if self.monitor is not None and self.calls % self.monitor_every == 0:
@@ -111,8 +125,9 @@ class _PreStep:
 def simulate(model: MachineModel, t_end: float, step: float | None = None, torques=None, controller=None,
              spectral_radius: float = 0.9, modified_newton: bool = True,
              solution_file: str | Path | None = None, solution_period: float | None = None,
-             monitor=None, monitor_every: int = 1, solver: str = "default",
-             predictor: str = "held") -> SimulationResult:
+             monitor=None, monitor_every: int = 1, solver: str = "lean",
+             predictor: str = "held", substeps: int | None = None, hold: str = "impulse",
+             compiled: bool | None = None) -> SimulationResult:
     """Simulate ``model`` from its initial state (the static equilibrium) for ``t_end`` seconds.
 
     Parameters
@@ -133,24 +148,46 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         Write an Exudyn solution file (for ``SolutionViewer``), every ``solution_period`` s.
     monitor : callable ``(model, t)``, optional
         Called at the start of every ``monitor_every``-th step with the state at time ``t``.
-    solver : "default" | "fast" | "reference"
-        Named solver configuration (:mod:`.solver_settings`); the physics are the same.
+    solver : "lean" | "fast" | "default" | "reference"
+        Named solver configuration (:mod:`feeddrive.mbs_models.solver_settings`); the physics are
+        the same. Default ``"lean"`` (modified Newton, relative tolerance 1e-4 at one current cycle
+        per step, falling with the cube of the step; Jacobian renewed every 2 ms).
     predictor : "held" | "inertia"
         With a controller and a step of several current cycles: how the bank's cycles inside a
         step see the motor (:class:`feeddrive.simulation.exudyn_coupling.ExudynCoupling`).
+    substeps : int, optional
+        Mechanics sub-steps per current cycle: ``step = current_cycle / substeps`` (give
+        ``step`` or ``substeps``, not both); the controller's torques are held over each cycle.
+    hold : "impulse" | "step"
+        How torques held over a step (controller or torque schedule) are written to the
+        integrator: ``"impulse"`` (default) with the exact impulse and timing of the zero-order
+        hold (second order in the step), ``"step"`` as they are (the torque acts on the mean half
+        a step late: first order); see :mod:`feeddrive.simulation.exudyn_coupling`.
+    compiled : bool, optional
+        Run the controller bank compiled inside the coupling (numba): None (default) where
+        possible, False never, True always (an error where it cannot).
     """
-    from ..mbs_models.solver_settings import apply_solver, deactivate_idle_connectors, restore_connectors
-    from .exudyn_coupling import ExudynCoupling, steps_for
+    from ..mbs_models.solver_settings import (apply_solver, deactivate_idle_connectors, jacobian_period,
+                                              lean_tolerance, restore_connectors)
+    from .exudyn_coupling import HOLDS, ExudynCoupling, ImpulseHold, steps_for
 
     mbs = model.mbs
-    step = float(model.machine.sampling.current_cycle if step is None else step)
+    cycle = float(model.machine.sampling.current_cycle)
+    if substeps is not None:
+        if step is not None:
+            raise ValueError("simulate: give step or substeps, not both")
+        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps: expected a whole number >= 1, got {substeps!r}")
+        step = cycle / int(substeps)
+    step = float(cycle if step is None else step)
     n = steps_for(t_end, step)
     t_end = n * step
     bank = controller
     coupling = None
     torque_fn = None
     if bank is not None:
-        coupling = ExudynCoupling(model, bank, step, n, predictor=predictor)
+        coupling = ExudynCoupling(model, bank, step, n, predictor=predictor, hold=hold,
+                                  spectral_radius=spectral_radius, compiled=compiled)
         if hasattr(bank, "reset"):
             bank.reset()
         # the loads at t = 0 enter the initial accelerations: the bank's starting torques (not what
@@ -168,7 +205,13 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         model.set_motor_torques(torques)
     pre = None
     if coupling is not None or torque_fn is not None or monitor is not None:
-        pre = _PreStep(model, step, coupling, torque_fn, monitor, monitor_every)
+        fn_hold = None
+        if torque_fn is not None and hold == "impulse":
+            fn_hold = ImpulseHold(spectral_radius, model.load_values)
+        elif hold not in HOLDS:
+            raise ValueError(f"hold: expected one of {', '.join(HOLDS)}, got {hold!r}")
+        pre = _PreStep(model, step, coupling, torque_fn, monitor, monitor_every, fn_hold)
+        pre.jacobian_period = jacobian_period(solver, step)
         mbs.SetPreStepUserFunction(pre)
     else:
         mbs.SetPreStepUserFunction(0)
@@ -177,6 +220,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
     ss = dynamic_settings(t_end, step, spectral_radius, modified_newton, solution_file, solution_period,
                           sparse=model.variant == "flexible")
     apply_solver(ss, solver)
+    if solver == "lean":
+        ss.timeIntegration.newton.relativeTolerance = lean_tolerance(step, cycle)
     idle = deactivate_idle_connectors(model)
     t0, c0 = time.perf_counter(), time.process_time()
     try:
@@ -187,6 +232,10 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
             f"simulation of {model.machine.name!r} ({model.variant}) diverged at t = {t_fail:.6g} s, "
             f"pose {model.pose.label()}: {exc}; last sensor values: {_last_values(model)}") from None
     finally:
+        if coupling is not None:
+            coupling.finish()
+        if pre is not None and pre.hold is not None and model.load_values is not None:
+            model.set_motor_torques(model.load_values)  # the held torque, not the integrator's value
         restore_connectors(model, idle)
         if pre is not None:
             mbs.SetPreStepUserFunction(0)
