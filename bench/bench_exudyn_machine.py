@@ -125,8 +125,8 @@ def main(argv=None) -> int:
     T = args.t
     print(f"flexible reference machine, 8 + 8 eigenmodes, joint move Y 0 -> 0.1 m, A 0 -> 30 deg "
           f"(t_T = {plan.t_T:.3f} s), first {T:g} s, backlash off; load {load0}", flush=True)
-    old = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False, interface_bodies=False)
-    new = build_machine(machine, Pose(0.0, 0.0), variant="flexible", backlash=False)
+    old = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="flexible", backlash=False, interface_bodies=False)
+    new = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="flexible", backlash=False)
     costs = {"old": model_costs(old, Tc, args.quick), "new": model_costs(new, Tc, args.quick)}
     # a short run first: loads the compiled kernels (numba cache) outside the timings
     run_move(machine, new, plan, 0.01)

@@ -23,7 +23,7 @@ from feeddrive.mbs_models.linearize import RIGID_BODY_LIMIT_HZ, modes
 from feeddrive.pose import Pose
 from feeddrive.simulation.exudyn_engine import simulate
 
-POSE = Pose(0.05, math.radians(30.0))
+POSE = Pose(y=0.05, a_deg=30.0)
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +43,7 @@ def modal_models(machine):
 @pytest.fixture(scope="module")
 def pair(machine, modal_models):
     """(without, with) interface bodies, same pose, in static equilibrium."""
-    return tuple(build_machine(machine, POSE, variant="flexible", backlash=False, modal_models=modal_models,
+    return tuple(build_machine(machine, POSE, model="flexible", backlash=False, modal_models=modal_models,
                                interface_bodies=ib) for ib in (False, True))
 
 
@@ -83,7 +83,7 @@ def test_eigenfrequencies_are_the_same(machine, modal_models):
     """Linearised at the equilibrium (nullspace of the constraints: the interface bodies' 36
     coordinates drop out), the eigenfrequencies agree to 1e-5 (the central-difference tangent
     stiffness; measured 1e-6 on the 8 + 8 mode machine)."""
-    fo, fn = (modes(machine, POSE, variant="flexible", backlash=False, modal_models=modal_models,
+    fo, fn = (modes(machine, POSE, model="flexible", backlash=False, modal_models=modal_models,
                     interface_bodies=ib).frequencies_hz for ib in (False, True))
     assert fo.shape == fn.shape
     elastic = fo > RIGID_BODY_LIMIT_HZ
@@ -113,7 +113,7 @@ def test_closed_loop_is_the_same(machine, pair):
 
 
 def test_rigid_variant_is_unchanged(machine):
-    a = build_machine(machine, POSE, variant="rigid", backlash=False, interface_bodies=True)
-    b = build_machine(machine, POSE, variant="rigid", backlash=False, interface_bodies=False)
+    a = build_machine(machine, POSE, model="rigid", backlash=False, interface_bodies=True)
+    b = build_machine(machine, POSE, model="rigid", backlash=False, interface_bodies=False)
     assert a.mbs.systemData.NumberOfObjects() == b.mbs.systemData.NumberOfObjects()
     assert np.array_equal(a.holding_torques, b.holding_torques)
