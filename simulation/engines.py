@@ -35,8 +35,8 @@ DEFAULT_ENGINE = "exudyn"
 LTI_A_EXCURSION_DEG = 2.0
 
 _OPTIONS = {
-    "exudyn": ("step", "solver", "spectral_radius", "modified_newton", "predictor", "monitor", "monitor_every",
-               "solution_file", "solution_period"),
+    "exudyn": ("step", "substeps", "solver", "hold", "compiled", "spectral_radius", "modified_newton", "predictor",
+               "monitor", "monitor_every", "solution_file", "solution_period"),
     "lti": ("step", "predictor", "compiled", "sampled"),
 }
 

@@ -86,6 +86,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="PRBS register length of the speed-cycle measurements (default 11)")
     p.add_argument("--n-bits-position", type=_int_range(4, 20), default=9, metavar="N",
                    help="PRBS register length of the position-loop measurement (default 9)")
+    p.add_argument("--substeps", type=int, default=1, metavar="N",
+                   help="simulated measurement on engine exudyn: mechanics sub-steps per current cycle (default 1)")
     p.add_argument("--periods", type=_int_range(1, 100), default=2, metavar="N",
                    help="PRBS periods averaged (default 2)")
     p.add_argument("--settle-periods", type=_int_range(1, 100), default=3, metavar="N",
@@ -106,6 +108,10 @@ def run_frf(args) -> int:
     from .frf import MeasurementSettings, run_frf_study
 
     pose = args.pose if not isinstance(args.pose, str) else _pose(args.pose)
+    if args.substeps < 1 or (args.substeps > 1 and args.engine != "exudyn"):
+        print(f"feeddrive: error: --substeps {args.substeps}: expected a whole number >= 1, with --engine exudyn",
+              file=sys.stderr)
+        return 2
     if args.f_min >= args.f_max:
         print("feeddrive: error: --f-min must be below --f-max", file=sys.stderr)
         return 2
@@ -118,7 +124,9 @@ def run_frf(args) -> int:
                             measurement=MeasurementSettings(n_bits=args.n_bits, n_bits_position=args.n_bits_position,
                                                             periods=args.periods,
                                                             settle_periods=args.settle_periods,
-                                                            engine=args.engine))
+                                                            engine=args.engine,
+                                                            step=(None if args.substeps == 1 else
+                                                                  machine.sampling.current_cycle / args.substeps)))
     except (MachineConfigError, ModelAssemblyError, ValueError, OSError) as exc:
         print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1

@@ -4,7 +4,7 @@
                    [--y-move 0,0.1] [--a-move-deg 0,30]
                    [--t-settle S] [--t-pre S] [--t-T S] [--scenarios joint,a_only,y_only]
                    [--feedforwards scurve_standard,poly_exact]
-                   [--spectral-radius R] [--measured a=FILE ...]
+                   [--substeps N] [--spectral-radius R] [--measured a=FILE ...]
 
 Simulates rest-to-rest moves of Y and A on the machine model (default rigid; ``--model flexible``
 for the modal bodies) with the s-curve + standard feedforward and the polynomial + exact
@@ -99,6 +99,9 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
                    default=DEFAULT_FEEDFORWARDS, metavar="LIST",
                    help=f"comma-separated, of {', '.join(FEEDFORWARD_VARIANTS)} "
                         f"(default: {','.join(DEFAULT_FEEDFORWARDS)})")
+    p.add_argument("--substeps", type=int, default=None, metavar="N",
+                   help="engine exudyn: mechanics sub-steps per current cycle (default 1; the discretisation "
+                        "error falls about 4x per doubling)")
     p.add_argument("--spectral-radius", type=_spectral_radius, default=None, metavar="R",
                    help="spectral radius of the generalized-alpha solver, 0..1 (default: the simulator's 0.9; "
                         "0.6 damps the highest modal frequencies of the flexible variant more)")
@@ -117,6 +120,18 @@ def run_move(args) -> int:
 
     argv = getattr(args, "_argv", None)
     command = "feeddrive " + " ".join(shlex.quote(a) for a in argv) if argv is not None else None
+    options = {}
+    if args.spectral_radius is not None:
+        options["spectral_radius"] = args.spectral_radius
+    if args.substeps is not None:
+        if args.substeps < 1 or args.engine != "exudyn":
+            print(f"feeddrive: error: --substeps {args.substeps}: expected a whole number >= 1, with --engine exudyn",
+                  file=sys.stderr)
+            return 2
+        options["substeps"] = args.substeps
+    if options and args.engine != "exudyn":
+        print("feeddrive: error: --spectral-radius and --substeps are options of --engine exudyn", file=sys.stderr)
+        return 2
     try:
         path = args.machine or reference_machine_path()
         machine = load_machine(path)
@@ -125,7 +140,7 @@ def run_move(args) -> int:
             y_move=args.y_move, a_move_deg=args.a_move_deg, scenarios=args.scenarios,
             feedforwards=args.feedforwards, t_T=args.t_T, t_settle=args.t_settle, t_pre=args.t_pre,
             measured=dict(args.measured), command=command, machine_file=path,
-            simulation=None if args.spectral_radius is None else {"spectral_radius": args.spectral_radius})
+            simulation=options)
     except (MachineConfigError, ValueError, RuntimeError, OSError) as exc:
         print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1

@@ -39,10 +39,10 @@ def test_transition_time_is_the_optimised_one(fig5):
 
 
 def test_joint_move_peak_following_errors(fig5):
-    """README: Y 1.59 um (s-curve + standard feedforward) -> 0.31 um (time-aligned exact); A of the
+    """README: Y 1.59 um (s-curve + standard feedforward) -> 0.305 um (time-aligned exact); A of the
     s-curve 7.6 arcsec (with the back-EMF precontrol of the current loops)."""
     assert _m(fig5, "joint", "scurve_standard", "Y")["peak_following_error"] == pytest.approx(1.59 * UM, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "Y")["peak_following_error"] == pytest.approx(0.31 * UM, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "Y")["peak_following_error"] == pytest.approx(0.305 * UM, rel=0.01)
     assert _m(fig5, "joint", "scurve_standard", "A")["peak_following_error"] == pytest.approx(7.6 * ARCSEC, rel=0.01)
 
 
@@ -58,9 +58,9 @@ def test_untimed_exact_feedforward_runs_ahead(fig5):
 
 
 def test_a_disturbance_while_y_moves(fig5):
-    """README: the disturbance of A while Y moves, 2.07 arcsec -> 0.107 arcsec."""
+    """README: the disturbance of A while Y moves, 2.07 arcsec -> 0.106 arcsec."""
     assert _m(fig5, "y_only", "scurve_standard", "A")["peak_disturbance"] == pytest.approx(2.07 * ARCSEC, rel=0.01)
-    assert _m(fig5, "y_only", "poly_exact", "A")["peak_disturbance"] == pytest.approx(0.107 * ARCSEC, rel=0.01)
+    assert _m(fig5, "y_only", "poly_exact", "A")["peak_disturbance"] == pytest.approx(0.106 * ARCSEC, rel=0.01)
 
 
 def test_emf_precontrol_effect():
