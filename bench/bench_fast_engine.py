@@ -1,0 +1,228 @@
+"""Benchmark of the fast large-motion engine (:mod:`feeddrive.simulation.fast_engine`).
+
+    PYTHONPATH=.. python bench/bench_fast_engine.py reference [--moves default,a180,y06a90] [--t-settle 0.15]
+    PYTHONPATH=.. python bench/bench_fast_engine.py compare [--out results/fast_engine]
+    PYTHONPATH=.. python bench/bench_fast_engine.py speed [--t 1.0]
+
+``reference``: converged Exudyn references of the positioning moves on the flexible reference
+machine: each move (scenario x feedforward variant, :mod:`feeddrive.studies.positioning`) with 2, 4
+and 8 mechanics sub-steps per current cycle, the traces (Y, A, workpiece point following errors,
+torques) written to ``results/fast_engine/ref_<move>_<scenario>_<variant>_m<m>.npz`` (the folder
+is not versioned); the converged trace is the first-order Richardson extrapolation
+``2 x_8 - x_4`` (the error of the held-torque coupling halves with each halving of the step).
+Existing files are reused.
+
+``compare``: the same moves with the fast engine, per variant and axis the deviation of the
+peak following error and of the residual vibration from the converged reference, in % of that
+variant's peak following error on that axis (``compare.csv``, ``compare.json``).
+
+``speed``: CPU s per simulated second of the LTI path (:func:`~feeddrive.simulation.lti_engine.
+simulate_linear`), the fast engine and Exudyn (one current cycle per step, solver "fast") in one
+run, six controlled drives, the default joint move (``speed.json``).
+
+Moves: ``default`` Y 0 -> 0.1 m with A 0 -> 30 deg (scenarios joint, a_only, y_only),
+``a180`` A 0 -> 180 deg (a_only), ``y06a90`` Y 0 -> 0.6 m with A 0 -> 90 deg (joint). Variants:
+``scurve_standard``, ``poly_exact``, ``poly_exact_aligned`` (``--variants``).
+"""
+from __future__ import annotations
+
+import sys
+
+sys.exudynFast = True  # before the first import of exudyn (via feeddrive)
+import os  # noqa: E402
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import contextlib  # noqa: E402
+import csv  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+OUT = REPO / "results" / "fast_engine"
+
+#: move name -> (Y move m, A move deg, scenarios)
+MOVES = {
+    "default": ((0.0, 0.1), (0.0, 30.0), ("joint", "a_only", "y_only")),
+    "a180": ((0.0, 0.0), (0.0, 180.0), ("a_only",)),
+    "y06a90": ((0.0, 0.6), (0.0, 90.0), ("joint",)),
+}
+VARIANTS = ("scurve_standard", "poly_exact", "poly_exact_aligned")
+SUBSTEPS = (2, 4, 8)
+SAMPLE_TIME = 2.5e-4
+T_PRE = 0.1
+
+
+def _machine():
+    from feeddrive import load_machine, reference_machine_path
+
+    return load_machine(reference_machine_path())
+
+
+def _plan(machine, move: str):
+    from feeddrive.studies.positioning import plan_moves
+
+    y_move, a_deg, _ = MOVES[move]
+    a_move = (math.radians(a_deg[0]), math.radians(a_deg[1]))
+    return plan_moves(machine, y_move, a_move, t_pre=T_PRE)
+
+
+def _trace(run) -> dict:
+    """The arrays of a MoveRun that the comparison needs."""
+    return {"t": run.t, "e_Y": run.error("Y"), "e_A": run.error("A"), "wcp_y": run.wcp_error[:, 0],
+            "wcp_z": run.wcp_error[:, 1], "torque_Y": run.torque["Y"], "torque_A": run.torque["A"],
+            "t_S": np.array(run.t_S), "t_E": np.array(run.t_E), "wall": np.array(run.wall_time)}
+
+
+def _ref_path(move, scenario, variant, m) -> Path:
+    return OUT / f"ref_{move}_{scenario}_{variant}_m{m}.npz"
+
+
+@contextlib.contextmanager
+def engine(fm):
+    """Route :func:`feeddrive.studies.positioning.simulate_move` through the fast engine ``fm``
+    (the move's bank and post-processing stay the study's own)."""
+    import feeddrive.simulation.exudyn_engine as ee
+
+    original = ee.simulate
+
+    def fast(model, t_end, controller=None, **_):
+        return fm.simulate(controller, t_end, start=model.pose)
+
+    ee.simulate = fast
+    try:
+        yield
+    finally:
+        ee.simulate = original
+
+
+def cmd_reference(args) -> None:
+    from feeddrive.pose import Pose
+    from feeddrive.studies.positioning import FEEDFORWARD_VARIANTS, _start_model, simulate_move
+
+    machine = _machine()
+    OUT.mkdir(parents=True, exist_ok=True)
+    Tc = machine.sampling.current_cycle
+    for move in args.moves.split(","):
+        y_move, a_deg, scenarios = MOVES[move]
+        plan = _plan(machine, move)
+        model, centre = _start_model(machine, Pose(y_move[0], math.radians(a_deg[0])), "flexible")
+        for sc in scenarios if args.scenarios is None else [x for x in args.scenarios.split(",") if x in scenarios]:
+            for vn in args.variants.split(","):
+                for m in [int(v) for v in args.substeps.split(",")]:
+                    p = _ref_path(move, sc, vn, m)
+                    if p.exists():
+                        continue
+                    c0 = time.process_time()
+                    run = simulate_move(machine, model, plan, sc, FEEDFORWARD_VARIANTS[vn], t_settle=args.t_settle,
+                                        sample_time=SAMPLE_TIME, axis_centre=centre,
+                                        simulation={"step": Tc / m, "solver": "fast"})
+                    cpu = time.process_time() - c0
+                    tr = _trace(run)
+                    tr["cpu"] = np.array(cpu)
+                    np.savez(p, **tr)
+                    print(f"{p.name}: t_T {plan.t_T:.3f} s, {run.t[-1]:.3f} s simulated, CPU {cpu:.1f} s "
+                          f"({cpu / run.t[-1]:.1f} s/s), load {os.getloadavg()[0]:.2f}", flush=True)
+
+
+def _metrics(tr: dict) -> dict:
+    """Peak following error (from the move start) and residual vibration (after the move's end,
+    peak-to-peak / 2 about the mean) per axis, from a trace."""
+    t = tr["t"]
+    t_S, t_E = float(tr["t_S"]), float(tr["t_E"])
+    mv = t >= t_S - 1e-12
+    after = t >= t_E
+    out = {}
+    wcp = np.hypot(tr["wcp_y"], tr["wcp_z"])
+    for ax, e in (("Y", tr["e_Y"]), ("A", tr["e_A"]), ("WCP", wcp)):
+        out[f"{ax}.peak"] = float(np.max(np.abs(e[mv])))
+        r = e[after]
+        out[f"{ax}.residual"] = float(0.5 * (np.max(r) - np.min(r)))
+    return out
+
+
+def converged_reference(move, scenario, variant) -> tuple[dict, str] | None:
+    """The Richardson extrapolation of the references on disk: ``2 x_8 - x_4`` if both exist, else
+    ``2 x_4 - x_2``; None if fewer than two levels exist."""
+    have = {m: _ref_path(move, scenario, variant, m) for m in SUBSTEPS}
+    have = {m: p for m, p in have.items() if p.exists()}
+    for fine, coarse in ((8, 4), (4, 2)):
+        if fine in have and coarse in have:
+            f = dict(np.load(have[fine], allow_pickle=False))
+            c = dict(np.load(have[coarse], allow_pickle=False))
+            n = min(len(f["t"]), len(c["t"]))
+            out = {k: (2.0 * f[k][:n] - c[k][:n]) if np.ndim(f[k]) else f[k] for k in f}
+            out["t"] = f["t"][:n]
+            return out, f"richardson m={coarse},{fine}"
+    return None
+
+
+def cmd_compare(args) -> None:
+    from feeddrive.simulation.fast_engine import FastMachine
+    from feeddrive.studies.positioning import FEEDFORWARD_VARIANTS, simulate_move
+
+    machine = _machine()
+    fm = FastMachine.identify(machine, y_range=(0.0, 0.6))
+    rows = []
+    for move, (y_move, a_deg, scenarios) in MOVES.items():
+        plan = _plan(machine, move)
+        from feeddrive.pose import Pose
+        start = fm.start_model(Pose(y_move[0], math.radians(a_deg[0])))
+        for sc in scenarios:
+            for vn in VARIANTS:
+                ref = converged_reference(move, sc, vn)
+                if ref is None:
+                    continue
+                ref, how = ref
+                with engine(fm):
+                    run = simulate_move(machine, start, plan, sc, FEEDFORWARD_VARIANTS[vn], t_settle=args.t_settle,
+                                        sample_time=SAMPLE_TIME, axis_centre=fm.axis_centre(start.pose))
+                tr = _trace(run)
+                mf, mr = _metrics(tr), _metrics(ref)
+                levels = {m: _metrics(dict(np.load(_ref_path(move, sc, vn, m), allow_pickle=False)))
+                          for m in SUBSTEPS if _ref_path(move, sc, vn, m).exists()}
+                for ax in ("Y", "A", "WCP"):
+                    peak = mr[f"{ax}.peak"]
+                    row = {"move": move, "scenario": sc, "variant": vn, "axis": ax, "reference": how,
+                           "peak_ref": peak, "peak_fast": mf[f"{ax}.peak"],
+                           "d_peak_pct": 100 * abs(mf[f"{ax}.peak"] - peak) / peak,
+                           "residual_ref": mr[f"{ax}.residual"], "residual_fast": mf[f"{ax}.residual"],
+                           "d_residual_pct": 100 * abs(mf[f"{ax}.residual"] - mr[f"{ax}.residual"]) / peak}
+                    for m, lv in levels.items():
+                        row[f"d_peak_m{m}_pct"] = 100 * abs(lv[f"{ax}.peak"] - peak) / peak
+                    rows.append(row)
+                    print({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    keys = sorted({k for r in rows for k in r}, key=lambda k: list(rows[0]).index(k) if k in rows[0] else 99)
+    with open(out / "compare.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    (out / "compare.json").write_text(json.dumps({"rows": rows, "settings": fm.settings.__dict__,
+                                                  "validity": fm.validity, "load": os.getloadavg()}, indent=1))
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("reference")
+    r.add_argument("--moves", default="default,a180,y06a90")
+    r.add_argument("--variants", default=",".join(VARIANTS))
+    r.add_argument("--substeps", default="4,8")
+    r.add_argument("--scenarios", default=None)
+    r.add_argument("--t-settle", type=float, default=0.1)
+    c = sub.add_parser("compare")
+    c.add_argument("--out", default=str(OUT))
+    c.add_argument("--t-settle", type=float, default=0.1)
+    args = ap.parse_args(argv)
+    {"reference": cmd_reference, "compare": cmd_compare}[args.cmd](args)
+
+
+if __name__ == "__main__":
+    main()
