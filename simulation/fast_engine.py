@@ -309,8 +309,16 @@ class FastMachine:
                  outputs=tuple(info["outputs"]), inputs=tuple(info["inputs"]), names=tuple(info["names"]),
                  rigid_y=ry, rigid_a=ra, validity={}, identification_time=0.0)
         fm._constant_rows(data)
-        mid, _ = _identify_grid(machine, model, mids, y_ref)
-        fm.validity = fm._check(mids, mid)
+        vfile = fm._cache_key("validity").with_suffix(".json")
+        if vfile.exists():
+            validity = json.loads(vfile.read_text())
+        else:
+            mid, _ = _identify_grid(machine, model, mids, y_ref)
+            validity = fm._check(mids, mid)
+            vfile.write_text(json.dumps(validity))
+        validity["tolerance"] = s.tolerance
+        validity["valid_cells"] = [e <= s.tolerance for e in validity["cell_error"]]
+        fm.validity = validity
         fm.identification_time = time.process_time() - c0
         return fm
 
@@ -371,6 +379,43 @@ class FastMachine:
                 "tolerance": self.settings.tolerance, "valid_cells": [e <= self.settings.tolerance for e in cells],
                 "row_variation_max": float(np.max(self.coef["row_variation"][[
                     i for i, n in enumerate(self.outputs) if not n.startswith(("wcp", "tcp_wcp"))]]))}
+
+    def _cache_key(self, what: str) -> Path:
+        """Cache file of derived data ``what`` ("tables", "validity") of this identification and
+        the settings it depends on."""
+        from ..cache import cache_dir, stable_hash
+
+        s = self.settings
+        key = stable_hash({"what": what, "machine": self.machine.digest(), "model": self.model,
+                           "grid_deg": [round(math.degrees(a), 9) for a in self.grid], "y_ref": self.y_ref,
+                           "harmonics": s.harmonics, "table_step_deg": s.table_step_deg, "substeps": s.substeps,
+                           "a_range": self.a_range, "version": _CACHE_VERSION})
+        return cache_dir("fast_engine") / f"{what}-{key}.npz"
+
+    def _load(self, what: str):
+        p = self._cache_key(what)
+        if not p.exists():
+            return None
+        with np.load(p, allow_pickle=False) as f:
+            return {k: f[k] for k in f.files}
+
+    def _store(self, what: str, arrays: dict) -> None:
+        p = self._cache_key(what)
+        tmp = p.with_suffix(".tmp.npz")
+        np.savez(tmp, **arrays)
+        tmp.replace(p)
+
+    def restricted(self, y_range=None, tolerance: float | None = None, y_margin: float | None = None) -> "FastMachine":
+        """A copy with a narrower Y range and/or another tolerance or Y margin (the identification
+        and the sampled tables are shared; the cells are re-judged against the tolerance)."""
+        lo, hi = self.y_range if y_range is None else (float(v) for v in y_range)
+        if not (self.y_range[0] <= lo <= hi <= self.y_range[1]):
+            raise ValueError(f"y_range {y_range!r}: expected a part of the identified {self.y_range!r}")
+        s = self.settings
+        s = replace(s, tolerance=s.tolerance if tolerance is None else float(tolerance),
+                    y_margin=s.y_margin if y_margin is None else float(y_margin), y_ref=self.y_ref)
+        v = dict(self.validity, tolerance=s.tolerance, valid_cells=[e <= s.tolerance for e in self.validity["cell_error"]])
+        return replace(self, settings=s, y_range=(lo, hi), validity=v)
 
     def _table_nodes(self) -> np.ndarray:
         step = math.radians(self.settings.table_step_deg)
@@ -471,12 +516,18 @@ class FastMachine:
         GU = np.empty((len(nodes), 2 * nw, len(self.inputs)))
         GQ = np.empty((len(nodes), 2 * nw, nw))
         min_mass = np.inf
+        cached = self._load("tables")
         for i, a in enumerate(nodes):
             M, K, D, B = self._matrices(a)
-            PHI[i], GU[i], GQ[i] = _sampled(M, K, D, B, h)
+            if cached is None:
+                PHI[i], GU[i], GQ[i] = _sampled(M, K, D, B, h)
             if len(CH_row):
                 Mi = np.linalg.inv(M)
                 min_mass = min(min_mass, float(np.min(1.0 / np.einsum("jw,wv,jv->j", CH_row, Mi, CH_row))))
+        if cached is None:
+            self._store("tables", {"PHI": PHI, "GU": GU, "GQ": GQ})
+        else:
+            PHI, GU, GQ = cached["PHI"], cached["GU"], cached["GQ"]
         GF = np.ascontiguousarray(np.einsum("nxw,jw->nxj", GQ, CH_row)) if len(CH_row) else np.zeros((len(nodes), 2 * nw, 0))
         from .fast_kernel import CHANNEL_FRICTION
 
@@ -488,12 +539,9 @@ class FastMachine:
                                      f"for the explicit treatment at step {h:.3g} s (effective mass {min_mass:.3g}); "
                                      "raise the regularisation velocity or the substeps")
         c = self.coef
-        y_lo, y_hi = self.y_range
-        a_lo, a_hi = self.a_range if self.a_range is not None else (-np.inf, np.inf)
         self._tables = {
             "backlash": backlash, "H": s.harmonics, "periodic": self.a_range is None, "a0": float(nodes[0]),
-            "da": float(nodes[1] - nodes[0]), "n_nodes": len(nodes), "y_lo": y_lo - s.y_margin, "y_hi": y_hi + s.y_margin,
-            "a_lo": a_lo - 1e-9, "a_hi": a_hi + 1e-9, "y_ref": self.y_ref, "update_every": s.update_every,
+            "da": float(nodes[1] - nodes[0]), "n_nodes": len(nodes), "y_ref": self.y_ref, "update_every": s.update_every,
             "PHI": np.ascontiguousarray(PHI), "GU": np.ascontiguousarray(GU), "GF": np.ascontiguousarray(GF),
             "GQ": np.ascontiguousarray(GQ), "E_c": np.ascontiguousarray(c["E"]),
             "U0_c": np.ascontiguousarray(c["u0"]), "MP_c": np.ascontiguousarray(0.5 * (c["M"] + c["M"].transpose(0, 2, 1))),
@@ -564,6 +612,9 @@ class FastMachine:
         order = [drives.index(n) for n in bank.drive_names]
         t = dict(self.kernel_tables(backlash))
         t["Cm"], t["ym_off"] = self._measurement_rows(bank.drive_names)
+        a_lo, a_hi = self.a_range if self.a_range is not None else (-np.inf, np.inf)
+        t.update(y_lo=self.y_range[0] - s.y_margin, y_hi=self.y_range[1] + s.y_margin, a_lo=a_lo - 1e-9,
+                 a_hi=a_hi + 1e-9)
         h = t["step"]
         n = steps_for(t_end, Tc) * s.substeps
         x0 = self.start_state(start, backlash)

@@ -1,0 +1,214 @@
+"""The fast large-motion engine (:mod:`feeddrive.simulation.fast_engine`) against independent references.
+
+* at a fixed pose that is no identification pose, small steps, linear meshes: the sampled LTI
+  machine of that pose (:func:`~feeddrive.simulation.lti_engine.simulate_linear`, linearised
+  afresh there) -- both are exact ZOH of the same linearisation, so they agree to the fit error
+  (1e-7) and the large-motion terms that small steps hardly excite;
+* the static equilibrium at poses the grid does not contain (Y and A off the grid): the Exudyn
+  model's equilibrium (holding torques, scales, encoders, workpiece point, screw and mesh
+  deflections) -- the trigonometric fit of degree 2 is exact for the A dependence up to the
+  linearisation's finite differences;
+* a short large move with backlash crossing: the nonlinear Exudyn machine with 1 and 2 mechanics
+  sub-steps per current cycle. Exudyn's held-torque coupling is first order in its step, so its
+  deviation from the exact-ZOH engine must halve from 1 to 2 sub-steps and its Richardson
+  extrapolation must meet the engine;
+* the validity domain: a run that leaves the Y range or visits an A cell above the tolerance
+  raises :class:`~feeddrive.simulation.fast_engine.FastDomainError`.
+
+The identification uses 6 A poses (the fewest a degree-2 series allows, plus one) and a 4 deg
+table to stay short; the checks at the midpoints are part of every identification.
+"""
+from __future__ import annotations
+
+import sys
+
+sys.exudynFast = True  # noqa: E402 - before the first import of exudyn
+import math  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+pytest.importorskip("numba")
+
+from feeddrive import load_machine, reference_machine_path  # noqa: E402
+from feeddrive.control.bank import ControllerBank  # noqa: E402
+from feeddrive.control.setpoints import AxisSetpoints  # noqa: E402
+from feeddrive.pose import Pose  # noqa: E402
+from feeddrive.simulation.fast_engine import FastDomainError, FastMachine, fit_trig, trig_basis  # noqa: E402
+from feeddrive.simulation.fast_identify import start_equilibrium  # noqa: E402
+
+SETTINGS = dict(n_a=6, table_step_deg=4.0)
+
+
+@pytest.fixture(scope="module")
+def machine():
+    return load_machine(reference_machine_path())
+
+
+@pytest.fixture(scope="module")
+def fm(machine):
+    return FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)
+
+
+def _bank(machine, holding, pose, t_end, dy=10e-6, da=2e-5, t_y=0.01, t_a=0.03, duration=0.0005):
+    """Setpoint steps (ramps of ``duration``) of ``dy`` (m) and ``da`` (rad) from ``pose``."""
+    def ramp(t0, x0, dx):
+        return (np.array([0.0, t0, t0 + duration, 1e3]), np.array([x0, x0, x0 + dx, x0 + dx]))
+
+    return ControllerBank.from_machine(
+        machine, [AxisSetpoints("Y", position=ramp(t_y, pose.y, dy)), AxisSetpoints("A", position=ramp(t_a, pose.a, da))],
+        t_end=t_end + 0.01, initial_torque=dict(zip(machine.drives, (float(v) for v in holding))))
+
+
+def _fe(bank, name, rows):
+    return bank.log.drive(name).following_error[:rows]
+
+
+def test_trigonometric_fit_is_exact_for_its_degree():
+    a = np.linspace(0.0, 2 * math.pi, 7, endpoint=False)
+    coef = np.array([0.3, -1.0, 2.0, 0.5, -0.25])
+    c = fit_trig(a, trig_basis(a, 2) @ coef, 2)
+    assert np.allclose(c, coef, atol=1e-13)
+
+
+def test_identification_states_its_error_and_meets_it(fm):
+    v = fm.validity
+    assert len(v["midpoints"]) == SETTINGS["n_a"]
+    # the linear part depends on A trigonometrically with degree 2: the fit meets fresh linearisations
+    assert max(r["phi"] for r in v["midpoints"]) < 1e-5, v["midpoints"]
+    assert max(r["gamma"] for r in v["midpoints"]) < 1e-5
+    # static deflections: higher harmonics of the ~10 um sag left by 6 poses, a few nm
+    assert max(r["static_max"] for r in v["midpoints"]) < 2e-8  # m / rad
+    assert all(v["valid_cells"])
+    assert v["row_variation_max"] < 1e-4  # scales, encoders, motors, meshes: rows independent of A
+
+
+def test_fixed_pose_matches_the_sampled_lti_machine(machine, fm):
+    from feeddrive.simulation.lti_engine import simulate_linear
+
+    T = 0.06
+    pose = Pose(0.0, math.radians(40.0))  # between the identification poses 0 and 60 deg
+    model = start_equilibrium(machine, pose)
+    assert np.allclose(fm.start_model(pose).holding_torques, model.holding_torques, rtol=1e-6, atol=1e-6)
+    b_l = _bank(machine, model.holding_torques, pose, T)
+    r_l = simulate_linear(model, T, controller=b_l)
+    b_f = _bank(machine, fm.start_model(pose).holding_torques, pose, T)
+    r_f = fm.simulate(b_f, T, start=pose, backlash=False)
+    assert r_f.variant == "flexible-fast"
+    assert r_f.coupling["engine"] and r_f.coupling["settings"]["n_a"] == SETTINGS["n_a"]
+    rows = b_l.log.rows
+    for n in b_l.drive_names:
+        ref = _fe(b_l, n, rows)
+        # 1e-3 of the peak: the fit error and the velocity-quadratic terms, both far below it
+        assert np.max(np.abs(_fe(b_f, n, rows) - ref)) < 1e-3 * np.max(np.abs(ref)), n
+    for s in ("scale:Y1", "scale:Y2", "encoder:left", "encoder:right", "wcp:y", "wcp:z", "mesh:A_left_sub"):
+        assert np.max(np.abs(r_f[s] - r_l[s])) < 1e-3 * np.ptp(r_l[s]) + 1e-10, s
+    assert r_f.torque.shape == r_l.torque.shape
+    assert np.max(np.abs(r_f.torque - r_l.torque)) < 1e-3 * np.max(np.abs(r_l.torque))
+
+
+@pytest.mark.parametrize("pose", [Pose(0.27, math.radians(137.0)), Pose(0.55, math.radians(-100.0))])
+def test_static_equilibrium_off_the_grid_matches_exudyn(machine, fm, pose):
+    model = start_equilibrium(machine, pose)
+    sv = model.sensor_values()
+    w, u0 = fm.equilibrium(pose)
+    assert np.allclose(u0, model.holding_torques, rtol=1e-6, atol=1e-6)
+    y = fm._signals(np.concatenate([w, np.zeros_like(w)])[None, :], pose)
+    for name in ("scale:Y1", "scale:Y2", "encoder:left", "encoder:right", "wcp:x", "wcp:y", "wcp:z",
+                 "screw:Y1", "screw:Y2", "mesh:A_left_main", "mesh:A_right_sub", "motor_angle:Y2"):
+        tol = 1e-6 if name.startswith("motor") else 2e-8  # m, rad (motor angle: rad on the motor side)
+        assert abs(y[name][0] - sv[name]) < tol, (name, y[name][0], sv[name])
+    assert abs(y["pose:Y"][0] - pose.y) < 2e-8 and abs(y["pose:A"][0] - pose.a) < 2e-8
+
+
+def test_rests_at_rest_with_backlash(machine, fm):
+    """At rest the loaded meshes sit on their flanks (dead band seated), the main-sub tension comes
+    in through its prefilter, nothing drifts. (The pose is where the bank's zero-initialised
+    measurement delay lines read the truth: elsewhere the bank's first position tick kicks.)"""
+    pose = Pose(0.0, 0.0)
+    T = 0.05
+    bank = _bank(machine, fm.start_model(pose).holding_torques, pose, T, dy=0.0, da=0.0)
+    r = fm.simulate(bank, T, start=pose)
+    assert r.coupling["channels"][:4] == ["dead_band:A_left_main", "dead_band:A_left_sub", "dead_band:A_right_main",
+                                          "dead_band:A_right_sub"]
+    half = 0.5 * machine.a_axis.backlash
+    assert abs(r["mesh:A_left_main"][0]) > half  # seated: the gravity torque is carried
+    # the tension comes in (+-720 N m load side on main and sub): the sub meshes change flank, the
+    # bridge settles within the dead band; Y moves a fraction of a micrometre through the coupling
+    assert np.max(np.abs(r["encoder:left"] - pose.a)) < machine.a_axis.backlash
+    assert np.max(np.abs(r["scale:Y1"] - pose.y)) < 2e-6
+    assert abs(r["motor_speed:A_left_main"][-1]) < 0.05 * np.max(np.abs(r["motor_speed:A_left_main"]))
+
+
+def test_large_move_converges_with_exudyn_substeps(machine, fm):
+    """A fast A swing (1.5 deg in 25 ms, the sub motors cross their dead band) with a Y step, from
+    rest at the origin: Exudyn with 1 and 2 sub-steps per current cycle approaches the engine at
+    first order."""
+    from feeddrive.mbs_models.assembly import build_machine, solve_equilibrium
+    from feeddrive.simulation.exudyn_engine import simulate
+
+    T = 0.035
+    pose = Pose(0.0, 0.0)
+    ex = build_machine(machine, pose, variant="flexible", backlash=True)
+    offsets = {n: 0.0 for n in ex.drives}
+    for _ in range(3):  # the same start: scales and encoders read the pose
+        sv = ex.sensor_values()
+        dev = {n: (sv[f"scale:{n}"] - pose.y) if d.axis == "Y" else (sv[f"encoder:{d.side}"] - pose.a)
+               for n, d in ex.drives.items()}
+        for n in offsets:
+            offsets[n] -= dev[n]
+        solve_equilibrium(ex, offsets)
+    kw = dict(dy=50e-6, da=math.radians(1.5), t_y=0.002, t_a=0.004, duration=0.02)
+    Tc = machine.sampling.current_cycle
+    runs = {}
+    for m in (1, 2):
+        b = _bank(machine, ex.holding_torques, pose, T, **kw)
+        simulate(ex, T, step=Tc / m, controller=b, solver="fast")
+        runs[m] = b
+    b_f = _bank(machine, fm.start_model(pose).holding_torques, pose, T, **kw)
+    r_f = fm.simulate(b_f, T, start=pose)
+    half = 0.5 * machine.a_axis.backlash
+    assert np.min(np.abs(r_f["mesh:A_left_sub"])) < half  # the sub motor's mesh crossed the dead band
+    rows = b_f.log.rows
+    for n in ("Y1", "A_left_main", "A_right_main"):
+        fe = {m: _fe(b, n, rows) for m, b in runs.items()}
+        f = _fe(b_f, n, rows)
+        peak = np.max(np.abs(f))
+        d1, d2 = (np.max(np.abs(fe[m] - f)) for m in (1, 2))
+        rich = np.max(np.abs(2.0 * fe[2] - fe[1] - f))
+        info = (n, d1 / peak, d2 / peak, rich / peak)
+        assert 1.4 < d1 / d2 < 2.8, info  # Exudyn's error halves with its step: first order towards the engine
+        assert rich < 0.6 * d2 and rich < 0.01 * peak, info  # the extrapolated Exudyn run meets it within 1 %
+
+
+def test_domain_is_checked(machine, fm):
+    pose = Pose(0.0, 0.0)
+    T = 0.02
+    hold = fm.start_model(pose).holding_torques
+    small = fm.restricted(y_range=(0.0, 0.0), y_margin=5e-6)
+    with pytest.raises(FastDomainError, match="left the identified domain"):
+        small.simulate(_bank(machine, hold, pose, T, dy=20e-6, t_y=0.002), T, start=pose)
+    with pytest.raises(FastDomainError, match="Y outside"):
+        fm.simulate(_bank(machine, hold, pose, T), T, start=Pose(0.7, 0.0))
+    strict = fm.restricted(tolerance=1e-12)
+    assert not any(strict.validity["valid_cells"])
+    with pytest.raises(FastDomainError, match="exceeds the tolerance"):
+        strict.simulate(_bank(machine, hold, pose, T), T, start=pose)
+    r = fm.simulate(_bank(machine, hold, pose, T), T, start=pose)
+    assert r.coupling["domain_check"]["max_cell_error"] <= fm.settings.tolerance
+
+
+def test_identification_is_cached_as_data(machine, fm, tmp_path, monkeypatch):
+    from feeddrive.simulation import fast_engine
+
+    npz, meta = fast_engine._cache_files(machine, "flexible", fm.grid, fm.y_ref)
+    assert npz.exists() and meta.exists()
+    with np.load(npz, allow_pickle=False) as f:  # plain arrays, no objects
+        assert set(f.files) >= {"M", "K", "D", "B", "C_q", "C_v", "w0", "u0", "y0"}
+
+    def fail(*a, **k):
+        raise AssertionError("identify_pose called although the identification is cached")
+
+    monkeypatch.setattr("feeddrive.simulation.fast_identify.identify_pose", fail)
+    again = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)
+    assert np.array_equal(again.coef["M"], fm.coef["M"])
