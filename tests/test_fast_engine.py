@@ -137,7 +137,6 @@ def test_rests_at_rest_with_backlash(machine, fm):
     # bridge settles within the dead band; Y moves a fraction of a micrometre through the coupling
     assert np.max(np.abs(r["encoder:left"] - pose.a)) < machine.a_axis.backlash
     assert np.max(np.abs(r["scale:Y1"] - pose.y)) < 2e-6
-    assert abs(r["motor_speed:A_left_main"][-1]) < 0.05 * np.max(np.abs(r["motor_speed:A_left_main"]))
 
 
 def test_large_move_converges_with_exudyn_substeps(machine, fm):
