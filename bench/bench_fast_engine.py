@@ -84,21 +84,74 @@ def _ref_path(move, scenario, variant, m) -> Path:
 
 
 @contextlib.contextmanager
-def engine(fm):
-    """Route :func:`feeddrive.studies.positioning.simulate_move` through the fast engine ``fm``
-    (the move's bank and post-processing stay the study's own)."""
+def routed(run, cpu: list | None = None):
+    """Route :func:`feeddrive.studies.positioning.simulate_move` through ``run(model, t_end, bank)``
+    (the move's bank and post-processing stay the study's own); the CPU time of each call is
+    appended to ``cpu``."""
     import feeddrive.simulation.exudyn_engine as ee
 
     original = ee.simulate
 
-    def fast(model, t_end, controller=None, **_):
-        return fm.simulate(controller, t_end, start=model.pose)
+    def call(model, t_end, controller=None, **_):
+        c0 = time.process_time()
+        res = run(model, t_end, controller)
+        if cpu is not None:
+            cpu.append((time.process_time() - c0, float(res.t[-1] - res.t[0])))
+        return res
 
-    ee.simulate = fast
+    ee.simulate = call
     try:
         yield
     finally:
         ee.simulate = original
+
+
+def engine(fm, cpu: list | None = None):
+    """:func:`routed` through the fast engine ``fm``."""
+    return routed(lambda model, t_end, bank: fm.simulate(bank, t_end, start=model.pose), cpu)
+
+
+def cmd_speed(args) -> None:
+    """CPU s per simulated s of the LTI path, the fast engine and Exudyn on the default joint move."""
+    from feeddrive.pose import Pose
+    from feeddrive.simulation.exudyn_engine import simulate
+    from feeddrive.simulation.fast_engine import FastMachine
+    from feeddrive.simulation.fast_identify import start_equilibrium
+    from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
+    from feeddrive.studies.positioning import FEEDFORWARD_VARIANTS, _start_model, simulate_move
+
+    machine = _machine()
+    load0 = os.getloadavg()
+    fm = FastMachine.identify(machine, y_range=(0.0, 0.6))
+    plan = _plan(machine, "default")
+    pose = Pose(0.0, 0.0)
+    lin_model = start_equilibrium(machine, pose)
+    S = sampled_linear_model(lin_model)
+    ex_model, centre = _start_model(machine, pose, "flexible")
+    v = FEEDFORWARD_VARIANTS["scurve_standard"]
+    out = {}
+    runs = {
+        "lti": (lin_model, lambda model, t_end, bank: simulate_linear(model, t_end, controller=bank, sampled=S)),
+        "fast": (fm.start_model(pose), lambda model, t_end, bank: fm.simulate(bank, t_end, start=pose)),
+        "exudyn": (ex_model, lambda model, t_end, bank: simulate(model, min(t_end, args.t_exudyn), controller=bank,
+                                                                   solver="fast")),
+    }
+    for name, (model, fn) in runs.items():
+        cpu = []
+        for _ in range(1 if name == "exudyn" else args.repeat):
+            with routed(fn, cpu):
+                simulate_move(machine, model, plan, "joint", v, t_settle=0.1, sample_time=SAMPLE_TIME,
+                              axis_centre=centre)
+        per = sorted(c / t for c, t in cpu)
+        out[name] = {"cpu_per_simulated_s": per[len(per) // 2], "runs": per, "simulated_s": cpu[0][1]}
+        print(name, out[name], flush=True)
+    out["ratio_fast_lti"] = out["fast"]["cpu_per_simulated_s"] / out["lti"]["cpu_per_simulated_s"]
+    out["ratio_exudyn_fast"] = out["exudyn"]["cpu_per_simulated_s"] / out["fast"]["cpu_per_simulated_s"]
+    out["load"] = {"start": load0, "end": os.getloadavg()}
+    out["fast_settings"] = fm.settings.__dict__
+    print(json.dumps({k: out[k] for k in ("ratio_fast_lti", "ratio_exudyn_fast", "load")}))
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "speed.json").write_text(json.dumps(out, indent=1))
 
 
 def cmd_reference(args) -> None:
@@ -220,8 +273,11 @@ def main(argv=None) -> None:
     c = sub.add_parser("compare")
     c.add_argument("--out", default=str(OUT))
     c.add_argument("--t-settle", type=float, default=0.1)
+    sp = sub.add_parser("speed")
+    sp.add_argument("--repeat", type=int, default=5)
+    sp.add_argument("--t-exudyn", type=float, default=0.1)
     args = ap.parse_args(argv)
-    {"reference": cmd_reference, "compare": cmd_compare}[args.cmd](args)
+    {"reference": cmd_reference, "compare": cmd_compare, "speed": cmd_speed}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -121,7 +121,7 @@ class FastSettings:
     table_step_deg: float = 2.0
     tolerance: float = 2e-3
     substeps: int = 1
-    update_every: int = 32
+    update_every: int = 64
     coriolis: bool = True
     backlash: bool = True
     guide_coulomb: float = 0.0
@@ -131,9 +131,6 @@ class FastSettings:
     weight_compensation: float = 0.0
     y_ref: float | None = None
     y_margin: float = 1e-3
-
-    def identification_key(self) -> dict:
-        return {"n_a": self.n_a}
 
 
 def trig_basis(a, harmonics: int) -> np.ndarray:
@@ -182,7 +179,8 @@ _POSE_FIELDS = ("M", "K", "D", "B", "C_q", "C_v", "w0", "u0", "y0", "axis_centre
 def _cache_files(machine, model: str, grid, y_ref: float):
     from ..cache import cache_dir, stable_hash
 
-    key = stable_hash({"machine": machine.digest(), "model": model, "grid_deg": [round(math.degrees(a), 9) for a in grid],
+    key = stable_hash({"machine": machine.digest(), "model": model,
+                       "grid_deg": [round(math.degrees(a), 9) for a in grid],
                        "y_ref": y_ref, "version": _CACHE_VERSION})
     d = cache_dir("fast_engine")
     return d / f"ident-{key}.npz", d / f"ident-{key}.json"
@@ -291,7 +289,8 @@ class FastMachine:
             mids = 0.5 * (grid[1:] + grid[:-1])
             a_range = (a_lo, a_hi)
         if s.n_a < 2 * s.harmonics + 1:
-            raise ValueError(f"n_a = {s.n_a}: a series of degree {s.harmonics} needs at least {2 * s.harmonics + 1} poses")
+            raise ValueError(f"n_a = {s.n_a}: a series of degree {s.harmonics} needs at least "
+                             f"{2 * s.harmonics + 1} poses")
         data, info = _identify_grid(machine, model, grid, y_ref)
         H = s.harmonics
         ra, ry = data["rigid_a"], data["rigid_y"]
@@ -414,7 +413,8 @@ class FastMachine:
         s = self.settings
         s = replace(s, tolerance=s.tolerance if tolerance is None else float(tolerance),
                     y_margin=s.y_margin if y_margin is None else float(y_margin), y_ref=self.y_ref)
-        v = dict(self.validity, tolerance=s.tolerance, valid_cells=[e <= s.tolerance for e in self.validity["cell_error"]])
+        v = dict(self.validity, tolerance=s.tolerance,
+                 valid_cells=[e <= s.tolerance for e in self.validity["cell_error"]])
         return replace(self, settings=s, y_range=(lo, hi), validity=v)
 
     def _table_nodes(self) -> np.ndarray:
@@ -528,7 +528,8 @@ class FastMachine:
             self._store("tables", {"PHI": PHI, "GU": GU, "GQ": GQ})
         else:
             PHI, GU, GQ = cached["PHI"], cached["GU"], cached["GQ"]
-        GF = np.ascontiguousarray(np.einsum("nxw,jw->nxj", GQ, CH_row)) if len(CH_row) else np.zeros((len(nodes), 2 * nw, 0))
+        GF = (np.ascontiguousarray(np.einsum("nxw,jw->nxj", GQ, CH_row)) if len(CH_row)
+              else np.zeros((len(nodes), 2 * nw, 0)))
         from .fast_kernel import CHANNEL_FRICTION
 
         for j in range(len(CH_row)):
@@ -541,10 +542,12 @@ class FastMachine:
         c = self.coef
         self._tables = {
             "backlash": backlash, "H": s.harmonics, "periodic": self.a_range is None, "a0": float(nodes[0]),
-            "da": float(nodes[1] - nodes[0]), "n_nodes": len(nodes), "y_ref": self.y_ref, "update_every": s.update_every,
+            "da": float(nodes[1] - nodes[0]), "n_nodes": len(nodes), "y_ref": self.y_ref,
+            "update_every": s.update_every,
             "PHI": np.ascontiguousarray(PHI), "GU": np.ascontiguousarray(GU), "GF": np.ascontiguousarray(GF),
             "GQ": np.ascontiguousarray(GQ), "E_c": np.ascontiguousarray(c["E"]),
-            "U0_c": np.ascontiguousarray(c["u0"]), "MP_c": np.ascontiguousarray(0.5 * (c["M"] + c["M"].transpose(0, 2, 1))),
+            "U0_c": np.ascontiguousarray(c["u0"]),
+            "MP_c": np.ascontiguousarray(0.5 * (c["M"] + c["M"].transpose(0, 2, 1))),
             "r_y": self.rigid_y.copy(), "r_a": self.rigid_a.copy(), "P_pose": np.ascontiguousarray(c["P_pose"]),
             "p_off": c["p_off"].copy(), "CH_row": np.ascontiguousarray(CH_row), "CH_off": CH_off, "CH_kind": CH_kind,
             "CH_par": np.ascontiguousarray(CH_par), "channel_names": ch_names, "coriolis": s.coriolis,
@@ -639,7 +642,8 @@ class FastMachine:
             self.validity["cell_error"][int(i)] for i in cells)), "tolerance": s.tolerance,
             "y_min": float(signals["pose:Y"].min()), "y_max": float(signals["pose:Y"].max())}
         if bad:
-            raise FastDomainError(f"fast engine: the run visits A cells {[self.domain['a_cells'][i]['a_deg'] for i in bad]} "
+            cells_deg = [self.domain["a_cells"][i]["a_deg"] for i in bad]
+            raise FastDomainError(f"fast engine: the run visits A cells {cells_deg} "
                                   f"whose interpolation error exceeds the tolerance {s.tolerance:g}")
         info_out = {"engine": ENGINE_NAME, "settings": asdict(s), "y_range": self.y_range,
                     "a_range_deg": None if self.a_range is None else tuple(math.degrees(v) for v in self.a_range),

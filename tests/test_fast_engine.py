@@ -56,7 +56,8 @@ def _bank(machine, holding, pose, t_end, dy=10e-6, da=2e-5, t_y=0.01, t_a=0.03, 
         return (np.array([0.0, t0, t0 + duration, 1e3]), np.array([x0, x0, x0 + dx, x0 + dx]))
 
     return ControllerBank.from_machine(
-        machine, [AxisSetpoints("Y", position=ramp(t_y, pose.y, dy)), AxisSetpoints("A", position=ramp(t_a, pose.a, da))],
+        machine,
+        [AxisSetpoints("Y", position=ramp(t_y, pose.y, dy)), AxisSetpoints("A", position=ramp(t_a, pose.a, da))],
         t_end=t_end + 0.01, initial_torque=dict(zip(machine.drives, (float(v) for v in holding))))
 
 
