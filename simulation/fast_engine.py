@@ -25,8 +25,9 @@ sensors), transformed to ``w``. Each quantity is fitted by a trigonometric serie
 ``harmonics`` in A (default 2: ``c0 + c1 cos A + s1 sin A + c2 cos 2A + s2 sin 2A``): mass,
 stiffness, damping, input and sensor matrices, the equilibrium ``E(A)`` (less the rigid rotation
 ``r_A A``) and the holding torques ``u0(A)``. Y enters by the rigid translation ``r_Y`` (the
-screw stiffness is constant in the Exudyn model; a stiffness law is a parameter of the linear
-part, see ``screw_stiffness``).
+screw stiffness is constant in the Exudyn model) and by a stiffness law ``k(Y)`` of the screws
+(``screw_stiffness``), which acts on the identified screw deflection rows as the difference from
+the identified stiffness.
 
 *Large-motion terms*: the equilibrium and holding torques follow the pose (gravity of the
 eccentric bridge, its pose-dependent static deflection); the mass matrix ``M(A)`` carries the
@@ -110,6 +111,10 @@ class FastSettings:
         Coulomb friction of the A bearings (N m, both together) and regularisation (rad/s).
     weight_compensation : float
         Constant upward force on the slide (N, split over the columns).
+    screw_stiffness : tuple of (float, float) or None
+        Axial stiffness law of each ball screw over the nut position, ``((Y, k), ...)`` (m, N/m,
+        Y ascending; linear between the points, held beyond them); None: the machine file's
+        constant ``y_axis.screw_stiffness`` (that of the Exudyn model).
     y_ref : float or None
         Y of the identification poses, m (default: the low end of ``y_range``).
     y_margin : float
@@ -129,6 +134,7 @@ class FastSettings:
     bearing_coulomb: float = 0.0
     bearing_velocity: float = 1e-3
     weight_compensation: float = 0.0
+    screw_stiffness: tuple | None = None
     y_ref: float | None = None
     y_margin: float = 1e-3
 
@@ -444,11 +450,27 @@ class FastMachine:
 
     def equilibrium(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
         """``w`` (absolute) and the holding torques (N m) of the machine at rest at ``pose`` (linear
-        meshes, before seating them in the dead band)."""
+        meshes, before seating them in the dead band; with the weight compensation)."""
         c = self.coef
         y_ref = self.y_ref
         w = _eval(c["E"], pose.a) + self.rigid_a * pose.a + self.rigid_y * (pose.y - y_ref)
-        return w, _eval(c["u0"], pose.a)
+        u0 = _eval(c["u0"], pose.a)
+        f_wc = self.settings.weight_compensation
+        if f_wc:
+            # the compensation pushes at the column interfaces, where the nuts are: it relieves the
+            # screws (their force and deflection drop by the same share), the slide stays as it is
+            m = self.machine
+            k = m.y_axis.pitch / (2.0 * math.pi)
+            y_drives = m.axis_drives("Y")
+            for n in y_drives:
+                i = self.inputs.index(n)
+                share = 1.0 - f_wc / len(y_drives) * k / u0[i]
+                j = self.outputs.index(f"screw:{n}")
+                d = c["y_off"][j] + c["Cq0"][j] @ w
+                iw = self.names.index(f"motor:{n}")
+                w[iw] += d * (share - 1.0) / c["Cq0"][j, iw]
+                u0[i] *= share
+        return w, u0
 
     @property
     def y_ref(self) -> float:
@@ -466,7 +488,7 @@ class FastMachine:
 
     def _channels(self, backlash: bool):
         """Rows, offsets, kinds and parameters of the state-dependent force channels."""
-        from .fast_kernel import CHANNEL_DEAD_BAND, CHANNEL_FRICTION
+        from .fast_kernel import CHANNEL_DEAD_BAND, CHANNEL_FRICTION, CHANNEL_STIFFNESS
 
         c, o, s, m = self.coef, self.outputs, self.settings, self.machine
         rows, offs, kinds, pars, names = [], [], [], [], []
@@ -490,6 +512,14 @@ class FastMachine:
                 kinds.append(CHANNEL_FRICTION)
                 pars.append([s.guide_coulomb / len(y_drives), s.guide_velocity, s.weight_compensation / len(y_drives)])
                 names.append(f"guide:{n}")
+        if s.screw_stiffness is not None:
+            for n in y_drives:
+                i = o.index(f"screw:{n}")
+                rows.append(c["Cq0"][i])
+                offs.append(c["y_off"][i])
+                kinds.append(CHANNEL_STIFFNESS)
+                pars.append([m.y_axis.screw_stiffness, 0.0, 0.0])
+                names.append(f"screw_law:{n}")
         if s.bearing_coulomb:
             for side in ("left", "right"):
                 i = o.index(f"encoder:{side}")
@@ -506,7 +536,8 @@ class FastMachine:
         """The arrays of the compiled loop (:mod:`.fast_kernel`); built once per channel set."""
         s = self.settings
         backlash = s.backlash if backlash is None else bool(backlash)
-        if self._tables is not None and self._tables["backlash"] == backlash:
+        if self._tables is not None and self._tables["backlash"] == backlash \
+                and self._tables["screw_stiffness"] == s.screw_stiffness:
             return self._tables
         CH_row, CH_off, CH_kind, CH_par, ch_names = self._channels(backlash)
         h = self.machine.sampling.current_cycle / s.substeps
@@ -515,7 +546,7 @@ class FastMachine:
         PHI = np.empty((len(nodes), 2 * nw, 2 * nw))
         GU = np.empty((len(nodes), 2 * nw, len(self.inputs)))
         GQ = np.empty((len(nodes), 2 * nw, nw))
-        min_mass = np.inf
+        min_mass = np.full(len(CH_row), np.inf)  # per channel: the smallest effective mass along it
         cached = self._load("tables")
         for i, a in enumerate(nodes):
             M, K, D, B = self._matrices(a)
@@ -523,26 +554,33 @@ class FastMachine:
                 PHI[i], GU[i], GQ[i] = _sampled(M, K, D, B, h)
             if len(CH_row):
                 Mi = np.linalg.inv(M)
-                min_mass = min(min_mass, float(np.min(1.0 / np.einsum("jw,wv,jv->j", CH_row, Mi, CH_row))))
+                min_mass = np.minimum(min_mass, 1.0 / np.einsum("jw,wv,jv->j", CH_row, Mi, CH_row))
         if cached is None:
             self._store("tables", {"PHI": PHI, "GU": GU, "GQ": GQ})
         else:
             PHI, GU, GQ = cached["PHI"], cached["GU"], cached["GQ"]
         GF = (np.ascontiguousarray(np.einsum("nxw,jw->nxj", GQ, CH_row)) if len(CH_row)
               else np.zeros((len(nodes), 2 * nw, 0)))
-        from .fast_kernel import CHANNEL_FRICTION
+        from .fast_kernel import CHANNEL_FRICTION, CHANNEL_STIFFNESS
 
+        law_y, law_k = self._stiffness_law()
         for j in range(len(CH_row)):
+            if CH_kind[j] == CHANNEL_STIFFNESS:
+                dk = float(np.max(np.abs(law_k - CH_par[j, 0])))
+                if dk * h * h / min_mass[j] > 0.05:
+                    raise ValueError(f"{ch_names[j]}: the stiffness law departs by {dk:.3g} N/m from the identified "
+                                     f"stiffness, too much for the explicit treatment at step {h:.3g} s")
             if CH_kind[j] == CHANNEL_FRICTION and CH_par[j, 0] > 0:
                 slope = CH_par[j, 0] / CH_par[j, 1]
-                if slope * h / min_mass > 0.5:
+                if slope * h / min_mass[j] > 0.5:
                     raise ValueError(f"{ch_names[j]}: the regularised friction slope {slope:.3g} N s/m is too steep "
-                                     f"for the explicit treatment at step {h:.3g} s (effective mass {min_mass:.3g}); "
+                                     f"for the explicit treatment at step {h:.3g} s (effective mass "
+                                     f"{min_mass[j]:.3g}); "
                                      "raise the regularisation velocity or the substeps")
         c = self.coef
         self._tables = {
-            "backlash": backlash, "H": s.harmonics, "periodic": self.a_range is None, "a0": float(nodes[0]),
-            "da": float(nodes[1] - nodes[0]), "n_nodes": len(nodes), "y_ref": self.y_ref,
+            "backlash": backlash, "screw_stiffness": s.screw_stiffness, "H": s.harmonics,
+            "periodic": self.a_range is None, "a0": float(nodes[0]), "da": float(nodes[1] - nodes[0]), "n_nodes": len(nodes), "y_ref": self.y_ref,
             "update_every": s.update_every,
             "PHI": np.ascontiguousarray(PHI), "GU": np.ascontiguousarray(GU), "GF": np.ascontiguousarray(GF),
             "GQ": np.ascontiguousarray(GQ), "E_c": np.ascontiguousarray(c["E"]),
@@ -550,9 +588,25 @@ class FastMachine:
             "MP_c": np.ascontiguousarray(0.5 * (c["M"] + c["M"].transpose(0, 2, 1))),
             "r_y": self.rigid_y.copy(), "r_a": self.rigid_a.copy(), "P_pose": np.ascontiguousarray(c["P_pose"]),
             "p_off": c["p_off"].copy(), "CH_row": np.ascontiguousarray(CH_row), "CH_off": CH_off, "CH_kind": CH_kind,
-            "CH_par": np.ascontiguousarray(CH_par), "channel_names": ch_names, "coriolis": s.coriolis,
+            "CH_par": np.ascontiguousarray(CH_par), "LAW_Y": law_y, "LAW_K": law_k, "channel_names": ch_names,
+            "coriolis": s.coriolis,
             "i_bridge": int(np.argmax(self.rigid_a)), "step": h}
         return self._tables
+
+    def _stiffness_law(self):
+        """The screw stiffness law as arrays (Y m ascending, k N/m); the identified constant without one."""
+        law = self.settings.screw_stiffness
+        if law is None:
+            return np.array([0.0]), np.array([float(self.machine.y_axis.screw_stiffness)])
+        arr = np.asarray(law, float).reshape(-1, 2)
+        if len(arr) < 1 or np.any(np.diff(arr[:, 0]) <= 0) or np.any(arr[:, 1] <= 0):
+            raise ValueError(f"screw_stiffness: expected ((Y, k), ...) with Y ascending and k > 0, got {law!r}")
+        return np.ascontiguousarray(arr[:, 0]), np.ascontiguousarray(arr[:, 1])
+
+    def screw_stiffness_at(self, y: float) -> float:
+        """Screw stiffness of the law at nut position ``y`` (m), N/m."""
+        ly, lk = self._stiffness_law()
+        return float(np.interp(y, ly, lk))
 
     def start_state(self, pose: Pose, backlash: bool | None = None) -> np.ndarray:
         """``x0 = [w, 0]``: at rest at ``pose``, every loaded mesh seated on its flank."""
@@ -569,6 +623,11 @@ class FastMachine:
             drive = nm.split(":", 1)[1]
             iw = self.names.index(f"rotor:{drive}")
             w[iw] += math.copysign(half, d) / t["CH_row"][j, iw]
+        for j, nm in enumerate(t["channel_names"]):
+            if nm.startswith("screw_law:"):  # the screw carries its load at the law's stiffness
+                d = t["CH_off"][j] + t["CH_row"][j] @ w
+                iw = self.names.index(f"motor:{nm.split(':', 1)[1]}")
+                w[iw] += d * (t["CH_par"][j, 0] / self.screw_stiffness_at(pose.y) - 1.0) / t["CH_row"][j, iw]
         return np.concatenate([w, np.zeros_like(w)])
 
     def _check_pose(self, pose: Pose) -> None:

@@ -13,7 +13,8 @@ One loop over the plant steps (``substeps`` per current cycle); per step, with t
 4. the state-dependent inputs of channel ``j``, acting along the sensor coordinate
    ``s_j = c_j w + s_off_j`` (generalised force ``F_j c_j^T``): gear dead band (the difference of
    the dead-band torque from the linear contact torque of the mesh), regularised Coulomb
-   friction ``-F_c tanh(s'/v_reg)`` plus a constant force;
+   friction ``-F_c tanh(s'/v_reg)`` plus a constant force, a screw stiffness law ``k(Y)``
+   (``-(k(Y) - k_id) s`` on the screw deflection, ``k_id`` the identified stiffness);
 5. ``x+ = [E; 0] + Phi (x - [E; 0]) + Gamma_u (u - u0) + Gamma_f F + g_h`` with the sampled
    matrices blended between the two nearest nodes of the pose table, and ``g_h`` the response to
    the velocity-quadratic forces (centripetal, Coriolis) of the pose-dependent mass matrix,
@@ -30,11 +31,12 @@ import numpy as np
 from ..control import bank_kernel
 from ..control.bank_kernel import _njit
 
-__all__ = ["run_fast_loop", "CHANNEL_DEAD_BAND", "CHANNEL_FRICTION"]
+__all__ = ["run_fast_loop", "CHANNEL_DEAD_BAND", "CHANNEL_FRICTION", "CHANNEL_STIFFNESS"]
 
 #: channel kinds
 CHANNEL_DEAD_BAND = 0
 CHANNEL_FRICTION = 1
+CHANNEL_STIFFNESS = 2
 
 
 @_njit
@@ -66,7 +68,7 @@ def _dtrig(a, H, out):
 @_njit
 def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo, a_hi, y_ref, update_every,
           PHI, GU, GF, GQ, E_c, U0_c, MP_c, r_y, r_a, P_pose, p_off, Cm, ym_off, order, u_free, CH_row, CH_off,
-          CH_kind, CH_par, coriolis, i_bridge, x0, X, U, INFO2,
+          CH_kind, CH_par, LAW_Y, LAW_K, coriolis, i_bridge, x0, X, U, INFO2,
           DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP, SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CP, CS,
           KS, LOG, WORK, INFO):
     nx = x0.shape[0]
@@ -210,8 +212,23 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
                 else:
                     act = 0.0
                 F[j] = lin - act  # force along +s: minus the torque's excess over the linear mesh
-            else:
+            elif CH_kind[j] == CHANNEL_FRICTION:
                 F[j] = -CH_par[j, 0] * np.tanh(sv / CH_par[j, 1]) + CH_par[j, 2]
+            else:
+                # spring of a pose-dependent stiffness law k(Y) (linear in the table, held beyond
+                # it) against the identified stiffness CH_par[j, 0]: the difference acts on s
+                nl = LAW_Y.shape[0]
+                if Y <= LAW_Y[0]:
+                    kY = LAW_K[0]
+                elif Y >= LAW_Y[nl - 1]:
+                    kY = LAW_K[nl - 1]
+                else:
+                    q = 0
+                    while LAW_Y[q + 1] < Y:
+                        q += 1
+                    fq = (Y - LAW_Y[q]) / (LAW_Y[q + 1] - LAW_Y[q])
+                    kY = (1.0 - fq) * LAW_K[q] + fq * LAW_K[q + 1]
+                F[j] = -(kY - CH_par[j, 0]) * sp
         # ---- mechanics step ----
         for r in range(nw):
             xr[r] = x[r] - Ew[r]
@@ -268,6 +285,7 @@ def run_fast_loop(bank, n_steps: int, substeps: int, tables, x0: np.ndarray, u_f
                       t["PHI"], t["GU"], t["GF"], t["GQ"], t["E_c"], t["U0_c"], t["MP_c"], t["r_y"], t["r_a"],
                       t["P_pose"], t["p_off"], t["Cm"], t["ym_off"], np.asarray(order, np.int64),
                       np.ascontiguousarray(u_free, float), t["CH_row"], t["CH_off"], t["CH_kind"], t["CH_par"],
+                      t["LAW_Y"], t["LAW_K"],
                       bool(t["coriolis"]), int(t["i_bridge"]), np.ascontiguousarray(x0, float), X, U, INFO2,
                       *(p[key] for key in bank_kernel._ORDER))
     bank_kernel.unpack(bank, p)

@@ -181,6 +181,65 @@ def test_large_move_converges_with_exudyn_substeps(machine, fm):
         assert rich < 0.6 * d2 and rich < 0.01 * peak, info  # the extrapolated Exudyn run meets it within 1 %
 
 
+def test_screw_stiffness_law_matches_the_lti_machine_with_that_stiffness(machine, fm):
+    """A screw stiffness law (here 70 % of the identified stiffness over the travel) enters as a
+    parameter: at rest the screws carry the load with the law's deflection, and the closed loop
+    equals the sampled LTI machine whose stiffness matrix has the screws' rows changed."""
+    from dataclasses import replace
+
+    from feeddrive.mbs_models.linearize import linearize
+    from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
+
+    k0 = machine.y_axis.screw_stiffness
+    soft = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS,
+                                screw_stiffness=((0.0, 0.7 * k0), (0.6, 0.7 * k0)))
+    pose, T = Pose(0.0, 0.0), 0.04
+    hold = soft.start_model(pose).holding_torques
+    r0 = fm.simulate(_bank(machine, hold, pose, T, dy=0.0, da=0.0), T, start=pose)
+    r = soft.simulate(_bank(machine, hold, pose, T, dy=0.0, da=0.0), T, start=pose)
+    assert abs(r["screw:Y1"][0] - r0["screw:Y1"][0] / 0.7) < 1e-3 * abs(r0["screw:Y1"][0])
+    assert np.max(np.abs(r["scale:Y1"] - pose.y)) < 2e-6  # at rest (the tension comes in, as above)
+    model = start_equilibrium(machine, pose)
+    lin = linearize(model)
+    K = lin.K.copy()
+    for n in machine.axis_drives("Y"):
+        c = lin.C_q[lin.output_index(f"screw:{n}")]
+        K += (0.7 - 1.0) * k0 * np.outer(c, c)
+    S = sampled_linear_model(model, lin=replace(lin, K=K))
+    b_l = _bank(machine, model.holding_torques, pose, T)
+    simulate_linear(model, T, controller=b_l, sampled=S)
+    b_f = _bank(machine, hold, pose, T)
+    soft.simulate(b_f, T, start=pose, backlash=False)
+    rows = b_l.log.rows
+    for n in ("Y1", "Y2"):
+        ref = _fe(b_l, n, rows)
+        # explicit stiffness difference: O(dk h^2 / m) against the exact ZOH of the LTI machine
+        assert np.max(np.abs(_fe(b_f, n, rows) - ref)) < 5e-3 * np.max(np.abs(ref)), n
+
+
+def test_weight_compensation_and_guide_friction_enter_as_parameters(machine, fm):
+    """A weight compensation force relieves the Y motors by F p / (2 pi) each at rest; regularised
+    Coulomb friction in the guides adds F_c p / (2 pi) of Y motor torque while the slide moves."""
+    pose, T = Pose(0.0, 0.0), 0.2
+    k = machine.y_axis.pitch / (2 * math.pi)
+    wc = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS, weight_compensation=20000.0)
+    hold0 = fm.start_model(pose).holding_torques
+    hold = wc.start_model(pose).holding_torques
+    assert np.allclose(hold[:2], hold0[:2] - 10000.0 * k, rtol=1e-9)
+    r = wc.simulate(_bank(machine, hold, pose, 0.04, dy=0.0, da=0.0), 0.04, start=pose)
+    assert np.max(np.abs(r["scale:Y1"] - pose.y)) < 2e-6  # at rest
+    steep = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS, guide_coulomb=2000.0, guide_velocity=1e-4)
+    with pytest.raises(ValueError, match="too steep for the explicit treatment"):
+        steep.simulate(_bank(machine, hold0, pose, T), T, start=pose)
+    fr = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS, guide_coulomb=2000.0, guide_velocity=5e-3)
+    kw = dict(dy=8e-3, da=0.0, t_y=0.01, duration=0.2)  # 0.04 m/s from 10 ms on
+    r0 = fm.simulate(_bank(machine, hold0, pose, T, **kw), T, start=pose)
+    r1 = fr.simulate(_bank(machine, hold0, pose, T, **kw), T, start=pose)
+    sel = (r0.torque_t > 0.1) & (r0.torque_t < 0.19)  # constant speed (the loops settled), friction saturated
+    extra = (r1.torque[sel, :2] - r0.torque[sel, :2]).sum(axis=1).mean()
+    assert abs(extra - 2000.0 * k) < 0.01 * 2000.0 * k, extra
+
+
 def test_domain_is_checked(machine, fm):
     pose = Pose(0.0, 0.0)
     T = 0.02
