@@ -580,8 +580,8 @@ class FastMachine:
         c = self.coef
         self._tables = {
             "backlash": backlash, "screw_stiffness": s.screw_stiffness, "H": s.harmonics,
-            "periodic": self.a_range is None, "a0": float(nodes[0]), "da": float(nodes[1] - nodes[0]), "n_nodes": len(nodes), "y_ref": self.y_ref,
-            "update_every": s.update_every,
+            "periodic": self.a_range is None, "a0": float(nodes[0]), "da": float(nodes[1] - nodes[0]),
+            "n_nodes": len(nodes), "y_ref": self.y_ref, "update_every": s.update_every,
             "PHI": np.ascontiguousarray(PHI), "GU": np.ascontiguousarray(GU), "GF": np.ascontiguousarray(GF),
             "GQ": np.ascontiguousarray(GQ), "E_c": np.ascontiguousarray(c["E"]),
             "U0_c": np.ascontiguousarray(c["u0"]),
