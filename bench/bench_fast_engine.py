@@ -21,7 +21,8 @@ simulate_linear`), the fast engine and Exudyn (one current cycle per step, solve
 run, six controlled drives, the default joint move (``speed.json``).
 
 Moves: ``default`` Y 0 -> 0.1 m with A 0 -> 30 deg (scenarios joint, a_only, y_only),
-``a180`` A 0 -> 180 deg (a_only), ``y06a90`` Y 0 -> 0.6 m with A 0 -> 90 deg (joint). Variants:
+``a180`` A 0 -> 180 deg in 1.7 s (a_only), ``y06a90`` Y 0 -> 0.6 m with A 0 -> 90 deg (joint).
+Variants:
 ``scurve_standard``, ``poly_exact``, ``poly_exact_aligned`` (``--variants``).
 """
 from __future__ import annotations
@@ -52,6 +53,9 @@ MOVES = {
     "a180": ((0.0, 0.0), (0.0, 180.0), ("a_only",)),
     "y06a90": ((0.0, 0.6), (0.0, 90.0), ("joint",)),
 }
+#: transition time per move, s (default: the study's optimum); the A half turn takes the s-curve's
+#: shortest duration within the NC limits (the optimal polynomial needs 3.1 s: the motor speed)
+T_T = {"a180": 1.7}
 VARIANTS = ("scurve_standard", "poly_exact", "poly_exact_aligned")
 SUBSTEPS = (2, 4, 8)
 SAMPLE_TIME = 2.5e-4
@@ -69,7 +73,7 @@ def _plan(machine, move: str):
 
     y_move, a_deg, _ = MOVES[move]
     a_move = (math.radians(a_deg[0]), math.radians(a_deg[1]))
-    return plan_moves(machine, y_move, a_move, t_pre=T_PRE)
+    return plan_moves(machine, y_move, a_move, t_pre=T_PRE, t_T=T_T.get(move))
 
 
 def _trace(run) -> dict:
