@@ -205,7 +205,7 @@ def _metrics(tr: dict) -> dict:
 
 def converged_reference(move, scenario, variant) -> tuple[dict, str] | None:
     """The Richardson extrapolation of the references on disk: ``2 x_8 - x_4`` if both exist, else
-    ``2 x_4 - x_2``; None if fewer than two levels exist."""
+    ``2 x_4 - x_2``, else the one level there is (labelled so); None without any."""
     have = {m: _ref_path(move, scenario, variant, m) for m in SUBSTEPS}
     have = {m: p for m, p in have.items() if p.exists()}
     for fine, coarse in ((8, 4), (4, 2)):
@@ -216,6 +216,9 @@ def converged_reference(move, scenario, variant) -> tuple[dict, str] | None:
             out = {k: (2.0 * f[k][:n] - c[k][:n]) if np.ndim(f[k]) else f[k] for k in f}
             out["t"] = f["t"][:n]
             return out, f"richardson m={coarse},{fine}"
+    if have:  # one level only: compared as it is (its own step error included)
+        m = max(have)
+        return dict(np.load(have[m], allow_pickle=False)), f"m={m} only"
     return None
 
 
@@ -252,6 +255,16 @@ def cmd_compare(args) -> None:
                            "d_residual_pct": 100 * abs(mf[f"{ax}.residual"] - mr[f"{ax}.residual"]) / peak}
                     for m, lv in levels.items():
                         row[f"d_peak_m{m}_pct"] = 100 * abs(lv[f"{ax}.peak"] - peak) / peak
+                    if len(levels) == 3:  # first order: the 2/4 and the 4/8 extrapolations agree
+                        e = {m: dict(np.load(_ref_path(move, sc, vn, m), allow_pickle=False)) for m in SUBSTEPS}
+                        key = {"Y": "e_Y", "A": "e_A", "WCP": "wcp_y"}[ax]
+                        n = min(len(e[m][key]) for m in SUBSTEPS)
+                        r24 = 2 * e[4][key][:n] - e[2][key][:n]
+                        r48 = 2 * e[8][key][:n] - e[4][key][:n]
+                        row["richardson_24_vs_48_pct"] = 100 * float(np.max(np.abs(r24 - r48))) / peak
+                        d24 = np.max(np.abs(e[2][key][:n] - e[4][key][:n]))
+                        d48 = np.max(np.abs(e[4][key][:n] - e[8][key][:n]))
+                        row["halving_ratio"] = float(d24 / d48)
                     rows.append(row)
                     print({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
     out = Path(args.out)
