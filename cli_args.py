@@ -75,7 +75,8 @@ def add_engine_argument(p: argparse.ArgumentParser, engines: Sequence[str], defa
     """``--engine NAME`` of ``engines`` (the names of :mod:`feeddrive.simulation.engines`)."""
     p.add_argument("--engine", choices=tuple(engines), default=default,
                    help=f"simulation engine{' of ' + what if what else ''}: {', '.join(engines)} (default {default}); "
-                        "exudyn = the nonlinear machine, lti = its linearisation at the pose")
+                        "exudyn = the nonlinear machine, lti = its linearisation at the pose, fast = the flexible "
+                        "machine through large moves, identified from the Exudyn model")
 
 
 def parse_standalone(prog: str, description: str, add_arguments: Callable[[argparse.ArgumentParser], None],

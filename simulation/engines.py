@@ -7,6 +7,9 @@ exudyn     the nonlinear Exudyn machine (:mod:`.exudyn_engine`): large motion, b
            reference; seconds of CPU time per simulated second
 lti        its linearisation at the start pose, sampled exactly at the current cycle
            (:mod:`.lti_engine`): small motion about the pose only; far faster than real time
+fast       the flexible machine through large moves (:mod:`.fast_engine`): identified from the
+           Exudyn model over the travel and the A range, sampled exactly per current cycle with
+           the pose-dependent terms, dead bands and friction; it checks its domain every run
 =========  ===================================================================================
 
 Every engine takes the machine model at rest (:func:`feeddrive.mbs_models.assembly.build_machine`)
@@ -26,7 +29,7 @@ __all__ = ["ENGINES", "DEFAULT_ENGINE", "EngineError", "run_engine", "check_engi
            "LTI_A_EXCURSION_DEG"]
 
 #: Engine names, in the order the documentation lists them.
-ENGINES = ("exudyn", "lti")
+ENGINES = ("exudyn", "lti", "fast")
 #: The engine of :class:`feeddrive.Simulation`, ``feeddrive move`` and the simulated FRF measurement.
 DEFAULT_ENGINE = "exudyn"
 #: deg: the A excursion from the pose up to which the ``lti`` engine's linearisation is taken as
@@ -38,6 +41,7 @@ _OPTIONS = {
     "exudyn": ("step", "substeps", "solver", "hold", "compiled", "spectral_radius", "modified_newton", "predictor",
                "monitor", "monitor_every", "solution_file", "solution_period"),
     "lti": ("step", "predictor", "compiled", "sampled"),
+    "fast": ("fast_settings",),
 }
 
 
@@ -88,9 +92,28 @@ def run_engine(engine: str, model, bank, t_end: float, *, a_excursion_deg: float
     if engine == "exudyn":
         from .exudyn_engine import simulate
         return simulate(model, t_end, controller=bank, **options)
+    if engine == "fast":
+        return _run_fast(model, bank, t_end, **options)
     from .lti_engine import simulate_linear
     if a_excursion_deg is not None and math.isfinite(a_excursion_deg) and abs(a_excursion_deg) > LTI_A_EXCURSION_DEG:
         print(f"feeddrive: warning: engine 'lti' is the linearisation at {model.pose.label()}; the A axis "
               f"moves {abs(a_excursion_deg):.3g} deg from it (valid up to about {LTI_A_EXCURSION_DEG:g} deg): "
               "use engine 'exudyn' for large moves", file=sys.stderr)
     return simulate_linear(model, t_end, controller=bank, **options)
+
+
+def _run_fast(model, bank, t_end: float, fast_settings=None):
+    """The fast engine on the machine of ``model`` (identified over the Y travel and the A range,
+    taken from the on-disk cache after the first time), from rest at the model's pose."""
+    from .fast_engine import FastMachine
+
+    if model.variant != "flexible":
+        raise EngineError(f"engine 'fast' runs the flexible machine; the model is {model.variant!r} "
+                          "(use model='flexible', or engine 'exudyn' for the rigid machine)")
+    m = model.machine
+    y_range = tuple(m.y_axis.travel) if m.y_axis.travel else (model.pose.y, model.pose.y)
+    a_range = tuple(m.a_axis.range) if m.a_axis.range else None
+    fm = FastMachine.identify(m, model="flexible", y_range=y_range, a_range_deg=a_range, **dict(fast_settings or {}))
+    res = fm.simulate(bank, t_end, start=model.pose, backlash=model.backlash)
+    res.engine = "fast"
+    return res

@@ -8,7 +8,7 @@ runs the full flexible machine -- both modal bodies, six drives, all loops at th
 through large moves (A over its whole circle, Y over its travel)::
 
     fm = FastMachine.identify(machine, model="flexible", y_range=(0.0, 0.6), a_range_deg=None)
-    res = fm.simulate(bank, t_end, start=Pose(0.0, 0.0))       # a SimulationResult
+    res = fm.simulate(bank, t_end, start=Pose(y=0.0, a_deg=0.0))       # a SimulationResult
 
 Design
 ------
@@ -69,7 +69,7 @@ import numpy as np
 import scipy.linalg
 
 from ..pose import Pose
-from .exudyn_engine import SimulationError, SimulationResult
+from .result import SimulationError, SimulationResult
 
 __all__ = ["FastSettings", "FastMachine", "FastDomainError", "ENGINE_NAME", "trig_basis", "fit_trig"]
 
@@ -203,7 +203,7 @@ def _identify_grid(machine, model: str, grid, y_ref: float):
             data = {k: f[k].copy() for k in f.files}
         info = json.loads(meta.read_text())
         return data, info
-    ids = [identify_pose(machine, Pose(y_ref, float(a)), model) for a in grid]
+    ids = [identify_pose(machine, Pose.from_radians(y_ref, float(a)), model) for a in grid]
     data = {k: np.stack([getattr(i, k) for i in ids]) for k in _POSE_FIELDS}
     data["rigid_y"] = ids[0].rigid_y
     data["rigid_a"] = ids[0].rigid_a

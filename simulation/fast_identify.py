@@ -34,7 +34,7 @@ import numpy as np
 
 import exudyn as exu
 
-from ..mbs_models.assembly import MachineModel, build_machine, solve_equilibrium
+from ..mbs_models.assembly import MachineModel, build_machine
 from ..mbs_models.linearize import linearize
 from ..pose import Pose
 
@@ -158,23 +158,12 @@ def w_jacobian(cmap: CoordinateMap, q_abs: np.ndarray, n_ode2: int) -> np.ndarra
     return J
 
 
-def start_equilibrium(machine, pose: Pose, variant: str = "flexible", backlash: bool = False,
-                      iterations: int = 3) -> MachineModel:
+def start_equilibrium(machine, pose: Pose, variant: str = "flexible", backlash: bool = False) -> MachineModel:
     """The machine model at ``pose`` in static equilibrium with the motors turned so that the
     linear scales read ``pose.y`` and the bridge encoders ``pose.a`` (as the positioning study
     starts its moves). ``backlash`` False: linear meshes (tooth contact), the fast engine adds the
     dead band itself."""
-    model = build_machine(machine, pose, variant=variant, backlash=backlash)
-    offsets = {n: 0.0 for n in model.drives}
-    for _ in range(iterations):
-        sv = model.sensor_values()
-        dev = {n: (sv[f"scale:{n}"] - pose.y) if d.axis == "Y" else (sv[f"encoder:{d.side}"] - pose.a)
-               for n, d in model.drives.items()}
-        if max(abs(v) for v in dev.values()) < 1e-12:
-            break
-        for n in offsets:
-            offsets[n] -= dev[n]
-        solve_equilibrium(model, offsets)
+    model = build_machine(machine, pose, model=variant, backlash=backlash)    # at rest (bring_to_rest)
     return model
 
 

@@ -62,7 +62,7 @@ def _bank(machine, holding, pose, t_end, dy=10e-6, da=2e-5, t_y=0.01, t_a=0.03, 
 
 
 def _fe(bank, name, rows):
-    return bank.log.drive(name).following_error[:rows]
+    return bank.log.drive(name).control_deviation[:rows]
 
 
 def test_trigonometric_fit_is_exact_for_its_degree():
@@ -88,7 +88,7 @@ def test_fixed_pose_matches_the_sampled_lti_machine(machine, fm):
     from feeddrive.simulation.lti_engine import simulate_linear
 
     T = 0.06
-    pose = Pose(0.0, math.radians(40.0))  # between the identification poses 0 and 60 deg
+    pose = Pose.from_radians(0.0, math.radians(40.0))  # between the identification poses 0 and 60 deg
     model = start_equilibrium(machine, pose)
     assert np.allclose(fm.start_model(pose).holding_torques, model.holding_torques, rtol=1e-6, atol=1e-6)
     b_l = _bank(machine, model.holding_torques, pose, T)
@@ -108,7 +108,7 @@ def test_fixed_pose_matches_the_sampled_lti_machine(machine, fm):
     assert np.max(np.abs(r_f.torque - r_l.torque)) < 1e-3 * np.max(np.abs(r_l.torque))
 
 
-@pytest.mark.parametrize("pose", [Pose(0.27, math.radians(137.0)), Pose(0.55, math.radians(-100.0))])
+@pytest.mark.parametrize("pose", [Pose.from_radians(0.27, math.radians(137.0)), Pose.from_radians(0.55, math.radians(-100.0))])
 def test_static_equilibrium_off_the_grid_matches_exudyn(machine, fm, pose):
     model = start_equilibrium(machine, pose)
     sv = model.sensor_values()
@@ -126,7 +126,7 @@ def test_rests_at_rest_with_backlash(machine, fm):
     """At rest the loaded meshes sit on their flanks (dead band seated), the main-sub tension comes
     in through its prefilter, nothing drifts. (The pose is where the bank's zero-initialised
     measurement delay lines read the truth: elsewhere the bank's first position tick kicks.)"""
-    pose = Pose(0.0, 0.0)
+    pose = Pose(y=0.0, a_deg=0.0)
     T = 0.05
     bank = _bank(machine, fm.start_model(pose).holding_torques, pose, T, dy=0.0, da=0.0)
     r = fm.simulate(bank, T, start=pose)
@@ -148,8 +148,8 @@ def test_large_move_converges_with_exudyn_substeps(machine, fm):
     from feeddrive.simulation.exudyn_engine import simulate
 
     T = 0.035
-    pose = Pose(0.0, 0.0)
-    ex = build_machine(machine, pose, variant="flexible", backlash=True)
+    pose = Pose(y=0.0, a_deg=0.0)
+    ex = build_machine(machine, pose, model="flexible", backlash=True)
     offsets = {n: 0.0 for n in ex.drives}
     for _ in range(3):  # the same start: scales and encoders read the pose
         sv = ex.sensor_values()
@@ -193,7 +193,7 @@ def test_screw_stiffness_law_matches_the_lti_machine_with_that_stiffness(machine
     k0 = machine.y_axis.screw_stiffness
     soft = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS,
                                 screw_stiffness=((0.0, 0.7 * k0), (0.6, 0.7 * k0)))
-    pose, T = Pose(0.0, 0.0), 0.04
+    pose, T = Pose(y=0.0, a_deg=0.0), 0.04
     hold = soft.start_model(pose).holding_torques
     r0 = fm.simulate(_bank(machine, hold, pose, T, dy=0.0, da=0.0), T, start=pose)
     r = soft.simulate(_bank(machine, hold, pose, T, dy=0.0, da=0.0), T, start=pose)
@@ -220,7 +220,7 @@ def test_screw_stiffness_law_matches_the_lti_machine_with_that_stiffness(machine
 def test_weight_compensation_and_guide_friction_enter_as_parameters(machine, fm):
     """A weight compensation force relieves the Y motors by F p / (2 pi) each at rest; regularised
     Coulomb friction in the guides adds F_c p / (2 pi) of Y motor torque while the slide moves."""
-    pose, T = Pose(0.0, 0.0), 0.2
+    pose, T = Pose(y=0.0, a_deg=0.0), 0.2
     k = machine.y_axis.pitch / (2 * math.pi)
     wc = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS, weight_compensation=20000.0)
     hold0 = fm.start_model(pose).holding_torques
@@ -241,14 +241,14 @@ def test_weight_compensation_and_guide_friction_enter_as_parameters(machine, fm)
 
 
 def test_domain_is_checked(machine, fm):
-    pose = Pose(0.0, 0.0)
+    pose = Pose(y=0.0, a_deg=0.0)
     T = 0.02
     hold = fm.start_model(pose).holding_torques
     small = fm.restricted(y_range=(0.0, 0.0), y_margin=5e-6)
     with pytest.raises(FastDomainError, match="left the identified domain"):
         small.simulate(_bank(machine, hold, pose, T, dy=20e-6, t_y=0.002), T, start=pose)
     with pytest.raises(FastDomainError, match="Y outside"):
-        fm.simulate(_bank(machine, hold, pose, T), T, start=Pose(0.7, 0.0))
+        fm.simulate(_bank(machine, hold, pose, T), T, start=Pose(y=0.7, a_deg=0.0))
     strict = fm.restricted(tolerance=1e-12)
     assert not any(strict.validity["valid_cells"])
     with pytest.raises(FastDomainError, match="exceeds the tolerance"):
