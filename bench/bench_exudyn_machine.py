@@ -174,9 +174,11 @@ def main(argv=None) -> int:
           f"(1->2, 2->4 sub-steps): Y {order['Y'][0]:.2f}, {order['Y'][1]:.2f}; A {order['A'][0]:.2f}, "
           f"{order['A'][1]:.2f}")
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "exudyn_machine.json").write_text(json.dumps(
-        {"rows": out_rows, "load_start": load0, "load_end": load1, "t": T, "t_pre": args.t_pre,
-         "speedup": speedup, "order": order, "reference_uncertainty_pct": uncertainty}, indent=1))
+    from feeddrive.atomicio import atomic_write_json
+
+    atomic_write_json(args.out / "exudyn_machine.json",
+                      {"rows": out_rows, "load_start": load0, "load_end": load1, "t": T, "t_pre": args.t_pre,
+                       "speedup": speedup, "order": order, "reference_uncertainty_pct": uncertainty})
     return 0
 
 

@@ -42,6 +42,8 @@ import math  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from feeddrive.atomicio import atomic_write_json, json_text  # noqa: E402
+
 import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -153,9 +155,9 @@ def cmd_speed(args) -> None:
     out["ratio_exudyn_fast"] = out["exudyn"]["cpu_per_simulated_s"] / out["fast"]["cpu_per_simulated_s"]
     out["load"] = {"start": load0, "end": os.getloadavg()}
     out["fast_settings"] = fm.settings.__dict__
-    print(json.dumps({k: out[k] for k in ("ratio_fast_lti", "ratio_exudyn_fast", "load")}))
+    print(json_text({k: out[k] for k in ("ratio_fast_lti", "ratio_exudyn_fast", "load")}, indent=None))
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "speed.json").write_text(json.dumps(out, indent=1))
+    atomic_write_json(OUT / "speed.json", out)
 
 
 def cmd_reference(args) -> None:
@@ -274,8 +276,8 @@ def cmd_compare(args) -> None:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
-    (out / "compare.json").write_text(json.dumps({"rows": rows, "settings": fm.settings.__dict__,
-                                                  "validity": fm.validity, "load": os.getloadavg()}, indent=1))
+    atomic_write_json(out / "compare.json", {"rows": rows, "settings": fm.settings.__dict__,
+                                             "validity": fm.validity, "load": os.getloadavg()})
 
 
 def main(argv=None) -> None:

@@ -59,6 +59,7 @@ range; :meth:`FastMachine.simulate` raises :class:`FastDomainError` when a run l
 """
 from __future__ import annotations
 
+import io
 import json
 import math
 import time
@@ -68,6 +69,7 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg
 
+from ..atomicio import atomic_write_bytes, atomic_write_json
 from ..pose import Pose
 from .result import SimulationError, SimulationResult
 
@@ -209,10 +211,10 @@ def _identify_grid(machine, model: str, grid, y_ref: float):
     data["rigid_a"] = ids[0].rigid_a
     data["cond_V"] = np.array([i.cond_V for i in ids])
     info = {"outputs": list(ids[0].outputs), "inputs": list(ids[0].inputs), "names": list(ids[0].names)}
-    tmp = npz.with_suffix(".tmp.npz")
-    np.savez(tmp, **data)
-    tmp.replace(npz)
-    meta.write_text(json.dumps(info))
+    buf = io.BytesIO()
+    np.savez(buf, **data)
+    atomic_write_bytes(npz, buf.getvalue(), private=True)       # a cache: data only, private
+    atomic_write_json(meta, info, private=True)
     return data, info
 
 
@@ -320,7 +322,7 @@ class FastMachine:
         else:
             mid, _ = _identify_grid(machine, model, mids, y_ref)
             validity = fm._check(mids, mid)
-            vfile.write_text(json.dumps(validity))
+            atomic_write_json(vfile, validity, private=True)
         validity["tolerance"] = s.tolerance
         validity["valid_cells"] = [e <= s.tolerance for e in validity["cell_error"]]
         fm.validity = validity
@@ -405,10 +407,9 @@ class FastMachine:
             return {k: f[k] for k in f.files}
 
     def _store(self, what: str, arrays: dict) -> None:
-        p = self._cache_key(what)
-        tmp = p.with_suffix(".tmp.npz")
-        np.savez(tmp, **arrays)
-        tmp.replace(p)
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        atomic_write_bytes(self._cache_key(what), buf.getvalue(), private=True)
 
     def restricted(self, y_range=None, tolerance: float | None = None, y_margin: float | None = None) -> "FastMachine":
         """A copy with a narrower Y range and/or another tolerance or Y margin (the identification
