@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from typing import Any
 
 from .result import SimulationResult
@@ -114,6 +115,7 @@ def _run_fast(model, bank, t_end: float, fast_settings=None):
     y_range = tuple(m.y_axis.travel) if m.y_axis.travel else (model.pose.y, model.pose.y)
     a_range = tuple(m.a_axis.range) if m.a_axis.range else None
     fm = FastMachine.identify(m, model="flexible", y_range=y_range, a_range_deg=a_range, **dict(fast_settings or {}))
+    c0 = time.process_time()
     res = fm.simulate(bank, t_end, start=model.pose, backlash=model.backlash)
-    res.engine = "fast"
+    res.engine, res.cpu_time = "fast", time.process_time() - c0
     return res

@@ -143,21 +143,14 @@ def test_rests_at_rest_with_backlash(machine, fm):
 def test_large_move_converges_with_exudyn_substeps(machine, fm):
     """A fast A swing (1.5 deg in 25 ms, the sub motors cross their dead band) with a Y step, from
     rest at the origin: Exudyn with 1 and 2 sub-steps per current cycle approaches the engine at
-    first order."""
-    from feeddrive.mbs_models.assembly import build_machine, solve_equilibrium
+    about second order (its impulse hold; the dead band's kinks keep the ratio below 4: measured
+    3.3), and the Richardson extrapolation of the two meets the engine within 1 % of the peak."""
+    from feeddrive.mbs_models.assembly import build_machine
     from feeddrive.simulation.exudyn_engine import simulate
 
     T = 0.035
     pose = Pose(y=0.0, a_deg=0.0)
-    ex = build_machine(machine, pose, model="flexible", backlash=True)
-    offsets = {n: 0.0 for n in ex.drives}
-    for _ in range(3):  # the same start: scales and encoders read the pose
-        sv = ex.sensor_values()
-        dev = {n: (sv[f"scale:{n}"] - pose.y) if d.axis == "Y" else (sv[f"encoder:{d.side}"] - pose.a)
-               for n, d in ex.drives.items()}
-        for n in offsets:
-            offsets[n] -= dev[n]
-        solve_equilibrium(ex, offsets)
+    ex = build_machine(machine, pose, model="flexible", backlash=True)    # at rest: the same start
     kw = dict(dy=50e-6, da=math.radians(1.5), t_y=0.002, t_a=0.004, duration=0.02)
     Tc = machine.sampling.current_cycle
     runs = {}
@@ -175,10 +168,12 @@ def test_large_move_converges_with_exudyn_substeps(machine, fm):
         f = _fe(b_f, n, rows)
         peak = np.max(np.abs(f))
         d1, d2 = (np.max(np.abs(fe[m] - f)) for m in (1, 2))
-        rich = np.max(np.abs(2.0 * fe[2] - fe[1] - f))
+        rich = np.max(np.abs((4.0 * fe[2] - fe[1]) / 3.0 - f))
         info = (n, d1 / peak, d2 / peak, rich / peak)
-        assert 1.4 < d1 / d2 < 2.8, info  # Exudyn's error halves with its step: first order towards the engine
-        assert rich < 0.6 * d2 and rich < 0.01 * peak, info  # the extrapolated Exudyn run meets it within 1 %
+        assert rich < 0.01 * peak and d2 <= 1.05 * d1, info  # converged Exudyn meets the engine within 1 %
+        if n == "Y1":   # where Exudyn's own step error dominates (A: 0.015 % already at one step,
+            # below the engine's own deviation): it falls about 4x per halving of the step
+            assert 2.5 < d1 / d2 < 4.8 and rich < d2, info
 
 
 def test_screw_stiffness_law_matches_the_lti_machine_with_that_stiffness(machine, fm):
@@ -271,3 +266,22 @@ def test_identification_is_cached_as_data(machine, fm, tmp_path, monkeypatch):
     monkeypatch.setattr("feeddrive.simulation.fast_identify.identify_pose", fail)
     again = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)
     assert np.array_equal(again.coef["M"], fm.coef["M"])
+
+
+def test_engine_fast_through_the_simulation_entry(machine):
+    """``Simulation(..., engine="fast")``: identified over the machine's travel, recorded as the
+    engine, and on a small move equal to the lti engine (the linearisation at the pose, exact
+    ZOH) within 1 % of the peak (measured 0.2 % Y, 0.3 % A: the dead band and the pose terms);
+    the rigid model is refused with the reason."""
+    import feeddrive as fd
+    from feeddrive.simulation.engines import EngineError
+
+    kw = dict(y=0.01, a_deg=1.0, feedforward="poly_exact", t_settle=0.1)
+    fast = fd.Simulation(machine, model="flexible", engine="fast").move(**kw)
+    lti = fd.Simulation(machine, model="flexible", engine="lti").move(**kw)
+    assert fast.engine == "fast" and fast.run.cpu_time > 0
+    for axis in ("Y", "A"):
+        a, b = fast.metrics()[axis]["peak_following_error"], lti.metrics()[axis]["peak_following_error"]
+        assert a == pytest.approx(b, rel=0.01), axis
+    with pytest.raises(EngineError, match="engine 'fast' runs the flexible machine"):
+        fd.Simulation(machine, model="rigid", engine="fast").move(y=0.001)
