@@ -23,7 +23,7 @@ run, six controlled drives, the default joint move (``speed.json``).
 Moves: ``default`` Y 0 -> 0.1 m with A 0 -> 30 deg (scenarios joint, a_only, y_only),
 ``a180`` A 0 -> 180 deg in 1.7 s (a_only), ``y06a90`` Y 0 -> 0.6 m with A 0 -> 90 deg (joint).
 Variants:
-``scurve_standard``, ``poly_exact``, ``poly_exact_aligned`` (``--variants``).
+``scurve_standard``, ``poly_exact``, ``poly_exact_untimed`` (``--variants``).
 """
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ MOVES = {
 #: transition time per move, s (default: the study's optimum); the A half turn takes the s-curve's
 #: shortest duration within the NC limits (the optimal polynomial needs 3.1 s: the motor speed)
 T_T = {"a180": 1.7}
-VARIANTS = ("scurve_standard", "poly_exact", "poly_exact_aligned")
+VARIANTS = ("scurve_standard", "poly_exact", "poly_exact_untimed")
 SUBSTEPS = (2, 4, 8)
 SAMPLE_TIME = 2.5e-4
 T_PRE = 0.1
@@ -71,7 +71,7 @@ def _machine():
 
 
 def _plan(machine, move: str):
-    from feeddrive.studies.positioning import plan_moves
+    from feeddrive.simulation.moves import plan_moves
 
     y_move, a_deg, _ = MOVES[move]
     a_move = (math.radians(a_deg[0]), math.radians(a_deg[1]))
@@ -91,7 +91,7 @@ def _ref_path(move, scenario, variant, m) -> Path:
 
 @contextlib.contextmanager
 def routed(run, cpu: list | None = None):
-    """Route :func:`feeddrive.studies.positioning.simulate_move` through ``run(model, t_end, bank)``
+    """Route :func:`feeddrive.simulation.moves.simulate_move` (engine ``exudyn``) through ``run(model, t_end, bank)``
     (the move's bank and post-processing stay the study's own); the CPU time of each call is
     appended to ``cpu``."""
     import feeddrive.simulation.exudyn_engine as ee
@@ -124,16 +124,18 @@ def cmd_speed(args) -> None:
     from feeddrive.simulation.fast_engine import FastMachine
     from feeddrive.simulation.fast_identify import start_equilibrium
     from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
-    from feeddrive.studies.positioning import FEEDFORWARD_VARIANTS, _start_model, simulate_move
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, simulate_move
 
     machine = _machine()
     load0 = os.getloadavg()
     fm = FastMachine.identify(machine, y_range=(0.0, 0.6))
     plan = _plan(machine, "default")
-    pose = Pose(0.0, 0.0)
+    pose = Pose(y=0.0, a_deg=0.0)
     lin_model = start_equilibrium(machine, pose)
     S = sampled_linear_model(lin_model)
-    ex_model, centre = _start_model(machine, pose, "flexible")
+    ex_model = build_machine(machine, pose, model="flexible")
+    centre = ex_model.rest_axis_centre
     v = FEEDFORWARD_VARIANTS["scurve_standard"]
     out = {}
     runs = {
@@ -162,7 +164,8 @@ def cmd_speed(args) -> None:
 
 def cmd_reference(args) -> None:
     from feeddrive.pose import Pose
-    from feeddrive.studies.positioning import FEEDFORWARD_VARIANTS, _start_model, simulate_move
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, simulate_move
 
     machine = _machine()
     OUT.mkdir(parents=True, exist_ok=True)
@@ -170,7 +173,8 @@ def cmd_reference(args) -> None:
     for move in args.moves.split(","):
         y_move, a_deg, scenarios = MOVES[move]
         plan = _plan(machine, move)
-        model, centre = _start_model(machine, Pose(y_move[0], math.radians(a_deg[0])), "flexible")
+        model = build_machine(machine, Pose(y=y_move[0], a_deg=a_deg[0]), model="flexible")
+        centre = model.rest_axis_centre
         for sc in scenarios if args.scenarios is None else [x for x in args.scenarios.split(",") if x in scenarios]:
             for vn in args.variants.split(","):
                 for m in [int(v) for v in args.substeps.split(",")]:
@@ -226,7 +230,7 @@ def converged_reference(move, scenario, variant) -> tuple[dict, str] | None:
 
 def cmd_compare(args) -> None:
     from feeddrive.simulation.fast_engine import FastMachine
-    from feeddrive.studies.positioning import FEEDFORWARD_VARIANTS, simulate_move
+    from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, simulate_move
 
     machine = _machine()
     fm = FastMachine.identify(machine, y_range=(0.0, 0.6))
@@ -234,7 +238,7 @@ def cmd_compare(args) -> None:
     for move, (y_move, a_deg, scenarios) in MOVES.items():
         plan = _plan(machine, move)
         from feeddrive.pose import Pose
-        start = fm.start_model(Pose(y_move[0], math.radians(a_deg[0])))
+        start = fm.start_model(Pose(y=y_move[0], a_deg=a_deg[0]))
         for sc in scenarios:
             for vn in VARIANTS:
                 ref = converged_reference(move, sc, vn)
