@@ -71,7 +71,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ..machine import CurrentFilterCfg
-from ..analysis.metrics import Margins, bandwidth, plant_resonances, resonance_peak, stability_margins
+from ..analysis.metrics import bandwidth, plant_resonances, resonance_peak, stability_margins
 from .drive import DrivePars
 from .filters import from_filter_cfg
 from .freqresp import drive_responses, equalisation_matrix, pi_response

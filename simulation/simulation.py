@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -26,7 +26,7 @@ import numpy as np
 
 from ..pose import Pose
 from .engines import DEFAULT_ENGINE, check_engine, engine_options, run_engine
-from .moves import (DISPLAY_UNITS, SCENARIOS, MovePlan, MoveRun, MoveVariant, checked_pair, plan_moves,
+from .moves import (DISPLAY_UNITS, MovePlan, MoveRun, MoveVariant, checked_pair, plan_moves,
                     simulate_move, variant_of)
 from .result import SimulationResult
 

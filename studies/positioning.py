@@ -69,13 +69,11 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
 from ..atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
 from ..simulation.moves import (DEFAULT_FEEDFORWARDS, DISPLAY_UNITS as _DISPLAY, FEEDFORWARD_VARIANTS, METRIC_FIELDS, SCENARIOS,
                                 MovePlan, MoveRun, MoveVariant, checked_number as _finite,
                                 checked_pair as _pair, plan_moves, simulate_move, variant_of as _variant)
-from ..undefined import Undefined
 
 #: The four panels of paper Fig. 5: panel -> (scenario, axis).
 PANELS: Mapping[str, tuple[str, str]] = {"a": ("joint", "Y"), "b": ("joint", "A"),
