@@ -71,8 +71,10 @@ def test_one_modal_marker_per_interface(pair):
 
 
 def test_static_equilibrium_is_the_same(pair):
+    """Holding torques to 1e-7 relative (each model's static solve and at-rest correction stop at
+    the static solver's tolerance: measured 1e-8 apart), sensors to 1e-11."""
     old, new = pair
-    assert np.allclose(new.holding_torques, old.holding_torques, rtol=1e-8, atol=0.0)
+    assert np.allclose(new.holding_torques, old.holding_torques, rtol=1e-7, atol=0.0)
     so, sn = old.sensor_values(), new.sensor_values()
     assert set(so) == set(sn)
     for k in so:
