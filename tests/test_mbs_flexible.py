@@ -10,9 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from feeddrive import load_machine, reference_machine_path
 from feeddrive.mbs_models.assembly import ROTOR_CARRIER_MASS, build_machine
-from feeddrive.mbs_models.fem_modal import bridge_modal_model, slide_modal_model
 from feeddrive.mbs_models.linearize import modal_analysis
 from feeddrive.pose import Pose
 from feeddrive.simulation.exudyn_engine import simulate
@@ -22,17 +20,13 @@ STIFFNESS_FACTOR = 1.0e3
 
 
 @pytest.fixture(scope="module")
-def machine():
-    m = load_machine(reference_machine_path())
-    return m.with_values({"structure.modal.element_size": 0.4, "structure.modal.bridge_eigenmodes": 4,
-                          "structure.modal.slide_eigenmodes": 4})
+def machine(coarse_flexible_machine):
+    return coarse_flexible_machine
 
 
 @pytest.fixture(scope="module")
-def modal_models(machine):
-    s = machine.structure
-    return {"slide": slide_modal_model(s.slide, s.material, s.modal),
-            "bridge": bridge_modal_model(s.bridge, s.material, s.modal)}
+def modal_models(coarse_modal_models):
+    return coarse_modal_models
 
 
 def _stiffened(model, factor):

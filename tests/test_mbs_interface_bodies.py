@@ -9,16 +9,13 @@ dynamics are the same: the reference here is the model without interface bodies.
 Coarse modal models (element size 0.4 m, 4 eigenmodes per body, cached after the first build),
 backlash off.
 """
-import math
 
 import numpy as np
 import pytest
 
-from feeddrive import load_machine, reference_machine_path
 from feeddrive.control.bank import ControllerBank
 from feeddrive.control.setpoints import AxisSetpoints
 from feeddrive.mbs_models.assembly import build_machine
-from feeddrive.mbs_models.fem_modal import bridge_modal_model, slide_modal_model
 from feeddrive.mbs_models.linearize import RIGID_BODY_LIMIT_HZ, modes
 from feeddrive.pose import Pose
 from feeddrive.simulation.exudyn_engine import simulate
@@ -27,17 +24,13 @@ POSE = Pose(y=0.05, a_deg=30.0)
 
 
 @pytest.fixture(scope="module")
-def machine():
-    m = load_machine(reference_machine_path())
-    return m.with_values({"structure.modal.element_size": 0.4, "structure.modal.bridge_eigenmodes": 4,
-                          "structure.modal.slide_eigenmodes": 4})
+def machine(coarse_flexible_machine):
+    return coarse_flexible_machine
 
 
 @pytest.fixture(scope="module")
-def modal_models(machine):
-    s = machine.structure
-    return {"slide": slide_modal_model(s.slide, s.material, s.modal),
-            "bridge": bridge_modal_model(s.bridge, s.material, s.modal)}
+def modal_models(coarse_modal_models):
+    return coarse_modal_models
 
 
 @pytest.fixture(scope="module")
