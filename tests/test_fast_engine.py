@@ -117,9 +117,11 @@ def test_static_equilibrium_off_the_grid_matches_exudyn(machine, fm, pose):
     y = fm._signals(np.concatenate([w, np.zeros_like(w)])[None, :], pose)
     for name in ("scale:Y1", "scale:Y2", "encoder:left", "encoder:right", "wcp:x", "wcp:y", "wcp:z",
                  "screw:Y1", "screw:Y2", "mesh:A_left_main", "mesh:A_right_sub", "motor_angle:Y2"):
-        tol = 1e-6 if name.startswith("motor") else 2e-8  # m, rad (motor angle: rad on the motor side)
+        # m, rad (motor angle: rad on the motor side). Both sides stop at a static solver's
+        # tolerance; measured up to 2.4e-8 rad apart on one CPU, 1e-8 on another: 2e-7 leaves margin
+        tol = 1e-6 if name.startswith("motor") else 2e-7
         assert abs(y[name][0] - sv[name]) < tol, (name, y[name][0], sv[name])
-    assert abs(y["pose:Y"][0] - pose.y) < 2e-8 and abs(y["pose:A"][0] - pose.a) < 2e-8
+    assert abs(y["pose:Y"][0] - pose.y) < 2e-7 and abs(y["pose:A"][0] - pose.a) < 2e-7
 
 
 def test_rests_at_rest_with_backlash(machine, fm):

@@ -64,15 +64,17 @@ def test_one_modal_marker_per_interface(pair):
 
 
 def test_static_equilibrium_is_the_same(pair):
-    """Holding torques to 1e-7 relative (each model's static solve and at-rest correction stop at
-    the static solver's tolerance: measured 1e-8 apart), sensors to 1e-11 absolute or 1e-12
-    relative (motor angles are the load angle times i_G = 120: 62.8 rad at A = 30 deg)."""
+    """Holding torques to 1e-5 relative, sensors to 1e-9 absolute or 1e-9 relative (motor angles
+    are the load angle times i_G = 120: 62.8 rad at A = 30 deg). Each model's static solve and
+    at-rest correction stop at the static solver's relative tolerance of 1e-8; how far apart the
+    two stopping points land depends on the CPU's floating-point paths: measured 1e-8 relative in
+    the torques on one machine, 3e-7 on another, hence the factor 30 above the larger."""
     old, new = pair
-    assert np.allclose(new.holding_torques, old.holding_torques, rtol=1e-7, atol=0.0)
+    assert np.allclose(new.holding_torques, old.holding_torques, rtol=1e-5, atol=0.0)
     so, sn = old.sensor_values(), new.sensor_values()
     assert set(so) == set(sn)
     for k in so:
-        assert sn[k] == pytest.approx(so[k], abs=1e-11, rel=1e-12), k  # m, rad, rad/s
+        assert sn[k] == pytest.approx(so[k], abs=1e-9, rel=1e-9), k  # m, rad, rad/s
 
 
 def test_eigenfrequencies_are_the_same(machine, modal_models):
