@@ -34,6 +34,7 @@ import tomli_w
 
 from .atomicio import atomic_write_text
 from .cache import stable_hash
+from .machine_bounds import MachineWarning, check_values, cross_checks
 from .structure import BridgeStructure, ModalSettings, SlideStructure, StructuralMaterial
 
 __all__ = [
@@ -657,17 +658,60 @@ def machine_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Machin
         for k in _SLIDE_OWNED:
             if k in slide_struct:
                 _fail(source, f"structure.slide.{k}", f"set it once, as slide.{k}")
+    structure = data.get("structure")
+    if isinstance(structure, dict):  # before the geometry's relation checks, for positive numbers
+        positive = {k: v for k, v in structure.items() if isinstance(v, dict)}
+        for issue in check_values({"structure": positive}):
+            value = _leaf(data, issue.key)
+            if issue.severity == "error" and isinstance(value, (int, float)) and value > 0:
+                _fail(source, issue.key, issue.message)
     fs = _build(_FileSchema, data, source, "")
+    for issue in check_values(data):  # hard plausibility bounds, on the keys as written
+        if issue.severity == "error":
+            _fail(source, issue.key, issue.message)
     _cross_check(fs, source)
-    slide = dataclasses.replace(fs.structure.slide, **{k: getattr(fs.slide, k) for k in _SLIDE_OWNED})
     try:
+        slide = dataclasses.replace(fs.structure.slide, **{k: getattr(fs.slide, k) for k in _SLIDE_OWNED})
         structure = dataclasses.replace(fs.structure, slide=slide)
-    except ValueError as exc:
-        _fail(source, "structure.slide", f"inconsistent with the [slide] table: {exc}")
+    except ValueError as exc:  # "SlideStructure.<field>: problem": name the keys the user wrote
+        m = re.match(r"^\w+\.(\w+): (.*)$", str(exc), re.S)
+        field_name, problem = (m.group(1), m.group(2)) if m else ("", str(exc))
+        keys = [f"slide.{k}" for k in _SLIDE_OWNED if k in problem] or [f"slide.{k}" for k in _SLIDE_OWNED]
+        _fail(source, ", ".join(keys) or "slide",
+              f"inconsistent with structure.slide{'.' + field_name if field_name else ''}: {problem}")
     fs = dataclasses.replace(fs, structure=structure)
     kw = {f.name: getattr(fs, f.name) for f in dataclasses.fields(fs)}
     kw["lumped_model"] = kw.pop("lumped")
-    return Machine(**kw, source=source)
+    machine = Machine(**kw, source=source)
+    for issue in cross_checks(machine.to_dict()):
+        if issue.severity == "error":
+            _fail(source, issue.key, issue.message)
+    return machine
+
+
+def _leaf(data: Mapping[str, Any], key: str):
+    """The value of a dotted key without array items (``structure.bridge.length``), else None."""
+    node: Any = data
+    for part in key.split("."):
+        if not isinstance(node, Mapping):
+            return None
+        node = node.get(part)
+    return node
+
+
+def _bound_issues(machine: Machine):
+    """Plausibility bounds and cross-key checks of :mod:`feeddrive.machine_bounds`."""
+    plain = machine.to_dict()
+    return check_values(plain) + cross_checks(plain)
+
+
+def _warn_unusual(machine: Machine) -> None:
+    """A :class:`MachineWarning` per unusual value (legal, outside the usual range), naming the key."""
+    import warnings
+
+    for issue in _bound_issues(machine):
+        if issue.severity == "warning":
+            warnings.warn(f"{machine.source}: {issue.key}: {issue.message}", MachineWarning, stacklevel=3)
 
 
 def shipped_machines() -> tuple[str, ...]:
@@ -699,17 +743,46 @@ def load_machine(path: str | os.PathLike) -> Machine:
         path = reference_machine_path().parent / f"{path}.toml"
     path = Path(path)
     src = path.name if path.parent == Path(reference_machine_path()).parent else str(path)
+    raw = _read_limited(path)
     try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise MachineConfigError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
+        data = tomllib.loads(text[1:] if text.startswith("\ufeff") else text)  # a UTF-8 byte-order mark
     except UnicodeDecodeError as exc:
         raise MachineConfigError(src, "", f"not UTF-8 text ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise MachineConfigError(src, "", f"invalid TOML: {exc}") from None
-    return machine_from_dict(data, source=src)
+    except RecursionError:
+        raise MachineConfigError(src, "", "invalid TOML: arrays or tables nested too deeply") from None
+    machine = machine_from_dict(data, source=src)
+    _warn_unusual(machine)
+    return machine
+
+
+#: largest machine file read, bytes (the reference machine is about 10 kB)
+MAX_MACHINE_FILE_BYTES = 1 << 20
+
+
+def _read_limited(path: Path) -> bytes:
+    """The bytes of a regular file of at most :data:`MAX_MACHINE_FILE_BYTES`; FIFOs, devices
+    (a link to ``/dev/zero``) and larger files are refused before reading."""
+    import stat
+
+    try:
+        st = os.stat(path)
+        if not stat.S_ISREG(st.st_mode):
+            kind = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode)
+                    else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "a socket")
+            raise MachineConfigError(str(path), "", f"expected a regular file, got {kind}")
+        if st.st_size > MAX_MACHINE_FILE_BYTES:
+            raise MachineConfigError(str(path), "", f"file of {st.st_size} bytes, expected at most "
+                                                    f"{MAX_MACHINE_FILE_BYTES} bytes for a machine file")
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_MACHINE_FILE_BYTES + 1)
+    except OSError as exc:
+        raise MachineConfigError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
+    if len(raw) > MAX_MACHINE_FILE_BYTES:
+        raise MachineConfigError(str(path), "", f"expected at most {MAX_MACHINE_FILE_BYTES} bytes for a machine file")
+    return raw
 
 
 def reference_machine_path() -> Path:

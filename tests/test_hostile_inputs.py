@@ -6,7 +6,6 @@ import copy
 import json
 import math
 import os
-import pickle
 from pathlib import Path
 
 import numpy as np
@@ -669,3 +668,197 @@ def test_dask_scheduler_without_workers_says_so_and_fails(tmp_path, capsys):
     finally:
         proc.terminate()
         proc.wait(10)
+
+
+# ---------------------------------------------------------------------------------------------
+# Class 5: physically absurd machine data. Every key has a plausibility bound (hard: error,
+# soft: warning), each message names the file and the key; derived structures name the user's key
+# ---------------------------------------------------------------------------------------------
+
+def _schema_patterns(cls=None, prefix="") -> set[str]:
+    """Every leaf key the machine loader accepts, as a bound pattern (walks the file schema)."""
+    import dataclasses
+    import typing
+
+    from feeddrive import machine as machine_module
+
+    cls = cls or machine_module._FileSchema
+    out = set()
+    for f in dataclasses.fields(cls):
+        if f.name == "source":
+            continue
+        key = f"{prefix}.{f.name}" if prefix else f.name
+        tp = typing.get_type_hints(cls)[f.name]
+        inner = machine_module._mapping_value(tp)
+        if inner is not None:
+            out |= _schema_patterns(inner, f"{key}.*")
+        elif typing.get_origin(tp) is tuple:
+            elem = typing.get_args(tp)[0]
+            out |= _schema_patterns(elem, f"{key}[*]") if dataclasses.is_dataclass(elem) else {f"{key}[*]"}
+        elif dataclasses.is_dataclass(tp):
+            out |= _schema_patterns(tp, key)
+        else:
+            out.add(key)
+    return out - {f"structure.slide.{k}" for k in machine_module._SLIDE_OWNED}
+
+
+def test_every_key_of_the_reference_file_and_of_the_schema_has_a_bound():
+    import tomllib
+
+    from feeddrive import reference_machine_path
+    from feeddrive.machine_bounds import BOUNDS, flatten, pattern_of
+
+    file_keys = {pattern_of(k) for k, _ in flatten(tomllib.loads(reference_machine_path().read_text()))}
+    schema_keys = _schema_patterns()
+    assert file_keys <= schema_keys  # the walk of the schema sees what the file holds
+    missing = sorted((file_keys | schema_keys) - set(BOUNDS))
+    assert not missing, f"keys without a plausibility bound in feeddrive.machine_bounds.BOUNDS: {missing}"
+    stale = sorted(set(BOUNDS) - schema_keys)
+    assert not stale, f"bounds of keys the loader does not accept: {stale}"
+
+
+def test_bounds_are_ordered_and_the_reference_machine_is_usual(tmp_path):
+    import warnings
+
+    from feeddrive.machine_bounds import MachineWarning
+
+    from feeddrive import load_machine, reference_machine_path
+    from feeddrive.machine_bounds import BOUNDS
+
+    for key, b in BOUNDS.items():
+        if b.kind == "number":
+            assert b.low <= b.soft_low <= b.soft_high <= b.high, key
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the shipped machine is the usual one: no warning at all
+        load_machine(reference_machine_path())
+    unusual = tmp_path / "unusual.toml"
+    unusual.write_text(reference_machine_path().read_text().replace("gear_ratio = 120.0", "gear_ratio = 5000.0"))
+    with pytest.warns(MachineWarning, match=r"unusual.toml: a_axis.gear_ratio: 5000 is unusual"):
+        assert load_machine(unusual).a_axis.gear_ratio == 5000.0
+
+
+def _numeric_leaves():
+    import tomllib
+
+    from feeddrive import reference_machine_path
+    from feeddrive.machine_bounds import bound_for, flatten, pattern_of
+
+    data = tomllib.loads(reference_machine_path().read_text())
+    first = {}  # one key per pattern (drives.Y1.motor.inertia stands for every drive's)
+    for k, v in flatten(data):
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and bound_for(k).kind == "number":
+            first.setdefault(pattern_of(k), (k, v, bound_for(k)))
+    return list(first.values())
+
+
+def _set(data, key, value):
+    import re
+
+    node = data
+    parts = key.split(".")
+    for part in parts[:-1]:
+        m = re.fullmatch(r"(\w+)\[(\d+)\]", part)
+        node = node[m.group(1)][int(m.group(2))] if m else node[part]
+    m = re.fullmatch(r"(\w+)\[(\d+)\]", parts[-1])
+    if m:
+        node[m.group(1)][int(m.group(2))] = value
+    else:
+        node[parts[-1]] = value
+
+
+def test_every_numeric_key_outside_its_hard_bound_is_an_error_naming_file_and_key():
+    """For each numeric key of the reference file: a value beyond the hard range (ten times past the
+    nearer end) is refused with the file, the key and the value in the message; a value between
+    the soft and the hard limit gives a warning naming the key (and the file, when loaded)."""
+    import tomllib
+
+    from feeddrive import MachineConfigError, reference_machine_path
+    from feeddrive.machine import machine_from_dict
+    from feeddrive.machine_bounds import check_values
+
+    base = tomllib.loads(reference_machine_path().read_text())
+    checked = warned = 0
+    for key, value, b in _numeric_leaves():
+        for bad in ([b.high * 10] if math.isfinite(b.high) else []) + ([b.low / 10 if b.low > 0 else b.low - 1]
+                                                                       if math.isfinite(b.low) else []):
+            if isinstance(value, int):
+                bad = int(bad) if bad > b.high else int(math.ceil(b.low)) - 1
+            if b.zero_ok and bad == 0:
+                continue
+            _set(base, key, bad)
+            with pytest.raises(MachineConfigError) as exc:
+                machine_from_dict(base, source="m.toml")
+            _set(base, key, value)
+            assert exc.value.key == key and str(exc.value).startswith(f"m.toml: {key}: "), (key, bad)
+            assert "outside the possible range" in str(exc.value) or "expected" in str(exc.value), str(exc.value)
+            checked += 1
+        if math.isfinite(b.soft_high) and b.soft_high < b.high:
+            unusual = min(b.soft_high * 2 if b.soft_high > 0 else b.soft_high + 1, b.high)
+            _set(base, key, int(unusual) if isinstance(value, int) else float(unusual))
+            assert [(i.key, i.severity) for i in check_values(base)] == [(key, "warning")], key
+            _set(base, key, value)
+            warned += 1
+    assert checked > 120 and warned > 60
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("main_sub.A_left.tension_torque", 500.0, "peak torque 40 N m"),
+    ("a_axis.gear_ratio", 1e6, "possible range"),
+    ("a_axis.backlash", 1000.0, "possible range"),
+    ("y_axis.screw_stiffness", 1e300, "possible range"),
+    ("sampling.setpoint_delay", 1000000, "possible range"),
+    ("y_axis.max_jerk", 1e-300, "possible range"),
+    ("drives.Y1.control.current_filters", [{"type": "lowpass", "frequency": 1e-300}], "possible range"),
+    ("slide.screw_distance", 2.1, "structure.slide.beam_length"),
+])
+def test_absurd_machine_data_is_refused_naming_the_key_the_user_wrote(ref, key, value, expected):
+    from feeddrive import MachineConfigError
+
+    with pytest.raises(MachineConfigError) as exc:
+        ref.with_values({key: value})
+    assert exc.value.key == key or exc.value.key.startswith(key + "["), str(exc.value)
+    assert expected in exc.value.problem and "reference.toml" in str(exc.value)
+    assert "SlideStructure" not in str(exc.value)
+
+
+def test_cross_checks_tension_torque_and_dead_times(ref):
+    """Tension torque against the smaller peak torque of the pair (40 N m on the reference machine):
+    half of it warns, all of it is refused; dead times in samples times the position cycle."""
+    from feeddrive import MachineConfigError
+    from feeddrive.machine_bounds import cross_checks
+
+    def issues(values):
+        return [(i.key, i.severity) for i in cross_checks(ref.with_values(values).to_dict())]
+
+    assert issues({}) == []
+    assert issues({"main_sub.A_left.tension_torque": 21.0}) == [("main_sub.A_left.tension_torque", "warning")]
+    with pytest.raises(MachineConfigError, match="main_sub.A_right.tension_torque"):
+        ref.with_values({"main_sub.A_right.tension_torque": 40.0})
+    assert issues({"sampling.setpoint_delay": 30}) == [("sampling.setpoint_delay", "warning")]  # 30 ms
+    with pytest.raises(MachineConfigError, match=r"sampling.measurement_delay: .*dead time of 1.02 s"):
+        ref.with_values({"sampling.position_cycle": 0.02, "sampling.interpolator_cycle": 0.02,
+                         "sampling.measurement_delay": 50})
+
+
+def test_machine_file_that_is_not_a_regular_file_is_refused_before_reading(tmp_path):
+    from feeddrive import MachineConfigError, load_machine, reference_machine_path
+    from feeddrive.machine import MAX_MACHINE_FILE_BYTES
+
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)  # reading it would block forever
+    zero = tmp_path / "zero.toml"
+    zero.symlink_to("/dev/zero")  # reading it would fill the memory
+    huge = tmp_path / "huge.toml"
+    with open(huge, "wb") as fh:
+        fh.truncate(MAX_MACHINE_FILE_BYTES + 1)  # sparse: no disk space
+    for path, what in ((fifo, "a FIFO"), (zero, "a device"), (huge, "bytes"), (tmp_path, "a directory")):
+        with pytest.raises(MachineConfigError, match=what) as exc:
+            load_machine(path)
+        assert str(path) in str(exc.value)
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf" + reference_machine_path().read_bytes())
+    assert load_machine(bom).digest() == load_machine(reference_machine_path()).digest()
+    deep = tmp_path / "deep.toml"
+    deep.write_text(reference_machine_path().read_text() + "\n[extra]\nx = " + "[" * 100000 + "]" * 100000 + "\n")
+    with pytest.raises(MachineConfigError, match="deep.toml"):
+        load_machine(deep)

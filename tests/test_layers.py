@@ -24,7 +24,7 @@ PACKAGE = "feeddrive"
 SKIP_DIRS = {"tests", "bench", "examples", ".venv", "build", "dist", ".git"}
 
 LAYER = {"machine": 0, "structure": 0, "pose": 0, "cache": 0, "atomicio": 0, "cli_args": 0, "undefined": 0,
-         "flatness": 0, "analysis": 0, "machines": 0,
+         "flatness": 0, "analysis": 0, "machines": 0, "machine_bounds": 0, "limits": 0, "errorlog": 0,
          "control": 1, "mbs_models": 1,
          "simulation": 2,
          "studies": 3}
