@@ -10,7 +10,7 @@ import argparse
 import math
 from typing import Callable, Sequence
 
-__all__ = ["pose", "positive_float", "nonnegative_float", "add_machine_argument", "parse_standalone"]
+__all__ = ["pose", "finite_float", "positive_float", "nonnegative_float", "whole_number", "add_machine_argument", "parse_standalone"]
 
 
 def pose(text: str):
@@ -31,6 +31,26 @@ def _finite(text: str) -> float:
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return v
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite number (``nan``, ``inf`` and numbers beyond the float range are refused)."""
+    return _finite(text)
+
+
+def whole_number(low: int = 1, high: int = 10**9):
+    """argparse type factory: a whole number in ``[low, high]`` (a huge count is a bad argument,
+    not a request for unbounded work)."""
+    def parse(text: str) -> int:
+        try:
+            v = int(str(text).strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if not low <= v <= high:
+            raise argparse.ArgumentTypeError(f"expected a whole number in [{low}, {high}], got {text!r}")
+        return v
+    parse.__name__ = "whole number"
+    return parse
 
 
 def positive_float(text: str) -> float:

@@ -27,15 +27,17 @@ import argparse
 import importlib
 import importlib.util
 import math
+import os
 import shlex
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from .. import __version__
-from ..cli_args import positive_float
-from ..machine import Machine, MachineConfigError, load_machine, reference_machine_path
+from ..cli_args import finite_float, positive_float
+from ..machine import Machine, load_machine, reference_machine_path
 
 __all__ = ["main", "build_parser", "PLUGIN_COMMANDS"]
 
@@ -350,9 +352,9 @@ def build_parser(*, plugin_warnings: bool = True) -> argparse.ArgumentParser:
                        parents=[_common("results/feedforward", "output folder (default: results/feedforward)")],
                        description="Run the feedforward study of feeddrive.studies.feedforward on the machine "
                                    "and write its tables, figures and report.md into --out.")
-    p.add_argument("--y-move", nargs=2, type=float, metavar=("START", "END"), default=None,
+    p.add_argument("--y-move", nargs=2, type=finite_float, metavar=("START", "END"), default=None,
                    help="slide move y, m (default: the study's own, 0 -> 0.3)")
-    p.add_argument("--a-move-deg", nargs=2, type=float, metavar=("START", "END"), default=None,
+    p.add_argument("--a-move-deg", nargs=2, type=finite_float, metavar=("START", "END"), default=None,
                    help="bridge move phi_L, degrees (default: the study's own, 0 -> 90)")
     p.set_defaults(_run=_run_feedforward)
 
@@ -379,14 +381,95 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_usage(sys.stderr)
         _error("a subcommand is required (check, study, feedforward, demo, ...)")
         return 2
-    try:
-        return int(run(args) or 0)
-    except (MachineConfigError, ValueError, FileNotFoundError, OSError) as exc:
-        _error(str(exc))
-        return 1
-    except KeyboardInterrupt:
-        _error("interrupted")
-        return 130
+    return run_guarded(run, args)
+
+
+#: subcommands that may run the Exudyn solver in this process (its console output goes to the log)
+_SOLVER_COMMANDS = ("modes", "move", "frf", "sweep", "tune", "feedforward", "demo", "study")
+
+
+def _print_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    _warn(str(message))
+
+
+class _SolverOutput:
+    """Exudyn's console output redirected into a private file for the duration of a command."""
+
+    def __init__(self, active: bool):
+        self.path: Path | None = None
+        self._exu = None
+        if not active:
+            return
+        try:
+            import exudyn as exu
+
+            from ..cache import cache_dir
+            self.path = cache_dir("logs") / f"solver-{os.getpid()}.txt"
+            with warnings.catch_warnings():  # the setters are deprecated, exudyn.config is read-only
+                warnings.simplefilter("ignore", DeprecationWarning)
+                exu.SetWriteToFile(str(self.path), True, False, True)
+                exu.SetWriteToConsole(False)
+            self._exu = exu
+        except Exception:  # noqa: BLE001 - no Exudyn, or it cannot write: keep its console output
+            self.path = None
+
+    def close(self) -> str:
+        """Restore the console output; the text Exudyn printed."""
+        if self._exu is None:
+            return ""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            self._exu.SetWriteToFile("", False)
+            self._exu.SetWriteToConsole(True)
+        self._exu = None
+        try:
+            text = self.path.read_text(errors="replace")
+            self.path.unlink()
+        except OSError:
+            text = ""
+        return text
+
+
+def run_guarded(run: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
+    """Run a subcommand: its exit code, or 1 after one clean line on stderr for any failure.
+
+    The line is ``feeddrive: error: <message> (details: <log>)``; the log
+    (:func:`feeddrive.errorlog.write_failure_log`: ``<out>/feeddrive.log``, else the cache's
+    ``logs`` folder) holds the traceback and the solver's output. Python warnings are printed as
+    one line ``feeddrive: warning: ...`` each. Ctrl-C gives 130.
+    """
+    from ..errorlog import one_line, write_failure_log
+
+    argv = list(getattr(args, "_argv", None) or sys.argv[1:])
+    command = argv[0] if argv else ""
+    solver = _SolverOutput(command in _SOLVER_COMMANDS and not getattr(args, "list", False))
+    with warnings.catch_warnings():
+        warnings.showwarning = _print_warning
+        try:
+            code = int(run(args) or 0)
+        except KeyboardInterrupt:
+            solver.close()
+            _error("interrupted")
+            return 130
+        except SystemExit as exc:  # a bad argument found after parsing
+            solver.close()
+            return exc.code if isinstance(exc.code, int) else 1
+        except Exception as exc:  # noqa: BLE001 - every failure: one line, the detail in the log
+            output = solver.close()
+            try:
+                log = write_failure_log(getattr(args, "out", None), argv, exc, output)
+                where = f" (details: {log})"
+            except OSError:
+                where = ""
+            _error(one_line(exc) + where)
+            return 1
+    output = solver.close()
+    if output.strip():
+        from ..errorlog import log_path
+        from ..atomicio import atomic_write_text
+        log = atomic_write_text(log_path(getattr(args, "out", None)), output)
+        _warn(f"the solver printed messages; see {log}")
+    return code
 
 
 if __name__ == "__main__":

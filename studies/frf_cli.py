@@ -103,8 +103,6 @@ def _value(x: float, unit: str) -> str:
 def run_frf(args) -> int:
     """Run ``frf`` for parsed ``args``; prints a summary; returns the exit code."""
     from .. import load_machine, reference_machine_path
-    from ..machine import MachineConfigError
-    from ..mbs_models.assembly import ModelAssemblyError
     from .frf import MeasurementSettings, run_frf_study
 
     pose = args.pose if not isinstance(args.pose, str) else _pose(args.pose)
@@ -115,21 +113,17 @@ def run_frf(args) -> int:
     if args.f_min >= args.f_max:
         print("feeddrive: error: --f-min must be below --f-max", file=sys.stderr)
         return 2
-    try:
-        machine = load_machine(args.machine or reference_machine_path())
-        res = run_frf_study(machine, Path(args.out), pose=pose, model=args.model,
-                            axes=args.axes, f_min=args.f_min, f_max=args.f_max,
-                            methods=("linearised",) if args.no_simulated else ("linearised", "simulated"),
-                            measured=dict(args.measured), excite=args.excite,
-                            measurement=MeasurementSettings(n_bits=args.n_bits, n_bits_position=args.n_bits_position,
-                                                            periods=args.periods,
-                                                            settle_periods=args.settle_periods,
-                                                            engine=args.engine,
-                                                            step=(None if args.substeps == 1 else
-                                                                  machine.sampling.current_cycle / args.substeps)))
-    except (MachineConfigError, ModelAssemblyError, ValueError, OSError) as exc:
-        print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 1
+    machine = load_machine(args.machine or reference_machine_path())
+    res = run_frf_study(machine, Path(args.out), pose=pose, model=args.model,
+                        axes=args.axes, f_min=args.f_min, f_max=args.f_max,
+                        methods=("linearised",) if args.no_simulated else ("linearised", "simulated"),
+                        measured=dict(args.measured), excite=args.excite,
+                        measurement=MeasurementSettings(n_bits=args.n_bits, n_bits_position=args.n_bits_position,
+                                                        periods=args.periods,
+                                                        settle_periods=args.settle_periods,
+                                                        engine=args.engine,
+                                                        step=(None if args.substeps == 1 else
+                                                              machine.sampling.current_cycle / args.substeps)))
     engine = f", simulated on engine {args.engine}" if not args.no_simulated else ""
     print(f"# {machine.name}: FRFs at {pose.label()}, {res.variant} model{engine} -> {args.out}")
     for a, d in res.metrics.items():
@@ -149,7 +143,9 @@ def main(argv=None) -> int:
                             _add_arguments, argv)
     if isinstance(args, int):
         return args
-    return run_frf(args)
+    from .cli import run_guarded
+
+    return run_guarded(run_frf, args)
 
 
 if __name__ == "__main__":

@@ -115,7 +115,6 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
 def run_move(args) -> int:
     """Run ``move`` for parsed ``args``; prints the summary; returns the exit code."""
     from .. import load_machine, reference_machine_path
-    from ..machine import MachineConfigError
     from .positioning import run_positioning_study
 
     argv = getattr(args, "_argv", None)
@@ -132,18 +131,14 @@ def run_move(args) -> int:
     if options and args.engine != "exudyn":
         print("feeddrive: error: --spectral-radius and --substeps are options of --engine exudyn", file=sys.stderr)
         return 2
-    try:
-        path = args.machine or reference_machine_path()
-        machine = load_machine(path)
-        result = run_positioning_study(
-            machine, args.out, model=args.model, engine=args.engine,
-            y_move=args.y_move, a_move_deg=args.a_move_deg, scenarios=args.scenarios,
-            feedforwards=args.feedforwards, t_T=args.t_T, t_settle=args.t_settle, t_pre=args.t_pre,
-            measured=dict(args.measured), command=command, machine_file=path,
-            simulation=options)
-    except (MachineConfigError, ValueError, RuntimeError, OSError) as exc:
-        print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 1
+    path = args.machine or reference_machine_path()
+    machine = load_machine(path)
+    result = run_positioning_study(
+        machine, args.out, model=args.model, engine=args.engine,
+        y_move=args.y_move, a_move_deg=args.a_move_deg, scenarios=args.scenarios,
+        feedforwards=args.feedforwards, t_T=args.t_T, t_settle=args.t_settle, t_pre=args.t_pre,
+        measured=dict(args.measured), command=command, machine_file=path,
+        simulation=options)
     print(result.summary())
     print(f"report: {result.files['report.md']}")
     for (sc, vn), msg in result.failed.items():

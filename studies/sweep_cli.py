@@ -77,19 +77,13 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
 def run_sweep(args) -> int:
     """Run ``sweep`` for parsed ``args``; returns the exit code."""
     from .. import load_machine, reference_machine_path
-    from ..machine import MachineConfigError
-    from ..mbs_models.assembly import ModelAssemblyError
     from .sweep import run_pose_sweep
 
     a = args.a_deg if not isinstance(args.a_deg, str) else parse_range(args.a_deg)
     y = args.y if not isinstance(args.y, str) else parse_range(args.y)
-    try:
-        machine = load_machine(args.machine or reference_machine_path())
-        res = run_pose_sweep(machine, Path(args.out), a_deg=a, y=y, model=args.model,
-                             executor=args.executor, workers=args.workers, figures=not args.no_figures)
-    except (MachineConfigError, ModelAssemblyError, ValueError, RuntimeError, OSError) as exc:
-        print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 1
+    machine = load_machine(args.machine or reference_machine_path())
+    res = run_pose_sweep(machine, Path(args.out), a_deg=a, y=y, model=args.model,
+                         executor=args.executor, workers=args.workers, figures=not args.no_figures)
     print(f"# {machine.name}: pose sweep of {len(res.table)} poses ({res.executor}) in {res.wall_seconds:.2f} s "
           f"-> {args.out}")
     return 0
@@ -100,7 +94,9 @@ def main(argv=None) -> int:
                             _add_arguments, argv)
     if isinstance(args, int):
         return args
-    return run_sweep(args)
+    from .cli import run_guarded
+
+    return run_guarded(run_sweep, args)
 
 
 if __name__ == "__main__":

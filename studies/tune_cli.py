@@ -44,17 +44,43 @@ def parse_measured(text: str):
     return Pose.parse(pose_text), Path(path.strip())
 
 
+def pose_grid(text: str):
+    """argparse type: a pose grid (:func:`feeddrive.studies.tune.parse_pose_grid`); an empty text is
+    the default grid."""
+    from ..pose import PoseError
+    from .tune import DEFAULT_POSE_GRID, parse_pose_grid
+
+    try:
+        return parse_pose_grid(text if str(text).strip() else DEFAULT_POSE_GRID)
+    except PoseError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _phase_margin(text: str) -> float:
+    v = _nonneg(text)
+    if not 0.0 < v < 90.0:
+        raise argparse.ArgumentTypeError(f"expected a phase margin between 0 and 90 deg, got {text!r}")
+    return v
+
+
+def _measured_type(text: str):
+    try:
+        return parse_measured(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _add_arguments(p: argparse.ArgumentParser, with_common: bool) -> None:
     from .tune import DEFAULT_POSE_GRID
 
     p.add_argument("--axis", choices=("Y", "A", "both"), default="both",
                    help="axis to tune (default both: Y and A with a common K_v)")
-    p.add_argument("--poses", metavar="GRID", default=DEFAULT_POSE_GRID,
+    p.add_argument("--poses", metavar="GRID", type=pose_grid, default=DEFAULT_POSE_GRID,
                    help=f"pose grid, Y in m x A in deg (default {DEFAULT_POSE_GRID!r})")
-    p.add_argument("--measured", metavar="POSE=CSV", action="append", default=[],
+    p.add_argument("--measured", metavar="POSE=CSV", type=_measured_type, action="append", default=[],
                    help="measured common-mode plant FRF of the axis at a pose (repeatable)")
     add_model_argument(p)
-    p.add_argument("--phase-margin", type=_nonneg, default=45.0, metavar="DEG", help="default 45")
+    p.add_argument("--phase-margin", type=_phase_margin, default=45.0, metavar="DEG", help="default 45")
     p.add_argument("--gain-margin", type=_nonneg, default=6.0, metavar="DB", help="default 6")
     p.add_argument("--max-peak", type=_nonneg, default=3.0, metavar="DB",
                    help="closed speed loop resonance peak, default 3")
@@ -79,32 +105,27 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
 def run_tune(args) -> int:
     """Run ``tune`` for parsed ``args``; returns the exit code."""
     from .. import load_machine, reference_machine_path
-    from ..control.autotune import TuneRequirements, TuningInfeasibleError
-    from ..machine import MachineConfigError
-    from .tune import parse_pose_grid, run_tune_study
+    from ..control.autotune import TuneRequirements
+    from .tune import run_tune_study
 
-    try:
-        machine = load_machine(args.machine or reference_machine_path())
-        poses = parse_pose_grid(args.poses)
-        req = TuneRequirements(phase_margin_deg=args.phase_margin, gain_margin_db=args.gain_margin,
-                               max_peak_db=args.max_peak, min_bandwidth_hz=args.min_bandwidth)
-        axes = ("Y", "A") if args.axis == "both" else (args.axis,)
-        measured = None
-        if args.measured:
-            if len(axes) != 1:
-                raise ValueError("--measured needs a single --axis (Y or A): a measured FRF belongs to one axis")
-            measured = {axes[0]: dict(parse_measured(t) for t in args.measured)}
-            for path in measured[axes[0]].values():
-                if not path.is_file():
-                    raise FileNotFoundError(f"--measured: no such file: {path}")
-        argv = getattr(args, "_argv", None)
-        command = "feeddrive " + " ".join(shlex.quote(a) for a in argv) if argv else "feeddrive tune"
-        mt, files = run_tune_study(machine, args.out, axes=axes, poses=poses, requirements=req,
-                                   model=args.model, measured=measured,
-                                   positioning=not args.no_positioning, command=command)
-    except (MachineConfigError, TuningInfeasibleError, ValueError, OSError) as exc:
-        print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 1
+    machine = load_machine(args.machine or reference_machine_path())
+    poses = pose_grid(args.poses) if isinstance(args.poses, str) else args.poses
+    req = TuneRequirements(phase_margin_deg=args.phase_margin, gain_margin_db=args.gain_margin,
+                           max_peak_db=args.max_peak, min_bandwidth_hz=args.min_bandwidth)
+    axes = ("Y", "A") if args.axis == "both" else (args.axis,)
+    measured = None
+    if args.measured:
+        if len(axes) != 1:
+            raise ValueError("--measured needs a single --axis (Y or A): a measured FRF belongs to one axis")
+        measured = {axes[0]: dict(parse_measured(t) if isinstance(t, str) else t for t in args.measured)}
+        for path in measured[axes[0]].values():
+            if not path.is_file():
+                raise FileNotFoundError(f"--measured: no such file: {path}")
+    argv = getattr(args, "_argv", None)
+    command = "feeddrive " + " ".join(shlex.quote(a) for a in argv) if argv else "feeddrive tune"
+    mt, files = run_tune_study(machine, args.out, axes=axes, poses=poses, requirements=req,
+                               model=args.model, measured=measured,
+                               positioning=not args.no_positioning, command=command)
     from ..control.tuning import kv_from_si
 
     print(f"tuned {machine.name}: K_v {mt.K_v:.2f} 1/s ({kv_from_si(mt.K_v):.3f} (m/min)/mm, {mt.K_v_limit})")
@@ -122,7 +143,9 @@ def main(argv=None) -> int:
     if isinstance(args, int):
         return args
     args._argv = ["tune"] + list(sys.argv[1:] if argv is None else argv)
-    return run_tune(args)
+    from .cli import run_guarded
+
+    return run_guarded(run_tune, args)
 
 
 if __name__ == "__main__":
