@@ -26,7 +26,7 @@ __all__ = ["LOG_NAME", "MAX_LINE", "one_line", "log_path", "write_failure_log"]
 #: file name of the log in an output folder
 LOG_NAME = "feeddrive.log"
 #: longest error line printed, characters (the rest is in the log)
-MAX_LINE = 400
+MAX_LINE = 1000
 
 _BANNER = re.compile(r"^\s*([*=#~_-])\1{3,}.*$")
 _SOURCE_PATH = re.compile(r"(?:[A-Za-z]:)?(?:[/\\][^\s/\\:'\"]+)+\.(?:py|pyx|so|cpp|h)(?::\d+)?")

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from .. import __version__
-from ..cli_args import finite_float, positive_float
+from ..cli_args import finite_float, positive_float, whole_number
 from ..machine import Machine, load_machine, reference_machine_path
 
 __all__ = ["main", "build_parser", "PLUGIN_COMMANDS"]
@@ -87,16 +87,6 @@ def _warn(text: str) -> None:
 
 def _machine_path(args: argparse.Namespace) -> Path:
     return Path(args.machine) if getattr(args, "machine", None) else Path(reference_machine_path())
-
-
-def _positive_int(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        n = 0
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return n
 
 
 def _common(out_default: str | None, out_help: str,
@@ -183,6 +173,7 @@ def _run_study(args: argparse.Namespace) -> int:
         raise ValueError("study: give a study file (feeddrive study FILE.toml), or --list")
     executor = args.executor or ("dask" if args.scheduler else "processes")
     study = load_study(args.file, machine=args.machine)
+    _check_study_work(study, args)
     out = Path(args.out) if args.out else Path("results") / Path(args.file).stem
     cache: Any = False if args.no_cache else (args.cache_dir or True)
     result = study.run(out, executor=executor, workers=args.workers, scheduler=args.scheduler, cache=cache,
@@ -197,6 +188,19 @@ def _run_study(args: argparse.Namespace) -> int:
                f"see {result.files['report.md']}")
         return 3
     return 0
+
+
+def _check_study_work(study, args: argparse.Namespace) -> None:
+    """Refuse a study whose case count (zipped x grid x random samples) exceeds the limit."""
+    from ..limits import WorkEstimate, check_work
+
+    space = study.space
+    n_zip = len(next(iter(space.parameters.values()))) if space.parameters else 1
+    n_grid = math.prod(len(v) for v in space.grid.values()) if space.grid else 1
+    n_random = int(space.random.samples) if space.random else 1
+    n = n_zip * n_grid * n_random
+    check_work([WorkEstimate(f"{args.file}: {n_zip} zipped x {n_grid} grid x {n_random} random samples", n,
+                             "cases", memory_bytes=n * _CASE_BYTES)], force=bool(args.force))
 
 
 # ------------------------------------------------------------------------ feedforward ---
@@ -295,7 +299,10 @@ def _add_plugins(sub, stderr_warnings: bool) -> None:
             continue
         for flag, kw in (("--machine", dict(metavar="FILE", default=None,
                                             help="machine description (TOML); default: the reference machine")),
-                         ("--out", dict(metavar="DIR", default=f"results/{name}", help="output folder"))):
+                         ("--out", dict(metavar="DIR", default=f"results/{name}", help="output folder")),
+                         ("--force", dict(action="store_true",
+                                          help="run even when the estimated work exceeds the limits or the "
+                                               "available memory (see the README, 'What is guaranteed')"))):
             try:
                 parser.add_argument(flag, **kw)
             except argparse.ArgumentError:
@@ -333,7 +340,7 @@ def build_parser(*, plugin_warnings: bool = True) -> argparse.ArgumentParser:
     p.add_argument("file", nargs="?", metavar="FILE", help="study file (TOML)")
     p.add_argument("--executor", choices=("serial", "processes", "dask"), default=None,
                    help="where the cases run (default: processes; dask when --scheduler is given)")
-    p.add_argument("--workers", type=_positive_int, metavar="N", default=None,
+    p.add_argument("--workers", type=whole_number(1, 1024), metavar="N", default=None,
                    help="local worker processes (processes, Dask LocalCluster); default: one per core")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (implies --executor dask)")
@@ -346,6 +353,8 @@ def build_parser(*, plugin_warnings: bool = True) -> argparse.ArgumentParser:
                    help="per-case limit in seconds, replacing the study file's timeout_s: a longer case "
                         "fails (processes: its worker is killed and replaced)")
     p.add_argument("--list", action="store_true", help="list the registered studies and exit")
+    p.add_argument("--force", action="store_true",
+                   help="run even when the number of cases exceeds the limit or the available memory")
     p.set_defaults(_run=_run_study)
 
     p = sub.add_parser("feedforward", help="feedforward study: a joint Y/A move and its exact feedforward",
@@ -430,6 +439,94 @@ class _SolverOutput:
         return text
 
 
+# ------------------------------------------------------------------------- work limits ---
+#: CPU time per current cycle of the engines, s: Exudyn rigid 181 us and flexible 4.8 ms per step
+#: with the controller bank (docs/mbs_model.md), lti 0.13 and fast 0.26 CPU s per simulated second
+#: at the 62.5 us cycle (README, Performance)
+_CPU_PER_CYCLE = {("exudyn", "rigid"): 181e-6, ("exudyn", "flexible"): 4.8e-3,
+                  ("lti", "rigid"): 8.1e-6, ("lti", "flexible"): 8.1e-6,
+                  ("fast", "rigid"): 1.6e-5, ("fast", "flexible"): 1.6e-5}
+#: memory of one parameter-study case before it runs (its validated machine and record), bytes
+_CASE_BYTES = 50e3
+
+
+def _log_bytes_per_cycle(machine: Machine) -> float:
+    """Bytes of the controller bank's log per current cycle (one row of float64)."""
+    from ..control.bank import DRIVE_LOG_FIELDS
+
+    cols = 1 + len(DRIVE_LOG_FIELDS) * len(machine.drives) + sum(len(g.synchronized) for g in machine.gantry.values()) \
+        + 2 * len(machine.main_sub)
+    return 8.0 * cols
+
+
+def _flexible_estimates(machine: Machine) -> list:
+    """Degrees of freedom of the bridge and slide meshes at ``structure.modal.element_size``."""
+    from ..limits import FE_BYTES_PER_DOF, WorkEstimate, hex27_dof_bound
+    from ..mbs_models import fem_mesh
+
+    h = machine.structure.modal.element_size
+    out = []
+    for name, blocks, regions in (
+            ("bridge", fem_mesh.bridge_blocks(machine.structure.bridge), fem_mesh._bridge_regions(machine.structure.bridge)),
+            ("slide", fem_mesh.slide_blocks(machine.structure.slide), fem_mesh._slide_regions(machine.structure.slide))):
+        faces = list(blocks) + [b for region in regions.values() for b in region]
+        breaks = [[v for b in faces for v in (b.lower[k], b.upper[k])] for k in range(3)]
+        dof = hex27_dof_bound(breaks, h)
+        out.append(WorkEstimate(f"structure.modal.element_size = {h:g} m ({name} mesh)", dof, "dof",
+                                memory_bytes=dof * FE_BYTES_PER_DOF))
+    return out
+
+
+def _move_time(machine: Machine, args) -> float:
+    """Simulated time of one move run, s: rest, transition (given, else a trapezoid estimate), settling."""
+    t_T = getattr(args, "t_T", None)
+    if t_T is None:
+        t_T = 0.0
+        for axis, (a, b) in (("Y", args.y_move), ("A", tuple(math.radians(v) for v in args.a_move_deg))):
+            cfg = machine.y_axis if axis == "Y" else machine.a_axis
+            t_T = max(t_T, abs(b - a) / cfg.max_velocity + cfg.max_velocity / cfg.max_acceleration)
+    return args.t_pre + t_T + args.t_settle
+
+
+def work_estimates(command: str, args: argparse.Namespace) -> list:
+    """What a subcommand's arguments imply (:class:`feeddrive.limits.WorkEstimate` each)."""
+    from ..limits import WorkEstimate
+
+    if command not in ("move", "frf", "sweep", "tune", "modes"):
+        return []
+    machine = load_machine(_machine_path(args))
+    out = _flexible_estimates(machine) if getattr(args, "model", "rigid") == "flexible" else []
+    cycle = machine.sampling.current_cycle
+    rate = _CPU_PER_CYCLE.get((getattr(args, "engine", "exudyn"), getattr(args, "model", "rigid")), 181e-6)
+    if command == "move":
+        runs = len(args.scenarios) * len(args.feedforwards)
+        cycles = runs * _move_time(machine, args) / cycle * (args.substeps or 1)
+        out.append(WorkEstimate(f"{runs} runs of {_move_time(machine, args):.4g} s (--t-pre, --t-T, --t-settle) at "
+                                f"the {cycle * 1e6:g} us current cycle", cycles, "samples",
+                                memory_bytes=cycles * _log_bytes_per_cycle(machine), cpu_s=cycles * rate))
+    elif command == "frf" and not args.no_simulated:
+        s = machine.sampling
+        periods = args.periods + args.settle_periods
+        per_axis = (2 * (2 ** args.n_bits - 1) * s.ratio("speed_cycle", "current_cycle")
+                    + (2 ** args.n_bits_position - 1) * s.ratio("position_cycle", "current_cycle")) * periods
+        cycles = per_axis * len(args.axes) * max(1, args.substeps)
+        out.append(WorkEstimate("the simulated FRF measurement (--n-bits, --n-bits-position, --periods, "
+                                "--settle-periods, --substeps)", cycles, "samples",
+                                memory_bytes=cycles * _log_bytes_per_cycle(machine), cpu_s=cycles * rate))
+    elif command == "sweep":
+        out.append(WorkEstimate(f"--a-deg x --y ({len(args.a_deg)} x {len(args.y)} poses)",
+                                len(args.a_deg) * len(args.y), "points"))
+    elif command == "tune" and not isinstance(args.poses, str):
+        out.append(WorkEstimate(f"--poses ({len(args.poses)} poses)", len(args.poses), "points"))
+    return out
+
+
+def _check_work(command: str, args: argparse.Namespace) -> None:
+    from ..limits import check_work
+
+    check_work(work_estimates(command, args), force=bool(getattr(args, "force", False)))
+
+
 def run_guarded(run: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
     """Run a subcommand: its exit code, or 1 after one clean line on stderr for any failure.
 
@@ -446,6 +543,7 @@ def run_guarded(run: Callable[[argparse.Namespace], int], args: argparse.Namespa
     with warnings.catch_warnings():
         warnings.showwarning = _print_warning
         try:
+            _check_work(command, args)
             code = int(run(args) or 0)
         except KeyboardInterrupt:
             solver.close()

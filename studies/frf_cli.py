@@ -86,7 +86,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="PRBS register length of the speed-cycle measurements (default 11)")
     p.add_argument("--n-bits-position", type=_int_range(4, 20), default=9, metavar="N",
                    help="PRBS register length of the position-loop measurement (default 9)")
-    p.add_argument("--substeps", type=int, default=1, metavar="N",
+    p.add_argument("--substeps", type=_int_range(1, 64), default=1, metavar="N",
                    help="simulated measurement on engine exudyn: mechanics sub-steps per current cycle (default 1)")
     p.add_argument("--periods", type=_int_range(1, 100), default=2, metavar="N",
                    help="PRBS periods averaged (default 2)")

@@ -20,7 +20,7 @@ import argparse
 import shlex
 import sys
 
-from ..cli_args import add_engine_argument, add_machine_argument, add_model_argument, nonnegative_float as _nonnegative, positive_float as _positive
+from ..cli_args import add_engine_argument, add_machine_argument, add_model_argument, nonnegative_float as _nonnegative, positive_float as _positive, whole_number
 
 from ..simulation.engines import DEFAULT_ENGINE, ENGINES
 
@@ -99,7 +99,7 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
                    default=DEFAULT_FEEDFORWARDS, metavar="LIST",
                    help=f"comma-separated, of {', '.join(FEEDFORWARD_VARIANTS)} "
                         f"(default: {','.join(DEFAULT_FEEDFORWARDS)})")
-    p.add_argument("--substeps", type=int, default=None, metavar="N",
+    p.add_argument("--substeps", type=whole_number(1, 64), default=None, metavar="N",
                    help="engine exudyn: mechanics sub-steps per current cycle (default 1; the discretisation "
                         "error falls about 4x per doubling)")
     p.add_argument("--spectral-radius", type=_spectral_radius, default=None, metavar="R",

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli_args import add_machine_argument, add_model_argument, parse_standalone
+from ..cli_args import add_machine_argument, add_model_argument, parse_standalone, whole_number
 
 __all__ = ["add_sweep_parser", "run_sweep", "main", "parse_range"]
 
@@ -42,16 +42,6 @@ def parse_range(text: str) -> list[float]:
     return [float(v) for v in vals]
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {v}")
-    return v
-
-
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_machine_argument(p)
     p.add_argument("--out", metavar="DIR", default="results/sweep", help="output folder (default results/sweep)")
@@ -61,7 +51,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_model_argument(p)
     p.add_argument("--executor", choices=("serial", "processes"), default="processes",
                    help="where the poses run (default processes)")
-    p.add_argument("--workers", type=_positive_int, default=2, metavar="N", help="worker processes (default 2)")
+    p.add_argument("--workers", type=whole_number(1, 1024), default=2, metavar="N", help="worker processes (default 2)")
     p.add_argument("--no-figures", action="store_true", help="write no figures")
 
 
