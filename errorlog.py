@@ -48,6 +48,8 @@ def one_line(exc: BaseException | str) -> str:
         is empty; at most :data:`MAX_LINE` characters (ending in ``...`` when cut).
     """
     text = str(exc)
+    if isinstance(exc, KeyError) and len(exc.args) == 1 and isinstance(exc.args[0], str):
+        text = exc.args[0]  # str() of a KeyError is the repr of its key: escaped line breaks
     lines = []
     for line in text.splitlines():
         line = line.strip()
