@@ -44,16 +44,12 @@ Parts
 
 Static equilibrium
 ------------------
-:func:`build_machine` solves the static equilibrium under gravity with every motor held at its
-pose position (penalty locks: the Y masses to ground, the rotors to the slide), reads the
-holding torques, then releases the locks: the model then rests in equilibrium with the motors free
-when it is driven by ``holding_torques`` (motor side, N m). With backlash, each loaded mesh is set
-into tooth contact on its loaded flank (the rotor is moved by half the dead band).
+By default :func:`build_machine` brings the model to rest at its pose (:mod:`.equilibrium`). The
+model's data and handles are in :mod:`.machine_model`.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
@@ -62,25 +58,21 @@ import exudyn as exu
 import exudyn.itemInterface as eii
 
 from .backlash import DeadBand
-from .sensors import SensorSpec, add_sensors
+from .equilibrium import LOCK_STIFFNESS_FACTOR, bring_to_rest, solve_equilibrium
 from .fem_mesh import _bridge_regions, _slide_regions
+from .machine_model import DriveHandle, GuideHandle, MachineModel, ModelAssemblyError, PartHandle
+from .sensors import add_sensors
 from ..pose import Pose
 from .rigid_bodies import (MassProperties, MassPropertiesError, bridge_structure_properties, combine,
                            slide_structure_properties, workpiece_properties)
 
-__all__ = ["ModelAssemblyError", "MachineModel", "PartHandle", "DriveHandle", "SensorSpec", "GuideHandle",
-           "build_machine", "VARIANTS", "ROTOR_CARRIER_MASS", "solve_equilibrium",
-           "bridge_rotation", "set_state_as_initial", "bring_to_rest"]
+__all__ = ["build_machine", "VARIANTS", "ROTOR_CARRIER_MASS", "ROTOR_TRANSVERSE_INERTIA", "bridge_rotation"]
 
 VARIANTS = ("rigid", "flexible")
 #: kg, translational mass of each A rotor carrier (part of the moving slide assembly)
 ROTOR_CARRIER_MASS = 0.1
 #: kg m^2, transverse inertia of each A rotor carrier
 ROTOR_TRANSVERSE_INERTIA = 1.0e-3
-#: lock stiffness for the static solve, relative to the stiffness the lock acts against (the holding
-#: torques are the lock forces at the solved state, exact whatever the factor; 1e5 made the static
-#: Jacobian too ill-conditioned at some poses)
-LOCK_STIFFNESS_FACTOR = 1.0e3
 #: joint/connector frame that turns the connector z axis onto the body x axis (the A axis)
 R_Z_TO_X = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
@@ -89,291 +81,10 @@ SLIDE_INTERFACES = ("bearing_left", "bearing_right", "column_left", "column_righ
 SIDES = ("left", "right")
 
 
-class ModelAssemblyError(ValueError):
-    """The machine model cannot be assembled; the message names the part that is wrong."""
-
-
 def bridge_rotation(a: float) -> np.ndarray:
     """Global orientation of the bridge frame at A angle ``a`` (rad): Rx(a - pi/2)."""
     c, s = math.cos(a - 0.5 * math.pi), math.sin(a - 0.5 * math.pi)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-@dataclass
-class PartHandle:
-    """One structural part in the mbs.
-
-    ``points`` are the interface centres in the body frame; ``position``/``rotation`` the body
-    frame in the build pose (global); ``props`` its mass properties (body frame).
-    """
-
-    name: str
-    flexible: bool
-    body: int
-    node: int
-    position: np.ndarray
-    rotation: np.ndarray
-    points: dict
-    props: MassProperties
-    modal_node: int | None = None
-    n_modal: int = 0
-    model: object = None
-    gravity_load: int | None = None
-    interface_bodies: bool = False
-    _markers: dict = field(default_factory=dict, repr=False)
-    _interface_body: dict = field(default_factory=dict, repr=False)
-
-    def global_point(self, interface: str) -> np.ndarray:
-        return self.position + self.rotation @ self.points[interface]
-
-    def add_marker(self, mbs, interface: str, rotation=None, at_global=None) -> int:
-        """A rigid marker at ``interface`` (optionally moved to the global point ``at_global`` in the
-        build pose and turned by ``rotation`` against the body frame); equal requests share one marker.
-
-        On a modal body the marker uses a few spread nodes of the interface (up to 8, the extreme
-        ones in the 8 diagonal directions): with RBE2 static modes and fixed-interface eigenmodes an
-        interface moves rigidly, so any non-collinear node set gives the same frame, and a marker
-        over all interface nodes costs hundreds of microseconds per evaluation.
-
-        With ``interface_bodies`` (flexible parts), every marker of an interface is instead a
-        ``MarkerBodyRigid`` on that interface's rigid interface body (:meth:`interface_body`):
-        the modal-body marker is then evaluated once per residual, by the one joint that fixes the
-        interface body, instead of once for every connector, joint, load and sensor on the
-        interface (an evaluation costs in proportion to the marker's nodes times the modes).
-        """
-        if interface not in self.points:
-            raise ModelAssemblyError(
-                f"part {self.name!r} has no interface {interface!r} (it has: {', '.join(self.points)})")
-        R = np.eye(3) if rotation is None else np.asarray(rotation, float)
-        target = self.points[interface] if at_global is None else self.rotation.T @ (np.asarray(at_global) - self.position)
-        key = (interface, np.round(R, 12).tobytes(), np.round(target, 12).tobytes())
-        if key in self._markers:
-            return self._markers[key]
-        if not self.flexible:
-            m = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=self.body, localHT=exu.HT(rotation=R, translation=target)))
-        elif self.interface_bodies:
-            body = self.interface_body(mbs, interface)
-            m = mbs.AddMarker(eii.MarkerBodyRigid(
-                bodyNumber=body, localHT=exu.HT(rotation=R, translation=target - self.points[interface])))
-        else:
-            nodes = self._marker_nodes(interface)
-            centre = self.model.node_positions[nodes].mean(axis=0)
-            m = mbs.AddMarker(eii.MarkerSuperElementRigid(
-                bodyNumber=self.body, meshNodeNumbers=[int(i) for i in nodes],
-                weightingFactors=[1.0 / len(nodes)] * len(nodes),
-                localHT=exu.HT(rotation=R, translation=target - centre)))
-        self._markers[key] = m
-        return m
-
-    def modal_marker(self, mbs, interface: str) -> int:
-        """The ``MarkerSuperElementRigid`` of ``interface`` on the modal body: frame at the
-        interface centre, axes of the body frame (flexible parts only).
-
-        With interface bodies it uses two opposite pairs of the spread nodes of
-        :meth:`_marker_nodes` whose mean is the interface centre (no offset; the interface moves
-        rigidly, so they give the frame of all nodes; measured: eigenfrequencies equal to 4e-9,
-        residual 18 % cheaper than with 8 nodes); without such pairs, the spread nodes.
-        """
-        key = ("modal", interface)
-        if key not in self._markers:
-            nodes = self._marker_nodes(interface)
-            if self.interface_bodies:
-                nodes = self._centred_pairs(interface, nodes)
-            centre = self.model.node_positions[nodes].mean(axis=0)
-            self._markers[key] = mbs.AddMarker(eii.MarkerSuperElementRigid(
-                bodyNumber=self.body, meshNodeNumbers=[int(i) for i in nodes],
-                weightingFactors=[1.0 / len(nodes)] * len(nodes),
-                localHT=exu.HT(rotation=np.eye(3), translation=self.points[interface] - centre)))
-        return self._markers[key]
-
-    def set_interface_body(self, interface: str, body: int) -> None:
-        """Use the rigid body ``body`` (frame at the interface centre, axes of the part frame in the
-        build pose, already fixed to the interface) as the interface body of ``interface``."""
-        self._interface_body[interface] = int(body)
-
-    def interface_body(self, mbs, interface: str) -> int:
-        """The rigid interface body of ``interface`` (created on first use).
-
-        A massless ``ObjectRigidBody`` (Rxyz node) with its frame at the interface centre and the
-        axes of the part frame in the build pose, fixed in all six directions to the modal body by
-        one ``ObjectJointGeneric`` through :meth:`modal_marker`. Massless and rigidly fixed, it adds
-        neither inertia nor compliance: a connector on it loads the interface exactly as a
-        connector on the modal-body marker, and a sensor on it reads the interface frame (the
-        marker's frame, which turns with the interface).
-        """
-        if interface not in self._interface_body:
-            from exudyn.rigidBodyUtilities import RotationMatrix2RotXYZ
-
-            p = self.global_point(interface)
-            node = mbs.AddNode(eii.NodeRigidBodyRxyz(
-                referenceCoordinates=list(p) + list(RotationMatrix2RotXYZ(self.rotation))))
-            body = mbs.AddObject(eii.ObjectRigidBody(name=f"{self.name}_{interface}_interface", nodeNumber=node,
-                                                     mass=0.0, inertia=[0.0] * 6))
-            m_body = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=body, localHT=exu.HT(rotation=np.eye(3),
-                                                                                       translation=[0.0, 0.0, 0.0])))
-            mbs.AddObject(eii.ObjectJointGeneric(name=f"{self.name}_{interface}_interface_joint",
-                                                 markerNumbers=[self.modal_marker(mbs, interface), m_body],
-                                                 constrainedAxes=[1, 1, 1, 1, 1, 1]))
-            self._interface_body[interface] = body
-        return self._interface_body[interface]
-
-    def _centred_pairs(self, interface: str, spread: np.ndarray) -> np.ndarray:
-        """Two pairs of nodes opposite about the interface centre (extreme along the diagonals
-        (1, 1, 1) and (1, -1, -1) and their negatives) if their mean is the centre and they span
-        a plane; else ``spread``."""
-        itf = self.model.interfaces[interface]
-        nodes = np.asarray(itf.nodes)
-        x = self.model.node_positions
-        p = x[nodes] - itf.centre
-        picks = [int(nodes[np.argmax(p @ np.array(d, float))])
-                 for d in ((1, 1, 1), (-1, -1, -1), (1, -1, -1), (-1, 1, 1))]
-        size = float(np.max(np.linalg.norm(p, axis=1)))
-        if (len(set(picks)) == 4 and np.linalg.norm(x[picks].mean(axis=0) - itf.centre) <= 1e-9 * max(size, 1.0)
-                and np.linalg.matrix_rank(x[picks] - x[picks].mean(axis=0), tol=1e-9 * max(size, 1.0)) >= 2):
-            return np.array(picks)
-        return spread
-
-    def _marker_nodes(self, interface: str) -> np.ndarray:
-        itf = self.model.interfaces[interface]
-        nodes = np.asarray(itf.nodes)
-        p = self.model.node_positions[nodes] - itf.centre
-        picks = []
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                for sz in (-1, 1):
-                    picks.append(int(nodes[np.argmax(p @ np.array([sx, sy, sz], float))]))
-        picks = np.unique(picks)
-        if len(picks) < 3 or np.linalg.matrix_rank(self.model.node_positions[picks] - self.model.node_positions[picks].mean(axis=0), tol=1e-9) < 2:
-            raise ModelAssemblyError(f"part {self.name!r}: interface {interface!r} has no three non-collinear nodes")
-        return picks
-
-
-@dataclass
-class DriveHandle:
-    """Exudyn items of one drive.
-
-    ``axis`` "Y": ``node``/``body`` the Mass1D, ``coupling`` the screw spring, ``lock`` a coordinate
-    spring to ground. ``axis`` "A": ``body``/``node`` the rotor, ``coupling`` the mesh, ``lock`` the
-    encoder connector (stiff only while locked). ``motor_per_load``: motor angle per load-side unit
-    (1/k for Y, i_G for A); a motor torque M gives the load-side load ``M * motor_per_load``.
-    """
-
-    name: str
-    axis: str
-    side: str
-    motor_per_load: float
-    body: int
-    node: int
-    coupling: int
-    lock: int
-    lock_stiffness: float
-    loads: tuple
-    mesh_stiffness: float = 0.0
-    encoder: int | None = None
-    lock_target: float = 0.0
-    lock_target0: float = 0.0
-    mass: float = 0.0
-    inertia: tuple = ()
-
-
-@dataclass(frozen=True)
-class GuideHandle:
-    """The guide shoes of one column: connector, ground and slide markers, diagonal stiffness (6,)."""
-
-    connector: int
-    ground_marker: int
-    slide_marker: int
-    stiffness: np.ndarray
-
-
-@dataclass
-class MachineModel:
-    """An assembled machine: Exudyn system plus handles of parts, drives and sensors.
-
-    Attributes
-    ----------
-    SC, mbs : exudyn SystemContainer and MainSystem.
-    machine : feeddrive.Machine
-    pose : Pose
-        Build pose (the static equilibrium is around it).
-    variant : "rigid" or "flexible"
-    parts : dict[str, PartHandle]
-        ``slide``, ``bridge`` (+ ``workpiece`` in the flexible variant).
-    drives : dict[str, DriveHandle]
-        In machine-file order.
-    sensors : dict[str, SensorSpec]
-    holding_torques : ndarray (n_drives,)
-        Motor torques (N m, motor side) that hold the static equilibrium.
-    tcp : ndarray (3,)
-        Tool centre point: the fixed global point where the nominal workpiece centre point is at
-        the build pose (the tool does not move in this model).
-    """
-
-    SC: object
-    mbs: object
-    machine: object
-    pose: Pose
-    variant: str
-    backlash: bool
-    parts: dict
-    drives: dict
-    sensors: dict = field(default_factory=dict)
-    dead_band: DeadBand | None = None
-    holding_torques: np.ndarray | None = None
-    tcp: np.ndarray | None = None
-    bearing_encoders: dict = field(default_factory=dict)
-    guides: dict = field(default_factory=dict)
-    gravity: float = 0.0
-    static_solved: bool = False
-    load_values: np.ndarray | None = None
-    motor_offsets: dict = field(default_factory=dict)
-    rest_axis_centre: np.ndarray | None = None
-
-    @property
-    def drive_names(self) -> tuple:
-        return tuple(self.drives)
-
-    @property
-    def n_modal_coordinates(self) -> int:
-        return sum(p.n_modal for p in self.parts.values())
-
-    def set_motor_torques(self, torques) -> None:
-        """Hold constant motor torques (N m, motor side, drive order) from now on."""
-        tq = np.asarray(torques, float).reshape(-1)
-        if tq.shape != (len(self.drives),):
-            raise ValueError(f"expected {len(self.drives)} torques ({', '.join(self.drives)}), got {tq.shape}")
-        for M, d in zip(tq, self.drives.values()):
-            apply_motor_torque(self.mbs, d, float(M))
-        self.load_values = tq.copy()
-
-    def axis_centre(self) -> np.ndarray:
-        """Global (y, z) of the A axis in the current state, m: the mean of the bridge's bearing points."""
-        bridge = self.parts["bridge"]
-        points = [np.asarray(self.mbs.GetMarkerOutput(bridge.add_marker(self.mbs, side, rotation=bridge.rotation.T),
-                                                      exu.OutputVariableType.Position), float)
-                  for side in ("left", "right")]
-        return np.mean(points, axis=0)[1:3]
-
-    def sensor_values(self, names=None) -> dict:
-        """Current values of the sensors (all, or ``names``)."""
-        names = self.sensors if names is None else names
-        return {n: read_sensor(self.mbs, self.sensors[n]) for n in names}
-
-
-def apply_motor_torque(mbs, drive: DriveHandle, torque: float) -> None:
-    """Write a motor torque (N m, motor side) as load-side loads of ``drive``."""
-    load = torque * drive.motor_per_load
-    if drive.axis == "Y":
-        mbs.SetLoadParameter(drive.loads[0], "load", load)
-    else:
-        mbs.SetLoadParameter(drive.loads[0], "loadVector", [load, 0.0, 0.0])
-        mbs.SetLoadParameter(drive.loads[1], "loadVector", [-load, 0.0, 0.0])
-
-
-def read_sensor(mbs, spec: SensorSpec) -> float:
-    raw = mbs.GetSensorValues(spec.sensor)
-    v = raw[spec.component] if np.ndim(raw) else raw
-    return spec.scale * float(v) + spec.bias
 
 
 # ------------------------------------------------------------------------------ parts ---
@@ -692,141 +403,3 @@ def _zero_torsional_offsets(model: MachineModel) -> None:
             rot = float(mbs.GetObjectOutput(d.coupling, exu.OutputVariableType.Rotation))
             mbs.SetObjectParameter(d.coupling, "offset", rot)
             d.lock_target = d.lock_target0 = float(mbs.GetObjectOutput(d.encoder, exu.OutputVariableType.Rotation))
-
-
-def copy_state(mbs, source, target) -> None:
-    """Copy the state (ODE2 coordinates and velocities, AE and data coordinates) of configuration
-    ``source`` into ``target`` (``exu.ConfigurationType`` members)."""
-    sd = mbs.systemData
-    sd.SetODE2Coordinates(sd.GetODE2Coordinates(source), target)
-    sd.SetODE2Coordinates_t(sd.GetODE2Coordinates_t(source), target)
-    sd.SetAECoordinates(sd.GetAECoordinates(source), target)
-    sd.SetDataCoordinates(sd.GetDataCoordinates(source), target)
-
-
-def set_state_as_initial(mbs) -> None:
-    """Copy the current state (coordinates, velocities, data) into the initial state."""
-    copy_state(mbs, exu.ConfigurationType.Current, exu.ConfigurationType.Initial)
-
-
-def static_settings() -> "exu.SimulationSettings":
-    ss = exu.SimulationSettings()
-    ss.staticSolver.verboseMode = 0
-    ss.staticSolver.newton.relativeTolerance = 1e-8  # the round-off floor with the lock springs is ~1e-9
-    ss.staticSolver.newton.absoluteTolerance = 1e-6
-    ss.staticSolver.numberOfLoadSteps = 1
-    ss.staticSolver.adaptiveStep = True
-    ss.solution.file.write = False
-    ss.solution.sensors.writePeriod = 1e9
-    ss.show.computationTime = False
-    ss.show.statistics = False
-    return ss
-
-
-def _set_locks(model: MachineModel, on: bool) -> None:
-    mbs = model.mbs
-    for d in model.drives.values():
-        mbs.SetObjectParameter(d.lock, "stiffness", d.lock_stiffness if on else 0.0)
-        mbs.SetObjectParameter(d.lock, "offset", d.lock_target)
-
-
-def solve_equilibrium(model: MachineModel, motor_offsets: Mapping[str, float] | None = None) -> np.ndarray:
-    """Static equilibrium under gravity with every motor held at its pose position.
-
-    ``motor_offsets``: per drive, a load-side offset (m for Y, rad for A) of the held motor
-    position against the pose (e.g. ``{"Y1": 20e-6}`` cants the slide). Sets the equilibrium as
-    the initial state, stores and returns the holding torques (N m, motor side, drive order); the
-    motors are free afterwards (drive them with the holding torques to stay). The penalty locks
-    yield by load / (``LOCK_STIFFNESS_FACTOR`` x the supporting stiffness): the held motor
-    positions are read from the encoders, not assumed.
-    """
-    mbs = model.mbs
-    offsets = dict(motor_offsets or {})
-    unknown = [n for n in offsets if n not in model.drives]
-    if unknown:
-        raise ModelAssemblyError(f"motor_offsets: unknown drive(s) {unknown}; drives: {', '.join(model.drives)}")
-    for name, d in model.drives.items():
-        base = model.pose.y if d.axis == "Y" else d.lock_target0
-        d.lock_target = base + float(offsets.get(name, 0.0))
-    if model.dead_band is not None:
-        model.dead_band.set_active(False)
-    for d in model.drives.values():
-        apply_motor_torque(mbs, d, 0.0)
-    _set_locks(model, True)
-    try:
-        exu.SolveStatic(mbs, static_settings())
-    except exu.SolverError as exc:
-        raise ModelAssemblyError(
-            f"static equilibrium at pose {model.pose.label()} ({model.variant}) failed: {exc}; "
-            "check the supports (guide, screw, gear stiffness) of the machine file") from None
-    holding = np.zeros(len(model.drives))
-    for i, d in enumerate(model.drives.values()):
-        if d.axis == "Y":
-            q = float(np.atleast_1d(mbs.GetNodeOutput(d.node, exu.OutputVariableType.Coordinates))[0])
-            force_on_mass = -d.lock_stiffness * (q - d.lock_target)
-        else:
-            rot = float(mbs.GetObjectOutput(d.encoder, exu.OutputVariableType.Rotation))
-            force_on_mass = -d.lock_stiffness * (rot - d.lock_target)
-        holding[i] = force_on_mass / d.motor_per_load  # the motor takes over the lock's load
-    _set_locks(model, False)
-    if model.dead_band is not None:
-        _seat_meshes(model)
-        model.dead_band.set_active(True)
-    set_state_as_initial(mbs)
-    model.holding_torques = holding
-    model.static_solved = True
-    return holding
-
-
-def bring_to_rest(model: MachineModel, tolerance: float = 1e-12, iterations: int = 4) -> dict:
-    """Offset the held motor positions so that the measuring systems read the pose exactly.
-
-    Each pass reads the deviation of every drive's direct measuring system from the pose (scale
-    minus Y, m; bridge encoder of the drive's side minus A, rad) and shifts the held motor
-    position by it (:func:`solve_equilibrium` with ``motor_offsets``). The static deflection is
-    linear in the load, so one pass leaves a residual of the order of the geometric change (below
-    1e-11 m / rad on the reference machine). Returns the offsets per drive (load side, m / rad).
-    """
-    offsets = {n: 0.0 for n in model.drives}
-    pose = model.pose
-    for _ in range(int(iterations)):
-        sv = model.sensor_values()
-        dev = {n: (sv[f"scale:{n}"] - pose.y) if d.axis == "Y" else (sv[f"encoder:{d.side}"] - pose.a)
-               for n, d in model.drives.items()}
-        if max(abs(v) for v in dev.values()) < tolerance:
-            break
-        for n in offsets:
-            offsets[n] -= dev[n]
-        solve_equilibrium(model, offsets)
-    model.motor_offsets = offsets
-    model.rest_axis_centre = model.axis_centre()
-    return offsets
-
-
-def _mesh_deflection(mbs, d: DriveHandle) -> float:
-    rot = float(mbs.GetObjectOutput(d.coupling, exu.OutputVariableType.Rotation))
-    return rot - float(mbs.GetObjectParameter(d.coupling, "offset"))
-
-
-def _seat_meshes(model: MachineModel) -> None:
-    """Move each loaded rotor by half the dead band so that its mesh keeps its torque with backlash."""
-    mbs = model.mbs
-    sd = mbs.systemData
-    half = 0.5 * model.machine.a_axis.backlash
-    q = np.array(sd.GetODE2Coordinates())
-    for d in model.drives.values():
-        if d.axis != "A":
-            continue
-        d0 = _mesh_deflection(mbs, d)
-        if abs(d0) * d.mesh_stiffness < 1e-9:  # unloaded mesh: leave it centred in the dead band
-            continue
-        idx = mbs.GetNodeODE2Index(d.node) + 3
-        for sign in (1.0, -1.0):
-            q_try = q.copy()
-            q_try[idx] += sign * half
-            sd.SetODE2Coordinates(q_try)
-            d1 = _mesh_deflection(mbs, d)
-            if d1 * d0 > 0.0 and abs(d1) > abs(d0):  # same flank, half the dead band further
-                q = q_try
-                break
-        sd.SetODE2Coordinates(q)

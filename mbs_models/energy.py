@@ -11,7 +11,7 @@ import numpy as np
 
 import exudyn as exu
 
-from .assembly import MachineModel, read_sensor
+from .machine_model import MachineModel, read_sensor
 
 __all__ = ["mechanical_energy", "EnergyError"]
 

@@ -28,7 +28,8 @@ import scipy.linalg
 
 import exudyn as exu
 
-from .assembly import MachineModel, apply_motor_torque, copy_state, static_settings
+from .equilibrium import copy_state, static_settings
+from .machine_model import MachineModel, apply_motor_torque
 
 __all__ = ["LinearModel", "ModesResult", "linearize", "modal_analysis", "modes", "RIGID_BODY_LIMIT_HZ"]
 
@@ -230,7 +231,7 @@ def _output_matrices(model: MachineModel, N: np.ndarray, names) -> tuple[np.ndar
     q0 = np.array(sd.GetODE2Coordinates())
     v0 = np.array(sd.GetODE2Coordinates_t())
     specs = [model.sensors[n] for n in names]
-    from .assembly import read_sensor
+    from .machine_model import read_sensor
 
     def read():
         return np.array([read_sensor(model.mbs, s) for s in specs])

@@ -51,7 +51,7 @@ def run_modes(args) -> int:
     """Run ``modes`` for parsed ``args``; prints the result; returns the exit code."""
     from .. import load_machine, reference_machine_path
     from ..machine import MachineConfigError
-    from .assembly import ModelAssemblyError
+    from .machine_model import ModelAssemblyError
     from .linearize import modes
 
     pose = args.pose if not isinstance(args.pose, str) else _pose(args.pose)

@@ -69,7 +69,7 @@ def run_engine(engine: str, model, bank, t_end: float, *, a_excursion_deg: float
     Parameters
     ----------
     engine : {"exudyn", "lti"}
-    model : feeddrive.mbs_models.assembly.MachineModel
+    model : feeddrive.mbs_models.machine_model.MachineModel
         At rest at its pose (its initial state is where the run starts).
     bank : feeddrive.control.ControllerBank
         The sampled controllers of the model's drives.

@@ -120,7 +120,7 @@ class ExudynCoupling:
 
     Parameters
     ----------
-    model : feeddrive.mbs_models.assembly.MachineModel
+    model : feeddrive.mbs_models.machine_model.MachineModel
     bank : controller bank (see module docstring)
     step : float
         Solver step, s; a whole multiple of ``bank.cycle``, or a whole fraction ``bank.cycle / m``

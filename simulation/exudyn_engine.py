@@ -22,7 +22,7 @@ import numpy as np
 
 import exudyn as exu
 
-from ..mbs_models.assembly import MachineModel, apply_motor_torque, read_sensor
+from ..mbs_models.machine_model import MachineModel, apply_motor_torque, read_sensor
 from ..mbs_models.sensors import derived_signals
 from .result import SimulationError, SimulationResult
 

@@ -34,7 +34,8 @@ import numpy as np
 
 import exudyn as exu
 
-from ..mbs_models.assembly import MachineModel, build_machine
+from ..mbs_models.assembly import build_machine
+from ..mbs_models.machine_model import MachineModel
 from ..mbs_models.linearize import linearize
 from ..pose import Pose
 

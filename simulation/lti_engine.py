@@ -28,7 +28,7 @@ import numpy as np
 
 import exudyn as exu
 
-from ..mbs_models.assembly import MachineModel
+from ..mbs_models.machine_model import MachineModel
 from .discretize import zoh
 from .result import SimulationError, SimulationResult
 

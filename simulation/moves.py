@@ -391,7 +391,7 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     Parameters
     ----------
     machine : feeddrive.Machine
-    model : feeddrive.mbs_models.assembly.MachineModel
+    model : feeddrive.mbs_models.machine_model.MachineModel
         In its initial state (the study's start model; a simulation leaves it reusable).
     plan : MovePlan
     scenario : str

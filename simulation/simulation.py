@@ -55,7 +55,7 @@ def simulate(machine_model, bank, t_stop: float, engine: str = DEFAULT_ENGINE, *
 
     Parameters
     ----------
-    machine_model : feeddrive.mbs_models.assembly.MachineModel
+    machine_model : feeddrive.mbs_models.machine_model.MachineModel
         At rest at its pose (:func:`feeddrive.mbs_models.assembly.build_machine`).
     bank : feeddrive.control.ControllerBank
         Controllers of the model's drives; its log must cover ``t_stop``.

@@ -104,7 +104,7 @@ def run_frf(args) -> int:
     """Run ``frf`` for parsed ``args``; prints a summary; returns the exit code."""
     from .. import load_machine, reference_machine_path
     from ..machine import MachineConfigError
-    from ..mbs_models.assembly import ModelAssemblyError
+    from ..mbs_models.machine_model import ModelAssemblyError
     from .frf import MeasurementSettings, run_frf_study
 
     pose = args.pose if not isinstance(args.pose, str) else _pose(args.pose)

@@ -78,7 +78,7 @@ def run_sweep(args) -> int:
     """Run ``sweep`` for parsed ``args``; returns the exit code."""
     from .. import load_machine, reference_machine_path
     from ..machine import MachineConfigError
-    from ..mbs_models.assembly import ModelAssemblyError
+    from ..mbs_models.machine_model import ModelAssemblyError
     from .sweep import run_pose_sweep
 
     a = args.a_deg if not isinstance(args.a_deg, str) else parse_range(args.a_deg)

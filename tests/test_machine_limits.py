@@ -2,7 +2,8 @@
 import pytest
 
 import feeddrive as fd
-from feeddrive.mbs_models.assembly import ModelAssemblyError, build_machine
+from feeddrive.mbs_models.assembly import build_machine
+from feeddrive.mbs_models.machine_model import ModelAssemblyError
 from feeddrive.simulation.moves import plan_moves
 
 

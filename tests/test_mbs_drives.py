@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from feeddrive import load_machine, reference_machine_path
-from feeddrive.mbs_models.assembly import ModelAssemblyError, build_machine
+from feeddrive.mbs_models.assembly import build_machine
+from feeddrive.mbs_models.machine_model import ModelAssemblyError
 from feeddrive.mbs_models.backlash import dead_band_torque
 from feeddrive.pose import Pose, PoseError
 from feeddrive.simulation.exudyn_engine import SimulationError, simulate
@@ -193,7 +194,7 @@ def test_unknown_body_is_named(machine):
 def test_unknown_variant_and_drive_offsets(machine):
     with pytest.raises(ModelAssemblyError, match="unknown variant 'elastic'"):
         build_machine(machine, model="elastic")
-    from feeddrive.mbs_models.assembly import solve_equilibrium
+    from feeddrive.mbs_models.equilibrium import solve_equilibrium
     model = build_machine(machine, equilibrium=False)
     with pytest.raises(ModelAssemblyError, match="unknown drive.*'Y3'"):
         solve_equilibrium(model, motor_offsets={"Y3": 1e-6})

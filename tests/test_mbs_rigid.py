@@ -7,7 +7,8 @@ import pytest
 import scipy.linalg
 
 from feeddrive import load_machine, reference_machine_path
-from feeddrive.mbs_models.assembly import ROTOR_CARRIER_MASS, build_machine, solve_equilibrium
+from feeddrive.mbs_models.assembly import ROTOR_CARRIER_MASS, build_machine
+from feeddrive.mbs_models.equilibrium import solve_equilibrium
 from feeddrive.mbs_models.linearize import linearize, modal_analysis
 from feeddrive.pose import Pose
 from feeddrive.mbs_models.rigid_bodies import (blocks_mass_properties, bridge_structure_properties, combine,
