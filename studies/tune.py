@@ -9,7 +9,7 @@ Plant of a pose: the machine built in its static equilibrium and linearised
 drives -> their motor speeds and fed-back positions (linear scales / rotary encoders for
 ``position_feedback = "direct"``, else motor encoders), sampled with the zero-order hold of the
 current cycle (the torque is held over each cycle), as :mod:`feeddrive.studies.frf` does. The
-grid is refined per pose (:func:`~feeddrive.control.autotune.refine_frequencies`) until no plant
+grid is refined per pose (:func:`~feeddrive.control.tune_loops.refine_frequencies`) until no plant
 entry or modal curve turns by more than 10 deg or changes by more than 2 dB between neighbours:
 the rigid model's modes have damping ratios down to ~3e-4, far narrower than a log grid.
 
@@ -17,7 +17,7 @@ Measured plants (``measured={pose: csv}``, :func:`feeddrive.studies.measurements
 the common-mode plant of the axis, motor speed of the guide drive (rad/s) per motor torque (N m)
 applied equally to every drive of the axis, as a magnitude/phase CSV. Each becomes an extra case
 ``measured <pose>`` (a SISO loop of one drive on that plant, see
-:class:`~feeddrive.control.autotune.PlantCase`), its resonances take part in the notch placement.
+:class:`~feeddrive.control.tune_data.PlantCase`), its resonances take part in the notch placement.
 
 Axes tuned together (:func:`tune_machine`) get one position gain: the smallest of the axes'
 feasible ``K_v`` (and of the present ``K_v`` of an axis not tuned), so that interpolating axes keep
@@ -46,9 +46,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
-from ..control.autotune import (AxisLoops, PlantCase, SpeedSettings, TuneBounds, TuneRequirements,
-                                TuneResult, TuningInfeasibleError, default_frequencies, refine_frequencies,
-                                symmetry_modes, tune_axis_loops)
+from ..control.autotune import tune_axis_loops
+from ..control.tune_data import (PlantCase, SpeedSettings, TuneBounds, TuneRequirements, TuneResult,
+                                 TuningInfeasibleError, default_frequencies)
+from ..control.tune_loops import AxisLoops, refine_frequencies, symmetry_modes
 
 __all__ = ["DEFAULT_POSE_GRID", "parse_pose_grid", "axis_cases", "axis_loops", "tune_axis", "MachineTuneResult",
            "tune_machine", "tuned_machine", "run_tune_study", "TuneRequirements", "TuningInfeasibleError",
@@ -163,7 +164,7 @@ def axis_cases(machine, axis: str, poses, model: str = "rigid", frequencies=None
 
 
 def axis_loops(machine, axis: str, cases: Sequence[PlantCase]) -> AxisLoops:
-    """:class:`~feeddrive.control.autotune.AxisLoops` of ``axis`` of ``machine`` around ``cases``."""
+    """:class:`~feeddrive.control.tune_loops.AxisLoops` of ``axis`` of ``machine`` around ``cases``."""
     _, drives, ms = _axis_parts(machine, axis)
     return AxisLoops(drives, ms, cases)
 
@@ -179,9 +180,9 @@ def tune_axis(machine, axis: str, poses=None, requirements: TuneRequirements = T
               frequencies=None) -> TuneResult:
     """Tune ``axis`` ("Y" or "A") of ``machine`` over ``poses`` (default :data:`DEFAULT_POSE_GRID`).
 
-    Returns the :class:`~feeddrive.control.autotune.TuneResult` (speed-loop settings common to the
+    Returns the :class:`~feeddrive.control.tune_data.TuneResult` (speed-loop settings common to the
     axis' drives, the axis' feasible ``K_v``, figures per pose before and after); raises
-    :class:`~feeddrive.control.autotune.TuningInfeasibleError` naming the pose and the limiting
+    :class:`~feeddrive.control.tune_data.TuningInfeasibleError` naming the pose and the limiting
     resonance when no settings meet ``requirements``.
     """
     poses = parse_pose_grid(DEFAULT_POSE_GRID) if poses is None else tuple(poses)

@@ -79,7 +79,7 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
 def run_tune(args) -> int:
     """Run ``tune`` for parsed ``args``; returns the exit code."""
     from .. import load_machine, reference_machine_path
-    from ..control.autotune import TuneRequirements, TuningInfeasibleError
+    from ..control.tune_data import TuneRequirements, TuningInfeasibleError
     from ..machine import MachineConfigError
     from .tune import parse_pose_grid, run_tune_study
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from feeddrive import load_machine, reference_machine_path
-from feeddrive.control.autotune import (AxisLoops, PlantCase, SpeedSettings, TuneBounds, TuneRequirements,
-                                        TuningInfeasibleError, notch_filters, resonance_clusters,
-                                        tune_axis_loops)
+from feeddrive.control.autotune import notch_filters, resonance_clusters, tune_axis_loops
+from feeddrive.control.tune_data import PlantCase, SpeedSettings, TuneBounds, TuneRequirements, TuningInfeasibleError
+from feeddrive.control.tune_loops import AxisLoops
 from feeddrive.control.drive import DrivePars
 from feeddrive.analysis.metrics import bandwidth, resonance_peak, stability_margins
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from feeddrive import load_machine, reference_machine_path
-from feeddrive.control.autotune import TuneRequirements
+from feeddrive.control.tune_data import TuneRequirements
 from feeddrive.control.drive import DrivePars
 from feeddrive.control.freqresp import (close_position_loops, close_speed_loops, delay_response, drive_responses,
                                         pi_response)
@@ -142,7 +142,7 @@ def _own_E(drives, ms, f):
 
 def _crossing_checks(f, L):
     """(phase margin as distance from -1, smallest gain margin at |L| < 1, encirclement count)."""
-    lf, mag = np.log10(f), 20 * np.log10(np.abs(L))
+    mag = 20 * np.log10(np.abs(L))
     ph = np.degrees(np.unwrap(np.angle(L)))
     pms = []
     for i in np.nonzero(np.sign(mag[:-1]) != np.sign(mag[1:]))[0]:
