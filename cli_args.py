@@ -10,7 +10,8 @@ import argparse
 import math
 from typing import Callable, Sequence
 
-__all__ = ["pose", "positive_float", "nonnegative_float", "add_machine_argument", "parse_standalone"]
+__all__ = ["pose", "positive_float", "nonnegative_float", "add_machine_argument", "add_progress_argument",
+           "progress_setting", "parse_standalone"]
 
 
 def pose(text: str):
@@ -53,6 +54,18 @@ def add_machine_argument(p: argparse.ArgumentParser) -> None:
     """The ``--machine FILE`` option every subcommand has (default: the reference machine)."""
     p.add_argument("--machine", metavar="FILE", default=None,
                    help="machine description (TOML); default: the reference machine")
+
+
+def add_progress_argument(p: argparse.ArgumentParser) -> None:
+    """``--no-progress``: no progress bar of a long simulation run (shown on stderr when it is a terminal)."""
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar of the simulation runs (shown on stderr when it is a terminal)")
+
+
+def progress_setting(args: argparse.Namespace):
+    """The progress default of a run from parsed ``args`` (:func:`feeddrive.simulation.progress.progress_default`):
+    False with ``--no-progress``, else "auto" (a bar when stderr is a terminal)."""
+    return False if getattr(args, "no_progress", False) else "auto"
 
 
 #: the model kinds on the command line (``--model``) and their default, the same for every subcommand

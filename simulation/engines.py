@@ -40,9 +40,9 @@ LTI_A_EXCURSION_DEG = 2.0
 
 _OPTIONS = {
     "exudyn": ("step", "substeps", "solver", "hold", "compiled", "spectral_radius", "modified_newton", "predictor",
-               "monitor", "monitor_every", "solution_file", "solution_period"),
-    "lti": ("step", "predictor", "compiled", "sampled"),
-    "fast": ("fast_settings",),
+               "monitor", "monitor_every", "solution_file", "solution_period", "progress"),
+    "lti": ("step", "predictor", "compiled", "sampled", "progress"),
+    "fast": ("fast_settings", "progress"),
 }
 
 
@@ -103,10 +103,12 @@ def run_engine(engine: str, model, bank, t_end: float, *, a_excursion_deg: float
     return simulate_linear(model, t_end, controller=bank, **options)
 
 
-def _run_fast(model, bank, t_end: float, fast_settings=None):
+def _run_fast(model, bank, t_end: float, fast_settings=None, progress=None):
     """The fast engine on the machine of ``model`` (identified over the Y travel and the A range,
-    taken from the on-disk cache after the first time), from rest at the model's pose."""
+    taken from the on-disk cache after the first time), from rest at the model's pose; ``progress``
+    a bar (:mod:`.progress`) at the start and the end of the run."""
     from .fast_engine import FastMachine
+    from .progress import make_progress
 
     if model.variant != "flexible":
         raise EngineError(f"engine 'fast' runs the flexible machine; the model is {model.variant!r} "
@@ -115,7 +117,16 @@ def _run_fast(model, bank, t_end: float, fast_settings=None):
     y_range = tuple(m.y_axis.travel) if m.y_axis.travel else (model.pose.y, model.pose.y)
     a_range = tuple(m.a_axis.range) if m.a_axis.range else None
     fm = FastMachine.identify(m, model="flexible", y_range=y_range, a_range_deg=a_range, **dict(fast_settings or {}))
+    bar = make_progress(progress, t_end, "fast")
+    if bar is not None:
+        bar.update(0.0)
     c0 = time.process_time()
-    res = fm.simulate(bank, t_end, start=model.pose, backlash=model.backlash)
+    done = False
+    try:
+        res = fm.simulate(bank, t_end, start=model.pose, backlash=model.backlash)
+        done = True
+    finally:
+        if bar is not None:
+            bar.finish(t_end if done else None)
     res.engine, res.cpu_time = "fast", time.process_time() - c0
     return res

@@ -96,6 +96,7 @@ class _PreStep:
         self.calls = 0
         self.torque_t, self.torque = [], []
         self.failure = None
+        self.progress = None  # feeddrive.simulation.progress.Progress, fed the simulated time
 
     def __call__(self, mbs, t):
         ok = True
@@ -118,6 +119,8 @@ class _PreStep:
             self.torque.append(tq)
         if self.monitor is not None and self.calls % self.monitor_every == 0:
             self.monitor(self.model, t - self.step)
+        if self.progress is not None:
+            self.progress.update(t - self.step)
         self.calls += 1
         return ok
 
@@ -127,7 +130,7 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
              solution_file: str | Path | None = None, solution_period: float | None = None,
              monitor=None, monitor_every: int = 1, solver: str = "lean",
              predictor: str = "held", substeps: int | None = None, hold: str = "impulse",
-             compiled: bool | None = None) -> SimulationResult:
+             compiled: bool | None = None, progress=None) -> SimulationResult:
     """Simulate ``model`` from its initial state (the static equilibrium) for ``t_end`` seconds.
 
     Parameters
@@ -166,10 +169,14 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
     compiled : bool, optional
         Run the controller bank compiled inside the coupling (numba): None (default) where
         possible, False never, True always (an error where it cannot).
+    progress : None | bool | "auto" | text stream
+        Progress bar of the run (simulated time, percentage, ETA; :mod:`feeddrive.simulation.progress`),
+        fed from the pre-step; default silent.
     """
     from ..mbs_models.solver_settings import (apply_solver, deactivate_idle_connectors, jacobian_period,
                                               lean_tolerance, restore_connectors)
     from .exudyn_coupling import HOLDS, ExudynCoupling, ImpulseHold, steps_for
+    from .progress import make_progress
 
     mbs = model.mbs
     cycle = float(model.machine.sampling.current_cycle)
@@ -204,6 +211,7 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
     elif torques is not None:
         model.set_motor_torques(torques)
     pre = None
+    bar = make_progress(progress, t_end, "exudyn")
     if coupling is not None or torque_fn is not None or monitor is not None:
         fn_hold = None
         if torque_fn is not None and hold == "impulse":
@@ -212,6 +220,11 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
             raise ValueError(f"hold: expected one of {', '.join(HOLDS)}, got {hold!r}")
         pre = _PreStep(model, step, coupling, torque_fn, monitor, monitor_every, fn_hold)
         pre.jacobian_period = jacobian_period(solver, step)
+        pre.progress = bar
+        mbs.SetPreStepUserFunction(pre)
+    elif bar is not None:  # the bar alone: no Jacobian requests, nothing written
+        pre = _PreStep(model, step)
+        pre.progress = bar
         mbs.SetPreStepUserFunction(pre)
     else:
         mbs.SetPreStepUserFunction(0)
@@ -226,6 +239,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
     t0, c0 = time.perf_counter(), time.process_time()
     try:
         ok = exu.SolveDynamic(mbs, ss)
+        if bar is not None and ok is not False:
+            bar.update(t_end)
     except exu.SolverError as exc:
         t_fail = mbs.systemData.GetTime()
         raise SimulationError(
@@ -239,6 +254,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         restore_connectors(model, idle)
         if pre is not None:
             mbs.SetPreStepUserFunction(0)
+        if bar is not None:
+            bar.finish()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     if coupling is not None and coupling.failure:
         raise SimulationError(f"simulation of {model.machine.name!r} ({model.variant}) stopped, pose "

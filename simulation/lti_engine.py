@@ -100,7 +100,7 @@ def _compiled(request: bool | None, possible: bool, needs: str) -> bool:
 
 def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=None,
                     sampled: SampledLinearModel | None = None, predictor: str = "held",
-                    step: float | None = None, compiled: bool | None = None) -> SimulationResult:
+                    step: float | None = None, compiled: bool | None = None, progress=None) -> SimulationResult:
     """Simulate the linearised ``model`` for ``t_end`` s from its equilibrium (see module docstring).
 
     ``torques`` / ``controller`` as in :func:`~.simulate.simulate` (``torques=None`` keeps the
@@ -114,11 +114,15 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
     results as the Python loop up to rounding): None (default) where possible -- numba
     installed, a :class:`~feeddrive.control.bank.ControllerBank` without excitation, one current
     cycle per step, or constant torques --, False never, True always (an error where it cannot).
+
+    ``progress``: a progress bar of the run (:mod:`feeddrive.simulation.progress`; default silent),
+    updated per step in the Python loops, at the start and the end of a compiled run.
     """
     from ..control import bank_kernel  # imports numba (if installed) on first use only
     from .exudyn_coupling import steps_for
     from ..control.substep import PREDICTORS, SubstepPredictor
     from ..mbs_models.sensors import load_position_sensor
+    from .progress import make_progress
 
     if sampled is None:
         sampled = sampled_linear_model(model, step)
@@ -135,6 +139,10 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
     X[0] = x
     U = np.empty((n, nd))
     torque_t = h * np.arange(n)
+    bar = make_progress(progress, n * h, "lti")
+    tick = bar.update if bar is not None else None
+    if tick is not None:
+        tick(0.0)
     t0, c0 = time.perf_counter(), time.process_time()
     if bank is not None:
         if predictor not in PREDICTORS:
@@ -190,6 +198,8 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
                 x = dot(Phi, x) + dot(Gb, tq - u0b)
                 X[k + 1] = x
                 U[k, order] = tq
+                if tick is not None:
+                    tick((k + 1) * h)
         free = [i for i in range(nd) if i not in order]
         U[:, free] = u0[free]  # drives without a controller keep their holding torques
     else:
@@ -200,6 +210,8 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
                 x = np.dot(Phi, x) + np.dot(Gam, tq - u0)
                 X[k + 1] = x
                 U[k] = tq
+                if tick is not None:
+                    tick((k + 1) * h)
         else:
             tq = u0 if torques is None or (isinstance(torques, str) and torques == "holding") else None
             if tq is None:
@@ -215,8 +227,12 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
                 for k in range(n):
                     x = np.dot(Phi, x) + g
                     X[k + 1] = x
+                    if tick is not None:
+                        tick((k + 1) * h)
             U[:] = tq
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    if bar is not None:
+        bar.finish(n * h)
     Y = X @ C.T + y0
     if not np.all(np.isfinite(Y)):
         raise SimulationError(f"linear simulation of {model.machine.name!r} produced non-finite values, "

@@ -4,7 +4,7 @@
                    [--y-move 0,0.1] [--a-move-deg 0,30]
                    [--t-settle S] [--t-pre S] [--t-T S] [--scenarios joint,a_only,y_only]
                    [--feedforwards scurve_standard,poly_exact]
-                   [--substeps N] [--spectral-radius R] [--measured a=FILE ...]
+                   [--substeps N] [--spectral-radius R] [--measured a=FILE ...] [--no-progress]
 
 Simulates rest-to-rest moves of Y and A on the machine model (default rigid; ``--model flexible``
 for the modal bodies) with the s-curve + standard feedforward and the polynomial + exact
@@ -12,7 +12,9 @@ feedforward (the paper's method; ``poly_exact_untimed`` is its untimed ablation)
 ``traces/*.csv``, ``summary.json`` and ``report.md`` into ``--out`` (see
 :mod:`feeddrive.studies.positioning`). A run that fails (diverges, trips the synchronism
 supervision) is reported in the summary and the report, and the others are written. Exit codes:
-0 success, 1 an error (one line on stderr), 2 bad arguments, 3 some runs failed.
+0 success, 1 an error (one line on stderr), 2 bad arguments, 3 some runs failed. Each simulation
+run shows a progress bar (simulated time, percentage, ETA) on stderr when it is a terminal;
+``--no-progress``: none.
 """
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ import shlex
 import sys
 
 from ..cli_args import add_engine_argument, add_machine_argument, add_model_argument, nonnegative_float as _nonnegative, positive_float as _positive
+from ..cli_args import add_progress_argument, progress_setting
 
 from ..simulation.engines import DEFAULT_ENGINE, ENGINES
 
@@ -108,6 +111,7 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--measured", type=_measured, action="append", default=[], metavar="PANEL=FILE",
                    help="measured trace for a panel of paper Fig. 5 (a joint/Y, b joint/A, c A moves/Y, "
                         "d Y moves/A), time 0 at the move start; repeatable")
+    add_progress_argument(p)
     p.set_defaults(_run=run_move)
     return p
 
@@ -117,6 +121,7 @@ def run_move(args) -> int:
     from .. import load_machine, reference_machine_path
     from ..machine import MachineConfigError
     from .positioning import run_positioning_study
+    from ..simulation.progress import progress_default
 
     argv = getattr(args, "_argv", None)
     command = "feeddrive " + " ".join(shlex.quote(a) for a in argv) if argv is not None else None
@@ -135,12 +140,13 @@ def run_move(args) -> int:
     try:
         path = args.machine or reference_machine_path()
         machine = load_machine(path)
-        result = run_positioning_study(
-            machine, args.out, model=args.model, engine=args.engine,
-            y_move=args.y_move, a_move_deg=args.a_move_deg, scenarios=args.scenarios,
-            feedforwards=args.feedforwards, t_T=args.t_T, t_settle=args.t_settle, t_pre=args.t_pre,
-            measured=dict(args.measured), command=command, machine_file=path,
-            simulation=options)
+        with progress_default(progress_setting(args)):
+            result = run_positioning_study(
+                machine, args.out, model=args.model, engine=args.engine,
+                y_move=args.y_move, a_move_deg=args.a_move_deg, scenarios=args.scenarios,
+                feedforwards=args.feedforwards, t_T=args.t_T, t_settle=args.t_settle, t_pre=args.t_pre,
+                measured=dict(args.measured), command=command, machine_file=path,
+                simulation=options)
     except (MachineConfigError, ValueError, RuntimeError, OSError) as exc:
         print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
