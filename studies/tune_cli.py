@@ -105,7 +105,7 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
 def run_tune(args) -> int:
     """Run ``tune`` for parsed ``args``; returns the exit code."""
     from .. import load_machine, reference_machine_path
-    from ..control.autotune import TuneRequirements
+    from ..control.tune_data import TuneRequirements
     from .tune import run_tune_study
 
     machine = load_machine(args.machine or reference_machine_path())
