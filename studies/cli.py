@@ -9,8 +9,10 @@ Subcommands
 ``modes``        and further subcommands registered by other modules (see below)
 
 Every subcommand has ``--machine FILE`` (default: the shipped reference machine) and ``--out DIR``.
-Exit codes: 0 success; 1 an error (one line ``feeddrive: error: ...`` on stderr); 2 bad arguments;
-3 a study ran but some of its cases failed (see its report.md); 130 interrupted.
+Exit codes: 0 success; 1 an error (one line ``feeddrive: error: ... (details: LOG)`` on stderr, the
+traceback and the solver's output in ``<out>/feeddrive.log``, else ``$FEEDDRIVE_CACHE/logs/``); 2 bad
+arguments; 3 a study ran but some of its cases failed (see its report.md); 130 interrupted. Work
+beyond the limits of :mod:`feeddrive.limits` is refused before it starts (``--force`` overrides).
 
 Extension points
 ----------------

@@ -234,3 +234,20 @@ def test_dof_bound_holds_for_the_real_meshes():
               "slide": 3 * slide_mesh(m.structure.slide, m.structure.material, settings).nodes.shape[0]}
     for name, dof in actual.items():
         assert dof <= bounds[name] <= 12 * dof, (name, dof, bounds[name])
+
+
+def test_the_readme_states_the_limits_the_code_applies():
+    """The figures of the README's "What is guaranteed" are the defaults of the code."""
+    from feeddrive.limits import WorkLimits
+    from feeddrive.machine import MAX_MACHINE_FILE_BYTES
+
+    text = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    section = text.split("## What is guaranteed", 1)[1].split("## ", 1)[0]
+    lim = WorkLimits()
+    assert f"{lim.max_samples:.0e}".replace("+0", "") + " controller cycles" in section
+    assert f"{lim.max_dof:.0e}".replace("+0", "") + " degrees of freedom per mesh" in section
+    assert f"{lim.max_points:.0e}".replace("+0", "") + " poses" in section
+    assert f"{lim.max_cases:.0e}".replace("+0", "") + " cases" in section
+    assert f"{lim.memory_fraction:.0%}".replace("%", " %") + " of the memory" in section
+    assert f"estimated {lim.warn_cpu_s:.0f} CPU s" in section
+    assert MAX_MACHINE_FILE_BYTES == 1 << 20 and "at most 1 MiB" in section
