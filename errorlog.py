@@ -58,6 +58,8 @@ def one_line(exc: BaseException | str) -> str:
         lines.append(line)
     msg = " ".join("; ".join(lines).split())
     msg = _SOURCE_PATH.sub(lambda m: os.path.basename(m.group(0).replace("\\", "/")), msg)
+    if isinstance(exc, RecursionError):
+        msg = f"input nested too deeply ({msg})"
     if not msg and isinstance(exc, BaseException):
         msg = type(exc).__name__
     elif isinstance(exc, BaseException) and not isinstance(exc, (ValueError, OSError, RuntimeError)):

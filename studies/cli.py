@@ -91,6 +91,17 @@ def _machine_path(args: argparse.Namespace) -> Path:
     return Path(args.machine) if getattr(args, "machine", None) else Path(reference_machine_path())
 
 
+#: longest per-case timeout on the command line, s (about 115 days; longer is no limit but an overflow)
+MAX_TIMEOUT_S = 1e7
+
+
+def _timeout(text: str) -> float:
+    v = positive_float(text)
+    if v > MAX_TIMEOUT_S:
+        raise argparse.ArgumentTypeError(f"expected at most {MAX_TIMEOUT_S:g} s, got {text!r}")
+    return v
+
+
 def _common(out_default: str | None, out_help: str,
             machine_help: str = "machine description (TOML); default: the shipped reference machine"
             ) -> argparse.ArgumentParser:
@@ -351,7 +362,7 @@ def build_parser(*, plugin_warnings: bool = True) -> argparse.ArgumentParser:
                    help="case cache folder (default: $FEEDDRIVE_CACHE/study_cases)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="write no figures")
-    p.add_argument("--timeout", type=positive_float, metavar="S", default=None,
+    p.add_argument("--timeout", type=_timeout, metavar="S", default=None,
                    help="per-case limit in seconds, replacing the study file's timeout_s: a longer case "
                         "fails (processes: its worker is killed and replaced)")
     p.add_argument("--list", action="store_true", help="list the registered studies and exit")

@@ -50,7 +50,8 @@ def test_help_exits_0(capsys, command):
 
 BAD_ARGUMENTS = {
     "check": [["--bogus"]],
-    "study": [["--workers", "99999999999999999999999", "x.toml"], ["--timeout", "nan", "x.toml"]],
+    "study": [["--workers", "99999999999999999999999", "x.toml"], ["--timeout", "nan", "x.toml"],
+              ["--timeout", "1e300", "x.toml"]],
     "feedforward": [["--y-move", "nan", "1"], ["--a-move-deg", "0", "1e999"]],
     "demo": [["--bogus"]],
     "modes": [["--pose", "Y=abc"], ["--max-frequency", "-1"]],
@@ -109,6 +110,13 @@ def test_machine_file_that_would_hang_or_fill_memory_is_exit_1(capsys, tmp_path,
     assert code == 1 and "expected a regular file" in error_line(err)
     log = Path(error_line(err).rsplit("(details: ", 1)[1].rstrip(")"))
     assert log.parent == tmp_path / "cache" / "logs" and log.is_file()  # no --out: the cache's logs folder
+
+
+def test_deeply_nested_study_file_is_one_line(capsys, tmp_path):
+    f = tmp_path / "deep.toml"
+    f.write_text('study = "lumped_modes"\nx = ' + "[" * 5000 + "]" * 5000 + "\n")
+    code, _, err = run(capsys, "study", f, "--out", tmp_path / "o")
+    assert code == 1 and "input nested too deeply" in error_line(err)
 
 
 def test_study_with_failed_cases_exits_3(capsys, tmp_path):
