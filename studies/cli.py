@@ -197,7 +197,8 @@ def _run_study(args: argparse.Namespace) -> int:
     print(f"report: {result.files['report.md']}")
     if info.n_failed:
         first = result.table.failed[0]
-        _error(f"{info.n_failed} of {info.n_cases} cases failed (first: case {first.index}: {first.error}); "
+        from ..errorlog import one_line
+        _error(f"{info.n_failed} of {info.n_cases} cases failed (first: case {first.index}: {one_line(first.error)}); "
                f"see {result.files['report.md']}")
         return 3
     return 0

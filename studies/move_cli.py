@@ -119,6 +119,7 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
 def run_move(args) -> int:
     """Run ``move`` for parsed ``args``; prints the summary; returns the exit code."""
     from .. import load_machine, reference_machine_path
+    from ..errorlog import one_line
     from .positioning import run_positioning_study
     from ..simulation.progress import progress_default
 
@@ -148,5 +149,5 @@ def run_move(args) -> int:
     print(result.summary())
     print(f"report: {result.files['report.md']}")
     for (sc, vn), msg in result.failed.items():
-        print(f"feeddrive: run {sc}/{vn} failed: {msg}", file=sys.stderr)
+        print(f"feeddrive: run {sc}/{vn} failed: {one_line(msg)}", file=sys.stderr)
     return 3 if result.failed else 0
