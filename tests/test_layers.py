@@ -2,8 +2,8 @@
 
 Layers, bottom to top (a module may import its own layer and the layers below):
 
-0. machine data and tools: ``machine``, ``structure``, ``pose``, ``cache``, ``atomicio``, ``undefined``,
-   ``cli_args``, ``flatness``, ``analysis``
+0. machine data and tools: ``machine``, ``machine_bounds``, ``structure``, ``pose``, ``cache``, ``atomicio``,
+   ``undefined``, ``cli_args``, ``limits``, ``errorlog``, ``flatness``, ``analysis``
 1. ``control`` (numpy/scipy, numba optional) and ``mbs_models`` (Exudyn), which never import
    each other
 2. ``simulation``: the one layer that couples them
