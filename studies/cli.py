@@ -213,8 +213,12 @@ def _check_study_work(study, args: argparse.Namespace) -> None:
     n_grid = math.prod(len(v) for v in space.grid.values()) if space.grid else 1
     n_random = int(space.random.samples) if space.random else 1
     n = n_zip * n_grid * n_random
-    check_work([WorkEstimate(f"{args.file}: {n_zip} zipped x {n_grid} grid x {n_random} random samples", n,
-                             "cases", memory_bytes=n * _CASE_BYTES)], force=bool(args.force))
+    estimates = [WorkEstimate(f"{args.file}: {n_zip} zipped x {n_grid} grid x {n_random} random samples", n,
+                              "cases", memory_bytes=n * _CASE_BYTES)]
+    if args.workers and not args.scheduler and (args.executor or "processes") != "serial":
+        estimates.append(WorkEstimate(f"--workers {args.workers}", 0, "cases",
+                                      memory_bytes=args.workers * _WORKER_BYTES))
+    check_work(estimates, force=bool(args.force))
 
 
 # ------------------------------------------------------------------------ feedforward ---
@@ -462,6 +466,9 @@ _CPU_PER_CYCLE = {("exudyn", "rigid"): 181e-6, ("exudyn", "flexible"): 4.8e-3,
                   ("fast", "rigid"): 1.6e-5, ("fast", "flexible"): 1.6e-5}
 #: memory of one parameter-study case before it runs (its validated machine and record), bytes
 _CASE_BYTES = 50e3
+#: memory of one worker process with the package, numpy, scipy and Exudyn imported, bytes (117 MB
+#: peak resident size measured after these imports)
+_WORKER_BYTES = 120e6
 
 
 def _log_bytes_per_cycle(machine: Machine) -> float:
@@ -530,6 +537,9 @@ def work_estimates(command: str, args: argparse.Namespace) -> list:
     elif command == "sweep":
         out.append(WorkEstimate(f"--a-deg x --y ({len(args.a_deg)} x {len(args.y)} poses)",
                                 len(args.a_deg) * len(args.y), "points"))
+        if args.executor == "processes":
+            out.append(WorkEstimate(f"--workers {args.workers}", 0, "points",
+                                    memory_bytes=args.workers * _WORKER_BYTES))
     elif command == "tune" and not isinstance(args.poses, str):
         out.append(WorkEstimate(f"--poses ({len(args.poses)} poses)", len(args.poses), "points"))
     return out

@@ -135,13 +135,19 @@ def test_study_with_failed_cases_exits_3(capsys, tmp_path):
     ("sweep", ["--a-deg", "0:360:0.001"], "360000 x 1 poses"),
     ("modes", ["--flexible", "--machine", "FINE"], "structure.modal.element_size = 0.001 m (bridge mesh)"),
     ("study", ["BIG"], "100000000 random samples means 1e+08 cases"),
+    ("sweep", ["--workers", "1024", "--a-deg", "0", "MEMORY"], "--workers 1024 needs about 123 GB of memory"),
 ])
-def test_work_beyond_the_limits_is_refused_before_it_starts(capsys, tmp_path, command, argv, expected):
+def test_work_beyond_the_limits_is_refused_before_it_starts(capsys, tmp_path, monkeypatch, command, argv, expected):
     fine = tmp_path / "fine.toml"
     fine.write_text(REF.replace("element_size = 0.15", "element_size = 0.001"))
     big = tmp_path / "big.toml"
     big.write_text('study = "lumped_modes"\n[random]\nsamples = 100000000\n'
                    '"bridge.inertia" = { low = 200.0, high = 300.0 }\n')
+    if "MEMORY" in argv:  # as if 100 GB were available: 1024 workers of 120 MB need more than 80 % of it
+        import feeddrive.limits
+
+        monkeypatch.setattr(feeddrive.limits, "available_memory", lambda: 100e9)
+        argv = [a for a in argv if a != "MEMORY"]
     argv = [str(fine) if a == "FINE" else str(big) if a == "BIG" else a for a in argv]
     code, _, err = run(capsys, command, *argv, "--out", tmp_path / "o")
     assert code == 1
