@@ -265,3 +265,6 @@ def test_the_readme_states_the_limits_the_code_applies():
     assert f"{lim.memory_fraction:.0%}".replace("%", " %") + " of the memory" in section
     assert f"estimated {lim.warn_cpu_s:.0f} CPU s" in section
     assert MAX_MACHINE_FILE_BYTES == 1 << 20 and "at most 1 MiB" in section
+    from feeddrive.studies import cli
+
+    assert f"worker processes ({cli._WORKER_BYTES / 1e6:.0f} MB each)" in section
