@@ -107,7 +107,7 @@ BOUNDS: Mapping[str, Bound] = {
     "sampling.setpoint_delay": _n(0, 1000, 0, 10, "position cycles"),
     # Y axis
     "y_axis.pitch": _PITCH,
-    "y_axis.screw_stiffness": _n(1e3, 1e12, 1e7, 5e9, "N/m"),
+    "y_axis.screw_stiffness": _n(1e3, 1e12, 1e7, 5e9, "N/m", zero_ok=True),  # 0: derived from the screw
     "y_axis.screw_damping": _DAMPER,
     "y_axis.guide_friction": _DAMPER,
     "y_axis.guide_stiffness": _n(1e3, 1e13, 1e7, 1e11, "N/m"),

@@ -746,7 +746,8 @@ def _numeric_leaves():
     data = tomllib.loads(reference_machine_path().read_text())
     first = {}  # one key per pattern (drives.Y1.motor.inertia stands for every drive's)
     for k, v in flatten(data):
-        if isinstance(v, (int, float)) and not isinstance(v, bool) and bound_for(k).kind == "number":
+        b = bound_for(k)  # None: the coverage test names the key
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and b is not None and b.kind == "number":
             first.setdefault(pattern_of(k), (k, v, bound_for(k)))
     return list(first.values())
 
