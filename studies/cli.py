@@ -515,9 +515,7 @@ def work_estimates(command: str, args: argparse.Namespace) -> list:
 
     if command not in ("move", "frf", "sweep", "tune", "modes"):
         return []
-    with warnings.catch_warnings():  # the subcommand loads the file again and warns once, there
-        warnings.simplefilter("ignore")
-        machine = load_machine(_machine_path(args))
+    machine = load_machine(_machine_path(args))
     out = _flexible_estimates(machine) if getattr(args, "model", "rigid") == "flexible" else []
     cycle = machine.sampling.current_cycle
     rate = _CPU_PER_CYCLE.get((getattr(args, "engine", "exudyn"), getattr(args, "model", "rigid")), 181e-6)
