@@ -415,8 +415,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 _SOLVER_COMMANDS = ("modes", "move", "frf", "sweep", "tune", "feedforward", "demo", "study")
 
 
-def _print_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    _warn(str(message))
+def _warning_printer():
+    """A ``warnings.showwarning`` that prints each distinct warning once, as one line (a machine
+    file read twice in one command, for the work estimate and for the work, warns once)."""
+    seen: set[str] = set()
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        text = _one_line(str(message))
+        if text not in seen:
+            seen.add(text)
+            _warn(text)
+
+    return show
 
 
 class _SolverOutput:
@@ -557,7 +567,7 @@ def run_guarded(run: Callable[[argparse.Namespace], int], args: argparse.Namespa
     The line is ``feeddrive: error: <message> (details: <log>)``; the log
     (:func:`feeddrive.errorlog.write_failure_log`: ``<out>/feeddrive.log``, else the cache's
     ``logs`` folder) holds the traceback and the solver's output. Python warnings are printed as
-    one line ``feeddrive: warning: ...`` each. Ctrl-C gives 130.
+    one line ``feeddrive: warning: ...`` each, a repeated one once. Ctrl-C gives 130.
     """
     from ..errorlog import one_line, write_failure_log
 
@@ -565,7 +575,7 @@ def run_guarded(run: Callable[[argparse.Namespace], int], args: argparse.Namespa
     command = argv[0] if argv else ""
     solver = _SolverOutput(command in _SOLVER_COMMANDS and not getattr(args, "list", False))
     with warnings.catch_warnings():
-        warnings.showwarning = _print_warning
+        warnings.showwarning = _warning_printer()
         try:
             _check_work(command, args)
             code = int(run(args) or 0)

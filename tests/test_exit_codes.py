@@ -268,3 +268,12 @@ def test_the_readme_states_the_limits_the_code_applies():
     from feeddrive.studies import cli
 
     assert f"worker processes ({cli._WORKER_BYTES / 1e6:.0f} MB each)" in section
+
+
+def test_a_warning_repeated_within_one_command_prints_once(capsys, tmp_path):
+    """The machine file is read for the work estimate and again for the work: one line per warning."""
+    unusual = tmp_path / "unusual.toml"
+    unusual.write_text(REF.replace("gear_ratio = 120.0", "gear_ratio = 5000.0"))
+    code, _, err = run(capsys, "modes", "--machine", unusual, "--out", tmp_path / "o")
+    lines = [ln for ln in err.splitlines() if "a_axis.gear_ratio: 5000 is unusual" in ln]
+    assert code == 0 and len(lines) == 1, err
