@@ -1,10 +1,15 @@
-"""Atomic file writes: write to a temporary file in the target folder, then rename; strict JSON.
+"""Atomic file writes: write to a temporary file in the target folder, then rename; strict JSON;
+bounded reads of small input files.
 
 A reader never sees a half-written file, and an interrupted writer leaves the old file (or none).
 
 Permissions: a result (the default) gets the mode a plain ``open()`` would give it, ``0666`` minus
 the process umask (``0644`` under umask 022), so a result folder can be handed on as it is. A cache
 entry (``private=True``, see :mod:`feeddrive.cache`) is ``0600`` whatever the umask.
+
+Reads: :func:`read_small_text` reads an input file (a machine or study file) only if it is a
+regular file of at most a stated size; a FIFO or a link to ``/dev/zero`` is refused before reading,
+and a UTF-8 byte-order mark is dropped.
 
 JSON: every JSON file the package writes goes through :func:`json_text`, which refuses NaN and
 infinities (they are not JSON) and names where in the object such a value sits; a declared
@@ -22,7 +27,7 @@ from pathlib import Path
 from .undefined import Undefined
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_save_figure",
-           "json_text", "current_umask", "new_figure"]
+           "json_text", "current_umask", "new_figure", "read_small_text"]
 
 _UMASK_LOCK = threading.Lock()
 
@@ -180,3 +185,35 @@ def new_figure(to_file: bool, **kwargs):
     import matplotlib.pyplot as plt
 
     return plt.figure(**kwargs)
+
+
+def read_small_text(path: str | os.PathLike, max_bytes: int, what: str = "file") -> str:
+    """The UTF-8 text of a regular file of at most ``max_bytes`` bytes, without a byte-order mark.
+
+    Raises
+    ------
+    ValueError
+        Not a regular file (a directory, FIFO, device or socket), larger than ``max_bytes``,
+        unreadable, or not UTF-8; the message says which, without the path (the caller names it).
+    """
+    import stat
+
+    try:
+        st = os.stat(path)
+        if not stat.S_ISREG(st.st_mode):
+            kind = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode)
+                    else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "a socket")
+            raise ValueError(f"expected a regular file, got {kind}")
+        if st.st_size > max_bytes:
+            raise ValueError(f"file of {st.st_size} bytes, expected at most {max_bytes} bytes for a {what}")
+        with open(path, "rb") as fh:
+            raw = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise ValueError(f"cannot read file ({exc.strerror or exc})") from None
+    if len(raw) > max_bytes:
+        raise ValueError(f"expected at most {max_bytes} bytes for a {what}")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"not UTF-8 text ({exc})") from None
+    return text[1:] if text.startswith("\ufeff") else text

@@ -80,6 +80,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from .. import __version__
+from ..atomicio import read_small_text
 from ..machine import Machine, MachineConfigError, load_machine, reference_machine_path
 from .executors import (CaseOutcome, CaseTask, Executor, _check_timeout, check_metrics, execute_case,
                         make_executor)
@@ -91,6 +92,8 @@ __all__ = ["StudyConfigError", "Uniform", "LogUniform", "RandomSample", "Paramet
 
 #: Prefix of parameter keys that address the study settings instead of the machine.
 SETTINGS_PREFIX = "settings."
+MAX_STUDY_FILE_BYTES = 1 << 20
+"""A study file larger than this (1 MiB) is refused before it is read."""
 
 
 class StudyConfigError(ValueError):
@@ -563,12 +566,18 @@ def load_study(path: str | os.PathLike, *, machine: Machine | str | os.PathLike 
     """
     path = Path(path)
     src = str(path)
-    if not path.is_file():
+    if not path.exists():
         raise FileNotFoundError(f"study file not found: {path}")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        text = read_small_text(path, MAX_STUDY_FILE_BYTES, "study file")
+    except ValueError as exc:
+        raise StudyConfigError(src, "", str(exc)) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise StudyConfigError(src, "", f"invalid TOML: {exc}") from None
+    except RecursionError:
+        raise StudyConfigError(src, "", "invalid TOML: arrays or tables nested too deeply") from None
     unknown = [k for k in data if k not in _TOP_KEYS]
     if unknown:
         raise StudyConfigError(src, unknown[0], f"unknown key; expected one of: {', '.join(_TOP_KEYS)}")

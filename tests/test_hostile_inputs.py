@@ -863,3 +863,24 @@ def test_machine_file_that_is_not_a_regular_file_is_refused_before_reading(tmp_p
     deep.write_text(reference_machine_path().read_text() + "\n[extra]\nx = " + "[" * 100000 + "]" * 100000 + "\n")
     with pytest.raises(MachineConfigError, match="deep.toml"):
         load_machine(deep)
+
+
+def test_study_file_that_is_not_a_regular_file_is_refused_before_reading(tmp_path):
+    """As machine files: a FIFO, a link to /dev/zero, a huge file are refused naming the file; a
+    UTF-8 byte-order mark is read through."""
+    from feeddrive.studies.cases import MAX_STUDY_FILE_BYTES, StudyConfigError, load_study
+
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    zero = tmp_path / "zero.toml"
+    zero.symlink_to("/dev/zero")
+    huge = tmp_path / "huge.toml"
+    with open(huge, "wb") as fh:
+        fh.truncate(MAX_STUDY_FILE_BYTES + 1)
+    for path, what in ((fifo, "a FIFO"), (zero, "a device"), (huge, "bytes")):
+        with pytest.raises(StudyConfigError, match=what) as exc:
+            load_study(path)
+        assert str(path) in str(exc.value)
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf" + b'study = "lumped_modes"\nmachine = "reference"\n[grid]\n"bridge.inertia" = [200.0, 250.0]\n')
+    assert len(load_study(bom).cases()) == 2
