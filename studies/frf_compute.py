@@ -1,0 +1,580 @@
+"""Computing the FRF study (paper Fig. 3): speed-controlled plant, closed speed loop and closed position loop of
+the Y and A axes at a pose, linearised and as a simulated NC measurement.
+
+Three FRFs per axis, each computed two ways:
+
+``linearised``
+    The machine model (:func:`feeddrive.mbs_models.linearize.linearize`) gives ``G(jw)``, all
+    motor torques -> all motor speeds and -> all fed-back positions (MIMO: gantry and main-sub
+    drives included). It is sampled with a zero-order hold at the current cycle
+    (``G zoh_response(T_c)``: the bank's torque is held over each cycle; the time simulation
+    writes the held torques with their exact impulse, ``hold="impulse"``, so it holds them the
+    same way, without an extra half-cycle delay) and the controllers of
+    all drives are closed around it with their discrete frequency responses
+    (:func:`feeddrive.control.freqresp.close_speed_loops` /
+    :func:`~feeddrive.control.freqresp.close_position_loops`).
+``simulated``
+    A time simulation of the machine with the controller bank
+    (:func:`feeddrive.simulation.exudyn_engine.simulate`) in which the bank's measuring-function
+    excitation (:class:`feeddrive.control.bank.DriveExcitation`) injects a seeded PRBS (default)
+    or band-limited noise, and the FRF is estimated from the logged signals as the NC does it
+    (:mod:`feeddrive.studies.signals`: H1 estimate and coherence; indirect estimate for the
+    plant).
+
+What is excited and measured (``excite="all"``, the default; ``"guide"`` excites the guide drive
+only):
+
+=====================  ==========================================================================
+speed-controlled plant  torque-setpoint excitation (N m, per speed cycle, added after the
+                        current-setpoint filters) on every drive of the axis (``"guide"``: the
+                        guide drive only); **all drives of the machine speed-controlled** (position
+                        controllers off, speed setpoint 0), the other drives held by their speed
+                        controllers. Estimate: guide motor speed over guide actual torque,
+                        ``G = H_{w r} / H_{M r}`` (indirect, at the current cycle), rad/s per N m.
+closed speed loop       speed-setpoint excitation (rad/s, per speed cycle) on every drive of the
+                        axis (``"guide"``: the guide and its sub, which gets its main's speed
+                        setpoint); all drives speed-controlled. Estimate: guide motor speed over
+                        the excitation at the speed cycle (H1), 1.
+closed position loop    position-setpoint excitation (m or rad, per position cycle) on every
+                        position-controlled drive of the axis (a gantry's setpoint comes from the
+                        guide's interpolator; subs follow their main); all position loops closed,
+                        the other axis holds its position. Estimate: guide fed-back position over
+                        the setpoint at the position cycle (H1), 1.
+=====================  ==========================================================================
+
+Metrics per axis: bandwidth (-3 dB) and resonance peak of both closed loops, plant resonances,
+gain and phase margins of the open speed loop ``L_n = P (C_n D_n H_n T_i M_n + k_T Y_e)`` (the
+plant ``P`` times the measured drive's speed controller, delays, hold and closed current loop)
+and of the open position loop ``L_p = M_p T_p / (1 - M_p T_p)`` (from the closed position loop
+``T_p`` and its measurement delay ``M_p``), for each method.
+
+Python
+------
+>>> from feeddrive import load_machine, reference_machine_path
+>>> from feeddrive.studies.frf_compute import axis_frfs, compute_frf_study
+>>> m = load_machine(reference_machine_path())
+>>> r = axis_frfs(m, Pose(y=0.0, a_deg=90), "Y", np.logspace(0, 3, 300), "rigid")   # doctest: +SKIP
+>>> f, H = r.speed_closed                                                                   # doctest: +SKIP
+>>> res = compute_frf_study(m, methods=("linearised",))                                     # doctest: +SKIP
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..pose import Pose
+from .frf_result import DEFAULT_POSE, FRF, KINDS, METHODS, UNITS, AxisFRFs, FRFStudyResult, frf_metrics
+
+__all__ = ["MeasurementSettings", "frf", "excitation_plan", "linear_model", "axis_frfs", "simulated_axis_frfs",
+           "frf_metrics", "compute_frf_study", "frf_case", "FRF_CASE_SETTINGS"]
+
+
+@dataclass(frozen=True)
+class MeasurementSettings:
+    """Settings of the simulated NC measurement.
+
+    Parameters
+    ----------
+    signal : {"prbs", "noise"}
+        PRBS (periodic; boxcar segments of one period, first period dropped) or seeded
+        band-limited noise (Hann segments, 50 % overlap).
+    n_bits : int
+        PRBS register length of the speed-cycle measurements (plant, speed loop); the period is
+        ``2**n_bits - 1`` speed cycles.
+    n_bits_position : int
+        Same for the position loop (per position cycle).
+    periods : int
+        PRBS periods averaged after the dropped ones (noise: segments of one PRBS period's length).
+    settle_periods : int
+        Periods dropped at the start (the transient of the excitation; the speed-controlled A axis
+        has slow closed-loop poles from the main-sub equalisation).
+    torque_amplitude, speed_amplitude, position_amplitude : mapping axis -> float
+        Excitation amplitudes: N m, rad/s (motor), m or rad (load).
+    seed : int
+        Of the noise.
+    backlash : bool
+        Gear dead band in the simulated machine (the tension keeps the meshes in contact).
+    step : float or None
+        Solver step, s (None: the current cycle).
+    engine : str
+        The engine of the simulated machine (:data:`feeddrive.simulation.engines.ENGINES`):
+        ``"exudyn"`` the nonlinear machine (backlash, the reference), ``"lti"`` its linearisation
+        at the pose (the measurement then meets the linearised FRF up to the estimate's own error).
+    """
+    signal: str = "prbs"
+    n_bits: int = 11
+    n_bits_position: int = 9
+    periods: int = 2
+    settle_periods: int = 3
+    torque_amplitude: Mapping[str, float] = field(default_factory=lambda: {"Y": 5.0, "A": 3.0})
+    speed_amplitude: Mapping[str, float] = field(default_factory=lambda: {"Y": 1.0, "A": 0.3})
+    position_amplitude: Mapping[str, float] = field(default_factory=lambda: {"Y": 5e-6, "A": 2e-5})
+    seed: int = 0
+    backlash: bool = True
+    step: float | None = None
+    engine: str = "exudyn"
+
+    def __post_init__(self):
+        from ..simulation.engines import check_engine
+
+        check_engine(self.engine)
+        if self.signal not in ("prbs", "noise"):
+            raise ValueError(f"signal: expected 'prbs' or 'noise', got {self.signal!r}")
+        for k in ("n_bits", "n_bits_position"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or int(v) != v or not 4 <= v <= 20:
+                raise ValueError(f"{k}: expected a whole number 4..20, got {v!r}")
+        for k in ("periods", "settle_periods"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or int(v) != v or v < 1:
+                raise ValueError(f"{k}: expected a whole number >= 1, got {v!r}")
+
+    def duration(self, machine, kind: str) -> float:
+        """Simulated time of one measurement, s."""
+        s = machine.sampling
+        T = s.position_cycle if kind == "position_closed" else s.speed_cycle
+        n = self.n_bits_position if kind == "position_closed" else self.n_bits
+        return (2 ** n - 1) * T * (self.periods + self.settle_periods)
+
+
+
+# ------------------------------------------------------------------------------ structure ---
+def _guide(machine, axis: str) -> str:
+    g = machine.gantry.get(axis)
+    if g is not None:
+        return g.guide
+    names = machine.axis_drives(axis)
+    subs = {p.sub for p in machine.main_sub.values()}
+    for n in names:
+        if n not in subs:
+            return n
+    raise ValueError(f"machine {machine.name!r} has no position-controlled drive on axis {axis!r}")
+
+
+def excitation_plan(machine, axis: str, excite: str = "all") -> dict[str, tuple]:
+    """Which drives get the excitation of each FRF (see the module docstring) and the measured one.
+
+    Returns ``{"plant": drives, "speed_closed": drives, "position_closed": drives, "measured": (guide,)}``.
+    """
+    if axis not in ("Y", "A"):
+        raise ValueError(f"axis: expected 'Y' or 'A', got {axis!r}")
+    if excite not in ("all", "guide"):
+        raise ValueError(f"excite: expected 'all' or 'guide', got {excite!r}")
+    names = machine.axis_drives(axis)
+    if not names:
+        raise ValueError(f"machine {machine.name!r} has no drives on axis {axis!r}")
+    guide = _guide(machine, axis)
+    subs = {p.sub: p.main for p in machine.main_sub.values()}
+    pos = tuple(n for n in names if n not in subs)
+    if excite == "all":
+        torque = speed = tuple(names)
+    else:
+        torque = (guide,)
+        speed = (guide,) + tuple(s for s, m in subs.items() if m == guide)
+    return {"plant": torque, "speed_closed": speed, "position_closed": pos, "measured": (guide,)}
+
+
+def _drive_pars(machine):
+    from ..control.drive import DrivePars
+    from ..control.mainsub import MainSubPars
+
+    drives = [DrivePars.from_machine(machine, n) for n in machine.drives]
+    ms = [MainSubPars.from_machine(machine, p) for p in machine.main_sub]
+    return drives, ms
+
+
+def linear_model(machine, pose: Pose, model: str = "rigid", **build_kw):
+    """``(model, lin)``: the machine built at ``pose`` (static equilibrium) and its linearisation.
+
+    The meshes are built linear (``backlash=False`` unless given): the linearisation assumes tooth
+    contact anyway, and with the dead band's symbolic user function and one mesh per side the
+    linearised mesh damping was found missing.
+    """
+    variant = model  # the model kind ("rigid" | "flexible")
+    from ..mbs_models.assembly import build_machine
+    from ..mbs_models.linearize import linearize
+
+    build_kw = {"backlash": False} | dict(build_kw)
+    model = build_machine(machine, pose, model=variant, **build_kw)
+    return model, linearize(model)
+
+
+def _plant_matrices(model, lin, f: np.ndarray, drives) -> tuple[np.ndarray, np.ndarray]:
+    """ZOH-sampled ``G`` (torques -> motor speeds) and ``G_x`` (torques -> fed-back positions)."""
+    from ..control.freqresp import zoh_response
+    from ..mbs_models.sensors import load_position_sensor
+
+    names = [d.name for d in drives]
+    speed = [f"motor_speed:{n}" for n in names]
+    fb = [load_position_sensor(model, d.name) if d.position_feedback == "direct" else f"motor_angle:{d.name}"
+          for d in drives]
+    H = lin.frf(f, inputs=names, outputs=speed + fb)
+    zoh = zoh_response(model.machine.sampling.current_cycle, f)[:, None, None]
+    G = H[:, :len(names)] * zoh
+    scale = np.array([1.0 if d.position_feedback == "direct" else 1.0 / d.motor_per_load for d in drives])
+    Gx = H[:, len(names):] * scale[None, :, None] * zoh
+    return G, Gx
+
+
+def _speed_open_loop(P: np.ndarray, f: np.ndarray, pars) -> np.ndarray:
+    """``L_n = P (C_n D_n H_n T_i M_n + k_T Y_e)`` of one drive."""
+    from ..control.freqresp import drive_responses
+
+    r = drive_responses(pars, f)
+    return P * (r.C_n * r.D_n * r.H_n * r.T_i * r.M_n + r.k_T * r.Y_e)
+
+
+def _position_open_loop(T: np.ndarray, f: np.ndarray, pars) -> np.ndarray:
+    """``L_p = M_p T_p / (1 - M_p T_p)`` from the closed position loop of one drive."""
+    from ..control.freqresp import delay_response
+
+    Mp = delay_response(pars.position.measurement_delay, pars.position.cycle, f)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return Mp * T / (1.0 - Mp * T)
+
+
+def _frf(f, H, kind, method, coherence=None, label="") -> FRF:
+    return FRF(np.asarray(f, float), np.asarray(H, complex), kind, method,
+               UNITS.get(kind, ""), None if coherence is None else np.asarray(coherence, float), label)
+
+
+def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, model: str = "rigid", *,
+              excite: str = "all", model_and_lin=None, build_kw: Mapping | None = None) -> AxisFRFs:
+    """Linearised FRFs of one axis (plant, closed speed loop, closed position loop, open loops).
+
+    Parameters
+    ----------
+    machine : feeddrive.Machine
+    pose : Pose
+        Y (m), A (rad) of the linearisation.
+    axis : {"Y", "A"}
+    freqs : array_like, optional
+        Frequencies, Hz (default ``logspace(0, 3, 400)``).
+    model : {"rigid", "flexible"}
+    excite : {"all", "guide"}
+        See the module docstring.
+    model_and_lin : (MachineModel, LinearModel), optional
+        Reuse a built and linearised model (e.g. for both axes).
+    build_kw : mapping, optional
+        Passed to :func:`~feeddrive.mbs_models.assembly.build_machine`.
+
+    Returns
+    -------
+    AxisFRFs
+        ``plant`` in rad/s per N m (motor side), the closed loops dimensionless.
+    """
+    variant = model  # the model kind ("rigid" | "flexible")
+    from ..control.freqresp import close_position_loops, close_speed_loops, drive_responses
+
+    t0 = time.perf_counter()
+    f = np.logspace(0, 3, 400) if freqs is None else np.asarray(freqs, float)
+    if f.ndim != 1 or f.size < 2 or np.any(f <= 0) or np.any(np.diff(f) <= 0):
+        raise ValueError("freqs: expected at least 2 strictly increasing frequencies > 0 Hz")
+    plan = excitation_plan(machine, axis, excite)
+    model, lin = model_and_lin if model_and_lin is not None else linear_model(machine, pose, variant, **(build_kw or {}))
+    drives, ms = _drive_pars(machine)
+    names = [d.name for d in drives]
+    G, Gx = _plant_matrices(model, lin, f, drives)
+    m = names.index(plan["measured"][0])
+    # speed loops closed everywhere (position controllers off): speed setpoints -> speeds
+    Tn = close_speed_loops(G, f, drives, ms)
+    rs = {d.name: drive_responses(d, f) for d in drives}
+    # torque-setpoint excitation r at drive j == speed-setpoint excitation r / (F_n C_n)
+    u_t = np.zeros((f.size, len(names)), complex)
+    for n in plan["plant"]:
+        u_t[:, names.index(n)] = 1.0 / (rs[n].F_n * rs[n].C_n)
+    w_t = np.einsum("fij,fj->fi", Tn, u_t)
+    M_t = np.linalg.solve(G, w_t[..., None])[..., 0]
+    P = w_t[:, m] / M_t[:, m]
+    u_n = np.zeros(len(names))
+    u_n[[names.index(n) for n in plan["speed_closed"]]] = 1.0
+    T_speed = Tn[:, m, :] @ u_n
+    Tp = close_position_loops(G, f, drives, ms, G_x=Gx)
+    u_p = np.zeros(len(names))
+    u_p[[names.index(n) for n in plan["position_closed"]]] = 1.0
+    T_pos = Tp[:, m, :] @ u_p
+    d = drives[m]
+    meth = "linearised"
+    return AxisFRFs(axis=axis, pose=pose, variant=model.variant, method=meth,
+                    plant=_frf(f, P, "plant", meth), speed_closed=_frf(f, T_speed, "speed_closed", meth),
+                    position_closed=_frf(f, T_pos, "position_closed", meth),
+                    speed_open=_frf(f, _speed_open_loop(P, f, d), "speed_open", meth),
+                    position_open=_frf(f, _position_open_loop(T_pos, f, d), "position_open", meth),
+                    measured_drive=plan["measured"][0],
+                    excited={k: plan[k] for k in KINDS}, wall_seconds=time.perf_counter() - t0)
+
+
+# ------------------------------------------------------------------- simulated measurement ---
+def _signal(settings: MeasurementSettings, n_bits: int, amplitude: float, dt: float, seed_offset: int):
+    from .signals import band_limited_noise, prbs
+
+    L = 2 ** n_bits - 1
+    if settings.signal == "prbs":
+        return prbs(n_bits, amplitude, dt, periods=settings.periods + settings.settle_periods).u, L
+    n = L * (settings.periods + settings.settle_periods)
+    u = band_limited_noise(n, dt, rms=amplitude, seed=settings.seed + seed_offset).u
+    return u, L
+
+
+def _welch(settings: MeasurementSettings, L: int) -> dict:
+    if settings.signal == "prbs":
+        return {"nperseg": L, "window": "boxcar", "overlap": 0.0}
+    return {"nperseg": L, "window": "hann", "overlap": 0.5}
+
+
+def _simulate_measurement(machine, pose, variant, kind, plan, settings, amplitude, model_kw):
+    """One simulated measurement: returns ``(log, excitation array, L, dt_signal)``."""
+    from ..control.bank import ControllerBank, DriveExcitation
+    from ..mbs_models.assembly import build_machine
+    from ..simulation.engines import run_engine
+
+    s = machine.sampling
+    pos_kind = kind == "position_closed"
+    dt = s.position_cycle if pos_kind else s.speed_cycle
+    n_bits = settings.n_bits_position if pos_kind else settings.n_bits
+    seed_offset = KINDS.index(kind)
+    r, L = _signal(settings, n_bits, amplitude, dt, seed_offset)
+    t_end = r.size * dt
+    key = {"plant": "torque", "speed_closed": "speed", "position_closed": "position"}[kind]
+    exc = {}
+    for n in machine.drives:
+        kw = {"position_loop": pos_kind}       # plant and speed loop: every drive speed-controlled
+        if n in plan[kind]:
+            kw[key] = r
+        exc[n] = DriveExcitation(**kw)
+    model = build_machine(machine, pose, model=variant, backlash=settings.backlash, **model_kw)
+    from ..control.setpoints import AxisSetpoints
+
+    hold = [AxisSetpoints(ax, position=x, feedforward="none")            # hold the pose
+            for ax, x in (("Y", pose.y), ("A", pose.a)) if machine.axis_drives(ax)]
+    bank = ControllerBank.from_machine(machine, hold, t_end=t_end + 2 * s.position_cycle, sync_check=False,
+                                       initial_torque=dict(zip(model.drives, model.holding_torques)),
+                                       excitation=exc)
+    run_engine(settings.engine, model, bank, t_end, step=settings.step)
+    return bank.log, r, L, dt
+
+
+def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", model: str = "rigid", *,
+                        excite: str = "all", settings: MeasurementSettings | None = None,
+                        kinds: Sequence[str] = KINDS, build_kw: Mapping | None = None) -> AxisFRFs:
+    """FRFs of one axis from simulated NC measurements (see the module docstring).
+
+    Returns
+    -------
+    AxisFRFs
+        ``method="simulated"``; every FRF on the estimate's frequency lines (``f > 0``, below the
+        Nyquist frequency of its cycle), with its coherence; an FRF not in ``kinds`` is empty.
+        The open loops use the simulated plant / closed position loop with the controller model.
+    """
+    variant = model  # the model kind ("rigid" | "flexible")
+    from .signals import closed_loop_plant_estimate, frf_estimate
+
+    t0 = time.perf_counter()
+    settings = MeasurementSettings() if settings is None else settings
+    for k in kinds:
+        if k not in KINDS:
+            raise ValueError(f"kinds: unknown FRF {k!r}; expected {', '.join(KINDS)}")
+    plan = excitation_plan(machine, axis, excite)
+    guide = plan["measured"][0]
+    drives, _ = _drive_pars(machine)
+    d = next(x for x in drives if x.name == guide)
+    s = machine.sampling
+    n_sp = int(round(s.speed_cycle / s.current_cycle))
+    n_pos = int(round(s.position_cycle / s.current_cycle))
+    out = {}
+    meth = "simulated"
+    empty = lambda kind: _frf(np.zeros(0), np.zeros(0, complex), kind, meth, np.zeros(0))  # noqa: E731
+    for kind in KINDS:
+        if kind not in kinds:
+            out[kind] = empty(kind)
+            continue
+        amp = {"plant": settings.torque_amplitude, "speed_closed": settings.speed_amplitude,
+               "position_closed": settings.position_amplitude}[kind][axis]
+        log, r, L, dt = _simulate_measurement(machine, pose, variant, kind, plan, settings, amp, dict(build_kw or {}))
+        rec = log.drive(guide)
+        if kind == "plant":
+            # current-cycle records: the excitation as held over each speed cycle, actual torque, speed
+            n = r.size * n_sp
+            rr = np.repeat(r, n_sp)[:n]
+            u, y = rec.torque[:n], rec.speed_actual[:n]
+            skip = L * n_sp * settings.settle_periods
+            est = closed_loop_plant_estimate(rr[skip:], u[skip:], y[skip:], s.current_cycle,
+                                             **(_welch(settings, L * n_sp)))
+        elif kind == "speed_closed":
+            y = rec.speed_actual[::n_sp][:r.size]
+            sk = L * settings.settle_periods
+            est = frf_estimate(r[sk:], y[sk:], dt, **_welch(settings, L))
+        else:
+            y = rec.position_actual[::n_pos][:r.size]
+            sk = L * settings.settle_periods
+            est = frf_estimate(r[sk:], y[sk:], dt, **_welch(settings, L))
+        keep = (est.f > 0) & (est.f < 0.5 / dt)
+        out[kind] = _frf(est.f[keep], est.H[keep], kind, meth, est.coherence[keep])
+    P, Tp = out["plant"], out["position_closed"]
+    return AxisFRFs(axis=axis, pose=pose, variant=variant, method=meth, plant=P,
+                    speed_closed=out["speed_closed"], position_closed=Tp,
+                    speed_open=_frf(P.f, _speed_open_loop(P.H, P.f, d), "speed_open", meth, P.coherence),
+                    position_open=_frf(Tp.f, _position_open_loop(Tp.H, Tp.f, d), "position_open", meth,
+                                       Tp.coherence),
+                    measured_drive=guide, excited={k: plan[k] for k in KINDS},
+                    wall_seconds=time.perf_counter() - t0)
+
+
+def frf(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", model: str = "rigid", *,
+        method: str = "linearised", freqs=None, excite: str = "all",
+        settings: MeasurementSettings | None = None) -> AxisFRFs:
+    """FRFs of one axis at a pose (paper Fig. 3): plant, closed speed loop, closed position loop.
+
+    Parameters
+    ----------
+    machine : feeddrive.Machine, str or path-like
+        The machine, a machine file or a shipped name (``"reference"``).
+    pose : Pose
+    axis : {"Y", "A"}
+    model : {"rigid", "flexible"}
+    method : {"linearised", "simulated"}
+        The controllers' discrete frequency responses closed around the linearised MIMO plant,
+        or a simulated NC measurement (PRBS excitation, H1 estimate, coherence) on the engine of
+        ``settings.engine``.
+    freqs : array_like, optional
+        Frequencies of the linearised FRFs, Hz.
+    excite : {"all", "guide"}
+        Excite every drive of the axis or the guide drive only.
+    settings : MeasurementSettings, optional
+        Of the simulated measurement.
+
+    Returns
+    -------
+    AxisFRFs
+        With ``.plot()``; the plant in rad/s per N m (motor side), the closed loops dimensionless.
+    """
+    from ..machine import Machine, load_machine
+
+    machine = machine if isinstance(machine, Machine) else load_machine(machine)
+    if method == "linearised":
+        if settings is not None:
+            raise ValueError("settings: only for method='simulated'")
+        return axis_frfs(machine, pose, axis, freqs, model, excite=excite)
+    if method == "simulated":
+        if freqs is not None:
+            raise ValueError("freqs: only for method='linearised' (a measurement has its own frequency lines)")
+        return simulated_axis_frfs(machine, pose, axis, model, excite=excite, settings=settings)
+    raise ValueError(f"method: expected 'linearised' or 'simulated', got {method!r}")
+
+
+# ------------------------------------------------------------------------------ the study ---
+def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
+                  model: str = "rigid", axes: Sequence[str] = ("Y", "A"), f_min: float = 1.0,
+                  f_max: float = 1000.0, n_freqs: int = 400, methods: Sequence[str] = METHODS,
+                  measured: Mapping[str, str | os.PathLike] | None = None, excite: str = "all",
+                  measurement: MeasurementSettings | None = None, sim_variant: str | None = None,
+                  coherence_min: float = 0.9) -> FRFStudyResult:
+    """The FRF study of paper Fig. 3 for the axes at ``pose``, computed (nothing written:
+    :func:`feeddrive.studies.frf_report.write_frf_study` writes it).
+
+    Parameters
+    ----------
+    machine : feeddrive.Machine
+    pose : Pose
+        Default Y = 0, A = 90 deg.
+    model : {"rigid", "flexible"}
+        Of the linearised model (and of the simulation unless ``sim_variant``).
+    axes : sequence of {"Y", "A"}
+    f_min, f_max, n_freqs : float, float, int
+        Log-spaced grid of the linearised FRFs, Hz.
+    methods : subset of ("linearised", "simulated")
+    measured : mapping ``"<axis>:<kind>"`` -> CSV path, optional
+        Measured FRFs (:func:`~feeddrive.studies.measurements.read_frf_csv`), kind one of
+        :data:`KINDS`; overlaid and compared (``frf_deviation``, within the simulated range).
+    excite : {"all", "guide"}
+    measurement : MeasurementSettings, optional
+        Of the simulated measurement.
+    sim_variant : str, optional
+        Variant of the time simulation (default ``variant``; the flexible one runs 40-77 s per
+        simulated second).
+    coherence_min : float
+        Simulated points used for metrics and plots.
+    """
+    variant = model  # the model kind ("rigid" | "flexible")
+    from .measurements import frf_deviation, read_frf_csv
+
+    t0 = time.perf_counter()
+    for m in methods:
+        if m not in METHODS:
+            raise ValueError(f"methods: unknown method {m!r}; expected {', '.join(METHODS)}")
+    if not methods:
+        raise ValueError("methods: expected at least one of " + ", ".join(METHODS))
+    for a in axes:
+        if a not in ("Y", "A"):
+            raise ValueError(f"axes: expected 'Y' or 'A', got {a!r}")
+    if not (0 < f_min < f_max):
+        raise ValueError(f"f_min, f_max: expected 0 < f_min < f_max, got {f_min!r}, {f_max!r}")
+    meas = {}
+    for key, path in (measured or {}).items():
+        a, _, kind = key.partition(":")
+        if a not in axes or kind not in KINDS:
+            raise ValueError(f"measured: key {key!r}: expected '<axis>:<kind>' with axis in {tuple(axes)} and kind "
+                             f"one of {', '.join(KINDS)}")
+        meas[key] = read_frf_csv(path)
+    f = np.logspace(math.log10(f_min), math.log10(f_max), int(n_freqs))
+    results: dict[str, dict[str, AxisFRFs]] = {}
+    metrics: dict[str, dict[str, dict]] = {}
+    ml = linear_model(machine, pose, variant) if "linearised" in methods else None
+    for a in axes:
+        results[a] = {}
+        if "linearised" in methods:
+            results[a]["linearised"] = axis_frfs(machine, pose, a, f, variant, excite=excite, model_and_lin=ml)
+        if "simulated" in methods:
+            results[a]["simulated"] = simulated_axis_frfs(machine, pose, a, sim_variant or variant, excite=excite,
+                                                          settings=measurement)
+        metrics[a] = {m: frf_metrics(r, coherence_min=coherence_min) for m, r in results[a].items()}
+    devs = {}
+    for key, mf in meas.items():
+        a, _, kind = key.partition(":")
+        for meth, r in results[a].items():
+            frf = r[kind]
+            ok = frf.valid(coherence_min if meth == "simulated" else None)
+            if ok.sum() < 2:
+                continue
+            fs, Hs = frf.f[ok], frf.H[ok]
+            lo, hi = max(fs[0], mf.f[mf.f > 0][0]), min(fs[-1], mf.f[-1])
+            if lo >= hi:
+                continue
+            try:
+                devs[f"{key}:{meth}"] = frf_deviation(mf, fs, Hs, f_range=(lo, hi))
+            except ValueError:
+                continue
+    res = FRFStudyResult(pose, variant, results, metrics, devs, meas, {}, time.perf_counter() - t0,
+                         (float(f_min), float(f_max)), machine.sampling.position_cycle)
+    return res
+
+
+#: Settings of :func:`frf_case` and their defaults.
+FRF_CASE_SETTINGS: Mapping[str, Any] = {"y": 0.0, "a_deg": 90.0, "model": "rigid", "axes": ("Y", "A"),
+                                        "excite": "all", "f_min": 1.0, "f_max": 1000.0, "n_freqs": 400}
+
+
+def frf_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
+    """Study function (registry name ``"frf"``): linearised FRF metrics at a pose.
+
+    Settings (:data:`FRF_CASE_SETTINGS`, all optional; another key is an error): ``y`` (m,
+    default 0), ``a_deg`` (default 90), ``model`` (``"rigid"``), ``axes`` (``["Y", "A"]``),
+    ``excite`` (``"all"``), ``f_min``/``f_max`` (Hz, 1/1000), ``n_freqs`` (400). Returns
+    :func:`frf_metrics` of every axis (``Y_bw_speed_hz``, ``Y_pm_speed_deg``, ...).
+    """
+    from .settings import study_settings
+
+    s = study_settings("frf", settings, FRF_CASE_SETTINGS)
+    pose = Pose(y=float(s["y"]), a_deg=float(s["a_deg"]))
+    model = str(s["model"])
+    f = np.logspace(math.log10(float(s["f_min"])), math.log10(float(s["f_max"])), int(s["n_freqs"]))
+    ml = linear_model(machine, pose, model)
+    out: dict[str, float] = {}
+    for a in s["axes"]:
+        out.update(frf_metrics(axis_frfs(machine, pose, a, f, model, excite=str(s["excite"]), model_and_lin=ml)))
+    return out

@@ -1,0 +1,89 @@
+"""Writing the FRF study: the Bode figures, the FRF tables (CSV), ``summary.json`` and
+``report.md`` of a computed :class:`~feeddrive.studies.frf_result.FRFStudyResult`.
+Nothing here computes an FRF (:mod:`.frf_compute` does).
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from ..atomicio import atomic_write_json, atomic_write_text
+from .frf_result import AxisFRFs, FRFStudyResult, frf_figure
+
+__all__ = ["frf_report", "frf_csv", "write_frf_study"]
+
+
+def _fmt(v: float, d: int = 1) -> str:
+    return "-" if v is None or not math.isfinite(v) else f"{v:.{d}f}"
+
+
+def frf_report(res: FRFStudyResult) -> str:
+    lines = [f"# FRF study: {res.pose.label()}, {res.variant} variant", ""]
+    lines += ["Paper Fig. 3: (a) speed-controlled plant (motor speed over motor torque), (b) closed speed loop, "
+              "(c) closed position loop; linearised model with the discrete controllers, and simulated NC "
+              "measurements (H1 / indirect estimate, coherence).", ""]
+    s = res.summary()
+    for a in res.results:
+        lines += [f"## {a} axis", "", f"measured drive: {s['measured_drive'][a]}; excited: "
+                  + "; ".join(f"{k}: {', '.join(v)}" for k, v in s["excited"][a].items()), ""]
+        lines += ["| metric | " + " | ".join(res.metrics[a]) + " |", "|---|" + "---|" * len(res.metrics[a])]
+        keys = list(dict.fromkeys(k for v in res.metrics[a].values() for k in v))
+        for k in keys:
+            lines.append(f"| {k[len(a) + 1:]} | " + " | ".join(_fmt(res.metrics[a][m].get(k), 2)
+                                                             for m in res.metrics[a]) + " |")
+        fig = res.files.get(f"figure_{a}")
+        if fig is not None:
+            lines += ["", f"![{a}]({fig.name})", ""]
+    if res.deviations:
+        lines += ["## Deviation from the measurement (simulated - measured)", "",
+                  "| FRF | method | n | mag max dB | mag rms dB | phase max deg | phase rms deg |",
+                  "|---|---|---|---|---|---|---|"]
+        for k, d in res.deviations.items():
+            name, meth = k.rsplit(":", 1)
+            lines.append(f"| {name} | {meth} | {d.n_points} | {d.magnitude_db_max:.2f} | {d.magnitude_db_rms:.2f} | "
+                         f"{d.phase_deg_max:.1f} | {d.phase_deg_rms:.1f} |")
+    lines += ["", f"wall time {res.wall_seconds:.1f} s", ""]
+    return "\n".join(lines)
+
+
+def frf_csv(r: AxisFRFs) -> str:
+    rows = ["kind,frequency_hz,magnitude_db,phase_deg,coherence"]
+    for frf in list(r) + [r.speed_open, r.position_open]:
+        mag, ph = frf.magnitude_db(), frf.phase_deg()
+        coh = frf.coherence if frf.coherence is not None else np.full(frf.f.size, np.nan)
+        for i in range(frf.f.size):
+            rows.append(f"{frf.kind},{frf.f[i]:.9g},{mag[i]:.9g},{ph[i]:.9g},{coh[i]:.6g}")
+    return "\n".join(rows) + "\n"
+
+
+def write_frf_study(res: FRFStudyResult, out_dir: str | os.PathLike, *, figures: bool = True,
+                    coherence_min: float = 0.9) -> FRFStudyResult:
+    """Write ``res`` into ``out_dir`` (atomic writes): ``frf_<axis>_<method>.csv``, ``frf_<axis>.png``
+    (unless ``figures`` is false), ``summary.json`` and ``report.md``.
+
+    Returns ``res`` with ``files`` (name -> path) filled in.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files: dict[str, Path] = {}
+    for a, by_method in res.results.items():
+        for meth, r in by_method.items():
+            p = out / f"frf_{a}_{meth}.csv"
+            atomic_write_text(p, frf_csv(r))
+            files[f"csv_{a}_{meth}"] = p
+        if figures:
+            p = out / f"frf_{a}.png"
+            frf_figure(res, a, p, coherence_min=coherence_min)
+            files[f"figure_{a}"] = p
+    res = replace(res, files=files)
+    p = out / "summary.json"
+    atomic_write_json(p, res.summary(), indent=2)
+    files["summary"] = p
+    p = out / "report.md"
+    atomic_write_text(p, frf_report(res))
+    files["report"] = p
+    return replace(res, files=files)

@@ -1,0 +1,320 @@
+"""Results of the FRF study: one frequency response (:class:`FRF`), the FRFs of one axis
+(:class:`AxisFRFs`) and of the whole study (:class:`FRFStudyResult`), their scalar metrics
+(:func:`frf_metrics`: bandwidths, peaks, margins, plant resonances) and their Bode figure
+(:func:`frf_figure`). :mod:`.frf_compute` computes the FRFs from the machine,
+:mod:`.frf_report` writes the study's files.
+"""
+from __future__ import annotations
+
+import os
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Iterator, Mapping
+
+import numpy as np
+
+from ..pose import Pose
+from ..undefined import Undefined
+
+__all__ = ["FRF", "AxisFRFs", "FRFStudyResult", "KINDS", "METHODS", "DEFAULT_POSE", "TITLES", "UNITS",
+           "frf_metrics", "frf_figure"]
+
+#: the three FRFs of an axis (paper Fig. 3 a, b, c)
+KINDS = ("plant", "speed_closed", "position_closed")
+METHODS = ("linearised", "simulated")
+DEFAULT_POSE = Pose(y=0.0, a_deg=90.0)
+TITLES = {"plant": "speed-controlled plant", "speed_closed": "closed speed loop",
+           "position_closed": "closed position loop"}
+UNITS = {"plant": "rad/s per N m", "speed_closed": "1", "position_closed": "1"}
+
+# ------------------------------------------------------------------------------ results ---
+@dataclass(frozen=True, eq=False)
+class FRF:
+    """One frequency response (unpacks as ``f, H = frf``).
+
+    Attributes
+    ----------
+    f : ndarray (n,)
+        Frequencies, Hz.
+    H : ndarray complex (n,)
+        Response (``unit``).
+    kind : str
+        One of :data:`KINDS`.
+    method : str
+        ``"linearised"``, ``"simulated"`` or ``"measured"``.
+    unit : str
+    coherence : ndarray (n,) or None
+        Of a simulated (or measured) estimate.
+    label : str
+    """
+    f: np.ndarray
+    H: np.ndarray
+    kind: str
+    method: str
+    unit: str = ""
+    coherence: np.ndarray | None = None
+    label: str = ""
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        return iter((self.f, self.H))
+
+    def __len__(self) -> int:
+        return self.f.size
+
+    def magnitude_db(self) -> np.ndarray:
+        """``20 log10 |H|``, dB."""
+        with np.errstate(divide="ignore"):
+            return 20.0 * np.log10(np.abs(self.H))
+
+    def phase_deg(self, unwrap: bool = True) -> np.ndarray:
+        """Phase, deg (unwrapped along frequency over the finite points by default)."""
+        ph = np.angle(self.H)
+        if unwrap:
+            ok = np.isfinite(ph)
+            ph = ph.copy()
+            ph[ok] = np.unwrap(ph[ok])
+        return np.degrees(ph)
+
+    def valid(self, coherence_min: float | None = None) -> np.ndarray:
+        """Boolean mask: finite, nonzero, f > 0 and (if given and known) coherence > ``coherence_min``."""
+        m = (self.f > 0) & np.isfinite(self.H) & (self.H != 0)
+        if coherence_min is not None and self.coherence is not None:
+            m &= np.nan_to_num(self.coherence) > coherence_min
+        return m
+
+    def plot(self, axes=None, **kwargs):
+        """Bode plot (magnitude dB over phase deg, log frequency) into two axes; returns them."""
+        if axes is None:
+            import matplotlib.pyplot as plt
+            _, axes = plt.subplots(2, 1, sharex=True, figsize=(5, 5))
+        m = self.valid()
+        kw = {"label": self.label or self.method} | kwargs
+        axes[0].semilogx(self.f[m], self.magnitude_db()[m], **kw)
+        kw.pop("label")
+        axes[1].semilogx(self.f[m], self.phase_deg()[m], **kw)
+        axes[0].set_ylabel("magnitude in dB")
+        axes[1].set_ylabel("phase in deg")
+        axes[1].set_xlabel("frequency in Hz")
+        return axes
+
+
+@dataclass(frozen=True, eq=False)
+class AxisFRFs:
+    """The three FRFs of one axis at one pose by one method, and the open loops for the margins.
+
+    Attributes
+    ----------
+    axis : str
+        "Y" or "A".
+    pose : Pose
+    variant : str
+        "rigid" or "flexible".
+    method : str
+        "linearised" or "simulated".
+    plant, speed_closed, position_closed : FRF
+    speed_open, position_open : FRF
+        ``L_n`` and ``L_p`` of the module docstring.
+    measured_drive : str
+        The drive whose signals are the FRFs' outputs (the guide drive).
+    excited : dict
+        kind -> tuple of excited drives.
+    wall_seconds : float
+        Computing time.
+    """
+    axis: str
+    pose: Pose
+    variant: str
+    method: str
+    plant: FRF
+    speed_closed: FRF
+    position_closed: FRF
+    speed_open: FRF
+    position_open: FRF
+    measured_drive: str
+    excited: Mapping[str, tuple] = field(default_factory=dict)
+    wall_seconds: float = 0.0
+
+    def __iter__(self) -> Iterator[FRF]:
+        return iter((self.plant, self.speed_closed, self.position_closed))
+
+    def __getitem__(self, kind: str) -> FRF:
+        if kind not in KINDS + ("speed_open", "position_open"):
+            raise KeyError(f"unknown FRF {kind!r}; expected one of {', '.join(KINDS)}, speed_open, position_open")
+        return getattr(self, kind)
+
+    def metrics(self, **kw) -> dict[str, float]:
+        """See :func:`frf_metrics`."""
+        return frf_metrics(self, **kw)
+
+    def plot(self, axes=None, **kwargs):
+        """Three-column Bode plot (plant, closed speed loop, closed position loop); returns the (2, 3) axes."""
+        if axes is None:
+            import matplotlib.pyplot as plt
+            _, axes = plt.subplots(2, 3, sharex="col", figsize=(13, 6))
+        axes = np.asarray(axes).reshape(2, 3)
+        for c, frf in enumerate(self):
+            frf.plot(axes[:, c], **kwargs)
+            axes[0, c].set_title(f"{self.axis}: {TITLES[frf.kind]}")
+        return axes
+
+
+
+# ------------------------------------------------------------------------------ the study ---
+@dataclass(frozen=True, eq=False)
+class FRFStudyResult:
+    """Result of :func:`run_frf_study`.
+
+    ``results[axis][method]`` -> :class:`AxisFRFs`; ``metrics[axis][method]`` -> dict;
+    ``deviations`` ``"<axis>:<kind>"`` -> :class:`~feeddrive.studies.measurements.FRFDeviation`
+    (simulated - measured, for each method: key ``"<axis>:<kind>:<method>"``); ``files`` name ->
+    path; ``measured`` ``"<axis>:<kind>"`` -> MeasuredFRF.
+    """
+    pose: Pose
+    variant: str
+    results: Mapping[str, Mapping[str, AxisFRFs]]
+    metrics: Mapping[str, Mapping[str, Mapping[str, float]]]
+    deviations: Mapping[str, Any] = field(default_factory=dict)
+    measured: Mapping[str, Any] = field(default_factory=dict)
+    files: Mapping[str, Path] = field(default_factory=dict)
+    wall_seconds: float = 0.0
+    f_range: tuple = (1.0, 1000.0)
+    position_cycle: float = 1e-3
+
+    def __iter__(self):
+        return iter((self.results, self.metrics))
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary: pose, variant, metrics per axis and method, deviations."""
+        return {"pose": {"Y_m": self.pose.y, "A_deg": self.pose.a_deg}, "model": self.variant,
+                "metrics": {a: {m: dict(v) for m, v in d.items()} for a, d in self.metrics.items()},
+                "excited": {a: {k: list(v) for k, v in next(iter(d.values())).excited.items()}
+                            for a, d in self.results.items()},
+                "measured_drive": {a: next(iter(d.values())).measured_drive for a, d in self.results.items()},
+                "deviations": {k: v.as_dict() for k, v in self.deviations.items()},
+                "wall_seconds": self.wall_seconds}
+
+    def plot(self, axis: str, path: str | os.PathLike | None = None, *, coherence_min: float = 0.9):
+        """The Fig. 3 style figure of one axis (three columns, all methods and measurements);
+        saved to ``path`` if given (:func:`frf_figure`)."""
+        return frf_figure(self, axis, path, coherence_min=coherence_min)
+
+
+def frf_figure(res: FRFStudyResult, axis: str, path: str | os.PathLike | None = None, *,
+               coherence_min: float = 0.9):
+    """The Fig. 3 style figure of one axis of ``res`` (three columns: plant, closed speed loop,
+    closed position loop; every method and measurement); saved atomically to ``path`` if given.
+    Returns the figure."""
+    from ..atomicio import new_figure
+
+    from .measurements import overlay_frf
+
+    fig = new_figure(path is not None, figsize=(14, 6.5))
+    axes = fig.subplots(2, 3, sharex="col")
+    styles = {"linearised": {"color": "C0"}, "simulated": {"color": "C1", "marker": ".", "markersize": 3,
+                                                            "linestyle": "none"}}
+    for meth, r in res.results[axis].items():
+        for c, frf in enumerate(r):
+            if len(frf) == 0:
+                continue
+            m = frf.valid(coherence_min if meth == "simulated" else None)
+            m &= (frf.f >= res.f_range[0]) & (frf.f <= res.f_range[1])
+            if frf.kind == "position_closed":        # up to the position loop's Nyquist frequency
+                m &= frf.f < 0.5 / res.position_cycle
+            frf2 = replace(frf, f=frf.f[m], H=frf.H[m])
+            frf2.plot(axes[:, c], label=f"{meth}" + (f" (coh > {coherence_min:g})" if meth == "simulated" else ""),
+                      **styles.get(meth, {}))
+    for c, kind in enumerate(KINDS):
+        meas = res.measured.get(f"{axis}:{kind}")
+        if meas is not None:
+            overlay_frf(axes[:, c], meas, label="measured")
+        axes[0, c].set_title(f"{axis}: {TITLES[kind]}")
+        axes[0, c].grid(True, which="both", alpha=0.3)
+        axes[1, c].grid(True, which="both", alpha=0.3)
+        axes[0, c].legend(fontsize=7)
+    fig.suptitle(f"{axis} axis at {res.pose.label()}, {res.variant} variant")
+    fig.tight_layout()
+    if path is not None:
+        from ..atomicio import atomic_save_figure
+        atomic_save_figure(fig, path)
+    return fig
+
+
+# ------------------------------------------------------------------------------ metrics ---
+def _first_crossover_margin(f: np.ndarray, L: np.ndarray) -> tuple[float, float]:
+    """Phase margin (deg, ``180 + angle L`` wrapped to (-180, 180]) at the first gain crossover
+    (the lowest frequency where |L| falls through 1) and that frequency (Hz); (inf, nan) if none."""
+    mag = 20.0 * np.log10(np.abs(L))
+    ph = np.degrees(np.unwrap(np.angle(L)))
+    lf = np.log10(f)
+    down = np.nonzero((mag[:-1] >= 0.0) & (mag[1:] < 0.0))[0]
+    if down.size == 0:
+        why = "no gain crossover (|L| never falls through 1)"
+        return Undefined(why, math.inf), Undefined(why)
+    k = int(down[0])
+    t = mag[k] / (mag[k] - mag[k + 1])
+    x = lf[k] + t * (lf[k + 1] - lf[k])
+    p = ph[k] + t * (ph[k + 1] - ph[k])
+    return float(180.0 - np.mod(180.0 - (180.0 + p), 360.0)), float(10 ** x)
+
+
+def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 3,
+                plant_range: tuple[float, float] = (5.0, 1000.0)) -> dict[str, float]:
+    """Scalar metrics of one axis' FRFs (keys prefixed ``<axis>_``; a metric without a value is a
+    :class:`~feeddrive.undefined.Undefined` with the reason).
+
+    ``bw_speed_hz``, ``bw_position_hz`` (-3 dB), ``peak_speed_hz``/``_db`` and
+    ``peak_position_hz``/``_db`` (resonance peak relative to the low-frequency gain, dB),
+    ``gm_speed_db`` (smallest gain margin over all phase crossovers), ``pm_speed_deg`` and
+    ``fc_speed_hz`` (phase margin at the first gain crossover and its frequency),
+    ``pm_min_speed_deg`` (smallest wrapped phase margin over all gain crossovers, e.g. those
+    around a resonance), the same for ``position``, and the first ``n_resonances`` plant resonances
+    ``plant_res<i>_hz``/``_db`` in ``plant_range``. Simulated estimates use only points with
+    coherence above ``coherence_min`` and report ``coherent_fraction_<kind>``, the fraction of
+    their lines that pass (a limit cycle or an unsettled transient shows as a low fraction).
+    """
+    from ..analysis.metrics import bandwidth, plant_resonances, resonance_peak, stability_margins
+
+    a = r.axis
+    out: dict[str, float] = {}
+    def nan(why):
+        return Undefined(why)
+
+    def sel(frf: FRF):
+        m = frf.valid(coherence_min if r.method != "linearised" else None)
+        return frf.f[m], frf.H[m]
+
+    for tag, frf in (("speed", r.speed_closed), ("position", r.position_closed)):
+        f, H = sel(frf)
+        if f.size >= 2:
+            out[f"{a}_bw_{tag}_hz"] = bandwidth(f, H)
+            pk = resonance_peak(f, H)
+            out[f"{a}_peak_{tag}_hz"], out[f"{a}_peak_{tag}_db"] = pk.f_hz, pk.relative_db
+        else:
+            out[f"{a}_bw_{tag}_hz"] = out[f"{a}_peak_{tag}_hz"] = out[f"{a}_peak_{tag}_db"] = nan(
+                f"fewer than 2 usable frequency lines in the {tag} closed loop")
+    for tag, frf in (("speed", r.speed_open), ("position", r.position_open)):
+        f, H = sel(frf)
+        if f.size >= 2:
+            mg = stability_margins(f, H)
+            pm, fc = _first_crossover_margin(f, H)
+            out[f"{a}_gm_{tag}_db"], out[f"{a}_pm_{tag}_deg"], out[f"{a}_fc_{tag}_hz"] = mg.gain_margin_db, pm, fc
+            out[f"{a}_pm_min_{tag}_deg"] = mg.phase_margin_deg
+        else:
+            why = nan(f"fewer than 2 usable frequency lines in the {tag} open loop")
+            out[f"{a}_gm_{tag}_db"] = out[f"{a}_pm_{tag}_deg"] = out[f"{a}_fc_{tag}_hz"] = why
+            out[f"{a}_pm_min_{tag}_deg"] = why
+    if r.method != "linearised":
+        for kind in KINDS:
+            frf = r[kind]
+            out[f"{a}_coherent_fraction_{kind}"] = (float(np.mean(frf.valid(coherence_min)))
+                                                    if frf.f.size else nan(f"no {kind} frequency lines"))
+    f, H = sel(r.plant)
+    res = plant_resonances(f, H, f_range=plant_range) if f.size >= 3 else []
+    res = sorted(res, key=lambda x: -x.prominence_db)[:n_resonances]
+    res = sorted(res, key=lambda x: x.f_hz)
+    for i in range(n_resonances):
+        why = f"fewer than {i + 1} plant resonances in {plant_range[0]:g}..{plant_range[1]:g} Hz"
+        out[f"{a}_plant_res{i + 1}_hz"] = res[i].f_hz if i < len(res) else nan(why)
+        out[f"{a}_plant_res{i + 1}_db"] = res[i].magnitude_db if i < len(res) else nan(why)
+    return {k: v if isinstance(v, Undefined) else float(v) for k, v in out.items()}
