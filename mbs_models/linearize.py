@@ -31,7 +31,8 @@ import exudyn as exu
 from .equilibrium import copy_state, static_settings
 from .machine_model import MachineModel, apply_motor_torque
 
-__all__ = ["LinearModel", "ModesResult", "linearize", "modal_analysis", "modes", "RIGID_BODY_LIMIT_HZ"]
+__all__ = ["LinearModel", "ModesResult", "linearize", "modal_analysis", "modes", "RIGID_BODY_LIMIT_HZ",
+           "modal_damping_ratios", "coordinate_masses"]
 
 #: Hz, modes below this are reported as rigid-body modes (free motors: 0 Hz; gravity pendulum of the
 #: eccentric bridge well below)
@@ -381,3 +382,30 @@ def modes(machine, pose=None, model: str = "rigid", **build_kw) -> ModesResult:
 
     model = build_machine(machine, Pose() if pose is None else pose, model=variant, **build_kw)
     return modal_analysis(model)
+
+
+def modal_damping_ratios(modes: ModesResult) -> np.ndarray:
+    """Modal damping ratio of every mode of ``modes`` (1): ``zeta_i = phi_i^T D phi_i / (2 omega_i)``
+    with the mass-normalised undamped shapes ``phi_i`` (the diagonal of the modal damping matrix;
+    NaN for a mode below :data:`RIGID_BODY_LIMIT_HZ`).
+
+    Exact for proportional damping; otherwise the first-order estimate of the damped mode's
+    damping (light damping, well separated modes).
+    """
+    lin = modes.linear_model
+    if lin is None:
+        raise ValueError("modes: expected a ModesResult of modal_analysis (it has no linear model)")
+    Phi = lin.nullspace @ modes.shapes          # back into the nullspace coordinates z
+    d = np.einsum("ij,ik,kj->j", Phi, 0.5 * (lin.D + lin.D.T), Phi)
+    w = 2.0 * np.pi * np.asarray(modes.frequencies_hz, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zeta = d / (2.0 * w)
+    return np.where(np.asarray(modes.frequencies_hz) >= RIGID_BODY_LIMIT_HZ, zeta, np.nan)
+
+
+def coordinate_masses(lin: LinearModel) -> np.ndarray:
+    """Diagonal of the mass matrix in the ODE2 coordinates, ``diag(N^T M N)`` (kg, kg m^2 or the
+    modal masses of a flexible body's modal coordinates): the weight that puts the coordinates of
+    mode shapes on one scale for a mode correlation (MAC)."""
+    N = lin.nullspace
+    return np.einsum("ji,jk,ki->i", N, lin.M, N)

@@ -81,10 +81,11 @@ __all__ = ["FRF", "AxisFRFs", "FRFStudyResult", "MeasurementSettings", "KINDS", 
 
 def run_frf_study(machine, out_dir: str | os.PathLike | None, *, pose: Pose = DEFAULT_POSE,
                   model: str = "rigid", axes: Sequence[str] = ("Y", "A"), f_min: float = 1.0,
-                  f_max: float = 1000.0, n_freqs: int = 400, methods: Sequence[str] = METHODS,
+                  f_max: float | None = None, n_freqs: int = 400, methods: Sequence[str] = METHODS,
                   measured: Mapping[str, str | os.PathLike] | None = None, excite: str = "all",
                   measurement: MeasurementSettings | None = None, sim_variant: str | None = None,
-                  coherence_min: float = 0.9, figures: bool = True) -> FRFStudyResult:
+                  coherence_min: float = 0.9, figures: bool = True,
+                  modal_tol_db: float | None = None) -> FRFStudyResult:
     """The FRF study of paper Fig. 3 for the axes at ``pose``.
 
     Parameters
@@ -112,11 +113,14 @@ def run_frf_study(machine, out_dir: str | os.PathLike | None, *, pose: Pose = DE
         simulated second).
     coherence_min : float
         Simulated points used for metrics and plots.
+    modal_tol_db : float, optional
+        Flexible model: the modal basis check
+        (:func:`~feeddrive.studies.frf_compute.modal_convergence`), in the report.
     """
     t0 = time.perf_counter()
     res = compute_frf_study(machine, pose=pose, model=model, axes=axes, f_min=f_min, f_max=f_max, n_freqs=n_freqs,
                             methods=methods, measured=measured, excite=excite, measurement=measurement,
-                            sim_variant=sim_variant, coherence_min=coherence_min)
+                            sim_variant=sim_variant, coherence_min=coherence_min, modal_tol_db=modal_tol_db)
     if out_dir is None:
         return res
     res = write_frf_study(res, out_dir, figures=figures, coherence_min=coherence_min)

@@ -2,14 +2,16 @@
 
     feeddrive frf --machine FILE --pose Y=0,A=90 [--flexible] [--no-simulated] [--axes Y,A]
                   [--f-min HZ] [--f-max HZ] [--excite all|guide] [--measured Y:plant=FILE ...]
-                  [--n-bits N] [--periods N] --out DIR
+                  [--n-bits N] [--periods N] [--modal-check DB] --out DIR
 
 Speed-controlled plant, closed speed loop and closed position loop of each axis, linearised (with
 the discrete controllers) and from a simulated NC measurement (PRBS, H1 / indirect estimate);
 bandwidths, resonance peaks and margins in report.md and summary.json, Bode figures frf_<axis>.png,
 FRF tables frf_<axis>_<method>.csv. Default variant rigid; --flexible for the modal bodies (the
 time simulation of the flexible variant takes 40-77 s per simulated second; with --no-simulated
-only the linearised FRFs are computed). Exit codes: 0 success, 1 error (one line on stderr), 2 bad
+only the linearised FRFs are computed). The grid ends just below the speed cycle's Nyquist
+frequency unless --f-max; --modal-check DB (flexible) adds eigenmodes until the FRFs there change
+by less than DB and reports the count. Exit codes: 0 success, 1 error (one line on stderr), 2 bad
 arguments.
 """
 from __future__ import annotations
@@ -77,7 +79,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-simulated", action="store_true", help="linearised FRFs only (no time simulation)")
     p.add_argument("--axes", type=_axes, default=("Y", "A"), metavar="Y,A", help="axes (default Y,A)")
     p.add_argument("--f-min", type=_positive, default=1.0, metavar="HZ", help="lowest frequency (default 1)")
-    p.add_argument("--f-max", type=_positive, default=1000.0, metavar="HZ", help="highest frequency (default 1000)")
+    p.add_argument("--f-max", type=_positive, default=None, metavar="HZ",
+                   help="highest frequency (default: just below the speed cycle's Nyquist frequency)")
     p.add_argument("--excite", choices=("all", "guide"), default="all",
                    help="excite every drive of the axis (default) or the guide drive only")
     p.add_argument("--measured", type=_measured, action="append", default=[], metavar="AXIS:KIND=FILE",
@@ -90,6 +93,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="simulated measurement on engine exudyn: mechanics sub-steps per current cycle (default 1)")
     p.add_argument("--periods", type=_int_range(1, 100), default=2, metavar="N",
                    help="PRBS periods averaged (default 2)")
+    p.add_argument("--modal-check", type=_positive, default=None, metavar="DB",
+                   help="with --flexible: add eigenmodes until the linearised FRFs change by less than DB dB "
+                        "up to --f-max, and report the count and the change")
     p.add_argument("--settle-periods", type=_int_range(1, 100), default=3, metavar="N",
                    help="PRBS periods dropped at the start (transient; default 3)")
 
@@ -110,14 +116,14 @@ def run_frf(args) -> int:
         print(f"feeddrive: error: --substeps {args.substeps}: expected a whole number >= 1, with --engine exudyn",
               file=sys.stderr)
         return 2
-    if args.f_min >= args.f_max:
+    if args.f_max is not None and args.f_min >= args.f_max:
         print("feeddrive: error: --f-min must be below --f-max", file=sys.stderr)
         return 2
     machine = load_machine(args.machine or reference_machine_path())
     res = run_frf_study(machine, Path(args.out), pose=pose, model=args.model,
                         axes=args.axes, f_min=args.f_min, f_max=args.f_max,
                         methods=("linearised",) if args.no_simulated else ("linearised", "simulated"),
-                        measured=dict(args.measured), excite=args.excite,
+                        measured=dict(args.measured), excite=args.excite, modal_tol_db=args.modal_check,
                         measurement=MeasurementSettings(n_bits=args.n_bits, n_bits_position=args.n_bits_position,
                                                         periods=args.periods,
                                                         settle_periods=args.settle_periods,
@@ -134,6 +140,12 @@ def run_frf(args) -> int:
                   f"gm {v('gm_position_db', 'dB')}, pm {v('pm_position_deg', 'deg')}")
     for k, dv in res.deviations.items():
         print(f"deviation {k}: magnitude max {dv.magnitude_db_max:.2f} dB, phase max {dv.phase_deg_max:.1f} deg")
+    if res.modal is not None:
+        mc = res.modal
+        last = f"{mc.changes_db[-1]:.2f} dB" if mc.changes_db else "-"
+        print(f"modal basis: {'converged at' if mc.converged else 'not converged up to'} {mc.n_eigenmodes} eigenmodes "
+              f"per body (counts {', '.join(str(n) for n in mc.counts)}; last change {last}, tolerance {mc.tol_db:g} dB, "
+              f"up to {mc.f_max_hz:.0f} Hz)")
     print(f"wall time {res.wall_seconds:.1f} s")
     return 0
 

@@ -70,8 +70,26 @@ import numpy as np
 from ..pose import Pose
 from .frf_result import DEFAULT_POSE, FRF, KINDS, METHODS, UNITS, AxisFRFs, FRFStudyResult, frf_metrics
 
-__all__ = ["MeasurementSettings", "frf", "excitation_plan", "linear_model", "axis_frfs", "simulated_axis_frfs",
-           "frf_metrics", "compute_frf_study", "frf_case", "FRF_CASE_SETTINGS"]
+__all__ = ["NYQUIST_FRACTION", "speed_nyquist_hz", "default_f_max", "MeasurementSettings", "frf", "excitation_plan",
+           "linear_model", "axis_frfs", "simulated_axis_frfs",
+           "frf_metrics", "compute_frf_study", "ModalConvergence", "modal_convergence", "frf_case", "FRF_CASE_SETTINGS"]
+
+
+#: the top of the default frequency grid as a fraction of the speed cycle's Nyquist frequency
+#: (at the Nyquist frequency itself the sampled current-setpoint filters have their zero, so the
+#: torque-excitation plant is 0/0 there)
+NYQUIST_FRACTION = 0.99
+
+
+def speed_nyquist_hz(machine) -> float:
+    """Nyquist frequency of the machine's speed cycle, ``0.5 / speed_cycle``, Hz: the highest
+    frequency the sampled speed loop (and an NC measurement at the speed cycle) sees."""
+    return 0.5 / float(machine.sampling.speed_cycle)
+
+
+def default_f_max(machine) -> float:
+    """Top of the default FRF grid, Hz: :data:`NYQUIST_FRACTION` of :func:`speed_nyquist_hz`."""
+    return NYQUIST_FRACTION * speed_nyquist_hz(machine)
 
 
 @dataclass(frozen=True)
@@ -254,7 +272,8 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, m
         Y (m), A (rad) of the linearisation.
     axis : {"Y", "A"}
     freqs : array_like, optional
-        Frequencies, Hz (default ``logspace(0, 3, 400)``).
+        Frequencies, Hz (default 400 log-spaced from 1 Hz to :func:`default_f_max`, just below the
+        speed cycle's Nyquist frequency).
     model : {"rigid", "flexible"}
     excite : {"all", "guide"}
         See the module docstring.
@@ -272,7 +291,7 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, m
     from ..control.freqresp import close_position_loops, close_speed_loops, drive_responses
 
     t0 = time.perf_counter()
-    f = np.logspace(0, 3, 400) if freqs is None else np.asarray(freqs, float)
+    f = np.logspace(0, math.log10(default_f_max(machine)), 400) if freqs is None else np.asarray(freqs, float)
     if f.ndim != 1 or f.size < 2 or np.any(f <= 0) or np.any(np.diff(f) <= 0):
         raise ValueError("freqs: expected at least 2 strictly increasing frequencies > 0 Hz")
     plan = excitation_plan(machine, axis, excite)
@@ -470,10 +489,10 @@ def frf(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", model: str = "rigid
 # ------------------------------------------------------------------------------ the study ---
 def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
                   model: str = "rigid", axes: Sequence[str] = ("Y", "A"), f_min: float = 1.0,
-                  f_max: float = 1000.0, n_freqs: int = 400, methods: Sequence[str] = METHODS,
+                  f_max: float | None = None, n_freqs: int = 400, methods: Sequence[str] = METHODS,
                   measured: Mapping[str, str | os.PathLike] | None = None, excite: str = "all",
                   measurement: MeasurementSettings | None = None, sim_variant: str | None = None,
-                  coherence_min: float = 0.9) -> FRFStudyResult:
+                  coherence_min: float = 0.9, modal_tol_db: float | None = None) -> FRFStudyResult:
     """The FRF study of paper Fig. 3 for the axes at ``pose``, computed (nothing written:
     :func:`feeddrive.studies.frf_report.write_frf_study` writes it).
 
@@ -485,8 +504,9 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
     model : {"rigid", "flexible"}
         Of the linearised model (and of the simulation unless ``sim_variant``).
     axes : sequence of {"Y", "A"}
-    f_min, f_max, n_freqs : float, float, int
-        Log-spaced grid of the linearised FRFs, Hz.
+    f_min, f_max, n_freqs : float, float or None, int
+        Log-spaced grid of the linearised FRFs, Hz (``f_max`` None: :func:`default_f_max`, just
+        below the speed cycle's Nyquist frequency).
     methods : subset of ("linearised", "simulated")
     measured : mapping ``"<axis>:<kind>"`` -> CSV path, optional
         Measured FRFs (:func:`~feeddrive.studies.measurements.read_frf_csv`), kind one of
@@ -499,6 +519,9 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
         simulated second).
     coherence_min : float
         Simulated points used for metrics and plots.
+    modal_tol_db : float, optional
+        Flexible model: check the modal basis first (:func:`modal_convergence` with this
+        tolerance, dB, up to ``f_max``) and report the eigenmode count and the change.
     """
     variant = model  # the model kind ("rigid" | "flexible")
     from .measurements import frf_deviation, read_frf_csv
@@ -512,6 +535,7 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
     for a in axes:
         if a not in ("Y", "A"):
             raise ValueError(f"axes: expected 'Y' or 'A', got {a!r}")
+    f_max = default_f_max(machine) if f_max is None else f_max
     if not (0 < f_min < f_max):
         raise ValueError(f"f_min, f_max: expected 0 < f_min < f_max, got {f_min!r}, {f_max!r}")
     meas = {}
@@ -549,14 +573,131 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
                 devs[f"{key}:{meth}"] = frf_deviation(mf, fs, Hs, f_range=(lo, hi))
             except ValueError:
                 continue
+    modal = None
+    if modal_tol_db is not None:
+        if variant != "flexible":
+            raise ValueError(f"modal_tol_db: the modal basis check needs model='flexible', got {variant!r}")
+        modal = modal_convergence(machine, pose, axes=tuple(axes), tol_db=float(modal_tol_db), f_min=f_min,
+                                  f_max=f_max)
     res = FRFStudyResult(pose, variant, results, metrics, devs, meas, {}, time.perf_counter() - t0,
-                         (float(f_min), float(f_max)), machine.sampling.position_cycle)
+                         (float(f_min), float(f_max)), machine.sampling.position_cycle, modal)
     return res
+
+
+# ------------------------------------------------------------------------ modal convergence ---
+@dataclass(frozen=True)
+class ModalConvergence:
+    """Result of :func:`modal_convergence`.
+
+    Attributes
+    ----------
+    counts : tuple of int
+        Fixed-interface eigenmodes per modal body (bridge and slide alike), in the order tried.
+    changes_db : tuple of float
+        Per count after the first: the largest change of the FRFs' magnitude (dB; the plant and
+        the closed speed loop of every axis checked) from the previous count, over the grid up to
+        ``f_max_hz``.
+    phase_changes_deg : tuple of float
+        The same for the phase, deg.
+    converged : bool
+        A change fell below ``tol_db``.
+    n_eigenmodes : int
+        The count that is converged: the first whose FRFs differ from those of the next count
+        by less than ``tol_db`` (the largest count tried if none did).
+    tol_db : float
+    f_max_hz : float
+        Top of the checked grid (just below the speed cycle's Nyquist frequency by default), Hz.
+    axes : tuple of str
+    pose : Pose
+    """
+    counts: tuple
+    changes_db: tuple
+    phase_changes_deg: tuple
+    converged: bool
+    n_eigenmodes: int
+    tol_db: float
+    f_max_hz: float
+    axes: tuple
+    pose: Pose
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"counts": list(self.counts), "changes_db": list(self.changes_db),
+                "phase_changes_deg": list(self.phase_changes_deg), "converged": self.converged,
+                "n_eigenmodes": self.n_eigenmodes, "tol_db": self.tol_db, "f_max_hz": self.f_max_hz,
+                "axes": list(self.axes), "pose": {"Y_m": self.pose.y, "A_deg": self.pose.a_deg}}
+
+
+def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str] = ("Y", "A"),
+                      tol_db: float = 0.5, step: int = 4, max_eigenmodes: int = 40, f_min: float = 1.0,
+                      f_max: float | None = None, n_freqs: int = 200, build_kw: Mapping | None = None,
+                      ) -> ModalConvergence:
+    """Modal basis check of the flexible machine: add eigenmodes until the FRFs stop changing.
+
+    Starting from the machine's ``[structure.modal]`` eigenmode counts (the larger of bridge and
+    slide), both bodies get ``step`` more fixed-interface eigenmodes at a time; at each count the
+    linearised plant and closed speed loop of every axis in ``axes`` are computed on a log grid
+    up to ``f_max``, and compared with the previous count. The basis is converged at the first
+    count whose FRFs differ from the next count's by less than ``tol_db`` in magnitude at every
+    frequency.
+
+    Parameters
+    ----------
+    machine : feeddrive.Machine
+    pose : Pose
+    axes : sequence of {"Y", "A"}
+    tol_db : float
+        Largest magnitude change accepted, dB (> 0).
+    step : int
+        Eigenmodes added per body per step (>= 1).
+    max_eigenmodes : int
+        Stop (not converged) beyond this count.
+    f_min, f_max, n_freqs : float, float or None, int
+        The grid, Hz (``f_max`` None: :func:`default_f_max`).
+    build_kw : mapping, optional
+        Passed to :func:`~feeddrive.mbs_models.assembly.build_machine`.
+
+    Returns
+    -------
+    ModalConvergence
+    """
+    if not (isinstance(tol_db, (int, float)) and tol_db > 0):
+        raise ValueError(f"tol_db: expected a number > 0 dB, got {tol_db!r}")
+    if isinstance(step, bool) or int(step) != step or step < 1:
+        raise ValueError(f"step: expected a whole number >= 1, got {step!r}")
+    f_max = default_f_max(machine) if f_max is None else float(f_max)
+    if not 0 < f_min < f_max:
+        raise ValueError(f"f_min, f_max: expected 0 < f_min < f_max, got {f_min!r}, {f_max!r}")
+    f = np.logspace(math.log10(f_min), math.log10(f_max), int(n_freqs))
+    ms = machine.structure.modal
+    n = max(int(ms.bridge_eigenmodes), int(ms.slide_eigenmodes))
+    if n > max_eigenmodes:
+        raise ValueError(f"max_eigenmodes: expected at least the machine's count {n}, got {max_eigenmodes!r}")
+    counts, dmag, dph = [], [], []
+    prev = None
+    converged = False
+    while n <= max_eigenmodes:
+        m = machine.with_values({"structure.modal.bridge_eigenmodes": n, "structure.modal.slide_eigenmodes": n})
+        ml = linear_model(m, pose, "flexible", **dict(build_kw or {}))
+        H = np.concatenate([np.stack([r.plant.H, r.speed_closed.H])
+                            for r in (axis_frfs(m, pose, a, f, "flexible", model_and_lin=ml) for a in axes)])
+        counts.append(n)
+        if prev is not None:
+            ok = np.isfinite(H) & np.isfinite(prev) & (H != 0) & (prev != 0)
+            dmag.append(float(np.max(np.abs(20.0 * np.log10(np.abs(H[ok]) / np.abs(prev[ok]))))))
+            dph.append(float(np.max(np.abs(np.degrees(np.angle(H[ok] / prev[ok]))))))
+            if dmag[-1] < tol_db:
+                converged = True
+                break
+        prev = H
+        n += int(step)
+    n_conv = counts[-2] if converged else counts[-1]
+    return ModalConvergence(tuple(counts), tuple(dmag), tuple(dph), converged, n_conv, float(tol_db), f_max,
+                            tuple(axes), pose)
 
 
 #: Settings of :func:`frf_case` and their defaults.
 FRF_CASE_SETTINGS: Mapping[str, Any] = {"y": 0.0, "a_deg": 90.0, "model": "rigid", "axes": ("Y", "A"),
-                                        "excite": "all", "f_min": 1.0, "f_max": 1000.0, "n_freqs": 400}
+                                        "excite": "all", "f_min": 1.0, "f_max": None, "n_freqs": 400}
 
 
 def frf_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
@@ -564,7 +705,7 @@ def frf_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
 
     Settings (:data:`FRF_CASE_SETTINGS`, all optional; another key is an error): ``y`` (m,
     default 0), ``a_deg`` (default 90), ``model`` (``"rigid"``), ``axes`` (``["Y", "A"]``),
-    ``excite`` (``"all"``), ``f_min``/``f_max`` (Hz, 1/1000), ``n_freqs`` (400). Returns
+    ``excite`` (``"all"``), ``f_min``/``f_max`` (Hz, 1 / None: :func:`default_f_max`), ``n_freqs`` (400). Returns
     :func:`frf_metrics` of every axis (``Y_bw_speed_hz``, ``Y_pm_speed_deg``, ...).
     """
     from .settings import study_settings
@@ -572,7 +713,8 @@ def frf_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     s = study_settings("frf", settings, FRF_CASE_SETTINGS)
     pose = Pose(y=float(s["y"]), a_deg=float(s["a_deg"]))
     model = str(s["model"])
-    f = np.logspace(math.log10(float(s["f_min"])), math.log10(float(s["f_max"])), int(s["n_freqs"]))
+    f_max = default_f_max(machine) if s["f_max"] is None else float(s["f_max"])
+    f = np.logspace(math.log10(float(s["f_min"])), math.log10(f_max), int(s["n_freqs"]))
     ml = linear_model(machine, pose, model)
     out: dict[str, float] = {}
     for a in s["axes"]:

@@ -46,6 +46,15 @@ def frf_report(res: FRFStudyResult) -> str:
             name, meth = k.rsplit(":", 1)
             lines.append(f"| {name} | {meth} | {d.n_points} | {d.magnitude_db_max:.2f} | {d.magnitude_db_rms:.2f} | "
                          f"{d.phase_deg_max:.1f} | {d.phase_deg_rms:.1f} |")
+    mc = res.modal
+    if mc is not None:
+        lines += ["## Modal basis", "", f"Eigenmodes per modal body added ({', '.join(str(n) for n in mc.counts)}) "
+                  f"until the FRFs (plant and closed speed loop of {', '.join(mc.axes)}) up to {mc.f_max_hz:.0f} Hz "
+                  f"changed by less than {mc.tol_db:g} dB: "
+                  + (f"converged at {mc.n_eigenmodes} eigenmodes" if mc.converged else
+                     f"not converged up to {mc.counts[-1]} eigenmodes")
+                  + (f" (last change {mc.changes_db[-1]:.2f} dB, {mc.phase_changes_deg[-1]:.1f} deg)."
+                     if mc.changes_db else "."), ""]
     lines += ["", f"wall time {res.wall_seconds:.1f} s", ""]
     return "\n".join(lines)
 

@@ -168,7 +168,8 @@ class FRFStudyResult:
     ``results[axis][method]`` -> :class:`AxisFRFs`; ``metrics[axis][method]`` -> dict;
     ``deviations`` ``"<axis>:<kind>"`` -> :class:`~feeddrive.studies.measurements.FRFDeviation`
     (simulated - measured, for each method: key ``"<axis>:<kind>:<method>"``); ``files`` name ->
-    path; ``measured`` ``"<axis>:<kind>"`` -> MeasuredFRF.
+    path; ``measured`` ``"<axis>:<kind>"`` -> MeasuredFRF; ``modal``: the
+    :class:`~feeddrive.studies.frf_compute.ModalConvergence` of the modal basis check, or None.
     """
     pose: Pose
     variant: str
@@ -180,6 +181,7 @@ class FRFStudyResult:
     wall_seconds: float = 0.0
     f_range: tuple = (1.0, 1000.0)
     position_cycle: float = 1e-3
+    modal: Any = None
 
     def __iter__(self):
         return iter((self.results, self.metrics))
@@ -192,6 +194,7 @@ class FRFStudyResult:
                             for a, d in self.results.items()},
                 "measured_drive": {a: next(iter(d.values())).measured_drive for a, d in self.results.items()},
                 "deviations": {k: v.as_dict() for k, v in self.deviations.items()},
+                "modal_convergence": None if self.modal is None else self.modal.as_dict(),
                 "wall_seconds": self.wall_seconds}
 
     def plot(self, axis: str, path: str | os.PathLike | None = None, *, coherence_min: float = 0.9):
@@ -259,7 +262,7 @@ def _first_crossover_margin(f: np.ndarray, L: np.ndarray) -> tuple[float, float]
 
 
 def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 3,
-                plant_range: tuple[float, float] = (5.0, 1000.0)) -> dict[str, float]:
+                plant_range: tuple[float, float] | None = None) -> dict[str, float]:
     """Scalar metrics of one axis' FRFs (keys prefixed ``<axis>_``; a metric without a value is a
     :class:`~feeddrive.undefined.Undefined` with the reason).
 
@@ -269,7 +272,8 @@ def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 
     ``fc_speed_hz`` (phase margin at the first gain crossover and its frequency),
     ``pm_min_speed_deg`` (smallest wrapped phase margin over all gain crossovers, e.g. those
     around a resonance), the same for ``position``, and the first ``n_resonances`` plant resonances
-    ``plant_res<i>_hz``/``_db`` in ``plant_range``. Simulated estimates use only points with
+    ``plant_res<i>_hz``/``_db`` in ``plant_range`` (Hz; default 5 Hz to the highest frequency of
+    the plant FRF). Simulated estimates use only points with
     coherence above ``coherence_min`` and report ``coherent_fraction_<kind>``, the fraction of
     their lines that pass (a limit cycle or an unsettled transient shows as a low fraction).
     """
@@ -310,6 +314,8 @@ def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 
             out[f"{a}_coherent_fraction_{kind}"] = (float(np.mean(frf.valid(coherence_min)))
                                                     if frf.f.size else nan(f"no {kind} frequency lines"))
     f, H = sel(r.plant)
+    if plant_range is None:
+        plant_range = (5.0, float(r.plant.f[-1]) if r.plant.f.size else 5.0)
     res = plant_resonances(f, H, f_range=plant_range) if f.size >= 3 else []
     res = sorted(res, key=lambda x: -x.prominence_db)[:n_resonances]
     res = sorted(res, key=lambda x: x.f_hz)

@@ -22,50 +22,68 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..atomicio import atomic_write_json, atomic_write_text
 from ..pose import Pose
 from ..undefined import Undefined
 
-__all__ = ["pose_case", "run_pose_sweep", "PoseSweepResult", "N_MODES", "POSE_CASE_SETTINGS"]
+__all__ = ["pose_case", "pose_analysis", "pose_modes", "PoseModes", "tracked_metrics",
+           "tracked_resonances", "run_pose_sweep", "PoseSweepResult", "N_MODES", "N_TRACKED", "NAMED_BRANCHES", "POSE_CASE_SETTINGS"]
 
 #: open-loop eigenfrequencies reported per pose (above the rigid-body limit)
 N_MODES = 6
 
 #: Settings of :func:`pose_case` and their defaults.
 POSE_CASE_SETTINGS: Mapping[str, Any] = {"y": 0.0, "a_deg": 90.0, "model": "rigid", "axes": ("Y", "A"),
-                                         "excite": "all", "f_min": 1.0, "f_max": 1000.0, "n_freqs": 300,
+                                         "excite": "all", "f_min": 1.0, "f_max": None, "n_freqs": 300,
                                          "n_modes": N_MODES}
 
 
-def pose_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
-    """Study function (registry name ``"pose_sweep"``): linearised metrics at one pose.
+@dataclass(frozen=True, eq=False)
+class PoseModes:
+    """The elastic open-loop modes of the machine at one pose, for mode tracking.
 
-    Settings (:data:`POSE_CASE_SETTINGS`; another key is an error): ``y`` (m, default 0),
-    ``a_deg`` (deg, default 90), ``model`` (``"rigid"``),
-    ``axes`` (``["Y", "A"]``), ``excite`` (``"all"``), ``f_min``/``f_max`` (Hz, 1/1000),
-    ``n_freqs`` (300), ``n_modes`` (:data:`N_MODES`).
-
-    Returns
-    -------
-    dict
-        ``f_mode<i>_hz`` (i = 1..n_modes): open-loop eigenfrequencies above
-        :data:`~feeddrive.mbs_models.linearize.RIGID_BODY_LIMIT_HZ` (motors free, no
-        controller), ``f_Y_drive_hz``/``f_A_drive_hz`` (first in-phase drive-train mode), and per
-        axis the :func:`~feeddrive.studies.frf.frf_metrics` of the speed loop and the plant
-        resonances (``Y_bw_speed_hz``, ``Y_gm_speed_db``, ``Y_pm_speed_deg``, ``Y_peak_speed_db``,
-        ``Y_plant_res1_hz``, ...; the position-loop metrics too).
+    Attributes
+    ----------
+    pose : Pose
+    frequencies_hz : ndarray (m,)
+        Eigenfrequencies above :data:`~feeddrive.mbs_models.linearize.RIGID_BODY_LIMIT_HZ`, Hz.
+    shapes : ndarray (n, m)
+        Mass-normalised mode shapes in the ODE2 coordinates (the same coordinates at every pose
+        of one machine and variant).
+    weight : ndarray (n,)
+        Diagonal of the mass matrix in those coordinates (the MAC weight).
+    damping : ndarray (m,)
+        Modal damping ratios, 1 (:func:`~feeddrive.mbs_models.linearize.modal_damping_ratios`).
+    labels : tuple of str
+        The modal analysis' label of each mode (where its strain energy is).
     """
+    pose: Pose
+    frequencies_hz: np.ndarray
+    shapes: np.ndarray
+    weight: np.ndarray
+    damping: np.ndarray
+    labels: tuple
+
+
+def pose_modes(model, lin, n_max: int | None = None) -> PoseModes:
+    """:class:`PoseModes` of a built and linearised machine (its first ``n_max`` elastic modes)."""
+    from ..mbs_models.linearize import RIGID_BODY_LIMIT_HZ, coordinate_masses, modal_analysis, modal_damping_ratios
+
+    modes = modal_analysis(model, lin)
+    keep = np.nonzero(modes.frequencies_hz >= RIGID_BODY_LIMIT_HZ)[0]
+    keep = keep if n_max is None else keep[:int(n_max)]
+    return PoseModes(model.pose, modes.frequencies_hz[keep], modes.shapes[:, keep], coordinate_masses(lin),
+                     modal_damping_ratios(modes)[keep], tuple(modes.labels[i] for i in keep))
+
+
+def _pose_metrics(machine, s: Mapping[str, Any], model, lin) -> dict[str, float]:
     from ..mbs_models.linearize import RIGID_BODY_LIMIT_HZ, modal_analysis
-    from .frf import axis_frfs, frf_metrics, linear_model
+    from .frf_compute import axis_frfs, default_f_max, frf_metrics
 
-    from .settings import study_settings
-
-    s = study_settings("pose", settings, POSE_CASE_SETTINGS)
-    pose = Pose(y=float(s["y"]), a_deg=float(s["a_deg"]))
+    pose = model.pose
     variant = str(s["model"])
     n_modes = int(s["n_modes"])
-    f = np.logspace(math.log10(float(s["f_min"])), math.log10(float(s["f_max"])), int(s["n_freqs"]))
-    model, lin = linear_model(machine, pose, variant)
+    f_max = default_f_max(machine) if s["f_max"] is None else float(s["f_max"])
+    f = np.logspace(math.log10(float(s["f_min"])), math.log10(f_max), int(s["n_freqs"]))
     modes = modal_analysis(model, lin)
     out: dict[str, float] = {}
     el = [(fr, lab) for fr, lab in zip(modes.frequencies_hz, modes.labels) if fr >= RIGID_BODY_LIMIT_HZ]
@@ -77,7 +95,118 @@ def pose_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
         out[f"f_{ax}_drive_hz"] = float(fr[0]) if fr else Undefined(f"no mode labelled {lab!r}")
     for a in s["axes"]:
         out.update(frf_metrics(axis_frfs(machine, pose, a, f, variant, excite=str(s["excite"]),
-                                         model_and_lin=(model, lin))))
+                                         model_and_lin=(model, lin)), plant_range=(5.0, f_max)))
+    return out
+
+
+def pose_analysis(machine, settings: Mapping[str, Any], *, n_track: int | None = None):
+    """Metrics of :func:`pose_case` and the :class:`PoseModes` (first ``n_track`` elastic modes)
+    of one pose, from one build and linearisation: ``(metrics, modes)``."""
+    from .frf_compute import linear_model
+    from .settings import study_settings
+
+    s = study_settings("pose", settings, POSE_CASE_SETTINGS)
+    pose = Pose(y=float(s["y"]), a_deg=float(s["a_deg"]))
+    model, lin = linear_model(machine, pose, str(s["model"]))
+    return _pose_metrics(machine, s, model, lin), pose_modes(model, lin, n_track)
+
+
+def pose_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
+    """Study function (registry name ``"pose_sweep"``): linearised metrics at one pose.
+
+    Settings (:data:`POSE_CASE_SETTINGS`; another key is an error): ``y`` (m, default 0),
+    ``a_deg`` (deg, default 90), ``model`` (``"rigid"``),
+    ``axes`` (``["Y", "A"]``), ``excite`` (``"all"``), ``f_min``/``f_max`` (Hz, 1 / None: the
+    speed cycle's Nyquist frequency, :func:`~feeddrive.studies.frf_compute.default_f_max`), ``n_freqs`` (300), ``n_modes``
+    (:data:`N_MODES`).
+
+    Returns
+    -------
+    dict
+        ``f_mode<i>_hz`` (i = 1..n_modes): open-loop eigenfrequencies above
+        :data:`~feeddrive.mbs_models.linearize.RIGID_BODY_LIMIT_HZ` (motors free, no
+        controller), sorted (a mode crossing swaps them: :func:`run_pose_sweep` tracks modes by
+        their shapes), ``f_Y_drive_hz``/``f_A_drive_hz`` (first in-phase drive-train mode), and per
+        axis the :func:`~feeddrive.studies.frf_compute.frf_metrics` of the speed loop and the plant
+        resonances up to ``f_max`` (``Y_bw_speed_hz``, ``Y_gm_speed_db``, ``Y_pm_speed_deg``,
+        ``Y_peak_speed_db``, ``Y_plant_res1_hz``, ...; the position-loop metrics too).
+    """
+    from .frf_compute import linear_model
+    from .settings import study_settings
+
+    s = study_settings("pose", settings, POSE_CASE_SETTINGS)
+    pose = Pose(y=float(s["y"]), a_deg=float(s["a_deg"]))
+    model, lin = linear_model(machine, pose, str(s["model"]))
+    return _pose_metrics(machine, s, model, lin)
+
+
+#: branches tracked by :func:`run_pose_sweep` (elastic modes of the first pose, in frequency order)
+N_TRACKED = 8
+#: root labels whose branch also gets a named column (``f_<name>_tracked_hz``, ``zeta_<name>_tracked``)
+NAMED_BRANCHES = {"Y_drive": "Y drive train, in phase", "A_drive": "A drive train, in phase"}
+
+
+def tracked_metrics(modes: Sequence[PoseModes], parents: Sequence[int] | None = None,
+                    n_branches: int = N_TRACKED):
+    """Track the modes of ``modes`` (one per pose) by their shapes
+    (:func:`feeddrive.analysis.mode_tracking.track_modes`, MAC weighted by the coordinate masses).
+
+    Returns
+    -------
+    (TrackedModes, list of dict)
+        The branches, and per pose the metrics ``f_T<k>_hz``, ``zeta_T<k>`` (modal damping ratio, 1),
+        ``mac_T<k>`` (MAC with the parent pose), and ``f_<name>_tracked_hz`` / ``zeta_<name>_tracked``
+        for the branches of :data:`NAMED_BRANCHES` (the branch that is that mode at the first pose).
+    """
+    from ..analysis.mode_tracking import track_modes
+
+    nb = min(int(n_branches), min(m.frequencies_hz.size for m in modes))
+    if nb < 1:
+        raise ValueError("tracked_metrics: a pose has no elastic modes to track")
+    tr = track_modes([m.shapes for m in modes], [m.frequencies_hz for m in modes], parents=parents,
+                     weights=[m.weight for m in modes], n_branches=nb, root_labels=modes[0].labels)
+    rows = []
+    for p, m in enumerate(modes):
+        row: dict[str, float] = {}
+        for k, lab in enumerate(tr.labels):
+            i = tr.index[p, k]
+            row[f"f_{lab}_hz"] = float(m.frequencies_hz[i])
+            row[f"zeta_{lab}"] = float(m.damping[i])
+            row[f"mac_{lab}"] = float(tr.mac[p, k])
+        for name, root in NAMED_BRANCHES.items():
+            try:
+                lab = tr.branch_of(root)
+            except KeyError:
+                why = Undefined(f"no tracked branch starts as {root!r} at the first pose")
+                row[f"f_{name}_tracked_hz"] = row[f"zeta_{name}_tracked"] = why
+                continue
+            row[f"f_{name}_tracked_hz"] = row[f"f_{lab}_hz"]
+            row[f"zeta_{name}_tracked"] = row[f"zeta_{lab}"]
+        rows.append(row)
+    return tr, rows
+
+
+def tracked_resonances(metrics: Mapping[str, float], rel_tol: float = 0.1) -> dict[str, float]:
+    """``<axis>_plant_res_tracked_hz``/``_db``: of the plant resonances ``<axis>_plant_res<i>_hz`` of
+    one pose, the one nearest to the tracked drive mode ``f_<axis>_drive_tracked_hz`` (within
+    ``rel_tol`` of it, else undefined): the plant resonance of that mode, whatever its rank."""
+    out: dict[str, float] = {}
+    for ax in ("Y", "A"):
+        f0 = metrics.get(f"f_{ax}_drive_tracked_hz")
+        cand = [(float(metrics[f"{ax}_plant_res{i}_hz"]), float(metrics[f"{ax}_plant_res{i}_db"]))
+                for i in range(1, 10) if f"{ax}_plant_res{i}_hz" in metrics
+                and math.isfinite(float(metrics[f"{ax}_plant_res{i}_hz"]))]
+        if f0 is None or not cand or not math.isfinite(float(f0)):
+            if f"{ax}_plant_res1_hz" in metrics:
+                why = Undefined(f"no tracked {ax} drive mode or no {ax} plant resonance")
+                out[f"{ax}_plant_res_tracked_hz"] = out[f"{ax}_plant_res_tracked_db"] = why
+            continue
+        f, db = min(cand, key=lambda c: abs(c[0] - float(f0)))
+        if abs(f - float(f0)) > rel_tol * float(f0):
+            why = Undefined(f"no {ax} plant resonance within {rel_tol:.0%} of the tracked drive mode ({float(f0):.1f} Hz)")
+            out[f"{ax}_plant_res_tracked_hz"] = out[f"{ax}_plant_res_tracked_db"] = why
+        else:
+            out[f"{ax}_plant_res_tracked_hz"], out[f"{ax}_plant_res_tracked_db"] = f, db
     return out
 
 
@@ -86,67 +215,51 @@ class PoseSweepResult:
     """Result of :func:`run_pose_sweep` (unpacks as ``table, wall_seconds``).
 
     ``table``: :class:`~feeddrive.studies.results.StudyTable` (parameters ``settings.y``,
-    ``settings.a_deg``), ``study``: the underlying StudyResult, ``wall_seconds``, ``executor``
-    (description), ``files``.
+    ``settings.a_deg``; with the tracked-mode columns), ``study``: the underlying StudyResult,
+    ``wall_seconds``, ``executor`` (description), ``files``, ``tracked``: the
+    :class:`~feeddrive.analysis.mode_tracking.TrackedModes` (None without tracking), ``y`` and
+    ``a_deg``: the grid.
     """
     table: Any
     wall_seconds: float
     executor: str
     study: Any = None
     files: Mapping[str, Path] = field(default_factory=dict)
+    tracked: Any = None
+    y: tuple = ()
+    a_deg: tuple = ()
 
     def __iter__(self):
         return iter((self.table, self.wall_seconds))
 
     def plot(self, metrics: Sequence[str], path: str | os.PathLike | None = None, *, ylabel: str = ""):
-        """Lines over the A angle (one line per Y and metric); returns the figure."""
-        from ..atomicio import new_figure
+        """Lines over the A angle (one line per Y and metric); saved to ``path`` if given
+        (:func:`feeddrive.studies.sweep_report.lines_figure`); returns the figure."""
+        from .sweep_report import lines_figure
 
-        fig = new_figure(path is not None, figsize=(8, 4.2))
-        ax = fig.subplots()
-        ys = sorted(set(float(v) for v in self.table["settings.y"]))
-        for metric in metrics:
-            if metric not in self.table.columns:
-                continue
-            for y in ys:
-                sel = np.asarray([float(v) == y for v in self.table["settings.y"]])
-                a, v = self.table.xy("settings.a_deg", metric, where=sel)
-                o = np.argsort(a)
-                ax.plot(a[o], v[o], marker=".", label=metric + (f", Y = {y:g} m" if len(ys) > 1 else ""))
-        ax.set_xlabel("A in deg")
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, ncol=2)
-        fig.tight_layout()
-        if path is not None:
-            from ..atomicio import atomic_save_figure
-            atomic_save_figure(fig, path)
-        return fig
+        return lines_figure(self.table, metrics, path, ylabel=ylabel)
 
-
-_FIGURES = {
-    "modes": (["f_mode1_hz", "f_mode2_hz", "f_mode3_hz", "f_mode4_hz", "f_mode5_hz", "f_mode6_hz",
-               "f_Y_drive_hz", "f_A_drive_hz"], "open-loop eigenfrequency in Hz"),
-    "resonances": (["Y_plant_res1_hz", "Y_plant_res2_hz", "A_plant_res1_hz", "A_plant_res2_hz",
-                    "Y_peak_speed_hz", "A_peak_speed_hz"], "frequency in Hz"),
-    "bandwidth": (["Y_bw_speed_hz", "A_bw_speed_hz", "Y_bw_position_hz", "A_bw_position_hz"], "bandwidth in Hz"),
-    "margins": (["Y_gm_speed_db", "A_gm_speed_db", "Y_peak_speed_db", "A_peak_speed_db"], "dB"),
-    "phase_margins": (["Y_pm_speed_deg", "A_pm_speed_deg"], "deg"),
-}
+    def grid(self, metric: str) -> np.ndarray:
+        """``metric`` over the pose grid, array (len(y), len(a_deg)) (NaN where a pose failed)."""
+        if metric not in self.table.columns:
+            raise KeyError(f"no column {metric!r} in the pose sweep table")
+        return np.asarray(self.table[metric], float).reshape(len(self.y), len(self.a_deg))
 
 
 def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arange(0, 360, 5), y=(0.0,),
                    model: str = "rigid", executor: str | Any = "processes", workers: int | None = 2,
                    scheduler: str | None = None, settings: Mapping[str, Any] | None = None,
-                   progress: bool = False, figures: bool = True) -> PoseSweepResult:
-    """Linearised metrics of :func:`pose_case` over the poses ``y x a_deg``.
+                   progress: bool = False, figures: bool = True, track: bool = True,
+                   n_track: int = N_TRACKED) -> PoseSweepResult:
+    """Linearised metrics of :func:`pose_case` over the poses ``y x a_deg``, with tracked modes.
 
     Parameters
     ----------
     machine : feeddrive.Machine
     out_dir : path or None
-        Writes ``pose_sweep.csv``, ``sweep_<name>.png`` (lines over A), ``summary.json``,
-        ``report.md`` (atomic); None: nothing written.
+        Writes ``pose_sweep.csv``, ``sweep_<name>.png`` (lines over A), ``map_<name>.png`` (maps
+        over Y x A, with more than one Y), ``summary.json``, ``report.md`` (atomic;
+        :func:`feeddrive.studies.sweep_report.write_pose_sweep`); None: nothing written.
     a_deg : array_like
         A angles, deg.
     y : sequence of float
@@ -157,6 +270,11 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
         Local worker processes.
     settings : mapping, optional
         Further :func:`pose_case` settings (``axes``, ``excite``, ``n_freqs``, ...).
+    track : bool
+        Follow the first ``n_track`` elastic modes of the first pose through the grid by their
+        shapes (:func:`tracked_metrics`; along A within each Y, the first A of each Y after the
+        previous Y) and add their columns; this builds and linearises every pose once more, in
+        this process.
 
     Returns
     -------
@@ -164,7 +282,10 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
         Rows in case order (y outer, A inner); ``wall_seconds`` of the whole sweep.
     """
     variant = model  # the model kind ("rigid" | "flexible")
+    from ..analysis.mode_tracking import grid_parents
     from .cases import ParameterStudy
+    from .frf_compute import linear_model
+    from .results import StudyTable
 
     a_list = [float(a) for a in np.atleast_1d(np.asarray(a_deg, float))]
     y_list = [float(v) for v in np.atleast_1d(np.asarray(y, float))]
@@ -179,41 +300,27 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
                            name=f"pose sweep ({variant})")
     res = study.run(None, executor=executor, workers=workers, scheduler=scheduler, cache=False,
                     progress=progress, figures=False)
-    wall = time.perf_counter() - t0
     table = res.table
     if table.failed:
         c = table.failed[0]
         raise RuntimeError(f"pose sweep: {len(table.failed)} of {len(table)} poses failed, first: "
                            f"{dict(c.parameters)}: {c.error}")
-    out = PoseSweepResult(table, wall, res.info.executor, res)
+    tracked = None
+    if track:
+        modes = []
+        for yv in y_list:
+            for av in a_list:
+                mdl, lin = linear_model(machine, Pose(y=yv, a_deg=av), variant)
+                modes.append(pose_modes(mdl, lin, n_track + 8))
+        tracked, rows = tracked_metrics(modes, grid_parents(len(y_list), len(a_list)), n_track)
+        table = StudyTable(table.parameters, [replace(c, metrics={**c.metrics, **rows[c.index],
+                                                                  **tracked_resonances({**c.metrics, **rows[c.index]})})
+                                              for c in table.cases])
+    wall = time.perf_counter() - t0
+    out = PoseSweepResult(table, wall, res.info.executor, res, tracked=tracked, y=tuple(y_list),
+                          a_deg=tuple(a_list))
     if out_dir is None:
         return out
-    d = Path(out_dir)
-    d.mkdir(parents=True, exist_ok=True)
-    files: dict[str, Path] = {}
-    p = d / "pose_sweep.csv"
-    atomic_write_text(p, table.to_csv())
-    files["csv"] = p
-    if figures:
-        for name, (metrics, ylabel) in _FIGURES.items():
-            p = d / f"sweep_{name}.png"
-            out.plot(metrics, p, ylabel=ylabel)
-            files[f"figure_{name}"] = p
-    summary = {"machine": machine.name, "model": variant, "y_m": y_list, "a_deg": a_list,
-               "n_poses": len(table), "executor": res.info.executor, "wall_seconds": wall}
-    p = d / "summary.json"
-    atomic_write_json(p, summary, indent=2)
-    files["summary"] = p
-    lines = [f"# Pose sweep: {machine.name}, {variant} variant", "",
-             f"{len(table)} poses (Y = {', '.join(f'{v:g}' for v in y_list)} m; A = {a_list[0]:g} .. "
-             f"{a_list[-1]:g} deg), linearised; executor {res.info.executor}; wall time {wall:.2f} s.", "",
-             "Per pose: open-loop eigenfrequencies (motors free), plant resonances, speed- and position-loop "
-             "bandwidth, resonance peaks and margins per axis (see feeddrive.studies.sweep.pose_case).", ""]
-    for k, v in files.items():
-        if k.startswith("figure_"):
-            lines += [f"![{k[7:]}]({v.name})", ""]
-    lines += ["Table: [pose_sweep.csv](pose_sweep.csv)", ""]
-    p = d / "report.md"
-    atomic_write_text(p, "\n".join(lines))
-    files["report"] = p
-    return replace(out, files=files)
+    from .sweep_report import write_pose_sweep
+
+    return write_pose_sweep(out, out_dir, machine_name=machine.name, variant=variant, figures=figures)

@@ -1,11 +1,13 @@
 """``feeddrive sweep``: pose-dependence sweep of the linearised machine (:func:`feeddrive.studies.sweep.run_pose_sweep`).
 
     feeddrive sweep --machine FILE --a-deg 0:360:5 --y 0 [--flexible] [--executor serial|processes]
-                    [--workers N] --out DIR
+                    [--workers N] [--no-track] --out DIR
 
-Per pose (Y x A grid): open-loop eigenfrequencies, plant resonances, speed- and position-loop
-bandwidth, peaks and margins per axis; pose_sweep.csv, lines-over-A figures, summary.json (with
-the wall time) and report.md in --out. --a-deg takes START:STOP:STEP (STOP excluded, degrees) or
+Per pose (Y x A grid): open-loop eigenfrequencies, the modes tracked by their shapes (stable
+labels T1, T2, ...; frequency, damping, MAC), plant resonances, speed- and position-loop
+bandwidth, peaks and margins per axis, up to the speed cycle's Nyquist frequency;
+pose_sweep.csv, lines-over-A figures, maps over Y x A (with several Y and A: frequency, damping,
+bandwidth, margins), summary.json (with the wall time) and report.md in --out. --a-deg takes START:STOP:STEP (STOP excluded, degrees) or
 a comma list; --y a comma list in m. Exit codes: 0 success, 1 error (one line on stderr), 2 bad
 arguments.
 """
@@ -53,6 +55,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="where the poses run (default processes)")
     p.add_argument("--workers", type=whole_number(1, 1024), default=2, metavar="N", help="worker processes (default 2)")
     p.add_argument("--no-figures", action="store_true", help="write no figures")
+    p.add_argument("--no-track", action="store_true", help="no mode tracking (saves one linearisation per pose)")
 
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
@@ -73,7 +76,8 @@ def run_sweep(args) -> int:
     y = args.y if not isinstance(args.y, str) else parse_range(args.y)
     machine = load_machine(args.machine or reference_machine_path())
     res = run_pose_sweep(machine, Path(args.out), a_deg=a, y=y, model=args.model,
-                         executor=args.executor, workers=args.workers, figures=not args.no_figures)
+                         executor=args.executor, workers=args.workers, figures=not args.no_figures,
+                         track=not getattr(args, "no_track", False))
     print(f"# {machine.name}: pose sweep of {len(res.table)} poses ({res.executor}) in {res.wall_seconds:.2f} s "
           f"-> {args.out}")
     return 0

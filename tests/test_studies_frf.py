@@ -198,7 +198,7 @@ def test_study_outputs_and_measured_overlay(machine, tmp_path):
     # a "measurement": the linearised closed speed loop, 1 dB higher -> deviation +1 dB
     meas = MeasuredFRF.from_complex(f, ref.H * 10 ** (1 / 20), np.full(f.size, 0.99), name="Y speed")
     path = write_frf_csv(tmp_path / "y_speed.csv", meas)
-    res = run_frf_study(machine, tmp_path / "out", methods=("linearised",), axes=("Y",), n_freqs=200,
+    res = run_frf_study(machine, tmp_path / "out", methods=("linearised",), axes=("Y",), n_freqs=200, f_max=1000.0,
                         measured={"Y:speed_closed": path})
     dev = res.deviations["Y:speed_closed:linearised"]
     assert dev.magnitude_db_mean == pytest.approx(-1.0, abs=0.02) and dev.phase_deg_max < 0.5
@@ -214,8 +214,10 @@ def test_study_outputs_and_measured_overlay(machine, tmp_path):
 
 
 def test_frf_case_metrics(machine):
+    from feeddrive.studies.frf_compute import default_f_max
+
     out = frf_case(machine, {"a_deg": 90, "n_freqs": 300})
-    lin = axis_frfs(machine, POSE, "Y", np.logspace(0, 3, 300), "rigid").metrics()
+    lin = axis_frfs(machine, POSE, "Y", np.logspace(0, math.log10(default_f_max(machine)), 300), "rigid").metrics()
     assert out["Y_bw_speed_hz"] == pytest.approx(lin["Y_bw_speed_hz"])
     # a slower speed controller gives a lower speed-loop bandwidth
     slow = machine.with_values({"drives.Y1.control.K_pn": 4.0, "drives.Y2.control.K_pn": 4.0})
@@ -235,3 +237,37 @@ def test_frf_cli_tiny_and_bad_arguments(tmp_path, capsys):
     assert main(["frf", "--machine", str(tmp_path / "missing.toml"), "--no-simulated", "--out", str(tmp_path)]) == 1
     assert main(["frf", "--help"]) == 0
     assert "--no-simulated" in capsys.readouterr().out
+
+
+def test_default_grid_reaches_the_speed_nyquist_frequency(machine):
+    """The default FRF grid ends just below the speed cycle's Nyquist frequency (0.5 / 125 us =
+    4 kHz), not at 1 kHz."""
+    from feeddrive.studies.frf_compute import default_f_max, speed_nyquist_hz
+
+    assert speed_nyquist_hz(machine) == pytest.approx(0.5 / machine.sampling.speed_cycle, rel=1e-12)
+    r = axis_frfs(machine, POSE, "Y", None, "rigid")
+    assert r.plant.f[-1] == pytest.approx(default_f_max(machine), rel=1e-12) and r.plant.f[-1] > 3900.0
+    assert np.all(np.isfinite(r.plant.H))
+
+
+def test_modal_convergence_reports_the_change_between_counts(coarse_flexible_machine):
+    """Coarse flexible machine, 4 -> 6 eigenmodes per body, Y axis: the reported change is the
+    largest magnitude difference of the two FRFs computed directly (to 1e-9 dB), the check stops
+    at the first count within the tolerance, and below the first elastic mode (20 Hz) the
+    Craig-Bampton static modes carry the response: the two bases agree there within 0.05 dB."""
+    from feeddrive.studies.frf_compute import modal_convergence
+
+    m = coarse_flexible_machine
+    f = np.logspace(0, math.log10(3960.0), 60)
+    mc = modal_convergence(m, POSE, axes=("Y",), tol_db=100.0, step=2, max_eigenmodes=6, n_freqs=60)
+    assert mc.counts == (4, 6) and mc.converged and mc.n_eigenmodes == 4
+    H = []
+    for n in (4, 6):
+        mn = m.with_values({"structure.modal.bridge_eigenmodes": n, "structure.modal.slide_eigenmodes": n})
+        r = axis_frfs(mn, POSE, "Y", f, "flexible")
+        H.append(np.stack([r.plant.H, r.speed_closed.H]))
+    d = np.abs(20 * np.log10(np.abs(H[1]) / np.abs(H[0])))
+    assert mc.changes_db[0] == pytest.approx(float(d.max()), abs=1e-9)
+    assert d[:, f < 20.0].max() < 0.05
+    with pytest.raises(ValueError, match="tol_db"):
+        modal_convergence(m, POSE, tol_db=0.0)

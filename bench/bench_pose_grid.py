@@ -1,0 +1,209 @@
+"""Pose dependence of the shipped machine: margins over a Y x A grid, tracked drive modes, the
+sources of their change, and the modal basis check up to the speed cycle's Nyquist frequency.
+
+Plain script, prints figures (CPU times by ``time.process_time``):
+
+    python bench/bench_pose_grid.py grid   [--models rigid,flexible] [--ny 5] [--na 36] [--tune]
+    python bench/bench_pose_grid.py freeze [--models rigid,flexible]
+    python bench/bench_pose_grid.py modal  [--tol-db 1.0] [--step 4] [--max-eigenmodes 40]
+
+``grid``: every pose of ``ny`` Y travels (over the travel) x ``na`` A angles (0 .. 360 deg),
+linearised; the speed- and position-loop margins of the shipped gains against the tuner's
+requirements (:class:`feeddrive.control.autotune.TuneRequirements`: PM >= 45 deg, GM >= 6 dB,
+closed speed-loop peak <= 3 dB), the worst poses, and the tracked Y and A drive modes and
+speed-loop bandwidths over Y and over A. With ``--tune`` (and a failed requirement) the tuner
+(:func:`feeddrive.studies.tune.tune_machine`) runs over the same grid (rigid variant) and the
+proposed gains are printed (the machine file is not changed).
+
+``freeze``: the Y drive mode and the Y speed-loop bandwidth over Y (A = 90 deg) and over A
+(mid-travel), with one source of pose dependence frozen at a time: the bridge rigid (its FE
+model with a 1000 times stiffer material; flexible variant), the load mass on the A axis
+(``bridge.eccentricity = 0``); the screw stiffness of this model does not depend on the nut
+position, so freezing the screw at mid-travel changes nothing (printed, not computed).
+
+``modal``: :func:`feeddrive.studies.frf_compute.modal_convergence` on the reference machine
+(eigenmodes added until the FRFs below the Nyquist frequency change by less than ``--tol-db``).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+REQUIREMENT_KEYS = (("pm_speed_deg", "min"), ("pm_min_speed_deg", "min"), ("gm_speed_db", "min"),
+                    ("peak_speed_db", "max"))
+
+
+def _grid(machine, ny: int, na: int):
+    lo, hi = machine.y_axis.travel
+    ys = [float(v) for v in np.linspace(lo, hi, ny)]
+    a_s = [float(v) for v in np.arange(na) * 360.0 / na]
+    return ys, a_s
+
+
+def _sweep(machine, ys, a_s, model, modal_models=None):
+    """Metrics and tracked modes of every pose (y outer, A inner): list of dicts, CPU s."""
+    from feeddrive.analysis.mode_tracking import grid_parents
+    from feeddrive.pose import Pose
+    from feeddrive.studies.frf_compute import linear_model
+    from feeddrive.studies.sweep import (POSE_CASE_SETTINGS, _pose_metrics, pose_modes, tracked_metrics,
+                                         tracked_resonances)
+
+    t0 = time.process_time()
+    rows, modes = [], []
+    kw = {} if modal_models is None else {"modal_models": modal_models}
+    s = dict(POSE_CASE_SETTINGS) | {"model": model, "n_freqs": 250}
+    for yv in ys:
+        for av in a_s:
+            mdl, lin = linear_model(machine, Pose(y=yv, a_deg=av), model, **kw)
+            rows.append(_pose_metrics(machine, s, mdl, lin) | {"y": yv, "a_deg": av})
+            modes.append(pose_modes(mdl, lin, 16))
+    _, tr = tracked_metrics(modes, grid_parents(len(ys), len(a_s)))
+    rows = [r | t for r, t in zip(rows, tr)]
+    rows = [r | tracked_resonances(r) for r in rows]
+    return rows, time.process_time() - t0
+
+
+def _worst(rows, key, how):
+    vals = [(float(r[key]), r) for r in rows if math.isfinite(float(r[key]))]
+    if not vals:
+        return math.nan, None
+    v, r = (min if how == "min" else max)(vals, key=lambda x: x[0])
+    return v, r
+
+
+def _check(rows, req):
+    """Per axis: worst value and pose of each requirement metric, and the failing poses."""
+    out = {}
+    for ax in ("Y", "A"):
+        worst = {k: _worst(rows, f"{ax}_{k}", how) for k, how in REQUIREMENT_KEYS}
+        fail = [r for r in rows if float(r[f"{ax}_pm_min_speed_deg"]) < req.phase_margin_deg
+                or float(r[f"{ax}_gm_speed_db"]) < req.gain_margin_db
+                or float(r[f"{ax}_peak_speed_db"]) > req.max_peak_db]
+        out[ax] = (worst, fail)
+    return out
+
+
+def _range(rows, key, sel):
+    v = np.array([float(r[key]) for r in rows if sel(r)])
+    v = v[np.isfinite(v)]
+    return (float(v.min()), float(v.max())) if v.size else (math.nan, math.nan)
+
+
+def cmd_grid(args) -> None:
+    from feeddrive import load_machine, reference_machine_path
+    from feeddrive.control.autotune import TuneRequirements
+
+    req = TuneRequirements()
+    m = load_machine(reference_machine_path())
+    ys, a_s = _grid(m, args.ny, args.na)
+    print(f"grid: Y = {', '.join(f'{v:g}' for v in ys)} m x {len(a_s)} A angles (step {360 / len(a_s):g} deg); "
+          f"requirements PM >= {req.phase_margin_deg:g} deg (smallest over all gain crossovers), "
+          f"GM >= {req.gain_margin_db:g} dB, speed-loop peak <= {req.max_peak_db:g} dB")
+    failed_any = False
+    for model in args.models:
+        rows, cpu = _sweep(m, ys, a_s, model)
+        print(f"\n== {model}: {len(rows)} poses, CPU {cpu:.1f} s ({cpu / len(rows):.2f} s per pose)")
+        for ax, (worst, fail) in _check(rows, req).items():
+            for k, (v, r) in worst.items():
+                where = f"at Y = {r['y']:g} m, A = {r['a_deg']:g} deg" if r is not None else ""
+                print(f"{ax} {k:18s} worst {v:8.2f} {where}")
+            failed_any |= bool(fail)
+            print(f"{ax}: {len(fail)} of {len(rows)} poses fail a requirement"
+                  + (f" (first: Y = {fail[0]['y']:g} m, A = {fail[0]['a_deg']:g} deg)" if fail else ""))
+        mid = ys[len(ys) // 2]
+        for key in ("f_Y_drive_tracked_hz", "Y_plant_res_tracked_hz", "Y_bw_speed_hz", "f_A_drive_tracked_hz",
+                    "A_plant_res_tracked_hz", "A_bw_speed_hz"):
+            oy = _range(rows, key, lambda r: r["a_deg"] == 90.0 or abs(r["a_deg"] - 90.0) < 1e-9)
+            oa = _range(rows, key, lambda r: r["y"] == mid)
+            og = _range(rows, key, lambda r: True)
+            print(f"{key:24s} over Y (A = 90): {oy[0]:7.1f} .. {oy[1]:7.1f}   over A (Y = {mid:g}): "
+                  f"{oa[0]:7.1f} .. {oa[1]:7.1f}   grid: {og[0]:7.1f} .. {og[1]:7.1f}")
+    if args.tune and failed_any:
+        from feeddrive.pose import Pose
+        from feeddrive.studies.tune import tune_machine
+
+        poses = [Pose(y=yv, a_deg=av) for yv in ys for av in a_s]
+        t0 = time.process_time()
+        res = tune_machine(m, poses=poses, model="rigid", requirements=req)
+        print(f"\n== tuner over the {len(poses)} poses (rigid), CPU {time.process_time() - t0:.1f} s")
+        for k, v in res.summary().items():
+            print(f"{k}: {v}")
+
+
+def _stiff_bridge(machine):
+    from feeddrive.mbs_models.fem_modal import bridge_modal_model, slide_modal_model
+
+    s = machine.structure
+    stiff = dataclasses.replace(s.material, youngs_modulus=1000.0 * s.material.youngs_modulus)
+    return {"bridge": bridge_modal_model(s.bridge, stiff, s.modal), "slide": slide_modal_model(s.slide, s.material,
+                                                                                                s.modal)}
+
+
+def cmd_freeze(args) -> None:
+    from feeddrive import load_machine, reference_machine_path
+
+    m = load_machine(reference_machine_path())
+    ys, a_s = _grid(m, args.ny, args.na)
+    mid = ys[len(ys) // 2]
+    print("screw at mid-travel: the screw stiffness of this model does not depend on the nut position "
+          "(a constant [y_axis] screw_stiffness), so the frozen machine is the machine itself: share 0")
+    for model in args.models:
+        cases = [("as shipped", m, None), ("load mass on the A axis", m.with_values({"bridge.eccentricity": 0.0}), None)]
+        if model == "flexible":
+            cases.append(("bridge rigid", m, _stiff_bridge(m)))
+        base = {}
+        for name, mm, mod in cases:
+            t0 = time.process_time()
+            ry, _ = _sweep(mm, ys, [90.0], model, mod)
+            ra, _ = _sweep(mm, [mid], a_s, model, mod)
+            cpu = time.process_time() - t0
+            line = []
+            for key in ("f_Y_drive_tracked_hz", "Y_bw_speed_hz", "f_A_drive_tracked_hz", "A_bw_speed_hz"):
+                sy = np.ptp([float(r[key]) for r in ry])
+                sa = np.ptp([float(r[key]) for r in ra])
+                if name == "as shipped":
+                    base[key] = (sy, sa)
+                by, ba = base[key]
+                share = lambda d, b: (1.0 - d / b) if b > 0 else math.nan  # noqa: E731
+                line.append(f"{key}: change over Y {sy:.2f} (share {share(sy, by):+.0%}), over A {sa:.2f} "
+                            f"(share {share(sa, ba):+.0%})")
+            print(f"\n== {model}, {name} (CPU {cpu:.1f} s)\n  " + "\n  ".join(line))
+
+
+def cmd_modal(args) -> None:
+    from feeddrive import load_machine, reference_machine_path
+    from feeddrive.studies.frf_compute import modal_convergence
+
+    m = load_machine(reference_machine_path())
+    t0 = time.process_time()
+    r = modal_convergence(m, tol_db=args.tol_db, step=args.step, max_eigenmodes=args.max_eigenmodes)
+    print(f"modal basis of the reference machine at {r.pose.label()}, FRFs (plant, closed speed loop, Y and A) "
+          f"up to {r.f_max_hz:.0f} Hz, tolerance {r.tol_db:g} dB; CPU {time.process_time() - t0:.1f} s")
+    for i, n in enumerate(r.counts):
+        ch = f"{r.changes_db[i - 1]:.2f} dB, {r.phase_changes_deg[i - 1]:.1f} deg from {r.counts[i - 1]}" if i else "-"
+        print(f"  {n:3d} eigenmodes per body: change {ch}")
+    print(f"converged: {r.converged}; {r.n_eigenmodes} eigenmodes per body (machine file: bridge "
+          f"{m.structure.modal.bridge_eigenmodes}, slide {m.structure.modal.slide_eigenmodes})")
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("what", choices=("grid", "freeze", "modal"))
+    p.add_argument("--models", type=lambda t: [x.strip() for x in t.split(",") if x.strip()],
+                   default=["rigid", "flexible"])
+    p.add_argument("--ny", type=int, default=5)
+    p.add_argument("--na", type=int, default=36)
+    p.add_argument("--tune", action="store_true")
+    p.add_argument("--tol-db", type=float, default=1.0)
+    p.add_argument("--step", type=int, default=4)
+    p.add_argument("--max-eigenmodes", type=int, default=40)
+    args = p.parse_args(argv)
+    {"grid": cmd_grid, "freeze": cmd_freeze, "modal": cmd_modal}[args.what](args)
+
+
+if __name__ == "__main__":
+    main()
