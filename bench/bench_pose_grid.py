@@ -143,6 +143,17 @@ def _stiff_bridge(machine):
                                                                                                 s.modal)}
 
 
+#: below this change (Hz) of the shipped machine there is nothing to share out
+SHARE_RESOLUTION = 0.05
+
+
+def _share(frozen: float, base: float) -> str:
+    """The share of the shipped machine's change that freezing the source removes."""
+    if base < SHARE_RESOLUTION:
+        return f"shipped change below {SHARE_RESOLUTION} Hz: no share"
+    return f"share of the source {1.0 - frozen / base:+.0%}"
+
+
 def cmd_freeze(args) -> None:
     from feeddrive import load_machine, reference_machine_path
 
@@ -168,9 +179,7 @@ def cmd_freeze(args) -> None:
                 if name == "as shipped":
                     base[key] = (sy, sa)
                 by, ba = base[key]
-                share = lambda d, b: (1.0 - d / b) if b > 0 else math.nan  # noqa: E731
-                line.append(f"{key}: change over Y {sy:.2f} (share {share(sy, by):+.0%}), over A {sa:.2f} "
-                            f"(share {share(sa, ba):+.0%})")
+                line.append(f"{key}: change over Y {sy:.3f} ({_share(sy, by)}), over A {sa:.3f} ({_share(sa, ba)})")
             print(f"\n== {model}, {name} (CPU {cpu:.1f} s)\n  " + "\n  ".join(line))
 
 
@@ -180,7 +189,9 @@ def cmd_modal(args) -> None:
 
     m = load_machine(reference_machine_path())
     t0 = time.process_time()
-    r = modal_convergence(m, tol_db=args.tol_db, step=args.step, max_eigenmodes=args.max_eigenmodes)
+    r = modal_convergence(m, tol_db=args.tol_db, step=args.step, max_eigenmodes=args.max_eigenmodes,
+                          on_step=lambda n, d: print(f"  {n:3d} eigenmodes: change {d if d is None else round(d, 3)} dB "
+                                                     f"(CPU {time.process_time() - t0:.0f} s)", flush=True))
     print(f"modal basis of the reference machine at {r.pose.label()}, FRFs (plant, closed speed loop, Y and A) "
           f"up to {r.f_max_hz:.0f} Hz, tolerance {r.tol_db:g} dB; CPU {time.process_time() - t0:.1f} s")
     for i, n in enumerate(r.counts):

@@ -630,7 +630,7 @@ class ModalConvergence:
 def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str] = ("Y", "A"),
                       tol_db: float = 0.5, step: int = 4, max_eigenmodes: int = 40, f_min: float = 1.0,
                       f_max: float | None = None, n_freqs: int = 200, build_kw: Mapping | None = None,
-                      ) -> ModalConvergence:
+                      on_step=None) -> ModalConvergence:
     """Modal basis check of the flexible machine: add eigenmodes until the FRFs stop changing.
 
     Starting from the machine's ``[structure.modal]`` eigenmode counts (the larger of bridge and
@@ -655,6 +655,8 @@ def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str]
         The grid, Hz (``f_max`` None: :func:`default_f_max`).
     build_kw : mapping, optional
         Passed to :func:`~feeddrive.mbs_models.assembly.build_machine`.
+    on_step : callable, optional
+        Called after every count as ``on_step(count, change_db)`` (``change_db`` None for the first).
 
     Returns
     -------
@@ -685,9 +687,11 @@ def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str]
             ok = np.isfinite(H) & np.isfinite(prev) & (H != 0) & (prev != 0)
             dmag.append(float(np.max(np.abs(20.0 * np.log10(np.abs(H[ok]) / np.abs(prev[ok]))))))
             dph.append(float(np.max(np.abs(np.degrees(np.angle(H[ok] / prev[ok]))))))
-            if dmag[-1] < tol_db:
-                converged = True
-                break
+        if on_step is not None:
+            on_step(n, dmag[-1] if prev is not None else None)
+        if prev is not None and dmag[-1] < tol_db:
+            converged = True
+            break
         prev = H
         n += int(step)
     n_conv = counts[-2] if converged else counts[-1]

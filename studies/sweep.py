@@ -249,7 +249,7 @@ class PoseSweepResult:
 def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arange(0, 360, 5), y=(0.0,),
                    model: str = "rigid", executor: str | Any = "processes", workers: int | None = 2,
                    scheduler: str | None = None, settings: Mapping[str, Any] | None = None,
-                   progress: bool = False, figures: bool = True, track: bool = True,
+                   progress: bool = False, figures: bool | Sequence[str] = True, track: bool = True,
                    n_track: int = N_TRACKED) -> PoseSweepResult:
     """Linearised metrics of :func:`pose_case` over the poses ``y x a_deg``, with tracked modes.
 
@@ -270,6 +270,8 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
         Local worker processes.
     settings : mapping, optional
         Further :func:`pose_case` settings (``axes``, ``excite``, ``n_freqs``, ...).
+    figures : bool or subset of ("lines", "maps")
+        Which figures to write (:func:`feeddrive.studies.sweep_report.write_pose_sweep`).
     track : bool
         Follow the first ``n_track`` elastic modes of the first pose through the grid by their
         shapes (:func:`tracked_metrics`; along A within each Y, the first A of each Y after the

@@ -1,7 +1,7 @@
 """``feeddrive sweep``: pose-dependence sweep of the linearised machine (:func:`feeddrive.studies.sweep.run_pose_sweep`).
 
     feeddrive sweep --machine FILE --a-deg 0:360:5 --y 0 [--flexible] [--executor serial|processes]
-                    [--workers N] [--no-track] --out DIR
+                    [--workers N] [--no-track] [--figures all|lines|maps] --out DIR
 
 Per pose (Y x A grid): open-loop eigenfrequencies, the modes tracked by their shapes (stable
 labels T1, T2, ...; frequency, damping, MAC), plant resonances, speed- and position-loop
@@ -55,7 +55,16 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="where the poses run (default processes)")
     p.add_argument("--workers", type=whole_number(1, 1024), default=2, metavar="N", help="worker processes (default 2)")
     p.add_argument("--no-figures", action="store_true", help="write no figures")
+    p.add_argument("--figures", choices=("all", "lines", "maps"), default="all",
+                   help="which figures: lines over A, maps over Y x A, or all (default)")
     p.add_argument("--no-track", action="store_true", help="no mode tracking (saves one linearisation per pose)")
+
+
+def _figures(args):
+    if args.no_figures:
+        return False
+    kind = getattr(args, "figures", "all")
+    return True if kind == "all" else (kind,)
 
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
@@ -76,7 +85,7 @@ def run_sweep(args) -> int:
     y = args.y if not isinstance(args.y, str) else parse_range(args.y)
     machine = load_machine(args.machine or reference_machine_path())
     res = run_pose_sweep(machine, Path(args.out), a_deg=a, y=y, model=args.model,
-                         executor=args.executor, workers=args.workers, figures=not args.no_figures,
+                         executor=args.executor, workers=args.workers, figures=_figures(args),
                          track=not getattr(args, "no_track", False))
     print(f"# {machine.name}: pose sweep of {len(res.table)} poses ({res.executor}) in {res.wall_seconds:.2f} s "
           f"-> {args.out}")

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..atomicio import atomic_save_figure, atomic_write_json, atomic_write_text, new_figure
 
-__all__ = ["LINE_FIGURES", "MAP_FIGURES", "lines_figure", "map_figure", "write_pose_sweep"]
+__all__ = ["LINE_FIGURES", "MAP_FIGURES", "FIGURE_KINDS", "lines_figure", "map_figure", "write_pose_sweep"]
 
 #: name -> (metrics, y label) of the lines-over-A figures
 LINE_FIGURES = {
@@ -85,21 +85,36 @@ def map_figure(res, panels: Sequence[tuple[str, str]], path: str | os.PathLike |
     for ax, (metric, title) in zip(axes, panels):
         Z = res.grid(metric)
         pc = ax.pcolormesh(a, y, np.ma.masked_invalid(Z), shading="nearest")
-        fig.colorbar(pc, ax=ax)
+        cb = fig.colorbar(pc, ax=ax)
+        cb.formatter.set_useOffset(False)          # values as they are (a flat map: no offset label)
+        cb.update_ticks()
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("A in deg")
         ax.set_ylabel("Y in m")
     for ax in axes[len(panels):]:
         ax.set_visible(False)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.97, bottom=0.1 / rows + 0.04, top=1.0 - 0.06 / rows - 0.02,
+                        wspace=0.25, hspace=0.55)
     if path is not None:
         atomic_save_figure(fig, path)
     return fig
 
 
-def write_pose_sweep(res, out_dir: str | os.PathLike, *, machine_name: str, variant: str, figures: bool = True):
+#: what ``figures`` of :func:`write_pose_sweep` may select
+FIGURE_KINDS = ("lines", "maps")
+
+
+def write_pose_sweep(res, out_dir: str | os.PathLike, *, machine_name: str, variant: str,
+                     figures: bool | Sequence[str] = True):
     """Write the pose sweep ``res`` into ``out_dir`` (see the module docstring); returns ``res``
-    with ``files`` (name -> path)."""
+    with ``files`` (name -> path).
+
+    ``figures``: True (all), False (none) or a subset of :data:`FIGURE_KINDS` (``"lines"`` over A,
+    ``"maps"`` over Y x A).
+    """
+    kinds = set(FIGURE_KINDS) if figures is True else set() if figures is False else set(figures)
+    if kinds - set(FIGURE_KINDS):
+        raise ValueError(f"figures: expected True, False or a subset of {FIGURE_KINDS}, got {figures!r}")
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
     table = res.table
@@ -107,13 +122,14 @@ def write_pose_sweep(res, out_dir: str | os.PathLike, *, machine_name: str, vari
     p = d / "pose_sweep.csv"
     atomic_write_text(p, table.to_csv())
     files["csv"] = p
-    if figures:
+    if "lines" in kinds:
         for name, (metrics, ylabel) in LINE_FIGURES.items():
             if not any(m in table.columns for m in metrics):
                 continue
             p = d / f"sweep_{name}.png"
             lines_figure(table, metrics, p, ylabel=ylabel)
             files[f"figure_{name}"] = p
+    if "maps" in kinds:
         if len(res.y) > 1 and len(res.a_deg) > 1:
             for name, panels in MAP_FIGURES.items():
                 if not any(m in table.columns for m, _ in panels):
