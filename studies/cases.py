@@ -85,7 +85,7 @@ from ..machine import Machine, MachineConfigError, load_machine, reference_machi
 from .executors import (CaseOutcome, CaseTask, Executor, _check_timeout, check_metrics, execute_case,
                         make_executor)
 from .registry import StudyRegistry, resolve_study, study_identity
-from .results import TABLE_COLUMNS, CaseCache, CaseResult, RunInfo, StudyResult, StudyTable, case_key
+from .results import TABLE_COLUMNS, CaseCache, CaseResult, RunInfo, StudyResult, StudyTable, case_key, study_code_digest
 
 __all__ = ["StudyConfigError", "Uniform", "LogUniform", "RandomSample", "ParameterSpace", "Case",
            "ParameterStudy", "load_study", "SETTINGS_PREFIX"]
@@ -434,6 +434,7 @@ class ParameterStudy:
                                                               else CaseCache(None if cache is True else cache))
         cases = self.cases()
         columns = (*TABLE_COLUMNS, *self.space.keys)  # metric names must differ from these
+        code = study_code_digest(func) if store is not None else ""
         tasks: list[CaseTask] = []
         keys: list[str] = []
         for case in cases:
@@ -444,7 +445,8 @@ class ParameterStudy:
                 raise MachineConfigError(exc.source, exc.key, f"{exc.problem} (study case {case.index}: "
                                          f"{_short(case.values)})") from None
             settings = case.settings(self.settings)
-            keys.append(case_key(machine_digest=m.digest(), study=name, settings=settings, version=__version__))
+            keys.append(case_key(machine_digest=m.digest(), study=name, settings=settings, version=__version__,
+                                 code=code))
             tasks.append(CaseTask(case.index, name, func, m.to_dict(), f"{base.source} case {case.index}", settings,
                                   columns))
 

@@ -10,6 +10,9 @@ same study give equal tables.
 from __future__ import annotations
 
 import csv
+import functools
+import hashlib
+import inspect
 import io
 import json
 import math
@@ -445,10 +448,45 @@ def decode_metrics(data: Mapping[str, float | None], undefined: Mapping[str, Any
     return out
 
 
-def case_key(*, machine_digest: str, study: str, settings: Mapping[str, Any], version: str) -> str:
-    """Cache key of a case: a hash of the machine digest, study name, settings and package version."""
-    return stable_hash({"machine": machine_digest, "study": study, "settings": settings, "version": version},
-                       length=32)
+def case_key(*, machine_digest: str, study: str, settings: Mapping[str, Any], version: str,
+             code: str = "") -> str:
+    """Cache key of a case: a hash of the machine digest, study name, settings, package version and
+    the digest of the code that computes it (:func:`study_code_digest`)."""
+    return stable_hash({"machine": machine_digest, "study": study, "settings": settings, "version": version,
+                        "code": code}, length=32)
+
+
+@functools.lru_cache(maxsize=None)
+def _package_sources_digest(root: str) -> str:
+    base = Path(root)
+    files = sorted(p for p in base.glob("*.py"))
+    for sub in sorted(d for d in base.iterdir() if (d / "__init__.py").is_file() and d.name != "tests"):
+        files.extend(sorted(sub.rglob("*.py")))
+    h = hashlib.sha256()
+    for f in files:
+        h.update(str(f.relative_to(base)).encode())
+        h.update(hashlib.sha256(f.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def study_code_digest(func) -> str:
+    """Digest of the code a study function runs: every source file of the installed package and
+    the file the function is defined in (also when it is a study module outside the package).
+
+    A change to any of them, a changed default of the study function included, gives new case
+    keys, so a cached case is never returned for code that would now compute something else. The
+    package's part is hashed once per process (about 150 files, a few milliseconds); an edit to
+    a source file during a running process is seen by the next process.
+    """
+    root = Path(__file__).resolve().parents[1]
+    parts = [_package_sources_digest(str(root))]
+    try:
+        src = inspect.getsourcefile(func)
+    except TypeError:  # a builtin or a C function: nothing of its own to hash
+        src = None
+    if src and Path(src).is_file():
+        parts.append(hashlib.sha256(Path(src).read_bytes()).hexdigest())
+    return hashlib.sha256("".join(parts).encode()).hexdigest()[:32]
 
 
 class CaseCache:

@@ -302,3 +302,26 @@ def test_progress_bar_counts_cases_on_stderr(capsys, ref):
     assert "bar" in err and "3/3" in err
     study.run(executor="serial", progress=True)           # all cached: the bar starts full
     assert "3/3" in capsys.readouterr().err
+
+
+def test_a_changed_study_function_is_computed_again(tmp_path, ref, monkeypatch):
+    """The case key holds the digest of the study function's code: after its module changes (here
+    a default), the cache does not return the old result; unchanged code is taken from the cache."""
+    import importlib
+    import sys
+
+    mod = tmp_path / "mods" / "user_study_defaults.py"
+    mod.parent.mkdir()
+    source = "def f(machine, settings, scale=2.0):\n    return {'v': scale * machine.bridge.inertia}\n"
+    mod.write_text(source)
+    monkeypatch.syspath_prepend(str(mod.parent))
+    study = ParameterStudy("user_study_defaults:f", ref, parameters={"bridge.inertia": [200.0]})
+    first = study.run(executor="serial", progress=False)
+    assert first.table["v"][0] == 400.0 and first.info.n_cached == 0
+    assert study.run(executor="serial", progress=False).info.n_cached == 1
+    mod.write_text(source.replace("scale=2.0", "scale=3.0"))
+    sys.modules.pop("user_study_defaults", None)
+    importlib.invalidate_caches()
+    again = ParameterStudy("user_study_defaults:f", ref, parameters={"bridge.inertia": [200.0]}).run(
+        executor="serial", progress=False)
+    assert again.info.n_cached == 0 and again.table["v"][0] == 600.0
