@@ -27,9 +27,11 @@ import tomllib
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
+import types
 from types import MappingProxyType
 from typing import Any, Mapping
 
+import numpy as np
 import tomli_w
 
 from .atomicio import atomic_write_text
@@ -94,10 +96,86 @@ class SamplingCfg:
         return int(round(getattr(self, slow) / getattr(self, fast)))
 
 
+#: bearing arrangements of a ball screw (``y_axis.screw.bearing_arrangement``)
+SCREW_BEARINGS = ("fixed-free", "fixed-supported", "fixed-fixed")
+
+
+@dataclass(frozen=True)
+class ScrewCfg:
+    """Ball-screw geometry of one Y drive: its axial stiffness as a function of the nut position.
+
+    The screw runs along y between a fixed (axially clamped) bearing at the motor end and the
+    other end. The nut sits at the distance ``x`` (m) from the fixed bearing, ``x = nut_position +
+    Y`` if the fixed bearing is at the bottom (``fixed_end = "bottom"``), ``x = nut_position - Y``
+    if it is at the top, with the slide position Y (m). The axial stiffness of the drive (load
+    side, N/m) is the nut, the screw and the bearings in series (:meth:`stiffness`):
+
+    * ``fixed-free``: the screw between the fixed bearing and the nut, ``E A / x``, in series with
+      the fixed bearing ``bearing_stiffness`` and the nut ``nut_stiffness``;
+    * ``fixed-supported``: the supported end is a floating (radial) bearing that carries no axial
+      force, so axially the same as fixed-free;
+    * ``fixed-fixed``: both ends axially clamped; the two screw sections, each in series with its
+      bearing (``bearing_stiffness`` each), act in parallel, ``1 / (1/k_b + x/(E A)) + 1 / (1/k_b
+      + (L - x)/(E A))``, which for rigid bearings is ``E A L / (x (L - x))``; then the nut in
+      series.
+
+    ``A = pi d^2 / 4`` with the root (core) diameter ``d``. Screw torsion is not included (it
+    adds to the motor-side compliance, not to the axial train).
+
+    Parameters
+    ----------
+    length : float
+        L, m, between the bearings (the free end for fixed-free).
+    diameter : float
+        d, m, root diameter.
+    youngs_modulus : float
+        E, Pa, screw material.
+    bearing_arrangement : str
+        One of ``fixed-free``, ``fixed-supported``, ``fixed-fixed``.
+    nut_stiffness, bearing_stiffness : float
+        Axial stiffness of the (preloaded) nut and of one fixed bearing, N/m.
+    nut_position : float
+        Distance of the nut from the fixed bearing at Y = 0, m.
+    fixed_end : str
+        ``bottom`` or ``top``: where the fixed bearing is (x grows or shrinks with Y).
+    """
+    length: float = _num(doc="m, between the bearings")
+    diameter: float = _num(doc="m, root diameter")
+    bearing_arrangement: str = _choice(*SCREW_BEARINGS, doc="axial support of the screw ends")
+    nut_stiffness: float = _num(doc="N/m, axial, preloaded nut")
+    bearing_stiffness: float = _num(doc="N/m, axial, one fixed bearing")
+    nut_position: float = _num(doc="m, nut from the fixed bearing at Y = 0")
+    fixed_end: str = _choice("bottom", "top", default="bottom", doc="where the fixed bearing is")
+    youngs_modulus: float = _num(doc="Pa", default=2.1e11)
+
+    @property
+    def axial_rigidity(self) -> float:
+        """E A, N (A = pi d^2 / 4 of the root diameter)."""
+        return self.youngs_modulus * math.pi * self.diameter ** 2 / 4.0
+
+    def nut_distance(self, y):
+        """Distance x (m) of the nut from the fixed bearing at slide position ``y`` (m)."""
+        return self.nut_position + y if self.fixed_end == "bottom" else self.nut_position - y
+
+    def stiffness(self, y):
+        """Axial stiffness of the drive (nut + screw + bearings in series), N/m, at slide position
+        ``y`` (m, float or array); raises ValueError where the nut leaves the screw (x not in (0, L))."""
+        x = np.asarray(self.nut_distance(np.asarray(y, dtype=float)), dtype=float)
+        if np.any(x <= 0.0) or np.any(x >= self.length):
+            raise ValueError(f"nut at x = {np.min(x):g} .. {np.max(x):g} m from the fixed bearing lies outside "
+                             f"the screw (0, {self.length:g}) m (y_axis.screw.length, nut_position)")
+        ea, kb = self.axial_rigidity, self.bearing_stiffness
+        if self.bearing_arrangement == "fixed-fixed":
+            k_screw = 1.0 / (1.0 / kb + x / ea) + 1.0 / (1.0 / kb + (self.length - x) / ea)
+        else:
+            k_screw = 1.0 / (1.0 / kb + x / ea)
+        k = 1.0 / (1.0 / k_screw + 1.0 / self.nut_stiffness)
+        return float(k) if k.ndim == 0 else k
+
+
 @dataclass(frozen=True)
 class YAxisCfg:
     pitch: float = _num(doc="m/rev")
-    screw_stiffness: float = _num(doc="N/m per drive, axial")
     screw_damping: float = _num("nonnegative", "N s/m per drive")
     guide_friction: float = _num("nonnegative", "N s/m, viscous, whole slide")
     guide_stiffness: float = _num(doc="N/m per column, normal to the rails")
@@ -105,7 +183,22 @@ class YAxisCfg:
     max_velocity: float = _num(doc="m/s")
     max_acceleration: float = _num(doc="m/s^2")
     max_jerk: float = _num(doc="m/s^3")
+    screw_stiffness: float = _num("nonnegative", "N/m per drive, axial, constant; 0: from y_axis.screw", 0.0)
+    screw: ScrewCfg | None = field(default=None, metadata={"doc": "ball-screw geometry (stiffness vs nut position)"})
     travel: tuple[float, ...] = field(default=(), metadata={"doc": "[min, max] m of the slide; [] unlimited"})
+
+    def screw_stiffness_at(self, y):
+        """Axial stiffness per drive, N/m, at slide position ``y`` (m): the constant
+        ``screw_stiffness`` if it is given (> 0; it replaces the screw geometry), else
+        ``screw.stiffness(y)``."""
+        if self.screw_stiffness > 0.0 or self.screw is None:
+            return self.screw_stiffness if np.ndim(y) == 0 else np.full(np.shape(y), self.screw_stiffness)
+        return self.screw.stiffness(y)
+
+    @property
+    def stiffness_varies(self) -> bool:
+        """True if the screw stiffness follows the nut position (a screw geometry, no constant)."""
+        return self.screw is not None and not self.screw_stiffness > 0.0
 
 
 @dataclass(frozen=True)
@@ -154,6 +247,7 @@ class LumpedCfg:
     d_G: float = _num("nonnegative", "N m s/rad", 0.0)
     d_MY: float = _num("nonnegative", "N m s/rad", 0.0)
     d_MA: float = _num("nonnegative", "N m s/rad", 0.0)
+    c_N_y: float = _num("any", "m, slide position Y at which c_N holds (the screw stiffness follows the nut)", 0.0)
 
 
 @dataclass(frozen=True)
@@ -309,16 +403,22 @@ class Machine:
     def lumped(self) -> dict[str, float]:
         """Keywords for :class:`feeddrive.flatness.YAModel` (the ``[lumped]`` table plus gravity)."""
         out = dataclasses.asdict(self.lumped_model)
+        out.pop("c_N_y")
         out["g"] = self.environment.gravity
         return out
 
-    def derived_lumped(self) -> dict[str, float]:
-        """The lumped model as it follows from the detailed data (drives, axes, slide, bridge)."""
+    def derived_lumped(self, y_pos: float | None = None) -> dict[str, float]:
+        """The lumped model as it follows from the detailed data (drives, axes, slide, bridge).
+
+        ``c_N`` is the screw stiffness of all Y drives at the slide position ``y_pos`` (m;
+        default: ``lumped.c_N_y``, the position the design table's ``c_N`` holds at).
+        """
         y, a = self.axis_drives("Y"), self.axis_drives("A")
+        y_pos = self.lumped_model.c_N_y if y_pos is None else float(y_pos)
         return {
             "J_MY": sum(self.drives[n].motor.inertia for n in y),
             "p": self.y_axis.pitch,
-            "c_N": self.y_axis.screw_stiffness * len(y),
+            "c_N": float(self.y_axis.screw_stiffness_at(y_pos)) * len(y),
             "m_Y": self.slide.mass,
             "m_L": self.bridge.mass,
             "J_L": self.bridge.inertia,
@@ -511,6 +611,8 @@ def _fail(src: str, key: str, msg: str) -> typing.NoReturn:
 
 def _convert(value, tp, src: str, key: str, meta: Mapping[str, Any]):
     """Convert a TOML value to the annotated type ``tp``, validating it."""
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        (tp,) = [a for a in typing.get_args(tp) if a is not type(None)]
     if dataclasses.is_dataclass(tp):
         return _build(tp, value, src, key)
     inner = _mapping_value(tp)
@@ -639,6 +741,17 @@ def _cross_check(fs: _FileSchema, src: str) -> None:
     for axis in ("Y", "A"):
         if not any(d.axis == axis for d in fs.drives.values()):
             _fail(src, "drives", f"expected at least one drive on axis {axis}")
+    ya = fs.y_axis
+    if ya.screw_stiffness == 0.0 and ya.screw is None:
+        _fail(src, "y_axis.screw_stiffness", "expected a positive number (N/m per drive), or a [y_axis.screw] "
+                                             "table with the screw geometry")
+    if ya.screw is not None and ya.travel:
+        for y in ya.travel:
+            x = ya.screw.nut_distance(y)
+            if not 0.0 < x < ya.screw.length:
+                _fail(src, "y_axis.screw.nut_position",
+                      f"expected the nut on the screw (0 < x < length = {ya.screw.length:g} m) over "
+                      f"y_axis.travel; at Y = {y:g} m it is at x = {x:g} m from the fixed bearing")
     for key, lim in (("y_axis.travel", fs.y_axis.travel), ("a_axis.range", fs.a_axis.range)):
         if lim and (len(lim) != 2 or not lim[0] < lim[1]):
             _fail(src, key, f"expected [min, max] with min < max (or [] for unlimited), got {list(lim)}")
@@ -719,8 +832,9 @@ def reference_machine_path() -> Path:
 
 # ---------------------------------------------------------------------------- writing ---
 def _to_plain(obj):
-    if dataclasses.is_dataclass(obj):
-        return {f.name: _to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if dataclasses.is_dataclass(obj):  # an absent optional table (None) is left out
+        return {f.name: _to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                if getattr(obj, f.name) is not None}
     if isinstance(obj, Mapping):
         return {k: _to_plain(v) for k, v in obj.items()}
     if isinstance(obj, tuple):

@@ -25,9 +25,10 @@ sensors), transformed to ``w``. Each quantity is fitted by a trigonometric serie
 ``harmonics`` in A (default 2: ``c0 + c1 cos A + s1 sin A + c2 cos 2A + s2 sin 2A``): mass,
 stiffness, damping, input and sensor matrices, the equilibrium ``E(A)`` (less the rigid rotation
 ``r_A A``) and the holding torques ``u0(A)``. Y enters by the rigid translation ``r_Y`` (the
-screw stiffness is constant in the Exudyn model) and by a stiffness law ``k(Y)`` of the screws
-(``screw_stiffness``), which acts on the identified screw deflection rows as the difference from
-the identified stiffness.
+identification poses share one Y, ``y_ref``) and by a stiffness law ``k(Y)`` of the screws
+(``screw_stiffness``; default: the machine's own law over the nut position, ``y_axis.screw``),
+which acts on the identified screw deflection rows as the difference from the identified
+stiffness ``k(y_ref)``.
 
 *Large-motion terms*: the equilibrium and holding torques follow the pose (gravity of the
 eccentric bridge, its pose-dependent static deflection); the mass matrix ``M(A)`` carries the
@@ -115,8 +116,9 @@ class FastSettings:
         Constant upward force on the slide (N, split over the columns).
     screw_stiffness : tuple of (float, float) or None
         Axial stiffness law of each ball screw over the nut position, ``((Y, k), ...)`` (m, N/m,
-        Y ascending; linear between the points, held beyond them); None: the machine file's
-        constant ``y_axis.screw_stiffness`` (that of the Exudyn model).
+        Y ascending; linear between the points, held beyond them); None: the machine's law
+        (``y_axis.screw``, sampled every 25 mm over the Y range and its margin), or no law for a
+        constant ``y_axis.screw_stiffness``.
     y_ref : float or None
         Y of the identification poses, m (default: the low end of ``y_range``).
     y_margin : float
@@ -513,13 +515,13 @@ class FastMachine:
                 kinds.append(CHANNEL_FRICTION)
                 pars.append([s.guide_coulomb / len(y_drives), s.guide_velocity, s.weight_compensation / len(y_drives)])
                 names.append(f"guide:{n}")
-        if s.screw_stiffness is not None:
+        if self._law() is not None:
             for n in y_drives:
                 i = o.index(f"screw:{n}")
                 rows.append(c["Cq0"][i])
                 offs.append(c["y_off"][i])
                 kinds.append(CHANNEL_STIFFNESS)
-                pars.append([m.y_axis.screw_stiffness, 0.0, 0.0])
+                pars.append([float(m.y_axis.screw_stiffness_at(self.y_ref)), 0.0, 0.0])
                 names.append(f"screw_law:{n}")
         if s.bearing_coulomb:
             for side in ("left", "right"):
@@ -596,13 +598,26 @@ class FastMachine:
 
     def _stiffness_law(self):
         """The screw stiffness law as arrays (Y m ascending, k N/m); the identified constant without one."""
-        law = self.settings.screw_stiffness
+        law = self._law()
         if law is None:
-            return np.array([0.0]), np.array([float(self.machine.y_axis.screw_stiffness)])
+            return np.array([0.0]), np.array([float(self.machine.y_axis.screw_stiffness_at(self.y_ref))])
         arr = np.asarray(law, float).reshape(-1, 2)
         if len(arr) < 1 or np.any(np.diff(arr[:, 0]) <= 0) or np.any(arr[:, 1] <= 0):
             raise ValueError(f"screw_stiffness: expected ((Y, k), ...) with Y ascending and k > 0, got {law!r}")
         return np.ascontiguousarray(arr[:, 0]), np.ascontiguousarray(arr[:, 1])
+
+    def _law(self):
+        """The stiffness law in use: the setting, else the machine's (None: a constant screw)."""
+        if self.settings.screw_stiffness is not None:
+            return self.settings.screw_stiffness
+        ya = self.machine.y_axis
+        if not ya.stiffness_varies:
+            return None
+        lo, hi = self.y_range[0] - self.settings.y_margin, self.y_range[1] + self.settings.y_margin
+        if ya.travel:
+            lo, hi = max(lo, ya.travel[0]), min(hi, ya.travel[1])
+        y = np.linspace(lo, hi, max(2, int(math.ceil((hi - lo) / 0.025)) + 1))
+        return tuple(zip(y.tolist(), np.atleast_1d(ya.screw_stiffness_at(y)).tolist()))
 
     def screw_stiffness_at(self, y: float) -> float:
         """Screw stiffness of the law at nut position ``y`` (m), N/m."""

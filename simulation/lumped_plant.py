@@ -132,10 +132,11 @@ def combine(*plants: LinearPlant) -> LinearPlant:
     return LinearPlant(A, B, Ca, Cs, Cl)
 
 
-def machine_plant(machine) -> LinearPlant:
+def machine_plant(machine, y: float = 0.0) -> LinearPlant:
     """A linear test plant of a machine's drives (file order): one :func:`star` per axis.
 
-    Y: the drives' screws (``y_axis.screw_stiffness`` each) to slide + bridge (``m_Y + m_L``),
+    Y: the drives' screws (each of the axial stiffness at the slide position ``y``, m,
+    ``y_axis.screw_stiffness_at(y)``) to slide + bridge (``m_Y + m_L``),
     guide friction; A: each drive tied with half its side's ``gear_stiffness`` to the bridge
     (``J_L + m_L e^2``), bearing friction. No gravity, tilt, backlash or coupling of the axes;
     for controller tests, not a machine model.
@@ -149,7 +150,7 @@ def machine_plant(machine) -> LinearPlant:
         mpl = machine.motor_per_load(axis)
         J = [machine.drives[n].motor.inertia for n in ds]
         if axis == "Y":
-            c = [machine.y_axis.screw_stiffness] * len(ds)
+            c = [float(machine.y_axis.screw_stiffness_at(y))] * len(ds)
             dmp = machine.y_axis.screw_damping
             load, ld = machine.slide.mass + machine.bridge.mass, machine.y_axis.guide_friction
         else:

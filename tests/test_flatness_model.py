@@ -154,7 +154,7 @@ def test_forward_simulation_tracks_planned_trajectory(params, tol_y, tol_phi):
 # ---------------------------------------------------------------------- eigenfrequencies ---
 def test_reference_eigenfrequencies(model):
     f = model.eigenfrequencies(0.0)
-    # docs/reference_machine.md: Y 124.1 Hz, A 102.4 Hz at phi_L = 0
+    # c_N = 8e8 (two screws of 4e8 N/m): Y 124.1 Hz, A 102.4 Hz at phi_L = 0
     assert abs(f["Y"] - 124.0) < 1.0 and abs(f["A"] - 103.0) < 1.0
 
 

@@ -90,7 +90,7 @@ def dump_raw(data: dict) -> str:
 def test_reference_values_match_design(ref):
     # docs/reference_machine.md, the reference machine
     assert ref.sampling.current_cycle == 62.5e-6 and ref.sampling.position_cycle == 1e-3
-    assert ref.drives["Y1"].motor.inertia == 0.012 and ref.y_axis.screw_stiffness == 4e8
+    assert ref.drives["Y1"].motor.inertia == 0.012 and ref.y_axis.screw.diameter == 0.0435
     assert ref.drives["A_left_main"].motor.peak_torque == 40.0 and ref.a_axis.gear_ratio == 120.0
     assert set(ref.drives) == {"Y1", "Y2", "A_left_main", "A_left_sub", "A_right_main", "A_right_sub"}
     lumped = ref.lumped()
