@@ -184,6 +184,9 @@ class YAxisCfg:
     max_acceleration: float = _num(doc="m/s^2")
     max_jerk: float = _num(doc="m/s^3")
     screw_stiffness: float = _num("nonnegative", "N/m per drive, axial, constant; 0: from y_axis.screw", 0.0)
+    weight_compensation: float = _num("nonnegative", "N, counterbalance force on the slide, up, whole slide", 0.0)
+    guide_coulomb: float = _num("nonnegative", "N, Coulomb friction of the guides, whole slide", 0.0)
+    coulomb_velocity: float = _num(doc="m/s, regularisation of the Coulomb friction (linear below)", default=1e-3)
     screw: ScrewCfg | None = field(default=None, metadata={"doc": "ball-screw geometry (stiffness vs nut position)"})
     travel: tuple[float, ...] = field(default=(), metadata={"doc": "[min, max] m of the slide; [] unlimited"})
 
@@ -212,6 +215,8 @@ class AAxisCfg:
     max_velocity: float = _num(doc="rad/s")
     max_acceleration: float = _num(doc="rad/s^2")
     max_jerk: float = _num(doc="rad/s^3")
+    bearing_coulomb: float = _num("nonnegative", "N m, Coulomb friction of both bearings together", 0.0)
+    coulomb_velocity: float = _num(doc="rad/s, regularisation of the Coulomb friction (linear below)", default=1e-3)
     range: tuple[float, ...] = field(default=(), metadata={"doc": "[min, max] deg of the A axis; [] unlimited"})
 
 
@@ -248,6 +253,11 @@ class LumpedCfg:
     d_MY: float = _num("nonnegative", "N m s/rad", 0.0)
     d_MA: float = _num("nonnegative", "N m s/rad", 0.0)
     c_N_y: float = _num("any", "m, slide position Y at which c_N holds (the screw stiffness follows the nut)", 0.0)
+    F_W: float = _num("nonnegative", "N, counterbalance force on the slide (up)", 0.0)
+    F_c: float = _num("nonnegative", "N, Coulomb friction of the Y guides", 0.0)
+    v_c: float = _num(doc="m/s, its regularisation velocity", default=1e-3)
+    T_c: float = _num("nonnegative", "N m, Coulomb friction of the A bearings", 0.0)
+    w_c: float = _num(doc="rad/s, its regularisation velocity", default=1e-3)
 
 
 @dataclass(frozen=True)
@@ -259,6 +269,7 @@ class MotorCfg:
     peak_torque: float = _num(doc="N m")
     max_speed_rpm: float = _num(doc="rpm")
     dc_link_voltage: float = _num(doc="V", default=600.0)
+    rated_torque: float = _num("nonnegative", "N m, continuous (S1) torque at standstill; 0: not given", 0.0)
 
     @property
     def max_speed(self) -> float:
@@ -299,6 +310,7 @@ class DriveControlCfg:
     speed_setpoint_filter: float = _num("nonnegative", "s, PT1 time constant; 0: off", 0.0)
     current_filters: tuple[CurrentFilterCfg, ...] = ()
     emf_precontrol: bool = field(default=False, metadata={"doc": "back-EMF voltage feedforward in the current loop"})
+    friction_ffw: float = _num("unit", "0..1, weight of the Coulomb-friction compensation in the feedforward", 0.0)
 
 
 @dataclass(frozen=True)
@@ -400,10 +412,18 @@ class Machine:
         """Names of the drives of ``axis`` ("Y" or "A") in file order."""
         return tuple(n for n, d in self.drives.items() if d.axis == axis)
 
-    def lumped(self) -> dict[str, float]:
-        """Keywords for :class:`feeddrive.flatness.YAModel` (the ``[lumped]`` table plus gravity)."""
+    def lumped(self, y_pos: float | None = None) -> dict[str, float]:
+        """Keywords for :class:`feeddrive.flatness.YAModel` (the ``[lumped]`` table plus gravity).
+
+        The table's ``c_N`` holds at the slide position ``lumped.c_N_y``. With ``y_pos`` (m) and a
+        screw stiffness that follows the nut (``y_axis.screw``), ``c_N`` is scaled to that
+        position by the screw law, ``c_N k(y_pos) / k(c_N_y)``; otherwise it is the table's.
+        """
         out = dataclasses.asdict(self.lumped_model)
-        out.pop("c_N_y")
+        y_design = out.pop("c_N_y")
+        if y_pos is not None and self.y_axis.stiffness_varies:
+            law = self.y_axis.screw_stiffness_at
+            out["c_N"] *= float(law(float(y_pos))) / float(law(y_design))
         out["g"] = self.environment.gravity
         return out
 
@@ -432,6 +452,11 @@ class Machine:
             "d_G": self.a_axis.gear_damping * len({self.drives[n].location for n in a}),
             "d_MY": 0.0,
             "d_MA": 0.0,
+            "F_W": self.y_axis.weight_compensation,
+            "F_c": self.y_axis.guide_coulomb,
+            "v_c": self.y_axis.coulomb_velocity,
+            "T_c": self.a_axis.bearing_coulomb,
+            "w_c": self.a_axis.coulomb_velocity,
             "g": self.environment.gravity,
         }
 

@@ -3,11 +3,16 @@
 Standard feedforward (per drive, motor side)::
 
     w_ffw = speed_ffw * motor_per_load * v(tau + speed_advance)                       rad/s
-    i_ffw = torque_ffw * share * J_axis * motor_per_load * a(tau + torque_advance) / k_T   A
+    i_ffw = torque_ffw * share * (J_axis * motor_per_load * a(tau + torque_advance)
+                                  + friction_ffw * F_c tanh(v(tau + torque_advance) / v_c) / motor_per_load) / k_T   A
 
 with ``v``, ``a`` the NC's central differences of its fine-interpolated setpoint,
 ``J_axis`` the rigid inertia of the whole axis reflected to one motor side (:func:`rigid_axis_inertia`)
-and ``share`` the drive's share of the axis torque (:func:`axis_torque_shares`).
+and ``share`` the drive's share of the axis torque (:func:`axis_torque_shares`); the friction
+term (``control.friction_ffw``, default 0: off) compensates the regularised Coulomb friction of the
+axis, ``F_c`` = ``y_axis.guide_coulomb`` (N) with ``v_c`` = ``y_axis.coulomb_velocity`` for Y,
+``a_axis.bearing_coulomb`` (N m) and ``a_axis.coulomb_velocity`` for A (the smooth law of the
+lumped model, :meth:`feeddrive.flatness.YAModel.coulomb`).
 
 Time alignment (:func:`default_timing`), per axis from its guide drive, with cycles T_c, T_n, T_p
 and the dead times d_m (measurement) and d_c (computation) of each loop::
@@ -93,7 +98,8 @@ def split_axis_torque(machine, axis: str, M, include_tension: bool = False) -> d
 def holding_torques(machine, phi_L: float = 0.0) -> dict[str, float]:
     """Static motor torques (N m) per drive that hold the axes at rest against gravity.
 
-    Y: ``(m_Y + m_L) g / motor_per_load`` (the weight through the screws); A: the eccentric
+    Y: ``((m_Y + m_L) g - F_W) / motor_per_load`` (the weight less the counterbalance ``F_W``
+    of the lumped table, through the screws); A: the eccentric
     bridge, ``m_L g e cos(phi_L) / i_G``; split by :func:`split_axis_torque` (no tension). Pass
     as ``initial_torque`` to :meth:`ControllerBank.from_machine` to start a gravity-loaded model
     in equilibrium instead of letting the speed integrators catch the weight.
@@ -101,7 +107,7 @@ def holding_torques(machine, phi_L: float = 0.0) -> dict[str, float]:
     lp = machine.lumped_model
     g = machine.environment.gravity
     out: dict[str, float] = {}
-    axes = {"Y": (lp.m_Y + lp.m_L) * g * lp.p / (2.0 * math.pi), "A": lp.m_L * g * lp.e * math.cos(phi_L) / lp.i_G}
+    axes = {"Y": ((lp.m_Y + lp.m_L) * g - lp.F_W) * lp.p / (2.0 * math.pi), "A": lp.m_L * g * lp.e * math.cos(phi_L) / lp.i_G}
     for axis, M in axes.items():
         if machine.axis_drives(axis):
             out.update({n: float(v) for n, v in split_axis_torque(machine, axis, M).items()})
@@ -198,13 +204,17 @@ def drive_setpoint_arrays(machine, pars: Mapping[str, DrivePars], setpoints: Axi
     x = ipo(t_x)
     if setpoints.feedforward == "standard":
         v, _ = ipo.derivatives(t_v, Tp)
-        _, a = ipo.derivatives(t_a, Tp)
+        v_a, a = ipo.derivatives(t_a, Tp)
     else:
-        v = a = np.zeros_like(tau)
+        v = v_a = a = np.zeros_like(tau)
+    cfg = machine.y_axis if axis == "Y" else machine.a_axis
+    f_c = cfg.guide_coulomb if axis == "Y" else cfg.bearing_coulomb
+    friction = f_c * np.tanh(v_a / cfg.coulomb_velocity)  # N (Y) or N m (A), load side
     J = rigid_axis_inertia(machine, axis)
     shares = axis_torque_shares(machine, axis)
     for n in names:
         p = pars[n]
         mpl = p.motor_per_load
-        out[n] = (x, p.speed_ffw * mpl * v, p.torque_ffw * shares[n] * J * mpl * a / p.k_T)
+        w_f = machine.drives[n].control.friction_ffw
+        out[n] = (x, p.speed_ffw * mpl * v, p.torque_ffw * shares[n] * (J * mpl * a + w_f * friction / mpl) / p.k_T)
     return out

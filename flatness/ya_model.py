@@ -7,7 +7,12 @@ Generalised coordinates ``q = [phi_Y, y, phi_A, phi_L]`` with ``k = p / (2 pi)``
     V = (m_Y + m_L) g y + m_L g e sin(phi_L) + 1/2 c_N (k phi_Y - y)^2 + 1/2 c_G (phi_A/i_G - phi_L)^2
     R = 1/2 (d_MY phi_Y'^2 + d_y y'^2 + d_MA phi_A'^2 + d_L phi_L'^2)
         + 1/2 d_N (k phi_Y' - y')^2 + 1/2 d_G (phi_A'/i_G - phi_L')^2
-    Q = [M_Y, 0, M_A, 0]
+    Q = [M_Y, F_W, M_A, 0]
+
+with ``F_W`` (N) a constant upward counterbalance force on the slide (weight compensation). It is
+not a symbol of the derivation: with ``phi_Y' = phi_Y + F_W / (k c_N)`` the model with ``F_W`` is
+exactly the model without it driven by ``M_Y + k F_W`` (the slide's equation keeps its form, the
+motor's gains ``-k F_W``), so :class:`YAModel` applies it by that shift of ``phi_Y`` and ``M_Y``.
 
 The equations of motion, the affine state-space form, the flat parametrisation and the relative
 degree analysis are all derived symbolically from ``T, V, R, Q`` by the generic code in
@@ -33,7 +38,7 @@ from .stable_inversion import (hermite_refine, integrate_zero_dynamics, quintic_
                                substeps_needed)
 
 __all__ = ["YAModel", "ya_lagrange_model", "SimulationResult", "REQUIRED_PARAMETERS",
-           "OPTIONAL_PARAMETERS", "STATE_NAMES"]
+           "OPTIONAL_PARAMETERS", "EXTERNAL_PARAMETERS", "STATE_NAMES"]
 
 #: Required keywords that may be zero (the centre-of-mass offset: COM on the A axis).
 _MAY_BE_ZERO = frozenset({"e"})
@@ -43,6 +48,12 @@ REQUIRED_PARAMETERS = ("J_MY", "p", "c_N", "m_Y", "m_L", "J_L", "e", "i_G", "c_G
 #: Optional keywords (finite, >= 0) and their defaults.
 OPTIONAL_PARAMETERS = {"d_MY": 0.0, "d_y": 0.0, "d_MA": 0.0, "d_L": 0.0, "d_N": 0.0, "d_G": 0.0,
                        "g": 9.81}
+#: Keywords of :class:`YAModel` outside the symbolic derivation (finite, >= 0) and their defaults:
+#: the counterbalance force ``F_W`` (N, up, on the slide), the Coulomb friction of the Y guides
+#: ``F_c`` (N) and of the A bearings ``T_c`` (N m) with their regularisation velocities ``v_c``
+#: (m/s) and ``w_c`` (rad/s), both > 0.
+EXTERNAL_PARAMETERS = {"F_W": 0.0, "F_c": 0.0, "v_c": 1e-3, "T_c": 0.0, "w_c": 1e-3}
+_POSITIVE_EXTERNAL = frozenset({"v_c", "w_c"})
 #: State order of the affine system and of :class:`SimulationResult` (paper eq. 10).
 STATE_NAMES = ("phi_Y", "dphi_Y", "y", "dy", "phi_A", "dphi_A", "phi_L", "dphi_L")
 
@@ -173,6 +184,29 @@ class SimulationResult:
         return self.x[STATE_NAMES.index(name)]
 
 
+def _friction_motor_jet(t, jet, f_c, v_c, r, c, d):
+    """Motor angle, speed and acceleration (rad, rad/s, rad/s^2) that the Coulomb friction of the
+    load adds to the feedforward of one axis: the coupling (stiffness ``c``, damper ``d``, motor
+    angle per coupling deflection ``1 / r``) carries the friction force ``f = f_c tanh(v / v_c)``
+    of the load on top (the motor train is linear, so the contributions superpose exactly):
+    ``c s + d s' = f`` from rest (exact first-order hold for ``d > 0``), ``phi = s / r``."""
+    v, a, j = jet[1], jet[2], jet[3]
+    th = np.tanh(v / v_c)
+    sech2 = 1.0 - th * th
+    f = f_c * th
+    df = f_c / v_c * sech2 * a
+    ddf = f_c / v_c * sech2 * (j - 2.0 * th * a * a / v_c)
+    if d == 0:
+        s, ds, dds = f / c, df / c, ddf / c
+    else:
+        from scipy.signal import lsim
+        _, s, _ = lsim(([1.0 / d], [1.0, c / d]), f, t - t[0], interp=True)
+        s = np.asarray(s, dtype=float)
+        ds = (f - c * s) / d
+        dds = (df - c * ds) / d
+    return s / r, ds / r, dds / r
+
+
 class YAModel:
     """Lumped nonlinear Y/A model with flatness-based exact feedforward (paper eq. 7).
 
@@ -214,7 +248,8 @@ class YAModel:
     motor angles (rad) with ``k phi_Y = y + s`` (``s`` the screw deflection, m, positive when the
     screw pushes the slide up) and ``phi_A / i_G = phi_L + w`` (``w`` the gear twist, rad).
     ``M_Y``, ``M_A`` are the total motor torques on the motor side (N m), positive in the sense of
-    ``phi_Y``, ``phi_A``. At rest they hold gravity: ``M_Y = k (m_Y + m_L) g`` and
+    ``phi_Y``, ``phi_A``. At rest they hold gravity: ``M_Y = k ((m_Y + m_L) g - F_W)`` (``F_W``
+    the counterbalance, default 0) and
     ``M_A = m_L g e cos(phi_L) / i_G``. ``phi_L = 0`` puts the centre of mass level with the A axis
     (largest gravity torque); a negative offset ``e`` is the same model with ``phi_L`` shifted by
     pi, so ``e`` must be non-negative here (``e = 0``: centre of mass on the A axis, no gravity
@@ -234,7 +269,19 @@ class YAModel:
     """
 
     def __init__(self, *, cache: CodeCache | None = None, **params):
+        external = {n: params.pop(n, v) for n, v in EXTERNAL_PARAMETERS.items()}
         self._params = self._validate(params)
+        for name, raw in external.items():
+            try:
+                value = float(raw)
+            except (TypeError, ValueError):
+                raise ValueError(f"YAModel keyword {name} must be a real number, got {raw!r}") from None
+            if not (math.isfinite(value) and value >= 0) or (name in _POSITIVE_EXTERNAL and value == 0):
+                what = "positive" if name in _POSITIVE_EXTERNAL else "non-negative"
+                raise ValueError(f"YAModel keyword {name} must be finite and {what}, got {value}")
+            external[name] = value
+        self._external = external
+        self._F_W = external["F_W"]
         self._cache = cache if cache is not None else CodeCache()
         self.screw_damped = self._params["d_N"] > 0
         self.gear_damped = self._params["d_G"] > 0
@@ -245,7 +292,8 @@ class YAModel:
         self._analysis = None
 
     def __repr__(self) -> str:
-        changed = {k: v for k, v in self._params.items() if OPTIONAL_PARAMETERS.get(k) != v}
+        changed = {k: v for k, v in self.parameters.items()
+                   if {**OPTIONAL_PARAMETERS, **EXTERNAL_PARAMETERS}.get(k) != v}
         return f"YAModel({', '.join(f'{k}={v:g}' for k, v in changed.items())})"
 
     # ---- parameters -------------------------------------------------------------------------
@@ -253,7 +301,8 @@ class YAModel:
     def _validate(params: dict) -> dict:
         unknown = sorted(set(params) - set(_PARAMETER_ORDER))
         if unknown:
-            raise ValueError(f"unknown YAModel keyword(s) {unknown}; expected {list(_PARAMETER_ORDER)}")
+            raise ValueError(f"unknown YAModel keyword(s) {unknown}; expected "
+                             f"{list(_PARAMETER_ORDER) + list(EXTERNAL_PARAMETERS)}")
         missing = [n for n in REQUIRED_PARAMETERS if n not in params]
         if missing:
             raise ValueError(f"missing YAModel keyword(s) {missing}")
@@ -275,8 +324,31 @@ class YAModel:
 
     @property
     def parameters(self) -> dict:
-        """The model parameters (SI), including defaults."""
-        return dict(self._params)
+        """The model parameters (SI), including defaults and ``F_W``."""
+        return {**self._params, **self._external}
+
+    def coulomb(self, dy, dphi_L):
+        """Regularised Coulomb friction ``(F_f, T_f)`` of the guides (N, on the slide) and the
+        bearings (N m, on the bridge) at the speeds ``dy`` (m/s), ``dphi_L`` (rad/s), in the sense
+        of the motion: ``F_c tanh(dy / v_c)``, ``T_c tanh(dphi_L / w_c)`` (smooth, so that the
+        exact feedforward can differentiate it; the Exudyn machine's law is linear below ``v_c``
+        and saturated above, docs/lumped_model.md)."""
+        e = self._external
+        return (e["F_c"] * np.tanh(np.asarray(dy, float) / e["v_c"]),
+                e["T_c"] * np.tanh(np.asarray(dphi_L, float) / e["w_c"]))
+
+    def _friction_accelerations(self, x, par):
+        """Accelerations (4,) of ``q`` from the Coulomb friction at state ``x`` (M(q)^-1 Q_f)."""
+        F_f, T_f = self.coulomb(x[3], x[7])
+        if not (F_f or T_f):
+            return None
+        m = np.array([float(v) for v in self._mass(x[0], x[2], x[4], x[6], *par)]).reshape(4, 4)
+        return np.linalg.solve(m, np.array([0.0, -float(F_f), 0.0, -float(T_f)]))
+
+    @property
+    def _phi_shift(self) -> float:
+        """``F_W / (k c_N)``, rad: the motor angle of the model without ``F_W`` less the true one."""
+        return self._F_W / (self.k * self._params["c_N"])
 
     @property
     def k(self) -> float:
@@ -316,12 +388,13 @@ class YAModel:
     def decoupling(self, x):
         """``D(x)`` (2 x 2 [x N]) and ``b(x)`` (2 [x N]) of paper eq. 6 at states ``x`` (8 [x N])."""
         _, d_fn, b_fn, _ = self._load_analysis()
-        x = np.asarray(x, dtype=float)
+        x = np.array(x, dtype=float)
+        x[0] += self._phi_shift  # the counterbalance (module docstring)
         par = self._par(_PARAMETER_ORDER)
         shape = x.shape[1:]
         d = np.array([np.broadcast_to(v, shape) for v in d_fn(*x, *par)]).reshape((2, 2) + shape)
         b = np.array([np.broadcast_to(v, shape) for v in b_fn(*x, *par)])
-        return d, b
+        return d, b + d[:, 0] * (self.k * self._F_W)
 
     # ---- feedforward ------------------------------------------------------------------------
     @staticmethod
@@ -405,6 +478,23 @@ class YAModel:
                     for v in self._flat.inputs(jet, act, par))
         phi_Y, dphi_Y, ddphi_Y = (np.array(a) for a in actuated["phi_Y"])
         phi_A, dphi_A, ddphi_A = (np.array(a) for a in actuated["phi_A"])
+        if self._F_W:  # the counterbalance (module docstring): shift back to the true motor
+            M_Y = M_Y - self.k * self._F_W
+            phi_Y = phi_Y - self._phi_shift
+        F_f, T_f = self.coulomb(Y[1], PHI[1])
+        p = self._params
+        for f_c, v_c, jet_, r, c, d_c, J, d_M, out in (
+                (self._external["F_c"], self._external["v_c"], Y, self.k, p["c_N"], p["d_N"], p["J_MY"], p["d_MY"], "Y"),
+                (self._external["T_c"], self._external["w_c"], PHI, 1.0 / p["i_G"], p["c_G"], p["d_G"], p["J_MA"],
+                 p["d_MA"], "A")):
+            if f_c == 0:
+                continue
+            dphi = _friction_motor_jet(t, jet_, f_c, v_c, r, c, d_c)
+            dM = J * dphi[2] + d_M * dphi[1] + r * f_c * np.tanh(jet_[1] / v_c)
+            if out == "Y":
+                M_Y, phi_Y, dphi_Y, ddphi_Y = M_Y + dM, phi_Y + dphi[0], dphi_Y + dphi[1], ddphi_Y + dphi[2]
+            else:
+                M_A, phi_A, dphi_A, ddphi_A = M_A + dM, phi_A + dphi[0], dphi_A + dphi[1], ddphi_A + dphi[2]
         x = np.array([phi_Y, dphi_Y, Y[0], Y[1], phi_A, dphi_A, PHI[0], PHI[1]])
         return {"M_Y": M_Y, "M_A": M_A, "phi_Y": phi_Y, "dphi_Y": dphi_Y, "ddphi_Y": ddphi_Y,
                 "phi_A": phi_A, "dphi_A": dphi_A, "ddphi_A": ddphi_A,
@@ -464,7 +554,15 @@ class YAModel:
     # ---- forward simulation -----------------------------------------------------------------
     def rhs(self, x, M_Y: float, M_A: float) -> list:
         """State derivative ``f(x) + g_Y M_Y + g_A M_A`` (paper eq. 10a) at one state (8,)."""
-        return self._rhs(*x, M_Y, M_A, *self._par(_PARAMETER_ORDER))
+        x = list(x)
+        x[0] += self._phi_shift
+        par = self._par(_PARAMETER_ORDER)
+        out = list(self._rhs(*x, M_Y + self.k * self._F_W, M_A, *par))
+        acc = self._friction_accelerations(x, par)
+        if acc is not None:
+            for i in range(4):
+                out[2 * i + 1] += acc[i]
+        return out
 
     def simulate(self, t, M_Y, M_A, x0, rtol: float = 1e-12, atol: float = 1e-12,
                  method: str = "DOP853") -> SimulationResult:
@@ -500,15 +598,28 @@ class YAModel:
             torques = spline
         par = self._par(_PARAMETER_ORDER)
         rhs = self._rhs
+        shift, m_w = self._phi_shift, self.k * self._F_W  # the counterbalance (module docstring)
+        x0 = x0.copy()
+        x0[0] += shift
+
+        friction = self._external["F_c"] > 0 or self._external["T_c"] > 0
 
         def fun(s, x):
             m_y, m_a = torques(s)
-            return rhs(*x, m_y, m_a, *par)
+            out = rhs(*x, m_y + m_w, m_a, *par)
+            if friction:
+                acc = self._friction_accelerations(x, par)
+                if acc is not None:
+                    out = np.asarray(out, dtype=float)
+                    out[1::2] += acc
+            return out
 
         sol = solve_ivp(fun, (t[0], t[-1]), x0, method=method, t_eval=t, rtol=rtol, atol=atol)
         if not sol.success:
             raise RuntimeError(f"forward simulation failed: {sol.message}")
-        return SimulationResult(sol.t, sol.y)
+        x = sol.y.copy()
+        x[0] -= shift
+        return SimulationResult(sol.t, x)
 
     # ---- linearisation ----------------------------------------------------------------------
     def static_state(self, y: float = 0.0, phi_L: float = 0.0) -> np.ndarray:

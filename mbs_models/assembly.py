@@ -22,9 +22,12 @@ Parts
   friction ``guide_friction / n_columns`` in y per column.
 * **Ball screws**, per Y drive: the motor reflected to the load side as an ``ObjectMass1D`` of
   mass ``J_M / k^2`` (k = p / 2 pi) moving along y (no gravity: it is a rotating inertia), tied
-  to the slide's column interface by a Cartesian spring-damper in y (``screw_stiffness``,
+  to the slide's column interface by a Cartesian spring-damper in y (``y_axis.screw_stiffness_at(Y)``
+  at the build pose, updated from the simulation's pre-step as the nut moves;
   ``screw_damping``). The mass coordinate is the load-side motor position: motor angle = q / k,
   0 at Y = 0. Motor force M / k on it (``LoadCoordinate``); the reaction goes to the machine base.
+* **Counterbalance** (``y_axis.weight_compensation``, N): a constant upward force on the slide,
+  shared by the Y drives' column interfaces; with gravity only.
 * **Bridge** in two bearings on the slide: left bearing locates (x, y, z), right bearing is a
   floating bearing (y, z); rotations free; together a revolute joint about A (non-redundant for
   the rigid bridge). Bearing friction ``bearing_friction`` as rotational damping, half per bearing
@@ -269,6 +272,8 @@ def build_machine(machine, pose: Pose = Pose(), model: str = "rigid",
             model.drives[name] = _add_a_drive(model, name, cfg, bearing_points[cfg.location],
                                               meshes_per_side[cfg.location], damping)
 
+    _add_weight_compensation(model)
+    _add_coulomb_friction(model)
     mbs.Assemble()
     _zero_torsional_offsets(model)
     add_sensors(model)
@@ -327,6 +332,44 @@ def _add_bearings(model: MachineModel, damping: bool) -> dict:
     return points
 
 
+def _add_coulomb_friction(model: MachineModel) -> None:
+    """Regularised Coulomb friction of the Y guides and the A bearings (``guide_coulomb``,
+    ``bearing_coulomb``), compiled ``ObjectConnectorCoordinateSpringDamperExt`` (no user function):
+    ``F = F_c v / v_r`` for ``|v| <= v_r`` (``coulomb_velocity``), ``F_c sign(v)`` beyond, against
+    the relative velocity ``v``. Guides: the slide frame node's y against ground (the whole
+    slide's friction at its frame origin: the moment of the friction force about it is left
+    out); bearings: the bridge frame node's rotation about x against the slide's (small slide
+    rotations). ``model.coulomb`` names them (``guides``, ``bearings``) for the linearisation,
+    which leaves them out (no friction at rest, docs/mbs_model.md)."""
+    mbs, m = model.mbs, model.machine
+    slide, bridge = model.parts["slide"], model.parts["bridge"]
+    ground = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=mbs.AddNode(eii.NodePointGround()), coordinate=1))
+    pairs = []
+    if m.y_axis.guide_coulomb > 0:
+        pairs.append(("guides", ground, mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=slide.node, coordinate=1)),
+                      m.y_axis.guide_coulomb, m.y_axis.coulomb_velocity))
+    if m.a_axis.bearing_coulomb > 0:
+        pairs.append(("bearings", mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=slide.node, coordinate=3)),
+                      mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=bridge.node, coordinate=3)),
+                      m.a_axis.bearing_coulomb, m.a_axis.coulomb_velocity))
+    for name, m0, m1, f_c, v_r in pairs:
+        model.coulomb[name] = mbs.AddObject(eii.ObjectConnectorCoordinateSpringDamperExt(
+            name=f"coulomb_{name}", markerNumbers=[m0, m1], fDynamicFriction=f_c, frictionProportionalZone=v_r))
+
+
+def _add_weight_compensation(model: MachineModel) -> None:
+    """The counterbalance ``y_axis.weight_compensation`` (N, up): a constant force on the slide,
+    shared equally by the columns of the Y drives (where the cylinders or counterweight chains act
+    next to the nuts). It balances the weight, so it acts with gravity only."""
+    ya, slide = model.machine.y_axis, model.parts["slide"]
+    cols = sorted({f"column_{d.location}" for d in model.machine.drives.values() if d.axis == "Y"})
+    if not (ya.weight_compensation > 0 and model.gravity and cols):
+        return
+    for col in cols:
+        model.mbs.AddLoad(eii.LoadForceVector(markerNumber=slide.add_marker(model.mbs, col),
+                                              loadVector=[0.0, ya.weight_compensation / len(cols), 0.0]))
+
+
 def _add_y_drive(model: MachineModel, name: str, cfg, ground_coord: int, damping: bool) -> DriveHandle:
     """A Y motor reflected to the load side (Mass1D along y) on its ball screw to the slide's nut point."""
     mbs, slide, pose = model.mbs, model.parts["slide"], model.pose
@@ -341,15 +384,16 @@ def _add_y_drive(model: MachineModel, name: str, cfg, ground_coord: int, damping
     body = mbs.AddObject(eii.ObjectMass1D(name=f"motor_{name}", nodeNumber=node, mass=mass,
                                           referencePosition=list(ref), referenceRotation=R_y.tolist()))
     m_mass = mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=body))
+    k_axial = float(ya.screw_stiffness_at(pose.y))  # at the build pose; a move updates it (pre-step)
     screw = mbs.AddObject(eii.ObjectConnectorCartesianSpringDamper(
         name=f"screw_{name}", markerNumbers=[slide.add_marker(mbs, col), m_mass],
-        stiffness=[0.0, ya.screw_stiffness, 0.0], damping=[0.0, ya.screw_damping if damping else 0.0, 0.0]))
+        stiffness=[0.0, k_axial, 0.0], damping=[0.0, ya.screw_damping if damping else 0.0, 0.0]))
     m_coord = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node, coordinate=0))
     lock = mbs.AddObject(eii.ObjectConnectorCoordinateSpringDamper(
         name=f"lock_{name}", markerNumbers=[ground_coord, m_coord], stiffness=0.0, offset=pose.y))
     load = mbs.AddLoad(eii.LoadCoordinate(markerNumber=m_coord, load=0.0))
     return DriveHandle(name=name, axis="Y", side=cfg.location, motor_per_load=1.0 / k_screw, body=body, node=node,
-                       coupling=screw, lock=lock, lock_stiffness=LOCK_STIFFNESS_FACTOR * ya.screw_stiffness,
+                       coupling=screw, lock=lock, lock_stiffness=LOCK_STIFFNESS_FACTOR * k_axial,
                        loads=(load,), lock_target=pose.y, mass=mass)
 
 

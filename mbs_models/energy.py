@@ -11,7 +11,7 @@ import numpy as np
 
 import exudyn as exu
 
-from .machine_model import MachineModel, read_sensor
+from .machine_model import MachineModel, read_sensor, screw_stiffness
 
 __all__ = ["mechanical_energy", "EnergyError"]
 
@@ -48,12 +48,11 @@ def mechanical_energy(model: MachineModel) -> dict:
             p = np.asarray(mbs.GetObjectOutputBody(body, OVT.Position, localPosition=list(com)))
             pot_g += m * model.gravity * p[1]
     strain = 0.0
-    ys = model.machine.y_axis.screw_stiffness
     half = model.dead_band.half if model.dead_band is not None else 0.0
     for name, d in model.drives.items():
         if d.axis == "Y":
             s = read_sensor(mbs, model.sensors[f"screw:{name}"])
-            strain += 0.5 * ys * s * s
+            strain += 0.5 * screw_stiffness(model, name) * s * s
         else:
             g = read_sensor(mbs, model.sensors[f"mesh:{name}"])
             e = max(abs(g) - half, 0.0)

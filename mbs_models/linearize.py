@@ -29,7 +29,7 @@ import scipy.linalg
 import exudyn as exu
 
 from .equilibrium import copy_state, static_settings
-from .machine_model import MachineModel, apply_motor_torque
+from .machine_model import MachineModel, apply_motor_torque, screw_stiffness
 
 __all__ = ["LinearModel", "ModesResult", "linearize", "modal_analysis", "modes", "RIGID_BODY_LIMIT_HZ"]
 
@@ -277,13 +277,17 @@ def _with_derived_outputs(model: MachineModel, names: tuple, Cq: np.ndarray, Cv:
 
 
 def linearize(model: MachineModel) -> LinearModel:
-    """Linearise ``model`` at its initial state (its static equilibrium), meshes in tooth contact."""
+    """Linearise ``model`` at its initial state (its static equilibrium), meshes in tooth contact,
+    without the Coulomb friction connectors (``model.coulomb``: at rest they would enter as the
+    slope ``F_c / v_r`` of their regularisation, a damper that small motions do not see)."""
     mbs = model.mbs
     sd = mbs.systemData
     ini = exu.ConfigurationType.Initial
     copy_state(mbs, ini, exu.ConfigurationType.Current)
     if model.dead_band is not None:
         model.dead_band.set_active(False)
+    for c in model.coulomb.values():  # no Coulomb friction at rest (no pre-sliding stiffness)
+        mbs.SetObjectParameter(c, "activeConnector", False)
     saved = None if model.load_values is None else np.array(model.load_values)
     try:
         if model.holding_torques is not None:
@@ -301,6 +305,8 @@ def linearize(model: MachineModel) -> LinearModel:
     finally:
         if model.dead_band is not None:
             model.dead_band.set_active(True)
+        for c in model.coulomb.values():
+            mbs.SetObjectParameter(c, "activeConnector", True)
         if saved is not None:
             model.set_motor_torques(saved)
     return LinearModel(M=np.asarray(M), K=np.asarray(K), D=np.asarray(D), B=B, C_q=Cq, C_v=Cv, nullspace=N,
@@ -348,7 +354,7 @@ def modal_analysis(model: MachineModel, lin: LinearModel | None = None) -> Modes
     f = np.sqrt(np.abs(lam)) / (2 * np.pi)
     screw_names = [n for n in lin.outputs if n.startswith("screw:")]
     mesh_names = [n for n in lin.outputs if n.startswith("mesh:")]
-    ks = {n: model.machine.y_axis.screw_stiffness for n in screw_names}
+    ks = {n: screw_stiffness(model, n.split(":", 1)[1]) for n in screw_names}
     km = {n: model.drives[n.split(":", 1)[1]].mesh_stiffness for n in mesh_names}
     labels, energy, defl = [], [], []
     for i in range(len(f)):

@@ -19,7 +19,8 @@ from .sensors import SensorSpec
 from ..pose import Pose
 from .rigid_bodies import MassProperties
 
-__all__ = ["ModelAssemblyError", "MachineModel", "PartHandle", "DriveHandle", "GuideHandle",
+__all__ = ["ModelAssemblyError", "MachineModel", "PartHandle", "DriveHandle", "GuideHandle", "screw_stiffness",
+           "set_screw_stiffness",
            "apply_motor_torque", "read_sensor"]
 
 
@@ -251,6 +252,7 @@ class MachineModel:
     tcp: np.ndarray | None = None
     bearing_encoders: dict = field(default_factory=dict)
     guides: dict = field(default_factory=dict)
+    coulomb: dict = field(default_factory=dict)
     gravity: float = 0.0
     static_solved: bool = False
     load_values: np.ndarray | None = None
@@ -302,3 +304,18 @@ def read_sensor(mbs, spec: SensorSpec) -> float:
     raw = mbs.GetSensorValues(spec.sensor)
     v = raw[spec.component] if np.ndim(raw) else raw
     return spec.scale * float(v) + spec.bias
+
+
+def screw_stiffness(model: MachineModel, drive: str) -> float:
+    """Axial stiffness (N/m) the Exudyn screw spring of Y drive ``drive`` holds now (the value at
+    the build pose, or the last :func:`set_screw_stiffness`)."""
+    return float(model.mbs.GetObjectParameter(model.drives[drive].coupling, "stiffness")[1])
+
+
+def set_screw_stiffness(model: MachineModel, y: float) -> None:
+    """Set every Y screw spring to the machine's axial stiffness at the slide position ``y`` (m),
+    ``y_axis.screw_stiffness_at(y)``: a parameter update of the compiled connector."""
+    k = float(model.machine.y_axis.screw_stiffness_at(y))
+    for d in model.drives.values():
+        if d.axis == "Y":
+            model.mbs.SetObjectParameter(d.coupling, "stiffness", [0.0, k, 0.0])

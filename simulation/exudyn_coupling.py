@@ -18,7 +18,11 @@ the step while the state is still the one at its start. The coupling
    M i_G on an A rotor and -M i_G on the slide) and writes them with ``mbs.SetLoadParameter``;
    they act over the step [t_k, t_k + h] (zero-order hold; the bank adds its own dead times),
 4. stores time, the measured values (angles and load positions as last read) and the torques in
-   preallocated arrays.
+   preallocated arrays,
+5. where the screw stiffness follows the nut (``y_axis.screw``, no constant ``screw_stiffness``),
+   sets every screw spring at each position tick to ``y_axis.screw_stiffness_at(Y)`` of the slide
+   position Y measured there (the mean of the Y scales): a parameter of the compiled connector, no
+   user function in the force path; the run ends with the stiffness of the model's pose.
 
 Zero-order hold and the integrator (``hold=``)
 ----------------------------------------------
@@ -191,6 +195,12 @@ class ExudynCoupling:
         n = len(self.names)
         self._ang = [0.0] * n
         self._posv = [0.0] * n
+        # the screw stiffness follows the nut: updated at every position tick from the slide
+        # position (the mean of the Y drives' load positions) as a parameter of the compiled springs
+        ya = model.machine.y_axis
+        self._screw_y = [i for i, d in enumerate(drives) if d.axis == "Y"] if ya.stiffness_varies else []
+        from ..mbs_models.machine_model import set_screw_stiffness
+        self._set_screw = set_screw_stiffness
         # one row per bank call: t, angles, speeds, positions, torques (the attributes are views)
         self._log = np.zeros((n_steps + 1, 1 + 4 * n))
         self.t = self._log[:, 0]
@@ -266,6 +276,8 @@ class ExudynCoupling:
             self._last_packed, self._packed = self._packed, None
         if self._hold is not None and self.rows:
             self._write(self.mbs, self._torque)  # leave the held torques, not the integrator's values
+        if self._screw_y:  # the screws as built (at the model's pose) for the next run
+            self._set_screw(self.model, self.model.pose.y)
 
     def _write(self, mbs, values: list) -> None:
         set_load = mbs.SetLoadParameter
@@ -294,6 +306,8 @@ class ExudynCoupling:
             self._ang = self._read(get, self._angle_reader)
             pu = self._read(get, self._pos_reader)
             self._posv = [pu[i] for i in self._pos_index]
+            if self._screw_y:
+                self._set_screw(self.model, sum(self._posv[i] for i in self._screw_y) / len(self._screw_y))
         ang, pos = self._ang, self._posv
         if not math.isfinite(sum(ang) + sum(spd) + sum(pos)):
             self.failure = f"non-finite measurement at t = {t_k:.6g} s"

@@ -47,8 +47,9 @@ every step, so the linear part only ever sees the deformation.
 *Dead band and friction*: state-dependent forces along sensor coordinates, held over the step
 (explicit): per gear mesh the difference of the dead-band torque (:mod:`feeddrive.mbs_models.
 backlash`) from the linear contact torque; per guide column and bearing a regularised Coulomb
-law ``-F_c tanh(v / v_reg)`` (``guide_coulomb``, ``bearing_coulomb``; zero in the present
-Exudyn model) and a constant force (``weight_compensation``, N upwards, split over the columns).
+law ``-F_c tanh(v / v_reg)`` (``guide_coulomb``, ``bearing_coulomb``; default: the machine's
+``y_axis.guide_coulomb``, ``a_axis.bearing_coulomb`` and their ``coulomb_velocity``, which the
+identified linearisation leaves out) and a constant force (``weight_compensation``, N upwards, split over the columns).
 Explicit treatment is stable while ``force slope x step / mass`` stays small: the engine checks
 the friction regularisation against the smallest mass of the coordinate it acts on.
 
@@ -107,11 +108,13 @@ class FastSettings:
         Include the velocity-quadratic forces of ``M(A)``.
     backlash : bool
         Gear dead band per mesh (``a_axis.backlash``).
-    guide_coulomb, guide_velocity : float
+    guide_coulomb, guide_velocity : float or None
         Coulomb friction of the Y guides (N, whole slide, split over the columns) and its
-        regularisation velocity (m/s).
-    bearing_coulomb, bearing_velocity : float
-        Coulomb friction of the A bearings (N m, both together) and regularisation (rad/s).
+        regularisation velocity (m/s); None: the machine's ``y_axis.guide_coulomb``,
+        ``y_axis.coulomb_velocity``.
+    bearing_coulomb, bearing_velocity : float or None
+        Coulomb friction of the A bearings (N m, both together) and regularisation (rad/s); None:
+        the machine's ``a_axis.bearing_coulomb``, ``a_axis.coulomb_velocity``.
     weight_compensation : float
         Constant upward force on the slide (N, split over the columns).
     screw_stiffness : tuple of (float, float) or None
@@ -133,10 +136,10 @@ class FastSettings:
     update_every: int = 64
     coriolis: bool = True
     backlash: bool = True
-    guide_coulomb: float = 0.0
-    guide_velocity: float = 1e-3
-    bearing_coulomb: float = 0.0
-    bearing_velocity: float = 1e-3
+    guide_coulomb: float | None = None
+    guide_velocity: float | None = None
+    bearing_coulomb: float | None = None
+    bearing_velocity: float | None = None
     weight_compensation: float = 0.0
     screw_stiffness: tuple | None = None
     y_ref: float | None = None
@@ -507,13 +510,16 @@ class FastMachine:
                     pars.append([aa.gear_stiffness / len(drives), aa.gear_damping / len(drives), 0.5 * aa.backlash])
                     names.append(f"dead_band:{n}")
         y_drives = m.axis_drives("Y")
-        if s.guide_coulomb or s.weight_compensation:
+        gc, gv, bc, bv = (getattr(s, k) if getattr(s, k) is not None else default for k, default in (
+            ("guide_coulomb", m.y_axis.guide_coulomb), ("guide_velocity", m.y_axis.coulomb_velocity),
+            ("bearing_coulomb", m.a_axis.bearing_coulomb), ("bearing_velocity", m.a_axis.coulomb_velocity)))
+        if gc or s.weight_compensation:
             for n in y_drives:
                 i = o.index(f"scale:{n}")
                 rows.append(c["Cq0"][i])
                 offs.append(c["y_off"][i])
                 kinds.append(CHANNEL_FRICTION)
-                pars.append([s.guide_coulomb / len(y_drives), s.guide_velocity, s.weight_compensation / len(y_drives)])
+                pars.append([gc / len(y_drives), gv, s.weight_compensation / len(y_drives)])
                 names.append(f"guide:{n}")
         if self._law() is not None:
             for n in y_drives:
@@ -523,13 +529,13 @@ class FastMachine:
                 kinds.append(CHANNEL_STIFFNESS)
                 pars.append([float(m.y_axis.screw_stiffness_at(self.y_ref)), 0.0, 0.0])
                 names.append(f"screw_law:{n}")
-        if s.bearing_coulomb:
+        if bc:
             for side in ("left", "right"):
                 i = o.index(f"encoder:{side}")
                 rows.append(c["Cq0"][i])
                 offs.append(c["y_off"][i])
                 kinds.append(CHANNEL_FRICTION)
-                pars.append([0.5 * s.bearing_coulomb, s.bearing_velocity, 0.0])
+                pars.append([0.5 * bc, bv, 0.0])
                 names.append(f"bearing:{side}")
         nw = len(self.names)
         return (np.array(rows, float).reshape(len(rows), nw), np.array(offs, float),

@@ -5,6 +5,11 @@ motor torques, N m) with outputs per drive ``motor_angle = C_angle x`` (rad),
 ``motor_speed = C_speed x`` (rad/s) and ``load_position = C_load x`` (m or rad). It is discretised
 with a zero-order hold at the bank's current cycle (exact for the held cycle-mean torque the
 bank returns) and stepped alternately with :meth:`ControllerBank.step`.
+
+Optional regularised Coulomb friction (``LinearPlant.coulomb``): per entry ``(i, a_c, v_c)`` the
+acceleration ``-a_c tanh(x_i / v_c)`` on the velocity state ``x_i``, evaluated at the start of
+each step and held over it (explicit; stable while ``a_c / v_c`` times the step is well below 1,
+1e-2 for the reference machine).
 """
 from __future__ import annotations
 
@@ -26,8 +31,13 @@ class LinearPlant:
     C_angle: np.ndarray
     C_speed: np.ndarray
     C_load: np.ndarray
+    coulomb: tuple = ()
 
     def __post_init__(self):
+        object.__setattr__(self, "coulomb", tuple((int(i), float(a), float(v)) for i, a, v in self.coulomb))
+        for i, a, v in self.coulomb:
+            if not (0 <= i < np.shape(self.A)[0] and a >= 0 and v > 0):
+                raise ValueError(f"LinearPlant: coulomb: expected (state index, a_c >= 0, v_c > 0), got {(i, a, v)}")
         for k in ("A", "B", "C_angle", "C_speed", "C_load"):
             object.__setattr__(self, k, np.atleast_2d(np.asarray(getattr(self, k), dtype=float)))
         n, m = self.B.shape
@@ -135,6 +145,10 @@ def combine(*plants: LinearPlant) -> LinearPlant:
 def machine_plant(machine, y: float = 0.0) -> LinearPlant:
     """A linear test plant of a machine's drives (file order): one :func:`star` per axis.
 
+    Regularised Coulomb friction ``y_axis.guide_coulomb`` on the slide and
+    ``a_axis.bearing_coulomb`` on the bridge (``LinearPlant.coulomb``, law ``F_c tanh(v / v_c)``
+    with the axes' ``coulomb_velocity``).
+
     Y: the drives' screws (each of the axial stiffness at the slide position ``y``, m,
     ``y_axis.screw_stiffness_at(y)``) to slide + bridge (``m_Y + m_L``),
     guide friction; A: each drive tied with half its side's ``gear_stiffness`` to the bridge
@@ -142,7 +156,7 @@ def machine_plant(machine, y: float = 0.0) -> LinearPlant:
     for controller tests, not a machine model.
     """
     names = tuple(machine.drives)
-    blocks = []
+    blocks, coulomb, offset = [], [], 0
     for axis in ("Y", "A"):
         ds = machine.axis_drives(axis)
         if not ds:
@@ -162,6 +176,11 @@ def machine_plant(machine, y: float = 0.0) -> LinearPlant:
             load = machine.bridge.inertia + machine.bridge.mass * machine.bridge.eccentricity ** 2
             ld = machine.a_axis.bearing_friction
         blocks.append((ds, star(J, c, load, [mpl] * len(ds), dmp, ld)))
+        cfg = machine.y_axis if axis == "Y" else machine.a_axis
+        f_c = cfg.guide_coulomb if axis == "Y" else cfg.bearing_coulomb
+        if f_c > 0:  # on the load's velocity, the last state of the star
+            coulomb.append((offset + 2 * len(ds) + 1, f_c / load, cfg.coulomb_velocity))
+        offset += 2 * len(ds) + 2
     N = sum(p.A.shape[0] for _, p in blocks)
     n = len(names)
     A, B = np.zeros((N, N)), np.zeros((N, n))
@@ -176,7 +195,7 @@ def machine_plant(machine, y: float = 0.0) -> LinearPlant:
         Cs[cols, o:o + s] = p.C_speed
         Cl[cols, o:o + s] = p.C_load
         o += s
-    return LinearPlant(A, B, Ca, Cs, Cl)
+    return LinearPlant(A, B, Ca, Cs, Cl, coulomb=tuple(coulomb))
 
 
 @dataclass(frozen=True)
@@ -198,6 +217,13 @@ def simulate_lumped_plant(bank, plant: LinearPlant, t_end: float, x0=None,
         raise ValueError(f"simulate_lumped_plant: the plant has {plant.n_drives} inputs, the bank {len(bank.drive_names)} drives")
     T = bank.cycle * n_cycles
     Ad, Bd = plant.discretize(T)
+    idx = [i for i, _, _ in plant.coulomb]
+    if idx:
+        E = np.zeros((plant.A.shape[0], len(idx)))
+        E[idx, range(len(idx))] = 1.0
+        _, Ed = zoh(plant.A, E, T)
+        a_c = np.array([a for _, a, _ in plant.coulomb])
+        v_c = np.array([v for _, _, v in plant.coulomb])
     n = int(round(t_end / T))
     x = np.zeros(plant.A.shape[0]) if x0 is None else np.asarray(x0, dtype=float).copy()
     xs = np.empty((n, x.size))
@@ -211,5 +237,5 @@ def simulate_lumped_plant(bank, plant: LinearPlant, t_end: float, x0=None,
         ts[k], xs[k], tq[k] = t, x, M
         if disturbance is not None:
             M = M + np.asarray(disturbance(t), dtype=float)
-        x = Ad @ x + Bd @ M
+        x = Ad @ x + Bd @ M if not idx else Ad @ x + Bd @ M - Ed @ (a_c * np.tanh(x[idx] / v_c))
     return LumpedPlantResult(ts, xs, tq)

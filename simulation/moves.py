@@ -431,7 +431,11 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     holding = dict(zip(model.drives, (float(v) for v in model.holding_torques)))
     setpoints = []
     if variant.feedforward == "exact":
-        ff = YAModel(**machine.lumped()).feedforward(t_grid, traj["Y"], traj["A"])
+        # the design model with its screw stiffness where the move runs (mid-way)
+        lp = machine.lumped(y_pos=0.5 * sum(plan.moves(scenario)["Y"]))
+        for axis, key in (("Y", "F_c"), ("A", "T_c")):  # friction compensation: control.friction_ffw
+            lp[key] *= machine.drives[machine.axis_drives(axis)[0]].control.friction_ffw
+        ff = YAModel(**lp).feedforward(t_grid, traj["Y"], traj["A"])
         ex = exact_feedforward(machine, t_grid, ff, traj["Y"], traj["A"])
         # the speed integrators start with the holding torques: feed the change of the exact
         # torque from the rest (its static part is gravity, held already)

@@ -121,6 +121,7 @@ def _lumped_deviation(m: Machine) -> list[str]:
 
 
 def _check_summary(m: Machine, path: Path) -> dict[str, Any]:
+    from ..machine_checks import machine_findings
     from .lumped_modes import lumped_modes
 
     s = m.sampling
@@ -135,6 +136,7 @@ def _check_summary(m: Machine, path: Path) -> dict[str, Any]:
                        "interpolator": s.interpolator_cycle},
         "lumped_deviation": _lumped_deviation(m),
         "lumped_modes_derived": modes_derived, "lumped_modes_design": modes_lumped,
+        "warnings": [str(f) for f in machine_findings(m)],
     }
 
 
@@ -155,7 +157,7 @@ def _run_check(args: argparse.Namespace) -> int:
         "  [lumped] vs detailed data: " + ("; ".join(dev) if dev else "equal"),
         f"  lumped modes (detailed data): Y {md['f_Y_hz']:.1f} Hz, A {md['f_A_hz']:.1f} Hz; "
         f"([lumped] table): Y {ml['f_Y_hz']:.1f} Hz, A {ml['f_A_hz']:.1f} Hz",
-    ]
+    ] + [f"  warning: {w}" for w in info["warnings"]]
     print("\n".join(lines))
     if args.out:
         from ..atomicio import atomic_write_json

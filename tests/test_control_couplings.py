@@ -30,7 +30,7 @@ def separate_axes(machine):
         d = machine.drives[n]
         mpl = machine.motor_per_load(d.axis)
         J_load = rigid_axis_inertia(machine, d.axis) / len(machine.axis_drives(d.axis)) - d.motor.inertia
-        c = (machine.y_axis.screw_stiffness if d.axis == "Y" else machine.a_axis.gear_stiffness / 2) / mpl ** 2
+        c = (machine.y_axis.screw_stiffness_at(0.0) if d.axis == "Y" else machine.a_axis.gear_stiffness / 2) / mpl ** 2
         plants.append(two_mass(d.motor.inertia, J_load, c, 2e-3 * c ** 0.5, mpl))
     return combine(*plants)
 

@@ -102,8 +102,8 @@ def test_feedforward_and_alignment_cut_the_following_error(machine):
 
 def test_exact_feedforward_routing_and_benefit(machine):
     from feeddrive.flatness import YAModel, rest_to_rest
-    kw = machine.lumped()
-    kw["g"] = 0.0
+    kw = machine.lumped(y_pos=0.0)  # the design model with the screws where the plant has them
+    kw["g"] = kw["F_W"] = 0.0      # the linear plant has neither gravity nor counterbalance
     t = np.arange(-0.01, 0.4, 1e-4)
     Y = rest_to_rest(4, t, T_S, T_E, 0.0, STROKE)
     PHI = np.zeros_like(Y)

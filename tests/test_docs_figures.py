@@ -118,9 +118,9 @@ def test_rigid_machine_modes_quoted_in_mbs_model(machine):
         return f[idx[0]]
 
     guide = [f[i] for i in modes.find("guide shoes / slide")]
-    assert guide[0] == pytest.approx(29.9, abs=HZ_TOLERANCE) and guide[1] == pytest.approx(69.0, abs=HZ_TOLERANCE)
-    assert first("Y drive train, in phase") == pytest.approx(128.6, abs=HZ_TOLERANCE)
-    assert first("Y drive train, antiphase (canting)") == pytest.approx(132.3, abs=HZ_TOLERANCE)
+    assert guide[0] == pytest.approx(30.1, abs=HZ_TOLERANCE) and guide[1] == pytest.approx(69.2, abs=HZ_TOLERANCE)
+    assert first("Y drive train, in phase") == pytest.approx(141.6, abs=HZ_TOLERANCE)
+    assert first("Y drive train, antiphase (canting)") == pytest.approx(142.4, abs=HZ_TOLERANCE)
     assert first("A drive train, in phase") == pytest.approx(102.8, abs=HZ_TOLERANCE)
     # the gravity pendulum of the eccentric bridge (unstable at A = 90 deg): 0.192 Hz
     assert f[1] == pytest.approx(0.192, abs=5e-4)

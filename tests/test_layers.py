@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = "feeddrive"
 SKIP_DIRS = {"tests", "bench", "examples", ".venv", "build", "dist", ".git"}
 
-LAYER = {"machine": 0, "structure": 0, "pose": 0, "cache": 0, "atomicio": 0, "cli_args": 0, "undefined": 0,
+LAYER = {"machine": 0, "machine_checks": 0, "structure": 0, "pose": 0, "cache": 0, "atomicio": 0, "cli_args": 0, "undefined": 0,
          "flatness": 0, "analysis": 0, "machines": 0,
          "control": 1, "mbs_models": 1,
          "simulation": 2,
@@ -32,7 +32,7 @@ LAYER = {"machine": 0, "structure": 0, "pose": 0, "cache": 0, "atomicio": 0, "cl
 APART = {("control", "mbs_models"), ("mbs_models", "control")}
 #: third-party modules a unit must not import
 FORBIDDEN_THIRD_PARTY = {"control": {"exudyn"}, "analysis": {"exudyn"}, "flatness": {"exudyn"},
-                         "machine": {"exudyn"}, "structure": {"exudyn"}, "pose": {"exudyn"}}
+                         "machine": {"exudyn"}, "machine_checks": {"exudyn"}, "structure": {"exudyn"}, "pose": {"exudyn"}}
 
 
 def _modules() -> dict[str, Path]:

@@ -94,7 +94,7 @@ def test_reference_values_match_design(ref):
     assert ref.drives["A_left_main"].motor.peak_torque == 40.0 and ref.a_axis.gear_ratio == 120.0
     assert set(ref.drives) == {"Y1", "Y2", "A_left_main", "A_left_sub", "A_right_main", "A_right_sub"}
     lumped = ref.lumped()
-    assert lumped["J_MY"] == 0.024 and lumped["c_N"] == 8e8 and lumped["c_G"] == 5e7 and lumped["J_MA"] == 0.016
+    assert lumped["J_MY"] == 0.024 and lumped["c_N"] == pytest.approx(2 * ref.y_axis.screw_stiffness_at(0.4), rel=1e-12) and lumped["c_G"] == 5e7 and lumped["J_MA"] == 0.016
     # the lumped table equals what the detailed data imply (but for the coupling damping it leaves out)
     derived = ref.derived_lumped()
     for key in ("J_MY", "p", "c_N", "m_Y", "m_L", "J_L", "e", "i_G", "c_G", "J_MA", "d_y", "d_L", "g"):

@@ -97,11 +97,12 @@ def test_controller_bank_holds_the_pose_with_the_holding_torques(machine):
     assert res.torque_t[0] == 0.0
     assert np.allclose(np.diff(res.torque_t), machine.sampling.current_cycle)
     assert bank.n_calls == res.steps
-    # the setpoint is the pose (0, 0); the equilibrium sags 37 um (screws) and twists 14 urad (gears):
+    # the setpoint is the pose (0, 0); the equilibrium sags 4.5 um (screws; the counterbalance
+    # carries 85 % of the weight) and twists 14 urad (gears):
     # the position loops (K_v = 40 1/s, ~25 ms) pull the axes back towards it without overshoot
     for name in ("scale:Y1", "scale:Y2"):
         x = res[name]
-        assert abs(x[0]) > 1e-5
+        assert abs(x[0]) > 2e-6
         assert abs(x[-1]) < 0.5 * abs(x[0]), name
         assert np.all(np.sign(x) == np.sign(x[0])), name
     # the A loops (with the main-sub tension brought in over T_ep = 50 ms) keep the bridge within
@@ -137,7 +138,7 @@ def test_machine_at_rest_reads_the_pose_and_stays_there(machine):
             read = sv[f"scale:{n}"] - pose.y if d.axis == "Y" else sv[f"encoder:{d.side}"] - pose.a
             assert abs(read) < 1e-11, n
         # the held motor positions differ from the nominal ones by the static sag (screws)
-        assert 1e-5 < abs(model.motor_offsets["Y1"]) < 1e-4
+        assert 2e-6 < abs(model.motor_offsets["Y1"]) < 2e-5  # 4.5 um with the counterbalance
         hold = [AxisSetpoints("Y", position=pose.y, feedforward="none"),
                 AxisSetpoints("A", position=pose.a, feedforward="none")]
         bank = ControllerBank.from_machine(machine, hold, t_end=0.05,

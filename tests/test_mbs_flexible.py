@@ -56,6 +56,7 @@ def test_flexible_builds_in_gravity_equilibrium(machine, modal_models):
     k = machine.y_axis.pitch / (2 * math.pi)
     tq = dict(zip(model.drives, model.holding_torques))
     weight = (machine.slide.mass + machine.bridge.mass + 4 * ROTOR_CARRIER_MASS) * machine.environment.gravity
+    weight -= machine.y_axis.weight_compensation  # the counterbalance carries its share
     # FE masses: slide scaled to its described mass, bridge structure + rigid workpiece = bridge.mass
     assert tq["Y1"] + tq["Y2"] == pytest.approx(weight * k, rel=1e-6)
     gA = machine.bridge.mass * machine.environment.gravity * machine.bridge.eccentricity * math.cos(math.radians(30.0))

@@ -63,13 +63,15 @@ def in_phase(modes, label, group):
 def test_drive_train_resonances_equal_lumped_model(stiff_guides, y, a_deg):
     model = build_machine(stiff_guides, Pose(y=y, a_deg=a_deg), model="rigid")
     modes = modal_analysis(model)
-    f_Y, f_A = lumped_frequencies(stiff_guides.derived_lumped(), math.radians(a_deg))
+    f_Y, f_A = lumped_frequencies(stiff_guides.derived_lumped(y), math.radians(a_deg))
     # 0.5 %: the machine has the same parameters; what differs is the 0.4 kg of rotor carriers
     # (0.007 %), the finite guide stiffness (< 0.05 %) and the slide/bridge rotations
     assert in_phase(modes, "Y drive train, in phase", "screws") == pytest.approx(f_Y, rel=5e-3)
     assert in_phase(modes, "A drive train, in phase", "meshes") == pytest.approx(f_A, rel=5e-3)
-    # docs/reference_machine.md (lumped, motors free): 124.1 / 123.7 Hz and 102.4 / 102.5 Hz
-    assert f_Y == pytest.approx(124.0, abs=1.0) and f_A == pytest.approx(103.0, abs=1.0)
+    # the screws at the pose (lumped, motors free): 137.8 / 137.5 Hz at Y = 0 (A = 0 / 90 deg),
+    # 128.4 / 128.1 Hz at mid-travel (docs/reference_machine.md), 135.5 Hz at Y = 0.8 m; A 102.5 Hz
+    assert f_Y == pytest.approx({0.0: 137.6, 0.4: 128.2, 0.8: 135.5}[y], abs=1.0)
+    assert f_A == pytest.approx(103.0, abs=1.0)
     # two rigid-body modes (motors free: Y and A turn as a whole), the rest is elastic
     assert sum(1 for f in modes.frequencies_hz if f < 1.0) == 2
     assert modes.labels[:2] == ["rigid body", "rigid body"]
@@ -93,8 +95,9 @@ def test_static_equilibrium_holding_torques(machine):
         model = build_machine(machine, Pose.from_radians(0.25, a))
         k = machine.y_axis.pitch / (2 * math.pi)
         weight = (machine.slide.mass + machine.bridge.mass + 4 * ROTOR_CARRIER_MASS) * machine.environment.gravity
+        weight -= machine.y_axis.weight_compensation  # the counterbalance carries its share
         tq = dict(zip(model.drives, model.holding_torques))
-        # vertical balance: the two screws carry the weight, half each (symmetric in x)
+        # vertical balance: the two screws carry the weight less the counterbalance, half each
         assert tq["Y1"] + tq["Y2"] == pytest.approx(weight * k, rel=1e-6)
         assert tq["Y1"] == pytest.approx(tq["Y2"], rel=1e-6)
         # A: gravity torque m_L g e cos(A) of the eccentric bridge, a quarter per motor, / i_G
@@ -110,9 +113,10 @@ def test_static_equilibrium_holding_torques(machine):
         for name in ("scale:Y1", "scale:Y2", "encoder:left", "motor_angle:A_right_sub"):
             scale = 1.0 / machine.a_axis.gear_ratio if name.startswith("motor_angle") else 1.0
             assert np.ptp(res[name]) * scale < 1e-7, (a_deg, name)
-        # without them the axes fall / turn (the test above can fail)
+        # without them the axes fall / turn (the test above can fail): the weight less the
+        # counterbalance, 4.4 kN, drops the slide by 0.17 mm in 20 ms
         free = simulate(model, 0.02, torques=np.zeros(6))
-        assert np.ptp(free["scale:Y1"]) > 1e-3
+        assert np.ptp(free["scale:Y1"]) > 1e-4
 
 
 def test_sensors_read_the_pose(machine):
@@ -149,9 +153,9 @@ def test_canting_from_position_offset_matches_statics(machine):
     for name, x in (("Y1", -d), ("Y2", d)):
         a = np.array([0.0, 1.0, x])
         b = np.array([1.0, 0.0, -y_c])
-        K += ys.screw_stiffness * np.outer(a, a) + ys.guide_stiffness * np.outer(b, b)
+        K += ys.screw_stiffness_at(0.1) * np.outer(a, a) + ys.guide_stiffness * np.outer(b, b)
         K[2, 2] += ys.guide_stiffness * s.beam_height ** 2 / 4
-        f += ys.screw_stiffness * (v[f"motor_angle:{name}"] * k - 0.1) * a
+        f += ys.screw_stiffness_at(0.1) * (v[f"motor_angle:{name}"] * k - 0.1) * a
     theta = np.linalg.solve(K, f)[2]
     # the canting sensor: (y_right - y_left) / screw distance at the linear scales
     canting = (v["scale:Y2"] - v["scale:Y1"]) / machine.slide.screw_distance

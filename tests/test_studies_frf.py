@@ -152,7 +152,7 @@ def test_one_drive_closed_speed_loop_equals_two_mass_closed_form(machine, axis):
     if axis == "Y":
         k = m1.y_axis.pitch / (2 * math.pi)
         m_tot = m1.slide.mass + m1.bridge.mass + ROTOR_CARRIER_MASS * len(m1.axis_drives("A"))
-        pm = (m1.drives[name].motor.inertia, m_tot * k ** 2, m1.y_axis.screw_stiffness * k ** 2)
+        pm = (m1.drives[name].motor.inertia, m_tot * k ** 2, m1.y_axis.screw_stiffness_at(POSE.y) * k ** 2)
         P = two_mass_zoh(*pm, m1.y_axis.screw_damping * k ** 2, m1.y_axis.guide_friction * k ** 2, 0.0, Tc, f)
     else:
         i = m1.a_axis.gear_ratio

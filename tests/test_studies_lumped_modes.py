@@ -20,7 +20,7 @@ def two_mass_hz(c, m1, m2):
 def test_reference_resonances_match_design(ref):
     out = lumped_modes(ref, {})
     assert set(out) == {"f_Y_hz", "f_A_hz", "zeta_Y", "zeta_A"}
-    assert out["f_Y_hz"] == pytest.approx(124.0, abs=1.0)   # docs/reference_machine.md: Y 124.1 Hz
+    assert out["f_Y_hz"] == pytest.approx(128.4, abs=0.05)  # docs/reference_machine.md: Y 128.4 Hz
     assert out["f_A_hz"] == pytest.approx(103.0, rel=0.02)  # A 102.4 Hz
 
 

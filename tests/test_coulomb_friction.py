@@ -1,0 +1,124 @@
+"""Regularised Coulomb friction of the Y guides and the A bearings, and its compensation.
+
+Analytic references: the force balance of a slide pushed by a constant force (below the friction
+force it creeps at the regularisation's velocity ``v = v_c F / F_c``; above it accelerates with
+``(F - F_c) / m``), the exact inversion of the lumped model (its forward simulation under the
+feedforward follows the planned outputs), and the steady sliding balance ``M = k F_c`` of a
+constant-velocity segment.
+"""
+import math
+
+import numpy as np
+import pytest
+
+import feeddrive as fd
+from feeddrive.flatness import YAModel, rest_to_rest
+from feeddrive.mbs_models.assembly import build_machine
+from feeddrive.mbs_models.linearize import linearize
+from feeddrive.mbs_models.machine_model import read_sensor
+from feeddrive.pose import Pose
+from feeddrive.simulation.exudyn_engine import simulate
+from feeddrive.simulation.lumped_plant import machine_plant
+
+F_C, V_C = 300.0, 1e-3  # N, m/s: guide Coulomb friction and its regularisation (test values)
+
+
+@pytest.fixture(scope="module")
+def machine():
+    # viscous guide friction off so that the balance is the Coulomb law alone
+    return fd.load_machine("reference").with_values({"y_axis.guide_coulomb": F_C, "y_axis.coulomb_velocity": V_C,
+                                                     "y_axis.guide_friction": 0.0})
+
+
+def _push(machine, force, t_end):
+    """Exudyn rigid machine at rest (A = 0), the Y motors adding ``force`` (N, up) to their holding
+    torques: (t, slide position from the scale)."""
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="rigid")
+    k = machine.y_axis.pitch / (2 * math.pi)
+    tq = np.array(model.holding_torques, float)
+    ys = [i for i, n in enumerate(model.drives) if model.drives[n].axis == "Y"]
+    tq[ys] += 0.5 * force * k
+    rec = []
+    simulate(model, t_end, torques=tq, monitor=lambda mdl, t: rec.append((t, read_sensor(mdl.mbs, mdl.sensors["scale:Y1"]))))
+    return np.array(rec).T, model
+
+
+def _m_eff(machine):
+    k = machine.y_axis.pitch / (2 * math.pi)
+    return machine.slide.mass + machine.bridge.mass + sum(machine.drives[n].motor.inertia
+                                                          for n in machine.axis_drives("Y")) / k ** 2
+
+
+def test_below_breakaway_the_slide_creeps_at_the_regularisation_velocity(machine):
+    (t, y), model = _push(machine, 200.0, 0.15)
+    # time constant m_eff v_c / F_c = 18 ms: after 150 ms (8 of them) the creep is steady; its
+    # velocity from a line through the last 30 ms, to 1 % (the screw vibration's share)
+    late = t > 0.12
+    v = np.polyfit(t[late], y[late], 1)[0]
+    assert v == pytest.approx(V_C * 200.0 / F_C, rel=0.01)
+    assert "guides" in model.coulomb
+
+
+def test_above_breakaway_the_slide_accelerates_with_the_force_less_friction(machine):
+    (t, y), _ = _push(machine, 900.0, 0.08)
+    # sliding (v > v_c) after ~6 ms; the parabola through 20..80 ms gives the mean acceleration
+    late = t > 0.02
+    a = 2.0 * np.polyfit(t[late], y[late], 2)[0]
+    assert a == pytest.approx((900.0 - F_C) / _m_eff(machine), rel=0.01)
+
+
+def test_linearisation_at_rest_leaves_the_friction_out(machine):
+    ref = fd.load_machine("reference").with_values({"y_axis.guide_friction": 0.0})
+    D0 = linearize(build_machine(ref, Pose(y=0.0, a_deg=0.0), model="rigid")).D
+    D1 = linearize(build_machine(machine, Pose(y=0.0, a_deg=0.0), model="rigid")).D
+    # the regularisation's slope F_c / v_c = 3e5 N s/m would otherwise appear as a damper
+    assert np.allclose(D1, D0, rtol=0, atol=1e-6 * np.max(np.abs(D0)))
+
+
+def test_lumped_plant_carries_the_friction_on_the_load(machine):
+    from feeddrive.simulation.lumped_plant import LinearPlant
+
+    plant = machine_plant(machine)
+    assert len(plant.coulomb) == 1
+    i, a_c, v_c = plant.coulomb[0]
+    assert a_c == pytest.approx(F_C / (machine.slide.mass + machine.bridge.mass)) and v_c == V_C
+    with pytest.raises(ValueError, match="coulomb"):
+        LinearPlant(plant.A, plant.B, plant.C_angle, plant.C_speed, plant.C_load, coulomb=((i, a_c, 0.0),))
+
+
+def test_exact_feedforward_with_friction_is_an_exact_inversion_and_holds_k_F_c_when_sliding(machine):
+    lp = {**machine.lumped(), "F_c": F_C, "v_c": V_C, "T_c": 20.0, "w_c": 1e-3}
+    model = YAModel(**lp)
+    t = np.linspace(0.0, 0.6, 1201)
+    Y = rest_to_rest(4, t, 0.05, 0.55, 0.0, 0.1)
+    PHI = rest_to_rest(4, t, 0.05, 0.55, 0.0, 0.5)
+    ff = model.feedforward(t, Y, PHI)
+    sim = model.simulate(t, ff["M_Y"], ff["M_A"], ff["x"][:, 0], rtol=1e-10, atol=1e-12)
+    # open loop on the unstable rigid-body modes: 1e-8 m / 1e-7 rad is the integration tolerance
+    assert np.max(np.abs(sim["y"] - Y[0])) < 1e-8 and np.max(np.abs(sim["phi_L"] - PHI[0])) < 1e-7
+    plain = YAModel(**{**lp, "F_c": 0.0, "T_c": 0.0}).feedforward(t, Y, PHI)
+    i = int(np.argmax(Y[1]))  # peak velocity: zero acceleration, tanh(v / v_c) = 1 to 1e-12
+    assert ff["M_Y"][i] - plain["M_Y"][i] == pytest.approx(model.k * F_C, rel=1e-9)
+    assert ff["M_A"][i] - plain["M_A"][i] == pytest.approx(20.0 / lp["i_G"], rel=1e-9)
+    assert np.allclose(ff["M_Y"][:50], plain["M_Y"][:50], rtol=0, atol=1e-12)  # at rest: no friction
+
+
+def test_standard_feedforward_friction_term_is_switched_by_its_key(machine):
+    from feeddrive.control.drive import DrivePars
+    from feeddrive.control.feedforward import drive_setpoint_arrays
+    from feeddrive.control.setpoints import AxisSetpoints
+
+    t = np.arange(0.0, 0.4, machine.sampling.position_cycle)
+    pos = rest_to_rest(4, np.arange(0.0, 0.5, 1e-4), 0.05, 0.3, 0.0, 0.02)
+
+    def trace(m):
+        sp = AxisSetpoints("Y", (np.arange(0.0, 0.5, 1e-4), pos[0]), feedforward="standard")
+        pars = {n: DrivePars.from_machine(m, n) for n in m.drives}
+        return drive_setpoint_arrays(m, pars, sp, "Y", t)["Y1"][2]
+
+    off, on = trace(machine), trace(machine.with_values({"axes.Y.control.friction_ffw": 1.0}))
+    k = machine.y_axis.pitch / (2 * math.pi)
+    k_T = machine.drives["Y1"].motor.torque_constant
+    # half the axis' friction per Y drive, in current: 0.5 F_c k / k_T while sliding
+    assert np.max(on - off) == pytest.approx(0.5 * F_C * k / k_T, rel=1e-6)
+    assert np.allclose(on[:20], off[:20], rtol=0, atol=1e-9)  # at rest (1e-9 A: the interpolation's rounding)
