@@ -47,9 +47,10 @@ def test_move_and_limits(result, reference):
     direct = optimal_transition_time(model, (0.0, 0.3), (0.0, math.pi / 2),
                                      reference.axis_limits("Y"), reference.axis_limits("A"))
     assert result.t_T == pytest.approx(direct.t_T, rel=1e-9)
-    # the gravity hold at rest: M_Y = k (m_Y + m_L) g (closed form, rel 1e-10 as in the model tests)
+    # the gravity hold at rest less the counterbalance: M_Y = k ((m_Y + m_L) g - F_W) (closed form,
+    # rel 1e-10 as in the model tests)
     par = reference.lumped()
-    hold = par["p"] / (2 * math.pi) * (par["m_Y"] + par["m_L"]) * par["g"]
+    hold = par["p"] / (2 * math.pi) * ((par["m_Y"] + par["m_L"]) * par["g"] - par["F_W"])
     assert result.feedforward["M_Y"][0] == pytest.approx(hold, rel=1e-10)
     # forward simulation of the lumped model with these torques stays on the plan
     assert result.tracking["y"] < 1e-8 and result.tracking["phi_L"] < 1e-7
