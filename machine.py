@@ -186,6 +186,7 @@ class YAxisCfg:
     screw_stiffness: float = _num("nonnegative", "N/m per drive, axial, constant; 0: from y_axis.screw", 0.0)
     weight_compensation: float = _num("nonnegative", "N, counterbalance force on the slide, up, whole slide", 0.0)
     guide_coulomb: float = _num("nonnegative", "N, Coulomb friction of the guides, whole slide", 0.0)
+    guide_shoe_spacing: float = _num("nonnegative", "m, upper to lower guide shoe of a column; 0: structure.slide.beam_height", 0.0)
     coulomb_velocity: float = _num(doc="m/s, regularisation of the Coulomb friction (linear below)", default=1e-3)
     screw: ScrewCfg | None = field(default=None, metadata={"doc": "ball-screw geometry (stiffness vs nut position)"})
     travel: tuple[float, ...] = field(default=(), metadata={"doc": "[min, max] m of the slide; [] unlimited"})

@@ -18,7 +18,8 @@ Parts
 * **Guide shoes**, per column: a 6-D spring-damper to ground at the column interface; stiffness
   ``guide_stiffness`` in x and z (normal to the rails), 0 in y (free travel), rotational
   stiffness ``guide_stiffness * h^2 / 4`` about x and z (two shoes per column, upper and lower, at
-  ``+-h/2`` with half the stiffness each, ``h = structure.slide.beam_height``); viscous guide
+  ``+-h/2`` with half the stiffness each, ``h = y_axis.guide_shoe_spacing``, default
+  ``structure.slide.beam_height``: the slide's pitch stiffness per column ``k_g h^2 / 4``); viscous guide
   friction ``guide_friction / n_columns`` in y per column.
 * **Ball screws**, per Y drive: the motor reflected to the load side as an ``ObjectMass1D`` of
   mass ``J_M / k^2`` (k = p / 2 pi) moving along y (no gravity: it is a rotating inertia), tied
@@ -293,7 +294,7 @@ def _add_guides(model: MachineModel, ground: int, damping: bool) -> None:
     """Guide shoes: one 6-D spring-damper per column between ground and the slide's column interface."""
     mbs, slide, machine = model.mbs, model.parts["slide"], model.machine
     ya = machine.y_axis
-    h = machine.structure.slide.beam_height
+    h = ya.guide_shoe_spacing or machine.structure.slide.beam_height
     k_g = ya.guide_stiffness
     columns = [f"column_{side}" for side in SIDES]
     for col in columns:

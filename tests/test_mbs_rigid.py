@@ -135,7 +135,10 @@ def test_sensors_read_the_pose(machine):
     assert v["tcp_wcp:y"] == pytest.approx(0.0, abs=1e-12)
 
 
-def test_canting_from_position_offset_matches_statics(machine):
+@pytest.mark.parametrize("spacing", [None, 0.8])
+def test_canting_from_position_offset_matches_statics(machine, spacing):
+    if spacing is not None:  # guide shoes twice as far apart: 4x the pitch stiffness
+        machine = machine.with_values({"y_axis.guide_shoe_spacing": spacing})
     delta = 20e-6  # m, Y1 held 20 um higher than Y2
     model = build_machine(machine, Pose(y=0.1, a_deg=0.0), gravity=False, equilibrium=False)
     solve_equilibrium(model, motor_offsets={"Y1": delta})
@@ -154,7 +157,7 @@ def test_canting_from_position_offset_matches_statics(machine):
         a = np.array([0.0, 1.0, x])
         b = np.array([1.0, 0.0, -y_c])
         K += ys.screw_stiffness_at(0.1) * np.outer(a, a) + ys.guide_stiffness * np.outer(b, b)
-        K[2, 2] += ys.guide_stiffness * s.beam_height ** 2 / 4
+        K[2, 2] += ys.guide_stiffness * ys.guide_shoe_spacing ** 2 / 4
         f += ys.screw_stiffness_at(0.1) * (v[f"motor_angle:{name}"] * k - 0.1) * a
     theta = np.linalg.solve(K, f)[2]
     # the canting sensor: (y_right - y_left) / screw distance at the linear scales
