@@ -25,9 +25,10 @@ sensors), transformed to ``w``. Each quantity is fitted by a trigonometric serie
 ``harmonics`` in A (default 2: ``c0 + c1 cos A + s1 sin A + c2 cos 2A + s2 sin 2A``): mass,
 stiffness, damping, input and sensor matrices, the equilibrium ``E(A)`` (less the rigid rotation
 ``r_A A``) and the holding torques ``u0(A)``. Y enters by the rigid translation ``r_Y`` (the
-screw stiffness is constant in the Exudyn model) and by a stiffness law ``k(Y)`` of the screws
-(``screw_stiffness``), which acts on the identified screw deflection rows as the difference from
-the identified stiffness.
+identification poses share one Y, ``y_ref``) and by a stiffness law ``k(Y)`` of the screws
+(``screw_stiffness``; default: the machine's own law over the nut position, ``y_axis.screw``),
+which acts on the identified screw deflection rows as the difference from the identified
+stiffness ``k(y_ref)``.
 
 *Large-motion terms*: the equilibrium and holding torques follow the pose (gravity of the
 eccentric bridge, its pose-dependent static deflection); the mass matrix ``M(A)`` carries the
@@ -46,8 +47,9 @@ every step, so the linear part only ever sees the deformation.
 *Dead band and friction*: state-dependent forces along sensor coordinates, held over the step
 (explicit): per gear mesh the difference of the dead-band torque (:mod:`feeddrive.mbs_models.
 backlash`) from the linear contact torque; per guide column and bearing a regularised Coulomb
-law ``-F_c tanh(v / v_reg)`` (``guide_coulomb``, ``bearing_coulomb``; zero in the present
-Exudyn model) and a constant force (``weight_compensation``, N upwards, split over the columns).
+law ``-F_c tanh(v / v_reg)`` (``guide_coulomb``, ``bearing_coulomb``; default: the machine's
+``y_axis.guide_coulomb``, ``a_axis.bearing_coulomb`` and their ``coulomb_velocity``, which the
+identified linearisation leaves out) and a constant force (``weight_compensation``, N upwards, split over the columns).
 Explicit treatment is stable while ``force slope x step / mass`` stays small: the engine checks
 the friction regularisation against the smallest mass of the coordinate it acts on.
 
@@ -106,17 +108,20 @@ class FastSettings:
         Include the velocity-quadratic forces of ``M(A)``.
     backlash : bool
         Gear dead band per mesh (``a_axis.backlash``).
-    guide_coulomb, guide_velocity : float
+    guide_coulomb, guide_velocity : float or None
         Coulomb friction of the Y guides (N, whole slide, split over the columns) and its
-        regularisation velocity (m/s).
-    bearing_coulomb, bearing_velocity : float
-        Coulomb friction of the A bearings (N m, both together) and regularisation (rad/s).
+        regularisation velocity (m/s); None: the machine's ``y_axis.guide_coulomb``,
+        ``y_axis.coulomb_velocity``.
+    bearing_coulomb, bearing_velocity : float or None
+        Coulomb friction of the A bearings (N m, both together) and regularisation (rad/s); None:
+        the machine's ``a_axis.bearing_coulomb``, ``a_axis.coulomb_velocity``.
     weight_compensation : float
         Constant upward force on the slide (N, split over the columns).
     screw_stiffness : tuple of (float, float) or None
         Axial stiffness law of each ball screw over the nut position, ``((Y, k), ...)`` (m, N/m,
-        Y ascending; linear between the points, held beyond them); None: the machine file's
-        constant ``y_axis.screw_stiffness`` (that of the Exudyn model).
+        Y ascending; linear between the points, held beyond them); None: the machine's law
+        (``y_axis.screw``, sampled every 25 mm over the Y range and its margin), or no law for a
+        constant ``y_axis.screw_stiffness``.
     y_ref : float or None
         Y of the identification poses, m (default: the low end of ``y_range``).
     y_margin : float
@@ -131,10 +136,10 @@ class FastSettings:
     update_every: int = 64
     coriolis: bool = True
     backlash: bool = True
-    guide_coulomb: float = 0.0
-    guide_velocity: float = 1e-3
-    bearing_coulomb: float = 0.0
-    bearing_velocity: float = 1e-3
+    guide_coulomb: float | None = None
+    guide_velocity: float | None = None
+    bearing_coulomb: float | None = None
+    bearing_velocity: float | None = None
     weight_compensation: float = 0.0
     screw_stiffness: tuple | None = None
     y_ref: float | None = None
@@ -505,29 +510,32 @@ class FastMachine:
                     pars.append([aa.gear_stiffness / len(drives), aa.gear_damping / len(drives), 0.5 * aa.backlash])
                     names.append(f"dead_band:{n}")
         y_drives = m.axis_drives("Y")
-        if s.guide_coulomb or s.weight_compensation:
+        gc, gv, bc, bv = (getattr(s, k) if getattr(s, k) is not None else default for k, default in (
+            ("guide_coulomb", m.y_axis.guide_coulomb), ("guide_velocity", m.y_axis.coulomb_velocity),
+            ("bearing_coulomb", m.a_axis.bearing_coulomb), ("bearing_velocity", m.a_axis.coulomb_velocity)))
+        if gc or s.weight_compensation:
             for n in y_drives:
                 i = o.index(f"scale:{n}")
                 rows.append(c["Cq0"][i])
                 offs.append(c["y_off"][i])
                 kinds.append(CHANNEL_FRICTION)
-                pars.append([s.guide_coulomb / len(y_drives), s.guide_velocity, s.weight_compensation / len(y_drives)])
+                pars.append([gc / len(y_drives), gv, s.weight_compensation / len(y_drives)])
                 names.append(f"guide:{n}")
-        if s.screw_stiffness is not None:
+        if self._law() is not None:
             for n in y_drives:
                 i = o.index(f"screw:{n}")
                 rows.append(c["Cq0"][i])
                 offs.append(c["y_off"][i])
                 kinds.append(CHANNEL_STIFFNESS)
-                pars.append([m.y_axis.screw_stiffness, 0.0, 0.0])
+                pars.append([float(m.y_axis.screw_stiffness_at(self.y_ref)), 0.0, 0.0])
                 names.append(f"screw_law:{n}")
-        if s.bearing_coulomb:
+        if bc:
             for side in ("left", "right"):
                 i = o.index(f"encoder:{side}")
                 rows.append(c["Cq0"][i])
                 offs.append(c["y_off"][i])
                 kinds.append(CHANNEL_FRICTION)
-                pars.append([0.5 * s.bearing_coulomb, s.bearing_velocity, 0.0])
+                pars.append([0.5 * bc, bv, 0.0])
                 names.append(f"bearing:{side}")
         nw = len(self.names)
         return (np.array(rows, float).reshape(len(rows), nw), np.array(offs, float),
@@ -596,13 +604,26 @@ class FastMachine:
 
     def _stiffness_law(self):
         """The screw stiffness law as arrays (Y m ascending, k N/m); the identified constant without one."""
-        law = self.settings.screw_stiffness
+        law = self._law()
         if law is None:
-            return np.array([0.0]), np.array([float(self.machine.y_axis.screw_stiffness)])
+            return np.array([0.0]), np.array([float(self.machine.y_axis.screw_stiffness_at(self.y_ref))])
         arr = np.asarray(law, float).reshape(-1, 2)
         if len(arr) < 1 or np.any(np.diff(arr[:, 0]) <= 0) or np.any(arr[:, 1] <= 0):
             raise ValueError(f"screw_stiffness: expected ((Y, k), ...) with Y ascending and k > 0, got {law!r}")
         return np.ascontiguousarray(arr[:, 0]), np.ascontiguousarray(arr[:, 1])
+
+    def _law(self):
+        """The stiffness law in use: the setting, else the machine's (None: a constant screw)."""
+        if self.settings.screw_stiffness is not None:
+            return self.settings.screw_stiffness
+        ya = self.machine.y_axis
+        if not ya.stiffness_varies:
+            return None
+        lo, hi = self.y_range[0] - self.settings.y_margin, self.y_range[1] + self.settings.y_margin
+        if ya.travel:
+            lo, hi = max(lo, ya.travel[0]), min(hi, ya.travel[1])
+        y = np.linspace(lo, hi, max(2, int(math.ceil((hi - lo) / 0.025)) + 1))
+        return tuple(zip(y.tolist(), np.atleast_1d(ya.screw_stiffness_at(y)).tolist()))
 
     def screw_stiffness_at(self, y: float) -> float:
         """Screw stiffness of the law at nut position ``y`` (m), N/m."""
