@@ -116,6 +116,19 @@ BOUNDS: Mapping[str, Bound] = {
     "y_axis.max_acceleration": _n(1e-6, 1e4, 1e-2, 50, "m/s^2"),
     "y_axis.max_jerk": _n(1e-3, 1e7, 0.1, 1e4, "m/s^3"),
     "y_axis.travel[*]": _n(-100, 100, -5, 5, "m"),
+    "y_axis.guide_shoe_spacing": _n(1e-3, 100, 0.05, 3, "m"),
+    "y_axis.weight_compensation": _n(0, 1e8, 0, 1e6, "N"),
+    "y_axis.guide_coulomb": _n(0, 1e7, 0, 1e4, "N"),
+    "y_axis.coulomb_velocity": _n(1e-9, 1.0, 1e-5, 1e-2, "m/s"),
+    # ball screw of each Y drive: steel screws of 8-200 mm and up to 10 m are what is built
+    "y_axis.screw.length": _n(1e-2, 50, 0.1, 10, "m"),
+    "y_axis.screw.diameter": _n(1e-3, 1.0, 8e-3, 0.2, "m"),
+    "y_axis.screw.youngs_modulus": _n(1e8, 1e13, 5e10, 4e11, "Pa"),
+    "y_axis.screw.bearing_arrangement": _CHOICE,
+    "y_axis.screw.nut_stiffness": _n(1e3, 1e13, 1e7, 1e11, "N/m"),
+    "y_axis.screw.bearing_stiffness": _n(1e3, 1e13, 1e7, 1e11, "N/m"),
+    "y_axis.screw.nut_position": _n(-50, 50, 0, 10, "m", zero_ok=True),
+    "y_axis.screw.fixed_end": _CHOICE,
     # A axis
     "a_axis.gear_ratio": _GEAR,
     "a_axis.gear_stiffness": _n(1.0, 1e12, 1e5, 1e10, "N m/rad"),
@@ -127,6 +140,8 @@ BOUNDS: Mapping[str, Bound] = {
     "a_axis.max_acceleration": _n(1e-6, 1e5, 1e-2, 500, "rad/s^2"),
     "a_axis.max_jerk": _n(1e-3, 1e8, 0.1, 1e5, "rad/s^3"),
     "a_axis.range[*]": _n(-1e6, 1e6, -3600, 3600, "deg"),
+    "a_axis.bearing_coulomb": _n(0, 1e7, 0, 1e4, "N m"),
+    "a_axis.coulomb_velocity": _n(1e-9, 10, 1e-5, 0.1, "rad/s"),
     # bodies
     "slide.mass": _MASS,
     "slide.screw_distance": _n(1e-3, 100, 0.1, 10, "m"),
@@ -150,6 +165,12 @@ BOUNDS: Mapping[str, Bound] = {
     "lumped.d_G": _ROT_DAMPER,
     "lumped.d_MY": _ROT_DAMPER,
     "lumped.d_MA": _ROT_DAMPER,
+    "lumped.c_N_y": _n(-100, 100, -5, 5, "m", zero_ok=True),
+    "lumped.F_W": _n(0, 1e8, 0, 1e6, "N"),
+    "lumped.F_c": _n(0, 1e7, 0, 1e4, "N"),
+    "lumped.v_c": _n(1e-9, 1.0, 1e-5, 1e-2, "m/s"),
+    "lumped.T_c": _n(0, 1e7, 0, 1e4, "N m"),
+    "lumped.w_c": _n(1e-9, 10, 1e-5, 0.1, "rad/s"),
     # drives
     "drives.*.axis": _CHOICE,
     "drives.*.location": _CHOICE,
@@ -159,6 +180,7 @@ BOUNDS: Mapping[str, Bound] = {
     "drives.*.motor.resistance": _n(1e-4, 1e3, 1e-2, 50, "ohm"),
     "drives.*.motor.inductance": _n(1e-7, 10, 1e-4, 0.1, "H"),
     "drives.*.motor.peak_torque": _n(1e-3, 1e5, 0.5, 2000, "N m"),
+    "drives.*.motor.rated_torque": _n(1e-3, 1e5, 0.2, 2000, "N m", zero_ok=True),  # 0: not given
     "drives.*.motor.max_speed_rpm": _n(1.0, 1e5, 100, 2e4, "rpm"),
     "drives.*.motor.dc_link_voltage": _n(1.0, 1e4, 24, 1000, "V"),
     "drives.*.control.K_pi": _n(1e-6, 1e5, 0.1, 1000, "V/A"),
@@ -166,6 +188,7 @@ BOUNDS: Mapping[str, Bound] = {
     "drives.*.control.K_pn": _n(1e-9, 1e5, 1e-3, 1000, "N m s/rad"),
     "drives.*.control.T_nn": _TIME_CONSTANT,
     "drives.*.control.K_v": _n(1e-6, 1e4, 1, 300, "1/s"),
+    "drives.*.control.friction_ffw": _n(0, 1, 0, 1, "-"),
     "drives.*.control.speed_ffw": _n(0, 1, 0, 1, "-"),
     "drives.*.control.torque_ffw": _n(0, 1, 0, 1, "-"),
     "drives.*.control.speed_setpoint_filter": _n(0, 10, 0, 0.05, "s"),
@@ -297,6 +320,7 @@ def cross_checks(data: Mapping[str, Any]) -> list[BoundIssue]:
     * ``main_sub.<pair>.tension_torque``: at or above the smaller peak torque of main and sub the
       pair cannot hold the tension and move (error); above half of it, little torque is left for
       the axis (warning).
+    * ``drives.<name>.motor.rated_torque`` above the motor's peak torque is impossible (error).
     * Dead times: ``(measurement_delay + computation_delay) * position_cycle`` above 1 s is no
       position loop (error), above 20 ms unusual (warning); ``setpoint_delay * position_cycle``
       likewise.
@@ -318,6 +342,12 @@ def cross_checks(data: Mapping[str, Any]) -> list[BoundIssue]:
         elif tension > 0.5 * peak:
             issues.append(BoundIssue(key, "warning", f"{_fmt(tension)} N m is more than half the peak torque "
                                                      f"{_fmt(peak)} N m of the pair's motors; check the value"))
+    for name, drive in drives.items():
+        motor = drive.get("motor", {}) if isinstance(drive, Mapping) else {}
+        rated, peak = motor.get("rated_torque"), motor.get("peak_torque")
+        if isinstance(rated, (int, float)) and isinstance(peak, (int, float)) and rated > peak:
+            issues.append(BoundIssue(f"drives.{name}.motor.rated_torque", "error",
+                                     f"{_fmt(rated)} N m is above the motor's peak torque {_fmt(peak)} N m"))
     s = data.get("sampling") or {}
     cycle = s.get("position_cycle")
     if isinstance(cycle, (int, float)) and cycle > 0:

@@ -116,7 +116,7 @@ def test_deeply_nested_study_file_is_one_line(capsys, tmp_path):
     f = tmp_path / "deep.toml"
     f.write_text('study = "lumped_modes"\nx = ' + "[" * 5000 + "]" * 5000 + "\n")
     code, _, err = run(capsys, "study", f, "--out", tmp_path / "o")
-    assert code == 1 and "input nested too deeply" in error_line(err)
+    assert code == 1 and "nested too deeply" in error_line(err) and "deep.toml" in error_line(err)
 
 
 def test_study_with_failed_cases_exits_3(capsys, tmp_path):

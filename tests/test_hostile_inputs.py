@@ -689,6 +689,9 @@ def _schema_patterns(cls=None, prefix="") -> set[str]:
             continue
         key = f"{prefix}.{f.name}" if prefix else f.name
         tp = typing.get_type_hints(cls)[f.name]
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if len(args) == 1 and type(None) in typing.get_args(tp):  # an optional table: ``X | None``
+            tp = args[0]
         inner = machine_module._mapping_value(tp)
         if inner is not None:
             out |= _schema_patterns(inner, f"{key}.*")
