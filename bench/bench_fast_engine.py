@@ -2,7 +2,8 @@
 
     PYTHONPATH=.. python bench/bench_fast_engine.py reference [--moves default,a180,y06a90] [--t-settle 0.15]
     PYTHONPATH=.. python bench/bench_fast_engine.py compare [--out results/fast_engine]
-    PYTHONPATH=.. python bench/bench_fast_engine.py speed [--t 1.0]
+    PYTHONPATH=.. python bench/bench_fast_engine.py speed [--repeat 5]
+    PYTHONPATH=.. python bench/bench_fast_engine.py front [--cutoffs none,1500,800,400,200,1]
 
 ``reference``: converged Exudyn references of the positioning moves on the flexible reference
 machine: each move (scenario x feedforward variant, :mod:`feeddrive.studies.positioning`) with 2, 4
@@ -19,6 +20,11 @@ variant's peak following error on that axis (``compare.csv``, ``compare.json``).
 ``speed``: CPU s per simulated second of the LTI path (:func:`~feeddrive.simulation.lti_engine.
 simulate_linear`), the fast engine and Exudyn (one current cycle per step, solver "fast") in one
 run, six controlled drives, the default joint move (``speed.json``).
+
+``front``: the speed-accuracy front of the modal reduction (:mod:`feeddrive.simulation.
+fast_reduce`): per cut-off frequency the engine's coordinates, its CPU s per simulated second on
+the default joint move, and per move and axis the deviation of the peak following error and of
+the residual vibration from the unreduced engine, in % of its peak (``front.json``).
 
 Moves: ``default`` Y 0 -> 0.1 m with A 0 -> 30 deg (scenarios joint, a_only, y_only),
 ``a180`` A 0 -> 180 deg in 1.7 s (a_only), ``y06a90`` Y 0 -> 0.6 m with A 0 -> 90 deg (joint).
@@ -57,7 +63,7 @@ MOVES = {
 #: transition time per move, s (default: the study's optimum); the A half turn takes the s-curve's
 #: shortest duration within the NC limits (the optimal polynomial needs 3.1 s: the motor speed)
 T_T = {"a180": 1.7}
-VARIANTS = ("scurve_standard", "poly_exact", "poly_exact_untimed")
+VARIANTS = ("scurve_standard", "poly_exact")
 SUBSTEPS = (2, 4, 8)
 SAMPLE_TIME = 2.5e-4
 T_PRE = 0.1
@@ -233,7 +239,7 @@ def cmd_compare(args) -> None:
 
     machine = _machine()
     fm = FastMachine.identify(machine, y_range=(0.0, 0.6))
-    rows = []
+    rows, missing = [], []
     for move, (y_move, a_deg, scenarios) in MOVES.items():
         plan = _plan(machine, move)
         from feeddrive.pose import Pose
@@ -242,6 +248,7 @@ def cmd_compare(args) -> None:
             for vn in VARIANTS:
                 ref = converged_reference(move, sc, vn)
                 if ref is None:
+                    missing.append(f"{move}/{sc}/{vn}")
                     continue
                 ref, how = ref
                 with engine(fm):
@@ -279,8 +286,50 @@ def cmd_compare(args) -> None:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
-    atomic_write_json(out / "compare.json", {"rows": rows, "settings": fm.settings.__dict__,
+    print("no converged reference for:", ", ".join(missing) or "-")
+    atomic_write_json(out / "compare.json", {"rows": rows, "missing_references": missing,
+                                             "settings": fm.settings.__dict__,
                                              "validity": fm.validity, "load": os.getloadavg()})
+
+
+def cmd_front(args) -> None:
+    """Speed and deviation from the unreduced engine per reduction cut-off (module docstring)."""
+    from feeddrive.pose import Pose
+    from feeddrive.simulation.fast_engine import FastMachine
+    from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, simulate_move
+
+    machine = _machine()
+    v = FEEDFORWARD_VARIANTS["scurve_standard"]
+    load0 = os.getloadavg()
+    cuts = [None if c == "none" else float(c) for c in args.cutoffs.split(",")]
+    if cuts[0] is not None:
+        cuts.insert(0, None)
+    base, rows = {}, []
+    for cut in cuts:
+        fm = FastMachine.identify(machine, y_range=(0.0, 0.6), reduce_hz=cut)
+        row = {"cutoff_hz": cut, "coordinates": len(fm.names), "moves": {}}
+        for move in args.moves.split(","):
+            y_move, a_deg, scenarios = MOVES[move]
+            plan = _plan(machine, move)
+            pose = Pose(y=y_move[0], a_deg=a_deg[0])
+            start = fm.start_model(pose)
+            cpu = []
+            for _ in range(args.repeat if move == "default" else 1):
+                with engine(fm, cpu):
+                    run = simulate_move(machine, start, plan, scenarios[0], v, t_settle=0.1, sample_time=SAMPLE_TIME,
+                                        axis_centre=fm.axis_centre(pose))
+            m = _metrics(_trace(run))
+            base.setdefault(move, m)
+            b = base[move]
+            row["moves"][move] = {k: 100 * abs(m[k] - b[k]) / b[k.split(".")[0] + ".peak"] for k in m}
+            if move == "default":
+                per = sorted(c / t for c, t in cpu)
+                row["cpu_per_simulated_s"] = per[len(per) // 2]
+        row["max_deviation_pct"] = max(max(d.values()) for d in row["moves"].values())
+        rows.append(row)
+        print(json_text(row, indent=None), flush=True)
+    OUT.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(OUT / "front.json", {"rows": rows, "load": {"start": load0, "end": os.getloadavg()}})
 
 
 def main(argv=None) -> None:
@@ -289,17 +338,21 @@ def main(argv=None) -> None:
     r = sub.add_parser("reference")
     r.add_argument("--moves", default="default,a180,y06a90")
     r.add_argument("--variants", default=",".join(VARIANTS))
-    r.add_argument("--substeps", default="4,8")
+    r.add_argument("--substeps", default="2,4,8")
     r.add_argument("--scenarios", default=None)
     r.add_argument("--t-settle", type=float, default=0.1)
     c = sub.add_parser("compare")
     c.add_argument("--out", default=str(OUT))
     c.add_argument("--t-settle", type=float, default=0.1)
+    fr = sub.add_parser("front")
+    fr.add_argument("--cutoffs", default="none,1500,800,400,200,1")
+    fr.add_argument("--moves", default="default,a180,y06a90")
+    fr.add_argument("--repeat", type=int, default=3)
     sp = sub.add_parser("speed")
     sp.add_argument("--repeat", type=int, default=5)
     sp.add_argument("--t-exudyn", type=float, default=0.1)
     args = ap.parse_args(argv)
-    {"reference": cmd_reference, "compare": cmd_compare, "speed": cmd_speed}[args.cmd](args)
+    {"reference": cmd_reference, "compare": cmd_compare, "speed": cmd_speed, "front": cmd_front}[args.cmd](args)
 
 
 if __name__ == "__main__":

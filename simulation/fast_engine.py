@@ -18,6 +18,14 @@ same at every pose; the slide only translates and the bridge turns about an axis
 slide, so the linear part depends on A only through the rotation and on Y only through the
 screw stiffness.
 
+*Reduction* (:mod:`.fast_reduce`, ``reduce_hz``): the modal coordinates are replaced by a
+constant basis -- the fixed-interface modes below ``reduce_hz`` plus the static shapes (constraint
+modes, the quasi-static response to the motor torques and the mesh and screw forces, the
+inertia relief of the axes, the equilibrium sag); the discrete coordinates stay as they are.
+Default None: unreduced (the motor-side loops see modes up to about 2 kHz, so a cut-off low
+enough to pay costs more than the accuracy target allows on sharp setpoint steps;
+``bench/bench_fast_engine.py front`` measures the trade).
+
 *Identification* (all from the Exudyn model): at ``n_a`` poses on the A range, the static
 equilibrium in which scales and encoders read the pose, and the linearisation there (mass,
 tangent stiffness incl. gravity and joint geometric stiffness, damping, motor-torque input,
@@ -121,6 +129,9 @@ class FastSettings:
         Y of the identification poses, m (default: the low end of ``y_range``).
     y_margin : float
         A run may leave the Y range by this much (following error, overshoot), m.
+    reduce_hz : float or None
+        Reduction of the modal coordinates (:mod:`.fast_reduce`): fixed-interface modes up to
+        this frequency (Hz) plus the static shapes; None: all modal coordinates.
     """
 
     n_a: int = 12
@@ -139,6 +150,7 @@ class FastSettings:
     screw_stiffness: tuple | None = None
     y_ref: float | None = None
     y_margin: float = 1e-3
+    reduce_hz: float | None = None
 
 
 def trig_basis(a, harmonics: int) -> np.ndarray:
@@ -257,6 +269,7 @@ class FastMachine:
     rigid_a: np.ndarray
     validity: dict
     identification_time: float
+    reduction: object = None
     _tables: dict = field(default=None, repr=False)
 
     # -------------------------------------------------------------------- identification ---
@@ -300,6 +313,13 @@ class FastMachine:
             raise ValueError(f"n_a = {s.n_a}: a series of degree {s.harmonics} needs at least "
                              f"{2 * s.harmonics + 1} poses")
         data, info = _identify_grid(machine, model, grid, y_ref)
+        red = None
+        if s.reduce_hz is not None:
+            from .fast_reduce import modal_reduction, reduce_pose_data
+
+            red = modal_reduction(data, info["names"], s.reduce_hz, outputs=info["outputs"])
+            data = reduce_pose_data(data, red)
+            info = dict(info, names=list(red.names))
         H = s.harmonics
         ra, ry = data["rigid_a"], data["rigid_y"]
         Cq0 = fit_trig(grid, data["C_q"], H)[0]
@@ -314,13 +334,15 @@ class FastMachine:
         coef["rho_a"], coef["rho_y"] = rho_a, rho_y
         fm = cls(machine=machine, model=model, settings=s, y_range=(y_lo, y_hi), a_range=a_range, grid=grid, coef=coef,
                  outputs=tuple(info["outputs"]), inputs=tuple(info["inputs"]), names=tuple(info["names"]),
-                 rigid_y=ry, rigid_a=ra, validity={}, identification_time=0.0)
+                 rigid_y=ry, rigid_a=ra, validity={}, identification_time=0.0, reduction=red)
         fm._constant_rows(data)
         vfile = fm._cache_key("validity").with_suffix(".json")
         if vfile.exists():
             validity = json.loads(vfile.read_text())
         else:
             mid, _ = _identify_grid(machine, model, mids, y_ref)
+            if red is not None:
+                mid = reduce_pose_data(mid, red)
             validity = fm._check(mids, mid)
             atomic_write_json(vfile, validity, private=True)
         validity["tolerance"] = s.tolerance
@@ -396,7 +418,8 @@ class FastMachine:
         key = stable_hash({"what": what, "machine": self.machine.digest(), "model": self.model,
                            "grid_deg": [round(math.degrees(a), 9) for a in self.grid], "y_ref": self.y_ref,
                            "harmonics": s.harmonics, "table_step_deg": s.table_step_deg, "substeps": s.substeps,
-                           "a_range": self.a_range, "version": _CACHE_VERSION})
+                           "a_range": self.a_range, "reduction": None if self.reduction is None else self.reduction.digest(),
+                           "version": _CACHE_VERSION})
         return cache_dir("fast_engine") / f"{what}-{key}.npz"
 
     def _load(self, what: str):
@@ -736,22 +759,31 @@ class FastMachine:
         workpiece point with the pose-dependent rows about the equilibrium of the pose."""
         c = self.coef
         nw = len(self.names)
-        W, V = X[:, :nw], X[:, nw:]
-        Y = W @ c["P_pose"][0] + c["p_off"][0]
-        A = W @ c["P_pose"][1] + c["p_off"][1]
-        out = {}
-        const = W @ c["Cq0"].T + V @ c["Cv0"].T + c["y_off"]
-        dep = [i for i, nm in enumerate(self.outputs) if nm.startswith("wcp")]
+        o = self.outputs
+        dep = [i for i, nm in enumerate(o) if nm.startswith("wcp")]
         H = self.settings.harmonics
+        nb = 2 * H + 1
+        # one product for every row: the constant rows, the pose rows, and per basis function of
+        # the series the pose-dependent rows of the workpiece point (on w and on w')
+        Cq_dep = c["C_q"][:, dep].reshape(nb * len(dep), nw)
+        Cv_dep = c["C_v"][:, dep].reshape(nb * len(dep), nw)
+        rows = np.vstack([np.hstack([c["Cq0"], c["Cv0"]]), np.hstack([c["P_pose"], np.zeros_like(c["P_pose"])]),
+                          np.hstack([Cq_dep, Cv_dep])])
+        Z = X @ rows.T
+        n_y = len(o)
+        const = Z[:, :n_y] + c["y_off"]
+        Y = Z[:, n_y] + c["p_off"][0]
+        A = Z[:, n_y + 1] + c["p_off"][1]
         bas = trig_basis(A, H)
-        E = bas @ c["E"] + np.outer(A, self.rigid_a) + np.outer(Y - self.y_ref, self.rigid_y)
-        R = W - E
-        for i, nm in enumerate(self.outputs):
-            out[nm] = const[:, i]
-        for i in dep:
-            y = bas @ c["y0"][:, i] + c["rho_a"][i] * A + c["rho_y"][i] * (Y - self.y_ref)
-            y += np.sum(bas * (R @ c["C_q"][:, i].T + V @ c["C_v"][:, i].T), axis=1)
-            out[self.outputs[i]] = y
+        # the rows applied to the equilibrium E(p) of each sample, without forming E
+        dY = Y - self.y_ref
+        E_rows = (np.einsum("sb,bw,jw->sj", bas, c["E"], Cq_dep, optimize=True)
+                  + np.outer(A, Cq_dep @ self.rigid_a) + np.outer(dY, Cq_dep @ self.rigid_y))
+        G = (Z[:, n_y + 2:] - E_rows).reshape(len(A), nb, len(dep))
+        out = {nm: const[:, i] for i, nm in enumerate(o)}
+        for k, i in enumerate(dep):
+            y = bas @ c["y0"][:, i] + c["rho_a"][i] * A + c["rho_y"][i] * dY
+            out[o[i]] = y + np.einsum("sb,sb->s", bas, G[:, :, k])
         tcp = self.tool_point(start)
         for k, ax in enumerate("xyz"):
             out[f"tcp_wcp:{ax}"] = out[f"wcp:{ax}"] - tcp[k]

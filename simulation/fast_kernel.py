@@ -78,17 +78,15 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
     nch = CH_row.shape[0]
     nbasis = 2 * H + 1
     x = x0.copy()
-    xr = np.empty(nx)
     xn = np.empty(nx)
     Ew = np.empty(nw)
     u0 = np.empty(nd)
     u = u_free.copy()
     bas = np.empty(nbasis)
     dbas = np.empty(nbasis)
-    Phi = np.empty((nx, nx))
-    Gu = np.empty((nx, nd))
-    Gf = np.empty((nx, nch))
-    Gq = np.empty((nx, nw))
+    # [Phi, Gamma_u, Gamma_f] side by side: one product per step with [x - E, u - u0, F]
+    PG = np.empty((nx, nx + nd + nch))
+    vin = np.zeros(nx + nd + nch)
     gh = np.zeros(nx)
     hv = np.empty(nw)
     mv = np.empty(nw)
@@ -141,11 +139,11 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
             g = 1.0 - f
             for r in range(nx):
                 for c in range(nx):
-                    Phi[r, c] = g * PHI[i0, r, c] + f * PHI[i1, r, c]
+                    PG[r, c] = g * PHI[i0, r, c] + f * PHI[i1, r, c]
                 for c in range(nd):
-                    Gu[r, c] = g * GU[i0, r, c] + f * GU[i1, r, c]
+                    PG[r, nx + c] = g * GU[i0, r, c] + f * GU[i1, r, c]
                 for c in range(nch):
-                    Gf[r, c] = g * GF[i0, r, c] + f * GF[i1, r, c]
+                    PG[r, nx + nd + c] = g * GF[i0, r, c] + f * GF[i1, r, c]
             if coriolis:
                 # M'(A) w' without forming M'(A): the series' derivative term by term
                 _dtrig(A, H, dbas)
@@ -231,18 +229,13 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
                 F[j] = -(kY - CH_par[j, 0]) * sp
         # ---- mechanics step ----
         for r in range(nw):
-            xr[r] = x[r] - Ew[r]
-            xr[nw + r] = x[nw + r]
-        np.dot(Phi, xr, xn)
+            vin[r] = x[r] - Ew[r]
+            vin[nw + r] = x[nw + r]
         for c in range(nd):
-            du = u[c] - u0[c]
-            for r in range(nx):
-                xn[r] += Gu[r, c] * du
+            vin[nx + c] = u[c] - u0[c]
         for c in range(nch):
-            fc = F[c]
-            if fc != 0.0:
-                for r in range(nx):
-                    xn[r] += Gf[r, c] * fc
+            vin[nx + nd + c] = F[c]
+        np.dot(PG, vin, xn)
         for r in range(nw):
             x[r] = xn[r] + gh[r] + Ew[r]
             x[nw + r] = xn[nw + r] + gh[nw + r]

@@ -287,3 +287,33 @@ def test_engine_fast_through_the_simulation_entry(machine):
         assert a == pytest.approx(b, rel=0.01), axis
     with pytest.raises(EngineError, match="engine 'fast' runs the flexible machine"):
         fd.Simulation(machine, model="rigid", engine="fast").move(y=0.001)
+
+
+def test_reduction_keeps_the_machine_modes_below_its_cut_off(machine):
+    """The reduced modal coordinates (fixed-interface modes below ``reduce_hz`` plus the static
+    shapes) against a fresh linearisation of the Exudyn machine at a pose off the grid: the coupled
+    modes well below the cut-off (< 0.3 x cut-off) within 2e-4 relative (Ritz: from above; measured
+    2e-5, the rest the trigonometric fit), those up to half the cut-off within 1 % (measured 0.3 %
+    at 134 Hz); the reduced model has fewer coordinates."""
+    import scipy.linalg
+
+    from feeddrive.mbs_models.linearize import linearize
+
+    def freqs(M, K):
+        return np.sort(np.sqrt(np.abs(scipy.linalg.eigvals(K, M).real)) / (2 * math.pi))
+
+    cut = 400.0
+    fm = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS, reduce_hz=cut)
+    assert fm.reduction is not None and len(fm.names) < fm.reduction.T.shape[0]
+    pose = Pose.from_radians(0.3, math.radians(40.0))
+    lin = linearize(start_equilibrium(machine, pose))
+    f_full = freqs(lin.M, lin.K)
+    M, K, _, _ = fm._matrices(pose.a)
+    f_red = freqs(M, K)
+    f_full, f_red = f_full[f_full > 1.0], f_red[f_red > 1.0]  # the rigid motions (gravity: < 1 Hz) apart
+    n = int(np.sum(f_full < 0.5 * cut))
+    rel = (f_red[:n] - f_full[:n]) / f_full[:n]
+    low = f_full[:n] < 0.3 * cut
+    assert n >= 10 and np.all(np.abs(rel[low]) < 2e-4), rel
+    assert np.all(np.abs(rel) < 0.01), rel
+    assert np.all(rel > -2e-4), rel  # Ritz: no mode below its true frequency (beyond the fit error)
