@@ -1,7 +1,7 @@
 """Benchmark of the fast large-motion engine (:mod:`feeddrive.simulation.fast_engine`).
 
     PYTHONPATH=.. python bench/bench_fast_engine.py reference [--moves default,a180,y06a90] [--t-settle 0.15]
-    PYTHONPATH=.. python bench/bench_fast_engine.py compare [--out results/fast_engine]
+    PYTHONPATH=.. python bench/bench_fast_engine.py compare [--out results/fast_engine] [--reduce-hz 400]
     PYTHONPATH=.. python bench/bench_fast_engine.py speed [--repeat 5]
     PYTHONPATH=.. python bench/bench_fast_engine.py front [--cutoffs none,1500,800,400,200,1]
 
@@ -9,8 +9,9 @@
 machine: each move (scenario x feedforward variant, :mod:`feeddrive.studies.positioning`) with 2, 4
 and 8 mechanics sub-steps per current cycle, the traces (Y, A, workpiece point following errors,
 torques) written to ``results/fast_engine/ref_<move>_<scenario>_<variant>_m<m>.npz`` (the folder
-is not versioned); the converged trace is the first-order Richardson extrapolation
-``2 x_8 - x_4`` (the error of the held-torque coupling halves with each halving of the step).
+is not versioned); the converged trace is the second-order Richardson extrapolation
+``(4 x_8 - x_4) / 3`` (the impulse hold of the torques: the error falls about 4x per halving of
+the step; ``compare`` reports the measured ratio).
 Existing files are reused.
 
 ``compare``: the same moves with the fast engine, per variant and axis the deviation of the
@@ -215,8 +216,8 @@ def _metrics(tr: dict) -> dict:
 
 
 def converged_reference(move, scenario, variant) -> tuple[dict, str] | None:
-    """The Richardson extrapolation of the references on disk: ``2 x_8 - x_4`` if both exist, else
-    ``2 x_4 - x_2``, else the one level there is (labelled so); None without any."""
+    """The Richardson extrapolation of the references on disk: ``(4 x_8 - x_4) / 3`` if both exist,
+    else ``(4 x_4 - x_2) / 3``, else the one level there is (labelled so); None without any."""
     have = {m: _ref_path(move, scenario, variant, m) for m in SUBSTEPS}
     have = {m: p for m, p in have.items() if p.exists()}
     for fine, coarse in ((8, 4), (4, 2)):
@@ -224,7 +225,7 @@ def converged_reference(move, scenario, variant) -> tuple[dict, str] | None:
             f = dict(np.load(have[fine], allow_pickle=False))
             c = dict(np.load(have[coarse], allow_pickle=False))
             n = min(len(f["t"]), len(c["t"]))
-            out = {k: (2.0 * f[k][:n] - c[k][:n]) if np.ndim(f[k]) else f[k] for k in f}
+            out = {k: (4.0 * f[k][:n] - c[k][:n]) / 3.0 if np.ndim(f[k]) else f[k] for k in f}
             out["t"] = f["t"][:n]
             return out, f"richardson m={coarse},{fine}"
     if have:  # one level only: compared as it is (its own step error included)
@@ -238,7 +239,7 @@ def cmd_compare(args) -> None:
     from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, simulate_move
 
     machine = _machine()
-    fm = FastMachine.identify(machine, y_range=(0.0, 0.6))
+    fm = FastMachine.identify(machine, y_range=(0.0, 0.6), reduce_hz=args.reduce_hz)
     rows, missing = [], []
     for move, (y_move, a_deg, scenarios) in MOVES.items():
         plan = _plan(machine, move)
@@ -267,12 +268,12 @@ def cmd_compare(args) -> None:
                            "d_residual_pct": 100 * abs(mf[f"{ax}.residual"] - mr[f"{ax}.residual"]) / peak}
                     for m, lv in levels.items():
                         row[f"d_peak_m{m}_pct"] = 100 * abs(lv[f"{ax}.peak"] - peak) / peak
-                    if len(levels) == 3:  # first order: the 2/4 and the 4/8 extrapolations agree
+                    if len(levels) == 3:  # second order: the 2/4 and the 4/8 extrapolations agree
                         e = {m: dict(np.load(_ref_path(move, sc, vn, m), allow_pickle=False)) for m in SUBSTEPS}
                         key = {"Y": "e_Y", "A": "e_A", "WCP": "wcp_y"}[ax]
                         n = min(len(e[m][key]) for m in SUBSTEPS)
-                        r24 = 2 * e[4][key][:n] - e[2][key][:n]
-                        r48 = 2 * e[8][key][:n] - e[4][key][:n]
+                        r24 = (4 * e[4][key][:n] - e[2][key][:n]) / 3
+                        r48 = (4 * e[8][key][:n] - e[4][key][:n]) / 3
                         row["richardson_24_vs_48_pct"] = 100 * float(np.max(np.abs(r24 - r48))) / peak
                         d24 = np.max(np.abs(e[2][key][:n] - e[4][key][:n]))
                         d48 = np.max(np.abs(e[4][key][:n] - e[8][key][:n]))
@@ -344,6 +345,7 @@ def main(argv=None) -> None:
     c = sub.add_parser("compare")
     c.add_argument("--out", default=str(OUT))
     c.add_argument("--t-settle", type=float, default=0.1)
+    c.add_argument("--reduce-hz", type=float, default=None, help="modal reduction cut-off (default: unreduced)")
     fr = sub.add_parser("front")
     fr.add_argument("--cutoffs", default="none,1500,800,400,200,1")
     fr.add_argument("--moves", default="default,a180,y06a90")
