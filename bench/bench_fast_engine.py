@@ -170,6 +170,7 @@ def cmd_speed(args) -> None:
 
 def cmd_reference(args) -> None:
     from feeddrive.pose import Pose
+    from feeddrive.simulation.result import SimulationError
     from feeddrive.mbs_models.assembly import build_machine
     from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, simulate_move
 
@@ -188,9 +189,13 @@ def cmd_reference(args) -> None:
                     if p.exists():
                         continue
                     c0 = time.process_time()
-                    run = simulate_move(machine, model, plan, sc, FEEDFORWARD_VARIANTS[vn], t_settle=args.t_settle,
-                                        sample_time=SAMPLE_TIME, axis_centre=centre,
-                                        simulation={"step": Tc / m, "solver": "fast"})
+                    try:
+                        run = simulate_move(machine, model, plan, sc, FEEDFORWARD_VARIANTS[vn], t_settle=args.t_settle,
+                                            sample_time=SAMPLE_TIME, axis_centre=centre,
+                                            simulation={"step": Tc / m, "solver": "fast"})
+                    except SimulationError as exc:  # no reference for this case; the others go on
+                        print(f"{p.name}: no reference: {exc}", file=sys.stderr, flush=True)
+                        break
                     cpu = time.process_time() - c0
                     tr = _trace(run)
                     tr["cpu"] = np.array(cpu)
