@@ -303,7 +303,7 @@ def test_engine_fast_through_the_simulation_entry(machine):
 
 def test_reduction_keeps_the_machine_modes_below_its_cut_off(machine):
     """The reduced modal coordinates (fixed-interface modes below ``reduce_hz`` plus the static
-    shapes) against a fresh linearisation of the Exudyn machine at a pose off the grid: the coupled
+    shapes) against a fresh linearisation of the Exudyn machine at a pose off the A grid: the coupled
     modes well below the cut-off (< 0.3 x cut-off) within 2e-4 relative (Ritz: from above; measured
     2e-5, the rest the trigonometric fit), those up to half the cut-off within 1 % (measured 0.3 %
     at 134 Hz); the reduced model has fewer coordinates."""
@@ -317,7 +317,9 @@ def test_reduction_keeps_the_machine_modes_below_its_cut_off(machine):
     cut = 400.0
     fm = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS, reduce_hz=cut)
     assert fm.reduction is not None and len(fm.names) < fm.reduction.T.shape[0]
-    pose = Pose.from_radians(0.3, math.radians(40.0))
+    # off the A grid, at the identification's Y (the matrices hold the screws at k(y_ref); away
+    # from it the screw-law channel adds the stiffness difference)
+    pose = Pose.from_radians(fm.y_ref, math.radians(40.0))
     lin = linearize(start_equilibrium(machine, pose))
     f_full = freqs(lin.M, lin.K)
     M, K, _, _ = fm._matrices(pose.a)
