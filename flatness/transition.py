@@ -7,6 +7,12 @@ acceleration peaks scale exactly as ``1/t_T`` and ``1/t_T^2``, which gives a kin
 bound; the torque and motor-speed peaks are evaluated on a time grid through
 :meth:`YAModel.feedforward`. Above the lower bound the shortest feasible ``t_T`` is bracketed by
 a geometric scan (factor ``1.25``) and refined with Brent's method.
+
+Optionally (``contact_torque_a``) the A torque is further capped at the largest axis torque at
+which every gear mesh of a main-sub pair stays on its flank: a pair with tension ``M_p`` and the
+main's share ``w`` of the side torque ``M_s`` loads the main with ``w M_s + M_p`` and the sub with
+``(1 - w) M_s - M_p``; both keep their sign while ``max(w, 1 - w) |M_s| <= M_p``
+(:func:`contact_torque`). The constraint is then named ``"A.contact"``.
 """
 from __future__ import annotations
 
@@ -20,7 +26,7 @@ from ..machine import AxisLimits
 from .trajectory import rest_to_rest, rest_to_rest_coefficients
 
 __all__ = ["AxisLimits", "TransitionResult", "polynomial_peak_factors", "joint_move",
-           "optimal_transition_time"]
+           "optimal_transition_time", "contact_torque"]
 
 
 
@@ -45,6 +51,29 @@ class TransitionResult:
     binding: str
     ratios: dict = field(default_factory=dict)
     kinematic_bound: float = 0.0
+
+
+def contact_torque(pairs) -> float:
+    """Largest axis torque (N m, motor side, all sides together) at which every mesh stays loaded.
+
+    Parameters
+    ----------
+    pairs : sequence of (tension_torque, weighting)
+        One entry per main-sub pair of the axis (its sides share the axis torque equally):
+        tension ``M_p`` (N m, motor side) and the main's share ``w`` of the side torque.
+
+    Returns
+    -------
+    float
+        ``n min_i M_p,i / max(w_i, 1 - w_i)`` with ``n`` pairs (0 if a pair has no tension).
+    """
+    pairs = [(float(p), float(w)) for p, w in pairs]
+    if not pairs:
+        raise ValueError("contact_torque: expected at least one main-sub pair")
+    for p, w in pairs:
+        if not (p >= 0 and 0.0 <= w <= 1.0):
+            raise ValueError(f"contact_torque: expected tension >= 0 and 0 <= weighting <= 1, got ({p!r}, {w!r})")
+    return len(pairs) * min(p / max(w, 1.0 - w) for p, w in pairs)
 
 
 def polynomial_peak_factors(r: int) -> tuple[float, float]:
@@ -77,7 +106,7 @@ def joint_move(t, t_T: float, y_move, phi_move, r: int = 4, t_S: float = 0.0):
 
 def optimal_transition_time(model, y_move, phi_move, limits_y, limits_a, r: int = 4,
                             samples: int = 4001, rtol: float = 1e-9,
-                            t_max: float = 100.0) -> TransitionResult:
+                            t_max: float = 100.0, contact_torque_a: float | None = None) -> TransitionResult:
     """Shortest common transition time of a joint Y/A move within the limits.
 
     Parameters
@@ -97,6 +126,9 @@ def optimal_transition_time(model, y_move, phi_move, limits_y, limits_a, r: int 
         Relative tolerance on ``t_T``.
     t_max : float
         Give up above this transition time, s.
+    contact_torque_a : float, optional
+        Cap of ``|M_A|`` (N m, motor side) that keeps every A mesh in contact
+        (:func:`contact_torque`); the constraint ``"A.contact"``. None: no such constraint.
 
     Raises
     ------
@@ -108,6 +140,9 @@ def optimal_transition_time(model, y_move, phi_move, limits_y, limits_a, r: int 
     moves = {"Y": tuple(map(float, y_move)), "A": tuple(map(float, phi_move))}
     if samples < 101:
         raise ValueError(f"samples must be >= 101, got {samples}")
+    if contact_torque_a is not None and not (math.isfinite(contact_torque_a) and contact_torque_a > 0):
+        raise ValueError(f"contact_torque_a: expected a finite torque > 0 N m, got {contact_torque_a!r} "
+                         "(a main-sub pair without tension cannot keep its meshes in contact)")
     c_v, c_a = polynomial_peak_factors(r)
     dist = {ax: abs(m[1] - m[0]) for ax, m in moves.items()}
 
@@ -123,6 +158,8 @@ def optimal_transition_time(model, y_move, phi_move, limits_y, limits_a, r: int 
         out["A.torque"] = np.max(np.abs(ff["M_A"])) / lim["A"].torque
         out["Y.speed"] = np.max(np.abs(ff["dphi_Y"])) / lim["Y"].speed
         out["A.speed"] = np.max(np.abs(ff["dphi_A"])) / lim["A"].speed
+        if contact_torque_a is not None:
+            out["A.contact"] = np.max(np.abs(ff["M_A"])) / contact_torque_a
         return out
 
     def excess(t_T: float) -> float:

@@ -29,8 +29,12 @@ error* is reference minus the measured value: Y the mean of the linear scales of
 (``scale:<drive>``), A the mean of the bridge's rotary encoders (``encoder:left|right``); for an
 axis at standstill it is its deviation from the rest position (the cross-axis disturbance). The
 workpiece centre point (WCP, ``wcp:y|z``) is compared with its nominal path: the start point
-carried along the planned Y travel and A rotation. (The drives' own setpoint minus delayed
-measurement is their *control deviation*, logged by the bank as ``control_deviation``.)
+carried along the planned Y travel and A rotation. That deviation is split into its *static*
+part (``"WCP_static"``: the machine at rest at the reference pose deviates from the nominal
+point by its pose-dependent sag, :mod:`feeddrive.simulation.static_path`) and its *dynamic*
+part (``"WCP_dynamic"``: the deviation vector less the static one, what the motion adds and what
+a feedforward can change). (The drives' own setpoint minus delayed measurement is their
+*control deviation*, logged by the bank as ``control_deviation``.)
 
 Runs start from the machine at rest at the start pose
 (:func:`feeddrive.mbs_models.assembly.build_machine`: static equilibrium, the measuring systems
@@ -47,7 +51,8 @@ import numpy as np
 
 from ..undefined import Undefined
 
-__all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "DEFAULT_FEEDFORWARDS", "SCENARIOS", "METRIC_FIELDS", "MovePlan", "MoveRun",
+__all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "DEFAULT_FEEDFORWARDS", "SCENARIOS", "METRIC_FIELDS", "METRIC_AXES",
+           "MovePlan", "MoveRun",
            "plan_moves", "simulate_move", "variant_of", "checked_number", "checked_pair", "DISPLAY_UNITS"]
 
 #: Scenarios: name -> the axes that move.
@@ -57,8 +62,13 @@ SCENARIOS: Mapping[str, tuple[str, ...]] = {"joint": ("Y", "A"), "a_only": ("A",
 METRIC_FIELDS = ("peak_following_error", "rms_following_error", "overshoot", "residual_amplitude",
                  "settling_time", "final_error", "peak_disturbance", "peak_torque_ratio")
 
-_AXIS_UNIT = {"Y": "m", "A": "rad", "WCP": "m"}
-DISPLAY_UNITS = {"Y": (1e6, "um"), "A": (180.0 * 3600.0 / math.pi, "arcsec"), "WCP": (1e6, "um")}
+#: Rows of the metrics table per run: the measured axes and the WCP deviation, whole and split.
+METRIC_AXES = ("Y", "A", "WCP", "WCP_dynamic", "WCP_static")
+_WCP_AXES = ("WCP", "WCP_dynamic", "WCP_static")
+
+_AXIS_UNIT = {"Y": "m", "A": "rad", "WCP": "m", "WCP_dynamic": "m", "WCP_static": "m"}
+DISPLAY_UNITS = {"Y": (1e6, "um"), "A": (180.0 * 3600.0 / math.pi, "arcsec"), "WCP": (1e6, "um"),
+                 "WCP_dynamic": (1e6, "um"), "WCP_static": (1e6, "um")}
 
 
 @dataclass(frozen=True)
@@ -210,7 +220,8 @@ class MovePlan:
         return out
 
 
-def plan_moves(machine, y_move, a_move, *, t_T: float | None = None, t_pre: float = 0.2) -> MovePlan:
+def plan_moves(machine, y_move, a_move, *, t_T: float | None = None, t_pre: float = 0.2,
+               keep_contact: bool = False) -> MovePlan:
     """Common transition time and limits of the moves (see :class:`MovePlan`).
 
     Parameters
@@ -225,14 +236,20 @@ def plan_moves(machine, y_move, a_move, *, t_T: float | None = None, t_pre: floa
         the s-curves' minimum if they need longer.
     t_pre : float
         Rest before the move, s (the move starts at ``t_S = t_pre``).
+    keep_contact : bool
+        Optimise ``t_T`` also against the A torque at which both meshes of every main-sub side
+        stay in contact (the exact feedforward's ``|M_A|`` against
+        :func:`feeddrive.flatness.transition.contact_torque` of the machine's A pairs; the ratio
+        ``A.contact`` of :attr:`MovePlan.limit_ratios`). Needs main-sub pairs on A.
 
     Raises
     ------
     ValueError
-        Both moves of zero length, or a given ``t_T`` below the s-curves' minimum duration.
+        Both moves of zero length, a given ``t_T`` below the s-curves' minimum duration, or
+        ``keep_contact`` without tensioned main-sub pairs on A.
     """
     from ..flatness import SCurve, YAModel
-    from ..flatness.transition import AxisLimits, optimal_transition_time
+    from ..flatness.transition import AxisLimits, contact_torque, optimal_transition_time
 
     y_move, a_move = checked_pair("y_move", y_move), checked_pair("a_move", a_move)
     t_pre = checked_number("t_pre", t_pre, nonneg=True)
@@ -248,7 +265,15 @@ def plan_moves(machine, y_move, a_move, *, t_T: float | None = None, t_pre: floa
         nc = machine.axis_limits(ax)
         mins[ax] = SCurve(s, e, nc.velocity, nc.acceleration, nc.jerk).minimum_duration
     model = YAModel(**machine.lumped())
-    t_opt = optimal_transition_time(model, y_move, a_move, lim["Y"], lim["A"])
+    cap = None
+    if keep_contact:
+        pairs = [(p.tension_torque, p.weighting) for p in machine.main_sub.values()
+                 if machine.drives[p.main].axis == "A"]
+        if not pairs or min(p for p, _ in pairs) <= 0:
+            raise ValueError("keep_contact: expected main-sub pairs on A with tension_torque > 0; "
+                             f"the machine has {pairs or 'none'} (tension N m, weighting)")
+        cap = contact_torque(pairs)
+    t_opt = optimal_transition_time(model, y_move, a_move, lim["Y"], lim["A"], contact_torque_a=cap)
     if t_T is None:
         t_T, source = t_opt.t_T, "optimal"
         if max(mins.values()) > t_T:
@@ -260,6 +285,8 @@ def plan_moves(machine, y_move, a_move, *, t_T: float | None = None, t_pre: floa
             raise ValueError(f"t_T = {t_T:g} s is shorter than the s-curve of axis {worst} needs within "
                              f"its NC limits ({mins[worst]:.6g} s)")
     ratios = _limit_ratios(model, y_move, a_move, lim, t_T)
+    if cap is not None:
+        ratios["A.contact"] = ratios["A.torque"] * lim["A"].torque / cap
     return MovePlan(y_move, a_move, t_pre, float(t_T), source, ratios, mins)
 
 
@@ -295,6 +322,9 @@ class MoveRun:
         Reference (planned, delayed by the setpoint transmission) and measured position (m, rad).
     wcp_error : (n, 2) ndarray
         Workpiece centre point minus its nominal path, global y and z, m.
+    wcp_static : (n, 2) ndarray
+        The static part of ``wcp_error``: the deviation of the machine at rest at the reference
+        pose of each sample (global y, z; m; :mod:`feeddrive.simulation.static_path`).
     torque : dict "Y" | "A" -> (n,) ndarray
         Sum of the axis' motor torques, N m (held over each step).
     t_S, t_E : float
@@ -318,11 +348,21 @@ class MoveRun:
     wall_time: float
     engine: str = "exudyn"
     cpu_time: float = float("nan")
+    wcp_static: np.ndarray | None = None
 
     def error(self, axis: str) -> np.ndarray:
-        """Following error: reference minus measured (m, rad); ``"WCP"``: ``|wcp_error|`` (m)."""
-        if axis == "WCP":
-            return np.hypot(self.wcp_error[:, 0], self.wcp_error[:, 1])
+        """Following error: reference minus measured (m, rad); ``"WCP"``: ``|wcp_error|`` (m),
+        ``"WCP_dynamic"``: ``|wcp_error - wcp_static|``, ``"WCP_static"``: ``|wcp_static|`` (m)."""
+        if axis in _WCP_AXES:
+            if axis == "WCP":
+                d = self.wcp_error
+            else:
+                if self.wcp_static is None:
+                    raise ValueError(f"MoveRun.error({axis!r}): the run has no static WCP deviation")
+                d = self.wcp_static if axis == "WCP_static" else self.wcp_error - self.wcp_static
+            return np.hypot(d[:, 0], d[:, 1])
+        if axis not in ("Y", "A"):
+            raise ValueError(f"MoveRun.error: unknown axis {axis!r}; expected one of {', '.join(METRIC_AXES)}")
         return self.reference[axis] - self.actual[axis]
 
     def moving(self, axis: str) -> bool:
@@ -338,24 +378,29 @@ class MoveRun:
             cols[f"{a}_following_error_{u}"] = self.error(axis)
         cols["wcp_error_y_m"] = self.wcp_error[:, 0]
         cols["wcp_error_z_m"] = self.wcp_error[:, 1]
+        if self.wcp_static is not None:
+            cols["wcp_static_y_m"] = self.wcp_static[:, 0]
+            cols["wcp_static_z_m"] = self.wcp_static[:, 1]
         cols["y_torque_nm"] = self.torque["Y"]
         cols["a_torque_nm"] = self.torque["A"]
         return cols
 
-    def metrics(self, machine, tolerance: Mapping[str, float]) -> list[dict[str, Any]]:
-        """Metric rows for Y, A and WCP (fields :data:`METRIC_FIELDS`, see the module docstring)."""
+    def metrics(self, machine, tolerance: Mapping[str, float],
+                axes=("Y", "A", "WCP")) -> list[dict[str, Any]]:
+        """Metric rows (fields :data:`METRIC_FIELDS`, see the module docstring) for ``axes`` (of
+        :data:`METRIC_AXES`; the WCP rows take the settling band of Y)."""
         from ..analysis.metrics import positioning_metrics
 
         sel = self.t >= self.t_S - 1e-12
         t = self.t[sel]
         rows = []
-        for axis in ("Y", "A", "WCP"):
+        for axis in axes:
             e = self.error(axis)[sel]
-            tol = tolerance["Y" if axis == "WCP" else axis]
+            tol = tolerance["Y" if axis in _WCP_AXES else axis]
             row = {"scenario": self.scenario, "feedforward": self.variant.name, "axis": axis,
-                   "role": "path" if axis == "WCP" else "moving" if self.moving(axis) else "standstill",
+                   "role": "path" if axis in _WCP_AXES else "moving" if self.moving(axis) else "standstill",
                    "unit": _AXIS_UNIT[axis], "tolerance": tol}
-            if axis == "WCP":
+            if axis in _WCP_AXES:
                 # |e| >= 0: the settling band and the residual of the error magnitude
                 pm = positioning_metrics(t, np.zeros_like(e), e, self.t_E, tolerance=tol)
                 vals = {"overshoot": Undefined("not defined for the path deviation"),
@@ -385,7 +430,7 @@ def _sensor_mean(res, names) -> np.ndarray:
 
 def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVariant, *,
                   t_settle: float, sample_time: float = 2.5e-4, axis_centre=None, engine: str = "exudyn",
-                  simulation: Mapping[str, Any] | None = None) -> MoveRun:
+                  simulation: Mapping[str, Any] | None = None, static=None) -> MoveRun:
     """Simulate one move of ``plan`` on ``model`` (built by the study at the move's start pose).
 
     Parameters
@@ -409,6 +454,9 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     simulation : mapping, optional
         Further keywords of the engine (:func:`feeddrive.simulation.engines.run_engine`, e.g.
         ``spectral_radius``, ``modified_newton``).
+    static : feeddrive.simulation.static_path.StaticPath, optional
+        The static WCP deviation over the scenario's poses (shared by its variants); default
+        computed here (:func:`feeddrive.simulation.static_path.static_path`).
 
     Returns
     -------
@@ -447,6 +495,11 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     bank = ControllerBank.from_machine(machine, setpoints, t_end=t_end + s.position_cycle,
                                        decimation=int(round(s.position_cycle / s.current_cycle)),
                                        initial_torque=holding)
+    if static is None:
+        from .static_path import static_path
+
+        mv = plan.moves(scenario)
+        static = static_path(machine, model, mv["Y"], mv["A"], engine=engine, simulation=simulation)
     a0, a1 = plan.moves(scenario)["A"]
     res = run_engine(engine, model, bank, t_end, a_excursion_deg=math.degrees(abs(a1 - a0)),
                      **dict(simulation or {}))
@@ -467,10 +520,11 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     nom_y = c_y + (reference["Y"] - actual["Y"][0]) + c * r_y - sn * r_z
     nom_z = c_z + sn * r_y + c * r_z
     wcp_error = np.column_stack([wy - nom_y, wz - nom_z])
+    wcp_static = static.deviation(reference["Y"], reference["A"])
     # torques are held over the steps starting at torque_t: sample at the step start <= t
     names = list(res.drive_names)
     idx = np.clip(np.searchsorted(res.torque_t, t, side="right") - 1, 0, len(res.torque_t) - 1)
     torque = {ax: res.torque[idx][:, [names.index(n) for n in machine.axis_drives(ax)]].sum(axis=1)
               for ax in ("Y", "A")}
     return MoveRun(scenario, variant, t, reference, actual, wcp_error, torque, plan.t_S, plan.t_E + delay,
-                   res.wall_time, res.engine, res.cpu_time)
+                   res.wall_time, res.engine, res.cpu_time, wcp_static)

@@ -34,7 +34,10 @@ Measured signals
 * WCP: the workpiece centre point (centre of the clamping face, ``wcp:y|z``) against its nominal
   path, the start point carried along the planned Y travel and A rotation (m). This is where the
   tool acts, so it is reported for every run; it includes canting and, in the flexible variant,
-  the deformation of slide and bridge.
+  the deformation of slide and bridge. The deviation is reported whole (``WCP``) and split
+  (``WCP_static``: the machine at rest at each reference pose against the nominal point, the
+  pose-dependent sag; ``WCP_dynamic``: the deviation vector less the static one, what the motion
+  adds; :mod:`feeddrive.simulation.static_path`).
 
 The *reference* of an axis is its planned trajectory delayed by the setpoint transmission
 (``sampling.setpoint_delay`` position cycles): that delay is common to all axes and variants and
@@ -71,7 +74,8 @@ from typing import Any
 
 
 from ..atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
-from ..simulation.moves import (DEFAULT_FEEDFORWARDS, DISPLAY_UNITS as _DISPLAY, FEEDFORWARD_VARIANTS, METRIC_FIELDS, SCENARIOS,
+from ..simulation.moves import (DEFAULT_FEEDFORWARDS, DISPLAY_UNITS as _DISPLAY, FEEDFORWARD_VARIANTS, METRIC_AXES,
+                                METRIC_FIELDS, SCENARIOS,
                                 MovePlan, MoveRun, MoveVariant, checked_number as _finite,
                                 checked_pair as _pair, plan_moves, simulate_move, variant_of as _variant)
 
@@ -98,7 +102,7 @@ class PositioningStudyResult:
     plan : MovePlan
     runs : dict (scenario, variant name) -> MoveRun
     rows : tuple of dict
-        The metrics table (one row per scenario, variant and axis Y, A, WCP; fields
+        The metrics table (one row per scenario, variant and :data:`METRIC_AXES`; fields
         ``scenario, feedforward, axis, role, unit, tolerance`` and :data:`METRIC_FIELDS`).
     measured : dict panel -> dict
         Deviation of the simulation from measured traces (see :func:`run_positioning_study`).
@@ -313,7 +317,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
                           command: str | None = None,
                           machine_file: str | os.PathLike | None = None,
                           simulation: Mapping[str, Any] | None = None,
-                          engine: str = "exudyn") -> PositioningStudyResult:
+                          engine: str = "exudyn", keep_contact: bool = False) -> PositioningStudyResult:
     """Positioning study of paper Fig. 5 (module docstring).
 
     Parameters
@@ -367,6 +371,9 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     engine : str
         The engine of every run (:data:`feeddrive.simulation.engines.ENGINES`), recorded in the
         report and the summary.
+    keep_contact : bool
+        Optimise the default ``t_T`` also so that both meshes of every A main-sub side stay in
+        contact (:func:`plan_moves`).
 
     Returns
     -------
@@ -423,9 +430,10 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
         if ("Y" in moving and y_move[0] == y_move[1]) or ("A" in moving and a_move[0] == a_move[1]):
             raise ValueError(f"scenario {sc!r} moves {' and '.join(moving)}, but the move of "
                              f"{'Y' if 'Y' in moving and y_move[0] == y_move[1] else 'A'} has zero length")
-    plan = plan_moves(machine, y_move, a_move, t_T=t_T, t_pre=t_pre)
+    plan = plan_moves(machine, y_move, a_move, t_T=t_T, t_pre=t_pre, keep_contact=keep_contact)
 
     from ..mbs_models.assembly import build_machine
+    from ..simulation.static_path import static_path
 
     model = build_machine(machine, pose, model=variant)
     centre = model.rest_axis_centre
@@ -433,16 +441,18 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     rows: list[dict] = []
     failed: dict[tuple, str] = {}
     for sc in scenarios:
+        mv = plan.moves(sc)
+        static = static_path(machine, model, mv["Y"], mv["A"], engine=engine, simulation=simulation)
         for v in variants:
             try:
                 run = simulate_move(machine, model, plan, sc, v, t_settle=t_settle, sample_time=sample_time,
-                                    axis_centre=centre, engine=engine, simulation=simulation)
+                                    axis_centre=centre, engine=engine, simulation=simulation, static=static)
             except (SimulationError, SynchronismError) as exc:
                 # one run that diverges or trips the supervision does not take the others with it
                 failed[(sc, v.name)] = " ".join(str(exc).split())
                 continue
             runs[(sc, v.name)] = run
-            rows.extend(run.metrics(machine, tol))
+            rows.extend(run.metrics(machine, tol, METRIC_AXES))
 
     deviations = {}
     if meas:
@@ -518,7 +528,8 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     text = report.read_text()
     text += ("\n## Metrics\n\nMeasured at the direct measuring systems (Y: mean of the linear scales, "
              "A: mean of the rotary encoders) and at the workpiece centre point (WCP, |deviation from "
-             "the nominal path|). FE = following error (reference - actual) from the move start; "
+             "the nominal path|; WCP_static: the machine at rest at each reference pose, WCP_dynamic: the "
+             "deviation less its static part). FE = following error (reference - actual) from the move start; "
              "standstill rows: deviation from the rest position.\n\n" + result.to_markdown())
     if failed:
         text += "\n## Failed runs\n\n| scenario | feedforward | reason |\n|:---|:---|:---|\n"
@@ -540,7 +551,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
 POSITIONING_CASE_SETTINGS: Mapping[str, Any] = {
     "model": "rigid", "engine": "exudyn", "y_move": (0.0, 0.1), "a_move_deg": (0.0, 30.0), "scenarios": ("joint",),
     "feedforwards": DEFAULT_FEEDFORWARDS, "t_T": None,
-    "t_settle": 0.3, "t_pre": 0.2, "tolerance": None, "axes": ("Y", "A", "WCP"),
+    "t_settle": 0.3, "t_pre": 0.2, "tolerance": None, "axes": ("Y", "A", "WCP"), "keep_contact": False,
 }
 
 
@@ -553,7 +564,8 @@ def positioning_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     settings : dict
         Keywords of :func:`run_positioning_study` (``model``, ``engine``, ``y_move``, ``a_move_deg``,
         ``scenarios`` (default ``("joint",)``), ``feedforwards``, ``t_T``, ``t_settle``,
-        ``t_pre``, ``tolerance``) and ``axes`` (rows to report, default Y, A, WCP).
+        ``t_pre``, ``tolerance``, ``keep_contact``) and ``axes`` (rows to report, of :data:`METRIC_AXES`; default Y, A,
+        WCP).
 
     Returns
     -------
@@ -567,8 +579,8 @@ def positioning_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     kw = study_settings("positioning", settings, POSITIONING_CASE_SETTINGS)
     axes = tuple(kw.pop("axes"))
     for a in axes:
-        if a not in ("Y", "A", "WCP"):
-            raise ValueError(f"positioning: settings.axes: unknown axis {a!r}; expected Y, A, WCP")
+        if a not in METRIC_AXES:
+            raise ValueError(f"positioning: settings.axes: unknown axis {a!r}; expected one of {', '.join(METRIC_AXES)}")
     for k in ("y_move", "a_move_deg", "scenarios", "feedforwards"):
         kw[k] = tuple(kw[k])
     res = run_positioning_study(machine, None, **kw)

@@ -46,19 +46,19 @@ def _rows(path):
 def test_study_runs_and_writes_its_files(study):
     res, out = study
     rows, runs = res
-    assert len(runs) == 9 and len(rows) == 27                     # 3 scenarios x 3 variants x (Y, A, WCP)
+    assert len(runs) == 9 and len(rows) == 45          # 3 scenarios x 3 variants x (Y, A, WCP whole, dynamic, static)
     assert set(res.scenarios) == {"joint", "a_only", "y_only"}
     assert res.plan.t_T_source == "optimal" and res.plan.limit_ratios["A.acceleration"] == pytest.approx(1.0)
     assert (out / "positioning.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(list((out / "traces").glob("*.csv"))) == 9
     table = _rows(out / "metrics.csv")
-    assert len(table) == 27 and set(METRIC_FIELDS) <= set(table[0])
+    assert len(table) == 45 and set(METRIC_FIELDS) <= set(table[0])
     summary = json.loads((out / "summary.json").read_text())
     assert summary["summary"]["t_T_s"] == pytest.approx(res.plan.t_T)
-    assert len(summary["summary"]["metrics"]) == 27
+    assert len(summary["summary"]["metrics"]) == 45
     report = (out / "report.md").read_text()
     assert "![positioning.png](positioning.png)" in report and "## Metrics" in report
-    assert "| joint | poly_exact | Y (um) |" in report
+    assert "| joint | poly_exact | Y (um) |" in report and "| joint | poly_exact | WCP_dynamic (um) |" in report
     assert "(a) joint, Y" in res.summary()
     assert res.plot() is not None
 
@@ -135,6 +135,38 @@ def test_exact_variants_settle_into_the_tolerance_band(study, ff):
             assert np.all(np.abs(run.actual[axis][after] - end) <= tol), (scenario, axis)
 
 
+def test_wcp_split_static_part_is_where_the_machine_comes_to_rest(study, machine):
+    """The static part of the WCP deviation is the machine at rest at each reference pose
+    (static solutions); the forward simulation must settle onto it: at the end of the record the
+    whole deviation equals the static one at the end pose of a model built there (an independent
+    static solve) to what the axes' own final errors move the WCP (|e_Y| + |r| |e_A|, r the WCP's
+    distance from the A axis) plus 0.1 nm, and the dynamic part is zero at the start. The split is
+    a vector one: whole <= dynamic + static at every sample."""
+    from feeddrive.mbs_models.assembly import build_machine
+
+    res, _ = study
+    for scenario in ("joint", "a_only", "y_only"):
+        run = res.runs[(scenario, "poly_exact")]
+        mv = res.plan.moves(scenario)
+        end = build_machine(machine, Pose.from_radians(mv["Y"][1], mv["A"][1]), model="rigid")
+        v = end.sensor_values(["wcp:y", "wcp:z"])
+        start = build_machine(machine, Pose.from_radians(mv["Y"][0], mv["A"][0]), model="rigid")
+        w0 = start.sensor_values(["wcp:y", "wcp:z"])
+        c_y, c_z = start.rest_axis_centre
+        da = mv["A"][1] - mv["A"][0]
+        r_y, r_z = w0["wcp:y"] - c_y, w0["wcp:z"] - c_z
+        nominal = np.array([c_y + mv["Y"][1] - mv["Y"][0] + math.cos(da) * r_y - math.sin(da) * r_z,
+                            c_z + math.sin(da) * r_y + math.cos(da) * r_z])
+        static_end = np.array([v["wcp:y"], v["wcp:z"]]) - nominal
+        slack = abs(run.error("Y")[-1]) + math.hypot(r_y, r_z) * abs(run.error("A")[-1]) + 1e-10
+        np.testing.assert_allclose(run.wcp_error[-1], static_end, rtol=0, atol=slack)
+        np.testing.assert_allclose(run.wcp_static[-1], static_end, rtol=1e-6, atol=1e-12)
+        assert np.all(run.error("WCP") <= run.error("WCP_dynamic") + run.error("WCP_static") + 1e-15)
+        assert run.error("WCP_dynamic")[0] < 1e-9 and run.error("WCP_static")[0] < 1e-12
+        assert res.metric(scenario, "poly_exact", "WCP_static", "final_error") == pytest.approx(
+            np.linalg.norm(static_end), rel=1e-6, abs=1e-12)
+
+
 def _lumped_cross_disturbance(machine, plan, moving):
     """Peak deviation of the standing axis on the linear plant of feeddrive.control (no Exudyn):
     the drives' screw / gear stars with the same controller bank, the other axis' planned s-curve
@@ -186,6 +218,31 @@ def test_cross_axis_disturbance_is_physical_and_of_the_lumped_order(study, machi
         assert 0.6 < d_std / estimate < 1.6, (standing, d_std, estimate)
         for ff in ("poly_exact_untimed", "poly_exact"):
             assert res.metric(scenario, ff, standing, "peak_disturbance") < 0.5 * d_std
+
+
+def test_transition_time_that_keeps_the_meshes_in_contact(machine):
+    """keep_contact caps the exact feedforward's A torque at n M_p / max(w, 1 - w) (every sub mesh
+    keeps its flank): with 2 N m tension (cap 8 N m) the default moves need longer, and at the
+    planned t_T the lumped model's peak |M_A|, evaluated here directly, is the cap to the grid
+    resolution of the search (0.1 %); with the reference tension (14 N m, cap 56 N m) the
+    default moves' t_T is the unconstrained one (their peak |M_A| is 43 N m)."""
+    from feeddrive.flatness import YAModel
+    from feeddrive.flatness.transition import contact_torque, joint_move
+
+    y_move, a_move = (0.0, 0.1), (0.0, math.radians(30.0))
+    free = plan_moves(machine, y_move, a_move)
+    assert contact_torque([(14.0, 0.5), (14.0, 0.5)]) == 56.0
+    assert plan_moves(machine, y_move, a_move, keep_contact=True).t_T == pytest.approx(free.t_T, rel=1e-9)
+    weak = machine.with_values({f"main_sub.{p}.tension_torque": 2.0 for p in machine.main_sub})
+    plan = plan_moves(weak, y_move, a_move, keep_contact=True)
+    assert plan.t_T > 1.2 * free.t_T and plan.limit_ratios["A.contact"] == pytest.approx(1.0, abs=1e-3)
+    t = np.linspace(0.0, plan.t_T, 4001)
+    Y, PHI = joint_move(t, plan.t_T, y_move, a_move)
+    peak = np.max(np.abs(YAModel(**weak.lumped()).feedforward(t, Y[:5], PHI[:5])["M_A"]))
+    assert peak == pytest.approx(8.0, rel=1e-3)
+    with pytest.raises(ValueError, match="keep_contact: expected main-sub pairs on A with tension_torque > 0"):
+        plan_moves(machine.with_values({f"main_sub.{p}.tension_torque": 0.0 for p in machine.main_sub}),
+                   y_move, a_move, keep_contact=True)
 
 
 def test_positioning_case_for_parameter_studies(machine):
