@@ -38,7 +38,7 @@ def test_tiny_move_runs_and_writes_the_study(capsys, tmp_path):
     assert "y_only" in out and f"report: {out_dir / 'report.md'}" in out
     rows = list(csv.DictReader(open(out_dir / "metrics.csv", newline="")))
     assert {(r["feedforward"], r["axis"]) for r in rows} == {
-        (f, a) for f in ("scurve_standard", "poly_exact") for a in ("Y", "A", "WCP")}
+        (f, a) for f in ("scurve_standard", "poly_exact") for a in ("Y", "A", "WCP", "WCP_dynamic", "WCP_static")}
     summary = json.loads((out_dir / "summary.json").read_text())
     assert summary["run"]["model"] == "rigid" and summary["run"]["engine"] == "exudyn"
     assert summary["run"]["command"].startswith("`feeddrive move --out")
