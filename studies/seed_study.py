@@ -16,8 +16,9 @@ its own sub-folder of ``out_dir``, with one ``report.md`` on top that links them
     time-domain measurement of the flexible machine costs 20-40 s per simulated second.
 ``positioning/``
     Paper Fig. 5: joint and single-axis moves, s-curve + standard NC feedforward against the
-    polynomial + exact feedforward (as in the paper, and time-aligned), rigid variant
-    (:func:`feeddrive.studies.positioning.run_positioning_study`).
+    polynomial + exact feedforward (the paper's method with the NC's setpoint timing, and its
+    untimed ablation), on the flexible machine through the fast engine (identified from the
+    Exudyn model once, then cached; :func:`feeddrive.studies.positioning.run_positioning_study`).
 """
 from __future__ import annotations
 
@@ -54,8 +55,9 @@ class SeedStudyResult:
                         out[f"frf.{variant}.{method}.{axis}.{name}"] = mt[f"{axis}_{name}"]
         pos = self.positioning
         out["positioning.t_T_s"] = pos.plan.t_T
-        scale = {"Y": (1e6, "um"), "A": (180 / math.pi * 3600, "arcsec")}
+        scale = {"Y": (1e6, "um"), "A": (180 / math.pi * 3600, "arcsec"), "WCP_dynamic": (1e6, "um")}
         for scen, axis, name in (("joint", "Y", "peak_following_error"), ("joint", "A", "peak_following_error"),
+                                 ("joint", "WCP_dynamic", "peak_following_error"),
                                  ("a_only", "Y", "peak_disturbance"), ("y_only", "A", "peak_disturbance")):
             if scen not in pos.scenarios:
                 continue
@@ -77,7 +79,9 @@ def run_seed_study(machine, out_dir: str | os.PathLike, *, frf_pose=None, positi
     frf_pose : feeddrive.pose.Pose, optional
         Pose of the FRFs (default Y = 0, A = 90 deg as paper Fig. 3).
     positioning : mapping, optional
-        Keywords for :func:`~feeddrive.studies.positioning.run_positioning_study`.
+        Keywords for :func:`~feeddrive.studies.positioning.run_positioning_study` (default: the
+        flexible model, engine ``"fast"``, variants ``scurve_standard``, ``poly_exact``,
+        ``poly_exact_untimed``).
     flexible_frf : bool
         Also the linearised FRFs of the flexible machine (builds and caches its modal models on
         first use).
@@ -102,6 +106,7 @@ def run_seed_study(machine, out_dir: str | os.PathLike, *, frf_pose=None, positi
     frf_flex = (timed("frf_flexible", run_frf_study, machine, out / "frf_flexible", pose=pose,
                       model="flexible", methods=("linearised",)) if flexible_frf else None)
     # the paper's comparison and the untimed ablation that shows what the setpoint timing is worth
-    pos_kw = {"feedforwards": ("scurve_standard", "poly_exact", "poly_exact_untimed"), **dict(positioning or {})}
-    pos = timed("positioning", run_positioning_study, machine, out / "positioning", model="rigid", **pos_kw)
+    pos_kw = {"feedforwards": ("scurve_standard", "poly_exact", "poly_exact_untimed"), "model": "flexible",
+              "engine": "fast", **dict(positioning or {})}
+    pos = timed("positioning", run_positioning_study, machine, out / "positioning", **pos_kw)
     return SeedStudyResult(out, ff, frf, frf_flex, pos, wall)

@@ -1,11 +1,13 @@
 """The headline figures of the README, recomputed: a change of the physics that moves them must
 update the README (and this file) in the same change.
 
-Paper Fig. 5 on the reference machine, rigid model, default moves (Y 0 -> 0.1 m, A 0 -> 30 deg,
-the optimised t_T), through the public entry (``feeddrive.Simulation``). The model and the
-controllers are deterministic: the tolerances only cover the rounding of the README (three
-significant digits) and last-digit differences of the linear algebra between machines (1 %, and
-2 ms on settling times, two sample times of the metrics).
+Paper Fig. 5 on the reference machine, flexible model through the fast engine (as ``make demo``),
+default moves (Y 0 -> 0.1 m, A 0 -> 30 deg, the optimised t_T), through the public entry
+(``feeddrive.Simulation``). The model and the controllers are deterministic: the tolerances
+cover the rounding of the README (three significant digits: 1 %; 2 % for the figures below
+0.2 um / 0.2 arcsec, which are small differences of the large planned motion) and last-digit
+differences of the linear algebra between machines, and 2 ms on settling times (two sample
+times of the metrics).
 """
 import math
 
@@ -19,8 +21,8 @@ UM = 1e-6
 
 @pytest.fixture(scope="module")
 def fig5():
-    sim = fd.Simulation(fd.load_machine("reference"), pose=fd.Pose(y=0.0, a_deg=0.0), model="rigid",
-                        engine="exudyn")
+    sim = fd.Simulation(fd.load_machine("reference"), pose=fd.Pose(y=0.0, a_deg=0.0), model="flexible",
+                        engine="fast")
     runs = {("joint", v): sim.move(y=0.1, a_deg=30.0, feedforward=v)
             for v in ("scurve_standard", "poly_exact_untimed", "poly_exact")}
     t_T = runs[("joint", "scurve_standard")].plan.t_T           # equal t_T in every scenario, as the study
@@ -33,23 +35,65 @@ def _m(fig5, scenario, variant, axis):
     return fig5[(scenario, variant)].metrics()[axis]
 
 
+def _wcp(fig5, scenario, variant, part):
+    """Peak of the WCP deviation's dynamic or static part (m)."""
+    run = fig5[(scenario, variant)].run
+    sel = run.t >= run.t_S - 1e-12
+    return float(run.error(f"WCP_{part}")[sel].max())
+
+
 def test_transition_time_is_the_optimised_one(fig5):
     res = fig5[("joint", "scurve_standard")]
     assert res.plan.t_T == pytest.approx(0.783, abs=5e-4) and res.plan.t_T_source == "optimal"
 
 
 def test_joint_move_peak_following_errors(fig5):
-    """README: Y 1.59 um (s-curve + standard feedforward) -> 0.305 um (time-aligned exact); A of the
-    s-curve 7.6 arcsec (with the back-EMF precontrol of the current loops)."""
+    """README: Y 1.59 um (s-curve + standard feedforward) -> 0.0435 um (exact); A 7.85 -> 0.140
+    arcsec (the main-sub tension keeps every mesh on its flank)."""
     assert _m(fig5, "joint", "scurve_standard", "Y")["peak_following_error"] == pytest.approx(1.59 * UM, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "Y")["peak_following_error"] == pytest.approx(0.305 * UM, rel=0.01)
-    assert _m(fig5, "joint", "scurve_standard", "A")["peak_following_error"] == pytest.approx(7.6 * ARCSEC, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "Y")["peak_following_error"] == pytest.approx(0.0435 * UM, rel=0.02)
+    assert _m(fig5, "joint", "scurve_standard", "A")["peak_following_error"] == pytest.approx(7.85 * ARCSEC, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "A")["peak_following_error"] == pytest.approx(0.140 * ARCSEC, rel=0.02)
 
 
-def test_joint_move_y_settling(fig5):
-    """README: inside the 1 um band when the move ends (0 ms) against 7 ms."""
+def test_joint_move_residual_vibration_and_settling(fig5):
+    """README: residual vibration Y 0.612 -> 0.00074 um, A 0.762 -> 0.0486 arcsec; Y inside the 1 um
+    band when the move ends (0 ms) against 7 ms."""
+    assert _m(fig5, "joint", "scurve_standard", "Y")["residual_amplitude"] == pytest.approx(0.612 * UM, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "Y")["residual_amplitude"] == pytest.approx(0.00074 * UM, rel=0.02)
+    assert _m(fig5, "joint", "scurve_standard", "A")["residual_amplitude"] == pytest.approx(0.762 * ARCSEC, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "A")["residual_amplitude"] == pytest.approx(0.0486 * ARCSEC, rel=0.02)
     assert _m(fig5, "joint", "poly_exact", "Y")["settling_time"] == pytest.approx(0.0, abs=2e-3)
     assert _m(fig5, "joint", "scurve_standard", "Y")["settling_time"] == pytest.approx(0.007, abs=2e-3)
+
+
+def test_joint_move_wcp_dynamic_and_static(fig5):
+    """README: the WCP's dynamic deviation, 15.9 um (s-curve) and 17.9 um (exact), and its static
+    part at the end pose, 1.92 um (the same for both)."""
+    assert _wcp(fig5, "joint", "scurve_standard", "dynamic") == pytest.approx(15.9 * UM, rel=0.01)
+    assert _wcp(fig5, "joint", "poly_exact", "dynamic") == pytest.approx(17.9 * UM, rel=0.01)
+    for v in ("scurve_standard", "poly_exact"):
+        assert _wcp(fig5, "joint", v, "static") == pytest.approx(1.92 * UM, rel=0.01)
+
+
+def test_wcp_dynamic_part_is_quasi_static(fig5):
+    """README: the dynamic WCP deviation is the elastic deflection under the inertial loads: at
+    twice the transition time (a quarter of the accelerations) it is 4.00 times smaller."""
+    res = fig5[("joint", "poly_exact")]
+    slow = fd.Simulation(fd.load_machine("reference"), pose=fd.Pose(y=0.0, a_deg=0.0), model="flexible",
+                         engine="fast").move(y=0.1, a_deg=30.0, feedforward="poly_exact", t_T=2 * res.plan.t_T)
+    sel = slow.run.t >= slow.run.t_S - 1e-12
+    ratio = _wcp(fig5, "joint", "poly_exact", "dynamic") / float(slow.run.error("WCP_dynamic")[sel].max())
+    assert ratio == pytest.approx(4.00, rel=0.01)
+
+
+def test_tension_covers_the_motor_share_of_the_move_torque(fig5):
+    """README and the machine file: the peak A torque of the joint move is 10.5 N m per motor (the
+    four A motors' sum over four), below the 14 N m main-sub tension."""
+    m = fd.load_machine("reference")
+    per_motor = _m(fig5, "joint", "poly_exact", "A")["peak_torque_ratio"] * m.axis_limits("A").torque / 4
+    assert per_motor == pytest.approx(10.5, rel=0.01)
+    assert per_motor < m.main_sub["A_left"].tension_torque == m.main_sub["A_right"].tension_torque == 14.0
 
 
 def test_untimed_exact_feedforward_runs_ahead(fig5):
@@ -58,16 +102,17 @@ def test_untimed_exact_feedforward_runs_ahead(fig5):
 
 
 def test_a_disturbance_while_y_moves(fig5):
-    """README: the disturbance of A while Y moves, 2.07 arcsec -> 0.106 arcsec."""
+    """README: the disturbance of A while Y moves, 2.07 arcsec -> 0.118 arcsec."""
     assert _m(fig5, "y_only", "scurve_standard", "A")["peak_disturbance"] == pytest.approx(2.07 * ARCSEC, rel=0.01)
-    assert _m(fig5, "y_only", "poly_exact", "A")["peak_disturbance"] == pytest.approx(0.106 * ARCSEC, rel=0.01)
+    assert _m(fig5, "y_only", "poly_exact", "A")["peak_disturbance"] == pytest.approx(0.118 * ARCSEC, rel=0.02)
 
 
 def test_emf_precontrol_effect():
-    """README: without the back-EMF precontrol the joint-move s-curve peaks are 1.97 um (Y) and
-    13.9 arcsec (A): the precontrol takes them to 1.59 um and 7.6 arcsec (test above)."""
-    m = fd.load_machine("reference").with_values({"axes.Y.control.emf_precontrol": False,
-                                                  "axes.A.control.emf_precontrol": False})
-    res = fd.Simulation(m, model="rigid").move(y=0.1, a_deg=30.0, feedforward="scurve_standard")
-    assert res.metrics()["Y"]["peak_following_error"] == pytest.approx(1.97 * UM, rel=0.01)
-    assert res.metrics()["A"]["peak_following_error"] == pytest.approx(13.9 * ARCSEC, rel=0.01)
+    """README (rigid model): without the back-EMF precontrol the joint-move s-curve peaks are
+    1.97 um (Y) and 13.9 arcsec (A), with it 1.59 um and 7.6 arcsec."""
+    m = fd.load_machine("reference")
+    off = m.with_values({"axes.Y.control.emf_precontrol": False, "axes.A.control.emf_precontrol": False})
+    for machine, y_um, a_arcsec in ((m, 1.59, 7.6), (off, 1.97, 13.9)):
+        res = fd.Simulation(machine, model="rigid").move(y=0.1, a_deg=30.0, feedforward="scurve_standard")
+        assert res.metrics()["Y"]["peak_following_error"] == pytest.approx(y_um * UM, rel=0.01)
+        assert res.metrics()["A"]["peak_following_error"] == pytest.approx(a_arcsec * ARCSEC, rel=0.01)
