@@ -96,9 +96,9 @@ def test_exact_feedforward_cuts_the_peak_following_error_of_the_joint_move(study
     lumped-model part of the error (screw and gear deflection, the coupling through
     m_L e cos phi_L); what stays comes from dynamics the lumped model lacks (guides, canting,
     main-sub, backlash). Bounds: at least 25 % (Y) and 5 % (A) less. (On the reference move,
-    0.1 m / 30 deg, the A peak is larger with the exact feedforward, 10.6 vs 5.1 arcsec: the
-    polynomial's higher peak torque, 10.9 N m per motor, exceeds the 6 N m main-sub tension and
-    the sub's mesh crosses its backlash; with 14 N m tension it is 3.1 arcsec.)"""
+    0.1 m / 30 deg, the polynomial's peak torque is 10.5 N m per motor, below the reference's
+    14 N m main-sub tension; with a tension below it a sub's mesh crosses its backlash and the
+    A peak of the exact feedforward exceeds the s-curve's: tests/test_pinned_figures.py.)"""
     res, _ = study
     for axis, bound in (("Y", 0.75), ("A", 0.95)):
         std = res.metric("joint", "scurve_standard", axis, "peak_following_error")
