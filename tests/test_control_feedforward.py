@@ -75,8 +75,9 @@ def test_torque_split(machine):
     M = np.array([0.0, 10.0, -4.0])
     parts = split_axis_torque(m, "A", M, include_tension=True)
     np.testing.assert_allclose(sum(parts.values()), M, atol=1e-12)    # tension: zero net
-    np.testing.assert_allclose(parts["A_left_main"], 0.4 * M + 6.0)
-    np.testing.assert_allclose(parts["A_left_sub"], 0.1 * M - 6.0)
+    M_p = m.main_sub["A_left"].tension_torque                          # the machine file's tension
+    np.testing.assert_allclose(parts["A_left_main"], 0.4 * M + M_p)
+    np.testing.assert_allclose(parts["A_left_sub"], 0.1 * M - M_p)
     lp = machine.lumped_model
     assert rigid_axis_inertia(machine, "Y") == pytest.approx(0.024 + 3000.0 * (0.02 / (2 * math.pi)) ** 2)
     assert rigid_axis_inertia(machine, "A") == pytest.approx(lp.J_MA + (lp.J_L + lp.m_L * lp.e ** 2) / lp.i_G ** 2)
