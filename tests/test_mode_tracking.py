@@ -76,10 +76,12 @@ def test_tracked_branches_keep_their_shapes_through_a_crossing():
 
 def test_reference_machine_a_drive_resonance_does_not_jump(tmp_path):
     """Rigid reference machine over A across 40 and 275 deg: the plant resonance picked by rank
-    (``A_plant_res1_hz``) jumps by more than 20 Hz (the weak 66-77 Hz resonance of the
-    speed-controlled plant falls below detection; measured 103.5 -> 76.6 and 68.1 -> 103.4 Hz), the
-    tracked A drive mode and its plant resonance move by less than 1 Hz (measured 0.4 Hz), and the
-    tracked branch is the same mode all along (MAC > 0.9 with the neighbouring pose)."""
+    (``A_plant_res1_hz``) is the first resonance of the speed-controlled plant whichever mode it
+    belongs to (measured 66.5-67.6 Hz here, not the drive-train mode; with a weaker
+    peak it falls below detection and the rank jumps to the next mode), while the tracked A drive
+    mode and its plant resonance stay with the drive-train mode (102.8-103.5 Hz over the whole
+    circle, measured) and move by less than 1 Hz, and the tracked branch is the same mode all
+    along (MAC > 0.9 with the neighbouring pose)."""
     from feeddrive import load_machine, reference_machine_path
     from feeddrive.studies.sweep import run_pose_sweep
 
@@ -87,8 +89,8 @@ def test_reference_machine_a_drive_resonance_does_not_jump(tmp_path):
     res = run_pose_sweep(m, None, a_deg=[35.0, 40.0, 270.0, 275.0], executor="serial",
                          settings={"axes": ["A"], "n_freqs": 200})
     t = res.table
-    rank = t["A_plant_res1_hz"]
-    assert abs(rank[1] - rank[0]) > 20.0 and abs(rank[3] - rank[2]) > 20.0, rank
+    rank, tracked = np.asarray(t["A_plant_res1_hz"]), np.asarray(t["A_plant_res_tracked_hz"])
+    assert np.all(np.abs(rank - tracked) > 20.0), (rank, tracked)  # the rank picks another mode
     for col in ("f_A_drive_tracked_hz", "A_plant_res_tracked_hz"):
         v = t[col]
         assert np.all(np.isfinite(v)) and np.ptp(v) < 1.0, (col, v)
