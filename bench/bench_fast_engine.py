@@ -8,7 +8,8 @@
 ``reference``: converged Exudyn references of the positioning moves on the flexible reference
 machine: each move (scenario x feedforward variant, :mod:`feeddrive.studies.positioning`) with 2, 4
 and 8 mechanics sub-steps per current cycle, the traces (Y, A, workpiece point following errors,
-torques) written to ``results/fast_engine/ref_<move>_<scenario>_<variant>_m<m>.npz`` (the folder
+torques) written to ``results/fast_engine/ref_<move>_<scenario>_<variant>_m<m>_<key>.npz`` (``key``:
+the machine's digest and the package's sources; the folder
 is not versioned); the converged trace is the second-order Richardson extrapolation
 ``(4 x_8 - x_4) / 3`` (the impulse hold of the torques: the error falls about 4x per halving of
 the step; ``compare`` reports the measured ratio).
@@ -44,6 +45,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import contextlib  # noqa: E402
 import csv  # noqa: E402
+import functools  # noqa: E402
 import math  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -91,8 +93,21 @@ def _trace(run) -> dict:
             "t_S": np.array(run.t_S), "t_E": np.array(run.t_E), "wall": np.array(run.wall_time)}
 
 
+@functools.lru_cache(maxsize=1)
+def _ref_key() -> str:
+    """What a reference depends on: the machine's digest and the package's sources (a reference of
+    another machine or of other code is never reused)."""
+    import hashlib
+
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.studies.results import study_code_digest
+
+    text = _machine().digest() + study_code_digest(build_machine)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
 def _ref_path(move, scenario, variant, m) -> Path:
-    return OUT / f"ref_{move}_{scenario}_{variant}_m{m}.npz"
+    return OUT / f"ref_{move}_{scenario}_{variant}_m{m}_{_ref_key()}.npz"
 
 
 @contextlib.contextmanager
