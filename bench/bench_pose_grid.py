@@ -18,8 +18,8 @@ proposed gains are printed (the machine file is not changed).
 ``freeze``: the Y drive mode and the Y speed-loop bandwidth over Y (A = 90 deg) and over A
 (mid-travel), with one source of pose dependence frozen at a time: the bridge rigid (its FE
 model with a 1000 times stiffer material; flexible variant), the load mass on the A axis
-(``bridge.eccentricity = 0``); the screw stiffness of this model does not depend on the nut
-position, so freezing the screw at mid-travel changes nothing (printed, not computed).
+(``bridge.eccentricity = 0``), the screw at mid-travel (its stiffness at mid-travel as a constant
+instead of the law over the nut position).
 
 ``modal``: :func:`feeddrive.studies.frf_compute.modal_convergence` on the reference machine
 (eigenmodes added until the FRFs below the Nyquist frequency change by less than ``--tol-db``).
@@ -160,10 +160,12 @@ def cmd_freeze(args) -> None:
     m = load_machine(reference_machine_path())
     ys, a_s = _grid(m, args.ny, args.na)
     mid = ys[len(ys) // 2]
-    print("screw at mid-travel: the screw stiffness of this model does not depend on the nut position "
-          "(a constant [y_axis] screw_stiffness), so the frozen machine is the machine itself: share 0")
+    k_mid = float(m.y_axis.screw_stiffness_at(mid))  # a constant stiffness replaces the screw's law
     for model in args.models:
-        cases = [("as shipped", m, None), ("load mass on the A axis", m.with_values({"bridge.eccentricity": 0.0}), None)]
+        cases = [("as shipped", m, None),
+                 (f"screw at mid-travel (k = {k_mid:.4g} N/m at Y = {mid:g} m)",
+                  m.with_values({"y_axis.screw_stiffness": k_mid}), None),
+                 ("load mass on the A axis", m.with_values({"bridge.eccentricity": 0.0}), None)]
         if model == "flexible":
             cases.append(("bridge rigid", m, _stiff_bridge(m)))
         base = {}
