@@ -16,7 +16,6 @@ from feeddrive.control.drive import DrivePars
 from feeddrive.control.freqresp import current_loop_responses
 from feeddrive.machine import machine_from_dict
 from feeddrive.mbs_models.assembly import ROTOR_CARRIER_MASS
-from feeddrive.pose import Pose
 from feeddrive.studies.frf import (DEFAULT_POSE, MeasurementSettings, axis_frfs, excitation_plan, frf_case,
                                    run_frf_study, simulated_axis_frfs)
 from feeddrive.studies.measurements import MeasuredFRF, write_frf_csv
