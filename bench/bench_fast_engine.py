@@ -133,6 +133,19 @@ def routed(run, cpu: list | None = None):
         ee.simulate = original
 
 
+def _fast_static_path(machine, fm, plan, scenario, start):
+    """The WCP's static path of a move as the fast engine sees it (the runs' WCP split; the
+    comparison itself uses the whole WCP deviation)."""
+    from types import SimpleNamespace
+
+    from feeddrive.simulation.static_path import static_path
+
+    view = SimpleNamespace(machine=machine, pose=start.pose, backlash=True,
+                           rest_axis_centre=fm.axis_centre(start.pose))
+    mv = plan.moves(scenario)
+    return static_path(machine, view, mv["Y"], mv["A"], engine="fast")
+
+
 def engine(fm, cpu: list | None = None):
     """:func:`routed` through the fast engine ``fm``."""
     return routed(lambda model, t_end, bank: fm.simulate(bank, t_end, start=model.pose), cpu)
@@ -165,12 +178,14 @@ def cmd_speed(args) -> None:
         "exudyn": (ex_model, lambda model, t_end, bank: simulate(model, min(t_end, args.t_exudyn), controller=bank,
                                                                    solver="fast")),
     }
+    # the WCP's static path once, outside the timed engine calls (the same for every engine)
+    static = _fast_static_path(machine, fm, plan, "joint", fm.start_model(pose))
     for name, (model, fn) in runs.items():
         cpu = []
         for _ in range(1 if name == "exudyn" else args.repeat):
             with routed(fn, cpu):
                 simulate_move(machine, model, plan, "joint", v, t_settle=0.1, sample_time=SAMPLE_TIME,
-                              axis_centre=centre)
+                              axis_centre=centre, static=static)
         per = sorted(c / t for c, t in cpu)
         out[name] = {"cpu_per_simulated_s": per[len(per) // 2], "runs": per, "simulated_s": cpu[0][1]}
         print(name, out[name], flush=True)
@@ -274,7 +289,8 @@ def cmd_compare(args) -> None:
                 ref, how = ref
                 with engine(fm):
                     run = simulate_move(machine, start, plan, sc, FEEDFORWARD_VARIANTS[vn], t_settle=args.t_settle,
-                                        sample_time=SAMPLE_TIME, axis_centre=fm.axis_centre(start.pose))
+                                        sample_time=SAMPLE_TIME, axis_centre=fm.axis_centre(start.pose),
+                                        static=_fast_static_path(machine, fm, plan, sc, start))
                 tr = _trace(run)
                 mf, mr = _metrics(tr), _metrics(ref)
                 levels = {m: _metrics(dict(np.load(_ref_path(move, sc, vn, m), allow_pickle=False)))
@@ -338,7 +354,8 @@ def cmd_front(args) -> None:
             for _ in range(args.repeat if move == "default" else 1):
                 with engine(fm, cpu):
                     run = simulate_move(machine, start, plan, scenarios[0], v, t_settle=0.1, sample_time=SAMPLE_TIME,
-                                        axis_centre=fm.axis_centre(pose))
+                                        axis_centre=fm.axis_centre(pose),
+                                        static=_fast_static_path(machine, fm, plan, scenarios[0], start))
             m = _metrics(_trace(run))
             base.setdefault(move, m)
             b = base[move]
