@@ -96,6 +96,9 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
                    help="rest before the move, s (default 0.2)")
     p.add_argument("--t-T", dest="t_T", type=_positive, default=None, metavar="S",
                    help="common transition time, s (default: the optimised one of the polynomial move)")
+    p.add_argument("--keep-contact", action="store_true",
+                   help="optimise the transition time also for both meshes of every A main-sub side "
+                        "staying in contact (the tension covers each motor's share of the move torque)")
     p.add_argument("--scenarios", type=_names(tuple(SCENARIOS)), default=tuple(SCENARIOS),
                    metavar="LIST", help=f"comma-separated, of {', '.join(SCENARIOS)} (default: all)")
     p.add_argument("--feedforwards", type=_names(tuple(FEEDFORWARD_VARIANTS)),
@@ -144,7 +147,7 @@ def run_move(args) -> int:
             machine, args.out, model=args.model, engine=args.engine,
             y_move=args.y_move, a_move_deg=args.a_move_deg, scenarios=args.scenarios,
             feedforwards=args.feedforwards, t_T=args.t_T, t_settle=args.t_settle, t_pre=args.t_pre,
-            measured=dict(args.measured), command=command, machine_file=path,
+            keep_contact=args.keep_contact, measured=dict(args.measured), command=command, machine_file=path,
             simulation=options)
     print(result.summary())
     print(f"report: {result.files['report.md']}")

@@ -105,3 +105,20 @@ def test_a_failed_run_is_reported_and_the_others_written(capsys, tmp_path, monke
     assert "## Failed runs" in (out_dir / "report.md").read_text()
     summary = json.loads((out_dir / "summary.json").read_text())
     assert summary["summary"]["failed"] == {"y_only/poly_exact": "simulation diverged at t = 0.1 s (test)"}
+
+
+def test_keep_contact_reaches_the_transition_time(capsys, tmp_path):
+    """``--keep-contact`` is the positioning study's ``keep_contact``: on a machine without main-sub
+    tension it is refused with one line naming the option (before any simulation); the flag is
+    off by default."""
+    from feeddrive import reference_machine_path
+
+    loose = tmp_path / "loose.toml"
+    loose.write_text(reference_machine_path().read_text().replace("tension_torque = 14.0", "tension_torque = 0.0"))
+    code, _, err = run(capsys, "move", "--machine", str(loose), "--keep-contact", "--out", str(tmp_path / "m"), *TINY)
+    assert code == 1 and "keep_contact: expected main-sub pairs on A with tension_torque > 0" in err
+    assert len([ln for ln in err.splitlines() if ln.startswith("feeddrive: error:")]) == 1
+    from feeddrive.studies.cli import build_parser
+
+    assert build_parser(plugin_warnings=False).parse_args(["move", "--keep-contact"]).keep_contact is True
+    assert build_parser(plugin_warnings=False).parse_args(["move"]).keep_contact is False
