@@ -34,7 +34,7 @@ from typing import Any, Mapping
 import numpy as np
 import tomli_w
 
-from .atomicio import atomic_write_text
+from .atomicio import atomic_write_text, read_small_text
 from .cache import stable_hash
 from .machine_bounds import MachineWarning, check_values, cross_checks
 from .structure import BridgeStructure, ModalSettings, SlideStructure, StructuralMaterial
@@ -882,12 +882,12 @@ def load_machine(path: str | os.PathLike) -> Machine:
         path = reference_machine_path().parent / f"{path}.toml"
     path = Path(path)
     src = path.name if path.parent == Path(reference_machine_path()).parent else str(path)
-    raw = _read_limited(path)
+    try:  # a regular file of at most MAX_MACHINE_FILE_BYTES, UTF-8, a byte-order mark dropped
+        text = read_small_text(path, MAX_MACHINE_FILE_BYTES, "machine file")
+    except ValueError as exc:
+        raise MachineConfigError(str(path), "", str(exc)) from None
     try:
-        text = raw.decode("utf-8")
-        data = tomllib.loads(text[1:] if text.startswith("\ufeff") else text)  # a UTF-8 byte-order mark
-    except UnicodeDecodeError as exc:
-        raise MachineConfigError(src, "", f"not UTF-8 text ({exc})") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise MachineConfigError(src, "", f"invalid TOML: {exc}") from None
     except RecursionError:
@@ -899,29 +899,6 @@ def load_machine(path: str | os.PathLike) -> Machine:
 
 #: largest machine file read, bytes (the reference machine is about 10 kB)
 MAX_MACHINE_FILE_BYTES = 1 << 20
-
-
-def _read_limited(path: Path) -> bytes:
-    """The bytes of a regular file of at most :data:`MAX_MACHINE_FILE_BYTES`; FIFOs, devices
-    (a link to ``/dev/zero``) and larger files are refused before reading."""
-    import stat
-
-    try:
-        st = os.stat(path)
-        if not stat.S_ISREG(st.st_mode):
-            kind = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode)
-                    else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "a socket")
-            raise MachineConfigError(str(path), "", f"expected a regular file, got {kind}")
-        if st.st_size > MAX_MACHINE_FILE_BYTES:
-            raise MachineConfigError(str(path), "", f"file of {st.st_size} bytes, expected at most "
-                                                    f"{MAX_MACHINE_FILE_BYTES} bytes for a machine file")
-        with open(path, "rb") as fh:
-            raw = fh.read(MAX_MACHINE_FILE_BYTES + 1)
-    except OSError as exc:
-        raise MachineConfigError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
-    if len(raw) > MAX_MACHINE_FILE_BYTES:
-        raise MachineConfigError(str(path), "", f"expected at most {MAX_MACHINE_FILE_BYTES} bytes for a machine file")
-    return raw
 
 
 def reference_machine_path() -> Path:
