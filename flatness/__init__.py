@@ -8,10 +8,12 @@
 * :mod:`.trajectory` - rest-to-rest polynomials (paper eq. 8), jerk-limited s-curves.
 * :mod:`.transition` - shortest transition time within velocity, acceleration and torque limits.
 """
-from .trajectory import SCurve, rest_to_rest, rest_to_rest_coefficients, scurve, synchronize
+from .trajectory import (SCurve, blended_trapezoid, blended_trapezoid_factors, rest_to_rest, rest_to_rest_coefficients,
+                         scurve, synchronize)
 from .transition import AxisLimits, TransitionResult, optimal_transition_time
 from .ya_model import YAModel, SimulationResult, ya_lagrange_model
 
-__all__ = ["YAModel", "SimulationResult", "ya_lagrange_model", "rest_to_rest",
+__all__ = ["YAModel", "SimulationResult", "ya_lagrange_model", "rest_to_rest", "blended_trapezoid",
+           "blended_trapezoid_factors",
            "rest_to_rest_coefficients", "SCurve", "scurve", "synchronize", "AxisLimits",
            "TransitionResult", "optimal_transition_time"]

@@ -11,7 +11,8 @@ from fractions import Fraction
 
 import numpy as np
 
-__all__ = ["rest_to_rest_coefficients", "rest_to_rest", "SCurve", "scurve", "synchronize"]
+__all__ = ["rest_to_rest_coefficients", "rest_to_rest", "blended_trapezoid", "blended_trapezoid_factors",
+           "SCurve", "scurve", "synchronize"]
 
 
 def _check_time_grid(t) -> np.ndarray:
@@ -113,6 +114,98 @@ def rest_to_rest(r: int, t, t_S: float, t_E: float, y_S: float, y_E: float,
             # d^k/dtau^k [1 - p(1 - tau)] = (-1)^(k+1) p^(k)(1 - tau)
             signed = np.where(second, (-1.0) ** (k + 1) * values, values)
             out[k] = np.where(inside, (y_E - y_S) * signed / t_T ** k, 0.0)
+    return out
+
+
+#: Order of the blends of :func:`blended_trapezoid`: each is the smoothstep of paper eq. 8 with
+#: this r (degree 2r + 1), so the acceleration is C^r and the position C^(r+2).
+BLEND_ORDER = 2
+
+
+def _blended_trapezoid_pieces(ramp: float, blend_order: int = BLEND_ORDER):
+    """The acceleration of :func:`blended_trapezoid` on normalised time (a ``PPoly`` of degree 5)
+    and its double antiderivative (the position, not yet scaled to the move)."""
+    from numpy.polynomial import Polynomial
+    from scipy.interpolate import PPoly
+
+    ramp = _check_positive("ramp", ramp)
+    if ramp > 0.25:
+        raise ValueError(f"ramp must be in (0, 0.25] (a share of the transition time), got {ramp}")
+    # C^k step from 0 to 1 on [0, 1]: the smoothstep of paper eq. 8 of order k
+    coef = np.zeros(2 * blend_order + 2)
+    coef[blend_order + 1:] = [float(g) for g in rest_to_rest_coefficients(blend_order)]
+    blend = Polynomial(coef)
+    u = Polynomial([0.0, 1.0])
+    pieces = [blend(u / ramp), Polynomial([1.0]), 1.0 - 2.0 * blend(u / (2.0 * ramp)), Polynomial([-1.0]),
+              -1.0 + blend(u / ramp)]
+    deg = 2 * blend_order + 1
+    c = np.zeros((deg + 1, len(pieces)))
+    for i, piece in enumerate(pieces):
+        cc = np.zeros(deg + 1)
+        cc[:len(piece.coef)] = piece.coef
+        c[:, i] = cc[::-1]
+    acc = PPoly(c, [0.0, ramp, 0.5 - ramp, 0.5 + ramp, 1.0 - ramp, 1.0])
+    return acc, acc.antiderivative(2)
+
+
+def blended_trapezoid_factors(ramp: float) -> tuple[float, float, float]:
+    """Peak velocity, acceleration and jerk of :func:`blended_trapezoid` per ``d / t_T^k``
+    (``d`` the distance; k = 1, 2, 3)."""
+    acc, pos = _blended_trapezoid_pieces(ramp)
+    scale = 1.0 / float(pos(1.0))
+    jerk = acc.derivative()
+    # the jerk's extrema: the middle of each blend (the blend's slope peaks there)
+    mids = [0.5 * ramp, 0.5, 1.0 - 0.5 * ramp]
+    return (float(acc.antiderivative(1)(0.5)) * scale, scale, float(np.max(np.abs(jerk(mids)))) * scale)
+
+
+def blended_trapezoid(t, t_S: float, t_E: float, y_S: float, y_E: float, ramp: float = 0.1,
+                      n_derivs: int = 4) -> np.ndarray:
+    """Rest-to-rest move whose acceleration is a trapezoid with smooth blends (and its derivatives).
+
+    The acceleration rises from 0 to its peak over ``ramp * t_T``, holds it, reverses over
+    ``2 ramp t_T`` about the middle, holds the negative peak and returns to 0 over the last
+    ``ramp t_T``; each blend is the smoothstep of order :data:`BLEND_ORDER` (the quintic
+    ``10 x^3 - 15 x^4 + 6 x^5``). The position is then C^4 (as the polynomial of paper eq. 8 with
+    r = 4: velocity, acceleration, jerk and snap vanish at both ends, the fifth derivative jumps
+    there), and its peak acceleration is :func:`blended_trapezoid_factors` ``[1] d / t_T^2``:
+    7.47 at ``ramp = 1/4`` (no plateau), 4.96 at ``ramp = 0.1``, against 9.37 for the polynomial
+    and 4, the least any rest-to-rest move of that duration needs (bang-bang).
+
+    Parameters
+    ----------
+    t : (N,) array
+        Time grid, s.
+    t_S, t_E : float
+        Start and end time, s, ``t_E > t_S``.
+    y_S, y_E : float
+        Start and end value (m or rad).
+    ramp : float
+        Duration of each blend from 0 to the peak acceleration, share of ``t_T`` (0 < ramp <= 1/4).
+    n_derivs : int
+        Highest derivative order returned (at most 7, beyond that the rows are zero).
+
+    Returns
+    -------
+    (n_derivs + 1, N) ndarray
+        Rows are the derivative orders ``0..n_derivs``; constant outside ``[t_S, t_E]``.
+    """
+    t = _check_time_grid(t)
+    t_S, t_E = _check_finite("t_S", t_S), _check_finite("t_E", t_E)
+    y_S, y_E = _check_finite("y_S", y_S), _check_finite("y_E", y_E)
+    if t_E <= t_S:
+        raise ValueError(f"t_E must be greater than t_S, got t_S = {t_S}, t_E = {t_E}")
+    if isinstance(n_derivs, bool) or not isinstance(n_derivs, (int, np.integer)) or n_derivs < 0:
+        raise ValueError(f"n_derivs must be a non-negative integer, got {n_derivs!r}")
+    acc, pos = _blended_trapezoid_pieces(ramp)
+    t_T = t_E - t_S
+    d = (y_E - y_S) / float(pos(1.0))
+    tau = np.clip((t - t_S) / t_T, 0.0, 1.0)
+    inside = (t > t_S) & (t < t_E)
+    out = np.zeros((n_derivs + 1, t.size))
+    out[0] = np.where(t <= t_S, y_S, np.where(t >= t_E, y_E, y_S + d * pos(tau)))
+    for k in range(1, n_derivs + 1):
+        out[k] = np.where(inside, d * pos.derivative(k)(tau) / t_T ** k, 0.0)
     return out
 
 

@@ -26,7 +26,7 @@ from typing import Any
 
 from .result import SimulationResult
 
-__all__ = ["ENGINES", "DEFAULT_ENGINE", "EngineError", "run_engine", "check_engine", "engine_options",
+__all__ = ["ENGINES", "DEFAULT_ENGINE", "EngineError", "run_engine", "check_engine", "engine_options", "fast_machine_of",
            "LTI_A_EXCURSION_DEG"]
 
 #: Engine names, in the order the documentation lists them.
@@ -103,12 +103,11 @@ def run_engine(engine: str, model, bank, t_end: float, *, a_excursion_deg: float
     return simulate_linear(model, t_end, controller=bank, **options)
 
 
-def _run_fast(model, bank, t_end: float, fast_settings=None, progress=None):
-    """The fast engine on the machine of ``model`` (identified over the Y travel and the A range,
-    taken from the on-disk cache after the first time), from rest at the model's pose; ``progress``
-    a bar (:mod:`.progress`) at the start and the end of the run."""
+def fast_machine_of(model, fast_settings=None):
+    """The fast engine's identification of the machine of the flexible ``model``: over the Y travel
+    (the pose's Y without one) and the A range (the whole circle without one); from the on-disk
+    cache after the first time."""
     from .fast_engine import FastMachine
-    from .progress import make_progress
 
     if model.variant != "flexible":
         raise EngineError(f"engine 'fast' runs the flexible machine; the model is {model.variant!r} "
@@ -116,7 +115,16 @@ def _run_fast(model, bank, t_end: float, fast_settings=None, progress=None):
     m = model.machine
     y_range = tuple(m.y_axis.travel) if m.y_axis.travel else (model.pose.y, model.pose.y)
     a_range = tuple(m.a_axis.range) if m.a_axis.range else None
-    fm = FastMachine.identify(m, model="flexible", y_range=y_range, a_range_deg=a_range, **dict(fast_settings or {}))
+    return FastMachine.identify(m, model="flexible", y_range=y_range, a_range_deg=a_range, **dict(fast_settings or {}))
+
+
+def _run_fast(model, bank, t_end: float, fast_settings=None, progress=None):
+    """The fast engine on the machine of ``model`` (identified over the Y travel and the A range,
+    taken from the on-disk cache after the first time), from rest at the model's pose; ``progress``
+    a bar (:mod:`.progress`) at the start and the end of the run."""
+    from .progress import make_progress
+
+    fm = fast_machine_of(model, fast_settings)
     bar = make_progress(progress, t_end, "fast")
     if bar is not None:
         bar.update(0.0)

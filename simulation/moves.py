@@ -11,6 +11,15 @@ machine's limits) and then run per *scenario* (which axes move, :data:`SCENARIOS
   trajectory and the feedforward values, not the NC's setpoint timing: the same timing rule as
   ``scurve_standard`` (:func:`feeddrive.control.feedforward.default_timing`: speed and torque
   feedforward advanced by the loop delays, the position setpoint delayed like the measurement);
+* ``"poly_structural"`` -- aimed at the workpiece: the drives' exact feedforward as in
+  ``"poly_exact"``, on a trajectory and commands shaped against the structure. The workpiece
+  centre point (WCP) lags the measuring systems by the structure's quasi-static deflection under
+  the inertial loads, proportional to the axes' acceleration; the variant (a) moves along a
+  blended trapezoid of acceleration (:func:`feeddrive.flatness.blended_trapezoid`, ``ramp``
+  1/4), C^4 as the polynomial but with 0.80 of its peak acceleration, and (b) shifts the axis
+  commands by the deflection of the flexible model's linearisation along the path where the
+  axes can move the WCP against it (:mod:`feeddrive.simulation.deflection`). Its ablations,
+  each part alone: ``"trapezoid_exact"`` (a) and ``"poly_deflection"`` (b);
 * ``"poly_exact_untimed"`` -- an ablation outside the default set: the same setpoints given to
   the drives as position, speed and current setpoints of one instant; the axis then runs ahead
   of the reference by about ``v T_p`` (its position loop compares with a measurement one cycle
@@ -27,9 +36,12 @@ The *reference* of an axis is its planned trajectory delayed by the setpoint tra
 (``sampling.setpoint_delay`` position cycles), common to all axes and variants. The *following
 error* is reference minus the measured value: Y the mean of the linear scales of the Y drives
 (``scale:<drive>``), A the mean of the bridge's rotary encoders (``encoder:left|right``); for an
-axis at standstill it is its deviation from the rest position (the cross-axis disturbance). The
-workpiece centre point (WCP, ``wcp:y|z``) is compared with its nominal path: the start point
-carried along the planned Y travel and A rotation. That deviation is split into its *static*
+axis at standstill it is its deviation from the rest position (the cross-axis disturbance). A
+variant with the deflection feedforward gives the drives shifted commands: its reference is the
+shifted command (what the drive's trace shows), and :meth:`MoveRun.path_deviation` is the
+programmed path minus the measured value. The workpiece centre point (WCP, ``wcp:y|z``) is
+compared with its nominal path: the start point carried along the programmed Y travel and A
+rotation. That deviation is split into its *static*
 part (``"WCP_static"``: the machine at rest at the reference pose deviates from the nominal
 point by its pose-dependent sag, :mod:`feeddrive.simulation.static_path`) and its *dynamic*
 part (``"WCP_dynamic"``: the deviation vector less the static one, what the motion adds and what
@@ -79,9 +91,11 @@ class MoveVariant:
     ----------
     name : str
         Label in tables and file names (letters, digits, ``_``).
-    trajectory : {"scurve", "polynomial"}
-        Jerk-limited 7-phase s-curve (stretched to ``t_T``) or the rest-to-rest polynomial of
-        paper eq. 8 with r = 4.
+    trajectory : {"scurve", "polynomial", "trapezoid"}
+        Jerk-limited 7-phase s-curve (stretched to ``t_T``), the rest-to-rest polynomial of
+        paper eq. 8 with r = 4, or the trapezoidal acceleration with smooth blends
+        (:func:`feeddrive.flatness.blended_trapezoid`, blends of ``ramp``; C^4 as the polynomial,
+        with a lower peak acceleration at equal ``t_T``: 0.80 of it at ``ramp = 1/4``).
     feedforward : {"standard", "exact", "none"}
         Standard NC feedforward, the exact (flatness) feedforward of the lumped model (position,
         speed and torque setpoints per drive), or position setpoints only.
@@ -90,31 +104,54 @@ class MoveVariant:
         False: position, speed and current setpoints of one instant reach the drive together.
     label : str
         Legend text.
+    deflection : bool
+        Shift the axis commands by the structure's quasi-static deflection along the path, so
+        that the workpiece centre point rather than the measuring systems follows the programmed
+        path (:mod:`feeddrive.simulation.deflection`); the drives' references are then the shifted
+        commands.
+    ramp : float
+        ``"trapezoid"`` only: the shortest blend, share of ``t_T`` (0 < ramp <= 1/4; lengthened
+        where the NC jerk limits need it). Shorter blends lower the peak acceleration, and with it
+        the structure's quasi-static deflection, but raise jerk and snap, which the lumped model's
+        exact feedforward meets less well: 1/4 (no plateau) keeps the axes' residual vibration at
+        the polynomial's.
     """
     name: str
     trajectory: str
     feedforward: str
     aligned: bool = True
     label: str = ""
+    deflection: bool = False
+    ramp: float = 0.25
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or not self.name.replace("_", "a").isalnum():
             raise ValueError(f"MoveVariant.name: expected letters, digits and '_', got {self.name!r}")
-        if self.trajectory not in ("scurve", "polynomial"):
-            raise ValueError(f"MoveVariant {self.name!r}: trajectory: expected 'scurve' or 'polynomial', "
+        if self.trajectory not in TRAJECTORIES:
+            raise ValueError(f"MoveVariant {self.name!r}: trajectory: expected one of {', '.join(TRAJECTORIES)}, "
                              f"got {self.trajectory!r}")
         if self.feedforward not in ("standard", "exact", "none"):
             raise ValueError(f"MoveVariant {self.name!r}: feedforward: expected 'standard', 'exact' or "
                              f"'none', got {self.feedforward!r}")
+        if not (isinstance(self.ramp, (int, float)) and 0.0 < self.ramp <= 0.25):
+            raise ValueError(f"MoveVariant {self.name!r}: ramp: expected 0 < ramp <= 0.25, got {self.ramp!r}")
         if not self.label:
             object.__setattr__(self, "label", self.name)
 
+
+#: Trajectory kinds of :class:`MoveVariant`.
+TRAJECTORIES = ("scurve", "polynomial", "trapezoid")
 
 #: Built-in variants (:data:`DEFAULT_FEEDFORWARDS` are the positioning study's default).
 FEEDFORWARD_VARIANTS: Mapping[str, MoveVariant] = {
     v.name: v for v in (
         MoveVariant("scurve_standard", "scurve", "standard", True, "s-curve + standard feedforward"),
         MoveVariant("poly_exact", "polynomial", "exact", True, "polynomial + exact feedforward (paper)"),
+        MoveVariant("poly_structural", "trapezoid", "exact", True,
+                    "blended trapezoid + exact + deflection feedforward", deflection=True),
+        MoveVariant("trapezoid_exact", "trapezoid", "exact", True, "blended trapezoid + exact feedforward"),
+        MoveVariant("poly_deflection", "polynomial", "exact", True, "polynomial + exact + deflection feedforward",
+                    deflection=True),
         MoveVariant("poly_exact_untimed", "polynomial", "exact", False,
                     "polynomial + exact feedforward, untimed (ablation)"),
         MoveVariant("scurve_standard_unaligned", "scurve", "standard", False,
@@ -125,7 +162,7 @@ FEEDFORWARD_VARIANTS: Mapping[str, MoveVariant] = {
 
 
 #: The variants ``feeddrive move`` and the positioning study run by default.
-DEFAULT_FEEDFORWARDS = ("scurve_standard", "poly_exact")
+DEFAULT_FEEDFORWARDS = ("scurve_standard", "poly_exact", "poly_structural")
 
 
 def variant_of(v) -> MoveVariant:
@@ -204,15 +241,40 @@ class MovePlan:
         return {"Y": self.y_move if "Y" in moving else (self.y_move[0],) * 2,
                 "A": self.a_move if "A" in moving else (self.a_move[0],) * 2}
 
+    def trapezoid_ramp(self, machine, scenario: str, ramp: float = 0.25) -> float:
+        """Blend share of the ``"trapezoid"`` trajectory in ``scenario``: the shortest, at least
+        ``ramp``, whose peak jerk is within the NC jerk limit of every moving axis (common to the
+        axes); at most 1/4 (no plateau)."""
+        from ..flatness import blended_trapezoid_factors
+
+        def worst(ramp):
+            j = blended_trapezoid_factors(ramp)[2]
+            return max(abs(e - s) * j / self.t_T ** 3 / machine.axis_limits(ax).jerk
+                       for ax, (s, e) in self.moves(scenario).items())
+
+        if worst(ramp) <= 1.0:
+            return float(ramp)
+        lo, hi = float(ramp), 0.25
+        if worst(hi) > 1.0:
+            return hi
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if worst(mid) > 1.0 else (lo, mid)
+        return hi
+
     def trajectory(self, variant: MoveVariant, scenario: str, machine, t) -> dict[str, np.ndarray]:
         """Planned position and derivatives 0..4 per axis, ``(5, N)``, on the grid ``t`` (s)."""
-        from ..flatness import SCurve, rest_to_rest
+        from ..flatness import SCurve, blended_trapezoid, rest_to_rest
 
         out = {}
         for axis, (s, e) in self.moves(scenario).items():
-            if variant.trajectory == "polynomial":
-                out[axis] = (rest_to_rest(4, t, self.t_S, self.t_E, s, e) if s != e
-                             else np.vstack([np.full(np.shape(t), s), np.zeros((4, np.size(t)))]))
+            if s == e and variant.trajectory != "scurve":
+                out[axis] = np.vstack([np.full(np.shape(t), s), np.zeros((4, np.size(t)))])
+            elif variant.trajectory == "polynomial":
+                out[axis] = rest_to_rest(4, t, self.t_S, self.t_E, s, e)
+            elif variant.trajectory == "trapezoid":
+                out[axis] = blended_trapezoid(t, self.t_S, self.t_E, s, e,
+                                              self.trapezoid_ramp(machine, scenario, variant.ramp))
             else:
                 lim = machine.axis_limits(axis)
                 sc = SCurve(s, e, lim.velocity, lim.acceleration, lim.jerk, t_S=self.t_S)
@@ -323,8 +385,12 @@ class MoveRun:
     wcp_error : (n, 2) ndarray
         Workpiece centre point minus its nominal path, global y and z, m.
     wcp_static : (n, 2) ndarray
-        The static part of ``wcp_error``: the deviation of the machine at rest at the reference
+        The static part of ``wcp_error``: the deviation of the machine at rest at the programmed
         pose of each sample (global y, z; m; :mod:`feeddrive.simulation.static_path`).
+    path : dict "Y" | "A" -> (n,) ndarray or None
+        The programmed path (delayed as the reference) where it differs from the reference: a
+        variant with the deflection feedforward, whose drives follow shifted commands; None
+        otherwise.
     torque : dict "Y" | "A" -> (n,) ndarray
         Sum of the axis' motor torques, N m (held over each step).
     t_S, t_E : float
@@ -349,6 +415,15 @@ class MoveRun:
     engine: str = "exudyn"
     cpu_time: float = float("nan")
     wcp_static: np.ndarray | None = None
+    path: Mapping[str, np.ndarray] | None = None
+
+    def path_deviation(self, axis: str) -> np.ndarray:
+        """The programmed path (delayed as the reference) minus the measured value, m or rad: the
+        following error for every variant but one with the deflection feedforward, whose
+        reference is the shifted command (there the difference is the shift)."""
+        if axis not in ("Y", "A"):
+            raise ValueError(f"MoveRun.path_deviation: unknown axis {axis!r}; expected 'Y' or 'A'")
+        return (self.reference if self.path is None else self.path)[axis] - self.actual[axis]
 
     def error(self, axis: str) -> np.ndarray:
         """Following error: reference minus measured (m, rad); ``"WCP"``: ``|wcp_error|`` (m),
@@ -474,7 +549,15 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     step = s.current_cycle
     # planned trajectories on a fine grid (held outside it by the setpoint samplers)
     t_grid = np.arange(0.0, t_end + 4 * s.interpolator_cycle + step, step)
-    traj = plan.trajectory(variant, scenario, machine, t_grid)
+    programmed = plan.trajectory(variant, scenario, machine, t_grid)
+    traj, offsets = programmed, None
+    if variant.deflection:
+        from .deflection import deflection_offsets, path_coefficients
+
+        coeffs = path_coefficients(model, plan.moves(scenario)["A"],
+                                   fast_settings=dict(simulation or {}).get("fast_settings"))
+        offsets = dict(zip(("Y", "A"), deflection_offsets(coeffs, t_grid, programmed["Y"], programmed["A"])))
+        traj = {ax: programmed[ax][:5] + offsets[ax] for ax in ("Y", "A")}
     timing = "aligned" if variant.aligned else "none"
     holding = dict(zip(model.drives, (float(v) for v in model.holding_torques)))
     setpoints = []
@@ -513,22 +596,24 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     a_names = sorted({f"encoder:{model.drives[n].side}" for n in machine.axis_drives("A")})
     actual = {"Y": _sensor_mean(res, y_names)[::k], "A": _sensor_mean(res, a_names)[::k]}
     reference = {ax: np.interp(t - delay, t_grid, traj[ax][0]) for ax in ("Y", "A")}
+    path = {ax: np.interp(t - delay, t_grid, programmed[ax][0]) for ax in ("Y", "A")}
     # WCP: start point carried along the planned kinematics (axis on y = Y, z = 0; Rx(A))
     wy, wz = res["wcp:y"][::k], res["wcp:z"][::k]
     if axis_centre is None:
         axis_centre = getattr(model, "rest_axis_centre", None)
     c_y, c_z = (actual["Y"][0], 0.0) if axis_centre is None else map(float, axis_centre)
     r_y, r_z = wy[0] - c_y, wz[0] - c_z
-    da = reference["A"] - actual["A"][0]
+    da = path["A"] - actual["A"][0]
     c, sn = np.cos(da), np.sin(da)
-    nom_y = c_y + (reference["Y"] - actual["Y"][0]) + c * r_y - sn * r_z
+    nom_y = c_y + (path["Y"] - actual["Y"][0]) + c * r_y - sn * r_z
     nom_z = c_z + sn * r_y + c * r_z
     wcp_error = np.column_stack([wy - nom_y, wz - nom_z])
-    wcp_static = static.deviation(reference["Y"], reference["A"])
+    wcp_static = static.deviation(path["Y"], path["A"])
     # torques are held over the steps starting at torque_t: sample at the step start <= t
     names = list(res.drive_names)
     idx = np.clip(np.searchsorted(res.torque_t, t, side="right") - 1, 0, len(res.torque_t) - 1)
     torque = {ax: res.torque[idx][:, [names.index(n) for n in machine.axis_drives(ax)]].sum(axis=1)
               for ax in ("Y", "A")}
     return MoveRun(scenario, variant, t, reference, actual, wcp_error, torque, plan.t_S, plan.t_E + delay,
-                   res.wall_time, res.engine, res.cpu_time, wcp_static)
+                   res.wall_time, res.engine, res.cpu_time, wcp_static,
+                   path if offsets is not None else None)

@@ -1,0 +1,139 @@
+"""The structure-aware move: the blended-trapezoid trajectory and the deflection feedforward.
+
+Checked against independent results: the trajectory against its defining boundary conditions,
+numerical differentiation and a numerical double integral of its acceleration; the
+quasi-static coefficients against the closed-form low-frequency expansion of two spring-coupled
+chains; the offsets' derivatives against the trajectory's analytic derivatives.
+"""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from feeddrive.flatness import blended_trapezoid, blended_trapezoid_factors, rest_to_rest
+from feeddrive.flatness.transition import polynomial_peak_factors
+from feeddrive.simulation.deflection import PathCoefficients, QuasiStatic, deflection_offsets, quasi_static
+from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, MoveVariant
+
+
+def _numerical_factors(rho):
+    """Peak velocity and distance per unit peak acceleration of the blended trapezoid, integrated
+    numerically from the blend's closed form (trapezoidal rule, 4e5 intervals: relative error
+    about 1e-11)."""
+    tau = np.linspace(0.0, 1.0, 400001)
+
+    def step(x):
+        x = np.clip(x, 0.0, 1.0)
+        return x ** 3 * (10.0 - 15.0 * x + 6.0 * x * x)
+
+    g = np.where(tau < 0.5, step(tau / rho) - 2.0 * step((tau - 0.5 + rho) / (2.0 * rho)),
+                 1.0 - 2.0 * step((tau - 0.5 + rho) / (2.0 * rho)) + step((tau - 1.0 + rho) / rho))
+    v = np.concatenate([[0.0], np.cumsum(0.5 * (g[1:] + g[:-1]) * np.diff(tau))])
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(tau))])
+    return np.max(v), x[-1]
+
+
+@pytest.mark.parametrize("ramp", [0.05, 0.1, 0.25])
+def test_trapezoid_peak_factors(ramp):
+    """The exact piecewise-polynomial factors against a numerical double integral of the
+    acceleration written out independently (relative 1e-8), between the bang-bang bound 4 and
+    the polynomial of paper eq. 8 (9.37 at r = 4)."""
+    v_num, x_num = _numerical_factors(ramp)
+    f_v, f_a, _ = blended_trapezoid_factors(ramp)
+    assert f_a == pytest.approx(1.0 / x_num, rel=1e-8)
+    assert f_v == pytest.approx(v_num / x_num, rel=1e-8)
+    assert 4.0 < f_a < polynomial_peak_factors(4)[1]
+
+
+def test_trapezoid_approaches_bang_bang():
+    """Shorter blends approach the least peak acceleration of a rest-to-rest move, 4 d / T^2."""
+    f = [blended_trapezoid_factors(r)[1] for r in (0.25, 0.1, 0.01, 0.001)]
+    assert all(a > b for a, b in zip(f, f[1:]))
+    assert f[-1] == pytest.approx(4.0, rel=3e-3)  # 4 (1 + 2 ramp) to first order
+
+
+def test_trapezoid_is_c4_rest_to_rest():
+    t = np.linspace(0.0, 1.2, 240001)
+    y = blended_trapezoid(t, 0.1, 1.1, 0.2, 0.7, ramp=0.25, n_derivs=5)
+    assert y[0, 0] == 0.2 and y[0, -1] == 0.7
+    i_s, i_e = np.searchsorted(t, [0.1, 1.1])
+    for k in range(1, 5):  # derivatives 1..4 vanish at both ends and are continuous there
+        peak = np.max(np.abs(y[k]))
+        assert abs(y[k, i_s + 1]) < 1e-3 * peak and abs(y[k, i_e - 1]) < 1e-3 * peak
+        # each row is the derivative of the one above (central differences; step 5 us)
+        err = np.max(np.abs(np.gradient(y[k - 1], t) - y[k])[2:-2])
+        assert err < 2e-3 * peak, k
+    f_v, f_a, f_j = blended_trapezoid_factors(0.25)
+    assert np.max(np.abs(y[1])) == pytest.approx(f_v * 0.5, rel=1e-6)
+    assert np.max(np.abs(y[2])) == pytest.approx(f_a * 0.5, rel=1e-6)
+    assert np.max(np.abs(y[3])) == pytest.approx(f_j * 0.5, rel=5e-4)
+
+
+def test_trapezoid_bad_ramp():
+    with pytest.raises(ValueError, match="ramp"):
+        blended_trapezoid(np.linspace(0, 1, 5), 0.0, 1.0, 0.0, 1.0, ramp=0.3)
+    with pytest.raises(ValueError, match="ramp"):
+        MoveVariant("x", "trapezoid", "exact", ramp=0.0)
+
+
+def _two_chains(m1, m2, k, c2, J1, J2, kt, ct2, r):
+    """Y chain: driven mass m1 (scale), spring k to m2 (the WCP in y), m2 damped to ground by c2.
+    A chain: driven inertia J1 (encoder), torsion spring kt to J2 at radius r (the WCP in z),
+    J2 damped by ct2. Coordinates (x1, x2, th1, th2)."""
+    M = np.diag([m1, m2, J1, J2])
+    K = np.array([[k, -k, 0, 0], [-k, k, 0, 0], [0, 0, kt, -kt], [0, 0, -kt, kt]], float)
+    D = np.diag([0.0, c2, 0.0, ct2])
+    B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+    outputs = ("scale:Y1", "encoder:left", "wcp:y", "wcp:z")
+    Cq = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, r]])
+    machine = SimpleNamespace(drives={"Y1": SimpleNamespace(location="left"), "A1": SimpleNamespace(location="left")},
+                              axis_drives=lambda ax: ("Y1",) if ax == "Y" else ("A1",))
+    return M, K, D, B, Cq, np.zeros_like(Cq), ("Y1", "A1"), outputs, machine
+
+
+def test_quasi_static_coefficients_of_two_chains():
+    """x2/x1 = (k) / (k + s c2 + s^2 m2) = 1 - s c2/k - s^2 (m2/k - c2^2/k^2) + O(s^3): H_v = -c2/k,
+    H_a = -(m2/k - (c2/k)^2); the same for the torsion chain times r. The fit at 0.25 and 0.5 Hz
+    leaves the s^3 and s^4 terms: relative error of the order of (f / f_1)^2 = 1e-4 with f_1 = 50 Hz
+    (the torsion chain), 5e-4 allowed."""
+    m2, k, c2 = 40.0, 4.0e6, 2.0e3
+    J2, kt, ct2, r = 3.0, 3.0e5, 50.0, 0.2
+    qs = quasi_static(*_two_chains(200.0, m2, k, c2, 10.0, J2, kt, ct2, r))
+    assert qs.J == pytest.approx(np.diag([1.0, r]), abs=1e-8)  # the s^4 term: (f / f_1)^4 ~ 1e-9
+    assert qs.H_v[0, 0] == pytest.approx(-c2 / k, rel=5e-4)
+    assert qs.H_a[0, 0] == pytest.approx(-(m2 / k - (c2 / k) ** 2), rel=5e-4)
+    assert qs.H_v[1, 1] == pytest.approx(-r * ct2 / kt, rel=5e-4)
+    assert qs.H_a[1, 1] == pytest.approx(-r * (J2 / kt - (ct2 / kt) ** 2), rel=5e-4)
+    assert abs(qs.H_a[0, 1]) < 1e-12 and abs(qs.H_a[1, 0]) < 1e-12
+    # the gain inverts J: the offsets cancel the deflection (up to the regularisation RIDGE^2 = 1 %)
+    G = qs.gain()
+    d = np.hstack([qs.H_a, qs.H_v]) @ np.array([1.0, 2.0, 0.3, 0.4])
+    assert qs.J @ (G @ np.array([1.0, 2.0, 0.3, 0.4])) == pytest.approx(-d / 1.01, rel=1e-9)
+
+
+def test_offsets_derivatives_are_the_trajectory_derivatives():
+    """With one pose (constant gains) the offsets are G [Y'', A'', Y', A'']: their derivatives are
+    G applied to the trajectory's next rows (analytic); the quintic spline of 0.5 ms samples
+    meets them within 1e-4 (rows 1, 2) and 1e-2 (rows 3, 4) of their peaks, away from the ends of
+    the move where the programmed fifth derivative jumps."""
+    G = np.array([[2e-6, -1e-6, 3e-5, 0.0], [5e-6, 4e-6, 0.0, -2e-5]])
+    coeffs = PathCoefficients(np.array([0.0]), G[None], "test", (QuasiStatic(0.0, np.eye(2), np.zeros((2, 2)),
+                                                                            np.zeros((2, 2))),))
+    t = np.arange(0.0, 1.3, 6.25e-5)
+    ty = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.1, n_derivs=7)
+    ta = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.5, n_derivs=7)
+    dY, dA = deflection_offsets(coeffs, t, ty, ta)
+    inner = (t > 0.23) & (t < 0.97)
+    for k in range(5):
+        s = np.vstack([ty[2 + k], ta[2 + k], ty[1 + k], ta[1 + k]])
+        exact = G @ s
+        for got, ex in zip((dY, dA), exact):
+            tol = 1e-4 if k < 3 else 1e-2
+            assert np.max(np.abs(got[k] - ex)[inner]) < tol * np.max(np.abs(ex)), k
+
+
+def test_structural_variants_are_built_in():
+    v = FEEDFORWARD_VARIANTS["poly_structural"]
+    assert (v.trajectory, v.feedforward, v.deflection, v.ramp) == ("trapezoid", "exact", True, 0.25)
+    assert FEEDFORWARD_VARIANTS["trapezoid_exact"].deflection is False
+    assert FEEDFORWARD_VARIANTS["poly_deflection"].trajectory == "polynomial"
