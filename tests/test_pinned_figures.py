@@ -24,7 +24,8 @@ def fig5():
     sim = fd.Simulation(fd.load_machine("reference"), pose=fd.Pose(y=0.0, a_deg=0.0), model="flexible",
                         engine="fast")
     runs = {("joint", v): sim.move(y=0.1, a_deg=30.0, feedforward=v)
-            for v in ("scurve_standard", "poly_exact_untimed", "poly_exact")}
+            for v in ("scurve_standard", "poly_exact_untimed", "poly_exact", "poly_structural", "trapezoid_exact",
+                      "poly_deflection")}
     t_T = runs[("joint", "scurve_standard")].plan.t_T           # equal t_T in every scenario, as the study
     runs.update({("y_only", v): sim.move(y=0.1, feedforward=v, t_T=t_T)
                  for v in ("scurve_standard", "poly_exact")})
@@ -116,3 +117,47 @@ def test_emf_precontrol_effect():
         res = fd.Simulation(machine, model="rigid").move(y=0.1, a_deg=30.0, feedforward="scurve_standard")
         assert res.metrics()["Y"]["peak_following_error"] == pytest.approx(y_um * UM, rel=0.01)
         assert res.metrics()["A"]["peak_following_error"] == pytest.approx(a_arcsec * ARCSEC, rel=0.01)
+
+
+def test_structural_variant_at_the_workpiece(fig5):
+    """README: the structure-aware variant (blended trapezoid + exact + deflection feedforward)
+    against the s-curve on the joint move: WCP dynamic 10.9 um (against 15.8), Y peak
+    0.0714 um, A peak 0.176 arcsec, residual vibration Y 0.00426 um and A 0.0717 arcsec;
+    each part alone: the trajectory (``trapezoid_exact``) WCP dynamic 14.4 um, the deflection
+    feedforward on the polynomial (``poly_deflection``) 12.8 um."""
+    assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(10.9 * UM, rel=0.01)
+    assert _wcp(fig5, "joint", "trapezoid_exact", "dynamic") == pytest.approx(14.4 * UM, rel=0.01)
+    assert _wcp(fig5, "joint", "poly_deflection", "dynamic") == pytest.approx(12.8 * UM, rel=0.01)
+    m = _m(fig5, "joint", "poly_structural", "Y")
+    assert m["peak_following_error"] == pytest.approx(0.0714 * UM, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.00426 * UM, rel=0.02)
+    m = _m(fig5, "joint", "poly_structural", "A")
+    assert m["peak_following_error"] == pytest.approx(0.176 * ARCSEC, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.0717 * ARCSEC, rel=0.02)
+
+
+def test_deflection_coefficients_match_the_simulated_move(fig5):
+    """The quasi-static coefficients of the linearisation (:mod:`feeddrive.simulation.deflection`)
+    against a forward simulation: on the Y-only move with the exact feedforward the dynamic WCP
+    deviation is a linear function of the Y acceleration (least squares over the move; the
+    residual of that fit is below 5 % of the deviation in z, 12 % in y, where the drives' 0.08 um
+    following error is 7 % of the 1.2 um deviation), whose slope is ``H_a`` of the
+    linearisation at A = 0 within 2 % (the fit also takes the drives' small following error and
+    the modes' dynamic response)."""
+    import numpy as np
+
+    from feeddrive.simulation.deflection import path_coefficients
+
+    run = fig5[("y_only", "poly_exact")].run
+    d = run.wcp_error - run.wcp_static
+    dt = run.t[1] - run.t[0]
+    acc = np.gradient(np.gradient(run.reference["Y"], dt), dt)
+    sel = (run.t > run.t_S) & (run.t < run.t_E)
+    X = np.column_stack([acc[sel], np.ones(sel.sum())])
+    sim = fd.Simulation(fd.load_machine("reference"), pose=fd.Pose(y=0.0, a_deg=0.0), model="flexible",
+                        engine="fast")
+    qs = path_coefficients(sim.machine_model, (0.0, 0.0)).points[0]
+    for row, fit_tol in ((0, 0.12), (1, 0.05)):  # y: its 1.2 um peak holds the 0.08 um following error
+        coef, *_ = np.linalg.lstsq(X, d[sel, row], rcond=None)
+        assert np.max(np.abs(d[sel, row] - X @ coef)) < fit_tol * np.max(np.abs(d[sel, row]))
+        assert coef[0] == pytest.approx(qs.H_a[row, 0], rel=0.02)
