@@ -13,6 +13,10 @@ each with several *feedforward variants* (:data:`FEEDFORWARD_VARIANTS`, or :clas
 * ``"scurve_standard"`` -- jerk-limited s-curve with the standard NC feedforward, the paper's reference;
 * ``"poly_exact"`` -- polynomial trajectory (paper eq. 8) with the exact feedforward, with the
   same setpoint timing rule: the paper's method;
+* ``"poly_structural"`` -- aimed at the workpiece centre point: a blended-trapezoid trajectory
+  (lower peak acceleration, so less quasi-static deflection) with the exact feedforward and axis
+  commands shifted by the flexible model's deflection along the path; its parts alone are
+  ``"trapezoid_exact"`` and ``"poly_deflection"``;
 * ``"poly_exact_untimed"`` -- an ablation: the same setpoints of one instant, untimed;
 
 (:mod:`feeddrive.simulation.moves` describes them); the default set is

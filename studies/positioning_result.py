@@ -146,6 +146,17 @@ class PositioningStudyResult:
                 parts.append(f"{v} {r * sc:.3g} {unit} (settled {st * 1e3:.0f} ms)" if math.isfinite(st)
                              else f"{v} {r * sc:.3g} {unit} (not settled)")
             lines.append(f"  ({panel}) {scn}, {axis}: peak error " + "; ".join(parts))
+        if "joint" in self.scenarios:
+            parts = []
+            for v in self.variants:
+                if ("joint", v) in self.failed:
+                    continue
+                try:
+                    parts.append(f"{v} {self.metric('joint', v, 'WCP_dynamic', 'peak_following_error') * 1e6:.3g} um")
+                except KeyError:  # the rows were restricted to other axes
+                    break
+            if parts:
+                lines.append("  (WCP) joint, workpiece centre point: peak dynamic deviation " + "; ".join(parts))
         return "\n".join(lines)
 
     def plot(self, path: str | os.PathLike | None = None, measured: Mapping[str, Any] | None = None):

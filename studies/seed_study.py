@@ -105,8 +105,10 @@ def run_seed_study(machine, out_dir: str | os.PathLike, *, frf_pose=None, positi
     frf = timed("frf", run_frf_study, machine, out / "frf", pose=pose, model="rigid")
     frf_flex = (timed("frf_flexible", run_frf_study, machine, out / "frf_flexible", pose=pose,
                       model="flexible", methods=("linearised",)) if flexible_frf else None)
-    # the paper's comparison and the untimed ablation that shows what the setpoint timing is worth
-    pos_kw = {"feedforwards": ("scurve_standard", "poly_exact", "poly_exact_untimed"), "model": "flexible",
+    # the paper's comparison, the structure-aware variant, and the untimed ablation that shows
+    # what the setpoint timing is worth
+    pos_kw = {"feedforwards": ("scurve_standard", "poly_exact", "poly_structural", "poly_exact_untimed"),
+              "model": "flexible",
               "engine": "fast", **dict(positioning or {})}
     pos = timed("positioning", run_positioning_study, machine, out / "positioning", **pos_kw)
     return SeedStudyResult(out, ff, frf, frf_flex, pos, wall)

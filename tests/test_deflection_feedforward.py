@@ -45,6 +45,12 @@ def test_trapezoid_peak_factors(ramp):
     assert 4.0 < f_a < polynomial_peak_factors(4)[1]
 
 
+def test_trapezoid_peak_against_the_polynomial():
+    """README: at ramp 1/4 the peak acceleration is 0.80 of the polynomial's (7.467 / 9.372)."""
+    ratio = blended_trapezoid_factors(0.25)[1] / polynomial_peak_factors(4)[1]
+    assert ratio == pytest.approx(0.797, abs=5e-4)
+
+
 def test_trapezoid_approaches_bang_bang():
     """Shorter blends approach the least peak acceleration of a rest-to-rest move, 4 d / T^2."""
     f = [blended_trapezoid_factors(r)[1] for r in (0.25, 0.1, 0.01, 0.001)]

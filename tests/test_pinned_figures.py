@@ -11,6 +11,7 @@ times of the metrics).
 """
 import math
 
+import numpy as np
 import pytest
 
 import feeddrive as fd
@@ -128,6 +129,11 @@ def test_structural_variant_at_the_workpiece(fig5):
     assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(10.9 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "trapezoid_exact", "dynamic") == pytest.approx(14.4 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "poly_deflection", "dynamic") == pytest.approx(12.8 * UM, rel=0.01)
+    # README: what is left is the horizontal (z) deflection
+    run = fig5[("joint", "poly_structural")].run
+    sel = run.t >= run.t_S - 1e-12
+    d = (run.wcp_error - run.wcp_static)[sel]
+    assert np.max(np.abs(d[:, 1])) > 0.95 * np.max(np.hypot(d[:, 0], d[:, 1]))
     m = _m(fig5, "joint", "poly_structural", "Y")
     assert m["peak_following_error"] == pytest.approx(0.0714 * UM, rel=0.02)
     assert m["residual_amplitude"] == pytest.approx(0.00426 * UM, rel=0.02)
@@ -144,8 +150,6 @@ def test_deflection_coefficients_match_the_simulated_move(fig5):
     following error is 7 % of the 1.2 um deviation), whose slope is ``H_a`` of the
     linearisation at A = 0 within 2 % (the fit also takes the drives' small following error and
     the modes' dynamic response)."""
-    import numpy as np
-
     from feeddrive.simulation.deflection import path_coefficients
 
     run = fig5[("y_only", "poly_exact")].run
@@ -157,6 +161,8 @@ def test_deflection_coefficients_match_the_simulated_move(fig5):
     sim = fd.Simulation(fd.load_machine("reference"), pose=fd.Pose(y=0.0, a_deg=0.0), model="flexible",
                         engine="fast")
     qs = path_coefficients(sim.machine_model, (0.0, 0.0)).points[0]
+    # README: at A = 0 neither axis moves the workpiece point in z (A moves it along y there)
+    assert abs(qs.J[1, 0]) < 1e-6 and abs(qs.J[1, 1]) < 1e-3 * abs(qs.J[0, 1])
     for row, fit_tol in ((0, 0.12), (1, 0.05)):  # y: its 1.2 um peak holds the 0.08 um following error
         coef, *_ = np.linalg.lstsq(X, d[sel, row], rcond=None)
         assert np.max(np.abs(d[sel, row] - X @ coef)) < fit_tol * np.max(np.abs(d[sel, row]))
