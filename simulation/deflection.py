@@ -32,9 +32,9 @@ effect of ``delta`` itself (its own acceleration, about 1e-3 of the programmed o
 
 The coefficients are taken at poses along the programmed path (:func:`path_coefficients`): the
 fast engine's identification of the flexible machine (pose-resolved over the A circle), or the
-linearisation of a model at its start pose. ``delta`` is sampled on a grid of
-:data:`SPLINE_STEP` and interpolated by a quintic spline, whose derivatives 1..4 give the speed
-and torque feedforward of the shifted command.
+linearisation of a model at its start pose. The derivatives of ``delta`` (the speed and torque
+feedforward of the shifted command) follow by the product and chain rules from the trajectory's
+derivatives up to order 6 and those of the coefficients over A.
 """
 from __future__ import annotations
 
@@ -44,16 +44,14 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["QuasiStatic", "quasi_static", "PathCoefficients", "path_coefficients", "deflection_offsets",
-           "FIT_FREQUENCIES_HZ", "RIDGE", "SPLINE_STEP"]
+           "inverse_series", "lumped_inverse_series", "feedforward_correction", "SERIES_FREQUENCIES_HZ",
+           "FIT_FREQUENCIES_HZ", "RIDGE"]
 
 #: Hz, the two frequencies the coefficients of eq. (1) are fitted at.
 FIT_FREQUENCIES_HZ = (0.25, 0.5)
 #: Regularisation of the inverse of ``J`` (scaled coordinates, dimensionless): a direction the
 #: axes move the WCP in by less than ``RIDGE`` (times the radius) is compensated only partly.
 RIDGE = 0.1
-#: s, sample step of the offsets before their spline (the derivatives' accuracy: the offsets vary
-#: on the time scale of the move, tenths of a second).
-SPLINE_STEP = 5e-4
 #: A step between the poses the coefficients are taken at along the path, rad.
 POSE_STEP = math.radians(2.0)
 
@@ -165,23 +163,56 @@ class PathCoefficients:
     source : str
         Where the linearisations came from.
     points : tuple of QuasiStatic
+    dT, dR : (k, 4, 2, 2) and (k, 3, 2, 2) ndarray or None
+        With a lumped model given: the flexible model's inverse series less the lumped model's
+        (:func:`inverse_series`, :func:`lumped_inverse_series`), orders 1..4 of the axis torques
+        (N m per m or rad s^-k) and 1..3 of the motor angles (rad per m or rad s^-k).
     """
     a: np.ndarray
     G: np.ndarray
     source: str
     points: tuple
+    dT: np.ndarray | None = None
+    dR: np.ndarray | None = None
+
+    def _interp(self, table, a) -> np.ndarray:
+        a = np.clip(np.asarray(a, float), self.a[0], self.a[-1])
+        if len(self.a) == 1:
+            return np.broadcast_to(table[0], (a.size,) + table.shape[1:]).copy()
+        if len(self.a) < 4:
+            flat = table.reshape(len(self.a), -1)
+            return np.stack([np.interp(a, self.a, flat[:, j]) for j in range(flat.shape[1])],
+                            axis=-1).reshape((a.size,) + table.shape[1:])
+        from scipy.interpolate import CubicSpline
+
+        return CubicSpline(self.a, table, axis=0)(a)
 
     def at(self, a) -> np.ndarray:
         """``G`` at angles ``a`` (n,), (n, 2, 4): cubic spline over the poses (constant outside)."""
-        a = np.clip(np.asarray(a, float), self.a[0], self.a[-1])
+        return self._interp(self.G, a)
+
+    def derivatives(self, a, order: int) -> np.ndarray:
+        """``d^j G / dA^j`` at angles ``a`` (n,), j = 0..order, (order + 1, n, 2, 4): of the cubic
+        spline over the poses (at most two poses: linear; one: constant; zero outside the poses'
+        range)."""
+        a = np.asarray(a, float)
+        out = np.zeros((order + 1, a.size, 2, 4))
+        out[0] = self.at(a)
         if len(self.a) == 1:
-            return np.broadcast_to(self.G[0], (a.size, 2, 4)).copy()
+            return out
+        inside = ((a >= self.a[0]) & (a <= self.a[-1]))[:, None, None]
+        ac = np.clip(a, self.a[0], self.a[-1])
         if len(self.a) < 4:
-            return np.stack([np.stack([np.interp(a, self.a, self.G[:, i, j]) for j in range(4)], axis=-1)
-                             for i in range(2)], axis=1)
+            i = np.clip(np.searchsorted(self.a, ac, side="right") - 1, 0, len(self.a) - 2)
+            slope = (self.G[i + 1] - self.G[i]) / (self.a[i + 1] - self.a[i])[:, None, None]
+            out[1] = np.where(inside, slope, 0.0)
+            return out
         from scipy.interpolate import CubicSpline
 
-        return CubicSpline(self.a, self.G, axis=0)(a)
+        spl = CubicSpline(self.a, self.G, axis=0)
+        for j in range(1, order + 1):
+            out[j] = np.where(inside, spl(ac, j), 0.0)
+        return out
 
 
 def _fast_matrices(fm, a: float):
@@ -192,7 +223,7 @@ def _fast_matrices(fm, a: float):
     return M, K, D, B, _eval(fm.coef["C_q"], a), _eval(fm.coef["C_v"], a)
 
 
-def path_coefficients(model, a_move, *, fast_settings=None) -> PathCoefficients:
+def path_coefficients(model, a_move, *, fast_settings=None, lumped=None) -> PathCoefficients:
     """The offset gains along an A move ``a_move = (start, end)`` (rad) for ``model``.
 
     A flexible model: the fast engine's identification of the machine (every
@@ -208,45 +239,175 @@ def path_coefficients(model, a_move, *, fast_settings=None) -> PathCoefficients:
         fm = fast_machine_of(model, fast_settings)
         n = max(2, int(math.ceil((hi - lo) / POSE_STEP)) + 1) if hi > lo else 1
         angles = np.linspace(lo, hi, n)
-        pts = tuple(quasi_static(*_fast_matrices(fm, a), fm.inputs, fm.outputs, machine, a) for a in angles)
+        mats = [(_fast_matrices(fm, a), fm.inputs, fm.outputs) for a in angles]
         source = "fast-engine identification of the flexible machine"
     else:
         from ..mbs_models.linearize import linearize
 
         lin = linearize(model)
-        pts = (quasi_static(lin.M, lin.K, lin.D, lin.B, lin.C_q, lin.C_v, lin.inputs, lin.outputs, machine,
-                            model.pose.a),)
+        mats = [((lin.M, lin.K, lin.D, lin.B, lin.C_q, lin.C_v), lin.inputs, lin.outputs)]
         angles = np.array([model.pose.a])
         source = f"linearisation of the {model.variant} model at {model.pose.label()}"
-    return PathCoefficients(np.asarray(angles, float), np.stack([p.gain() for p in pts]), source, pts)
+    pts = tuple(quasi_static(*m, i, o, machine, a) for (m, i, o), a in zip(mats, angles))
+    dT = dR = None
+    if lumped is not None:
+        dT, dR = [], []
+        for (m, i, o), a in zip(mats, angles):
+            T, R = inverse_series(*m, i, o, machine)
+            Tl, Rl = lumped_inverse_series(lumped, a)
+            dT.append((T - Tl)[1:5])
+            dR.append((R - Rl)[1:4])
+        dT, dR = np.stack(dT), np.stack(dR)
+    return PathCoefficients(np.asarray(angles, float), np.stack([p.gain() for p in pts]), source, pts, dT, dR)
+
+
+def feedforward_correction(coeffs: PathCoefficients, t, traj_y, traj_a) -> dict[str, np.ndarray]:
+    """What the flexible model needs beyond the lumped exact feedforward, on the grid ``t``.
+
+    ``M_Y``, ``M_A``: total motor torque per axis (N m), ``sum_k dT_k x^(k)``, k = 1..4;
+    ``phi_Y``, ``phi_A`` (rad) and ``dphi_Y``, ``dphi_A`` (rad/s): mean motor angle and its rate,
+    ``sum_k dR_k x^(k)`` (k = 1..3) and ``sum_k dR_k x^(k+1)``; ``x = (Y, A)`` the commanded
+    motion (rows 0..4 of ``traj_y``, ``traj_a``), the coefficients at the commanded A of each
+    sample (the change of the coefficients with A, times A', is left out: 1e-3 of the terms on
+    the default moves).
+    """
+    if coeffs.dT is None:
+        raise ValueError("feedforward_correction: the path coefficients were computed without a lumped model")
+    x = np.stack([np.asarray(traj_y, float)[:5], np.asarray(traj_a, float)[:5]], axis=1)   # (5, 2, N)
+    dT = coeffs._interp(coeffs.dT, np.asarray(traj_a, float)[0])                            # (N, 4, 2, 2)
+    dR = coeffs._interp(coeffs.dR, np.asarray(traj_a, float)[0])                            # (N, 3, 2, 2)
+    M = np.einsum("nkij,kjn->in", dT, x[1:5])
+    phi = np.einsum("nkij,kjn->in", dR, x[1:4])
+    dphi = np.einsum("nkij,kjn->in", dR, x[2:5])
+    return {"M_Y": M[0], "M_A": M[1], "phi_Y": phi[0], "phi_A": phi[1], "dphi_Y": dphi[0], "dphi_A": dphi[1]}
 
 
 def deflection_offsets(coeffs: PathCoefficients, t, traj_y, traj_a) -> tuple[np.ndarray, np.ndarray]:
     """Axis command offsets and their derivatives 0..4 on the grid ``t``.
+
+    ``delta = G(A) s`` with ``s = [Y'', A'', Y', A']``; its derivatives by the product and chain
+    rules, exactly: the trajectory's rows up to order 6 and the derivatives of ``G`` over A
+    (:meth:`PathCoefficients.derivatives`).
 
     Parameters
     ----------
     coeffs : PathCoefficients
     t : (N,) ndarray
         Time grid, s, ascending.
-    traj_y, traj_a : (>= 3, N) ndarray
-        Programmed positions and derivatives (rows 0, 1, 2 used) of Y (m) and A (rad).
+    traj_y, traj_a : (7, N) ndarray
+        Programmed positions and derivatives 0..6 of Y (m) and A (rad).
 
     Returns
     -------
     dY, dA : (5, N) ndarray
         Offsets of the Y (m) and A (rad) commands and their derivatives 1..4 (per s^k).
     """
-    from scipy.interpolate import make_interp_spline
+    traj_y, traj_a = np.asarray(traj_y, float), np.asarray(traj_a, float)
+    if traj_y.shape[0] < 7 or traj_a.shape[0] < 7:
+        raise ValueError("deflection_offsets: expected the trajectories' derivatives 0..6 (7 rows), got "
+                         f"{traj_y.shape[0]} and {traj_a.shape[0]}")
+    a = traj_a
+    # s^(j), j = 0..4: rows 2+j (accelerations) and 1+j (velocities)
+    s_rows = [np.vstack([traj_y[2 + j], traj_a[2 + j], traj_y[1 + j], traj_a[1 + j]]) for j in range(5)]
+    g = coeffs.derivatives(a[0], 4)                     # d^j G / dA^j, (5, N, 2, 4)
+    # d^j/dt^j G(A(t)) by Faa di Bruno, j = 0..4
+    a1, a2, a3, a4 = a[1], a[2], a[3], a[4]
+    gt = [g[0],
+          g[1] * a1[:, None, None],
+          g[2] * (a1 ** 2)[:, None, None] + g[1] * a2[:, None, None],
+          g[3] * (a1 ** 3)[:, None, None] + g[2] * (3 * a1 * a2)[:, None, None] + g[1] * a3[:, None, None],
+          (g[4] * (a1 ** 4)[:, None, None] + g[3] * (6 * a1 ** 2 * a2)[:, None, None]
+           + g[2] * (3 * a2 ** 2 + 4 * a1 * a3)[:, None, None] + g[1] * a4[:, None, None])]
+    out = np.zeros((5, 2, a.shape[1]))
+    for n in range(5):
+        for j in range(n + 1):
+            out[n] += math.comb(n, j) * np.einsum("nij,jn->in", gt[j], s_rows[n - j])
+    return out[:, 0], out[:, 1]
 
-    t = np.asarray(t, float)
-    n = max(8, int(math.ceil((t[-1] - t[0]) / SPLINE_STEP)) + 1)
-    tc = np.linspace(t[0], t[-1], n)
-    rows = [np.interp(tc, t, r) for r in (traj_y[2], traj_a[2], traj_y[1], traj_a[1])]
-    a = np.interp(tc, t, traj_a[0])
-    d = np.einsum("nij,jn->in", coeffs.at(a), np.vstack(rows))
-    out = []
-    for k in range(2):
-        spl = make_interp_spline(tc, d[k], k=5)
-        out.append(np.vstack([spl(t, nu) for nu in range(5)]))
-    return out[0], out[1]
+
+# ------------------------------------------------------------- the flexible model's inversion ---
+#: Hz, the three frequencies the series of the axis torques and motor angles are fitted at.
+SERIES_FREQUENCIES_HZ = (0.5, 1.0, 2.0)
+
+
+def _fit_series(P) -> np.ndarray:
+    """Coefficients ``c_0..c_4`` (5, ...) of ``P(s) = sum_k c_k s^k`` from its values at
+    :data:`SERIES_FREQUENCIES_HZ` (real part: even orders, imaginary part: odd orders)."""
+    w = 2.0 * math.pi * np.asarray(SERIES_FREQUENCIES_HZ)
+    P = np.asarray(P)
+    shape = P.shape[1:]
+    re = P.real.reshape(len(w), -1)
+    im = (P.imag / w.reshape(-1, *([1] * len(shape)))).reshape(len(w), -1)
+    even = np.linalg.solve(np.column_stack([np.ones_like(w), -w ** 2, w ** 4]), re)
+    odd = np.linalg.lstsq(np.column_stack([np.ones_like(w), -w ** 2]), im, rcond=None)[0]
+    c = np.zeros((5, re.shape[1]))
+    c[0], c[2], c[4] = even
+    c[1], c[3] = odd
+    return c.reshape(5, *shape)
+
+
+def inverse_series(M, K, D, B, C_q, C_v, inputs, outputs, machine) -> tuple[np.ndarray, np.ndarray]:
+    """The linearised machine's inverse at low frequency: axis torques and motor angles per axis motion.
+
+    With the measuring systems moving as ``m = (Y, A)`` (each Y drive held on its scale, each A
+    side on its encoder, the motors of a side in equal share) the total motor torque of each axis
+    ``M(s) = sum_k T_k s^k m(s)`` and the mean motor angle of each axis
+    ``phi(s) = sum_k R_k s^k m(s)``, k = 0..4 (the series fitted at
+    :data:`SERIES_FREQUENCIES_HZ`; the next terms are of relative size ``(f / f_1)^2``).
+
+    Returns
+    -------
+    T : (5, 2, 2) ndarray
+        N m per (m or rad) s^-k; rows Y, A (axis totals), columns Y, A (motion).
+    R : (5, 2, 2) ndarray
+        Motor rad per (m or rad) s^-k.
+    """
+    inputs, outputs = list(inputs), list(outputs)
+    S, meas, E = _axis_patterns(inputs, outputs, machine)
+    y_cols = [j for j in range(S.shape[1]) if E[j, 0] == 1.0]
+    a_cols = [j for j in range(S.shape[1]) if E[j, 1] == 1.0]
+    rows = {ax: [outputs.index(f"motor_angle:{n}") for n in machine.axis_drives(ax)] for ax in ("Y", "A")}
+    BS = B @ S
+    Ts, Rs = [], []
+    for f in SERIES_FREQUENCIES_HZ:
+        s = 2j * math.pi * f
+        X = np.linalg.solve(K + s * D + s * s * M, BS)
+        T = (C_q + s * C_v) @ X
+        u = np.linalg.lstsq(T[meas], E, rcond=None)[0]          # side torques per unit (Y, A)
+        Ts.append(np.vstack([u[y_cols].sum(axis=0), u[a_cols].sum(axis=0)]))
+        ang = T @ u
+        Rs.append(np.vstack([ang[rows["Y"]].mean(axis=0), ang[rows["A"]].mean(axis=0)]))
+    return _fit_series(Ts), _fit_series(Rs)
+
+
+def lumped_inverse_series(lumped: dict, a: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`inverse_series` of the lumped design model (:class:`feeddrive.flatness.YAModel`,
+    without Coulomb friction) linearised at rest at bridge angle ``a`` (rad): central differences
+    of its state equation (exact for its linear terms; the gravity term's error is of the step,
+    1e-6 relative)."""
+    from ..flatness import YAModel
+    from ..flatness.ya_model import STATE_NAMES
+
+    model = YAModel(**dict(lumped, F_c=0.0, T_c=0.0))
+    i = {n: STATE_NAMES.index(n) for n in STATE_NAMES}
+    x0 = np.zeros(len(STATE_NAMES))
+    x0[i["phi_L"]] = a
+    x0[i["phi_A"]] = a * lumped["i_G"]
+    h = 1e-6
+    f0 = np.asarray(model.rhs(x0, 0.0, 0.0))
+    A = np.zeros((len(x0), len(x0)))
+    for j in range(len(x0)):
+        dx = np.zeros_like(x0)
+        dx[j] = h
+        A[:, j] = (np.asarray(model.rhs(x0 + dx, 0.0, 0.0)) - np.asarray(model.rhs(x0 - dx, 0.0, 0.0))) / (2 * h)
+    B = np.column_stack([(np.asarray(model.rhs(x0, 1.0, 0.0)) - f0), (np.asarray(model.rhs(x0, 0.0, 1.0)) - f0)])
+    flat = [i["y"], i["phi_L"]]
+    motor = [i["phi_Y"], i["phi_A"]]
+    Ts, Rs = [], []
+    for f in SERIES_FREQUENCIES_HZ:
+        s = 2j * math.pi * f
+        G = np.linalg.solve(s * np.eye(len(x0)) - A, B)
+        u = np.linalg.inv(G[flat])
+        Ts.append(u)
+        Rs.append(G[motor] @ u)
+    return _fit_series(Ts), _fit_series(Rs)

@@ -11,15 +11,17 @@ machine's limits) and then run per *scenario* (which axes move, :data:`SCENARIOS
   trajectory and the feedforward values, not the NC's setpoint timing: the same timing rule as
   ``scurve_standard`` (:func:`feeddrive.control.feedforward.default_timing`: speed and torque
   feedforward advanced by the loop delays, the position setpoint delayed like the measurement);
-* ``"poly_structural"`` -- aimed at the workpiece: the drives' exact feedforward as in
-  ``"poly_exact"``, on a trajectory and commands shaped against the structure. The workpiece
-  centre point (WCP) lags the measuring systems by the structure's quasi-static deflection under
-  the inertial loads, proportional to the axes' acceleration; the variant (a) moves along a
-  blended trapezoid of acceleration (:func:`feeddrive.flatness.blended_trapezoid`, ``ramp``
-  1/4), C^4 as the polynomial but with 0.80 of its peak acceleration, and (b) shifts the axis
-  commands by the deflection of the flexible model's linearisation along the path where the
-  axes can move the WCP against it (:mod:`feeddrive.simulation.deflection`). Its ablations,
-  each part alone: ``"trapezoid_exact"`` (a) and ``"poly_deflection"`` (b);
+* ``"poly_structural"`` -- aimed at the workpiece: the flexible machine's needs built into the
+  trajectory, the feedforward and the commands. The workpiece centre point (WCP) lags the
+  measuring systems by the structure's quasi-static deflection under the inertial loads,
+  proportional to the axes' acceleration; the variant (a) moves along a blended trapezoid of
+  acceleration (:func:`feeddrive.flatness.blended_trapezoid`, ``ramp`` 0.12), C^4 as the
+  polynomial but with 0.56 of its peak acceleration; (b) adds to the lumped model's exact
+  feedforward what the flexible model's linearisation needs beyond it (its inverse's series up
+  to the fourth derivative, so the sharper blends do not excite the axes); (c) shifts the axis
+  commands by the deflection along the path where the axes can move the WCP against it
+  (:mod:`feeddrive.simulation.deflection`). Each part alone: ``"trapezoid_exact"`` (a),
+  ``"poly_flex"`` (b), ``"poly_deflection"`` (c);
 * ``"poly_exact_untimed"`` -- an ablation outside the default set: the same setpoints given to
   the drives as position, speed and current setpoints of one instant; the axis then runs ahead
   of the reference by about ``v T_p`` (its position loop compares with a measurement one cycle
@@ -95,7 +97,7 @@ class MoveVariant:
         Jerk-limited 7-phase s-curve (stretched to ``t_T``), the rest-to-rest polynomial of
         paper eq. 8 with r = 4, or the trapezoidal acceleration with smooth blends
         (:func:`feeddrive.flatness.blended_trapezoid`, blends of ``ramp``; C^4 as the polynomial,
-        with a lower peak acceleration at equal ``t_T``: 0.80 of it at ``ramp = 1/4``).
+        with a lower peak acceleration at equal ``t_T``: 0.56 of it at ``ramp = 0.12``).
     feedforward : {"standard", "exact", "none"}
         Standard NC feedforward, the exact (flatness) feedforward of the lumped model (position,
         speed and torque setpoints per drive), or position setpoints only.
@@ -109,12 +111,16 @@ class MoveVariant:
         that the workpiece centre point rather than the measuring systems follows the programmed
         path (:mod:`feeddrive.simulation.deflection`); the drives' references are then the shifted
         commands.
+    flexible_ffw : bool
+        ``"exact"`` only: add to the lumped model's exact feedforward what the flexible model's
+        linearisation needs beyond it (its inverse's series up to the fourth derivative, along the
+        path: :func:`feeddrive.simulation.deflection.feedforward_correction`).
     ramp : float
         ``"trapezoid"`` only: the shortest blend, share of ``t_T`` (0 < ramp <= 1/4; lengthened
         where the NC jerk limits need it). Shorter blends lower the peak acceleration, and with it
         the structure's quasi-static deflection, but raise jerk and snap, which the lumped model's
-        exact feedforward meets less well: 1/4 (no plateau) keeps the axes' residual vibration at
-        the polynomial's.
+        exact feedforward alone meets less well (the A axis' residual vibration grows); with the
+        flexible feedforward 0.12 keeps it below the polynomial's.
     """
     name: str
     trajectory: str
@@ -122,7 +128,8 @@ class MoveVariant:
     aligned: bool = True
     label: str = ""
     deflection: bool = False
-    ramp: float = 0.25
+    ramp: float = 0.12
+    flexible_ffw: bool = False
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or not self.name.replace("_", "a").isalnum():
@@ -148,8 +155,10 @@ FEEDFORWARD_VARIANTS: Mapping[str, MoveVariant] = {
         MoveVariant("scurve_standard", "scurve", "standard", True, "s-curve + standard feedforward"),
         MoveVariant("poly_exact", "polynomial", "exact", True, "polynomial + exact feedforward (paper)"),
         MoveVariant("poly_structural", "trapezoid", "exact", True,
-                    "blended trapezoid + exact + deflection feedforward", deflection=True),
+                    "blended trapezoid + flexible exact + deflection feedforward", deflection=True, flexible_ffw=True),
         MoveVariant("trapezoid_exact", "trapezoid", "exact", True, "blended trapezoid + exact feedforward"),
+        MoveVariant("poly_flex", "polynomial", "exact", True, "polynomial + flexible exact feedforward",
+                    flexible_ffw=True),
         MoveVariant("poly_deflection", "polynomial", "exact", True, "polynomial + exact + deflection feedforward",
                     deflection=True),
         MoveVariant("poly_exact_untimed", "polynomial", "exact", False,
@@ -262,23 +271,26 @@ class MovePlan:
             lo, hi = (mid, hi) if worst(mid) > 1.0 else (lo, mid)
         return hi
 
-    def trajectory(self, variant: MoveVariant, scenario: str, machine, t) -> dict[str, np.ndarray]:
-        """Planned position and derivatives 0..4 per axis, ``(5, N)``, on the grid ``t`` (s)."""
+    def trajectory(self, variant: MoveVariant, scenario: str, machine, t, n_derivs: int = 4) -> dict[str, np.ndarray]:
+        """Planned position and derivatives 0..n_derivs per axis, ``(n_derivs + 1, N)``, on the
+        grid ``t`` (s); beyond order 4 the polynomial and trapezoid only (the s-curve's jerk is
+        piecewise constant: zero rows)."""
         from ..flatness import SCurve, blended_trapezoid, rest_to_rest
 
         out = {}
         for axis, (s, e) in self.moves(scenario).items():
             if s == e and variant.trajectory != "scurve":
-                out[axis] = np.vstack([np.full(np.shape(t), s), np.zeros((4, np.size(t)))])
+                out[axis] = np.vstack([np.full(np.shape(t), s), np.zeros((n_derivs, np.size(t)))])
             elif variant.trajectory == "polynomial":
-                out[axis] = rest_to_rest(4, t, self.t_S, self.t_E, s, e)
+                out[axis] = rest_to_rest(4, t, self.t_S, self.t_E, s, e, n_derivs=n_derivs)
             elif variant.trajectory == "trapezoid":
                 out[axis] = blended_trapezoid(t, self.t_S, self.t_E, s, e,
-                                              self.trapezoid_ramp(machine, scenario, variant.ramp))
+                                              self.trapezoid_ramp(machine, scenario, variant.ramp), n_derivs=n_derivs)
             else:
                 lim = machine.axis_limits(axis)
                 sc = SCurve(s, e, lim.velocity, lim.acceleration, lim.jerk, t_S=self.t_S)
-                out[axis] = sc.with_duration(max(self.t_T, sc.minimum_duration)).evaluate(t, 4)
+                rows = sc.with_duration(max(self.t_T, sc.minimum_duration)).evaluate(t, min(n_derivs, 4))
+                out[axis] = np.vstack([rows, np.zeros((n_derivs + 1 - rows.shape[0], np.size(t)))])
         return out
 
 
@@ -549,24 +561,32 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     step = s.current_cycle
     # planned trajectories on a fine grid (held outside it by the setpoint samplers)
     t_grid = np.arange(0.0, t_end + 4 * s.interpolator_cycle + step, step)
-    programmed = plan.trajectory(variant, scenario, machine, t_grid)
-    traj, offsets = programmed, None
-    if variant.deflection:
+    programmed = plan.trajectory(variant, scenario, machine, t_grid, n_derivs=6 if variant.deflection else 4)
+    traj, offsets, coeffs = programmed, None, None
+    # the design model with its screw stiffness where the move runs (mid-way)
+    lp = machine.lumped(y_pos=0.5 * sum(plan.moves(scenario)["Y"]))
+    for axis, key in (("Y", "F_c"), ("A", "T_c")):  # friction compensation: control.friction_ffw
+        lp[key] *= machine.drives[machine.axis_drives(axis)[0]].control.friction_ffw
+    if variant.deflection or variant.flexible_ffw:
         from .deflection import deflection_offsets, path_coefficients
 
         coeffs = path_coefficients(model, plan.moves(scenario)["A"],
-                                   fast_settings=dict(simulation or {}).get("fast_settings"))
+                                   fast_settings=dict(simulation or {}).get("fast_settings"),
+                                   lumped=lp if variant.flexible_ffw else None)
+    if variant.deflection:
         offsets = dict(zip(("Y", "A"), deflection_offsets(coeffs, t_grid, programmed["Y"], programmed["A"])))
         traj = {ax: programmed[ax][:5] + offsets[ax] for ax in ("Y", "A")}
     timing = "aligned" if variant.aligned else "none"
     holding = dict(zip(model.drives, (float(v) for v in model.holding_torques)))
     setpoints = []
     if variant.feedforward == "exact":
-        # the design model with its screw stiffness where the move runs (mid-way)
-        lp = machine.lumped(y_pos=0.5 * sum(plan.moves(scenario)["Y"]))
-        for axis, key in (("Y", "F_c"), ("A", "T_c")):  # friction compensation: control.friction_ffw
-            lp[key] *= machine.drives[machine.axis_drives(axis)[0]].control.friction_ffw
         ff = YAModel(**lp).feedforward(t_grid, traj["Y"], traj["A"])
+        if variant.flexible_ffw:
+            from .deflection import feedforward_correction
+
+            ff = dict(ff)
+            for key, extra in feedforward_correction(coeffs, t_grid, traj["Y"], traj["A"]).items():
+                ff[key] = ff[key] + extra
         ex = exact_feedforward(machine, t_grid, ff, traj["Y"], traj["A"])
         # the speed integrators start with the holding torques: feed the change of the exact
         # torque from the rest (its static part is gravity, held already)

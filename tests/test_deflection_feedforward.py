@@ -12,7 +12,8 @@ import pytest
 
 from feeddrive.flatness import blended_trapezoid, blended_trapezoid_factors, rest_to_rest
 from feeddrive.flatness.transition import polynomial_peak_factors
-from feeddrive.simulation.deflection import PathCoefficients, QuasiStatic, deflection_offsets, quasi_static
+from feeddrive.simulation.deflection import (PathCoefficients, QuasiStatic, deflection_offsets, inverse_series,
+                                             quasi_static)
 from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, MoveVariant
 
 
@@ -46,9 +47,9 @@ def test_trapezoid_peak_factors(ramp):
 
 
 def test_trapezoid_peak_against_the_polynomial():
-    """README: at ramp 1/4 the peak acceleration is 0.80 of the polynomial's (7.467 / 9.372)."""
-    ratio = blended_trapezoid_factors(0.25)[1] / polynomial_peak_factors(4)[1]
-    assert ratio == pytest.approx(0.797, abs=5e-4)
+    """README: at ramp 0.12 the peak acceleration is 0.56 of the polynomial's (5.207 / 9.372)."""
+    ratio = blended_trapezoid_factors(0.12)[1] / polynomial_peak_factors(4)[1]
+    assert ratio == pytest.approx(0.556, abs=5e-4)
 
 
 def test_trapezoid_approaches_bang_bang():
@@ -90,8 +91,8 @@ def _two_chains(m1, m2, k, c2, J1, J2, kt, ct2, r):
     K = np.array([[k, -k, 0, 0], [-k, k, 0, 0], [0, 0, kt, -kt], [0, 0, -kt, kt]], float)
     D = np.diag([0.0, c2, 0.0, ct2])
     B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
-    outputs = ("scale:Y1", "encoder:left", "wcp:y", "wcp:z")
-    Cq = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, r]])
+    outputs = ("scale:Y1", "encoder:left", "wcp:y", "wcp:z", "motor_angle:Y1", "motor_angle:A1")
+    Cq = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, r], [1.0, 0, 0, 0], [0, 0, 1.0, 0]])
     machine = SimpleNamespace(drives={"Y1": SimpleNamespace(location="left"), "A1": SimpleNamespace(location="left")},
                               axis_drives=lambda ax: ("Y1",) if ax == "Y" else ("A1",))
     return M, K, D, B, Cq, np.zeros_like(Cq), ("Y1", "A1"), outputs, machine
@@ -117,29 +118,80 @@ def test_quasi_static_coefficients_of_two_chains():
     assert qs.J @ (G @ np.array([1.0, 2.0, 0.3, 0.4])) == pytest.approx(-d / 1.01, rel=1e-9)
 
 
-def test_offsets_derivatives_are_the_trajectory_derivatives():
-    """With one pose (constant gains) the offsets are G [Y'', A'', Y', A'']: their derivatives are
-    G applied to the trajectory's next rows (analytic); the quintic spline of 0.5 ms samples
-    meets them within 1e-4 (rows 1, 2) and 1e-2 (rows 3, 4) of their peaks, away from the ends of
-    the move where the programmed fifth derivative jumps."""
-    G = np.array([[2e-6, -1e-6, 3e-5, 0.0], [5e-6, 4e-6, 0.0, -2e-5]])
-    coeffs = PathCoefficients(np.array([0.0]), G[None], "test", (QuasiStatic(0.0, np.eye(2), np.zeros((2, 2)),
-                                                                            np.zeros((2, 2))),))
+def test_offsets_derivatives_against_finite_differences():
+    """The offsets' derivatives (product and chain rules, gains varying over A through a cubic
+    spline over five poses) against central differences of the offsets themselves (step 62.5 us:
+    relative error of the differences about 1e-6 per order; 2e-4 allowed), away from the knots."""
+    a_nodes = np.linspace(0.0, 0.6, 5)
+    G = np.stack([np.array([[2e-6, -1e-6, 3e-5, 0.0], [5e-6, 4e-6, 0.0, -2e-5]]) * (1 + np.sin(3 * a) ** 2)
+                  for a in a_nodes])
+    coeffs = PathCoefficients(a_nodes, G, "test", ())
     t = np.arange(0.0, 1.3, 6.25e-5)
     ty = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.1, n_derivs=7)
     ta = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.5, n_derivs=7)
     dY, dA = deflection_offsets(coeffs, t, ty, ta)
-    inner = (t > 0.23) & (t < 0.97)
+    inner = (t > 0.21) & (t < 0.99)
+    # the spline's third derivative jumps at its knots: leave out the samples next to them
+    near = np.min(np.abs(ta[0][:, None] - a_nodes[None, :]), axis=1) < 3 * 6.25e-5 * np.max(np.abs(ta[1]))
+    inner &= ~near
+    for d in (dY, dA):
+        for k in range(1, 5):
+            fd_k = np.gradient(d[k - 1], t)
+            assert np.max(np.abs(fd_k - d[k])[inner]) < 2e-4 * np.max(np.abs(d[k])), k
+    # constant gains: G applied to the trajectory's next rows
+    one = PathCoefficients(np.array([0.0]), G[:1], "test", ())
+    dY, dA = deflection_offsets(one, t, ty, ta)
     for k in range(5):
-        s = np.vstack([ty[2 + k], ta[2 + k], ty[1 + k], ta[1 + k]])
-        exact = G @ s
-        for got, ex in zip((dY, dA), exact):
-            tol = 1e-4 if k < 3 else 1e-2
-            assert np.max(np.abs(got[k] - ex)[inner]) < tol * np.max(np.abs(ex)), k
+        exact = G[0] @ np.vstack([ty[2 + k], ta[2 + k], ty[1 + k], ta[1 + k]])
+        assert np.max(np.abs(dY[k] - exact[0])) <= 1e-12 * np.max(np.abs(exact[0]))
+        assert np.max(np.abs(dA[k] - exact[1])) <= 1e-12 * np.max(np.abs(exact[1]))
 
 
 def test_structural_variants_are_built_in():
     v = FEEDFORWARD_VARIANTS["poly_structural"]
-    assert (v.trajectory, v.feedforward, v.deflection, v.ramp) == ("trapezoid", "exact", True, 0.25)
+    assert (v.trajectory, v.feedforward, v.deflection, v.flexible_ffw, v.ramp) == ("trapezoid", "exact", True, True, 0.12)
+    assert FEEDFORWARD_VARIANTS["poly_flex"].flexible_ffw and not FEEDFORWARD_VARIANTS["poly_flex"].deflection
     assert FEEDFORWARD_VARIANTS["trapezoid_exact"].deflection is False
     assert FEEDFORWARD_VARIANTS["poly_deflection"].trajectory == "polynomial"
+
+
+def test_inverse_series_of_two_chains():
+    """The force that moves the driven mass m1 by x1 with m2 behind the spring k (m2 damped by c2):
+    F / x1 = m1 s^2 + k q / (k + q), q = c2 s + m2 s^2, so F = sum_k T_k s^k x1 with
+    T_1 = c2, T_2 = m1 + m2 - c2^2/k, T_3 = -2 c2 m2/k + c2^3/k^2,
+    T_4 = -m2^2/k + 3 c2^2 m2/k^2 - c2^4/k^3; the same for the torsion chain. The fit at 0.5, 1
+    and 2 Hz leaves the s^5, s^6 terms: relative error of T_4 about (2 Hz / 50 Hz)^2 = 2e-3, 1e-2
+    allowed (1e-6 for T_1, T_2). The motor angles are the measured coordinates here: R = 1."""
+    m1, m2, k, c2 = 200.0, 40.0, 4.0e6, 2.0e3
+    J1, J2, kt, ct2 = 10.0, 3.0, 3.0e5, 50.0
+    T, R = inverse_series(*_two_chains(m1, m2, k, c2, J1, J2, kt, ct2, 0.2))
+    for ax, (a, b, kk, cc) in enumerate(((m1, m2, k, c2), (J1, J2, kt, ct2))):
+        exact = [0.0, cc, a + b - cc ** 2 / kk, -2 * cc * b / kk + cc ** 3 / kk ** 2,
+                 -b ** 2 / kk + 3 * cc ** 2 * b / kk ** 2 - cc ** 4 / kk ** 3]
+        assert T[1, ax, ax] == pytest.approx(exact[1], rel=1e-6)
+        assert T[2, ax, ax] == pytest.approx(exact[2], rel=1e-6)
+        assert T[3, ax, ax] == pytest.approx(exact[3], rel=1e-2)
+        assert T[4, ax, ax] == pytest.approx(exact[4], rel=1e-2)
+        assert T[:, ax, 1 - ax] == pytest.approx(np.zeros(5), abs=1e-9 * abs(exact[2]))
+    assert R[0] == pytest.approx(np.eye(2), abs=1e-9)
+    assert np.max(np.abs(R[1:])) < 1e-9
+
+
+def test_lumped_inverse_series_closed_form():
+    """The lumped model's A axis at A = 0 without damping in the gear: the total motor torque per
+    load angle is J_MA i_G s^2 (1 + J s^2 / c_G) + (J s^2 + d_L s) / i_G with J = J_L + m_L e^2
+    (the eccentric bridge about its axis), so T_1 = d_L / i_G, T_2 = J_MA i_G + J / i_G,
+    T_4 = J_MA i_G J / c_G; the motor angle i_G (1 + (J s^2 + d_L s) / c_G). Central differences
+    of step 1e-6 on a linear model: relative 1e-6."""
+    import feeddrive as fd
+    from feeddrive.simulation.deflection import lumped_inverse_series
+
+    lp = fd.load_machine("reference").lumped()
+    T, R = lumped_inverse_series(lp, 0.0)
+    J = lp["J_L"] + lp["m_L"] * lp["e"] ** 2
+    iG, cG = lp["i_G"], lp["c_G"]
+    assert T[1, 1, 1] == pytest.approx(lp["d_L"] / iG, rel=1e-6)
+    assert T[2, 1, 1] == pytest.approx(lp["J_MA"] * iG + J / iG, rel=1e-6)
+    assert T[4, 1, 1] == pytest.approx(lp["J_MA"] * iG * J / cG, rel=1e-4)
+    assert R[0, 1, 1] == pytest.approx(iG, rel=1e-9)
+    assert R[2, 1, 1] == pytest.approx(iG * J / cG, rel=1e-6)

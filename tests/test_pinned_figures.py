@@ -26,7 +26,7 @@ def fig5():
                         engine="fast")
     runs = {("joint", v): sim.move(y=0.1, a_deg=30.0, feedforward=v)
             for v in ("scurve_standard", "poly_exact_untimed", "poly_exact", "poly_structural", "trapezoid_exact",
-                      "poly_deflection")}
+                      "poly_flex", "poly_deflection")}
     t_T = runs[("joint", "scurve_standard")].plan.t_T           # equal t_T in every scenario, as the study
     runs.update({("y_only", v): sim.move(y=0.1, feedforward=v, t_T=t_T)
                  for v in ("scurve_standard", "poly_exact")})
@@ -121,25 +121,28 @@ def test_emf_precontrol_effect():
 
 
 def test_structural_variant_at_the_workpiece(fig5):
-    """README: the structure-aware variant (blended trapezoid + exact + deflection feedforward)
-    against the s-curve on the joint move: WCP dynamic 10.9 um (against 15.8), Y peak
-    0.0714 um, A peak 0.176 arcsec, residual vibration Y 0.00426 um and A 0.0717 arcsec;
-    each part alone: the trajectory (``trapezoid_exact``) WCP dynamic 14.4 um, the deflection
-    feedforward on the polynomial (``poly_deflection``) 12.8 um."""
-    assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(10.9 * UM, rel=0.01)
-    assert _wcp(fig5, "joint", "trapezoid_exact", "dynamic") == pytest.approx(14.4 * UM, rel=0.01)
+    """README: the structure-aware variant against the s-curve on the joint move: WCP dynamic
+    7.77 um (against 15.8), Y peak 0.0689 um, A peak 0.134 arcsec, residual vibration Y 0.0205 um
+    and A 0.0288 arcsec; each part alone: the trajectory (``trapezoid_exact``) WCP dynamic 10.2 um
+    with A residual 0.591 arcsec, the flexible feedforward on the polynomial (``poly_flex``) A
+    residual 0.0104 arcsec, the deflection feedforward on the polynomial (``poly_deflection``) WCP
+    dynamic 12.8 um."""
+    assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(7.77 * UM, rel=0.01)
+    assert _wcp(fig5, "joint", "trapezoid_exact", "dynamic") == pytest.approx(10.2 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "poly_deflection", "dynamic") == pytest.approx(12.8 * UM, rel=0.01)
+    assert _m(fig5, "joint", "trapezoid_exact", "A")["residual_amplitude"] == pytest.approx(0.591 * ARCSEC, rel=0.02)
+    assert _m(fig5, "joint", "poly_flex", "A")["residual_amplitude"] == pytest.approx(0.0104 * ARCSEC, rel=0.02)
     # README: what is left is the horizontal (z) deflection
     run = fig5[("joint", "poly_structural")].run
     sel = run.t >= run.t_S - 1e-12
     d = (run.wcp_error - run.wcp_static)[sel]
     assert np.max(np.abs(d[:, 1])) > 0.95 * np.max(np.hypot(d[:, 0], d[:, 1]))
     m = _m(fig5, "joint", "poly_structural", "Y")
-    assert m["peak_following_error"] == pytest.approx(0.0714 * UM, rel=0.02)
-    assert m["residual_amplitude"] == pytest.approx(0.00426 * UM, rel=0.02)
+    assert m["peak_following_error"] == pytest.approx(0.0689 * UM, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.0205 * UM, rel=0.02)
     m = _m(fig5, "joint", "poly_structural", "A")
-    assert m["peak_following_error"] == pytest.approx(0.176 * ARCSEC, rel=0.02)
-    assert m["residual_amplitude"] == pytest.approx(0.0717 * ARCSEC, rel=0.02)
+    assert m["peak_following_error"] == pytest.approx(0.134 * ARCSEC, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.0288 * ARCSEC, rel=0.02)
 
 
 def test_deflection_coefficients_match_the_simulated_move(fig5):
