@@ -12,7 +12,7 @@ import pytest
 
 from feeddrive.flatness import blended_trapezoid, blended_trapezoid_factors, rest_to_rest
 from feeddrive.flatness.transition import polynomial_peak_factors
-from feeddrive.simulation.deflection import (PathCoefficients, QuasiStatic, deflection_offsets, inverse_series,
+from feeddrive.simulation.deflection import (PathCoefficients, deflection_offsets, inverse_series,
                                              quasi_static)
 from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, MoveVariant
 

@@ -164,6 +164,16 @@ def test_deflection_coefficients_match_the_simulated_move(fig5):
     sim = fd.Simulation(fd.load_machine("reference"), pose=fd.Pose(y=0.0, a_deg=0.0), model="flexible",
                         engine="fast")
     qs = path_coefficients(sim.machine_model, (0.0, 0.0)).points[0]
+    # docs/feedforward.md: the flexible A axis needs a fourth-derivative torque term of the
+    # opposite sign to the lumped model's
+    from feeddrive.simulation.deflection import _fast_matrices, inverse_series, lumped_inverse_series
+    from feeddrive.simulation.engines import fast_machine_of
+
+    fm = fast_machine_of(sim.machine_model)
+    T, _ = inverse_series(*_fast_matrices(fm, 0.0), fm.inputs, fm.outputs, fm.machine)
+    T_l, _ = lumped_inverse_series(fm.machine.lumped(), 0.0)
+    assert T[4, 1, 1] < 0.0 < T_l[4, 1, 1]
+    assert T[2, 1, 1] == pytest.approx(T_l[2, 1, 1], rel=1e-3)  # the same rigid inertia
     # README: at A = 0 neither axis moves the workpiece point in z (A moves it along y there)
     assert abs(qs.J[1, 0]) < 1e-6 and abs(qs.J[1, 1]) < 1e-3 * abs(qs.J[0, 1])
     for row, fit_tol in ((0, 0.12), (1, 0.05)):  # y: its 1.2 um peak holds the 0.08 um following error
