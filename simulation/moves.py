@@ -67,7 +67,8 @@ from ..undefined import Undefined
 
 __all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "DEFAULT_FEEDFORWARDS", "SCENARIOS", "METRIC_FIELDS", "METRIC_AXES",
            "MovePlan", "MoveRun",
-           "plan_moves", "simulate_move", "variant_of", "checked_number", "checked_pair", "DISPLAY_UNITS"]
+           "plan_moves", "simulate_move", "variant_of", "checked_number", "checked_pair", "DISPLAY_UNITS",
+           "trajectory_limit_ratios"]
 
 #: Scenarios: name -> the axes that move.
 SCENARIOS: Mapping[str, tuple[str, ...]] = {"joint": ("Y", "A"), "a_only": ("A",), "y_only": ("Y",)}
@@ -511,6 +512,20 @@ class MoveRun:
         return rows
 
 
+def trajectory_limit_ratios(machine, traj: Mapping[str, np.ndarray]) -> dict[str, float]:
+    """Peak / NC limit of velocity, acceleration and motor speed per axis of the planned
+    trajectories ``traj`` (rows 0..2 at least), where above 1 (empty: within every limit)."""
+    out = {}
+    for axis, rows in traj.items():
+        lim = machine.axis_limits(axis)
+        v, a = float(np.max(np.abs(rows[1]))), float(np.max(np.abs(rows[2])))
+        for name, val, cap in (("velocity", v, lim.velocity), ("acceleration", a, lim.acceleration),
+                               ("motor speed", v * machine.motor_per_load(axis), lim.speed)):
+            if cap and val > cap * (1.0 + 1e-9):
+                out[f"{axis} {name}"] = val / cap
+    return out
+
+
 def _sensor_mean(res, names) -> np.ndarray:
     return np.mean([res[n] for n in names], axis=0)
 
@@ -562,6 +577,13 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     # planned trajectories on a fine grid (held outside it by the setpoint samplers)
     t_grid = np.arange(0.0, t_end + 4 * s.interpolator_cycle + step, step)
     programmed = plan.trajectory(variant, scenario, machine, t_grid, n_derivs=6 if variant.deflection else 4)
+    over = trajectory_limit_ratios(machine, programmed)
+    if over:
+        import sys
+
+        worst = ", ".join(f"{k} {v:.3g}x" for k, v in over.items())
+        print(f"feeddrive: warning: variant {variant.name!r} ({scenario}) exceeds the NC limits at t_T = {plan.t_T:.4g} s "
+              f"({worst} the limit): the drives saturate; give a longer t_T or let the plan choose it", file=sys.stderr)
     traj, offsets, coeffs = programmed, None, None
     # the design model with its screw stiffness where the move runs (mid-way)
     lp = machine.lumped(y_pos=0.5 * sum(plan.moves(scenario)["Y"]))
