@@ -8,9 +8,11 @@ Closed forms from the detailed data (drives, axes, slide, bridge), rigid axes, a
   ``phi_L = 0``); reported above ``CheckSettings.holding_share`` of ``motor.rated_torque``
   (drives without a rated torque are not checked);
 * the NC limits against what the drives can do: the largest acceleration from rest with the peak
-  torque of every drive of the axis, Y up ``(sum M_peak / k - ((m_Y + m_L) g - F_W)) / m_eff``
-  and down ``(sum M_peak / k + ((m_Y + m_L) g - F_W)) / m_eff`` with ``m_eff = m_Y + m_L +
-  J_MY / k^2``, A ``(sum M_peak i_G - m_L g e) / (J_L + m_L e^2 + J_MA i_G^2)``; the largest
+  torque of every drive of the axis, against the Coulomb friction once the axis moves
+  (``F_c`` = ``y_axis.guide_coulomb``, ``T_c`` = ``a_axis.bearing_coulomb``), Y up
+  ``(sum M_peak / k - ((m_Y + m_L) g - F_W) - F_c) / m_eff`` and down
+  ``(sum M_peak / k + ((m_Y + m_L) g - F_W) - F_c) / m_eff`` with ``m_eff = m_Y + m_L +
+  J_MY / k^2``, A ``(sum M_peak i_G - m_L g e - T_c) / (J_L + m_L e^2 + J_MA i_G^2)``; the largest
   velocity, ``max_speed k`` (Y) and ``max_speed / i_G`` (A). Reported where
   ``max_acceleration`` or ``max_velocity`` exceeds it.
 
@@ -77,7 +79,8 @@ def holding_torques(machine) -> dict[str, float]:
 
 def reachable_acceleration(machine, axis: str, direction: str = "up") -> float:
     """Largest acceleration from rest with every drive of ``axis`` at its peak torque: Y (m/s^2)
-    ``direction`` "up" or "down", A (rad/s^2) against the largest gravity torque."""
+    ``direction`` "up" or "down", A (rad/s^2) against the largest gravity torque; both against
+    the axis' Coulomb friction (``guide_coulomb`` N, ``bearing_coulomb`` N m) once it moves."""
     names = machine.axis_drives(axis)
     peak = sum(machine.drives[n].motor.peak_torque for n in names)
     J_M = sum(machine.drives[n].motor.inertia for n in names)
@@ -87,11 +90,11 @@ def reachable_acceleration(machine, axis: str, direction: str = "up") -> float:
         sign = {"up": -1.0, "down": 1.0}.get(direction)
         if sign is None:
             raise ValueError(f"direction: expected 'up' or 'down', got {direction!r}")
-        return (peak / k + sign * _y_static_load(machine)) / m_eff
+        return (peak / k + sign * _y_static_load(machine) - machine.y_axis.guide_coulomb) / m_eff
     if axis == "A":
         b, i_G = machine.bridge, machine.a_axis.gear_ratio
         J = b.inertia + b.mass * b.eccentricity ** 2 + J_M * i_G ** 2
-        return (peak * i_G - b.mass * machine.environment.gravity * b.eccentricity) / J
+        return (peak * i_G - b.mass * machine.environment.gravity * b.eccentricity - machine.a_axis.bearing_coulomb) / J
     raise ValueError(f"axis: expected 'Y' or 'A', got {axis!r}")
 
 

@@ -337,25 +337,37 @@ def _add_coulomb_friction(model: MachineModel) -> None:
     """Regularised Coulomb friction of the Y guides and the A bearings (``guide_coulomb``,
     ``bearing_coulomb``), compiled ``ObjectConnectorCoordinateSpringDamperExt`` (no user function):
     ``F = F_c v / v_r`` for ``|v| <= v_r`` (``coulomb_velocity``), ``F_c sign(v)`` beyond, against
-    the relative velocity ``v``. Guides: the slide frame node's y against ground (the whole
-    slide's friction at its frame origin: the moment of the friction force about it is left
-    out); bearings: the bridge frame node's rotation about x against the slide's (small slide
-    rotations). ``model.coulomb`` names them (``guides``, ``bearings``) for the linearisation,
-    which leaves them out (no friction at rest, docs/mbs_model.md)."""
+    the relative velocity ``v``. Half of each law per side, where the friction arises: the guides'
+    on each guide column of the slide (its y against ground, N), the bearings' on each bearing
+    (the bridge's rotation about x against the slide's, N m). The coordinates are those of a node
+    with Tait-Bryan angles: the rigid part's own node, or on a flexible part the rigid interface
+    body of the column or bearing (the reference node of a modal body has Euler parameters, no
+    angle coordinate). ``model.coulomb`` names them (``guides_left``, ..., ``bearings_right``)
+    for the linearisation, which leaves them out (no friction at rest, docs/mbs_model.md)."""
     mbs, m = model.mbs, model.machine
     slide, bridge = model.parts["slide"], model.parts["bridge"]
-    ground = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=mbs.AddNode(eii.NodePointGround()), coordinate=1))
+
+    def node(part, interface):
+        if not part.flexible:
+            return part.node
+        return mbs.GetObject(part.interface_body(mbs, interface))["nodeNumber"]
+
     pairs = []
     if m.y_axis.guide_coulomb > 0:
-        pairs.append(("guides", ground, mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=slide.node, coordinate=1)),
-                      m.y_axis.guide_coulomb, m.y_axis.coulomb_velocity))
+        ground = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=mbs.AddNode(eii.NodePointGround()), coordinate=1))
+        for side in SIDES:
+            pairs.append((f"guides_{side}", ground,
+                          mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node(slide, f"column_{side}"), coordinate=1)),
+                          0.5 * m.y_axis.guide_coulomb, m.y_axis.coulomb_velocity))
     if m.a_axis.bearing_coulomb > 0:
-        pairs.append(("bearings", mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=slide.node, coordinate=3)),
-                      mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=bridge.node, coordinate=3)),
-                      m.a_axis.bearing_coulomb, m.a_axis.coulomb_velocity))
+        for side in SIDES:
+            pairs.append((f"bearings_{side}",
+                          mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node(slide, f"bearing_{side}"), coordinate=3)),
+                          mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node(bridge, side), coordinate=3)),
+                          0.5 * m.a_axis.bearing_coulomb, m.a_axis.coulomb_velocity))
     for name, m0, m1, f_c, v_r in pairs:
         model.coulomb[name] = mbs.AddObject(eii.ObjectConnectorCoordinateSpringDamperExt(
-            name=f"coulomb_{name}", markerNumbers=[m0, m1], fDynamicFriction=f_c, frictionProportionalZone=v_r))
+            name=f"coulomb_{name}", markerNumbers=[m0, m1], dynamicFrictionForce=f_c, frictionProportionalZone=v_r))
 
 
 def _add_weight_compensation(model: MachineModel) -> None:

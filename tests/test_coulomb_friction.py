@@ -25,9 +25,12 @@ F_C, V_C = 300.0, 1e-3  # N, m/s: guide Coulomb friction and its regularisation 
 
 @pytest.fixture(scope="module")
 def machine():
-    # viscous guide friction off so that the balance is the Coulomb law alone
+    # viscous guide friction off so that the balance is the Coulomb law alone; the reference
+    # machine's A-bearing friction and the compensation off, so that only the guides' law acts
     return fd.load_machine("reference").with_values({"y_axis.guide_coulomb": F_C, "y_axis.coulomb_velocity": V_C,
-                                                     "y_axis.guide_friction": 0.0})
+                                                     "y_axis.guide_friction": 0.0, "a_axis.bearing_coulomb": 0.0,
+                                                     "axes.Y.control.friction_ffw": 0.0,
+                                                     "axes.A.control.friction_ffw": 0.0})
 
 
 def _push(machine, force, t_end):
@@ -56,7 +59,7 @@ def test_below_breakaway_the_slide_creeps_at_the_regularisation_velocity(machine
     late = t > 0.12
     v = np.polyfit(t[late], y[late], 1)[0]
     assert v == pytest.approx(V_C * 200.0 / F_C, rel=0.01)
-    assert "guides" in model.coulomb
+    assert {"guides_left", "guides_right"} <= set(model.coulomb)
 
 
 def test_above_breakaway_the_slide_accelerates_with_the_force_less_friction(machine):
@@ -68,7 +71,8 @@ def test_above_breakaway_the_slide_accelerates_with_the_force_less_friction(mach
 
 
 def test_linearisation_at_rest_leaves_the_friction_out(machine):
-    ref = fd.load_machine("reference").with_values({"y_axis.guide_friction": 0.0})
+    ref = fd.load_machine("reference").with_values({"y_axis.guide_friction": 0.0, "y_axis.guide_coulomb": 0.0,
+                                                    "a_axis.bearing_coulomb": 0.0})
     D0 = linearize(build_machine(ref, Pose(y=0.0, a_deg=0.0), model="rigid")).D
     D1 = linearize(build_machine(machine, Pose(y=0.0, a_deg=0.0), model="rigid")).D
     # the regularisation's slope F_c / v_c = 3e5 N s/m would otherwise appear as a damper
@@ -122,3 +126,41 @@ def test_standard_feedforward_friction_term_is_switched_by_its_key(machine):
     # half the axis' friction per Y drive, in current: 0.5 F_c k / k_T while sliding
     assert np.max(on - off) == pytest.approx(0.5 * F_C * k / k_T, rel=1e-6)
     assert np.allclose(on[:20], off[:20], rtol=0, atol=1e-9)  # at rest (1e-9 A: the interpolation's rounding)
+
+
+def test_flexible_exudyn_machine_slides_through_both_laws_at_the_default_step():
+    """The shipped friction on the flexible Exudyn machine at its default settings (one current
+    cycle per step, solver "lean"): a Y step of 50 um and an A swing of 1.5 deg, each in 20 ms
+    (setpoint speeds 2.5 mm/s and 1.3 rad/s; the slide reaches 31 mm/s, the bridge 0.86 rad/s,
+    well above both regularisation velocities), run to the end, and the run is converged in its
+    step: with half the step the control deviations move by less than 1 % of their peaks (the
+    impulse hold is second order; measured 0.58 % Y, 0.007 % A)."""
+    from feeddrive.control.bank import ControllerBank
+    from feeddrive.control.setpoints import AxisSetpoints
+
+    m = fd.load_machine("reference")
+    pose, T = Pose(y=0.0, a_deg=0.0), 0.035
+    ex = build_machine(m, pose, model="flexible", backlash=True)
+    assert len(ex.coulomb) == 4  # per side: guides on the column interfaces, bearings on the bearings'
+
+    def ramp(t0, dx):
+        return np.array([0.0, t0, t0 + 0.02, 1e3]), np.array([0.0, 0.0, dx, dx])
+
+    runs = {}
+    for sub in (1, 2):
+        bank = ControllerBank.from_machine(
+            m, [AxisSetpoints("Y", position=ramp(0.002, 50e-6)), AxisSetpoints("A", position=ramp(0.004, math.radians(1.5)))],
+            t_end=T + 0.01, initial_torque=dict(zip(m.drives, (float(v) for v in ex.holding_torques))))
+        rec = []
+        simulate(ex, T, step=m.sampling.current_cycle / sub, controller=bank, monitor=lambda mdl, t: rec.append(
+            (t, read_sensor(mdl.mbs, mdl.sensors["scale:Y1"]), read_sensor(mdl.mbs, mdl.sensors["encoder:left"]))))
+        runs[sub] = bank
+        if sub == 1:
+            t, y, a = np.array(rec).T
+            assert t[-1] >= T - 1.5 * m.sampling.current_cycle  # ran to the end (the monitor sees each step start)
+            assert np.max(np.abs(np.gradient(y, t))) > 2 * m.y_axis.coulomb_velocity
+            assert np.max(np.abs(np.gradient(a, t))) > 2 * m.a_axis.coulomb_velocity
+    rows = runs[1].log.rows
+    for n in ("Y1", "A_left_main"):
+        e1, e2 = (runs[s].log.drive(n).control_deviation[:rows] for s in (1, 2))
+        assert np.max(np.abs(e1 - e2)) < 0.01 * np.max(np.abs(e2)), (n, np.max(np.abs(e1 - e2)) / np.max(np.abs(e2)))

@@ -42,7 +42,12 @@ SETTINGS = dict(n_a=6, table_step_deg=4.0)
 
 @pytest.fixture(scope="module")
 def machine():
-    return load_machine(reference_machine_path())
+    """The reference machine without its Coulomb friction: the references of the fixed-pose
+    comparisons (the sampled LTI machine, the linearisation) have none; the friction enters as a
+    parameter (``test_weight_compensation_and_guide_friction_enter_as_parameters``) and with the
+    shipped values in the comparison with the nonlinear Exudyn machine."""
+    return load_machine(reference_machine_path()).with_values({"y_axis.guide_coulomb": 0.0,
+                                                                "a_axis.bearing_coulomb": 0.0})
 
 
 @pytest.fixture(scope="module")
@@ -157,7 +162,10 @@ def test_large_move_converges_with_exudyn_substeps(machine, fm):
     # (4.94e8 N/m) the flexible Exudyn run at half a current cycle per step stops at t = 3.03 ms
     # (Newton, solvers "fast" and "lean" alike; one step per cycle runs), a solver matter
     # outside this comparison
-    machine = machine.with_values({"y_axis.screw_stiffness": 4.0e8})
+    # the shipped Coulomb friction: the engine's tanh law against Exudyn's linear zone (they
+    # differ by at most 0.24 F_c within a few v_c of rest)
+    machine = load_machine(reference_machine_path()).with_values({"y_axis.screw_stiffness": 4.0e8})
+    assert machine.y_axis.guide_coulomb > 0 and machine.a_axis.bearing_coulomb > 0
     fm = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)
     ex = build_machine(machine, pose, model="flexible", backlash=True)    # at rest: the same start
     kw = dict(dy=50e-6, da=math.radians(1.5), t_y=0.002, t_a=0.004, duration=0.02)

@@ -43,9 +43,9 @@ def test_holding_torques_and_reachable_acceleration_from_the_exudyn_equilibrium(
     k = m.y_axis.pitch / (2 * math.pi)
     ys = m.axis_drives("Y")
     m_eff = m.slide.mass + m.bridge.mass + sum(m.drives[n].motor.inertia for n in ys) / k ** 2
-    a_up = sum(m.drives[n].motor.peak_torque - hold[n] for n in ys) / k / m_eff
+    a_up = (sum(m.drives[n].motor.peak_torque - hold[n] for n in ys) / k - m.y_axis.guide_coulomb) / m_eff
     assert a_up == pytest.approx(reachable_acceleration(m, "Y", "up"), rel=1e-3)
-    quoted = {"without": (46.8, 2.71), "with": (7.06, 7.37)}[case]
+    quoted = {"without": (46.8, 2.49), "with": (7.06, 7.14)}[case]
     assert (round(hold["Y1"], 2 if case == "with" else 1), round(a_up, 2)) == pytest.approx(quoted, abs=1e-9)
 
 
@@ -70,7 +70,7 @@ def test_findings_name_the_keys_and_the_counterbalance_clears_them(machines):
     without = [str(f) for f in machine_findings(machines["without"])]
     assert any(f.startswith("drives.Y1.motor.rated_torque: holding torque 46.8 N m is 173% of the rated 27 N m")
                for f in without)
-    assert any(f.startswith("y_axis.max_acceleration: 4 m/s^2 cannot be reached upwards") and "2.71" in f
+    assert any(f.startswith("y_axis.max_acceleration: 4 m/s^2 cannot be reached upwards") and "2.49" in f
                for f in without)
     assert machine_findings(machines["with"]) == []
     # a stated share: the A motors hold 1.47 N m of their 13 N m rated (11 %)

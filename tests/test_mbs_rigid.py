@@ -19,7 +19,10 @@ from feeddrive.simulation.exudyn_engine import simulate
 
 @pytest.fixture(scope="module")
 def machine():
-    return load_machine(reference_machine_path())
+    """The reference machine without its Coulomb friction: the energy balance without damping, the free acceleration and
+    the linearisation's references have none."""
+    return load_machine(reference_machine_path()).with_values({"y_axis.guide_coulomb": 0.0,
+                                                                "a_axis.bearing_coulomb": 0.0})
 
 
 @pytest.fixture(scope="module")

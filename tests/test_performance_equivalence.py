@@ -50,7 +50,9 @@ A_KPN = 0.525
 
 @pytest.fixture(scope="module")
 def machine():
-    return load_machine(reference_machine_path())
+    """The reference machine without its Coulomb friction: the sampled LTI machine these runs are compared with has none."""
+    return load_machine(reference_machine_path()).with_values({"y_axis.guide_coulomb": 0.0,
+                                                                "a_axis.bearing_coulomb": 0.0})
 
 
 @pytest.fixture(scope="module")

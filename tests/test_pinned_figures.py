@@ -48,29 +48,33 @@ def test_transition_time_is_the_optimised_one(fig5):
 
 
 def test_joint_move_peak_following_errors(fig5):
-    """README: Y 1.39 um (s-curve + standard feedforward) -> 0.0846 um (exact); A 7.85 -> 0.140
-    arcsec (the main-sub tension keeps every mesh on its flank)."""
-    assert _m(fig5, "joint", "scurve_standard", "Y")["peak_following_error"] == pytest.approx(1.39 * UM, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "Y")["peak_following_error"] == pytest.approx(0.0846 * UM, rel=0.02)
+    """README: Y 1.65 um (s-curve + standard feedforward) -> 0.0922 um (exact); A 7.85 -> 0.103
+    arcsec (the main-sub tension keeps every mesh on its flank); the Coulomb friction
+    compensated in both."""
+    m = fd.load_machine("reference")
+    assert m.y_axis.guide_coulomb == 1200.0 and m.a_axis.bearing_coulomb == 250.0
+    assert all(d.control.friction_ffw == 1.0 for d in m.drives.values())
+    assert _m(fig5, "joint", "scurve_standard", "Y")["peak_following_error"] == pytest.approx(1.65 * UM, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "Y")["peak_following_error"] == pytest.approx(0.0922 * UM, rel=0.02)
     assert _m(fig5, "joint", "scurve_standard", "A")["peak_following_error"] == pytest.approx(7.85 * ARCSEC, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "A")["peak_following_error"] == pytest.approx(0.140 * ARCSEC, rel=0.02)
+    assert _m(fig5, "joint", "poly_exact", "A")["peak_following_error"] == pytest.approx(0.103 * ARCSEC, rel=0.02)
 
 
 def test_joint_move_residual_vibration_and_settling(fig5):
-    """README: residual vibration Y 0.540 -> 0.00296 um, A 0.763 -> 0.0486 arcsec; Y inside the 1 um
-    band when the move ends (0 ms) against 4 ms."""
-    assert _m(fig5, "joint", "scurve_standard", "Y")["residual_amplitude"] == pytest.approx(0.540 * UM, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "Y")["residual_amplitude"] == pytest.approx(0.00296 * UM, rel=0.02)
-    assert _m(fig5, "joint", "scurve_standard", "A")["residual_amplitude"] == pytest.approx(0.763 * ARCSEC, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "A")["residual_amplitude"] == pytest.approx(0.0486 * ARCSEC, rel=0.02)
+    """README: residual vibration Y 0.118 -> 0.00257 um, A 0.411 -> 0.0497 arcsec; Y inside the 1 um
+    band when the move ends (0 ms) with both."""
+    assert _m(fig5, "joint", "scurve_standard", "Y")["residual_amplitude"] == pytest.approx(0.118 * UM, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "Y")["residual_amplitude"] == pytest.approx(0.00257 * UM, rel=0.02)
+    assert _m(fig5, "joint", "scurve_standard", "A")["residual_amplitude"] == pytest.approx(0.411 * ARCSEC, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "A")["residual_amplitude"] == pytest.approx(0.0497 * ARCSEC, rel=0.02)
     assert _m(fig5, "joint", "poly_exact", "Y")["settling_time"] == pytest.approx(0.0, abs=2e-3)
-    assert _m(fig5, "joint", "scurve_standard", "Y")["settling_time"] == pytest.approx(0.004, abs=2e-3)
+    assert _m(fig5, "joint", "scurve_standard", "Y")["settling_time"] == pytest.approx(0.0, abs=2e-3)
 
 
 def test_joint_move_wcp_dynamic_and_static(fig5):
-    """README: the WCP's dynamic deviation, 15.8 um (s-curve) and 17.9 um (exact), and its static
+    """README: the WCP's dynamic deviation, 15.7 um (s-curve) and 17.9 um (exact), and its static
     part at the end pose, 1.92 um (the same for both)."""
-    assert _wcp(fig5, "joint", "scurve_standard", "dynamic") == pytest.approx(15.8 * UM, rel=0.01)
+    assert _wcp(fig5, "joint", "scurve_standard", "dynamic") == pytest.approx(15.7 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "poly_exact", "dynamic") == pytest.approx(17.9 * UM, rel=0.01)
     for v in ("scurve_standard", "poly_exact"):
         assert _wcp(fig5, "joint", v, "static") == pytest.approx(1.92 * UM, rel=0.01)
@@ -88,11 +92,12 @@ def test_wcp_dynamic_part_is_quasi_static(fig5):
 
 
 def test_tension_covers_the_motor_share_of_the_move_torque(fig5):
-    """README and the machine file: the peak A torque of the joint move is 10.5 N m per motor (the
-    four A motors' sum over four), below the 14 N m main-sub tension."""
+    """README and the machine file: the peak A torque of the joint move is 11.0 N m per motor (the
+    four A motors' sum over four, the bearings' Coulomb friction included), below the 14 N m
+    main-sub tension."""
     m = fd.load_machine("reference")
     per_motor = _m(fig5, "joint", "poly_exact", "A")["peak_torque_ratio"] * m.axis_limits("A").torque / 4
-    assert per_motor == pytest.approx(10.5, rel=0.01)
+    assert per_motor == pytest.approx(11.0, rel=0.01)
     assert per_motor < m.main_sub["A_left"].tension_torque == m.main_sub["A_right"].tension_torque == 14.0
 
 
@@ -102,17 +107,17 @@ def test_untimed_exact_feedforward_runs_ahead(fig5):
 
 
 def test_a_disturbance_while_y_moves(fig5):
-    """README: the disturbance of A while Y moves, 2.07 arcsec -> 0.118 arcsec."""
+    """README: the disturbance of A while Y moves, 2.07 arcsec -> 0.0168 arcsec."""
     assert _m(fig5, "y_only", "scurve_standard", "A")["peak_disturbance"] == pytest.approx(2.07 * ARCSEC, rel=0.01)
-    assert _m(fig5, "y_only", "poly_exact", "A")["peak_disturbance"] == pytest.approx(0.118 * ARCSEC, rel=0.02)
+    assert _m(fig5, "y_only", "poly_exact", "A")["peak_disturbance"] == pytest.approx(0.0168 * ARCSEC, rel=0.02)
 
 
 def test_emf_precontrol_effect():
     """README (rigid model): without the back-EMF precontrol the joint-move s-curve peaks are
-    1.77 um (Y) and 13.9 arcsec (A), with it 1.39 um and 7.6 arcsec."""
+    2.38 um (Y) and 13.9 arcsec (A), with it 2.26 um and 7.6 arcsec."""
     m = fd.load_machine("reference")
     off = m.with_values({"axes.Y.control.emf_precontrol": False, "axes.A.control.emf_precontrol": False})
-    for machine, y_um, a_arcsec in ((m, 1.39, 7.6), (off, 1.77, 13.9)):
+    for machine, y_um, a_arcsec in ((m, 2.26, 7.6), (off, 2.38, 13.9)):
         res = fd.Simulation(machine, model="rigid").move(y=0.1, a_deg=30.0, feedforward="scurve_standard")
         assert res.metrics()["Y"]["peak_following_error"] == pytest.approx(y_um * UM, rel=0.01)
         assert res.metrics()["A"]["peak_following_error"] == pytest.approx(a_arcsec * ARCSEC, rel=0.01)

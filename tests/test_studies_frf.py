@@ -41,16 +41,45 @@ def _compare(sim, lin_fn, f_max, min_fraction=0.8):
 
 @pytest.mark.parametrize("axis", ["Y", "A"])
 def test_linearised_and_simulated_measurement_agree(machine, axis):
-    """The shipped reference machine, rigid variant (a time-domain measurement of the flexible
-    machine costs 20-40 s per simulated second), all drives of the axis excited (gantry +
-    main-sub), PRBS, H1 / indirect method; Y = 0, A = 90 deg as paper Fig. 3."""
-    m = machine
+    """The shipped reference machine without its Coulomb friction (the linearisation has none;
+    what the friction changes: the next test), rigid variant (a time-domain measurement of the
+    flexible machine costs 20-40 s per simulated second), all drives of the axis excited
+    (gantry + main-sub), PRBS, H1 / indirect method; Y = 0, A = 90 deg as paper Fig. 3."""
+    m = machine.with_values({"y_axis.guide_coulomb": 0.0, "a_axis.bearing_coulomb": 0.0})
     st = MeasurementSettings(n_bits=10, n_bits_position=8, periods=2 if axis == "Y" else 4,
                              settle_periods=1 if axis == "Y" else 6)   # A: slow poles (T_nn 20 ms)
     sim = simulated_axis_frfs(m, POSE, axis, "rigid", settings=st)
     for kind, f_max in (("plant", 300.0), ("speed_closed", 300.0), ("position_closed", 100.0)):
         dm, dp = _compare(sim[kind], lambda f: axis_frfs(m, POSE, axis, f, "rigid")[kind].H, f_max)
         assert dm < 1.0 and dp < 10.0, (kind, dm, dp)
+
+
+@pytest.mark.parametrize("axis, settle, db, deg", [("Y", 1, -7.91, 67.9), ("A", 6, -0.49, 18.5)])
+def test_simulated_measurement_sees_the_friction_as_its_regularisation_damper(machine, axis, settle, db, deg):
+    """The shipped Coulomb friction in the simulated plant measurement (rigid, PRBS of 10 bits,
+    the default amplitudes). Exudyn's law is linear below ``coulomb_velocity``, the damper
+    ``F_c / v_c`` (Y 6e5 N s/m, A 8.3e3 N m s/rad): up to 20 Hz the excitation keeps the load
+    speed below it, and the measurement equals the linearised FRF with that damper added to the
+    viscous friction, within 0.1 dB and 2 deg (measured 0.01 dB, 1.3 deg: the estimate's leakage
+    over two periods). Against the linearised FRF without the Coulomb term (what ``frf``
+    computes) it lies lower and leads in phase at the first line, 7.8 Hz: Y -7.91 dB and
+    67.9 deg, A -0.49 dB and 18.5 deg (pinned to 0.3 dB and 2 deg: the estimate's spread; the
+    A loops need 6 settling periods, their slow poles)."""
+    ya, aa = machine.y_axis, machine.a_axis
+    assert ya.guide_coulomb > 0 and aa.bearing_coulomb > 0
+    damper = machine.with_values({"y_axis.guide_friction": ya.guide_friction + ya.guide_coulomb / ya.coulomb_velocity,
+                                  "a_axis.bearing_friction": aa.bearing_friction + aa.bearing_coulomb / aa.coulomb_velocity})
+    st = MeasurementSettings(n_bits=10, n_bits_position=8, periods=2, settle_periods=settle)
+    fr = simulated_axis_frfs(machine, POSE, axis, "rigid", settings=st, kinds=("plant",))["plant"]
+    low = (fr.f <= 20.0) & (np.nan_to_num(fr.coherence) > 0.9)
+    assert low.sum() == 2
+    for m, check in ((damper, "damper"), (machine, "no Coulomb term")):
+        H = fr.H[low] / axis_frfs(m, POSE, axis, fr.f[low], "rigid")["plant"].H
+        dm, dp = 20 * np.log10(np.abs(H)), np.degrees(np.angle(H))
+        if check == "damper":
+            assert np.abs(dm).max() < 0.1 and np.abs(dp).max() < 2.0, (check, dm, dp)
+        else:
+            assert dm[0] == pytest.approx(db, abs=0.3) and dp[0] == pytest.approx(deg, abs=2.0), (check, dm, dp)
 
 
 @pytest.mark.parametrize("hold, lag_us", [("impulse", 0.0), ("step", 31.25)])

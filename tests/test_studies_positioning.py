@@ -80,7 +80,9 @@ def test_metrics_agree_with_the_saved_traces(study):
     last_out = max(i for i in range(tr.t.size) if abs(tr["y_actual_m"][i] - end) > 1e-6)
     dt = tr.t[1] - tr.t[0]
     assert float(row["settling_time"]) == pytest.approx(tr.t[last_out] - t_E, abs=dt)
-    assert float(row["settling_time"]) > 0.01                      # the s-curve move rings (measured 41 ms)
+    # the s-curve move leaves the band after its end (measured 1.2 ms: the guides' Coulomb
+    # friction damps the ringing, 41 ms without it)
+    assert float(row["settling_time"]) > 0.0
     # the standstill axis: peak disturbance is its largest deviation from the rest position
     tr = read_trace_csv(out / "traces" / "a_only_scurve_standard.csv")
     sel = tr.t >= t_S - 1e-12
