@@ -339,3 +339,24 @@ def test_reduction_keeps_the_machine_modes_below_its_cut_off(machine):
     assert n >= 10 and np.all(np.abs(rel[low]) < 2e-4), rel
     assert np.all(np.abs(rel) < 0.01), rel
     assert np.all(rel > -2e-4), rel  # Ritz: no mode below its true frequency (beyond the fit error)
+
+
+def test_shipped_friction_regularisation_meets_the_explicit_bound(machine, fm):
+    """docs/reference_machine.md: the engine treats the friction explicitly, which needs the slope
+    ``F_c / v_c`` times the step below half the modal mass it acts on (half the friction each on a
+    guide column, 67.2 kg, and a bearing's interface, 1.04 kg m^2): the shipped regularisation
+    (2e-3 m/s, 0.03 rad/s) runs, 0.45 times it is refused naming that mass."""
+    ref = load_machine(reference_machine_path())
+    ya, aa = ref.y_axis, ref.a_axis
+    shipped = dict(guide_coulomb=ya.guide_coulomb, guide_velocity=ya.coulomb_velocity,
+                   bearing_coulomb=aa.bearing_coulomb, bearing_velocity=aa.coulomb_velocity)
+    pose, T = Pose(y=0.0, a_deg=0.0), 0.01
+    hold = fm.start_model(pose).holding_torques
+    r = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS, **shipped).simulate(
+        _bank(machine, hold, pose, T), T, start=pose)
+    assert r.t[-1] == pytest.approx(T, abs=machine.sampling.current_cycle)
+    for key, mass in (("guide_velocity", "67.2"), ("bearing_velocity", "1.04")):
+        steep = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS,
+                                     **{**shipped, key: 0.45 * shipped[key]})
+        with pytest.raises(ValueError, match=rf"too steep .*\(effective mass {mass}\)"):
+            steep.simulate(_bank(machine, hold, pose, T), T, start=pose)

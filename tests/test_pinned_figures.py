@@ -45,6 +45,10 @@ def _wcp(fig5, scenario, variant, part):
 def test_transition_time_is_the_optimised_one(fig5):
     res = fig5[("joint", "scurve_standard")]
     assert res.plan.t_T == pytest.approx(0.783, abs=5e-4) and res.plan.t_T_source == "optimal"
+    # docs/reference_machine.md: the peak speeds the Coulomb regularisation is small against
+    m = fd.load_machine("reference")
+    assert res.plan.limit_ratios["Y.velocity"] * m.y_axis.max_velocity == pytest.approx(0.31, rel=0.02)
+    assert res.plan.limit_ratios["A.velocity"] * m.a_axis.max_velocity == pytest.approx(1.65, rel=0.01)
 
 
 def test_joint_move_peak_following_errors(fig5):
