@@ -1,6 +1,6 @@
 """The structure-aware move on the flexible reference machine: its blend front and a bound.
 
-    PYTHONPATH=.. python bench/bench_structural.py [--ramps 0.06,0.08,0.1,0.12,0.15,0.2,0.25] [--out results/structural]
+    PYTHONPATH=.. python bench/bench_structural.py [--ramps 0.08,0.1,0.12,0.14,0.16,0.2,0.25] [--out results/structural]
 
 Per blend share ``ramp`` of the blended-trapezoid trajectory (:func:`feeddrive.flatness.
 blended_trapezoid`), the default joint move (Y 0 -> 0.1 m, A 0 -> 30 deg, the optimised t_T)
@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--ramps", default="0.06,0.08,0.1,0.12,0.15,0.2,0.25")
+    p.add_argument("--ramps", default="0.08,0.1,0.12,0.14,0.16,0.2,0.25")
     p.add_argument("--out", default="results/structural")
     args = p.parse_args(argv)
     ramps = [float(r) for r in args.ramps.split(",")]

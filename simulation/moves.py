@@ -15,8 +15,8 @@ machine's limits) and then run per *scenario* (which axes move, :data:`SCENARIOS
   trajectory, the feedforward and the commands. The workpiece centre point (WCP) lags the
   measuring systems by the structure's quasi-static deflection under the inertial loads,
   proportional to the axes' acceleration; the variant (a) moves along a blended trapezoid of
-  acceleration (:func:`feeddrive.flatness.blended_trapezoid`, ``ramp`` 0.12), C^4 as the
-  polynomial but with 0.56 of its peak acceleration; (b) adds to the lumped model's exact
+  acceleration (:func:`feeddrive.flatness.blended_trapezoid`, ``ramp`` 0.14), C^4 as the
+  polynomial but with 0.58 of its peak acceleration; (b) adds to the lumped model's exact
   feedforward what the flexible model's linearisation needs beyond it (its inverse's series up
   to the fourth derivative, so the sharper blends do not excite the axes); (c) shifts the axis
   commands by the deflection along the path where the axes can move the WCP against it
@@ -98,7 +98,7 @@ class MoveVariant:
         Jerk-limited 7-phase s-curve (stretched to ``t_T``), the rest-to-rest polynomial of
         paper eq. 8 with r = 4, or the trapezoidal acceleration with smooth blends
         (:func:`feeddrive.flatness.blended_trapezoid`, blends of ``ramp``; C^4 as the polynomial,
-        with a lower peak acceleration at equal ``t_T``: 0.56 of it at ``ramp = 0.12``).
+        with a lower peak acceleration at equal ``t_T``: 0.58 of it at ``ramp = 0.14``).
     feedforward : {"standard", "exact", "none"}
         Standard NC feedforward, the exact (flatness) feedforward of the lumped model (position,
         speed and torque setpoints per drive), or position setpoints only.
@@ -121,7 +121,7 @@ class MoveVariant:
         where the NC jerk limits need it). Shorter blends lower the peak acceleration, and with it
         the structure's quasi-static deflection, but raise jerk and snap, which the lumped model's
         exact feedforward alone meets less well (the A axis' residual vibration grows); with the
-        flexible feedforward 0.12 keeps it below the polynomial's.
+        flexible feedforward 0.14 keeps it below the polynomial's.
     """
     name: str
     trajectory: str
@@ -129,7 +129,7 @@ class MoveVariant:
     aligned: bool = True
     label: str = ""
     deflection: bool = False
-    ramp: float = 0.12
+    ramp: float = 0.14
     flexible_ffw: bool = False
 
     def __post_init__(self):
@@ -552,7 +552,9 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
         Global (y, z) of the A axis at the start, m (the centre of the nominal WCP path);
         default: the model's at rest (:attr:`MachineModel.rest_axis_centre`), else (measured Y, 0).
     engine : str
-        Name of the engine (:data:`feeddrive.simulation.engines.ENGINES`).
+        Name of the engine (:data:`feeddrive.simulation.engines.ENGINES`). On ``"lti"`` (the
+        linearisation at rest, without Coulomb friction) the feedforward's friction compensation
+        (``control.friction_ffw``) is off.
     simulation : mapping, optional
         Further keywords of the engine (:func:`feeddrive.simulation.engines.run_engine`, e.g.
         ``spectral_radius``, ``modified_newton``).
@@ -570,6 +572,9 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     from ..flatness import YAModel
     from .engines import run_engine
 
+    if engine == "lti" and any(d.control.friction_ffw for d in machine.drives.values()):
+        # the linearisation at rest has no Coulomb friction: compensating it would be an error
+        machine = machine.with_values({f"axes.{ax}.control.friction_ffw": 0.0 for ax in ("Y", "A")})
     s = machine.sampling
     delay = s.setpoint_delay * s.position_cycle
     t_end = plan.t_E + t_settle

@@ -131,27 +131,27 @@ def test_emf_precontrol_effect():
 
 def test_structural_variant_at_the_workpiece(fig5):
     """README: the structure-aware variant against the s-curve on the joint move: WCP dynamic
-    7.77 um (against 15.8), Y peak 0.0689 um, A peak 0.134 arcsec, residual vibration Y 0.0205 um
-    and A 0.0288 arcsec; each part alone: the trajectory (``trapezoid_exact``) WCP dynamic 10.2 um
-    with A residual 0.591 arcsec, the flexible feedforward on the polynomial (``poly_flex``) A
-    residual 0.0104 arcsec, the deflection feedforward on the polynomial (``poly_deflection``) WCP
-    dynamic 12.8 um."""
-    assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(7.77 * UM, rel=0.01)
-    assert _wcp(fig5, "joint", "trapezoid_exact", "dynamic") == pytest.approx(10.2 * UM, rel=0.01)
+    8.16 um (against 15.7), Y peak 0.0657 um, A peak 0.0794 arcsec, residual vibration Y
+    0.00925 um and A 0.0239 arcsec; each part alone: the trajectory (``trapezoid_exact``) WCP
+    dynamic 10.7 um with A residual 0.350 arcsec, the flexible feedforward on the polynomial
+    (``poly_flex``) A residual 0.0154 arcsec, the deflection feedforward on the polynomial
+    (``poly_deflection``) WCP dynamic 12.8 um."""
+    assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(8.16 * UM, rel=0.01)
+    assert _wcp(fig5, "joint", "trapezoid_exact", "dynamic") == pytest.approx(10.7 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "poly_deflection", "dynamic") == pytest.approx(12.8 * UM, rel=0.01)
-    assert _m(fig5, "joint", "trapezoid_exact", "A")["residual_amplitude"] == pytest.approx(0.591 * ARCSEC, rel=0.02)
-    assert _m(fig5, "joint", "poly_flex", "A")["residual_amplitude"] == pytest.approx(0.0104 * ARCSEC, rel=0.02)
+    assert _m(fig5, "joint", "trapezoid_exact", "A")["residual_amplitude"] == pytest.approx(0.350 * ARCSEC, rel=0.02)
+    assert _m(fig5, "joint", "poly_flex", "A")["residual_amplitude"] == pytest.approx(0.0154 * ARCSEC, rel=0.02)
     # README: what is left is the horizontal (z) deflection
     run = fig5[("joint", "poly_structural")].run
     sel = run.t >= run.t_S - 1e-12
     d = (run.wcp_error - run.wcp_static)[sel]
     assert np.max(np.abs(d[:, 1])) > 0.95 * np.max(np.hypot(d[:, 0], d[:, 1]))
     m = _m(fig5, "joint", "poly_structural", "Y")
-    assert m["peak_following_error"] == pytest.approx(0.0689 * UM, rel=0.02)
-    assert m["residual_amplitude"] == pytest.approx(0.0205 * UM, rel=0.02)
+    assert m["peak_following_error"] == pytest.approx(0.0657 * UM, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.00925 * UM, rel=0.02)
     m = _m(fig5, "joint", "poly_structural", "A")
-    assert m["peak_following_error"] == pytest.approx(0.134 * ARCSEC, rel=0.02)
-    assert m["residual_amplitude"] == pytest.approx(0.0288 * ARCSEC, rel=0.02)
+    assert m["peak_following_error"] == pytest.approx(0.0794 * ARCSEC, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.0239 * ARCSEC, rel=0.02)
 
 
 def test_deflection_coefficients_match_the_simulated_move(fig5):
