@@ -529,6 +529,20 @@ class Machine:
         return machine_from_dict(data, source=f"{self.source} (modified)")
 
 
+    def without_coulomb_friction(self) -> "Machine":
+        """A copy without Coulomb friction: the guides' and bearings' Coulomb terms, their lumped
+        twins and the feedforward's compensation (``control.friction_ffw``) zero; the viscous
+        friction stays. The machine a linearisation at rest sees (and the benchmarks' machine
+        where they compare with one)."""
+        values = {"y_axis.guide_coulomb": 0.0, "a_axis.bearing_coulomb": 0.0,
+                  **{f"drives.{n}.control.friction_ffw": 0.0 for n in self.drives}}
+        data = self.to_dict()
+        for key in ("F_c", "T_c"):
+            if key in data.get("lumped", {}):
+                values[f"lumped.{key}"] = 0.0
+        return self.with_values(values)
+
+
 def expand_axis_keys(values: Mapping[str, Any], drives: Mapping[str, Any], source: str = "<dict>") -> dict:
     """``axes.<axis>.<table>.<key>`` -> ``drives.<drive>.<table>.<key>`` for every drive of the axis.
 

@@ -1,6 +1,6 @@
 """The nonlinear flexible machine in Exudyn: today's configuration against the current one, one table.
 
-    .venv/bin/python bench/bench_exudyn_machine.py [--t 0.3] [--out results/bench] [--quick]
+    .venv/bin/python bench/bench_exudyn_machine.py [--t 0.3] [--out results/bench] [--quick] [--no-coulomb]
 
 Scenario: the flexible reference machine (8 + 8 eigenmodes), six drives with their cascade
 controllers, the default positioning moves of :mod:`feeddrive.studies.positioning` (Y 0 -> 0.1 m
@@ -106,6 +106,8 @@ def main(argv=None) -> int:
     ap.add_argument("--t-pre", type=float, default=0.02, help="rest before the move, s")
     ap.add_argument("--out", type=Path, default=REPO / "results" / "bench")
     ap.add_argument("--quick", action="store_true", help="fewer repeats of the residual / Jacobian timings")
+    ap.add_argument("--no-coulomb", action="store_true",
+                    help="the reference machine without its Coulomb friction (Machine.without_coulomb_friction)")
     args = ap.parse_args(argv)
 
     from feeddrive import load_machine, reference_machine_path
@@ -119,6 +121,8 @@ def main(argv=None) -> int:
         return 1
     load0 = os.getloadavg()
     machine = load_machine(reference_machine_path())
+    if args.no_coulomb:
+        machine = machine.without_coulomb_friction()
     Tc = machine.sampling.current_cycle
     plan = plan_moves(machine, (0.0, 0.1), (0.0, math.radians(30.0)), t_pre=args.t_pre)
     T = args.t

@@ -574,7 +574,7 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
 
     if engine == "lti" and any(d.control.friction_ffw for d in machine.drives.values()):
         # the linearisation at rest has no Coulomb friction: compensating it would be an error
-        machine = machine.with_values({f"axes.{ax}.control.friction_ffw": 0.0 for ax in ("Y", "A")})
+        machine = machine.without_coulomb_friction()
     s = machine.sampling
     delay = s.setpoint_delay * s.position_cycle
     t_end = plan.t_E + t_settle

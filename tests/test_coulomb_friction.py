@@ -164,3 +164,14 @@ def test_flexible_exudyn_machine_slides_through_both_laws_at_the_default_step():
     for n in ("Y1", "A_left_main"):
         e1, e2 = (runs[s].log.drive(n).control_deviation[:rows] for s in (1, 2))
         assert np.max(np.abs(e1 - e2)) < 0.01 * np.max(np.abs(e2)), (n, np.max(np.abs(e1 - e2)) / np.max(np.abs(e2)))
+
+
+def test_without_coulomb_friction_keeps_the_viscous_part():
+    m = fd.load_machine("reference")
+    off = m.without_coulomb_friction()
+    assert m.y_axis.guide_coulomb > 0 and m.a_axis.bearing_coulomb > 0
+    assert off.y_axis.guide_coulomb == off.a_axis.bearing_coulomb == 0.0
+    assert off.lumped()["F_c"] == off.lumped()["T_c"] == 0.0
+    assert all(d.control.friction_ffw == 0.0 for d in off.drives.values())
+    assert off.y_axis.guide_friction == m.y_axis.guide_friction
+    assert off.a_axis.bearing_friction == m.a_axis.bearing_friction
