@@ -38,13 +38,9 @@ except ImportError:  # pragma: no cover - exercised only without numba
 
 if numba is not None:
     _njit = numba.njit(cache=True, nogil=True)
-    #: a kernel inlined into its callers (numba IR): no call, no reference counting of its arrays
-    _njit_inline = numba.njit(cache=True, nogil=True, inline="always")
 else:  # pragma: no cover - the kernels stay plain Python functions, and are not used
     def _njit(f):
         return f
-
-    _njit_inline = _njit
 
 # columns of the packed drive arrays
 _P_KV, _P_KT, _P_AW, _P_AWKT, _P_INVKT, _P_IMAX, _P_UMAX, _P_WMAX = range(8)
@@ -176,256 +172,6 @@ def unpack(bank, p: dict) -> None:
 
 # ------------------------------------------------------------------------------ kernels ---
 @_njit
-def _phases(KS):
-    """The schedule of a bank at its present cycle ``KS[_K]`` as :func:`_cycle` counts it: phases of
-    the position, speed and log cycles and the position-tick index (int64 (4,))."""
-    k0 = KS[_K]
-    PH = np.empty(4, np.int64)
-    PH[0] = k0 % KS[_PR]
-    PH[1] = k0 % KS[_SR]
-    PH[2] = k0 % KS[_DEC]
-    PH[3] = k0 // KS[_PR]
-    return PH
-
-
-@_njit_inline
-def _cycle(Tc, y, tq_out, PH, B):
-    """One current cycle of the bank on the measurements ``y`` ([angles, speeds, positions] in bank
-    order): the torques to ``tq_out``, the state advanced in place. ``B``: the packed arrays as a
-    tuple in the order of ``_ORDER`` (:func:`pack`). ``PH`` holds the schedule as
-    counters (no integer division per cycle): the phases of the position, speed and log cycles and
-    the position-tick index (:func:`_phases`). Returns 0, or 1 at a gantry trip (INFO: group,
-    member, t, difference, limit).
-
-    Inlined into its callers (numba ``inline="always"``): a call taking the arrays would cost the
-    reference counting of every array per cycle.
-    """
-    (DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP, SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CP, CS, KS,
-     LOG, WORK, INFO) = B
-    nd = DP.shape[0]
-    o_ang, o_spd, o_pos = 0, nd, 2 * nd
-    ph_p, ph_s, ph_d, j_p = PH[0], PH[1], PH[2], PH[3]
-    kc = KS[_K]  # the bank's cycle count
-    t = kc * Tc
-    # the scheduling of ControllerBank._cycle, in its order; the element updates (Delay.step ring
-    # buffers, DiscreteFilter.step, PIController, RLCircuit) are written out in place
-    if ph_p == 0:
-        j = j_p
-        L = SP.shape[2]
-        jj = j if j < L else L - 1
-        n_pos = POS.shape[0]
-        for q in range(n_pos + SUBS.shape[0]):  # the position drives, then the subs (the bank's order)
-            if q < n_pos:  # position tick: measure, delay, P controller with speed feedforward
-                i = POS[q]
-                im = i
-                x = y[o_pos + i] if DIRECT[i] else y[o_ang + i] * INV_MPL[i]
-                XA[i] = x
-                n_d = DL[i, _D_XM]
-                if kc == 0:  # CascadeDrive.start_at: the buffer holds the first measurement
-                    for jb in range(n_d):
-                        DB[i, _D_XM, jb] = x
-                if n_d == 0:
-                    x_m = x
-                else:
-                    j_d = DI[i, _D_XM]
-                    x_m = DB[i, _D_XM, j_d]
-                    DB[i, _D_XM, j_d] = x
-                    DI[i, _D_XM] = j_d + 1 if j_d + 1 < n_d else 0
-                x_set = SP[i, 0, jj]
-                DS[i, _S_XSET] = x_set
-                DS[i, _S_XMEAS] = x_m
-                w_c = DP[i, _P_KV] * (x_set - x_m) + SP[i, 1, jj]
-            else:  # a sub takes its main's speed command
-                i = SUBS[q - n_pos, 0]
-                im = SUBS[q - n_pos, 1]
-                w_c = DS[im, _S_WCMD]
-            # feed_speed: speed command and current feedforward through the computation delay
-            i_f = SP[i, 2, jj]
-            DS[i, _S_WCMD] = w_c
-            n_d = DL[i, _D_WCMD]
-            if n_d == 0:
-                DS[i, _S_WSET] = w_c
-            else:
-                j_d = DI[i, _D_WCMD]
-                DS[i, _S_WSET] = DB[i, _D_WCMD, j_d]
-                DB[i, _D_WCMD, j_d] = w_c
-                DI[i, _D_WCMD] = j_d + 1 if j_d + 1 < n_d else 0
-            n_d = DL[i, _D_IFFW]
-            if n_d == 0:
-                DS[i, _S_IFFW] = i_f
-            else:
-                j_d = DI[i, _D_IFFW]
-                DS[i, _S_IFFW] = DB[i, _D_IFFW, j_d]
-                DB[i, _D_IFFW, j_d] = i_f
-                DI[i, _D_IFFW] = j_d + 1 if j_d + 1 < n_d else 0
-            if q < n_pos:
-                XM[i] = x_m
-            else:
-                DS[i, _S_XSET] = DS[im, _S_XSET]
-                v = y[o_ang + i] * INV_MPL[i]
-                XA[i] = v
-                XM[i] = v
-        for g in range(GG.shape[0]):
-            xg = XM[GG[g]]
-            for m in range(GN[g]):
-                GD[g, m] = XM[GM[g, m]] - xg
-            if GEN[g]:
-                lim = GLIM[g]
-                for m in range(GN[g]):
-                    d = GD[g, m]
-                    if d > lim or d < -lim:
-                        INFO[0] = g
-                        INFO[1] = m
-                        INFO[2] = t
-                        INFO[3] = d
-                        INFO[4] = lim
-                        return 1
-    if ph_s == 0:
-        for i in range(nd):
-            WORK[0, i] = 0.0  # speed corrections of the main-sub couplings
-            WORK[1, i] = 0.0  # tension torques
-        for c in range(CI.shape[0]):
-            im = CI[c, 0]
-            isub = CI[c, 1]
-            M_main = DS[im, _S_ICMD] * DP[im, _P_KT]
-            M_sub = DS[isub, _S_ICMD] * DP[isub, _P_KT]
-            Mp = CS[c, 6]
-            w = CP[c, 2]
-            e = (1.0 - w) * (M_main - Mp) - w * (M_sub + Mp)
-            CS[c, 4] = e
-            CS[c, 1] = e
-            dn = CP[c, 0] * e + CS[c, 0]
-            CS[c, 5] = dn
-            CS[c, 0] += CP[c, 1] * (CP[c, 0] * CS[c, 1] + 0.0)
-            xf = CP[c, 3]  # the tension PT1 (coefficients CP[c, 4:9], state CS[c, 2:4])
-            yf = CP[c, 4] * xf + CS[c, 2]
-            CS[c, 2] = CP[c, 5] * xf - CP[c, 7] * yf + CS[c, 3]
-            CS[c, 3] = CP[c, 6] * xf - CP[c, 8] * yf
-            CS[c, 6] = yf
-            WORK[0, im] -= dn
-            WORK[0, isub] += dn
-            WORK[1, im] += yf
-            WORK[1, isub] -= yf
-        for i in range(nd):
-            w_in = y[o_spd + i]
-            n_d = DL[i, _D_WM]
-            if n_d == 0:
-                w_m = w_in
-            else:
-                j_d = DI[i, _D_WM]
-                w_m = DB[i, _D_WM, j_d]
-                DB[i, _D_WM, j_d] = w_in
-                DI[i, _D_WM] = j_d + 1 if j_d + 1 < n_d else 0
-            xf = DS[i, _S_WSET] + 0.0  # the speed-setpoint filter (FC[i, 0])
-            yf = FC[i, 0, 0] * xf + FS[i, 0, 0]
-            FS[i, 0, 0] = FC[i, 0, 1] * xf - FC[i, 0, 3] * yf + FS[i, 0, 1]
-            FS[i, 0, 1] = FC[i, 0, 2] * xf - FC[i, 0, 4] * yf
-            w_ref = yf + WORK[0, i]
-            w_max = DP[i, _P_WMAX]
-            if w_ref > w_max:
-                w_ref = w_max
-            elif w_ref < -w_max:
-                w_ref = -w_max
-            e = w_ref - w_m
-            DS[i, _S_SE] = e
-            m = DP[i, _P_SKP] * e + DS[i, _S_SX]
-            for f in range(1, 1 + NF[i]):  # the current-setpoint filters
-                yf = FC[i, f, 0] * m + FS[i, f, 0]
-                FS[i, f, 0] = FC[i, f, 1] * m - FC[i, f, 3] * yf + FS[i, f, 1]
-                FS[i, f, 1] = FC[i, f, 2] * m - FC[i, f, 4] * yf
-                m = yf
-            inv_kT = DP[i, _P_INVKT]
-            cur = m * inv_kT + DS[i, _S_IFFW] + (WORK[1, i] + 0.0) * inv_kT
-            i_max = DP[i, _P_IMAX]
-            i_lim = i_max if cur > i_max else (-i_max if cur < -i_max else cur)
-            DS[i, _S_SX] += DP[i, _P_SRATIO] * (DP[i, _P_SKP] * DS[i, _S_SE] + (i_lim - cur) * DP[i, _P_AWKT])
-            DS[i, _S_WREF] = w_ref
-            DS[i, _S_WMEAS] = w_m
-            DS[i, _S_ICMD] = i_lim
-            n_d = DL[i, _D_ICMD]
-            if n_d == 0:
-                DS[i, _S_ISET] = i_lim
-            else:
-                j_d = DI[i, _D_ICMD]
-                DS[i, _S_ISET] = DB[i, _D_ICMD, j_d]
-                DB[i, _D_ICMD, j_d] = i_lim
-                DI[i, _D_ICMD] = j_d + 1 if j_d + 1 < n_d else 0
-    log = ph_d == 0
-    r = KS[_ROWS]
-    write = log and r < KS[_CAP]
-    if write:
-        LOG[r, 0] = t
-    for i in range(nd):
-        # the current loop and the motor circuit (CascadeDrive.current_tick)
-        i_act = DS[i, _S_I]
-        n_d = DL[i, _D_IM]
-        if n_d == 0:
-            i_m = i_act
-        else:
-            j_d = DI[i, _D_IM]
-            i_m = DB[i, _D_IM, j_d]
-            DB[i, _D_IM, j_d] = i_act
-            DI[i, _D_IM] = j_d + 1 if j_d + 1 < n_d else 0
-        e = DS[i, _S_ISET] - i_m
-        DS[i, _S_CE] = e
-        u = DP[i, _P_CKP] * e + DS[i, _S_CX] + DP[i, _P_KEMF] * DS[i, _S_WMEAS]
-        u_max = DP[i, _P_UMAX]
-        u_lim = u_max if u > u_max else (-u_max if u < -u_max else u)
-        DS[i, _S_CX] += DP[i, _P_CRATIO] * (DP[i, _P_CKP] * DS[i, _S_CE] + (u_lim - u) * DP[i, _P_AW])
-        DS[i, _S_IMEAS] = i_m
-        n_d = DL[i, _D_U]
-        if n_d == 0:
-            u_app = u_lim
-        else:
-            j_d = DI[i, _D_U]
-            u_app = DB[i, _D_U, j_d]
-            DB[i, _D_U, j_d] = u_lim
-            DI[i, _D_U] = j_d + 1 if j_d + 1 < n_d else 0
-        DS[i, _S_U] = u_app
-        w_in = y[o_spd + i]
-        v = u_app - DP[i, _P_KE] * w_in
-        DS[i, _S_I] = DP[i, _P_A] * i_act + DP[i, _P_B] * v
-        tq = DP[i, _P_KT] * (DP[i, _P_M] * i_act + DP[i, _P_H] * v)
-        DS[i, _S_TQ] = tq
-        tq_out[i] = tq
-        if write:
-            b = 1 + 9 * i
-            x_set = DS[i, _S_XSET]
-            LOG[r, b] = x_set
-            LOG[r, b + 1] = XA[i]
-            LOG[r, b + 2] = x_set - XM[i]
-            LOG[r, b + 3] = DS[i, _S_WREF]
-            LOG[r, b + 4] = w_in
-            LOG[r, b + 5] = DS[i, _S_ISET]
-            LOG[r, b + 6] = i_act
-            LOG[r, b + 7] = tq
-            LOG[r, b + 8] = u_app
-    if write:
-        col = 1 + 9 * nd
-        for g in range(GG.shape[0]):
-            for m in range(GN[g]):
-                LOG[r, col] = GD[g, m]
-                col += 1
-        for c in range(CI.shape[0]):
-            LOG[r, col] = CS[c, 4]
-            LOG[r, col + 1] = CS[c, 6]
-            col += 2
-        KS[_ROWS] = r + 1
-    elif log:
-        KS[_TRUNC] = 1
-    KS[_K] = kc + 1
-    ph_p += 1
-    if ph_p == KS[_PR]:
-        ph_p = 0
-        j_p += 1
-    PH[0] = ph_p
-    PH[1] = ph_s + 1 if ph_s + 1 < KS[_SR] else 0
-    PH[2] = ph_d + 1 if ph_d + 1 < KS[_DEC] else 0
-    PH[3] = j_p
-    return 0
-
-
-@_njit
 def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
          DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP, SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CP, CS,
          KS, LOG, WORK, INFO):
@@ -449,12 +195,14 @@ def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
     ys = np.empty(nd)
     yap = np.empty(2 * nd)
     o_ang, o_spd, o_pos = 0, nd, 2 * nd
-    PH = _phases(KS)
-    B = (DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP, SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CP, CS, KS,
-         LOG, WORK, INFO)
+    k0 = KS[_K]
+    # the schedule as counters (no integer division per cycle): phases of the position, speed and
+    # log cycles and the position-tick index
+    ph_p, ph_s, ph_d, j_p = k0 % KS[_PR], k0 % KS[_SR], k0 % KS[_DEC], k0 // KS[_PR]
     if mode == 1:  # the motor speeds at the first cycle (then from the stacked plant product)
         np.dot(Cspd, xs, ys)
     for k in range(n):
+        t = (k0 + k) * Tc
         if mode == 1:
             # measurements at the rates the bank samples them: the motor speeds every cycle (current
             # loop back-EMF, speed loop), angles and load positions at the position ticks only
@@ -462,7 +210,7 @@ def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
                 y[o_spd + r] = ym0[o_spd + r] + ys[r]
                 if not np.isfinite(y[o_spd + r]):
                     return 2, k
-            if PH[0] == 0:
+            if ph_p == 0:
                 np.dot(Capos, xs, yap)
                 for r in range(nd):
                     y[o_ang + r] = ym0[o_ang + r] + yap[r]
@@ -472,8 +220,223 @@ def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
         else:
             for r in range(ny):
                 y[r] = YM[k, r]
-        if _cycle(Tc, y, tq_out, PH, B) == 1:
-            return 1, k
+        # ---- one current cycle: the scheduling of ControllerBank._cycle, in its order. The element
+        # updates (Delay.step ring buffers, DiscreteFilter.step, PIController, RLCircuit) are written
+        # out in place: a helper function taking the arrays costs reference counting of every array
+        # per call (measured: 0.74 instead of 0.12 us per cycle for the six drives) ----
+        kc = KS[_K]  # the bank's cycle count (= k0 + k)
+        if ph_p == 0:
+            j = j_p
+            L = SP.shape[2]
+            jj = j if j < L else L - 1
+            n_pos = POS.shape[0]
+            for q in range(n_pos + SUBS.shape[0]):  # the position drives, then the subs (the bank's order)
+                if q < n_pos:  # position tick: measure, delay, P controller with speed feedforward
+                    i = POS[q]
+                    im = i
+                    x = y[o_pos + i] if DIRECT[i] else y[o_ang + i] * INV_MPL[i]
+                    XA[i] = x
+                    n_d = DL[i, _D_XM]
+                    if kc == 0:  # CascadeDrive.start_at: the buffer holds the first measurement
+                        for jb in range(n_d):
+                            DB[i, _D_XM, jb] = x
+                    if n_d == 0:
+                        x_m = x
+                    else:
+                        j_d = DI[i, _D_XM]
+                        x_m = DB[i, _D_XM, j_d]
+                        DB[i, _D_XM, j_d] = x
+                        DI[i, _D_XM] = j_d + 1 if j_d + 1 < n_d else 0
+                    x_set = SP[i, 0, jj]
+                    DS[i, _S_XSET] = x_set
+                    DS[i, _S_XMEAS] = x_m
+                    w_c = DP[i, _P_KV] * (x_set - x_m) + SP[i, 1, jj]
+                else:  # a sub takes its main's speed command
+                    i = SUBS[q - n_pos, 0]
+                    im = SUBS[q - n_pos, 1]
+                    w_c = DS[im, _S_WCMD]
+                # feed_speed: speed command and current feedforward through the computation delay
+                i_f = SP[i, 2, jj]
+                DS[i, _S_WCMD] = w_c
+                n_d = DL[i, _D_WCMD]
+                if n_d == 0:
+                    DS[i, _S_WSET] = w_c
+                else:
+                    j_d = DI[i, _D_WCMD]
+                    DS[i, _S_WSET] = DB[i, _D_WCMD, j_d]
+                    DB[i, _D_WCMD, j_d] = w_c
+                    DI[i, _D_WCMD] = j_d + 1 if j_d + 1 < n_d else 0
+                n_d = DL[i, _D_IFFW]
+                if n_d == 0:
+                    DS[i, _S_IFFW] = i_f
+                else:
+                    j_d = DI[i, _D_IFFW]
+                    DS[i, _S_IFFW] = DB[i, _D_IFFW, j_d]
+                    DB[i, _D_IFFW, j_d] = i_f
+                    DI[i, _D_IFFW] = j_d + 1 if j_d + 1 < n_d else 0
+                if q < n_pos:
+                    XM[i] = x_m
+                else:
+                    DS[i, _S_XSET] = DS[im, _S_XSET]
+                    v = y[o_ang + i] * INV_MPL[i]
+                    XA[i] = v
+                    XM[i] = v
+            for g in range(GG.shape[0]):
+                xg = XM[GG[g]]
+                for m in range(GN[g]):
+                    GD[g, m] = XM[GM[g, m]] - xg
+                if GEN[g]:
+                    lim = GLIM[g]
+                    for m in range(GN[g]):
+                        d = GD[g, m]
+                        if d > lim or d < -lim:
+                            INFO[0] = g
+                            INFO[1] = m
+                            INFO[2] = t
+                            INFO[3] = d
+                            INFO[4] = lim
+                            return 1, k
+        if ph_s == 0:
+            for i in range(nd):
+                WORK[0, i] = 0.0  # speed corrections of the main-sub couplings
+                WORK[1, i] = 0.0  # tension torques
+            for c in range(CI.shape[0]):
+                im = CI[c, 0]
+                isub = CI[c, 1]
+                M_main = DS[im, _S_ICMD] * DP[im, _P_KT]
+                M_sub = DS[isub, _S_ICMD] * DP[isub, _P_KT]
+                Mp = CS[c, 6]
+                w = CP[c, 2]
+                e = (1.0 - w) * (M_main - Mp) - w * (M_sub + Mp)
+                CS[c, 4] = e
+                CS[c, 1] = e
+                dn = CP[c, 0] * e + CS[c, 0]
+                CS[c, 5] = dn
+                CS[c, 0] += CP[c, 1] * (CP[c, 0] * CS[c, 1] + 0.0)
+                xf = CP[c, 3]  # the tension PT1 (coefficients CP[c, 4:9], state CS[c, 2:4])
+                yf = CP[c, 4] * xf + CS[c, 2]
+                CS[c, 2] = CP[c, 5] * xf - CP[c, 7] * yf + CS[c, 3]
+                CS[c, 3] = CP[c, 6] * xf - CP[c, 8] * yf
+                CS[c, 6] = yf
+                WORK[0, im] -= dn
+                WORK[0, isub] += dn
+                WORK[1, im] += yf
+                WORK[1, isub] -= yf
+            for i in range(nd):
+                w_in = y[o_spd + i]
+                n_d = DL[i, _D_WM]
+                if n_d == 0:
+                    w_m = w_in
+                else:
+                    j_d = DI[i, _D_WM]
+                    w_m = DB[i, _D_WM, j_d]
+                    DB[i, _D_WM, j_d] = w_in
+                    DI[i, _D_WM] = j_d + 1 if j_d + 1 < n_d else 0
+                xf = DS[i, _S_WSET] + 0.0  # the speed-setpoint filter (FC[i, 0])
+                yf = FC[i, 0, 0] * xf + FS[i, 0, 0]
+                FS[i, 0, 0] = FC[i, 0, 1] * xf - FC[i, 0, 3] * yf + FS[i, 0, 1]
+                FS[i, 0, 1] = FC[i, 0, 2] * xf - FC[i, 0, 4] * yf
+                w_ref = yf + WORK[0, i]
+                w_max = DP[i, _P_WMAX]
+                if w_ref > w_max:
+                    w_ref = w_max
+                elif w_ref < -w_max:
+                    w_ref = -w_max
+                e = w_ref - w_m
+                DS[i, _S_SE] = e
+                m = DP[i, _P_SKP] * e + DS[i, _S_SX]
+                for f in range(1, 1 + NF[i]):  # the current-setpoint filters
+                    yf = FC[i, f, 0] * m + FS[i, f, 0]
+                    FS[i, f, 0] = FC[i, f, 1] * m - FC[i, f, 3] * yf + FS[i, f, 1]
+                    FS[i, f, 1] = FC[i, f, 2] * m - FC[i, f, 4] * yf
+                    m = yf
+                inv_kT = DP[i, _P_INVKT]
+                cur = m * inv_kT + DS[i, _S_IFFW] + (WORK[1, i] + 0.0) * inv_kT
+                i_max = DP[i, _P_IMAX]
+                i_lim = i_max if cur > i_max else (-i_max if cur < -i_max else cur)
+                DS[i, _S_SX] += DP[i, _P_SRATIO] * (DP[i, _P_SKP] * DS[i, _S_SE] + (i_lim - cur) * DP[i, _P_AWKT])
+                DS[i, _S_WREF] = w_ref
+                DS[i, _S_WMEAS] = w_m
+                DS[i, _S_ICMD] = i_lim
+                n_d = DL[i, _D_ICMD]
+                if n_d == 0:
+                    DS[i, _S_ISET] = i_lim
+                else:
+                    j_d = DI[i, _D_ICMD]
+                    DS[i, _S_ISET] = DB[i, _D_ICMD, j_d]
+                    DB[i, _D_ICMD, j_d] = i_lim
+                    DI[i, _D_ICMD] = j_d + 1 if j_d + 1 < n_d else 0
+        log = ph_d == 0
+        r = KS[_ROWS]
+        write = log and r < KS[_CAP]
+        if write:
+            LOG[r, 0] = t
+        for i in range(nd):
+            # the current loop and the motor circuit (CascadeDrive.current_tick)
+            i_act = DS[i, _S_I]
+            n_d = DL[i, _D_IM]
+            if n_d == 0:
+                i_m = i_act
+            else:
+                j_d = DI[i, _D_IM]
+                i_m = DB[i, _D_IM, j_d]
+                DB[i, _D_IM, j_d] = i_act
+                DI[i, _D_IM] = j_d + 1 if j_d + 1 < n_d else 0
+            e = DS[i, _S_ISET] - i_m
+            DS[i, _S_CE] = e
+            u = DP[i, _P_CKP] * e + DS[i, _S_CX] + DP[i, _P_KEMF] * DS[i, _S_WMEAS]
+            u_max = DP[i, _P_UMAX]
+            u_lim = u_max if u > u_max else (-u_max if u < -u_max else u)
+            DS[i, _S_CX] += DP[i, _P_CRATIO] * (DP[i, _P_CKP] * DS[i, _S_CE] + (u_lim - u) * DP[i, _P_AW])
+            DS[i, _S_IMEAS] = i_m
+            n_d = DL[i, _D_U]
+            if n_d == 0:
+                u_app = u_lim
+            else:
+                j_d = DI[i, _D_U]
+                u_app = DB[i, _D_U, j_d]
+                DB[i, _D_U, j_d] = u_lim
+                DI[i, _D_U] = j_d + 1 if j_d + 1 < n_d else 0
+            DS[i, _S_U] = u_app
+            w_in = y[o_spd + i]
+            v = u_app - DP[i, _P_KE] * w_in
+            DS[i, _S_I] = DP[i, _P_A] * i_act + DP[i, _P_B] * v
+            tq = DP[i, _P_KT] * (DP[i, _P_M] * i_act + DP[i, _P_H] * v)
+            DS[i, _S_TQ] = tq
+            tq_out[i] = tq
+            if write:
+                b = 1 + 9 * i
+                x_set = DS[i, _S_XSET]
+                LOG[r, b] = x_set
+                LOG[r, b + 1] = XA[i]
+                LOG[r, b + 2] = x_set - XM[i]
+                LOG[r, b + 3] = DS[i, _S_WREF]
+                LOG[r, b + 4] = w_in
+                LOG[r, b + 5] = DS[i, _S_ISET]
+                LOG[r, b + 6] = i_act
+                LOG[r, b + 7] = tq
+                LOG[r, b + 8] = u_app
+        if write:
+            col = 1 + 9 * nd
+            for g in range(GG.shape[0]):
+                for m in range(GN[g]):
+                    LOG[r, col] = GD[g, m]
+                    col += 1
+            for c in range(CI.shape[0]):
+                LOG[r, col] = CS[c, 4]
+                LOG[r, col + 1] = CS[c, 6]
+                col += 2
+            KS[_ROWS] = r + 1
+        elif log:
+            KS[_TRUNC] = 1
+        KS[_K] = kc + 1
+        ph_p += 1
+        if ph_p == KS[_PR]:
+            ph_p = 0
+            j_p += 1
+        ph_s = ph_s + 1 if ph_s + 1 < KS[_SR] else 0
+        ph_d = ph_d + 1 if ph_d + 1 < KS[_DEC] else 0
+        # ---- end of the cycle ----
         for i in range(nd):
             U[k, i] = tq_out[i]
         if mode == 1:
