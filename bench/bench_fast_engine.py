@@ -21,7 +21,8 @@ variant's peak following error on that axis (``compare.csv``, ``compare.json``).
 
 ``speed``: CPU s per simulated second of the LTI path (:func:`~feeddrive.simulation.lti_engine.
 simulate_linear`), the fast engine and Exudyn (one current cycle per step, solver "fast") in one
-run, six controlled drives, the default joint move (``speed.json``).
+run, six controlled drives, the default joint move (``speed.json``); the compiled engines (LTI, fast)
+after one untimed run that loads their kernels, the median of ``--repeat`` runs.
 
 ``front``: the speed-accuracy front of the modal reduction (:mod:`feeddrive.simulation.
 fast_reduce`): per cut-off frequency the engine's coordinates, its CPU s per simulated second on
@@ -182,10 +183,12 @@ def cmd_speed(args) -> None:
     static = _fast_static_path(machine, fm, plan, "joint", fm.start_model(pose))
     for name, (model, fn) in runs.items():
         cpu = []
-        for _ in range(1 if name == "exudyn" else args.repeat):
+        for i in range(1 if name == "exudyn" else 1 + args.repeat):
             with routed(fn, cpu):
                 simulate_move(machine, model, plan, "joint", v, t_settle=0.1, sample_time=SAMPLE_TIME,
                               axis_centre=centre, static=static)
+        if name != "exudyn":
+            cpu = cpu[1:]  # the first run loads the compiled kernels (numba's cache): not timed
         per = sorted(c / t for c, t in cpu)
         out[name] = {"cpu_per_simulated_s": per[len(per) // 2], "runs": per, "simulated_s": cpu[0][1]}
         print(name, out[name], flush=True)

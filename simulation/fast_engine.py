@@ -718,7 +718,7 @@ class FastMachine:
             raise CouplingError(f"controller bank drives {unknown} are not drives of the machine {drives}")
         order = [drives.index(n) for n in bank.drive_names]
         t = dict(self.kernel_tables(backlash))
-        t["Cm"], t["ym_off"] = self._measurement_rows(bank.drive_names)
+        rows = self.kernel_rows(bank.drive_names, backlash)
         a_lo, a_hi = self.a_range if self.a_range is not None else (-np.inf, np.inf)
         t.update(y_lo=self.y_range[0] - s.y_margin, y_hi=self.y_range[1] + s.y_margin, a_lo=a_lo - 1e-9,
                  a_hi=a_hi + 1e-9)
@@ -728,7 +728,7 @@ class FastMachine:
         _, u0 = self.equilibrium(start)
         bank.reset()
         wall0, cpu0 = time.perf_counter(), time.process_time()
-        status, k, X, U, info = run_fast_loop(bank, n, s.substeps, t, x0, u0, order)
+        status, k, OUT, U, _, info = run_fast_loop(bank, n, s.substeps, t, rows, x0, u0, order)
         wall = time.perf_counter() - wall0
         if status == 2:
             raise SimulationError(f"fast engine: non-finite state at t = {k * h:.6g} s (start {start.label()})")
@@ -739,7 +739,7 @@ class FastMachine:
                                   + ("" if self.a_range is None else
                                      f", A {math.degrees(self.a_range[0]):g}..{math.degrees(self.a_range[1]):g} deg")
                                   + ")")
-        signals = self._signals(X, start)
+        signals = self._kernel_signals(OUT, rows, start)
         cells = np.unique(self._cell_of(signals["pose:A"]))
         bad = [int(i) for i in cells if not self.validity["valid_cells"][int(i)]]
         check = {"a_cells_visited": [int(i) for i in cells], "max_cell_error": float(max(
@@ -765,6 +765,65 @@ class FastMachine:
         from ..mbs_models.assembly import bridge_rotation
 
         return np.array([0.0, pose.y, 0.0]) + bridge_rotation(pose.a) @ self.coef["clamp"]
+
+    def kernel_rows(self, names, backlash: bool | None = None) -> dict:
+        """The rows the compiled loop applies to every state ``x = [w, w']`` of a run with the bank
+        drives ``names`` (bank order), each row once: ``S`` = [pose Y, pose A, the sensors stored
+        (every output but the workpiece point), then any channel or measurement row that is no
+        sensor row] with offsets ``s_off``; indices into them of the channel positions ``i_chp``
+        and speeds ``i_chv`` and of the bank's measurements ``i_meas`` ([motor angles, motor speeds,
+        load positions]); the first ``n_store`` are stored per sample. The workpiece point about
+        the equilibrium of the pose: from ``i_dep`` on ``S`` holds its rows ``(b, j)`` (basis
+        function ``b`` of the series, workpiece-point output ``j``), ``D_E`` those rows applied to
+        the equilibrium (on each term of the series of ``E``, on ``r_A``, on ``r_Y``), ``Y0_c`` its
+        equilibrium series and ``rho_dep`` its windings ([A, Y]); ``names_out`` the signal of every
+        stored row."""
+        t = self.kernel_tables(backlash)
+        c, o = self.coef, self.outputs
+        nw = len(self.names)
+        dep = [i for i, nm in enumerate(o) if nm.startswith("wcp")]
+        derived = {f"tcp_wcp:{ax}" for ax in "xyz"}  # from the workpiece point (_signals)
+        stored = [i for i, nm in enumerate(o) if i not in dep and nm not in derived]
+        R = [np.concatenate([c["P_pose"][0], np.zeros(nw)]), np.concatenate([c["P_pose"][1], np.zeros(nw)])]
+        R += [np.concatenate([c["Cq0"][i], c["Cv0"][i]]) for i in stored]
+        off = [float(c["p_off"][0]), float(c["p_off"][1])] + [float(c["y_off"][i]) for i in stored]
+        n_store = len(R)
+
+        def index(row, offset):
+            for q in range(len(R)):
+                if off[q] == offset and np.array_equal(R[q], row):
+                    return q
+            R.append(row)
+            off.append(offset)
+            return len(R) - 1
+
+        z = np.zeros(nw)
+        i_chp = [index(np.concatenate([t["CH_row"][j], z]), float(t["CH_off"][j])) for j in range(len(t["CH_row"]))]
+        i_chv = [index(np.concatenate([z, t["CH_row"][j]]), 0.0) for j in range(len(t["CH_row"]))]
+        Cm, ym_off = self._measurement_rows(names)
+        i_meas = [index(Cm[r], float(ym_off[r])) for r in range(len(Cm))]
+        nb = 2 * self.settings.harmonics + 1
+        D = np.vstack([np.hstack([c["C_q"][b][dep], c["C_v"][b][dep]]) for b in range(nb)])
+        i_dep = len(R)
+        Dq = D[:, :nw]
+        D_E = np.vstack([c["E"] @ Dq.T, Dq @ self.rigid_a, Dq @ self.rigid_y])  # D on [E(p); 0]: series, r_A, r_Y
+        return {"S": np.ascontiguousarray(np.vstack([np.array(R, float), D])),
+                "s_off": np.concatenate([off, np.zeros(len(D))]),
+                "i_chp": np.array(i_chp, np.int64), "i_chv": np.array(i_chv, np.int64),
+                "i_meas": np.array(i_meas, np.int64), "n_store": n_store, "i_dep": i_dep,
+                "D_E": np.ascontiguousarray(D_E),
+                "Y0_c": np.ascontiguousarray(c["y0"][:, dep]),
+                "rho_dep": np.ascontiguousarray(np.vstack([c["rho_a"][dep], c["rho_y"][dep]])),
+                "names_out": ("pose:Y", "pose:A") + tuple(o[i] for i in stored) + tuple(o[i] for i in dep)}
+
+    def _kernel_signals(self, OUT, rows, start: Pose) -> dict:
+        """The signals of the loop's outputs ``OUT`` (a row per stored signal), as :meth:`_signals`."""
+        out = {nm: OUT[i] for i, nm in enumerate(rows["names_out"])}
+        tcp = self.tool_point(start)
+        for k, ax in enumerate("xyz"):
+            out[f"tcp_wcp:{ax}"] = out[f"wcp:{ax}"] - tcp[k]
+        return {nm: out[nm] for nm in self.outputs + ("tcp_wcp:x", "tcp_wcp:y", "tcp_wcp:z", "pose:Y", "pose:A")
+                if nm in out}
 
     def _measurement_rows(self, names):
         """Rows on ``x = [w, w']`` and offsets of ``[motor angles, motor speeds, load positions]`` of

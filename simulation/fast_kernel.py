@@ -4,12 +4,17 @@ state-dependent large-motion, dead-band and friction inputs, and the controller 
 One loop over the plant steps (``substeps`` per current cycle); per step, with the state
 ``x = [w, w']`` (absolute coordinates of :mod:`.fast_identify`):
 
-1. the pose ``p = (Y, A) = P w + p_off`` (mean of the linear scales, mean of the bridge encoders);
+1. one product of the stacked sensor rows with the state, ``s = s_off + S x``: the pose ``p = (Y,
+   A)`` (mean of the linear scales, mean of the bridge encoders), every sensor the run stores, the
+   channels' sensor coordinates and speeds, the bank's measurements (each row once: a channel or
+   a measurement that is a sensor is an index into ``s``), and the rows of the workpiece point;
 2. the equilibrium at ``p``: ``E(p) = E_per(A) + r_A A + r_Y (Y - Y_ref)`` and the holding torques
-   ``u0(A)`` (trigonometric series of the identification);
-3. at the first step of a current cycle: the measurements ``[motor angles, motor speeds, load
-   positions] = ym_off + C_m x`` and one current cycle of the bank
-   (:func:`feeddrive.control.bank_kernel._run` in its measured mode, the bank's own arithmetic);
+   ``u0(A)`` (trigonometric series of the identification); the stored signals of the sample (the
+   workpiece point about ``E(p)`` with its pose-dependent rows, as
+   :meth:`~.fast_engine.FastMachine._signals` forms it from a state);
+3. at the first step of a current cycle: one current cycle of the bank on the measurements
+   ``[motor angles, motor speeds, load positions]`` (:func:`feeddrive.control.bank_kernel._run` in
+   its measured mode, the bank's own arithmetic);
 4. the state-dependent inputs of channel ``j``, acting along the sensor coordinate
    ``s_j = c_j w + s_off_j`` (generalised force ``F_j c_j^T``): gear dead band (the difference of
    the dead-band torque from the linear contact torque of the mesh), regularised Coulomb
@@ -20,6 +25,10 @@ One loop over the plant steps (``substeps`` per current cycle); per step, with t
    the velocity-quadratic forces (centripetal, Coriolis) of the pose-dependent mass matrix,
    ``h = M'(A) w' A' - 1/2 e_A w'^T M'(A) w'``; matrices, blend and ``g_h`` are renewed every
    ``update_every`` steps.
+
+The products (:func:`_mv`) sum in the order that vectorises (numba ``fastmath`` reassociation and
+fused multiply-adds only): the results differ from a BLAS product by rounding. The states are not
+kept (``keep_states`` for a check): the stored signals are a quarter of their size.
 
 Returns a status: 0 done, 1 gantry trip (the bank's INFO), 2 non-finite state, 3 the pose left
 the identified domain (``INFO2``: step, Y, A).
@@ -32,6 +41,12 @@ from ..control import bank_kernel
 from ..control.bank_kernel import _njit
 
 __all__ = ["run_fast_loop", "CHANNEL_DEAD_BAND", "CHANNEL_FRICTION", "CHANNEL_STIFFNESS"]
+
+#: the products of the loop (:func:`_mv`) may reorder their sums (vectorised) and fuse multiply-adds;
+#: nothing else is relaxed (no finite-math assumptions: the loop checks for non-finite states)
+_FASTMATH = frozenset({"reassoc", "contract"})
+_njit_fm = (bank_kernel.numba.njit(cache=True, nogil=True, fastmath=set(_FASTMATH)) if bank_kernel.numba is not None
+            else _njit)
 
 #: channel kinds
 CHANNEL_DEAD_BAND = 0
@@ -65,18 +80,48 @@ def _dtrig(a, H, out):
         out[2 * k] = k * c
 
 
+@_njit_fm
+def _mv(A, v, out):
+    """out = A v (rows of A; reassociated sums, four rows at a time)."""
+    R, C = A.shape
+    r4 = R - R % 4
+    for r in range(0, r4, 4):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        s3 = 0.0
+        for c in range(C):
+            vc = v[c]
+            s0 += A[r, c] * vc
+            s1 += A[r + 1, c] * vc
+            s2 += A[r + 2, c] * vc
+            s3 += A[r + 3, c] * vc
+        out[r] = s0
+        out[r + 1] = s1
+        out[r + 2] = s2
+        out[r + 3] = s3
+    for r in range(r4, R):
+        s = 0.0
+        for c in range(C):
+            s += A[r, c] * v[c]
+        out[r] = s
+
+
 @_njit
 def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo, a_hi, y_ref, update_every,
-          PHI, GU, GF, GQ, E_c, U0_c, MP_c, r_y, r_a, P_pose, p_off, Cm, ym_off, order, u_free, CH_row, CH_off,
-          CH_kind, CH_par, LAW_Y, LAW_K, coriolis, i_bridge, x0, X, U, INFO2,
-          DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP, SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CP, CS,
+          PHI, GU, GF, GQ, E_c, U0_c, MPR, r_y, r_a, S, s_off, i_chp, i_chv, i_meas, n_store, i_dep, D_E, Y0_c,
+          rho_dep,
+          order, u_free, CH_kind, CH_par, LAW_Y, LAW_K, coriolis, i_bridge, x0, OUT, U, X, INFO2,
+          DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP, SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CPc, CS,
           KS, LOG, WORK, INFO):
     nx = x0.shape[0]
     nw = nx // 2
     nd = u_free.shape[0]
     nb = order.shape[0]
-    nch = CH_row.shape[0]
+    nch = CH_kind.shape[0]
     nbasis = 2 * H + 1
+    ndep = Y0_c.shape[1]
+    keep_states = X.shape[0] == n_steps + 1
     x = x0.copy()
     xn = np.empty(nx)
     Ew = np.empty(nw)
@@ -88,45 +133,71 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
     PG = np.empty((nx, nx + nd + nch))
     vin = np.zeros(nx + nd + nch)
     gh = np.zeros(nx)
+    gh0 = np.zeros(nx)
+    gh1 = np.zeros(nx)
     hv = np.empty(nw)
     mv = np.empty(nw)
+    mvb = np.empty(MPR.shape[0])
+    wv = np.empty(nw)
     F = np.zeros(nch)
+    s = np.empty(S.shape[0])
     ym = np.empty((1, 3 * nb))
     tq = np.empty((1, nb))
     dummy = np.zeros((1, 1))
     dummy1 = np.zeros(1)
-    X[0] = x
-    for k in range(n_steps):
-        # ---- pose and equilibrium ----
-        Y = p_off[0]
-        A = p_off[1]
-        for r in range(nw):
-            Y += P_pose[0, r] * x[r]
-            A += P_pose[1, r] * x[r]
-        if not (np.isfinite(Y) and np.isfinite(A)):
-            INFO2[0] = k
-            return 2, k
-        if Y < y_lo or Y > y_hi or ((not periodic) and (A < a_lo or A > a_hi)):
-            INFO2[0] = k
-            INFO2[1] = Y
-            INFO2[2] = A
-            return 3, k
+    _mv(S, x, s)
+    for k in range(n_steps + 1):
+        # ---- pose and equilibrium of sample k ----
+        Y = s_off[0] + s[0]
+        A = s_off[1] + s[1]
+        if k < n_steps:
+            if not (np.isfinite(Y) and np.isfinite(A)):
+                INFO2[0] = k
+                return 2, k
+            if Y < y_lo or Y > y_hi or ((not periodic) and (A < a_lo or A > a_hi)):
+                INFO2[0] = k
+                INFO2[1] = Y
+                INFO2[2] = A
+                return 3, k
         _trig(A, H, bas)
+        dYr = Y - y_ref
         for r in range(nw):
-            e = r_a[r] * A + r_y[r] * (Y - y_ref)
+            Ew[r] = r_a[r] * A + r_y[r] * dYr
+        for b in range(nbasis):
+            bb = bas[b]
+            for r in range(nw):
+                Ew[r] += bb * E_c[b, r]
+        for r in range(nw):
+            vin[r] = x[r] - Ew[r]
+            vin[nw + r] = x[nw + r]
+        # ---- outputs of sample k: the stored rows, the workpiece point about E(p) ----
+        for c in range(n_store):
+            OUT[c, k] = s_off[c] + s[c]
+        for j in range(ndep):
+            v = rho_dep[0, j] * A + rho_dep[1, j] * dYr
             for b in range(nbasis):
-                e += bas[b] * E_c[b, r]
-            Ew[r] = e
+                # row (b, j) on x less on [E(p); 0]: D_E holds it on the series of E, on r_A and on r_Y
+                q = b * ndep + j
+                e = D_E[nbasis, q] * A + D_E[nbasis + 1, q] * dYr
+                for bb in range(nbasis):
+                    e += bas[bb] * D_E[bb, q]
+                v += bas[b] * (Y0_c[b, j] + s[i_dep + q] - e)
+            OUT[n_store + j, k] = v
+        if keep_states:
+            X[k] = x
+        if k == n_steps:
+            break
         for i in range(nd):
-            v = 0.0
-            for b in range(nbasis):
-                v += bas[b] * U0_c[b, i]
-            u0[i] = v
+            u0[i] = 0.0
+        for b in range(nbasis):
+            bb = bas[b]
+            for i in range(nd):
+                u0[i] += bb * U0_c[b, i]
         # ---- pose-table blend and velocity-quadratic forces, every update_every steps ----
         if k % update_every == 0:
-            s = (A - a0) / da
-            i0 = int(np.floor(s))
-            f = s - i0
+            sa = (A - a0) / da
+            i0 = int(np.floor(sa))
+            f = sa - i0
             if periodic:
                 i0 = i0 % n_nodes
                 i1 = (i0 + 1) % n_nodes
@@ -148,57 +219,43 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
                 # M'(A) w' without forming M'(A): the series' derivative term by term
                 _dtrig(A, H, dbas)
                 for r in range(nw):
+                    wv[r] = x[nw + r]
+                _mv(MPR, wv, mvb)  # rows (b, r), b >= 1
+                for r in range(nw):
                     mv[r] = 0.0
                 for b in range(1, nbasis):
                     db = dbas[b]
                     for r in range(nw):
-                        v = 0.0
-                        for c in range(nw):
-                            v += MP_c[b, r, c] * x[nw + c]
-                        mv[r] += db * v
+                        mv[r] += db * mvb[(b - 1) * nw + r]
                 wa = x[nw + i_bridge]
                 quad = 0.0
                 for r in range(nw):
-                    quad += x[nw + r] * mv[r]
+                    quad += wv[r] * mv[r]
                 for r in range(nw):
                     hv[r] = -mv[r] * wa  # generalised force -h
                 hv[i_bridge] += 0.5 * quad
+                _mv(GQ[i0], hv, gh0)
+                _mv(GQ[i1], hv, gh1)
                 for r in range(nx):
-                    v = 0.0
-                    for c in range(nw):
-                        v += (g * GQ[i0, r, c] + f * GQ[i1, r, c]) * hv[c]
-                    gh[r] = v
+                    gh[r] = g * gh0[r] + f * gh1[r]
         # ---- controller: one current cycle at the first plant step of the cycle ----
         if k % substeps == 0:
-            # the motor speeds every cycle (rows on w'), angles and load positions at the bank's
-            # position ticks only (the only cycles it reads them)
-            for r in range(nb, 2 * nb):
-                v = ym_off[r]
-                for c in range(nw, nx):
-                    v += Cm[r, c] * x[c]
-                ym[0, r] = v
-            if KS[0] % KS[1] == 0:
-                for r in range(nb):
-                    for q in (r, 2 * nb + r):
-                        v = ym_off[q]
-                        for c in range(nw):
-                            v += Cm[q, c] * x[c]
-                        ym[0, q] = v
+            for r in range(3 * nb):
+                q = i_meas[r]
+                ym[0, r] = s_off[q] + s[q]
             status, _ = bank_kernel._run(0, 1, Tc, dummy, dummy, dummy, dummy, dummy1, dummy1, dummy1, dummy,
                                          tq, ym, DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP, SUBS, XM,
-                                         XA, GG, GM, GN, GLIM, GEN, GD, CI, CP, CS, KS, LOG, WORK, INFO)
+                                         XA, GG, GM, GN, GLIM, GEN, GD, CI, CPc, CS, KS, LOG, WORK, INFO)
             if status == 1:
                 return 1, k
             for j in range(nb):
                 u[order[j]] = tq[0, j]
         # ---- state-dependent inputs ----
         for j in range(nch):
-            sp = CH_off[j]
-            sv = 0.0
-            for c in range(nw):
-                sp += CH_row[j, c] * x[c]
-                sv += CH_row[j, c] * x[nw + c]
-            if CH_kind[j] == CHANNEL_DEAD_BAND:
+            sp = s_off[i_chp[j]] + s[i_chp[j]]
+            sv = s[i_chv[j]]
+            kind = CH_kind[j]
+            if kind == CHANNEL_DEAD_BAND:
                 stiff = CH_par[j, 0]
                 damp = CH_par[j, 1]
                 half = CH_par[j, 2]
@@ -210,7 +267,7 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
                 else:
                     act = 0.0
                 F[j] = lin - act  # force along +s: minus the torque's excess over the linear mesh
-            elif CH_kind[j] == CHANNEL_FRICTION:
+            elif kind == CHANNEL_FRICTION:
                 F[j] = -CH_par[j, 0] * np.tanh(sv / CH_par[j, 1]) + CH_par[j, 2]
             else:
                 # spring of a pose-dependent stiffness law k(Y) (linear in the table, held beyond
@@ -228,24 +285,22 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
                     kY = (1.0 - fq) * LAW_K[q] + fq * LAW_K[q + 1]
                 F[j] = -(kY - CH_par[j, 0]) * sp
         # ---- mechanics step ----
-        for r in range(nw):
-            vin[r] = x[r] - Ew[r]
-            vin[nw + r] = x[nw + r]
         for c in range(nd):
             vin[nx + c] = u[c] - u0[c]
         for c in range(nch):
             vin[nx + nd + c] = F[c]
-        np.dot(PG, vin, xn)
+        _mv(PG, vin, xn)
         for r in range(nw):
             x[r] = xn[r] + gh[r] + Ew[r]
             x[nw + r] = xn[nw + r] + gh[nw + r]
-        X[k + 1] = x
         for i in range(nd):
             U[k, i] = u[i]
+        _mv(S, x, s)
     return 0, n_steps
 
 
-def run_fast_loop(bank, n_steps: int, substeps: int, tables, x0: np.ndarray, u_free: np.ndarray, order):
+def run_fast_loop(bank, n_steps: int, substeps: int, tables, rows, x0: np.ndarray, u_free: np.ndarray, order,
+                  keep_states: bool = False):
     """Run the compiled loop (module docstring) for ``n_steps`` plant steps from ``x0``.
 
     Parameters
@@ -256,32 +311,45 @@ def run_fast_loop(bank, n_steps: int, substeps: int, tables, x0: np.ndarray, u_f
         Plant steps, and plant steps per current cycle.
     tables : mapping
         The arrays of :meth:`feeddrive.simulation.fast_engine.FastMachine.kernel_tables`.
+    rows : mapping
+        The rows the loop applies to every state (:meth:`feeddrive.simulation.fast_engine.
+        FastMachine.kernel_rows`): ``S``, ``s_off``, ``i_chp``, ``i_chv``, ``i_meas``, ``n_store``,
+        ``i_dep``, ``D_E``, ``Y0_c``, ``rho_dep``.
     x0 : (n_x,) ndarray
         Start state ``[w, w']``.
     u_free : (n_drives,) ndarray
         Torques of the drives the bank does not control (N m, machine order).
     order : sequence of int
         Machine index of each bank drive.
+    keep_states : bool
+        Also return the states (else ``X`` is None).
 
     Returns
     -------
-    status, steps done, X (n_steps + 1, n_x), U (n_steps, n_drives), INFO2 (3,)
+    status, steps done, OUT (n_store + n_dep, n_steps + 1) the outputs of every sample, U (n_steps,
+    n_drives), X (n_steps + 1, n_x) or None, INFO2 (3,)
     """
+    t, o = tables, rows
+    n_basis = 2 * int(t["H"]) + 1
+    if o["D_E"].shape != (n_basis + 2, n_basis * o["Y0_c"].shape[1]) or o["S"].shape[0] != o["i_dep"] + o["D_E"].shape[1]:
+        raise ValueError(f"run_fast_loop: rows S {o['S'].shape}, D_E {o['D_E'].shape}, Y0_c {o['Y0_c'].shape}, "
+                         f"i_dep {o['i_dep']} do not fit a series of degree {t['H']}")
     p = bank_kernel.pack(bank)
-    t = tables
-    X = np.empty((int(n_steps) + 1, x0.shape[0]))
-    U = np.empty((int(n_steps), u_free.shape[0]))
+    n_steps = int(n_steps)
+    MPR = t["MP_c"][1:].reshape(-1, t["MP_c"].shape[2])
+    OUT = np.empty((int(o["n_store"]) + o["Y0_c"].shape[1], n_steps + 1))
+    U = np.empty((n_steps, u_free.shape[0]))
+    X = np.empty((n_steps + 1 if keep_states else 0, x0.shape[0]))
     INFO2 = np.zeros(3)
-    status, k = _loop(int(n_steps), int(substeps), float(bank.cycle), int(t["H"]), bool(t["periodic"]),
+    status, k = _loop(n_steps, int(substeps), float(bank.cycle), int(t["H"]), bool(t["periodic"]),
                       float(t["a0"]), float(t["da"]), int(t["n_nodes"]), float(t["y_lo"]), float(t["y_hi"]),
                       float(t["a_lo"]), float(t["a_hi"]), float(t["y_ref"]), int(t["update_every"]),
-                      t["PHI"], t["GU"], t["GF"], t["GQ"], t["E_c"], t["U0_c"], t["MP_c"], t["r_y"], t["r_a"],
-                      t["P_pose"], t["p_off"], t["Cm"], t["ym_off"], np.asarray(order, np.int64),
-                      np.ascontiguousarray(u_free, float), t["CH_row"], t["CH_off"], t["CH_kind"], t["CH_par"],
-                      t["LAW_Y"], t["LAW_K"],
-                      bool(t["coriolis"]), int(t["i_bridge"]), np.ascontiguousarray(x0, float), X, U, INFO2,
-                      *(p[key] for key in bank_kernel._ORDER))
+                      t["PHI"], t["GU"], t["GF"], t["GQ"], t["E_c"], t["U0_c"], np.ascontiguousarray(MPR), t["r_y"],
+                      t["r_a"], o["S"], o["s_off"], o["i_chp"], o["i_chv"], o["i_meas"], int(o["n_store"]),
+                      int(o["i_dep"]), o["D_E"], o["Y0_c"], o["rho_dep"], np.asarray(order, np.int64), np.ascontiguousarray(u_free, float),
+                      t["CH_kind"], t["CH_par"], t["LAW_Y"], t["LAW_K"], bool(t["coriolis"]), int(t["i_bridge"]),
+                      np.ascontiguousarray(x0, float), OUT, U, X, INFO2, *(p[key] for key in bank_kernel._ORDER))
     bank_kernel.unpack(bank, p)
     if status == 1:
         bank_kernel._raise_trip(bank, p)
-    return status, k, X, U, INFO2
+    return status, k, OUT, U, (X if keep_states else None), INFO2

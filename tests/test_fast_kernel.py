@@ -1,0 +1,101 @@
+"""The compiled loop of the fast engine (:mod:`feeddrive.simulation.fast_kernel`) against the
+straightforward evaluation of its own states.
+
+The loop does not keep the states: per sample it stores the sensor signals, formed from one
+product of the stacked sensor rows with the state (each row once: the bank's measurements and
+the channels' sensor coordinates are indices into it) and the workpiece point about the
+equilibrium of the pose. Run once with ``keep_states=True``, the same run must give
+
+* the signals :meth:`~feeddrive.simulation.fast_engine.FastMachine._signals` computes from the
+  kept states (one dense product of every sensor row with every state, then the
+  pose-dependent rows of the workpiece point);
+* the torques of a fresh bank fed, cycle by cycle, with the measurements the sensor rows give
+  on the kept states (:func:`feeddrive.control.bank_kernel.run_measured`).
+
+Both only differ by the order of the sums (rounding): measured 1.4e-11 of the peak for the
+signals (the screw deflection, a difference of two nut positions), well below the 1e-9 allowed.
+"""
+from __future__ import annotations
+
+import sys
+
+sys.exudynFast = True  # noqa: E402 - before the first import of exudyn
+import math  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+pytest.importorskip("numba")
+
+from feeddrive import load_machine, reference_machine_path  # noqa: E402
+from feeddrive.control import bank_kernel  # noqa: E402
+from feeddrive.control.bank import ControllerBank  # noqa: E402
+from feeddrive.control.setpoints import AxisSetpoints  # noqa: E402
+from feeddrive.pose import Pose  # noqa: E402
+from feeddrive.simulation.fast_engine import FastMachine  # noqa: E402
+from feeddrive.simulation.fast_kernel import run_fast_loop  # noqa: E402
+
+SETTINGS = dict(n_a=6, table_step_deg=4.0)  # as tests/test_fast_engine.py: the identification is cached
+T = 0.03
+
+
+@pytest.fixture(scope="module")
+def machine():
+    return load_machine(reference_machine_path())
+
+
+@pytest.fixture(scope="module")
+def run(machine):
+    """A swing of A through the gear dead band with a Y step, from rest (the loop's arguments as
+    :meth:`FastMachine.simulate` builds them), states kept."""
+    fm = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)
+    pose = Pose(y=0.1, a_deg=20.0)
+
+    def bank():
+        def ramp(t0, x0, dx, d):
+            return np.array([0.0, t0, t0 + d, 1e3]), np.array([x0, x0, x0 + dx, x0 + dx])
+
+        return ControllerBank.from_machine(
+            machine, [AxisSetpoints("Y", position=ramp(0.002, pose.y, 50e-6, 0.01)),
+                      AxisSetpoints("A", position=ramp(0.004, pose.a, math.radians(1.5), 0.02))],
+            t_end=T + 0.01,
+            initial_torque=dict(zip(machine.drives, (float(v) for v in fm.start_model(pose).holding_torques))))
+
+    b = bank()
+    t = dict(fm.kernel_tables())
+    t.update(y_lo=-1.0, y_hi=1.0, a_lo=-np.inf, a_hi=np.inf)
+    rows = fm.kernel_rows(b.drive_names)
+    n = int(round(T / machine.sampling.current_cycle))
+    x0 = fm.start_state(pose)
+    _, u0 = fm.equilibrium(pose)
+    order = [fm.inputs.index(nm) for nm in b.drive_names]
+    b.reset()
+    status, k, OUT, U, X, _ = run_fast_loop(b, n, 1, t, rows, x0, u0, order, keep_states=True)
+    assert status == 0 and k == n and X.shape == (n + 1, len(x0))
+    return fm, pose, rows, OUT, U, X, bank, order
+
+
+def test_stored_signals_equal_the_signals_of_the_states(run):
+    fm, pose, rows, OUT, _, X, _, _ = run
+    got = fm._kernel_signals(OUT, rows, pose)
+    ref = fm._signals(X, pose)
+    assert list(got) == list(ref)
+    half = 0.5 * fm.machine.a_axis.backlash
+    assert np.min(np.abs(ref["mesh:A_left_sub"])) < half < np.max(np.abs(ref["mesh:A_left_sub"]))  # crossed
+    for name, r in ref.items():
+        # the order of the sums only: 1e-9 of the peak (measured at most 1.4e-11)
+        assert np.max(np.abs(got[name] - r)) <= 1e-9 * np.max(np.abs(r)) + 1e-300, name
+
+
+def test_bank_in_the_loop_reads_the_sensors_of_the_states(run):
+    fm, _, rows, _, U, X, bank, order = run
+    b = bank()
+    Cm, off = fm._measurement_rows(b.drive_names)
+    Y = X[:-1] @ Cm.T + off  # per current cycle: [motor angles, motor speeds, load positions]
+    nb = len(b.drive_names)
+    b.reset()
+    tq = bank_kernel.run_measured(b, Y[:, :nb], Y[:, nb:2 * nb], Y[:, 2 * nb:])
+    peak = np.max(np.abs(tq))
+    # measurements equal but for rounding, fed through the same compiled bank: 1e-9 of the peak
+    assert np.max(np.abs(U[:, order] - tq)) <= 1e-9 * peak
+    assert np.max(np.abs(np.diff(tq, axis=0))) > 1e-3 * peak  # the torques do move
