@@ -779,6 +779,13 @@ class FastMachine:
         equilibrium series and ``rho_dep`` its windings ([A, Y]); ``names_out`` the signal of every
         stored row."""
         t = self.kernel_tables(backlash)
+        key = tuple(names)
+        cache = t.setdefault("rows", {})  # with the tables: rebuilt with them
+        if key not in cache:
+            cache[key] = self._kernel_rows(t, key)
+        return cache[key]
+
+    def _kernel_rows(self, t, names) -> dict:
         c, o = self.coef, self.outputs
         nw = len(self.names)
         dep = [i for i, nm in enumerate(o) if nm.startswith("wcp")]
