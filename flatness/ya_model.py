@@ -184,18 +184,36 @@ class SimulationResult:
         return self.x[STATE_NAMES.index(name)]
 
 
-def _friction_motor_jet(t, jet, f_c, v_c, r, c, d):
+#: Regularisations of the Coulomb law of :class:`YAModel` (``friction_law``).
+FRICTION_LAWS = ("tanh", "saturated")
+
+
+def _friction_value(v, f_c, v_c, law: str):
+    """The regularised Coulomb force at speed ``v``: ``f_c tanh(v / v_c)`` or ``f_c sat(v / v_c)``."""
+    r = np.asarray(v, float) / v_c
+    return f_c * (np.tanh(r) if law == "tanh" else np.clip(r, -1.0, 1.0))
+
+
+def _friction_jet(v, a, j, f_c, v_c, law: str):
+    """The friction force and its first two time derivatives along a motion (speed ``v``,
+    acceleration ``a``, jerk ``j``). The saturated law's are piecewise: its slope jumps where
+    ``|v| = v_c`` (the impulse of the second derivative there is left out)."""
+    if law == "tanh":
+        th = np.tanh(v / v_c)
+        sech2 = 1.0 - th * th
+        return f_c * th, f_c / v_c * sech2 * a, f_c / v_c * sech2 * (j - 2.0 * th * a * a / v_c)
+    inside = np.abs(v) < v_c
+    return (_friction_value(v, f_c, v_c, law), np.where(inside, f_c / v_c * a, 0.0),
+            np.where(inside, f_c / v_c * j, 0.0))
+
+
+def _friction_motor_jet(t, jet, f_c, v_c, r, c, d, law: str = "tanh"):
     """Motor angle, speed and acceleration (rad, rad/s, rad/s^2) that the Coulomb friction of the
     load adds to the feedforward of one axis: the coupling (stiffness ``c``, damper ``d``, motor
-    angle per coupling deflection ``1 / r``) carries the friction force ``f = f_c tanh(v / v_c)``
-    of the load on top (the motor train is linear, so the contributions superpose exactly):
-    ``c s + d s' = f`` from rest (exact first-order hold for ``d > 0``), ``phi = s / r``."""
-    v, a, j = jet[1], jet[2], jet[3]
-    th = np.tanh(v / v_c)
-    sech2 = 1.0 - th * th
-    f = f_c * th
-    df = f_c / v_c * sech2 * a
-    ddf = f_c / v_c * sech2 * (j - 2.0 * th * a * a / v_c)
+    angle per coupling deflection ``1 / r``) carries the friction force ``f`` of the load
+    (:func:`_friction_jet`) on top (the motor train is linear, so the contributions superpose
+    exactly): ``c s + d s' = f`` from rest (exact first-order hold for ``d > 0``), ``phi = s / r``."""
+    f, df, ddf = _friction_jet(jet[1], jet[2], jet[3], f_c, v_c, law)
     if d == 0:
         s, ds, dds = f / c, df / c, ddf / c
     else:
@@ -268,7 +286,11 @@ class YAModel:
     93.679
     """
 
-    def __init__(self, *, cache: CodeCache | None = None, **params):
+    def __init__(self, *, cache: CodeCache | None = None, friction_law: str = "tanh", **params):
+        if friction_law not in FRICTION_LAWS:
+            raise ValueError(f"YAModel keyword friction_law: expected one of {', '.join(FRICTION_LAWS)}, "
+                             f"got {friction_law!r}")
+        self.friction_law = friction_law
         external = {n: params.pop(n, v) for n, v in EXTERNAL_PARAMETERS.items()}
         self._params = self._validate(params)
         for name, raw in external.items():
@@ -330,12 +352,14 @@ class YAModel:
     def coulomb(self, dy, dphi_L):
         """Regularised Coulomb friction ``(F_f, T_f)`` of the guides (N, on the slide) and the
         bearings (N m, on the bridge) at the speeds ``dy`` (m/s), ``dphi_L`` (rad/s), in the sense
-        of the motion: ``F_c tanh(dy / v_c)``, ``T_c tanh(dphi_L / w_c)`` (smooth, so that the
-        exact feedforward can differentiate it; the Exudyn machine's law is linear below ``v_c``
-        and saturated above, docs/lumped_model.md)."""
+        of the motion: ``F_c tanh(dy / v_c)``, ``T_c tanh(dphi_L / w_c)`` (``friction_law``
+        ``"tanh"``, the default: smooth, so that the exact feedforward inverts the model exactly)
+        or ``F_c sat(dy / v_c)`` (``"saturated"``: linear below ``v_c`` and saturated above, the
+        Exudyn machine's and the fast engine's law; the feedforward's second derivative of the
+        friction then leaves out the impulses at ``|v| = v_c``), docs/lumped_model.md."""
         e = self._external
-        return (e["F_c"] * np.tanh(np.asarray(dy, float) / e["v_c"]),
-                e["T_c"] * np.tanh(np.asarray(dphi_L, float) / e["w_c"]))
+        return (_friction_value(dy, e["F_c"], e["v_c"], self.friction_law),
+                _friction_value(dphi_L, e["T_c"], e["w_c"], self.friction_law))
 
     def _friction_accelerations(self, x, par):
         """Accelerations (4,) of ``q`` from the Coulomb friction at state ``x`` (M(q)^-1 Q_f)."""
@@ -489,8 +513,8 @@ class YAModel:
                  p["d_MA"], "A")):
             if f_c == 0:
                 continue
-            dphi = _friction_motor_jet(t, jet_, f_c, v_c, r, c, d_c)
-            dM = J * dphi[2] + d_M * dphi[1] + r * f_c * np.tanh(jet_[1] / v_c)
+            dphi = _friction_motor_jet(t, jet_, f_c, v_c, r, c, d_c, self.friction_law)
+            dM = J * dphi[2] + d_M * dphi[1] + r * _friction_value(jet_[1], f_c, v_c, self.friction_law)
             if out == "Y":
                 M_Y, phi_Y, dphi_Y, ddphi_Y = M_Y + dM, phi_Y + dphi[0], dphi_Y + dphi[1], ddphi_Y + dphi[2]
             else:

@@ -55,7 +55,8 @@ every step, so the linear part only ever sees the deformation.
 *Dead band and friction*: state-dependent forces along sensor coordinates, held over the step
 (explicit): per gear mesh the difference of the dead-band torque (:mod:`feeddrive.mbs_models.
 backlash`) from the linear contact torque; per guide column and bearing a regularised Coulomb
-law ``-F_c tanh(v / v_reg)`` (``guide_coulomb``, ``bearing_coulomb``; default: the machine's
+law ``-F_c sat(v / v_reg)``, linear below ``v_reg`` and saturated beyond as the Exudyn machine's
+(``guide_coulomb``, ``bearing_coulomb``; default: the machine's
 ``y_axis.guide_coulomb``, ``a_axis.bearing_coulomb`` and their ``coulomb_velocity``, which the
 identified linearisation leaves out) and a constant force (``weight_compensation``, N upwards, split over the columns).
 Explicit treatment is stable while ``force slope x step / mass`` stays small: the engine checks

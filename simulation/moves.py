@@ -15,8 +15,8 @@ machine's limits) and then run per *scenario* (which axes move, :data:`SCENARIOS
   trajectory, the feedforward and the commands. The workpiece centre point (WCP) lags the
   measuring systems by the structure's quasi-static deflection under the inertial loads,
   proportional to the axes' acceleration; the variant (a) moves along a blended trapezoid of
-  acceleration (:func:`feeddrive.flatness.blended_trapezoid`, ``ramp`` 0.14), C^4 as the
-  polynomial but with 0.58 of its peak acceleration; (b) adds to the lumped model's exact
+  acceleration (:func:`feeddrive.flatness.blended_trapezoid`, ``ramp`` 0.18), C^4 as the
+  polynomial but with 0.65 of its peak acceleration; (b) adds to the lumped model's exact
   feedforward what the flexible model's linearisation needs beyond it (its inverse's series up
   to the fourth derivative, so the sharper blends do not excite the axes); (c) shifts the axis
   commands by the deflection along the path where the axes can move the WCP against it
@@ -98,7 +98,7 @@ class MoveVariant:
         Jerk-limited 7-phase s-curve (stretched to ``t_T``), the rest-to-rest polynomial of
         paper eq. 8 with r = 4, or the trapezoidal acceleration with smooth blends
         (:func:`feeddrive.flatness.blended_trapezoid`, blends of ``ramp``; C^4 as the polynomial,
-        with a lower peak acceleration at equal ``t_T``: 0.58 of it at ``ramp = 0.14``).
+        with a lower peak acceleration at equal ``t_T``: 0.65 of it at ``ramp = 0.18``).
     feedforward : {"standard", "exact", "none"}
         Standard NC feedforward, the exact (flatness) feedforward of the lumped model (position,
         speed and torque setpoints per drive), or position setpoints only.
@@ -112,6 +112,9 @@ class MoveVariant:
         that the workpiece centre point rather than the measuring systems follows the programmed
         path (:mod:`feeddrive.simulation.deflection`); the drives' references are then the shifted
         commands.
+    friction_law : {"saturated", "tanh"}
+        ``"exact"`` only: the Coulomb law the feedforward inverts (:class:`feeddrive.flatness.YAModel`);
+        ``"saturated"``, the machine's (Exudyn and the fast engine), by default.
     flexible_ffw : bool
         ``"exact"`` only: add to the lumped model's exact feedforward what the flexible model's
         linearisation needs beyond it (its inverse's series up to the fourth derivative, along the
@@ -121,7 +124,7 @@ class MoveVariant:
         where the NC jerk limits need it). Shorter blends lower the peak acceleration, and with it
         the structure's quasi-static deflection, but raise jerk and snap, which the lumped model's
         exact feedforward alone meets less well (the A axis' residual vibration grows); with the
-        flexible feedforward 0.14 keeps it below the polynomial's.
+        flexible feedforward 0.18 keeps it near the polynomial's.
     """
     name: str
     trajectory: str
@@ -129,8 +132,9 @@ class MoveVariant:
     aligned: bool = True
     label: str = ""
     deflection: bool = False
-    ramp: float = 0.14
+    ramp: float = 0.18
     flexible_ffw: bool = False
+    friction_law: str = "saturated"
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or not self.name.replace("_", "a").isalnum():
@@ -141,6 +145,9 @@ class MoveVariant:
         if self.feedforward not in ("standard", "exact", "none"):
             raise ValueError(f"MoveVariant {self.name!r}: feedforward: expected 'standard', 'exact' or "
                              f"'none', got {self.feedforward!r}")
+        if self.friction_law not in ("saturated", "tanh"):
+            raise ValueError(f"MoveVariant {self.name!r}: friction_law: expected 'saturated' or 'tanh', "
+                             f"got {self.friction_law!r}")
         if not (isinstance(self.ramp, (int, float)) and 0.0 < self.ramp <= 0.25):
             raise ValueError(f"MoveVariant {self.name!r}: ramp: expected 0 < ramp <= 0.25, got {self.ramp!r}")
         if not self.label:
@@ -607,7 +614,8 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     holding = dict(zip(model.drives, (float(v) for v in model.holding_torques)))
     setpoints = []
     if variant.feedforward == "exact":
-        ff = YAModel(**lp).feedforward(t_grid, traj["Y"], traj["A"])
+        # the machine's Coulomb law (Exudyn, fast engine): linear below v_c, saturated beyond
+        ff = YAModel(**lp, friction_law=variant.friction_law).feedforward(t_grid, traj["Y"], traj["A"])
         if variant.flexible_ffw:
             from .deflection import feedforward_correction
 

@@ -47,9 +47,9 @@ def test_trapezoid_peak_factors(ramp):
 
 
 def test_trapezoid_peak_against_the_polynomial():
-    """README: at ramp 0.14 the peak acceleration is 0.58 of the polynomial's (5.470 / 9.372)."""
-    ratio = blended_trapezoid_factors(0.14)[1] / polynomial_peak_factors(4)[1]
-    assert ratio == pytest.approx(0.584, abs=5e-4)
+    """README: at ramp 0.18 the peak acceleration is 0.65 of the polynomial's (6.074 / 9.372)."""
+    ratio = blended_trapezoid_factors(0.18)[1] / polynomial_peak_factors(4)[1]
+    assert ratio == pytest.approx(0.648, abs=5e-4)
 
 
 def test_trapezoid_approaches_bang_bang():
@@ -149,7 +149,7 @@ def test_offsets_derivatives_against_finite_differences():
 
 def test_structural_variants_are_built_in():
     v = FEEDFORWARD_VARIANTS["poly_structural"]
-    assert (v.trajectory, v.feedforward, v.deflection, v.flexible_ffw, v.ramp) == ("trapezoid", "exact", True, True, 0.14)
+    assert (v.trajectory, v.feedforward, v.deflection, v.flexible_ffw, v.ramp) == ("trapezoid", "exact", True, True, 0.18)
     assert FEEDFORWARD_VARIANTS["poly_flex"].flexible_ffw and not FEEDFORWARD_VARIANTS["poly_flex"].deflection
     assert FEEDFORWARD_VARIANTS["trapezoid_exact"].deflection is False
     assert FEEDFORWARD_VARIANTS["poly_deflection"].trajectory == "polynomial"

@@ -46,8 +46,7 @@ def machine():
     comparisons (the sampled LTI machine, the linearisation) have none; the friction enters as a
     parameter (``test_weight_compensation_and_guide_friction_enter_as_parameters``) and with the
     shipped values in the comparison with the nonlinear Exudyn machine."""
-    return load_machine(reference_machine_path()).with_values({"y_axis.guide_coulomb": 0.0,
-                                                                "a_axis.bearing_coulomb": 0.0})
+    return load_machine(reference_machine_path()).without_coulomb_friction()
 
 
 @pytest.fixture(scope="module")

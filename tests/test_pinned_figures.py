@@ -54,25 +54,25 @@ def test_transition_time_is_the_optimised_one(fig5):
 
 
 def test_joint_move_peak_following_errors(fig5):
-    """README: Y 1.65 um (s-curve + standard feedforward) -> 0.0922 um (exact); A 7.85 -> 0.103
+    """README: Y 2.23 um (s-curve + standard feedforward) -> 0.113 um (exact); A 7.85 -> 0.191
     arcsec (the main-sub tension keeps every mesh on its flank); the Coulomb friction
     compensated in both."""
     m = fd.load_machine("reference")
     assert m.y_axis.guide_coulomb == 1200.0 and m.a_axis.bearing_coulomb == 250.0
     assert all(d.control.friction_ffw == 1.0 for d in m.drives.values())
-    assert _m(fig5, "joint", "scurve_standard", "Y")["peak_following_error"] == pytest.approx(1.65 * UM, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "Y")["peak_following_error"] == pytest.approx(0.0922 * UM, rel=0.02)
+    assert _m(fig5, "joint", "scurve_standard", "Y")["peak_following_error"] == pytest.approx(2.23 * UM, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "Y")["peak_following_error"] == pytest.approx(0.113 * UM, rel=0.02)
     assert _m(fig5, "joint", "scurve_standard", "A")["peak_following_error"] == pytest.approx(7.85 * ARCSEC, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "A")["peak_following_error"] == pytest.approx(0.103 * ARCSEC, rel=0.02)
+    assert _m(fig5, "joint", "poly_exact", "A")["peak_following_error"] == pytest.approx(0.191 * ARCSEC, rel=0.02)
 
 
 def test_joint_move_residual_vibration_and_settling(fig5):
-    """README: residual vibration Y 0.118 -> 0.00257 um, A 0.411 -> 0.0497 arcsec; Y inside the 1 um
+    """README: residual vibration Y 0.0466 -> 0.00228 um, A 0.431 -> 0.0479 arcsec; Y inside the 1 um
     band when the move ends (0 ms) with both."""
-    assert _m(fig5, "joint", "scurve_standard", "Y")["residual_amplitude"] == pytest.approx(0.118 * UM, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "Y")["residual_amplitude"] == pytest.approx(0.00257 * UM, rel=0.02)
-    assert _m(fig5, "joint", "scurve_standard", "A")["residual_amplitude"] == pytest.approx(0.411 * ARCSEC, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "A")["residual_amplitude"] == pytest.approx(0.0497 * ARCSEC, rel=0.02)
+    assert _m(fig5, "joint", "scurve_standard", "Y")["residual_amplitude"] == pytest.approx(0.0466 * UM, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "Y")["residual_amplitude"] == pytest.approx(0.00228 * UM, rel=0.02)
+    assert _m(fig5, "joint", "scurve_standard", "A")["residual_amplitude"] == pytest.approx(0.431 * ARCSEC, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "A")["residual_amplitude"] == pytest.approx(0.0479 * ARCSEC, rel=0.02)
     assert _m(fig5, "joint", "poly_exact", "Y")["settling_time"] == pytest.approx(0.0, abs=2e-3)
     assert _m(fig5, "joint", "scurve_standard", "Y")["settling_time"] == pytest.approx(0.0, abs=2e-3)
 
@@ -113,9 +113,9 @@ def test_untimed_exact_feedforward_runs_ahead(fig5):
 
 
 def test_a_disturbance_while_y_moves(fig5):
-    """README: the disturbance of A while Y moves, 2.07 arcsec -> 0.0168 arcsec."""
+    """README: the disturbance of A while Y moves, 2.07 arcsec -> 0.0184 arcsec."""
     assert _m(fig5, "y_only", "scurve_standard", "A")["peak_disturbance"] == pytest.approx(2.07 * ARCSEC, rel=0.01)
-    assert _m(fig5, "y_only", "poly_exact", "A")["peak_disturbance"] == pytest.approx(0.0168 * ARCSEC, rel=0.02)
+    assert _m(fig5, "y_only", "poly_exact", "A")["peak_disturbance"] == pytest.approx(0.0184 * ARCSEC, rel=0.02)
 
 
 def test_emf_precontrol_effect():
@@ -131,27 +131,27 @@ def test_emf_precontrol_effect():
 
 def test_structural_variant_at_the_workpiece(fig5):
     """README: the structure-aware variant against the s-curve on the joint move: WCP dynamic
-    8.16 um (against 15.7), Y peak 0.0657 um, A peak 0.0794 arcsec, residual vibration Y
-    0.00925 um and A 0.0239 arcsec; each part alone: the trajectory (``trapezoid_exact``) WCP
-    dynamic 10.7 um with A residual 0.350 arcsec, the flexible feedforward on the polynomial
-    (``poly_flex``) A residual 0.0154 arcsec, the deflection feedforward on the polynomial
-    (``poly_deflection``) WCP dynamic 12.8 um."""
-    assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(8.16 * UM, rel=0.01)
-    assert _wcp(fig5, "joint", "trapezoid_exact", "dynamic") == pytest.approx(10.7 * UM, rel=0.01)
+    9.03 um (against 15.7), Y peak 0.139 um, A peak 0.251 arcsec, residual vibration Y 0.00326 um
+    and A 0.0494 arcsec; each part alone: the trajectory (``trapezoid_exact``) WCP dynamic 11.9 um
+    with A residual 0.195 arcsec, the flexible feedforward on the polynomial (``poly_flex``) A
+    residual 0.0197 arcsec, the deflection feedforward on the polynomial (``poly_deflection``) WCP
+    dynamic 12.8 um."""
+    assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(9.03 * UM, rel=0.01)
+    assert _wcp(fig5, "joint", "trapezoid_exact", "dynamic") == pytest.approx(11.9 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "poly_deflection", "dynamic") == pytest.approx(12.8 * UM, rel=0.01)
-    assert _m(fig5, "joint", "trapezoid_exact", "A")["residual_amplitude"] == pytest.approx(0.350 * ARCSEC, rel=0.02)
-    assert _m(fig5, "joint", "poly_flex", "A")["residual_amplitude"] == pytest.approx(0.0154 * ARCSEC, rel=0.02)
+    assert _m(fig5, "joint", "trapezoid_exact", "A")["residual_amplitude"] == pytest.approx(0.195 * ARCSEC, rel=0.02)
+    assert _m(fig5, "joint", "poly_flex", "A")["residual_amplitude"] == pytest.approx(0.0197 * ARCSEC, rel=0.02)
     # README: what is left is the horizontal (z) deflection
     run = fig5[("joint", "poly_structural")].run
     sel = run.t >= run.t_S - 1e-12
     d = (run.wcp_error - run.wcp_static)[sel]
     assert np.max(np.abs(d[:, 1])) > 0.95 * np.max(np.hypot(d[:, 0], d[:, 1]))
     m = _m(fig5, "joint", "poly_structural", "Y")
-    assert m["peak_following_error"] == pytest.approx(0.0657 * UM, rel=0.02)
-    assert m["residual_amplitude"] == pytest.approx(0.00925 * UM, rel=0.02)
+    assert m["peak_following_error"] == pytest.approx(0.139 * UM, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.00326 * UM, rel=0.02)
     m = _m(fig5, "joint", "poly_structural", "A")
-    assert m["peak_following_error"] == pytest.approx(0.0794 * ARCSEC, rel=0.02)
-    assert m["residual_amplitude"] == pytest.approx(0.0239 * ARCSEC, rel=0.02)
+    assert m["peak_following_error"] == pytest.approx(0.251 * ARCSEC, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.0494 * ARCSEC, rel=0.02)
 
 
 def test_deflection_coefficients_match_the_simulated_move(fig5):
