@@ -32,7 +32,7 @@ the residual vibration from the unreduced engine, in % of its peak (``front.json
 Moves: ``default`` Y 0 -> 0.1 m with A 0 -> 30 deg (scenarios joint, a_only, y_only),
 ``a180`` A 0 -> 180 deg in 1.7 s (a_only), ``y06a90`` Y 0 -> 0.6 m with A 0 -> 90 deg (joint).
 Variants:
-``scurve_standard``, ``poly_exact``, ``poly_exact_untimed`` (``--variants``).
+``scurve_standard``, ``poly_exact``, ``poly_structural`` (default), ``poly_exact_untimed`` (``--variants``).
 """
 from __future__ import annotations
 
@@ -67,7 +67,7 @@ MOVES = {
 #: transition time per move, s (default: the study's optimum); the A half turn takes the s-curve's
 #: shortest duration within the NC limits (the optimal polynomial needs 3.1 s: the motor speed)
 T_T = {"a180": 1.7}
-VARIANTS = ("scurve_standard", "poly_exact")
+VARIANTS = ("scurve_standard", "poly_exact", "poly_structural")
 SUBSTEPS = (2, 4, 8)
 SAMPLE_TIME = 2.5e-4
 T_PRE = 0.1

@@ -226,17 +226,19 @@ def _fast_matrices(fm, a: float):
 def path_coefficients(model, a_move, *, fast_settings=None, lumped=None) -> PathCoefficients:
     """The offset gains along an A move ``a_move = (start, end)`` (rad) for ``model``.
 
-    A flexible model: the fast engine's identification of the machine (every
+    A flexible model (or a start of the fast engine, :class:`feeddrive.simulation.fast_engine.FastStart`):
+    the fast engine's identification of the machine (every
     :data:`POSE_STEP` of the path, both ends included; the identification is cached on disk and
     shared with the engine). Otherwise the linearisation of ``model`` at its start pose
     (:func:`feeddrive.mbs_models.linearize.linearize`), one set for the whole path.
     """
-    machine = model.machine
+    fm = getattr(model, "fast", None)   # a start of the fast engine carries its identification
+    machine = fm.machine if fm is not None else model.machine
     lo, hi = sorted(float(v) for v in a_move)
-    if getattr(model, "variant", None) == "flexible":
+    if fm is not None or getattr(model, "variant", None) == "flexible":
         from .engines import fast_machine_of
 
-        fm = fast_machine_of(model, fast_settings)
+        fm = fm if fm is not None else fast_machine_of(model, fast_settings)
         n = max(2, int(math.ceil((hi - lo) / POSE_STEP)) + 1) if hi > lo else 1
         angles = np.linspace(lo, hi, n)
         mats = [(_fast_matrices(fm, a), fm.inputs, fm.outputs) for a in angles]

@@ -255,6 +255,7 @@ class FastStart:
     drives: dict
     holding_torques: np.ndarray
     variant: str = "flexible-fast"
+    fast: object = None   # the FastMachine it is the start of
 
 
 @dataclass
@@ -514,7 +515,7 @@ class FastMachine:
         """The start state as a caller building a bank needs it (drives and holding torques)."""
         _, u0 = self.equilibrium(pose)
         drives = {n: FastDrive(n, self.machine.drives[n].axis, self.machine.drives[n].location) for n in self.inputs}
-        return FastStart(pose=pose, drives=drives, holding_torques=u0)
+        return FastStart(pose=pose, drives=drives, holding_torques=u0, fast=self)
 
     def _channels(self, backlash: bool):
         """Rows, offsets, kinds and parameters of the state-dependent force channels."""
