@@ -78,10 +78,9 @@ def test_lti_engine_agrees_on_a_small_move(machine):
     the dead band the A error of this move is 41 instead of 8.5 urad). Measured at one Exudyn step
     per current cycle: Y 6 %, A 7 %; with 4 mechanics sub-steps 3 % and 1.3 %, so the rest is the
     Exudyn run's time discretisation. Tolerances 8 % and 9 %. Both without the Coulomb friction
-    (the linearisation has none; with it the lti run carries the feedforward's compensation
-    without the friction it compensates)."""
+    and its compensation (the linearisation has none)."""
     kw = dict(**TINY, feedforward="poly_exact", t_settle=0.1, t_pre=0.05)
-    machine = machine.with_values({"y_axis.guide_coulomb": 0.0, "a_axis.bearing_coulomb": 0.0})
+    machine = machine.without_coulomb_friction()
     lti = fd.Simulation(machine, pose=fd.Pose(y=0.0, a_deg=0.0), engine="lti").move(**kw)
     exu = fd.Simulation(machine, pose=fd.Pose(y=0.0, a_deg=0.0), engine="exudyn", backlash=False).move(**kw)
     assert lti.engine == "lti" and exu.engine == "exudyn"
