@@ -111,6 +111,17 @@ def _axis_patterns(inputs, outputs, machine):
     return np.column_stack(cols), meas, np.column_stack([e_y, e_a])
 
 
+def _measured_motion_response(M, K, D, BS, C_q, C_v, meas, E, f: float):
+    """At ``f`` (Hz): the sensors' response ``T`` (outputs x sides) to the side torques ``BS``, and
+    the side torques ``u`` (sides x 2) that move the measuring systems (rows ``meas``) as the unit
+    motions ``E``."""
+    s = 2j * math.pi * f
+    T = (C_q + s * C_v) @ np.linalg.solve(K + s * D + s * s * M, BS)
+    # least squares: on a rigid part two measuring systems read the same coordinate (equal
+    # rows); the motion E is consistent with them, so the solution is exact
+    return T, np.linalg.lstsq(T[meas], E, rcond=None)[0]
+
+
 def quasi_static(M, K, D, B, C_q, C_v, inputs, outputs, machine, a: float = 0.0) -> QuasiStatic:
     """The coefficients of eq. (1) of a linearised machine.
 
@@ -135,12 +146,8 @@ def quasi_static(M, K, D, B, C_q, C_v, inputs, outputs, machine, a: float = 0.0)
     BS = B @ S
     P = []
     for f in FIT_FREQUENCIES_HZ:
-        s = 2j * math.pi * f
-        X = np.linalg.solve(K + s * D + s * s * M, BS)
-        T = (C_q + s * C_v) @ X
-        # least squares: on a rigid part two measuring systems read the same coordinate (equal
-        # rows); the motion E is consistent with them, so the solution is exact
-        P.append(T[wcp] @ np.linalg.lstsq(T[meas], E, rcond=None)[0])
+        T, u = _measured_motion_response(M, K, D, BS, C_q, C_v, meas, E, f)
+        P.append(T[wcp] @ u)
     w1, w2 = (2.0 * math.pi * f for f in FIT_FREQUENCIES_HZ)
     R1, R2 = P[0].real, P[1].real
     H_a = (R1 - R2) / (w2 ** 2 - w1 ** 2)
@@ -215,14 +222,6 @@ class PathCoefficients:
         return out
 
 
-def _fast_matrices(fm, a: float):
-    """M, K, D, B, C_q, C_v of the fast engine's identification at bridge angle ``a`` (rad)."""
-    from .fast_engine import _eval
-
-    M, K, D, B = fm._matrices(a)
-    return M, K, D, B, _eval(fm.coef["C_q"], a), _eval(fm.coef["C_v"], a)
-
-
 def path_coefficients(model, a_move, *, fast_settings=None, lumped=None) -> PathCoefficients:
     """The offset gains along an A move ``a_move = (start, end)`` (rad) for ``model``.
 
@@ -241,7 +240,7 @@ def path_coefficients(model, a_move, *, fast_settings=None, lumped=None) -> Path
         fm = fm if fm is not None else fast_machine_of(model, fast_settings)
         n = max(2, int(math.ceil((hi - lo) / POSE_STEP)) + 1) if hi > lo else 1
         angles = np.linspace(lo, hi, n)
-        mats = [(_fast_matrices(fm, a), fm.inputs, fm.outputs) for a in angles]
+        mats = [(fm.linearization(a), fm.inputs, fm.outputs) for a in angles]
         source = "fast-engine identification of the flexible machine"
     else:
         from ..mbs_models.linearize import linearize
@@ -372,10 +371,7 @@ def inverse_series(M, K, D, B, C_q, C_v, inputs, outputs, machine) -> tuple[np.n
     BS = B @ S
     Ts, Rs = [], []
     for f in SERIES_FREQUENCIES_HZ:
-        s = 2j * math.pi * f
-        X = np.linalg.solve(K + s * D + s * s * M, BS)
-        T = (C_q + s * C_v) @ X
-        u = np.linalg.lstsq(T[meas], E, rcond=None)[0]          # side torques per unit (Y, A)
+        T, u = _measured_motion_response(M, K, D, BS, C_q, C_v, meas, E, f)   # u: side torques per unit (Y, A)
         Ts.append(np.vstack([u[y_cols].sum(axis=0), u[a_cols].sum(axis=0)]))
         ang = T @ u
         Rs.append(np.vstack([ang[rows["Y"]].mean(axis=0), ang[rows["A"]].mean(axis=0)]))

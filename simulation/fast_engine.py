@@ -377,6 +377,12 @@ class FastMachine:
         c["clamp"] = bridge_rotation(float(self.grid[0])).T @ (tcp0 - np.array([0.0, self.y_ref, 0.0]))
         c["p_off"] = np.array([off[y_rows].mean(), off[a_rows].mean()])
 
+    def linearization(self, a: float):
+        """``M, K, D, B, C_q, C_v`` of the identification at bridge angle ``a`` (rad), in the
+        coordinates ``w`` (inputs :attr:`inputs`, sensor rows :attr:`outputs`)."""
+        c = self.coef
+        return (*self._matrices(a), _eval(c["C_q"], a), _eval(c["C_v"], a))
+
     def _matrices(self, a: float):
         c = self.coef
         M = _eval(c["M"], a)

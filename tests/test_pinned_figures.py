@@ -175,11 +175,11 @@ def test_deflection_coefficients_match_the_simulated_move(fig5):
     qs = path_coefficients(sim.machine_model, (0.0, 0.0)).points[0]
     # docs/feedforward.md: the flexible A axis needs a fourth-derivative torque term of the
     # opposite sign to the lumped model's
-    from feeddrive.simulation.deflection import _fast_matrices, inverse_series, lumped_inverse_series
+    from feeddrive.simulation.deflection import inverse_series, lumped_inverse_series
     from feeddrive.simulation.engines import fast_machine_of
 
     fm = fast_machine_of(sim.machine_model)
-    T, _ = inverse_series(*_fast_matrices(fm, 0.0), fm.inputs, fm.outputs, fm.machine)
+    T, _ = inverse_series(*fm.linearization(0.0), fm.inputs, fm.outputs, fm.machine)
     T_l, _ = lumped_inverse_series(fm.machine.lumped(), 0.0)
     assert T[4, 1, 1] < 0.0 < T_l[4, 1, 1]
     assert T[2, 1, 1] == pytest.approx(T_l[2, 1, 1], rel=1e-3)  # the same rigid inertia
