@@ -9,7 +9,8 @@
 machine: each move (scenario x feedforward variant, :mod:`feeddrive.studies.positioning`) with 2, 4
 and 8 mechanics sub-steps per current cycle, the traces (Y, A, workpiece point following errors,
 torques) written to ``results/fast_engine/ref_<move>_<scenario>_<variant>_m<m>_<key>.npz`` (``key``:
-the machine's digest and the package's sources; the folder
+the machine's digest and the package's sources but the fast engine's compiled loop, the LTI engine
+and the studies; the folder
 is not versioned); the converged trace is the second-order Richardson extrapolation
 ``(4 x_8 - x_4) / 3`` (the impulse hold of the torques: the error falls about 4x per halving of
 the step; ``compare`` reports the measured ratio).
@@ -30,7 +31,7 @@ the default joint move, and per move and axis the deviation of the peak followin
 the residual vibration from the unreduced engine, in % of its peak (``front.json``).
 
 Moves: ``default`` Y 0 -> 0.1 m with A 0 -> 30 deg (scenarios joint, a_only, y_only),
-``a180`` A 0 -> 180 deg in 1.7 s (a_only), ``y06a90`` Y 0 -> 0.6 m with A 0 -> 90 deg (joint).
+``a180`` A 0 -> 180 deg (a_only), ``y06a90`` Y 0 -> 0.6 m with A 0 -> 90 deg (joint).
 Variants:
 ``scurve_standard``, ``poly_exact``, ``poly_structural`` (default), ``poly_exact_untimed`` (``--variants``).
 """
@@ -64,9 +65,9 @@ MOVES = {
     "a180": ((0.0, 0.0), (0.0, 180.0), ("a_only",)),
     "y06a90": ((0.0, 0.6), (0.0, 90.0), ("joint",)),
 }
-#: transition time per move, s (default: the study's optimum); the A half turn takes the s-curve's
-#: shortest duration within the NC limits (the optimal polynomial needs 3.1 s: the motor speed)
-T_T = {"a180": 1.7}
+#: transition time per move, s (absent: the study's optimum, within every NC limit for every
+#: variant; for the A half turn 3.09 s, set by the motor speed)
+T_T: dict[str, float] = {}
 VARIANTS = ("scurve_standard", "poly_exact", "poly_structural")
 SUBSTEPS = (2, 4, 8)
 SAMPLE_TIME = 2.5e-4
@@ -94,17 +95,29 @@ def _trace(run) -> dict:
             "t_S": np.array(run.t_S), "t_E": np.array(run.t_E), "wall": np.array(run.wall_time)}
 
 
+#: package sources an Exudyn reference run cannot depend on (the fast engine's compiled loop, the
+#: LTI engine, the studies and command lines above the simulation layer): an edit to them keeps
+#: the references
+_REF_EXCLUDED = ("simulation/fast_kernel.py", "simulation/lti_engine.py", "studies/")
+
+
 @functools.lru_cache(maxsize=1)
 def _ref_key() -> str:
-    """What a reference depends on: the machine's digest and the package's sources (a reference of
-    another machine or of other code is never reused)."""
+    """What a reference depends on: the machine's digest and the package's sources but
+    :data:`_REF_EXCLUDED` (a reference of another machine or of other code is never reused)."""
     import hashlib
 
-    from feeddrive.mbs_models.assembly import build_machine
-    from feeddrive.studies.results import study_code_digest
-
-    text = _machine().digest() + study_code_digest(build_machine)
-    return hashlib.sha256(text.encode()).hexdigest()[:12]
+    root = REPO
+    files = sorted(root.glob("*.py"))
+    for sub in sorted(d for d in root.iterdir() if (d / "__init__.py").is_file() and d.name != "tests"):
+        files.extend(sorted(sub.rglob("*.py")))
+    h = hashlib.sha256(_machine().digest().encode())
+    for f in files:
+        rel = f.relative_to(root).as_posix()
+        if not rel.startswith(_REF_EXCLUDED):
+            h.update(rel.encode())
+            h.update(hashlib.sha256(f.read_bytes()).digest())
+    return h.hexdigest()[:12]
 
 
 def _ref_path(move, scenario, variant, m) -> Path:
