@@ -24,7 +24,7 @@ from dataclasses import replace
 from typing import Mapping, Sequence
 
 from ..pose import Pose
-from .frf_compute import (FRF_CASE_SETTINGS, MeasurementSettings, axis_frfs, compute_frf_study, excitation_plan, frf,
+from .frf_compute import (FRF_CASE_SETTINGS, MODAL_CHECK_DB, MeasurementSettings, axis_frfs, compute_frf_study, excitation_plan, frf,
                           frf_case, linear_model, simulated_axis_frfs)
 from .frf_report import write_frf_study
 from .frf_result import DEFAULT_POSE, FRF, KINDS, METHODS, AxisFRFs, FRFStudyResult, frf_metrics
@@ -40,7 +40,7 @@ def run_frf_study(machine, out_dir: str | os.PathLike | None, *, pose: Pose = DE
                   measured: Mapping[str, str | os.PathLike] | None = None, excite: str = "all",
                   measurement: MeasurementSettings | None = None, sim_variant: str | None = None,
                   coherence_min: float = 0.9, figures: bool = True,
-                  modal_tol_db: float | None = None) -> FRFStudyResult:
+                  modal_tol_db: float | None = MODAL_CHECK_DB) -> FRFStudyResult:
     """The FRF study of paper Fig. 3 for the axes at ``pose``: :func:`compute_frf_study`, then
     :func:`write_frf_study`.
 

@@ -10,8 +10,10 @@ bandwidths, resonance peaks and margins in report.md and summary.json, Bode figu
 FRF tables frf_<axis>_<method>.csv. Default variant rigid; --flexible for the modal bodies (the
 time simulation of the flexible variant takes 40-77 s per simulated second; with --no-simulated
 only the linearised FRFs are computed). The grid ends just below the speed cycle's Nyquist
-frequency unless --f-max; --modal-check DB (flexible) adds eigenmodes until the FRFs there change
-by less than DB and reports the count. Exit codes: 0 success, 1 error (one line on stderr), 2 bad
+frequency unless --f-max. With --flexible the modal basis is checked first: eigenmodes are added
+until the linearised FRFs up to the grid's top change by less than --modal-check DB (default 1 dB),
+and every FRF is computed with that count (reported in report.md and summary.json);
+--no-modal-check takes the machine file's counts. Exit codes: 0 success, 1 error (one line on stderr), 2 bad
 arguments.
 """
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pathlib import Path
 from ..cli_args import add_engine_argument, add_machine_argument, add_model_argument, parse_standalone, pose as _pose, positive_float as _positive
 
 from ..simulation.engines import DEFAULT_ENGINE, ENGINES
+from .frf_compute import MODAL_CHECK_DB
 
 __all__ = ["add_frf_parser", "run_frf", "main"]
 
@@ -95,7 +98,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="PRBS periods averaged (default 2)")
     p.add_argument("--modal-check", type=_positive, default=None, metavar="DB",
                    help="with --flexible: add eigenmodes until the linearised FRFs change by less than DB dB "
-                        "up to --f-max, and report the count and the change")
+                        f"up to --f-max, and compute every FRF with that count (default {MODAL_CHECK_DB:g} dB)")
+    p.add_argument("--no-modal-check", action="store_true",
+                   help="with --flexible: the machine file's eigenmode counts, unchecked")
     p.add_argument("--settle-periods", type=_int_range(1, 100), default=3, metavar="N",
                    help="PRBS periods dropped at the start (transient; default 3)")
 
@@ -119,11 +124,19 @@ def run_frf(args) -> int:
     if args.f_max is not None and args.f_min >= args.f_max:
         print("feeddrive: error: --f-min must be below --f-max", file=sys.stderr)
         return 2
+    if args.model != "flexible" and (args.modal_check is not None or args.no_modal_check):
+        print("feeddrive: error: --modal-check and --no-modal-check need --flexible (the rigid model has no "
+              "modal basis)", file=sys.stderr)
+        return 2
+    if args.modal_check is not None and args.no_modal_check:
+        print("feeddrive: error: --modal-check and --no-modal-check exclude each other", file=sys.stderr)
+        return 2
+    modal_tol = None if args.no_modal_check else (MODAL_CHECK_DB if args.modal_check is None else args.modal_check)
     machine = load_machine(args.machine or reference_machine_path())
     res = run_frf_study(machine, Path(args.out), pose=pose, model=args.model,
                         axes=args.axes, f_min=args.f_min, f_max=args.f_max,
                         methods=("linearised",) if args.no_simulated else ("linearised", "simulated"),
-                        measured=dict(args.measured), excite=args.excite, modal_tol_db=args.modal_check,
+                        measured=dict(args.measured), excite=args.excite, modal_tol_db=modal_tol,
                         measurement=MeasurementSettings(n_bits=args.n_bits, n_bits_position=args.n_bits_position,
                                                         periods=args.periods,
                                                         settle_periods=args.settle_periods,

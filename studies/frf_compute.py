@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
@@ -72,7 +73,12 @@ from .frf_result import DEFAULT_POSE, FRF, KINDS, METHODS, UNITS, AxisFRFs, FRFS
 
 __all__ = ["NYQUIST_FRACTION", "speed_nyquist_hz", "default_f_max", "MeasurementSettings", "frf", "excitation_plan",
            "linear_model", "axis_frfs", "simulated_axis_frfs",
-           "frf_metrics", "compute_frf_study", "ModalConvergence", "modal_convergence", "frf_case", "FRF_CASE_SETTINGS"]
+           "frf_metrics", "compute_frf_study", "ModalConvergence", "modal_convergence", "converged_modal_machine",
+           "MODAL_CHECK_DB", "frf_case", "FRF_CASE_SETTINGS"]
+
+#: default tolerance of the modal basis check of the flexible FRF and sweep studies, dB: eigenmodes
+#: are added until the linearised FRFs up to the grid's top change by less than this
+MODAL_CHECK_DB = 1.0
 
 
 #: the top of the default frequency grid as a fraction of the speed cycle's Nyquist frequency
@@ -492,7 +498,7 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
                   f_max: float | None = None, n_freqs: int = 400, methods: Sequence[str] = METHODS,
                   measured: Mapping[str, str | os.PathLike] | None = None, excite: str = "all",
                   measurement: MeasurementSettings | None = None, sim_variant: str | None = None,
-                  coherence_min: float = 0.9, modal_tol_db: float | None = None) -> FRFStudyResult:
+                  coherence_min: float = 0.9, modal_tol_db: float | None = MODAL_CHECK_DB) -> FRFStudyResult:
     """The FRF study of paper Fig. 3 for the axes at ``pose``, computed (nothing written:
     :func:`feeddrive.studies.frf_report.write_frf_study` writes it).
 
@@ -519,9 +525,12 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
         simulated second).
     coherence_min : float
         Simulated points used for metrics and plots.
-    modal_tol_db : float, optional
-        Flexible model: check the modal basis first (:func:`modal_convergence` with this
-        tolerance, dB, up to ``f_max``) and report the eigenmode count and the change.
+    modal_tol_db : float or None
+        Flexible model (linearised or simulated): the modal basis is checked first
+        (:func:`converged_modal_machine`: :func:`modal_convergence` with this tolerance, dB, up to
+        ``f_max``, at ``pose``) and every FRF is computed with the converged eigenmode count,
+        reported in ``modal``; default :data:`MODAL_CHECK_DB`. None: the machine's
+        ``[structure.modal]`` counts, unchecked. The rigid model has no modal basis (ignored).
     """
     variant = model  # the model kind ("rigid" | "flexible")
     from .measurements import frf_deviation, read_frf_csv
@@ -545,6 +554,10 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
             raise ValueError(f"measured: key {key!r}: expected '<axis>:<kind>' with axis in {tuple(axes)} and kind "
                              f"one of {', '.join(KINDS)}")
         meas[key] = read_frf_csv(path)
+    modal = None
+    if modal_tol_db is not None and "flexible" in (variant, sim_variant):
+        machine, modal = converged_modal_machine(machine, pose, tol_db=float(modal_tol_db), axes=tuple(axes),
+                                                 f_min=f_min, f_max=f_max)
     f = np.logspace(math.log10(f_min), math.log10(f_max), int(n_freqs))
     results: dict[str, dict[str, AxisFRFs]] = {}
     metrics: dict[str, dict[str, dict]] = {}
@@ -573,12 +586,6 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
                 devs[f"{key}:{meth}"] = frf_deviation(mf, fs, Hs, f_range=(lo, hi))
             except ValueError:
                 continue
-    modal = None
-    if modal_tol_db is not None:
-        if variant != "flexible":
-            raise ValueError(f"modal_tol_db: the modal basis check needs model='flexible', got {variant!r}")
-        modal = modal_convergence(machine, pose, axes=tuple(axes), tol_db=float(modal_tol_db), f_min=f_min,
-                                  f_max=f_max)
     res = FRFStudyResult(pose, variant, results, metrics, devs, meas, {}, time.perf_counter() - t0,
                          (float(f_min), float(f_max)), machine.sampling.position_cycle, modal)
     return res
@@ -600,15 +607,17 @@ class ModalConvergence:
     phase_changes_deg : tuple of float
         The same for the phase, deg.
     converged : bool
-        A change fell below ``tol_db``.
+        ``confirm`` successive changes fell below ``tol_db``.
     n_eigenmodes : int
-        The count that is converged: the first whose FRFs differ from those of the next count
-        by less than ``tol_db`` (the largest count tried if none did).
+        The count that is converged: the first whose FRFs change by less than ``tol_db`` over
+        each of the next ``confirm`` additions (the largest count tried if none did).
     tol_db : float
     f_max_hz : float
         Top of the checked grid (just below the speed cycle's Nyquist frequency by default), Hz.
     axes : tuple of str
     pose : Pose
+    confirm : int
+        Successive changes below ``tol_db`` that the check required.
     """
     counts: tuple
     changes_db: tuple
@@ -619,26 +628,29 @@ class ModalConvergence:
     f_max_hz: float
     axes: tuple
     pose: Pose
+    confirm: int = 1
 
     def as_dict(self) -> dict[str, Any]:
         return {"counts": list(self.counts), "changes_db": list(self.changes_db),
                 "phase_changes_deg": list(self.phase_changes_deg), "converged": self.converged,
                 "n_eigenmodes": self.n_eigenmodes, "tol_db": self.tol_db, "f_max_hz": self.f_max_hz,
-                "axes": list(self.axes), "pose": {"Y_m": self.pose.y, "A_deg": self.pose.a_deg}}
+                "axes": list(self.axes), "pose": {"Y_m": self.pose.y, "A_deg": self.pose.a_deg},
+                "confirm": self.confirm}
 
 
 def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str] = ("Y", "A"),
                       tol_db: float = 0.5, step: int = 4, max_eigenmodes: int = 40, f_min: float = 1.0,
                       f_max: float | None = None, n_freqs: int = 200, build_kw: Mapping | None = None,
-                      on_step=None) -> ModalConvergence:
+                      on_step=None, confirm: int = 2) -> ModalConvergence:
     """Modal basis check of the flexible machine: add eigenmodes until the FRFs stop changing.
 
     Starting from the machine's ``[structure.modal]`` eigenmode counts (the larger of bridge and
     slide), both bodies get ``step`` more fixed-interface eigenmodes at a time; at each count the
     linearised plant and closed speed loop of every axis in ``axes`` are computed on a log grid
     up to ``f_max``, and compared with the previous count. The basis is converged at the first
-    count whose FRFs differ from the next count's by less than ``tol_db`` in magnitude at every
-    frequency.
+    count whose FRFs change by less than ``tol_db`` in magnitude at every frequency over each of
+    the next ``confirm`` additions (one small change alone does not show convergence: a mode
+    entering the band with a later addition can move the FRFs by more than an earlier one did).
 
     Parameters
     ----------
@@ -657,6 +669,8 @@ def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str]
         Passed to :func:`~feeddrive.mbs_models.assembly.build_machine`.
     on_step : callable, optional
         Called after every count as ``on_step(count, change_db)`` (``change_db`` None for the first).
+    confirm : int
+        Successive additions that must each change the FRFs by less than ``tol_db`` (>= 1).
 
     Returns
     -------
@@ -666,6 +680,8 @@ def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str]
         raise ValueError(f"tol_db: expected a number > 0 dB, got {tol_db!r}")
     if isinstance(step, bool) or int(step) != step or step < 1:
         raise ValueError(f"step: expected a whole number >= 1, got {step!r}")
+    if isinstance(confirm, bool) or int(confirm) != confirm or confirm < 1:
+        raise ValueError(f"confirm: expected a whole number >= 1, got {confirm!r}")
     f_max = default_f_max(machine) if f_max is None else float(f_max)
     if not 0 < f_min < f_max:
         raise ValueError(f"f_min, f_max: expected 0 < f_min < f_max, got {f_min!r}, {f_max!r}")
@@ -689,14 +705,47 @@ def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str]
             dph.append(float(np.max(np.abs(np.degrees(np.angle(H[ok] / prev[ok]))))))
         if on_step is not None:
             on_step(n, dmag[-1] if prev is not None else None)
-        if prev is not None and dmag[-1] < tol_db:
+        if len(dmag) >= confirm and all(d < tol_db for d in dmag[-int(confirm):]):
             converged = True
             break
         prev = H
         n += int(step)
-    n_conv = counts[-2] if converged else counts[-1]
+    n_conv = counts[-1 - int(confirm)] if converged else counts[-1]
     return ModalConvergence(tuple(counts), tuple(dmag), tuple(dph), converged, n_conv, float(tol_db), f_max,
-                            tuple(axes), pose)
+                            tuple(axes), pose, int(confirm))
+
+
+def converged_modal_machine(machine, pose: Pose = DEFAULT_POSE, *, tol_db: float = MODAL_CHECK_DB,
+                            axes: Sequence[str] = ("Y", "A"), f_min: float = 1.0, f_max: float | None = None,
+                            **kw) -> tuple[Any, ModalConvergence]:
+    """The machine with its modal basis converged: :func:`modal_convergence` at ``pose`` and the
+    machine with ``structure.modal.bridge_eigenmodes`` and ``slide_eigenmodes`` set to the
+    converged count (the largest count tried if none converged, with a warning on stderr).
+
+    Parameters
+    ----------
+    machine : feeddrive.Machine
+    pose : Pose
+    tol_db, axes, f_min, f_max, **kw
+        As :func:`modal_convergence`.
+
+    Returns
+    -------
+    machine : feeddrive.Machine
+        The same machine if its counts already are the converged count.
+    check : ModalConvergence
+    """
+    check = modal_convergence(machine, pose, axes=axes, tol_db=tol_db, f_min=f_min, f_max=f_max, **kw)
+    if not check.converged:
+        print(f"feeddrive: warning: {machine.name}: the modal basis is not converged to {check.tol_db:g} dB up to "
+              f"{check.f_max_hz:.0f} Hz with {check.counts[-1]} eigenmodes per body (last change "
+              f"{check.changes_db[-1] if check.changes_db else float('nan'):.2f} dB); the FRFs use "
+              f"{check.n_eigenmodes}", file=sys.stderr)
+    ms = machine.structure.modal
+    n = int(check.n_eigenmodes)
+    if int(ms.bridge_eigenmodes) == n and int(ms.slide_eigenmodes) == n:
+        return machine, check
+    return machine.with_values({"structure.modal.bridge_eigenmodes": n, "structure.modal.slide_eigenmodes": n}), check
 
 
 #: Settings of :func:`frf_case` and their defaults.

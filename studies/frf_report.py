@@ -46,17 +46,22 @@ def frf_report(res: FRFStudyResult) -> str:
             name, meth = k.rsplit(":", 1)
             lines.append(f"| {name} | {meth} | {d.n_points} | {d.magnitude_db_max:.2f} | {d.magnitude_db_rms:.2f} | "
                          f"{d.phase_deg_max:.1f} | {d.phase_deg_rms:.1f} |")
-    mc = res.modal
-    if mc is not None:
-        lines += ["## Modal basis", "", f"Eigenmodes per modal body added ({', '.join(str(n) for n in mc.counts)}) "
-                  f"until the FRFs (plant and closed speed loop of {', '.join(mc.axes)}) up to {mc.f_max_hz:.0f} Hz "
-                  f"changed by less than {mc.tol_db:g} dB: "
-                  + (f"converged at {mc.n_eigenmodes} eigenmodes" if mc.converged else
-                     f"not converged up to {mc.counts[-1]} eigenmodes")
-                  + (f" (last change {mc.changes_db[-1]:.2f} dB, {mc.phase_changes_deg[-1]:.1f} deg)."
-                     if mc.changes_db else "."), ""]
+    if res.modal is not None:
+        lines += ["## Modal basis", "", modal_check_text(res.modal), ""]
     lines += ["", f"wall time {res.wall_seconds:.1f} s", ""]
     return "\n".join(lines)
+
+
+def modal_check_text(mc) -> str:
+    """One paragraph on a :class:`~feeddrive.studies.frf_compute.ModalConvergence`: the counts
+    tried, the tolerance, the count used and the last change."""
+    return (f"Eigenmodes per modal body added ({', '.join(str(n) for n in mc.counts)}) until the linearised "
+            f"FRFs (plant and closed speed loop of {', '.join(mc.axes)}) up to {mc.f_max_hz:.0f} Hz at "
+            f"{mc.pose.label()} changed by less than {mc.tol_db:g} dB over {mc.confirm} successive additions: "
+            + (f"converged at {mc.n_eigenmodes} eigenmodes, used" if mc.converged else
+               f"not converged up to {mc.counts[-1]} eigenmodes; {mc.n_eigenmodes} used")
+            + (f" (changes {', '.join(f'{c:.2f}' for c in mc.changes_db)} dB, last "
+               f"{mc.phase_changes_deg[-1]:.1f} deg)." if mc.changes_db else "."))
 
 
 def frf_csv(r: AxisFRFs) -> str:

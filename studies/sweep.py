@@ -24,6 +24,7 @@ import numpy as np
 
 from ..pose import Pose
 from ..undefined import Undefined
+from .frf_compute import MODAL_CHECK_DB
 
 __all__ = ["pose_case", "pose_analysis", "pose_modes", "PoseModes", "tracked_metrics",
            "tracked_resonances", "run_pose_sweep", "PoseSweepResult", "N_MODES", "N_TRACKED", "NAMED_BRANCHES", "POSE_CASE_SETTINGS"]
@@ -218,7 +219,9 @@ class PoseSweepResult:
     ``settings.a_deg``; with the tracked-mode columns), ``study``: the underlying StudyResult,
     ``wall_seconds``, ``executor`` (description), ``files``, ``tracked``: the
     :class:`~feeddrive.analysis.mode_tracking.TrackedModes` (None without tracking), ``y`` and
-    ``a_deg``: the grid.
+    ``a_deg``: the grid; ``modal``: the
+    :class:`~feeddrive.studies.frf_compute.ModalConvergence` of each pose where the modal basis
+    was checked (empty without a check).
     """
     table: Any
     wall_seconds: float
@@ -228,6 +231,7 @@ class PoseSweepResult:
     tracked: Any = None
     y: tuple = ()
     a_deg: tuple = ()
+    modal: tuple = ()
 
     def __iter__(self):
         return iter((self.table, self.wall_seconds))
@@ -246,11 +250,26 @@ class PoseSweepResult:
         return np.asarray(self.table[metric], float).reshape(len(self.y), len(self.a_deg))
 
 
+def _converged_for_grid(machine, y_list, a_list, tol_db: float, settings):
+    """The machine with the larger of the converged eigenmode counts at the grid's first and last
+    pose (:func:`~feeddrive.studies.frf_compute.converged_modal_machine`), and both checks."""
+    from .frf_compute import converged_modal_machine
+
+    poses = [Pose(y=y_list[0], a_deg=a_list[0])]
+    if (y_list[-1], a_list[-1]) != (y_list[0], a_list[0]):
+        poses.append(Pose(y=y_list[-1], a_deg=a_list[-1]))
+    kw = {k: settings[k] for k in ("f_min", "f_max") if settings.get(k) is not None}
+    axes = tuple(settings.get("axes", POSE_CASE_SETTINGS["axes"]))
+    runs = [converged_modal_machine(machine, pose, tol_db=tol_db, axes=axes, **kw) for pose in poses]
+    best, _ = max(runs, key=lambda r: r[1].n_eigenmodes)
+    return best, tuple(check for _, check in runs)
+
+
 def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arange(0, 360, 5), y=(0.0,),
                    model: str = "rigid", executor: str | Any = "processes", workers: int | None = 2,
                    scheduler: str | None = None, settings: Mapping[str, Any] | None = None,
                    progress: bool = False, figures: bool | Sequence[str] = True, track: bool = True,
-                   n_track: int = N_TRACKED) -> PoseSweepResult:
+                   n_track: int = N_TRACKED, modal_tol_db: float | None = MODAL_CHECK_DB) -> PoseSweepResult:
     """Linearised metrics of :func:`pose_case` over the poses ``y x a_deg``, with tracked modes.
 
     Parameters
@@ -277,6 +296,13 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
         shapes (:func:`tracked_metrics`; along A within each Y, the first A of each Y after the
         previous Y) and add their columns; this builds and linearises every pose once more, in
         this process.
+    modal_tol_db : float or None
+        Flexible model: the modal basis is checked first at the grid's first and last pose
+        (:func:`~feeddrive.studies.frf_compute.converged_modal_machine`, this tolerance in dB on
+        the linearised FRFs up to the grid's top, default
+        :data:`~feeddrive.studies.frf_compute.MODAL_CHECK_DB`) and every pose uses the larger
+        converged count (``modal``). None: the machine's ``[structure.modal]`` counts, unchecked.
+        The rigid model has no modal basis (ignored).
 
     Returns
     -------
@@ -297,6 +323,9 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
         raise ValueError("a_deg and y: expected finite numbers")
     base = {"model": variant} | dict(settings or {})
     t0 = time.perf_counter()
+    modal = ()
+    if variant == "flexible" and modal_tol_db is not None:
+        machine, modal = _converged_for_grid(machine, y_list, a_list, float(modal_tol_db), base)
     study = ParameterStudy(pose_case, machine=machine, settings=base,
                            grid={"settings.y": y_list, "settings.a_deg": a_list},
                            name=f"pose sweep ({variant})")
@@ -320,7 +349,7 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
                                               for c in table.cases])
     wall = time.perf_counter() - t0
     out = PoseSweepResult(table, wall, res.info.executor, res, tracked=tracked, y=tuple(y_list),
-                          a_deg=tuple(a_list))
+                          a_deg=tuple(a_list), modal=modal)
     if out_dir is None:
         return out
     from .sweep_report import write_pose_sweep

@@ -144,7 +144,7 @@ def write_pose_sweep(res, out_dir: str | os.PathLike, *, machine_name: str, vari
                  for k, (lab, root) in enumerate(zip(tr.labels, tr.root_labels))} if tr is not None else {})
     summary = {"machine": machine_name, "model": variant, "y_m": list(res.y), "a_deg": list(res.a_deg),
                "n_poses": len(table), "executor": res.executor, "wall_seconds": res.wall_seconds,
-               "tracked_modes": branches}
+               "tracked_modes": branches, "modal_convergence": [mc.as_dict() for mc in res.modal]}
     p = d / "summary.json"
     atomic_write_json(p, summary, indent=2)
     files["summary"] = p
@@ -154,6 +154,10 @@ def write_pose_sweep(res, out_dir: str | os.PathLike, *, machine_name: str, vari
              f"{a_list[-1]:g} deg), linearised; executor {res.executor}; wall time {res.wall_seconds:.2f} s.", "",
              "Per pose: open-loop eigenfrequencies (motors free), plant resonances, speed- and position-loop "
              "bandwidth, resonance peaks and margins per axis (see feeddrive.studies.sweep.pose_case).", ""]
+    if res.modal:
+        from .frf_report import modal_check_text
+
+        lines += ["Modal basis: " + " ".join(modal_check_text(mc) for mc in res.modal), ""]
     if branches:
         lines += ["Tracked modes (followed by their shapes, MAC with the neighbouring pose; labels at the "
                   "first pose):", "", "| branch | at the first pose | f min Hz | f max Hz | min MAC |",

@@ -287,7 +287,7 @@ def test_modal_convergence_reports_the_change_between_counts(coarse_flexible_mac
 
     m = coarse_flexible_machine
     f = np.logspace(0, math.log10(3960.0), 60)
-    mc = modal_convergence(m, POSE, axes=("Y",), tol_db=100.0, step=2, max_eigenmodes=6, n_freqs=60)
+    mc = modal_convergence(m, POSE, axes=("Y",), tol_db=100.0, step=2, max_eigenmodes=6, n_freqs=60, confirm=1)
     assert mc.counts == (4, 6) and mc.converged and mc.n_eigenmodes == 4
     H = []
     for n in (4, 6):
@@ -299,3 +299,46 @@ def test_modal_convergence_reports_the_change_between_counts(coarse_flexible_mac
     assert d[:, f < 20.0].max() < 0.05
     with pytest.raises(ValueError, match="tol_db"):
         modal_convergence(m, POSE, tol_db=0.0)
+
+
+def test_flexible_frf_study_uses_the_converged_modal_basis(coarse_flexible_machine, tmp_path):
+    """Coarse flexible machine with 2 eigenmodes per body in its file, Y axis, default check (1 dB
+    up to the Nyquist grid's top, two successive additions of 4): the study checks the basis and
+    computes its FRFs with the converged count (equal to a direct computation with that count, to
+    rounding); computed directly, independently of the check, that count's FRFs change by less
+    than the tolerance over the next two additions, and the file's count differs by more (the
+    check changed the result). The report and the summary name the count."""
+    import json
+
+    from feeddrive.studies.frf import MODAL_CHECK_DB, run_frf_study
+
+    m = coarse_flexible_machine.with_values({"structure.modal.bridge_eigenmodes": 2,
+                                             "structure.modal.slide_eigenmodes": 2})
+    res = run_frf_study(m, tmp_path, pose=POSE, model="flexible", axes=("Y",), methods=("linearised",),
+                        n_freqs=80, figures=False)
+    mc = res.modal
+    assert mc is not None and mc.converged and mc.tol_db == MODAL_CHECK_DB and mc.counts[0] == 2
+    n = mc.n_eigenmodes
+    assert n > 2
+    f = res.results["Y"]["linearised"].plant.f
+
+    def frfs(count):
+        mn = m.with_values({"structure.modal.bridge_eigenmodes": count, "structure.modal.slide_eigenmodes": count})
+        r = axis_frfs(mn, POSE, "Y", f, "flexible")
+        return np.stack([r.plant.H, r.speed_closed.H])
+
+    got = res.results["Y"]["linearised"]
+    H_n = frfs(n)
+    assert np.allclose(np.stack([got.plant.H, got.speed_closed.H]), H_n, rtol=1e-9, atol=0.0)
+    change = lambda a, b: float(np.max(np.abs(20 * np.log10(np.abs(a) / np.abs(b)))))  # noqa: E731
+    H_4 = frfs(n + 4)
+    assert change(H_4, H_n) < MODAL_CHECK_DB and change(frfs(n + 8), H_4) < MODAL_CHECK_DB
+    assert change(frfs(2), H_n) > MODAL_CHECK_DB
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["modal_convergence"]["n_eigenmodes"] == n
+    assert f"converged at {n} eigenmodes, used" in (tmp_path / "report.md").read_text()
+    # the machine file's counts, unchecked
+    res0 = run_frf_study(m, None, pose=POSE, model="flexible", axes=("Y",), methods=("linearised",), n_freqs=80,
+                         modal_tol_db=None)
+    assert res0.modal is None
+    assert np.allclose(res0.results["Y"]["linearised"].plant.H, frfs(2)[0], rtol=1e-9, atol=0.0)
