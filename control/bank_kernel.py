@@ -20,8 +20,14 @@ been stepped in Python; its log is filled in place. A gantry trip stops the loop
 bank's :class:`~feeddrive.control.errors.SynchronismError` at the same cycle.
 :func:`run_measured` runs the bank on given measurement sequences (no plant).
 
-Not covered (the caller uses the Python bank): measuring-function excitation, several current
-cycles per plant step. Without numba (``pip install numba``, part of the ``fast`` and ``all``
+Measuring-function excitation (:class:`~feeddrive.control.bank.DriveExcitation`: an additive
+torque and speed setpoint per speed cycle, an additive position setpoint per position cycle, the
+position controller switched off) is packed as arrays (``EXQ``, ``EXL``, zero after each
+sequence's end) and added where the Python bank adds it, in its order: the same torques and log
+(``tests/test_control_bank_kernel.py``). Without excitation those arrays are empty and the kernel
+tests for them once per call and, per drive, at the position and speed ticks only.
+
+Not covered (the caller uses the Python bank): several current cycles per plant step. Without numba (``pip install numba``, part of the ``fast`` and ``all``
 extras) :func:`available` is False and everything runs in Python.
 """
 from __future__ import annotations
@@ -61,10 +67,11 @@ def available() -> bool:
 
 
 def supports(bank) -> bool:
-    """True if the kernels can run ``bank``: numba installed, a ControllerBank without excitation."""
+    """True if the kernels can run ``bank``: numba installed and a ControllerBank (with or without
+    measuring-function excitation)."""
     from .bank import ControllerBank
 
-    return available() and isinstance(bank, ControllerBank) and bank._exc is None
+    return available() and isinstance(bank, ControllerBank)
 
 
 # ------------------------------------------------------------------------------ packing ---
@@ -74,8 +81,6 @@ def _filter_coeffs(f) -> list:
 
 def pack(bank) -> dict:
     """The parameters and the present state of ``bank`` as flat arrays (see module docstring)."""
-    if bank._exc is not None:
-        raise ValueError("bank_kernel.pack: a bank with measuring-function excitation runs in Python")
     drives = bank.drives
     nd = len(drives)
     n_filt = max(len(d.filters) for d in drives)
@@ -133,6 +138,7 @@ def pack(bank) -> dict:
         tf = c.tension_filter
         CP[q] = [c.pi._kp, c.pi._ratio, c._w, c._Mp] + _filter_coeffs(tf)
         CS[q] = [c.pi.x, c.pi._e, tf._s1, tf._s2, c.difference, c.dn, c.tension]
+    EXQ, EXL = _pack_excitation(bank)
     log = bank.log
     KS = np.array([bank._k, bank.position_ratio, bank.speed_ratio, log.decimation, log.rows, log.capacity,
                    1 if log.truncated else 0], np.int64)
@@ -142,7 +148,33 @@ def pack(bank) -> dict:
             "SUBS": np.array(bank._subs, np.int64).reshape(len(bank._subs), 2),
             "XM": np.array(bank._x_meas, float), "XA": np.array(bank._x_act, float),
             "GG": GG, "GM": GM, "GN": GN, "GLIM": GLIM, "GEN": GEN, "GD": GD, "CI": CI, "CP": CP, "CS": CS,
-            "KS": KS, "LOG": log._buf, "WORK": np.zeros((2, nd)), "INFO": np.zeros(6)}
+            "KS": KS, "LOG": log._buf, "WORK": np.zeros((2, nd)), "INFO": np.zeros(6),
+            "EXQ": EXQ, "EXL": EXL}
+
+
+def _pack_excitation(bank) -> tuple:
+    """The bank's measuring-function excitation as ``(EXQ, EXL)``.
+
+    ``EXQ`` (n_drives, 3, L): per drive the torque (N m) and the speed (rad/s) sequences, one value
+    per speed cycle, and the position sequence (load units), one value per position cycle, each
+    padded with zeros to the longest ``L`` (the bank adds 0 after a sequence's end, so the padding
+    is exact); ``EXL`` (n_drives,) int64: 1 where the drive's position controller is on, 0 where
+    it is off. Without excitation both are empty (``(n_drives, 3, 0)`` and ``(0,)``): the kernel
+    then takes the bank's path without excitation.
+    """
+    nd = len(bank.drives)
+    exc = bank._exc
+    if exc is None:
+        return np.zeros((nd, 3, 0)), np.zeros(0, np.int64)
+    L = max([len(a) for e in exc for a in e[:3] if a is not None] or [0])
+    EXQ = np.zeros((nd, 3, L))
+    EXL = np.ones(nd, np.int64)
+    for i, (tq, spd, pos, closed) in enumerate(exc):
+        for c, a in enumerate((tq, spd, pos)):
+            if a is not None:
+                EXQ[i, c, :len(a)] = a
+        EXL[i] = 1 if closed else 0
+    return EXQ, EXL
 
 
 def unpack(bank, p: dict) -> None:
@@ -174,15 +206,17 @@ def unpack(bank, p: dict) -> None:
 @_njit
 def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
          DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP, SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CP, CS,
-         KS, LOG, WORK, INFO):
+         KS, LOG, WORK, INFO, EXQ, EXL):
     """``n`` current cycles of the bank (one function: no call boundary per cycle).
 
     ``mode`` 0: the measurements are the rows of ``YM`` ([angles, speeds, positions] in bank order),
     the torques go to ``U``; ``mode`` 1: the plant ``x(k+1) = Phi x(k) + GbT.T (u(k) - u0b)`` from
     ``x0`` with the measurements ``ym0 + [Capos[:nd]; Cspd; Capos[nd:]] x(k)`` (speeds every
     cycle, angles and positions at the position ticks, the only cycles the bank reads them), states
-    to ``X[1:]``, torques to ``U``. Returns ``(status, cycles done)``: status 0 done, 1 gantry trip
-    (INFO: group, member, t, difference, limit), 2 non-finite measurement.
+    to ``X[1:]``, torques to ``U``. The excitation ``EXQ``, ``EXL`` (:func:`_pack_excitation`;
+    empty ``EXL``: none) is added where :meth:`ControllerBank._cycle` adds it. Returns ``(status,
+    cycles done)``: status 0 done, 1 gantry trip (INFO: group, member, t, difference, limit), 2
+    non-finite measurement.
     """
     nd = DP.shape[0]
     nx = X.shape[1]
@@ -195,6 +229,8 @@ def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
     ys = np.empty(nd)
     yap = np.empty(2 * nd)
     o_ang, o_spd, o_pos = 0, nd, 2 * nd
+    exc = EXL.shape[0] > 0  # measuring-function excitation (one test per cycle where it is off)
+    LX = EXQ.shape[2]
     k0 = KS[_K]
     # the schedule as counters (no integer division per cycle): phases of the position, speed and
     # log cycles and the position-tick index
@@ -248,9 +284,16 @@ def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
                         DB[i, _D_XM, j_d] = x
                         DI[i, _D_XM] = j_d + 1 if j_d + 1 < n_d else 0
                     x_set = SP[i, 0, jj]
+                    closed = True
+                    if exc:  # the position excitation of tick j (zero after its end)
+                        x_set = x_set + (EXQ[i, 2, j] if j < LX else 0.0)
+                        closed = EXL[i] != 0
                     DS[i, _S_XSET] = x_set
                     DS[i, _S_XMEAS] = x_m
-                    w_c = DP[i, _P_KV] * (x_set - x_m) + SP[i, 1, jj]
+                    if closed:
+                        w_c = DP[i, _P_KV] * (x_set - x_m) + SP[i, 1, jj]
+                    else:  # position controller off: the speed feedforward alone
+                        w_c = SP[i, 1, jj]
                 else:  # a sub takes its main's speed command
                     i = SUBS[q - n_pos, 0]
                     im = SUBS[q - n_pos, 1]
@@ -297,6 +340,9 @@ def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
                             INFO[4] = lim
                             return 1, k
         if ph_s == 0:
+            jn = kc // KS[_SR] if exc else 0  # the speed tick's index (for the excitation)
+            e_s = 0.0  # speed and torque excitation of drive i at this tick
+            e_t = 0.0
             for i in range(nd):
                 WORK[0, i] = 0.0  # speed corrections of the main-sub couplings
                 WORK[1, i] = 0.0  # tension torques
@@ -332,7 +378,10 @@ def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
                     w_m = DB[i, _D_WM, j_d]
                     DB[i, _D_WM, j_d] = w_in
                     DI[i, _D_WM] = j_d + 1 if j_d + 1 < n_d else 0
-                xf = DS[i, _S_WSET] + 0.0  # the speed-setpoint filter (FC[i, 0])
+                if exc:
+                    e_t = EXQ[i, 0, jn] if jn < LX else 0.0
+                    e_s = EXQ[i, 1, jn] if jn < LX else 0.0
+                xf = DS[i, _S_WSET] + e_s  # the speed-setpoint filter (FC[i, 0])
                 yf = FC[i, 0, 0] * xf + FS[i, 0, 0]
                 FS[i, 0, 0] = FC[i, 0, 1] * xf - FC[i, 0, 3] * yf + FS[i, 0, 1]
                 FS[i, 0, 1] = FC[i, 0, 2] * xf - FC[i, 0, 4] * yf
@@ -351,7 +400,7 @@ def _run(mode, n, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, x0, X, U, YM,
                     FS[i, f, 1] = FC[i, f, 2] * m - FC[i, f, 4] * yf
                     m = yf
                 inv_kT = DP[i, _P_INVKT]
-                cur = m * inv_kT + DS[i, _S_IFFW] + (WORK[1, i] + 0.0) * inv_kT
+                cur = m * inv_kT + DS[i, _S_IFFW] + (WORK[1, i] + e_t) * inv_kT
                 i_max = DP[i, _P_IMAX]
                 i_lim = i_max if cur > i_max else (-i_max if cur < -i_max else cur)
                 DS[i, _S_SX] += DP[i, _P_SRATIO] * (DP[i, _P_SKP] * DS[i, _S_SE] + (i_lim - cur) * DP[i, _P_AWKT])
@@ -469,7 +518,7 @@ def _open_loop(n, Phi, g, x0, X):
 
 
 _ORDER = ("DP", "DS", "FC", "FS", "NF", "DB", "DL", "DI", "POS", "DIRECT", "INV_MPL", "SP", "SUBS", "XM", "XA",
-          "GG", "GM", "GN", "GLIM", "GEN", "GD", "CI", "CP", "CS", "KS", "LOG", "WORK", "INFO")
+          "GG", "GM", "GN", "GLIM", "GEN", "GD", "CI", "CP", "CS", "KS", "LOG", "WORK", "INFO", "EXQ", "EXL")
 
 
 def _require_numba() -> None:
@@ -494,7 +543,8 @@ def run_measured(bank, motor_angle, motor_speed, load_position) -> np.ndarray:
     gantry trip (the bank is left at that cycle).
     """
     if not supports(bank):
-        raise ValueError("run_measured: expected a ControllerBank without excitation, and numba")
+        raise ValueError(f"run_measured: expected a ControllerBank, and numba "
+                         f"({'installed' if available() else 'not installed'}); got {type(bank).__name__}")
     nb = len(bank.drive_names)
     arrs = [np.ascontiguousarray(a, dtype=float) for a in (motor_angle, motor_speed, load_position)]
     if any(a.ndim != 2 or a.shape[1] != nb or a.shape[0] != arrs[0].shape[0] for a in arrs):
@@ -534,7 +584,8 @@ def run_with_sampled_plant(bank, n: int, Phi, Gb, Cm, ym0, u0b, x0=None):
         Non-finite measurements; the message names the cycle.
     """
     if not supports(bank):
-        raise ValueError("run_with_sampled_plant: expected a ControllerBank without excitation, and numba")
+        raise ValueError(f"run_with_sampled_plant: expected a ControllerBank, and numba "
+                         f"({'installed' if available() else 'not installed'}); got {type(bank).__name__}")
     _require_numba()
     Phi, Gb, Cm = (np.ascontiguousarray(a, dtype=float) for a in (Phi, Gb, Cm))
     ym0, u0b = np.ascontiguousarray(ym0, float), np.ascontiguousarray(u0b, float)

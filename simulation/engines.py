@@ -68,7 +68,7 @@ def run_engine(engine: str, model, bank, t_end: float, *, a_excursion_deg: float
 
     Parameters
     ----------
-    engine : {"exudyn", "lti"}
+    engine : {"exudyn", "lti", "fast"}
     model : feeddrive.mbs_models.machine_model.MachineModel
         At rest at its pose (its initial state is where the run starts).
     bank : feeddrive.control.ControllerBank

@@ -10,8 +10,9 @@ the step while the state is still the one at its start. The coupling
 2. runs the bank once, with ``n_cycles = h / bank.cycle`` (the solver step is a whole number of
    current cycles); with a solver step of a whole fraction ``bank.cycle / m`` only at the first of
    the ``m`` steps of each current cycle, the torques then held over the cycle (mechanics
-   sub-steps). Where :func:`feeddrive.control.bank_kernel.supports` the bank (numba installed, no
-   measuring-function excitation) and one current cycle per bank call, the bank's cycle runs
+   sub-steps). Where :func:`feeddrive.control.bank_kernel.supports` the bank (numba installed, a
+   ControllerBank, with or without measuring-function excitation) and one current cycle per bank
+   call, the bank's cycle runs
    compiled on its packed state (the same torques, states and log to the last digit; the bank is
    unpacked when the run ends, :meth:`ExudynCoupling.finish`); otherwise the Python bank runs,
 3. converts the motor air-gap torques to load-side loads (force M / k on a Y motor mass, torque
@@ -224,7 +225,8 @@ class ExudynCoupling:
         if compiled and not possible:
             raise CouplingError("compiled=True: the compiled bank needs numba "
                                 f"({'installed' if bank_kernel.available() else 'not installed'}), a ControllerBank "
-                                "without excitation and one current cycle per bank call")
+                                f"(got {type(bank).__name__}) and one current cycle per bank call (got "
+                                f"{self.n_cycles})")
         self.compiled = possible if compiled is None else bool(compiled)
         self._packed = None  # the bank's packed state while it runs compiled
         self._torque = [0.0] * n

@@ -694,9 +694,11 @@ class FastMachine:
     def simulate(self, bank, t_end: float, start: Pose = Pose(), backlash: bool | None = None) -> SimulationResult:
         """Closed-loop run of ``t_end`` s from rest at ``start`` with the controller bank ``bank``.
 
-        The bank (a :class:`feeddrive.control.bank.ControllerBank` without excitation) is reset
-        and stepped once per current cycle, compiled; drives it does not control keep the holding
-        torques of the start pose. Returns a :class:`~.exudyn_engine.SimulationResult` with the
+        The bank (a :class:`feeddrive.control.bank.ControllerBank`, with or without
+        measuring-function excitation, e.g. the simulated FRF measurement of
+        :func:`feeddrive.studies.frf_compute.simulated_axis_frfs`) is reset and stepped once per
+        current cycle, compiled; drives it does not control keep the holding torques of the start
+        pose. Returns a :class:`~.exudyn_engine.SimulationResult` with the
         Exudyn engine's signals plus ``pose:Y`` (m) and ``pose:A`` (rad), ``variant``
         ``"flexible-fast"``; its ``coupling`` attribute holds the engine name, settings, domain
         and the run's domain check.
@@ -714,7 +716,8 @@ class FastMachine:
         from .fast_kernel import run_fast_loop
 
         if not bank_kernel.supports(bank):
-            raise ValueError("FastMachine.simulate: expected a ControllerBank without excitation, and numba")
+            raise ValueError(f"FastMachine.simulate: expected a ControllerBank, got {type(bank).__name__}, and "
+                             f"numba ({'installed' if bank_kernel.available() else 'not installed'})")
         self._check_pose(start)
         s = self.settings
         Tc = self.machine.sampling.current_cycle

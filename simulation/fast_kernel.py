@@ -114,7 +114,7 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
           rho_dep,
           order, u_free, CH_kind, CH_par, LAW_Y, LAW_K, coriolis, i_bridge, x0, OUT, U, X, INFO2,
           DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP, SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CPc, CS,
-          KS, LOG, WORK, INFO):
+          KS, LOG, WORK, INFO, EXQ, EXL):
     nx = x0.shape[0]
     nw = nx // 2
     nd = u_free.shape[0]
@@ -246,7 +246,8 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
                 ym[0, r] = s_off[q] + s[q]
             status, _ = bank_kernel._run(0, 1, Tc, dummy, dummy, dummy, dummy, dummy1, dummy1, dummy1, dummy,
                                          tq, ym, DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP, SUBS, XM,
-                                         XA, GG, GM, GN, GLIM, GEN, GD, CI, CPc, CS, KS, LOG, WORK, INFO)
+                                         XA, GG, GM, GN, GLIM, GEN, GD, CI, CPc, CS, KS, LOG, WORK, INFO,
+                                         EXQ, EXL)
             if status == 1:
                 return 1, k
             for j in range(nb):

@@ -112,8 +112,9 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
 
     ``compiled``: run the loop compiled (:mod:`feeddrive.control.bank_kernel`, numba; the same
     results as the Python loop up to rounding): None (default) where possible -- numba
-    installed, a :class:`~feeddrive.control.bank.ControllerBank` without excitation, one current
-    cycle per step, or constant torques --, False never, True always (an error where it cannot).
+    installed, a :class:`~feeddrive.control.bank.ControllerBank` (with or without
+    measuring-function excitation) at one current cycle per step, or constant torques --, False
+    never, True always (an error where it cannot).
 
     ``progress``: a progress bar of the run (:mod:`feeddrive.simulation.progress`; default silent),
     updated per step in the Python loops, at the start and the end of a compiled run.
@@ -176,7 +177,7 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
         dot = np.dot
         isfinite = np.isfinite
         use = _compiled(compiled, bank_kernel.supports(bank) and n_cycles == 1,
-                        "a ControllerBank without excitation at one current cycle per step")
+                        "a ControllerBank at one current cycle per step")
         if use:
             try:
                 X, Ub = bank_kernel.run_with_sampled_plant(bank, n, Phi, Gb, Cm, ym0, u0b, x)

@@ -1,15 +1,16 @@
 """``feeddrive frf``: the FRF study of paper Fig. 3 at a pose (:func:`feeddrive.studies.frf.run_frf_study`).
 
     feeddrive frf --machine FILE --pose Y=0,A=90 [--flexible] [--no-simulated] [--axes Y,A]
-                  [--f-min HZ] [--f-max HZ] [--excite all|guide] [--measured Y:plant=FILE ...]
-                  [--n-bits N] [--periods N] [--modal-check DB] --out DIR
+                  [--engine exudyn|lti|fast] [--f-min HZ] [--f-max HZ] [--excite all|guide]
+                  [--measured Y:plant=FILE ...] [--n-bits N] [--periods N] [--modal-check DB] --out DIR
 
 Speed-controlled plant, closed speed loop and closed position loop of each axis, linearised (with
 the discrete controllers) and from a simulated NC measurement (PRBS, H1 / indirect estimate);
 bandwidths, resonance peaks and margins in report.md and summary.json, Bode figures frf_<axis>.png,
 FRF tables frf_<axis>_<method>.csv. Default variant rigid; --flexible for the modal bodies (the
-time simulation of the flexible variant takes 40-77 s per simulated second; with --no-simulated
-only the linearised FRFs are computed). The grid ends just below the speed cycle's Nyquist
+Exudyn simulation of the flexible variant takes 40-77 s per simulated second; --engine fast runs
+the flexible machine's fast engine instead, far faster, identified from the Exudyn model the
+first time; with --no-simulated only the linearised FRFs are computed). The grid ends just below the speed cycle's Nyquist
 frequency unless --f-max; --modal-check DB (flexible) adds eigenmodes until the FRFs there change
 by less than DB and reports the count. Exit codes: 0 success, 1 error (one line on stderr), 2 bad
 arguments.
@@ -115,6 +116,10 @@ def run_frf(args) -> int:
     if args.substeps < 1 or (args.substeps > 1 and args.engine != "exudyn"):
         print(f"feeddrive: error: --substeps {args.substeps}: expected a whole number >= 1, with --engine exudyn",
               file=sys.stderr)
+        return 2
+    if args.engine == "fast" and args.model != "flexible" and not args.no_simulated:
+        print(f"feeddrive: error: --engine fast: the fast engine runs the flexible machine, the model is "
+              f"{args.model!r}: add --flexible (or use --engine exudyn or lti for the rigid machine)", file=sys.stderr)
         return 2
     if args.f_max is not None and args.f_min >= args.f_max:
         print("feeddrive: error: --f-min must be below --f-max", file=sys.stderr)

@@ -14,8 +14,10 @@ Three FRFs per axis, each computed two ways:
     (:func:`feeddrive.control.freqresp.close_speed_loops` /
     :func:`~feeddrive.control.freqresp.close_position_loops`).
 ``simulated``
-    A time simulation of the machine with the controller bank
-    (:func:`feeddrive.simulation.exudyn_engine.simulate`) in which the bank's measuring-function
+    A time simulation of the machine with the controller bank on the engine of
+    ``MeasurementSettings.engine`` (:func:`feeddrive.simulation.engines.run_engine`: ``exudyn``
+    the nonlinear machine, ``lti`` its linearisation at the pose, ``fast`` the flexible machine's
+    fast engine) in which the bank's measuring-function
     excitation (:class:`feeddrive.control.bank.DriveExcitation`) injects a seeded PRBS (default)
     or band-limited noise, and the FRF is estimated from the logged signals as the NC does it
     (:mod:`feeddrive.studies.signals`: H1 estimate and coherence; indirect estimate for the
@@ -118,11 +120,15 @@ class MeasurementSettings:
     backlash : bool
         Gear dead band in the simulated machine (the tension keeps the meshes in contact).
     step : float or None
-        Solver step, s (None: the current cycle).
+        Solver step, s (None: the current cycle); only for the engines that take one
+        (:func:`feeddrive.simulation.engines.engine_options`: ``exudyn``, ``lti``).
     engine : str
         The engine of the simulated machine (:data:`feeddrive.simulation.engines.ENGINES`):
         ``"exudyn"`` the nonlinear machine (backlash, the reference), ``"lti"`` its linearisation
-        at the pose (the measurement then meets the linearised FRF up to the estimate's own error).
+        at the pose (the measurement then meets the linearised FRF up to the estimate's own error),
+        ``"fast"`` the fast engine of the flexible machine (:mod:`feeddrive.simulation.fast_engine`:
+        sampled exactly at its own step, dead bands and friction included; the flexible model
+        only).
     """
     signal: str = "prbs"
     n_bits: int = 11
@@ -138,9 +144,12 @@ class MeasurementSettings:
     engine: str = "exudyn"
 
     def __post_init__(self):
-        from ..simulation.engines import check_engine
+        from ..simulation.engines import check_engine, engine_options
 
         check_engine(self.engine)
+        if self.step is not None and "step" not in engine_options(self.engine):
+            raise ValueError(f"step: engine {self.engine!r} takes no solver step (options: "
+                             f"{', '.join(engine_options(self.engine))}); got step={self.step!r}, expected None")
         if self.signal not in ("prbs", "noise"):
             raise ValueError(f"signal: expected 'prbs' or 'noise', got {self.signal!r}")
         for k in ("n_bits", "n_bits_position"):
@@ -350,7 +359,7 @@ def _simulate_measurement(machine, pose, variant, kind, plan, settings, amplitud
     """One simulated measurement: returns ``(log, excitation array, L, dt_signal)``."""
     from ..control.bank import ControllerBank, DriveExcitation
     from ..mbs_models.assembly import build_machine
-    from ..simulation.engines import run_engine
+    from ..simulation.engines import engine_options, run_engine
 
     s = machine.sampling
     pos_kind = kind == "position_closed"
@@ -374,7 +383,9 @@ def _simulate_measurement(machine, pose, variant, kind, plan, settings, amplitud
     bank = ControllerBank.from_machine(machine, hold, t_end=t_end + 2 * s.position_cycle, sync_check=False,
                                        initial_torque=dict(zip(model.drives, model.holding_torques)),
                                        excitation=exc)
-    run_engine(settings.engine, model, bank, t_end, step=settings.step)
+    # each engine gets the options it takes (the fast engine steps at its own identified step)
+    options = {"step": settings.step} if "step" in engine_options(settings.engine) else {}
+    run_engine(settings.engine, model, bank, t_end, **options)
     return bank.log, r, L, dt
 
 

@@ -3,7 +3,7 @@
 Independent reference: :meth:`ControllerBank.step` (itself checked against closed-form z-domain
 responses in test_control_closedloop.py). The kernel does the bank's arithmetic in the bank's
 order, so its results are compared for equality, and the state written back is checked by
-continuing in Python. The closed loop with a sampled plant sums the plant products in another
+continuing in Python; so is a bank with measuring-function excitation on every drive kind. The closed loop with a sampled plant sums the plant products in another
 order: compared to 1e-9 of the range (measured 2e-11 over 1 s of the flexible machine).
 """
 from __future__ import annotations
@@ -125,12 +125,101 @@ def test_gantry_trip_at_the_same_cycle(machine):
     np.testing.assert_array_equal(_state(fast), _state(ref))
 
 
-def test_excitation_banks_are_not_compiled(machine):
-    exc = {"Y1": DriveExcitation(torque=np.ones(10))}
-    bank = _bank(machine, excitation=exc)
-    assert not bank_kernel.supports(bank)
-    with pytest.raises(ValueError, match="excitation"):
-        bank_kernel.run_measured(bank, *_measurements(5, 6))
+def _excitation(seed=11):
+    """Excitation on every drive kind: torque on a position-controlled drive with its position
+    controller off (Y1) and on a sub (A_left_sub), speed on a main with its position controller
+    off (A_left_main) and on a sub (A_right_sub), position on two position-controlled drives (Y2,
+    A_right_main); every sequence ends before the run does (2000 current cycles = 1000 speed
+    cycles = 125 position cycles), with a last value that is not zero (the tail is zero)."""
+    rng = np.random.default_rng(seed)
+    seq = lambda n, a: a * rng.uniform(0.5, 1.0, n) * rng.choice([-1.0, 1.0], n)  # noqa: E731
+    return {"Y1": DriveExcitation(torque=seq(400, 20.0), position_loop=False),
+            "Y2": DriveExcitation(position=seq(60, 2e-5)),
+            "A_left_main": DriveExcitation(speed=seq(300, 5.0), position_loop=False),
+            "A_left_sub": DriveExcitation(torque=seq(250, 3.0), speed=seq(10, 1.0)),
+            "A_right_main": DriveExcitation(position=seq(90, 1e-4), torque=seq(500, 2.0)),
+            "A_right_sub": DriveExcitation(speed=seq(700, 2.0))}
+
+
+def test_excitation_equals_the_python_bank(machine):
+    """A bank with measuring-function excitation, compiled (:func:`bank_kernel.run_measured`,
+    in chunks of 1, 699 and 1300 cycles: the excitation's speed- and position-tick indices continue
+    across calls, as the fast engine calls the kernel once per cycle) against the Python bank
+    (``bank.step`` cycle by cycle) on the same measurements: torques, log and state to within
+    1e-12 relative. The kernel adds the excitation where ``ControllerBank._cycle`` does, in the
+    same arithmetic order, so the results are expected to agree to the last digit; the tolerance
+    leaves only a few units in the last place (about 4e-16 relative each) for a compiler that
+    contracts a product and a sum into one fused multiply-add, far below any effect of the
+    excitation (which changes the torques by 1e-3 to 1 relative, checked against the same bank
+    without excitation)."""
+    exc = _excitation()
+    n = 2000
+    ref, fast, plain = (_bank(machine, t_end=0.13, excitation=e) for e in (exc, exc, None))
+    assert bank_kernel.supports(fast)
+    ang, spd, pos = _measurements(n, len(ref.drive_names), 12)
+    t_ref = _python_run(ref, ang, spd, pos)
+    t_fast = np.vstack([bank_kernel.run_measured(fast, ang[a:b], spd[a:b], pos[a:b])
+                        for a, b in ((0, 1), (1, 700), (700, n))])
+    close = lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-12, atol=0.0)  # noqa: E731
+    close(t_fast, t_ref)
+    assert fast.log.rows == ref.log.rows == n
+    close(fast.log._buf, ref.log._buf)
+    close(_state(fast), _state(ref))
+    a2, s2, p2 = _measurements(100, len(ref.drive_names), 13)
+    close(_python_run(fast, a2, s2, p2, n), _python_run(ref, a2, s2, p2, n))
+    # the excitation acted on every drive, and the sequences ended inside the run
+    t_plain = _python_run(plain, ang, spd, pos)
+    for i, name in enumerate(ref.drive_names):
+        dev = np.abs(t_ref[:, i] - t_plain[:, i]).max()
+        assert dev > 1e-3 * np.abs(t_plain[:, i]).max(), (name, dev)
+    sr, pr = ref.speed_ratio, ref.position_ratio
+    for name, e in exc.items():
+        for seq, ratio in ((e.torque, sr), (e.speed, sr), (e.position, pr)):
+            if seq is not None:
+                assert seq.size * ratio < n and seq[-1] != 0.0, name
+    # the position excitation is in the logged setpoint, zero after its end
+    # (m; 1e-15 m: the rounding of the sum with the setpoint of up to 4e-4 m)
+    log_sp = ref.log.drive("Y2").position_setpoint[:n] - plain.log.drive("Y2").position_setpoint
+    j = np.arange(n) // pr
+    np.testing.assert_allclose(log_sp, np.where(j < 60, exc["Y2"].position[np.minimum(j, 59)], 0.0), rtol=0,
+                               atol=1e-15)
+    assert np.all(log_sp[j >= 60] == 0.0) and np.abs(log_sp[j < 60]).min() > 5e-6
+
+
+def test_excitation_in_the_sampled_plant_loop(machine):
+    """The closed loop with the sampled plant (:func:`bank_kernel.run_with_sampled_plant`, which
+    the ``lti`` engine's simulated FRF measurement runs) with an excitation bank against the Python
+    loop: the bank is exact, the plant products are summed in another order, so rounding
+    differences only (1e-9 of the range, as without excitation)."""
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.simulation.lti_engine import sampled_linear_model, simulate_linear
+    from feeddrive.pose import Pose
+
+    model = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="rigid", backlash=False)
+    sampled = sampled_linear_model(model)
+    hold = dict(zip(model.drives, model.holding_torques))
+    runs = {}
+    for compiled in (False, True, None):
+        bank = ControllerBank.from_machine(machine, _setpoints(), t_end=0.06, initial_torque=hold,
+                                           excitation=_excitation())
+        runs[compiled] = (simulate_linear(model, 0.06, controller=bank, sampled=sampled, compiled=compiled), bank)
+    (r_py, b_py), (r_c, b_c) = runs[False], runs[True]
+    close = lambda a, b: np.testing.assert_allclose(a, b, rtol=0, atol=max(1e-9 * np.ptp(b), 1e-12))  # noqa: E731
+    close(r_c.torque, r_py.torque)
+    for k in ("scale:Y1", "encoder:left", "motor_speed:A_left_sub", "wcp:y"):
+        close(r_c[k], r_py[k])
+    for k in range(1, b_py.log._buf.shape[1]):
+        close(b_c.log._buf[:, k], b_py.log._buf[:, k])
+    np.testing.assert_array_equal(runs[None][0].torque, r_c.torque)  # compiled where possible
+    plain = simulate_linear(model, 0.06, sampled=sampled, compiled=True,
+                            controller=ControllerBank.from_machine(machine, _setpoints(), t_end=0.06,
+                                                                   initial_torque=hold))
+    assert np.abs(plain.torque - r_c.torque).max() > 1.0  # the excitation acted (N m)
+
+
+def test_run_measured_checks_its_input(machine):
+    with pytest.raises(ValueError, match="ControllerBank"):
+        bank_kernel.run_measured(object(), *_measurements(5, 6))
     with pytest.raises(ValueError, match="arrays"):
         bank_kernel.run_measured(_bank(machine), np.zeros((5, 5)), np.zeros((5, 6)), np.zeros((5, 6)))
 
@@ -164,10 +253,6 @@ def test_sampled_plant_loop_equals_the_python_loop(machine):
     np.testing.assert_array_equal(hold_c["scale:Y1"], hold_py["scale:Y1"])
     with pytest.raises(ValueError, match="compiled=True"):
         simulate_linear(model, 0.01, torques=lambda t: model.holding_torques, sampled=sampled, compiled=True)
-    exc_bank = ControllerBank.from_machine(machine, _setpoints(), t_end=0.01, initial_torque=hold,
-                                           excitation={"Y1": DriveExcitation(torque=np.ones(4))})
-    with pytest.raises(ValueError, match="compiled=True"):
-        simulate_linear(model, 0.01, controller=exc_bank, sampled=sampled, compiled=True)
 
 
 def test_pack_unpack_round_trip_changes_nothing(machine):

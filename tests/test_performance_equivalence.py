@@ -234,8 +234,8 @@ def test_impulse_hold_gives_a_free_mass_the_exact_zero_order_hold():
 
 
 def test_compiled_bank_in_the_coupling_equals_the_python_bank(machine, model):
-    """Torques, the bank's state and its log equal to the last digit; a bank with
-    measuring-function excitation falls back to Python (and ``compiled=True`` refuses it)."""
+    """Torques, the bank's state and its log equal to the last digit; so for a bank with
+    measuring-function excitation (compiled where possible, as without)."""
     from feeddrive.control import bank_kernel
     from feeddrive.control.bank import DriveExcitation
     from feeddrive.simulation.exudyn_coupling import CouplingError, ExudynCoupling
@@ -256,13 +256,22 @@ def test_compiled_bank_in_the_coupling_equals_the_python_bank(machine, model):
         assert (d0.speed_pi.x, d0.current_pi.x, d0.torque) == (d1.speed_pi.x, d1.current_pi.x, d1.torque)
     assert np.array_equal(r0["scale:Y1"], r1["scale:Y1"])
     sp = [AxisSetpoints(ax, position=(np.array([0.0, 1.0]), np.zeros(2))) for ax in ("Y", "A")]
-    exc = ControllerBank.from_machine(machine, sp, t_end=0.02,
-                                      initial_torque=dict(zip(model.drives, model.holding_torques)),
-                                      excitation={"Y1": DriveExcitation(torque=np.full(40, 0.1))})
-    assert not bank_kernel.supports(exc)
-    assert not ExudynCoupling(model, exc, machine.sampling.current_cycle, 10).compiled
+    runs = {}
+    for compiled in (False, True):
+        exc = ControllerBank.from_machine(machine, sp, t_end=0.01,
+                                          initial_torque=dict(zip(model.drives, model.holding_torques)),
+                                          excitation={"Y1": DriveExcitation(torque=np.full(40, 5.0)),
+                                                      "A_left_main": DriveExcitation(speed=np.full(30, 0.5),
+                                                                                     position_loop=False)})
+        assert bank_kernel.supports(exc)
+        assert ExudynCoupling(model, exc, machine.sampling.current_cycle, 10).compiled
+        res = simulate(model, 0.01, controller=exc, compiled=compiled)
+        runs[compiled] = (exc, res)
+    (b0, r0), (b1, r1) = runs[False], runs[True]
+    assert np.array_equal(r0.torque, r1.torque)
+    assert np.array_equal(b0.log._buf[:b0.log.rows], b1.log._buf[:b1.log.rows])
     with pytest.raises(CouplingError, match="compiled"):
-        ExudynCoupling(model, exc, machine.sampling.current_cycle, 10, compiled=True)
+        ExudynCoupling(model, b1, 2 * machine.sampling.current_cycle, 10, compiled=True)  # two cycles per call
 
 
 def test_substeps_keyword(machine, model):

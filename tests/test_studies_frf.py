@@ -267,6 +267,25 @@ def test_frf_cli_tiny_and_bad_arguments(tmp_path, capsys):
     assert "--no-simulated" in capsys.readouterr().out
 
 
+def test_frf_cli_simulated_on_the_fast_engine(tmp_path, capsys):
+    """``feeddrive frf --flexible --engine fast``: the simulated measurement on the fast engine
+    (its physics: tests/test_fast_engine_frf.py); the fast engine runs the flexible model only and
+    takes no mechanics sub-steps (clear errors, exit code 2)."""
+    pytest.importorskip("numba")
+    from feeddrive.studies.cli import main
+
+    tiny = ["--axes", "Y", "--n-bits", "8", "--n-bits-position", "6", "--periods", "1", "--settle-periods", "1"]
+    assert main(["frf", "--flexible", "--engine", "fast", *tiny, "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "flexible model, simulated on engine fast" in out and "Y simulated" in out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert "simulated" in json.dumps(summary)
+    assert main(["frf", "--engine", "fast", *tiny, "--out", str(tmp_path)]) == 2
+    assert "runs the flexible machine" in capsys.readouterr().err
+    assert main(["frf", "--flexible", "--engine", "fast", "--substeps", "2", *tiny, "--out", str(tmp_path)]) == 2
+    assert "--substeps 2" in capsys.readouterr().err
+
+
 def test_default_grid_reaches_the_speed_nyquist_frequency(machine):
     """The default FRF grid ends just below the speed cycle's Nyquist frequency (0.5 / 125 us =
     4 kHz), not at 1 kHz."""
