@@ -24,7 +24,7 @@ from dataclasses import replace
 from typing import Mapping, Sequence
 
 from ..pose import Pose
-from .frf_compute import (FRF_CASE_SETTINGS, MODAL_CHECK_DB, MeasurementSettings, axis_frfs, compute_frf_study, excitation_plan, frf,
+from .frf_compute import (FRF_CASE_SETTINGS, MODAL_CHECK_DB, MODAL_CHECK_HZ, MeasurementSettings, axis_frfs, compute_frf_study, excitation_plan, frf,
                           frf_case, linear_model, simulated_axis_frfs)
 from .frf_report import write_frf_study
 from .frf_result import DEFAULT_POSE, FRF, KINDS, METHODS, AxisFRFs, FRFStudyResult, frf_metrics
@@ -40,7 +40,8 @@ def run_frf_study(machine, out_dir: str | os.PathLike | None, *, pose: Pose = DE
                   measured: Mapping[str, str | os.PathLike] | None = None, excite: str = "all",
                   measurement: MeasurementSettings | None = None, sim_variant: str | None = None,
                   coherence_min: float = 0.9, figures: bool = True,
-                  modal_tol_db: float | None = MODAL_CHECK_DB) -> FRFStudyResult:
+                  modal_tol_db: float | None = MODAL_CHECK_DB,
+                  modal_band_hz: float | None = MODAL_CHECK_HZ) -> FRFStudyResult:
     """The FRF study of paper Fig. 3 for the axes at ``pose``: :func:`compute_frf_study`, then
     :func:`write_frf_study`.
 
@@ -52,13 +53,14 @@ def run_frf_study(machine, out_dir: str | os.PathLike | None, *, pose: Pose = DE
         (atomic writes); None: nothing written.
     figures : bool
         Write the figures too.
-    pose, model, axes, f_min, f_max, n_freqs, methods, measured, excite, measurement, sim_variant, coherence_min, modal_tol_db
+    pose, model, axes, f_min, f_max, n_freqs, methods, measured, excite, measurement, sim_variant, coherence_min, modal_tol_db, modal_band_hz
         As :func:`~feeddrive.studies.frf_compute.compute_frf_study`.
     """
     t0 = time.perf_counter()
     res = compute_frf_study(machine, pose=pose, model=model, axes=axes, f_min=f_min, f_max=f_max, n_freqs=n_freqs,
                             methods=methods, measured=measured, excite=excite, measurement=measurement,
-                            sim_variant=sim_variant, coherence_min=coherence_min, modal_tol_db=modal_tol_db)
+                            sim_variant=sim_variant, coherence_min=coherence_min, modal_tol_db=modal_tol_db,
+                            modal_band_hz=modal_band_hz)
     if out_dir is None:
         return res
     res = write_frf_study(res, out_dir, figures=figures, coherence_min=coherence_min)

@@ -12,9 +12,9 @@ Exudyn simulation of the flexible variant takes 40-77 s per simulated second; --
 the flexible machine's fast engine instead, far faster, identified from the Exudyn model the
 first time; with --no-simulated only the linearised FRFs are computed). The grid ends just below
 the speed cycle's Nyquist frequency unless --f-max. With --flexible the modal basis is checked
-first: eigenmodes are added until the linearised FRFs up to the grid's top change by less than
---modal-check DB (default 1 dB) over two successive additions, and every FRF is computed with
-that count (reported in report.md and summary.json); --no-modal-check takes the machine file's
+first: the eigenmodes per body are doubled until the linearised FRFs up to --modal-check-hz
+(default 500 Hz) and the loops' margins, peaks and bandwidths over the whole grid change by less
+than --modal-check DB (default 1 dB), and every FRF is computed with that count (reported in report.md and summary.json); --no-modal-check takes the machine file's
 counts. Exit codes: 0 success, 1 error (one line on stderr), 2 bad
 arguments.
 """
@@ -27,7 +27,7 @@ from pathlib import Path
 from ..cli_args import add_engine_argument, add_machine_argument, add_model_argument, parse_standalone, pose as _pose, positive_float as _positive
 
 from ..simulation.engines import DEFAULT_ENGINE, ENGINES
-from .frf_compute import MODAL_CHECK_DB
+from .frf_compute import MODAL_CHECK_DB, MODAL_CHECK_HZ
 
 __all__ = ["add_frf_parser", "run_frf", "main"]
 
@@ -100,7 +100,11 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="PRBS periods averaged (default 2)")
     p.add_argument("--modal-check", type=_positive, default=None, metavar="DB",
                    help="with --flexible: add eigenmodes until the linearised FRFs change by less than DB dB "
-                        f"up to --f-max, and compute every FRF with that count (default {MODAL_CHECK_DB:g} dB)")
+                        f"(and the loops' margins, peaks, bandwidths by as much), and compute every FRF with that count "
+                        f"(default {MODAL_CHECK_DB:g} dB)")
+    p.add_argument("--modal-check-hz", type=_positive, default=None, metavar="HZ",
+                   help="with --flexible: top of the band in which the check compares the FRFs themselves "
+                        f"(default {MODAL_CHECK_HZ:g} Hz; the margins, peaks and bandwidths: the whole grid)")
     p.add_argument("--no-modal-check", action="store_true",
                    help="with --flexible: the machine file's eigenmode counts, unchecked")
     p.add_argument("--settle-periods", type=_int_range(1, 100), default=3, metavar="N",
@@ -130,12 +134,13 @@ def run_frf(args) -> int:
     if args.f_max is not None and args.f_min >= args.f_max:
         print("feeddrive: error: --f-min must be below --f-max", file=sys.stderr)
         return 2
-    if args.model != "flexible" and (args.modal_check is not None or args.no_modal_check):
-        print("feeddrive: error: --modal-check and --no-modal-check need --flexible (the rigid model has no "
-              "modal basis)", file=sys.stderr)
+    if args.model != "flexible" and (args.modal_check is not None or args.modal_check_hz is not None
+                                     or args.no_modal_check):
+        print("feeddrive: error: --modal-check, --modal-check-hz and --no-modal-check need --flexible (the rigid "
+              "model has no modal basis)", file=sys.stderr)
         return 2
-    if args.modal_check is not None and args.no_modal_check:
-        print("feeddrive: error: --modal-check and --no-modal-check exclude each other", file=sys.stderr)
+    if (args.modal_check is not None or args.modal_check_hz is not None) and args.no_modal_check:
+        print("feeddrive: error: --modal-check(-hz) and --no-modal-check exclude each other", file=sys.stderr)
         return 2
     modal_tol = None if args.no_modal_check else (MODAL_CHECK_DB if args.modal_check is None else args.modal_check)
     machine = load_machine(args.machine or reference_machine_path())
@@ -143,6 +148,7 @@ def run_frf(args) -> int:
                         axes=args.axes, f_min=args.f_min, f_max=args.f_max,
                         methods=("linearised",) if args.no_simulated else ("linearised", "simulated"),
                         measured=dict(args.measured), excite=args.excite, modal_tol_db=modal_tol,
+                        modal_band_hz=MODAL_CHECK_HZ if args.modal_check_hz is None else args.modal_check_hz,
                         measurement=MeasurementSettings(n_bits=args.n_bits, n_bits_position=args.n_bits_position,
                                                         periods=args.periods,
                                                         settle_periods=args.settle_periods,

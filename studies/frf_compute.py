@@ -76,11 +76,20 @@ from .frf_result import DEFAULT_POSE, FRF, KINDS, METHODS, UNITS, AxisFRFs, FRFS
 __all__ = ["NYQUIST_FRACTION", "speed_nyquist_hz", "default_f_max", "MeasurementSettings", "frf", "excitation_plan",
            "linear_model", "axis_frfs", "simulated_axis_frfs",
            "frf_metrics", "compute_frf_study", "ModalConvergence", "modal_convergence", "converged_modal_machine",
-           "MODAL_CHECK_DB", "frf_case", "FRF_CASE_SETTINGS"]
+           "MODAL_CHECK_DB", "MODAL_CHECK_HZ", "frf_case", "FRF_CASE_SETTINGS"]
 
 #: default tolerance of the modal basis check of the flexible FRF and sweep studies, dB: eigenmodes
-#: are added until the linearised FRFs up to the grid's top change by less than this
+#: are added until the linearised FRFs in the band of :data:`MODAL_CHECK_HZ` and the loops'
+#: margins, peaks and bandwidths over the whole grid change by less than this
 MODAL_CHECK_DB = 1.0
+#: top of the band in which the modal basis check compares the FRFs themselves, Hz (the margins,
+#: peaks and bandwidths are compared over the whole grid, up to the speed cycle's Nyquist frequency)
+MODAL_CHECK_HZ = 500.0
+#: the loop metrics the modal basis check compares (per axis), and their kind: "db" (compared to
+#: the tolerance), "deg" (to the phase of a tol_db amplitude change), "hz" (relative, likewise)
+_CHECKED_METRICS = (("gm_speed_db", "db"), ("peak_speed_db", "db"), ("pm_speed_deg", "deg"), ("bw_speed_hz", "hz"),
+                    ("gm_position_db", "db"), ("peak_position_db", "db"), ("pm_position_deg", "deg"),
+                    ("bw_position_hz", "hz"))
 
 
 #: the top of the default frequency grid as a fraction of the speed cycle's Nyquist frequency
@@ -509,7 +518,8 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
                   f_max: float | None = None, n_freqs: int = 400, methods: Sequence[str] = METHODS,
                   measured: Mapping[str, str | os.PathLike] | None = None, excite: str = "all",
                   measurement: MeasurementSettings | None = None, sim_variant: str | None = None,
-                  coherence_min: float = 0.9, modal_tol_db: float | None = MODAL_CHECK_DB) -> FRFStudyResult:
+                  coherence_min: float = 0.9, modal_tol_db: float | None = MODAL_CHECK_DB,
+                  modal_band_hz: float | None = MODAL_CHECK_HZ) -> FRFStudyResult:
     """The FRF study of paper Fig. 3 for the axes at ``pose``, computed (nothing written:
     :func:`feeddrive.studies.frf_report.write_frf_study` writes it).
 
@@ -538,10 +548,14 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
         Simulated points used for metrics and plots.
     modal_tol_db : float or None
         Flexible model (linearised or simulated): the modal basis is checked first
-        (:func:`converged_modal_machine`: :func:`modal_convergence` with this tolerance, dB, up to
-        ``f_max``, at ``pose``) and every FRF is computed with the converged eigenmode count,
+        (:func:`converged_modal_machine`: :func:`modal_convergence` with this tolerance, dB, on
+        the FRFs up to ``modal_band_hz`` and on the loops' margins, peaks and bandwidths up to
+        ``f_max``, on the study's grid, at ``pose``) and every FRF is computed with the converged eigenmode count,
         reported in ``modal``; default :data:`MODAL_CHECK_DB`. None: the machine's
         ``[structure.modal]`` counts, unchecked. The rigid model has no modal basis (ignored).
+    modal_band_hz : float or None
+        Top of the band of the check's FRF comparison, Hz (default :data:`MODAL_CHECK_HZ`; None:
+        ``f_max``).
     """
     variant = model  # the model kind ("rigid" | "flexible")
     from .measurements import frf_deviation, read_frf_csv
@@ -568,7 +582,8 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
     modal = None
     if modal_tol_db is not None and "flexible" in (variant, sim_variant):
         machine, modal = converged_modal_machine(machine, pose, tol_db=float(modal_tol_db), axes=tuple(axes),
-                                                 f_min=f_min, f_max=f_max)
+                                                 f_min=f_min, f_max=f_max, band_hz=modal_band_hz,
+                                                 n_freqs=int(n_freqs))
     f = np.logspace(math.log10(f_min), math.log10(f_max), int(n_freqs))
     results: dict[str, dict[str, AxisFRFs]] = {}
     metrics: dict[str, dict[str, dict]] = {}
@@ -613,8 +628,8 @@ class ModalConvergence:
         Fixed-interface eigenmodes per modal body (bridge and slide alike), in the order tried.
     changes_db : tuple of float
         Per count after the first: the largest change of the FRFs' magnitude (dB; the plant and
-        the closed speed loop of every axis checked) from the previous count, over the grid up to
-        ``f_max_hz``.
+        the closed speed loop of every axis checked) from the previous count, in the band up to
+        ``band_hz``.
     phase_changes_deg : tuple of float
         The same for the phase, deg.
     converged : bool
@@ -629,6 +644,11 @@ class ModalConvergence:
     pose : Pose
     confirm : int
         Successive changes below ``tol_db`` that the check required.
+    band_hz : float
+        Top of the band in which the FRFs themselves were compared, Hz.
+    metric_changes : tuple of dict
+        Per count after the first: each checked loop metric's change from the previous count
+        (``"<axis>_<metric>"``: dB, deg or Hz as the metric), as far as both counts define it.
     """
     counts: tuple
     changes_db: tuple
@@ -640,28 +660,40 @@ class ModalConvergence:
     axes: tuple
     pose: Pose
     confirm: int = 1
+    band_hz: float = 0.0
+    metric_changes: tuple = ()
 
     def as_dict(self) -> dict[str, Any]:
         return {"counts": list(self.counts), "changes_db": list(self.changes_db),
                 "phase_changes_deg": list(self.phase_changes_deg), "converged": self.converged,
                 "n_eigenmodes": self.n_eigenmodes, "tol_db": self.tol_db, "f_max_hz": self.f_max_hz,
                 "axes": list(self.axes), "pose": {"Y_m": self.pose.y, "A_deg": self.pose.a_deg},
-                "confirm": self.confirm}
+                "confirm": self.confirm, "band_hz": self.band_hz,
+                "metric_changes": [dict(c) for c in self.metric_changes]}
 
 
 def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str] = ("Y", "A"),
-                      tol_db: float = 0.5, step: int = 4, max_eigenmodes: int = 40, f_min: float = 1.0,
+                      tol_db: float = 0.5, step: int | None = None, max_eigenmodes: int = 128, f_min: float = 1.0,
                       f_max: float | None = None, n_freqs: int = 200, build_kw: Mapping | None = None,
-                      on_step=None, confirm: int = 2) -> ModalConvergence:
+                      on_step=None, confirm: int = 1, band_hz: float | None = None) -> ModalConvergence:
     """Modal basis check of the flexible machine: add eigenmodes until the FRFs stop changing.
 
     Starting from the machine's ``[structure.modal]`` eigenmode counts (the larger of bridge and
-    slide), both bodies get ``step`` more fixed-interface eigenmodes at a time; at each count the
-    linearised plant and closed speed loop of every axis in ``axes`` are computed on a log grid
-    up to ``f_max``, and compared with the previous count. The basis is converged at the first
-    count whose FRFs change by less than ``tol_db`` in magnitude at every frequency over each of
-    the next ``confirm`` additions (one small change alone does not show convergence: a mode
-    entering the band with a later addition can move the FRFs by more than an earlier one did).
+    slide), both bodies get more fixed-interface eigenmodes at a time: the count doubles
+    (``step`` None), or grows by ``step``. At each count the linearised FRFs of every axis in
+    ``axes`` are computed on a log grid up to ``f_max`` and compared with the previous count: the
+    plant and the closed speed loop in magnitude at every frequency up to ``band_hz``, and over
+    the whole grid the loops' margins, resonance peaks and bandwidths (``gm``, ``peak``, ``pm``,
+    ``bw`` of the speed and the position loop, :func:`frf_metrics`), which the resonances above
+    the band still move where the open loop comes near unity gain. The basis is converged at the
+    first count whose FRFs change by less than ``tol_db`` in the band, and whose dB metrics by
+    less than ``tol_db``, phase margins by less than the phase of a ``tol_db`` amplitude change
+    (``ln(10)/20 tol_db`` rad, 6.6 deg per dB) and bandwidths by less than that relative amount,
+    over each of the next ``confirm`` additions. A
+    doubling adds as many modes as the basis holds (the fixed-interface spectrum extends from the
+    n-th to the 2n-th frequency), so one small change after a doubling is evidence; after a small
+    addition it is not (a mode entering the band with a later addition can move the FRFs by more
+    than an earlier one did: ask for ``confirm`` > 1 then).
 
     Parameters
     ----------
@@ -670,8 +702,8 @@ def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str]
     axes : sequence of {"Y", "A"}
     tol_db : float
         Largest magnitude change accepted, dB (> 0).
-    step : int
-        Eigenmodes added per body per step (>= 1).
+    step : int or None
+        Eigenmodes added per body per step (>= 1); None: the count doubles.
     max_eigenmodes : int
         Stop (not converged) beyond this count.
     f_min, f_max, n_freqs : float, float or None, int
@@ -682,6 +714,8 @@ def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str]
         Called after every count as ``on_step(count, change_db)`` (``change_db`` None for the first).
     confirm : int
         Successive additions that must each change the FRFs by less than ``tol_db`` (>= 1).
+    band_hz : float or None
+        Top of the band of the FRF comparison, Hz (None: ``f_max``; above ``f_max``: ``f_max``).
 
     Returns
     -------
@@ -689,8 +723,8 @@ def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str]
     """
     if not (isinstance(tol_db, (int, float)) and tol_db > 0):
         raise ValueError(f"tol_db: expected a number > 0 dB, got {tol_db!r}")
-    if isinstance(step, bool) or int(step) != step or step < 1:
-        raise ValueError(f"step: expected a whole number >= 1, got {step!r}")
+    if step is not None and (isinstance(step, bool) or int(step) != step or step < 1):
+        raise ValueError(f"step: expected None (doubling) or a whole number >= 1, got {step!r}")
     if isinstance(confirm, bool) or int(confirm) != confirm or confirm < 1:
         raise ValueError(f"confirm: expected a whole number >= 1, got {confirm!r}")
     f_max = default_f_max(machine) if f_max is None else float(f_max)
@@ -701,34 +735,57 @@ def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str]
     n = max(int(ms.bridge_eigenmodes), int(ms.slide_eigenmodes))
     if n > max_eigenmodes:
         raise ValueError(f"max_eigenmodes: expected at least the machine's count {n}, got {max_eigenmodes!r}")
-    counts, dmag, dph = [], [], []
-    prev = None
+    band = f_max if band_hz is None else min(float(band_hz), f_max)
+    if not band > f_min:
+        raise ValueError(f"band_hz: expected a frequency above f_min = {f_min!r} Hz, got {band_hz!r}")
+    in_band = f <= band
+    rel = math.log(10.0) / 20.0 * float(tol_db)  # the relative change of a tol_db amplitude change
+    counts, dmag, dph, dmet, ok_met = [], [], [], [], []
+    prev = prev_met = None
     converged = False
     while n <= max_eigenmodes:
         m = machine.with_values({"structure.modal.bridge_eigenmodes": n, "structure.modal.slide_eigenmodes": n})
         ml = linear_model(m, pose, "flexible", **dict(build_kw or {}))
-        H = np.concatenate([np.stack([r.plant.H, r.speed_closed.H])
-                            for r in (axis_frfs(m, pose, a, f, "flexible", model_and_lin=ml) for a in axes)])
+        rs = [axis_frfs(m, pose, a, f, "flexible", model_and_lin=ml) for a in axes]
+        H = np.concatenate([np.stack([r.plant.H, r.speed_closed.H]) for r in rs])[:, in_band]
+        met = {}
+        for r in rs:
+            mt = frf_metrics(r)
+            for key, _ in _CHECKED_METRICS:
+                v = mt.get(f"{r.axis}_{key}")
+                if v is not None and getattr(v, "reason", None) is None and math.isfinite(float(v)):
+                    met[f"{r.axis}_{key}"] = float(v)
         counts.append(n)
         if prev is not None:
             ok = np.isfinite(H) & np.isfinite(prev) & (H != 0) & (prev != 0)
             dmag.append(float(np.max(np.abs(20.0 * np.log10(np.abs(H[ok]) / np.abs(prev[ok]))))))
             dph.append(float(np.max(np.abs(np.degrees(np.angle(H[ok] / prev[ok]))))))
+            kinds = dict(_CHECKED_METRICS)
+            change, small = {}, dmag[-1] < tol_db
+            for k in sorted(set(met) & set(prev_met)):
+                d = met[k] - prev_met[k]
+                change[k] = d
+                kind = kinds[k.split("_", 1)[1]]
+                limit = (tol_db if kind == "db" else math.degrees(rel) if kind == "deg"
+                         else rel * abs(prev_met[k]))
+                small = small and abs(d) < limit
+            dmet.append(change)
+            ok_met.append(small)
         if on_step is not None:
             on_step(n, dmag[-1] if prev is not None else None)
-        if len(dmag) >= confirm and all(d < tol_db for d in dmag[-int(confirm):]):
+        if len(ok_met) >= confirm and all(ok_met[-int(confirm):]):
             converged = True
             break
-        prev = H
-        n += int(step)
+        prev, prev_met = H, met
+        n = 2 * n if step is None else n + int(step)
     n_conv = counts[-1 - int(confirm)] if converged else counts[-1]
     return ModalConvergence(tuple(counts), tuple(dmag), tuple(dph), converged, n_conv, float(tol_db), f_max,
-                            tuple(axes), pose, int(confirm))
+                            tuple(axes), pose, int(confirm), float(band), tuple(dmet))
 
 
 def converged_modal_machine(machine, pose: Pose = DEFAULT_POSE, *, tol_db: float = MODAL_CHECK_DB,
                             axes: Sequence[str] = ("Y", "A"), f_min: float = 1.0, f_max: float | None = None,
-                            **kw) -> tuple[Any, ModalConvergence]:
+                            band_hz: float | None = MODAL_CHECK_HZ, **kw) -> tuple[Any, ModalConvergence]:
     """The machine with its modal basis converged: :func:`modal_convergence` at ``pose`` and the
     machine with ``structure.modal.bridge_eigenmodes`` and ``slide_eigenmodes`` set to the
     converged count (the largest count tried if none converged, with a warning on stderr).
@@ -737,8 +794,8 @@ def converged_modal_machine(machine, pose: Pose = DEFAULT_POSE, *, tol_db: float
     ----------
     machine : feeddrive.Machine
     pose : Pose
-    tol_db, axes, f_min, f_max, **kw
-        As :func:`modal_convergence`.
+    tol_db, axes, f_min, f_max, band_hz, **kw
+        As :func:`modal_convergence` (``band_hz`` default :data:`MODAL_CHECK_HZ`).
 
     Returns
     -------
@@ -746,7 +803,8 @@ def converged_modal_machine(machine, pose: Pose = DEFAULT_POSE, *, tol_db: float
         The same machine if its counts already are the converged count.
     check : ModalConvergence
     """
-    check = modal_convergence(machine, pose, axes=axes, tol_db=tol_db, f_min=f_min, f_max=f_max, **kw)
+    check = modal_convergence(machine, pose, axes=axes, tol_db=tol_db, f_min=f_min, f_max=f_max, band_hz=band_hz,
+                              **kw)
     if not check.converged:
         print(f"feeddrive: warning: {machine.name}: the modal basis is not converged to {check.tol_db:g} dB up to "
               f"{check.f_max_hz:.0f} Hz with {check.counts[-1]} eigenmodes per body (last change "

@@ -54,14 +54,20 @@ def frf_report(res: FRFStudyResult) -> str:
 
 def modal_check_text(mc) -> str:
     """One paragraph on a :class:`~feeddrive.studies.frf_compute.ModalConvergence`: the counts
-    tried, the tolerance, the count used and the last change."""
-    return (f"Eigenmodes per modal body added ({', '.join(str(n) for n in mc.counts)}) until the linearised "
-            f"FRFs (plant and closed speed loop of {', '.join(mc.axes)}) up to {mc.f_max_hz:.0f} Hz at "
-            f"{mc.pose.label()} changed by less than {mc.tol_db:g} dB over {mc.confirm} successive additions: "
+    tried, the criteria, the count used and the changes."""
+    worst = ""
+    if mc.metric_changes:
+        last = mc.metric_changes[-1]
+        if last:
+            k = max(last, key=lambda key: abs(last[key]))
+            worst = f"; largest last change of a loop metric {k} {last[k]:+.3g}"
+    return (f"Eigenmodes per modal body tried: {', '.join(str(n) for n in mc.counts)}, until the linearised "
+            f"FRFs (plant and closed speed loop of {', '.join(mc.axes)}) up to {mc.band_hz:.0f} Hz and the loops' "
+            f"margins, peaks and bandwidths up to {mc.f_max_hz:.0f} Hz at {mc.pose.label()} changed by less than "
+            f"{mc.tol_db:g} dB (the phase and bandwidth equivalents) over {mc.confirm} successive addition(s): "
             + (f"converged at {mc.n_eigenmodes} eigenmodes, used" if mc.converged else
                f"not converged up to {mc.counts[-1]} eigenmodes; {mc.n_eigenmodes} used")
-            + (f" (changes {', '.join(f'{c:.2f}' for c in mc.changes_db)} dB, last "
-               f"{mc.phase_changes_deg[-1]:.1f} deg)." if mc.changes_db else "."))
+            + (f" (FRF changes {', '.join(f'{c:.2f}' for c in mc.changes_db)} dB{worst})." if mc.changes_db else "."))
 
 
 def frf_csv(r: AxisFRFs) -> str:

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..pose import Pose
 from ..undefined import Undefined
-from .frf_compute import MODAL_CHECK_DB
+from .frf_compute import MODAL_CHECK_DB, MODAL_CHECK_HZ
 
 __all__ = ["pose_case", "pose_analysis", "pose_modes", "PoseModes", "tracked_metrics",
            "tracked_resonances", "run_pose_sweep", "PoseSweepResult", "N_MODES", "N_TRACKED", "NAMED_BRANCHES", "POSE_CASE_SETTINGS"]
@@ -250,7 +250,7 @@ class PoseSweepResult:
         return np.asarray(self.table[metric], float).reshape(len(self.y), len(self.a_deg))
 
 
-def _converged_for_grid(machine, y_list, a_list, tol_db: float, settings):
+def _converged_for_grid(machine, y_list, a_list, tol_db: float, band_hz, settings):
     """The machine with the larger of the converged eigenmode counts at the grid's first and last
     pose (:func:`~feeddrive.studies.frf_compute.converged_modal_machine`), and both checks."""
     from .frf_compute import converged_modal_machine
@@ -259,8 +259,9 @@ def _converged_for_grid(machine, y_list, a_list, tol_db: float, settings):
     if (y_list[-1], a_list[-1]) != (y_list[0], a_list[0]):
         poses.append(Pose(y=y_list[-1], a_deg=a_list[-1]))
     kw = {k: settings[k] for k in ("f_min", "f_max") if settings.get(k) is not None}
+    kw["n_freqs"] = int(settings.get("n_freqs", POSE_CASE_SETTINGS["n_freqs"]))
     axes = tuple(settings.get("axes", POSE_CASE_SETTINGS["axes"]))
-    runs = [converged_modal_machine(machine, pose, tol_db=tol_db, axes=axes, **kw) for pose in poses]
+    runs = [converged_modal_machine(machine, pose, tol_db=tol_db, axes=axes, band_hz=band_hz, **kw) for pose in poses]
     best, _ = max(runs, key=lambda r: r[1].n_eigenmodes)
     return best, tuple(check for _, check in runs)
 
@@ -269,7 +270,8 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
                    model: str = "rigid", executor: str | Any = "processes", workers: int | None = 2,
                    scheduler: str | None = None, settings: Mapping[str, Any] | None = None,
                    progress: bool = False, figures: bool | Sequence[str] = True, track: bool = True,
-                   n_track: int = N_TRACKED, modal_tol_db: float | None = MODAL_CHECK_DB) -> PoseSweepResult:
+                   n_track: int = N_TRACKED, modal_tol_db: float | None = MODAL_CHECK_DB,
+                   modal_band_hz: float | None = MODAL_CHECK_HZ) -> PoseSweepResult:
     """Linearised metrics of :func:`pose_case` over the poses ``y x a_deg``, with tracked modes.
 
     Parameters
@@ -299,10 +301,14 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
     modal_tol_db : float or None
         Flexible model: the modal basis is checked first at the grid's first and last pose
         (:func:`~feeddrive.studies.frf_compute.converged_modal_machine`, this tolerance in dB on
-        the linearised FRFs up to the grid's top, default
+        the linearised FRFs up to ``modal_band_hz`` and on the loops' margins, peaks and
+        bandwidths up to the grid's top, default
         :data:`~feeddrive.studies.frf_compute.MODAL_CHECK_DB`) and every pose uses the larger
         converged count (``modal``). None: the machine's ``[structure.modal]`` counts, unchecked.
         The rigid model has no modal basis (ignored).
+    modal_band_hz : float or None
+        Top of the band of the check's FRF comparison, Hz (default
+        :data:`~feeddrive.studies.frf_compute.MODAL_CHECK_HZ`).
 
     Returns
     -------
@@ -325,7 +331,7 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
     t0 = time.perf_counter()
     modal = ()
     if variant == "flexible" and modal_tol_db is not None:
-        machine, modal = _converged_for_grid(machine, y_list, a_list, float(modal_tol_db), base)
+        machine, modal = _converged_for_grid(machine, y_list, a_list, float(modal_tol_db), modal_band_hz, base)
     study = ParameterStudy(pose_case, machine=machine, settings=base,
                            grid={"settings.y": y_list, "settings.a_deg": a_list},
                            name=f"pose sweep ({variant})")

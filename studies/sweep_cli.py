@@ -2,15 +2,16 @@
 
     feeddrive sweep --machine FILE --a-deg 0:360:5 --y 0 [--flexible] [--executor serial|processes]
                     [--workers N] [--no-track] [--figures all|lines|maps] [--modal-check DB]
-                    [--no-modal-check] --out DIR
+                    [--modal-check-hz HZ] [--no-modal-check] --out DIR
 
 Per pose (Y x A grid): open-loop eigenfrequencies, the modes tracked by their shapes (stable
 labels T1, T2, ...; frequency, damping, MAC), plant resonances, speed- and position-loop
 bandwidth, peaks and margins per axis, up to the speed cycle's Nyquist frequency;
 pose_sweep.csv, lines-over-A figures, maps over Y x A (with several Y and A: frequency, damping,
 bandwidth, margins), summary.json (with the wall time) and report.md in --out. With --flexible the
-modal basis is checked first at the grid's first and last pose (eigenmodes added until the FRFs up
-to the Nyquist frequency change by less than --modal-check DB, default 1 dB) and every pose uses
+modal basis is checked first at the grid's first and last pose (eigenmodes per body doubled until
+the FRFs up to --modal-check-hz, default 500 Hz, and the loops' margins, peaks and bandwidths up to
+the Nyquist frequency change by less than --modal-check DB, default 1 dB) and every pose uses
 that count; --no-modal-check takes the machine file's counts. --a-deg takes START:STOP:STEP (STOP excluded, degrees) or
 a comma list; --y a comma list in m. Exit codes: 0 success, 1 error (one line on stderr), 2 bad
 arguments.
@@ -63,9 +64,11 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="which figures: lines over A, maps over Y x A, or all (default)")
     p.add_argument("--no-track", action="store_true", help="no mode tracking (saves one linearisation per pose)")
     p.add_argument("--modal-check", type=positive_float, default=None, metavar="DB",
-                   help="with --flexible: add eigenmodes until the linearised FRFs at the grid's first and last "
-                        "pose change by less than DB dB up to the Nyquist frequency, and sweep with that count "
-                        "(default 1 dB)")
+                   help="with --flexible: double the eigenmodes until the linearised FRFs at the grid's first "
+                        "and last pose up to --modal-check-hz and their loop margins, peaks and bandwidths change "
+                        "by less than DB dB, and sweep with that count (default 1 dB)")
+    p.add_argument("--modal-check-hz", type=positive_float, default=None, metavar="HZ",
+                   help="with --flexible: top of the band of the check's FRF comparison (default 500 Hz)")
     p.add_argument("--no-modal-check", action="store_true",
                    help="with --flexible: the machine file's eigenmode counts, unchecked")
 
@@ -94,20 +97,22 @@ def run_sweep(args) -> int:
     a = args.a_deg if not isinstance(args.a_deg, str) else parse_range(args.a_deg)
     y = args.y if not isinstance(args.y, str) else parse_range(args.y)
     check, no_check = getattr(args, "modal_check", None), getattr(args, "no_modal_check", False)
-    if args.model != "flexible" and (check is not None or no_check):
+    band = getattr(args, "modal_check_hz", None)
+    if args.model != "flexible" and (check is not None or band is not None or no_check):
         print("feeddrive: error: --modal-check and --no-modal-check need --flexible (the rigid model has no "
               "modal basis)", file=sys.stderr)
         return 2
-    if check is not None and no_check:
+    if (check is not None or band is not None) and no_check:
         print("feeddrive: error: --modal-check and --no-modal-check exclude each other", file=sys.stderr)
         return 2
-    from .frf_compute import MODAL_CHECK_DB
+    from .frf_compute import MODAL_CHECK_DB, MODAL_CHECK_HZ
 
     machine = load_machine(args.machine or reference_machine_path())
     res = run_pose_sweep(machine, Path(args.out), a_deg=a, y=y, model=args.model,
                          executor=args.executor, workers=args.workers, figures=_figures(args),
                          track=not getattr(args, "no_track", False),
-                         modal_tol_db=None if no_check else (MODAL_CHECK_DB if check is None else check))
+                         modal_tol_db=None if no_check else (MODAL_CHECK_DB if check is None else check),
+                         modal_band_hz=MODAL_CHECK_HZ if band is None else band)
     modal = "".join(f"; modal basis {mc.n_eigenmodes} eigenmodes per body at {mc.pose.label()} "
                     f"({'converged' if mc.converged else 'not converged'} to {mc.tol_db:g} dB)" for mc in res.modal)
     print(f"# {machine.name}: pose sweep of {len(res.table)} poses ({res.executor}) in {res.wall_seconds:.2f} s"

@@ -275,7 +275,7 @@ def test_frf_cli_simulated_on_the_fast_engine(tmp_path, capsys):
     from feeddrive.studies.cli import main
 
     tiny = ["--axes", "Y", "--n-bits", "8", "--n-bits-position", "6", "--periods", "1", "--settle-periods", "1"]
-    assert main(["frf", "--flexible", "--engine", "fast", *tiny, "--out", str(tmp_path)]) == 0
+    assert main(["frf", "--flexible", "--engine", "fast", "--no-modal-check", *tiny, "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "flexible model, simulated on engine fast" in out and "Y simulated" in out
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -283,6 +283,10 @@ def test_frf_cli_simulated_on_the_fast_engine(tmp_path, capsys):
     assert main(["frf", "--engine", "fast", *tiny, "--out", str(tmp_path)]) == 2
     assert "runs the flexible machine" in capsys.readouterr().err
     assert main(["frf", "--flexible", "--engine", "fast", "--substeps", "2", *tiny, "--out", str(tmp_path)]) == 2
+    assert main(["frf", "--modal-check", "1", *tiny, "--out", str(tmp_path)]) == 2
+    assert "need --flexible" in capsys.readouterr().err
+    assert main(["frf", "--flexible", "--modal-check-hz", "300", "--no-modal-check", *tiny, "--out", str(tmp_path)]) == 2
+    assert "exclude each other" in capsys.readouterr().err
     assert "--substeps 2" in capsys.readouterr().err
 
 
@@ -321,38 +325,45 @@ def test_modal_convergence_reports_the_change_between_counts(coarse_flexible_mac
 
 
 def test_flexible_frf_study_uses_the_converged_modal_basis(coarse_flexible_machine, tmp_path):
-    """Coarse flexible machine with 2 eigenmodes per body in its file, Y axis, default check (1 dB
-    up to the Nyquist grid's top, two successive additions of 4): the study checks the basis and
-    computes its FRFs with the converged count (equal to a direct computation with that count, to
-    rounding); computed directly, independently of the check, that count's FRFs change by less
-    than the tolerance over the next two additions, and the file's count differs by more (the
-    check changed the result). The report and the summary name the count."""
+    """Coarse flexible machine with 2 eigenmodes per body in its file, both axes, the default check
+    (1 dB on the FRFs up to 500 Hz and on the loops' margins, peaks and bandwidths up to the
+    Nyquist grid's top, the count doubled): the study computes its FRFs with the converged count
+    (equal to a direct computation with that count, to rounding). Computed directly, independently
+    of the check: the FRFs of that count and of twice as many eigenmodes differ by less than 1 dB
+    up to 500 Hz and their gain margins by less than 1 dB, while the file's count differs by more
+    (the check changed the result). The report and the summary name the count."""
     import json
 
-    from feeddrive.studies.frf import MODAL_CHECK_DB, run_frf_study
+    from feeddrive.studies.frf import MODAL_CHECK_DB, MODAL_CHECK_HZ, frf_metrics, run_frf_study
 
     m = coarse_flexible_machine.with_values({"structure.modal.bridge_eigenmodes": 2,
                                              "structure.modal.slide_eigenmodes": 2})
-    res = run_frf_study(m, tmp_path, pose=POSE, model="flexible", axes=("Y",), methods=("linearised",),
-                        n_freqs=80, figures=False)
+    res = run_frf_study(m, tmp_path, pose=POSE, model="flexible", methods=("linearised",), n_freqs=80,
+                        figures=False)
     mc = res.modal
-    assert mc is not None and mc.converged and mc.tol_db == MODAL_CHECK_DB and mc.counts[0] == 2
+    assert mc is not None and mc.converged and mc.tol_db == MODAL_CHECK_DB and mc.band_hz == MODAL_CHECK_HZ
+    assert mc.counts[:2] == (2, 4)
     n = mc.n_eigenmodes
     assert n > 2
     f = res.results["Y"]["linearised"].plant.f
 
     def frfs(count):
         mn = m.with_values({"structure.modal.bridge_eigenmodes": count, "structure.modal.slide_eigenmodes": count})
-        r = axis_frfs(mn, POSE, "Y", f, "flexible")
-        return np.stack([r.plant.H, r.speed_closed.H])
+        rs = [axis_frfs(mn, POSE, a, f, "flexible") for a in ("Y", "A")]
+        return rs, np.concatenate([np.stack([r.plant.H, r.speed_closed.H]) for r in rs])[:, f <= MODAL_CHECK_HZ]
 
-    got = res.results["Y"]["linearised"]
-    H_n = frfs(n)
-    assert np.allclose(np.stack([got.plant.H, got.speed_closed.H]), H_n, rtol=1e-9, atol=0.0)
+    def gm(rs):
+        return np.array([frf_metrics(r)[f"{r.axis}_gm_speed_db"] for r in rs])
+
+    got = res.results
+    r_n, H_n = frfs(n)
+    for k, a in enumerate(("Y", "A")):
+        assert np.allclose(got[a]["linearised"].plant.H, r_n[k].plant.H, rtol=1e-9, atol=0.0)
     change = lambda a, b: float(np.max(np.abs(20 * np.log10(np.abs(a) / np.abs(b)))))  # noqa: E731
-    H_4 = frfs(n + 4)
-    assert change(H_4, H_n) < MODAL_CHECK_DB and change(frfs(n + 8), H_4) < MODAL_CHECK_DB
-    assert change(frfs(2), H_n) > MODAL_CHECK_DB
+    r_2n, H_2n = frfs(2 * n)
+    assert change(H_2n, H_n) < MODAL_CHECK_DB and np.all(np.abs(gm(r_2n) - gm(r_n)) < MODAL_CHECK_DB)
+    r_2, H_2 = frfs(2)
+    assert change(H_2, H_n) > MODAL_CHECK_DB or np.any(np.abs(gm(r_2) - gm(r_n)) > MODAL_CHECK_DB)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["modal_convergence"]["n_eigenmodes"] == n
     assert f"converged at {n} eigenmodes, used" in (tmp_path / "report.md").read_text()
@@ -360,4 +371,4 @@ def test_flexible_frf_study_uses_the_converged_modal_basis(coarse_flexible_machi
     res0 = run_frf_study(m, None, pose=POSE, model="flexible", axes=("Y",), methods=("linearised",), n_freqs=80,
                          modal_tol_db=None)
     assert res0.modal is None
-    assert np.allclose(res0.results["Y"]["linearised"].plant.H, frfs(2)[0], rtol=1e-9, atol=0.0)
+    assert np.allclose(res0.results["Y"]["linearised"].plant.H, r_2[0].plant.H, rtol=1e-9, atol=0.0)

@@ -106,15 +106,16 @@ def test_flexible_grid_sweep_draws_maps_of_the_tracked_modes(coarse_flexible_mac
 
 
 def test_flexible_sweep_checks_the_modal_basis_at_its_first_and_last_pose(coarse_flexible_machine):
-    """Coarse flexible machine with 2 eigenmodes per body in its file, Y axis, two poses: the sweep
-    checks the modal basis at both (default 1 dB) and runs every pose with the larger converged
-    count; its metrics equal :func:`pose_case` computed directly on the machine with that count
-    (same computation: to rounding) and differ from the file's count."""
+    """Coarse flexible machine with 2 eigenmodes per body in its file, both axes, two poses: the
+    sweep checks the modal basis at both (default: 1 dB up to 500 Hz and on the loop metrics) and
+    runs every pose with the larger converged count; its metrics equal :func:`pose_case` computed
+    directly on the machine with that count (same computation: to rounding) and differ from the
+    file's count."""
     from feeddrive.studies.sweep import pose_case, run_pose_sweep
 
     m = coarse_flexible_machine.with_values({"structure.modal.bridge_eigenmodes": 2,
                                              "structure.modal.slide_eigenmodes": 2})
-    settings = {"axes": ("Y",), "n_freqs": 80}
+    settings = {"n_freqs": 80}
     res = run_pose_sweep(m, None, a_deg=[0.0, 180.0], y=[0.0], model="flexible", executor="serial",
                          settings=settings, track=False)
     assert [mc.pose.a_deg for mc in res.modal] == [0.0, 180.0]
@@ -124,7 +125,6 @@ def test_flexible_sweep_checks_the_modal_basis_at_its_first_and_last_pose(coarse
     mn = m.with_values({"structure.modal.bridge_eigenmodes": n, "structure.modal.slide_eigenmodes": n})
     direct = pose_case(mn, {"model": "flexible", "y": 0.0, "a_deg": 180.0, **settings})
     direct2 = pose_case(m, {"model": "flexible", "y": 0.0, "a_deg": 180.0, **settings})
-    for key in ("f_mode1_hz", "f_Y_drive_hz", "Y_bw_speed_hz", "Y_gm_speed_db"):
+    for key in ("f_mode1_hz", "f_Y_drive_hz", "Y_bw_speed_hz", "Y_gm_speed_db", "A_gm_speed_db"):
         assert res.table[key][-1] == pytest.approx(direct[key], rel=1e-9)
-    assert max(abs(direct[k] - direct2[k]) / abs(direct[k]) for k in ("f_mode1_hz", "f_Y_drive_hz", "Y_gm_speed_db",
-                                                                    "Y_plant_res1_hz")) > 1e-6
+    assert abs(direct["A_gm_speed_db"] - direct2["A_gm_speed_db"]) > 0.1
