@@ -5,7 +5,7 @@ Plain script, prints figures (CPU times by ``time.process_time``):
 
     python bench/bench_pose_grid.py grid   [--models rigid,flexible] [--ny 5] [--na 36] [--tune]
     python bench/bench_pose_grid.py freeze [--models rigid,flexible]
-    python bench/bench_pose_grid.py modal  [--tol-db 1.0] [--step 4] [--max-eigenmodes 40]
+    python bench/bench_pose_grid.py modal  [--tol-db 1.0] [--max-eigenmodes 128]
 
 ``grid``: every pose of ``ny`` Y travels (over the travel) x ``na`` A angles (0 .. 360 deg),
 linearised; the speed- and position-loop margins of the shipped gains against the tuner's
@@ -21,8 +21,12 @@ model with a 1000 times stiffer material; flexible variant), the load mass on th
 (``bridge.eccentricity = 0``), the screw at mid-travel (its stiffness at mid-travel as a constant
 instead of the law over the nut position).
 
-``modal``: :func:`feeddrive.studies.frf_compute.modal_convergence` on the reference machine
-(eigenmodes added until the FRFs below the Nyquist frequency change by less than ``--tol-db``).
+``modal``: the modal basis of the reference machine at Y = 0, A = 90 deg, the eigenmodes per body
+doubled from the machine file's count up to ``--max-eigenmodes``: per count the top
+fixed-interface frequency of each body, the FRFs' change from the previous count in bands up to
+the Nyquist grid's top and the speed-loop gain margins; then the studies' default check
+(:func:`feeddrive.studies.frf_compute.modal_convergence` with ``--tol-db``, the FRFs up to
+500 Hz and the loops' margins, peaks and bandwidths) at A = 90 and 0 deg.
 """
 from __future__ import annotations
 
@@ -186,21 +190,51 @@ def cmd_freeze(args) -> None:
 
 
 def cmd_modal(args) -> None:
+    """The modal basis of the reference machine: per count (doubled from the file's) the top
+    fixed-interface frequency of each body, the largest FRF change from the previous count in
+    bands up to the Nyquist grid's top, the gain margins; then the studies' default check at two
+    poses and its cost."""
     from feeddrive import load_machine, reference_machine_path
-    from feeddrive.studies.frf_compute import modal_convergence
+    from feeddrive.mbs_models.fem_modal import bridge_modal_model, slide_modal_model
+    from feeddrive.pose import Pose
+    from feeddrive.studies.frf_compute import (MODAL_CHECK_HZ, axis_frfs, default_f_max, frf_metrics, linear_model,
+                                               modal_convergence)
+    from feeddrive.studies.frf_report import modal_check_text
 
-    m = load_machine(reference_machine_path())
-    t0 = time.process_time()
-    r = modal_convergence(m, tol_db=args.tol_db, step=args.step, max_eigenmodes=args.max_eigenmodes,
-                          on_step=lambda n, d: print(f"  {n:3d} eigenmodes: change {d if d is None else round(d, 3)} dB "
-                                                     f"(CPU {time.process_time() - t0:.0f} s)", flush=True))
-    print(f"modal basis of the reference machine at {r.pose.label()}, FRFs (plant, closed speed loop, Y and A) "
-          f"up to {r.f_max_hz:.0f} Hz, tolerance {r.tol_db:g} dB; CPU {time.process_time() - t0:.1f} s")
-    for i, n in enumerate(r.counts):
-        ch = f"{r.changes_db[i - 1]:.2f} dB, {r.phase_changes_deg[i - 1]:.1f} deg from {r.counts[i - 1]}" if i else "-"
-        print(f"  {n:3d} eigenmodes per body: change {ch}")
-    print(f"converged: {r.converged}; {r.n_eigenmodes} eigenmodes per body (machine file: bridge "
-          f"{m.structure.modal.bridge_eigenmodes}, slide {m.structure.modal.slide_eigenmodes})")
+    m0 = load_machine(reference_machine_path())
+    pose = Pose(y=0.0, a_deg=90.0)
+    f = np.logspace(0.0, math.log10(default_f_max(m0)), 400)
+    bands = (200.0, 500.0, 1000.0, 2000.0, float(f[-1]))
+    names = ("Y plant", "Y speed loop", "A plant", "A speed loop")
+    prev = None
+    n = int(m0.structure.modal.bridge_eigenmodes)
+    print(f"reference machine at {pose.label()}: plant and closed speed loop of Y and A, 400 points up to "
+          f"{f[-1]:.0f} Hz; FRF change from the previous count (largest |dB| per band), speed-loop gain margins")
+    while n <= args.max_eigenmodes:
+        t0 = time.process_time()
+        m = m0.with_values({"structure.modal.bridge_eigenmodes": n, "structure.modal.slide_eigenmodes": n})
+        st = m.structure
+        tops = [float(mm.fixed_interface_frequencies[-1]) for mm in
+                (slide_modal_model(st.slide, st.material, st.modal), bridge_modal_model(st.bridge, st.material, st.modal))]
+        ml = linear_model(m, pose, "flexible")
+        rs = [axis_frfs(m, pose, a, f, "flexible", model_and_lin=ml) for a in ("Y", "A")]
+        H = np.concatenate([np.stack([r.plant.H, r.speed_closed.H]) for r in rs])
+        gm = [float(frf_metrics(r)[f"{r.axis}_gm_speed_db"]) for r in rs]
+        line = (f"  {n:3d} eigenmodes per body (top fixed-interface mode: slide {tops[0]:.0f} Hz, bridge {tops[1]:.0f} Hz;"
+                f" CPU {time.process_time() - t0:.0f} s): GM Y {gm[0]:.2f} dB, A {gm[1]:.2f} dB")
+        if prev is not None:
+            d = np.abs(20.0 * np.log10(np.abs(H) / np.abs(prev)))
+            i, j = np.unravel_index(np.argmax(d), d.shape)
+            line += "; change " + ", ".join(f"<{b:.0f} Hz {d[:, f <= b].max():.2f}" for b in bands) + \
+                    f" dB (largest at {f[j]:.0f} Hz, {names[i]})"
+        print(line, flush=True)
+        prev = H
+        n *= 2
+    for a_deg in (90.0, 0.0):
+        t0 = time.process_time()
+        r = modal_convergence(m0, Pose(y=0.0, a_deg=a_deg), tol_db=args.tol_db, band_hz=MODAL_CHECK_HZ, n_freqs=400,
+                              max_eigenmodes=args.max_eigenmodes)
+        print(f"the studies' default check: {modal_check_text(r)} CPU {time.process_time() - t0:.1f} s", flush=True)
 
 
 def main(argv=None) -> None:
@@ -212,8 +246,7 @@ def main(argv=None) -> None:
     p.add_argument("--na", type=int, default=36)
     p.add_argument("--tune", action="store_true")
     p.add_argument("--tol-db", type=float, default=1.0)
-    p.add_argument("--step", type=int, default=4)
-    p.add_argument("--max-eigenmodes", type=int, default=40)
+    p.add_argument("--max-eigenmodes", type=int, default=128)
     args = p.parse_args(argv)
     {"grid": cmd_grid, "freeze": cmd_freeze, "modal": cmd_modal}[args.what](args)
 
