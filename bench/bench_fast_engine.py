@@ -4,6 +4,7 @@
     PYTHONPATH=.. python bench/bench_fast_engine.py compare [--out results/fast_engine] [--reduce-hz 400]
     PYTHONPATH=.. python bench/bench_fast_engine.py speed [--repeat 5]
     PYTHONPATH=.. python bench/bench_fast_engine.py front [--cutoffs none,1500,800,400,200,1]
+    PYTHONPATH=.. python bench/bench_fast_engine.py modal [--eigenmodes 8,32,64]
 
 ``reference``: converged Exudyn references of the positioning moves on the flexible reference
 machine: each move (scenario x feedforward variant, :mod:`feeddrive.studies.positioning`) with 2, 4
@@ -29,6 +30,11 @@ after one untimed run that loads their kernels, the median of ``--repeat`` runs.
 fast_reduce`): per cut-off frequency the engine's coordinates, its CPU s per simulated second on
 the default joint move, and per move and axis the deviation of the peak following error and of
 the residual vibration from the unreduced engine, in % of its peak (``front.json``).
+
+``modal``: the default joint move (the default variants) through the fast engine of the machine
+with ``--eigenmodes`` per body (the first: the machine file's count): per count the engine's
+coordinates, identification CPU time and speed, the metrics and their change from the first
+count in % of its peak.
 
 Moves: ``default`` Y 0 -> 0.1 m with A 0 -> 30 deg (scenarios joint, a_only, y_only),
 ``a180`` A 0 -> 180 deg (a_only), ``y06a90`` Y 0 -> 0.6 m with A 0 -> 90 deg (joint).
@@ -386,6 +392,51 @@ def cmd_front(args) -> None:
     atomic_write_json(OUT / "front.json", {"rows": rows, "load": {"start": load0, "end": os.getloadavg()}})
 
 
+def cmd_modal(args) -> None:
+    """The default Fig. 5 moves (joint scenario, the default variants) through the fast engine of
+    the machine with ``--eigenmodes`` per body: the metrics per count and their change from the
+    machine file's count, in % of that count's peak."""
+    from feeddrive.pose import Pose
+    from feeddrive.simulation.fast_engine import FastMachine
+    from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, simulate_move
+
+    m0 = _machine()
+    plan = _plan(m0, "default")
+    counts = [int(v) for v in args.eigenmodes.split(",")]
+    base = None
+    for n in counts:
+        machine = m0.with_values({"structure.modal.bridge_eigenmodes": n, "structure.modal.slide_eigenmodes": n})
+        c0 = time.process_time()
+        fm = FastMachine.identify(machine, y_range=(0.0, 0.6))
+        ident = time.process_time() - c0
+        start = fm.start_model(Pose(y=0.0, a_deg=0.0))
+        got = {}
+        cpu = []
+        with engine(fm):  # untimed: loads the compiled loop
+            simulate_move(machine, start, plan, "joint", FEEDFORWARD_VARIANTS[VARIANTS[0]], t_settle=args.t_settle,
+                          sample_time=SAMPLE_TIME, axis_centre=fm.axis_centre(start.pose),
+                          static=_fast_static_path(machine, fm, plan, "joint", start))
+        for vn in VARIANTS:
+            with engine(fm, cpu):
+                run = simulate_move(machine, start, plan, "joint", FEEDFORWARD_VARIANTS[vn], t_settle=args.t_settle,
+                                    sample_time=SAMPLE_TIME, axis_centre=fm.axis_centre(start.pose),
+                                    static=_fast_static_path(machine, fm, plan, "joint", start))
+            got[vn] = _metrics(_trace(run))
+        rate = sum(c for c, _ in cpu) / sum(t for _, t in cpu)
+        print(f"{n} eigenmodes per body: {len(fm.names)} coordinates, identification CPU {ident:.0f} s, "
+              f"{rate:.3f} CPU s per simulated s", flush=True)
+        for vn, mt in got.items():
+            line = ", ".join(f"{k} {v * (3600 * 180 / math.pi if k.startswith('A') else 1e6):.4g}"
+                             for k, v in mt.items())
+            if base is not None:
+                b = base[vn]
+                line += "; change from the file's count: " + ", ".join(
+                    f"{k} {100 * abs(mt[k] - b[k]) / b[k.split('.')[0] + '.peak']:.2f} %" for k in mt)
+            print(f"  {vn}: {line} (Y, WCP um; A arcsec)", flush=True)
+        if base is None:
+            base = got
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -406,8 +457,12 @@ def main(argv=None) -> None:
     sp = sub.add_parser("speed")
     sp.add_argument("--repeat", type=int, default=5)
     sp.add_argument("--t-exudyn", type=float, default=0.1)
+    md = sub.add_parser("modal")
+    md.add_argument("--eigenmodes", default="8,32,64")
+    md.add_argument("--t-settle", type=float, default=0.1)
     args = ap.parse_args(argv)
-    {"reference": cmd_reference, "compare": cmd_compare, "speed": cmd_speed, "front": cmd_front}[args.cmd](args)
+    {"reference": cmd_reference, "compare": cmd_compare, "speed": cmd_speed, "front": cmd_front,
+     "modal": cmd_modal}[args.cmd](args)
 
 
 if __name__ == "__main__":
