@@ -283,11 +283,11 @@ def test_frf_cli_simulated_on_the_fast_engine(tmp_path, capsys):
     assert main(["frf", "--engine", "fast", *tiny, "--out", str(tmp_path)]) == 2
     assert "runs the flexible machine" in capsys.readouterr().err
     assert main(["frf", "--flexible", "--engine", "fast", "--substeps", "2", *tiny, "--out", str(tmp_path)]) == 2
+    assert "--substeps 2" in capsys.readouterr().err
     assert main(["frf", "--modal-check", "1", *tiny, "--out", str(tmp_path)]) == 2
     assert "need --flexible" in capsys.readouterr().err
     assert main(["frf", "--flexible", "--modal-check-hz", "300", "--no-modal-check", *tiny, "--out", str(tmp_path)]) == 2
     assert "exclude each other" in capsys.readouterr().err
-    assert "--substeps 2" in capsys.readouterr().err
 
 
 def test_default_grid_reaches_the_speed_nyquist_frequency(machine):
