@@ -3,7 +3,7 @@ sources of their change, and the modal basis check up to the speed cycle's Nyqui
 
 Plain script, prints figures (CPU times by ``time.process_time``):
 
-    python bench/bench_pose_grid.py grid   [--models rigid,flexible] [--ny 5] [--na 36] [--tune]
+    python bench/bench_pose_grid.py grid   [--models rigid,flexible] [--ny 5] [--na 36] [--tune] [--eigenmodes N]
     python bench/bench_pose_grid.py freeze [--models rigid,flexible]
     python bench/bench_pose_grid.py modal  [--tol-db 1.0] [--max-eigenmodes 128]
 
@@ -103,6 +103,10 @@ def cmd_grid(args) -> None:
 
     req = TuneRequirements()
     m = load_machine(reference_machine_path())
+    if args.eigenmodes is not None:
+        m = m.with_values({"structure.modal.bridge_eigenmodes": args.eigenmodes,
+                           "structure.modal.slide_eigenmodes": args.eigenmodes})
+        print(f"flexible bodies with {args.eigenmodes} eigenmodes each")
     ys, a_s = _grid(m, args.ny, args.na)
     print(f"grid: Y = {', '.join(f'{v:g}' for v in ys)} m x {len(a_s)} A angles (step {360 / len(a_s):g} deg); "
           f"requirements PM >= {req.phase_margin_deg:g} deg (smallest over all gain crossovers), "
@@ -245,6 +249,7 @@ def main(argv=None) -> None:
     p.add_argument("--ny", type=int, default=5)
     p.add_argument("--na", type=int, default=36)
     p.add_argument("--tune", action="store_true")
+    p.add_argument("--eigenmodes", type=int, default=None, help="grid: eigenmodes per flexible body (default: the file's)")
     p.add_argument("--tol-db", type=float, default=1.0)
     p.add_argument("--max-eigenmodes", type=int, default=128)
     args = p.parse_args(argv)
