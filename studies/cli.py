@@ -471,11 +471,12 @@ class _SolverOutput:
 
 # ------------------------------------------------------------------------- work limits ---
 #: CPU time per current cycle of the engines, s: Exudyn rigid 181 us and flexible 4.8 ms per step
-#: with the controller bank (docs/mbs_model.md), lti 0.13 and fast 0.26 CPU s per simulated second
-#: at the 62.5 us cycle (README, Performance)
+#: with the controller bank (docs/mbs_model.md); lti and fast twice the 0.040 and 0.062 CPU s per
+#: simulated second at the 62.5 us cycle that bench/bench_fast_engine.py speed measured at a low
+#: load (README, Performance: a loaded or a slower machine takes up to twice as long)
 _CPU_PER_CYCLE = {("exudyn", "rigid"): 181e-6, ("exudyn", "flexible"): 4.8e-3,
-                  ("lti", "rigid"): 8.1e-6, ("lti", "flexible"): 8.1e-6,
-                  ("fast", "rigid"): 1.6e-5, ("fast", "flexible"): 1.6e-5}
+                  ("lti", "rigid"): 5.0e-6, ("lti", "flexible"): 5.0e-6,
+                  ("fast", "rigid"): 7.8e-6, ("fast", "flexible"): 7.8e-6}
 #: memory of one parameter-study case before it runs (its validated machine and record), bytes
 _CASE_BYTES = 50e3
 #: memory of one worker process with the package, numpy, scipy and Exudyn imported, bytes (117 MB
