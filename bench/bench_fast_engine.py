@@ -2,7 +2,8 @@
 
     PYTHONPATH=.. python bench/bench_fast_engine.py reference [--moves default,a180,y06a90] [--t-settle 0.15]
     PYTHONPATH=.. python bench/bench_fast_engine.py compare [--out results/fast_engine] [--reduce-hz 400]
-    PYTHONPATH=.. python bench/bench_fast_engine.py speed [--repeat 5]
+                                                   [--table-step-deg 2] [--update-every 64]
+    PYTHONPATH=.. python bench/bench_fast_engine.py speed [--repeat 5] [--table-step-deg 2] [--update-every 64]
     PYTHONPATH=.. python bench/bench_fast_engine.py front [--cutoffs none,1500,800,400,200,1]
     PYTHONPATH=.. python bench/bench_fast_engine.py modal [--eigenmodes 8,32,64]
 
@@ -171,6 +172,12 @@ def engine(fm, cpu: list | None = None):
     return routed(lambda model, t_end, bank: fm.simulate(bank, t_end, start=model.pose), cpu)
 
 
+def _settings(args) -> dict:
+    """The fast engine's settings given on the command line (``--table-step-deg``, ``--update-every``)."""
+    return {k: v for k, v in (("table_step_deg", getattr(args, "table_step_deg", None)),
+                              ("update_every", getattr(args, "update_every", None))) if v is not None}
+
+
 def cmd_speed(args) -> None:
     """CPU s per simulated s of the LTI path, the fast engine and Exudyn on the default joint move."""
     from feeddrive.pose import Pose
@@ -183,7 +190,7 @@ def cmd_speed(args) -> None:
 
     machine = _machine()
     load0 = os.getloadavg()
-    fm = FastMachine.identify(machine, y_range=(0.0, 0.6))
+    fm = FastMachine.identify(machine, y_range=(0.0, 0.6), **_settings(args))
     plan = _plan(machine, "default")
     pose = Pose(y=0.0, a_deg=0.0)
     lin_model = start_equilibrium(machine, pose)
@@ -296,7 +303,7 @@ def cmd_compare(args) -> None:
     from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, simulate_move
 
     machine = _machine()
-    fm = FastMachine.identify(machine, y_range=(0.0, 0.6), reduce_hz=args.reduce_hz)
+    fm = FastMachine.identify(machine, y_range=(0.0, 0.6), reduce_hz=args.reduce_hz, **_settings(args))
     rows, missing = [], []
     for move, (y_move, a_deg, scenarios) in MOVES.items():
         plan = _plan(machine, move)
@@ -454,7 +461,12 @@ def main(argv=None) -> None:
     fr.add_argument("--cutoffs", default="none,1500,800,400,200,1")
     fr.add_argument("--moves", default="default,a180,y06a90")
     fr.add_argument("--repeat", type=int, default=3)
+    for q in (c,):
+        q.add_argument("--table-step-deg", type=float, default=None, help="the fast engine's A table step (deg)")
+        q.add_argument("--update-every", type=int, default=None, help="plant steps between the blend's renewals")
     sp = sub.add_parser("speed")
+    sp.add_argument("--table-step-deg", type=float, default=None, help="the fast engine's A table step (deg)")
+    sp.add_argument("--update-every", type=int, default=None, help="plant steps between the blend's renewals")
     sp.add_argument("--repeat", type=int, default=5)
     sp.add_argument("--t-exudyn", type=float, default=0.1)
     md = sub.add_parser("modal")
