@@ -106,7 +106,10 @@ class FastSettings:
     harmonics : int
         Degree of the trigonometric series in A.
     table_step_deg : float
-        Spacing of the sampled-matrix table in A, deg.
+        Spacing of the sampled-matrix table in A, deg. The blend's error shows first in the
+        smallest responses: the Y axis's disturbance by an A move (17 nm on the default move
+        with the polynomial) is 2.1 % off the converged Exudyn run at 2 deg, 0.08 % at 1 deg
+        (``bench/bench_fast_engine.py compare --table-step-deg``); the speed is the same.
     tolerance : float
         Largest admissible ``interpolation_error`` (relative) of a cell of the domain.
     substeps : int
@@ -142,7 +145,7 @@ class FastSettings:
 
     n_a: int = 12
     harmonics: int = 2
-    table_step_deg: float = 2.0
+    table_step_deg: float = 1.0
     tolerance: float = 2e-3
     substeps: int = 1
     update_every: int = 64

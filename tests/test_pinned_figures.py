@@ -67,10 +67,10 @@ def test_joint_move_peak_following_errors(fig5):
 
 
 def test_joint_move_residual_vibration_and_settling(fig5):
-    """README: residual vibration Y 0.0466 -> 0.00228 um, A 0.431 -> 0.0479 arcsec; Y inside the 1 um
+    """README: residual vibration Y 0.0465 -> 0.00234 um, A 0.431 -> 0.0479 arcsec; Y inside the 1 um
     band when the move ends (0 ms) with both."""
-    assert _m(fig5, "joint", "scurve_standard", "Y")["residual_amplitude"] == pytest.approx(0.0466 * UM, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "Y")["residual_amplitude"] == pytest.approx(0.00228 * UM, rel=0.02)
+    assert _m(fig5, "joint", "scurve_standard", "Y")["residual_amplitude"] == pytest.approx(0.0465 * UM, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "Y")["residual_amplitude"] == pytest.approx(0.00234 * UM, rel=0.02)
     assert _m(fig5, "joint", "scurve_standard", "A")["residual_amplitude"] == pytest.approx(0.431 * ARCSEC, rel=0.01)
     assert _m(fig5, "joint", "poly_exact", "A")["residual_amplitude"] == pytest.approx(0.0479 * ARCSEC, rel=0.02)
     assert _m(fig5, "joint", "poly_exact", "Y")["settling_time"] == pytest.approx(0.0, abs=2e-3)
@@ -131,16 +131,16 @@ def test_emf_precontrol_effect():
 
 def test_structural_variant_at_the_workpiece(fig5):
     """README: the structure-aware variant against the s-curve on the joint move: WCP dynamic
-    9.03 um (against 15.7), Y peak 0.139 um, A peak 0.251 arcsec, residual vibration Y 0.00326 um
-    and A 0.0494 arcsec; each part alone: the trajectory (``trapezoid_exact``) WCP dynamic 11.9 um
+    9.03 um (against 15.7), Y peak 0.139 um, A peak 0.251 arcsec, residual vibration Y 0.00323 um
+    and A 0.0495 arcsec; each part alone: the trajectory (``trapezoid_exact``) WCP dynamic 11.9 um
     with A residual 0.195 arcsec, the flexible feedforward on the polynomial (``poly_flex``) A
-    residual 0.0197 arcsec, the deflection feedforward on the polynomial (``poly_deflection``) WCP
+    residual 0.0198 arcsec, the deflection feedforward on the polynomial (``poly_deflection``) WCP
     dynamic 12.8 um."""
     assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(9.03 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "trapezoid_exact", "dynamic") == pytest.approx(11.9 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "poly_deflection", "dynamic") == pytest.approx(12.8 * UM, rel=0.01)
     assert _m(fig5, "joint", "trapezoid_exact", "A")["residual_amplitude"] == pytest.approx(0.195 * ARCSEC, rel=0.02)
-    assert _m(fig5, "joint", "poly_flex", "A")["residual_amplitude"] == pytest.approx(0.0197 * ARCSEC, rel=0.02)
+    assert _m(fig5, "joint", "poly_flex", "A")["residual_amplitude"] == pytest.approx(0.0198 * ARCSEC, rel=0.02)
     # README: what is left is the horizontal (z) deflection
     run = fig5[("joint", "poly_structural")].run
     sel = run.t >= run.t_S - 1e-12
@@ -148,10 +148,10 @@ def test_structural_variant_at_the_workpiece(fig5):
     assert np.max(np.abs(d[:, 1])) > 0.95 * np.max(np.hypot(d[:, 0], d[:, 1]))
     m = _m(fig5, "joint", "poly_structural", "Y")
     assert m["peak_following_error"] == pytest.approx(0.139 * UM, rel=0.02)
-    assert m["residual_amplitude"] == pytest.approx(0.00326 * UM, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.00323 * UM, rel=0.02)
     m = _m(fig5, "joint", "poly_structural", "A")
     assert m["peak_following_error"] == pytest.approx(0.251 * ARCSEC, rel=0.02)
-    assert m["residual_amplitude"] == pytest.approx(0.0494 * ARCSEC, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.0495 * ARCSEC, rel=0.02)
 
 
 def test_deflection_coefficients_match_the_simulated_move(fig5):
