@@ -169,8 +169,8 @@ def run_frf(args) -> int:
         mc = res.modal
         last = f"{mc.changes_db[-1]:.2f} dB" if mc.changes_db else "-"
         print(f"modal basis: {'converged at' if mc.converged else 'not converged up to'} {mc.n_eigenmodes} eigenmodes "
-              f"per body (counts {', '.join(str(n) for n in mc.counts)}; last change {last}, tolerance {mc.tol_db:g} dB, "
-              f"up to {mc.f_max_hz:.0f} Hz)")
+              f"per body, used (counts {', '.join(str(n) for n in mc.counts)}; last FRF change {last} up to "
+              f"{mc.band_hz:.0f} Hz, loop metrics up to {mc.f_max_hz:.0f} Hz; tolerance {mc.tol_db:g} dB)")
     print(f"wall time {res.wall_seconds:.1f} s")
     return 0
 
