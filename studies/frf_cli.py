@@ -117,6 +117,25 @@ def _value(x: float, unit: str) -> str:
     return f"undefined ({reason})" if reason is not None else f"{x:.1f} {unit}"
 
 
+def modal_check_options(args) -> tuple | None:
+    """``(modal_tol_db, modal_band_hz)`` of the arguments ``--modal-check``, ``--modal-check-hz``
+    and ``--no-modal-check`` (``frf``, ``sweep``): the defaults :data:`~.frf_compute.MODAL_CHECK_DB`
+    and :data:`~.frf_compute.MODAL_CHECK_HZ`, tolerance None with ``--no-modal-check``. None after
+    printing the error when they are given without ``--flexible`` or ``--no-modal-check`` with one
+    of the others."""
+    check, band = getattr(args, "modal_check", None), getattr(args, "modal_check_hz", None)
+    off = getattr(args, "no_modal_check", False)
+    if args.model != "flexible" and (check is not None or band is not None or off):
+        print("feeddrive: error: --modal-check, --modal-check-hz and --no-modal-check need --flexible (the rigid "
+              "model has no modal basis)", file=sys.stderr)
+        return None
+    if (check is not None or band is not None) and off:
+        print("feeddrive: error: --modal-check(-hz) and --no-modal-check exclude each other", file=sys.stderr)
+        return None
+    return (None if off else (MODAL_CHECK_DB if check is None else check),
+            MODAL_CHECK_HZ if band is None else band)
+
+
 def run_frf(args) -> int:
     """Run ``frf`` for parsed ``args``; prints a summary; returns the exit code."""
     from .. import load_machine, reference_machine_path
@@ -134,21 +153,16 @@ def run_frf(args) -> int:
     if args.f_max is not None and args.f_min >= args.f_max:
         print("feeddrive: error: --f-min must be below --f-max", file=sys.stderr)
         return 2
-    if args.model != "flexible" and (args.modal_check is not None or args.modal_check_hz is not None
-                                     or args.no_modal_check):
-        print("feeddrive: error: --modal-check, --modal-check-hz and --no-modal-check need --flexible (the rigid "
-              "model has no modal basis)", file=sys.stderr)
+    modal = modal_check_options(args)
+    if modal is None:
         return 2
-    if (args.modal_check is not None or args.modal_check_hz is not None) and args.no_modal_check:
-        print("feeddrive: error: --modal-check(-hz) and --no-modal-check exclude each other", file=sys.stderr)
-        return 2
-    modal_tol = None if args.no_modal_check else (MODAL_CHECK_DB if args.modal_check is None else args.modal_check)
+    modal_tol, modal_band = modal
     machine = load_machine(args.machine or reference_machine_path())
     res = run_frf_study(machine, Path(args.out), pose=pose, model=args.model,
                         axes=args.axes, f_min=args.f_min, f_max=args.f_max,
                         methods=("linearised",) if args.no_simulated else ("linearised", "simulated"),
                         measured=dict(args.measured), excite=args.excite, modal_tol_db=modal_tol,
-                        modal_band_hz=MODAL_CHECK_HZ if args.modal_check_hz is None else args.modal_check_hz,
+                        modal_band_hz=modal_band,
                         measurement=MeasurementSettings(n_bits=args.n_bits, n_bits_position=args.n_bits_position,
                                                         periods=args.periods,
                                                         settle_periods=args.settle_periods,

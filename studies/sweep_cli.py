@@ -96,23 +96,16 @@ def run_sweep(args) -> int:
 
     a = args.a_deg if not isinstance(args.a_deg, str) else parse_range(args.a_deg)
     y = args.y if not isinstance(args.y, str) else parse_range(args.y)
-    check, no_check = getattr(args, "modal_check", None), getattr(args, "no_modal_check", False)
-    band = getattr(args, "modal_check_hz", None)
-    if args.model != "flexible" and (check is not None or band is not None or no_check):
-        print("feeddrive: error: --modal-check and --no-modal-check need --flexible (the rigid model has no "
-              "modal basis)", file=sys.stderr)
-        return 2
-    if (check is not None or band is not None) and no_check:
-        print("feeddrive: error: --modal-check and --no-modal-check exclude each other", file=sys.stderr)
-        return 2
-    from .frf_compute import MODAL_CHECK_DB, MODAL_CHECK_HZ
+    from .frf_cli import modal_check_options
 
+    modal = modal_check_options(args)
+    if modal is None:
+        return 2
     machine = load_machine(args.machine or reference_machine_path())
     res = run_pose_sweep(machine, Path(args.out), a_deg=a, y=y, model=args.model,
                          executor=args.executor, workers=args.workers, figures=_figures(args),
                          track=not getattr(args, "no_track", False),
-                         modal_tol_db=None if no_check else (MODAL_CHECK_DB if check is None else check),
-                         modal_band_hz=MODAL_CHECK_HZ if band is None else band)
+                         modal_tol_db=modal[0], modal_band_hz=modal[1])
     modal = "".join(f"; modal basis {mc.n_eigenmodes} eigenmodes per body at {mc.pose.label()} "
                     f"({'converged' if mc.converged else 'not converged'} to {mc.tol_db:g} dB)" for mc in res.modal)
     print(f"# {machine.name}: pose sweep of {len(res.table)} poses ({res.executor}) in {res.wall_seconds:.2f} s"
