@@ -204,12 +204,7 @@ def test_excitation_in_the_sampled_plant_loop(machine):
                                            excitation=_excitation())
         runs[compiled] = (simulate_linear(model, 0.06, controller=bank, sampled=sampled, compiled=compiled), bank)
     (r_py, b_py), (r_c, b_c) = runs[False], runs[True]
-    close = lambda a, b: np.testing.assert_allclose(a, b, rtol=0, atol=max(1e-9 * np.ptp(b), 1e-12))  # noqa: E731
-    close(r_c.torque, r_py.torque)
-    for k in ("scale:Y1", "encoder:left", "motor_speed:A_left_sub", "wcp:y"):
-        close(r_c[k], r_py[k])
-    for k in range(1, b_py.log._buf.shape[1]):
-        close(b_c.log._buf[:, k], b_py.log._buf[:, k])
+    _assert_same_lti_run(r_c, b_c, r_py, b_py)
     np.testing.assert_array_equal(runs[None][0].torque, r_c.torque)  # compiled where possible
     plain = simulate_linear(model, 0.06, sampled=sampled, compiled=True,
                             controller=ControllerBank.from_machine(machine, _setpoints(), t_end=0.06,
@@ -222,6 +217,20 @@ def test_run_measured_checks_its_input(machine):
         bank_kernel.run_measured(object(), *_measurements(5, 6))
     with pytest.raises(ValueError, match="arrays"):
         bank_kernel.run_measured(_bank(machine), np.zeros((5, 5)), np.zeros((5, 6)), np.zeros((5, 6)))
+
+
+def _assert_same_lti_run(r_c, b_c, r_py, b_py):
+    """The compiled LTI run ``r_c`` (bank ``b_c``) equals the Python one: torques, four sensors and
+    every logged column. The bank is exact; the plant products are summed in another order
+    (stacked state and speed rows, the input added column by column): rounding differences only
+    (absolute floor 1e-12 in SI units: some logged differences are themselves rounding noise
+    ~1e-15)."""
+    close = lambda a, b: np.testing.assert_allclose(a, b, rtol=0, atol=max(1e-9 * np.ptp(b), 1e-12))  # noqa: E731
+    close(r_c.torque, r_py.torque)
+    for k in ("scale:Y1", "encoder:left", "motor_speed:A_left_sub", "wcp:y"):
+        close(r_c[k], r_py[k])
+    for k in range(1, b_py.log._buf.shape[1]):
+        close(b_c.log._buf[:, k], b_py.log._buf[:, k])
 
 
 def test_sampled_plant_loop_equals_the_python_loop(machine):
@@ -237,15 +246,7 @@ def test_sampled_plant_loop_equals_the_python_loop(machine):
         bank = ControllerBank.from_machine(machine, _setpoints(), t_end=0.03, initial_torque=hold)
         runs[compiled] = (simulate_linear(model, 0.03, controller=bank, sampled=sampled, compiled=compiled), bank)
     (r_py, b_py), (r_c, b_c) = runs[False], runs[True]
-    # the bank is exact; the plant products are summed in another order (stacked state and speed
-    # rows, the input added column by column): rounding differences only
-    # (absolute floor 1e-12 in SI units: some logged differences are themselves rounding noise ~1e-15)
-    close = lambda a, b: np.testing.assert_allclose(a, b, rtol=0, atol=max(1e-9 * np.ptp(b), 1e-12))  # noqa: E731
-    close(r_c.torque, r_py.torque)
-    for k in ("scale:Y1", "encoder:left", "motor_speed:A_left_sub", "wcp:y"):
-        close(r_c[k], r_py[k])
-    for k in range(1, b_py.log._buf.shape[1]):
-        close(b_c.log._buf[:, k], b_py.log._buf[:, k])
+    _assert_same_lti_run(r_c, b_c, r_py, b_py)
     assert b_c.log.rows == b_py.log.rows == b_py.n_calls == b_c.n_calls
     assert np.ptp(r_py["scale:Y1"]) > 1e-4  # it moved
     hold_py = simulate_linear(model, 0.01, torques=model.holding_torques * 1.01, sampled=sampled, compiled=False)
