@@ -1,4 +1,5 @@
-"""The nonlinear flexible machine in Exudyn: today's configuration against the current one, one table.
+"""The nonlinear flexible machine in Exudyn: the interface bodies and the compiled bank against a
+marker per element and the Python bank, and the time discretisation, one table.
 
     .venv/bin/python bench/bench_exudyn_machine.py [--t 0.3] [--out results/bench] [--quick] [--no-coulomb]
 
@@ -10,11 +11,11 @@ Y = 0, A = 0, backlash off, the first ``--t`` seconds (``t_pre`` rest, then the 
 
 Configurations (the same physics: see ``tests/test_mbs_interface_bodies.py``):
 
-* **old** -- every connector, joint, load and sensor on its own modal-body marker
+* **markers** -- every connector, joint, load and sensor on its own modal-body marker
   (``build_machine(..., interface_bodies=False)``), the Python bank in the pre-step, every
   measurement read every cycle, held torques written as they are (``hold="step"``); solver
-  ``"default"`` (what ``feeddrive move --flexible`` used) and ``"fast"``;
-* **new** -- one massless rigid interface body per interface (its modal marker on two centred
+  ``"default"`` and ``"fast"``;
+* **interface bodies** -- one massless rigid interface body per interface (its modal marker on two centred
   node pairs), the compiled bank in the pre-step, measurements read where the bank reads them, the
   impulse-exact hold (``hold="impulse"``), solver ``"lean"`` (relative Newton tolerance 1e-5,
   Jacobian renewed every 2 ms); the defaults of :func:`feeddrive.simulation.exudyn_engine.simulate`,
@@ -24,7 +25,7 @@ Columns: CPU s per simulated s (``time.process_time``), one Newton residual and 
 model (CPU time, best of repeats, microseconds / milliseconds), Newton iterations per step, deviation of the
 axis following errors (Y: mean of the linear scales, A: mean of the rotary encoders; reference
 minus actual, sampled every 0.25 ms) from the converged solution, in % of the peak following
-error. Converged solution: Richardson extrapolation (second order) of the new configuration at 4
+error. Converged solution: Richardson extrapolation (second order) of the interface bodies at 4
 and 8 sub-steps, ``(4 e_8 - e_4) / 3``; its own uncertainty is shown as the difference to the
 extrapolation from 2 and 4 sub-steps. The load of the machine (``os.getloadavg``) is printed at
 the start and the end: CPU times on a shared machine are comparable within one run only.
@@ -128,24 +129,24 @@ def main(argv=None) -> int:
     T = args.t
     print(f"flexible reference machine, 8 + 8 eigenmodes, joint move Y 0 -> 0.1 m, A 0 -> 30 deg "
           f"(t_T = {plan.t_T:.3f} s), first {T:g} s, backlash off; load {load0}", flush=True)
-    old = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="flexible", backlash=False, interface_bodies=False)
-    new = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="flexible", backlash=False)
-    costs = {"old": model_costs(old, Tc, args.quick), "new": model_costs(new, Tc, args.quick)}
+    markers = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="flexible", backlash=False, interface_bodies=False)
+    bodies = build_machine(machine, Pose(y=0.0, a_deg=0.0), model="flexible", backlash=False)
+    costs = {"markers": model_costs(markers, Tc, args.quick), "interface bodies": model_costs(bodies, Tc, args.quick)}
     # a short run first: loads the compiled kernels (numba cache) outside the timings
-    run_move(machine, new, plan, 0.01)
-    old_kw = {"hold": "step", "compiled": False}
+    run_move(machine, bodies, plan, 0.01)
+    markers_kw = {"hold": "step", "compiled": False}
     rows = []
     runs = {}
     for label, model, kw, key in (
-            ("old, solver default (move --flexible)", old, {**old_kw, "solver": "default"}, "old_default"),
-            ("old, solver fast", old, {**old_kw, "solver": "fast"}, "old_fast"),
-            ("new (defaults), 1 step per current cycle", new, {}, 1),
-            ("new, 2 sub-steps", new, {"substeps": 2}, 2),
-            ("new, 4 sub-steps", new, {"substeps": 4}, 4),
-            ("new, 8 sub-steps", new, {"substeps": 8}, 8)):
+            ("markers, solver default", markers, {**markers_kw, "solver": "default"}, "markers_default"),
+            ("markers, solver fast", markers, {**markers_kw, "solver": "fast"}, "markers_fast"),
+            ("interface bodies (defaults), 1 step per cycle", bodies, {}, 1),
+            ("interface bodies, 2 sub-steps", bodies, {"substeps": 2}, 2),
+            ("interface bodies, 4 sub-steps", bodies, {"substeps": 4}, 4),
+            ("interface bodies, 8 sub-steps", bodies, {"substeps": 8}, 8)):
         r = run_move(machine, model, plan, T, **kw)
         runs[key] = r
-        rows.append({"configuration": label, "model": "old" if model is old else "new", **r})
+        rows.append({"configuration": label, "model": "markers" if model is markers else "interface bodies", **r})
         print(f"  {label:44s} {r['cpu_per_s']:7.2f} CPU s/s, {r['newton_per_step']:.2f} Newton it./step", flush=True)
     e = {m: runs[m]["e"] for m in (1, 2, 4, 8)}
     ref = {ax: (4.0 * e[8][ax] - e[4][ax]) / 3.0 for ax in ("Y", "A")}
@@ -171,9 +172,10 @@ def main(argv=None) -> int:
           f"                 | {uncertainty['Y']:7.3f} | {uncertainty['A']:7.3f} |  (vs the one from 2 and 4)")
     d = {m: deviation(e[m], ref) for m in (1, 2, 4)}
     order = {ax: (d[1][ax] / d[2][ax], d[2][ax] / d[4][ax]) for ax in ("Y", "A")}
-    speedup = {k: runs[k]["cpu_per_s"] / runs[1]["cpu_per_s"] for k in ("old_default", "old_fast")}
-    print(f"\nnew at one current cycle per step: {speedup['old_fast']:.2f}x cheaper than old/fast, "
-          f"{speedup['old_default']:.2f}x than old/default; deviation ratios per halving of the step "
+    speedup = {k: runs[k]["cpu_per_s"] / runs[1]["cpu_per_s"] for k in ("markers_default", "markers_fast")}
+    print(f"\ninterface bodies at one current cycle per step: {speedup['markers_fast']:.2f}x cheaper than markers "
+          f"with solver fast, {speedup['markers_default']:.2f}x than with solver default; deviation ratios per "
+          f"halving of the step "
           f"(1->2, 2->4 sub-steps): Y {order['Y'][0]:.2f}, {order['Y'][1]:.2f}; A {order['A'][0]:.2f}, "
           f"{order['A'][1]:.2f}")
     args.out.mkdir(parents=True, exist_ok=True)

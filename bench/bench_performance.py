@@ -2,7 +2,8 @@
 
     .venv/bin/python bench/bench_performance.py [--t 1.0] [--out results/bench] [--quick] [--repeat 3]
 
-Scenario: the flexible reference machine (8 + 8 eigenmodes, 46 modal coordinates) at Y = 0, A = 0,
+Scenario: the flexible reference machine (8 + 8 eigenmodes, 46 modal coordinates) without its
+Coulomb friction (``Machine.without_coulomb_friction``: the linearised paths have none) at Y = 0, A = 0,
 six drives with their cascade controllers (current 62.5 us, speed 125 us, position 1 ms, gantry,
 main-sub with tension) and the machine file's (tuned) gains, holding the pose, a 10 um Y setpoint
 step at 20 ms and a 20 urad A step at 50 ms (through the interpolator). Backlash off (the
@@ -70,7 +71,8 @@ def main(argv=None) -> int:
     p.add_argument("--a-kpn", type=float, default=0.0, help="A speed-loop gain K_pn, N m s/rad (0: the machine file's)")
     p.add_argument("--out", default=str(REPO / "results" / "bench"), help="output folder for CSV, PNG, JSON")
     p.add_argument("--quick", action="store_true", help="short machine times and small scaling sets")
-    p.add_argument("--no-scaling", action="store_true", help="only item 1")
+    p.add_argument("--no-scaling", action="store_true", help="skip the scaling runs (modal coordinates, drives, "
+                   "simulated time, pose sweep)")
     p.add_argument("--no-demo", action="store_true", help="skip the demo-job memory measurement")
     p.add_argument("--no-levers", action="store_true", help="skip the table of Exudyn levers")
     p.add_argument("--levers-only", action="store_true", help=argparse.SUPPRESS)
@@ -89,7 +91,9 @@ def main(argv=None) -> int:
 
     from feeddrive import load_machine, reference_machine_path
 
-    machine = load_machine(reference_machine_path())
+    # the reference machine without its Coulomb friction: the LTI paths have none, and every
+    # accuracy column compares a nonlinear run with them or with each other on the same physics
+    machine = load_machine(reference_machine_path()).without_coulomb_friction()
     if args.levers_only:
         rows = levers(args, machine, None, on_row=print_lever)
         from feeddrive._util.atomicio import json_text

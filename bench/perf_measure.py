@@ -110,7 +110,7 @@ def timed(label, fn, repeat=1, cpu=None):
     return statistics.median(walls), walls, last
 
 
-# ---------------------------------------------------------------------------- item 1 ---
+# ---------------------------------- the main comparison: LTI, Exudyn, straightforward ---
 def core(args, machine) -> dict:
     from feeddrive.control import bank_kernel
     from feeddrive.mbs_models.assembly import build_machine
@@ -382,7 +382,7 @@ def convergence(args, machine) -> dict:
     return {"rows": rows, "lti_bank": bank_l}
 
 
-# ---------------------------------------------------------------------------- item 3 ---
+# ------------------------------------------- scaling: modal coordinates, drives, time ---
 def scaling_modal(args, machine, rows_out: list, on_row=None) -> None:
     from feeddrive.mbs_models.assembly import build_machine
     from feeddrive.mbs_models.fem_modal import bridge_modal_model, slide_modal_model

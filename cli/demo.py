@@ -24,7 +24,7 @@ def add_demo_parser(sub) -> argparse.ArgumentParser:
     """Add the ``demo`` subcommand to the subparsers ``sub``; its parser."""
     p = sub.add_parser("demo", help="the main job on the reference machine",
                        parents=[common_options("results/demo", "output folder (default: results/demo)")],
-                       description="The README's main job: for now the feedforward study on the reference "
-                                   "machine, written into --out with report.md.")
+                       description="The paper's studies on the reference machine (the exact feedforward, the "
+                                   "Fig. 3 FRFs, the Fig. 5 positioning), written into --out with report.md.")
     p.set_defaults(_run=run_demo)
     return p

@@ -9,7 +9,7 @@ gain K_v of the axis so that every pose of the grid meets the margins, maximisin
 speed-loop bandwidth (:mod:`feeddrive.studies.tune`, :mod:`feeddrive.control.autotune`). Writes
 ``DIR/<machine name>_tuned.toml`` (only controller keys changed), ``report.md`` (margins and
 bandwidths per pose before and after, Bode plots of the worst pose, positioning metrics of the
-paper Fig. 5 study with the old and the new gains), ``summary.json``, ``cases.csv``.
+paper Fig. 5 study with the gains before and after tuning), ``summary.json``, ``cases.csv``.
 
 ``--poses "Y=0,0.3;A=0,90,180,270"``: Y travel in m x A angle in degrees (cartesian product).
 ``--measured "Y=0,A=90=meas.csv"``: a measured common-mode plant FRF of the tuned axis at a pose
@@ -87,7 +87,7 @@ def _add_arguments(p: argparse.ArgumentParser, with_common: bool) -> None:
     p.add_argument("--min-bandwidth", type=_nonneg, default=0.0, metavar="HZ",
                    help="worst-pose speed bandwidth target (default none)")
     p.add_argument("--no-positioning", action="store_true",
-                   help="skip the Fig. 5 positioning runs with the old and the new gains")
+                   help="skip the Fig. 5 positioning runs with the gains before and after tuning")
     if with_common:
         add_machine_argument(p)
         p.add_argument("--out", metavar="DIR", default="results/tune", help="output folder (default results/tune)")

@@ -31,7 +31,7 @@ Measuring-function excitation (off by default): ``excitation={drive: DriveExcita
 adds, as an NC's measuring function injects them, a torque-setpoint and / or a speed-setpoint
 sequence (one value per speed cycle) and / or a position-setpoint sequence (one value per
 position cycle) to a drive, and can switch its position controller off (speed control); each
-sequence is zero after its end. Without it the bank runs exactly as before.
+sequence is zero after its end. Without it the bank runs the cascades alone.
 """
 from __future__ import annotations
 

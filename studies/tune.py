@@ -350,7 +350,7 @@ def tune_machine(machine, axes: Sequence[str] = ("Y", "A"), poses=None,
 
 
 def _positioning(machine, tuned, kind: str, kw: Mapping[str, Any]) -> dict:
-    """Fig. 5 positioning studies with the old and the new gains: ``{"before": result or error
+    """Fig. 5 positioning studies with the gains before and after tuning: ``{"before": result or error
     text, "after": ...}`` (a run that diverges or trips the synchronism supervision is a result)."""
     from .positioning import run_positioning_study
 
@@ -369,8 +369,8 @@ def run_tune_study(machine, out_dir, *, axes: Sequence[str] = ("Y", "A"), poses=
                    measured: Mapping[str, Mapping] | None = None, bounds: TuneBounds = TuneBounds(),
                    frequencies=None, positioning: bool = True, positioning_kw: Mapping[str, Any] | None = None,
                    command: str | None = None) -> tuple[MachineTuneResult, dict[str, Path]]:
-    """Tune (:func:`tune_machine`), run (``positioning``) the Fig. 5 positioning study with the old
-    and the new gains (``positioning_kw`` go to
+    """Tune (:func:`tune_machine`), run (``positioning``) the Fig. 5 positioning study with the gains
+    before and after tuning (``positioning_kw`` go to
     :func:`feeddrive.studies.positioning.run_positioning_study`, default the joint move with the
     standard s-curve feedforward) and write it all into ``out_dir`` (:meth:`MachineTuneResult.save`:
     ``<machine name>_tuned.toml``, ``report.md``, ``summary.json``, ``cases.csv``,

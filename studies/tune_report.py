@@ -1,6 +1,6 @@
 """Writing a tuning (:class:`~feeddrive.studies.tune.MachineTuneResult`): the tuned machine file,
-the Bode figures of the worst poses, the cases table, the positioning studies with the old and
-the new gains, ``report.md`` and ``summary.json``. Nothing here tunes (:mod:`.tune` does).
+the Bode figures of the worst poses, the cases table, the positioning studies with the gains
+before and after tuning, ``report.md`` and ``summary.json``. Nothing here tunes (:mod:`.tune` does).
 """
 from __future__ import annotations
 
@@ -157,7 +157,7 @@ def _positioning_lines(pos: Mapping[str, Any]) -> list[str]:
 
 def write_tune_study(mt: MachineTuneResult, out_dir: str | os.PathLike) -> dict[str, Path]:
     """Write the tuning ``mt`` into ``out_dir``: ``<machine name>_tuned.toml``, ``bode_<axis>.png``,
-    ``cases.csv``, the positioning studies with the old and the new gains
+    ``cases.csv``, the positioning studies with the gains before and after tuning
     (``positioning_before/``, ``positioning_after/``, when ``mt.positioning`` holds them),
     ``report.md`` and ``summary.json``. Returns the paths by name."""
     from .._util.atomicio import new_figure
@@ -243,7 +243,7 @@ def _report_lines(mt: MachineTuneResult, files: Mapping[str, Path], pos) -> list
                   f"Optimiser: {r.info.get('method')}, {r.info.get('evaluations')} evaluations, "
                   f"{r.info.get('nelder_mead_message')}", ""]
     if pos is not None:
-        lines += ["## Positioning (paper Fig. 5 study, old and new gains)", "",
+        lines += ["## Positioning (paper Fig. 5 study, the gains before and after tuning)", "",
                   f"`feeddrive.studies.positioning.run_positioning_study`, {model_kinds(kind)[-1]} model; details in "
                   "[positioning_before/report.md](positioning_before/report.md) and "
                   "[positioning_after/report.md](positioning_after/report.md).", "", *_positioning_lines(pos), ""]

@@ -107,7 +107,7 @@ def test_an_old_file_with_the_full_table_loads_its_keys_as_overrides(ref, tmp_pa
     text = describe(old)
     assert "d_N = 0 (derived 40000, -100.0%); d_G = 0 (derived 4000, -100.0%)" in text
     assert "20 equal to their derived values" in text
-    # the old table's c_N holds at its c_N_y and follows the screw law, as before
+    # the table's c_N holds at its c_N_y and follows the screw law from there
     law = ref.y_axis.screw_stiffness_at
     assert old.lumped(y_pos=0.05)["c_N"] == pytest.approx(OLD_TABLE["c_N"] * law(0.05) / law(0.4), rel=1e-12)
 

@@ -160,12 +160,11 @@ def test_large_move_converges_with_exudyn_substeps(machine, fm):
 
     T = 0.035
     pose = Pose(y=0.0, a_deg=0.0)
-    # the former constant screws (4e8 N/m): with the screws of the reference machine at Y = 0
+    # the screws as a constant 4e8 N/m: with the screw geometry of the reference machine at Y = 0
     # (4.94e8 N/m) the flexible Exudyn run at half a current cycle per step stops at t = 3.03 ms
     # (Newton, solvers "fast" and "lean" alike; one step per cycle runs), a solver matter
-    # outside this comparison
-    # the shipped Coulomb friction: the engine's tanh law against Exudyn's linear zone (they
-    # differ by at most 0.24 F_c within a few v_c of rest)
+    # outside this comparison; with the shipped Coulomb friction, the friction element's law in
+    # both engines
     machine = load_machine(reference_machine_path()).with_values({"y_axis.screw_stiffness": 4.0e8})
     assert machine.y_axis.guide_coulomb > 0 and machine.a_axis.bearing_coulomb > 0
     fm = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)

@@ -60,7 +60,7 @@ def test_backlash_without_tension_shows_the_dead_band(machine):
 def test_tension_above_the_load_torque_closes_the_dead_band(machine):
     b = machine.a_axis.backlash
     M_p = machine.main_sub["A_left"].tension_torque
-    assert M_p > 0.5  # the reference tension (6 N m) is above the 0.5 N m drive torque per motor
+    assert M_p > 0.5  # the tension is above the 0.5 N m drive torque per motor
     meshes = _lost_motion(machine, tension=M_p)
     for name, d in meshes.items():
         # each mesh stays on one flank, in contact: |d| > b/2 all the time, one sign

@@ -4,8 +4,8 @@ established and every controller state consistent with it.
 The reference is the definition of rest: the controllers hold the pose
 (:meth:`feeddrive.Simulation.hold`) and the measuring systems keep reading it, |pose - measured|
 below 1 nm on Y (mean of the linear scales) and 0.005 arcsec on A (mean of the bridge encoders)
-over the whole run. Before, the tension came in through its prefilter from zero and moved the
-meshes across their backlash: 8.2 arcsec and 0.4 um within the first 0.1 s. Cases: the reference
+over the whole run; a tension switched on through its prefilter from zero instead
+(``tension_start = "ramp"``) moves the meshes across their backlash within the first 0.1 s. Cases: the reference
 machine at rest at Y = 0, A = 0 in every engine and model (flexible: the coarse test machine), and
 cases the start was not tuned on (A = 60 deg where the bridge's gravity torque loads the meshes,
 Y = 0.5 m, a weighting of 0.7 with another tension, a tension below the gravity share so the
@@ -26,7 +26,7 @@ import feeddrive as fd  # noqa: E402
 
 ARCSEC = math.pi / 648000.0
 Y_REST, A_REST = 1e-9, 0.005 * ARCSEC      # m, rad: the targets of a start at rest
-T_HOLD = 0.1                               # s: the old transient peaked within it
+T_HOLD = 0.1                               # s: a ramped tension's switch-on transient peaks within it
 FAST = {"n_a": 6, "table_step_deg": 4.0}   # the fewest poses a degree-2 series allows, plus one
 
 
@@ -107,8 +107,8 @@ def test_tension_below_the_gravity_share_rests_on_the_load_flank(reference):
 
 def test_tension_ramp_is_the_switch_on(reference):
     """``tension_start = "ramp"``: the machine rests without tension, the tension comes in through
-    its prefilter from t = 0 and moves the meshes of each sub across the backlash (the old start,
-    kept for studying it): well above the rest targets; established: none of it."""
+    its prefilter from t = 0 and moves the meshes of each sub across the backlash (the switch-on,
+    for studying it): well above the rest targets; established: none of it."""
     ramp = fd.Simulation(_pairs(reference, tension_start="ramp"), model="rigid")
     hold = dict(zip(ramp.machine_model.drives, ramp.machine_model.holding_torques))
     assert hold["A_left_main"] == pytest.approx(hold["A_left_sub"], rel=1e-6)   # no tension in the statics
