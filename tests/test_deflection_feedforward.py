@@ -47,7 +47,7 @@ def test_trapezoid_peak_factors(ramp):
 
 
 def test_trapezoid_peak_against_the_polynomial():
-    """README: at ramp 0.18 the peak acceleration is 0.65 of the polynomial's (6.074 / 9.372)."""
+    """docs/validation.md: at ramp 0.18 the peak acceleration is 0.65 of the polynomial's (6.074 / 9.372)."""
     ratio = blended_trapezoid_factors(0.18)[1] / polynomial_peak_factors(4)[1]
     assert ratio == pytest.approx(0.648, abs=5e-4)
 

@@ -1,4 +1,4 @@
-"""The README's exit-code promise for every subcommand, with fast hostile inputs (no solver runs):
+"""The exit-code promise of docs/cli.md for every subcommand, with fast hostile inputs (no solver runs):
 0 success, 1 an error (one line ``feeddrive: error: ... (details: <log>)`` on stderr, the detail in
 the log file), 2 bad arguments, 3 a study with failed cases."""
 from __future__ import annotations
@@ -256,11 +256,11 @@ def test_dof_bound_holds_for_the_real_meshes():
 
 
 def test_the_readme_states_the_limits_the_code_applies():
-    """The figures of the README's "What is guaranteed" are the defaults of the code."""
+    """The figures of docs/cli.md's "What is guaranteed" are the defaults of the code."""
     from feeddrive._util.work_limits import WorkLimits
     from feeddrive.config.reader import MAX_MACHINE_FILE_BYTES
 
-    text = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    text = " ".join((Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text().split())
     section = text.split("## What is guaranteed", 1)[1].split("## ", 1)[0]
     lim = WorkLimits()
     assert f"{lim.max_samples:.0e}".replace("+0", "") + " controller cycles" in section

@@ -1,10 +1,10 @@
-"""The headline figures of the README, recomputed: a change of the physics that moves them must
-update the README (and this file) in the same change.
+"""The headline figures of the README and docs/validation.md, recomputed: a change of the physics
+that moves them must update both pages (and this file) in the same change.
 
 Paper Fig. 5 on the reference machine, flexible model through the fast engine (as ``make demo``),
 default moves (Y 0 -> 0.1 m, A 0 -> 30 deg, the optimised t_T), through the public entry
 (``feeddrive.Simulation``). The model and the controllers are deterministic: the tolerances
-cover the rounding of the README (three significant digits: 1 %; 2 % for the figures below
+cover the rounding of the pages (three significant digits: 1 %; 2 % for the figures below
 0.2 um / 0.2 arcsec, which are small differences of the large planned motion) and last-digit
 differences of the linear algebra between machines, and 2 ms on settling times (two sample
 times of the metrics).
@@ -54,7 +54,7 @@ def test_transition_time_is_the_optimised_one(fig5):
 
 
 def test_joint_move_peak_following_errors(fig5):
-    """README: Y 1.78 um (s-curve + standard feedforward) -> 0.112 um (exact); A 7.85 -> 0.186
+    """docs/validation.md: Y 1.78 um (s-curve + standard feedforward) -> 0.112 um (exact); A 7.85 -> 0.186
     arcsec (the main-sub tension keeps every mesh on its flank); the Coulomb friction
     compensated in both."""
     m = fd.load_machine("reference")
@@ -67,7 +67,7 @@ def test_joint_move_peak_following_errors(fig5):
 
 
 def test_joint_move_residual_vibration_and_settling(fig5):
-    """README: residual vibration Y 0.0991 -> 0.00216 um, A 0.399 -> 0.0481 arcsec; Y inside the 1 um
+    """docs/validation.md: residual vibration Y 0.0991 -> 0.00216 um, A 0.399 -> 0.0481 arcsec; Y inside the 1 um
     band when the move ends (0 ms) with both."""
     assert _m(fig5, "joint", "scurve_standard", "Y")["residual_amplitude"] == pytest.approx(0.0991 * UM, rel=0.01)
     assert _m(fig5, "joint", "poly_exact", "Y")["residual_amplitude"] == pytest.approx(0.00216 * UM, rel=0.02)
@@ -78,7 +78,7 @@ def test_joint_move_residual_vibration_and_settling(fig5):
 
 
 def test_joint_move_wcp_dynamic_and_static(fig5):
-    """README: the WCP's dynamic deviation, 15.7 um (s-curve) and 17.9 um (exact), and its static
+    """docs/validation.md: the WCP's dynamic deviation, 15.7 um (s-curve) and 17.9 um (exact), and its static
     part at the end pose, 1.92 um (the same for both)."""
     assert _wcp(fig5, "joint", "scurve_standard", "dynamic") == pytest.approx(15.7 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "poly_exact", "dynamic") == pytest.approx(17.9 * UM, rel=0.01)
@@ -87,7 +87,7 @@ def test_joint_move_wcp_dynamic_and_static(fig5):
 
 
 def test_wcp_dynamic_part_is_quasi_static(fig5):
-    """README: the dynamic WCP deviation is the elastic deflection under the inertial loads: at
+    """docs/validation.md: the dynamic WCP deviation is the elastic deflection under the inertial loads: at
     twice the transition time (a quarter of the accelerations) it is 4.00 times smaller."""
     res = fig5[("joint", "poly_exact")]
     slow = fd.Simulation(fd.load_machine("reference"), pose=fd.Pose(y=0.0, a_deg=0.0), model="flexible",
@@ -98,7 +98,7 @@ def test_wcp_dynamic_part_is_quasi_static(fig5):
 
 
 def test_tension_covers_the_motor_share_of_the_move_torque(fig5):
-    """README and the machine file: the peak A torque of the joint move is 11.0 N m per motor (the
+    """docs/validation.md and the machine file: the peak A torque of the joint move is 11.0 N m per motor (the
     four A motors' sum over four, the bearings' Coulomb friction included), below the 14 N m
     main-sub tension."""
     m = fd.load_machine("reference")
@@ -108,18 +108,18 @@ def test_tension_covers_the_motor_share_of_the_move_torque(fig5):
 
 
 def test_untimed_exact_feedforward_runs_ahead(fig5):
-    """README: the paper-style exact feedforward runs ahead of the delayed setpoint (322 um peak)."""
+    """docs/validation.md: the paper-style exact feedforward runs ahead of the delayed setpoint (322 um peak)."""
     assert _m(fig5, "joint", "poly_exact_untimed", "Y")["peak_following_error"] == pytest.approx(322 * UM, rel=0.01)
 
 
 def test_a_disturbance_while_y_moves(fig5):
-    """README: the disturbance of A while Y moves, 2.07 arcsec -> 0.0234 arcsec."""
+    """docs/validation.md: the disturbance of A while Y moves, 2.07 arcsec -> 0.0234 arcsec."""
     assert _m(fig5, "y_only", "scurve_standard", "A")["peak_disturbance"] == pytest.approx(2.07 * ARCSEC, rel=0.01)
     assert _m(fig5, "y_only", "poly_exact", "A")["peak_disturbance"] == pytest.approx(0.0234 * ARCSEC, rel=0.02)
 
 
 def test_emf_precontrol_effect():
-    """README (rigid model): without the back-EMF precontrol the joint-move s-curve peaks are
+    """docs/validation.md (rigid model): without the back-EMF precontrol the joint-move s-curve peaks are
     1.93 um (Y) and 13.9 arcsec (A), with it 1.80 um and 7.6 arcsec."""
     m = fd.load_machine("reference")
     off = m.with_values({"axes.Y.control.emf_precontrol": False, "axes.A.control.emf_precontrol": False})
@@ -130,7 +130,7 @@ def test_emf_precontrol_effect():
 
 
 def test_structural_variant_at_the_workpiece(fig5):
-    """README: the structure-aware variant against the s-curve on the joint move: WCP dynamic
+    """docs/validation.md: the structure-aware variant against the s-curve on the joint move: WCP dynamic
     9.03 um (against 15.7), Y peak 0.139 um, A peak 0.246 arcsec, residual vibration Y 0.00325 um
     and A 0.0499 arcsec; each part alone: the trajectory (``trapezoid_exact``) WCP dynamic 11.9 um
     with A residual 0.193 arcsec, the flexible feedforward on the polynomial (``poly_flex``) A
@@ -141,7 +141,7 @@ def test_structural_variant_at_the_workpiece(fig5):
     assert _wcp(fig5, "joint", "poly_deflection", "dynamic") == pytest.approx(12.8 * UM, rel=0.01)
     assert _m(fig5, "joint", "trapezoid_exact", "A")["residual_amplitude"] == pytest.approx(0.193 * ARCSEC, rel=0.02)
     assert _m(fig5, "joint", "poly_flex", "A")["residual_amplitude"] == pytest.approx(0.0199 * ARCSEC, rel=0.02)
-    # README: what is left is the horizontal (z) deflection
+    # docs/validation.md: what is left is the horizontal (z) deflection
     run = fig5[("joint", "poly_structural")].run
     sel = run.t >= run.t_S - 1e-12
     d = (run.wcp_error - run.wcp_static)[sel]
@@ -183,7 +183,7 @@ def test_deflection_coefficients_match_the_simulated_move(fig5):
     T_l, _ = lumped_inverse_series(fm.machine.lumped(), 0.0)
     assert T[4, 1, 1] < 0.0 < T_l[4, 1, 1]
     assert T[2, 1, 1] == pytest.approx(T_l[2, 1, 1], rel=1e-3)  # the same rigid inertia
-    # README: at A = 0 neither axis moves the workpiece point in z (A moves it along y there)
+    # docs/feedforward.md: at A = 0 neither axis moves the workpiece point in z (A moves it along y there)
     assert abs(qs.J[1, 0]) < 1e-6 and abs(qs.J[1, 1]) < 1e-3 * abs(qs.J[0, 1])
     for row, fit_tol in ((0, 0.12), (1, 0.05)):  # y: its 1.2 um peak holds the 0.08 um following error
         coef, *_ = np.linalg.lstsq(X, d[sel, row], rcond=None)

@@ -266,8 +266,8 @@ def test_case_cache_ignores_corrupt_files(tmp_path):
         assert cache.load("k2") is None and "k2" not in cache and "k1" in cache
 
 
-def test_readme_study_file_example_is_valid(tmp_path):
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+def test_the_documented_study_file_is_valid(tmp_path):
+    readme = (Path(__file__).resolve().parents[1] / "docs" / "studies.md").read_text()
     block = readme.split("```toml\n", 1)[1].split("```", 1)[0]
     f = tmp_path / "readme.toml"
     f.write_text(block)
