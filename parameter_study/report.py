@@ -14,11 +14,11 @@ import json
 import math
 import os
 import re
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
-from .results import StudyResult, StudyTable
 
 __all__ = ["write_study_outputs", "render_study_report", "study_figures", "write_run_report", "run_report_files",
            "render_run_report", "MAX_REPORT_ROWS"]
@@ -41,11 +41,11 @@ def _duration(s: float) -> str:
     return f"{s / 60:.1f} min" if s < 7200 else f"{s / 3600:.2f} h"
 
 
-def _distinct(table: StudyTable, key: str) -> int:
+def _distinct(table, key: str) -> int:
     return len({json.dumps(c.parameters.get(key), default=repr) for c in table.cases})
 
 
-def study_figures(table: StudyTable, out_dir: str | os.PathLike, *, max_parameters: int = 6,
+def study_figures(table, out_dir: str | os.PathLike, *, max_parameters: int = 6,
                   max_metrics: int = 8) -> list[Path]:
     """One PNG per varied numeric parameter, one panel per metric (``fig_<parameter>.png``).
 
@@ -84,7 +84,7 @@ def study_figures(table: StudyTable, out_dir: str | os.PathLike, *, max_paramete
     return paths
 
 
-def _is_numeric_column(table: StudyTable, key: str) -> bool:
+def _is_numeric_column(table, key: str) -> bool:
     col = table[key]
     return bool(len(col)) and all(math.isfinite(v) for v in col)
 
@@ -111,7 +111,7 @@ def _space_lines(space: Mapping[str, Any], n_cases: int) -> list[str]:
     return lines
 
 
-def render_study_report(result: StudyResult, files: Mapping[str, Path], out_dir: str | os.PathLike) -> str:
+def render_study_report(result, files: Mapping[str, Path], out_dir: str | os.PathLike) -> str:
     """Markdown text of ``report.md`` for a parameter study."""
     info, table = result.info, result.table
     out_dir = Path(out_dir)
@@ -151,7 +151,7 @@ def render_study_report(result: StudyResult, files: Mapping[str, Path], out_dir:
     lines += _space_lines(info.space, info.n_cases)
     lines += ["", "## Metrics", ""]
     if len(table) > MAX_REPORT_ROWS:
-        shown = StudyTable(table.parameters, table.cases[:MAX_REPORT_ROWS])
+        shown = type(table)(table.parameters, table.cases[:MAX_REPORT_ROWS])
         lines += [shown.to_markdown(), "", f"First {MAX_REPORT_ROWS} of {len(table)} cases; all of them are "
                   f"in [{rel(files['cases.csv'])}]({rel(files['cases.csv'])})."]
     else:
@@ -172,7 +172,7 @@ def render_study_report(result: StudyResult, files: Mapping[str, Path], out_dir:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def write_study_outputs(result: StudyResult, out_dir: str | os.PathLike, *, figures: bool = True) -> dict[str, Path]:
+def write_study_outputs(result, out_dir: str | os.PathLike, *, figures: bool = True) -> dict[str, Path]:
     """Write ``cases.csv``, the figures, ``summary.json`` and ``report.md`` into ``out_dir``.
 
     Returns
@@ -190,7 +190,7 @@ def write_study_outputs(result: StudyResult, out_dir: str | os.PathLike, *, figu
                 files[p.name] = p
         files["summary.json"] = out / "summary.json"
         files["report.md"] = out / "report.md"
-        full = StudyResult(result.table, result.info, out, files)
+        full = replace(result, out_dir=out, files=files)
         atomic_write_json(files["summary.json"], full.summary())
         atomic_write_text(files["report.md"], render_study_report(full, files, out))
         return files

@@ -12,12 +12,11 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from .._util.atomicio import atomic_write_json, atomic_write_text
-from .positioning_result import PositioningStudyResult
 
 __all__ = ["write_positioning_study", "fig_of"]
 
 
-def fig_of(result: PositioningStudyResult, fig):
+def fig_of(result, fig):
     """``result``'s figure (:meth:`PositioningStudyResult.plot`) drawn into the empty figure
     ``fig`` (its panels, and the ablations' strips when the study ran one); returns ``fig``."""
     from ..simulation.moves.figure import split_ablations
@@ -32,7 +31,7 @@ def fig_of(result: PositioningStudyResult, fig):
     return result.plot(axes)
 
 
-def write_positioning_study(result: PositioningStudyResult, out_dir: str | os.PathLike, *,
+def write_positioning_study(result, out_dir: str | os.PathLike, *,
                             figure: bool = True) -> dict[str, Path]:
     """Write ``result`` into ``out_dir`` (the files of :mod:`feeddrive.studies.positioning`).
 
@@ -62,7 +61,7 @@ def write_positioning_study(result: PositioningStudyResult, out_dir: str | os.Pa
     return write_output_folder(out_dir, lambda out: _write(result, out, figure), facts=facts)
 
 
-def _write(result: PositioningStudyResult, out: Path, figure: bool) -> dict[str, Path]:
+def _write(result, out: Path, figure: bool) -> dict[str, Path]:
     files = _data_files(result, out)
     figures = []
     if figure:
@@ -87,7 +86,7 @@ def _write(result: PositioningStudyResult, out: Path, figure: bool) -> dict[str,
     return files
 
 
-def _data_files(result: PositioningStudyResult, out: Path) -> dict[str, Path]:
+def _data_files(result, out: Path) -> dict[str, Path]:
     """The traces and the metrics tables."""
     from ..analysis.measurements import MeasuredTrace, write_trace_csv
 
@@ -102,7 +101,7 @@ def _data_files(result: PositioningStudyResult, out: Path) -> dict[str, Path]:
     return files
 
 
-def _facts(result: PositioningStudyResult) -> dict[str, str]:
+def _facts(result) -> dict[str, str]:
     """The facts table of ``report.md``: what was run, on what, when."""
     from .. import __version__
     from ..config.design_model import describe
@@ -140,7 +139,7 @@ def _facts(result: PositioningStudyResult) -> dict[str, str]:
     return facts
 
 
-def _report_tables(result: PositioningStudyResult) -> str:
+def _report_tables(result) -> str:
     """The sections of ``report.md`` after the facts: metrics, failed runs, measured traces."""
     text = ("\n## Metrics\n\nMeasured at the drives' own measuring systems (Y: mean of the linear scales, "
             "A: mean of the rotary encoders; a drive on its motor encoder: that encoder less its follow-up "

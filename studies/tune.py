@@ -50,6 +50,7 @@ from ..control.autotune import tune_axis_loops
 from ..control.tune_data import (PlantCase, SpeedSettings, TuneBounds, TuneRequirements, TuneResult,
                                  TuningInfeasibleError, default_frequencies)
 from ..control.tune_loops import AxisLoops, refine_frequencies, symmetry_modes
+from .tune_report import filter_text
 
 __all__ = ["DEFAULT_POSE_GRID", "parse_pose_grid", "axis_cases", "axis_loops", "tune_axis", "MachineTuneResult",
            "tune_machine", "tuned_machine", "run_tune_study", "TuneRequirements", "TuningInfeasibleError",
@@ -298,6 +299,11 @@ class MachineTuneResult:
             raise ValueError(f"axis: expected one of {', '.join(self.results)} (the tuned axes), got {axis!r}")
         return bode_figure(self.machine, axis, self.results[axis], self.loops[axis], ax)
 
+    @property
+    def positioning_model(self) -> str:
+        """The model kind of the positioning studies: the flexible one where the tuning had both."""
+        return model_kinds(self.model)[-1]
+
     def save(self, out_dir: str | os.PathLike) -> dict[str, Path]:
         """Write ``<machine name>_tuned.toml``, ``bode_<axis>.png``, ``cases.csv``, the positioning
         studies (``positioning_before/``, ``positioning_after/``, when run), ``report.md`` and
@@ -306,13 +312,6 @@ class MachineTuneResult:
         from .tune_report import write_tune_study
 
         return write_tune_study(self, out_dir)
-
-
-def filter_text(f) -> str:
-    """A current-setpoint filter in words (kind, frequency, damping, depth)."""
-    if f.type == "lowpass":
-        return f"low-pass {f.frequency:.0f} Hz (d {f.damping:g})"
-    return f"notch {f.frequency:.1f} Hz (d {f.damping:.3g}, depth {f.zero_damping / f.damping:.3g})"
 
 
 def tune_machine(machine, axes: Sequence[str] = ("Y", "A"), poses=None,

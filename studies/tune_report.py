@@ -15,9 +15,15 @@ import numpy as np
 from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
 from ..control.tune_data import SpeedSettings, TuneResult
 from ..control.tune_loops import AxisLoops
-from .tune import MachineTuneResult, filter_text, model_kinds
 
-__all__ = ["bode_figure", "write_tune_study"]
+__all__ = ["filter_text", "bode_figure", "write_tune_study"]
+
+
+def filter_text(f) -> str:
+    """A current-setpoint filter in words (kind, frequency, damping, depth)."""
+    if f.type == "lowpass":
+        return f"low-pass {f.frequency:.0f} Hz (d {f.damping:g})"
+    return f"notch {f.frequency:.1f} Hz (d {f.damping:.3g}, depth {f.zero_damping / f.damping:.3g})"
 
 
 def _fmt(v, d=1) -> str:
@@ -121,7 +127,7 @@ def bode_figure(machine, axis: str, r: TuneResult, loops: AxisLoops, ax=None):
 
 def _positioning_rows(pos: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     """``{"before"|"after": {"rows": the metrics rows, "error": None or the failure}}`` of the
-    positioning studies of :attr:`MachineTuneResult.positioning`."""
+    positioning studies of :attr:`~.tune.MachineTuneResult.positioning`."""
     return {label: ({"rows": [], "error": r} if isinstance(r, str) else {"rows": [dict(x) for x in r.rows], "error": None})
             for label, r in pos.items()}
 
@@ -155,7 +161,7 @@ def _positioning_lines(pos: Mapping[str, Any]) -> list[str]:
     return lines
 
 
-def write_tune_study(mt: MachineTuneResult, out_dir: str | os.PathLike) -> dict[str, Path]:
+def write_tune_study(mt, out_dir: str | os.PathLike) -> dict[str, Path]:
     """Write the tuning ``mt`` into ``out_dir``: ``<machine name>_tuned.toml``, ``bode_<axis>.png``,
     ``cases.csv``, the positioning studies with the gains before and after tuning
     (``positioning_before/``, ``positioning_after/``, when ``mt.positioning`` holds them),
@@ -190,7 +196,7 @@ def write_tune_study(mt: MachineTuneResult, out_dir: str | os.PathLike) -> dict[
                                                        "model": mt.model})
 
 
-def _report_lines(mt: MachineTuneResult, files: Mapping[str, Path], pos) -> list[str]:
+def _report_lines(mt, files: Mapping[str, Path], pos) -> list[str]:
     from .. import __version__
     from ..control.tuning import kv_from_si
 
@@ -244,7 +250,7 @@ def _report_lines(mt: MachineTuneResult, files: Mapping[str, Path], pos) -> list
                   f"{r.info.get('nelder_mead_message')}", ""]
     if pos is not None:
         lines += ["## Positioning (paper Fig. 5 study, the gains before and after tuning)", "",
-                  f"`feeddrive.studies.positioning.run_positioning_study`, {model_kinds(kind)[-1]} model; details in "
+                  f"`feeddrive.studies.positioning.run_positioning_study`, {mt.positioning_model} model; details in "
                   "[positioning_before/report.md](positioning_before/report.md) and "
                   "[positioning_after/report.md](positioning_after/report.md).", "", *_positioning_lines(pos), ""]
     lines += ["## Files", "", f"- [{files['machine'].name}]({files['machine'].name}) (only `K_pn`, `T_nn`, "

@@ -8,20 +8,30 @@ import math
 import os
 from dataclasses import replace
 from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 
 from ..._util.atomicio import atomic_write_json, atomic_write_text
-from .result import AxisFRFs, FRFStudyResult, csv_text, frf_figure
 
-__all__ = ["frf_report", "frf_csv", "write_frf_study"]
+__all__ = ["frf_report", "frf_csv", "write_frf_study", "csv_text"]
+
+
+def csv_text(columns: Mapping[str, Any]) -> str:
+    """CSV text of equal-length columns (numbers as the shortest round-tripping ``repr``)."""
+    cols = list(columns.values())
+    rows = [",".join(columns)]
+    for i in range(len(cols[0]) if cols else 0):
+        rows.append(",".join(repr(float(c[i])) if isinstance(c[i], (float, np.floating)) else str(c[i]) for c in cols))
+    return "\n".join(rows) + "\n"
 
 
 def _fmt(v: float, d: int = 1) -> str:
     return "-" if v is None or not math.isfinite(v) else f"{v:.{d}f}"
 
 
-def frf_report(res: FRFStudyResult) -> str:
+def frf_report(res) -> str:
+    """``report.md`` of the FRF study ``res`` (:class:`~.result.FRFStudyResult`)."""
     lines = [f"# FRF study: {res.pose.label()}, {res.model} model", ""]
     lines += ["Paper Fig. 3: (a) speed-controlled plant (motor speed over motor torque), (b) closed speed loop, "
               "(c) closed position loop; linearised model with the discrete controllers, and simulated NC "
@@ -89,13 +99,12 @@ def modal_check_text(mc) -> str:
             + (f" (FRF changes {', '.join(f'{c:.2f}' for c in mc.changes_db)} dB{worst})." if mc.changes_db else "."))
 
 
-def frf_csv(r: AxisFRFs) -> str:
-    """``frf_<axis>_<method>.csv``: the five FRFs of ``r`` (:meth:`AxisFRFs.columns`)."""
+def frf_csv(r) -> str:
+    """``frf_<axis>_<method>.csv``: the five FRFs of ``r`` (:meth:`~.result.AxisFRFs.columns`)."""
     return csv_text(r.columns())
 
 
-def write_frf_study(res: FRFStudyResult, out_dir: str | os.PathLike, *, figures: bool = True,
-                    coherence_min: float = 0.9) -> FRFStudyResult:
+def write_frf_study(res, out_dir: str | os.PathLike, *, figures: bool = True, coherence_min: float = 0.9):
     """Write ``res`` into ``out_dir`` (atomic writes): ``frf_<axis>_<method>.csv``, ``frf_<axis>.png``
     (unless ``figures`` is false), ``summary.json`` and ``report.md``.
 
@@ -111,7 +120,7 @@ def write_frf_study(res: FRFStudyResult, out_dir: str | os.PathLike, *, figures:
                 files[f"csv_{a}_{meth}"] = atomic_write_text(out / f"frf_{a}_{meth}.csv", frf_csv(r))
             if figures:
                 fig = new_figure(True, figsize=(14, 6.5), layout="constrained")
-                frf_figure(res, a, fig.subplots(2, 3, sharex="col"), coherence_min=coherence_min)
+                res.plot(fig.subplots(2, 3, sharex="col"), axis=a, coherence_min=coherence_min)
                 files[f"figure_{a}"] = atomic_save_figure(fig, out / f"frf_{a}.png")
         files["summary"] = atomic_write_json(out / "summary.json", res.summary(), indent=2)
         files["report"] = atomic_write_text(out / "report.md", frf_report(replace(res, files=files)))

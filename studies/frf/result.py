@@ -18,7 +18,7 @@ from ..._util.undefined import Undefined
 from ..._util.deprecation import renamed
 
 __all__ = ["FRF", "AxisFRFs", "FRFStudyResult", "KINDS", "METHODS", "DEFAULT_POSE", "TITLES", "UNITS",
-           "frf_metrics", "frf_figure", "csv_text"]
+           "frf_metrics", "frf_figure"]
 
 #: the three FRFs of an axis (paper Fig. 3 a, b, c)
 KINDS = ("plant", "speed_closed", "position_closed")
@@ -149,18 +149,11 @@ class FRF:
         self.plot(fig.subplots(2, 1, sharex=True))
 
         def write(out: Path) -> dict[str, Path]:
+            from .report import csv_text
+
             return {f"{stem}.csv": atomic_write_text(out / f"{stem}.csv", csv_text(self.columns())),
                     f"{stem}.png": atomic_save_figure(fig, out / f"{stem}.png")}
         return write_output_folder(out_dir, write, facts={"kind": self.kind, "method": self.method, "unit": self.unit})
-
-
-def csv_text(columns: Mapping[str, Any]) -> str:
-    """CSV text of equal-length columns (numbers as the shortest round-tripping ``repr``)."""
-    cols = list(columns.values())
-    rows = [",".join(columns)]
-    for i in range(len(cols[0]) if cols else 0):
-        rows.append(",".join(repr(float(c[i])) if isinstance(c[i], (float, np.floating)) else str(c[i]) for c in cols))
-    return "\n".join(rows) + "\n"
 
 
 def _pandas(what: str):
@@ -292,6 +285,8 @@ class AxisFRFs:
         self.plot(fig.subplots(2, 3, sharex="col"))
 
         def write(out: Path) -> dict[str, Path]:
+            from .report import csv_text
+
             return {f"{stem}.csv": atomic_write_text(out / f"{stem}.csv", csv_text(self.columns())),
                     f"{stem}.png": atomic_save_figure(fig, out / f"{stem}.png"),
                     "summary.json": atomic_write_json(out / "summary.json", self.summary(), indent=2)}
