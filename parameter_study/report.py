@@ -19,6 +19,7 @@ from typing import Any, Mapping, Sequence
 
 from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
 from .results import StudyResult, StudyTable
+from .timing import time_split, time_split_lines
 
 __all__ = ["write_study_outputs", "render_study_report", "study_figures", "write_run_report",
            "render_run_report", "MAX_REPORT_ROWS"]
@@ -160,6 +161,8 @@ def render_study_report(result: StudyResult, files: Mapping[str, Path], out_dir:
         lines += ["", "## Failed cases", ""]
         lines += [f"- case {c.index} ({', '.join(f'{k}={v!r}' for k, v in c.parameters.items()) or '-'}): "
                   f"`{c.error_type}`: {c.error_message}" for c in table.failed]
+    lines += ["", "## Time per case", ""]
+    lines += time_split_lines(time_split(table.cases))
     figs = [k for k in files if k.endswith(".png")]
     lines += ["", "## Figures", ""]
     if figs:

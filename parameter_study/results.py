@@ -26,6 +26,7 @@ import numpy as np
 from .._util.atomicio import atomic_write_text, json_text
 from .._util.cache import cache_dir, read_cache_json, reject_entry, stable_hash, write_cache_text
 from .._util.undefined import Undefined
+from .timing import time_split
 
 __all__ = ["CaseResult", "StudyTable", "RunInfo", "StudyResult", "CaseCache", "case_key",
            "encode_metrics", "decode_metrics", "undefined_reasons", "TABLE_COLUMNS"]
@@ -57,6 +58,11 @@ class CaseResult:
         The cache key of the case.
     traceback : str
         Formatted traceback of a failed case (empty when ok).
+    timing : dict
+        Where the case's time went: CPU and wall seconds per phase (set-up, simulation,
+        metrics), the worker and the how-manieth case of it this was, what it built
+        (:attr:`feeddrive.parameter_study.tasks.CaseOutcome.timing`; of the original computation
+        for a cached case; empty when unknown).
     """
     index: int
     parameters: Mapping[str, Any]
@@ -68,6 +74,7 @@ class CaseResult:
     cached: bool = False
     key: str = ""
     traceback: str = ""
+    timing: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -398,7 +405,8 @@ class StudyResult:
                        "metrics": encode_metrics(c.metrics), "undefined": undefined_reasons(c.metrics),
                        "error_type": c.error_type,
                        "error_message": c.error_message, "seconds": c.seconds, "cached": c.cached,
-                       "key": c.key} for c in self.table.cases],
+                       "key": c.key, "timing": dict(c.timing)} for c in self.table.cases],
+            "timing": time_split(self.table.cases),
             "failed": [{"case": c.index, "error_type": c.error_type, "error_message": c.error_message}
                        for c in self.table.failed],
             "files": {k: str(v) for k, v in self.files.items()},

@@ -258,8 +258,10 @@ class ParameterStudy:
                 except (TypeError, ValueError) as exc:
                     store.reject(key, str(exc))
                     continue
+                timing = rec.get("timing")
                 results[case.index] = CaseResult(case.index, case.values, "ok", rec["metrics"],
-                                                 seconds=float(rec.get("seconds", 0.0)), cached=True, key=key)
+                                                 seconds=float(rec.get("seconds", 0.0)), cached=True, key=key,
+                                                 timing=timing if isinstance(timing, dict) else {})
         return results
 
     def _execute(self, todo, cases, keys, results, store, name, executor, workers, scheduler, progress,
@@ -318,10 +320,12 @@ class ParameterStudy:
         if outcome.ok:
             if store is not None:
                 store.store(key, {"study": study, "parameters": dict(case.values), "metrics": dict(outcome.metrics),
-                                  "seconds": outcome.seconds, "version": __version__, "finished": _now()})
-            return CaseResult(case.index, case.values, "ok", dict(outcome.metrics), seconds=outcome.seconds, key=key)
+                                  "seconds": outcome.seconds, "timing": dict(outcome.timing), "version": __version__,
+                                  "finished": _now()})
+            return CaseResult(case.index, case.values, "ok", dict(outcome.metrics), seconds=outcome.seconds, key=key,
+                              timing=dict(outcome.timing))
         return CaseResult(case.index, case.values, "failed", {}, outcome.error_type, outcome.error_message,
-                          outcome.seconds, key=key, traceback=outcome.traceback)
+                          outcome.seconds, key=key, traceback=outcome.traceback, timing=dict(outcome.timing))
 
 
 def _short(values: Mapping[str, Any]) -> str:

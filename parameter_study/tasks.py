@@ -2,12 +2,19 @@
 and :func:`execute_case`, which never raises: a failing study function becomes a failed
 :class:`CaseOutcome` with its error type and message.
 
+Each outcome says where its time went (:attr:`CaseOutcome.timing`): CPU and wall seconds of
+set-up, simulation and metrics (:mod:`feeddrive._util.phases`), the worker process that ran it,
+the how-manieth case of that worker it was, and what it built rather than reused
+(:mod:`feeddrive._util.reuse`: the first case of a worker builds what later cases reuse).
+
 A :class:`CaseTask` carries the machine as a dict, since a validated :class:`~feeddrive.Machine`
 holds read-only mappings that do not pickle.
 """
 from __future__ import annotations
 
 import math
+import os
+import socket
 import time
 import traceback as _traceback
 from dataclasses import dataclass, field
@@ -15,6 +22,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from .._util.phases import phase_record
+from .._util.reuse import reuse_counts
 from .._util.undefined import Undefined
 
 __all__ = ["CaseTask", "CaseOutcome", "execute_case", "check_metrics"]
@@ -53,7 +62,13 @@ class CaseTask:
 
 @dataclass(frozen=True)
 class CaseOutcome:
-    """What :func:`execute_case` returns for one case."""
+    """What :func:`execute_case` returns for one case.
+
+    ``timing``: ``{"cpu": {phase: s}, "wall": {phase: s}, "worker": "host:pid", "worker_case": n,
+    "built": [store names]}`` (the phases of :data:`feeddrive._util.phases.PHASES`; ``worker_case``
+    counts from 1 in each worker process; ``built``: the reuse stores this case built an object
+    of); empty for a case that never reached a worker.
+    """
     index: int
     ok: bool
     metrics: Mapping[str, float] = field(default_factory=dict)
@@ -61,6 +76,7 @@ class CaseOutcome:
     error_message: str = ""
     traceback: str = ""
     seconds: float = 0.0
+    timing: Mapping[str, Any] = field(default_factory=dict)
 
 
 def check_metrics(study: str, value: Any, columns: Sequence[str] = ()) -> dict[str, float]:
@@ -96,19 +112,39 @@ def check_metrics(study: str, value: Any, columns: Sequence[str] = ()) -> dict[s
     return out
 
 
+_cases_here = 0   # cases this process has started (the how-manieth case of a worker)
+
+
+def _timing(rec, before: Mapping[str, tuple]) -> dict[str, Any]:
+    after = reuse_counts()
+    built = sorted(n for n, (b, _) in after.items() if b > before.get(n, (0, 0))[0])
+    return {**rec.as_dict(), "worker": f"{socket.gethostname()}:{os.getpid()}", "worker_case": _cases_here,
+            "built": built}
+
+
 def execute_case(task: CaseTask) -> CaseOutcome:
     """Build the case's machine, call the study function and check its metrics. Never raises
     (except ``KeyboardInterrupt``): an exception, ``SystemExit`` included (a study function that
-    calls ``sys.exit``), becomes a failed outcome."""
+    calls ``sys.exit``), becomes a failed outcome. The outcome's ``timing`` splits the case's time
+    (module docstring)."""
     from ..config.machine import machine_from_dict
 
+    global _cases_here
+    _cases_here += 1
+    before = reuse_counts()
     t0 = time.perf_counter()
-    try:
-        machine = machine_from_dict(task.machine, source=task.source)
-        metrics = check_metrics(task.study, task.func(machine, dict(task.settings)), task.columns)
-    except (Exception, SystemExit) as exc:  # noqa: BLE001 - a case failure is data, the study goes on
-        return CaseOutcome(task.index, False, error_type=type(exc).__name__,
-                           error_message=" ".join(str(exc).split()) or repr(exc),
-                           traceback="".join(_traceback.format_exception(exc)),
-                           seconds=time.perf_counter() - t0)
-    return CaseOutcome(task.index, True, metrics=metrics, seconds=time.perf_counter() - t0)
+    with phase_record() as rec:
+        try:
+            machine = machine_from_dict(task.machine, source=task.source)
+            metrics = check_metrics(task.study, task.func(machine, dict(task.settings)), task.columns)
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a case failure is data, the study goes on
+            failure = exc
+        else:
+            failure = None
+    if failure is not None:
+        return CaseOutcome(task.index, False, error_type=type(failure).__name__,
+                           error_message=" ".join(str(failure).split()) or repr(failure),
+                           traceback="".join(_traceback.format_exception(failure)),
+                           seconds=time.perf_counter() - t0, timing=_timing(rec, before))
+    return CaseOutcome(task.index, True, metrics=metrics, seconds=time.perf_counter() - t0,
+                       timing=_timing(rec, before))

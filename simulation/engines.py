@@ -20,13 +20,15 @@ engine. An engine checks the domain it is valid in and says so on stderr when a 
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from typing import Any
 
 from .result import SimulationResult
 
-__all__ = ["ENGINES", "DEFAULT_ENGINE", "EngineError", "run_engine", "check_engine", "engine_options", "fast_machine_of",
+__all__ = ["ENGINES", "DEFAULT_ENGINE", "EngineError", "run_engine", "check_engine", "engine_options", "fast_machine",
+           "fast_machine_for", "fast_machine_of",
            "LTI_A_EXCURSION_DEG"]
 
 #: Engine names, in the order the documentation lists them.
@@ -90,32 +92,57 @@ def run_engine(engine: str, model, bank, t_end: float, *, a_excursion_deg: float
     if unknown:
         raise EngineError(f"engine {engine!r}: unknown option(s) {', '.join(unknown)}; "
                           f"it takes: {', '.join(_OPTIONS[engine])}")
-    if engine == "exudyn":
-        from .exudyn_engine import simulate
-        return simulate(model, t_end, controller=bank, **options)
-    if engine == "fast":
-        return _run_fast(model, bank, t_end, **options)
-    from .lti_engine import simulate_linear
-    if a_excursion_deg is not None and math.isfinite(a_excursion_deg) and abs(a_excursion_deg) > LTI_A_EXCURSION_DEG:
-        print(f"feeddrive: warning: engine 'lti' is the linearisation at {model.pose.label()}; the A axis "
-              f"moves {abs(a_excursion_deg):.3g} deg from it (valid up to about {LTI_A_EXCURSION_DEG:g} deg): "
-              "use engine 'exudyn' for large moves", file=sys.stderr)
-    return simulate_linear(model, t_end, controller=bank, **options)
+    from .._util.phases import phase
+
+    with phase("simulation"):   # the time of the run, for the phase split of a study case
+        if engine == "exudyn":
+            from .exudyn_engine import simulate
+            return simulate(model, t_end, controller=bank, **options)
+        if engine == "fast":
+            return _run_fast(model, bank, t_end, **options)
+        from .lti_engine import simulate_linear
+        if a_excursion_deg is not None and math.isfinite(a_excursion_deg) and abs(a_excursion_deg) > LTI_A_EXCURSION_DEG:
+            print(f"feeddrive: warning: engine 'lti' is the linearisation at {model.pose.label()}; the A axis "
+                  f"moves {abs(a_excursion_deg):.3g} deg from it (valid up to about {LTI_A_EXCURSION_DEG:g} deg): "
+                  "use engine 'exudyn' for large moves", file=sys.stderr)
+        return simulate_linear(model, t_end, controller=bank, **options)
+
+
+def fast_machine(machine, y_range, a_range_deg=None, fast_settings=None):
+    """The fast engine's identification of ``machine`` (flexible) over ``y_range`` (m) and
+    ``a_range_deg`` (deg; None: the whole circle) with the settings ``fast_settings``
+    (:class:`~.fast.settings.FastSettings` fields): from the on-disk cache after the first time,
+    and built once per process (:mod:`feeddrive._util.reuse`, store ``"fast machine"``: keyed on
+    the machine digest, the ranges, the settings and the cache folder), so that the cases of a
+    study in one worker share it with its sampled tables."""
+    from .._util.cache import stable_hash
+    from .._util.reuse import reuse_store
+    from .fast.engine import FastMachine
+
+    fs = dict(fast_settings or {})
+    y_range = tuple(float(v) for v in y_range)
+    a_range = None if a_range_deg is None else tuple(float(v) for v in a_range_deg)
+    key = (machine.digest(), y_range, a_range, stable_hash(fs), os.environ.get("FEEDDRIVE_CACHE", ""))
+    return reuse_store("fast machine", size=2).get(
+        key, lambda: FastMachine.identify(machine, model="flexible", y_range=y_range, a_range_deg=a_range, **fs))
 
 
 def fast_machine_of(model, fast_settings=None):
     """The fast engine's identification of the machine of the flexible ``model``: over the Y travel
     (the pose's Y without one) and the A range (the whole circle without one); from the on-disk
-    cache after the first time."""
-    from .fast.engine import FastMachine
-
+    cache after the first time, once per process (:func:`fast_machine_for`)."""
     if model.model != "flexible":
         raise EngineError(f"engine 'fast' runs the flexible machine; the model is {model.model!r} "
                           "(use model='flexible', or engine 'exudyn' for the rigid machine)")
-    m = model.machine
-    y_range = tuple(m.y_axis.travel) if m.y_axis.travel else (model.pose.y, model.pose.y)
-    a_range = tuple(m.a_axis.range) if m.a_axis.range else None
-    return FastMachine.identify(m, model="flexible", y_range=y_range, a_range_deg=a_range, **dict(fast_settings or {}))
+    return fast_machine_for(model.machine, model.pose, fast_settings)
+
+
+def fast_machine_for(machine, pose, fast_settings=None):
+    """:func:`fast_machine` of ``machine`` over its Y travel (the Y of ``pose`` without one) and
+    its A range (the whole circle without one): the identification a run from ``pose`` uses."""
+    y_range = tuple(machine.y_axis.travel) if machine.y_axis.travel else (pose.y, pose.y)
+    a_range = tuple(machine.a_axis.range) if machine.a_axis.range else None
+    return fast_machine(machine, y_range, a_range, fast_settings)
 
 
 def _run_fast(model, bank, t_end: float, fast_settings=None, progress=None):

@@ -76,16 +76,6 @@ def _nodes(move, n) -> np.ndarray:
     return np.array([lo]) if lo == hi else np.linspace(lo, hi, n)
 
 
-def _fast_machine(model, fast_settings=None):
-    """The fast engine's identified machine of ``model`` (as the engine runs it; cached on disk)."""
-    from .fast.engine import FastMachine
-
-    m = model.machine
-    y_range = tuple(m.y_axis.travel) if m.y_axis.travel else (model.pose.y, model.pose.y)
-    a_range = tuple(m.a_axis.range) if m.a_axis.range else None
-    return FastMachine.identify(m, model="flexible", y_range=y_range, a_range_deg=a_range, **dict(fast_settings or {}))
-
-
 def static_path(machine, model, y_move, a_move, *, engine: str = "exudyn", n_y: int = 3, n_a: int = 7,
                 simulation=None) -> StaticPath:
     """The static WCP deviation over the poses of a move (module docstring).
@@ -121,7 +111,9 @@ def static_path(machine, model, y_move, a_move, *, engine: str = "exudyn", n_y: 
     yn, an = _nodes(y_move, n_y), _nodes(a_move, n_a)
     wcp = np.empty((yn.size, an.size, 2))
     if engine == "fast":
-        fm = _fast_machine(model, dict(simulation or {}).get("fast_settings"))
+        from .engines import fast_machine_of
+
+        fm = fast_machine_of(model, dict(simulation or {}).get("fast_settings"))   # as the runs take it
         backlash = model.backlash
 
         def rest(pose):

@@ -78,6 +78,7 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from .._util.phases import phase
 from ..simulation.moves import (DEFAULT_FEEDFORWARDS, DEFAULT_T_PRE, FEEDFORWARD_VARIANTS, METRIC_AXES, METRIC_FIELDS, SCENARIOS,
                                 MovePlan, MoveRun, MoveVariant, checked_number as _finite,
                                 checked_pair as _pair, plan_moves, simulate_move, variant_of as _variant)
@@ -249,10 +250,12 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
                              f"{'Y' if 'Y' in moving and y_move[0] == y_move[1] else 'A'} has zero length")
     plan = plan_moves(machine, y_move, a_move, t_T=t_T, t_pre=t_pre, keep_contact=keep_contact)
 
-    from ..mbs_models.assembly import build_machine
+    from ..simulation.rest_model import rest_model
     from ..simulation.static_path import static_path
 
-    model = build_machine(machine, pose, model=kind)
+    # the machine at rest at the pose as the engine starts from it (the fast engine: its own rest)
+    model = rest_model(machine, pose, model=kind, engine=engine,
+                       fast_settings=dict(simulation or {}).get("fast_settings"))
     centre = model.rest_axis_centre
     runs: dict[tuple, MoveRun] = {}
     rows: list[dict] = []
@@ -269,7 +272,8 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
                 failed[(sc, v.name)] = " ".join(str(exc).split())
                 continue
             runs[(sc, v.name)] = run
-            rows.extend(run.metrics(machine, tol, METRIC_AXES))
+            with phase("metrics"):
+                rows.extend(run.metrics(machine, tol, METRIC_AXES))
 
     deviations = {}
     if meas:

@@ -103,3 +103,23 @@ def nap_or_die(seconds):
     if seconds < 0:
         os._exit(3)
     return nap(seconds)
+
+
+def phased_metrics(machine, settings):
+    """Marks a part of its work as the simulation phase (:mod:`feeddrive._util.phases`)."""
+    from feeddrive._util.phases import phase
+
+    n = int(settings.get("n", 1))
+    with phase("simulation"):
+        acc = 0.0
+        for k in range(20000 * n):
+            acc += k
+    return {"n": float(n), "acc": acc}
+
+
+def reusing_metrics(machine, settings):
+    """Takes an object from a reuse store of the worker (:mod:`feeddrive._util.reuse`)."""
+    from feeddrive._util.reuse import reuse_store
+
+    obj = reuse_store("test study object").get(machine.digest(), lambda: {"digest": machine.digest()})
+    return {"n": float(settings.get("n", 1)), "same": float(obj["digest"] == machine.digest())}

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._util.phases import phase
 from .plan import MovePlan, design_model_for_move, trajectory_limit_ratios
 from .result import MoveRun, axis_measurement
 from .variants import MoveVariant
@@ -135,28 +136,29 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     a0, a1 = plan.moves(scenario)["A"]
     res = run_engine(engine, model, bank, t_end, a_excursion_deg=math.degrees(abs(a1 - a0)),
                      **dict(simulation or {}))
-    k = max(1, int(round(sample_time / res.step)))
-    t = res.t[::k]
-    actual = {ax: axis_measurement(res, model, bank, ax)[::k] for ax in ("Y", "A")}
-    reference = {ax: np.interp(t - delay, t_grid, traj[ax][0]) for ax in ("Y", "A")}
-    path = {ax: np.interp(t - delay, t_grid, programmed[ax][0]) for ax in ("Y", "A")}
-    # WCP: start point carried along the planned kinematics (axis on y = Y, z = 0; Rx(A))
-    wy, wz = res["wcp:y"][::k], res["wcp:z"][::k]
-    if axis_centre is None:
-        axis_centre = getattr(model, "rest_axis_centre", None)
-    c_y, c_z = (actual["Y"][0], 0.0) if axis_centre is None else map(float, axis_centre)
-    r_y, r_z = wy[0] - c_y, wz[0] - c_z
-    da = path["A"] - actual["A"][0]
-    c, sn = np.cos(da), np.sin(da)
-    nom_y = c_y + (path["Y"] - actual["Y"][0]) + c * r_y - sn * r_z
-    nom_z = c_z + sn * r_y + c * r_z
-    wcp_error = np.column_stack([wy - nom_y, wz - nom_z])
-    wcp_static = static.deviation(path["Y"], path["A"])
-    # torques are held over the steps starting at torque_t: sample at the step start <= t
-    names = list(res.drive_names)
-    idx = np.clip(np.searchsorted(res.torque_t, t, side="right") - 1, 0, len(res.torque_t) - 1)
-    torque = {ax: res.torque[idx][:, [names.index(n) for n in machine.axis_drives(ax)]].sum(axis=1)
-              for ax in ("Y", "A")}
-    return MoveRun(scenario, variant, t, reference, actual, wcp_error, torque, plan.t_S, plan.t_E + delay,
-                   res.wall_time, res.engine, res.cpu_time, wcp_static,
-                   path if offsets is not None else None)
+    with phase("metrics"):      # what follows is computed from the response
+        k = max(1, int(round(sample_time / res.step)))
+        t = res.t[::k]
+        actual = {ax: axis_measurement(res, model, bank, ax)[::k] for ax in ("Y", "A")}
+        reference = {ax: np.interp(t - delay, t_grid, traj[ax][0]) for ax in ("Y", "A")}
+        path = {ax: np.interp(t - delay, t_grid, programmed[ax][0]) for ax in ("Y", "A")}
+        # WCP: start point carried along the planned kinematics (axis on y = Y, z = 0; Rx(A))
+        wy, wz = res["wcp:y"][::k], res["wcp:z"][::k]
+        if axis_centre is None:
+            axis_centre = getattr(model, "rest_axis_centre", None)
+        c_y, c_z = (actual["Y"][0], 0.0) if axis_centre is None else map(float, axis_centre)
+        r_y, r_z = wy[0] - c_y, wz[0] - c_z
+        da = path["A"] - actual["A"][0]
+        c, sn = np.cos(da), np.sin(da)
+        nom_y = c_y + (path["Y"] - actual["Y"][0]) + c * r_y - sn * r_z
+        nom_z = c_z + sn * r_y + c * r_z
+        wcp_error = np.column_stack([wy - nom_y, wz - nom_z])
+        wcp_static = static.deviation(path["Y"], path["A"])
+        # torques are held over the steps starting at torque_t: sample at the step start <= t
+        names = list(res.drive_names)
+        idx = np.clip(np.searchsorted(res.torque_t, t, side="right") - 1, 0, len(res.torque_t) - 1)
+        torque = {ax: res.torque[idx][:, [names.index(n) for n in machine.axis_drives(ax)]].sum(axis=1)
+                  for ax in ("Y", "A")}
+        return MoveRun(scenario, variant, t, reference, actual, wcp_error, torque, plan.t_S, plan.t_E + delay,
+                       res.wall_time, res.engine, res.cpu_time, wcp_static,
+                       path if offsets is not None else None)
