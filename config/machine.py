@@ -132,8 +132,13 @@ class Machine:
         return out
 
     def digest(self) -> str:
-        """Stable hash of the description (not of the file's formatting)."""
-        return stable_hash(self.to_dict())
+        """Stable hash of the description (not of the file's formatting); computed once per
+        object (a machine does not change)."""
+        d = self.__dict__.get("_digest")
+        if d is None:
+            d = stable_hash(self.to_dict())
+            object.__setattr__(self, "_digest", d)
+        return d
 
     def check_position(self, axis: str, value: float, what: str = "position") -> None:
         """Raise ValueError if ``value`` (Y in m, A in deg) lies outside ``y_axis.travel`` /

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-__all__ = ["phi_functions", "integrate_zero_dynamics", "hermite_refine", "quintic_midpoint",
+__all__ = ["phi_functions", "integrate_zero_dynamics", "linear_recurrence", "hermite_refine", "quintic_midpoint",
            "substeps_needed"]
 
 _SERIES_TERMS = 40      # Taylor terms of phi_j for |z| < 2: remainder below 2**40 / 40! ~ 1e-36
@@ -136,6 +136,23 @@ def substeps_needed(error: float, tolerance: float, limit: int = 256) -> int:
     return int(min(limit, math.ceil(1.1 * (error / tolerance) ** (1.0 / 6.0))))
 
 
+def linear_recurrence(a, f, x0: float) -> np.ndarray:
+    """``x_0 = x0``, ``x_{k+1} = a_k x_k + f_k``: the ``N + 1`` values for ``a``, ``f`` of length ``N``.
+
+    A prefix scan (Hillis-Steele) of the affine maps ``x -> a_k x + f_k`` in ``ceil(log2 N)``
+    vectorised passes instead of ``N`` sequential steps; for ``|a_k| <= 1`` (a stable
+    recurrence) it agrees with the sequential one to a few units of rounding times ``log2 N``.
+    """
+    A = np.array(a, dtype=float)
+    B = np.array(f, dtype=float)
+    n, d = A.size, 1
+    while d < n:
+        B[d:] = A[d:] * B[:-d] + B[d:]            # the right sides read the values before this pass
+        A[d:] = A[d:] * A[:-d]
+        d *= 2
+    return np.concatenate([[float(x0)], A * float(x0) + B])
+
+
 def integrate_zero_dynamics(t, alpha: float, beta, dbeta, ddbeta):
     """Integrate ``xi' = alpha xi + beta(t)`` from rest along the samples ``t``.
 
@@ -173,12 +190,8 @@ def integrate_zero_dynamics(t, alpha: float, beta, dbeta, ddbeta):
     # eps = delta + P'/alpha^2 obeys eps' = alpha eps + P''/alpha^2
     forced_eps = sum(c * math.factorial(k) * h ** (k - 1) * phi[k - 1]
                      for k, c in zip(range(2, 6), coeffs[1:])) / alpha ** 2
-    delta = [0.0]
-    eps = [float(dbeta[0]) / alpha ** 2]
-    for a, fd, fe in zip(phi[0].tolist(), forced_delta.tolist(), forced_eps.tolist()):
-        delta.append(a * delta[-1] + fd)          # plain floats: the recurrence is sequential
-        eps.append(a * eps[-1] + fe)
-    delta, eps = np.array(delta), np.array(eps)
+    delta = linear_recurrence(phi[0], forced_delta, 0.0)
+    eps = linear_recurrence(phi[0], forced_eps, float(dbeta[0]) / alpha ** 2)
     # each derivative from the form without cancellation: xi = -beta/alpha + delta,
     # xi' = alpha delta, xi'' = alpha^2 delta + beta' = alpha^2 eps
     xi = -beta / alpha + delta

@@ -97,10 +97,29 @@ def cached(product: str, screw_damped: bool, gear_damped: bool, cache: CodeCache
     versions, see :meth:`CodeCache.key`). The bundle is data (expression programs); one that
     ``build`` refuses (:class:`~feeddrive.flatness.codegen.InvalidProgram`, a missing field) is
     reported, derived again and overwritten.
+
+    The built products are kept per process (:mod:`feeddrive._util.reuse`, store ``"lumped
+    derivation"``, keyed on the cache entry's path, modification time and size): every
+    :class:`~feeddrive.flatness.YAModel` after the first of a variant takes them from there, and
+    an entry changed on disk is read again.
     """
-    definition = {"product": product, "model": ya_lagrange_model(screw_damped, gear_damped).definition(),
-                  "outputs": ["y", "phi_L"]}
-    key = cache.key(definition)
+    from .._util.reuse import reuse_store
+
+    key = reuse_store("lumped definition", size=16).get(
+        (product, bool(screw_damped), bool(gear_damped)),
+        lambda: cache.key({"product": product, "model": ya_lagrange_model(screw_damped, gear_damped).definition(),
+                           "outputs": ["y", "phi_L"]}))
+    path = cache.path(key)
+    try:
+        st = path.stat()
+        stamp = (st.st_mtime_ns, st.st_size)
+    except OSError:
+        stamp = None
+    return reuse_store("lumped derivation", size=16).get(
+        (str(path), stamp), lambda: _load_or_derive(key, product, screw_damped, gear_damped, cache, derive, build))
+
+
+def _load_or_derive(key: str, product: str, screw_damped: bool, gear_damped: bool, cache: CodeCache, derive, build):
     bundle = cache.load(key)
     if bundle is not None:
         try:

@@ -152,35 +152,8 @@ def design_model_for_move(machine, y_move) -> dict[str, float]:
     return {**machine.lumped(y_pos=0.5 * (float(y_move[0]) + float(y_move[1]))), "friction_coupling": "quasi_static"}
 
 
-def plan_moves(machine, y_move, a_move, *, t_T: float | None = None, t_pre: float = DEFAULT_T_PRE,
-               keep_contact: bool = False) -> MovePlan:
-    """Common transition time and limits of the moves (see :class:`MovePlan`).
-
-    Parameters
-    ----------
-    machine : feeddrive.Machine
-    y_move : (float, float)
-        Y start and end, m.
-    a_move : (float, float)
-        A start and end, rad.
-    t_T : float, optional
-        Transition time, s; default the optimised one of the polynomial joint move, lengthened to
-        the s-curves' minimum if they need longer.
-    t_pre : float
-        Rest before the move, s (the move starts at ``t_S = t_pre``; default
-        :data:`DEFAULT_T_PRE`).
-    keep_contact : bool
-        Optimise ``t_T`` also against the A torque at which both meshes of every main-sub side
-        stay in contact (the exact feedforward's ``|M_A|`` against
-        :func:`feeddrive.flatness.transition.contact_torque` of the machine's A pairs; the ratio
-        ``A.contact`` of :attr:`MovePlan.limit_ratios`). Needs main-sub pairs on A.
-
-    Raises
-    ------
-    ValueError
-        Both moves of zero length, a given ``t_T`` below the s-curves' minimum duration, or
-        ``keep_contact`` without tensioned main-sub pairs on A.
-    """
+def _plan(machine, y_move, a_move, *, t_T, t_pre, keep_contact) -> MovePlan:
+    """The plan of :func:`plan_moves` (made anew)."""
     from ...flatness import SCurve, YAModel
     from ...flatness.transition import AxisLimits, contact_torque, optimal_transition_time, polynomial_move_ratios
 
@@ -219,6 +192,50 @@ def plan_moves(machine, y_move, a_move, *, t_T: float | None = None, t_pre: floa
                              f"its NC limits ({mins[worst]:.6g} s)")
     ratios = polynomial_move_ratios(model, y_move, a_move, lim, t_T, samples=2001, contact_torque_a=cap)
     return MovePlan(y_move, a_move, t_pre, float(t_T), source, ratios, mins)
+
+
+def plan_moves(machine, y_move, a_move, *, t_T: float | None = None, t_pre: float = DEFAULT_T_PRE,
+               keep_contact: bool = False) -> MovePlan:
+    """Common transition time and limits of the moves (see :class:`MovePlan`).
+
+    Parameters
+    ----------
+    machine : feeddrive.Machine
+    y_move : (float, float)
+        Y start and end, m.
+    a_move : (float, float)
+        A start and end, rad.
+    t_T : float, optional
+        Transition time, s; default the optimised one of the polynomial joint move, lengthened to
+        the s-curves' minimum if they need longer.
+    t_pre : float
+        Rest before the move, s (the move starts at ``t_S = t_pre``; default
+        :data:`DEFAULT_T_PRE`).
+    keep_contact : bool
+        Optimise ``t_T`` also against the A torque at which both meshes of every main-sub side
+        stay in contact (the exact feedforward's ``|M_A|`` against
+        :func:`feeddrive.flatness.transition.contact_torque` of the machine's A pairs; the ratio
+        ``A.contact`` of :attr:`MovePlan.limit_ratios`). Needs main-sub pairs on A.
+
+    Notes
+    -----
+    A plan depends on the machine and the move only: it is made once per process for each
+    (machine digest, moves, ``t_T``, ``t_pre``, ``keep_contact``) and reused
+    (:mod:`feeddrive._util.reuse`, store ``"move plan"``).
+
+    Raises
+    ------
+    ValueError
+        Both moves of zero length, a given ``t_T`` below the s-curves' minimum duration, or
+        ``keep_contact`` without tensioned main-sub pairs on A.
+    """
+    from ..._util.reuse import reuse_store
+
+    y_move, a_move = checked_pair("y_move", y_move), checked_pair("a_move", a_move)
+    key = (machine.digest(), y_move, a_move, None if t_T is None else checked_number("t_T", t_T, positive=True),
+           checked_number("t_pre", t_pre, nonneg=True), bool(keep_contact))
+    return reuse_store("move plan", size=64).get(
+        key, lambda: _plan(machine, y_move, a_move, t_T=t_T, t_pre=t_pre, keep_contact=keep_contact))
 
 
 def trajectory_limit_ratios(machine, traj: Mapping[str, np.ndarray]) -> dict[str, float]:
