@@ -14,6 +14,7 @@ responses (:func:`feeddrive.control.freqresp.close_speed_loops` /
 from __future__ import annotations
 
 import math
+import os
 import time
 from typing import Mapping
 
@@ -61,14 +62,28 @@ def linear_model(machine, pose: Pose, model: str = "rigid", *, friction: str = "
     linearised mesh damping was found missing. ``friction``: the state of the Coulomb friction
     the linearisation is about (:func:`feeddrive.mbs_models.linearize.linearize`: ``"sliding"``,
     as in a measurement with an offset speed, or ``"rest"``).
+
+    The pair is made once per process for each machine digest, pose, model kind, friction state
+    and build option (:mod:`feeddrive._util.reuse`, store ``"linear model"``; not with options
+    that are objects, such as ``modal_models``): the modal check of a study and its cases at the
+    checked poses share it. Callers read the model, they do not run it.
     """
     kind = model  # the model kind ("rigid" | "flexible")
+    from ..._util.reuse import reuse_store
     from ...mbs_models.assembly import build_machine
-    from ...mbs_models.linearize import linearize
+    from ...mbs_models.linearize import friction_states, linearize
 
     build_kw = {"backlash": False} | dict(build_kw)
-    model = build_machine(machine, pose, model=kind, **build_kw)
-    return model, linearize(model, friction=friction)
+
+    def build():
+        mdl = build_machine(machine, pose, model=kind, **build_kw)
+        return mdl, linearize(mdl, friction=friction)
+
+    if not all(v is None or isinstance(v, (bool, int, float, str)) for v in build_kw.values()):
+        return build()
+    key = (machine.digest(), float(pose.y), float(pose.a), kind, tuple(sorted(friction_states(friction).items())),
+           tuple(sorted(build_kw.items())), os.environ.get("FEEDDRIVE_CACHE", ""))
+    return reuse_store("linear model", size=8).get(key, build)
 
 
 def _plant_matrices(model, lin, f: np.ndarray, drives) -> tuple[np.ndarray, np.ndarray]:
