@@ -1,13 +1,55 @@
 """Shared pytest set-up: a non-interactive matplotlib backend; Exudyn's renderer is never started.
 
-Shared fixtures: the reference machine with coarse flexible bodies (0.4 m elements, 4 + 4
-eigenmodes) and its modal models, built once per session for the flexible-machine tests.
+Fixtures shared by the whole test run (scope ``session``), so that what is expensive to build is
+built once per run: the reference machine, with and without its Coulomb friction; the coarse test
+machine (0.4 m elements, 4 + 4 eigenmodes) and its modal models; the fast engine's
+identification of the reference machine without its Coulomb friction at the tests' settings
+(:data:`FAST_TEST_SETTINGS`). Within the run the package itself keeps what a worker reuses
+(:mod:`feeddrive._util.reuse`: identified fast machines, linearisations at rest, the lumped
+derivation, move plans), and the on-disk caches hold the modal models and identifications.
+
+The slowest physics checks carry the marker ``slow``: ``make test`` runs them with the others and
+``--durations`` lists the slowest of a run; ``pytest -m "not slow"`` leaves them out while
+developing.
 """
 import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import pytest  # noqa: E402
+
+#: The fast engine's identification settings of the tests: the fewest A poses a series of degree 2
+#: allows, plus one, and a 4 deg table (the engine's defaults: 12 poses, 1 deg).
+FAST_TEST_SETTINGS = {"n_a": 6, "table_step_deg": 4.0}
+
+
+@pytest.fixture(scope="session")
+def fast_test_settings():
+    return dict(FAST_TEST_SETTINGS)
+
+
+@pytest.fixture(scope="session")
+def reference_machine():
+    from feeddrive import load_machine, reference_machine_path
+
+    return load_machine(reference_machine_path())
+
+
+@pytest.fixture(scope="session")
+def reference_without_coulomb(reference_machine):
+    """The reference machine without its Coulomb friction (:meth:`Machine.without_coulomb_friction`)."""
+    return reference_machine.without_coulomb_friction()
+
+
+@pytest.fixture(scope="session")
+def reference_fast_machine(reference_without_coulomb):
+    """The fast engine's identification of the reference machine without its Coulomb friction over
+    Y 0 .. 0.6 m and the whole A circle at :data:`FAST_TEST_SETTINGS`. The friction enters a fast
+    machine as settings (``guide_coulomb``, ``bearing_coulomb``, ...) on this identification: the
+    identification itself leaves the Coulomb friction out (the linearisation of a sliding guide)."""
+    from feeddrive.simulation.fast.engine import FastMachine
+
+    return FastMachine.identify(reference_without_coulomb, y_range=(0.0, 0.6), **FAST_TEST_SETTINGS)
 
 
 @pytest.fixture(scope="session")

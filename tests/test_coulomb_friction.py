@@ -149,13 +149,14 @@ def test_standard_feedforward_friction_term_is_switched_by_its_key(machine):
     assert np.allclose(on[:20], off[:20], rtol=0, atol=1e-9)  # at rest (1e-9 A: the interpolation's rounding)
 
 
+@pytest.mark.slow
 def test_flexible_exudyn_machine_slides_through_both_laws_at_the_default_step():
     """The shipped friction on the flexible Exudyn machine at its default settings (one current
     cycle per step, solver "lean"): a Y step of 50 um and an A swing of 1.5 deg, each in 20 ms
     (setpoint speeds 2.5 mm/s and 1.3 rad/s; the slide reaches 31 mm/s, the bridge 0.86 rad/s,
-    well above both regularisation velocities), run to the end, and the run is converged in its
-    step: with half the step the control deviations move by less than 1 % of their peaks (the
-    impulse hold is second order; measured 0.58 % Y, 0.007 % A)."""
+    well above both regularisation velocities), run to the end. That the run is converged in its
+    step (with half the step the control deviations move by less than 1 % of their peaks;
+    measured 0.58 % Y, 0.007 % A) is a long comparison: ``bench/bench_convergence.py friction-step``."""
     from feeddrive.control.bank import ControllerBank
     from feeddrive.control.setpoints import AxisSetpoints
 
@@ -167,24 +168,19 @@ def test_flexible_exudyn_machine_slides_through_both_laws_at_the_default_step():
     def ramp(t0, dx):
         return np.array([0.0, t0, t0 + 0.02, 1e3]), np.array([0.0, 0.0, dx, dx])
 
-    runs = {}
-    for sub in (1, 2):
-        bank = ControllerBank.from_machine(
-            m, [AxisSetpoints("Y", position=ramp(0.002, 50e-6)), AxisSetpoints("A", position=ramp(0.004, math.radians(1.5)))],
-            t_end=T + 0.01, initial_torque=dict(zip(m.drives, (float(v) for v in ex.holding_torques))))
-        rec = []
-        simulate(ex, T, step=m.sampling.current_cycle / sub, controller=bank, monitor=lambda mdl, t: rec.append(
-            (t, read_sensor(mdl.mbs, mdl.sensors["scale:Y1"]), read_sensor(mdl.mbs, mdl.sensors["encoder:left"]))))
-        runs[sub] = bank
-        if sub == 1:
-            t, y, a = np.array(rec).T
-            assert t[-1] >= T - 1.5 * m.sampling.current_cycle  # ran to the end (the monitor sees each step start)
-            assert np.max(np.abs(np.gradient(y, t))) > 2 * m.y_axis.coulomb_velocity
-            assert np.max(np.abs(np.gradient(a, t))) > 2 * m.a_axis.coulomb_velocity
-    rows = runs[1].log.rows
-    for n in ("Y1", "A_left_main"):
-        e1, e2 = (runs[s].log.drive(n).control_deviation[:rows] for s in (1, 2))
-        assert np.max(np.abs(e1 - e2)) < 0.01 * np.max(np.abs(e2)), (n, np.max(np.abs(e1 - e2)) / np.max(np.abs(e2)))
+    bank = ControllerBank.from_machine(
+        m, [AxisSetpoints("Y", position=ramp(0.002, 50e-6)), AxisSetpoints("A", position=ramp(0.004, math.radians(1.5)))],
+        t_end=T + 0.01, initial_torque=dict(zip(m.drives, (float(v) for v in ex.holding_torques))))
+    rec = []
+    simulate(ex, T, step=m.sampling.current_cycle, controller=bank, monitor=lambda mdl, t: rec.append(
+        (t, read_sensor(mdl.mbs, mdl.sensors["scale:Y1"]), read_sensor(mdl.mbs, mdl.sensors["encoder:left"]))))
+    t, y, a = np.array(rec).T
+    assert t[-1] >= T - 1.5 * m.sampling.current_cycle  # ran to the end (the monitor sees each step start)
+    assert np.max(np.abs(np.gradient(y, t))) > 2 * m.y_axis.coulomb_velocity
+    assert np.max(np.abs(np.gradient(a, t))) > 2 * m.a_axis.coulomb_velocity
+    for n in ("Y1", "A_left_main"):   # the loops ran: finite control deviations
+        e = bank.log.drive(n).control_deviation[:bank.log.rows]
+        assert np.all(np.isfinite(e)) and np.max(np.abs(e)) > 0.0
 
 
 def test_without_coulomb_friction_keeps_the_viscous_part():

@@ -8,10 +8,9 @@
   model's equilibrium (holding torques, scales, encoders, workpiece point, screw and mesh
   deflections) -- the trigonometric fit of degree 2 is exact for the A dependence up to the
   linearisation's finite differences;
-* a short large move with backlash crossing: the nonlinear Exudyn machine with 1 and 2 mechanics
-  sub-steps per current cycle. Exudyn's held-torque coupling is first order in its step, so its
-  deviation from the exact-ZOH engine must halve from 1 to 2 sub-steps and its Richardson
-  extrapolation must meet the engine;
+* a short large move with backlash crossing against the nonlinear Exudyn machine with 1 and 2
+  mechanics sub-steps per current cycle, whose Richardson extrapolation must meet the engine: a
+  long comparison, in ``bench/bench_convergence.py fast-exudyn``;
 * the validity domain: a run that leaves the Y range or visits an A cell above the tolerance
   raises :class:`~feeddrive.simulation.fast.engine.FastDomainError`.
 
@@ -38,21 +37,22 @@ from feeddrive.simulation.fast.engine import FastDomainError, FastMachine, fit_t
 from feeddrive.simulation.fast.series import trig_basis
 from feeddrive.simulation.fast.identify import start_equilibrium  # noqa: E402
 
-SETTINGS = dict(n_a=6, table_step_deg=4.0)
+SETTINGS = dict(n_a=6, table_step_deg=4.0)  # FAST_TEST_SETTINGS of tests/conftest.py: one identification per run
 
 
 @pytest.fixture(scope="module")
-def machine():
+def machine(reference_without_coulomb):
     """The reference machine without its Coulomb friction: the references of the fixed-pose
     comparisons (the sampled LTI machine, the linearisation) have none; the friction enters as a
     parameter (``test_weight_compensation_and_guide_friction_enter_as_parameters``) and with the
-    shipped values in the comparison with the nonlinear Exudyn machine."""
-    return load_machine(reference_machine_path()).without_coulomb_friction()
+    shipped values in the comparison with the nonlinear Exudyn machine
+    (``bench/bench_convergence.py fast-exudyn``)."""
+    return reference_without_coulomb
 
 
 @pytest.fixture(scope="module")
-def fm(machine):
-    return FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)
+def fm(reference_fast_machine):
+    return reference_fast_machine
 
 
 def _bank(machine, holding, pose, t_end, dy=10e-6, da=2e-5, t_y=0.01, t_a=0.03, duration=0.0005):
@@ -148,51 +148,6 @@ def test_rests_at_rest_with_backlash(machine, fm):
         assert np.all(np.sign(main) == -np.sign(sub))                        # the tension's flanks
     assert np.max(np.abs(r["encoder:left"] - pose.a)) < 0.005 * math.pi / 648000
     assert np.max(np.abs(r["scale:Y1"] - pose.y)) < 1e-9
-
-
-def test_large_move_converges_with_exudyn_substeps(machine, fm):
-    """A fast A swing (1.5 deg in 25 ms, the sub motors cross their dead band) with a Y step, from
-    rest at the origin: Exudyn with 1 and 2 sub-steps per current cycle approaches the engine at
-    about second order (its impulse hold; the dead band's kinks keep the ratio below 4: measured
-    3.3), and the Richardson extrapolation of the two meets the engine within 1 % of the peak."""
-    from feeddrive.mbs_models.assembly import build_machine
-    from feeddrive.simulation.exudyn_engine import simulate
-
-    T = 0.035
-    pose = Pose(y=0.0, a_deg=0.0)
-    # the former constant screws (4e8 N/m): with the screws of the reference machine at Y = 0
-    # (4.94e8 N/m) the flexible Exudyn run at half a current cycle per step stops at t = 3.03 ms
-    # (Newton, solvers "fast" and "lean" alike; one step per cycle runs), a solver matter
-    # outside this comparison
-    # the shipped Coulomb friction: the engine's tanh law against Exudyn's linear zone (they
-    # differ by at most 0.24 F_c within a few v_c of rest)
-    machine = load_machine(reference_machine_path()).with_values({"y_axis.screw_stiffness": 4.0e8})
-    assert machine.y_axis.guide_coulomb > 0 and machine.a_axis.bearing_coulomb > 0
-    fm = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)
-    ex = build_machine(machine, pose, model="flexible", backlash=True)    # at rest: the same start
-    kw = dict(dy=50e-6, da=math.radians(1.5), t_y=0.002, t_a=0.004, duration=0.02)
-    Tc = machine.sampling.current_cycle
-    runs = {}
-    for m in (1, 2):
-        b = _bank(machine, ex.holding_torques, pose, T, **kw)
-        simulate(ex, T, step=Tc / m, controller=b, solver="fast")
-        runs[m] = b
-    b_f = _bank(machine, fm.start_model(pose).holding_torques, pose, T, **kw)
-    r_f = fm.simulate(b_f, T, start=pose)
-    half = 0.5 * machine.a_axis.backlash
-    assert np.min(np.abs(r_f["mesh:A_left_sub"])) < half  # the sub motor's mesh crossed the dead band
-    rows = b_f.log.rows
-    for n in ("Y1", "A_left_main", "A_right_main"):
-        fe = {m: _fe(b, n, rows) for m, b in runs.items()}
-        f = _fe(b_f, n, rows)
-        peak = np.max(np.abs(f))
-        d1, d2 = (np.max(np.abs(fe[m] - f)) for m in (1, 2))
-        rich = np.max(np.abs((4.0 * fe[2] - fe[1]) / 3.0 - f))
-        info = (n, d1 / peak, d2 / peak, rich / peak)
-        assert rich < 0.01 * peak and d2 <= 1.05 * d1, info  # converged Exudyn meets the engine within 1 %
-        if n == "Y1":   # where Exudyn's own step error dominates (A: 0.015 % already at one step,
-            # below the engine's own deviation): it falls about 4x per halving of the step
-            assert 2.5 < d1 / d2 < 4.8 and rich < d2, info
 
 
 def test_screw_stiffness_law_matches_the_lti_machine_with_that_stiffness(machine, fm):

@@ -27,7 +27,6 @@ import pytest  # noqa: E402
 
 pytest.importorskip("numba")
 
-from feeddrive import load_machine, reference_machine_path  # noqa: E402
 from feeddrive.control import bank_kernel  # noqa: E402
 from feeddrive.control.bank import ControllerBank  # noqa: E402
 from feeddrive.control.setpoints import AxisSetpoints  # noqa: E402
@@ -35,20 +34,26 @@ from feeddrive.config.pose import Pose  # noqa: E402
 from feeddrive.simulation.fast.engine import FastMachine  # noqa: E402
 from feeddrive.simulation.fast.kernel import run_fast_loop  # noqa: E402
 
-SETTINGS = dict(n_a=6, table_step_deg=4.0)  # as tests/test_fast_engine.py: the identification is cached
 T = 0.03
 
 
 @pytest.fixture(scope="module")
-def machine():
-    return load_machine(reference_machine_path())
+def machine(reference_machine):
+    return reference_machine
 
 
 @pytest.fixture(scope="module")
-def run(machine):
+def run(machine, reference_without_coulomb, fast_test_settings):
     """A swing of A through the gear dead band with a Y step, from rest (the loop's arguments as
-    :meth:`FastMachine.simulate` builds them), states kept."""
-    fm = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)
+    :meth:`FastMachine.simulate` builds them), states kept. The identification of the test run
+    (``tests/conftest.py``, without the Coulomb friction) with the reference machine's friction as
+    the engine's settings: the friction channels of the reference machine."""
+    ya, aa = machine.y_axis, machine.a_axis
+    fm = FastMachine.identify(reference_without_coulomb, y_range=(0.0, 0.6), **fast_test_settings,
+                              guide_coulomb=ya.guide_coulomb, guide_velocity=ya.coulomb_velocity,
+                              bearing_coulomb=aa.bearing_coulomb, bearing_velocity=aa.coulomb_velocity)
+    assert [n for n in fm.kernel_tables()["channel_names"] if n.startswith(("guide", "bearing"))] == \
+        ["guide:left", "guide:right", "bearing:left", "bearing:right"]
     pose = Pose(y=0.1, a_deg=20.0)
 
     def bank():
