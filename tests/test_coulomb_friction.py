@@ -149,7 +149,6 @@ def test_standard_feedforward_friction_term_is_switched_by_its_key(machine):
     assert np.allclose(on[:20], off[:20], rtol=0, atol=1e-9)  # at rest (1e-9 A: the interpolation's rounding)
 
 
-@pytest.mark.slow
 def test_flexible_exudyn_machine_slides_through_both_laws_at_the_default_step():
     """The shipped friction on the flexible Exudyn machine at its default settings (one current
     cycle per step, solver "lean"): a Y step of 50 um and an A swing of 1.5 deg, each in 20 ms

@@ -89,6 +89,7 @@ def test_identification_states_its_error_and_meets_it(fm):
     assert v["row_variation_max"] < 1e-4  # scales, encoders, motors, meshes: rows independent of A
 
 
+@pytest.mark.slow
 def test_fixed_pose_matches_the_sampled_lti_machine(machine, fm):
     from feeddrive.simulation.lti_engine import simulate_linear
 
@@ -243,6 +244,7 @@ def test_identification_is_cached_as_data(machine, fm, tmp_path, monkeypatch):
     assert np.array_equal(again.coef["M"], fm.coef["M"])
 
 
+@pytest.mark.slow
 def test_engine_fast_through_the_simulation_entry(machine):
     """``Simulation(..., engine="fast")``: identified over the machine's travel, recorded as the
     engine, and on a small move equal to the lti engine (the linearisation at the pose, exact

@@ -48,6 +48,7 @@ def machine():
     return load_machine(reference_machine_path())
 
 
+@pytest.mark.slow
 def test_fast_measurement_agrees_with_the_linearised_flexible_frf(machine):
     """Y axis, no Coulomb friction, the fast engine's measurement against the linearised FRF
     where the coherence exceeds 0.99: plant and closed speed loop up to 1 kHz, closed position
@@ -78,6 +79,7 @@ def test_fast_measurement_agrees_with_the_linearised_flexible_frf(machine):
         assert dm < 0.6 and dp < 5.0, (kind, dm, dp)
 
 
+@pytest.mark.slow
 def test_fast_measurement_equals_exudyns_with_the_friction(machine):
     """Y axis with the shipped Coulomb friction, the fast engine's measurement against the Exudyn
     engine's (same PRBS, same settings) where both coherences exceed 0.99: plant and closed speed

@@ -39,6 +39,7 @@ def _compare(sim, lin_fn, f_max, min_fraction=0.8):
     return float(np.abs(dm).max()), float(np.abs(dp).max())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("axis", ["Y", "A"])
 def test_linearised_and_simulated_measurement_agree(machine, axis):
     """The shipped reference machine without its Coulomb friction (the linearisation has none;
@@ -267,6 +268,7 @@ def test_frf_cli_tiny_and_bad_arguments(tmp_path, capsys):
     assert "--no-simulated" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_frf_cli_simulated_on_the_fast_engine(tmp_path, capsys):
     """``feeddrive frf --flexible --engine fast``: the simulated measurement on the fast engine
     (its physics: tests/test_fast_engine_frf.py); the fast engine runs the flexible model only and
@@ -324,6 +326,7 @@ def test_modal_convergence_reports_the_change_between_counts(coarse_flexible_mac
         modal_convergence(m, POSE, tol_db=0.0)
 
 
+@pytest.mark.slow
 def test_flexible_frf_study_uses_the_converged_modal_basis(coarse_flexible_machine, tmp_path):
     """Coarse flexible machine with 2 eigenmodes per body in its file, both axes, the default check
     (1 dB on the FRFs up to 500 Hz and on the loops' margins, peaks and bandwidths up to the

@@ -97,6 +97,7 @@ def test_sweep_cli_tiny_and_bad_arguments(tmp_path, capsys):
     assert "--a-deg" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_flexible_grid_sweep_draws_maps_of_the_tracked_modes(coarse_flexible_machine, tmp_path, capsys):
     """``feeddrive sweep`` over a 2 x 2 Y x A grid of the coarse flexible machine writes the table
     with the tracked-mode columns and the maps; at the last pose (reached by tracking through the
@@ -128,6 +129,7 @@ def test_flexible_grid_sweep_draws_maps_of_the_tracked_modes(coarse_flexible_mac
     assert json.loads((out / "summary.json").read_text())["tracked_modes"]["T1"]["min_mac"] > 0.0
 
 
+@pytest.mark.slow
 def test_flexible_sweep_checks_the_modal_basis_at_its_first_and_last_pose(coarse_flexible_machine):
     """Coarse flexible machine with 2 eigenmodes per body in its file, both axes, two poses: the
     sweep checks the modal basis at both (default: 1 dB up to 500 Hz and on the loop metrics) and
