@@ -5,8 +5,9 @@ built once per run: the reference machine, with and without its Coulomb friction
 machine (0.4 m elements, 4 + 4 eigenmodes) and its modal models; the fast engine's
 identification of the reference machine without its Coulomb friction at the tests' settings
 (:data:`FAST_TEST_SETTINGS`). Within the run the package itself keeps what a worker reuses
-(:mod:`feeddrive._util.reuse`: identified fast machines, linearisations at rest, the lumped
-derivation, move plans), and the on-disk caches hold the modal models and identifications.
+(:mod:`feeddrive._util.reuse`: identified fast machines, the linearised machines of a pose, the
+lumped derivation, move plans), and the on-disk caches hold the modal models and
+identifications.
 
 The slowest physics checks carry the marker ``slow``: ``make test`` runs them with the others and
 ``--durations`` lists the slowest of a run; ``pytest -m "not slow"`` leaves them out while
