@@ -11,15 +11,15 @@ Plain script (CPU times by ``time.process_time``):
 settings (solver "lean"), a Y step of 50 um and an A swing of 1.5 deg, each in 20 ms (the slide
 reaches about 31 mm/s, the bridge 0.86 rad/s, well above both regularisation velocities), run at
 one current cycle per step and at half of it: the run is converged in its step when the control
-deviations move by less than 1 % of their peaks (the impulse hold is second order; measured 0.58 %
+deviations move by less than 1 % of their peaks (the impulse hold is second order; measured 0.60 %
 Y, 0.007 % A). The run at the default step alone is a test (``tests/test_coulomb_friction.py``:
 it runs to the end and slides in both laws).
 
 ``fast-exudyn``: the fast engine against the nonlinear Exudyn machine on a fast A swing (1.5 deg in
 25 ms, the sub motors cross their gear dead band) with a Y step, from rest at the origin (screws
-at the former constant 4e8 N/m, the shipped Coulomb friction): Exudyn with 1 and 2 sub-steps per
+as a constant 4e8 N/m, the shipped Coulomb friction): Exudyn with 1 and 2 sub-steps per
 current cycle approaches the engine at about second order (the dead band's kinks keep the ratio
-below 4; measured 3.3 on Y), and the Richardson extrapolation ``(4 x_2 - x_1) / 3`` of the two meets
+below 4; measured 2.9 on Y), and the Richardson extrapolation ``(4 x_2 - x_1) / 3`` of the two meets
 the engine within 1 % of the peak control deviation of every checked drive.
 """
 from __future__ import annotations
@@ -85,10 +85,10 @@ def fast_exudyn() -> list[str]:
     c0 = time.process_time()
     T = 0.035
     pose = Pose(y=0.0, a_deg=0.0)
-    # the former constant screws (4e8 N/m): with the screws of the reference machine at Y = 0
+    # the screws as a constant 4e8 N/m: with the screw geometry of the reference machine at Y = 0
     # (4.94e8 N/m) the flexible Exudyn run at half a current cycle per step stops at t = 3.03 ms
     # (Newton, solvers "fast" and "lean" alike; one step per cycle runs), a solver matter outside
-    # this comparison; the shipped Coulomb friction
+    # this comparison; with the shipped Coulomb friction, the friction element's law in both engines
     machine = load_machine(reference_machine_path()).with_values({"y_axis.screw_stiffness": 4.0e8})
     fm = FastMachine.identify(machine, y_range=(0.0, 0.6), n_a=6, table_step_deg=4.0)
     ex = build_machine(machine, pose, model="flexible", backlash=True)    # at rest: the same start

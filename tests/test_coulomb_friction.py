@@ -155,7 +155,7 @@ def test_flexible_exudyn_machine_slides_through_both_laws_at_the_default_step():
     (setpoint speeds 2.5 mm/s and 1.3 rad/s; the slide reaches 31 mm/s, the bridge 0.86 rad/s,
     well above both regularisation velocities), run to the end. That the run is converged in its
     step (with half the step the control deviations move by less than 1 % of their peaks;
-    measured 0.58 % Y, 0.007 % A) is a long comparison: ``bench/bench_convergence.py friction-step``."""
+    measured 0.60 % Y, 0.007 % A) is a long comparison: ``bench/bench_convergence.py friction-step``."""
     from feeddrive.control.bank import ControllerBank
     from feeddrive.control.setpoints import AxisSetpoints
 
