@@ -1,15 +1,18 @@
 """Atomic file writes: write to a temporary file in the target folder, then rename; strict JSON;
 bounded reads of small input files.
 
-A reader never sees a half-written file, and an interrupted writer leaves the old file (or none).
+A reader never sees a half-written file, and an interrupted writer leaves the old file (or none);
+a writer that is killed leaves its temporary file ``.<name>.<pid>.<random>.tmp``, which the cache
+removes (:func:`feeddrive._util.cache.remove_leftovers`) and an output folder's swap never keeps.
 
 Permissions: a result (the default) gets the mode a plain ``open()`` would give it, ``0666`` minus
 the process umask (``0644`` under umask 022), so a result folder can be handed on as it is. A cache
 entry (``private=True``, see :mod:`feeddrive._util.cache`) is ``0600`` whatever the umask.
 
-Reads: :func:`read_small_text` reads an input file (a machine or study file) only if it is a
-regular file of at most a stated size; a FIFO or a link to ``/dev/zero`` is refused before reading,
-and a UTF-8 byte-order mark is dropped.
+Reads: :func:`read_small_text` is the one reader of every input file (machine and study files,
+measured data, fit set files, FE files, study tables): it reads a file only if it is a regular
+file of at most the size stated for its kind; a FIFO or a link to ``/dev/zero`` is refused before
+reading, and a UTF-8 byte-order mark is dropped.
 
 JSON: every JSON file the package writes goes through :func:`json_text`, which refuses NaN and
 infinities (they are not JSON) and names where in the object such a value sits; a declared
@@ -58,7 +61,8 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, private: bool = 
         path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
     else:
         path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    # the writer's process id in the name: a leftover of a killed write can be told from a running one
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
     try:
         os.fchmod(fd, 0o600 if private else 0o666 & ~current_umask())
         with os.fdopen(fd, "wb") as fh:
@@ -193,13 +197,17 @@ def read_small_text(path: str | os.PathLike, max_bytes: int, what: str = "file")
     Raises
     ------
     ValueError
-        Not a regular file (a directory, FIFO, device or socket), larger than ``max_bytes``,
-        unreadable, or not UTF-8; the message says which, without the path (the caller names it).
+        No such file, not a regular file (a directory, FIFO, device or socket), larger than
+        ``max_bytes``, unreadable, or not UTF-8; the message says which, without the path (the
+        caller names it).
     """
     import stat
 
     try:
-        st = os.stat(path)
+        try:
+            st = os.stat(path)
+        except FileNotFoundError:
+            raise ValueError(f"no such file (expected a {what})") from None
         if not stat.S_ISREG(st.st_mode):
             kind = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode)
                     else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "a socket")

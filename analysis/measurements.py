@@ -57,12 +57,16 @@ from .phase import unwrap_finite
 from .._util.atomicio import atomic_write_text
 
 __all__ = ["MeasurementFileError", "MeasuredFRF", "MeasuredTrace", "read_frf_csv", "read_columns_csv", "write_frf_csv",
-           "read_trace_csv", "write_trace_csv", "FRF_COLUMNS", "TIME_COLUMN"]
+           "read_trace_csv", "write_trace_csv", "FRF_COLUMNS", "TIME_COLUMN", "MAX_MEASUREMENT_FILE_BYTES"]
 
 #: Required columns of a measured FRF file (``coherence`` is optional).
 FRF_COLUMNS = ("frequency_hz", "magnitude_db", "phase_deg")
 #: The time column of a measured trace file.
 TIME_COLUMN = "time_s"
+
+#: largest measured-data file read, bytes (64 MiB: about 300,000 samples of 10 signals; a
+#: measuring function's export is far smaller)
+MAX_MEASUREMENT_FILE_BYTES = 64 << 20
 
 _META = re.compile(r"#\s*([^:]+?)\s*:\s*(.*?)\s*$")
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
@@ -249,13 +253,13 @@ def _err(path, line, msg) -> MeasurementFileError:
 
 def _read_table(path, *, kind: str, axis: str, required: Sequence[str]):
     """Parse a CSV file: returns columns {name: ndarray}, line numbers, metadata."""
+    from .._util.atomicio import read_small_text
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise MeasurementFileError(f"{path}: no such file") from None
-    except UnicodeDecodeError as exc:
-        raise MeasurementFileError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    try:  # a regular file of at most MAX_MEASUREMENT_FILE_BYTES, UTF-8 (the one reader of input files)
+        text = read_small_text(path, MAX_MEASUREMENT_FILE_BYTES, "measured-data file")
+    except ValueError as exc:
+        raise MeasurementFileError(f"{path}: {exc}") from None
     metadata: dict[str, str] = {}
     header = None
     sep = ","

@@ -46,16 +46,11 @@ from .bank_state import (CAP, DEC, D_ICMD, D_IFFW, D_IM, D_U, D_WCMD, D_WM, D_XM
 
 __all__ = ["available", "supports", "run_measured", "run_with_sampled_plant", "run_sampled_plant"]
 
-try:  # numba is optional: without it the Python bank runs
-    import numba
-except ImportError:  # pragma: no cover - exercised only without numba
-    numba = None
+from .._util.compiled import cached_njit, numba
 
-if numba is not None:
-    _njit = numba.njit(cache=True, nogil=True)
-else:  # pragma: no cover - the kernels stay plain Python functions, and are not used
-    def _njit(f):
-        return f
+#: numba's compilation with a disk cache keyed on this module's sources and their imports (without
+#: numba the kernels stay plain Python functions, and are not used)
+_njit = cached_njit(__file__, nogil=True)
 
 def available() -> bool:
     """True if numba is installed (the compiled kernels can be used)."""

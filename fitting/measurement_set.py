@@ -267,14 +267,16 @@ def read_measurement_set(path: str | os.PathLike, machine=None) -> MeasurementSe
     feeddrive.analysis.measurements.MeasurementFileError
         Naming the measured file, the line and the column.
     """
+    from .._util.atomicio import read_small_text
+
     path = Path(path)
-    if not path.is_file():
-        raise FitInputError(f"{path}: no such set file")
-    if path.stat().st_size > MAX_SET_FILE_BYTES:
-        raise FitInputError(f"{path}: {path.stat().st_size} bytes; a set file is at most {MAX_SET_FILE_BYTES}")
+    try:  # a regular file of at most MAX_SET_FILE_BYTES (the one reader of input files)
+        text = read_small_text(path, MAX_SET_FILE_BYTES, "set file")
+    except ValueError as exc:
+        raise FitInputError(f"{path}: {exc}") from None
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        data = tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, RecursionError) as exc:
         raise FitInputError(f"{path}: not a TOML file: {exc}") from None
     unknown = [k for k in data if k != "measurement"]
     if unknown:

@@ -7,10 +7,12 @@ against that vocabulary and only then prints it as Python source with the packag
 and compiles it: every operator, function and constant in the compiled code comes from this
 module, a name can only be an argument or an earlier subexpression, a number only a number.
 
-The cache stores programs, never source text or pickles: :class:`CodeCache` keeps one JSON file per
-key in ``feeddrive._util.cache.cache_dir("flatness")``, written atomically. A file that is not such a
-program (damaged, or written by someone else) raises :class:`InvalidProgram` when compiled and
-is derived again (with a :class:`~feeddrive._util.cache.CacheWarning`), never executed.
+The cache stores programs, never source text or pickles: :class:`CodeCache` keeps one sealed JSON
+entry per key in ``feeddrive._util.cache.cache_dir("flatness")`` (its key and the digest of its
+content, checked on read: :func:`feeddrive._util.cache.read_cache_json`), written atomically. An
+entry whose digest does not match (a changed byte that still parses), sealed for another key, or
+that is not such a program (damaged, or written by someone else) is derived again (with a
+:class:`~feeddrive._util.cache.CacheWarning`), never executed.
 """
 from __future__ import annotations
 
@@ -276,10 +278,10 @@ class CodeCache:
         An unreadable file or one stored for another key is reported (``CacheWarning``).
         """
         path = self.path(key)
-        bundle = read_cache_json(path)
+        bundle = read_cache_json(path, key)
         if bundle is None:
             return None
-        if not isinstance(bundle, dict) or bundle.get("key") != key:
+        if not isinstance(bundle, dict):
             reject_entry(path, f"not a bundle for key {key}")
             return None
         return bundle
@@ -288,6 +290,7 @@ class CodeCache:
         """Report the stored bundle for ``key`` as unusable (it is derived again and overwritten)."""
         reject_entry(self.path(key), reason)
 
-    def store(self, key: str, bundle: dict) -> Path:
-        """Write ``bundle`` (JSON data) for ``key`` atomically, private to the user."""
-        return write_cache_json(self.path(key), {**bundle, "key": key})
+    def store(self, key: str, bundle: dict) -> Path | None:
+        """Write ``bundle`` (JSON data) as the sealed entry of ``key`` (atomically, private to the
+        user); None when the cache cannot be written (a warning)."""
+        return write_cache_json(self.path(key), {**bundle, "key": key}, key)

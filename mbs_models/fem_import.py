@@ -32,6 +32,7 @@ matrix).
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 
 import numpy as np
@@ -57,13 +58,19 @@ class FEMImportError(ValueError):
     """An FE file that cannot be imported; the message names the file and the problem."""
 
 
+#: largest FE text file read (nodes, elements, DOF mapping, Abaqus input), bytes
+MAX_FE_FILE_BYTES = 1 << 30
+
+
 def _read_lines(path, what: str) -> list[str]:
+    from .._util.atomicio import read_small_text
+
     p = Path(path)
-    if not p.is_file():
+    if not os.path.lexists(p):
         raise FEMImportError(f"{p}: {what} not found")
-    try:
-        return p.read_text(encoding="utf-8", errors="strict").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
+    try:  # a regular file of at most MAX_FE_FILE_BYTES (the one reader of input files)
+        return read_small_text(p, MAX_FE_FILE_BYTES, what).splitlines()
+    except ValueError as exc:
         raise FEMImportError(f"{p}: cannot read {what}: {exc}") from None
 
 

@@ -62,7 +62,7 @@ __all__ = [
     "CACHE_FORMAT",
 ]
 
-CACHE_FORMAT = 3  # bump when the cached content changes
+CACHE_FORMAT = 4  # bump when the cached content changes (4: sealed entries, feeddrive._util.cache)
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,13 +246,13 @@ def _cache_path(name: str, key: str) -> Path:
 
 def _save_cache(model: ModalModel, key: str) -> Path | None:
     """Write the model to its cache entry (:func:`~.fem_modal_cache.save_reduced`)."""
-    return save_reduced(model, _cache_path(model.name, key), CACHE_FORMAT)
+    return save_reduced(model, _cache_path(model.name, key), CACHE_FORMAT, key)
 
 
 def _load_cache(name: str, key: str):
     """The cached ModalModel or None (absent or unreadable entries are rebuilt;
     :func:`~.fem_modal_cache.load_reduced`)."""
-    parts = load_reduced(name, _cache_path(name, key), CACHE_FORMAT)
+    parts = load_reduced(name, _cache_path(name, key), CACHE_FORMAT, key)
     return None if parts is None else _finish(name, *parts)
 
 

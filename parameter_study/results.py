@@ -24,7 +24,7 @@ from typing import Any, Iterator, Mapping, Sequence
 import numpy as np
 
 from .._util.atomicio import atomic_write_text, json_text
-from .._util.cache import cache_dir, read_cache_json, reject_entry, stable_hash, write_cache_text
+from .._util.cache import cache_dir, read_cache_json, reject_entry, stable_hash, write_cache_json
 from .._util.undefined import Undefined
 
 __all__ = ["CaseResult", "StudyTable", "RunInfo", "StudyResult", "CaseCache", "case_key",
@@ -286,11 +286,14 @@ class StudyTable:
 
     @classmethod
     def from_csv(cls, path: str | os.PathLike) -> "StudyTable":
-        """Read a table written by :meth:`to_csv` (values as numbers where they parse)."""
-        with open(path, newline="", encoding="utf-8") as fh:
-            reader = csv.reader(fh)
-            header = next(reader)
-            rows = list(reader)
+        """Read a table written by :meth:`to_csv` (values as numbers where they parse); the header
+        lines ``# key: value`` of an output folder's CSV are skipped."""
+        from .._util.atomicio import read_small_text
+
+        text = read_small_text(path, 256 << 20, "study table")   # the one reader of input files
+        reader = csv.reader(line for line in io.StringIO(text, newline="") if not line.startswith("#"))
+        header = next(reader)
+        rows = list(reader)
         i_status, i_error = header.index("status"), header.index("error")
         params, metrics = header[1:i_status], header[i_status + 1:i_error]
         cases = []
@@ -502,14 +505,20 @@ class CaseCache:
 
     Only successful cases are stored (metrics in the order the study function returned them,
     undefined ones as ``null`` with their reasons); a failed case is computed again on the next
-    run. A file that cannot be read, belongs to another key or holds values that are not finite
-    numbers counts as missing (with a :class:`~feeddrive._util.cache.CacheWarning`). Entries are private
-    to the user (``0600``).
+    run. Every entry is sealed with its key and the digest of its content
+    (:func:`feeddrive._util.cache.write_cache_json`): a file that cannot be read, is sealed for
+    another key or by none, whose content does not match its digest (a value edited by hand) or
+    that holds values that are not finite numbers counts as missing (with a
+    :class:`~feeddrive._util.cache.CacheWarning` naming it). Entries are private to the user
+    (``0600``); a cache that cannot be written is a warning, and the study goes on.
     """
 
     def __init__(self, folder: str | os.PathLike | None = None):
         self.folder = Path(folder) if folder is not None else cache_dir("study_cases")
-        self.folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        try:
+            self.folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        except OSError:
+            pass  # a cache that cannot be written: every store warns, nothing is found
 
     def path(self, key: str) -> Path:
         return self.folder / f"{key}.json"
@@ -517,7 +526,7 @@ class CaseCache:
     def load(self, key: str) -> dict[str, Any] | None:
         """The stored record of ``key`` (with decoded ``metrics``), or None."""
         path = self.path(key)
-        rec = read_cache_json(path)
+        rec = read_cache_json(path, key)
         if rec is None:
             return None
         try:
@@ -529,14 +538,15 @@ class CaseCache:
             reject_entry(path, str(exc))
             return None
 
-    def store(self, key: str, record: Mapping[str, Any]) -> Path:
-        """Write ``record`` (``metrics`` are encoded for strict JSON) atomically, mode ``0600``."""
+    def store(self, key: str, record: Mapping[str, Any]) -> Path | None:
+        """Write ``record`` (``metrics`` are encoded for strict JSON) as the sealed entry of
+        ``key``, atomically, mode ``0600``; None when the cache cannot be written (a warning)."""
         rec = dict(record)
         rec["key"] = key
         metrics = rec.get("metrics", {})
         rec["metrics"] = encode_metrics(metrics)
         rec["undefined"] = undefined_reasons(metrics)
-        return write_cache_text(self.path(key), json_text(rec, what=str(self.path(key))))
+        return write_cache_json(self.path(key), rec, key, indent=1)
 
     def reject(self, key: str, reason: str) -> None:
         """Report the stored record of ``key`` as unusable (the case is computed again)."""

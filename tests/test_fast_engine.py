@@ -275,10 +275,10 @@ def test_domain_is_checked(machine, fm):
 def test_identification_is_cached_as_data(machine, fm, tmp_path, monkeypatch):
     from feeddrive.simulation.fast import cache as fast_cache
 
-    npz, meta = fast_cache.identification_files(machine, "flexible", fm.grid, fm.y_ref)
-    assert npz.exists() and meta.exists()
-    with np.load(npz, allow_pickle=False) as f:  # plain arrays, no objects
-        assert set(f.files) >= {"M", "K", "D", "B", "C_q", "C_v", "w0", "u0", "y0"}
+    npz = fast_cache.identification_file(machine, "flexible", fm.grid, fm.y_ref)
+    assert npz.exists()
+    with np.load(npz, allow_pickle=False) as f:  # plain arrays, no objects, and the seal
+        assert set(f.files) >= {"M", "K", "D", "B", "C_q", "C_v", "w0", "u0", "y0", "info", "__sha256__", "__key__"}
 
     def fail(*a, **k):
         raise AssertionError("identify_pose called although the identification is cached")

@@ -29,7 +29,7 @@ def test_warm_start_does_not_derive(tmp_path, monkeypatch):
     assert len(calls) == 1
     files = list(tmp_path.glob("*.json"))
     assert len(files) == 1
-    stored = json.loads(files[0].read_text())
+    stored = json.loads(files[0].read_text())["data"]   # a sealed entry (key, digest, data)
     assert stored["rhs_program"]["name"] == "rhs"      # expression data, neither source nor pickle
     assert not any("def " in line for line in files[0].read_text().splitlines())
 

@@ -2,54 +2,58 @@
 machine digest, the model, the grid, Y of the poses and :data:`CACHE_VERSION`) and the data derived
 from it (sampled tables, validity), keyed on the settings they depend on too.
 
-Cached data are arrays and JSON only (``np.load(allow_pickle=False)``), written atomically and
-privately. Bump :data:`CACHE_VERSION` when anything the identification computes changes
-(equilibrium, holding torques, linearisation).
+Every entry is one sealed file (:mod:`feeddrive._util.cache`: its key and the digest of its
+content, checked on read): arrays in an ``.npz`` read with ``np.load(allow_pickle=False)``, JSON
+for the validity. A damaged, truncated or foreign entry is reported with a ``CacheWarning``
+naming the file and computed again; a cache that cannot be written is a warning. Bump
+:data:`CACHE_VERSION` when anything the identification computes changes (equilibrium, holding
+torques, linearisation).
 """
 from __future__ import annotations
 
-import io
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from ..._util.atomicio import atomic_write_bytes, atomic_write_json
+from ..._util.atomicio import json_text
+from ..._util.cache import cache_dir, read_cache_arrays, read_cache_json, stable_hash, write_cache_arrays, write_cache_json
 from ...config.pose import Pose
 
-__all__ = ["CACHE_VERSION", "identification_files", "identify_grid", "derived_file", "load_derived", "store_derived"]
+__all__ = ["CACHE_VERSION", "identification_file", "identify_grid", "derived_file", "derived_key", "load_derived",
+           "store_derived", "load_validity", "store_validity"]
 
 
-#: version of the cached identification data
-CACHE_VERSION = 5
+#: version of the cached identification data (6: one sealed entry per identification)
+CACHE_VERSION = 6
 
 #: the identified quantities of one pose, stacked over the grid
 POSE_FIELDS = ("M", "K", "D", "B", "C_q", "C_v", "w0", "u0", "y0", "axis_centre")
 
 
-def identification_files(machine, model: str, grid, y_ref: float):
-    """The cache files (arrays, meta data) of the identification of ``machine`` at the poses ``grid``
-    (A, rad) at ``y_ref`` (m)."""
-    from ..._util.cache import cache_dir, stable_hash
+def _identification_key(machine, model: str, grid, y_ref: float) -> str:
+    return stable_hash({"machine": machine.digest(), "model": model,
+                        "grid_deg": [round(math.degrees(a), 9) for a in grid],
+                        "y_ref": y_ref, "version": CACHE_VERSION})
 
-    key = stable_hash({"machine": machine.digest(), "model": model,
-                       "grid_deg": [round(math.degrees(a), 9) for a in grid],
-                       "y_ref": y_ref, "version": CACHE_VERSION})
-    d = cache_dir("fast_engine")
-    return d / f"ident-{key}.npz", d / f"ident-{key}.json"
+
+def identification_file(machine, model: str, grid, y_ref: float) -> Path:
+    """The cache entry of the identification of ``machine`` at the poses ``grid`` (A, rad) at
+    ``y_ref`` (m)."""
+    return cache_dir("fast_engine") / f"ident-{_identification_key(machine, model, grid, y_ref)}.npz"
 
 
 def identify_grid(machine, model: str, grid, y_ref: float):
     """Identification at each pose of ``grid`` (A, rad) at ``y_ref``: stacked arrays and meta data,
-    from the cache (data only: ``np.load(allow_pickle=False)`` and JSON) when present."""
+    from the cache (a sealed entry of data only) when it holds them."""
     from .identify import identify_pose
 
-    npz, meta = identification_files(machine, model, grid, y_ref)
-    if npz.exists() and meta.exists():
-        with np.load(npz, allow_pickle=False) as f:
-            data = {k: f[k].copy() for k in f.files}
-        info = json.loads(meta.read_text())
+    key = _identification_key(machine, model, grid, y_ref)
+    path = cache_dir("fast_engine") / f"ident-{key}.npz"
+    data = read_cache_arrays(path, key)
+    if data is not None and "info" in data:
+        info = json.loads(str(data.pop("info")))
         return data, info
     ids = [identify_pose(machine, Pose.from_radians(y_ref, float(a)), model) for a in grid]
     data = {k: np.stack([getattr(i, k) for i in ids]) for k in POSE_FIELDS}
@@ -57,36 +61,43 @@ def identify_grid(machine, model: str, grid, y_ref: float):
     data["rigid_a"] = ids[0].rigid_a
     data["cond_V"] = np.array([i.cond_V for i in ids])
     info = {"outputs": list(ids[0].outputs), "inputs": list(ids[0].inputs), "names": list(ids[0].names)}
-    buf = io.BytesIO()
-    np.savez(buf, **data)
-    atomic_write_bytes(npz, buf.getvalue(), private=True)       # a cache: data only, private
-    atomic_write_json(meta, info, private=True)
+    write_cache_arrays(path, {**data, "info": np.array(json_text(info, indent=None))}, key)
     return data, info
 
 
-def derived_file(fm, what: str) -> Path:
-    """Cache file of derived data ``what`` ("tables", "validity") of the identified machine ``fm``
+def derived_key(fm, what: str) -> str:
+    """The key of the derived data ``what`` ("tables", "validity") of the identified machine ``fm``
     (a :class:`~.engine.FastMachine`) and the settings it depends on."""
-    from ..._util.cache import cache_dir, stable_hash
-
     s = fm.settings
-    key = stable_hash({"what": what, "machine": fm.machine.digest(), "model": fm.model,
-                       "grid_deg": [round(math.degrees(a), 9) for a in fm.grid], "y_ref": fm.y_ref,
-                       "harmonics": s.harmonics, "table_step_deg": s.table_step_deg, "substeps": s.substeps,
-                       "a_range": fm.a_range, "reduction": None if fm.reduction is None else fm.reduction.digest(),
-                       "version": CACHE_VERSION})
-    return cache_dir("fast_engine") / f"{what}-{key}.npz"
+    return stable_hash({"what": what, "machine": fm.machine.digest(), "model": fm.model,
+                        "grid_deg": [round(math.degrees(a), 9) for a in fm.grid], "y_ref": fm.y_ref,
+                        "harmonics": s.harmonics, "table_step_deg": s.table_step_deg, "substeps": s.substeps,
+                        "a_range": fm.a_range, "reduction": None if fm.reduction is None else fm.reduction.digest(),
+                        "version": CACHE_VERSION})
+
+
+def derived_file(fm, what: str) -> Path:
+    """Cache file of derived data ``what`` of ``fm`` (arrays: ``.npz``; the validity: ``.json``)."""
+    suffix = ".json" if what == "validity" else ".npz"
+    return cache_dir("fast_engine") / f"{what}-{derived_key(fm, what)}{suffix}"
+
 
 def load_derived(fm, what: str):
-    """The arrays stored as ``what`` for ``fm``, or None."""
-    p = derived_file(fm, what)
-    if not p.exists():
-        return None
-    with np.load(p, allow_pickle=False) as f:
-        return {k: f[k] for k in f.files}
+    """The arrays stored as ``what`` for ``fm``, or None (absent, or damaged: then recomputed)."""
+    return read_cache_arrays(derived_file(fm, what), derived_key(fm, what))
+
 
 def store_derived(fm, what: str, arrays: dict) -> None:
-    """Store ``arrays`` as ``what`` for ``fm`` (atomically, private)."""
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    atomic_write_bytes(derived_file(fm, what), buf.getvalue(), private=True)
+    """Store ``arrays`` as ``what`` for ``fm`` (a sealed entry; a warning if it cannot be written)."""
+    write_cache_arrays(derived_file(fm, what), arrays, derived_key(fm, what))
+
+
+def load_validity(fm):
+    """The stored validity check of ``fm`` (a dict), or None."""
+    data = read_cache_json(derived_file(fm, "validity"), derived_key(fm, "validity"))
+    return data if isinstance(data, dict) else None
+
+
+def store_validity(fm, validity: dict) -> None:
+    """Store the validity check of ``fm`` (a sealed entry)."""
+    write_cache_json(derived_file(fm, "validity"), validity, derived_key(fm, "validity"))

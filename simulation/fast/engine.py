@@ -78,11 +78,10 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from ..._util.atomicio import atomic_write_json
 from ..._util.deprecation import renamed
 from ...config.pose import Pose
 from ..result import SimulationError, SimulationResult
-from .cache import derived_file, identify_grid
+from .cache import identify_grid, load_validity, store_validity
 from .series import fit_trig, trig_value
 from .settings import ENGINE_NAME, FastDomainError, FastSettings
 from .tables import KernelTables
@@ -202,15 +201,13 @@ class FastMachine(KernelTables):
                  outputs=tuple(info["outputs"]), inputs=tuple(info["inputs"]), names=tuple(info["names"]),
                  rigid_y=ry, rigid_a=ra, validity={}, identification_time=0.0, reduction=red)
         fm._constant_rows(data)
-        vfile = derived_file(fm, "validity").with_suffix(".json")
-        if vfile.exists():
-            validity = json.loads(vfile.read_text())
-        else:
+        validity = load_validity(fm)
+        if validity is None:
             mid, _ = identify_grid(machine, model, mids, y_ref)
             if red is not None:
                 mid = reduce_pose_data(mid, red)
             validity = check_fit(fm, mids, mid)
-            atomic_write_json(vfile, validity, private=True)
+            store_validity(fm, validity)
         validity["tolerance"] = s.tolerance
         validity["valid_cells"] = [e <= s.tolerance for e in validity["cell_error"]]
         fm.validity = validity

@@ -38,8 +38,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..._util.compiled import cached_njit
 from ...control import bank_kernel, bank_state
-from ...control.bank_kernel import _njit
 from ...physics.friction import saturated_force
 
 __all__ = ["run_fast_loop", "CHANNEL_DEAD_BAND", "CHANNEL_FRICTION", "CHANNEL_STIFFNESS"]
@@ -47,8 +47,9 @@ __all__ = ["run_fast_loop", "CHANNEL_DEAD_BAND", "CHANNEL_FRICTION", "CHANNEL_ST
 #: the products of the loop (:func:`_mv`) may reorder their sums (vectorised) and fuse multiply-adds;
 #: nothing else is relaxed (no finite-math assumptions: the loop checks for non-finite states)
 _FASTMATH = frozenset({"reassoc", "contract"})
-_njit_fm = (bank_kernel.numba.njit(cache=True, nogil=True, fastmath=set(_FASTMATH)) if bank_kernel.numba is not None
-            else _njit)
+#: the loop inlines the bank's kernel and the friction law: its disk cache is keyed on all their sources
+_njit = cached_njit(__file__, nogil=True)
+_njit_fm = cached_njit(__file__, nogil=True, fastmath=set(_FASTMATH))
 
 #: the friction elements' law (:func:`feeddrive.physics.friction.saturated_force`), compiled into the loop
 _friction_force = _njit(saturated_force)

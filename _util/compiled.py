@@ -1,0 +1,199 @@
+"""Compiled kernels (numba) whose on-disk cache cannot go stale.
+
+numba's own cache (``cache=True``) checks only the source file of the cached function itself: a
+kernel that inlines functions or freezes constants of other modules (the fast engine's loop
+inlines the bank's current cycles and the friction law) would be loaded from the cache after one
+of those modules changed - an upgraded installation or a switched branch running the old code,
+without a word.
+
+:func:`cached_njit` makes the cache a function of every source file a kernel can compile in: the
+module that defines the kernels and, transitively, every module of the package it imports at
+module level (:func:`kernel_sources`; only module-level imports can put code or constants into a
+compiled function). Their SHA-256 (with the numba and Python versions) names the cache folder,
+``$FEEDDRIVE_CACHE/numba/<digest>``, set as numba's cache folder while the kernels are decorated
+(numba reads it then). A changed source gives another folder, hence a fresh compilation; the
+folders of other digests not used for :data:`KEEP_DAYS` days are removed. A cache folder that
+cannot be written gives kernels without a disk cache (compiled in every process) and a
+:class:`~feeddrive._util.cache.CacheWarning`.
+
+The digest is computed once per module per process (a few source files: well below a
+millisecond each).
+"""
+from __future__ import annotations
+
+import ast
+import contextlib
+import hashlib
+import os
+import shutil
+import sys
+import tempfile
+import time
+import warnings
+from functools import lru_cache
+from pathlib import Path
+
+__all__ = ["cached_njit", "kernel_sources", "kernel_digest", "kernel_cache_folder", "KEEP_DAYS", "numba"]
+
+try:  # numba is a dependency; without it (a broken installation) the kernels stay Python functions
+    import numba
+except ImportError:  # pragma: no cover - exercised only without numba
+    numba = None
+
+#: the package's root folder (the folder of ``feeddrive/__init__.py``)
+PACKAGE_ROOT = Path(__file__).resolve().parents[1]
+#: cache folders of other source digests are removed after this many days without use
+KEEP_DAYS = 30.0
+
+
+def _module_file(base: Path, name: str) -> Path | None:
+    """The source file of the module ``name`` in the package folder ``base`` (or None)."""
+    f = base / f"{name}.py"
+    if f.is_file():
+        return f
+    f = base / name / "__init__.py"
+    return f if f.is_file() else None
+
+
+def _imported_files(path: Path) -> set[Path]:
+    """The package's source files imported at module level by the source file ``path``."""
+    tree = ast.parse(path.read_bytes(), filename=str(path))
+    here = path.parent
+    found: set[Path] = set()
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = here
+                for _ in range(node.level - 1):
+                    base = base.parent
+                parts = node.module.split(".") if node.module else []
+            elif node.module and node.module.split(".")[0] == "feeddrive":
+                base, parts = PACKAGE_ROOT, node.module.split(".")[1:]
+            else:
+                continue
+            for p in parts[:-1]:
+                base = base / p
+            if parts:
+                target = _module_file(base, parts[-1])
+                if target is None:
+                    continue
+                if target.name == "__init__.py":   # from package import names: modules or the package's names
+                    pkg = target.parent
+                    for alias in node.names:
+                        sub = _module_file(pkg, alias.name)
+                        found.add(sub if sub is not None else target)
+                else:
+                    found.add(target)
+            else:  # from . import name
+                for alias in node.names:
+                    sub = _module_file(base, alias.name)
+                    if sub is not None:
+                        found.add(sub)
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                parts = alias.name.split(".")
+                if parts[0] == "feeddrive" and len(parts) > 1:
+                    base = PACKAGE_ROOT.joinpath(*parts[1:-1])
+                    target = _module_file(base, parts[-1])
+                    if target is not None:
+                        found.add(target)
+    return {f.resolve() for f in found}
+
+
+def kernel_sources(module_file: str | os.PathLike) -> list[Path]:
+    """Every source file a kernel defined in ``module_file`` can compile in: the file and,
+    transitively, the package's modules it imports at module level; sorted."""
+    todo = [Path(module_file).resolve()]
+    seen: set[Path] = set()
+    while todo:
+        f = todo.pop()
+        if f in seen:
+            continue
+        seen.add(f)
+        todo.extend(_imported_files(f) - seen)
+    return sorted(seen)
+
+
+@lru_cache(maxsize=None)
+def kernel_digest(module_file: str) -> str:
+    """SHA-256 (hex, 24 digits) of :func:`kernel_sources` of ``module_file`` (their paths relative to
+    the package and their bytes), the numba version and the Python version."""
+    h = hashlib.sha256()
+    h.update(f"numba {getattr(numba, '__version__', 'none')}; python {sys.version}\0".encode())
+    for f in kernel_sources(module_file):
+        try:
+            rel = f.relative_to(PACKAGE_ROOT).as_posix()
+        except ValueError:
+            rel = f.as_posix()
+        h.update(rel.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()[:24]
+
+
+def kernel_cache_folder(module_file: str | os.PathLike) -> Path:
+    """The numba cache folder of the kernels of ``module_file``: ``$FEEDDRIVE_CACHE/numba/<digest>``."""
+    from .cache import cache_dir
+
+    return cache_dir("numba") / kernel_digest(str(Path(module_file).resolve()))
+
+
+def _prune(root: Path, keep: Path) -> None:
+    """Remove the digest folders of ``root`` other than ``keep`` unused for :data:`KEEP_DAYS`."""
+    limit = time.time() - KEEP_DAYS * 86400.0
+    try:
+        entries = list(root.iterdir())
+    except OSError:
+        return
+    for e in entries:
+        try:
+            if e != keep and e.is_dir() and not e.is_symlink() and e.stat().st_mtime < limit:
+                shutil.rmtree(e, ignore_errors=True)
+        except OSError:
+            continue
+
+
+def _writable(folder: Path) -> bool:
+    try:
+        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=folder).close()
+        os.utime(folder)                 # in use: not pruned
+    except OSError:
+        return False
+    return True
+
+
+@contextlib.contextmanager
+def _numba_cache_folder(folder: Path):
+    """numba's cache folder while the kernels are decorated (numba takes it at decoration)."""
+    from numba.core import config
+
+    previous = config.CACHE_DIR
+    config.CACHE_DIR = str(folder)
+    try:
+        yield
+    finally:
+        config.CACHE_DIR = previous
+
+
+def cached_njit(module_file: str | os.PathLike, **options):
+    """A decorator ``numba.njit(cache=True, **options)`` whose cache is keyed on the sources the
+    kernels of ``module_file`` (pass ``__file__``) can compile in (module docstring).
+
+    Without numba the decorated functions stay Python functions. With a cache folder that cannot
+    be written, they are compiled without a disk cache (a warning).
+    """
+    if numba is None:  # pragma: no cover - exercised only without numba
+        return lambda f: f
+    folder = kernel_cache_folder(module_file)
+    if not _writable(folder):
+        from .cache import CacheWarning
+
+        warnings.warn(f"numba cache folder {folder} cannot be written: the compiled kernels of "
+                      f"{Path(module_file).name} are compiled in every process", CacheWarning, stacklevel=2)
+        return numba.njit(cache=False, **options)
+    _prune(folder.parent, folder)
+    plain = numba.njit(cache=True, **options)
+
+    def decorate(func):
+        with _numba_cache_folder(folder):
+            return plain(func)
+    return decorate
