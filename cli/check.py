@@ -59,8 +59,9 @@ def run_check(args: argparse.Namespace) -> int:
     print("\n".join(lines))
     if args.out:
         from .._util.atomicio import atomic_write_json
-        out = Path(args.out) / "check.json"
-        atomic_write_json(out, info)
+        from .._util.output_folder import write_output_folder
+        out = write_output_folder(args.out, lambda folder: atomic_write_json(folder / "check.json", info),
+                                  facts={"machine_digest": info["digest"]})
         print(f"  written: {out}")
     return 0
 

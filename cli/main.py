@@ -10,9 +10,10 @@ Subcommands
 
 Every subcommand has ``--machine FILE`` (default: the shipped reference machine) and ``--out DIR``.
 Exit codes: 0 success; 1 an error (one line ``feeddrive: error: ... (details: LOG)`` on stderr, the
-traceback and the solver's output in ``<out>/feeddrive.log``, else ``$FEEDDRIVE_CACHE/logs/``); 2 bad
-arguments; 3 a study ran but some of its cases failed (see its report.md); 130 interrupted. Work
-beyond the limits of :mod:`feeddrive._util.work_limits` is refused before it starts (``--force`` overrides).
+traceback and the solver's output in ``<out>.partial/feeddrive.log``, else ``$FEEDDRIVE_CACHE/logs/``); 2 bad
+arguments or an output folder that holds other files; 3 a study ran but some of its cases failed (see its
+report.md), or a move ended unstable or saturated; 130 interrupted (Ctrl-C), 143 terminated (SIGTERM). ``--out``
+holds one run (:func:`run_guarded`). Work beyond the limits of :mod:`feeddrive._util.work_limits` is refused before it starts (``--force`` overrides).
 
 Extension points
 ----------------
@@ -28,9 +29,11 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
+from pathlib import Path
 from typing import Callable, Sequence
 
 from .. import __version__
+from .._util.atomicio import atomic_write_text
 from .check import add_check_parser
 from .demo import add_demo_parser
 from .errorlog import print_error, print_warning
@@ -139,45 +142,107 @@ def _warning_printer():
 
 
 
+def _command_line(argv: Sequence[str]) -> str:
+    import shlex
+
+    return "feeddrive " + " ".join(shlex.quote(a) for a in argv)
+
+
 def run_guarded(run: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
     """Run a subcommand: its exit code, or 1 after one clean line on stderr for any failure.
 
-    The line is ``feeddrive: error: <message> (details: <log>)``; the log
-    (:func:`feeddrive.cli.errorlog.write_failure_log`: ``<out>/feeddrive.log``, else the cache's
-    ``logs`` folder) holds the traceback and the solver's output. Python warnings are printed as
-    one line ``feeddrive: warning: ...`` each, a repeated one once. Ctrl-C gives 130.
+    The output folder ``--out`` holds one run (:mod:`feeddrive._util.output_folder`): the
+    command writes into a staging folder that replaces ``--out`` when the command ends (exit 0 or
+    3); a folder holding files feeddrive did not write is refused before any work (exit 2). A
+    failure prints ``feeddrive: error: <message> (details: <log>)``; the log (the traceback and
+    the solver's output) and whatever the command had finished go to ``<out>.partial``, and
+    ``--out`` keeps the previous run. Ctrl-C and SIGTERM, wherever they arrive (the Exudyn
+    pre-step included), print one line naming ``<out>.partial`` and exit 130 and 143. Python
+    warnings are printed as one line ``feeddrive: warning: ...`` each, a repeated one once.
     """
-    from .errorlog import one_line, write_failure_log
+    import contextlib
+
+    from .._util.output_folder import OutputFolderError, output_run
+    from .errorlog import LOG_NAME, log_path, one_line
+    from .interrupts import catch_interrupts
 
     argv = list(getattr(args, "_argv", None) or sys.argv[1:])
     command = argv[0] if argv else ""
-    solver = SolverOutput(command in _SOLVER_COMMANDS and not getattr(args, "list", False))
-    with warnings.catch_warnings():
+    default_out = getattr(args, "_default_out", None)
+    if getattr(args, "out", None) is None and callable(default_out):
+        args.out = default_out(args)
+    out = getattr(args, "out", None)
+    orun = None
+    with warnings.catch_warnings(), catch_interrupts() as signals:
         warnings.showwarning = _warning_printer()
+        stack = contextlib.ExitStack()
         try:
-            check_command_work(command, args)
-            code = int(run(args) or 0)
+            if out:
+                orun = stack.enter_context(output_run(out, facts={"command": _command_line(argv)}))
+        except OutputFolderError as exc:
+            print_error(one_line(exc))
+            return 2
+        solver = SolverOutput(command in _SOLVER_COMMANDS and not getattr(args, "list", False))
+        output = ""
+        try:
+            with stack:   # the output folder is swapped in at the end of this block, or kept as partial
+                try:
+                    check_command_work(command, args)
+                    code = int(run(args) or 0)
+                    output = solver.close()
+                    if output.strip():
+                        atomic_write_text(orun.folder / LOG_NAME if orun else log_path(None), output)
+                except BaseException as exc:
+                    output = solver.close()
+                    if signals.signum is None and not isinstance(exc, (KeyboardInterrupt, SystemExit)):
+                        _write_log(orun, argv, exc, output)
+                    raise
         except KeyboardInterrupt:
-            solver.close()
-            print_error("interrupted")
-            return 130
+            return _interrupted(signals, orun, out)
         except SystemExit as exc:  # a bad argument found after parsing
-            solver.close()
             return exc.code if isinstance(exc.code, int) else 1
         except Exception as exc:  # noqa: BLE001 - every failure: one line, the detail in the log
-            output = solver.close()
-            try:
-                log = write_failure_log(getattr(args, "out", None), argv, exc, output)
-                where = f" (details: {log})"
-            except OSError:
-                where = ""
+            if signals.signum is not None:   # an interrupt that a library reported as its own error
+                return _interrupted(signals, orun, out)
+            where = ""
+            if orun is not None and orun.partial is not None and (orun.partial / LOG_NAME).is_file():
+                where = f" (details: {orun.partial / LOG_NAME})"
+            elif getattr(exc, "_feeddrive_log", None):
+                where = f" (details: {exc._feeddrive_log})"
             print_error(one_line(exc) + where)
             return 1
-    output = solver.close()
     if output.strip():
-        from .errorlog import log_path
-        from .._util.atomicio import atomic_write_text
-        log = atomic_write_text(log_path(getattr(args, "out", None)), output)
+        log = orun.target / LOG_NAME if orun and orun.status == "complete" else log_path(None)
         print_warning(f"the solver printed messages; see {log}")
     return code
 
+
+def _write_log(orun, argv, exc: BaseException, output: str) -> None:
+    """The log of a failed command: into the run's folder (it goes to ``<out>.partial``), else the
+    cache's ``logs`` folder; its path is kept on the exception when it is not in the run."""
+    from .errorlog import write_failure_log
+
+    try:
+        path = write_failure_log(orun.folder if orun is not None else None, argv, exc, output)
+    except OSError:
+        try:
+            path = write_failure_log(None, argv, exc, output)
+        except OSError:
+            return
+    if orun is None or orun.folder not in path.parents:
+        try:
+            exc._feeddrive_log = path
+        except AttributeError:  # pragma: no cover - an exception type without a __dict__
+            pass
+
+
+def _interrupted(signals, orun, out) -> int:
+    """The one line of an interrupted command; its exit code."""
+    what = "interrupted" if signals.name == "SIGINT" else "terminated"
+    line = f"{what} ({signals.name})"
+    if orun is not None and orun.partial is not None:
+        line += f"; the finished parts are in {orun.partial}"
+    if out:
+        line += f"; {out} keeps the previous run" if Path(out).exists() else "; nothing was written to " + str(out)
+    print_error(line)
+    return signals.exit_code

@@ -70,9 +70,10 @@ def run_modes(args) -> int:
     data["energy"] = [data["energy"][i] for i in keep]
     data["machine"] = machine.name
     if getattr(args, "out", None):
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(out / "modes.json", data, indent=2)
+        from .._util.output_folder import write_output_folder
+
+        write_output_folder(args.out, lambda folder: atomic_write_json(folder / "modes.json", data, indent=2),
+                            facts={"machine_digest": machine.digest(), "pose": pose.label(), "model": variant})
     if args.json:
         print(json_text(data, indent=None))
     else:

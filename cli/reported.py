@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Sequence
 
 from .. import __version__
+from .._util.output_folder import MANIFEST, write_output_folder
 from ..config.reader import load_machine
 
 __all__ = ["run_reported", "import_optional"]
@@ -38,40 +39,41 @@ def run_reported(module: str, function: str, machine_path: Path, out: Path, titl
     if mod is None or not hasattr(mod, function):
         raise ValueError(f"the study is not available in this installation ({module}.{function} is missing)")
     machine = load_machine(machine_path)
-    out.mkdir(parents=True, exist_ok=True)
     started = time.time()
-    result = getattr(mod, function)(machine, out, **study_kw)
-    summary = result.summary() if hasattr(result, "summary") else str(result)
-    from .._util.atomicio import json_text
-    print(json_text(summary).rstrip("\n") if isinstance(summary, dict) else str(summary))
-    figures_of = getattr(result, "figures", None)
-    scalars = figures_of() if callable(figures_of) else None
-    if isinstance(scalars, dict) and not isinstance(summary, dict):
-        summary = {"summary": str(summary), **scalars}
 
-    def fresh(p: Path) -> bool:
-        return p.is_file() and p.stat().st_mtime >= started - 1.0
+    def write(folder: Path) -> None:
+        result = getattr(mod, function)(machine, folder, **study_kw)
+        summary = result.summary() if hasattr(result, "summary") else str(result)
+        from .._util.atomicio import json_text
+        print(json_text(summary).rstrip("\n") if isinstance(summary, dict) else str(summary))
+        figures_of = getattr(result, "figures", None)
+        scalars = figures_of() if callable(figures_of) else None
+        if isinstance(scalars, dict) and not isinstance(summary, dict):
+            summary = {"summary": str(summary), **scalars}
+        # the folder is this run's own (a fresh staging folder): everything in it was made now
+        made = sorted(p for p in folder.rglob("*")
+                      if p.is_file() and p.name not in ("report.md", "summary.json", MANIFEST))
+        figures = [p for p in made if p.suffix.lower() in (".png", ".svg", ".pdf")]
+        files = [p for p in made if p not in figures]
+        if not (folder / "report.md").is_file():
+            from datetime import datetime, timezone
 
-    made = sorted(p for p in out.rglob("*") if fresh(p) and p.name not in ("report.md", "summary.json"))
-    figures = [p for p in made if p.suffix.lower() in (".png", ".svg", ".pdf")]
-    files = [p for p in made if p not in figures]
-    if not fresh(out / "report.md"):
-        from datetime import datetime, timezone
+            from ..config.design_model import describe as describe_design_model
+            from ..parameter_study.report import write_run_report
+            facts = {
+                "study": f"`{module}.{function}`",
+                "machine": f"`{machine.name}` ({machine.source})",
+                "machine file": f"`{machine_path}` (sha256 `{file_sha256(machine_path)[:16]}`)",
+                "machine digest": f"`{machine.digest()}`",
+                "design model": describe_design_model(machine),
+                "package version": f"feeddrive {__version__}",
+                "date (UTC)": datetime.fromtimestamp(started, timezone.utc).replace(microsecond=0).isoformat(),
+                "wall time": f"{time.time() - started:.1f} s",
+                "executor": "serial (this process)",
+                "command": "`feeddrive " + " ".join(shlex.quote(a) for a in argv) + "`",
+            }
+            write_run_report(folder, title=title, facts=facts, summary=summary, figures=figures, files=files)
 
-        from ..config.design_model import describe as describe_design_model
-        from ..parameter_study.report import write_run_report
-        facts = {
-            "study": f"`{module}.{function}`",
-            "machine": f"`{machine.name}` ({machine.source})",
-            "machine file": f"`{machine_path}` (sha256 `{file_sha256(machine_path)[:16]}`)",
-            "machine digest": f"`{machine.digest()}`",
-            "design model": describe_design_model(machine),
-            "package version": f"feeddrive {__version__}",
-            "date (UTC)": datetime.fromtimestamp(started, timezone.utc).replace(microsecond=0).isoformat(),
-            "wall time": f"{time.time() - started:.1f} s",
-            "executor": "serial (this process)",
-            "command": "`feeddrive " + " ".join(shlex.quote(a) for a in argv) + "`",
-        }
-        write_run_report(out, title=title, facts=facts, summary=summary, figures=figures, files=files)
+    write_output_folder(out, write, facts={"machine_digest": machine.digest()})
     print(f"report: {out / 'report.md'}")
     return 0

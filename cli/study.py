@@ -124,5 +124,10 @@ def add_study_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--list", action="store_true", help="list the registered studies and exit")
     p.add_argument("--force", action="store_true",
                    help="run even when the number of cases exceeds the limit or the available memory")
-    p.set_defaults(_run=run_study)
+    p.set_defaults(_run=run_study, _default_out=_default_out)
     return p
+
+
+def _default_out(args: argparse.Namespace) -> str | None:
+    """The output folder of a study without ``--out``: ``results/<study file name>``."""
+    return str(Path("results") / Path(args.file).stem) if args.file and not args.list else None

@@ -231,13 +231,18 @@ class FitResult:
     def save(self, out_dir: str | os.PathLike, *, figures: bool = True) -> dict[str, Path]:
         """Write ``fitted.toml`` (checked before it is renamed into place), ``fit.json``,
         ``report.md`` and, unless ``figures`` is false, ``fit_overview.png`` and one Bode figure
-        ``fit_<n>.png`` per measurement into ``out_dir``. Returns name -> path."""
+        ``fit_<n>.png`` per measurement into the output folder ``out_dir`` (one run:
+        :mod:`feeddrive._util.output_folder`). Returns name -> path."""
+        from .._util.output_folder import write_output_folder
+
+        return write_output_folder(out_dir, lambda folder: self._write(folder, figures),
+                                   facts={"machine_digest": self.machine.digest()})
+
+    def _write(self, out: Path, figures: bool) -> dict[str, Path]:
         from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
         from .fitted_file import write_fitted_machine
         from .report import fit_report, fitted_notes
 
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
         files: dict[str, Path] = {}
         files["fitted"] = write_fitted_machine(self.machine, out / "fitted.toml", fitted_notes(self))
         files["json"] = atomic_write_json(out / "fit.json", self.summary(), indent=2)

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
+from .._util.output_folder import final_path, output_facts, output_writer
 from .results import StudyResult, StudyTable
 
 __all__ = ["write_study_outputs", "render_study_report", "study_figures", "write_run_report",
@@ -172,6 +173,7 @@ def render_study_report(result: StudyResult, files: Mapping[str, Path], out_dir:
     return "\n".join(lines).rstrip() + "\n"
 
 
+@output_writer("out_dir")
 def write_study_outputs(result: StudyResult, out_dir: str | os.PathLike, *, figures: bool = True) -> dict[str, Path]:
     """Write ``cases.csv``, the figures, ``summary.json`` and ``report.md`` into ``out_dir``.
 
@@ -181,7 +183,8 @@ def write_study_outputs(result: StudyResult, out_dir: str | os.PathLike, *, figu
         File name -> path of every file written.
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    output_facts(out_dir, **{k: v for k, v in (("study", result.info.study), ("machine_digest", result.info.machine_digest))
+                             if v})
     files: dict[str, Path] = {"cases.csv": out_dir / "cases.csv"}
     result.table.to_csv(files["cases.csv"])
     if figures:
@@ -242,6 +245,7 @@ def render_run_report(title: str, facts: Mapping[str, Any], summary: Any, figure
     return "\n".join(lines).rstrip() + "\n"
 
 
+@output_writer("out_dir")
 def write_run_report(out_dir: str | os.PathLike, *, title: str, facts: Mapping[str, Any], summary: Any,
                      figures: Sequence[Path] = (), files: Sequence[Path] = ()) -> dict[str, Path]:
     """Write ``report.md`` and ``summary.json`` for a study run (any study).
@@ -263,7 +267,6 @@ def write_run_report(out_dir: str | os.PathLike, *, title: str, facts: Mapping[s
         ``{"report.md": path, "summary.json": path}``.
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     report, summ = out_dir / "report.md", out_dir / "summary.json"
     data = {"run": dict(facts), "summary": summary if isinstance(summary, Mapping) else str(summary),
             "figures": [str(f) for f in figures], "files": [str(f) for f in files]}

@@ -76,10 +76,12 @@ class SimulationResult:
         return df
 
     def save(self, out_dir) -> Path:
-        """Write the signals as ``signals.csv`` (time first, full precision) to ``out_dir``, atomically."""
+        """Write the signals as ``signals.csv`` (time first, full precision) into the output folder
+        ``out_dir`` (one run: :mod:`feeddrive._util.output_folder`)."""
         from .._util.atomicio import atomic_write_text
+        from .._util.output_folder import write_output_folder
 
         df = self.to_pandas()
-        head = [f"# engine: {self.engine}", f"# model: {self.model}", f"# step_s: {self.step!r}"]
-        return atomic_write_text(Path(out_dir) / "signals.csv",
-                                 "\n".join(head) + "\n" + df.to_csv(float_format="%.17g"))
+        text = f"# step_s: {self.step!r}\n" + df.to_csv(float_format="%.17g")
+        return write_output_folder(out_dir, lambda folder: atomic_write_text(folder / "signals.csv", text),
+                                   facts={"engine": self.engine, "model": self.model})

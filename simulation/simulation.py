@@ -334,10 +334,13 @@ class MoveResult:
         apply, e.g. the overshoot of a standing axis, is ``null`` with its reason under
         ``"undefined"``). Returns the paths by name.
         """
+        from .._util.output_folder import write_output_folder
+
+        return write_output_folder(out_dir, self._write)
+
+    def _write(self, out: Path) -> dict[str, Path]:
         from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
 
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
         cols = self.run.trace_columns()
         header = ",".join(["time_s", *cols])
         data = np.column_stack([self.run.t, *cols.values()])

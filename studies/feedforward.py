@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
+from .._util.output_folder import output_facts, output_writer
 from ..flatness import YAModel
 from ..flatness.transition import AxisLimits, TransitionResult, joint_move, optimal_transition_time
 
@@ -239,6 +240,7 @@ def _forward_check(model, plan, t) -> dict[str, float]:
     return {"y": float(np.max(np.abs(sim["y"] - Y[0]))), "phi_L": float(np.max(np.abs(sim["phi_L"] - PHI[0])))}
 
 
+@output_writer("out_dir")
 def run_feedforward_study(machine, out_dir, y_move=(0.0, 0.3), a_move_deg=(0.0, 90.0), *,
                           r: int = 4, samples: int = 4001, t_pad: float = 0.1,
                           simulate: bool = True) -> FeedforwardStudyResult:
@@ -285,7 +287,8 @@ def run_feedforward_study(machine, out_dir, y_move=(0.0, 0.3), a_move_deg=(0.0, 
                                     design_model=source)
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    digest = machine.digest() if callable(getattr(machine, "digest", None)) else None
+    output_facts(out, machine=name, model="lumped (flatness)", **({"machine_digest": digest} if digest else {}))
     files = {"csv": out / "feedforward.csv", "json": out / "feedforward.json",
              "png": out / "feedforward.png"}
     buf = io.StringIO()

@@ -82,6 +82,7 @@ from ..simulation.moves import (DEFAULT_FEEDFORWARDS, DEFAULT_T_PRE, FEEDFORWARD
                                 MovePlan, MoveRun, MoveVariant, checked_number as _finite,
                                 checked_pair as _pair, plan_moves, simulate_move, variant_of as _variant)
 from .positioning_result import PANELS, PositioningStudyResult
+from .._util.output_folder import output_writer
 
 __all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "DEFAULT_FEEDFORWARDS", "SCENARIOS", "PANELS", "METRIC_FIELDS",
            "MovePlan", "MoveRun", "PositioningStudyResult", "plan_moves", "simulate_move",
@@ -125,6 +126,7 @@ def _read_measured(measured) -> dict[str, tuple]:
     return out
 
 
+@output_writer("out_dir")
 def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=None,
                           y_move=(0.0, 0.1), a_move_deg=(0.0, 30.0),
                           scenarios: Sequence[str] = ("joint", "a_only", "y_only"),
@@ -270,6 +272,10 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
                 continue
             runs[(sc, v.name)] = run
             rows.extend(run.metrics(machine, tol, METRIC_AXES))
+            if out_dir is not None:
+                from .positioning_report import write_trace
+
+                write_trace(out_dir, run, machine=machine, model=kind, engine=engine, pose=pose)
 
     deviations = {}
     if meas:

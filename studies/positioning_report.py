@@ -14,11 +14,32 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .._util.atomicio import atomic_write_json, atomic_write_text
+from .._util.output_folder import output_facts, output_writer
 from .positioning_result import PositioningStudyResult
 
-__all__ = ["write_positioning_study"]
+__all__ = ["write_positioning_study", "write_trace"]
 
 
+def trace_path(out_dir: str | os.PathLike, scenario: str, feedforward: str) -> Path:
+    """The trace file of a run in the study's output folder."""
+    return Path(out_dir) / "traces" / f"{scenario}_{feedforward}.csv"
+
+
+@output_writer("out_dir")
+def write_trace(out_dir: str | os.PathLike, run, *, machine, model: str, engine: str, pose) -> Path:
+    """Write the trace of one finished run (a :class:`~feeddrive.simulation.moves.MoveRun`) into
+    ``out_dir/traces/<scenario>_<feedforward>.csv`` (as soon as it is finished: an interrupted
+    study keeps it); its header names the machine digest, pose, model, engine and run."""
+    from ..analysis.measurements import MeasuredTrace, write_trace_csv
+
+    p = trace_path(out_dir, run.scenario, run.variant.name)
+    output_facts(out_dir, machine_digest=machine.digest(), pose=pose.label(), model=model, engine=engine)
+    meta = {"scenario": run.scenario, "feedforward": run.variant.name, "machine": machine.name, "model": model,
+            "engine": engine, "t_S": repr(run.t_S), "t_E": repr(run.t_E)}
+    return write_trace_csv(p, MeasuredTrace(run.t, run.trace_columns(), p.name, meta))
+
+
+@output_writer("out_dir")
 def write_positioning_study(result: PositioningStudyResult, out_dir: str | os.PathLike, *, machine,
                             started: float, meas: Mapping[str, Any], figure: bool = True,
                             command: str | None = None, machine_file=None,
@@ -54,7 +75,6 @@ def write_positioning_study(result: PositioningStudyResult, out_dir: str | os.Pa
     """
     from .. import __version__
     from ..config.design_model import describe, override_table
-    from ..analysis.measurements import MeasuredTrace, write_trace_csv
     from ..parameter_study.report import write_run_report
 
     runs, failed, deviations = result.runs, result.failed, result.measured
@@ -63,13 +83,12 @@ def write_positioning_study(result: PositioningStudyResult, out_dir: str | os.Pa
     y_move = plan.y_move
     a_deg = tuple(math.degrees(v) for v in plan.a_move)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    output_facts(out, machine_digest=machine.digest(), pose=pose.label(), model=kind, engine=engine)
     files: dict[str, Path] = {}
     for (sc, vn), r in runs.items():
-        p = out / "traces" / f"{sc}_{vn}.csv"
-        meta = {"scenario": sc, "feedforward": vn, "machine": machine.name, "model": kind, "engine": engine,
-                "t_S": repr(r.t_S), "t_E": repr(r.t_E)}
-        write_trace_csv(p, MeasuredTrace(r.t, r.trace_columns(), p.name, meta))
+        p = trace_path(out, sc, vn)
+        if not p.is_file():   # written when the run finished (run_positioning_study)
+            write_trace(out, r, machine=machine, model=kind, engine=engine, pose=pose)
         files[f"traces/{p.name}"] = p
     files["metrics.csv"] = atomic_write_text(out / "metrics.csv", result.to_csv())
     files["metrics.md"] = atomic_write_text(out / "metrics.md", result.to_markdown())

@@ -29,6 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
+from .._util.output_folder import output_writer
+
 __all__ = ["SeedStudyResult", "run_seed_study"]
 
 
@@ -68,6 +70,7 @@ class SeedStudyResult:
         return out
 
 
+@output_writer("out_dir")
 def run_seed_study(machine, out_dir: str | os.PathLike, *, frf_pose=None, positioning: Mapping[str, Any] | None = None,
                    flexible_frf: bool = True) -> SeedStudyResult:
     """Run the paper's studies on ``machine`` into ``out_dir`` (see the module docstring).

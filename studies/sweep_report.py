@@ -13,6 +13,7 @@ from typing import Sequence
 import numpy as np
 
 from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text, new_figure
+from .._util.output_folder import output_facts, output_writer
 
 __all__ = ["LINE_FIGURES", "MAP_FIGURES", "FIGURE_KINDS", "lines_figure", "map_figure", "write_pose_sweep"]
 
@@ -104,8 +105,9 @@ def map_figure(res, panels: Sequence[tuple[str, str]], path: str | os.PathLike |
 FIGURE_KINDS = ("lines", "maps")
 
 
+@output_writer("out_dir")
 def write_pose_sweep(res, out_dir: str | os.PathLike, *, machine_name: str, model: str,
-                     figures: bool | Sequence[str] = True):
+                     figures: bool | Sequence[str] = True, machine_digest: str | None = None):
     """Write the pose sweep ``res`` into ``out_dir`` (see the module docstring); returns ``res``
     with ``files`` (name -> path).
 
@@ -116,7 +118,8 @@ def write_pose_sweep(res, out_dir: str | os.PathLike, *, machine_name: str, mode
     if kinds - set(FIGURE_KINDS):
         raise ValueError(f"figures: expected True, False or a subset of {FIGURE_KINDS}, got {figures!r}")
     d = Path(out_dir)
-    d.mkdir(parents=True, exist_ok=True)
+    output_facts(d, **({"machine_digest": machine_digest} if machine_digest else {}), machine=machine_name,
+                 model=model)
     table = res.table
     files: dict[str, Path] = {}
     p = d / "pose_sweep.csv"

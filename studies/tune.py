@@ -47,6 +47,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
+from .._util.output_folder import output_facts, output_writer
 from .._util.deprecation import renamed, renamed_keyword
 from ..control.autotune import tune_axis_loops
 from ..control.tune_data import (PlantCase, SpeedSettings, TuneBounds, TuneRequirements, TuneResult,
@@ -433,6 +434,7 @@ def _positioning_lines(pos: Mapping[str, Any]) -> list[str]:
     return lines
 
 
+@output_writer("out_dir")
 def run_tune_study(machine, out_dir, *, axes: Sequence[str] = ("Y", "A"), poses=None,
                    requirements: TuneRequirements = TuneRequirements(), model: str = "rigid",
                    measured: Mapping[str, Mapping] | None = None, bounds: TuneBounds = TuneBounds(),
@@ -449,7 +451,7 @@ def run_tune_study(machine, out_dir, *, axes: Sequence[str] = ("Y", "A"), poses=
     from ..config.writer import save_machine
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    output_facts(out, machine_digest=machine.digest(), model=kind)
     mt = tune_machine(machine, axes, poses, requirements, kind, measured, bounds, frequencies)
     files: dict[str, Path] = {}
     files["machine"] = save_machine(mt.tuned, out / f"{machine.name}_tuned.toml")

@@ -152,7 +152,9 @@ def test_demo_and_feedforward_hand_off_and_report(capsys, tmp_path, monkeypatch)
     out = tmp_path / "ff"
     code, stdout, err = run(capsys, "feedforward", "--out", str(out))
     assert code == 0, err
-    assert calls == [("reference", out)] and "peak |e| 1.25 um" in stdout
+    # the study writes into the run's staging folder beside --out, which then takes --out's place
+    assert [c[0] for c in calls] == ["reference"] and calls[0][1].parent == out.parent
+    assert not calls[0][1].exists() and "peak |e| 1.25 um" in stdout
     report = (out / "report.md").read_text()
     assert "](errors.png)" in report and "](errors.csv)" in report and "| peak_error_um | 1.25 |" in report
     assert "```\npeak |e| 1.25 um\n```" in report and "| ratios | {Y.torque: 0.840189} |" in report
@@ -186,7 +188,7 @@ def test_demo_hands_off_to_the_seed_study(capsys, tmp_path, monkeypatch):
     out = tmp_path / "demo"
     code, stdout, err = run(capsys, "demo", "--out", str(out))
     assert code == 0, err
-    assert calls == [("reference", out)]
+    assert [c[0] for c in calls] == ["reference"] and calls[0][1].parent == out.parent and not calls[0][1].exists()
     report = (out / "report.md").read_text()
     assert "](frf/frf_Y.png)" in report and "seed_study.run_seed_study" in report
     assert json.loads((out / "summary.json").read_text())["summary"]["t_T_feedforward_s"] == 1.5

@@ -81,7 +81,8 @@ def _absurd(tmp_path) -> Path:
 @pytest.mark.parametrize("command", SUBCOMMANDS)
 def test_errors_exit_1_with_one_line_naming_the_log(capsys, tmp_path, command):
     """A physically absurd machine file (backlash 1000 rad) for every subcommand: exit 1, one line
-    naming the file, the key and the log file; the log holds the traceback."""
+    naming the file, the key and the log file; the log holds the traceback and goes to
+    ``<out>.partial``."""
     absurd = _absurd(tmp_path)
     out = tmp_path / "out"
     if command == "study":
@@ -98,10 +99,11 @@ def test_errors_exit_1_with_one_line_naming_the_log(capsys, tmp_path, command):
     line = error_line(err)
     assert code == 1
     assert "absurd.toml: a_axis.backlash: 1000 rad is outside the possible range" in line
-    log = out / "feeddrive.log"
+    log = tmp_path / "out.partial" / "feeddrive.log"   # a failed run's log goes with its finished parts
     assert line.endswith(f"(details: {log})")
     text = log.read_text()
     assert "Traceback (most recent call last)" in text and "MachineConfigError" in text
+    assert not out.exists()   # the failed run left no output folder
 
 
 @pytest.mark.parametrize("kind", ["fifo", "dev-zero"])
@@ -178,7 +180,7 @@ def test_an_unexpected_exception_is_one_clean_line_and_the_detail_is_logged(caps
     assert code == 1
     assert line.startswith("feeddrive: error: KeyError: node 7; EXUDYN: solver failed; at solver.py:42 step 1203")
     assert "***" not in line and "===" not in line and "/opt/" not in line
-    log = (tmp_path / "o" / "feeddrive.log").read_text()
+    log = (tmp_path / "o.partial" / "feeddrive.log").read_text()
     assert "*" * 60 in log and "/opt/site-packages/exudyn/solver.py" in log and "in explode" in log
 
 

@@ -24,8 +24,9 @@ def result(reference, tmp_path_factory):
 def test_files_and_figures(result):
     assert set(result.files) == {"csv", "json", "png"}
     assert result.files["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    data = np.loadtxt(result.files["csv"], delimiter=",", skiprows=2)
-    header = result.files["csv"].read_text().splitlines()[0].split(",")
+    lines = [ln for ln in result.files["csv"].read_text().splitlines() if not ln.startswith("#")]  # header lines
+    header = lines[0].split(",")
+    data = np.loadtxt(lines[1:], delimiter=",")
     assert header == list(CSV_COLUMNS) and data.shape == (result.t.size, len(CSV_COLUMNS))
     np.testing.assert_array_equal(data[:, header.index("M_Y")], result.feedforward["M_Y"])  # %.17g
     figures = json.loads(result.files["json"].read_text())

@@ -36,7 +36,8 @@ def test_tiny_move_runs_and_writes_the_study(capsys, tmp_path):
     code, out, err = run(capsys, "move", "--out", str(out_dir), "--spectral-radius", "0.8", *TINY)
     assert code == 0, err
     assert "y_only" in out and f"report: {out_dir / 'report.md'}" in out
-    rows = list(csv.DictReader(open(out_dir / "metrics.csv", newline="")))
+    with open(out_dir / "metrics.csv", newline="") as fh:   # after the header lines of what produced it
+        rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
     assert {(r["feedforward"], r["axis"]) for r in rows} == {
         (f, a) for f in ("scurve_standard", "poly_exact") for a in ("Y", "A", "WCP", "WCP_dynamic", "WCP_static")}
     summary = json.loads((out_dir / "summary.json").read_text())

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..._util.atomicio import atomic_write_json, atomic_write_text
+from ..._util.output_folder import output_facts, output_writer
 from .result import AxisFRFs, FRFStudyResult, frf_figure
 
 __all__ = ["frf_report", "frf_csv", "write_frf_study"]
@@ -99,15 +100,21 @@ def frf_csv(r: AxisFRFs) -> str:
     return "\n".join(rows) + "\n"
 
 
+@output_writer("out_dir")
 def write_frf_study(res: FRFStudyResult, out_dir: str | os.PathLike, *, figures: bool = True,
-                    coherence_min: float = 0.9) -> FRFStudyResult:
-    """Write ``res`` into ``out_dir`` (atomic writes): ``frf_<axis>_<method>.csv``, ``frf_<axis>.png``
-    (unless ``figures`` is false), ``summary.json`` and ``report.md``.
+                    coherence_min: float = 0.9, machine=None) -> FRFStudyResult:
+    """Write ``res`` into the output folder ``out_dir`` (one run,
+    :mod:`feeddrive._util.output_folder`): ``frf_<axis>_<method>.csv``, ``frf_<axis>.png`` (unless
+    ``figures`` is false), ``summary.json`` and ``report.md``; the CSVs name the pose, the model
+    and (given ``machine``) the machine digest in their header lines.
 
     Returns ``res`` with ``files`` (name -> path) filled in.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    facts = {"machine_digest": machine.digest()} if machine is not None else {}
+    engine = dict(res.measurement or {}).get("engine")
+    output_facts(out, **facts, pose=res.pose.label(), model=res.model,
+                 **({"engine": engine} if engine else {}))
     files: dict[str, Path] = {}
     for a, by_method in res.results.items():
         for meth, r in by_method.items():
