@@ -106,7 +106,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--axes", type=_axes, default=("Y", "A"), metavar="Y,A", help="axes (default Y,A)")
     p.add_argument("--f-min", type=_positive, default=1.0, metavar="HZ", help="lowest frequency (default 1)")
     p.add_argument("--f-max", type=_positive, default=None, metavar="HZ",
-                   help="highest frequency (default: just below the speed cycle's Nyquist frequency)")
+                   help="highest frequency, at most the speed cycle's Nyquist frequency (default: just below "
+                        "it); margins and bandwidths are computed below the Nyquist frequency of each loop")
     p.add_argument("--excite", choices=("all", "guide"), default="all",
                    help="excite every drive of the axis (default) or the guide drive only")
     p.add_argument("--measured", type=_measured, action="append", default=[], metavar="AXIS:KIND=FILE",
@@ -204,6 +205,13 @@ def run_frf(args) -> int:
         return 2
     modal_tol, modal_band = modal
     machine = load_machine(args.machine or reference_machine_path())
+    if args.f_max is not None:
+        from ..studies.frf.linearised import check_f_max
+        try:
+            check_f_max(machine, args.f_max, "--f-max")
+        except ValueError as exc:
+            print(f"feeddrive: error: {exc}", file=sys.stderr)
+            return 2
     res = run_frf_study(machine, Path(args.out), pose=pose, model=args.model,
                         axes=args.axes, f_min=args.f_min, f_max=args.f_max,
                         methods=("linearised",) if args.no_simulated else ("linearised", "simulated"),

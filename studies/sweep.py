@@ -78,13 +78,13 @@ def pose_modes(model, lin, n_max: int | None = None) -> PoseModes:
 
 def _pose_metrics(machine, s: Mapping[str, Any], model, lin) -> dict[str, float]:
     from ..mbs_models.linearize import RIGID_BODY_LIMIT_HZ, modal_analysis
-    from .frf.linearised import axis_frfs, default_f_max
+    from .frf.linearised import axis_frfs, check_f_max, default_f_max
     from .frf.modal_check import frf_metrics
 
     pose = model.pose
     kind = str(s["model"])
     n_modes = int(s["n_modes"])
-    f_max = default_f_max(machine) if s["f_max"] is None else float(s["f_max"])
+    f_max = default_f_max(machine) if s["f_max"] is None else check_f_max(machine, s["f_max"], "pose sweep: settings.f_max")
     f = np.logspace(math.log10(float(s["f_min"])), math.log10(f_max), int(s["n_freqs"]))
     modes = modal_analysis(model, lin)
     out: dict[str, float] = {}
@@ -361,4 +361,5 @@ def run_pose_sweep(machine, out_dir: str | os.PathLike | None, *, a_deg=np.arang
         return out
     from .sweep_report import write_pose_sweep
 
-    return write_pose_sweep(out, out_dir, machine_name=machine.name, model=kind, figures=figures)
+    return write_pose_sweep(out, out_dir, machine_name=machine.name, model=kind, figures=figures,
+                            machine_digest=machine.digest())

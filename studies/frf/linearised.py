@@ -23,7 +23,7 @@ from ...config.pose import Pose
 from .excitation import excitation_plan
 from .result import DEFAULT_POSE, FRF, KINDS, UNITS, AxisFRFs
 
-__all__ = ["NYQUIST_FRACTION", "speed_nyquist_hz", "default_f_max", "linear_model", "axis_frfs", "drive_parameters",
+__all__ = ["NYQUIST_FRACTION", "speed_nyquist_hz", "loop_nyquist_hz", "check_f_max", "default_f_max", "linear_model", "axis_frfs", "drive_parameters",
            "speed_open_loop", "position_open_loop", "frf_of"]
 
 
@@ -37,6 +37,26 @@ def speed_nyquist_hz(machine) -> float:
     """Nyquist frequency of the machine's speed cycle, ``0.5 / speed_cycle``, Hz: the highest
     frequency the sampled speed loop (and an NC measurement at the speed cycle) sees."""
     return 0.5 / float(machine.sampling.speed_cycle)
+
+
+def loop_nyquist_hz(machine, kind: str) -> float:
+    """Nyquist frequency of the sampled loop an FRF of ``kind`` measures, Hz: the speed cycle's for
+    the plant and the speed loop, the position cycle's for the position loop."""
+    cycle = machine.sampling.position_cycle if kind.startswith("position") else machine.sampling.speed_cycle
+    return 0.5 / float(cycle)
+
+
+def check_f_max(machine, f_max: float, what: str = "f_max") -> float:
+    """``f_max`` (Hz) if it is at most the speed cycle's Nyquist frequency, else a ValueError
+    saying why: the sampled loops have no response of their own above it (it repeats, so margins
+    from such a grid would be those of an alias)."""
+    nyq = speed_nyquist_hz(machine)
+    f_max = float(f_max)
+    if not f_max <= nyq:
+        raise ValueError(f"{what} = {f_max:g} Hz: expected at most the speed cycle's Nyquist frequency {nyq:g} Hz "
+                         f"(0.5 / {machine.sampling.speed_cycle * 1e6:g} us): above it the sampled loops have no "
+                         f"response of their own (it repeats), so their margins would be an alias's")
+    return f_max
 
 
 def default_f_max(machine) -> float:
@@ -105,10 +125,13 @@ def position_open_loop(T: np.ndarray, f: np.ndarray, pars) -> np.ndarray:
         return Mp * T / (1.0 - Mp * T)
 
 
-def frf_of(f, H, kind, method, coherence=None, label="") -> FRF:
-    """An :class:`~.result.FRF` of ``kind`` (its unit) from frequencies ``f`` (Hz) and values ``H``."""
+def frf_of(f, H, kind, method, coherence=None, label="", machine=None) -> FRF:
+    """An :class:`~.result.FRF` of ``kind`` (its unit) from frequencies ``f`` (Hz) and values ``H``;
+    given the ``machine``, with the Nyquist frequency of the loop it measures
+    (:func:`loop_nyquist_hz`)."""
     return FRF(np.asarray(f, float), np.asarray(H, complex), kind, method,
-               UNITS.get(kind, ""), None if coherence is None else np.asarray(coherence, float), label)
+               UNITS.get(kind, ""), None if coherence is None else np.asarray(coherence, float), label,
+               None if machine is None else loop_nyquist_hz(machine, kind))
 
 
 def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, model: str = "rigid", *,
@@ -160,11 +183,12 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, m
     rs = {d.name: drive_responses(d, f) for d in drives}
     # torque-setpoint excitation r at drive j == speed-setpoint excitation r / (F_n C_n)
     u_t = np.zeros((f.size, len(names)), complex)
-    for n in plan["plant"]:
-        u_t[:, names.index(n)] = 1.0 / (rs[n].F_n * rs[n].C_n)
-    w_t = np.einsum("fij,fj->fi", Tn, u_t)
-    M_t = np.linalg.solve(G, w_t[..., None])[..., 0]
-    P = w_t[:, m] / M_t[:, m]
+    with np.errstate(divide="ignore", invalid="ignore"):   # a line at the speed cycle's Nyquist frequency:
+        for n in plan["plant"]:                           # the sampled filters' zero, the plant 0/0 there
+            u_t[:, names.index(n)] = 1.0 / (rs[n].F_n * rs[n].C_n)
+        w_t = np.einsum("fij,fj->fi", Tn, u_t)
+        M_t = np.linalg.solve(G, w_t[..., None])[..., 0]
+        P = w_t[:, m] / M_t[:, m]
     u_n = np.zeros(len(names))
     u_n[[names.index(n) for n in plan["speed_closed"]]] = 1.0
     T_speed = Tn[:, m, :] @ u_n
@@ -175,9 +199,10 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, m
     d = drives[m]
     meth = "linearised"
     return AxisFRFs(axis=axis, pose=pose, model=model.model, method=meth,
-                    plant=frf_of(f, P, "plant", meth), speed_closed=frf_of(f, T_speed, "speed_closed", meth),
-                    position_closed=frf_of(f, T_pos, "position_closed", meth),
-                    speed_open=frf_of(f, speed_open_loop(P, f, d), "speed_open", meth),
-                    position_open=frf_of(f, position_open_loop(T_pos, f, d), "position_open", meth),
+                    plant=frf_of(f, P, "plant", meth, machine=machine),
+                    speed_closed=frf_of(f, T_speed, "speed_closed", meth, machine=machine),
+                    position_closed=frf_of(f, T_pos, "position_closed", meth, machine=machine),
+                    speed_open=frf_of(f, speed_open_loop(P, f, d), "speed_open", meth, machine=machine),
+                    position_open=frf_of(f, position_open_loop(T_pos, f, d), "position_open", meth, machine=machine),
                     measured_drive=plan["measured"][0],
                     excited={k: plan[k] for k in KINDS}, wall_seconds=time.perf_counter() - t0)

@@ -264,7 +264,7 @@ def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", mod
     n_pos = int(round(s.position_cycle / s.current_cycle))
     out = {}
     meth = "simulated"
-    empty = lambda kind: frf_of(np.zeros(0), np.zeros(0, complex), kind, meth, np.zeros(0))  # noqa: E731
+    empty = lambda kind: frf_of(np.zeros(0), np.zeros(0, complex), kind, meth, np.zeros(0), machine=machine)  # noqa: E731
     for kind in KINDS:
         if kind not in kinds:
             out[kind] = empty(kind)
@@ -293,13 +293,14 @@ def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", mod
             sk = L * settings.settle_periods
             est = frf_estimate(r[sk:], y[sk:], dt, **_welch(settings, L))
         keep = (est.f > 0) & (est.f < 0.5 / dt)
-        out[kind] = frf_of(est.f[keep], est.H[keep], kind, meth, est.coherence[keep])
+        out[kind] = frf_of(est.f[keep], est.H[keep], kind, meth, est.coherence[keep], machine=machine)
     P, Tp = out["plant"], out["position_closed"]
     return AxisFRFs(axis=axis, pose=pose, model=model_kind, method=meth, plant=P,
                     speed_closed=out["speed_closed"], position_closed=Tp,
-                    speed_open=frf_of(P.f, speed_open_loop(P.H, P.f, d), "speed_open", meth, P.coherence),
+                    speed_open=frf_of(P.f, speed_open_loop(P.H, P.f, d), "speed_open", meth, P.coherence,
+                                      machine=machine),
                     position_open=frf_of(Tp.f, position_open_loop(Tp.H, Tp.f, d), "position_open", meth,
-                                       Tp.coherence),
+                                         Tp.coherence, machine=machine),
                     measured_drive=guide, excited={k: plan[k] for k in KINDS},
                     wall_seconds=time.perf_counter() - t0)
 

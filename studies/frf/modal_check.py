@@ -11,7 +11,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ...config.pose import Pose
-from .linearised import axis_frfs, default_f_max, linear_model
+from .linearised import axis_frfs, check_f_max, default_f_max, linear_model
 from .result import DEFAULT_POSE, frf_metrics
 
 __all__ = ["MODAL_CHECK_DB", "MODAL_CHECK_HZ", "ModalConvergence", "modal_convergence", "converged_modal_machine"]
@@ -144,7 +144,7 @@ def modal_convergence(machine, pose: Pose = DEFAULT_POSE, *, axes: Sequence[str]
         raise ValueError(f"step: expected None (doubling) or a whole number >= 1, got {step!r}")
     if isinstance(confirm, bool) or int(confirm) != confirm or confirm < 1:
         raise ValueError(f"confirm: expected a whole number >= 1, got {confirm!r}")
-    f_max = default_f_max(machine) if f_max is None else float(f_max)
+    f_max = default_f_max(machine) if f_max is None else check_f_max(machine, f_max)
     if not 0 < f_min < f_max:
         raise ValueError(f"f_min, f_max: expected 0 < f_min < f_max, got {f_min!r}, {f_max!r}")
     f = np.logspace(math.log10(f_min), math.log10(f_max), int(n_freqs))

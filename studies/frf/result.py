@@ -47,6 +47,11 @@ class FRF:
     coherence : ndarray (n,) or None
         Of a simulated (or measured) estimate.
     label : str
+    nyquist_hz : float or None
+        The Nyquist frequency of the sampled loop the FRF measures (the speed cycle's for the
+        plant and the speed loop, the position cycle's for the position loop), Hz: above it a
+        sampled loop has no response of its own (it repeats), so margins, peaks and bandwidths
+        are computed below it (:func:`frf_metrics`), whatever the grid. None: not known.
     """
     f: np.ndarray
     H: np.ndarray
@@ -55,6 +60,7 @@ class FRF:
     unit: str = ""
     coherence: np.ndarray | None = None
     label: str = ""
+    nyquist_hz: float | None = None
 
     def __iter__(self) -> Iterator[np.ndarray]:
         return iter((self.f, self.H))
@@ -259,7 +265,8 @@ def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 
     ``gm_speed_db``, ``pm_speed_deg`` and ``fc_speed_hz``: the margins the tuner meets
     (:func:`feeddrive.analysis.metrics.stability_margins`: the smallest gain margin over the phase
     crossovers, the smallest phase margin, the angular distance from -1, over all gain crossovers,
-    e.g. also those around a resonance, and the frequency of that gain crossover), the same for
+    e.g. also those around a resonance, and the frequency of that gain crossover; every metric from
+    the lines below the Nyquist frequency of the loop, :attr:`FRF.nyquist_hz`), the same for
     ``position``, and the first ``n_resonances`` plant resonances
     ``plant_res<i>_hz``/``_db`` in ``plant_range`` (Hz; default 5 Hz to the highest frequency of
     the plant FRF). Simulated estimates use only points with
@@ -275,6 +282,8 @@ def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 
 
     def sel(frf: FRF):
         m = frf.valid(coherence_min if r.method != "linearised" else None)
+        if frf.nyquist_hz is not None:   # a sampled loop: its own response lies below its Nyquist frequency
+            m &= frf.f < frf.nyquist_hz
         return frf.f[m], frf.H[m]
 
     for tag, frf in (("speed", r.speed_closed), ("position", r.position_closed)):

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..._util.deprecation import renamed_keyword
 from ...config.pose import Pose
-from .linearised import axis_frfs, default_f_max, linear_model
+from .linearised import axis_frfs, check_f_max, default_f_max, linear_model
 from .measurement import MeasurementSettings, measurement_friction, simulated_axis_frfs
 from .modal_check import MODAL_CHECK_DB, MODAL_CHECK_HZ, converged_modal_machine
 from .report import write_frf_study
@@ -132,7 +132,7 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
     for a in axes:
         if a not in ("Y", "A"):
             raise ValueError(f"axes: expected 'Y' or 'A', got {a!r}")
-    f_max = default_f_max(machine) if f_max is None else f_max
+    f_max = default_f_max(machine) if f_max is None else check_f_max(machine, f_max)
     if not (0 < f_min < f_max):
         raise ValueError(f"f_min, f_max: expected 0 < f_min < f_max, got {f_min!r}, {f_max!r}")
     meas = {}
@@ -201,7 +201,7 @@ def frf_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     s = study_settings("frf", settings, FRF_CASE_SETTINGS)
     pose = Pose(y=float(s["y"]), a_deg=float(s["a_deg"]))
     model = str(s["model"])
-    f_max = default_f_max(machine) if s["f_max"] is None else float(s["f_max"])
+    f_max = default_f_max(machine) if s["f_max"] is None else check_f_max(machine, s["f_max"], "frf: settings.f_max")
     f = np.logspace(math.log10(float(s["f_min"])), math.log10(f_max), int(s["n_freqs"]))
     ml = linear_model(machine, pose, model)
     out: dict[str, float] = {}
@@ -240,5 +240,5 @@ def run_frf_study(machine, out_dir: str | os.PathLike | None, *, pose: Pose = DE
                             modal_band_hz=modal_band_hz)
     if out_dir is None:
         return res
-    res = write_frf_study(res, out_dir, figures=figures, coherence_min=coherence_min)
+    res = write_frf_study(res, out_dir, figures=figures, coherence_min=coherence_min, machine=machine)
     return replace(res, wall_seconds=time.perf_counter() - t0)
