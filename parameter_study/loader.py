@@ -35,7 +35,7 @@ import math
 import os
 import tomllib
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 from .._util.atomicio import read_small_text
 from ..config.reader import shipped_machines
@@ -51,14 +51,29 @@ MAX_STUDY_FILE_BYTES = 1 << 20
 _TOP_KEYS = ("study", "machine", "name", "description", "timeout_s", "settings", "parameters", "grid", "random")
 
 
-def _flatten(block: Mapping[str, Any], prefix: str, leaf: Callable[[Any], bool]) -> dict[str, Any]:
+def _spelling(parts: Sequence[str]) -> str:
+    """A TOML key as written: its parts joined by dots, a part holding a dot quoted."""
+    return ".".join(f'"{p}"' if "." in p or not p else p for p in parts)
+
+
+def _flatten(block: Mapping[str, Any], leaf: Callable[[Any], bool], src: str = "", table: str = "",
+             parts: tuple[str, ...] = (), spelled: dict[str, str] | None = None) -> dict[str, Any]:
+    """The dotted keys of the nested ``block``; a key that two spellings give (``bridge.inertia``
+    as a dotted key and as one quoted key ``"bridge.inertia"``) is an error naming both."""
     out: dict[str, Any] = {}
+    spelled = {} if spelled is None else spelled
     for k, v in block.items():
-        key = f"{prefix}{k}"
+        here = (*parts, k)
         if isinstance(v, dict) and not leaf(v):
-            out.update(_flatten(v, key + ".", leaf))
-        else:
-            out[key] = v
+            out.update(_flatten(v, leaf, src, table, here, spelled))
+            continue
+        key = ".".join(here)
+        if key in spelled:
+            raise StudyConfigError(src, f"{table}.{key}" if table else key,
+                                   f"given twice, as {spelled[key]} and as {_spelling(here)} (TOML reads a quoted "
+                                   f"key with dots as one key, an unquoted one as nested tables): give it once")
+        spelled[key] = _spelling(here)
+        out[key] = v
     return out
 
 
@@ -116,7 +131,7 @@ def read_study_file(path: str | os.PathLike, *, machine=None) -> dict[str, Any]:
                                                    f"or a machine file path, got {m!r}")
         shipped = m in shipped_machines() and not (path.parent / m).is_file()
         machine = m if shipped else (path.parent / m)
-        if not shipped and not Path(machine).is_file():
+        if not shipped and not os.path.lexists(machine):   # a FIFO or a device: load_machine says what it is
             raise StudyConfigError(src, "machine", f"machine file not found: {machine} (shipped machines: "
                                                    f"{', '.join(shipped_machines())})")
     tables = {}
@@ -125,8 +140,8 @@ def read_study_file(path: str | os.PathLike, *, machine=None) -> dict[str, Any]:
         if not isinstance(block, dict):
             raise StudyConfigError(src, key, f"expected a table [{key}], got {block!r}")
         tables[key] = block
-    parameters = _flatten(tables["parameters"], "", lambda v: False)
-    grid = _flatten(tables["grid"], "", lambda v: False)
+    parameters = _flatten(tables["parameters"], lambda v: False, src, "parameters")
+    grid = _flatten(tables["grid"], lambda v: False, src, "grid")
     random = None
     if tables["random"]:
         rnd = dict(tables["random"])
@@ -137,7 +152,7 @@ def read_study_file(path: str | os.PathLike, *, machine=None) -> dict[str, Any]:
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise StudyConfigError(src, "random.seed", f"expected a whole number >= 0, got {seed!r}")
         ranges = {}
-        for key, spec in _flatten(rnd, "", lambda v: "low" in v or "high" in v).items():
+        for key, spec in _flatten(rnd, lambda v: "low" in v or "high" in v, src, "random").items():
             where = f"random.{key}" if "." not in key else f"random.\"{key}\""
             if not isinstance(spec, dict):
                 raise StudyConfigError(src, where, f"expected {{ low = ..., high = ... }}, got {spec!r}")

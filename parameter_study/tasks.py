@@ -7,11 +7,15 @@ holds read-only mappings that do not pickle.
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
+import tempfile
 import time
 import traceback as _traceback
-from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -96,19 +100,90 @@ def check_metrics(study: str, value: Any, columns: Sequence[str] = ()) -> dict[s
     return out
 
 
+#: the end of a study function's output kept with a failed case, characters
+OUTPUT_TAIL = 4000
+
+
+@contextlib.contextmanager
+def _captured_output() -> Iterator[Any]:
+    """The process's standard output and error (file descriptors 1 and 2, so also what compiled
+    code prints) go to a temporary file while the block runs: a study function that prints a lot
+    can neither block on a full pipe nobody reads nor garble the progress bar."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):
+            pass
+    try:
+        sink = tempfile.TemporaryFile()
+        saved = (os.dup(1), os.dup(2))
+    except OSError:  # no descriptors to spare: the output stays where it goes
+        yield None
+        return
+    try:
+        os.dup2(sink.fileno(), 1)
+        os.dup2(sink.fileno(), 2)
+        yield sink
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError, AttributeError):
+                pass
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        os.close(saved[0])
+        os.close(saved[1])
+
+
+def _tail(sink) -> str:
+    if sink is None:
+        return ""
+    try:
+        size = sink.seek(0, os.SEEK_END)
+        sink.seek(max(0, size - 4 * OUTPUT_TAIL))
+        text = sink.read().decode("utf-8", errors="replace")
+    except (OSError, ValueError):
+        return ""
+    finally:
+        sink.close()
+    return text[-OUTPUT_TAIL:]
+
+
 def execute_case(task: CaseTask) -> CaseOutcome:
     """Build the case's machine, call the study function and check its metrics. Never raises
     (except ``KeyboardInterrupt``): an exception, ``SystemExit`` included (a study function that
-    calls ``sys.exit``), becomes a failed outcome."""
+    calls ``sys.exit``), becomes a failed outcome.
+
+    What the function prints goes to a temporary file (the end of it is kept with a failed case,
+    after its traceback). A process that the study function forked and that returns from it (or
+    raises out of it) ends there (``os._exit``): only the process that took the case records it.
+    """
     from ..config.machine import machine_from_dict
 
     t0 = time.perf_counter()
-    try:
-        machine = machine_from_dict(task.machine, source=task.source)
-        metrics = check_metrics(task.study, task.func(machine, dict(task.settings)), task.columns)
-    except (Exception, SystemExit) as exc:  # noqa: BLE001 - a case failure is data, the study goes on
-        return CaseOutcome(task.index, False, error_type=type(exc).__name__,
-                           error_message=" ".join(str(exc).split()) or repr(exc),
-                           traceback="".join(_traceback.format_exception(exc)),
-                           seconds=time.perf_counter() - t0)
-    return CaseOutcome(task.index, True, metrics=metrics, seconds=time.perf_counter() - t0)
+    pid = os.getpid()
+    outcome = None
+    with _captured_output() as sink:
+        try:
+            machine = machine_from_dict(task.machine, source=task.source)
+            metrics = check_metrics(task.study, task.func(machine, dict(task.settings)), task.columns)
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a case failure is data, the study goes on
+            if os.getpid() != pid:
+                os._exit(0)   # a forked child of the study function: it must not return into the worker
+            outcome = CaseOutcome(task.index, False, error_type=type(exc).__name__,
+                                  error_message=" ".join(str(exc).split()) or repr(exc),
+                                  traceback="".join(_traceback.format_exception(exc)),
+                                  seconds=time.perf_counter() - t0)
+        except BaseException:
+            if os.getpid() != pid:
+                os._exit(0)
+            raise
+        if os.getpid() != pid:
+            os._exit(0)
+    if outcome is None:
+        return CaseOutcome(task.index, True, metrics=metrics, seconds=time.perf_counter() - t0)
+    tail = _tail(sink)
+    if tail.strip():
+        outcome = replace(outcome, traceback=f"{outcome.traceback}\noutput of the study function (end):\n{tail}")
+    return outcome

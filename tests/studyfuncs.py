@@ -103,3 +103,33 @@ def nap_or_die(seconds):
     if seconds < 0:
         os._exit(3)
     return nap(seconds)
+
+
+def forks(machine, settings):
+    """Forks; the child returns from the study function too (a library that forks a helper and
+    forgets ``os._exit`` in it). Child and parent return different metrics."""
+    pid = os.fork()
+    return {"J_L": machine.bridge.inertia, "child": 1.0 if pid == 0 else 0.0}
+
+
+def prints(machine, settings):
+    """Writes a lot to stdout and stderr, by Python and by file descriptor."""
+    import sys
+
+    for _ in range(int(settings.get("lines", 2000))):
+        print("x" * 200)
+        print("y" * 200, file=sys.stderr)
+    os.write(1, b"raw stdout\n" * 100)
+    os.write(2, b"raw stderr\n" * 100)
+    return {"J_L": machine.bridge.inertia}
+
+
+def writes_every_descriptor(machine, settings):
+    """Writes garbage into every file descriptor it can find open above stderr (the worker's
+    connection to the study among them)."""
+    for fd in range(3, 256):
+        try:
+            os.write(fd, b"\x00garbage\xff" * 64)
+        except OSError:
+            pass
+    return {"J_L": machine.bridge.inertia}
