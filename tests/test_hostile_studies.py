@@ -1,0 +1,225 @@
+"""Hostile studies: non-finite and declared-undefined metrics, metric names that clash with
+columns, per-case timeouts, dying and exiting workers, Dask without workers, study files. Each
+test states the defect class it guards against."""
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from feeddrive._util.cache import CacheWarning  # noqa: F401
+from hostile_support import TESTS, csv_lines, markers, ref, strict_json, study_of  # noqa: F401 - fixtures
+
+# ---------------------------------------------------------------------------------------------
+# Non-finite results: declared undefined -> null with the reason; anything else fails the case
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_non_finite_metric_fails_the_case_and_is_not_cached(tmp_path, ref, value):
+    from feeddrive.parameter_study.results import CaseCache
+
+    cache = CaseCache(tmp_path / "cases")
+    res = study_of(ref, "value_metric", {"value": value, "marker_dir": str(tmp_path / "m")}).run(
+        tmp_path / "out", executor="serial", cache=cache, progress=False, figures=False)
+    assert [c.status for c in res.table.cases] == ["failed", "failed"]
+    assert res.table.cases[0].error == (f"ValueError: study 'studyfuncs:value_metric': metric 'x' is "
+                                        f"{float(value)!r}; expected a finite number (a metric that can have "
+                                        f"no value returns feeddrive.parameter_study.Undefined(reason))")
+    assert not list((tmp_path / "cases").glob("*.json"))  # nothing cached
+    summary = strict_json(tmp_path / "out" / "summary.json")
+    assert summary["run"]["n_failed"] == 2
+
+
+def test_declared_undefined_metric_is_null_with_reason_everywhere(tmp_path, ref):
+    from feeddrive.parameter_study.results import CaseCache, StudyTable
+    from feeddrive._util.undefined import Undefined
+
+    cache = CaseCache(tmp_path / "cases")
+    study = study_of(ref, "undefined_metric", {"marker_dir": str(tmp_path / "m")})
+    res = study.run(tmp_path / "out", executor="serial", cache=cache, progress=False, figures=False)
+    assert [c.status for c in res.table.cases] == ["ok", "ok"]
+    pm = res.table.rows[0]["pm_deg"]
+    assert isinstance(pm, Undefined) and pm == math.inf and pm.reason == "no gain crossover"
+    summary = strict_json(tmp_path / "out" / "summary.json")
+    case = summary["cases"][0]
+    assert case["metrics"] == {"J_L": 250.0, "pm_deg": None}
+    assert case["undefined"] == {"pm_deg": {"reason": "no gain crossover", "value": "inf"}}
+    (entry, *_) = sorted((tmp_path / "cases").glob("*.json"))
+    assert strict_json(entry)["data"]["metrics"]["pm_deg"] is None
+    assert "undefined" in (tmp_path / "out" / "report.md").read_text()
+    assert csv_lines(tmp_path / "out" / "cases.csv")[1].endswith(",250.0,,")
+    assert StudyTable.from_csv(tmp_path / "out" / "cases.csv").cases[0].metrics["J_L"] == 250.0
+    again = study.run(executor="serial", cache=cache, progress=False)  # from the cache: same reason
+    assert again.info.n_cached == 2 and again.table == res.table
+    assert again.table.rows[1]["pm_deg"].reason == "no gain crossover"
+
+
+# ---------------------------------------------------------------------------------------------
+# Metric names never overwrite table columns
+# ---------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name, what", [("error", "the table column"), ("status", "the table column"),
+                                        ("case", "the table column"), ("bridge.inertia", "the varied key")])
+def test_metric_named_like_a_column_fails_the_case(tmp_path, ref, name, what):
+    res = study_of(ref, "value_metric", {"name": name, "value": 7.0}).run(
+        tmp_path / "out", executor="serial", cache=False, progress=False)
+    assert [c.status for c in res.table.cases] == ["failed", "failed"]
+    assert res.table.cases[0].error_message == (
+        f"study 'studyfuncs:value_metric': metric {name!r} has the name of {what} {name!r}; metric names "
+        f"must differ from the table columns (case, status, error, bridge.inertia): rename the metric")
+    rows = res.table.rows
+    assert [r["case"] for r in rows] == [0, 1] and [r["bridge.inertia"] for r in rows] == [250.0, 270.0]
+    assert [r["status"] for r in rows] == ["failed", "failed"]
+    assert rows[0]["error"].startswith("ValueError: study")
+    lines = csv_lines(tmp_path / "out" / "cases.csv")
+    assert lines[0] == "case,bridge.inertia,status,error" and lines[1].startswith("0,250.0,failed,")
+
+
+def test_table_refuses_cases_whose_metrics_clash_with_columns():
+    from feeddrive.parameter_study.results import CaseResult, StudyTable
+
+    with pytest.raises(ValueError, match="metric 'status' has the name of a table column"):
+        StudyTable(["a"], [CaseResult(0, {"a": 1}, "ok", {"status": 1.0})])
+
+
+# ---------------------------------------------------------------------------------------------
+# Per-case timeout; worker processes: parent death, regrowth, Ctrl-C, SystemExit, Dask without workers
+# ---------------------------------------------------------------------------------------------
+
+TESTS = Path(__file__).resolve().parent
+def test_processes_timeout_kills_the_case_not_the_study(tmp_path, ref):
+    import time
+
+    study = study_of(ref, "sleep_above", {"limit": 260.0, "long": 60.0, "marker_dir": str(tmp_path / "m")},
+                   grid={"bridge.inertia": [270.0, 250.0, 251.0, 252.0]})
+    t0 = time.monotonic()
+    res = study.run(executor="processes", workers=2, cache=tmp_path / "cases", progress=False, timeout=1.5)
+    assert time.monotonic() - t0 < 30.0
+    assert [c.status for c in res.table.cases] == ["failed", "ok", "ok", "ok"]
+    assert res.table.cases[0].error == "TimeoutError: timeout after 1.5 s"
+    assert len(list((tmp_path / "cases").glob("*.json"))) == 3  # the timed-out case is not cached
+
+
+def test_serial_timeout_by_alarm_and_study_file_and_cli(tmp_path):
+    from feeddrive.cli.main import main
+
+    f = tmp_path / "s.toml"
+    f.write_text('study = "studyfuncs:sleep_above"\ntimeout_s = 30\n[settings]\nlimit = 260.0\nlong = 30.0\n'
+                 '[grid]\n"bridge.inertia" = [250.0, 270.0]\n')
+    out = tmp_path / "out"
+    code = main(["study", str(f), "--executor", "serial", "--timeout", "0.5", "--out", str(out), "--no-progress",
+                 "--no-figures", "--no-cache"])
+    assert code == 3
+    summary = strict_json(out / "summary.json")
+    assert [c["status"] for c in summary["cases"]] == ["ok", "failed"]
+    assert summary["cases"][1]["error_type"] == "TimeoutError"
+    assert summary["cases"][1]["error_message"] == "timeout after 0.5 s"
+    f.write_text('study = "studyfuncs:sleep_above"\ntimeout_s = -1\n')
+    assert main(["study", str(f), "--executor", "serial", "--out", str(out), "--no-progress"]) == 1
+
+
+def test_timeout_is_checked():
+    from feeddrive.parameter_study.study import ParameterStudy, StudyConfigError
+
+    with pytest.raises(StudyConfigError, match=r"^<python>: timeout: expected a number of seconds > 0, got 0$"):
+        ParameterStudy("studyfuncs:nap", timeout=0)
+
+
+def test_pool_regrows_after_a_worker_dies(tmp_path, ref):
+    from feeddrive.parameter_study.executors import ProcessExecutor
+    from studyfuncs import nap_or_die
+
+    import multiprocessing
+    import time
+
+    def workers():
+        return {p.pid for p in multiprocessing.active_children() if p.is_alive()}
+
+    with ProcessExecutor(2) as ex:
+        it = ex.imap_unordered(nap_or_die, [-1, 0.5, 0.5, 0.5, 0.5])
+        pos, res, exc = next(it)  # the first case kills its worker at once
+        assert pos == 0 and type(exc).__name__ == "BrokenProcessPool" and "exit code 3" in str(exc)
+        deadline = time.monotonic() + 10.0
+        while len(workers()) != 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert len(workers()) == 2  # a fresh worker took the dead one's place: the pool keeps its size
+        rest = sorted(next(it)[:2] for _ in range(4))
+    assert rest == [(1, 0.5), (2, 0.5), (3, 0.5), (4, 0.5)]
+    study = study_of(ref, "crash_or_mark", {"limit": 260.0, "sleep": 0.1},
+                   grid={"bridge.inertia": [300.0, 250.0, 251.0, 252.0]})
+    res = study.run(executor="processes", workers=2, cache=False, progress=False)
+    assert [c.status for c in res.table.cases] == ["failed", "ok", "ok", "ok"]
+    assert res.table.cases[0].error_type == "BrokenProcessPool"
+
+
+def test_a_study_function_calling_sys_exit_is_a_failed_case(ref):
+    res = study_of(ref, "exits", {"limit": 260.0}).run(executor="serial", cache=False, progress=False)
+    assert [c.status for c in res.table.cases] == ["ok", "failed"]
+    assert res.table.cases[1].error == "SystemExit: 4"
+
+
+def test_ctrl_c_keeps_the_cases_that_finished_meanwhile(tmp_path, ref, monkeypatch):
+    import time
+
+    from feeddrive.parameter_study.study import ParameterStudy
+
+    record = ParameterStudy._record
+    calls = []
+    mdir = tmp_path / "m"
+
+    def slow_then_interrupt(*args):  # the user presses Ctrl-C while the first result is recorded
+        calls.append(args[0].index)
+        out = record(*args)
+        if len(calls) == 1:
+            deadline = time.monotonic() + 30  # meanwhile the other fast case finishes in its worker
+            while len([t for t, _ in markers(mdir) if t in ("250.0", "251.0")]) < 2 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            time.sleep(1.0)
+            raise KeyboardInterrupt
+        return out
+
+    monkeypatch.setattr(ParameterStudy, "_record", staticmethod(slow_then_interrupt))
+    study = study_of(ref, "sleep_above", {"limit": 260.0, "long": 60.0, "short": 0.2, "marker_dir": str(mdir)},
+                   grid={"bridge.inertia": [250.0, 251.0, 270.0, 271.0]})
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        study.run(executor="processes", workers=2, cache=tmp_path / "cases", progress=False)
+    assert time.monotonic() - t0 < 30.0
+    assert sorted(calls) == [0, 1]
+    assert len(list((tmp_path / "cases").glob("*.json"))) == 2
+
+
+
+def test_dask_scheduler_without_workers_says_so_and_fails(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    import subprocess
+    import sys
+    import time
+
+    from feeddrive.parameter_study.dask_executor import DaskExecutor
+
+    sched = tmp_path / "scheduler.json"
+    proc = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                             "--port", "0", "--no-dashboard", "--scheduler-file", str(sched)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not sched.exists() or not sched.read_text().strip():
+            assert proc.poll() is None and time.monotonic() < deadline, "scheduler did not start"
+            time.sleep(0.1)
+        time.sleep(0.2)
+        address = json.loads(sched.read_text())["address"]
+        with DaskExecutor(address, timeout=1.0) as ex:
+            with pytest.raises(ValueError, match=rf"no worker connected to scheduler {address} within 1 s"):
+                list(ex.imap_unordered(str, [1, 2]))
+        assert f"dask scheduler {address} has no workers; waiting up to 1 s" in capsys.readouterr().err
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
