@@ -211,7 +211,7 @@ def read_cache_json(path: str | os.PathLike, key: str):
     path = Path(path)
     try:
         raw = path.read_bytes()
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):   # absent (a folder of the path absent or a file)
         return None
     except OSError as exc:
         reject_entry(path, f"unreadable ({exc.strerror or exc})")

@@ -108,22 +108,29 @@ OUTPUT_TAIL = 4000
 def _captured_output() -> Iterator[Any]:
     """The process's standard output and error (file descriptors 1 and 2, so also what compiled
     code prints) go to a temporary file while the block runs: a study function that prints a lot
-    can neither block on a full pipe nobody reads nor garble the progress bar."""
+    can neither block on a full pipe nobody reads nor garble the progress bar. The caller closes
+    the yielded file (closed here if the block raises)."""
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
         except (OSError, ValueError, AttributeError):
             pass
+    sink = None
     try:
         sink = tempfile.TemporaryFile()
         saved = (os.dup(1), os.dup(2))
     except OSError:  # no descriptors to spare: the output stays where it goes
+        if sink is not None:
+            sink.close()
         yield None
         return
     try:
         os.dup2(sink.fileno(), 1)
         os.dup2(sink.fileno(), 2)
         yield sink
+    except BaseException:
+        sink.close()   # the block raised: nobody reads the output
+        raise
     finally:
         for stream in (sys.stdout, sys.stderr):
             try:
@@ -145,8 +152,6 @@ def _tail(sink) -> str:
         text = sink.read().decode("utf-8", errors="replace")
     except (OSError, ValueError):
         return ""
-    finally:
-        sink.close()
     return text[-OUTPUT_TAIL:]
 
 
@@ -181,9 +186,13 @@ def execute_case(task: CaseTask) -> CaseOutcome:
             raise
         if os.getpid() != pid:
             os._exit(0)
-    if outcome is None:
-        return CaseOutcome(task.index, True, metrics=metrics, seconds=time.perf_counter() - t0)
-    tail = _tail(sink)
+    try:
+        if outcome is None:
+            return CaseOutcome(task.index, True, metrics=metrics, seconds=time.perf_counter() - t0)
+        tail = _tail(sink)
+    finally:
+        if sink is not None:
+            sink.close()
     if tail.strip():
         outcome = replace(outcome, traceback=f"{outcome.traceback}\noutput of the study function (end):\n{tail}")
     return outcome

@@ -290,3 +290,166 @@ def test_kernel_digest_covers_every_module_the_loop_compiles_in():
         "control/bank_kernel.py", "control/bank_state.py"}
     assert "physics/friction.py" not in {p.relative_to(PACKAGE_ROOT).as_posix()
                                          for p in kernel_sources(bank_kernel.__file__)}
+
+
+# ---------------------------------------------------------------------------------------------
+# Every entry sealed: a changed byte that still parses, a hand-edited value, a damaged npz of the
+# fast engine, leftovers of killed writes, an unwritable cache
+# ---------------------------------------------------------------------------------------------
+
+def test_flatness_program_with_one_changed_byte_that_still_parses_is_rederived(tmp_path, monkeypatch):
+    """A symbol renamed in a stored program (``J_MA`` -> ``J_MY``: still valid JSON and a valid
+    program) once changed the feedforward silently; the content digest refuses it, the model is
+    derived again with a warning naming the file, and the feedforward is that of the intact entry."""
+    from feeddrive.flatness import YAModel, rest_to_rest, ya_model
+    from feeddrive.flatness.codegen import CodeCache
+
+    def feedforward(model):
+        t = np.linspace(0, 0.3, 301)
+        ff = model.feedforward(t, rest_to_rest(4, t, 0.0, 0.3, 0.0, 0.1), rest_to_rest(4, t, 0.0, 0.3, 0.0, 1.0))
+        return np.concatenate([ff["M_Y"], ff["M_A"]])
+
+    cache = CodeCache(tmp_path)
+    intact = feedforward(YAModel(**YA, cache=cache))
+    (entry,) = tmp_path.glob("*.json")
+    text = entry.read_text()
+    assert text.count("J_MA") >= 1
+    entry.write_text(text.replace("J_MA", "J_MY"))
+    json.loads(entry.read_text())                       # still parses
+    calls = []
+    derive = ya_model.derive_bundle
+    monkeypatch.setattr(ya_model, "derive_bundle", lambda *a: calls.append(a) or derive(*a))
+    with pytest.warns(CacheWarning, match=str(entry.name)):
+        again = feedforward(YAModel(**YA, cache=cache))
+    assert len(calls) == 1                               # derived again, not used
+    np.testing.assert_array_equal(again, intact)
+
+
+def test_study_case_edited_by_hand_is_recomputed_not_shown(tmp_path, ref):
+    """A metric of a stored case edited to 999 (the seal not renewed) once came out as the result."""
+    from feeddrive.parameter_study.results import CaseCache
+
+    cache = CaseCache(tmp_path / "cases")
+    study = study_of(ref, "value_metric", {"value": 2.0})
+    study.run(executor="serial", cache=cache, progress=False)
+    files = sorted((tmp_path / "cases").glob("*.json"))
+    assert len(files) == 2
+    for f in files:
+        entry = json.loads(f.read_text())
+        entry["data"]["metrics"]["x"] = 999.0
+        f.write_text(json.dumps(entry))
+    with pytest.warns(CacheWarning, match="digest") as seen:
+        again = study.run(executor="serial", cache=cache, progress=False)
+    assert {Path(str(w.message).split()[2]).name for w in seen if issubclass(w.category, CacheWarning)} >= {
+        f.name for f in files}
+    assert again.info.n_cached == 0 and [r["x"] for r in again.table.rows] == [2.0, 2.0]
+
+
+@pytest.mark.parametrize("damage", ["truncated", "not a zip", "foreign key", "changed array"])
+def test_damaged_fast_engine_entry_is_recomputed_with_a_warning_naming_it(tmp_path, monkeypatch, damage):
+    """A damaged ``ident-*``/``tables-*`` entry ended every later run with "BadZipFile" naming no
+    file; now each kind of damage reads as absent, with a warning naming the file, and the entry is
+    written again."""
+    from feeddrive._util.cache import read_cache_arrays, write_cache_arrays
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path))
+    path = tmp_path / "fast_engine" / "ident-0123.npz"
+    arrays = {"M": np.arange(12.0).reshape(3, 2, 2), "info": np.array('{"outputs": []}')}
+    write_cache_arrays(path, arrays, "0123")
+    assert read_cache_arrays(path, "0123")["M"].tolist() == arrays["M"].tolist()
+    raw = path.read_bytes()
+    if damage == "truncated":
+        path.write_bytes(raw[: len(raw) // 2])
+    elif damage == "not a zip":
+        path.write_bytes(b"garbage" * 10)
+    elif damage == "foreign key":
+        write_cache_arrays(path, arrays, "4567")
+    else:
+        with np.load(path, allow_pickle=False) as f:
+            content = {k: f[k] for k in f.files}
+        content["M"] = content["M"] * 2.0                 # the old seal kept
+        np.savez(path, **content)
+    with pytest.warns(CacheWarning, match="ident-0123.npz"):
+        assert read_cache_arrays(path, "0123") is None
+    write_cache_arrays(path, arrays, "0123")              # the caller's recomputation overwrites it
+    assert read_cache_arrays(path, "0123")["M"].tolist() == arrays["M"].tolist()
+
+
+def test_damaged_identification_entry_is_identified_again(tmp_path, monkeypatch, ref):
+    """The fast engine's own reader: a damaged ``ident-*`` entry of the machine is identified
+    again (the identification stood in for by a cheap one) with a warning naming it, and the
+    intact entry written in its place is used on the next run without identifying."""
+    from types import SimpleNamespace
+
+    from feeddrive.simulation.fast import cache as fast_cache
+
+    calls = []
+
+    def identify_pose(machine, pose, model):
+        calls.append(pose)
+        arr = {k: np.full((2, 2), float(len(calls))) for k in fast_cache.POSE_FIELDS}
+        return SimpleNamespace(**arr, rigid_y=np.zeros(2), rigid_a=np.zeros(2), cond_V=1.0,
+                               outputs=("y",), inputs=("u",), names=("q",))
+
+    monkeypatch.setattr("feeddrive.simulation.fast.identify.identify_pose", identify_pose)
+    grid = (0.0, 0.05)
+    first, _ = fast_cache.identify_grid(ref, "rigid", grid, 0.3)
+    path = fast_cache.identification_file(ref, "rigid", grid, 0.3)
+    assert len(calls) == 2 and path.is_file()
+    path.write_bytes(path.read_bytes()[:200])            # a write cut short
+    with pytest.warns(CacheWarning, match=path.name):
+        again, _ = fast_cache.identify_grid(ref, "rigid", grid, 0.3)
+    assert len(calls) == 4
+    third, _ = fast_cache.identify_grid(ref, "rigid", grid, 0.3)
+    assert len(calls) == 4 and np.array_equal(third["M"], again["M"])
+
+
+def test_validity_entry_of_the_fast_engine_damaged_is_absent_with_a_warning(tmp_path, monkeypatch):
+    from feeddrive._util.cache import read_cache_json, write_cache_json
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path))
+    path = tmp_path / "fast_engine" / "validity-89ab.json"
+    write_cache_json(path, {"max_cell_error": 0.01}, "89ab")
+    path.write_text(path.read_text().replace("0.01", "0.0001"))
+    with pytest.warns(CacheWarning, match="validity-89ab.json"):
+        assert read_cache_json(path, "89ab") is None
+
+
+def test_leftovers_of_killed_writes_are_removed_and_live_ones_kept(tmp_path, monkeypatch):
+    """kill -9 during a write left ``.tmp`` files (29 MB) and solver captures that nothing removed."""
+    import subprocess
+    import sys
+
+    from feeddrive._util import cache as cache_mod
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path))
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()
+    folder = tmp_path / "fast_engine"
+    folder.mkdir(parents=True)
+    killed = folder / f".ident-x.npz.{dead}.abc123.tmp"
+    killed.write_bytes(b"\0" * 1000)
+    live = folder / f".ident-y.npz.{os.getpid()}.def456.tmp"
+    live.write_bytes(b"\0")
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    capture = logs / f"solver-{dead}.txt"
+    capture.write_text("")
+    monkeypatch.setattr(cache_mod, "_cleaned", set())
+    cache_mod.cache_dir("fast_engine")
+    cache_mod.cache_dir("logs")
+    assert not killed.exists() and live.exists() and not capture.exists()
+
+
+def test_unwritable_cache_is_a_warning_not_a_failure(tmp_path, monkeypatch, ref):
+    """A cache that cannot be written (read-only, full) once failed the run after all the work."""
+    from feeddrive._util import cache as cache_mod
+
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")                                # a cache below a file cannot be created, even by root
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(blocker / "cache"))
+    monkeypatch.setattr(cache_mod, "_warned_unwritable", set())
+    with pytest.warns(CacheWarning, match="cannot be written") as seen:
+        res = study_of(ref, "value_metric", {"value": 3.0}).run(executor="serial", progress=False)
+    assert len({str(w.message) for w in seen}) == 1, [str(w.message) for w in seen]   # one warning, not one per case
+    assert [r["x"] for r in res.table.rows] == [3.0, 3.0] and res.info.n_failed == 0

@@ -94,3 +94,139 @@ def test_results_follow_the_umask_and_caches_are_private(tmp_path, ref, umask, m
     assert len(entries) == 2 and all(mode_of(p) == 0o600 for p in entries)
     assert mode_of(cache) == 0o700 and mode_of(cache / "study_cases") == 0o700
 
+
+
+# ---------------------------------------------------------------------------------------------
+# An output folder holds one run: no stale files, a failed run leaves the previous one whole,
+# folders feeddrive did not write are refused, every CSV says what produced it
+# ---------------------------------------------------------------------------------------------
+
+def _cli(capsys, *argv):
+    from feeddrive.cli.main import main
+
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _files(folder: Path) -> set[str]:
+    return {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
+
+
+def test_a_second_run_leaves_no_file_of_the_first(tmp_path):
+    """``traces/joint_scurve_standard.csv`` of a first run stayed beside the files of a second run
+    that no longer wrote it (the same for FRF CSVs of another pose, study figures)."""
+    from feeddrive._util.output_folder import write_output_folder
+
+    out = tmp_path / "move"
+
+    def run(names):
+        def write(folder):
+            (folder / "traces").mkdir()
+            for n in names:
+                (folder / "traces" / f"{n}.csv").write_text("t,y\n0,1\n")
+            (folder / "report.md").write_text(" ".join(names))
+            return folder / "report.md"
+        return write
+
+    first = write_output_folder(out, run(["joint_poly_exact", "joint_scurve_standard"]))
+    assert first == out / "report.md"
+    second = write_output_folder(out, run(["joint_poly_exact"]))
+    assert second == out / "report.md" and second.read_text() == "joint_poly_exact"
+    assert _files(out) == {"traces/joint_poly_exact.csv", "report.md", "manifest.json"}
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "complete" and set(manifest["files"]) == {"traces/joint_poly_exact.csv", "report.md"}
+    assert not any(p.name.startswith(".move.writing") for p in tmp_path.iterdir())   # no staging left
+
+
+def test_a_command_replaces_the_earlier_run_whole(tmp_path, capsys, monkeypatch):
+    """The same through the command line: ``check --out`` into a folder of an earlier run."""
+    from feeddrive._util.output_folder import write_output_folder
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "o"
+    write_output_folder(out, lambda f: (f / "stale.csv").write_text("a\n1\n"))
+    code, _, err = _cli(capsys, "check", "--out", str(out))
+    assert code == 0, err
+    assert _files(out) == {"check.json", "manifest.json"}
+    assert json.loads((out / "manifest.json").read_text())["facts"]["command"].startswith("feeddrive check --out")
+
+
+def test_a_run_failing_part_way_leaves_the_previous_run_whole(tmp_path):
+    """A second run failing after writing part of its files (disk full) once left a folder mixing
+    both runs; now ``out`` keeps the first run and the finished parts go to ``<out>.partial``."""
+    from feeddrive._util.output_folder import write_output_folder
+
+    out = tmp_path / "run"
+    write_output_folder(out, lambda f: [(f / n).write_text("first") for n in ("metrics.csv", "report.md")])
+    before = {n: (out / n).read_bytes() for n in _files(out)}
+
+    def failing(folder):
+        (folder / "metrics.csv").write_text("second")
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OSError, match="No space"):
+        write_output_folder(out, failing)
+    assert {n: (out / n).read_bytes() for n in _files(out)} == before
+    partial = tmp_path / "run.partial"
+    assert _files(partial) == {"metrics.csv", "manifest.json"}
+    assert (partial / "metrics.csv").read_text().endswith("second")
+    info = json.loads((partial / "manifest.json").read_text())
+    assert info["status"] == "partial" and "No space" in info["reason"]
+
+
+@pytest.mark.parametrize("where", ["foreign", "file", "cwd"])
+def test_an_out_holding_other_files_is_refused_with_one_line_and_kept(tmp_path, capsys, monkeypatch, where):
+    """``--out .`` or ``--out ~`` would have been replaced; a folder (or a file) feeddrive did not
+    write is refused before any work (exit 2, one line naming it) and left as it was."""
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    target = tmp_path / "mine"
+    if where == "foreign":
+        target.mkdir()
+        (target / "thesis.tex").write_text("years of work")
+    elif where == "file":
+        target.write_text("a file")
+    else:
+        target.mkdir()
+        monkeypatch.chdir(target)
+    arg = "." if where == "cwd" else str(target)
+    code, out, err = _cli(capsys, "check", "--out", arg)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("feeddrive: error: "), err
+    assert repr(arg) in lines[0]
+    if where == "foreign":
+        assert _files(target) == {"thesis.tex"}
+    elif where == "file":
+        assert target.read_text() == "a file"
+    else:
+        assert _files(target) == set()
+    assert not (tmp_path / "mine.partial").exists()
+
+
+def test_every_csv_says_what_produced_it(tmp_path):
+    """FRF CSVs of another pose carried no pose or machine header: every CSV of a run now begins
+    with ``# key: value`` lines (feeddrive version, the facts of the call), which the package's own
+    CSV readers skip."""
+    import feeddrive
+    from feeddrive._util.output_folder import write_output_folder
+
+    facts = {"machine_digest": "abc123", "pose": "Y=0.3 m, A=5 deg", "model": "rigid", "engine": "exudyn"}
+
+    def write(folder):
+        (folder / "frf").mkdir()
+        (folder / "frf" / "Y_plant.csv").write_text("frequency_hz,magnitude_db,phase_deg\n1,0,0\n2,-1,-3\n")
+        (folder / "notes.txt").write_text("no header here")
+        return folder / "frf" / "Y_plant.csv"
+
+    path = write_output_folder(tmp_path / "frf_out", write, facts=facts)
+    lines = path.read_text().splitlines()
+    header = dict(ln[2:].split(": ", 1) for ln in lines if ln.startswith("# "))
+    assert header["feeddrive"] == feeddrive.__version__
+    assert {k: header[k] for k in facts} == facts
+    assert [ln for ln in lines if not ln.startswith("#")] == [
+        "frequency_hz,magnitude_db,phase_deg", "1,0,0", "2,-1,-3"]
+    assert (tmp_path / "frf_out" / "notes.txt").read_text() == "no header here"
+    from feeddrive.analysis.measurements import read_frf_csv
+
+    frf = read_frf_csv(path)
+    assert list(frf.f) == [1.0, 2.0] and frf.metadata["machine_digest"] == "abc123"
