@@ -106,37 +106,47 @@ OUTPUT_TAIL = 4000
 
 @contextlib.contextmanager
 def _captured_output() -> Iterator[Any]:
-    """The process's standard output and error (file descriptors 1 and 2, so also what compiled
-    code prints) go to a temporary file while the block runs: a study function that prints a lot
-    can neither block on a full pipe nobody reads nor garble the progress bar. The caller closes
-    the yielded file (closed here if the block raises)."""
+    """The process's standard output and error go to a temporary file while the block runs: file
+    descriptors 1 and 2 (what compiled code and child processes print) and Python's
+    ``sys.stdout``/``sys.stderr`` (which need not write to them: a notebook, a test's capture). A
+    study function that prints a lot can neither block on a full pipe nobody reads nor garble the
+    progress bar. The caller closes the yielded file (closed here if the block raises)."""
+    import io
+
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
         except (OSError, ValueError, AttributeError):
             pass
-    sink = None
+    sink = text = None
+    saved: list[int] = []
     try:
         sink = tempfile.TemporaryFile()
-        saved = (os.dup(1), os.dup(2))
+        saved += [os.dup(1), os.dup(2)]
+        text = io.TextIOWrapper(io.FileIO(os.dup(sink.fileno()), "w"), encoding="utf-8", errors="replace",
+                                write_through=True)
     except OSError:  # no descriptors to spare: the output stays where it goes
+        for fd in saved:
+            os.close(fd)
         if sink is not None:
             sink.close()
         yield None
         return
+    streams = (sys.stdout, sys.stderr)
     try:
         os.dup2(sink.fileno(), 1)
         os.dup2(sink.fileno(), 2)
+        sys.stdout = sys.stderr = text
         yield sink
     except BaseException:
         sink.close()   # the block raised: nobody reads the output
         raise
     finally:
-        for stream in (sys.stdout, sys.stderr):
-            try:
-                stream.flush()
-            except (OSError, ValueError, AttributeError):
-                pass
+        sys.stdout, sys.stderr = streams
+        try:
+            text.close()
+        except (OSError, ValueError):
+            pass
         os.dup2(saved[0], 1)
         os.dup2(saved[1], 2)
         os.close(saved[0])

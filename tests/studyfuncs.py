@@ -124,12 +124,7 @@ def prints(machine, settings):
     return {"J_L": machine.bridge.inertia}
 
 
-def writes_every_descriptor(machine, settings):
-    """Writes garbage into every file descriptor it can find open above stderr (the worker's
-    connection to the study among them)."""
-    for fd in range(3, 256):
-        try:
-            os.write(fd, b"\x00garbage\xff" * 64)
-        except OSError:
-            pass
-    return {"J_L": machine.bridge.inertia}
+def prints_then_fails(machine, settings):
+    """Prints a line by file descriptor, then raises."""
+    os.write(1, b"last words of the study function\n")
+    raise RuntimeError("failed after printing")

@@ -322,3 +322,92 @@ def test_study_file_that_is_not_a_regular_file_is_refused_before_reading(tmp_pat
     bom = tmp_path / "bom.toml"
     bom.write_bytes(b"\xef\xbb\xbf" + b'study = "lumped_modes"\nmachine = "reference"\n[grid]\n"bridge.inertia" = [200.0, 250.0]\n')
     assert len(load_study(bom).cases()) == 2
+
+
+# ---------------------------------------------------------------------------------------------
+# Measured-data files through the one bounded reader; --f-max checked against the sampled loops
+# ---------------------------------------------------------------------------------------------
+
+MOVE_TINY = ["--y-move", "0,0.002", "--a-move-deg", "0,0.5", "--t-pre", "0.03", "--t-settle", "0.05",
+             "--scenarios", "y_only", "--feedforwards", "poly_exact"]
+
+
+def _cli(capsys, *argv):
+    from feeddrive.cli.main import main
+
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, [ln for ln in err.splitlines() if ln.strip()]
+
+
+@pytest.mark.parametrize("kind", ["device", "fifo", "oversize", "folder"])
+def test_measured_data_file_is_checked_before_reading(tmp_path, capsys, monkeypatch, kind):
+    """``--measured a=/dev/zero`` grew to 24 GB until the kernel killed it: measured files go
+    through the reader of the machine and study files (a regular file of at most 64 MiB), and the
+    command fails with one line naming the file before the simulation starts."""
+    from feeddrive.analysis.measurements import (MAX_MEASUREMENT_FILE_BYTES, MeasurementFileError, read_frf_csv,
+                                                 read_trace_csv)
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    if kind == "device":
+        path, expect = Path("/dev/zero"), "expected a regular file"
+    elif kind == "fifo":
+        path, expect = tmp_path / "pipe.csv", "expected a regular file"
+        os.mkfifo(path)
+    elif kind == "folder":
+        path, expect = tmp_path, "expected a regular file"
+    else:
+        path, expect = tmp_path / "big.csv", f"expected at most {MAX_MEASUREMENT_FILE_BYTES} bytes"
+        with open(path, "wb") as fh:                  # sparse: no disk used
+            fh.truncate(MAX_MEASUREMENT_FILE_BYTES + 1)
+    for reader in (read_trace_csv, read_frf_csv):
+        with pytest.raises(MeasurementFileError, match=expect) as info:
+            reader(path)
+        assert str(path) in str(info.value)
+    code, _, err = _cli(capsys, "move", "--out", str(tmp_path / "o"), "--measured", f"a={path}", *MOVE_TINY)
+    assert code == 1 and len(err) == 1 and str(path) in err[0] and expect in err[0], err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("f_max", ["1e12", "8000", "4000.5"])
+def test_frf_f_max_above_the_speed_cycle_nyquist_frequency_is_refused(tmp_path, capsys, monkeypatch, f_max):
+    """``frf --f-max 1e12`` gave an A gain margin of 9.2 dB instead of 17.8 dB and ``8000`` ended in
+    "Singular matrix"; now one line with the reason, exit 2, nothing computed. The Python API the
+    same."""
+    from feeddrive import load_machine, reference_machine_path
+    from feeddrive.studies.frf.linearised import check_f_max
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    code, _, err = _cli(capsys, "frf", "--no-simulated", "--f-max", f_max, "--out", str(tmp_path / "o"))
+    assert code == 2 and len(err) == 1 and "Nyquist frequency 4000 Hz" in err[0], err
+    assert not (tmp_path / "o").exists()
+    machine = load_machine(reference_machine_path())
+    with pytest.raises(ValueError, match="Nyquist"):
+        check_f_max(machine, float(f_max))
+    assert check_f_max(machine, 4000.0) == 4000.0
+
+
+def test_margins_and_bandwidths_come_from_the_lines_below_each_loops_nyquist_frequency():
+    """Whatever the grid (one reaching 1e12 Hz, one ending just below twice the Nyquist frequency),
+    the margins and bandwidths are those of the default grid (which ends below the speed cycle's
+    Nyquist frequency): 0.01 dB / 0.01 deg / 0.01 Hz, the crossover interpolation on other lines.
+    The position loop's lines are cut at the position cycle's Nyquist frequency (500 Hz), the speed
+    loop's at the speed cycle's (4000 Hz)."""
+    from feeddrive import load_machine, reference_machine_path
+    from feeddrive.config.pose import Pose
+    from feeddrive.studies.frf.linearised import axis_frfs
+    from feeddrive.studies.frf.result import frf_metrics
+
+    machine = load_machine(reference_machine_path())
+    pose = Pose.from_radians(0.0, math.pi / 2)
+    ref_frfs = axis_frfs(machine, pose, "A")
+    assert ref_frfs.speed_open.nyquist_hz == 0.5 / machine.sampling.speed_cycle == 4000.0
+    assert ref_frfs.position_open.nyquist_hz == 0.5 / machine.sampling.position_cycle == 500.0
+    assert ref_frfs.plant.nyquist_hz == 4000.0
+    base = frf_metrics(ref_frfs)
+    assert base["A_gm_speed_db"] == pytest.approx(17.8, abs=0.05)   # the figure the command line prints
+    keys = [k for k in base if any(t in k for t in ("_gm_", "_pm_", "_bw_"))]
+    for freqs in (np.geomspace(1.0, 1e12, 3000), np.geomspace(1.0, 7999.0, 2000)):
+        got = frf_metrics(axis_frfs(machine, pose, "A", freqs=freqs))
+        for k in keys:
+            assert got[k] == pytest.approx(base[k], abs=0.01), k

@@ -223,3 +223,104 @@ def test_dask_scheduler_without_workers_says_so_and_fails(tmp_path, capsys):
         proc.terminate()
         proc.wait(10)
 
+
+
+# ---------------------------------------------------------------------------------------------
+# Study files: a key given twice in two spellings, list values for scalar keys, a machine path
+# that is no file; study functions that fork or print into the worker's pipes
+# ---------------------------------------------------------------------------------------------
+
+def _study_file(tmp_path, body: str) -> Path:
+    f = tmp_path / "s.toml"
+    f.write_text('study = "studyfuncs:inertia_metrics"\n' + body)
+    return f
+
+
+@pytest.mark.parametrize("table", ["grid", "parameters"])
+def test_a_dotted_key_given_unquoted_and_quoted_is_an_error_naming_both(tmp_path, table):
+    """``bridge.inertia = [200, 250]`` and ``"bridge.inertia" = [210]`` in one table were one case
+    (the first values dropped, exit 0); now an error naming the file, the key and both spellings."""
+    from feeddrive.parameter_study.loader import read_study_file
+    from feeddrive.parameter_study.study import StudyConfigError
+
+    f = _study_file(tmp_path, f'[{table}]\nbridge.inertia = [200.0, 250.0]\n"bridge.inertia" = [210.0]\n')
+    with pytest.raises(StudyConfigError) as info:
+        read_study_file(f)
+    msg = str(info.value)
+    assert msg.startswith(f"{f}: {table}.bridge.inertia: given twice, as bridge.inertia and as \"bridge.inertia\""), msg
+    f.write_text('study = "studyfuncs:inertia_metrics"\n[grid]\nbridge.inertia = [200.0, 250.0]\n'
+                 '"slide.mass" = [1200.0]\n')       # two keys, one spelling each: fine
+    assert read_study_file(f)["grid"] == {"bridge.inertia": [200.0, 250.0], "slide.mass": [1200.0]}
+
+
+@pytest.mark.parametrize("body, key", [
+    ('[grid]\n"bridge.inertia" = [[200.0], [250.0]]\n', "bridge.inertia"),
+    ('[grid]\n"drives.Y1.control.K_v" = [[1.0, 2.0]]\n', "drives.Y1.control.K_v"),
+    ('timeout_s = [5]\n[grid]\n"bridge.inertia" = [200.0]\n', "timeout_s"),
+    ('[random]\nsamples = [3]\n"bridge.inertia" = { low = 200.0, high = 300.0 }\n', "random.samples"),
+    ('[random]\nsamples = 3\n"bridge.inertia" = { low = [200.0], high = 300.0 }\n', 'random."bridge.inertia": Uniform'),
+])
+def test_a_list_for_a_scalar_key_names_the_key(tmp_path, capsys, monkeypatch, body, key):
+    """A list value for a scalar key once ended in a numpy error naming no key."""
+    from feeddrive.cli.main import main
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.syspath_prepend(str(TESTS))
+    f = _study_file(tmp_path, body)
+    code = main(["study", str(f), "--executor", "serial", "--out", str(tmp_path / "o"), "--no-progress",
+                 "--no-cache", "--no-figures"])
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert code == 1 and len(err) == 1 and f": {key}: expected" in err[0], err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("target", ["/dev/zero", "fifo", "folder"])
+def test_a_study_machine_that_is_not_a_regular_file_says_what_it_is(tmp_path, target):
+    """``machine = "/dev/zero"`` in a study file read "machine file not found"."""
+    from feeddrive.parameter_study.loader import read_study_file
+
+    if target == "fifo":
+        os.mkfifo(tmp_path / "m.toml")
+        target, what = "m.toml", "a FIFO"
+    elif target == "folder":
+        (tmp_path / "machines").mkdir()
+        target, what = "machines", "a directory"
+    else:
+        what = "a device"
+    f = _study_file(tmp_path, f'machine = "{target}"\n[grid]\n"bridge.inertia" = [200.0]\n')
+    with pytest.raises(ValueError, match=f"expected a regular file, got {what}"):
+        study = read_study_file(f)
+        from feeddrive import load_machine
+
+        load_machine(study["machine"])
+    f.write_text('study = "studyfuncs:inertia_metrics"\nmachine = "nowhere.toml"\n')
+    with pytest.raises(ValueError, match="machine file not found"):
+        read_study_file(f)
+
+
+@pytest.mark.parametrize("executor", ["serial", "processes"])
+def test_a_study_function_whose_forked_child_returns_records_every_case(ref, executor):
+    """A study function forking a child that returned from it too lost a case (3 of 4, exit 0):
+    the child now ends where it returns, and every case is recorded once, with the parent's
+    metrics."""
+    study = study_of(ref, "forks", grid={"bridge.inertia": [200.0, 250.0, 260.0, 270.0]})
+    res = study.run(executor=executor, workers=2, cache=False, progress=False)
+    assert res.info.n_ok == 4 and res.info.n_failed == 0
+    assert sorted(r["J_L"] for r in res.table.rows) == [200.0, 250.0, 260.0, 270.0]
+    assert [r["child"] for r in res.table.rows] == [0.0] * 4
+
+
+@pytest.mark.parametrize("executor", ["serial", "processes"])
+def test_a_study_function_printing_a_lot_neither_blocks_nor_garbles(ref, executor, capfd):
+    """800 kB to stdout and stderr per case (by Python and by file descriptor) go to a temporary
+    file, not to the terminal or the worker's pipes; a failed case keeps the end of its output."""
+    study = study_of(ref, "prints", {"lines": 2000}, grid={"bridge.inertia": [200.0, 250.0, 260.0]})
+    res = study.run(executor=executor, workers=2, cache=False, progress=False)
+    assert res.info.n_ok == 3
+    seen = capfd.readouterr()
+    assert "x" * 200 not in seen.out and "raw stderr" not in seen.err
+    failed = study_of(ref, "prints_then_fails", grid={"bridge.inertia": [200.0]}).run(
+        executor=executor, workers=1, cache=False, progress=False)
+    case = failed.table.cases[0]
+    assert case.status == "failed" and case.error == "RuntimeError: failed after printing"
+    assert "last words of the study function" in case.traceback
