@@ -24,8 +24,10 @@ class DaskExecutor(Executor):
     workers : int, optional
         Worker processes of the local cluster (default ``os.cpu_count()``); ignored with a scheduler.
     timeout : float
-        Seconds to wait for the scheduler connection, and for a first worker when the scheduler
-        has none (a message on stderr says so; then ``ValueError``).
+        Seconds to wait for the scheduler connection (a scheduler that does not answer, or a
+        server that is no Dask scheduler: ``ValueError`` after at most this long), and for a
+        first worker when the scheduler has none (a message on stderr says so; then
+        ``ValueError``).
 
     Notes
     -----
@@ -41,7 +43,7 @@ class DaskExecutor(Executor):
 
     name = "dask"
 
-    def __init__(self, scheduler: str | None = None, workers: int | None = None, timeout: float = 30.0):
+    def __init__(self, scheduler: str | None = None, workers: int | None = None, timeout: float = 20.0):
         if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
             raise ValueError(f"scheduler: expected an address like 'tcp://host:8786', got {scheduler!r}")
         self.scheduler = scheduler
@@ -61,6 +63,7 @@ class DaskExecutor(Executor):
             raise ValueError("dask executor: dask.distributed is not installed "
                              "(pip install 'dask[distributed]')") from None
         if self.scheduler:
+            self._probe(distributed)   # before a Client exists: a failed Client hangs or complains when collected
             try:
                 self._client = distributed.Client(self.scheduler, timeout=self.timeout, set_as_default=False)
             except (OSError, TimeoutError) as exc:
@@ -74,6 +77,43 @@ class DaskExecutor(Executor):
                 dashboard_address=None, silence_logs=logging.ERROR)
             self._client = distributed.Client(self._cluster, timeout=self.timeout, set_as_default=False)
             self._desc = f"dask (LocalCluster, {n} worker process{'es' if n != 1 else ''}, 1 thread each)"
+
+    def _probe(self, distributed) -> None:
+        """Check that a Dask scheduler answers at :attr:`scheduler` within :attr:`timeout`
+        seconds (its address parsed, a connection, its identity), else ``ValueError`` saying
+        which. A server that accepts connections but is no Dask scheduler made the client wait
+        for ever."""
+        import asyncio
+
+        from distributed.comm import connect, parse_address
+
+        where = f"dask executor: scheduler {self.scheduler!r}"
+        try:
+            parse_address(self.scheduler)
+            distributed.comm.addressing.parse_host_port(parse_address(self.scheduler)[1])
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{where}: expected an address like 'tcp://host:8786' ({exc})") from None
+
+        async def identity():
+            comm = await connect(self.scheduler, timeout=self.timeout)
+            try:
+                await comm.write({"op": "identity"})
+                return await comm.read()
+            finally:
+                comm.abort()
+
+        try:
+            reply = asyncio.run(asyncio.wait_for(identity(), self.timeout))
+        except (asyncio.TimeoutError, TimeoutError):
+            raise ValueError(f"{where}: no Dask scheduler answered within {self.timeout:g} s") from None
+        except (OSError, EOFError) as exc:
+            raise ValueError(f"dask executor: cannot connect to scheduler {self.scheduler!r} "
+                             f"({type(exc).__name__}: {' '.join(str(exc).split())[:200]})") from None
+        except Exception as exc:  # noqa: BLE001 - a server speaking another protocol: any decoding error
+            raise ValueError(f"{where}: the server there is not a Dask scheduler ({type(exc).__name__}: "
+                             f"{' '.join(str(exc).split())[:120]})") from None
+        if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+            raise ValueError(f"{where}: the server there is not a Dask scheduler (identity {str(reply)[:80]!r})")
 
     def describe(self) -> str:
         return self._desc or (f"dask (scheduler {self.scheduler})" if self.scheduler else "dask (LocalCluster)")

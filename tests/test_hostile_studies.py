@@ -324,3 +324,81 @@ def test_a_study_function_printing_a_lot_neither_blocks_nor_garbles(ref, executo
     case = failed.table.cases[0]
     assert case.status == "failed" and case.error == "RuntimeError: failed after printing"
     assert "last words of the study function" in case.traceback
+
+
+# ---------------------------------------------------------------------------------------------
+# Dask: an address where no Dask scheduler answers ends with one line, no traceback afterwards
+# ---------------------------------------------------------------------------------------------
+
+@pytest.fixture()
+def not_dask_server():
+    """A loopback TCP server that accepts connections and either never answers or answers with
+    bytes of another protocol; yields ``(address, set_reply)``."""
+    import socket
+    import threading
+
+    srv = socket.socket()
+    srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(16)
+    reply = {"bytes": b""}
+    conns = []
+
+    def serve():
+        while True:
+            try:
+                c, _ = srv.accept()
+            except OSError:
+                return
+            conns.append(c)
+            if reply["bytes"]:
+                try:
+                    c.sendall(reply["bytes"])
+                except OSError:
+                    pass
+
+    threading.Thread(target=serve, daemon=True).start()
+    yield f"tcp://127.0.0.1:{srv.getsockname()[1]}", reply
+    srv.close()
+    for c in conns:
+        c.close()
+
+
+@pytest.mark.parametrize("answer", [b"", b"HTTP/1.1 400 Bad Request\r\n\r\n" * 4, b"\xff" * 64])
+def test_dask_address_of_a_server_that_is_not_dask_fails_within_the_timeout(ref, not_dask_server, answer):
+    """A loopback address of a server that is not Dask made the study hang (no output after
+    110 s); now ``ValueError`` naming the address after at most the executor's timeout."""
+    pytest.importorskip("distributed")
+    import concurrent.futures
+
+    from feeddrive.parameter_study.dask_executor import DaskExecutor
+
+    address, reply = not_dask_server
+    reply["bytes"] = answer
+    study = study_of(ref, "inertia_metrics")
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:   # a hang fails the test instead of blocking it
+        job = pool.submit(study.run, executor=DaskExecutor(address, timeout=2.0), cache=False, progress=False)
+        with pytest.raises(ValueError, match=rf"scheduler '{address}'(: no Dask scheduler answered within 2 s|"
+                                             r": the server there is not a Dask scheduler| \(OSError)"):
+            job.result(timeout=60)
+
+
+def test_dask_scheduler_garbage_is_one_line_and_nothing_after(tmp_path):
+    """``--scheduler garbage`` printed its line, then a 9-line ``Client.__del__`` traceback 60 s
+    later."""
+    pytest.importorskip("distributed")
+    import subprocess
+    import sys
+
+    import feeddrive
+
+    f = tmp_path / "s.toml"
+    f.write_text('study = "studyfuncs:inertia_metrics"\n[grid]\n"bridge.inertia" = [200.0, 250.0]\n')
+    env = dict(os.environ, FEEDDRIVE_CACHE=str(tmp_path / "cache"), MPLBACKEND="Agg",
+               PYTHONPATH=os.pathsep.join([str(TESTS), str(Path(feeddrive.__file__).parents[1])]))
+    run = subprocess.run([sys.executable, "-m", "feeddrive.cli", "study", str(f), "--scheduler", "garbage",
+                          "--out", str(tmp_path / "o"), "--no-progress", "--no-cache"],
+                         env=env, capture_output=True, text=True, timeout=120)
+    lines = [ln for ln in run.stderr.splitlines() if ln.strip()]
+    assert run.returncode == 1 and len(lines) == 1, run.stderr[-3000:]
+    assert "scheduler 'garbage': expected an address like 'tcp://host:8786'" in lines[0]

@@ -111,7 +111,7 @@ def test_real_scheduler_and_worker_give_the_serial_table(dask_scheduler, tmp_pat
     out = tmp_path / "cli"
     assert main(["study", str(f), "--scheduler", dask_scheduler, "--out", str(out), "--no-progress",
                  "--no-figures"]) == 0
-    lines = (out / "cases.csv").read_text().splitlines()
+    lines = [ln for ln in (out / "cases.csv").read_text().splitlines() if not ln.startswith("#")]  # header lines
     assert len(lines) == 3 and lines[0].startswith("case,y_axis.screw_stiffness,status,f_Y_hz")
 
 
