@@ -34,11 +34,9 @@ WORKER_BYTES = 120e6
 
 def _log_bytes_per_cycle(machine: Machine) -> float:
     """Bytes of the controller bank's log per current cycle (one row of float64)."""
-    from ..control.bank import DRIVE_LOG_FIELDS
+    from ..simulation.simulation import log_bytes_per_cycle
 
-    cols = 1 + len(DRIVE_LOG_FIELDS) * len(machine.drives) + sum(len(g.synchronized) for g in machine.gantry.values()) \
-        + 2 * len(machine.main_sub)
-    return 8.0 * cols
+    return log_bytes_per_cycle(machine)
 
 
 def _flexible_estimates(machine: Machine) -> list:

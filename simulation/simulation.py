@@ -83,6 +83,38 @@ def simulate(machine_model, bank, t_end: float | None = None, engine: str = DEFA
     return run_engine(engine, machine_model, bank, t_end, **options)
 
 
+
+def log_bytes_per_cycle(machine) -> float:
+    """Bytes of the controller bank's log per current cycle (one row of float64)."""
+    from ..control.bank import DRIVE_LOG_FIELDS
+
+    cols = 1 + len(DRIVE_LOG_FIELDS) * len(machine.drives) + sum(len(g.synchronized) for g in machine.gantry.values()) \
+        + 2 * len(machine.main_sub)
+    return 8.0 * cols
+
+
+#: signals of a move result per output sample (an upper bound: every drive's and axis' signals), float64
+_SIGNAL_BYTES_PER_SAMPLE = 8.0 * 256
+
+
+def check_move_work(machine, t_end: float, sample_time: float, *, force: bool = False) -> None:
+    """Refuse a move of ``t_end`` simulated seconds sampled every ``sample_time`` s beyond the work
+    limits of the command line (controller cycles; memory of the controller log and of the result's
+    signals), before any work (:func:`feeddrive._util.work_limits.check_work`; ``force``: a
+    warning instead)."""
+    from .._util.work_limits import WorkEstimate, WorkLimitError, check_work
+
+    cycle = float(machine.sampling.current_cycle)
+    cycles = t_end / cycle
+    memory = cycles * log_bytes_per_cycle(machine) + (t_end / sample_time) * _SIGNAL_BYTES_PER_SAMPLE
+    est = WorkEstimate(f"a move of {t_end:.4g} s (t_pre, t_T, t_settle) at the {cycle * 1e6:g} us current cycle, "
+                       f"sampled every {sample_time:g} s (sample_time)", cycles, "samples", memory_bytes=memory)
+    try:
+        check_work([est], force=force)
+    except WorkLimitError as exc:   # the Python API's word for --force
+        raise WorkLimitError(str(exc).replace("(--force runs it anyway)", "(force=True runs it anyway)")) from None
+
+
 class Simulation:
     """A machine at a pose, ready to move.
 
@@ -187,7 +219,7 @@ class Simulation:
 
     def move(self, y=None, a_deg=None, feedforward: str | MoveVariant = "poly_exact", *,
              t_T: float | None = None, t_settle: float = 0.3, t_pre: float = DEFAULT_T_PRE,
-             sample_time: float = 2.5e-4) -> "MoveResult":
+             sample_time: float = 2.5e-4, force: bool = False) -> "MoveResult":
         """Simulate one rest-to-rest move from the pose.
 
         Parameters
@@ -207,10 +239,17 @@ class Simulation:
             Rest before the move, s (the machine rests in its equilibrium, the main-sub tension
             established; default :data:`~feeddrive.simulation.moves.DEFAULT_T_PRE`).
         sample_time : float
-            Sample time of the result's signals, s.
+            Sample time of the result's signals, s (> 0).
+        force : bool
+            Run a move beyond the work limits of the command line
+            (:mod:`feeddrive._util.work_limits`: controller cycles, memory of the log and the
+            signals) with a warning instead of refusing it (``WorkLimitError``) before it starts.
         """
         variant = variant_of(feedforward)
+        t_settle = checked_number("t_settle", t_settle, positive=True)
+        sample_time = checked_number("sample_time", sample_time, positive=True)
         plan = self.plan(y, a_deg, t_T=t_T, t_pre=t_pre)
+        check_move_work(self.machine, plan.t_S + plan.t_T + t_settle, sample_time, force=force)
         moving = tuple(ax for ax, (s, e) in plan.moves("joint").items() if s != e)
         scenario = {("Y", "A"): "joint", ("Y",): "y_only", ("A",): "a_only"}[moving]
         run = simulate_move(self.machine, self.machine_model, plan, scenario, variant, t_settle=t_settle,

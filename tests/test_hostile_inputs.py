@@ -411,3 +411,63 @@ def test_margins_and_bandwidths_come_from_the_lines_below_each_loops_nyquist_fre
         got = frf_metrics(axis_frfs(machine, pose, "A", freqs=freqs))
         for k in keys:
             assert got[k] == pytest.approx(base[k], abs=0.01), k
+
+
+# ---------------------------------------------------------------------------------------------
+# The Python API's work guard: Simulation.move checks sample_time, t_settle, t_T like the command line
+# ---------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kw, expect", [
+    ({"sample_time": 0.0}, "sample_time: expected a finite number > 0, got 0.0"),
+    ({"sample_time": float("nan")}, "sample_time: expected a finite number > 0, got nan"),
+    ({"sample_time": -1e-3}, "sample_time: expected a finite number > 0"),
+    ({"t_settle": float("nan")}, "t_settle: expected a finite number > 0, got nan"),
+    ({"t_settle": 0.0}, "t_settle: expected a finite number > 0"),
+    ({"t_T": float("inf")}, "t_T: expected a finite number > 0, got inf"),
+])
+def test_simulation_move_refuses_meaningless_times_before_running(ref, monkeypatch, kw, expect):
+    """``Simulation.move(sample_time=0)`` silently became one solver step and ``nan`` failed after
+    the whole run: each is refused before any work, naming the argument."""
+    import feeddrive as fd
+    from feeddrive.simulation import simulation
+
+    monkeypatch.setattr(simulation, "simulate_move", lambda *a, **k: pytest.fail("the move ran"))
+    sim = fd.Simulation(ref, pose=fd.Pose(y=0.3, a_deg=0.0), model="rigid", engine="lti")
+    with pytest.raises(ValueError, match=expect.replace("(", r"\(").replace(")", r"\)")):
+        sim.move(y=0.31, **kw)
+
+
+@pytest.mark.parametrize("kw, what", [
+    ({"t_settle": 1e12}, "controller cycles, above the limit"),
+    ({"t_T": 1e6}, "controller cycles, above the limit"),
+    ({"sample_time": 1e-15}, "of memory"),
+])
+def test_simulation_move_has_the_work_limits_of_the_command_line(ref, monkeypatch, kw, what):
+    """``t_settle=1e12`` in the Python API ended in numpy's "Unable to allocate 114 PiB": the
+    limits of the command line apply (a WorkLimitError naming the inputs), ``force=True`` passes
+    them with a warning."""
+    import feeddrive as fd
+    from feeddrive._util.work_limits import WorkLimitError, WorkWarning
+    from feeddrive.simulation import simulation
+
+    ran = []
+    monkeypatch.setattr(simulation, "simulate_move", lambda *a, **k: ran.append(k) or pytest.skip("ran"))
+    sim = fd.Simulation(ref, pose=fd.Pose(y=0.3, a_deg=0.0), model="rigid", engine="lti")
+    with pytest.raises(WorkLimitError, match=what) as info:
+        sim.move(y=0.31, **kw)
+    assert "t_settle" in str(info.value) and "sample_time" in str(info.value)
+    assert str(info.value).endswith("(force=True runs it anyway)")
+    assert not ran
+    with pytest.warns(WorkWarning, match=what):
+        with pytest.raises(pytest.skip.Exception):
+            sim.move(y=0.31, force=True, **kw)
+    assert len(ran) == 1
+
+
+def test_simulation_move_within_the_limits_is_not_refused(ref):
+    """The default move and the command line's estimate agree: a usual move passes both."""
+    import feeddrive as fd
+
+    r = fd.Simulation(ref, pose=fd.Pose(y=0.3, a_deg=0.0), model="rigid", engine="lti").move(
+        y=0.302, t_settle=0.05, sample_time=1e-3)
+    assert r.plan.t_T > 0
