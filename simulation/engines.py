@@ -50,10 +50,21 @@ class EngineError(ValueError):
     """An unknown engine, or an option the engine does not take."""
 
 
+#: what makes the fast engine available where numba is missing
+FAST_ENGINE_EXTRA = "pip install 'feeddrive[fast]'"
+
+
 def check_engine(engine: str) -> str:
-    """``engine`` if it names an engine, else :class:`EngineError` listing the names."""
+    """``engine`` if it names an engine that can run here, else :class:`EngineError` listing the
+    names, or (the fast engine without numba, an optional dependency) saying which extra to install."""
     if engine not in ENGINES:
         raise EngineError(f"engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
+    if engine == "fast":
+        from ..control import bank_kernel
+
+        if not bank_kernel.available():
+            raise EngineError(f"engine 'fast' needs numba, which is not installed: {FAST_ENGINE_EXTRA} "
+                              f"(or choose engine 'exudyn' or 'lti')")
     return engine
 
 

@@ -471,3 +471,21 @@ def test_simulation_move_within_the_limits_is_not_refused(ref):
     r = fd.Simulation(ref, pose=fd.Pose(y=0.3, a_deg=0.0), model="rigid", engine="lti").move(
         y=0.302, t_settle=0.05, sample_time=1e-3)
     assert r.plan.t_T > 0
+
+
+def test_fast_engine_without_numba_names_the_extra(ref, tmp_path, capsys, monkeypatch):
+    """Without numba (an optional dependency: the extra ``fast``) the fast engine failed with
+    "expected a ControllerBank, got ControllerBank, and numba (not installed)"; now one line
+    saying which extra to install, from the Python API and the command line, before any work."""
+    import feeddrive as fd
+    from feeddrive.control import bank_kernel
+    from feeddrive.simulation.engines import EngineError
+
+    monkeypatch.setattr(bank_kernel, "numba", None)
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    with pytest.raises(EngineError, match=r"^engine 'fast' needs numba, which is not installed: "
+                                          r"pip install 'feeddrive\[fast\]'"):
+        fd.Simulation(ref, pose=fd.Pose(y=0.3, a_deg=0.0), engine="fast")
+    code, _, err = _cli(capsys, "move", "--engine", "fast", "--out", str(tmp_path / "o"), *MOVE_TINY)
+    assert code == 1 and len(err) == 1 and "pip install 'feeddrive[fast]'" in err[0], err
+    fd.Simulation(ref, pose=fd.Pose(y=0.3, a_deg=0.0), engine="lti")      # the other engines need no numba

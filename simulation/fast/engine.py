@@ -390,9 +390,14 @@ class FastMachine(KernelTables):
         from ..exudyn_coupling import CouplingError, steps_for
         from .kernel import run_fast_loop
 
+        if not bank_kernel.available():
+            from ..engines import FAST_ENGINE_EXTRA
+
+            raise ValueError(f"FastMachine.simulate: the fast engine needs numba, which is not installed: "
+                             f"{FAST_ENGINE_EXTRA}")
         if not bank_kernel.supports(bank):
-            raise ValueError(f"FastMachine.simulate: expected a ControllerBank, got {type(bank).__name__}, and "
-                             f"numba ({'installed' if bank_kernel.available() else 'not installed'})")
+            raise ValueError(f"FastMachine.simulate: expected a feeddrive.control.ControllerBank, got "
+                             f"{type(bank).__module__}.{type(bank).__qualname__}")
         self._check_pose(start)
         s = self.settings
         Tc = self.machine.sampling.current_cycle
