@@ -64,7 +64,7 @@ def test_check_bad_file_one_line_naming_the_key(capsys, tmp_path, old, new, key)
 
 def test_check_missing_and_invalid_toml(capsys, tmp_path):
     code, _, err = run(capsys, "check", str(tmp_path / "none.toml"))
-    assert code == 1 and "cannot read file" in one_error_line(err)
+    assert code == 1 and "none.toml: no such file (expected a machine file)" in one_error_line(err)
     (tmp_path / "x.toml").write_text("[machine\n")
     code, _, err = run(capsys, "check", str(tmp_path / "x.toml"))
     assert code == 1 and "invalid TOML" in one_error_line(err)
@@ -161,7 +161,7 @@ def test_demo_and_feedforward_hand_off_and_report(capsys, tmp_path, monkeypatch)
     assert "reference.toml" in report and feeddrive.__version__ in report
     assert json.loads((out / "summary.json").read_text())["summary"]["axis"] == "Y"
     code, _, err = run(capsys, "feedforward", "--machine", str(tmp_path / "no.toml"), "--out", str(out))
-    assert code == 1 and "cannot read file" in one_error_line(err)
+    assert code == 1 and "no.toml: no such file (expected a machine file)" in one_error_line(err)
 
 
 def test_feedforward_absent_is_a_one_line_error(capsys, tmp_path, monkeypatch):

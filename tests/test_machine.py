@@ -203,7 +203,7 @@ def test_filter_unknown_type(tmp_path, raw):
 
 
 def test_unreadable_and_invalid_files(tmp_path):
-    with pytest.raises(MachineConfigError, match="cannot read file"):
+    with pytest.raises(MachineConfigError, match="missing.toml: no such file"):
         load_machine(tmp_path / "missing.toml")
     bad = tmp_path / "broken.toml"
     bad.write_text("[machine\nname = 1\n")
