@@ -89,9 +89,13 @@ def check_study_work(study, args: argparse.Namespace) -> None:
     n = n_zip * n_grid * n_random
     estimates = [WorkEstimate(f"{args.file}: {n_zip} zipped x {n_grid} grid x {n_random} random samples", n,
                               "cases", memory_bytes=n * CASE_BYTES)]
-    if args.workers and not args.scheduler and (args.executor or "processes") != "serial":
-        estimates.append(WorkEstimate(f"--workers {args.workers}", 0, "cases",
-                                      memory_bytes=args.workers * WORKER_BYTES))
+    executor = args.executor or "processes"
+    if args.workers and not args.scheduler and executor != "serial":
+        # the process pool starts no more workers than there are cases; a local Dask cluster all of them
+        started = min(args.workers, n) if executor == "processes" else args.workers
+        estimates.append(WorkEstimate(f"--workers {args.workers}" + (f" ({started} for {n} cases)" if started < args.workers
+                                                                       else ""), 0, "cases",
+                                      memory_bytes=started * WORKER_BYTES))
     check_work(estimates, force=bool(args.force))
 
 

@@ -402,3 +402,24 @@ def test_dask_scheduler_garbage_is_one_line_and_nothing_after(tmp_path):
     lines = [ln for ln in run.stderr.splitlines() if ln.strip()]
     assert run.returncode == 1 and len(lines) == 1, run.stderr[-3000:]
     assert "scheduler 'garbage': expected an address like 'tcp://host:8786'" in lines[0]
+
+
+def test_many_workers_for_few_cases_are_not_refused_on_memory(tmp_path, capsys, monkeypatch):
+    """``--workers 1024`` was refused on memory for a study of 2 cases: the process pool starts no
+    more workers than cases, and the estimate counts those; as many workers as the memory cannot
+    hold are still refused."""
+    from feeddrive.cli import study as study_cli
+    from feeddrive.cli.main import main
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.syspath_prepend(str(TESTS))
+    f = tmp_path / "s.toml"
+    f.write_text('study = "studyfuncs:inertia_metrics"\n[grid]\n"bridge.inertia" = [200.0, 250.0]\n')
+    code = main(["study", str(f), "--workers", "1024", "--out", str(tmp_path / "o"), "--no-progress", "--no-cache",
+                 "--no-figures"])
+    assert code == 0, capsys.readouterr().err
+    monkeypatch.setattr(study_cli, "WORKER_BYTES", 1e15)        # two workers that the memory cannot hold
+    code = main(["study", str(f), "--workers", "1024", "--out", str(tmp_path / "o"), "--no-progress", "--no-cache",
+                 "--no-figures"])
+    err = capsys.readouterr().err
+    assert code == 1 and "--workers 1024 (2 for 2 cases) needs about" in err, err
