@@ -205,16 +205,41 @@ def write_cache_json(path: str | os.PathLike, obj, key: str, indent: int | None 
     return _write(path, json_text(entry, indent=indent, what=str(path)).encode("utf-8"))
 
 
+def _entry_bytes(path: Path) -> bytes | None:
+    """The bytes of the cache entry ``path``; None if absent. Only a regular file is read (opened
+    without following a symbolic link and without blocking: a FIFO or a link to ``/dev/zero`` in
+    the cache would hang or fill the memory); anything else raises ``OSError`` saying what it is."""
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
+    try:
+        fd = os.open(path, flags)
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+    except OSError as exc:
+        if os.path.islink(path):
+            raise OSError(exc.errno, "a symbolic link, not a cache entry") from None
+        raise
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = "a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode) else \
+                "a device or socket"
+            raise OSError(0, f"{kind}, not a regular file")
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            return fh.read()
+    finally:
+        os.close(fd)
+
+
 def read_cache_json(path: str | os.PathLike, key: str):
     """The data of the sealed JSON entry of ``key`` at ``path``; None if absent, or unusable
     (damaged, foreign, unreadable: then with a :class:`CacheWarning` naming the file)."""
     path = Path(path)
     try:
-        raw = path.read_bytes()
-    except (FileNotFoundError, NotADirectoryError):   # absent (a folder of the path absent or a file)
-        return None
+        raw = _entry_bytes(path)
     except OSError as exc:
         reject_entry(path, f"unreadable ({exc.strerror or exc})")
+        return None
+    if raw is None:   # absent (or a folder of the path absent, or a file)
         return None
 
     def refuse(constant):
@@ -267,10 +292,15 @@ def read_cache_arrays(path: str | os.PathLike, key: str) -> dict | None:
     import numpy as np
 
     path = Path(path)
-    if not path.exists():
+    try:
+        raw = _entry_bytes(path)
+    except OSError as exc:
+        reject_entry(path, f"unreadable ({exc.strerror or exc})")
+        return None
+    if raw is None:
         return None
     try:
-        with np.load(path, allow_pickle=False) as f:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as f:
             arrays = {k: f[k].copy() for k in f.files}
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         reject_entry(path, f"unreadable ({type(exc).__name__}: {' '.join(str(exc).split())[:200]})")

@@ -130,8 +130,15 @@ def check_output_folder(target: str | os.PathLike, what: str = "output folder") 
         raise OutputFolderError(f"{what} {os.fspath(target)!r} is {'the current folder or holds it' if p == cwd or p in cwd.parents else 'the home folder or the root'}; "
                                 f"expected a folder of its own for the results (e.g. results/run1)")
     if p.is_symlink() or (p.exists() and not p.is_dir()):
-        raise OutputFolderError(f"{what} {os.fspath(target)!r} is not a folder; expected a folder (new, empty, "
+        kind = "a symbolic link" if p.is_symlink() else "not a folder"
+        raise OutputFolderError(f"{what} {os.fspath(target)!r} is {kind}; expected a folder (new, empty, "
                                 f"or written by feeddrive)")
+    for parent in p.parents:   # a folder below a file cannot be made
+        if parent.exists() or parent.is_symlink():
+            if not parent.is_dir():
+                raise OutputFolderError(f"{what} {os.fspath(target)!r} cannot be made: {str(parent)!r} is not a "
+                                        f"folder")
+            break
     if not p.exists():
         return p
     try:
@@ -142,6 +149,10 @@ def check_output_folder(target: str | os.PathLike, what: str = "output folder") 
         return p
     manifest = _read_manifest(p)
     listed = set(manifest["files"]) | {MANIFEST} if manifest else set()
+    for rel in {Path(f).parent for f in present if f not in listed and f.endswith("/" + MANIFEST)}:
+        inner = _read_manifest(p / rel)   # a run written into a sub-folder of a run: feeddrive's files too
+        if inner:
+            listed |= {(rel / f).as_posix() for f in (*inner["files"], MANIFEST)}
     foreign = [f for f in present if f not in listed]
     if foreign:
         more = f" and {len(foreign) - 1} more" if len(foreign) > 1 else ""

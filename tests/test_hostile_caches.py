@@ -453,3 +453,34 @@ def test_unwritable_cache_is_a_warning_not_a_failure(tmp_path, monkeypatch, ref)
         res = study_of(ref, "value_metric", {"value": 3.0}).run(executor="serial", progress=False)
     assert len({str(w.message) for w in seen}) == 1, [str(w.message) for w in seen]   # one warning, not one per case
     assert [r["x"] for r in res.table.rows] == [3.0, 3.0] and res.info.n_failed == 0
+
+
+@pytest.mark.parametrize("kind", ["folder", "link to /dev/zero", "fifo", "empty"])
+@pytest.mark.parametrize("ext", [".json", ".npz"])
+def test_a_cache_entry_that_is_no_regular_file_is_skipped_and_replaced(tmp_path, monkeypatch, kind, ext):
+    """A link to ``/dev/zero`` or a FIFO in place of a cache entry would have filled the memory or
+    hung the read; a folder or an empty file in its place: each reads as absent with a warning
+    naming it, and (but for the folder) the next write replaces it with a real entry."""
+    from feeddrive._util.cache import read_cache_arrays, read_cache_json, write_cache_arrays, write_cache_json
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path))
+    path = tmp_path / "modal" / f"entry{ext}"
+    path.parent.mkdir()
+    if kind == "folder":
+        path.mkdir()
+    elif kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "empty":
+        path.write_bytes(b"")
+    else:
+        path.symlink_to("/dev/zero")
+    read, write, data = ((read_cache_json, write_cache_json, {"a": 1}) if ext == ".json"
+                         else (read_cache_arrays, write_cache_arrays, {"a": np.ones(3)}))
+    with pytest.warns(CacheWarning, match=f"entry{ext}"):
+        assert read(path, "k") is None
+    if kind == "folder":
+        return
+    write(path, data, "k")
+    assert path.is_file() and not path.is_symlink()
+    got = read(path, "k")
+    assert got == data if ext == ".json" else np.array_equal(got["a"], data["a"])

@@ -230,3 +230,28 @@ def test_every_csv_says_what_produced_it(tmp_path):
 
     frf = read_frf_csv(path)
     assert list(frf.f) == [1.0, 2.0] and frf.metadata["machine_digest"] == "abc123"
+
+
+def test_output_folders_of_a_second_battery(tmp_path, capsys, monkeypatch):
+    """A link to a folder of someone else's files is refused (not followed); a folder below a file
+    is one line, not a traceback; a run written into a sub-folder of a run counts as feeddrive's
+    when the outer run is replaced; names with spaces and non-ASCII letters work."""
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.chdir(tmp_path)
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "a.txt").write_text("keep")
+    (tmp_path / "link").symlink_to(foreign)
+    (tmp_path / "afile").write_text("x")
+    for arg, expect in (("link", "'link' is a symbolic link"), ("afile/sub", "'afile/sub' cannot be made")):
+        code, _, err = _cli(capsys, "check", "--out", arg)
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        assert code == 2 and len(lines) == 1 and expect in lines[0], err
+    assert _files(foreign) == {"a.txt"} and (tmp_path / "afile").read_text() == "x"
+    assert _cli(capsys, "check", "--out", "run1")[0] == 0
+    assert _cli(capsys, "check", "--out", "run1/sub")[0] == 0
+    assert _files(tmp_path / "run1") == {"check.json", "manifest.json", "sub/check.json", "sub/manifest.json"}
+    assert _cli(capsys, "check", "--out", "run1")[0] == 0
+    assert _files(tmp_path / "run1") == {"check.json", "manifest.json"}
+    assert _cli(capsys, "check", "--out", "ü ñ")[0] == 0
+    assert _files(tmp_path / "ü ñ") == {"check.json", "manifest.json"}
