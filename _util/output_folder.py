@@ -133,12 +133,9 @@ def check_output_folder(target: str | os.PathLike, what: str = "output folder") 
         kind = "a symbolic link" if p.is_symlink() else "not a folder"
         raise OutputFolderError(f"{what} {os.fspath(target)!r} is {kind}; expected a folder (new, empty, "
                                 f"or written by feeddrive)")
-    for parent in p.parents:   # a folder below a file cannot be made
-        if parent.exists() or parent.is_symlink():
-            if not parent.is_dir():
-                raise OutputFolderError(f"{what} {os.fspath(target)!r} cannot be made: {str(parent)!r} is not a "
-                                        f"folder")
-            break
+    below = next((q for q in p.parents if q.exists() or q.is_symlink()), None)   # none below a file
+    if below is not None and not below.is_dir():
+        raise OutputFolderError(f"{what} {os.fspath(target)!r} cannot be made: {str(below)!r} is not a folder")
     if not p.exists():
         return p
     try:

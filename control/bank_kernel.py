@@ -44,13 +44,17 @@ from .bank_state import (CAP, DEC, D_ICMD, D_IFFW, D_IM, D_U, D_WCMD, D_WM, D_XM
                           S_SX, S_TQ, S_U, S_WCMD, S_WMEAS, S_WREF, S_WSET, S_XMEAS, S_XOFF, S_XSET, TRUNC, pack,
                           unpack)
 
-__all__ = ["available", "supports", "run_measured", "run_with_sampled_plant", "run_sampled_plant"]
+__all__ = ["NUMBA_EXTRA", "available", "supports", "run_measured", "run_with_sampled_plant", "run_sampled_plant"]
 
 from .._util.compiled import cached_njit, numba
 
 #: numba's compilation with a disk cache keyed on this module's sources and their imports (without
 #: numba the kernels stay plain Python functions, and are not used)
 _njit = cached_njit(__file__, nogil=True)
+
+#: what makes the compiled kernels (and so the fast engine) available where numba is missing
+NUMBA_EXTRA = "pip install 'feeddrive[fast]'"
+
 
 def available() -> bool:
     """True if numba is installed (the compiled kernels can be used)."""

@@ -50,10 +50,6 @@ class EngineError(ValueError):
     """An unknown engine, or an option the engine does not take."""
 
 
-#: what makes the fast engine available where numba is missing
-FAST_ENGINE_EXTRA = "pip install 'feeddrive[fast]'"
-
-
 def check_engine(engine: str) -> str:
     """``engine`` if it names an engine that can run here, else :class:`EngineError` listing the
     names, or (the fast engine without numba, an optional dependency) saying which extra to install."""
@@ -63,7 +59,7 @@ def check_engine(engine: str) -> str:
         from ..control import bank_kernel
 
         if not bank_kernel.available():
-            raise EngineError(f"engine 'fast' needs numba, which is not installed: {FAST_ENGINE_EXTRA} "
+            raise EngineError(f"engine 'fast' needs numba, which is not installed: {bank_kernel.NUMBA_EXTRA} "
                               f"(or choose engine 'exudyn' or 'lti')")
     return engine
 

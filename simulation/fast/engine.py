@@ -391,10 +391,8 @@ class FastMachine(KernelTables):
         from .kernel import run_fast_loop
 
         if not bank_kernel.available():
-            from ..engines import FAST_ENGINE_EXTRA
-
             raise ValueError(f"FastMachine.simulate: the fast engine needs numba, which is not installed: "
-                             f"{FAST_ENGINE_EXTRA}")
+                             f"{bank_kernel.NUMBA_EXTRA}")
         if not bank_kernel.supports(bank):
             raise ValueError(f"FastMachine.simulate: expected a feeddrive.control.ControllerBank, got "
                              f"{type(bank).__module__}.{type(bank).__qualname__}")
