@@ -206,9 +206,19 @@ def write_cache_json(path: str | os.PathLike, obj, key: str, indent: int | None 
 
 
 def _entry_bytes(path: Path) -> bytes | None:
-    """The bytes of the cache entry ``path``; None if absent. Only a regular file is read (opened
-    without following a symbolic link and without blocking: a FIFO or a link to ``/dev/zero`` in
-    the cache would hang or fill the memory); anything else raises ``OSError`` saying what it is."""
+    """The bytes of the cache entry ``path``; None if absent, or unreadable (then with a
+    :class:`CacheWarning` naming it). Only a regular file is read (opened without following a
+    symbolic link and without blocking: a FIFO or a link to ``/dev/zero`` in the cache would hang
+    or fill the memory)."""
+    try:
+        return _regular_file_bytes(path)
+    except OSError as exc:
+        reject_entry(path, f"unreadable ({exc.strerror or exc})")
+        return None
+
+
+def _regular_file_bytes(path: Path) -> bytes | None:
+    """The bytes of the regular file ``path``, None if absent; ``OSError`` saying what it is else."""
     flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
     try:
         fd = os.open(path, flags)
@@ -234,12 +244,8 @@ def read_cache_json(path: str | os.PathLike, key: str):
     """The data of the sealed JSON entry of ``key`` at ``path``; None if absent, or unusable
     (damaged, foreign, unreadable: then with a :class:`CacheWarning` naming the file)."""
     path = Path(path)
-    try:
-        raw = _entry_bytes(path)
-    except OSError as exc:
-        reject_entry(path, f"unreadable ({exc.strerror or exc})")
-        return None
-    if raw is None:   # absent (or a folder of the path absent, or a file)
+    raw = _entry_bytes(path)
+    if raw is None:
         return None
 
     def refuse(constant):
@@ -292,11 +298,7 @@ def read_cache_arrays(path: str | os.PathLike, key: str) -> dict | None:
     import numpy as np
 
     path = Path(path)
-    try:
-        raw = _entry_bytes(path)
-    except OSError as exc:
-        reject_entry(path, f"unreadable ({exc.strerror or exc})")
-        return None
+    raw = _entry_bytes(path)
     if raw is None:
         return None
     try:
