@@ -94,8 +94,11 @@ class DaskExecutor(Executor):
         except (ValueError, TypeError) as exc:
             raise ValueError(f"{where}: expected an address like 'tcp://host:8786' ({exc})") from None
 
+        connected = []
+
         async def identity():
             comm = await connect(self.scheduler, timeout=self.timeout)
+            connected.append(True)
             try:
                 await comm.write({"op": "identity"})
                 return await comm.read()
@@ -105,6 +108,9 @@ class DaskExecutor(Executor):
         try:
             reply = asyncio.run(asyncio.wait_for(identity(), self.timeout))
         except (asyncio.TimeoutError, TimeoutError):
+            if not connected:
+                raise ValueError(f"dask executor: cannot connect to scheduler {self.scheduler!r} (no connection "
+                                 f"within {self.timeout:g} s)") from None
             raise ValueError(f"{where}: no Dask scheduler answered within {self.timeout:g} s") from None
         except (OSError, EOFError) as exc:
             raise ValueError(f"dask executor: cannot connect to scheduler {self.scheduler!r} "

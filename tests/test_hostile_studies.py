@@ -378,8 +378,9 @@ def test_dask_address_of_a_server_that_is_not_dask_fails_within_the_timeout(ref,
     study = study_of(ref, "inertia_metrics")
     with concurrent.futures.ThreadPoolExecutor(1) as pool:   # a hang fails the test instead of blocking it
         job = pool.submit(study.run, executor=DaskExecutor(address, timeout=2.0), cache=False, progress=False)
-        with pytest.raises(ValueError, match=rf"scheduler '{address}'(: no Dask scheduler answered within 2 s|"
-                                             r": the server there is not a Dask scheduler| \(OSError)"):
+        with pytest.raises(ValueError, match=rf"(scheduler '{address}': no Dask scheduler answered within 2 s|"
+                                             rf"scheduler '{address}': the server there is not a Dask scheduler|"
+                                             rf"cannot connect to scheduler '{address}')"):
             job.result(timeout=60)
 
 
