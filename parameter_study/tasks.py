@@ -12,13 +12,16 @@ holds read-only mappings that do not pickle.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import socket
+import sys
+import tempfile
 import time
 import traceback as _traceback
-from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -122,29 +125,114 @@ def _timing(rec, before: Mapping[str, tuple]) -> dict[str, Any]:
             "built": built}
 
 
+#: the end of a study function's output kept with a failed case, characters
+OUTPUT_TAIL = 4000
+
+
+@contextlib.contextmanager
+def _captured_output() -> Iterator[Any]:
+    """The process's standard output and error go to a temporary file while the block runs: file
+    descriptors 1 and 2 (what compiled code and child processes print) and Python's
+    ``sys.stdout``/``sys.stderr`` (which need not write to them: a notebook, a test's capture). A
+    study function that prints a lot can neither block on a full pipe nobody reads nor garble the
+    progress bar. The caller closes the yielded file (closed here if the block raises)."""
+    import io
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):
+            pass
+    sink = text = None
+    saved: list[int] = []
+    try:
+        sink = tempfile.TemporaryFile()
+        saved += [os.dup(1), os.dup(2)]
+        text = io.TextIOWrapper(io.FileIO(os.dup(sink.fileno()), "w"), encoding="utf-8", errors="replace",
+                                write_through=True)
+    except OSError:  # no descriptors to spare: the output stays where it goes
+        for fd in saved:
+            os.close(fd)
+        if sink is not None:
+            sink.close()
+        yield None
+        return
+    streams = (sys.stdout, sys.stderr)
+    try:
+        os.dup2(sink.fileno(), 1)
+        os.dup2(sink.fileno(), 2)
+        sys.stdout = sys.stderr = text
+        yield sink
+    except BaseException:
+        sink.close()   # the block raised: nobody reads the output
+        raise
+    finally:
+        sys.stdout, sys.stderr = streams
+        try:
+            text.close()
+        except (OSError, ValueError):
+            pass
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        os.close(saved[0])
+        os.close(saved[1])
+
+
+def _tail(sink) -> str:
+    if sink is None:
+        return ""
+    try:
+        size = sink.seek(0, os.SEEK_END)
+        sink.seek(max(0, size - 4 * OUTPUT_TAIL))
+        text = sink.read().decode("utf-8", errors="replace")
+    except (OSError, ValueError):
+        return ""
+    return text[-OUTPUT_TAIL:]
+
+
 def execute_case(task: CaseTask) -> CaseOutcome:
     """Build the case's machine, call the study function and check its metrics. Never raises
     (except ``KeyboardInterrupt``): an exception, ``SystemExit`` included (a study function that
     calls ``sys.exit``), becomes a failed outcome. The outcome's ``timing`` splits the case's time
-    (module docstring)."""
+    (module docstring).
+
+    What the function prints goes to a temporary file (the end of it is kept with a failed case,
+    after its traceback). A process that the study function forked and that returns from it (or
+    raises out of it) ends there (``os._exit``): only the process that took the case records it.
+    """
     from ..config.machine import machine_from_dict
 
     global _cases_here
     _cases_here += 1
     before = reuse_counts()
     t0 = time.perf_counter()
-    with phase_record() as rec:
+    pid = os.getpid()
+    failure = None
+    with _captured_output() as sink, phase_record() as rec:
         try:
             machine = machine_from_dict(task.machine, source=task.source)
             metrics = check_metrics(task.study, task.func(machine, dict(task.settings)), task.columns)
         except (Exception, SystemExit) as exc:  # noqa: BLE001 - a case failure is data, the study goes on
+            if os.getpid() != pid:
+                os._exit(0)   # a forked child of the study function: it must not return into the worker
             failure = exc
-        else:
-            failure = None
-    if failure is not None:
-        return CaseOutcome(task.index, False, error_type=type(failure).__name__,
-                           error_message=" ".join(str(failure).split()) or repr(failure),
-                           traceback="".join(_traceback.format_exception(failure)),
-                           seconds=time.perf_counter() - t0, timing=_timing(rec, before))
-    return CaseOutcome(task.index, True, metrics=metrics, seconds=time.perf_counter() - t0,
-                       timing=_timing(rec, before))
+        except BaseException:
+            if os.getpid() != pid:
+                os._exit(0)
+            raise
+        if os.getpid() != pid:
+            os._exit(0)
+    try:
+        if failure is None:
+            return CaseOutcome(task.index, True, metrics=metrics, seconds=time.perf_counter() - t0,
+                               timing=_timing(rec, before))
+        tail = _tail(sink)
+    finally:
+        if sink is not None:
+            sink.close()
+    trace = "".join(_traceback.format_exception(failure))
+    if tail.strip():
+        trace = f"{trace}\noutput of the study function (end):\n{tail}"
+    return CaseOutcome(task.index, False, error_type=type(failure).__name__,
+                       error_message=" ".join(str(failure).split()) or repr(failure),
+                       traceback=trace, seconds=time.perf_counter() - t0, timing=_timing(rec, before))

@@ -3,7 +3,6 @@
 summary, figure, table and files."""
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Mapping
@@ -171,7 +170,7 @@ class MoveResult:
         apply, e.g. the overshoot of a standing axis, is ``null`` with its reason under
         ``"undefined"``). Returns the paths by name.
         """
-        from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text, new_figure
+        from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text, json_text, new_figure
         from .._util.output_folder import write_output_folder
 
         cols = self.run.trace_columns()
@@ -184,7 +183,8 @@ class MoveResult:
             return {"trace.csv": atomic_write_text(out / "trace.csv", "\n".join(lines) + "\n"),
                     "metrics.json": atomic_write_json(out / "metrics.json", self.summary()),
                     "move.png": atomic_save_figure(fig, out / "move.png")}
-        return write_output_folder(out_dir, write, facts={k: json.dumps(v) for k, v in self._facts().items()})
+        return write_output_folder(out_dir, write, facts={k: json_text(v, indent=None)
+                                                           for k, v in self._facts().items()})
 
 
 def _axis(axis: str, wcp: bool = False) -> str:

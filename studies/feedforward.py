@@ -26,10 +26,12 @@ import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
 from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
+from .._util.output_folder import output_writer
 from ..flatness import YAModel
 from ..flatness.transition import AxisLimits, TransitionResult, joint_move, optimal_transition_time
 
@@ -281,6 +283,7 @@ def _forward_check(model, plan, t) -> dict[str, float]:
     return {"y": float(np.max(np.abs(sim["y"] - Y[0]))), "phi_L": float(np.max(np.abs(sim["phi_L"] - PHI[0])))}
 
 
+@output_writer("out_dir")
 def run_feedforward_study(machine, out_dir, y_move=(0.0, 0.3), a_move_deg=(0.0, 90.0), *,
                           r: int = 4, samples: int = 4001, t_pad: float = 0.1,
                           simulate: bool = True) -> FeedforwardStudyResult:

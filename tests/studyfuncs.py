@@ -123,3 +123,28 @@ def reusing_metrics(machine, settings):
 
     obj = reuse_store("test study object").get(machine.digest(), lambda: {"digest": machine.digest()})
     return {"n": float(settings.get("n", 1)), "same": float(obj["digest"] == machine.digest())}
+
+
+def forks(machine, settings):
+    """Forks; the child returns from the study function too (a library that forks a helper and
+    forgets ``os._exit`` in it). Child and parent return different metrics."""
+    pid = os.fork()
+    return {"J_L": machine.bridge.inertia, "child": 1.0 if pid == 0 else 0.0}
+
+
+def prints(machine, settings):
+    """Writes a lot to stdout and stderr, by Python and by file descriptor."""
+    import sys
+
+    for _ in range(int(settings.get("lines", 2000))):
+        print("x" * 200)
+        print("y" * 200, file=sys.stderr)
+    os.write(1, b"raw stdout\n" * 100)
+    os.write(2, b"raw stderr\n" * 100)
+    return {"J_L": machine.bridge.inertia}
+
+
+def prints_then_fails(machine, settings):
+    """Prints a line by file descriptor, then raises."""
+    os.write(1, b"last words of the study function\n")
+    raise RuntimeError("failed after printing")
