@@ -2,14 +2,17 @@
 cycles (:mod:`.bank_kernel`): :func:`pack` copies the parameters and the state of every element
 of a bank (drives: PI controllers, RL circuits, filters, dead-time buffers; main-sub couplings;
 gantry groups; setpoint tables; log buffer; the measuring-function excitation) into flat arrays,
-and :func:`unpack` writes the state back, so the bank continues (in Python or compiled) as if it
-had been stepped in Python; its log is filled in place. The column layout of those arrays is the
-constants below, shared with the kernel."""
+one structure (:class:`BankArrays`, the one argument of the compiled cycle), and :func:`unpack`
+writes the state back, so the bank continues (in Python or compiled) as if it had been stepped in
+Python; its log is filled in place. The column layout of those arrays is the constants below,
+shared with the kernel."""
 from __future__ import annotations
+
+from collections import namedtuple
 
 import numpy as np
 
-__all__ = ["pack", "unpack"]
+__all__ = ["BankArrays", "pack", "unpack"]
 
 # columns of the packed drive arrays
 P_KV, P_KT, P_AW, P_AWKT, P_INVKT, P_IMAX, P_UMAX, P_WMAX = range(8)
@@ -20,15 +23,30 @@ S_CX, S_CE, S_SX, S_SE, S_I, S_XOFF = range(12, 18)
 DELAYS = ("_x_meas_delay", "_w_cmd_delay", "_i_ffw_delay", "_w_meas_delay", "_i_cmd_delay", "_i_meas_delay",
            "_u_delay")
 D_XM, D_WCMD, D_IFFW, D_WM, D_ICMD, D_IM, D_U = range(7)
-# integer bank state
-K, PR, SR, DEC, ROWS, CAP, TRUNC = range(7)
+# integer bank state: the cycle count, the loop ratios, the log's rows, capacity and truncation,
+# and the schedule as counters (phases of the position, speed and log cycles, the position tick)
+K, PR, SR, DEC, ROWS, CAP, TRUNC, PH_P, PH_S, PH_D, J_P = range(11)
+
+#: The packed bank (see module docstring): ``DP`` (drives x 19) drive parameters, ``DS`` (drives x
+#: 18) drive states, ``FC`` / ``FS`` filter coefficients / states (setpoint filter first), ``NF``
+#: current-setpoint filters per drive, ``DB`` / ``DL`` / ``DI`` dead-time buffers, lengths and
+#: positions (:data:`DELAYS` order), ``POS`` position-controlled drives, ``DIRECT`` direct
+#: measuring system per drive, ``INV_MPL`` 1 / motor_per_load, ``SP`` setpoint tables (drives x 3 x
+#: ticks), ``SUBS`` (sub, main) pairs, ``XM`` / ``XA`` delayed and actual position measurements,
+#: ``GG`` / ``GM`` / ``GN`` / ``GLIM`` / ``GEN`` / ``GD`` gantry guides, members, sizes, limits,
+#: enabled, differences, ``CI`` / ``CP`` / ``CS`` main-sub couplings (indices, parameters, states),
+#: ``KS`` the integer state (``K`` ... ``J_P``), ``LOG`` the log buffer, ``WORK`` scratch, ``INFO``
+#: the trip record, ``EXQ`` / ``EXL`` the excitation.
+BankArrays = namedtuple("BankArrays", ("DP", "DS", "FC", "FS", "NF", "DB", "DL", "DI", "POS", "DIRECT", "INV_MPL",
+                                       "SP", "SUBS", "XM", "XA", "GG", "GM", "GN", "GLIM", "GEN", "GD", "CI", "CP",
+                                       "CS", "KS", "LOG", "WORK", "INFO", "EXQ", "EXL"))
 
 
 def _filter_coeffs(f) -> list:
     return [f._b0, f._b1, f._b2, f._a1, f._a2]
 
 
-def pack(bank) -> dict:
+def pack(bank) -> BankArrays:
     """The parameters and the present state of ``bank`` as flat arrays (see module docstring)."""
     drives = bank.drives
     nd = len(drives)
@@ -90,16 +108,17 @@ def pack(bank) -> dict:
         CS[q] = [c.pi.x, c.pi._e, tf._s1, tf._s2, c.difference, c.dn, c.tension]
     EXQ, EXL = _pack_excitation(bank)
     log = bank.log
-    KS = np.array([bank._k, bank.position_ratio, bank.speed_ratio, log.decimation, log.rows, log.capacity,
-                   1 if log.truncated else 0], np.int64)
-    return {"DP": DP, "DS": DS, "FC": FC, "FS": FS, "NF": NF, "DB": DB, "DL": DL, "DI": DI,
-            "POS": np.array(bank._pos, np.int64), "DIRECT": np.array(bank._direct, np.int64),
-            "INV_MPL": np.array(bank._inv_mpl, float), "SP": SP,
-            "SUBS": np.array(bank._subs, np.int64).reshape(len(bank._subs), 2),
-            "XM": np.array(bank._x_meas, float), "XA": np.array(bank._x_act, float),
-            "GG": GG, "GM": GM, "GN": GN, "GLIM": GLIM, "GEN": GEN, "GD": GD, "CI": CI, "CP": CP, "CS": CS,
-            "KS": KS, "LOG": log._buf, "WORK": np.zeros((2, nd)), "INFO": np.zeros(6),
-            "EXQ": EXQ, "EXL": EXL}
+    k = bank._k
+    KS = np.array([k, bank.position_ratio, bank.speed_ratio, log.decimation, log.rows, log.capacity,
+                   1 if log.truncated else 0, k % bank.position_ratio, k % bank.speed_ratio, k % log.decimation,
+                   k // bank.position_ratio], np.int64)
+    return BankArrays(DP=DP, DS=DS, FC=FC, FS=FS, NF=NF, DB=DB, DL=DL, DI=DI,
+                      POS=np.array(bank._pos, np.int64), DIRECT=np.array(bank._direct, np.int64),
+                      INV_MPL=np.array(bank._inv_mpl, float), SP=SP,
+                      SUBS=np.array(bank._subs, np.int64).reshape(len(bank._subs), 2),
+                      XM=np.array(bank._x_meas, float), XA=np.array(bank._x_act, float),
+                      GG=GG, GM=GM, GN=GN, GLIM=GLIM, GEN=GEN, GD=GD, CI=CI, CP=CP, CS=CS,
+                      KS=KS, LOG=log._buf, WORK=np.zeros((2, nd)), INFO=np.zeros(6), EXQ=EXQ, EXL=EXL)
 
 
 def _pack_excitation(bank) -> tuple:
@@ -127,9 +146,9 @@ def _pack_excitation(bank) -> tuple:
     return EXQ, EXL
 
 
-def unpack(bank, p: dict) -> None:
+def unpack(bank, p: BankArrays) -> None:
     """Write the state of the packed arrays ``p`` back into ``bank`` (the log was filled in place)."""
-    DS, FS, DB, DL, DI = p["DS"], p["FS"], p["DB"], p["DL"], p["DI"]
+    DS, FS, DB, DL, DI = p.DS, p.FS, p.DB, p.DL, p.DI
     for i, d in enumerate(bank.drives):
         (d.x_set, d.x_meas, d.w_cmd, d.w_set, d.w_ref, d.w_meas, d.i_ffw, d.i_cmd, d.i_set, d.i_meas, d.u,
          d.torque, d.current_pi.x, d.current_pi._e, d.speed_pi.x, d.speed_pi._e, d.circuit.i,
@@ -141,13 +160,13 @@ def unpack(bank, p: dict) -> None:
             dl._i = int(DI[i, s])
             dl._buf = DB[i, s, :int(DL[i, s])].tolist()
     for q, x in enumerate(bank.gantry_groups):
-        x.difference = p["GD"][q, :len(x.members)].tolist()
+        x.difference = p.GD[q, :len(x.members)].tolist()
     for q, (c, _, _) in enumerate(bank.couplings):
         (c.pi.x, c.pi._e, c.tension_filter._s1, c.tension_filter._s2, c.difference, c.dn,
-         c.tension) = p["CS"][q].tolist()
-    bank._x_meas = p["XM"].tolist()
-    bank._x_act = p["XA"].tolist()
-    KS = p["KS"]
+         c.tension) = p.CS[q].tolist()
+    bank._x_meas = p.XM.tolist()
+    bank._x_act = p.XA.tolist()
+    KS = p.KS
     bank._k = int(KS[K])
     bank.log.rows = int(KS[ROWS])
     bank.log.truncated = bool(KS[TRUNC])

@@ -253,19 +253,13 @@ class ExudynCoupling:
         from ..control import bank_kernel as bk
 
         if self._packed is None:
-            p = bk.pack(self.bank)
-            d1 = np.zeros((1, 1))
-            z1 = np.zeros(1)
+            self._packed = bk.pack(self.bank)
             self._YM = np.zeros((1, 3 * len(self.names)))
             self._TQ = np.zeros((1, len(self.names)))
-            self._args = (0, 1, float(self.bank.cycle), d1, d1, d1, d1, z1, z1, z1, d1, self._TQ, self._YM,
-                          *(p[key] for key in bk._ORDER))
-            self._packed = p
         self._YM[0] = ang + spd + pos
-        status, _ = bk._run(*self._args)
-        if status == 1:
+        if bk.step_packed(self._packed, self.bank.cycle, self._YM, self._TQ) == 1:
             self.finish()
-            bk._raise_trip(self.bank, self._last_packed)
+            bk.raise_trip(self.bank, self._last_packed)
         return self._TQ[0].tolist()
 
     def finish(self) -> None:
