@@ -42,7 +42,7 @@ _OPTIONS = {
     "exudyn": ("step", "substeps", "solver", "hold", "compiled", "spectral_radius", "modified_newton", "predictor",
                "monitor", "monitor_every", "solution_file", "solution_period", "progress"),
     "lti": ("step", "predictor", "compiled", "sampled", "progress"),
-    "fast": ("fast_settings", "progress"),
+    "fast": ("fast_settings", "progress", "output_step"),
 }
 
 
@@ -118,10 +118,11 @@ def fast_machine_of(model, fast_settings=None):
     return FastMachine.identify(m, model="flexible", y_range=y_range, a_range_deg=a_range, **dict(fast_settings or {}))
 
 
-def _run_fast(model, bank, t_end: float, fast_settings=None, progress=None):
+def _run_fast(model, bank, t_end: float, fast_settings=None, progress=None, output_step=None):
     """The fast engine on the machine of ``model`` (identified over the Y travel and the A range,
     taken from the on-disk cache after the first time), from rest at the model's pose; ``progress``
-    a bar (:mod:`.progress`) at the start and the end of the run."""
+    a bar (:mod:`.progress`) at the start and the end of the run; ``output_step`` the signals' step
+    (s; :meth:`~.fast.engine.FastMachine.simulate`)."""
     from .progress import make_progress
 
     fm = fast_machine_of(model, fast_settings)
@@ -131,7 +132,7 @@ def _run_fast(model, bank, t_end: float, fast_settings=None, progress=None):
     c0 = time.process_time()
     done = False
     try:
-        res = fm.simulate(bank, t_end, start=model.pose, backlash=model.backlash)
+        res = fm.simulate(bank, t_end, start=model.pose, backlash=model.backlash, output_step=output_step)
         done = True
     finally:
         if bar is not None:

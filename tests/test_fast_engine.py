@@ -150,6 +150,32 @@ def test_rests_at_rest_with_backlash(machine, fm):
     assert np.max(np.abs(r["scale:Y1"] - pose.y)) < 1e-9
 
 
+def test_signals_at_an_output_step_are_the_samples_of_every_step(machine, fm):
+    """``output_step``: the loop forms the stored signals at those samples only; they are the
+    samples of the run that stores every step (the same state, the same rows: equal to rounding,
+    1e-12 of the signal), the torques those of every current cycle; a step that is no time > 0 is
+    refused."""
+    pose = Pose(y=0.3, a_deg=50.0)
+    T = 0.04
+    runs = {}
+    for out in (None, 2.5e-4):
+        bank = _bank(machine, fm.start_model(pose).holding_torques, pose, T, t_y=0.002, t_a=0.004)
+        runs[out] = fm.simulate(bank, T, start=pose, output_step=out)
+    full, sub = runs[None], runs[2.5e-4]
+    k = int(round(2.5e-4 / full.step))
+    assert k > 1 and sub.step == pytest.approx(k * full.step, rel=1e-12)
+    np.testing.assert_allclose(sub.t, full.t[::k], rtol=0, atol=1e-12)
+    assert list(sub.signals) == list(full.signals)
+    for name, v in full.signals.items():
+        np.testing.assert_allclose(sub.signals[name], v[::k], rtol=1e-12, atol=1e-12 * (np.max(np.abs(v)) + 1e-300),
+                                   err_msg=name)
+    np.testing.assert_array_equal(sub.torque, full.torque)
+    for bad in (0.0, -1e-3, float("nan"), "1e-3"):
+        with pytest.raises(ValueError, match="output_step"):
+            fm.simulate(_bank(machine, fm.start_model(pose).holding_torques, pose, T), T, start=pose,
+                        output_step=bad)
+
+
 def test_large_move_converges_with_exudyn_substeps(machine, fm):
     """A fast A swing (1.5 deg in 25 ms, the sub motors cross their dead band) with a Y step, from
     rest at the origin: Exudyn with 1 and 2 sub-steps per current cycle approaches the engine at

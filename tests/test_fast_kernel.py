@@ -62,8 +62,7 @@ def run(machine):
             initial_torque=dict(zip(machine.drives, (float(v) for v in fm.start_model(pose).holding_torques))))
 
     b = bank()
-    t = dict(fm.kernel_tables())
-    t.update(y_lo=-1.0, y_hi=1.0, a_lo=-np.inf, a_hi=np.inf)
+    t = fm.fast_tables(y_lo=-1.0, y_hi=1.0)
     rows = fm.kernel_rows(b.drive_names)
     n = int(round(T / machine.sampling.current_cycle))
     x0 = fm.start_state(pose)
@@ -77,7 +76,7 @@ def run(machine):
 
 def test_stored_signals_equal_the_signals_of_the_states(run):
     fm, pose, rows, OUT, _, X, _, _ = run
-    got = fm._kernel_signals(OUT, rows, pose)
+    got = fm._kernel_signals(OUT, pose)
     ref = fm._signals(X, pose)
     assert list(got) == list(ref)
     half = 0.5 * fm.machine.a_axis.backlash

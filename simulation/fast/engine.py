@@ -369,7 +369,8 @@ class FastMachine(KernelTables):
             raise FastDomainError(f"start pose {pose.label()}: A outside the identified range "
                                   f"{math.degrees(self.a_range[0]):g}..{math.degrees(self.a_range[1]):g} deg")
 
-    def simulate(self, bank, t_end: float, start: Pose = Pose(), backlash: bool | None = None) -> SimulationResult:
+    def simulate(self, bank, t_end: float, start: Pose = Pose(), backlash: bool | None = None,
+                 output_step: float | None = None) -> SimulationResult:
         """Closed-loop run of ``t_end`` s from rest at ``start`` with the controller bank ``bank``.
 
         The bank (a :class:`feeddrive.control.bank.ControllerBank`, with or without
@@ -379,7 +380,9 @@ class FastMachine(KernelTables):
         pose. Returns a :class:`~.exudyn_engine.SimulationResult` with the
         Exudyn engine's signals plus ``pose:Y`` (m) and ``pose:A`` (rad), ``model``
         ``"flexible-fast"``; its ``coupling`` attribute holds the engine name, settings, domain
-        and the run's domain check.
+        and the run's domain check. ``output_step`` (s; rounded to a whole number of plant steps,
+        at least one): the signals at that step only (the result's ``step``); None: at every plant
+        step. The torques are those of every current cycle.
 
         Raises
         ------
@@ -406,18 +409,23 @@ class FastMachine(KernelTables):
         if unknown:
             raise CouplingError(f"controller bank drives {unknown} are not drives of the machine {drives}")
         order = [drives.index(n) for n in bank.drive_names]
-        t = dict(self.kernel_tables(backlash))
-        rows = self.kernel_rows(bank.drive_names, backlash)
         a_lo, a_hi = self.a_range if self.a_range is not None else (-np.inf, np.inf)
-        t.update(y_lo=self.y_range[0] - s.y_margin, y_hi=self.y_range[1] + s.y_margin, a_lo=a_lo - 1e-9,
-                 a_hi=a_hi + 1e-9)
-        h = t["step"]
+        tables = self.fast_tables(backlash, y_lo=self.y_range[0] - s.y_margin, y_hi=self.y_range[1] + s.y_margin,
+                                  a_lo=a_lo - 1e-9, a_hi=a_hi + 1e-9)
+        rows = self.kernel_rows(bank.drive_names, backlash)
+        h = self.kernel_tables(backlash)["step"]
+        out_every = 1
+        if output_step is not None:
+            if not (isinstance(output_step, (int, float)) and math.isfinite(output_step) and output_step > 0):
+                raise ValueError(f"output_step: expected a time > 0 (s), got {output_step!r}")
+            out_every = max(1, int(round(float(output_step) / h)))
         n = steps_for(t_end, Tc) * s.substeps
         x0 = self.start_state(start, backlash)
         _, u0 = self.equilibrium(start)
         bank.reset()
         wall0, cpu0 = time.perf_counter(), time.process_time()
-        status, k, OUT, U, _, info = run_fast_loop(bank, n, s.substeps, t, rows, x0, u0, order)
+        status, k, OUT, U, _, info = run_fast_loop(bank, n, s.substeps, tables, rows, x0, u0, order,
+                                                   out_every=out_every)
         wall = time.perf_counter() - wall0
         if status == 2:
             raise SimulationError(f"fast engine: non-finite state at t = {k * h:.6g} s (start {start.label()})")
@@ -428,7 +436,7 @@ class FastMachine(KernelTables):
                                   + ("" if self.a_range is None else
                                      f", A {math.degrees(self.a_range[0]):g}..{math.degrees(self.a_range[1]):g} deg")
                                   + ")")
-        signals = self._kernel_signals(OUT, rows, start)
+        signals = self._kernel_signals(OUT, start)
         cells = np.unique(self._cell_of(signals["pose:A"]))
         bad = [int(i) for i in cells if not self.validity["valid_cells"][int(i)]]
         check = {"a_cells_visited": [int(i) for i in cells], "max_cell_error": float(max(
@@ -440,12 +448,14 @@ class FastMachine(KernelTables):
                                   f"whose interpolation error exceeds the tolerance {s.tolerance:g}")
         info_out = {"engine": ENGINE_NAME, "settings": asdict(s), "y_range": self.y_range,
                     "a_range_deg": None if self.a_range is None else tuple(math.degrees(v) for v in self.a_range),
-                    "domain_check": check, "channels": list(t["channel_names"]), "step": h,
-                    "cpu_time": time.process_time() - cpu0}
+                    "domain_check": check, "channels": list(self.kernel_tables(backlash)["channel_names"]),
+                    "step": h, "cpu_time": time.process_time() - cpu0}
         torque = U[::s.substeps].copy()
         torque_t = Tc * np.arange(len(torque))
-        return SimulationResult(t=h * np.arange(n + 1), signals=signals, drive_names=drives, torque_t=torque_t,
-                                torque=torque, wall_time=wall, steps=n, step=h, pose=start, model="flexible-fast",
+        ho = h * out_every
+        return SimulationResult(t=ho * np.arange(OUT.shape[1]), signals=signals, drive_names=drives,
+                                torque_t=torque_t, torque=torque, wall_time=wall, steps=n, step=ho, pose=start,
+                                model="flexible-fast",
                                 controller_log=getattr(bank, "log", None), coupling=info_out)
 
     def tool_point(self, pose: Pose) -> np.ndarray:

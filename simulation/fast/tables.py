@@ -154,18 +154,18 @@ class KernelTables:
         ly, lk = self._stiffness_law()
         return float(np.interp(y, ly, lk))
 
-    def kernel_rows(self, names, backlash: bool | None = None) -> dict:
-        """The rows the compiled loop applies to every state ``x = [w, w']`` of a run with the bank
-        drives ``names`` (bank order), each row once: ``S`` = [pose Y, pose A, the sensors stored
-        (every output but the workpiece point), then any channel or measurement row that is no
-        sensor row] with offsets ``s_off``; indices into them of the channel positions ``i_chp``
-        and speeds ``i_chv`` and of the bank's measurements ``i_meas`` ([motor angles, motor speeds,
-        load positions]); the first ``n_store`` are stored per sample. The workpiece point about
-        the equilibrium of the pose: from ``i_dep`` on ``S`` holds its rows ``(b, j)`` (basis
-        function ``b`` of the series, workpiece-point output ``j``), ``D_E`` those rows applied to
-        the equilibrium (on each term of the series of ``E``, on ``r_A``, on ``r_Y``), ``Y0_c`` its
-        equilibrium series and ``rho_dep`` its windings ([A, Y]); ``names_out`` the signal of every
-        stored row."""
+    def kernel_rows(self, names, backlash: bool | None = None):
+        """The rows the compiled loop applies to the states ``x = [w, w']`` of a run with the bank
+        drives ``names`` (bank order), a :class:`~.kernel.FastRows`: ``S`` with offsets ``s_off``,
+        each row once in its block -- every step: pose Y, pose A, the channels' positions (indices
+        ``i_chp``) and speeds (``i_chv``), the bank's motor speeds; at the position ticks: the
+        bank's motor angles and load positions (``i_meas``: [motor angles, motor speeds, load
+        positions] into the first two blocks); at the output samples: the sensors stored (every
+        output but the workpiece point, from ``i_store``) and the workpiece point's rows ``(b, j)``
+        (basis function ``b`` of the series, workpiece-point output ``j``, from ``i_dep``), with
+        ``D_E`` those rows applied to the equilibrium (on each term of the series of ``E``, on
+        ``r_A``, on ``r_Y``), ``Y0_c`` its equilibrium series and ``rho_dep`` its windings ([A, Y]).
+        :meth:`names_out` names the stored signals."""
         t = self.kernel_tables(backlash)
         key = tuple(names)
         cache = t.setdefault("rows", {})  # with the tables: rebuilt with them
@@ -173,47 +173,82 @@ class KernelTables:
             cache[key] = self._kernel_rows(t, key)
         return cache[key]
 
-    def _kernel_rows(self, t, names) -> dict:
-        c, o = self.coef, self.outputs
-        nw = len(self.names)
+    def _stored_outputs(self):
+        """Indices of the outputs stored per sample (all but the workpiece point and what follows
+        from it) and of the workpiece point's outputs."""
+        o = self.outputs
         dep = [i for i, nm in enumerate(o) if nm.startswith("wcp")]
         derived = {f"tcp_wcp:{ax}" for ax in "xyz"}  # from the workpiece point (_signals)
-        stored = [i for i, nm in enumerate(o) if i not in dep and nm not in derived]
-        R = [np.concatenate([c["P_pose"][0], np.zeros(nw)]), np.concatenate([c["P_pose"][1], np.zeros(nw)])]
-        R += [np.concatenate([c["Cq0"][i], c["Cv0"][i]]) for i in stored]
-        off = [float(c["p_off"][0]), float(c["p_off"][1])] + [float(c["y_off"][i]) for i in stored]
-        n_store = len(R)
+        return [i for i, nm in enumerate(o) if i not in dep and nm not in derived], dep
 
-        def index(row, offset):
-            for q in range(len(R)):
+    def names_out(self) -> tuple:
+        """The signal of every row of the loop's outputs (:func:`~.kernel.run_fast_loop`)."""
+        stored, dep = self._stored_outputs()
+        return ("pose:Y", "pose:A") + tuple(self.outputs[i] for i in stored) + tuple(self.outputs[i] for i in dep)
+
+    def _kernel_rows(self, t, names):
+        from .kernel import FastRows
+
+        c = self.coef
+        nw = len(self.names)
+        stored, dep = self._stored_outputs()
+        z = np.zeros(nw)
+        R = [np.concatenate([c["P_pose"][0], z]), np.concatenate([c["P_pose"][1], z])]
+        off = [float(c["p_off"][0]), float(c["p_off"][1])]
+
+        def index(row, offset, since=0):
+            for q in range(since, len(R)):
                 if off[q] == offset and np.array_equal(R[q], row):
                     return q
             R.append(row)
             off.append(offset)
             return len(R) - 1
 
-        z = np.zeros(nw)
         i_chp = [index(np.concatenate([t["CH_row"][j], z]), float(t["CH_off"][j])) for j in range(len(t["CH_row"]))]
         i_chv = [index(np.concatenate([z, t["CH_row"][j]]), 0.0) for j in range(len(t["CH_row"]))]
         Cm, ym_off = self._measurement_rows(names)
-        i_meas = [index(Cm[r], float(ym_off[r])) for r in range(len(Cm))]
-        nb = 2 * self.settings.harmonics + 1
-        D = np.vstack([np.hstack([c["C_q"][b][dep], c["C_v"][b][dep]]) for b in range(nb)])
+        nb = len(names)
+        i_meas = [0] * (3 * nb)
+        for r in range(nb, 2 * nb):   # the motor speeds: every cycle
+            i_meas[r] = index(Cm[r], float(ym_off[r]))
+        n_step = len(R)
+        for r in list(range(nb)) + list(range(2 * nb, 3 * nb)):   # angles, load positions: position ticks
+            i_meas[r] = index(Cm[r], float(ym_off[r]))
+        n_tick = len(R)
+        for i in stored:
+            R.append(np.concatenate([c["Cq0"][i], c["Cv0"][i]]))
+            off.append(float(c["y_off"][i]))
+        nbasis = 2 * self.settings.harmonics + 1
+        D = np.vstack([np.hstack([c["C_q"][b][dep], c["C_v"][b][dep]]) for b in range(nbasis)])
         i_dep = len(R)
         Dq = D[:, :nw]
         D_E = np.vstack([c["E"] @ Dq.T, Dq @ self.rigid_a, Dq @ self.rigid_y])  # D on [E(p); 0]: series, r_A, r_Y
-        return {"S": np.ascontiguousarray(np.vstack([np.array(R, float), D])),
-                "s_off": np.concatenate([off, np.zeros(len(D))]),
-                "i_chp": np.array(i_chp, np.int64), "i_chv": np.array(i_chv, np.int64),
-                "i_meas": np.array(i_meas, np.int64), "n_store": n_store, "i_dep": i_dep,
-                "D_E": np.ascontiguousarray(D_E),
-                "Y0_c": np.ascontiguousarray(c["y0"][:, dep]),
-                "rho_dep": np.ascontiguousarray(np.vstack([c["rho_a"][dep], c["rho_y"][dep]])),
-                "names_out": ("pose:Y", "pose:A") + tuple(o[i] for i in stored) + tuple(o[i] for i in dep)}
+        return FastRows(S=np.ascontiguousarray(np.vstack([np.array(R, float), D])),
+                        s_off=np.concatenate([off, np.zeros(len(D))]), n_step=n_step, n_tick=n_tick,
+                        i_store=n_tick, i_dep=i_dep, i_chp=np.array(i_chp, np.int64), i_chv=np.array(i_chv, np.int64),
+                        i_meas=np.array(i_meas, np.int64), D_E=np.ascontiguousarray(D_E),
+                        Y0_c=np.ascontiguousarray(c["y0"][:, dep]),
+                        rho_dep=np.ascontiguousarray(np.vstack([c["rho_a"][dep], c["rho_y"][dep]])))
 
-    def _kernel_signals(self, OUT, rows, start: Pose) -> dict:
+    def fast_tables(self, backlash: bool | None = None, y_lo: float = -np.inf, y_hi: float = np.inf,
+                    a_lo: float = -np.inf, a_hi: float = np.inf):
+        """The plant tables of a run (:class:`~.kernel.FastTables`) in the domain ``y_lo..y_hi``
+        (m), ``a_lo..a_hi`` (rad; used on a bounded A range only)."""
+        from .kernel import FastTables
+
+        t = self.kernel_tables(backlash)
+        MP = t["MP_c"]
+        return FastTables(H=int(t["H"]), periodic=bool(t["periodic"]), a0=float(t["a0"]), da=float(t["da"]),
+                          n_nodes=int(t["n_nodes"]), y_lo=float(y_lo), y_hi=float(y_hi), a_lo=float(a_lo),
+                          a_hi=float(a_hi), y_ref=float(t["y_ref"]), update_every=int(t["update_every"]),
+                          PHI=t["PHI"], GU=t["GU"], GF=t["GF"], GQ=t["GQ"], E_c=t["E_c"], U0_c=t["U0_c"],
+                          MPR=np.ascontiguousarray(MP[1:].reshape(-1, MP.shape[2])), r_y=t["r_y"], r_a=t["r_a"],
+                          CH_kind=t["CH_kind"], CH_par=t["CH_par"], LAW_Y=t["LAW_Y"], LAW_K=t["LAW_K"],
+                          coriolis=bool(t["coriolis"]), i_bridge=int(t["i_bridge"]))
+
+    def _kernel_signals(self, OUT, start: Pose) -> dict:
         """The signals of the loop's outputs ``OUT`` (a row per stored signal), as :meth:`_signals`."""
-        out = {nm: OUT[i] for i, nm in enumerate(rows["names_out"])}
+        out = {nm: OUT[i] for i, nm in enumerate(self.names_out())}
         tcp = self.tool_point(start)
         for k, ax in enumerate("xyz"):
             out[f"tcp_wcp:{ax}"] = out[f"wcp:{ax}"] - tcp[k]

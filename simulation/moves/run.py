@@ -133,8 +133,10 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
         mv = plan.moves(scenario)
         static = static_path(machine, model, mv["Y"], mv["A"], engine=engine, simulation=simulation)
     a0, a1 = plan.moves(scenario)["A"]
-    res = run_engine(engine, model, bank, t_end, a_excursion_deg=math.degrees(abs(a1 - a0)),
-                     **dict(simulation or {}))
+    options = dict(simulation or {})
+    if engine == "fast":  # the fast engine forms the signals at the output samples only
+        options.setdefault("output_step", sample_time)
+    res = run_engine(engine, model, bank, t_end, a_excursion_deg=math.degrees(abs(a1 - a0)), **options)
     k = max(1, int(round(sample_time / res.step)))
     t = res.t[::k]
     actual = {ax: axis_measurement(res, model, bank, ax)[::k] for ax in ("Y", "A")}
