@@ -7,7 +7,7 @@ Decorators (plain functions where numba is not installed):
 * :data:`njit_inline` -- a helper inlined into its callers at numba's IR level;
 * :data:`njit_loop` -- a loop that allocates nothing (its scratch arrays come from the caller), compiled
   without numba's reference counting (``_nrt=False``): with it every array a helper inlined into the
-  loop receives is counted up and down per call (atomic operations: numba issue #2345), which for
+  loop receives is counted up and down per call (atomic operations), which for
   the controller bank's cycle costs ten times its arithmetic;
 * :data:`njit_products` -- products whose sums may be reassociated (vectorised) and fused
   (:func:`matvec`); nothing else is relaxed.

@@ -24,8 +24,10 @@ variant's peak following error on that axis (``compare.csv``, ``compare.json``).
 
 ``speed``: CPU s per simulated second of the LTI path (:func:`~feeddrive.simulation.lti_engine.
 simulate_linear`), the fast engine and Exudyn (one current cycle per step, solver "fast") in one
-run, six controlled drives, the default joint move (``speed.json``); the compiled engines (LTI, fast)
-after one untimed run that loads their kernels, the median of ``--repeat`` runs.
+run, six controlled drives, the default joint move (``speed.json``), and of the LTI path and the
+fast engine through the former loops kept as the baseline (``bench/baseline_loops.py``: the bank
+kernel called per cycle, every sample stored), their ratios; the compiled engines after one
+untimed run that loads their kernels, the median of ``--repeat`` runs, the engines interleaved.
 
 ``front``: the speed-accuracy front of the modal reduction (:mod:`feeddrive.simulation.
 fast_reduce`): per cut-off frequency the engine's coordinates, its CPU s per simulated second on
@@ -105,7 +107,7 @@ def _trace(run) -> dict:
 #: package sources an Exudyn reference run cannot depend on (the fast engine's compiled loop, the
 #: LTI engine, the studies and command lines above the simulation layer): an edit to them keeps
 #: the references
-_REF_EXCLUDED = ("simulation/fast_kernel.py", "simulation/lti_engine.py", "studies/")
+_REF_EXCLUDED = ("simulation/fast/", "simulation/lti_engine.py", "studies/")
 
 
 @functools.lru_cache(maxsize=1)
@@ -178,8 +180,28 @@ def _settings(args) -> dict:
                               ("update_every", getattr(args, "update_every", None))) if v is not None}
 
 
+@contextlib.contextmanager
+def baseline_loops():
+    """The engines through the former compiled loops (``bench/baseline_loops.py``): the fast engine's
+    loop with the bank kernel called per cycle and every sample stored, the LTI loop of the bank
+    kernel's former plant mode."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import baseline_loops
+
+    import feeddrive.control.bank_kernel as bk
+    import feeddrive.simulation.fast.kernel as fk
+
+    saved = fk.run_fast_loop, bk.run_with_sampled_plant
+    fk.run_fast_loop, bk.run_with_sampled_plant = baseline_loops.run_fast_loop, baseline_loops.run_with_sampled_plant
+    try:
+        yield
+    finally:
+        fk.run_fast_loop, bk.run_with_sampled_plant = saved
+
+
 def cmd_speed(args) -> None:
-    """CPU s per simulated s of the LTI path, the fast engine and Exudyn on the default joint move."""
+    """CPU s per simulated s of the LTI path, the fast engine and Exudyn on the default joint move,
+    and of the fast and LTI engines through the former loops (:func:`baseline_loops`), in one run."""
     from feeddrive.config.pose import Pose
     from feeddrive.simulation.exudyn_engine import simulate
     from feeddrive.simulation.fast.engine import FastMachine
@@ -199,30 +221,47 @@ def cmd_speed(args) -> None:
     centre = ex_model.rest_axis_centre
     v = FEEDFORWARD_VARIANTS["scurve_standard"]
     out = {}
+
+    def lti(model, t_end, bank):
+        return simulate_linear(model, t_end, controller=bank, sampled=S)
+
+    def fast(model, t_end, bank):   # the signals at the output samples, as simulate_move asks for them
+        return fm.simulate(bank, t_end, start=pose, output_step=SAMPLE_TIME)
+
     runs = {
-        "lti": (lin_model, lambda model, t_end, bank: simulate_linear(model, t_end, controller=bank, sampled=S)),
-        "fast": (fm.start_model(pose), lambda model, t_end, bank: fm.simulate(bank, t_end, start=pose)),
+        "lti": (lin_model, lti, contextlib.nullcontext),
+        "lti_baseline": (lin_model, lti, baseline_loops),
+        "fast": (fm.start_model(pose), fast, contextlib.nullcontext),
+        "fast_baseline": (fm.start_model(pose), lambda model, t_end, bank: fm.simulate(bank, t_end, start=pose),
+                          baseline_loops),
         "exudyn": (ex_model, lambda model, t_end, bank: simulate(model, min(t_end, args.t_exudyn), controller=bank,
-                                                                   solver="fast")),
+                                                                   solver="fast"), contextlib.nullcontext),
     }
     # the WCP's static path once, outside the timed engine calls (the same for every engine)
     static = _fast_static_path(machine, fm, plan, "joint", fm.start_model(pose))
-    for name, (model, fn) in runs.items():
-        cpu = []
-        for i in range(1 if name == "exudyn" else 1 + args.repeat):
-            with routed(fn, cpu):
+    names = [n for n in runs if n != "exudyn" or args.t_exudyn > 0]
+    cpu = {n: [] for n in names}
+    for rep in range(1 + args.repeat):   # interleaved, so that a change of the load meets every engine
+        for name in names:
+            if name == "exudyn" and rep > 0:
+                continue
+            model, fn, ctx = runs[name]
+            with ctx(), routed(fn, cpu[name]):
                 simulate_move(machine, model, plan, "joint", v, t_settle=0.1, sample_time=SAMPLE_TIME,
                               axis_centre=centre, static=static)
-        if name != "exudyn":
-            cpu = cpu[1:]  # the first run loads the compiled kernels (numba's cache): not timed
-        per = sorted(c / t for c, t in cpu)
-        out[name] = {"cpu_per_simulated_s": per[len(per) // 2], "runs": per, "simulated_s": cpu[0][1]}
+    for name in names:
+        c = cpu[name] if name == "exudyn" else cpu[name][1:]  # the first run loads the compiled kernels: not timed
+        per = sorted(a / t for a, t in c)
+        out[name] = {"cpu_per_simulated_s": per[len(per) // 2], "runs": per, "simulated_s": c[0][1]}
         print(name, out[name], flush=True)
+    out["ratio_fast_baseline"] = out["fast"]["cpu_per_simulated_s"] / out["fast_baseline"]["cpu_per_simulated_s"]
+    out["ratio_lti_baseline"] = out["lti"]["cpu_per_simulated_s"] / out["lti_baseline"]["cpu_per_simulated_s"]
     out["ratio_fast_lti"] = out["fast"]["cpu_per_simulated_s"] / out["lti"]["cpu_per_simulated_s"]
-    out["ratio_exudyn_fast"] = out["exudyn"]["cpu_per_simulated_s"] / out["fast"]["cpu_per_simulated_s"]
+    if "exudyn" in out:
+        out["ratio_exudyn_fast"] = out["exudyn"]["cpu_per_simulated_s"] / out["fast"]["cpu_per_simulated_s"]
     out["load"] = {"start": load0, "end": os.getloadavg()}
     out["fast_settings"] = fm.settings.__dict__
-    print(json_text({k: out[k] for k in ("ratio_fast_lti", "ratio_exudyn_fast", "load")}, indent=None))
+    print(json_text({k: out[k] for k in out if k.startswith("ratio") or k == "load"}, indent=None))
     OUT.mkdir(parents=True, exist_ok=True)
     atomic_write_json(OUT / "speed.json", out)
 
