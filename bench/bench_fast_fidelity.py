@@ -1,0 +1,458 @@
+"""Fidelity of the fast engine against converged Exudyn, on machines and moves it was not tuned on.
+
+    PYTHONPATH=.. python bench/bench_fast_fidelity.py reference [--machines reference,heavy,light]
+                  [--moves default,issue,a_fast,y_high,y_down] [--variants scurve_standard,poly_exact,poly_structural]
+                  [--substeps 1,2] [--newton full]
+    PYTHONPATH=.. python bench/bench_fast_fidelity.py table [--machines ...] [--moves ...] [--out results/fast_fidelity]
+    PYTHONPATH=.. python bench/bench_fast_fidelity.py newton [--machine reference] [--move default]
+    PYTHONPATH=.. python bench/bench_fast_fidelity.py poses [--machine reference] [--ys 0,0.2,0.4,0.6] [--a-step 20]
+
+``reference``: the Exudyn runs of each machine x move x feedforward variant with ``--substeps``
+mechanics steps per current cycle, full Newton (``solver="default"``, ``modified_newton=False``:
+a Jacobian in every iteration; ``--newton modified`` for the solver ``"fast"`` of
+``bench/bench_fast_engine.py``), the signals the move's post-processing reads written at the
+output sample time to ``results/fast_fidelity/ref_<machine>_<move>_<variant>_m<m>_<newton>_<key>.npz``.
+``key`` is what an Exudyn run depends on: the machine's digest, the setpoints the controller bank
+is given (trajectory, feedforward and deflection commands: a change of the planning makes new
+references, a change of the fast engine does not), the run's length and solver options, the
+sources of the mechanics (``mbs_models``, ``physics``, ``config``) and :data:`REFERENCE_VERSION`
+(bump it when the controllers' arithmetic or the Exudyn coupling change: the compiled bank and
+the Python bank are checked equal by the tests, so their refactorings keep the references).
+Existing files are reused; the folder is not versioned. The converged run is the Richardson extrapolation of the
+two finest levels, ``(4 x_fine - x_coarse) / 3`` of the signals (the impulse hold makes the
+coupling second order in the step), post-processed as any run.
+
+``table``: the same moves with the fast engine; per machine, move, variant and figure (peak and
+RMS following error of Y, A and the WCP's dynamic deviation, residual vibration of Y and A) the
+deviation from the converged reference in % of the reference's figure, and where the figure is
+small the allowance of 0.2 % of the s-curve's figure (``table.csv``, ``table.json``).
+
+``newton``: one move's reference figures with modified and with full Newton at the same step.
+
+``poses``: the fast engine over the start poses ``--ys`` x A 0, ``--a-step`` .. 360 deg, from each
+the default joint move (Y +0.1 m, A +30 deg from the start, in its shortest time): per pose the
+gain of each compensated variant over the s-curve (the s-curve's figure over the variant's) in
+the residual vibration and the peak following error of Y and A, and the minimum over the poses
+(``poses.csv``, ``poses.json``).
+
+Machines (the reference and two of its class, overrides of :data:`MACHINES`): ``heavy`` bridge
++40 % mass and inertia, eccentricity 0.08 m, gear stiffness -30 %, a 40 mm screw, friction
++50 %; ``light`` bridge -28 % mass and inertia, eccentricity 0.015 m, slide -25 %, gear stiffness
++40 %, a 63 mm screw, friction -25 %, counterbalance 18 kN. Moves (:data:`MOVES`): ``default`` Y 0
+-> 0.1 m with A 0 -> 30 deg, ``issue`` Y 0.2 -> 0.35 m with A 60 -> 100 deg, ``a_fast`` A 200 ->
+290 deg at Y 0.3 m (A alone, 2.5 rad/s), ``y_high`` Y 0.45 -> 0.6 m with A 250 -> 210 deg,
+``y_down`` Y 0.6 -> 0.15 m with A 120 -> 170 deg; every one in its shortest time within the
+machine's limits.
+"""
+from __future__ import annotations
+
+import sys
+
+sys.exudynFast = True  # before the first import of exudyn (via feeddrive)
+import os  # noqa: E402
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import contextlib  # noqa: E402
+import csv  # noqa: E402
+import functools  # noqa: E402
+import hashlib  # noqa: E402
+import math  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from feeddrive._util.atomicio import atomic_write_json, json_text  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+#: where references and tables go (``FEEDDRIVE_FIDELITY_OUT``: a folder shared by work trees of one machine)
+OUT = Path(os.environ.get("FEEDDRIVE_FIDELITY_OUT", REPO / "results" / "fast_fidelity"))
+SAMPLE_TIME = 2.5e-4
+T_PRE = 0.05
+T_SETTLE = 0.1
+
+#: machine name -> overrides of the reference machine (:meth:`Machine.with_values`)
+MACHINES = {
+    "reference": {},
+    "heavy": {"bridge.mass": 2520.0, "bridge.inertia": 350.0, "bridge.eccentricity": 0.08,
+              "a_axis.gear_stiffness": 1.75e7, "y_axis.screw.diameter": 0.0355,
+              "y_axis.guide_coulomb": 1800.0, "a_axis.bearing_coulomb": 375.0},
+    "light": {"bridge.mass": 1300.0, "bridge.inertia": 180.0, "bridge.eccentricity": 0.015, "slide.mass": 900.0,
+              "a_axis.gear_stiffness": 3.5e7, "y_axis.screw.diameter": 0.0535, "y_axis.guide_coulomb": 900.0,
+              "a_axis.bearing_coulomb": 190.0, "y_axis.weight_compensation": 18000.0},
+}
+#: move name -> (Y start, end m; A start, end deg; scenario)
+MOVES = {
+    "default": ((0.0, 0.1), (0.0, 30.0), "joint"),
+    "issue": ((0.2, 0.35), (60.0, 100.0), "joint"),
+    "a_fast": ((0.3, 0.3), (200.0, 290.0), "a_only"),
+    "y_high": ((0.45, 0.6), (250.0, 210.0), "joint"),
+    "y_down": ((0.6, 0.15), (120.0, 170.0), "joint"),
+}
+VARIANTS = ("scurve_standard", "poly_exact", "poly_structural")
+#: the figures compared: (metrics row axis, metric field, label)
+FIGURES = (("Y", "peak_following_error", "Y peak"), ("Y", "rms_following_error", "Y rms"),
+           ("Y", "residual_amplitude", "Y residual"), ("A", "peak_following_error", "A peak"),
+           ("A", "rms_following_error", "A rms"), ("A", "residual_amplitude", "A residual"),
+           ("WCP_dynamic", "peak_following_error", "WCP dyn peak"), ("WCP_dynamic", "rms_following_error", "WCP dyn rms"))
+#: the Exudyn solver of a reference: full Newton (a Jacobian per iteration) or the bench's modified one
+NEWTON = {"full": {"solver": "default", "modified_newton": False}, "modified": {"solver": "fast"}}
+#: the signals of a run the move's post-processing reads (plus the torques)
+_SIGNALS = ("scale:", "encoder:", "motor_angle:", "wcp:y", "wcp:z")
+#: the sources of the mechanics an Exudyn reference depends on (hashed into its key)
+_MECHANICS = ("mbs_models", "physics", "config")
+#: the version of the controllers' arithmetic, the Exudyn coupling and the reference files
+REFERENCE_VERSION = 1
+
+
+@functools.lru_cache(maxsize=None)
+def machine_of(name: str):
+    from feeddrive import load_machine, reference_machine_path
+
+    m = load_machine(reference_machine_path())
+    return m.with_values(MACHINES[name]) if MACHINES[name] else m
+
+
+@functools.lru_cache(maxsize=1)
+def _sources_digest() -> str:
+    h = hashlib.sha256(str(REFERENCE_VERSION).encode())
+    for entry in _MECHANICS:
+        for f in sorted((REPO / entry).rglob("*.py")):
+            h.update(f.relative_to(REPO).as_posix().encode())
+            h.update(hashlib.sha256(f.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def _bank_digest(bank) -> str:
+    h = hashlib.sha256()
+    for drive in bank._sp:
+        for arr in drive:
+            h.update(np.asarray(arr, float).tobytes())
+    h.update(repr((bank.drive_names, bank.t_end, bank.cycle)).encode())
+    return h.hexdigest()
+
+
+def plan_of(machine, move: str):
+    from feeddrive.simulation.moves import plan_moves
+
+    y_move, a_deg, _ = MOVES[move]
+    return plan_moves(machine, y_move, tuple(math.radians(v) for v in a_deg), t_pre=T_PRE)
+
+
+def start_pose(move: str):
+    from feeddrive.config.pose import Pose
+
+    y_move, a_deg, _ = MOVES[move]
+    return Pose(y=y_move[0], a_deg=a_deg[0])
+
+
+class _Replay(Exception):
+    """Raised inside a routed run when the reference is missing and may not be computed."""
+
+
+@contextlib.contextmanager
+def routed(run):
+    """Route :func:`feeddrive.simulation.exudyn_engine.simulate` (engine ``exudyn`` of
+    :func:`~feeddrive.simulation.moves.simulate_move`) through ``run(model, t_end, bank)``: the
+    move's planning, bank and post-processing stay the package's own."""
+    import feeddrive.simulation.exudyn_engine as ee
+
+    original = ee.simulate
+    ee.simulate = lambda model, t_end, controller=None, **_: run(model, t_end, controller)
+    try:
+        yield
+    finally:
+        ee.simulate = original
+
+
+def _subsampled(res, sample_time: float):
+    """The signals of ``res`` the post-processing reads at the output samples, the torques held there."""
+    k = max(1, int(round(sample_time / res.step)))
+    t = res.t[::k]
+    sig = {n: v[::k] for n, v in res.signals.items() if n.startswith(_SIGNALS)}
+    idx = np.clip(np.searchsorted(res.torque_t, t, side="right") - 1, 0, len(res.torque_t) - 1)
+    return t, sig, res.torque[idx]
+
+
+def _result_of(data: dict, model, drive_names):
+    from feeddrive.simulation.result import SimulationResult
+
+    sig = {n[4:]: data[n] for n in data if n.startswith("sig:")}
+    t = data["t"]
+    return SimulationResult(t=t, signals=sig, drive_names=tuple(drive_names), torque_t=t, torque=data["torque"],
+                            wall_time=float(data["wall"]), steps=len(t) - 1, step=float(t[1] - t[0]), pose=model.pose,
+                            model="flexible", engine="exudyn", cpu_time=float(data["cpu"]))
+
+
+def reference_file(machine_name, move, variant, m, newton, key) -> Path:
+    return OUT / f"ref_{machine_name}_{move}_{variant}_m{m}_{newton}_{key[:12]}.npz"
+
+
+def reference_runner(machine_name, move, variant, levels, newton: str, compute: bool, log=print):
+    """A routed run that returns the stored reference of the bank's setpoints (the Richardson
+    extrapolation of ``levels``, or the one level given), computing missing levels if ``compute``."""
+    from feeddrive.simulation.exudyn_engine import simulate
+
+    def run(model, t_end, bank):
+        machine = model.machine
+        key = hashlib.sha256(json_text({"machine": machine.digest(), "bank": _bank_digest(bank), "t_end": t_end,
+                                        "sources": _sources_digest(), "sample_time": SAMPLE_TIME,
+                                        "newton": NEWTON[newton]}, indent=None).encode()).hexdigest()
+        data = {}
+        for m in levels:
+            p = reference_file(machine_name, move, variant, m, newton, key)
+            if not p.exists():
+                if not compute:
+                    raise _Replay(f"no reference {p.name}")
+                c0, w0 = time.process_time(), time.perf_counter()
+                res = simulate(model, t_end, controller=bank, substeps=m, **NEWTON[newton])
+                cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+                t, sig, torque = _subsampled(res, SAMPLE_TIME)
+                offsets = np.array([bank.setpoint_offsets[n] for n in bank.drive_names])
+                OUT.mkdir(parents=True, exist_ok=True)
+                np.savez(p, t=t, torque=torque, cpu=cpu, wall=wall, offsets=offsets,
+                         **{f"sig:{n}": v for n, v in sig.items()})
+                log(f"{p.name}: {t_end:.3f} s simulated, CPU {cpu:.0f} s ({cpu / t_end:.0f} s/s), "
+                    f"load {os.getloadavg()[0]:.2f}")
+            with np.load(p, allow_pickle=False) as f:
+                data[m] = {k: f[k].copy() for k in f.files}
+        if len(levels) == 1:
+            out = data[levels[0]]
+        else:
+            fine, coarse = data[levels[-1]], data[levels[-2]]
+            out = dict(fine)
+            for k in fine:
+                if k.startswith("sig:") or k == "torque":
+                    out[k] = (4.0 * fine[k] - coarse[k]) / 3.0
+            out["cpu"] = sum(float(d["cpu"]) for d in data.values())
+        for d, off in zip(bank.drives, out["offsets"]):   # the follow-up offsets the run took
+            d.x_offset = float(off)
+        return _result_of(out, model, bank.drive_names)
+
+    return run
+
+
+def _exudyn_static(machine_name, machine, model, plan, scenario):
+    """The Exudyn static WCP path of a move (cached beside the references: machine, move, sources)."""
+    from feeddrive.simulation.static_path import StaticPath, static_path
+
+    mv = plan.moves(scenario)
+    key = hashlib.sha256(json_text({"machine": machine.digest(), "moves": mv, "sources": _sources_digest()},
+                                   indent=None).encode()).hexdigest()[:12]
+    p = OUT / f"static_{machine_name}_{key}.npz"
+    if p.exists():
+        with np.load(p, allow_pickle=False) as f:
+            return StaticPath(f["y_nodes"], f["a_nodes"], f["deviation_nodes"])
+    st = static_path(machine, model, mv["Y"], mv["A"], engine="exudyn")
+    OUT.mkdir(parents=True, exist_ok=True)
+    np.savez(p, y_nodes=st.y_nodes, a_nodes=st.a_nodes, deviation_nodes=st.deviation_nodes)
+    return st
+
+
+def reference_move(machine_name, move, variant, levels=(1, 2), newton="full", compute=False, log=print):
+    """The reference :class:`~feeddrive.simulation.moves.MoveRun` (None where missing and not computed)."""
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, simulate_move
+
+    machine = machine_of(machine_name)
+    plan = plan_of(machine, move)
+    scenario = MOVES[move][2]
+    model = build_machine(machine, start_pose(move), model="flexible")
+    static = _exudyn_static(machine_name, machine, model, plan, scenario)
+    try:
+        with routed(reference_runner(machine_name, move, variant, tuple(levels), newton, compute, log)):
+            return simulate_move(machine, model, plan, scenario, FEEDFORWARD_VARIANTS[variant], t_settle=T_SETTLE,
+                                 sample_time=SAMPLE_TIME, axis_centre=model.rest_axis_centre, static=static)
+    except _Replay as exc:
+        log(f"{machine_name}/{move}/{variant}: {exc}")
+        return None
+
+
+def fast_move(machine_name, move, variant, fast_settings=None):
+    """The move through the fast engine (its start model, its static path, the package's planning)."""
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, simulate_move
+
+    machine = machine_of(machine_name)
+    plan = plan_of(machine, move)
+    scenario = MOVES[move][2]
+    model = build_machine(machine, start_pose(move), model="flexible")
+    opts = {"fast_settings": dict(fast_settings)} if fast_settings else None
+    return simulate_move(machine, model, plan, scenario, FEEDFORWARD_VARIANTS[variant], t_settle=T_SETTLE,
+                         sample_time=SAMPLE_TIME, axis_centre=model.rest_axis_centre, engine="fast", simulation=opts)
+
+
+def figures_of(run, machine) -> dict:
+    """The compared figures of a run (:data:`FIGURES`), SI units."""
+    from feeddrive.analysis.metrics import tolerance_for
+
+    rows = run.metrics(machine, {"Y": tolerance_for("Y"), "A": tolerance_for("A")}, axes=("Y", "A", "WCP_dynamic"))
+    by = {r["axis"]: r for r in rows}
+    return {label: float(by[ax][field]) for ax, field, label in FIGURES}
+
+
+def cmd_reference(args) -> None:
+    levels = [int(v) for v in args.substeps.split(",")]
+    for name in args.machines.split(","):
+        for move in args.moves.split(","):
+            for vn in args.variants.split(","):
+                c0 = time.process_time()
+                run = reference_move(name, move, vn, levels, args.newton, compute=True,
+                                     log=lambda s: print(s, flush=True))
+                f = figures_of(run, machine_of(name))
+                print(f"{name}/{move}/{vn}: " + ", ".join(f"{k} {v:.4g}" for k, v in f.items())
+                      + f" (CPU {time.process_time() - c0:.0f} s)", flush=True)
+
+
+def deviation_rows(names, moves, variants=VARIANTS, levels=(1, 2), newton="full", fast_settings=None, log=print):
+    """Per machine, move, variant and figure: the fast engine against the converged reference."""
+    rows = []
+    for name in names:
+        machine = machine_of(name)
+        for move in moves:
+            refs = {vn: reference_move(name, move, vn, levels, newton, log=log) for vn in variants}
+            ref_s = refs.get("scurve_standard")
+            fs = figures_of(ref_s, machine) if ref_s is not None else None
+            for vn in variants:
+                if refs[vn] is None:
+                    continue
+                fast = fast_move(name, move, vn, fast_settings)
+                fr, ff = figures_of(refs[vn], machine), figures_of(fast, machine)
+                for _, _, label in FIGURES:
+                    allowance = 0.002 * fs[label] if fs is not None else 0.0
+                    dev = ff[label] - fr[label]
+                    scale = max(abs(fr[label]), 1e-300)
+                    rows.append({"machine": name, "move": move, "variant": vn, "figure": label,
+                                 "reference": fr[label], "fast": ff[label], "deviation_pct": 100 * dev / scale,
+                                 "allowance_pct": 100 * allowance / scale,
+                                 "within": abs(dev) <= max(0.02 * abs(fr[label]), allowance),
+                                 "cpu_fast": fast.cpu_time})
+    return rows
+
+
+def print_table(rows) -> None:
+    head = f"{'machine':9s} {'move':8s} {'variant':16s} " + " ".join(f"{lab:>12s}" for _, _, lab in FIGURES)
+    print(head)
+    keys = list(dict.fromkeys((r["machine"], r["move"], r["variant"]) for r in rows))
+    for k in keys:
+        cells = {r["figure"]: r for r in rows if (r["machine"], r["move"], r["variant"]) == k}
+        line = f"{k[0]:9s} {k[1]:8s} {k[2]:16s} "
+        for _, _, lab in FIGURES:
+            r = cells.get(lab)
+            if r is None:
+                line += f"{'-':>12s} "
+                continue
+            mark = "" if r["within"] else "!"
+            line += f"{r['deviation_pct']:+11.2f}{mark:1s} "
+        print(line)
+    n_out = sum(not r["within"] for r in rows)
+    print(f"{len(rows)} figures, {n_out} outside 2 % (or 0.2 % of the s-curve's figure); "
+          "deviation in % of the reference's figure, ! outside")
+
+
+def cmd_table(args) -> None:
+    load0 = os.getloadavg()
+    rows = deviation_rows(args.machines.split(","), args.moves.split(","), args.variants.split(","),
+                          [int(v) for v in args.substeps.split(",")], args.newton)
+    print_table(rows)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "table.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    atomic_write_json(out / "table.json", {"rows": rows, "load": {"start": load0, "end": os.getloadavg()}})
+
+
+def cmd_newton(args) -> None:
+    """One move's figures with modified and with full Newton (same step): the references' solver."""
+    machine = machine_of(args.machine)
+    for vn in args.variants.split(","):
+        got = {}
+        for newton in ("modified", "full"):
+            run = reference_move(args.machine, args.move, vn, (int(args.substeps),), newton, compute=True,
+                                 log=lambda s: print(s, flush=True))
+            got[newton] = figures_of(run, machine)
+        print(f"{args.machine}/{args.move}/{vn}, m = {args.substeps}: modified - full Newton, % of full: " + ", ".join(
+            f"{k} {100 * (got['modified'][k] - got['full'][k]) / got['full'][k]:+.3f}" for k in got["full"]), flush=True)
+
+
+#: the figures of the pose sweep (labels of :data:`FIGURES`)
+POSE_FIGURES = ("Y residual", "A residual", "Y peak", "A peak")
+
+
+def cmd_poses(args) -> None:
+    """Gains of the compensated variants over the s-curve at every start pose (module docstring)."""
+    from feeddrive.config.pose import Pose
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, plan_moves, simulate_move
+
+    load0, c0 = os.getloadavg(), time.process_time()
+    machine = machine_of(args.machine)
+    compensated = [v for v in args.variants.split(",") if v != "scurve_standard"]
+    rows = []
+    for y0 in (float(v) for v in args.ys.split(",")):
+        for a0 in np.arange(0.0, 360.0 - 1e-9, float(args.a_step)):
+            pose = Pose(y=y0, a_deg=float(a0))
+            plan = plan_moves(machine, (y0, y0 + 0.1), (math.radians(a0), math.radians(a0 + 30.0)), t_pre=T_PRE)
+            model = build_machine(machine, pose, model="flexible")
+            fig = {}
+            for vn in ("scurve_standard", *compensated):
+                run = simulate_move(machine, model, plan, "joint", FEEDFORWARD_VARIANTS[vn], t_settle=T_SETTLE,
+                                    sample_time=SAMPLE_TIME, axis_centre=model.rest_axis_centre, engine="fast")
+                fig[vn] = figures_of(run, machine)
+            for vn in compensated:
+                row = {"Y": y0, "A_deg": float(a0), "variant": vn}
+                row.update({f"gain {k}": fig["scurve_standard"][k] / max(fig[vn][k], 1e-300) for k in POSE_FIGURES})
+                rows.append(row)
+            print(f"Y {y0:.2f} A {a0:5.0f}: " + "; ".join(
+                f"{r['variant']} " + " ".join(f"{r[f'gain {k}']:.3g}" for k in POSE_FIGURES)
+                for r in rows[-len(compensated):]), flush=True)
+    summary = {vn: {k: min(r[f"gain {k}"] for r in rows if r["variant"] == vn) for k in POSE_FIGURES}
+               for vn in compensated}
+    for vn, m in summary.items():
+        print(f"{vn}: minimum gain over {len(rows) // len(compensated)} poses: "
+              + ", ".join(f"{k} {v:.3g}x" for k, v in m.items()))
+    cpu = time.process_time() - c0
+    print(f"CPU {cpu:.0f} s, load {load0[0]:.2f} -> {os.getloadavg()[0]:.2f}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "poses.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    atomic_write_json(out / "poses.json", {"rows": rows, "minimum_gain": summary, "cpu": cpu,
+                                           "load": {"start": load0, "end": os.getloadavg()}})
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    for name in ("reference", "table"):
+        p = sub.add_parser(name)
+        p.add_argument("--machines", default=",".join(MACHINES))
+        p.add_argument("--moves", default=",".join(MOVES))
+        p.add_argument("--variants", default=",".join(VARIANTS))
+        p.add_argument("--substeps", default="1,2", help="mechanics steps per current cycle of the levels")
+        p.add_argument("--newton", default="full", choices=tuple(NEWTON))
+        if name == "table":
+            p.add_argument("--out", default=str(OUT))
+    p = sub.add_parser("newton")
+    p.add_argument("--machine", default="reference")
+    p.add_argument("--move", default="default")
+    p.add_argument("--variants", default="poly_exact")
+    p.add_argument("--substeps", default="2")
+    p = sub.add_parser("poses")
+    p.add_argument("--machine", default="reference")
+    p.add_argument("--ys", default="0,0.2,0.4,0.6", help="start Y of the poses, m")
+    p.add_argument("--a-step", default="20", help="step of the start A, deg")
+    p.add_argument("--variants", default=",".join(VARIANTS))
+    p.add_argument("--out", default=str(OUT))
+    args = ap.parse_args(argv)
+    {"reference": cmd_reference, "table": cmd_table, "newton": cmd_newton, "poses": cmd_poses}[args.cmd](args)
+
+
+if __name__ == "__main__":
+    main()
