@@ -31,10 +31,11 @@ nearly horizontal the z part cannot be removed and is only partly compensated. T
 effect of ``delta`` itself (its own acceleration, about 1e-3 of the programmed one) is neglected.
 
 The coefficients are taken at poses along the programmed path (:func:`path_coefficients`): the
-fast engine's identification of the flexible machine (pose-resolved over the A circle), or the
-linearisation of a model at its start pose. The derivatives of ``delta`` (the speed and torque
-feedforward of the shifted command) follow by the product and chain rules from the trajectory's
-derivatives up to order 6 and those of the coefficients over A.
+fast engine's identification of the flexible machine (pose-resolved over the A circle, and over
+the Y of the move: the screws' stiffness follows the nut, and with it the drives' deflection),
+or the linearisation of a model at its start pose. The derivatives of ``delta`` (the speed and
+torque feedforward of the shifted command) follow by the product and chain rules from the
+trajectory's derivatives up to order 6 and those of the coefficients over A and Y.
 """
 from __future__ import annotations
 
@@ -45,7 +46,7 @@ import numpy as np
 
 __all__ = ["QuasiStatic", "quasi_static", "PathCoefficients", "path_coefficients", "deflection_offsets",
            "inverse_series", "lumped_inverse_series", "feedforward_correction", "SERIES_FREQUENCIES_HZ",
-           "FIT_FREQUENCIES_HZ", "RIDGE"]
+           "FIT_FREQUENCIES_HZ", "RIDGE", "POSE_STEP", "Y_NODES"]
 
 #: Hz, the two frequencies the coefficients of eq. (1) are fitted at.
 FIT_FREQUENCIES_HZ = (0.25, 0.5)
@@ -54,6 +55,9 @@ FIT_FREQUENCIES_HZ = (0.25, 0.5)
 RIDGE = 0.1
 #: A step between the poses the coefficients are taken at along the path, rad.
 POSE_STEP = math.radians(2.0)
+#: Nut positions the coefficients are taken at over a move of Y (its ends and middle: the
+#: quadratic through them follows the screws' stiffness law, which is smooth over the travel).
+Y_NODES = 3
 
 
 @dataclass(frozen=True)
@@ -157,23 +161,64 @@ def quasi_static(M, K, D, B, C_q, C_v, inputs, outputs, machine, a: float = 0.0)
     return QuasiStatic(float(a), J, H_v, H_a)
 
 
+def _spline_derivatives(nodes, table, a, order: int) -> np.ndarray:
+    """``d^j T / dA^j`` of a table ``T`` over the angles ``nodes`` at ``a`` (n,), j = 0..order,
+    (order + 1, n, ...): the cubic spline over the nodes (at most three: linear; one: constant),
+    constant outside the nodes' range (its derivatives zero there)."""
+    a = np.asarray(a, float)
+    out = np.zeros((order + 1, a.size) + table.shape[1:])
+    ac = np.clip(a, nodes[0], nodes[-1])
+    if len(nodes) == 1:
+        out[0] = table[0]
+        return out
+    inside = ((a >= nodes[0]) & (a <= nodes[-1])).reshape((-1,) + (1,) * (table.ndim - 1))
+    if len(nodes) < 4:
+        flat = table.reshape(len(nodes), -1)
+        out[0] = np.stack([np.interp(ac, nodes, flat[:, j]) for j in range(flat.shape[1])],
+                          axis=-1).reshape((a.size,) + table.shape[1:])
+        if order >= 1:
+            i = np.clip(np.searchsorted(nodes, ac, side="right") - 1, 0, len(nodes) - 2)
+            dn = (nodes[i + 1] - nodes[i]).reshape((-1,) + (1,) * (table.ndim - 1))
+            out[1] = np.where(inside, (table[i + 1] - table[i]) / dn, 0.0)
+        return out
+    from scipy.interpolate import CubicSpline
+
+    spl = CubicSpline(nodes, table, axis=0)
+    out[0] = spl(ac)
+    for j in range(1, order + 1):
+        out[j] = np.where(inside, spl(ac, j), 0.0)
+    return out
+
+
+def _leibniz(f, g, order: int) -> list:
+    """The time derivatives 0..order of a product from those of its factors (lists, broadcastable)."""
+    return [sum(math.comb(n, j) * f[j] * g[n - j] for j in range(n + 1)) for n in range(order + 1)]
+
+
 @dataclass(frozen=True)
 class PathCoefficients:
-    """The offset gains ``G`` (:meth:`QuasiStatic.gain`) at bridge angles ``a`` along a path.
+    """The offset gains ``G`` (:meth:`QuasiStatic.gain`) at bridge angles ``a`` along a path, and at
+    nut positions ``y`` where the machine changes with Y.
+
+    Over A the tables are cubic splines through the angles, over Y the polynomial through the
+    nut positions (degree ``len(y) - 1``); both constant outside their nodes.
 
     Attributes
     ----------
     a : (k,) ndarray
         Bridge angles, rad, ascending.
-    G : (k, 2, 4) ndarray
-        Gains at those angles.
+    G : (k, 2, 4) ndarray, or (n_y, k, 2, 4) with ``y``
+        Gains at those angles (and nut positions).
     source : str
         Where the linearisations came from.
     points : tuple of QuasiStatic
-    dT, dR : (k, 4, 2, 2) and (k, 3, 2, 2) ndarray or None
+        Per node (Y-major with ``y``).
+    dT, dR : (k, 4, 2, 2) and (k, 3, 2, 2) ndarray or None; with ``y`` a leading axis (n_y, ...)
         With a lumped model given: the flexible model's inverse series less the lumped model's
         (:func:`inverse_series`, :func:`lumped_inverse_series`), orders 1..4 of the axis torques
         (N m per m or rad s^-k) and 1..3 of the motor angles (rad per m or rad s^-k).
+    y : (n_y,) ndarray or None
+        Nut positions, m, ascending; None: the tables do not depend on Y.
     """
     a: np.ndarray
     G: np.ndarray
@@ -181,66 +226,116 @@ class PathCoefficients:
     points: tuple
     dT: np.ndarray | None = None
     dR: np.ndarray | None = None
+    y: np.ndarray | None = None
 
-    def _interp(self, table, a) -> np.ndarray:
-        a = np.clip(np.asarray(a, float), self.a[0], self.a[-1])
-        if len(self.a) == 1:
-            return np.broadcast_to(table[0], (a.size,) + table.shape[1:]).copy()
-        if len(self.a) < 4:
-            flat = table.reshape(len(self.a), -1)
-            return np.stack([np.interp(a, self.a, flat[:, j]) for j in range(flat.shape[1])],
-                            axis=-1).reshape((a.size,) + table.shape[1:])
-        from scipy.interpolate import CubicSpline
+    def _y_series(self, table) -> tuple[float, np.ndarray]:
+        """The centre ``y_c`` and the coefficients (n_y, k, ...) of ``table`` (n_y, k, ...) in
+        powers of ``Y - y_c`` (the polynomial through the nut positions)."""
+        yc = float(np.mean(self.y))
+        V = np.vander(self.y - yc, len(self.y), increasing=True)
+        flat = table.reshape(len(self.y), -1)
+        return yc, np.linalg.solve(V, flat).reshape(table.shape)
 
-        return CubicSpline(self.a, table, axis=0)(a)
+    def _powers(self, y, order: int) -> list:
+        """``(Y - y_c)^p`` and their time derivatives 0..order (lists over p of lists over the
+        order, (N,) each) from ``y`` (order + 1, N) the nut position and its derivatives (held
+        constant outside the nodes)."""
+        yc = float(np.mean(self.y))
+        y = np.asarray(y, float)
+        inside = (y[0] >= self.y[0]) & (y[0] <= self.y[-1])
+        u = [np.clip(y[0], self.y[0], self.y[-1]) - yc] + [np.where(inside, y[n], 0.0) for n in range(1, order + 1)]
+        one = [np.ones_like(u[0])] + [np.zeros_like(u[0])] * order
+        pw = [one]
+        for _ in range(1, len(self.y)):
+            pw.append(_leibniz(pw[-1], u, order))
+        return pw
 
-    def at(self, a) -> np.ndarray:
-        """``G`` at angles ``a`` (n,), (n, 2, 4): cubic spline over the poses (constant outside)."""
-        return self._interp(self.G, a)
+    def _interp(self, table, a, y=None) -> np.ndarray:
+        """``table`` at angles ``a`` (n,) (and nut positions ``y`` (n,) where it depends on Y)."""
+        a = np.asarray(a, float).ravel()
+        if self.y is None:
+            return _spline_derivatives(self.a, table, a, 0)[0]
+        if y is None:
+            raise ValueError("PathCoefficients: the tables depend on Y: give the nut positions")
+        _, C = self._y_series(table)
+        pw = self._powers(np.asarray(y, float).reshape(1, -1), 0)
+        ex = (-1,) + (1,) * (table.ndim - 2)
+        return sum(pw[p][0].reshape(ex) * _spline_derivatives(self.a, C[p], a, 0)[0] for p in range(len(self.y)))
+
+    def at(self, a, y=None) -> np.ndarray:
+        """``G`` at angles ``a`` (n,) (and nut positions ``y`` (n,)), (n, 2, 4)."""
+        return self._interp(self.G, a, y)
 
     def derivatives(self, a, order: int) -> np.ndarray:
         """``d^j G / dA^j`` at angles ``a`` (n,), j = 0..order, (order + 1, n, 2, 4): of the cubic
-        spline over the poses (at most two poses: linear; one: constant; zero outside the poses'
-        range)."""
-        a = np.asarray(a, float)
-        out = np.zeros((order + 1, a.size, 2, 4))
-        out[0] = self.at(a)
-        if len(self.a) == 1:
-            return out
-        inside = ((a >= self.a[0]) & (a <= self.a[-1]))[:, None, None]
-        ac = np.clip(a, self.a[0], self.a[-1])
-        if len(self.a) < 4:
-            i = np.clip(np.searchsorted(self.a, ac, side="right") - 1, 0, len(self.a) - 2)
-            slope = (self.G[i + 1] - self.G[i]) / (self.a[i + 1] - self.a[i])[:, None, None]
-            out[1] = np.where(inside, slope, 0.0)
-            return out
-        from scipy.interpolate import CubicSpline
+        spline over the poses (at most three poses: linear; one: constant; zero outside the poses'
+        range). Tables that do not depend on Y only (:meth:`along` for any)."""
+        if self.y is not None:
+            raise ValueError("PathCoefficients.derivatives: the tables depend on Y: use along()")
+        return _spline_derivatives(self.a, self.G, a, order)
 
-        spl = CubicSpline(self.a, self.G, axis=0)
-        for j in range(1, order + 1):
-            out[j] = np.where(inside, spl(ac, j), 0.0)
+    def along(self, traj_y, traj_a, order: int) -> list:
+        """``d^n/dt^n G(Y(t), A(t))``, n = 0..order, along a trajectory (lists of (N, 2, 4)) from the
+        rows 0..order of ``traj_y`` (m) and ``traj_a`` (rad): Faa di Bruno over A (up to the fourth
+        derivative), Leibniz over the powers of Y."""
+        return self._along(self.G, traj_y, traj_a, order)
+
+    def _along(self, table, traj_y, traj_a, order: int) -> list:
+        """:meth:`along` of any of the tables (``G``, ``dT``, ``dR``)."""
+        if order > 4:
+            raise ValueError(f"PathCoefficients.along: order {order} > 4")
+        traj_a = np.asarray(traj_a, float)
+        N = traj_a.shape[1]
+        tables = [table] if self.y is None else list(self._y_series(table)[1])
+        rest = tables[0].shape[1:]
+        ex = (N,) + (1,) * len(rest)
+        pw = [[np.ones(N)] + [np.zeros(N)] * order] if self.y is None \
+            else self._powers(np.asarray(traj_y, float)[:order + 1], order)
+        a1, a2, a3, a4 = (traj_a[k].reshape(ex) if k <= order else 0.0 for k in (1, 2, 3, 4))
+        out = [np.zeros((N,) + rest) for _ in range(order + 1)]
+        for p, tab in enumerate(tables):
+            g = _spline_derivatives(self.a, tab, traj_a[0], order)
+            gt = [g[0]]   # d^j/dt^j T_p(A(t)) by Faa di Bruno
+            if order >= 1:
+                gt.append(g[1] * a1)
+            if order >= 2:
+                gt.append(g[2] * a1 ** 2 + g[1] * a2)
+            if order >= 3:
+                gt.append(g[3] * a1 ** 3 + g[2] * 3 * a1 * a2 + g[1] * a3)
+            if order >= 4:
+                gt.append(g[4] * a1 ** 4 + g[3] * 6 * a1 ** 2 * a2 + g[2] * (3 * a2 ** 2 + 4 * a1 * a3) + g[1] * a4)
+            up = [v.reshape(ex) for v in pw[p]]
+            for n, v in enumerate(_leibniz(up, gt, order)):
+                out[n] += v
         return out
 
 
-def path_coefficients(model, a_move, *, fast_settings=None, lumped=None) -> PathCoefficients:
-    """The offset gains along an A move ``a_move = (start, end)`` (rad) for ``model``.
+def path_coefficients(model, a_move, *, y_move=None, fast_settings=None, lumped=None) -> PathCoefficients:
+    """The offset gains along a move ``a_move = (start, end)`` of A (rad) and ``y_move`` of Y (m) for ``model``.
 
     A flexible model (or a start of the fast engine, :class:`feeddrive.simulation.fast.engine.FastStart`):
-    the fast engine's identification of the machine (every
-    :data:`POSE_STEP` of the path, both ends included; the identification is cached on disk and
-    shared with the engine). Otherwise the linearisation of ``model`` at its start pose
+    the fast engine's identification of the machine (every :data:`POSE_STEP` of the A path, both
+    ends included; the identification is cached on disk and shared with the engine); with
+    ``y_move`` at :data:`Y_NODES` nut positions over the Y path too, with the screws' stiffness
+    there (:meth:`~feeddrive.simulation.fast.engine.FastMachine.linearization`); without, at the
+    identification's Y. Otherwise the linearisation of ``model`` at its start pose
     (:func:`feeddrive.mbs_models.linearize.linearize`), one set for the whole path.
     """
     fm = getattr(model, "fast", None)   # a start of the fast engine carries its identification
     machine = fm.machine if fm is not None else model.machine
     lo, hi = sorted(float(v) for v in a_move)
+    ys = None
     if fm is not None or getattr(model, "model", None) == "flexible":
         from .engines import fast_machine_of
 
         fm = fm if fm is not None else fast_machine_of(model, fast_settings)
         n = max(2, int(math.ceil((hi - lo) / POSE_STEP)) + 1) if hi > lo else 1
         angles = np.linspace(lo, hi, n)
-        mats = [(fm.linearization(a), fm.inputs, fm.outputs) for a in angles]
+        if y_move is not None:
+            y_lo, y_hi = sorted(float(v) for v in y_move)
+            ys = np.linspace(y_lo, y_hi, Y_NODES) if y_hi > y_lo else np.array([y_lo])
+        mats = [(fm.linearization(a, None if ys is None else y), fm.inputs, fm.outputs)
+                for y in ([None] if ys is None else ys) for a in angles]
         source = "fast-engine identification of the flexible machine"
     else:
         from ..mbs_models.linearize import linearize
@@ -249,17 +344,20 @@ def path_coefficients(model, a_move, *, fast_settings=None, lumped=None) -> Path
         mats = [((lin.M, lin.K, lin.D, lin.B, lin.C_q, lin.C_v), lin.inputs, lin.outputs)]
         angles = np.array([model.pose.a])
         source = f"linearisation of the {model.model} model at {model.pose.label()}"
-    pts = tuple(quasi_static(*m, i, o, machine, a) for (m, i, o), a in zip(mats, angles))
+    a_of = np.tile(angles, 1 if ys is None else len(ys))
+    pts = tuple(quasi_static(*m, i, o, machine, a) for (m, i, o), a in zip(mats, a_of))
+    shape = (len(angles),) if ys is None else (len(ys), len(angles))
     dT = dR = None
     if lumped is not None:
         dT, dR = [], []
-        for (m, i, o), a in zip(mats, angles):
+        for (m, i, o), a in zip(mats, a_of):
             T, R = inverse_series(*m, i, o, machine)
             Tl, Rl = lumped_inverse_series(lumped, a)
             dT.append((T - Tl)[1:5])
             dR.append((R - Rl)[1:4])
-        dT, dR = np.stack(dT), np.stack(dR)
-    return PathCoefficients(np.asarray(angles, float), np.stack([p.gain() for p in pts]), source, pts, dT, dR)
+        dT, dR = np.stack(dT).reshape(shape + (4, 2, 2)), np.stack(dR).reshape(shape + (3, 2, 2))
+    G = np.stack([p.gain() for p in pts]).reshape(shape + (2, 4))
+    return PathCoefficients(np.asarray(angles, float), G, source, pts, dT, dR, ys)
 
 
 def feedforward_correction(coeffs: PathCoefficients, t, traj_y, traj_a) -> dict[str, np.ndarray]:
@@ -267,28 +365,29 @@ def feedforward_correction(coeffs: PathCoefficients, t, traj_y, traj_a) -> dict[
 
     ``M_Y``, ``M_A``: total motor torque per axis (N m), ``sum_k dT_k x^(k)``, k = 1..4;
     ``phi_Y``, ``phi_A`` (rad) and ``dphi_Y``, ``dphi_A`` (rad/s): mean motor angle and its rate,
-    ``sum_k dR_k x^(k)`` (k = 1..3) and ``sum_k dR_k x^(k+1)``; ``x = (Y, A)`` the commanded
-    motion (rows 0..4 of ``traj_y``, ``traj_a``), the coefficients at the commanded A of each
-    sample (the change of the coefficients with A, times A', is left out: 1e-3 of the terms on
-    the default moves).
+    ``sum_k dR_k x^(k)`` (k = 1..3) and its time derivative ``sum_k (dR_k x^(k+1) + dR_k' x^(k))``
+    (``dR_k'`` the coefficients' change along the path, over A and Y: the screws' compliance
+    changes with the nut, which on the rate is of the order of the first term); ``x = (Y, A)``
+    the commanded motion (rows 0..4 of ``traj_y``, ``traj_a``), the coefficients at the commanded
+    A (and Y) of each sample.
     """
     if coeffs.dT is None:
         raise ValueError("feedforward_correction: the path coefficients were computed without a lumped model")
     x = np.stack([np.asarray(traj_y, float)[:5], np.asarray(traj_a, float)[:5]], axis=1)   # (5, 2, N)
-    dT = coeffs._interp(coeffs.dT, np.asarray(traj_a, float)[0])                            # (N, 4, 2, 2)
-    dR = coeffs._interp(coeffs.dR, np.asarray(traj_a, float)[0])                            # (N, 3, 2, 2)
+    dT = coeffs._along(coeffs.dT, traj_y, traj_a, 0)[0]                                     # (N, 4, 2, 2)
+    dR, dR_t = coeffs._along(coeffs.dR, traj_y, traj_a, 1)                                  # (N, 3, 2, 2)
     M = np.einsum("nkij,kjn->in", dT, x[1:5])
     phi = np.einsum("nkij,kjn->in", dR, x[1:4])
-    dphi = np.einsum("nkij,kjn->in", dR, x[2:5])
+    dphi = np.einsum("nkij,kjn->in", dR, x[2:5]) + np.einsum("nkij,kjn->in", dR_t, x[1:4])
     return {"M_Y": M[0], "M_A": M[1], "phi_Y": phi[0], "phi_A": phi[1], "dphi_Y": dphi[0], "dphi_A": dphi[1]}
 
 
 def deflection_offsets(coeffs: PathCoefficients, t, traj_y, traj_a) -> tuple[np.ndarray, np.ndarray]:
     """Axis command offsets and their derivatives 0..4 on the grid ``t``.
 
-    ``delta = G(A) s`` with ``s = [Y'', A'', Y', A']``; its derivatives by the product and chain
-    rules, exactly: the trajectory's rows up to order 6 and the derivatives of ``G`` over A
-    (:meth:`PathCoefficients.derivatives`).
+    ``delta = G(Y, A) s`` with ``s = [Y'', A'', Y', A']``; its derivatives by the product and chain
+    rules, exactly: the trajectory's rows up to order 6 and the derivatives of ``G`` along the
+    path (:meth:`PathCoefficients.along`).
 
     Parameters
     ----------
@@ -307,19 +406,10 @@ def deflection_offsets(coeffs: PathCoefficients, t, traj_y, traj_a) -> tuple[np.
     if traj_y.shape[0] < 7 or traj_a.shape[0] < 7:
         raise ValueError("deflection_offsets: expected the trajectories' derivatives 0..6 (7 rows), got "
                          f"{traj_y.shape[0]} and {traj_a.shape[0]}")
-    a = traj_a
     # s^(j), j = 0..4: rows 2+j (accelerations) and 1+j (velocities)
     s_rows = [np.vstack([traj_y[2 + j], traj_a[2 + j], traj_y[1 + j], traj_a[1 + j]]) for j in range(5)]
-    g = coeffs.derivatives(a[0], 4)                     # d^j G / dA^j, (5, N, 2, 4)
-    # d^j/dt^j G(A(t)) by Faa di Bruno, j = 0..4
-    a1, a2, a3, a4 = a[1], a[2], a[3], a[4]
-    gt = [g[0],
-          g[1] * a1[:, None, None],
-          g[2] * (a1 ** 2)[:, None, None] + g[1] * a2[:, None, None],
-          g[3] * (a1 ** 3)[:, None, None] + g[2] * (3 * a1 * a2)[:, None, None] + g[1] * a3[:, None, None],
-          (g[4] * (a1 ** 4)[:, None, None] + g[3] * (6 * a1 ** 2 * a2)[:, None, None]
-           + g[2] * (3 * a2 ** 2 + 4 * a1 * a3)[:, None, None] + g[1] * a4[:, None, None])]
-    out = np.zeros((5, 2, a.shape[1]))
+    gt = coeffs.along(traj_y, traj_a, 4)                # d^j/dt^j G(Y(t), A(t)), j = 0..4
+    out = np.zeros((5, 2, traj_a.shape[1]))
     for n in range(5):
         for j in range(n + 1):
             out[n] += math.comb(n, j) * np.einsum("nij,jn->in", gt[j], s_rows[n - j])

@@ -147,6 +147,57 @@ def test_offsets_derivatives_against_finite_differences():
         assert np.max(np.abs(dA[k] - exact[1])) <= 1e-12 * np.max(np.abs(exact[1]))
 
 
+def test_offsets_derivatives_over_y_and_a_against_finite_differences():
+    """Gains over A (cubic spline over five poses) and Y (the quadratic through three nut
+    positions): the tables at their nodes, and the offsets' derivatives (Faa di Bruno over A,
+    Leibniz over the powers of Y) against central differences of the offsets (as above: 2e-4)."""
+    a_nodes = np.linspace(0.0, 0.6, 5)
+    y_nodes = np.array([0.2, 0.3, 0.4])
+    base = np.array([[2e-6, -1e-6, 3e-5, 0.0], [5e-6, 4e-6, 0.0, -2e-5]])
+    G = np.stack([np.stack([base * (1 + np.sin(3 * a) ** 2) * (1 + 2 * (y - 0.3) - 5 * (y - 0.3) ** 2)
+                            for a in a_nodes]) for y in y_nodes])
+    coeffs = PathCoefficients(a_nodes, G, "test", (), y=y_nodes)
+    for j, y in enumerate(y_nodes):
+        got = coeffs.at(a_nodes, np.full(len(a_nodes), y))
+        assert np.max(np.abs(got - G[j])) <= 1e-12 * np.max(np.abs(G))
+    with pytest.raises(ValueError, match="depend on Y"):
+        coeffs.derivatives(a_nodes, 1)
+    t = np.arange(0.0, 1.3, 6.25e-5)
+    ty = rest_to_rest(4, t, 0.2, 1.0, 0.2, 0.4, n_derivs=7)
+    ta = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.5, n_derivs=7)
+    dY, dA = deflection_offsets(coeffs, t, ty, ta)
+    inner = (t > 0.21) & (t < 0.99)
+    near = np.min(np.abs(ta[0][:, None] - a_nodes[None, :]), axis=1) < 3 * 6.25e-5 * np.max(np.abs(ta[1]))
+    inner &= ~near
+    for d in (dY, dA):
+        for k in range(1, 5):
+            fd_k = np.gradient(d[k - 1], t)
+            assert np.max(np.abs(fd_k - d[k])[inner]) < 2e-4 * np.max(np.abs(d[k])), k
+
+
+def test_flexible_correction_rate_is_the_derivative_of_its_angle():
+    """The motor-angle correction's rate (``dphi``) against central differences of the angle
+    (``phi``) where the coefficients change along the path over Y and A (2e-4 of the peak rate)."""
+    from feeddrive.simulation.deflection import feedforward_correction
+
+    a_nodes = np.linspace(0.0, 0.6, 5)
+    y_nodes = np.array([0.2, 0.3, 0.4])
+    rng = np.random.default_rng(3)
+    dR0 = rng.normal(size=(3, 2, 2)) * np.array([1e-4, 1e-4, 1e-7])[:, None, None]
+    dR = np.stack([np.stack([dR0 * (1 + 0.5 * np.cos(2 * a)) * (1 + 3 * (y - 0.3)) for a in a_nodes])
+                   for y in y_nodes])
+    dT = np.zeros(dR.shape[:2] + (4, 2, 2))
+    coeffs = PathCoefficients(a_nodes, np.zeros((3, 5, 2, 4)), "test", (), dT=dT, dR=dR, y=y_nodes)
+    t = np.arange(0.0, 1.3, 6.25e-5)
+    ty = rest_to_rest(4, t, 0.2, 1.0, 0.2, 0.4, n_derivs=5)
+    ta = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.5, n_derivs=5)
+    c = feedforward_correction(coeffs, t, ty, ta)
+    inner = (t > 0.21) & (t < 0.99)
+    for ax in ("Y", "A"):
+        fd = np.gradient(c[f"phi_{ax}"], t)
+        assert np.max(np.abs(fd - c[f"dphi_{ax}"])[inner]) < 2e-4 * np.max(np.abs(c[f"dphi_{ax}"])), ax
+
+
 def test_structural_variants_are_built_in():
     v = FEEDFORWARD_VARIANTS["poly_structural"]
     assert (v.trajectory, v.feedforward, v.deflection, v.flexible_ffw, v.ramp) == ("trapezoid", "exact", True, True, 0.18)

@@ -176,6 +176,33 @@ def test_signals_at_an_output_step_are_the_samples_of_every_step(machine, fm):
                         output_step=bad)
 
 
+@pytest.mark.parametrize("y, a_deg", [(0.6, 50.0), (0.3, 130.0)])
+def test_linearization_at_a_nut_position_matches_exudyns_there(machine, fm, y, a_deg):
+    """The identification with the screws' stiffness law at ``y`` (``linearization(a, y)``) against
+    the Exudyn machine linearised at that pose (A off the grid): the Y drives' motor angle per axis
+    speed and acceleration (the inverse series' R_1, R_2, the screws' compliance) within 5e-4
+    (measured 2e-5 and 1.1e-4: the series over A), where the identification at its own Y (0) is
+    11-12 % off; the structure-aware gains (they do not pass through the screws: the scales sit on
+    the slide) within 1e-5 of the largest."""
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.mbs_models.linearize import linearize
+    from feeddrive.simulation.deflection import inverse_series, quasi_static
+
+    a = math.radians(a_deg)
+    lin = linearize(build_machine(machine, Pose(y=y, a_deg=a_deg), model="flexible"))
+    ex = (lin.M, lin.K, lin.D, lin.B, lin.C_q, lin.C_v, lin.inputs, lin.outputs, machine)
+    _, R = inverse_series(*ex)
+    G = quasi_static(*ex, a).gain()
+    _, R_y = inverse_series(*fm.linearization(a, y), fm.inputs, fm.outputs, machine)
+    _, R_0 = inverse_series(*fm.linearization(a), fm.inputs, fm.outputs, machine)
+    G_y = quasi_static(*fm.linearization(a, y), fm.inputs, fm.outputs, machine, a).gain()
+    for k in (1, 2):
+        assert R_y[k, 0, 0] == pytest.approx(R[k, 0, 0], rel=5e-4)
+        assert abs(R_0[k, 0, 0] / R[k, 0, 0] - 1) > 0.1      # the screws at Y = 0 are 15 % stiffer
+        assert R_y[k, 1, 1] == pytest.approx(R[k, 1, 1], rel=5e-4)
+    assert np.max(np.abs(G_y - G)) <= 1e-5 * np.max(np.abs(G))
+
+
 def test_large_move_converges_with_exudyn_substeps(machine, fm):
     """A fast A swing (1.5 deg in 25 ms, the sub motors cross their dead band) with a Y step, from
     rest at the origin: Exudyn with 1 and 2 sub-steps per current cycle approaches the engine at

@@ -131,7 +131,7 @@ def test_emf_precontrol_effect():
 
 def test_structural_variant_at_the_workpiece(fig5):
     """README: the structure-aware variant against the s-curve on the joint move: WCP dynamic
-    9.03 um (against 15.7), Y peak 0.139 um, A peak 0.246 arcsec, residual vibration Y 0.00325 um
+    9.03 um (against 15.7), Y peak 0.139 um, A peak 0.246 arcsec, residual vibration Y 0.0145 um
     and A 0.0499 arcsec; each part alone: the trajectory (``trapezoid_exact``) WCP dynamic 11.9 um
     with A residual 0.193 arcsec, the flexible feedforward on the polynomial (``poly_flex``) A
     residual 0.0199 arcsec, the deflection feedforward on the polynomial (``poly_deflection``) WCP
@@ -148,7 +148,7 @@ def test_structural_variant_at_the_workpiece(fig5):
     assert np.max(np.abs(d[:, 1])) > 0.95 * np.max(np.hypot(d[:, 0], d[:, 1]))
     m = _m(fig5, "joint", "poly_structural", "Y")
     assert m["peak_following_error"] == pytest.approx(0.139 * UM, rel=0.02)
-    assert m["residual_amplitude"] == pytest.approx(0.00325 * UM, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.0145 * UM, rel=0.02)
     m = _m(fig5, "joint", "poly_structural", "A")
     assert m["peak_following_error"] == pytest.approx(0.246 * ARCSEC, rel=0.02)
     assert m["residual_amplitude"] == pytest.approx(0.0499 * ARCSEC, rel=0.02)

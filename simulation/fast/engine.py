@@ -236,11 +236,17 @@ class FastMachine(KernelTables):
         c["clamp"] = bridge_rotation(float(self.grid[0])).T @ (tcp0 - np.array([0.0, self.y_ref, 0.0]))
         c["p_off"] = np.array([off[y_rows].mean(), off[a_rows].mean()])
 
-    def linearization(self, a: float):
+    def linearization(self, a: float, y: float | None = None):
         """``M, K, D, B, C_q, C_v`` of the identification at bridge angle ``a`` (rad), in the
-        coordinates ``w`` (inputs :attr:`inputs`, sensor rows :attr:`outputs`)."""
+        coordinates ``w`` (inputs :attr:`inputs`, sensor rows :attr:`outputs`); with ``y`` (m) the
+        machine at that Y: the screws with the stiffness law's value there in ``K`` (the one
+        dependence on Y of these coordinates besides the rigid motion, module docstring), as the
+        engine runs it (:meth:`stiffness_change`); None: at the identification's Y, ``y_ref``."""
         c = self.coef
-        return (*self._matrices(a), trig_value(c["C_q"], a), trig_value(c["C_v"], a))
+        M, K, D, B = self._matrices(a)
+        if y is not None:
+            K = K + self.stiffness_change(y)
+        return M, K, D, B, trig_value(c["C_q"], a), trig_value(c["C_v"], a)
 
     def _matrices(self, a: float):
         c = self.coef

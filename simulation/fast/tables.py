@@ -154,6 +154,20 @@ class KernelTables:
         ly, lk = self._stiffness_law()
         return float(np.interp(y, ly, lk))
 
+    def stiffness_change(self, y: float) -> np.ndarray:
+        """The change of the stiffness matrix (in ``w``, N/m and N m/rad) from the identified screws
+        to the stiffness law at nut position ``y`` (m): ``sum_j (k(y) - k_id) c_j^T c_j`` over the
+        screw channels ``s_j = c_j w`` (the loop's force ``-(k(y) - k_id) s_j``, :mod:`.kernel`)."""
+        from .kernel import CHANNEL_STIFFNESS
+
+        CH_row, _, CH_kind, CH_par, _ = self._channels(self.settings.backlash)
+        k = self.screw_stiffness_at(float(y))
+        nw = len(self.names)
+        out = np.zeros((nw, nw))
+        for j in np.flatnonzero(CH_kind == CHANNEL_STIFFNESS):
+            out += (k - float(CH_par[j, 0])) * np.outer(CH_row[j], CH_row[j])
+        return out
+
     def kernel_rows(self, names, backlash: bool | None = None):
         """The rows the compiled loop applies to the states ``x = [w, w']`` of a run with the bank
         drives ``names`` (bank order), a :class:`~.kernel.FastRows`: ``S`` with offsets ``s_off``,

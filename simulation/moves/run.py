@@ -95,7 +95,7 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     if variant.deflection or variant.flexible_ffw:
         from ..deflection import deflection_offsets, path_coefficients
 
-        coeffs = path_coefficients(model, plan.moves(scenario)["A"],
+        coeffs = path_coefficients(model, plan.moves(scenario)["A"], y_move=plan.moves(scenario)["Y"],
                                    fast_settings=dict(simulation or {}).get("fast_settings"),
                                    lumped=lp if variant.flexible_ffw else None)
     if variant.deflection:
