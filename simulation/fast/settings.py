@@ -35,7 +35,11 @@ class FastSettings:
     substeps : int
         Plant steps per current cycle (1: the bank's exact ZOH).
     update_every : int
-        Plant steps between renewals of the blended matrices and of the velocity-quadratic forces.
+        Plant steps between renewals of the blended matrices and of the velocity-quadratic forces
+        (held between them: the forces of an eccentric load at speed follow A'^2). Against
+        converged Exudyn on the joint move Y 0.2 -> 0.35 m with A 60 -> 100 deg,
+        ``poly_structural``'s Y peak following error is 2.4 % off at 64 steps, 0.15 % at 16,
+        0.08 % at 8 (``bench/bench_fast_fidelity.py``); each renewal costs about three plant steps.
     coriolis : bool
         Include the velocity-quadratic forces of ``M(A)``.
     backlash : bool
@@ -68,7 +72,7 @@ class FastSettings:
     table_step_deg: float = 1.0
     tolerance: float = 2e-3
     substeps: int = 1
-    update_every: int = 64
+    update_every: int = 16
     coriolis: bool = True
     backlash: bool = True
     guide_coulomb: float | None = None
