@@ -357,13 +357,17 @@ def cmd_table(args) -> None:
     rows = deviation_rows(args.machines.split(","), args.moves.split(","), args.variants.split(","),
                           [int(v) for v in args.substeps.split(",")], args.newton)
     print_table(rows)
-    out = Path(args.out)
+    write_rows(Path(args.out), "table", rows, {"load": {"start": load0, "end": os.getloadavg()}})
+
+
+def write_rows(out: Path, name: str, rows, extra: dict) -> None:
+    """``rows`` (dicts of one set of keys) to ``out/<name>.csv`` and, with ``extra``, ``out/<name>.json``."""
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "table.csv", "w", newline="") as f:
+    with open(out / f"{name}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    atomic_write_json(out / "table.json", {"rows": rows, "load": {"start": load0, "end": os.getloadavg()}})
+    atomic_write_json(out / f"{name}.json", {"rows": rows, **extra})
 
 
 def cmd_newton(args) -> None:
@@ -417,14 +421,8 @@ def cmd_poses(args) -> None:
               + ", ".join(f"{k} {v:.3g}x" for k, v in m.items()))
     cpu = time.process_time() - c0
     print(f"CPU {cpu:.0f} s, load {load0[0]:.2f} -> {os.getloadavg()[0]:.2f}")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "poses.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    atomic_write_json(out / "poses.json", {"rows": rows, "minimum_gain": summary, "cpu": cpu,
-                                           "load": {"start": load0, "end": os.getloadavg()}})
+    write_rows(Path(args.out), "poses", rows, {"minimum_gain": summary, "cpu": cpu,
+                                               "load": {"start": load0, "end": os.getloadavg()}})
 
 
 def main(argv=None) -> None:

@@ -118,6 +118,19 @@ def test_quasi_static_coefficients_of_two_chains():
     assert qs.J @ (G @ np.array([1.0, 2.0, 0.3, 0.4])) == pytest.approx(-d / 1.01, rel=1e-9)
 
 
+def _assert_derivatives_are_differences(coeffs, t, ty, ta):
+    """The offsets' derivatives 1..4 against central differences of the orders below (2e-4 of the
+    peak), inside the move and away from the spline's knots (its third derivative jumps there)."""
+    dY, dA = deflection_offsets(coeffs, t, ty, ta)
+    inner = (t > 0.21) & (t < 0.99)
+    near = np.min(np.abs(ta[0][:, None] - coeffs.a[None, :]), axis=1) < 3 * (t[1] - t[0]) * np.max(np.abs(ta[1]))
+    inner &= ~near
+    for d in (dY, dA):
+        for k in range(1, 5):
+            fd_k = np.gradient(d[k - 1], t)
+            assert np.max(np.abs(fd_k - d[k])[inner]) < 2e-4 * np.max(np.abs(d[k])), k
+
+
 def test_offsets_derivatives_against_finite_differences():
     """The offsets' derivatives (product and chain rules, gains varying over A through a cubic
     spline over five poses) against central differences of the offsets themselves (step 62.5 us:
@@ -129,15 +142,7 @@ def test_offsets_derivatives_against_finite_differences():
     t = np.arange(0.0, 1.3, 6.25e-5)
     ty = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.1, n_derivs=7)
     ta = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.5, n_derivs=7)
-    dY, dA = deflection_offsets(coeffs, t, ty, ta)
-    inner = (t > 0.21) & (t < 0.99)
-    # the spline's third derivative jumps at its knots: leave out the samples next to them
-    near = np.min(np.abs(ta[0][:, None] - a_nodes[None, :]), axis=1) < 3 * 6.25e-5 * np.max(np.abs(ta[1]))
-    inner &= ~near
-    for d in (dY, dA):
-        for k in range(1, 5):
-            fd_k = np.gradient(d[k - 1], t)
-            assert np.max(np.abs(fd_k - d[k])[inner]) < 2e-4 * np.max(np.abs(d[k])), k
+    _assert_derivatives_are_differences(coeffs, t, ty, ta)
     # constant gains: G applied to the trajectory's next rows
     one = PathCoefficients(np.array([0.0]), G[:1], "test", ())
     dY, dA = deflection_offsets(one, t, ty, ta)
@@ -165,14 +170,7 @@ def test_offsets_derivatives_over_y_and_a_against_finite_differences():
     t = np.arange(0.0, 1.3, 6.25e-5)
     ty = rest_to_rest(4, t, 0.2, 1.0, 0.2, 0.4, n_derivs=7)
     ta = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.5, n_derivs=7)
-    dY, dA = deflection_offsets(coeffs, t, ty, ta)
-    inner = (t > 0.21) & (t < 0.99)
-    near = np.min(np.abs(ta[0][:, None] - a_nodes[None, :]), axis=1) < 3 * 6.25e-5 * np.max(np.abs(ta[1]))
-    inner &= ~near
-    for d in (dY, dA):
-        for k in range(1, 5):
-            fd_k = np.gradient(d[k - 1], t)
-            assert np.max(np.abs(fd_k - d[k])[inner]) < 2e-4 * np.max(np.abs(d[k])), k
+    _assert_derivatives_are_differences(coeffs, t, ty, ta)
 
 
 def test_flexible_correction_rate_is_the_derivative_of_its_angle():
