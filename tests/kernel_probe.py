@@ -41,18 +41,12 @@ def main() -> None:
                   AxisSetpoints("A", position=ramp(0.004, pose.a, math.radians(1.5), 0.02))],
         t_end=T + 0.01,
         initial_torque=dict(zip(machine.drives, (float(v) for v in fm.start_model(pose).holding_torques))))
-    t = dict(fm.kernel_tables())
-    t.update(y_lo=-1.0, y_hi=1.0, a_lo=-np.inf, a_hi=np.inf)
-    rows = fm.kernel_rows(bank.drive_names)
-    n = int(round(T / machine.sampling.current_cycle))
-    _, u0 = fm.equilibrium(pose)
-    order = [fm.inputs.index(nm) for nm in bank.drive_names]
-    bank.reset()
     c0 = time.process_time()
-    status, k, _, U, _, _ = kernel.run_fast_loop(bank, n, 1, t, rows, fm.start_state(pose), u0, order)
+    res = fm.simulate(bank, T, start=pose)
     cpu = time.process_time() - c0
+    U = res.torque                       # the run raises where the loop stops early
     stats = kernel._loop.stats
-    print(json.dumps({"package": feeddrive.__file__, "status": int(status), "steps": int(k),
+    print(json.dumps({"package": feeddrive.__file__, "steps": int(res.steps),
                       "hits": sum(stats.cache_hits.values()), "misses": sum(stats.cache_misses.values()),
                       "cache": str(stats.cache_path), "cpu_s": cpu,
                       "torque_checksum": float(np.sum(np.abs(U)))}))

@@ -118,6 +118,19 @@ def test_quasi_static_coefficients_of_two_chains():
     assert qs.J @ (G @ np.array([1.0, 2.0, 0.3, 0.4])) == pytest.approx(-d / 1.01, rel=1e-9)
 
 
+def _assert_derivatives_are_differences(coeffs, t, ty, ta):
+    """The offsets' derivatives 1..4 against central differences of the orders below (2e-4 of the
+    peak), inside the move and away from the spline's knots (its third derivative jumps there)."""
+    dY, dA = deflection_offsets(coeffs, t, ty, ta)
+    inner = (t > 0.21) & (t < 0.99)
+    near = np.min(np.abs(ta[0][:, None] - coeffs.a[None, :]), axis=1) < 3 * (t[1] - t[0]) * np.max(np.abs(ta[1]))
+    inner &= ~near
+    for d in (dY, dA):
+        for k in range(1, 5):
+            fd_k = np.gradient(d[k - 1], t)
+            assert np.max(np.abs(fd_k - d[k])[inner]) < 2e-4 * np.max(np.abs(d[k])), k
+
+
 def test_offsets_derivatives_against_finite_differences():
     """The offsets' derivatives (product and chain rules, gains varying over A through a cubic
     spline over five poses) against central differences of the offsets themselves (step 62.5 us:
@@ -129,15 +142,7 @@ def test_offsets_derivatives_against_finite_differences():
     t = np.arange(0.0, 1.3, 6.25e-5)
     ty = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.1, n_derivs=7)
     ta = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.5, n_derivs=7)
-    dY, dA = deflection_offsets(coeffs, t, ty, ta)
-    inner = (t > 0.21) & (t < 0.99)
-    # the spline's third derivative jumps at its knots: leave out the samples next to them
-    near = np.min(np.abs(ta[0][:, None] - a_nodes[None, :]), axis=1) < 3 * 6.25e-5 * np.max(np.abs(ta[1]))
-    inner &= ~near
-    for d in (dY, dA):
-        for k in range(1, 5):
-            fd_k = np.gradient(d[k - 1], t)
-            assert np.max(np.abs(fd_k - d[k])[inner]) < 2e-4 * np.max(np.abs(d[k])), k
+    _assert_derivatives_are_differences(coeffs, t, ty, ta)
     # constant gains: G applied to the trajectory's next rows
     one = PathCoefficients(np.array([0.0]), G[:1], "test", ())
     dY, dA = deflection_offsets(one, t, ty, ta)
@@ -145,6 +150,50 @@ def test_offsets_derivatives_against_finite_differences():
         exact = G[0] @ np.vstack([ty[2 + k], ta[2 + k], ty[1 + k], ta[1 + k]])
         assert np.max(np.abs(dY[k] - exact[0])) <= 1e-12 * np.max(np.abs(exact[0]))
         assert np.max(np.abs(dA[k] - exact[1])) <= 1e-12 * np.max(np.abs(exact[1]))
+
+
+def test_offsets_derivatives_over_y_and_a_against_finite_differences():
+    """Gains over A (cubic spline over five poses) and Y (the quadratic through three nut
+    positions): the tables at their nodes, and the offsets' derivatives (Faa di Bruno over A,
+    Leibniz over the powers of Y) against central differences of the offsets (as above: 2e-4)."""
+    a_nodes = np.linspace(0.0, 0.6, 5)
+    y_nodes = np.array([0.2, 0.3, 0.4])
+    base = np.array([[2e-6, -1e-6, 3e-5, 0.0], [5e-6, 4e-6, 0.0, -2e-5]])
+    G = np.stack([np.stack([base * (1 + np.sin(3 * a) ** 2) * (1 + 2 * (y - 0.3) - 5 * (y - 0.3) ** 2)
+                            for a in a_nodes]) for y in y_nodes])
+    coeffs = PathCoefficients(a_nodes, G, "test", (), y=y_nodes)
+    for j, y in enumerate(y_nodes):
+        got = coeffs.at(a_nodes, np.full(len(a_nodes), y))
+        assert np.max(np.abs(got - G[j])) <= 1e-12 * np.max(np.abs(G))
+    with pytest.raises(ValueError, match="depend on Y"):
+        coeffs.derivatives(a_nodes, 1)
+    t = np.arange(0.0, 1.3, 6.25e-5)
+    ty = rest_to_rest(4, t, 0.2, 1.0, 0.2, 0.4, n_derivs=7)
+    ta = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.5, n_derivs=7)
+    _assert_derivatives_are_differences(coeffs, t, ty, ta)
+
+
+def test_flexible_correction_rate_is_the_derivative_of_its_angle():
+    """The motor-angle correction's rate (``dphi``) against central differences of the angle
+    (``phi``) where the coefficients change along the path over Y and A (2e-4 of the peak rate)."""
+    from feeddrive.simulation.deflection import feedforward_correction
+
+    a_nodes = np.linspace(0.0, 0.6, 5)
+    y_nodes = np.array([0.2, 0.3, 0.4])
+    rng = np.random.default_rng(3)
+    dR0 = rng.normal(size=(3, 2, 2)) * np.array([1e-4, 1e-4, 1e-7])[:, None, None]
+    dR = np.stack([np.stack([dR0 * (1 + 0.5 * np.cos(2 * a)) * (1 + 3 * (y - 0.3)) for a in a_nodes])
+                   for y in y_nodes])
+    dT = np.zeros(dR.shape[:2] + (4, 2, 2))
+    coeffs = PathCoefficients(a_nodes, np.zeros((3, 5, 2, 4)), "test", (), dT=dT, dR=dR, y=y_nodes)
+    t = np.arange(0.0, 1.3, 6.25e-5)
+    ty = rest_to_rest(4, t, 0.2, 1.0, 0.2, 0.4, n_derivs=5)
+    ta = rest_to_rest(4, t, 0.2, 1.0, 0.0, 0.5, n_derivs=5)
+    c = feedforward_correction(coeffs, t, ty, ta)
+    inner = (t > 0.21) & (t < 0.99)
+    for ax in ("Y", "A"):
+        fd = np.gradient(c[f"phi_{ax}"], t)
+        assert np.max(np.abs(fd - c[f"dphi_{ax}"])[inner]) < 2e-4 * np.max(np.abs(c[f"dphi_{ax}"])), ax
 
 
 def test_structural_variants_are_built_in():

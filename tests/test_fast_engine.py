@@ -151,6 +151,59 @@ def test_rests_at_rest_with_backlash(machine, fm):
     assert np.max(np.abs(r["scale:Y1"] - pose.y)) < 1e-9
 
 
+def test_signals_at_an_output_step_are_the_samples_of_every_step(machine, fm):
+    """``output_step``: the loop forms the stored signals at those samples only; they are the
+    samples of the run that stores every step (the same state, the same rows: equal to rounding,
+    1e-12 of the signal), the torques those of every current cycle; a step that is no time > 0 is
+    refused."""
+    pose = Pose(y=0.3, a_deg=50.0)
+    T = 0.04
+    runs = {}
+    for out in (None, 2.5e-4):
+        bank = _bank(machine, fm.start_model(pose).holding_torques, pose, T, t_y=0.002, t_a=0.004)
+        runs[out] = fm.simulate(bank, T, start=pose, output_step=out)
+    full, sub = runs[None], runs[2.5e-4]
+    k = int(round(2.5e-4 / full.step))
+    assert k > 1 and sub.step == pytest.approx(k * full.step, rel=1e-12)
+    np.testing.assert_allclose(sub.t, full.t[::k], rtol=0, atol=1e-12)
+    assert list(sub.signals) == list(full.signals)
+    for name, v in full.signals.items():
+        np.testing.assert_allclose(sub.signals[name], v[::k], rtol=1e-12, atol=1e-12 * (np.max(np.abs(v)) + 1e-300),
+                                   err_msg=name)
+    np.testing.assert_array_equal(sub.torque, full.torque)
+    for bad in (0.0, -1e-3, float("nan"), "1e-3"):
+        with pytest.raises(ValueError, match="output_step"):
+            fm.simulate(_bank(machine, fm.start_model(pose).holding_torques, pose, T), T, start=pose,
+                        output_step=bad)
+
+
+@pytest.mark.parametrize("y, a_deg", [(0.6, 50.0), (0.3, 130.0)])
+def test_linearization_at_a_nut_position_matches_exudyns_there(machine, fm, y, a_deg):
+    """The identification with the screws' stiffness law at ``y`` (``linearization(a, y)``) against
+    the Exudyn machine linearised at that pose (A off the grid): the Y drives' motor angle per axis
+    speed and acceleration (the inverse series' R_1, R_2, the screws' compliance) within 5e-4
+    (measured 2e-5 and 1.1e-4: the series over A), where the identification at its own Y (0) is
+    11-12 % off; the structure-aware gains (they do not pass through the screws: the scales sit on
+    the slide) within 1e-5 of the largest."""
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.mbs_models.linearize import linearize
+    from feeddrive.simulation.deflection import inverse_series, quasi_static
+
+    a = math.radians(a_deg)
+    lin = linearize(build_machine(machine, Pose(y=y, a_deg=a_deg), model="flexible"))
+    ex = (lin.M, lin.K, lin.D, lin.B, lin.C_q, lin.C_v, lin.inputs, lin.outputs, machine)
+    _, R = inverse_series(*ex)
+    G = quasi_static(*ex, a).gain()
+    _, R_y = inverse_series(*fm.linearization(a, y), fm.inputs, fm.outputs, machine)
+    _, R_0 = inverse_series(*fm.linearization(a), fm.inputs, fm.outputs, machine)
+    G_y = quasi_static(*fm.linearization(a, y), fm.inputs, fm.outputs, machine, a).gain()
+    for k in (1, 2):
+        assert R_y[k, 0, 0] == pytest.approx(R[k, 0, 0], rel=5e-4)
+        assert abs(R_0[k, 0, 0] / R[k, 0, 0] - 1) > 0.1      # the screws at Y = 0 are 15 % stiffer
+        assert R_y[k, 1, 1] == pytest.approx(R[k, 1, 1], rel=5e-4)
+    assert np.max(np.abs(G_y - G)) <= 1e-5 * np.max(np.abs(G))
+
+
 def test_screw_stiffness_law_matches_the_lti_machine_with_that_stiffness(machine, fm):
     """A screw stiffness law (here 70 % of the identified stiffness over the travel) enters as a
     parameter: at rest the screws carry the load with the law's deflection, and the closed loop

@@ -258,7 +258,7 @@ def test_compiled_loop_is_recompiled_when_a_source_it_inlines_changes(tmp_path):
     pytest.importorskip("numba")
     pkg = _package_copy(tmp_path)
     first = _probe(tmp_path)
-    assert first["package"] == str(pkg / "__init__.py") and first["status"] == 0
+    assert first["package"] == str(pkg / "__init__.py") and first["steps"] > 0
     law = pkg / "physics" / "friction.py"
     text = law.read_text()
     assert "    return force * r\n" in text

@@ -96,7 +96,7 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     if variant.deflection or variant.flexible_ffw:
         from ..deflection import deflection_offsets, path_coefficients
 
-        coeffs = path_coefficients(model, plan.moves(scenario)["A"],
+        coeffs = path_coefficients(model, plan.moves(scenario)["A"], y_move=plan.moves(scenario)["Y"],
                                    fast_settings=dict(simulation or {}).get("fast_settings"),
                                    lumped=lp if variant.flexible_ffw else None)
     if variant.deflection:
@@ -134,8 +134,10 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
         mv = plan.moves(scenario)
         static = static_path(machine, model, mv["Y"], mv["A"], engine=engine, simulation=simulation)
     a0, a1 = plan.moves(scenario)["A"]
-    res = run_engine(engine, model, bank, t_end, a_excursion_deg=math.degrees(abs(a1 - a0)),
-                     **dict(simulation or {}))
+    options = dict(simulation or {})
+    if engine == "fast":  # the fast engine forms the signals at the output samples only
+        options.setdefault("output_step", sample_time)
+    res = run_engine(engine, model, bank, t_end, a_excursion_deg=math.degrees(abs(a1 - a0)), **options)
     with phase("metrics"):      # what follows is computed from the response
         k = max(1, int(round(sample_time / res.step)))
         t = res.t[::k]
