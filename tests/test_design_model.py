@@ -117,11 +117,11 @@ def test_check_names_the_overrides_and_which_differ(capsys, tmp_path):
 
     path = tmp_path / "mismatch.toml"
     fd.save_machine(fd.load_machine("reference").with_values({"lumped.J_MA": 0.016, "lumped.c_G": 4e7}), path)
-    assert main(["check", str(path), "--out", str(tmp_path)]) == 0
+    assert main(["check", str(path), "--out", str(tmp_path / "check")]) == 0
     out = capsys.readouterr().out
     assert ("design model: derived from the detailed data, with [lumped] overrides: c_G = 4e+07 (derived 5e+07, "
             "-20.0%); 1 equal to their derived values (J_MA)") in out
-    info = json.loads((tmp_path / "check.json").read_text())
+    info = json.loads((tmp_path / "check" / "check.json").read_text())
     assert [(r["key"], r["differs"]) for r in info["lumped_overrides"]] == [("c_G", True), ("J_MA", False)]
 
 

@@ -25,6 +25,11 @@ DOCS = Path(__file__).resolve().parents[1] / "docs"
 KEY_ROW = re.compile(r"^\|\s*`(?P<key>[A-Za-z_][\w.*]*)`\s*\|\s*(?P<value>[-+0-9.eE]+)\s*\|")
 
 
+def _data(fh):
+    """The lines of a CSV file feeddrive wrote without its ``#`` header lines (what produced it)."""
+    return (line for line in fh if not line.startswith("#"))
+
+
 @pytest.fixture(scope="module")
 def machine():
     return load_machine("single_drive")
@@ -47,7 +52,7 @@ def run(capsys, *argv):
 
 def metrics(folder: Path) -> dict:
     with open(folder / "metrics.csv", newline="") as fh:
-        return {(r["scenario"], r["feedforward"], r["axis"]): r for r in csv.DictReader(fh)}
+        return {(r["scenario"], r["feedforward"], r["axis"]): r for r in csv.DictReader(_data(fh))}
 
 
 # --------------------------------------------------------------------- the machine file ---
@@ -186,7 +191,7 @@ def test_frf_linearised_reports_the_tuners_margins(capsys, coarse, tmp_path, mac
 
 def _frf_table(path: Path, kind: str):
     with open(path, newline="") as fh:
-        rows = [r for r in csv.DictReader(fh) if r["kind"] == kind]
+        rows = [r for r in csv.DictReader(_data(fh)) if r["kind"] == kind]
     return (np.array([float(r["frequency_hz"]) for r in rows]), np.array([float(r["magnitude_db"]) for r in rows]),
             np.array([float(r["coherence"]) if r["coherence"] not in ("", "nan") else np.nan for r in rows]))
 
@@ -211,7 +216,7 @@ def test_sweep(capsys, coarse, tmp_path):
     run(capsys, "sweep", "--machine", coarse, "--a-deg", "0,90", "--y", "0", "--executor", "serial",
         "--no-figures", "--out", tmp_path)
     with open(tmp_path / "pose_sweep.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
+        rows = list(csv.DictReader(_data(fh)))
     assert len(rows) == 2
     for r in rows:
         assert float(r["Y_pm_speed_deg"]) >= 45.0 - 0.2 and float(r["A_pm_speed_deg"]) >= 45.0 - 0.2
@@ -234,7 +239,7 @@ def test_study(capsys, tmp_path, machine):
     run(capsys, "study", f, "--executor", "serial", "--no-cache", "--no-progress", "--no-figures",
         "--out", tmp_path / "out")
     with open(tmp_path / "out" / "cases.csv", newline="") as fh:
-        rows = {float(r["bridge.mass"]): r for r in csv.DictReader(fh)}
+        rows = {float(r["bridge.mass"]): r for r in csv.DictReader(_data(fh))}
     f = YAModel(**machine.derived_lumped()).eigenfrequencies(0.0)
     assert float(rows[1800.0]["f_Y_hz"]) == pytest.approx(f["Y"], rel=1e-9)
     assert float(rows[1800.0]["f_A_hz"]) == pytest.approx(f["A"], rel=1e-9)

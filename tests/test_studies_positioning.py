@@ -24,6 +24,11 @@ T_PRE, T_SETTLE = 0.2, 0.15   # s
 ARCSEC = math.pi / 648000.0
 
 
+def _data(fh):
+    """The lines of a CSV file feeddrive wrote without its ``#`` header lines (what produced it)."""
+    return (line for line in fh if not line.startswith("#"))
+
+
 @pytest.fixture(scope="module")
 def machine():
     m = load_machine(reference_machine_path())
@@ -40,7 +45,7 @@ def study(machine, tmp_path_factory):
 
 def _rows(path):
     with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
+        return list(csv.DictReader(_data(fh)))
 
 
 def test_study_runs_and_writes_its_files(study):

@@ -87,7 +87,8 @@ def test_sweep_cli_tiny_and_bad_arguments(tmp_path, capsys):
     assert main(["sweep", "--a-deg", "0:180:90", "--y", "0", "--executor", "serial", "--no-figures",
                  "--out", str(out)]) == 0
     assert "2 poses" in capsys.readouterr().out
-    assert (out / "pose_sweep.csv").read_text().count("\n") == 3
+    rows = [ln for ln in (out / "pose_sweep.csv").read_text().splitlines() if not ln.startswith("#")]
+    assert len(rows) == 3                        # the column names and one row per pose
     assert main(["sweep", "--a-deg", "10:0:5", "--out", str(out)]) == 2
     assert main(["sweep", "--executor", "threads", "--out", str(out)]) == 2
     assert main(["sweep", "--workers", "0", "--out", str(out)]) == 2
