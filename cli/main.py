@@ -11,8 +11,8 @@ Subcommands
 Every subcommand has ``--machine FILE`` (default: the shipped reference machine) and ``--out DIR``.
 Exit codes: 0 success; 1 an error (one line ``feeddrive: error: ... (details: LOG)`` on stderr, the
 traceback and the solver's output in ``<out>.partial/feeddrive.log``, else ``$FEEDDRIVE_CACHE/logs/``); 2 bad
-arguments or an output folder that holds other files; 3 a study ran but some of its cases failed (see its
-report.md); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM). ``--out``
+arguments or an output folder that holds other files; 3 a study ran but some of its cases failed, or a move's
+run is flagged ``unstable`` or ``saturated`` (see its report.md); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM). ``--out``
 holds one run (:func:`run_guarded`). Work beyond the limits of :mod:`feeddrive._util.work_limits` is refused before it starts (``--force`` overrides).
 
 Extension points

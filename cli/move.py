@@ -144,4 +144,6 @@ def run_move(args) -> int:
     print(f"report: {result.files['report.md']}")
     for (sc, vn), msg in result.failed.items():
         print(f"feeddrive: run {sc}/{vn} failed: {one_line(msg)}", file=sys.stderr)
-    return 3 if result.failed else 0
+    for line in result.flag_lines():
+        print(f"feeddrive: {line}", file=sys.stderr)
+    return 3 if result.failed or result.flagged else 0

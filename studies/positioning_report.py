@@ -150,6 +150,10 @@ def _report_tables(result) -> str:
     if result.failed:
         text += "\n## Failed runs\n\n| scenario | feedforward | reason |\n|:---|:---|:---|\n"
         text += "".join(f"| {sc} | {vn} | {msg} |\n" for (sc, vn), msg in result.failed.items())
+    if result.flagged:
+        text += ("\n## Flagged runs\n\nA run that ends off its target or runs at its torque limit is a "
+                 "finding, not a success (`feeddrive move` exits 3):\n\n")
+        text += "".join(f"- {line}\n" for line in result.flag_lines())
     if result.measured:
         text += ("\n## Measured traces\n\n| panel | file | column | variant | RMS | max | mean |\n"
                  "|:---|:---|:---|:---|---:|---:|---:|\n")

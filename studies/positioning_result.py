@@ -72,6 +72,29 @@ class PositioningStudyResult:
         return iter((self.rows, self.runs))
 
     @property
+    def flagged(self) -> dict[tuple, str]:
+        """The metric rows that carry a finding (:data:`feeddrive.simulation.moves.result.FLAGS`:
+        ``unstable``, ``saturated``): (scenario, variant name, axis) -> its ``flags``."""
+        return {(r["scenario"], r["feedforward"], r["axis"]): r["flags"] for r in self.rows if r.get("flags")}
+
+    def flag_lines(self) -> list[str]:
+        """One line per flagged row: what it is and the figure that flagged it."""
+        from ..simulation.moves.result import SATURATED_SHARE, UNSTABLE_FINAL_SHARE
+
+        out = []
+        for (sc, vn, axis), flags in self.flagged.items():
+            sc_, unit = _DISPLAY[axis]
+            for f in flags.split(";"):
+                if f == "unstable":
+                    why = (f"it ends {self.metric(sc, vn, axis, 'final_error') * sc_:.4g} {unit} off its target, "
+                           f"more than {UNSTABLE_FINAL_SHARE:.0%} of its travel")
+                else:
+                    why = (f"its torque sits at its limit for {self.metric(sc, vn, axis, 'saturated_fraction'):.0%} "
+                           f"of the move, more than {SATURATED_SHARE:.0%}")
+                out.append(f"run {sc}/{vn}, axis {axis}: {f}: {why}")
+        return out
+
+    @property
     def scenarios(self) -> tuple[str, ...]:
         return tuple(dict.fromkeys(s for s, _ in [*self.runs, *self.failed]))
 
@@ -97,7 +120,7 @@ class PositioningStudyResult:
     def to_markdown(self) -> str:
         """The metrics table in display units (um for Y and WCP, arcsec for A; ms)."""
         head = ["scenario", "feedforward", "axis", "peak FE", "RMS FE", "overshoot", "residual",
-                "settling (ms)", "final", "peak disturbance", "peak torque / limit"]
+                "settling (ms)", "final", "peak disturbance", "peak torque / limit", "time at limit", "flags"]
         lines = ["| " + " | ".join(head) + " |", "|:---|:---|:---|" + "---:|" * (len(head) - 3)]
 
         def f(v, scale=1.0):
@@ -108,7 +131,7 @@ class PositioningStudyResult:
             cells += [f(r[k], sc) for k in ("peak_following_error", "rms_following_error", "overshoot",
                                              "residual_amplitude")]
             cells += [f(r["settling_time"], 1e3), f(r["final_error"], sc), f(r["peak_disturbance"], sc),
-                      f(r["peak_torque_ratio"])]
+                      f(r["peak_torque_ratio"]), f(r["saturated_fraction"]), r.get("flags", "")]
             lines.append("| " + " | ".join(cells) + " |")
         return "\n".join(lines) + "\n"
 
@@ -132,6 +155,7 @@ class PositioningStudyResult:
             "metrics": [{k: clean(v) for k, v in r.items()} for r in self.rows],
             "measured": {k: dict(v) for k, v in self.measured.items()},
             "failed": {f"{s}/{v}": msg for (s, v), msg in self.failed.items()},
+            "flagged": self.flag_lines(),
         }
         if self.machine is not None:
             from ..config.design_model import describe, override_table
@@ -193,6 +217,7 @@ class PositioningStudyResult:
                     break
             if parts:
                 lines.append("  (WCP) joint, workpiece centre point: peak dynamic deviation " + "; ".join(parts))
+        lines += [f"  flagged: {line}" for line in self.flag_lines()]
         return "\n".join(lines)
 
     def plot(self, ax=None, *, measured: Mapping[str, Any] | None = None):

@@ -42,12 +42,26 @@ from ..._util.undefined import Undefined
 from .plan import SCENARIOS
 from .variants import MoveVariant
 
-__all__ = ["MoveRun", "METRIC_FIELDS", "METRIC_AXES", "DISPLAY_UNITS", "axis_measurement"]
+__all__ = ["MoveRun", "METRIC_FIELDS", "METRIC_AXES", "DISPLAY_UNITS", "axis_measurement", "FLAGS",
+           "UNSTABLE_FINAL_SHARE", "SATURATED_SHARE", "AT_LIMIT"]
 
 
-#: Metric columns of the table (units of the row's axis: m or rad; times in s).
+#: Metric columns of the table (units of the row's axis: m or rad; times in s; the torque's share
+#: of its limit and the share of the move's time it sits there, 1).
 METRIC_FIELDS = ("peak_following_error", "rms_following_error", "overshoot", "residual_amplitude",
-                 "settling_time", "final_error", "peak_disturbance", "peak_torque_ratio")
+                 "settling_time", "final_error", "peak_disturbance", "peak_torque_ratio", "saturated_fraction")
+
+#: The findings a metric row can carry in its ``flags`` (``;``-separated, empty when none): a run
+#: that ends this way is a finding, not a success (the command line exits 3).
+FLAGS = ("unstable", "saturated")
+#: ``unstable``: a moving axis ends further from its target than this share of its travel (or its
+#: error is not finite)
+UNSTABLE_FINAL_SHARE = 0.01
+#: ``saturated``: the axis' torque sits at its limit for more than this share of the move
+#: (from the move's start to its end, ``t_S`` to ``t_E``)
+SATURATED_SHARE = 0.10
+#: the torque counts as at its limit from this share of the limit on
+AT_LIMIT = 0.999
 
 
 #: Rows of the metrics table per run: the measured axes and the WCP deviation, whole and split.
@@ -200,14 +214,28 @@ class MoveRun:
                 ref, act = self.reference[axis][sel], self.actual[axis][sel]
                 pm = positioning_metrics(t, ref, act, self.t_E, tolerance=tol)
                 lim = machine.axis_limits(axis).torque
+                torque = np.abs(self.torque[axis][sel])
+                during = t <= self.t_E + 1e-12
                 vals = {"overshoot": pm.overshoot if self.moving(axis) else Undefined("the axis stands still"),
                         "residual_amplitude": pm.residual_amplitude,
                         "peak_disturbance": (Undefined("the axis moves") if self.moving(axis)
                                              else pm.peak_following_error),
-                        "peak_torque_ratio": float(np.max(np.abs(self.torque[axis][sel])) / lim)}
+                        "peak_torque_ratio": float(np.max(torque) / lim),
+                        "saturated_fraction": float(np.mean(torque[during] >= AT_LIMIT * lim))}
+                found = []
+                travel = abs(float(ref[-1] - ref[0]))
+                if self.moving(axis) and not (abs(e[-1]) <= UNSTABLE_FINAL_SHARE * travel):
+                    found.append("unstable")
+                if vals["saturated_fraction"] > SATURATED_SHARE:
+                    found.append("saturated")
+                row_flags = ";".join(found)
+            if axis in _WCP_AXES:
+                vals["saturated_fraction"] = Undefined("not defined for the path deviation")
+                row_flags = ""
             vals.update(peak_following_error=pm.peak_following_error,
                         rms_following_error=pm.rms_following_error,
                         settling_time=pm.settling_time, final_error=float(abs(e[-1])))
             row.update({k: vals[k] if isinstance(vals[k], Undefined) else float(vals[k]) for k in METRIC_FIELDS})
+            row["flags"] = row_flags
             rows.append(row)
         return rows
