@@ -46,13 +46,18 @@ the closed loop becomes second order in the mechanics step and the hold is the e
 hold that the linearised FRFs use (``G zoh_response(T_c)``, :mod:`feeddrive.studies.frf`).
 
 A non-finite measurement stops the simulation (the pre-step function returns False) and is
-recorded in :attr:`ExudynCoupling.failure` for the caller's error message.
+recorded in :attr:`ExudynCoupling.failure` for the caller's error message. A trip of the bank's
+supervision (:class:`~feeddrive.control.errors.SynchronismError`) stops it the same way and is
+kept in :attr:`ExudynCoupling.trip`, for the caller to raise as it is (Exudyn would wrap an
+exception raised in its pre-step into its own error).
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+from ..control.errors import SynchronismError
 
 __all__ = ["ExudynCoupling", "check_bank", "CouplingError", "steps_for", "ImpulseHold", "HOLDS"]
 
@@ -211,6 +216,7 @@ class ExudynCoupling:
         self.torque = self._log[:, 1 + 3 * n:]
         self.rows = 0
         self.failure: str | None = None
+        self.trip: Exception | None = None
         from ..control.substep import PREDICTORS, SubstepPredictor
         if predictor not in PREDICTORS:
             raise CouplingError(f"predictor: expected one of {', '.join(PREDICTORS)}, got {predictor!r}")
@@ -308,7 +314,11 @@ class ExudynCoupling:
         if not math.isfinite(sum(ang) + sum(spd) + sum(pos)):
             self.failure = f"non-finite measurement at t = {t_k:.6g} s"
             return False
-        torque = self._bank_cycle(k, ang, spd, pos)
+        try:
+            torque = self._bank_cycle(k, ang, spd, pos)
+        except SynchronismError as exc:
+            self.trip = exc
+            return False
         if not math.isfinite(sum(torque)):
             self.failure = f"controller returned non-finite torques at t = {t_k:.6g} s"
             return False

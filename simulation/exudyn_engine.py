@@ -251,6 +251,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         if bar is not None and ok is not False:
             bar.update(t_end)
     except exu.SolverError as exc:
+        if coupling is not None and coupling.trip is not None:
+            raise coupling.trip from None
         t_fail = mbs.systemData.GetTime()
         raise SimulationError(
             f"simulation of {model.machine.name!r} ({model.model}) diverged at t = {t_fail:.6g} s, "
@@ -266,6 +268,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         if bar is not None:
             bar.finish()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    if coupling is not None and coupling.trip is not None:
+        raise coupling.trip
     if coupling is not None and coupling.failure:
         raise SimulationError(f"simulation of {model.machine.name!r} ({model.model}) stopped, pose "
                               f"{model.pose.label()}: {coupling.failure}; last values: {coupling.last}")

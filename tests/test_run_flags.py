@@ -74,3 +74,12 @@ def test_the_reference_machines_moves_carry_no_flag(reference):
     for r in res.rows:
         if r["axis"] in ("Y", "A"):
             assert r["flags"] == "" and r["saturated_fraction"] == 0.0
+
+
+def test_a_gantry_trip_in_the_exudyn_machine_is_a_failed_run_with_its_reason(stiff):
+    """The same gain on the Exudyn machine: the gantry's synchronism supervision trips inside
+    Exudyn's pre-step; the run is a failed run named by the trip (not Exudyn's wrapped error)."""
+    res = run_positioning_study(stiff, None, **{**MOVE, "engine": "exudyn"})
+    assert list(res.failed) == [("y_only", "scurve_standard")]
+    msg = res.failed[("y_only", "scurve_standard")]
+    assert msg.startswith("gantry group 'Y': synchronism difference") and "USER FUNCTION" not in msg
