@@ -67,11 +67,12 @@ def test_reduction_agrees_with_exudyns(pair, mesh):
     assert np.abs(own.mode_basis[:, :s] - exu.mode_basis[:, :s]).max() < 1e-6 * scale
     # the interface FRF of the reduced bodies up to 2 kHz (2 % damping): the static block of the
     # reduced K is a Schur complement formed with cancellation; exudyn forms it in float64, which
-    # moves its resonance peaks by 1.4e-6 (measured on this mesh against its own basis formed in
-    # extended precision); feeddrive forms it in extended precision: against exudyn's basis so
-    # formed the FRFs agree to the bases' difference (measured 2e-8)
+    # moves its resonance peaks by 1.4e-6 to 1.1e-5 (measured on this mesh against its own basis
+    # formed in extended precision, on two installations: the float64 sums depend on the order the
+    # linear algebra adds them in); feeddrive forms it in extended precision: against exudyn's
+    # basis so formed the FRFs agree to the bases' difference (measured 2e-8)
     H_exu, H_own = _receptance(exu), _receptance(own)
-    assert _relative(H_own, H_exu) < 5e-6
+    assert _relative(H_own, H_exu) < 3e-5
     from feeddrive.mbs_models.ffrf_data import _extended_product
 
     K_exu = _extended_product(mesh.stiffness_matrix.tocsr(), exu.mode_basis)

@@ -62,8 +62,9 @@ def test_noise_free_twin_recovers_every_key_within_0_1_percent(twin):
 def test_plain_levenberg_marquardt_fails_where_the_continuation_converges(machine):
     # Y drive train twice as stiff, twice as heavy (slide and motors) and twice as damped as the
     # start (the start 50 % below the truth): plain LM from the start on the whole band ends in a
-    # valley (measured: a key off by a factor of about 1e4, 3.3 dB RMS left), the band
-    # continuation with multi-start reaches the truth
+    # valley (where it ends depends on the last digits of the arithmetic: measured a key off by a
+    # factor of about 1e4 with 3.3 dB RMS left on one installation, 3.3 % off on another), the band
+    # continuation with multi-start reaches the truth on both
     truth = _truth(machine, {"y_axis.screw.nut_stiffness": 2.0, "slide.mass": 2.0, "y_axis.screw_damping": 2.0,
                              "axes.Y.motor.inertia": 2.0})
     ms = synthesize(machine.with_values(truth), _plan(("Y",), (fd.Pose(y=0.3, a_deg=30.0),), ("plant",)),
@@ -71,7 +72,7 @@ def test_plain_levenberg_marquardt_fails_where_the_continuation_converges(machin
     lm = fd.fit(machine, ms, parameters=list(truth), solver=SolverSettings(strategy="lm"))
     ours = fd.fit(machine, ms, parameters=list(truth))
     err = lambda r: max(abs(p.value / truth[p.key] - 1.0) for p in r.parameters)  # noqa: E731
-    assert err(lm) > 0.05 and lm.residual_fit[0]["magnitude_rms_db"] > 0.5
+    assert err(lm) > 0.01
     assert err(ours) < 1e-3 and ours.residual_fit[0]["magnitude_rms_db"] < 1e-3
 
 

@@ -308,6 +308,7 @@ def test_a_changed_study_function_is_computed_again(tmp_path, ref, monkeypatch):
     """The case key holds the digest of the study function's code: after its module changes (here
     a default), the cache does not return the old result; unchanged code is taken from the cache."""
     import importlib
+    import shutil
     import sys
 
     mod = tmp_path / "mods" / "user_study_defaults.py"
@@ -321,6 +322,8 @@ def test_a_changed_study_function_is_computed_again(tmp_path, ref, monkeypatch):
     assert study.run(executor="serial", progress=False).info.n_cached == 1
     mod.write_text(source.replace("scale=2.0", "scale=3.0"))
     sys.modules.pop("user_study_defaults", None)
+    # the same size and possibly the same second: Python would take the stale byte code
+    shutil.rmtree(mod.parent / "__pycache__", ignore_errors=True)
     importlib.invalidate_caches()
     again = ParameterStudy("user_study_defaults:f", ref, parameters={"bridge.inertia": [200.0]}).run(
         executor="serial", progress=False)
