@@ -19,29 +19,15 @@ cannot be written gives kernels without a disk cache (compiled in every process)
 The digest is computed once per module per process (a few source files: well below a
 millisecond each).
 
-Decorators of the kernels themselves (plain functions where numba is not installed):
+The kernels' loops allocate nothing (their scratch arrays come from the caller) and are
+compiled without numba's reference counting (``cached_njit(__file__, _nrt=False)``): with it every
+array a helper inlined into a loop receives is counted up and down per call (atomic operations),
+which for the controller bank's cycle costs ten times its arithmetic. Helpers of the loops:
 
-* :data:`njit` -- compiled, kept in numba's on-disk cache;
-* :data:`njit_inline` -- a helper inlined into its callers at numba's IR level;
-* :data:`njit_loop` -- a loop that allocates nothing (its scratch arrays come from the caller),
-  compiled without numba's reference counting (``_nrt=False``): with it every array a helper
-  inlined into the loop receives is counted up and down per call (atomic operations), which for
-  the controller bank's cycle costs ten times its arithmetic;
-* :data:`njit_products` -- products whose sums may be reassociated (vectorised) and fused
-  (:func:`matvec`); nothing else is relaxed.
-
-A kernel decorated with these (numba's own cache folder) is built as a closure over
-:func:`source_stamp` of every source it inlines: the key of a cached entry holds a hash of the
-function's closure, so a change to any of those sources compiles it afresh::
-
-    def _compiled(stamp):
-        @njit_loop
-        def loop(...):
-            if stamp == 0:   # the closure: the stamp of the sources is part of the cache key
-                ...
-        return loop
-
-    loop = _compiled(source_stamp(__file__, other_module.__file__))
+* :data:`njit_inline` -- a helper inlined into its callers at numba's IR level (plain function
+  where numba is not installed);
+* :func:`matvec` -- a product whose sums may be reassociated (vectorised) and fused
+  (:data:`njit_products`); nothing else is relaxed.
 """
 from __future__ import annotations
 
@@ -58,7 +44,7 @@ from functools import lru_cache
 from pathlib import Path
 
 __all__ = ["cached_njit", "kernel_sources", "kernel_digest", "kernel_cache_folder", "KEEP_DAYS", "numba",
-           "njit", "njit_inline", "njit_loop", "njit_products", "matvec", "source_stamp"]
+           "njit_inline", "njit_products", "matvec"]
 
 try:  # numba is a dependency; without it (a broken installation) the kernels stay Python functions
     import numba
@@ -225,15 +211,14 @@ def cached_njit(module_file: str | os.PathLike, **options):
 
 
 if numba is not None:
-    njit = numba.njit(cache=True, nogil=True)
     njit_inline = numba.njit(inline="always", nogil=True)
-    njit_loop = numba.njit(cache=True, nogil=True, _nrt=False)
+    #: matvec's own file is all it compiles: numba's own cache check suffices
     njit_products = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 else:  # pragma: no cover - the kernels stay plain Python functions, and are not used
-    def njit(f):
+    def njit_inline(f):
         return f
 
-    njit_inline = njit_loop = njit_products = njit
+    njit_products = njit_inline
 
 
 @njit_products
@@ -262,10 +247,3 @@ def matvec(A, v, out, r0, r1):
             s += A[r, c] * v[c]
         out[r] = s
 
-
-def source_stamp(*files) -> int:
-    """A positive 60-bit integer digest of the contents of ``files`` (paths), in their order."""
-    h = hashlib.sha256()
-    for f in files:
-        h.update(Path(f).read_bytes())
-    return int(h.hexdigest()[:15], 16) or 1

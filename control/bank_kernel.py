@@ -31,9 +31,9 @@ whether the drive follows up with its parameters) and formed at the first positi
 the bank forms it.
 
 numba's on-disk cache: the loops inline :func:`bank_cycle` and read the column constants of
-:mod:`.bank_state`; they are closures over the :func:`~feeddrive._util.compiled.source_stamp`
-of both files (:data:`STAMP`), which is part of the cache key, so an edit of either compiles them
-afresh (a loop in another module that inlines the cycle closes over :data:`STAMP` too).
+:mod:`.bank_state`; their cache folder is named by a digest of every source they compile in
+(:func:`feeddrive._util.compiled.cached_njit`), so an edit of either file compiles them afresh
+(as it does a loop in another module that inlines the cycle).
 
 Not covered (the caller uses the Python bank): several current cycles per plant step. Without
 numba (``pip install numba``, part of the ``fast`` and ``all`` extras) :func:`available` is False
@@ -43,9 +43,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._util import compiled
-from .._util.compiled import cached_njit, matvec, njit_inline, numba, source_stamp
-from . import bank_state
+from .._util.compiled import cached_njit, matvec, njit_inline, numba
 from .bank_state import (CAP, DEC, D_ICMD, D_IFFW, D_IM, D_U, D_WCMD, D_WM, D_XM, J_P, K, PH_D, PH_P, PH_S, PR,
                          P_A, P_AW, P_AWKT, P_B, P_CKP, P_CRATIO, P_FOLLOW, P_H, P_IMAX, P_INVKT, P_KE, P_KEMF, P_KT,
                          P_KV, P_M, P_SKP, P_SRATIO, P_UMAX, P_WMAX, ROWS, SR, S_CE, S_CX, S_I, S_ICMD, S_IFFW,
@@ -53,19 +51,16 @@ from .bank_state import (CAP, DEC, D_ICMD, D_IFFW, D_IM, D_U, D_WCMD, D_WM, D_XM
                          S_XSET, TRUNC, BankArrays, pack, unpack)
 
 __all__ = ["NUMBA_EXTRA", "available", "supports", "run_measured", "run_with_sampled_plant", "run_sampled_plant",
-           "bank_cycle", "delayed", "step_packed", "raise_trip", "STAMP", "BankArrays", "pack", "unpack"]
+           "bank_cycle", "delayed", "step_packed", "raise_trip", "BankArrays", "pack", "unpack"]
 
 #: what makes the compiled kernels (and so the fast engine) available where numba is missing
 NUMBA_EXTRA = "pip install 'feeddrive[fast]'"
 
 #: the loops' compilation, its disk cache keyed on every source this module compiles in
 #: (:func:`feeddrive._util.compiled.cached_njit`); without reference counting (``_nrt=False``,
-#: :data:`feeddrive._util.compiled.njit_loop`)
+#: :mod:`feeddrive._util.compiled`)
 _njit_loop = cached_njit(__file__, nogil=True, _nrt=False)
 _njit = cached_njit(__file__, nogil=True)
-
-#: the sources the loops of this module depend on (see module docstring)
-STAMP = source_stamp(__file__, bank_state.__file__, compiled.__file__)
 
 
 def available() -> bool:
@@ -299,86 +294,74 @@ def bank_cycle(b, Tc, y, tq_out):
 
 
 # ------------------------------------------------------------------------------ the loops ---
-def _compiled(stamp):
-    """The loops, closed over the stamp of the sources they inline (module docstring); they
-    allocate nothing (their scratch arrays come from the caller) and count no references
-    (:data:`feeddrive._util.compiled.njit_loop`)."""
+# (the loops allocate nothing: their scratch arrays come from the caller)
+@_njit_loop
+def _measured(b, Tc, YM, TQ, y, tq):
+    """The bank on the measurement rows ``YM`` (n, 3 n_drives), torques to ``TQ`` (n, n_drives);
+    ``y``, ``tq`` scratch of one row each. Returns ``(status, cycles done)``: 0 done, 1 gantry trip."""
+    for k in range(YM.shape[0]):
+        for r in range(YM.shape[1]):
+            y[r] = YM[k, r]
+        if bank_cycle(b, Tc, y, tq):
+            return 1, k
+        for i in range(tq.shape[0]):
+            TQ[k, i] = tq[i]
+    return 0, YM.shape[0]
 
-    @_njit_loop
-    def measured(b, Tc, YM, TQ, y, tq):
-        """The bank on the measurement rows ``YM`` (n, 3 n_drives), torques to ``TQ`` (n, n_drives);
-        ``y``, ``tq`` scratch of one row each. Returns ``(status, cycles done)``: 0 done, 1 gantry trip."""
-        if stamp == 0:  # never: the stamp keys numba's cache on the inlined sources
-            return -1, 0
-        for k in range(YM.shape[0]):
-            for r in range(YM.shape[1]):
-                y[r] = YM[k, r]
-            if bank_cycle(b, Tc, y, tq):
-                return 1, k
-            for i in range(tq.shape[0]):
-                TQ[k, i] = tq[i]
-        return 0, YM.shape[0]
-
-    @_njit_loop
-    def sampled(b, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, X, U, y, tq, zs, ys, yap):
-        """``n = U.shape[0]`` cycles with the plant ``x(k+1) = Phi x(k) + Gb (u(k) - u0b)`` from
-        ``X[0]``: ``Phi`` (nx + nd, nx) stacked with the speed rows ``Cspd Phi`` (and ``GbT`` with
-        ``Cspd Gb``), so the next motor speeds come with the next state; angles and load positions
-        ``ym0 + Capos x`` at the position ticks only (the only cycles the bank reads them); states
-        to ``X[1:]``, torques to ``U``; ``y``, ``tq``, ``zs``, ``ys``, ``yap`` scratch. Returns
-        ``(status, cycles done)``: 0 done, 1 gantry trip, 2 non-finite measurement."""
-        if stamp == 0:
-            return -1, 0
-        nd = tq.shape[0]
-        nx = X.shape[1]
-        nz = Phi.shape[0]
-        KS = b.KS
-        matvec(Cspd, X[0], ys, 0, nd)
-        for k in range(U.shape[0]):
-            xs = X[k]
+@_njit_loop
+def _sampled(b, Tc, Phi, GbT, Cspd, Capos, ym0, u0b, X, U, y, tq, zs, ys, yap):
+    """``n = U.shape[0]`` cycles with the plant ``x(k+1) = Phi x(k) + Gb (u(k) - u0b)`` from
+    ``X[0]``: ``Phi`` (nx + nd, nx) stacked with the speed rows ``Cspd Phi`` (and ``GbT`` with
+    ``Cspd Gb``), so the next motor speeds come with the next state; angles and load positions
+    ``ym0 + Capos x`` at the position ticks only (the only cycles the bank reads them); states
+    to ``X[1:]``, torques to ``U``; ``y``, ``tq``, ``zs``, ``ys``, ``yap`` scratch. Returns
+    ``(status, cycles done)``: 0 done, 1 gantry trip, 2 non-finite measurement."""
+    nd = tq.shape[0]
+    nx = X.shape[1]
+    nz = Phi.shape[0]
+    KS = b.KS
+    matvec(Cspd, X[0], ys, 0, nd)
+    for k in range(U.shape[0]):
+        xs = X[k]
+        for r in range(nd):
+            y[nd + r] = ym0[nd + r] + ys[r]
+            if not np.isfinite(y[nd + r]):
+                return 2, k
+        if KS[PH_P] == 0:
+            matvec(Capos, xs, yap, 0, 2 * nd)
             for r in range(nd):
-                y[nd + r] = ym0[nd + r] + ys[r]
-                if not np.isfinite(y[nd + r]):
+                y[r] = ym0[r] + yap[r]
+                y[2 * nd + r] = ym0[2 * nd + r] + yap[nd + r]
+                if not (np.isfinite(y[r]) and np.isfinite(y[2 * nd + r])):
                     return 2, k
-            if KS[PH_P] == 0:
-                matvec(Capos, xs, yap, 0, 2 * nd)
-                for r in range(nd):
-                    y[r] = ym0[r] + yap[r]
-                    y[2 * nd + r] = ym0[2 * nd + r] + yap[nd + r]
-                    if not (np.isfinite(y[r]) and np.isfinite(y[2 * nd + r])):
-                        return 2, k
-            if bank_cycle(b, Tc, y, tq):
-                return 1, k
-            for i in range(nd):
-                U[k, i] = tq[i]
-            # one product for the next state and the next motor speeds, the input column by column
-            matvec(Phi, xs, zs, 0, nz)
-            for i in range(nd):
-                d_u = tq[i] - u0b[i]
-                for r in range(nz):
-                    zs[r] += GbT[i, r] * d_u
-            for r in range(nx):
-                X[k + 1, r] = zs[r]
-            for r in range(nd):
-                ys[r] = zs[nx + r]
-        return 0, U.shape[0]
+        if bank_cycle(b, Tc, y, tq):
+            return 1, k
+        for i in range(nd):
+            U[k, i] = tq[i]
+        # one product for the next state and the next motor speeds, the input column by column
+        matvec(Phi, xs, zs, 0, nz)
+        for i in range(nd):
+            d_u = tq[i] - u0b[i]
+            for r in range(nz):
+                zs[r] += GbT[i, r] * d_u
+        for r in range(nx):
+            X[k + 1, r] = zs[r]
+        for r in range(nd):
+            ys[r] = zs[nx + r]
+    return 0, U.shape[0]
 
-    @_njit
-    def open_loop(Phi, g, X):
-        """``X[k + 1] = Phi X[k] + g`` (BLAS products: the Python loop's sums)."""
-        if stamp == 0:
-            return
-        nx = Phi.shape[0]
-        xn = np.empty(nx)
-        for k in range(X.shape[0] - 1):
-            np.dot(Phi, X[k], xn)
-            for r in range(nx):
-                X[k + 1, r] = xn[r] + g[r]
-
-    return measured, sampled, open_loop
+@_njit
+def _open_loop(Phi, g, X):
+    """``X[k + 1] = Phi X[k] + g`` (BLAS products: the Python loop's sums)."""
+    nx = Phi.shape[0]
+    xn = np.empty(nx)
+    for k in range(X.shape[0] - 1):
+        np.dot(Phi, X[k], xn)
+        for r in range(nx):
+            X[k + 1, r] = xn[r] + g[r]
 
 
-_measured, _sampled, _open_loop = _compiled(STAMP)
+
 
 
 def _require_numba() -> None:

@@ -34,12 +34,11 @@ The products (:func:`feeddrive._util.compiled.matvec`) sum in the order that vec
 ``fastmath`` reassociation and fused multiply-adds only): the results differ from a BLAS product
 by rounding. The states are not kept (``keep_states`` for a check). The loop allocates nothing
 (its scratch arrays, :class:`FastWork`, come from :func:`run_fast_loop`) and counts no
-references (:data:`feeddrive._util.compiled.njit_loop`).
+references (``_nrt=False``, :mod:`feeddrive._util.compiled`).
 
 numba's on-disk cache: the loop inlines the bank's cycle and the friction law and calls the
-product from other modules; it is a closure over the
-:func:`~feeddrive._util.compiled.source_stamp` of those files, part of numba's cache key, so an
-edit of any of them compiles it afresh.
+product from other modules; its cache folder is named by a digest of every source it compiles in
+(:func:`feeddrive._util.compiled.cached_njit`), so an edit of any of them compiles it afresh.
 
 Returns a status: 0 done, 1 gantry trip (the bank's INFO), 2 non-finite state, 3 the pose left
 the identified domain (``INFO2``: step, Y, A).
@@ -50,27 +49,23 @@ from collections import namedtuple
 
 import numpy as np
 
-from ..._util import compiled
 from ..._util.compiled import matvec as _mv
-from ..._util.compiled import cached_njit, njit_inline, source_stamp
+from ..._util.compiled import cached_njit, njit_inline
 from ...control import bank_kernel, bank_state
 from ...control.bank_kernel import bank_cycle
-from ...physics import friction
 from ...physics.friction import saturated_force
 
-__all__ = ["run_fast_loop", "FastTables", "FastRows", "CHANNEL_DEAD_BAND", "CHANNEL_FRICTION", "CHANNEL_STIFFNESS",
-           "STAMP"]
+__all__ = ["run_fast_loop", "FastTables", "FastRows", "CHANNEL_DEAD_BAND", "CHANNEL_FRICTION", "CHANNEL_STIFFNESS"]
 
 #: the loop's compilation, its disk cache keyed on every source it compiles in (the bank's cycle
 #: and the friction law included: :func:`feeddrive._util.compiled.cached_njit`), without
-#: reference counting (:data:`feeddrive._util.compiled.njit_loop`)
+#: reference counting (``_nrt=False``, :mod:`feeddrive._util.compiled`)
 _njit_loop = cached_njit(__file__, nogil=True, _nrt=False)
 
 #: the friction elements' law (:func:`feeddrive.physics.friction.saturated_force`), compiled into the loop
 _friction_force = njit_inline(saturated_force)
 
 #: the sources the loop inlines or calls (module docstring)
-STAMP = source_stamp(__file__, bank_kernel.__file__, bank_state.__file__, friction.__file__, compiled.__file__)
 
 #: channel kinds
 CHANNEL_DEAD_BAND = 0
@@ -213,147 +208,140 @@ def _store(T, R, s, bas, A, dYr, OUT, col):
         OUT[2 + n_st + j, col] = v
 
 
-def _compiled(stamp):
-    """The loop, closed over the stamp of the sources it inlines (module docstring)."""
-
-    @_njit_loop
-    def loop(n_steps, substeps, out_every, Tc, T, R, b, W, order, OUT, U, X, INFO2):
-        if stamp == 0:  # never: the stamp keys numba's cache on the inlined sources
-            return -1, 0
-        x, xn, Ew, u0, u, bas, dbas, PG, vin = W.x, W.xn, W.Ew, W.u0, W.u, W.bas, W.dbas, W.PG, W.vin
-        gh, gh0, gh1, hv, mv, mvb, wv, F, s, ym, tq = W.gh, W.gh0, W.gh1, W.hv, W.mv, W.mvb, W.wv, W.F, W.s, W.ym, W.tq
-        nx = x.shape[0]
-        nw = nx // 2
-        nd = u.shape[0]
-        nb = order.shape[0]
-        nch = T.CH_kind.shape[0]
-        H = T.H
-        nbasis = 2 * H + 1
-        S, s_off = R.S, R.s_off
-        n_step, n_tick, n_rows = R.n_step, R.n_tick, S.shape[0]
-        i_meas = R.i_meas
-        PHI, GU, GF, GQ, E_c, U0_c, MPR = T.PHI, T.GU, T.GF, T.GQ, T.E_c, T.U0_c, T.MPR
-        r_y, r_a = T.r_y, T.r_a
-        keep_states = X.shape[0] == n_steps + 1
-        for r in range(nx):
-            gh[r] = 0.0
-        KS = b.KS
-        _mv(S, x, s, 0, n_step)
-        for k in range(n_steps + 1):
-            # ---- pose and equilibrium of sample k ----
-            Y = s_off[0] + s[0]
-            A = s_off[1] + s[1]
-            if k < n_steps:
-                if not (np.isfinite(Y) and np.isfinite(A)):
-                    INFO2[0] = k
-                    return 2, k
-                if Y < T.y_lo or Y > T.y_hi or ((not T.periodic) and (A < T.a_lo or A > T.a_hi)):
-                    INFO2[0] = k
-                    INFO2[1] = Y
-                    INFO2[2] = A
-                    return 3, k
-            _trig(A, H, bas)
-            dYr = Y - T.y_ref
+@_njit_loop
+def _loop(n_steps, substeps, out_every, Tc, T, R, b, W, order, OUT, U, X, INFO2):
+    x, xn, Ew, u0, u, bas, dbas, PG, vin = W.x, W.xn, W.Ew, W.u0, W.u, W.bas, W.dbas, W.PG, W.vin
+    gh, gh0, gh1, hv, mv, mvb, wv, F, s, ym, tq = W.gh, W.gh0, W.gh1, W.hv, W.mv, W.mvb, W.wv, W.F, W.s, W.ym, W.tq
+    nx = x.shape[0]
+    nw = nx // 2
+    nd = u.shape[0]
+    nb = order.shape[0]
+    nch = T.CH_kind.shape[0]
+    H = T.H
+    nbasis = 2 * H + 1
+    S, s_off = R.S, R.s_off
+    n_step, n_tick, n_rows = R.n_step, R.n_tick, S.shape[0]
+    i_meas = R.i_meas
+    PHI, GU, GF, GQ, E_c, U0_c, MPR = T.PHI, T.GU, T.GF, T.GQ, T.E_c, T.U0_c, T.MPR
+    r_y, r_a = T.r_y, T.r_a
+    keep_states = X.shape[0] == n_steps + 1
+    for r in range(nx):
+        gh[r] = 0.0
+    KS = b.KS
+    _mv(S, x, s, 0, n_step)
+    for k in range(n_steps + 1):
+        # ---- pose and equilibrium of sample k ----
+        Y = s_off[0] + s[0]
+        A = s_off[1] + s[1]
+        if k < n_steps:
+            if not (np.isfinite(Y) and np.isfinite(A)):
+                INFO2[0] = k
+                return 2, k
+            if Y < T.y_lo or Y > T.y_hi or ((not T.periodic) and (A < T.a_lo or A > T.a_hi)):
+                INFO2[0] = k
+                INFO2[1] = Y
+                INFO2[2] = A
+                return 3, k
+        _trig(A, H, bas)
+        dYr = Y - T.y_ref
+        for r in range(nw):
+            Ew[r] = r_a[r] * A + r_y[r] * dYr
+        for q in range(nbasis):
+            bb = bas[q]
             for r in range(nw):
-                Ew[r] = r_a[r] * A + r_y[r] * dYr
-            for q in range(nbasis):
-                bb = bas[q]
+                Ew[r] += bb * E_c[q, r]
+        for r in range(nw):
+            vin[r] = x[r] - Ew[r]
+            vin[nw + r] = x[nw + r]
+        # ---- outputs of an output sample ----
+        if k % out_every == 0:
+            _mv(S, x, s, n_tick, n_rows)
+            _store(T, R, s, bas, A, dYr, OUT, k // out_every)
+        if keep_states:
+            for r in range(nx):
+                X[k, r] = x[r]
+        if k == n_steps:
+            break
+        for i in range(nd):
+            u0[i] = 0.0
+        for q in range(nbasis):
+            bb = bas[q]
+            for i in range(nd):
+                u0[i] += bb * U0_c[q, i]
+        # ---- pose-table blend and velocity-quadratic forces, every update_every steps ----
+        if k % T.update_every == 0:
+            sa = (A - T.a0) / T.da
+            i0 = int(np.floor(sa))
+            f = sa - i0
+            if T.periodic:
+                i0 = i0 % T.n_nodes
+                i1 = (i0 + 1) % T.n_nodes
+            else:
+                if i0 < 0:
+                    i0, f = 0, 0.0
+                if i0 >= T.n_nodes - 1:
+                    i0, f = T.n_nodes - 2, 1.0
+                i1 = i0 + 1
+            g = 1.0 - f
+            for r in range(nx):
+                for c in range(nx):
+                    PG[r, c] = g * PHI[i0, r, c] + f * PHI[i1, r, c]
+                for c in range(nd):
+                    PG[r, nx + c] = g * GU[i0, r, c] + f * GU[i1, r, c]
+                for c in range(nch):
+                    PG[r, nx + nd + c] = g * GF[i0, r, c] + f * GF[i1, r, c]
+            if T.coriolis:
+                # M'(A) w' without forming M'(A): the series' derivative term by term
+                _dtrig(A, H, dbas)
                 for r in range(nw):
-                    Ew[r] += bb * E_c[q, r]
-            for r in range(nw):
-                vin[r] = x[r] - Ew[r]
-                vin[nw + r] = x[nw + r]
-            # ---- outputs of an output sample ----
-            if k % out_every == 0:
-                _mv(S, x, s, n_tick, n_rows)
-                _store(T, R, s, bas, A, dYr, OUT, k // out_every)
-            if keep_states:
+                    wv[r] = x[nw + r]
+                _mv(MPR, wv, mvb, 0, MPR.shape[0])  # rows (b, r), b >= 1
+                for r in range(nw):
+                    mv[r] = 0.0
+                for q in range(1, nbasis):
+                    db = dbas[q]
+                    for r in range(nw):
+                        mv[r] += db * mvb[(q - 1) * nw + r]
+                wa = x[nw + T.i_bridge]
+                quad = 0.0
+                for r in range(nw):
+                    quad += wv[r] * mv[r]
+                for r in range(nw):
+                    hv[r] = -mv[r] * wa  # generalised force -h
+                hv[T.i_bridge] += 0.5 * quad
+                _mv(GQ[i0], hv, gh0, 0, nx)
+                _mv(GQ[i1], hv, gh1, 0, nx)
                 for r in range(nx):
-                    X[k, r] = x[r]
-            if k == n_steps:
-                break
-            for i in range(nd):
-                u0[i] = 0.0
-            for q in range(nbasis):
-                bb = bas[q]
-                for i in range(nd):
-                    u0[i] += bb * U0_c[q, i]
-            # ---- pose-table blend and velocity-quadratic forces, every update_every steps ----
-            if k % T.update_every == 0:
-                sa = (A - T.a0) / T.da
-                i0 = int(np.floor(sa))
-                f = sa - i0
-                if T.periodic:
-                    i0 = i0 % T.n_nodes
-                    i1 = (i0 + 1) % T.n_nodes
-                else:
-                    if i0 < 0:
-                        i0, f = 0, 0.0
-                    if i0 >= T.n_nodes - 1:
-                        i0, f = T.n_nodes - 2, 1.0
-                    i1 = i0 + 1
-                g = 1.0 - f
-                for r in range(nx):
-                    for c in range(nx):
-                        PG[r, c] = g * PHI[i0, r, c] + f * PHI[i1, r, c]
-                    for c in range(nd):
-                        PG[r, nx + c] = g * GU[i0, r, c] + f * GU[i1, r, c]
-                    for c in range(nch):
-                        PG[r, nx + nd + c] = g * GF[i0, r, c] + f * GF[i1, r, c]
-                if T.coriolis:
-                    # M'(A) w' without forming M'(A): the series' derivative term by term
-                    _dtrig(A, H, dbas)
-                    for r in range(nw):
-                        wv[r] = x[nw + r]
-                    _mv(MPR, wv, mvb, 0, MPR.shape[0])  # rows (b, r), b >= 1
-                    for r in range(nw):
-                        mv[r] = 0.0
-                    for q in range(1, nbasis):
-                        db = dbas[q]
-                        for r in range(nw):
-                            mv[r] += db * mvb[(q - 1) * nw + r]
-                    wa = x[nw + T.i_bridge]
-                    quad = 0.0
-                    for r in range(nw):
-                        quad += wv[r] * mv[r]
-                    for r in range(nw):
-                        hv[r] = -mv[r] * wa  # generalised force -h
-                    hv[T.i_bridge] += 0.5 * quad
-                    _mv(GQ[i0], hv, gh0, 0, nx)
-                    _mv(GQ[i1], hv, gh1, 0, nx)
-                    for r in range(nx):
-                        gh[r] = g * gh0[r] + f * gh1[r]
-            # ---- controller: one current cycle at the first plant step of the cycle ----
-            if k % substeps == 0:
-                if KS[bank_state.PH_P] == 0:  # angles and load positions: read at the position ticks only
-                    _mv(S, x, s, n_step, n_tick)
-                for r in range(3 * nb):
-                    q = i_meas[r]
-                    ym[r] = s_off[q] + s[q]
-                if bank_cycle(b, Tc, ym, tq):
-                    return 1, k
-                for j in range(nb):
-                    u[order[j]] = tq[j]
-            # ---- state-dependent inputs ----
-            _channel_forces(T, R, s, Y, F)
-            # ---- mechanics step ----
-            for c in range(nd):
-                vin[nx + c] = u[c] - u0[c]
-            for c in range(nch):
-                vin[nx + nd + c] = F[c]
-            _mv(PG, vin, xn, 0, nx)
-            for r in range(nw):
-                x[r] = xn[r] + gh[r] + Ew[r]
-                x[nw + r] = xn[nw + r] + gh[nw + r]
-            for i in range(nd):
-                U[k, i] = u[i]
-            _mv(S, x, s, 0, n_step)
-        return 0, n_steps
-
-    return loop
+                    gh[r] = g * gh0[r] + f * gh1[r]
+        # ---- controller: one current cycle at the first plant step of the cycle ----
+        if k % substeps == 0:
+            if KS[bank_state.PH_P] == 0:  # angles and load positions: read at the position ticks only
+                _mv(S, x, s, n_step, n_tick)
+            for r in range(3 * nb):
+                q = i_meas[r]
+                ym[r] = s_off[q] + s[q]
+            if bank_cycle(b, Tc, ym, tq):
+                return 1, k
+            for j in range(nb):
+                u[order[j]] = tq[j]
+        # ---- state-dependent inputs ----
+        _channel_forces(T, R, s, Y, F)
+        # ---- mechanics step ----
+        for c in range(nd):
+            vin[nx + c] = u[c] - u0[c]
+        for c in range(nch):
+            vin[nx + nd + c] = F[c]
+        _mv(PG, vin, xn, 0, nx)
+        for r in range(nw):
+            x[r] = xn[r] + gh[r] + Ew[r]
+            x[nw + r] = xn[nw + r] + gh[nw + r]
+        for i in range(nd):
+            U[k, i] = u[i]
+        _mv(S, x, s, 0, n_step)
+    return 0, n_steps
 
 
-_loop = _compiled(STAMP)
+
 
 
 def run_fast_loop(bank, n_steps: int, substeps: int, tables: FastTables, rows: FastRows, x0: np.ndarray,
