@@ -20,7 +20,7 @@ import sys
 import tempfile
 import time
 import traceback as _traceback
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np

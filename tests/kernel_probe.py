@@ -4,8 +4,7 @@ disk-cache hits and misses, its cache folder, the CPU time of the run and a chec
 torques.
 
 Run as a script (``python kernel_probe.py``) with the package to probe first on ``PYTHONPATH``: the
-test of the compiled kernels' cache (tests/test_hostile_caches.py) and bench/bench_kernel_cache.py
-run it on copies of the package.
+test of the compiled kernels' cache (tests/test_hostile_caches.py) runs it on copies of the package.
 """
 from __future__ import annotations
 

@@ -209,7 +209,9 @@ class MoveRun:
                 vals = {"overshoot": Undefined("not defined for the path deviation"),
                         "peak_disturbance": Undefined("not defined for the path deviation"),
                         "residual_amplitude": float(np.max(e[t >= self.t_E])),
-                        "peak_torque_ratio": Undefined("not defined for the path deviation")}
+                        "peak_torque_ratio": Undefined("not defined for the path deviation"),
+                        "saturated_fraction": Undefined("not defined for the path deviation")}
+                found = []
             else:
                 ref, act = self.reference[axis][sel], self.actual[axis][sel]
                 pm = positioning_metrics(t, ref, act, self.t_E, tolerance=tol)
@@ -228,14 +230,10 @@ class MoveRun:
                     found.append("unstable")
                 if vals["saturated_fraction"] > SATURATED_SHARE:
                     found.append("saturated")
-                row_flags = ";".join(found)
-            if axis in _WCP_AXES:
-                vals["saturated_fraction"] = Undefined("not defined for the path deviation")
-                row_flags = ""
             vals.update(peak_following_error=pm.peak_following_error,
                         rms_following_error=pm.rms_following_error,
                         settling_time=pm.settling_time, final_error=float(abs(e[-1])))
             row.update({k: vals[k] if isinstance(vals[k], Undefined) else float(vals[k]) for k in METRIC_FIELDS})
-            row["flags"] = row_flags
+            row["flags"] = ";".join(found)
             rows.append(row)
         return rows
