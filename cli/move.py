@@ -26,7 +26,7 @@ from .args import add_engine_argument, add_machine_argument, add_model_argument,
 from .args import add_progress_argument, progress_setting
 
 from ..simulation.engines import DEFAULT_ENGINE, ENGINES
-from ..simulation.moves import DEFAULT_T_PRE
+from ..simulation.moves import DEFAULT_A_MOVE_DEG, DEFAULT_T_PRE, DEFAULT_Y_MOVE
 
 __all__ = ["add_move_parser", "run_move"]
 
@@ -77,10 +77,10 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="results/move", help="output folder (default: results/move)")
     add_model_argument(p)
     add_engine_argument(p, ENGINES, DEFAULT_ENGINE, "the moves")
-    p.add_argument("--y-move", type=_pair, default=(0.0, 0.1), metavar="START,END",
-                   help="Y move, m (default 0,0.1)")
-    p.add_argument("--a-move-deg", type=_pair, default=(0.0, 30.0), metavar="START,END",
-                   help="A move, degrees (default 0,30)")
+    p.add_argument("--y-move", type=_pair, default=DEFAULT_Y_MOVE, metavar="START,END",
+                   help="Y move, m (default {:g},{:g})".format(*DEFAULT_Y_MOVE))
+    p.add_argument("--a-move-deg", type=_pair, default=DEFAULT_A_MOVE_DEG, metavar="START,END",
+                   help="A move, degrees (default {:g},{:g})".format(*DEFAULT_A_MOVE_DEG))
     p.add_argument("--t-settle", type=_positive, default=0.3, metavar="S",
                    help="simulated time after the end of the move, s (default 0.3)")
     p.add_argument("--t-pre", type=_nonnegative, default=DEFAULT_T_PRE, metavar="S",

@@ -80,7 +80,8 @@ from dataclasses import replace
 from typing import Any
 
 from .._util.phases import phase
-from ..simulation.moves import (DEFAULT_FEEDFORWARDS, DEFAULT_T_PRE, FEEDFORWARD_VARIANTS, METRIC_AXES, METRIC_FIELDS, SCENARIOS,
+from ..simulation.moves import (DEFAULT_A_MOVE_DEG, DEFAULT_FEEDFORWARDS, DEFAULT_T_PRE, DEFAULT_Y_MOVE,
+                                FEEDFORWARD_VARIANTS, METRIC_AXES, METRIC_FIELDS, SCENARIOS,
                                 MovePlan, MoveRun, MoveVariant, checked_number as _finite,
                                 checked_pair as _pair, plan_moves, simulate_move, variant_of as _variant)
 from .positioning_result import PANELS, PositioningStudyResult
@@ -130,7 +131,7 @@ def _read_measured(measured) -> dict[str, tuple]:
 
 @output_writer("out_dir")
 def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=None,
-                          y_move=(0.0, 0.1), a_move_deg=(0.0, 30.0),
+                          y_move=DEFAULT_Y_MOVE, a_move_deg=DEFAULT_A_MOVE_DEG,
                           scenarios: Sequence[str] = ("joint", "a_only", "y_only"),
                           feedforwards: Sequence[str | MoveVariant] = DEFAULT_FEEDFORWARDS,
                           t_T: float | None = None, t_settle: float = 0.3, t_pre: float = DEFAULT_T_PRE,
@@ -305,7 +306,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
 # --------------------------------------------------------------------- parameter study ---
 #: Settings of :func:`positioning_case` and their defaults.
 POSITIONING_CASE_SETTINGS: Mapping[str, Any] = {
-    "model": "rigid", "engine": "exudyn", "y_move": (0.0, 0.1), "a_move_deg": (0.0, 30.0), "scenarios": ("joint",),
+    "model": "rigid", "engine": "exudyn", "y_move": DEFAULT_Y_MOVE, "a_move_deg": DEFAULT_A_MOVE_DEG, "scenarios": ("joint",),
     "feedforwards": DEFAULT_FEEDFORWARDS, "t_T": None,
     "t_settle": 0.3, "t_pre": DEFAULT_T_PRE, "tolerance": None, "axes": ("Y", "A", "WCP"), "keep_contact": False,
 }

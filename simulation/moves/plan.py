@@ -11,7 +11,7 @@ import numpy as np
 
 from .variants import MoveVariant
 
-__all__ = ["SCENARIOS", "DEFAULT_T_PRE", "MovePlan", "plan_moves", "design_model_for_move", "trajectory_limit_ratios",
+__all__ = ["SCENARIOS", "DEFAULT_T_PRE", "DEFAULT_Y_MOVE", "DEFAULT_A_MOVE_DEG", "MovePlan", "plan_moves", "design_model_for_move", "trajectory_limit_ratios",
            "checked_number", "checked_pair"]
 
 
@@ -23,6 +23,12 @@ SCENARIOS: Mapping[str, tuple[str, ...]] = {"joint": ("Y", "A"), "a_only": ("A",
 #: every controller state consistent with it), so the rest only has to hold the feedforward's
 #: advance (a few position cycles) before the move starts
 DEFAULT_T_PRE = 0.05
+
+#: m, the default move of Y (start, end): the move ``feeddrive move`` and the positioning study run
+#: without ``--y-move``
+DEFAULT_Y_MOVE = (0.0, 0.1)
+#: deg, the default move of A (start, end), with :data:`DEFAULT_Y_MOVE`
+DEFAULT_A_MOVE_DEG = (0.0, 30.0)
 
 
 def checked_number(name: str, v, *, positive=False, nonneg=False) -> float:
