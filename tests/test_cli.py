@@ -38,10 +38,10 @@ def one_error_line(err: str) -> str:
 
 
 def test_check_reference_ok(capsys, tmp_path):
-    code, out, err = run(capsys, "check", "--out", str(tmp_path))
+    code, out, err = run(capsys, "check", "--out", str(tmp_path / "out"))   # tmp_path holds the cache
     assert code == 0 and err == ""
     assert out.startswith("OK ") and "reference" in out and "Y 128.4 Hz" in out
-    info = json.loads((tmp_path / "check.json").read_text())
+    info = json.loads((tmp_path / "out" / "check.json").read_text())
     assert info["drives"]["Y"] == ["Y1", "Y2"]
 
 
