@@ -111,8 +111,12 @@ def _watch_parent(parent_pid: int, poll: float) -> None:
 
 
 def _start_watchdog(parent_pid: int, poll: float) -> None:
-    """Initializer of a worker process: a daemon thread ends the process when its parent is gone
-    (``kill -9`` of the study), also while a case runs."""
+    """Initializer of a worker process: notes the worker's own descriptors, which a study function
+    then cannot write into (:mod:`.worker_descriptors`), and starts a daemon thread that ends the
+    process when its parent is gone (``kill -9`` of the study), also while a case runs."""
+    from .worker_descriptors import record_worker_descriptors
+
+    record_worker_descriptors()
     threading.Thread(target=_watch_parent, args=(parent_pid, poll), daemon=True,
                      name="feeddrive-parent-watchdog").start()
 
@@ -137,7 +141,10 @@ class ProcessExecutor(Executor):
     Workers ignore Ctrl-C: on ``KeyboardInterrupt`` in this process, :meth:`drain` returns the
     cases that finished meanwhile (the caller records them), then :meth:`close` stops the workers.
     A worker whose parent disappears (``kill -9`` of the study) notices within
-    :data:`PARENT_POLL_SECONDS` and exits, also in the middle of a case.
+    :data:`PARENT_POLL_SECONDS` and exits, also in the middle of a case. While a study function
+    runs, the worker's own descriptors (the pool's pipes) are out of its reach
+    (:mod:`.worker_descriptors`): one that writes into every descriptor fails its case with the
+    reason instead of corrupting the pool's channel.
 
     With ``spawn`` each worker is a fresh interpreter that imports the study function's module, so
     the function must be defined at a module's top level (a script's functions work when the script

@@ -135,7 +135,9 @@ def _captured_output() -> Iterator[Any]:
     descriptors 1 and 2 (what compiled code and child processes print) and Python's
     ``sys.stdout``/``sys.stderr`` (which need not write to them: a notebook, a test's capture). A
     study function that prints a lot can neither block on a full pipe nobody reads nor garble the
-    progress bar. The caller closes the yielded file (closed here if the block raises)."""
+    progress bar. Yields ``(file, saved)``: the temporary file (None: no descriptors to spare, the
+    output stays where it goes) and the descriptors that keep the original standard output and
+    error meanwhile. The caller closes the file (closed here if the block raises)."""
     import io
 
     for stream in (sys.stdout, sys.stderr):
@@ -155,14 +157,14 @@ def _captured_output() -> Iterator[Any]:
             os.close(fd)
         if sink is not None:
             sink.close()
-        yield None
+        yield None, ()
         return
     streams = (sys.stdout, sys.stderr)
     try:
         os.dup2(sink.fileno(), 1)
         os.dup2(sink.fileno(), 2)
         sys.stdout = sys.stderr = text
-        yield sink
+        yield sink, tuple(saved)
     except BaseException:
         sink.close()   # the block raised: nobody reads the output
         raise
@@ -199,8 +201,12 @@ def execute_case(task: CaseTask) -> CaseOutcome:
     What the function prints goes to a temporary file (the end of it is kept with a failed case,
     after its traceback). A process that the study function forked and that returns from it (or
     raises out of it) ends there (``os._exit``): only the process that took the case records it.
+    In a worker of the ``processes`` executor the worker's own descriptors are out of the study
+    function's reach while it runs (:mod:`.worker_descriptors`): a function that wrote into them
+    fails with :class:`~.worker_descriptors.DescriptorWriteError`.
     """
     from ..config.machine import machine_from_dict
+    from .worker_descriptors import DescriptorWriteError, hidden_descriptors, written_message
 
     global _cases_here
     _cases_here += 1
@@ -208,20 +214,24 @@ def execute_case(task: CaseTask) -> CaseOutcome:
     t0 = time.perf_counter()
     pid = os.getpid()
     failure = None
-    with _captured_output() as sink, phase_record() as rec:
-        try:
-            machine = machine_from_dict(task.machine, source=task.source)
-            metrics = check_metrics(task.study, task.func(machine, dict(task.settings)), task.columns)
-        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a case failure is data, the study goes on
-            if os.getpid() != pid:
-                os._exit(0)   # a forked child of the study function: it must not return into the worker
-            failure = exc
-        except BaseException:
+    with _captured_output() as (sink, terminal), phase_record() as rec:
+        with hidden_descriptors(terminal) as scribbled:
+            try:
+                machine = machine_from_dict(task.machine, source=task.source)
+                metrics = check_metrics(task.study, task.func(machine, dict(task.settings)), task.columns)
+            except (Exception, SystemExit) as exc:  # noqa: BLE001 - a case failure is data, the study goes on
+                if os.getpid() != pid:
+                    os._exit(0)   # a forked child of the study function: it must not return into the worker
+                failure = exc
+            except BaseException:
+                if os.getpid() != pid:
+                    os._exit(0)
+                raise
             if os.getpid() != pid:
                 os._exit(0)
-            raise
-        if os.getpid() != pid:
-            os._exit(0)
+        if scribbled["written"]:
+            also = "" if failure is None else f"; it also raised {type(failure).__name__}: {failure}"
+            failure = DescriptorWriteError(written_message(scribbled) + also)
     try:
         if failure is None:
             return CaseOutcome(task.index, True, metrics=metrics, seconds=time.perf_counter() - t0,

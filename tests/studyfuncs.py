@@ -148,3 +148,26 @@ def prints_then_fails(machine, settings):
     """Prints a line by file descriptor, then raises."""
     os.write(1, b"last words of the study function\n")
     raise RuntimeError("failed after printing")
+
+
+_OWN_FILES: dict = {}   # path -> descriptor a study function opened itself (scribbles)
+
+
+def scribbles(machine, settings):
+    """Writes garbage into every file descriptor it can (0 .. ``settings["fds"]``): a library that
+    mistakes descriptors, or a study function that writes where it should not. Above
+    ``settings["limit"]`` only, so that the study's other cases run clean; below it, with
+    ``settings["own_file"]``, appends the inertia to that file through a descriptor of its own
+    that the worker's first such case opens and the later ones reuse."""
+    if machine.bridge.inertia > settings.get("limit", 0.0):
+        for fd in range(int(settings.get("fds", 256))):
+            try:
+                os.write(fd, b"\x80\x04garbage\x00\xff" * 64)
+            except OSError:
+                pass
+    elif settings.get("own_file"):  # a descriptor of its own, opened by the first case and kept
+        if settings["own_file"] not in _OWN_FILES:
+            _OWN_FILES[settings["own_file"]] = os.open(settings["own_file"], os.O_WRONLY | os.O_APPEND | os.O_CREAT,
+                                                       0o600)
+        os.write(_OWN_FILES[settings["own_file"]], f"{machine.bridge.inertia:g}\n".encode())
+    return {"J_L": machine.bridge.inertia}

@@ -326,6 +326,60 @@ def test_a_study_function_printing_a_lot_neither_blocks_nor_garbles(ref, executo
     assert "last words of the study function" in case.traceback
 
 
+_SCRIBBLE_STUDY = """
+import json, sys
+from feeddrive import load_machine, reference_machine_path
+from feeddrive.parameter_study.study import ParameterStudy
+
+if __name__ == "__main__":
+    study = ParameterStudy("studyfuncs:scribbles", load_machine(reference_machine_path()),
+                           settings={"limit": 255.0, "fds": 1024},
+                           grid={"bridge.inertia": [200.0, 250.0, 260.0, 270.0]}, timeout=20.0)
+    res = study.run(executor="processes", workers=2, cache=False, progress=False)
+    print("RESULT " + json.dumps([[c.status, c.error] for c in res.table.cases]))
+"""
+
+
+def test_a_study_function_writing_into_every_descriptor_fails_its_case_without_a_hang(tmp_path):
+    """A study function writing garbage into every file descriptor (0..1023) corrupted the process
+    pool's pipe: the study hung past the cases' 20 s timeout. The worker's own descriptors are now
+    out of its reach while it runs: those cases fail with the reason, the others are recorded, and
+    none of the garbage reaches the study's output (the run in a process of its own, ended after
+    120 s if it hangs)."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "scribble_study.py"
+    script.write_text(_SCRIBBLE_STUDY)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]),
+           "FEEDDRIVE_CACHE": str(tmp_path / "cache")}
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, timeout=120, env=env, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert b"garbage" not in proc.stdout and b"garbage" not in proc.stderr
+    line = next(ln for ln in proc.stdout.decode().splitlines() if ln.startswith("RESULT "))
+    cases = json.loads(line[len("RESULT "):])
+    assert [c[0] for c in cases] == ["ok", "ok", "failed", "failed"]
+    for _, error in cases[2:]:
+        assert error.startswith("DescriptorWriteError: the study function wrote ") and "pipe:[" in error
+
+
+def test_a_study_function_keeps_its_own_descriptors_and_the_worker_its_pipes(ref, tmp_path):
+    """The hiding is exact: a study function writing through a descriptor it opened itself in an
+    earlier case of its worker succeeds, and after a case that wrote into the worker's descriptors
+    the same worker still runs cases (its pipes were restored). (The scribbling case writes into
+    the study function's own file too: that descriptor is the function's, not the worker's.)"""
+    log = tmp_path / "own.log"
+    study = study_of(ref, "scribbles", {"limit": 255.0, "fds": 256, "own_file": str(log)},
+                     grid={"bridge.inertia": [200.0, 270.0, 250.0, 210.0]})
+    res = study.run(executor="processes", workers=1, cache=False, progress=False)
+    assert [c.status for c in res.table.cases] == ["ok", "failed", "ok", "ok"]
+    workers = {c.timing.get("worker") for c in res.table.cases}
+    assert len(workers) == 1   # one worker ran all four: the failed case did not break it
+    import re
+
+    assert re.findall(rb"(\d+)\n", log.read_bytes()) == [b"200", b"250", b"210"]
+
+
 # ---------------------------------------------------------------------------------------------
 # Dask: an address where no Dask scheduler answers ends with one line, no traceback afterwards
 # ---------------------------------------------------------------------------------------------
