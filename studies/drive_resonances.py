@@ -25,8 +25,7 @@ machine it was tuned for it sits within half its width (damping 0.15 at least) o
 at any one pose.
 
 Cost: one linearisation of the flexible machine and two refined FRF grids, about 1 s of CPU with
-the modal models in the cache (their first reduction takes a few seconds more); no time
-simulation.
+the modal models in the cache (their first reduction takes about 7 s more); no time simulation.
 """
 from __future__ import annotations
 
