@@ -116,8 +116,14 @@ def hidden_descriptors(extra: Iterable[int] = ()) -> Iterator[dict]:
     finally:
         if os.getpid() == pid:
             for fd, handle, flags, inheritable, regular in saved:
-                access = flags & (os.O_ACCMODE | os.O_NONBLOCK | os.O_APPEND)
-                new = os.open(f"/proc/self/fd/{handle}", access | (os.O_APPEND if regular else 0) | os.O_CLOEXEC)
+                # non-blocking, so that a pipe whose reader is gone cannot block the worker here
+                access = (flags & os.O_ACCMODE) | os.O_NONBLOCK | (os.O_APPEND if regular else 0)
+                try:
+                    new = os.open(f"/proc/self/fd/{handle}", access | os.O_CLOEXEC)
+                    fcntl.fcntl(new, fcntl.F_SETFL, (flags & (os.O_NONBLOCK | os.O_APPEND))
+                                | (os.O_APPEND if regular else 0))
+                except OSError:  # nobody reads it any more: what is written there goes nowhere
+                    new = os.open(os.devnull, os.O_WRONLY | os.O_CLOEXEC)
                 os.dup2(new, fd, inheritable=inheritable)
                 os.close(new)
                 os.close(handle)
