@@ -89,6 +89,7 @@ def test_a_stiffer_y_axis_with_the_reference_notches_warns_naming_drive_notch_an
         assert after.nearest(drive, f_n)[0] == pytest.approx(f_now, abs=0.2)
         assert 0.10 < f_now / f_was - 1.0 < 0.25
     assert abs(after.nearest("A_left_main", 243.91)[1]) < 0.10 and abs(after.nearest("A_left_main", 497.43)[1]) < 0.10
+    assert after.nearest("A_left_main", 271.3)[0] == pytest.approx(271.3, abs=0.2)   # 244.6 Hz moved by +11 %
     eig = _eigenfrequencies(stiff_y).frequencies_hz
     for f_r in (after.nearest("Y1", 124.24)[0], after.nearest("Y2", 124.24)[0], after.nearest("A_left_main", 326.18)[0]):
         assert np.min(np.abs(eig / f_r - 1.0)) < 0.01, f_r
@@ -118,6 +119,7 @@ def test_gear_and_bridge_changes_move_no_mode_a_notch_sits_on(reference_machine)
     def a_mode(machine):
         modes = _eigenfrequencies(machine)
         return min(f for f, lab in zip(modes.frequencies_hz, modes.labels) if lab == "A drive train, in phase")
+    assert a_mode(reference_machine) == pytest.approx(95.0, abs=2.0)
     assert a_mode(m) / a_mode(reference_machine) - 1.0 < -0.25
     before, after = drive_resonances(reference_machine), drive_resonances(m)
     for f in _notches(m, "A_left_main"):
@@ -188,22 +190,36 @@ def test_a_tension_below_the_side_torque_warns_naming_move_and_ratio(reference_m
         f"there and crosses its backlash" for p in ("A_left", "A_right")]
 
 
+def test_a_machine_where_the_default_moves_cannot_run_says_the_tension_is_not_checked(reference_machine):
+    """Defect class: a check that fails, or stays silent, where it cannot compute what it checks. A
+    Y travel that starts above the default move's start: one finding saying why."""
+    from feeddrive.simulation.moves.side_torque import tension_findings
+
+    m = reference_machine.with_values({"y_axis.travel": [0.2, 0.8]})
+    (finding,) = tension_findings(m)
+    assert finding.key == "main_sub" and finding.message.startswith(
+        "the tension is not checked: the default moves (Y 0 -> 0.1 m, A 0 -> 30 deg) cannot be planned: ")
+    assert "y_axis.travel" in finding.message
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("inertia, warns", [(350.0, False), (600.0, True)])
-def test_a_heavier_bridge_side_torque_against_the_exudyn_machine(reference_machine, monkeypatch, inertia, warns):
+@pytest.mark.parametrize("inertia, torque, warns", [(350.0, 12.50, False), (600.0, 16.66, True)])
+def test_a_heavier_bridge_side_torque_against_the_exudyn_machine(reference_machine, monkeypatch, inertia, torque,
+                                                                  warns):
     """Defect class: a side torque that is not what the motors deliver. A heavier bridge (J_L 350
     and 600 kg m^2) on the rigid Exudyn machine with its controllers, backlash and friction, the
     default joint polynomial move: the largest simulated per-motor side torque (the sub's torque
     without its tension) within 2 % of the computed one (the controllers' feedback and the
     regularised friction make the difference: 1.0-1.4 % measured); the check warns exactly where
-    the simulated sub's torque changes its sign (the preload lost)."""
+    the simulated sub's torque changes its sign (the preload lost). Computed: 12.50 and 16.66 N m
+    (ratio 0.89 and 1.19 of the 14 N m tension)."""
     import feeddrive as fd
     import feeddrive.simulation.engines as engines
     from feeddrive.simulation.moves.side_torque import side_torques, tension_findings
 
     m = reference_machine.with_values({"bridge.inertia": inertia})
     computed = side_torques(m)["A_left"]
-    assert computed.move == "joint/poly_exact"
+    assert computed.move == "joint/poly_exact" and computed.torque == pytest.approx(torque, abs=0.01)
     assert bool(tension_findings(m)) is warns is (computed.torque > 14.0)
     seen = {}
     run = engines.run_engine
