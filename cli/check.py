@@ -62,7 +62,8 @@ def check_summary(m: Machine, path: Path) -> dict[str, Any]:
         "lumped_modes_derived": modes_derived, "lumped_modes_design": modes_lumped,
         "drive_resonances_hz": resonances,
         "side_torques": {k: {"drive": v.drive, "move": v.move, "torque_nm": v.torque, "t_s": v.t,
-                             "tension_nm": v.tension, "ratio": v.ratio} for k, v in sides.items()},
+                             "tension_nm": v.tension,
+                             "ratio": v.ratio if v.tension > 0 else None} for k, v in sides.items()},
         "warnings": [str(f) for f in (*machine_findings(m), *notch_warnings, *tension_warnings)],
     }
 

@@ -150,6 +150,7 @@ def tension_findings(machine, torques: dict[str, SideTorque] | None = None) -> l
         if s.torque > s.tension:
             out.append(Finding(f"main_sub.{name}.tension_torque",
                                f"{s.tension:g} N m is below the largest per-motor side torque of the default moves, "
-                               f"{s.torque:.2f} N m of {s.drive} on move {s.move} at t = {s.t:.3f} s (ratio "
-                               f"{s.ratio:.2f}): the pair loses its preload there and crosses its backlash"))
+                               f"{s.torque:.2f} N m of {s.drive} on move {s.move} at t = {s.t:.3f} s ("
+                               + (f"ratio {s.ratio:.2f}" if s.tension > 0 else "no tension")
+                               + "): the pair loses its preload there and crosses its backlash"))
     return out
