@@ -15,8 +15,10 @@ $(STAMP): setup.cfg pyproject.toml
 demo: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m feeddrive.cli demo --out results/demo
 
+# the suite on every core (one worker process per core; a test file stays on one worker, so
+# that its module fixtures are built once)
 test: $(STAMP)
-	MPLBACKEND=Agg $(PY) -m pytest -q
+	MPLBACKEND=Agg $(PY) -m pytest -q -n auto --dist loadfile
 
 bench: $(STAMP)
 	MPLBACKEND=Agg $(PY) bench/run_all.py
