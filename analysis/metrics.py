@@ -17,10 +17,12 @@ From a frequency response (frequencies in Hz, complex values):
   (deg) at the gain crossovers, interpolated linearly in log frequency (magnitude in dB, unwrapped
   phase); of several crossings the worst (smallest) margin is reported.
 * :func:`bandwidth` of a closed loop: first frequency where the magnitude falls below
-  ``level_db`` (-3 dB) relative to the low-frequency gain; :func:`phase_bandwidth`: first
+  ``level_db`` (-3 dB) relative to the low-frequency asymptote of the transfer function
+  (:mod:`.asymptote`: from the model where there is one, else fitted to the lowest lines), not
+  to the grid's lowest line, so that it is the same on every grid; :func:`phase_bandwidth`: first
   frequency where the phase reaches -90 (or -180) deg.
 * :func:`resonance_peak` of a closed loop: the largest magnitude (dB, absolute and relative to
-  the low-frequency gain) and its frequency.
+  the same asymptote) and its frequency (0 Hz when nothing rises above the asymptote).
 * :func:`plant_resonances`: local maxima (and optionally minima: antiresonances) of a plant
   magnitude with a minimum prominence in dB.
 
@@ -37,11 +39,13 @@ from numpy.typing import ArrayLike
 from scipy.signal import find_peaks
 
 from .._util.undefined import Undefined
+from .asymptote import LowFrequencyAsymptote, as_asymptote
+from .line_interpolation import cubic_crossing, cubic_peak, parabolic_peak
 from .phase import unwrap_finite, wrap_phase_deg
 
 __all__ = ["LINEAR_TOLERANCE_M", "ROTARY_TOLERANCE_RAD", "tolerance_for",
            "PositioningMetrics", "positioning_metrics", "StandstillMetrics", "standstill_metrics",
-           "end_of_move", "Margins", "stability_margins", "bandwidth", "phase_bandwidth",
+           "end_of_move", "Margins", "stability_margins", "bandwidth", "below_grid", "phase_bandwidth",
            "ResonancePeak", "resonance_peak", "Resonance", "plant_resonances"]
 
 #: Default settling band of a linear axis, m (1 um).
@@ -412,39 +416,58 @@ def stability_margins(f: ArrayLike, L: ArrayLike) -> Margins:
     return Margins(gm, pm, f_pc, f_gc, int(xs.size), int(x_gc.size))
 
 
-def _low_frequency_gain(H: np.ndarray) -> float:
-    return float(np.abs(H[0]))
+def _relative_db(f: np.ndarray, T: np.ndarray, reference) -> tuple[np.ndarray, LowFrequencyAsymptote]:
+    """``20 log10 |T / asymptote|`` at the lines, dB, and the asymptote (:func:`~.asymptote.as_asymptote`)."""
+    ref = as_asymptote(reference, f, T)
+    return 20.0 * np.log10(np.abs(T) / ref.magnitude(f)), ref
 
 
-def bandwidth(f: ArrayLike, T: ArrayLike, level_db: float = -3.0) -> float:
-    """Closed-loop bandwidth: first frequency where ``|T|`` falls below ``level_db``.
+def bandwidth(f: ArrayLike, T: ArrayLike, level_db: float = -3.0, *,
+              reference: LowFrequencyAsymptote | float | None = None) -> float:
+    """Closed-loop bandwidth: first frequency where ``|T|`` falls ``level_db`` below its
+    low-frequency asymptote.
 
     Parameters
     ----------
     f : array_like (n,)
-        Frequencies, Hz, increasing; the lowest one (> 0) gives the reference gain.
+        Frequencies, Hz, increasing.
     T : array_like complex (n,)
         Closed-loop response.
     level_db : float, optional
-        Level relative to the low-frequency gain ``|T(f[0])|``, dB (negative).
+        Level relative to the asymptote, dB (negative).
+    reference : LowFrequencyAsymptote, float or None
+        The low-frequency asymptote of ``T`` (:mod:`feeddrive.analysis.asymptote`): from the model
+        of the loop where there is one (:func:`~.asymptote.model_asymptote`), or its zero-frequency
+        gain as a number; None: fitted to the lowest lines of ``T``
+        (:func:`~.asymptote.fitted_asymptote`, for a measured FRF without a model).
 
     Returns
     -------
     float
-        Frequency, Hz, interpolated linearly in log frequency on the dB magnitude; ``nan`` if
-        the magnitude stays above the level.
+        Frequency, Hz, where the cubic through the dB magnitudes (over log frequency) of the two
+        lines around the crossing and their neighbours crosses the level
+        (:func:`~.line_interpolation.cubic_crossing`); undefined
+        (NaN with the reason) if the magnitude stays above the level over the grid or is below it
+        already at the lowest line (the bandwidth then lies below the grid).
     """
     f, T = _frf_arrays(f, T, "T")
-    rel = 20 * np.log10(np.abs(T) / _low_frequency_gain(T))
+    rel, _ = _relative_db(f, T, reference)
     below = np.nonzero(rel < level_db)[0]
     if below.size == 0:
         return Undefined(f"|T| stays above {level_db:g} dB up to {float(f[-1]):g} Hz")
     k = int(below[0])
     if k == 0:
-        return float(f[0])
-    lf = np.log10(f)
-    frac = (rel[k - 1] - level_db) / (rel[k - 1] - rel[k])
-    return float(10 ** (lf[k - 1] + frac * (lf[k] - lf[k - 1])))
+        return Undefined(f"|T| is {float(rel[0]):.2f} dB below its low-frequency asymptote already at the lowest "
+                         f"line {float(f[0]):g} Hz: the bandwidth lies below the grid")
+    return float(10 ** cubic_crossing(np.log10(f), rel, k, level_db))
+
+
+def below_grid(f: ArrayLike, T: ArrayLike, level_db: float = -3.0, *,
+               reference: LowFrequencyAsymptote | float | None = None) -> bool:
+    """``|T|`` is already ``level_db`` below its low-frequency asymptote at the lowest line (its
+    :func:`bandwidth` lies below the grid)."""
+    f, T = _frf_arrays(f, T, "T")
+    return bool(_relative_db(f[:1], T[:1], as_asymptote(reference, f, T))[0][0] < level_db)
 
 
 def phase_bandwidth(f: ArrayLike, T: ArrayLike, phase_deg: float = -90.0) -> float:
@@ -473,43 +496,38 @@ class ResonancePeak(_FloatRecord):
     Attributes
     ----------
     f_hz : float
-        Frequency of the peak, Hz (parabolic interpolation on dB over log f).
+        Frequency of the peak, Hz (the cubic through the dB magnitudes over log f of the largest
+        line and three neighbours, :func:`~.line_interpolation.cubic_peak`).
     magnitude_db : float
         Peak magnitude, dB (absolute).
     relative_db : float
-        Peak magnitude relative to the low-frequency gain, dB.
+        Peak magnitude relative to the low-frequency asymptote, dB (0: the largest magnitude is the
+        asymptote's, at 0 Hz).
     """
     f_hz: float
     magnitude_db: float
     relative_db: float
 
 
-def _parabolic_peak(lf: np.ndarray, y: np.ndarray, k: int) -> tuple[float, float]:
-    """Vertex of the parabola through the 3 points around index k (x = log10 f)."""
-    if k == 0 or k == y.size - 1:
-        return float(lf[k]), float(y[k])
-    x0, x1, x2 = lf[k - 1:k + 2]
-    y0, y1, y2 = y[k - 1:k + 2]
-    A = np.array([[x0 ** 2, x0, 1.0], [x1 ** 2, x1, 1.0], [x2 ** 2, x2, 1.0]])
-    a, b, c = np.linalg.solve(A, [y0, y1, y2])
-    if a >= 0:
-        return float(x1), float(y1)
-    xv = -b / (2 * a)
-    return float(xv), float(c - b * b / (4 * a))
-
-
-def resonance_peak(f: ArrayLike, T: ArrayLike) -> ResonancePeak:
-    """Resonance peak of a closed loop (the global maximum of ``|T|``).
+def resonance_peak(f: ArrayLike, T: ArrayLike, *,
+                   reference: LowFrequencyAsymptote | float | None = None) -> ResonancePeak:
+    """Resonance peak of a closed loop: the largest magnitude relative to its low-frequency
+    asymptote.
 
     Returns the interpolated frequency (Hz) and magnitude (dB, absolute and relative to the
-    low-frequency gain ``|T(f[0])|``). A monotonically falling response gives the first point
-    (``relative_db = 0``).
+    asymptote ``reference``, as in :func:`bandwidth`). A response that nowhere on the grid rises
+    above its asymptote has its largest magnitude at 0 Hz: ``f_hz = 0``, ``relative_db = 0``,
+    ``magnitude_db`` the asymptote's (order 0).
     """
     f, T = _frf_arrays(f, T, "T")
-    db = 20 * np.log10(np.abs(T))
-    k = int(np.argmax(db))
-    x, y = _parabolic_peak(np.log10(f), db, k)
-    return ResonancePeak(10 ** x, y, y - 20 * math.log10(_low_frequency_gain(T)))
+    rel, ref = _relative_db(f, T, reference)
+    k = int(np.argmax(rel))
+    if rel[k] <= 0.0:
+        return ResonancePeak(0.0, 20.0 * math.log10(abs(ref.gain)) if ref.order == 0 else
+                             Undefined(f"the largest magnitude is at 0 Hz, where an asymptote of order {ref.order} "
+                                       f"has none"), 0.0)
+    x, y = cubic_peak(np.log10(f), rel, k)
+    return ResonancePeak(10 ** x, y + 20.0 * math.log10(float(ref.magnitude(10 ** x))), y)
 
 
 @dataclass(frozen=True)
@@ -570,7 +588,7 @@ def plant_resonances(f: ArrayLike, G: ArrayLike, *, prominence_db: float = 3.0,
             continue
         idx, props = find_peaks(sign * db, prominence=prominence_db)
         for k, prom in zip(idx, props["prominences"]):
-            x, y = _parabolic_peak(lf, sign * db, int(k))
+            x, y = parabolic_peak(lf, sign * db, int(k))
             if f_range is not None and not f_range[0] <= 10 ** x <= f_range[1]:
                 continue
             out.append(Resonance(float(10 ** x), float(sign * y), float(prom), kind))

@@ -272,7 +272,7 @@ def test_bandwidth_of_first_order_loop():
     assert bandwidth(F, T, level_db=-10 * math.log10(2)) == pytest.approx(fb, rel=1e-5)
     assert phase_bandwidth(F, T, -45.0) == pytest.approx(fb, rel=1e-5)
     assert math.isnan(phase_bandwidth(F, T, -90.0))       # -90 deg is only an asymptote
-    # relative to the low-frequency gain: a gain of 2 shifts nothing
+    # relative to the low-frequency asymptote (fitted to the lowest lines): a gain of 2 shifts nothing
     assert bandwidth(F, 2 * T) == pytest.approx(bandwidth(F, T), rel=1e-12)
 
 
