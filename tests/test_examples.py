@@ -86,7 +86,7 @@ def test_frf_at_pose(tmp_path):
     res = ex.main(out_dir=tmp_path / "frf", settings=settings)
     mt = res.metrics["A"]["linearised"]
     assert mt["A_pm_speed_deg"] >= 45.0 and mt["A_gm_speed_db"] >= 6.0
-    assert mt["A_bw_speed_hz"] == pytest.approx(19.21, rel=0.005)
+    assert mt["A_bw_speed_hz"] == pytest.approx(19.34, rel=0.005)   # -3 dB below the low-frequency asymptote
     meas = res.measured["A:plant"]
     model = res.results["A"]["linearised"].plant
     from feeddrive import load_machine

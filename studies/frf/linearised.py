@@ -25,7 +25,7 @@ from .excitation import excitation_plan
 from .result import DEFAULT_POSE, FRF, KINDS, UNITS, AxisFRFs
 
 __all__ = ["NYQUIST_FRACTION", "speed_nyquist_hz", "loop_nyquist_hz", "check_f_max", "default_f_max", "linear_model", "axis_frfs", "drive_parameters",
-           "speed_open_loop", "position_open_loop", "frf_of"]
+           "speed_open_loop", "position_open_loop", "frf_of", "linearised_asymptotes"]
 
 
 #: the top of the default frequency grid as a fraction of the speed cycle's Nyquist frequency
@@ -140,13 +140,13 @@ def position_open_loop(T: np.ndarray, f: np.ndarray, pars) -> np.ndarray:
         return Mp * T / (1.0 - Mp * T)
 
 
-def frf_of(f, H, kind, method, coherence=None, label="", machine=None) -> FRF:
+def frf_of(f, H, kind, method, coherence=None, label="", machine=None, asymptote=None) -> FRF:
     """An :class:`~.result.FRF` of ``kind`` (its unit) from frequencies ``f`` (Hz) and values ``H``;
     given the ``machine``, with the Nyquist frequency of the loop it measures
-    (:func:`loop_nyquist_hz`)."""
+    (:func:`loop_nyquist_hz`); ``asymptote``: its low-frequency asymptote, if known."""
     return FRF(np.asarray(f, float), np.asarray(H, complex), kind, method,
                UNITS.get(kind, ""), None if coherence is None else np.asarray(coherence, float), label,
-               None if machine is None else loop_nyquist_hz(machine, kind))
+               None if machine is None else loop_nyquist_hz(machine, kind), asymptote)
 
 
 def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, model: str = "rigid", *,
@@ -180,8 +180,6 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, m
         ``plant`` in rad/s per N m (motor side), the closed loops dimensionless.
     """
     kind = model  # the model kind ("rigid" | "flexible")
-    from ...control.freqresp import close_position_loops, close_speed_loops, drive_responses
-
     t0 = time.perf_counter()
     f = np.logspace(0, math.log10(default_f_max(machine)), 400) if freqs is None else np.asarray(freqs, float)
     if f.ndim != 1 or f.size < 2 or np.any(f <= 0) or np.any(np.diff(f) <= 0):
@@ -190,6 +188,50 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, m
     model, lin = model_and_lin if model_and_lin is not None else linear_model(machine, pose, kind, friction=friction,
                                                                               **(build_kw or {}))
     drives, ms = drive_parameters(machine)
+    P, T_speed, T_pos = _axis_responses(model, lin, f, drives, ms, plan)
+    # the closed loops' low-frequency asymptotes from the same model, not from the grid
+    asym = _closed_loop_asymptotes(model, lin, drives, ms, plan, f"{axis} at {pose.label()} ({model.model} model)")
+    d = drives[[x.name for x in drives].index(plan["measured"][0])]
+    meth = "linearised"
+    return AxisFRFs(axis=axis, pose=pose, model=model.model, method=meth,
+                    plant=frf_of(f, P, "plant", meth, machine=machine),
+                    speed_closed=frf_of(f, T_speed, "speed_closed", meth, machine=machine,
+                                        asymptote=asym["speed_closed"]),
+                    position_closed=frf_of(f, T_pos, "position_closed", meth, machine=machine,
+                                           asymptote=asym["position_closed"]),
+                    speed_open=frf_of(f, speed_open_loop(P, f, d), "speed_open", meth, machine=machine),
+                    position_open=frf_of(f, position_open_loop(T_pos, f, d), "position_open", meth, machine=machine),
+                    measured_drive=plan["measured"][0],
+                    excited={k: plan[k] for k in KINDS}, wall_seconds=time.perf_counter() - t0)
+
+
+def _closed_loop_asymptotes(model, lin, drives, ms, plan, where: str) -> dict:
+    """``{"speed_closed": ..., "position_closed": ...}``: the closed loops' low-frequency
+    asymptotes (:func:`feeddrive.analysis.asymptote.model_asymptote`) from the model itself."""
+    from ...analysis.asymptote import model_asymptote
+
+    return {k: model_asymptote(lambda x, i=i: _axis_responses(model, lin, x, drives, ms, plan)[i],
+                               what=f"the linearised {k.replace('_', ' ')} loop of {where}")
+            for i, k in ((1, "speed_closed"), (2, "position_closed"))}
+
+
+def linearised_asymptotes(machine, pose: Pose, axis: str = "Y", model: str = "rigid", *, excite: str = "all",
+                          friction="sliding", build_kw: Mapping | None = None) -> dict:
+    """The low-frequency asymptotes of the linearised closed loops of ``axis`` at ``pose``
+    (``{"speed_closed": LowFrequencyAsymptote, "position_closed": ...}``), as :func:`axis_frfs`
+    attaches them: the reference of the bandwidths and peaks of a simulated measurement of the
+    same machine at the same pose. ``friction``, ``build_kw``: as :func:`linear_model`."""
+    plan = excitation_plan(machine, axis, excite)
+    mdl, lin = linear_model(machine, pose, model, friction=friction, **(build_kw or {}))
+    drives, ms = drive_parameters(machine)
+    return _closed_loop_asymptotes(mdl, lin, drives, ms, plan, f"{axis} at {pose.label()} ({mdl.model} model)")
+
+
+def _axis_responses(model, lin, f: np.ndarray, drives, ms, plan) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(P, T_speed, T_pos)`` of the measured drive at the frequencies ``f`` (Hz): the
+    speed-controlled plant, the closed speed loop and the closed position loop (module docstring)."""
+    from ...control.freqresp import close_position_loops, close_speed_loops, drive_responses
+
     names = [d.name for d in drives]
     G, Gx = _plant_matrices(model, lin, f, drives)
     m = names.index(plan["measured"][0])
@@ -211,13 +253,4 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, m
     u_p = np.zeros(len(names))
     u_p[[names.index(n) for n in plan["position_closed"]]] = 1.0
     T_pos = Tp[:, m, :] @ u_p
-    d = drives[m]
-    meth = "linearised"
-    return AxisFRFs(axis=axis, pose=pose, model=model.model, method=meth,
-                    plant=frf_of(f, P, "plant", meth, machine=machine),
-                    speed_closed=frf_of(f, T_speed, "speed_closed", meth, machine=machine),
-                    position_closed=frf_of(f, T_pos, "position_closed", meth, machine=machine),
-                    speed_open=frf_of(f, speed_open_loop(P, f, d), "speed_open", meth, machine=machine),
-                    position_open=frf_of(f, position_open_loop(T_pos, f, d), "position_open", meth, machine=machine),
-                    measured_drive=plan["measured"][0],
-                    excited={k: plan[k] for k in KINDS}, wall_seconds=time.perf_counter() - t0)
+    return P, T_speed, T_pos

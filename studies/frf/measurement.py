@@ -22,7 +22,7 @@ import numpy as np
 
 from ...config.pose import Pose
 from .excitation import excitation_plan
-from .linearised import drive_parameters, frf_of, position_open_loop, speed_open_loop
+from .linearised import drive_parameters, frf_of, linearised_asymptotes, position_open_loop, speed_open_loop
 from .result import DEFAULT_POSE, KINDS, AxisFRFs
 
 __all__ = ["MeasurementSettings", "simulated_axis_frfs", "measurement_start_pose", "measurement_friction"]
@@ -245,6 +245,10 @@ def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", mod
     AxisFRFs
         ``method="simulated"``; every FRF on the estimate's frequency lines (``f > 0``, below the
         Nyquist frequency of its cycle), with its coherence; an FRF not in ``kinds`` is empty.
+        The closed loops carry the low-frequency asymptotes of the linearised model of the same
+        machine at the same pose (:func:`~.linearised.linearised_asymptotes`), the reference of
+        their bandwidths and peaks: the estimate's lowest line is one over the record's period
+        (3.9 Hz for the speed loop of the reference machine), no zero-frequency gain.
         The open loops use the simulated plant / closed position loop with the controller model.
     """
     model_kind = model  # the model kind ("rigid" | "flexible")
@@ -262,6 +266,13 @@ def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", mod
     s = machine.sampling
     n_sp = int(round(s.speed_cycle / s.current_cycle))
     n_pos = int(round(s.position_cycle / s.current_cycle))
+    # the closed loops' reference (bandwidth, relative peak): the low-frequency asymptotes of the
+    # linearised model of the same machine at the same pose, in the friction state the
+    # measurement is linearised about; the estimate's lowest line (1 / record length) is no DC
+    fr = measurement_friction(axis, settings) or "sliding"
+    asym = linearised_asymptotes(machine, pose, axis, model_kind, excite=excite, friction=fr,
+                                 build_kw={k: v for k, v in dict(build_kw or {}).items() if k != "backlash"}) \
+        if set(kinds) & {"speed_closed", "position_closed"} else {}
     out = {}
     meth = "simulated"
     empty = lambda kind: frf_of(np.zeros(0), np.zeros(0, complex), kind, meth, np.zeros(0), machine=machine)  # noqa: E731
@@ -293,7 +304,8 @@ def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", mod
             sk = L * settings.settle_periods
             est = frf_estimate(r[sk:], y[sk:], dt, **_welch(settings, L))
         keep = (est.f > 0) & (est.f < 0.5 / dt)
-        out[kind] = frf_of(est.f[keep], est.H[keep], kind, meth, est.coherence[keep], machine=machine)
+        out[kind] = frf_of(est.f[keep], est.H[keep], kind, meth, est.coherence[keep], machine=machine,
+                           asymptote=asym.get(kind))
     P, Tp = out["plant"], out["position_closed"]
     return AxisFRFs(axis=axis, pose=pose, model=model_kind, method=meth, plant=P,
                     speed_closed=out["speed_closed"], position_closed=Tp,

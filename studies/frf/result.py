@@ -51,7 +51,12 @@ class FRF:
         The Nyquist frequency of the sampled loop the FRF measures (the speed cycle's for the
         plant and the speed loop, the position cycle's for the position loop), Hz: above it a
         sampled loop has no response of its own (it repeats), so margins, peaks and bandwidths
-        are computed below it (:func:`frf_metrics`), whatever the grid. None: not known.
+        are computed below it (:func:`frf_metrics`), whatever the grid. None: not known.    asymptote : LowFrequencyAsymptote or None
+        The low-frequency asymptote of the transfer function
+        (:class:`~feeddrive.analysis.asymptote.LowFrequencyAsymptote`), the reference of the
+        bandwidth and the relative peak (:func:`frf_metrics`): of a linearised closed loop from its
+        model, of a simulated one from the linearised model of the same machine at the same pose.
+        None: fitted to the FRF's own lowest lines when a metric needs it (a measured FRF).
     """
     f: np.ndarray
     H: np.ndarray
@@ -61,6 +66,7 @@ class FRF:
     coherence: np.ndarray | None = None
     label: str = ""
     nyquist_hz: float | None = None
+    asymptote: Any = None
 
     def __iter__(self) -> Iterator[np.ndarray]:
         return iter((self.f, self.H))
@@ -123,7 +129,8 @@ class FRF:
         """JSON-ready: kind, method, unit, the frequency lines and the largest magnitude."""
         m = self.valid()
         out: dict[str, Any] = {"kind": self.kind, "method": self.method, "unit": self.unit, "label": self.label,
-                               "n_lines": int(self.f.size)}
+                               "n_lines": int(self.f.size),
+                               "asymptote": None if self.asymptote is None else self.asymptote.as_dict()}
         if m.any():
             db = self.magnitude_db()[m]
             k = int(np.argmax(db))
@@ -423,7 +430,9 @@ def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 
     :class:`~feeddrive._util.undefined.Undefined` with the reason).
 
     ``bw_speed_hz``, ``bw_position_hz`` (-3 dB), ``peak_speed_hz``/``_db`` and
-    ``peak_position_hz``/``_db`` (resonance peak relative to the low-frequency gain, dB),
+    ``peak_position_hz``/``_db`` (resonance peak, dB; 0 Hz and 0 dB when nothing rises above the
+    asymptote), both relative to the closed loop's low-frequency asymptote :attr:`FRF.asymptote`
+    (fitted to the lowest lines where the FRF has none), so that they do not depend on the grid,
     ``gm_speed_db``, ``pm_speed_deg`` and ``fc_speed_hz``: the margins the tuner meets
     (:func:`feeddrive.analysis.metrics.stability_margins`: the smallest gain margin over the phase
     crossovers, the smallest phase margin, the angular distance from -1, over all gain crossovers,
@@ -451,8 +460,8 @@ def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 
     for tag, frf in (("speed", r.speed_closed), ("position", r.position_closed)):
         f, H = sel(frf)
         if f.size >= 2:
-            out[f"{a}_bw_{tag}_hz"] = bandwidth(f, H)
-            pk = resonance_peak(f, H)
+            out[f"{a}_bw_{tag}_hz"] = bandwidth(f, H, reference=frf.asymptote)
+            pk = resonance_peak(f, H, reference=frf.asymptote)
             out[f"{a}_peak_{tag}_hz"], out[f"{a}_peak_{tag}_db"] = pk.f_hz, pk.relative_db
         else:
             out[f"{a}_bw_{tag}_hz"] = out[f"{a}_peak_{tag}_hz"] = out[f"{a}_peak_{tag}_db"] = nan(
