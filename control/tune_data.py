@@ -94,12 +94,22 @@ class PlantCase:
     ``G`` (n_f, n, n): drive torques (N m) -> motor speeds (rad/s), drives in the order of the
     axis; ``G_x`` (n_f, n, n): torques -> fed-back positions (m or rad; None: motor encoders,
     ``w / (j w motor_per_load)``); ``kind`` "model" or "measured" (see :meth:`measured`).
+
+    ``f_low``, ``G_low``, ``G_x_low``: the same plant at a few frequencies far below the grid
+    (:data:`~feeddrive.analysis.asymptote.ASYMPTOTE_FREQUENCIES_HZ`), where the closed loops have
+    reached their low-frequency asymptotes, the reference of their bandwidths and peaks
+    (:mod:`feeddrive.control.tune_loops`): from the model of a pose, from the plant asymptote
+    fitted to the lowest lines of a measured FRF (:meth:`measured`). None: the closed loops'
+    asymptotes are fitted to their own lowest lines.
     """
     name: str
     f: np.ndarray
     G: np.ndarray
     G_x: np.ndarray | None = None
     kind: str = "model"
+    f_low: np.ndarray | None = None
+    G_low: np.ndarray | None = None
+    G_x_low: np.ndarray | None = None
 
     def __post_init__(self):
         f = np.asarray(self.f, float)
@@ -117,12 +127,47 @@ class PlantCase:
             object.__setattr__(self, "G_x", Gx)
         if self.kind not in ("model", "measured"):
             raise ValueError(f"PlantCase {self.name!r}: kind: expected 'model' or 'measured', got {self.kind!r}")
+        if (self.f_low is None) != (self.G_low is None) or (self.G_x_low is not None and self.G_low is None):
+            raise ValueError(f"PlantCase {self.name!r}: f_low and G_low (and G_x_low) go together")
+        if self.f_low is not None:
+            fl = np.asarray(self.f_low, float)
+            Gl = np.asarray(self.G_low, complex)
+            if fl.ndim != 1 or fl.size < 3 or np.any(np.diff(fl) <= 0) or fl[0] <= 0 or fl[-1] >= f[0]:
+                raise ValueError(f"PlantCase {self.name!r}: f_low must be at least 3 increasing frequencies in "
+                                 f"(0, {f[0]:g}) Hz, got {fl!r}")
+            if Gl.shape != (fl.size,) + G.shape[1:]:
+                raise ValueError(f"PlantCase {self.name!r}: G_low must have the shape {(fl.size,) + G.shape[1:]}, "
+                                 f"got {Gl.shape}")
+            if (self.G_x is None) != (self.G_x_low is None):
+                raise ValueError(f"PlantCase {self.name!r}: G_x_low is needed exactly when G_x is given")
+            object.__setattr__(self, "f_low", fl)
+            object.__setattr__(self, "G_low", Gl)
+            if self.G_x_low is not None:
+                Gxl = np.asarray(self.G_x_low, complex)
+                if Gxl.shape != Gl.shape:
+                    raise ValueError(f"PlantCase {self.name!r}: G_x_low must have the shape of G_low {Gl.shape}, "
+                                     f"got {Gxl.shape}")
+                object.__setattr__(self, "G_x_low", Gxl)
+
+    def low_case(self) -> "PlantCase | None":
+        """The plant at ``f_low`` as a case of its own (None without one)."""
+        if self.f_low is None:
+            return None
+        return PlantCase(f"{self.name} (low frequencies)", self.f_low, self.G_low, self.G_x_low, self.kind)
 
     @classmethod
     def measured(cls, name: str, f, H) -> "PlantCase":
-        """A measured common-mode FRF ``H`` (rad/s per N m on every drive) as a 1-drive case."""
+        """A measured common-mode FRF ``H`` (rad/s per N m on every drive) as a 1-drive case; its
+        plant at :data:`~feeddrive.analysis.asymptote.ASYMPTOTE_FREQUENCIES_HZ` the low-frequency
+        asymptote fitted to its lowest lines (:func:`~feeddrive.analysis.asymptote.fitted_asymptote`:
+        no model is given, so the lines are extrapolated)."""
+        from ..analysis.asymptote import ASYMPTOTE_FREQUENCIES_HZ, fitted_asymptote
+
+        f = np.asarray(f, float)
         H = np.asarray(H, complex)
-        return cls(name, np.asarray(f, float), H.reshape(-1, 1, 1), None, "measured")
+        fl = np.sort(np.asarray(ASYMPTOTE_FREQUENCIES_HZ, float))
+        Gl = fitted_asymptote(f, H.ravel()).value(fl).reshape(-1, 1, 1)
+        return cls(name, f, H.reshape(-1, 1, 1), None, "measured", fl, Gl)
 
     def common_mode(self) -> np.ndarray:
         """``(n_f, n)``: speed of each drive per unit torque on every drive, ``G 1``."""

@@ -20,10 +20,18 @@ as :func:`feeddrive.control.freqresp.close_speed_loops` (``c`` the speed control
   a negative gain margin); the worst mode counts;
 * **speed bandwidth and peak**: the axis' closed speed loop ``T 1`` (every drive gets the same speed
   setpoint, as from the axis' position controllers), per drive: -3 dB bandwidth and resonance
-  peak relative to the low-frequency gain; the worst drive counts;
+  peak relative to its low-frequency asymptote; the worst drive counts;
 * **position loop**: closed as in :func:`~feeddrive.control.freqresp.close_position_loops` with the
-  common ``K_v``; per fed-back position the peak of the axis response (relative to DC) and, broken
-  along the gantry modes of the position-controlled drives, the margins.
+  common ``K_v``; per fed-back position the peak and the bandwidth of the axis response (relative
+  to its low-frequency asymptote) and, broken along the gantry modes of the position-controlled
+  drives, the margins.
+
+The low-frequency asymptotes (:mod:`feeddrive.analysis.asymptote`) are those of the same closed
+loops evaluated on the case's plant at :attr:`~feeddrive.control.tune_data.PlantCase.f_low`, far
+below the grid (:func:`~feeddrive.analysis.asymptote.asymptote_from_values`), so that a figure
+does not depend on where the grid begins and a loop whose zero-frequency gain is below 1 (a plant
+with a spring to ground) is measured against that gain; a case without ``f_low`` fits them to
+the closed loops' lowest lines.
 
 A case measured on a machine (:meth:`PlantCase.measured`) is a SISO FRF of the axis' common
 mode: speed of the guide drive per motor torque applied equally to all drives of the axis. It is
@@ -38,7 +46,8 @@ from typing import Sequence
 
 import numpy as np
 
-from ..analysis.metrics import bandwidth, resonance_peak, stability_margins
+from ..analysis.asymptote import asymptote_from_values
+from ..analysis.metrics import bandwidth, below_grid, resonance_peak, stability_margins
 from .drive import DrivePars
 from .filters import from_filter_cfg
 from .freqresp import drive_responses, equalisation_matrix, pi_response
@@ -177,7 +186,9 @@ class AxisLoops:
             raise ValueError("AxisLoops: expected at least one drive and one case")
         self.speed_cycle = self.drives[0].speed.cycle
         self._pre = [self._prepare(c) for c in self.cases]
+        self._pre_low = [None if c.low_case() is None else self._prepare(c.low_case()) for c in self.cases]
         self._cache: dict = {}
+        self._cache_low: dict = {}     # of the low frequencies: kept apart, so neither clears the other
 
     def _prepare(self, case: PlantCase) -> dict:
         drives = self.drives if case.kind == "model" else self.drives[:1]
@@ -223,18 +234,19 @@ class AxisLoops:
             C = C * from_filter_cfg(flt, T, "tuner", f"current_filters[{i}]").frequency_response(f)
         return C
 
-    def speed_matrices(self, k: int, s: SpeedSettings):
+    def speed_matrices(self, k: int, s: SpeedSettings, low: bool = False):
         """``(S, B_F, T, LE)`` of case ``k``: input sensitivity ``S = (I + LE)^-1``, setpoint->torque
         ``B F_n``, the axis' closed speed loop ``T = G S B F_n 1`` (n_f, n: every drive the same speed
-        setpoint) and the loop matrix at the torques ``LE = E G``.
+        setpoint) and the loop matrix at the torques ``LE = E G``; ``low``: at the case's ``f_low``.
 
         The last few results are kept (per instance) for the position-gain search.
         """
         key = (k, s)
-        hit = self._cache.get(key)
+        cache = self._cache_low if low else self._cache
+        hit = cache.get(key)
         if hit is not None:
             return hit
-        p = self._pre[k]
+        p = (self._pre_low if low else self._pre)[k]
         n, f = p["n"], p["f"]
         c = self.controller(s, f)
         I = np.eye(n)
@@ -255,9 +267,9 @@ class AxisLoops:
             BF[:, range(n), range(n)] = b * p["Fn"]
         S = np.linalg.inv(I[None] + LE)
         T = np.einsum("fij,fj->fi", p["G"], np.einsum("fij,fj->fi", S, BF.sum(axis=2)))
-        if len(self._cache) > 4 * len(self.cases):
-            self._cache.clear()
-        self._cache[key] = out = (S, BF, T, LE)
+        if len(cache) > 4 * len(self.cases):
+            cache.clear()
+        cache[key] = out = (S, BF, T, LE)
         return out
 
     def modal_loops(self, k: int, s: SpeedSettings) -> tuple[np.ndarray, tuple[str, ...]]:
@@ -267,11 +279,23 @@ class AxisLoops:
         V = p["V"]
         return np.einsum("ik,fij,jk->fk", V, LE, V), p["modes"]
 
+    def asymptotes(self, k: int, s: SpeedSettings, K_v: float | None = None) -> list | None:
+        """The low-frequency asymptotes of case ``k``'s closed speed loops (``K_v`` None) or closed
+        position loops, one per drive (fed-back position), from the plant at ``f_low``
+        (:func:`~feeddrive.analysis.asymptote.asymptote_from_values`); None without ``f_low``."""
+        p = self._pre_low[k]
+        if p is None:
+            return None
+        T = self.speed_matrices(k, s, low=True)[2] if K_v is None else self.position_matrices(k, s, K_v, low=True)[1]
+        loop = "speed" if K_v is None else "position"
+        return asymptote_from_values(p["f"], T, what=f"the closed {loop} loop of case {self.cases[k].name!r}")
+
     def evaluate_speed(self, k: int, s: SpeedSettings) -> CaseEvaluation:
         """Speed-loop figures of case ``k`` (module docstring)."""
         p = self._pre[k]
         f = p["f"]
         _, _, Tax, LE = self.speed_matrices(k, s)
+        refs = self.asymptotes(k, s) or [None] * p["n"]
         V = p["V"]
         pm, gm, fg, fp, mode_pm, mode_gm = math.inf, math.inf, math.nan, math.nan, "", ""
         for i, name in enumerate(p["modes"]):
@@ -283,20 +307,20 @@ class AxisLoops:
                 gm, fp, mode_gm = m.gain_margin_db, m.f_phase_crossover_hz, name
         bw, pk, fpk = math.inf, -math.inf, math.nan
         for i in range(p["n"]):
-            b = bandwidth(f, Tax[:, i])
-            bw = min(bw, f[-1] if math.isnan(b) else b)
-            r = resonance_peak(f, Tax[:, i])
+            bw = min(bw, _bandwidth_or_bound(f, Tax[:, i], refs[i]))
+            r = resonance_peak(f, Tax[:, i], reference=refs[i])
             if r.relative_db > pk:
                 pk, fpk = r.relative_db, r.f_hz
         return CaseEvaluation(self.cases[k].name, pm, gm, fg, fp, bw, pk, fpk, phase_margin_mode=mode_pm,
                               gain_margin_mode=mode_gm)
 
-    def position_matrices(self, k: int, s: SpeedSettings, K_v: float):
+    def position_matrices(self, k: int, s: SpeedSettings, K_v: float, low: bool = False):
         """``(Lp, Tx)`` of case ``k``: position loop matrix (broken at the position-controller
-        outputs) and the axis' closed position loop per fed-back position (common setpoint)."""
-        p = self._pre[k]
+        outputs) and the axis' closed position loop per fed-back position (common setpoint);
+        ``low``: at the case's ``f_low``."""
+        p = (self._pre_low if low else self._pre)[k]
         n = p["n"]
-        S, BF, _, _ = self.speed_matrices(k, s)
+        S, BF, _, _ = self.speed_matrices(k, s, low)
         X = p["G_x"] @ (S @ BF) @ p["P"]
         Kd = p["Dp"] * p["Hp"] * (K_v * p["mpl"] * p["pc"])[None, :]
         Lp = Kd[:, :, None] * (p["Mp"][:, :, None] * X)
@@ -319,18 +343,27 @@ class AxisLoops:
         speed = self.evaluate_speed(k, s) if speed is None else speed
         f = self._pre[k]["f"]
         _, Tx = self.position_matrices(k, s, K_v)
+        refs = self.asymptotes(k, s, K_v) or [None] * Tx.shape[1]
         pk, bw, pm, gm = -math.inf, math.inf, math.inf, math.inf
         for i in range(Tx.shape[1]):
-            r = resonance_peak(f, Tx[:, i])
+            r = resonance_peak(f, Tx[:, i], reference=refs[i])
             pk = max(pk, r.relative_db)
-            b = bandwidth(f, Tx[:, i])
-            bw = min(bw, f[-1] if math.isnan(b) else b)
+            bw = min(bw, _bandwidth_or_bound(f, Tx[:, i], refs[i]))
         Lm, _ = self.position_modal_loops(k, s, K_v)
         for j in range(Lm.shape[1]):
             m = stability_margins(f, Lm[:, j])
             pm, gm = min(pm, m.phase_margin_deg), min(gm, m.gain_margin_db)
         return dataclasses.replace(speed, K_v=float(K_v), position_peak_db=pk, position_bandwidth_hz=bw,
                                    position_phase_margin_deg=pm, position_gain_margin_db=gm)
+
+
+def _bandwidth_or_bound(f, T, reference) -> float:
+    """The -3 dB bandwidth (Hz) of a closed loop for the worst-case search: the grid's top when
+    it stays above the level, 0 when it is below it already at the lowest line."""
+    b = bandwidth(f, T, reference=reference)
+    if not math.isnan(b):
+        return b
+    return 0.0 if below_grid(f, T, reference=reference) else float(f[-1])
 
 
 def evaluate(loops: AxisLoops, s: SpeedSettings, K_v: float | None = None) -> list[CaseEvaluation]:

@@ -121,6 +121,7 @@ def model_kinds(model: str) -> tuple:
 
 
 def _model_case(machine, axis, pose, kind, f, drives, main_sub, modal_models=None, label=None) -> PlantCase:
+    from ..analysis.asymptote import ASYMPTOTE_FREQUENCIES_HZ
     from ..control.freqresp import zoh_response
     from ..mbs_models.assembly import build_machine
     from ..mbs_models.linearize import linearize
@@ -137,12 +138,18 @@ def _model_case(machine, axis, pose, kind, f, drives, main_sub, modal_models=Non
     n = len(names)
     # refine on the speed part, then evaluate everything on the refined grid
     f, _ = refine_frequencies(lambda x: lin.frf(x, inputs=names, outputs=outputs[:n]), f, V)
-    H = lin.frf(f, inputs=names, outputs=outputs)
-    zoh = zoh_response(machine.sampling.current_cycle, f)[:, None, None]
     scale = np.array([1.0 if d.position_feedback == "direct" else 1.0 / d.motor_per_load for d in drives])
-    G = H[:, :len(names)] * zoh
-    Gx = H[:, len(names):] * scale[None, :, None] * zoh
-    return PlantCase(label or pose.label(), f, G, Gx, "model")
+
+    def plant(x):
+        H = lin.frf(x, inputs=names, outputs=outputs)
+        zoh = zoh_response(machine.sampling.current_cycle, x)[:, None, None]
+        return H[:, :n] * zoh, H[:, n:] * scale[None, :, None] * zoh
+
+    G, Gx = plant(f)
+    # the same plant far below the grid: the reference of the closed loops' bandwidths and peaks
+    f_low = np.sort(np.asarray(ASYMPTOTE_FREQUENCIES_HZ, float))
+    G_low, Gx_low = plant(f_low)
+    return PlantCase(label or pose.label(), f, G, Gx, "model", f_low, G_low, Gx_low)
 
 
 def _measured_case(pose, src) -> PlantCase:

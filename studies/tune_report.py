@@ -12,6 +12,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..analysis.asymptote import ASYMPTOTE_FREQUENCIES_HZ
 from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
 from ..control.tune_data import SpeedSettings, TuneResult
 from ..control.tune_loops import AxisLoops
@@ -231,8 +232,10 @@ def _report_lines(mt, files: Mapping[str, Path], pos) -> list[str]:
               "antiphase, main/sub antiphase) with the couplings closed; phase margin = angular distance from -1 at "
               "every gain crossover, gain margin at the -180 deg crossings with |L| < 1, an encirclement of -1 on the "
               "grid counts as a negative gain margin (`feeddrive.analysis.metrics.stability_margins`). Bandwidth and peak: the axis' closed speed loop (all drives "
-              "the same speed setpoint), -3 dB and peak relative to 1 Hz; position loop the same for the fed-back "
-              "positions.", ""]
+              "the same speed setpoint), -3 dB and peak relative to its low-frequency asymptote (the loop "
+              f"evaluated on the plant at {min(ASYMPTOTE_FREQUENCIES_HZ):g} Hz, that of a measured case its "
+              "asymptote fitted to the lowest lines; not the grid's lowest line: `feeddrive.analysis.asymptote`); "
+              "position loop the same for the fed-back positions.", ""]
     for a, r in mt.results.items():
         viol = [e.name for e in r.before if e.speed_violation(req) > 0]
         unstable = [e.name for e in r.before if e.gain_margin_db < 0]

@@ -38,10 +38,14 @@ def study(machine, tmp_path_factory):
     return mt, files, out
 
 
+#: where the test reads the closed loops' zero-frequency gains, Hz (far below every loop's dynamics)
+F0 = np.array([1e-4])
+
+
 @pytest.fixture(scope="module")
 def plants(machine, study):
     """Per pose and axis: (f, G, G_x) of the axis' drives on the tuner's (refined) grid of that pose,
-    from the linearised model with an own ZOH of the current cycle."""
+    from the linearised model with an own ZOH of the current cycle, and (G, G_x) at :data:`F0`."""
     mt = study[0]
     out = {}
     Tc = machine.sampling.current_cycle
@@ -51,20 +55,24 @@ def plants(machine, study):
         for axis in ("Y", "A"):
             f = mt.loops[axis].cases[k].f
             assert mt.loops[axis].cases[k].name == p.label() and np.all(np.isin(F, f))   # a refinement of F
-            s = 2j * np.pi * f
-            zoh = ((1 - np.exp(-s * Tc)) / (s * Tc))[:, None, None]
             names = machine.axis_drives(axis)
-            G = lin.frf(f, inputs=names, outputs=[f"motor_speed:{n}" for n in names]) * zoh
             fb = []
             for n in names:
                 d = machine.drives[n]
                 fb.append((f"scale:{n}" if axis == "Y" else f"encoder:{d.location}") if d.position_feedback == "direct"
                           else f"motor_angle:{n}")
-            Gx = lin.frf(f, inputs=names, outputs=fb) * zoh
-            for i, n in enumerate(names):
-                if machine.drives[n].position_feedback != "direct":
-                    Gx[:, i, :] /= machine.motor_per_load(axis)
-            out[(p, axis)] = (f, G, Gx)
+
+            def plant(f):
+                s = 2j * np.pi * f
+                zoh = ((1 - np.exp(-s * Tc)) / (s * Tc))[:, None, None]
+                G = lin.frf(f, inputs=names, outputs=[f"motor_speed:{n}" for n in names]) * zoh
+                Gx = lin.frf(f, inputs=names, outputs=fb) * zoh
+                for i, n in enumerate(names):
+                    if machine.drives[n].position_feedback != "direct":
+                        Gx[:, i, :] /= machine.motor_per_load(axis)
+                return G, Gx
+
+            out[(p, axis)] = (f, *plant(f), *plant(F0))
     return out
 
 
@@ -172,17 +180,21 @@ def test_margins_hold_at_every_pose_reevaluated_independently(machine, study, pl
         drives = [DrivePars.from_machine(m_, n) for n in names]
         ms = [MainSubPars.from_machine(m_, p) for p, c in m_.main_sub.items() if c.main in names]
         for p in POSES:
-            f, G, Gx = plants[(p, axis)]
+            f, G, Gx, G0, Gx0 = plants[(p, axis)]
             T = close_speed_loops(G, f, drives, ms)
             Tax = T.sum(axis=2)
-            store.append(min(bandwidth(f, Tax[:, i]) for i in range(len(names))))
+            # the references: the closed loops' zero-frequency gains, from the plant at F0
+            ref = np.abs(close_speed_loops(G0, F0, drives, ms).sum(axis=2)[0])
+            ref_x = np.abs(close_position_loops(G0, F0, drives, ms, Gx0).sum(axis=2)[0])
+            store.append(min(bandwidth(f, Tax[:, i], reference=ref[i]) for i in range(len(names))))
             if m_ is machine:
                 continue
             E, BF = _own_E(drives, ms, f)
             # the test's own loop algebra reproduces freqresp's closed loop
             T_own = G @ np.linalg.solve(np.eye(len(names))[None] + E @ G, BF)
             assert np.allclose(T_own, T, rtol=1e-8, atol=1e-10)
-            assert max(resonance_peak(f, Tax[:, i]).relative_db for i in range(len(names))) <= REQ.max_peak_db + 1e-3
+            assert max(resonance_peak(f, Tax[:, i], reference=ref[i]).relative_db
+                       for i in range(len(names))) <= REQ.max_peak_db + 1e-3
             # symmetric modes of the axis: ones, gantry antiphase, main/sub antiphase (A)
             if axis == "Y":
                 V = np.array([[1, 1], [1, -1]]).T / math.sqrt(2)
@@ -197,7 +209,7 @@ def test_margins_hold_at_every_pose_reevaluated_independently(machine, study, pl
                 assert net == 0, (p, j)
             # position loop: closed by freqresp, every drive's fed-back position
             Tx = close_position_loops(G, f, drives, ms, Gx).sum(axis=2)
-            assert max(resonance_peak(f, Tx[:, i]).relative_db for i in range(len(names))) \
+            assert max(resonance_peak(f, Tx[:, i], reference=ref_x[i]).relative_db for i in range(len(names))) \
                 <= REQ.position_peak_db + REQ.position_tolerance_db + 1e-3
     # the worst-pose bandwidth is at least that of the shipped gains
     assert min(bw_new) >= min(bw_ref)
@@ -228,7 +240,7 @@ def test_report_and_outputs(machine, study):
 
 def test_measured_frf_joins_the_cases(machine, plants, tmp_path):
     """A 'measured' plant 5 % softer than the model: its resonances join the clusters, its loop meets the margins."""
-    f, G, _ = plants[(POSES[0], "Y")]
+    f, G = plants[(POSES[0], "Y")][:2]
     H = G.sum(axis=2)[:, 0]
     f_meas = np.geomspace(2.0, 3000.0, 900)
     H_meas = np.interp(np.log(f_meas / 0.95), np.log(f), H.real) + 1j * np.interp(np.log(f_meas / 0.95), np.log(f), H.imag)
