@@ -13,6 +13,7 @@ responses (:func:`feeddrive.control.freqresp.close_speed_loops` /
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -143,7 +144,8 @@ def position_open_loop(T: np.ndarray, f: np.ndarray, pars) -> np.ndarray:
 def frf_of(f, H, kind, method, coherence=None, label="", machine=None, asymptote=None) -> FRF:
     """An :class:`~.result.FRF` of ``kind`` (its unit) from frequencies ``f`` (Hz) and values ``H``;
     given the ``machine``, with the Nyquist frequency of the loop it measures
-    (:func:`loop_nyquist_hz`); ``asymptote``: its low-frequency asymptote, if known."""
+    (:func:`loop_nyquist_hz`); ``asymptote``: its low-frequency asymptote, if known, or a callable
+    computing it (:attr:`~.result.FRF.asymptote`)."""
     return FRF(np.asarray(f, float), np.asarray(H, complex), kind, method,
                UNITS.get(kind, ""), None if coherence is None else np.asarray(coherence, float), label,
                None if machine is None else loop_nyquist_hz(machine, kind), asymptote)
@@ -189,16 +191,18 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, m
                                                                               **(build_kw or {}))
     drives, ms = drive_parameters(machine)
     P, T_speed, T_pos = _axis_responses(model, lin, f, drives, ms, plan)
-    # the closed loops' low-frequency asymptotes from the same model, not from the grid
-    asym = _closed_loop_asymptotes(model, lin, drives, ms, plan, f"{axis} at {pose.label()} ({model.model} model)")
+    # the closed loops' low-frequency asymptotes from the same model, not from the grid (computed
+    # when first read)
+    asymptotes = functools.cache(lambda: _closed_loop_asymptotes(model, lin, drives, ms, plan,
+                                                                 f"{axis} at {pose.label()} ({model.model} model)"))
     d = drives[[x.name for x in drives].index(plan["measured"][0])]
     meth = "linearised"
     return AxisFRFs(axis=axis, pose=pose, model=model.model, method=meth,
                     plant=frf_of(f, P, "plant", meth, machine=machine),
                     speed_closed=frf_of(f, T_speed, "speed_closed", meth, machine=machine,
-                                        asymptote=asym["speed_closed"]),
+                                        asymptote=lambda: asymptotes()["speed_closed"]),
                     position_closed=frf_of(f, T_pos, "position_closed", meth, machine=machine,
-                                           asymptote=asym["position_closed"]),
+                                           asymptote=lambda: asymptotes()["position_closed"]),
                     speed_open=frf_of(f, speed_open_loop(P, f, d), "speed_open", meth, machine=machine),
                     position_open=frf_of(f, position_open_loop(T_pos, f, d), "position_open", meth, machine=machine),
                     measured_drive=plan["measured"][0],
@@ -207,11 +211,14 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, m
 
 def _closed_loop_asymptotes(model, lin, drives, ms, plan, where: str) -> dict:
     """``{"speed_closed": ..., "position_closed": ...}``: the closed loops' low-frequency
-    asymptotes (:func:`feeddrive.analysis.asymptote.model_asymptote`) from the model itself."""
-    from ...analysis.asymptote import model_asymptote
+    asymptotes from the model itself, evaluated at
+    :data:`~feeddrive.analysis.asymptote.ASYMPTOTE_FREQUENCIES_HZ`
+    (:func:`~feeddrive.analysis.asymptote.asymptote_from_values`)."""
+    from ...analysis.asymptote import ASYMPTOTE_FREQUENCIES_HZ, asymptote_from_values
 
-    return {k: model_asymptote(lambda x, i=i: _axis_responses(model, lin, x, drives, ms, plan)[i],
-                               what=f"the linearised {k.replace('_', ' ')} loop of {where}")
+    f = np.asarray(ASYMPTOTE_FREQUENCIES_HZ, float)
+    H = _axis_responses(model, lin, f, drives, ms, plan)
+    return {k: asymptote_from_values(f, H[i], what=f"the linearised {k.replace('_', ' ')} loop of {where}")
             for i, k in ((1, "speed_closed"), (2, "position_closed"))}
 
 

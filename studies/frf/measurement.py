@@ -13,6 +13,7 @@ What is excited and measured: :mod:`.excitation`.
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -270,9 +271,9 @@ def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", mod
     # linearised model of the same machine at the same pose, in the friction state the
     # measurement is linearised about; the estimate's lowest line (1 / record length) is no DC
     fr = measurement_friction(axis, settings) or "sliding"
-    asym = linearised_asymptotes(machine, pose, axis, model_kind, excite=excite, friction=fr,
-                                 build_kw={k: v for k, v in dict(build_kw or {}).items() if k != "backlash"}) \
-        if set(kinds) & {"speed_closed", "position_closed"} else {}
+    lin_kw = {k: v for k, v in dict(build_kw or {}).items() if k != "backlash"}
+    asymptotes = functools.cache(lambda: linearised_asymptotes(machine, pose, axis, model_kind, excite=excite,
+                                                               friction=fr, build_kw=lin_kw))
     out = {}
     meth = "simulated"
     empty = lambda kind: frf_of(np.zeros(0), np.zeros(0, complex), kind, meth, np.zeros(0), machine=machine)  # noqa: E731
@@ -305,7 +306,7 @@ def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", mod
             est = frf_estimate(r[sk:], y[sk:], dt, **_welch(settings, L))
         keep = (est.f > 0) & (est.f < 0.5 / dt)
         out[kind] = frf_of(est.f[keep], est.H[keep], kind, meth, est.coherence[keep], machine=machine,
-                           asymptote=asym.get(kind))
+                           asymptote=(lambda k=kind: asymptotes()[k]) if kind != "plant" else None)
     P, Tp = out["plant"], out["position_closed"]
     return AxisFRFs(axis=axis, pose=pose, model=model_kind, method=meth, plant=P,
                     speed_closed=out["speed_closed"], position_closed=Tp,

@@ -51,12 +51,9 @@ class FRF:
         The Nyquist frequency of the sampled loop the FRF measures (the speed cycle's for the
         plant and the speed loop, the position cycle's for the position loop), Hz: above it a
         sampled loop has no response of its own (it repeats), so margins, peaks and bandwidths
-        are computed below it (:func:`frf_metrics`), whatever the grid. None: not known.    asymptote : LowFrequencyAsymptote or None
-        The low-frequency asymptote of the transfer function
-        (:class:`~feeddrive.analysis.asymptote.LowFrequencyAsymptote`), the reference of the
-        bandwidth and the relative peak (:func:`frf_metrics`): of a linearised closed loop from its
-        model, of a simulated one from the linearised model of the same machine at the same pose.
-        None: fitted to the FRF's own lowest lines when a metric needs it (a measured FRF).
+        are computed below it (:func:`frf_metrics`), whatever the grid. None: not known.    asymptote_source : LowFrequencyAsymptote, callable or None
+        The low-frequency asymptote of the transfer function, or a callable that computes it when
+        :attr:`asymptote` is first read (the many FRFs of a model fit need none).
     """
     f: np.ndarray
     H: np.ndarray
@@ -66,7 +63,24 @@ class FRF:
     coherence: np.ndarray | None = None
     label: str = ""
     nyquist_hz: float | None = None
-    asymptote: Any = None
+    asymptote_source: Any = field(default=None, repr=False)
+
+    @property
+    def asymptote(self):
+        """The low-frequency asymptote of the transfer function
+        (:class:`~feeddrive.analysis.asymptote.LowFrequencyAsymptote`), the reference of the
+        bandwidth and the relative peak (:func:`frf_metrics`): of a linearised closed loop from its
+        model, of a simulated one from the linearised model of the same machine at the same pose.
+        None: fitted to the FRF's own lowest lines when a metric needs it (a measured FRF)."""
+        a = self.asymptote_source
+        if callable(a):
+            a = a()
+            object.__setattr__(self, "asymptote_source", a)
+        return a
+
+    def __getstate__(self) -> dict:
+        # pickled with its asymptote computed (a callable of a model does not travel)
+        return dict(self.__dict__, asymptote_source=self.asymptote)
 
     def __iter__(self) -> Iterator[np.ndarray]:
         return iter((self.f, self.H))
