@@ -7,34 +7,42 @@ The curves are values ``y`` (dB) over ``lf = log10 f``.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from scipy.optimize import brentq
 
 __all__ = ["cubic_crossing", "parabolic_peak", "cubic_peak"]
 
 
-def _real_roots(c: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """Real roots of the polynomial ``c`` (highest power first) in ``[lo, hi]``, increasing."""
-    r = np.roots(c)
-    r = r.real[np.abs(r.imag) <= 1e-9 * max(1.0, hi - lo)]
-    return np.sort(r[(r >= lo) & (r <= hi)])
+def _poly_through(x: np.ndarray, y: np.ndarray) -> list[float]:
+    """Coefficients (lowest power first) of the polynomial through the points ``(x, y)``."""
+    return [float(c) for c in np.linalg.solve(np.vander(x, increasing=True), y)]
+
+
+def _horner(c: list[float], x: float) -> float:
+    v = 0.0
+    for a in reversed(c):
+        v = v * x + a
+    return v
 
 
 def cubic_crossing(lf: np.ndarray, y: np.ndarray, k: int, level: float) -> float:
-    """Where ``y`` (over ``lf = log10 f``) crosses ``level`` between the lines ``k - 1`` and ``k``:
-    on the cubic through the lines ``k - 2 .. k + 1`` (the parabola through three at the ends of
-    the grid), so that a coarse grid (the lines of a measurement, 1 / record length apart) gives
-    the crossing of the smooth curve, not of its chords; linear between the two lines where the
-    polynomial does not cross there."""
+    """Where ``y`` (over ``lf = log10 f``) crosses ``level`` between the lines ``k - 1`` and ``k``
+    (``y[k - 1] >= level > y[k]``): on the cubic through the lines ``k - 2 .. k + 1`` (the parabola
+    through three at the ends of the grid; :func:`scipy.optimize.brentq` between the two lines,
+    where it takes the values of the lines), so that a coarse grid (the lines of a measurement,
+    1 / record length apart) gives the crossing of the smooth curve, not of its chords; linear
+    between two lines at the ends of a grid of two lines."""
     frac = (y[k - 1] - level) / (y[k - 1] - y[k])
     linear = lf[k - 1] + frac * (lf[k] - lf[k - 1])
     lo, hi = max(k - 2, 0), min(k + 2, lf.size)
-    if hi - lo < 3:
+    if hi - lo < 3 or y[k - 1] == level:
         return float(linear)
     x0 = lf[k - 1]
-    c = np.polyfit(lf[lo:hi] - x0, y[lo:hi], hi - lo - 1)
-    c[-1] -= level
-    roots = _real_roots(c, 0.0, lf[k] - x0)
-    return float(x0 + roots[0]) if roots.size else float(linear)
+    c = _poly_through(lf[lo:hi] - x0, y[lo:hi])
+    c[0] -= level
+    return float(x0 + brentq(lambda x: _horner(c, x), 0.0, float(lf[k] - x0), xtol=1e-12))
 
 
 def parabolic_peak(lf: np.ndarray, y: np.ndarray, k: int) -> tuple[float, float]:
@@ -61,9 +69,18 @@ def cubic_peak(lf: np.ndarray, y: np.ndarray, k: int) -> tuple[float, float]:
         idx = [k - 1, k, k + 1, k + 2]
     else:
         idx = [k - 2, k - 1, k, k + 1]
-    x0 = lf[k]
-    c = np.polyfit(lf[idx] - x0, y[idx], 3)
-    xs = np.concatenate([_real_roots(np.polyder(c), lf[k - 1] - x0, lf[k + 1] - x0), [0.0]])
-    ys = np.polyval(c, xs)
-    j = int(np.argmax(ys))
-    return float(x0 + xs[j]), float(ys[j])
+    x0 = float(lf[k])
+    c = _poly_through(lf[idx] - x0, y[idx])
+    a, b, d = 3.0 * c[3], 2.0 * c[2], c[1]             # the derivative a x^2 + b x + d
+    lo, hi = float(lf[k - 1]) - x0, float(lf[k + 1]) - x0
+    xs = [0.0]
+    if a != 0.0:
+        disc = b * b - 4.0 * a * d
+        if disc >= 0.0:
+            r = math.sqrt(disc)
+            xs += [(-b - r) / (2.0 * a), (-b + r) / (2.0 * a)]
+    elif b != 0.0:
+        xs.append(-d / b)
+    xs = [x for x in xs if lo <= x <= hi]
+    x = max(xs, key=lambda v: _horner(c, v))
+    return x0 + x, _horner(c, x)
