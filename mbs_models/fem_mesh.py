@@ -214,20 +214,47 @@ def _surface_triangles(mesh, basis) -> np.ndarray:
     return np.asarray(tris, dtype=np.int64)
 
 
-def _gradient_products(basis):
-    """Scalar matrices G[i, j][a, b] = int dN_a/dx_i dN_b/dx_j dV for i <= j, on one CSR pattern."""
+def _scalar_csr(form, basis):
+    """The scalar matrix of a bilinear form on ``basis`` as CSR, its COO arrays freed on the way."""
+    coo = form.coo_data(basis)  # kept unpruned: every form on the connectivity's pattern
+    A = sp.coo_matrix((coo.data, (coo.indices[0], coo.indices[1])), shape=coo.shape)
+    del coo
+    A = A.tocsr()
+    A.sort_indices()
+    return A
+
+
+def _gradient_product(basis, i: int, j: int):
+    """Scalar matrix ``G_ij[a, b] = int dN_a/dx_i dN_b/dx_j dV`` (CSR on the connectivity's pattern)."""
     from skfem import BilinearForm
 
-    products = {}
-    for i in range(3):
-        for j in range(i, 3):
-            @BilinearForm
-            def form(u, v, w, i=i, j=j):
-                return v.grad[i] * u.grad[j]
+    @BilinearForm
+    def form(u, v, w):
+        return v.grad[i] * u.grad[j]
 
-            coo = form.coo_data(basis)  # kept unpruned: every form on the connectivity's pattern
-            products[i, j] = sp.coo_matrix((coo.data, (coo.indices[0], coo.indices[1])), shape=coo.shape).tocsr()
-    return products
+    return _scalar_csr(form, basis)
+
+
+def _interleaved_layout(S, width: int, index_dtype):
+    """Where the entries of a node-wise interleaved vector matrix (3 components) built on the scalar
+    CSR pattern ``S`` go: each scalar entry p = (a, b) becomes ``width`` entries in each of the rows
+    3a, 3a+1, 3a+2 (``width`` 3: a full 3 x 3 block, columns 3b..3b+2; 1: the block's diagonal).
+
+    Returns
+    -------
+    indptr : ndarray
+        Row pointers of the vector matrix.
+    base, stride : ndarray of int64, shape (S.nnz,)
+        Entry (p, i, j) (component row i, j-th of its ``width`` columns) is at ``base + i stride + j``.
+    """
+    counts = np.diff(S.indptr).astype(np.int64)
+    start = S.indptr[:-1].astype(np.int64)
+    indptr = (3 * width * start)[:, None] + width * np.arange(3) * counts[:, None]
+    indptr = np.append(indptr.ravel(), 3 * width * np.int64(S.nnz)).astype(index_dtype)
+    row = np.repeat(np.arange(S.shape[0], dtype=np.int64), counts)
+    base = 2 * width * start[row] + width * np.arange(S.nnz, dtype=np.int64)
+    stride = width * counts[row]
+    return indptr, base, stride
 
 
 def assemble_elasticity(basis, material: StructuralMaterial, density: float, mass_basis=None):
@@ -239,8 +266,10 @@ def assemble_elasticity(basis, material: StructuralMaterial, density: float, mas
     The vector matrices are built from scalar forms (scikit-fem's vector-valued assembly loops over
     all basis pairs and is about 30x slower for quadratic elements):
     ``K[3a+i, 3b+j] = lam G_ij[a,b] + mu G_ji[a,b] + mu delta_ij sum_k G_kk[a,b]`` with
-    ``G_ij[a,b] = int dN_a/dx_i dN_b/dx_j dV``, and ``M = M_scalar (x) I_3``. K is written as 3 x 3
-    blocks on the scalar pattern (memory: the 3 x 3 block data and the CSR result, no COO copy).
+    ``G_ij[a,b] = int dN_a/dx_i dN_b/dx_j dV``, and ``M = M_scalar (x) I_3``. Both are written
+    straight into their node-wise interleaved CSR arrays on the scalar pattern, one scalar matrix
+    alive at a time (``G_ji = G_ij^T`` is a permutation of its entries on the symmetric pattern):
+    the memory is K, one scalar matrix and its COO arrays, no block or COO copy of K or M.
     A test checks both against scikit-fem's ``linear_elasticity`` on ``ElementVector``.
 
     Returns
@@ -256,35 +285,53 @@ def assemble_elasticity(basis, material: StructuralMaterial, density: float, mas
     def mass_form(u, v, w):
         return density * u * v
 
-    G = _gradient_products(basis)
-    S = G[0, 0]
-    for g in G.values():  # the forms share the pattern of the element connectivity
-        if not (np.array_equal(g.indptr, S.indptr) and np.array_equal(g.indices, S.indices)):
-            raise RuntimeError("internal error: gradient products on different sparsity patterns")
-    # G_ji = G_ij^T on the same (symmetric) pattern: the transpose as a permutation of the entries
-    T = sp.csr_matrix((np.arange(S.nnz, dtype=np.float64), S.indices, S.indptr), shape=S.shape).T.tocsr()
-    if not (np.array_equal(T.indptr, S.indptr) and np.array_equal(T.indices, S.indices)):
-        raise RuntimeError("internal error: unsymmetric sparsity pattern")
-    perm = T.data.astype(np.int64)
-    del T
-    laplace = G[0, 0].data + G[1, 1].data + G[2, 2].data
-    blocks = np.empty((S.nnz, 3, 3))
-    for i in range(3):
-        for j in range(3):
-            g_ij = G[i, j].data if i <= j else G[j, i].data[perm]
-            g_ji = G[j, i].data if j <= i else G[i, j].data[perm]
-            blocks[:, i, j] = lam * g_ij + mu * g_ji + (mu * laplace if i == j else 0.0)
-    del laplace, perm
     n = 3 * basis.N
-    K = sp.bsr_matrix((blocks, S.indices, S.indptr), shape=(n, n)).tocsr()
-    del blocks, G
-    K.sort_indices()
-    coo = mass_form.coo_data(basis if mass_basis is None else mass_basis)
-    Ms = sp.coo_matrix((coo.data, (coo.indices[0], coo.indices[1])), shape=coo.shape).tocsr()
-    del coo
-    M = sp.bsr_matrix((Ms.data[:, None, None] * np.eye(3), Ms.indices, Ms.indptr), shape=(n, n)).tocsr()
+    K = None
+    for i in range(3):
+        for j in range(i, 3):
+            G = _gradient_product(basis, i, j)
+            if K is None:  # the pattern of the element connectivity, shared by every form
+                pattern_indptr, pattern_indices = G.indptr, G.indices
+                index_dtype = np.int32 if 9 * G.nnz < 2**31 - 1 else np.int64
+                indptr, base, stride = _interleaved_layout(G, 3, index_dtype)
+                K = sp.csr_matrix((np.zeros(9 * G.nnz), np.empty(9 * G.nnz, dtype=index_dtype), indptr),
+                                  shape=(n, n))
+                for a in range(3):
+                    for b in range(3):
+                        K.indices[base + a * stride + b] = 3 * G.indices.astype(index_dtype) + b
+                # G^T on the same (symmetric) pattern: the transpose as a permutation of the entries
+                T = sp.csr_matrix((np.arange(G.nnz, dtype=np.float64), G.indices, G.indptr), shape=G.shape).T.tocsr()
+                T.sort_indices()
+                if not (np.array_equal(T.indptr, G.indptr) and np.array_equal(T.indices, G.indices)):
+                    raise RuntimeError("internal error: unsymmetric sparsity pattern")
+                perm = T.data.astype(np.int64)
+                del T
+            elif not (np.array_equal(G.indptr, pattern_indptr) and np.array_equal(G.indices, pattern_indices)):
+                raise RuntimeError("internal error: gradient products on different sparsity patterns")
+            g, g_t = G.data, G.data[perm]
+            del G
+            # K_ij gets lam G_ij + mu G_ji, K_ji gets lam G_ji + mu G_ij; G_ii adds mu G_ii to every K_kk
+            K.data[base + i * stride + j] += lam * g + mu * g_t
+            if i != j:
+                K.data[base + j * stride + i] += lam * g_t + mu * g
+            else:
+                for k in range(3):
+                    K.data[base + k * stride + k] += mu * g
+            del g, g_t
+    del base, stride, perm
+    K.has_sorted_indices = True
+    Ms = _scalar_csr(mass_form, basis if mass_basis is None else mass_basis)
+    index_dtype = np.int32 if 3 * Ms.nnz < 2**31 - 1 else np.int64
+    indptr, base, stride = _interleaved_layout(Ms, 1, index_dtype)
+    data = np.empty(3 * Ms.nnz)
+    indices = np.empty(3 * Ms.nnz, dtype=index_dtype)
+    for i in range(3):
+        data[base + i * stride] = Ms.data
+        indices[base + i * stride] = 3 * Ms.indices.astype(index_dtype) + i
+    del base, stride, Ms
+    M = sp.csr_matrix((data, indices, indptr), shape=(n, n))
+    M.has_sorted_indices = True
     M.eliminate_zeros()
-    M.sort_indices()
     return M, K
 
 
