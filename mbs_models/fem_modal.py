@@ -289,7 +289,8 @@ REDUCTIONS = ("feeddrive", "exudyn")
 
 def modal_model_from_fem(name: str, fem, interface_names, n_eigenmodes: int, modal_damping: float = 0.0,
                          cache_key=None, *, reduction: str = "feeddrive", solver: str = "auto", progress=None,
-                         force: bool = False, free_free: bool | None = None, spill: bool | None = None) -> ModalModel:
+                         force: bool = False, free_free: bool | None = None, spill: bool | None = None,
+                         on_stage=None) -> ModalModel:
     """Craig-Bampton (RBE2) reduce a ``FEMinterface`` that holds nodes, M, K and node sets.
 
     Parameters
@@ -325,6 +326,10 @@ def modal_model_from_fem(name: str, fem, interface_names, n_eigenmodes: int, mod
         built (default: when the estimated peak memory calls for it,
         :func:`~feeddrive.mbs_models.fem_reduction.spill_wanted`); frees memory only when nothing
         else refers to them.
+    on_stage : callable, optional
+        Called with the name of each stage of the ``feeddrive`` reduction as it ends (those of
+        :func:`~feeddrive.mbs_models.fem_reduction.craig_bampton_rbe2`, then ``"reduced data"``,
+        and ``"free-free"`` when computed), e.g. to read the memory of each stage.
 
     Returns
     -------
@@ -388,7 +393,8 @@ def modal_model_from_fem(name: str, fem, interface_names, n_eigenmodes: int, mod
             fem.massMatrix = fem.stiffnessMatrix = None  # handed over to the store
         try:
             cb = craig_bampton_rbe2(None, None, fem.GetNodePositionsAsArray(), boundary, weights, int(n_eigenmodes),
-                                    solver=solver, progress=progress, force=force, name=name, matrices=store)
+                                    solver=solver, progress=progress, force=force, name=name, matrices=store,
+                                    on_stage=on_stage)
         finally:
             fem.massMatrix, fem.stiffnessMatrix = store.get("M", keep=True), store.get("K", keep=True)
             store.close()
@@ -403,8 +409,12 @@ def modal_model_from_fem(name: str, fem, interface_names, n_eigenmodes: int, mod
         reduced.massMatrixFFRFreduced = np.zeros((reduced.nODE2FFRFreduced, reduced.nODE2FFRFreduced))
         reduced.massMatrixFFRFreduced[0:3, 0:3] = reduced.Mtt
         reduced.massMatrixFFRFreduced[reduced.nODE2rigid:, reduced.nODE2rigid:] = reduced.massMatrixReduced
+        if on_stage is not None:
+            on_stage("reduced data")
     ff = (free_free_frequencies(fem.massMatrix, fem.stiffnessMatrix, int(n_eigenmodes) + 6,
                                 solver="superlu" if reduction == "exudyn" else solver) if free_free else np.zeros(0))
+    if free_free and on_stage is not None and reduction != "exudyn":
+        on_stage("free-free")
     model = _finish(name, fem, reduced, names, n_eigenmodes, ff, modal_damping,
                     time.perf_counter() - t0, False, None)
     if key is not None:

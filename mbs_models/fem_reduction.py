@@ -14,10 +14,16 @@ The conventions are exudyn's ``FEMinterface.ComputeHurtyCraigBamptonModes`` with
   (``phi^T M_ii phi = 1``); mode count ``6 (interfaces - 1) + n_eigenmodes``.
 
 What differs is the work: ``K_ii`` is factorised once (:mod:`~feeddrive.mbs_models.fem_solvers`:
-CHOLMOD when installed, else SciPy's SuperLU) and that one factor gives the static modes (all
-right-hand sides in one solve) and every step of the shift-invert Lanczos eigen-solver (ARPACK,
-``sigma = 0``, a fixed start vector); exudyn factorises ``K_ii`` twice with SuperLU's default
-ordering. :func:`feeddrive.mbs_models.ffrf_data.ffrf_reduced_data` computes, from the basis, the arrays of
+CHOLMOD when installed, else SciPy's SuperLU) and that one factor gives every step of the
+shift-invert Lanczos eigen-solver (ARPACK, ``sigma = 0``, a fixed start vector) and then the
+static modes (one interface's six right-hand sides per solve); exudyn factorises ``K_ii`` twice
+with SuperLU's default ordering.
+
+Memory, stage by stage (the factor is the largest object by far): ``K_ii``'s upper triangle is
+split off K, ordered (CHOLMOD's fill-reducing ordering) and permuted, so that CHOLMOD factorises
+the one copy held here; the eigen-solver multiplies with ``M_ii``'s upper triangle (half of
+``M_ii``) beside the factor; the factor is freed before K comes back for the Rayleigh-Ritz step.
+With a :class:`MatrixStore` that spills, M and K wait on disk meanwhile. :func:`feeddrive.mbs_models.ffrf_data.ffrf_reduced_data` computes, from the basis, the arrays of
 exudyn's ``ObjectFFRFreducedOrderInterface`` without its per-node Python loops and dense skew matrices.
 
 Before the work starts, :func:`estimate_reduction` tells the DOF, the factor's expected size and
@@ -36,8 +42,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from .._util.heap import release_free_memory
 from .._util.work_limits import WorkEstimate, check_work
-from .fem_solvers import factorize_spd, resolve_solver
+from .fem_solvers import factorize_spd, fill_reducing_ordering, permute_upper, resolve_solver
 
 __all__ = ["CraigBamptonBasis", "ReductionEstimate", "MatrixStore", "craig_bampton_rbe2", "estimate_reduction",
            "spill_wanted", "rbe2_boundary_map", "split_interior", "make_reduction_progress"]
@@ -61,7 +68,8 @@ class CraigBamptonBasis:
     n_interior, n_boundary : int
         Interior and interface DOF.
     cpu_s : dict[str, float]
-        CPU time of the stages (``split``, ``factorise``, ``static``, ``eigen``), s.
+        CPU time of the stages (``split``, ``order``, ``factorise``, ``static``, ``eigen``, the
+        eigen-solver's share ``arpack``), s, and ``eigen_solves``.
     """
 
     mode_basis: np.ndarray
@@ -103,7 +111,8 @@ class ReductionEstimate:
                 f"peak memory ~{self.memory_bytes / 1e9:.2g} GB, CPU ~{self.cpu_s:.3g} s")
 
 
-#: empirical size of CHOLMOD's factor of K_ii (METIS ordering; bench/bench_fem_scale.py): nonzeros
+#: empirical size of CHOLMOD's factor of K_ii (METIS ordering, nested dissection about 4 % less;
+#: bench/bench_fem_scale.py): nonzeros
 #: per interior DOF 205 (C3D10 box beam, 31k DOF), 517 (342k), 612 (1.0M) and 704 (Hex27 slide,
 #: 0.99M), about the same for both element types at one size: nnz(L) ~ FILL_PER_DOF * n_i *
 #: (n_i / 1e5) ** FILL_EXPONENT (above the large points by up to 12 %, the Hex27 one 2 % below);
@@ -135,7 +144,9 @@ def estimate_reduction(n_dof: int, nnz_k: int, nnz_m: int, n_boundary: int, n_st
         Factorisation (``"auto"`` resolved as :func:`~feeddrive.mbs_models.fem_solvers.resolve_solver`).
     spill : bool
         M and K on disk while the factor is built (:class:`MatrixStore`): the peak is then the larger
-        of the factorisation (``K_ii`` and the factor) and the eigen-solver (M and the factor).
+        of the factorisation (``K_ii``'s upper triangle and the factor), the eigen-solver (``M_ii``'s
+        upper triangle, the factor and the Lanczos vectors) and the reduced data (M, K and the
+        mode basis).
 
     Returns
     -------
@@ -153,10 +164,10 @@ def estimate_reduction(n_dof: int, nnz_k: int, nnz_m: int, n_boundary: int, n_st
     ncv = max(2 * n_eigenmodes + 1, 20)
     solves = n_static + 1.7 * ncv  # ARPACK: about 1.6 ncv solves for 20 modes (66 at ncv = 41)
     kii = 6.0 * nnz_kii * (2.0 if name == "superlu" else 1.0)  # K_ii's upper triangle (SuperLU: both)
-    lu = 8.8 * factor  # factor values (+ 10 % supernodal padding) and indices
+    lu = 9.5 * factor  # factor values (+ 18 % supernodal padding: 6.6 GB for 6.95e8 at 1M DOF) and indices
     dense = 8.0 * n_dof * (2 * n_modes + ncv + 6)  # mode basis, M Psi, Lanczos vectors
     if spill:
-        memory = max(kii + lu, 12.0 * nnz_m + lu + dense, 12.0 * (nnz_k + nnz_m) + dense)
+        memory = max(kii + lu, 6.0 * nnz_m + lu + dense, 12.0 * (nnz_k + nnz_m) + dense)
     else:
         memory = 12.0 * (nnz_k + nnz_m) + kii + lu + dense
     cpu = FACTOR_S * factor ** 1.5 / math.sqrt(n_i) + SOLVE_S_PER_NNZ * factor * solves + 2e-7 * (nnz_k + nnz_m)
@@ -328,7 +339,7 @@ class MatrixStore:
 
 def craig_bampton_rbe2(mass_matrix, stiffness_matrix, nodes, boundary_nodes, boundary_weights, n_eigenmodes: int,
                        solver: str = "auto", progress=None, force: bool = False, name: str = "FE model",
-                       limits=None, matrices: MatrixStore | None = None) -> CraigBamptonBasis:
+                       limits=None, matrices: MatrixStore | None = None, on_stage=None) -> CraigBamptonBasis:
     """Craig-Bampton (RBE2) mode basis of an FE model: static modes and fixed-interface eigenmodes.
 
     Parameters
@@ -354,6 +365,9 @@ def craig_bampton_rbe2(mass_matrix, stiffness_matrix, nodes, boundary_nodes, bou
     matrices : MatrixStore, optional
         M and K handed over in a store (then ``mass_matrix`` and ``stiffness_matrix`` are None):
         the reduction drops its own references while the factor lives.
+    on_stage : callable, optional
+        Called with the name of each stage as it ends (``"split"``, ``"order"``, ``"factorise"``,
+        ``"static"``, ``"eigen"``, ``"rayleigh-ritz"``), e.g. to read the memory of each stage.
 
     Returns
     -------
@@ -392,14 +406,16 @@ def craig_bampton_rbe2(mass_matrix, stiffness_matrix, nodes, boundary_nodes, bou
                              memory_bytes=est.memory_bytes, cpu_s=est.cpu_s)], force=force, **kwargs)
     ncv = min(n - n_b, max(2 * n_eigenmodes + 1, 20))
     expected_solves = 3 * ncv
-    bar = make_reduction_progress(progress, 3 + expected_solves, f"Craig-Bampton {name} ({n} DOF)")
+    bar = make_reduction_progress(progress, 4 + expected_solves, f"Craig-Bampton {name} ({n} DOF)")
     cpu = {}
 
-    def stage(label, t0):
+    def stage(label, t0, step=True):
         cpu[label] = time.process_time() - t0
-        if bar is not None:
+        if bar is not None and step:
             bar.set_postfix_str(label, refresh=False)
             bar.update(1)
+        if on_stage is not None:
+            on_stage(label)
         return time.process_time()
 
     try:
@@ -414,17 +430,17 @@ def craig_bampton_rbe2(mass_matrix, stiffness_matrix, nodes, boundary_nodes, bou
         K_ii, K_ib = split_interior(K, dof_i, dof_b, upper=True)
         del K  # spilled: out of memory while the factor is built
         t = stage("split", t)
-        factor = [factorize_spd(K_ii, est.solver, triangle="upper")]
-        del K_ii  # the factor holds what the solves need
+        # ordered and permuted here, K_ii is the only copy while the factor is built (CHOLMOD)
+        perm = fill_reducing_ordering(K_ii, est.solver)
+        if perm is not None:
+            K_ii = permute_upper(K_ii, perm)
+        release_free_memory()  # the holes the mesher or the import left in the heap, for the factor
+        t = stage("order", t)
+        factor = [factorize_spd(K_ii, est.solver, triangle="upper", permutation=perm)]
+        del K_ii, perm  # the factor holds what the solves need
         t = stage("factorise", t)
         nnz = factor[0].nnz
         solver_name = factor[0].name
-        basis = np.zeros((n, n_static + n_eigenmodes))
-        if n_static:
-            basis[dof_b, :n_static] = T.toarray()
-            basis[dof_i, :n_static] = factor[0].solve(-(K_ib @ T).toarray())
-        del K_ib
-        t = stage("static", t)
         solves = [0]
         n_i = dof_i.size
 
@@ -434,35 +450,57 @@ def craig_bampton_rbe2(mass_matrix, stiffness_matrix, nodes, boundary_nodes, bou
                 bar.update(1)
             return factor[0].solve(x)
 
+        def unused(x):
+            raise RuntimeError("internal error: ARPACK's shift-invert mode multiplied by K_ii")
+
+        # M_ii as its upper triangle (half of it in memory beside the factor): M_ii x = U x + U^T x - D x
+        M_ii, _ = split_interior(store.get("M"), dof_i, dof_b, with_boundary=False, upper=True)
+        M_diag = M_ii.diagonal()
+        M_ii_t = M_ii.T  # CSC view, no copy
+
+        def mass_product(x):
+            return M_ii @ x + M_ii_t @ x - (M_diag * x.T).T
+
+        v0 = np.sin(1.0 + 0.618033988749895 * np.arange(n_i))  # fixed start vector: deterministic
+        lam, vec = eigsh(LinearOperator((n_i, n_i), matvec=unused, dtype=float), k=n_eigenmodes,
+                         M=LinearOperator((n_i, n_i), matvec=mass_product, dtype=float),
+                         sigma=0.0, which="LM", ncv=ncv, v0=v0,
+                         OPinv=LinearOperator((n_i, n_i), matvec=op_inv, dtype=float))
+        del v0
+        m_red = vec.T @ mass_product(vec)
+        del M_ii, M_ii_t, M_diag
+        cpu["arpack"] = time.process_time() - t
+        t = stage("eigen", t, step=False)
+        # the static modes from the same factor, one interface (6 columns) at a time
+        basis = np.zeros((n, n_static + n_eigenmodes))
+        if n_static:
+            basis[dof_b, :n_static] = T.toarray()
+            for j in range(0, n_static, 6):
+                basis[dof_i, j:j + 6] = factor[0].solve(-(K_ib @ T[:, j:j + 6]).toarray())
+        del K_ib
+        factor.clear()  # the factor's memory, before K comes back
+        t = stage("static", t)
+        # Rayleigh-Ritz on the converged Lanczos vectors: exactly M_ii-orthonormal modes and the
+        # Rayleigh quotients (error ~ residual^2) as eigenvalues
+        from scipy.linalg import eigh
+
         def interior_product(A, x):
             """``A_ii x`` through the full matrix (x padded with zeros on the interfaces)."""
             full = np.zeros((n,) + x.shape[1:])
             full[dof_i] = x
             return (A @ full)[dof_i]
 
-        def unused(x):
-            raise RuntimeError("internal error: ARPACK's shift-invert mode multiplied by K_ii")
-
-        M = store.get("M", keep=True)
-        v0 = np.sin(1.0 + 0.618033988749895 * np.arange(n_i))  # fixed start vector: deterministic
-        lam, vec = eigsh(LinearOperator((n_i, n_i), matvec=unused, dtype=float), k=n_eigenmodes,
-                         M=LinearOperator((n_i, n_i), matvec=lambda x: interior_product(M, x), dtype=float),
-                         sigma=0.0, which="LM", ncv=ncv, v0=v0,
-                         OPinv=LinearOperator((n_i, n_i), matvec=op_inv, dtype=float))
-        factor.clear()  # the factor's memory, before K comes back
-        # Rayleigh-Ritz on the converged Lanczos vectors: exactly M_ii-orthonormal modes and the
-        # Rayleigh quotients (error ~ residual^2) as eigenvalues
-        from scipy.linalg import eigh
-
         K = store.get("K", keep=True)
         k_red = vec.T @ interior_product(K, vec)
-        m_red = vec.T @ interior_product(M, vec)
-        del K, M
+        del K
         lam, q = eigh(0.5 * (k_red + k_red.T), 0.5 * (m_red + m_red.T))
         basis[dof_i, n_static:] = vec @ q
         eig = np.abs(lam)
-        cpu["eigen"] = time.process_time() - t
+        cpu["rayleigh-ritz"] = time.process_time() - t
+        cpu["eigen"] = cpu["arpack"] + cpu["rayleigh-ritz"]
         cpu["eigen_solves"] = solves[0]
+        if on_stage is not None:
+            on_stage("rayleigh-ritz")
         if bar is not None:
             bar.n = bar.total
             bar.set_postfix_str("done", refresh=False)

@@ -7,7 +7,9 @@ shift-invert eigen-solver). Which library does that is chosen here:
 ``"cholmod"``
     Supernodal sparse Cholesky of SuiteSparse's CHOLMOD (scikit-sparse, optional extra
     ``cholmod``; CHOLMOD's supernodal module is under the GPL, scikit-sparse under BSD-2). Fill-reducing
-    ordering by CHOLMOD's own choice (AMD or METIS, the one with the smaller factor).
+    ordering: CHOLMOD's nested dissection (NESDIS: METIS node bisections, constrained minimum
+    degree on the whole graph; :data:`CHOLMOD_ORDERING`), the smallest factor of CHOLMOD's
+    orderings on the bench's bodies (``bench/bench_fem_scale.py --parts orderings``).
 ``"pardiso"``
     Intel MKL PARDISO through pypardiso (optional extra ``pardiso``; pypardiso BSD-3, MKL under
     Intel's Simplified Software Licence), real symmetric positive definite mode on the upper triangle.
@@ -22,6 +24,12 @@ shift-invert eigen-solver). Which library does that is chosen here:
 
 Every factor gives ``solve(B)`` for one or several right-hand sides (columns), ``nnz`` (the
 nonzeros of the factor when the library reports them, else -1) and ``name``.
+
+Memory: CHOLMOD copies a matrix it factorises with a fill-reducing ordering (the permuted
+triangle, twice for a moment) and keeps the copy while the factor is built. Ordered first
+(:func:`fill_reducing_ordering`, CHOLMOD's own analysis) and permuted by the caller
+(:func:`permute_upper`), the matrix is factorised in its natural order, which CHOLMOD reads as it
+is: the factor then needs the factor's memory and the one matrix the caller holds (and can free).
 """
 from __future__ import annotations
 
@@ -31,13 +39,19 @@ import weakref
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["SPDFactor", "factorize_spd", "available_solvers", "resolve_solver", "SOLVERS", "AUTO_ORDER"]
+__all__ = ["SPDFactor", "factorize_spd", "fill_reducing_ordering", "permute_upper", "available_solvers",
+           "resolve_solver", "SOLVERS", "AUTO_ORDER", "CHOLMOD_ORDERING"]
 
 #: solver names accepted by :func:`factorize_spd`
 SOLVERS = ("auto", "cholmod", "pardiso", "mumps", "superlu")
 #: the order in which ``"auto"`` takes the installed solvers (PARDISO is taken only when asked for:
 #: its factor is the same size as CHOLMOD's and its threads ignore the process's CPU budget)
 AUTO_ORDER = ("cholmod", "superlu")
+
+#: CHOLMOD's fill-reducing ordering (``sksparse.cholmod.analyze``'s ``ordering_method``): nested
+#: dissection; on the Hex27 slide its factor has 4 % fewer nonzeros than METIS's (CHOLMOD's
+#: default choice there; 298k DOF: 1.23e8 against 1.28e8, AMD 1.69e8) for 15 % more analysis time
+CHOLMOD_ORDERING = "nesdis"
 
 _MODULES = {"cholmod": "sksparse.cholmod", "pardiso": "pypardiso", "mumps": "mumps",
             "superlu": "scipy.sparse.linalg"}
@@ -107,17 +121,77 @@ def _full(upper):
     return (upper + sp.triu(upper, k=1, format="csr").T).tocsr()
 
 
-def _cholmod(upper):
+def _cholmod(upper, ordered: bool = False):
     from sksparse.cholmod import CholmodNotPositiveDefiniteError, cholesky
 
     # CHOLMOD reads the lower triangle of a CSC matrix: the upper triangle's CSR arrays, as they are
     lower = sp.csc_matrix((upper.data, upper.indices, upper.indptr), shape=upper.shape)
+    # ordered: the natural order (no postorder either), in which CHOLMOD factorises the matrix
+    # without a permuted copy
+    ordering = "natural" if ordered else CHOLMOD_ORDERING
     try:
-        f = cholesky(lower, mode="supernodal")
+        f = cholesky(lower, mode="supernodal", ordering_method=ordering)
     except CholmodNotPositiveDefiniteError as exc:
         raise np.linalg.LinAlgError(f"cholmod: the matrix is not positive definite ({exc})") from None
+    del lower
     return SPDFactor("cholmod", upper.shape[0], lambda b: np.ascontiguousarray(f(b)),
                      nnz_counter=lambda: f.L().nnz)
+
+
+def fill_reducing_ordering(A, solver: str = "auto", triangle: str = "upper"):
+    """The fill-reducing permutation to factorise ``A`` in, when ``solver`` gains from being given
+    the matrix ordered (:func:`permute_upper`) rather than ordering it itself; else None.
+
+    CHOLMOD: its ordering :data:`CHOLMOD_ORDERING` with its weighted postorder, from its symbolic
+    analysis (the pattern only; memory a few times the pattern of ``A``). The other solvers order
+    inside their factorisation: None.
+
+    Returns
+    -------
+    ndarray of int or None
+        ``perm`` such that ``A[perm][:, perm]`` is the matrix to factorise.
+    """
+    name = resolve_solver(solver)
+    if name != "cholmod":
+        return None
+    from sksparse.cholmod import analyze
+
+    upper = _upper(A, triangle)
+    lower = sp.csc_matrix((upper.data, upper.indices, upper.indptr), shape=upper.shape)
+    return np.array(analyze(lower, mode="simplicial", ordering_method=CHOLMOD_ORDERING).P(), dtype=np.int64)
+
+
+def permute_upper(upper, perm: np.ndarray):
+    """The upper triangle (CSR, sorted) of ``A[perm][:, perm]`` from the upper triangle of ``A`` (CSR).
+
+    Each entry (i, j) of ``A``'s upper triangle goes to (min, max) of its new row and column.
+    Memory: the result, the old and new row and column index of every entry, and SciPy's
+    conversion (no dense copy, no full matrix); the caller frees ``upper``.
+    """
+    n = upper.shape[0]
+    index_dtype = upper.indices.dtype
+    inverse = np.empty(n, dtype=index_dtype)
+    inverse[np.asarray(perm)] = np.arange(n, dtype=index_dtype)
+    rows = inverse[np.repeat(np.arange(n, dtype=index_dtype), np.diff(upper.indptr))]
+    cols = inverse[upper.indices]
+    low = np.minimum(rows, cols)
+    np.maximum(rows, cols, out=cols)
+    del rows
+    out = sp.coo_matrix((upper.data, (low, cols)), shape=upper.shape)
+    del low, cols
+    out = out.tocsr()  # counting sort by row, then each row's columns sorted (no duplicates to sum)
+    out.sort_indices()
+    return out
+
+
+def _upper(A, triangle: str):
+    if A.shape[0] != A.shape[1]:
+        raise ValueError(f"factorize_spd: expected a square matrix, got shape {A.shape}")
+    if triangle not in ("full", "upper"):
+        raise ValueError(f"factorize_spd: triangle: expected 'full' or 'upper', got {triangle!r}")
+    upper = sp.triu(A, format="csr") if triangle == "full" else sp.csr_matrix(A)
+    upper.sort_indices()
+    return upper
 
 
 def _pardiso(upper):
@@ -189,7 +263,7 @@ def _superlu(upper):
                      nnz=lu.L.nnz + lu.U.nnz)
 
 
-def factorize_spd(A, solver: str = "auto", triangle: str = "full") -> SPDFactor:
+def factorize_spd(A, solver: str = "auto", triangle: str = "full", permutation=None) -> SPDFactor:
     """Factorise the symmetric positive definite sparse matrix ``A`` with ``solver``.
 
     Parameters
@@ -202,6 +276,11 @@ def factorize_spd(A, solver: str = "auto", triangle: str = "full") -> SPDFactor:
         One of :data:`SOLVERS`.
     triangle : {"full", "upper"}
         What ``A`` holds.
+    permutation : ndarray of int, optional
+        ``A`` is given ordered: ``A = B[permutation][:, permutation]`` (:func:`fill_reducing_ordering`,
+        :func:`permute_upper`) for the matrix ``B`` whose factor is wanted; the factor's ``solve``
+        takes and returns vectors of ``B``. CHOLMOD then factorises ``A`` in its given order,
+        without a copy.
 
     Returns
     -------
@@ -215,13 +294,30 @@ def factorize_spd(A, solver: str = "auto", triangle: str = "full") -> SPDFactor:
         ``A`` is not positive definite (CHOLMOD, PARDISO, MUMPS) or singular (SuperLU).
     """
     name = resolve_solver(solver)
-    if A.shape[0] != A.shape[1]:
-        raise ValueError(f"factorize_spd: expected a square matrix, got shape {A.shape}")
-    if triangle not in ("full", "upper"):
-        raise ValueError(f"factorize_spd: triangle: expected 'full' or 'upper', got {triangle!r}")
-    upper = sp.triu(A, format="csr") if triangle == "full" else sp.csr_matrix(A)
-    upper.sort_indices()
+    upper = _upper(A, triangle)
+    if permutation is not None:
+        permutation = np.asarray(permutation, dtype=np.int64)
+        if permutation.shape != (upper.shape[0],):
+            raise ValueError(f"factorize_spd: permutation: expected {upper.shape[0]} indices, got shape "
+                             f"{permutation.shape}")
     try:
-        return {"cholmod": _cholmod, "pardiso": _pardiso, "mumps": _mumps, "superlu": _superlu}[name](upper)
+        if name == "cholmod":
+            factor = _cholmod(upper, ordered=permutation is not None)
+        else:
+            factor = {"pardiso": _pardiso, "mumps": _mumps, "superlu": _superlu}[name](upper)
     except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
         raise np.linalg.LinAlgError(f"{name}: {exc}") from None
+    if permutation is None:
+        return factor
+    return _permuted(factor, permutation)
+
+
+def _permuted(factor: SPDFactor, perm: np.ndarray) -> SPDFactor:
+    """The factor of ``B`` from the factor of ``A = B[perm][:, perm]``: ``x[perm] = A^-1 b[perm]``."""
+
+    def solve(b):
+        x = np.empty_like(b)
+        x[perm] = factor.solve(b[perm])
+        return x
+
+    return SPDFactor(factor.name, factor.n, solve, nnz=factor.nnz, nnz_counter=factor._nnz_counter)

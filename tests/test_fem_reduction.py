@@ -17,7 +17,8 @@ from feeddrive.mbs_models.fem_mesh import bridge_mesh
 from feeddrive.mbs_models.fem_modal import add_modal_body, fem_interface_from_mesh, modal_model_from_fem
 from feeddrive.mbs_models.fem_reduction import craig_bampton_rbe2, estimate_reduction, rbe2_boundary_map, split_interior
 from feeddrive.mbs_models.ffrf_data import ffrf_reduced_data
-from feeddrive.mbs_models.fem_solvers import available_solvers, factorize_spd, resolve_solver
+from feeddrive.mbs_models.fem_solvers import (available_solvers, factorize_spd, fill_reducing_ordering,
+                                              permute_upper, resolve_solver)
 from feeddrive.config.structure import BridgeStructure, ModalSettings, StructuralMaterial
 
 SETTINGS = ModalSettings(element_size=0.2)
@@ -176,6 +177,45 @@ def test_every_installed_solver_gives_the_same_basis(mesh, superlu_basis, solver
     assert cb.solver == solver
     assert cb.eigenvalues == pytest.approx(ref.eigenvalues, rel=1e-7)
     assert np.max(subspace_angles(ref.mode_basis, cb.mode_basis)) < 1e-6
+
+
+@pytest.mark.parametrize("solver", available_solvers())
+def test_a_matrix_given_ordered_is_solved_as_the_original(mesh, solver):
+    """The permuted upper triangle is exactly A[perm][:, perm] (against SciPy's indexing), and its
+    factor, told the permutation, solves the original system (its residual), as the factor of the
+    original does; for CHOLMOD with the very factor (nonzeros) of its own ordering."""
+    import scipy.sparse as sp
+
+    b, w = _bridge_problem(mesh)
+    dof_b, _ = rbe2_boundary_map(mesh.nodes, b, w)
+    dof_i = np.setdiff1d(np.arange(mesh.stiffness_matrix.shape[0]), dof_b)
+    K_ii, _ = split_interior(mesh.stiffness_matrix, dof_i, dof_b, with_boundary=False)
+    upper = sp.triu(K_ii, format="csr")
+    perm = fill_reducing_ordering(upper, solver)
+    if perm is None:  # the solver orders inside its factorisation: any permutation must work as well
+        perm = np.random.default_rng(1).permutation(K_ii.shape[0])
+    ordered = permute_upper(upper, perm)
+    symmetric = upper + sp.triu(upper, k=1, format="csr").T  # K_ii from the triangle the solvers read
+    expected = sp.triu(symmetric.tocsr()[perm][:, perm], format="csr")
+    assert abs(ordered - expected).max() == 0.0 and ordered.has_sorted_indices
+    rhs = np.random.default_rng(0).standard_normal((K_ii.shape[0], 3))
+    x = factorize_spd(ordered, solver, triangle="upper", permutation=perm).solve(rhs)
+    x_ref = factorize_spd(upper, solver, triangle="upper").solve(rhs)
+    # another elimination order: the same solution within the conditioning of K_ii (about 1e8 here)
+    assert np.abs(x - x_ref).max() <= 1e-7 * np.abs(x_ref).max()
+    assert np.abs(K_ii @ x - rhs).max() <= 1e-6 * np.abs(rhs).max()
+    if solver == "cholmod":
+        assert factorize_spd(ordered, solver, triangle="upper", permutation=perm).factor_nnz() == \
+            factorize_spd(upper, solver, triangle="upper").factor_nnz()
+    with pytest.raises(ValueError, match="permutation"):
+        factorize_spd(ordered, solver, triangle="upper", permutation=perm[:-1])
+
+
+def test_stages_are_reported_in_order(mesh):
+    b, w = _bridge_problem(mesh)
+    names = []
+    craig_bampton_rbe2(mesh.mass_matrix, mesh.stiffness_matrix, mesh.nodes, b, w, 2, on_stage=names.append)
+    assert names == ["split", "order", "factorise", "eigen", "static", "rayleigh-ritz"]
 
 
 def test_solver_names_and_an_indefinite_matrix():
