@@ -4,6 +4,7 @@
     python bench/bench_fem_scale.py --parts agreement      # only the agreement with exudyn's reduction
     python bench/bench_fem_scale.py --parts solvers --solver-dof 3e5
     python bench/bench_fem_scale.py --parts targets --target-dof 3e5 1e6
+    python bench/bench_fem_scale.py --parts orderings --target-dof 3e5
 
 Parts (``--parts``):
 
@@ -30,7 +31,18 @@ Parts (``--parts``):
     :func:`~feeddrive.mbs_models.fem_import.import_abaqus`, reduce) and the built-in slide mesher
     at the element size giving that many DOF, with the default solver; CPU of the reduction
     (``modal_model_from_fem``, i.e. the mode basis and exudyn's reduced-order data) against the
-    targets 90 s (300k) and 300 s (1M), and the peak memory against 8 GB.
+    targets 90 s (300k) and 300 s (1M), and the peak memory against 8 GB; the peak of every
+    stage (the mesher's assembly or the import, then the reduction's stages: split, order,
+    factorise, eigen, static, rayleigh-ritz, reduced data) and the stage where the process peaks.
+    The peaks are the process's high-water mark (``VmHWM``), restarted at each stage, so
+    ``/usr/bin/time`` reads the last stage's; a child run alone with ``--no-reset`` keeps it whole::
+
+        /usr/bin/time -v python bench/bench_fem_scale.py --child target --case hex27-slide \
+            --dof 1e6 --element-size 0.0203 --no-reset
+``orderings``
+    At each ``--target-dof``, the C3D10 box beam and the built-in slide: the nonzeros of CHOLMOD's
+    factor of ``K_ii`` for each of ``--orderings`` (default, AMD, METIS, NESDIS) and the CPU time
+    of its analysis.
 
 CPU times are ``time.process_time`` of the child process (2 cores: OpenBLAS/MKL/OpenMP threads set
 to 1); the load average is printed with every table.
@@ -146,25 +158,34 @@ def _child_solver(args) -> dict:
         out["peak_gb"] = _peak_gb()
         if cb.factor_nnz < 0:  # CHOLMOD: counted after the peak was read, from its ordering
             from feeddrive.mbs_models.fem_reduction import rbe2_boundary_map, split_interior
+            from feeddrive.mbs_models.fem_solvers import CHOLMOD_ORDERING
 
             dof_b, _ = rbe2_boundary_map(nodes, b, w)
             mask = np.ones(K.shape[0], dtype=bool)
             mask[dof_b] = False
             K_ii, _ = split_interior(K, np.flatnonzero(mask), dof_b, with_boundary=False)
-            out["factor_nnz"] = cholmod_factor_nnz(K_ii)
+            out["factor_nnz"] = cholmod_factor_nnz(K_ii, CHOLMOD_ORDERING)
     out.setdefault("peak_gb", _peak_gb())
     return out
 
 
-def cholmod_factor_nnz(A) -> int:
-    """Nonzeros of CHOLMOD's Cholesky factor of A (its own fill-reducing ordering), by the symbolic
-    factorisation of Davis's LDL (elimination tree, row counts; O(nnz(L)), numba), without a copy of L."""
+def cholmod_factor_nnz(A, ordering: str = "default") -> int:
+    """Nonzeros of CHOLMOD's Cholesky factor of A (both triangles, or the upper one) in its
+    fill-reducing ``ordering`` (``sksparse.cholmod.analyze``'s ``ordering_method``), by the
+    symbolic factorisation of Davis's LDL (elimination tree, row counts; O(nnz(L)), numba),
+    without a copy of L."""
     import numba
     import scipy.sparse as sp
     from sksparse.cholmod import analyze
 
-    P = analyze(sp.csc_matrix(A), mode="supernodal").P()
-    U = sp.triu(sp.csr_matrix(A)[P][:, P], format="csc")
+    from feeddrive.mbs_models.fem_solvers import permute_upper
+
+    upper = sp.triu(sp.csr_matrix(A), format="csr")
+    lower = sp.csc_matrix((upper.data, upper.indices, upper.indptr), shape=upper.shape)
+    P = analyze(lower, mode="simplicial", ordering_method=ordering).P()
+    del lower
+    U = permute_upper(upper, P).tocsc()  # column k: its rows <= k
+    del upper
 
     @numba.njit(cache=False)
     def count(n, Ap, Ai):
@@ -184,6 +205,59 @@ def cholmod_factor_nnz(A) -> int:
         return total
 
     return int(count(U.shape[0], U.indptr.astype(np.int64), U.indices.astype(np.int64)))
+
+
+def _child_orderings(args) -> dict:
+    """nnz of CHOLMOD's factor of K_ii for each ordering: the built-in slide or the C3D10 box beam."""
+    import scipy.sparse as sp
+    from sksparse.cholmod import analyze
+
+    from feeddrive.mbs_models.fem_reduction import rbe2_boundary_map, split_interior
+
+    if args.case == "c3d10":
+        from feeddrive.mbs_models.fem_generate import box_beam_tet10
+
+        model = box_beam_tet10(target_dof=args.dof)
+        K, nodes, sets = model.stiffness_matrix, model.nodes, [model.node_sets[k] for k in ("left", "right", "clamp")]
+        del model
+    else:
+        from feeddrive.config.structure import ModalSettings, SlideStructure, StructuralMaterial
+        from feeddrive.mbs_models.fem_mesh import slide_mesh
+
+        mesh = slide_mesh(SlideStructure(), StructuralMaterial(), ModalSettings(element_size=args.element_size))
+        K, nodes, sets = mesh.stiffness_matrix, mesh.nodes, list(mesh.node_sets.values())
+        del mesh
+    dof_b, _ = rbe2_boundary_map(nodes, sets, [np.full(v.size, 1.0 / v.size) for v in sets])
+    mask = np.ones(K.shape[0], dtype=bool)
+    mask[dof_b] = False
+    K_ii, _ = split_interior(K, np.flatnonzero(mask), dof_b, with_boundary=False, upper=True)
+    out = {"case": args.case, "dof": int(K.shape[0]), "n_interior": int(K_ii.shape[0]), "nnz_upper": int(K_ii.nnz)}
+    del K
+    lower = sp.csc_matrix((K_ii.data, K_ii.indices, K_ii.indptr), shape=K_ii.shape)
+    for ordering in args.orderings:
+        t = time.process_time()
+        analyze(lower, mode="simplicial", ordering_method=ordering)
+        cpu = time.process_time() - t
+        out[ordering] = {"factor_nnz": cholmod_factor_nnz(K_ii, ordering), "analyse_cpu_s": cpu}
+    return out
+
+
+def part_orderings(args) -> None:
+    rows = []
+    for dof in args.target_dof:
+        rows.append(_run_child(["orderings", "--case", "c3d10", "--dof", dof, "--orderings", *args.orderings]))
+        rows.append(_run_child(["orderings", "--case", "hex27-slide", "--dof", dof, "--element-size",
+                                _slide_size_for(dof), "--orderings", *args.orderings]))
+    print(f"\n## CHOLMOD's fill-reducing orderings: nonzeros of the factor of K_ii, CPU s of the analysis "
+          f"(load {_load()})")
+    print("| body | DOF | " + " | ".join(args.orderings) + " |")
+    print("|---|---|" + "---|" * len(args.orderings))
+    for r in rows:
+        if "error" in r:
+            print(f"| - | failed: {r['error'][:100]} |")
+            continue
+        print(f"| {r['case']} | {r['dof']} | " + " | ".join(
+            f"{r[o]['factor_nnz']:.3g} ({r[o]['analyse_cpu_s']:.1f} s)" for o in args.orderings) + " |")
 
 
 def _lobpcg_amg(nodes, M, K, b, w, n_eig):
@@ -249,11 +323,24 @@ def _child_target(args) -> dict:
     out["dof"] = int(fem.massMatrix.shape[0])
     out["nnz_k"] = int(fem.stiffnessMatrix.nnz)
     out["peak_before_gb"] = _peak_gb()
-    _reset_peak()
+    stages = {"import" if args.case == "c3d10" else "assembly": out["peak_before_gb"]}
+
+    def on_stage(name):
+        # the peak of each stage: the high-water mark restarted after each (--no-reset: the
+        # process's high-water mark at the end of each stage, for /usr/bin/time's figure)
+        stages[name] = _peak_gb()
+        if not args.no_reset:
+            _reset_peak()
+
+    if not args.no_reset:
+        _reset_peak()
     t = time.process_time()
-    model = modal_model_from_fem(args.case, fem, names, args.eigenmodes, force=True)
+    model = modal_model_from_fem(args.case, fem, names, args.eigenmodes, force=True, on_stage=on_stage)
     out["cpu_s"] = time.process_time() - t
-    out["peak_gb"] = _peak_gb()
+    out["peak_gb"] = max(v for k, v in stages.items() if k not in ("import", "assembly"))
+    out["stage_peaks_gb"] = stages
+    out["peak_stage"] = max(stages, key=stages.get)  # the first stage that reached the peak
+    out["process_peak_gb"] = max(stages.values())
     out["modes"] = int(model.n_modal_coordinates)
     out["f_fixed_hz"] = model.fixed_interface_frequencies[:3].tolist()
     return out
@@ -423,18 +510,22 @@ def part_targets(args) -> None:
                                 "--eigenmodes", args.eigenmodes]))
     print(f"\n## Targets: {args.eigenmodes} eigenmodes + interface modes, default solver (load {_load()})")
     print("| body | DOF | K nonzeros | modes | reduction CPU s | target s | peak GB of the reduction (before it) | "
-          "generate / write / import CPU s |")
-    print("|---|---|---|---|---|---|---|---|")
+          "the process's peak stage: GB | generate / write / import CPU s |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         if "error" in r:
-            print(f"| - | - | - | - | failed: {r['error'][:100]} | | | |")
+            print(f"| - | - | - | - | failed: {r['error'][:100]} | | | | |")
             continue
         target = TARGET_CPU_S.get(min(TARGET_CPU_S, key=lambda k: abs(np.log(k / r["dof"]))))
         extra = " / ".join(f"{r[k]:.0f}" for k in ("generate_cpu_s", "write_cpu_s", "import_cpu_s") if k in r)
         if "files_gb" in r:
             extra += f" ({r['files_gb']:.1f} GB of files)"
         print(f"| {r['case']} | {r['dof']} | {r['nnz_k']:.3g} | {r['modes']} | {r['cpu_s']:.0f} | <= {target:.0f} | "
-              f"{r['peak_gb']:.2f} ({r['peak_before_gb']:.2f}) <= {TARGET_PEAK_GB:.0f} | {extra} |")
+              f"{r['peak_gb']:.2f} ({r['peak_before_gb']:.2f}) <= {TARGET_PEAK_GB:.0f} | {r['peak_stage']}: "
+              f"{r['stage_peaks_gb'][r['peak_stage']]:.2f} | {extra} |")
+    print("stage peaks, GB (each stage's own high-water mark): " + "; ".join(
+        f"{r['case']} {r['dof']}: " + ", ".join(f"{k} {v:.2f}" for k, v in r["stage_peaks_gb"].items())
+        for r in rows if "error" not in r))
 
 
 def _child_reference(args) -> dict:
@@ -477,7 +568,7 @@ def part_reference(args) -> None:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--parts", nargs="+", default=["reference", "agreement", "solvers", "targets"],
-                        choices=["reference", "agreement", "solvers", "targets"])
+                        choices=["reference", "agreement", "solvers", "targets", "orderings"])
     parser.add_argument("--reference-sizes", type=float, nargs="+", default=[0.15, 0.07],
                         help="element sizes of the reference machine's bodies, m")
     parser.add_argument("--eigenmodes", type=int, default=20)
@@ -486,6 +577,8 @@ def main(argv=None) -> None:
     parser.add_argument("--solver-dof", type=float, default=3e5)
     parser.add_argument("--solvers", nargs="*", default=None)
     parser.add_argument("--target-dof", type=float, nargs="+", default=[3e5, 1e6])
+    parser.add_argument("--orderings", nargs="+", default=["default", "amd", "metis", "nesdis"],
+                        help="CHOLMOD's orderings compared by --parts orderings (at each --target-dof)")
     parser.add_argument("--tmp", default=None, help="folder for the generated Abaqus files (GBs at 1M DOF)")
     args = parser.parse_args(argv)
     print(f"# bench_fem_scale: load {_load()}, {os.cpu_count()} cores")
@@ -497,11 +590,13 @@ def main(argv=None) -> None:
         part_solvers(args)
     if "targets" in args.parts:
         part_targets(args)
+    if "orderings" in args.parts:
+        part_orderings(args)
 
 
 def child(argv) -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("kind", choices=["generate", "solver", "target", "reference"])
+    p.add_argument("kind", choices=["generate", "solver", "target", "reference", "orderings"])
     p.add_argument("--reduction", default="feeddrive")
     p.add_argument("--folder", default=None)
     p.add_argument("--format", default="npz", choices=["npz", "abaqus"])
@@ -510,9 +605,13 @@ def child(argv) -> None:
     p.add_argument("--dof", type=float, default=3e5)
     p.add_argument("--element-size", type=float, default=0.05)
     p.add_argument("--eigenmodes", type=int, default=20)
+    p.add_argument("--orderings", nargs="+", default=["default"])
+    p.add_argument("--no-reset", action="store_true",
+                   help="target: never restart the high-water mark (the process's peak as /usr/bin/time "
+                        "reads it; the stage figures are then the process's peak so far)")
     a = p.parse_args(argv)
     out = {"generate": _child_generate, "solver": _child_solver, "target": _child_target,
-           "reference": _child_reference}[a.kind](a)
+           "reference": _child_reference, "orderings": _child_orderings}[a.kind](a)
     from feeddrive._util.atomicio import json_text
 
     print(json_text(out, indent=None))
