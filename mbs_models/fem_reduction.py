@@ -38,6 +38,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
@@ -321,8 +322,22 @@ class MatrixStore:
                 sp.save_npz(f"{self._folder.name}/{key}.npz", A, compressed=False)
             self._memory = {}
 
+    def put(self, key: str, matrix) -> None:
+        """Keep ``matrix`` under ``key``: on disk when spilled (no copy left in memory), else in memory."""
+        if self.spilled:
+            sp.save_npz(f"{self._folder.name}/{key}.npz", matrix, compressed=False)
+        else:
+            self._memory[key] = matrix
+
+    def discard(self, key: str) -> None:
+        """Forget the matrix kept under ``key`` by :meth:`put` (in memory and on disk)."""
+        self._memory.pop(key, None)
+        if self._folder is not None:
+            Path(f"{self._folder.name}/{key}.npz").unlink(missing_ok=True)
+
     def get(self, key: str, keep: bool = False):
-        """Matrix ``"M"`` or ``"K"`` (CSR), read back from disk when spilled (kept in memory if ``keep``)."""
+        """Matrix ``"M"``, ``"K"`` or one :meth:`put` there (CSR), read back from disk when spilled
+        (kept in memory if ``keep``)."""
         if key in self._memory:
             return self._memory[key]
         A = sp.load_npz(f"{self._folder.name}/{key}.npz").tocsr()
@@ -429,6 +444,10 @@ def craig_bampton_rbe2(mass_matrix, stiffness_matrix, nodes, boundary_nodes, bou
         K = store.get("K")
         K_ii, K_ib = split_interior(K, dof_i, dof_b, upper=True)
         del K  # spilled: out of memory while the factor is built
+        # M_ii's upper triangle for the eigen-solver, split off now (spilled: waits on disk)
+        M_ii, _ = split_interior(store.get("M"), dof_i, dof_b, with_boundary=False, upper=True)
+        store.put("M_ii", M_ii)
+        del M_ii
         t = stage("split", t)
         # ordered and permuted here, K_ii is the only copy while the factor is built (CHOLMOD)
         perm = fill_reducing_ordering(K_ii, est.solver)
@@ -454,7 +473,7 @@ def craig_bampton_rbe2(mass_matrix, stiffness_matrix, nodes, boundary_nodes, bou
             raise RuntimeError("internal error: ARPACK's shift-invert mode multiplied by K_ii")
 
         # M_ii as its upper triangle (half of it in memory beside the factor): M_ii x = U x + U^T x - D x
-        M_ii, _ = split_interior(store.get("M"), dof_i, dof_b, with_boundary=False, upper=True)
+        M_ii = store.get("M_ii")
         M_diag = M_ii.diagonal()
         M_ii_t = M_ii.T  # CSC view, no copy
 
@@ -469,6 +488,7 @@ def craig_bampton_rbe2(mass_matrix, stiffness_matrix, nodes, boundary_nodes, bou
         del v0
         m_red = vec.T @ mass_product(vec)
         del M_ii, M_ii_t, M_diag
+        store.discard("M_ii")
         cpu["arpack"] = time.process_time() - t
         t = stage("eigen", t, step=False)
         # the static modes from the same factor, one interface (6 columns) at a time
