@@ -102,6 +102,9 @@ def side_torques(machine, *, y_move=DEFAULT_Y_MOVE, a_move_deg=DEFAULT_A_MOVE_DE
     pairs = {name: p for name, p in machine.main_sub.items()}
     if not pairs:
         return {}
+    axes = {pname: machine.drives[p.main].axis for pname, p in pairs.items()}
+    shares = {axis: axis_torque_shares(machine, axis) for axis in set(axes.values())}
+    side_share = {pname: shares[axes[pname]][p.main] + shares[axes[pname]][p.sub] for pname, p in pairs.items()}
     plan = plan_moves(machine, y_move, tuple(math.radians(float(a)) for a in a_move_deg), t_T=t_T)
     t = np.arange(0.0, plan.t_E + machine.sampling.position_cycle, machine.sampling.position_cycle)
     best: dict[str, SideTorque] = {}
@@ -116,9 +119,7 @@ def side_torques(machine, *, y_move=DEFAULT_Y_MOVE, a_move_deg=DEFAULT_A_MOVE_DE
                 done[key] = model.feedforward(t, traj["Y"], traj["A"])
             ff = done[key]
             for pname, p in pairs.items():
-                axis = machine.drives[p.main].axis
-                shares = axis_torque_shares(machine, axis)
-                M_s = (shares[p.main] + shares[p.sub]) * np.asarray(ff[f"M_{axis}"], float)
+                M_s = side_share[pname] * np.asarray(ff[f"M_{axes[pname]}"], float)
                 w = p.weighting
                 against = np.maximum((1.0 - w) * M_s, -w * M_s)
                 k = int(np.argmax(against))
