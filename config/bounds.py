@@ -119,7 +119,9 @@ BOUNDS: Mapping[str, Bound] = {
     "y_axis.guide_shoe_spacing": _n(1e-3, 100, 0.05, 3, "m"),
     "y_axis.weight_compensation": _n(0, 1e8, 0, 1e6, "N"),
     "y_axis.guide_coulomb": _n(0, 1e7, 0, 1e4, "N"),
-    "y_axis.coulomb_velocity": _n(1e-9, 1.0, 1e-5, 1e-2, "m/s"),
+    # pre-sliding of rolling guides, nuts and bearings: micrometres (docs/references.md)
+    "y_axis.presliding_range": _n(1e-9, 1e-2, 1e-7, 1e-4, "m"),
+    "y_axis.presliding_damping": _n(0, 1e9, 0, 1e6, "N s/m"),
     # ball screw of each Y drive: steel screws of 8-200 mm and up to 10 m are what is built
     "y_axis.screw.length": _n(1e-2, 50, 0.1, 10, "m"),
     "y_axis.screw.diameter": _n(1e-3, 1.0, 8e-3, 0.2, "m"),
@@ -141,7 +143,8 @@ BOUNDS: Mapping[str, Bound] = {
     "a_axis.max_jerk": _n(1e-3, 1e8, 0.1, 1e5, "rad/s^3"),
     "a_axis.range[*]": _n(-1e6, 1e6, -3600, 3600, "deg"),
     "a_axis.bearing_coulomb": _n(0, 1e7, 0, 1e4, "N m"),
-    "a_axis.coulomb_velocity": _n(1e-9, 10, 1e-5, 0.1, "rad/s"),
+    "a_axis.presliding_range": _n(1e-10, 1e-1, 1e-7, 1e-3, "rad"),
+    "a_axis.presliding_damping": _n(0, 1e9, 0, 1e6, "N m s/rad"),
     # bodies
     "slide.mass": _MASS,
     "slide.screw_distance": _n(1e-3, 100, 0.1, 10, "m"),
@@ -168,9 +171,11 @@ BOUNDS: Mapping[str, Bound] = {
     "lumped.c_N_y": _n(-100, 100, -5, 5, "m", zero_ok=True),
     "lumped.F_W": _n(0, 1e8, 0, 1e6, "N"),
     "lumped.F_c": _n(0, 1e7, 0, 1e4, "N"),
-    "lumped.v_c": _n(1e-9, 1.0, 1e-5, 1e-2, "m/s"),
+    "lumped.z_F": _n(1e-9, 1e-2, 1e-7, 1e-4, "m"),
+    "lumped.d_F": _n(0, 1e9, 0, 1e6, "N s/m"),
     "lumped.T_c": _n(0, 1e7, 0, 1e4, "N m"),
-    "lumped.w_c": _n(1e-9, 10, 1e-5, 0.1, "rad/s"),
+    "lumped.z_T": _n(1e-10, 1e-1, 1e-7, 1e-3, "rad"),
+    "lumped.d_T": _n(0, 1e9, 0, 1e6, "N m s/rad"),
     # drives
     "drives.*.axis": _CHOICE,
     "drives.*.location": _CHOICE,

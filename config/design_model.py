@@ -19,8 +19,8 @@ once, from the detailed data (:func:`derived_lumped`):
 ``d_G``    ``a_axis.gear_damping`` (per side) times the A sides
 ``d_MY``   0 (the motors' own viscous friction is not a key of the machine); ``d_MA`` 0
 ``F_W``    ``y_axis.weight_compensation``
-``F_c``    ``y_axis.guide_coulomb``, ``v_c`` its ``coulomb_velocity``
-``T_c``    ``a_axis.bearing_coulomb``, ``w_c`` its ``coulomb_velocity``
+``F_c``    ``y_axis.guide_coulomb``, ``z_F`` its ``presliding_range``, ``d_F`` its ``presliding_damping``
+``T_c``    ``a_axis.bearing_coulomb``, ``z_T`` its ``presliding_range``, ``d_T`` its ``presliding_damping``
 ``g``      ``environment.gravity``
 =========  ==========================================================================
 
@@ -46,7 +46,7 @@ __all__ = ["DESIGN_KEYS", "derived_lumped", "design_lumped", "design_position", 
 
 #: The keys of the design model (YAModel keywords, ``g`` from the environment aside).
 DESIGN_KEYS = ("J_MY", "p", "c_N", "m_Y", "m_L", "J_L", "e", "i_G", "c_G", "J_MA", "d_y", "d_L", "d_N", "d_G",
-               "d_MY", "d_MA", "F_W", "F_c", "v_c", "T_c", "w_c")
+               "d_MY", "d_MA", "F_W", "F_c", "z_F", "d_F", "T_c", "z_T", "d_T")
 
 
 def design_position(machine) -> float:
@@ -85,9 +85,11 @@ def derived_lumped(machine, y_pos: float | None = None) -> dict[str, float]:
         "d_MA": 0.0,
         "F_W": ya.weight_compensation,
         "F_c": ya.guide_coulomb,
-        "v_c": ya.coulomb_velocity,
+        "z_F": ya.presliding_range,
+        "d_F": ya.presliding_damping,
         "T_c": aa.bearing_coulomb,
-        "w_c": aa.coulomb_velocity,
+        "z_T": aa.presliding_range,
+        "d_T": aa.presliding_damping,
         "g": machine.environment.gravity,
     }
 

@@ -99,11 +99,13 @@ class Machine:
         """The Coulomb friction of ``axis`` as one friction element (:mod:`feeddrive.physics.friction`):
         ``"Y"`` the guides of the whole slide (``y_axis.guide_coulomb``, N, against the slide's
         velocity), ``"A"`` both bearings (``a_axis.bearing_coulomb``, N m, against the bridge's
-        rate), each with its ``coulomb_velocity``."""
+        rate), each with its ``presliding_range`` and ``presliding_damping``."""
         if axis == "Y":
-            return CoulombFriction(self.y_axis.guide_coulomb, self.y_axis.coulomb_velocity)
+            ya = self.y_axis
+            return CoulombFriction(ya.guide_coulomb, ya.presliding_range, ya.presliding_damping)
         if axis == "A":
-            return CoulombFriction(self.a_axis.bearing_coulomb, self.a_axis.coulomb_velocity)
+            aa = self.a_axis
+            return CoulombFriction(aa.bearing_coulomb, aa.presliding_range, aa.presliding_damping)
         raise ValueError(f"Machine.friction: unknown axis {axis!r}; expected 'Y' or 'A'")
 
     def axis_limits(self, axis: str) -> AxisLimits:
@@ -176,8 +178,7 @@ class Machine:
     def without_coulomb_friction(self) -> "Machine":
         """A copy without Coulomb friction: the guides' and bearings' Coulomb terms, their lumped
         twins and the feedforward's compensation (``control.friction_ffw``) zero; the viscous
-        friction stays. The machine a linearisation at rest sees (and the benchmarks' machine
-        where they compare with one)."""
+        friction stays (the machine of the comparisons with a machine without it)."""
         values = {"y_axis.guide_coulomb": 0.0, "a_axis.bearing_coulomb": 0.0,
                   **{f"drives.{n}.control.friction_ffw": 0.0 for n in self.drives}}
         data = self.to_dict()
@@ -346,6 +347,19 @@ def _check_range(value, check: str, src: str, key: str) -> None:
         _fail(src, key, f"expected {what} finite number{rng}, got {value!r}")
 
 
+#: keys of earlier versions of the file format and what replaced them
+REMOVED_KEYS = {
+    "y_axis.coulomb_velocity": "the Coulomb friction has no regularisation velocity; its pre-sliding is "
+                               "y_axis.presliding_range (m) and y_axis.presliding_damping (N s/m)",
+    "a_axis.coulomb_velocity": "the Coulomb friction has no regularisation velocity; its pre-sliding is "
+                               "a_axis.presliding_range (rad) and a_axis.presliding_damping (N m s/rad)",
+    "lumped.v_c": "the Coulomb friction has no regularisation velocity; its pre-sliding is lumped.z_F (m) and "
+                  "lumped.d_F (N s/m)",
+    "lumped.w_c": "the Coulomb friction has no regularisation velocity; its pre-sliding is lumped.z_T (rad) and "
+                  "lumped.d_T (N m s/rad)",
+}
+
+
 def _build(cls, data, src: str, key: str):
     """Build dataclass ``cls`` from the TOML table ``data`` (strict: unknown/missing keys fail)."""
     where = key or "top level"
@@ -354,6 +368,10 @@ def _build(cls, data, src: str, key: str):
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "source"}
     unknown = sorted(set(data) - set(fields))
+    for name in unknown:
+        sub = f"{key}.{name}" if key else name
+        if sub in REMOVED_KEYS:
+            _fail(src, sub, f"no longer a key: {REMOVED_KEYS[sub]}")
     if unknown:
         _fail(src, f"{key}.{unknown[0]}" if key else unknown[0],
               f"unknown key in {where}; expected one of: {', '.join(fields)}")

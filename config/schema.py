@@ -161,7 +161,11 @@ class YAxisCfg:
     weight_compensation: float = _num("nonnegative", "N, counterbalance force on the slide, up, whole slide", 0.0)
     guide_coulomb: float = _num("nonnegative", "N, Coulomb friction of the guides, whole slide", 0.0)
     guide_shoe_spacing: float = _num("nonnegative", "m, upper to lower guide shoe of a column; 0: structure.slide.beam_height", 0.0)
-    coulomb_velocity: float = _num(doc="m/s, regularisation of the Coulomb friction (linear below)", default=1e-3)
+    presliding_range: float = _num(doc="m, pre-sliding range of the guides' Coulomb friction: the bristle deflection "
+                                       "at which they slide (bristle stiffness guide_coulomb / presliding_range)",
+                                   default=5e-6)
+    presliding_damping: float = _num("nonnegative", "N s/m, damping of the guides' bristles while they stick, "
+                                                    "whole slide", 0.0)
     screw: ScrewCfg | None = field(default=None, metadata={"doc": "ball-screw geometry (stiffness vs nut position)"})
     travel: tuple[float, ...] = field(default=(), metadata={"doc": "[min, max] m of the slide; [] unlimited"})
 
@@ -191,7 +195,11 @@ class AAxisCfg:
     max_acceleration: float = _num(doc="rad/s^2")
     max_jerk: float = _num(doc="rad/s^3")
     bearing_coulomb: float = _num("nonnegative", "N m, Coulomb friction of both bearings together", 0.0)
-    coulomb_velocity: float = _num(doc="rad/s, regularisation of the Coulomb friction (linear below)", default=1e-3)
+    presliding_range: float = _num(doc="rad, pre-sliding range of the bearings' Coulomb friction: the bristle "
+                                       "deflection at which they slide (bristle stiffness bearing_coulomb / "
+                                       "presliding_range)", default=1e-5)
+    presliding_damping: float = _num("nonnegative", "N m s/rad, damping of the bearings' bristles while they stick, "
+                                                    "both together", 0.0)
     range: tuple[float, ...] = field(default=(), metadata={"doc": "[min, max] deg of the A axis; [] unlimited"})
 
 
@@ -234,9 +242,11 @@ class LumpedCfg:
                                       "c_N where no move gives one (default: mid-travel)", None)
     F_W: float | None = _num("nonnegative", "N, counterbalance force on the slide (up)", None)
     F_c: float | None = _num("nonnegative", "N, Coulomb friction of the Y guides", None)
-    v_c: float | None = _num(doc="m/s, its regularisation velocity", default=None)
+    z_F: float | None = _num(doc="m, its pre-sliding range", default=None)
+    d_F: float | None = _num("nonnegative", "N s/m, its bristle damping", None)
     T_c: float | None = _num("nonnegative", "N m, Coulomb friction of the A bearings", None)
-    w_c: float | None = _num(doc="rad/s, its regularisation velocity", default=None)
+    z_T: float | None = _num(doc="rad, its pre-sliding range", default=None)
+    d_T: float | None = _num("nonnegative", "N m s/rad, its bristle damping", None)
 
 
 @dataclass(frozen=True)

@@ -11,9 +11,11 @@ with ``v``, ``a`` the NC's central differences of its fine-interpolated setpoint
 and ``share`` the drive's share of the axis torque (:func:`feeddrive.config.statics.axis_torque_shares`); the friction
 term (``control.friction_ffw``, default 0: off) compensates the Coulomb friction of the axis,
 ``F`` the friction element (:mod:`feeddrive.physics.friction`, the law the plant applies) of the lumped
-design model (:meth:`Machine.lumped`: ``F_c``, ``v_c`` for Y, ``T_c``, ``w_c`` for A; derived from
-``y_axis.guide_coulomb``, ``a_axis.bearing_coulomb`` and their ``coulomb_velocity``) along the
-interpolated speed, as the exact feedforward's.
+design model (:meth:`Machine.lumped`: ``F_c``, ``z_F``, ``d_F`` for Y, ``T_c``, ``z_T``, ``d_T`` for A;
+derived from ``y_axis.guide_coulomb``, ``a_axis.bearing_coulomb`` and their ``presliding_range`` and
+``presliding_damping``) along the interpolated speed from rest, as the exact feedforward's: the
+sliding force once the motion has travelled the pre-sliding range, reached through the law's
+pre-sliding from rest (no step).
 
 Time alignment (:func:`default_timing`), per axis from its guide drive, with cycles T_c, T_n, T_p
 and the dead times d_m (measurement) and d_c (computation) of each loop::
@@ -184,8 +186,9 @@ def drive_setpoint_arrays(machine, pars: Mapping[str, DrivePars], setpoints: Axi
     else:
         v = v_a = a = np.zeros_like(tau)
     lp = machine.lumped()
-    f_c, v_c = (lp["F_c"], lp["v_c"]) if axis == "Y" else (lp["T_c"], lp["w_c"])
-    friction = CoulombFriction(f_c, v_c).along(t_a, [v_a])[0]  # N (Y) or N m (A), load side
+    law = (CoulombFriction(lp["F_c"], lp["z_F"], lp["d_F"]) if axis == "Y"
+           else CoulombFriction(lp["T_c"], lp["z_T"], lp["d_T"]))
+    friction = law.along(t_a, [v_a])[0]  # N (Y) or N m (A), load side, from rest at t_a[0]
     J = rigid_axis_inertia(machine, axis)
     shares = axis_torque_shares(machine, axis)
     for n in names:

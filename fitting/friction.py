@@ -16,9 +16,9 @@ The model of a run at speed ``v`` and pose ``(y, A)``:
 ``T_hold`` the direction-independent part, the sum of the axis's holding torques at rest at that
 pose (the rigid Exudyn machine's static solution, :func:`holding_torque`: on Y the weight of slide
 and bridge less the counterbalance, on A the bridge's weight on its eccentricity, ``m_L g e cos A``; the main-sub
-tension cancels in the sum), ``F`` the axis' Coulomb friction element (:meth:`Machine.friction`:
-``y_axis.guide_coulomb``, ``a_axis.bearing_coulomb`` with their ``coulomb_velocity``, the law
-every engine applies), ``d`` the viscous friction (``y_axis.guide_friction``,
+tension cancels in the sum), ``F`` the sliding force of the axis' Coulomb friction element
+(:meth:`Machine.friction`: ``y_axis.guide_coulomb``, ``a_axis.bearing_coulomb``, the law every
+engine applies, :meth:`~feeddrive.physics.friction.CoulombFriction.sliding_force`), ``d`` the viscous friction (``y_axis.guide_friction``,
 ``a_axis.bearing_friction``) and ``k`` the load-to-motor factor (``pitch / 2 pi`` on Y, ``1 / i_G``
 on A). So the runs in both directions separate the direction-independent part from the Coulomb
 and viscous parts, and runs at several A angles separate the eccentric weight.
@@ -153,5 +153,5 @@ def friction_torques(machine, fm: FrictionMeasurement) -> np.ndarray:
         key = (p.y, p.a_deg)
         if key not in held:
             held[key] = holding_torque(machine, fm.axis, p)
-        out[i] = held[key] + k * (float(law.value(v)) + d * v)
+        out[i] = held[key] + k * (float(law.sliding_force(v)) + d * v)
     return out

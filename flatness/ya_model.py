@@ -45,10 +45,10 @@ _MAY_BE_ZERO = frozenset({"e"})
 
 #: Keywords of :class:`YAModel` outside the symbolic derivation (finite, >= 0) and their defaults:
 #: the counterbalance force ``F_W`` (N, up, on the slide), the Coulomb friction of the Y guides
-#: ``F_c`` (N) and of the A bearings ``T_c`` (N m) with their regularisation velocities ``v_c``
-#: (m/s) and ``w_c`` (rad/s), both > 0.
-EXTERNAL_PARAMETERS = {"F_W": 0.0, "F_c": 0.0, "v_c": 1e-3, "T_c": 0.0, "w_c": 1e-3}
-_POSITIVE_EXTERNAL = frozenset({"v_c", "w_c"})
+#: ``F_c`` (N) and of the A bearings ``T_c`` (N m) with their pre-sliding ranges ``z_F`` (m) and
+#: ``z_T`` (rad), both > 0, and bristle dampings ``d_F`` (N s/m) and ``d_T`` (N m s/rad).
+EXTERNAL_PARAMETERS = {"F_W": 0.0, "F_c": 0.0, "z_F": 5e-6, "d_F": 0.0, "T_c": 0.0, "z_T": 1e-5, "d_T": 0.0}
+_POSITIVE_EXTERNAL = frozenset({"z_F", "z_T"})
 
 _REST_TOLERANCE = 1e-9      # |derivative at t[0]| <= this * max |derivative| counts as rest
 _FORCING_TOLERANCE = 1e-12  # interpolation error of the zero-dynamics forcing, relative
@@ -124,17 +124,18 @@ class YAModel:
         positive, that output has relative degree 3 and a stable zero dynamics.
     g : float, optional
         Gravity, m/s^2, acting along -y. Default 9.81.
-    F_W, F_c, v_c, T_c, w_c : float, optional
+    F_W, F_c, z_F, d_F, T_c, z_T, d_T : float, optional
         Counterbalance force on the slide (N, up), Coulomb friction of the Y guides (N) and the A
-        bearings (N m) with their regularisation velocities (m/s, rad/s): the friction elements
-        :attr:`friction` (:mod:`feeddrive.physics.friction`). Default 0 (1e-3 for the velocities).
+        bearings (N m) with their pre-sliding ranges (m, rad) and bristle dampings (N s/m,
+        N m s/rad): the friction elements :attr:`friction` (:mod:`feeddrive.physics.friction`).
+        Default 0 (the ranges 5e-6 m and 1e-5 rad).
     friction_coupling : {"exact", "quasi_static"}, optional
         How the feedforward's couplings carry the friction force ``f`` on top: ``"exact"`` (the
         default, the model's inverse) integrates ``c s + d s' = f`` through a damped coupling;
         ``"quasi_static"`` takes ``s = f / c``, leaving out the damper's lag ``d / c``. Where a
-        load's speed crosses the regularisation velocity the law's slope jumps, and the exact
-        form answers with a torque spike ``J f'-jump / (d r)`` that lasts ``d / c`` (47 us, 113 N m
-        per m/s^2 of the acceleration there on the reference machine's Y axis): a torque setpoint
+        load's friction breaks away (its bristle reaches the pre-sliding range) the force's rate
+        jumps from ``sigma_0 v`` to 0, and the exact form answers with a torque spike
+        ``J f'-jump / (d r)`` that lasts ``d / c`` (47 us on the reference machine's Y axis): a torque setpoint
         sampled once per current cycle cannot carry it, so the drives' setpoints and the
         transition-time planning of the moves take the quasi-static form
         (:func:`feeddrive.simulation.moves.design_model_for_move`; the exact one's spikes, caught
@@ -188,8 +189,8 @@ class YAModel:
         self._external = external
         self._F_W = external["F_W"]
         #: the friction elements of the Y guides (on y) and the A bearings (on phi_L)
-        self.friction = (CoulombFriction(external["F_c"], external["v_c"]),
-                         CoulombFriction(external["T_c"], external["w_c"]))
+        self.friction = (CoulombFriction(external["F_c"], external["z_F"], external["d_F"]),
+                         CoulombFriction(external["T_c"], external["z_T"], external["d_T"]))
         self._cache = cache if cache is not None else CodeCache()
         self.screw_damped = self._params["d_N"] > 0
         self.gear_damped = self._params["d_G"] > 0
@@ -238,9 +239,9 @@ class YAModel:
     def coulomb(self, dy, dphi_L, state=None):
         """Coulomb friction ``(F_f, T_f)`` of the guides (N, on the slide) and the bearings (N m, on
         the bridge) at the speeds ``dy`` (m/s), ``dphi_L`` (rad/s), in the sense of the motion: the
-        friction elements :attr:`friction` (:mod:`feeddrive.physics.friction`; linear below ``v_c`` and
-        ``w_c``, saturated beyond, the machine's law), docs/lumped_model.md. ``state``: the
-        elements' internal states (default: at rest)."""
+        friction elements :attr:`friction` (:mod:`feeddrive.physics.friction`: Coulomb friction with
+        pre-sliding, the machine's law), docs/lumped_model.md. ``state``: the elements' internal
+        states, the bristle deflections (default: at rest, unloaded)."""
         fy, fa = self.friction
         zy, za = self._friction_states(state)
         return fy.value(dy, zy), fa.value(dphi_L, za)
@@ -467,13 +468,15 @@ class YAModel:
         return tuple(a[::m] for a in xi)
 
     # ---- forward simulation -----------------------------------------------------------------
-    def rhs(self, x, M_Y: float, M_A: float) -> list:
-        """State derivative ``f(x) + g_Y M_Y + g_A M_A`` (paper eq. 10a) at one state (8,)."""
+    def rhs(self, x, M_Y: float, M_A: float, state=None) -> list:
+        """State derivative ``f(x) + g_Y M_Y + g_A M_A`` (paper eq. 10a) at one state (8,);
+        ``state`` the friction elements' internal states, the bristle deflections (as
+        :meth:`coulomb`; default: at rest, unloaded)."""
         x = list(x)
         x[0] += self._phi_shift
         par = self._par(PARAMETER_ORDER)
         out = list(self._rhs(*x, M_Y + self.k * self._F_W, M_A, *par))
-        acc = self._friction_accelerations(x, par)
+        acc = self._friction_accelerations(x, par, state)
         if acc is not None:
             for i in range(4):
                 out[2 * i + 1] += acc[i]

@@ -35,6 +35,8 @@ Parts
   floating bearing (y, z); rotations free; together a revolute joint about A (non-redundant for
   the rigid bridge). Bearing friction ``bearing_friction`` as rotational damping, half per bearing
   (torsional spring-dampers, also the rotary encoders: continuous angle bridge vs slide).
+* **Coulomb friction** of the guides and the bearings with its pre-sliding: compiled connectors
+  per guide column and bearing (:mod:`.friction_connectors`).
 * **Workpiece**: rigid, so that structure + workpiece have ``bridge.mass``, COM at
   ``bridge.eccentricity`` and inertia ``bridge.inertia`` (see :mod:`.rigid_bodies`); in the rigid
   variant merged with the bridge into one rigid body, in the flexible variant a rigid body fixed
@@ -65,6 +67,7 @@ import exudyn as exu
 import exudyn.itemInterface as eii
 
 from .backlash import DeadBand
+from .friction_connectors import add_friction_connectors
 from .equilibrium import LOCK_STIFFNESS_FACTOR, bring_to_rest, solve_equilibrium
 from .fem_mesh import _bridge_regions, _slide_regions
 from .fem_modal import BRIDGE_INTERFACES, SLIDE_INTERFACES, SLIDE_NUT_CENTRE
@@ -292,7 +295,7 @@ def build_machine(machine, pose: Pose = Pose(), model: str = "rigid",
                                               meshes_per_side[cfg.location], damping)
 
     _add_weight_compensation(model)
-    _add_coulomb_friction(model)
+    add_friction_connectors(model)
     mbs.Assemble()
     _zero_torsional_offsets(model)
     add_sensors(model)
@@ -349,45 +352,6 @@ def _add_bearings(model: MachineModel, damping: bool) -> dict:
             damping=0.5 * aa.bearing_friction if damping else 0.0))
         points[side] = p
     return points
-
-
-def _add_coulomb_friction(model: MachineModel) -> None:
-    """The Coulomb friction of the Y guides and the A bearings, the machine's friction elements
-    (:meth:`Machine.friction`, :mod:`feeddrive.physics.friction`), each as a compiled
-    ``ObjectConnectorCoordinateSpringDamperExt`` with the element's parameters (no user function):
-    ``F = F_c v / v_c`` for ``|v| <= v_c``, ``F_c sign(v)`` beyond, against the relative velocity
-    ``v``. Half of each element per side, where the friction arises: the guides' on each guide
-    column of the slide (its y against ground, N), the bearings' on each bearing (the bridge's
-    rotation about x against the slide's, N m). The coordinates are those of a node with
-    Tait-Bryan angles: the rigid part's own node, or on a flexible part the rigid interface body of
-    the column or bearing (the reference node of a modal body has Euler parameters, no angle
-    coordinate). ``model.coulomb`` names them (``guides_left``, ..., ``bearings_right``) for the
-    linearisation, which leaves them out (no friction at rest, docs/mbs_model.md)."""
-    mbs, m = model.mbs, model.machine
-    slide, bridge = model.parts["slide"], model.parts["bridge"]
-
-    def node(part, interface):
-        if not part.flexible:
-            return part.node
-        return mbs.GetObject(part.interface_body(mbs, interface))["nodeNumber"]
-
-    pairs = []
-    guides, bearings = m.friction("Y"), m.friction("A")
-    if guides.active:
-        ground = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=mbs.AddNode(eii.NodePointGround()), coordinate=1))
-        for side in SIDES:
-            pairs.append((f"guides_{side}", ground,
-                          mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node(slide, f"column_{side}"), coordinate=1)),
-                          guides.scaled(0.5)))
-    if bearings.active:
-        for side in SIDES:
-            pairs.append((f"bearings_{side}",
-                          mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node(slide, f"bearing_{side}"), coordinate=3)),
-                          mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node(bridge, side), coordinate=3)),
-                          bearings.scaled(0.5)))
-    for name, m0, m1, element in pairs:
-        model.coulomb[name] = mbs.AddObject(eii.ObjectConnectorCoordinateSpringDamperExt(
-            name=f"coulomb_{name}", markerNumbers=[m0, m1], **element.connector_parameters()))
 
 
 def _add_weight_compensation(model: MachineModel) -> None:

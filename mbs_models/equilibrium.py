@@ -31,6 +31,7 @@ import numpy as np
 import exudyn as exu
 
 from ..config.statics import holding_torques, split_pair, tension_at_start
+from .friction_connectors import set_friction_active, stick_at_current_state
 from .machine_model import DriveHandle, MachineModel, ModelAssemblyError, apply_motor_torque
 
 __all__ = ["LOCK_STIFFNESS_FACTOR", "PAIR_TORQUE_TOLERANCE", "copy_state", "set_state_as_initial", "static_settings",
@@ -125,7 +126,9 @@ def solve_equilibrium(model: MachineModel, motor_offsets: Mapping[str, float] | 
     holding torques (N m, motor side, drive order; the subs' also in :attr:`MachineModel.
     sub_torques`); the motors are free afterwards (drive them with the holding torques to stay).
     The penalty locks yield by load / (``LOCK_STIFFNESS_FACTOR`` x the supporting stiffness): the
-    held motor positions are read from the encoders, not assumed.
+    held motor positions are read from the encoders, not assumed. The friction connectors are off
+    during the solve and stick, unloaded, at the solution
+    (:func:`~.friction_connectors.stick_at_current_state`).
     """
     mbs = model.mbs
     offsets = dict(motor_offsets or {})
@@ -139,6 +142,7 @@ def solve_equilibrium(model: MachineModel, motor_offsets: Mapping[str, float] | 
         d.lock_target = base + float(offsets.get(name, 0.0))
     if model.dead_band is not None:
         model.dead_band.set_active(False)
+    set_friction_active(model, False)  # the bristles carry nothing at rest (stuck below)
     tau = dict(model.sub_torques)
     if any(sub not in tau for _, sub, _, _ in pairs):  # first guess: the rigid machine's closed form
         closed = holding_torques(model.machine, model.pose.a)
@@ -167,6 +171,8 @@ def solve_equilibrium(model: MachineModel, motor_offsets: Mapping[str, float] | 
     if model.dead_band is not None:
         _seat_meshes(model)
         model.dead_band.set_active(True)
+    set_friction_active(model, True)
+    stick_at_current_state(model, initial=False)
     set_state_as_initial(mbs)
     model.sub_torques = {n: float(holding[names.index(n)]) for n in subs}
     model.holding_torques = holding

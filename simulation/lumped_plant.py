@@ -7,11 +7,12 @@ with a zero-order hold at the bank's current cycle (exact for the held cycle-mea
 bank returns) and stepped alternately with :meth:`ControllerBank.step`.
 
 Optional friction (``LinearPlant.friction``): per entry ``(i, element, m)`` a friction element
-(:class:`feeddrive.physics.friction.CoulombFriction`) acting on the velocity state ``x_i`` of a body of
-mass (or inertia) ``m``, the acceleration ``-F(x_i) / m``; the element's step (:meth:`~feeddrive.
-friction.CoulombFriction.step`) at the start of each plant step, its force held over the step
-(explicit; stable while ``max_slope / m`` times the step is well below 1, 1e-2 for the reference
-machine).
+(:class:`feeddrive.physics.friction.CoulombFriction`, Coulomb friction with pre-sliding) acting on
+the velocity state ``x_i`` of a body of mass (or inertia) ``m``, the acceleration ``-F / m``; the
+element's step (:meth:`~feeddrive.physics.friction.CoulombFriction.step`) per plant step with the
+velocity of the step's start held, its bristle state carried from step to step (starting
+unloaded), its force held over the step (explicit, symplectic; accurate while ``sigma_0 T^2 / m``
+and ``sigma_1 T / m`` are well below 1: below 1e-3 for the reference machine's axes).
 """
 from __future__ import annotations
 

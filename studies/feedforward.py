@@ -12,12 +12,13 @@ The lumped model of a machine is its design model (:meth:`feeddrive.Machine.lump
 the detailed data, ``[lumped]`` overrides applied, ``c_N`` in the middle of the move's Y travel);
 the figures name its source and every override (``design_model``).
 
-Where the speed of a load crosses the regularisation velocity of its Coulomb friction the law's
-slope changes: the feedforward torque jumps there and, behind a damped coupling, a transient of
-the coupling's time constant ``d / c`` (about 50 us) follows. A torque sampled on the move's grid
-cannot carry either; the forward check therefore runs on the move's grid refined there (the
-crossing on a sample, steps of ``0.05 d / c`` over ``20 d / c``), the torques between the samples
-interpolated by quintic splines that break at the crossings.
+Where the Coulomb friction of a load breaks away (its bristle reaches the pre-sliding range and
+the contact slides) the force's rate jumps from ``sigma_0 v`` to 0: the feedforward torque jumps
+there and, behind a damped coupling, a transient of the coupling's time constant ``d / c`` (about
+50 us) follows. A torque sampled on the move's grid cannot carry either; the forward check
+therefore runs on the move's grid refined there (the break-away on a sample, steps of
+``0.05 d / c`` over ``20 d / c``), the torques between the samples interpolated by quintic splines
+that break at the break-aways.
 """
 from __future__ import annotations
 
@@ -188,9 +189,10 @@ def _machine_inputs(machine, y_move):
 
 
 def _friction_crossings(model, plan, t) -> list[tuple[float, float]]:
-    """``(time, coupling time constant d / c)`` of every crossing of a friction element's
-    regularisation velocity by its load's planned speed (the crossing to 1e-15 s by Brent's method
-    on the plan)."""
+    """``(time, coupling time constant d / c)`` of every break-away of a friction element along its
+    load's planned motion: where the stick force from rest, ``sigma_0 (x - x(t_0)) + sigma_1 v``,
+    first reaches ``+-F_c`` (to 1e-15 s by Brent's method on the plan); a rest-to-rest move does
+    not reverse, so the element slides from there to the end."""
     from scipy.optimize import brentq
 
     par = model.parameters
@@ -199,10 +201,17 @@ def _friction_crossings(model, plan, t) -> list[tuple[float, float]]:
                               (1, model.friction[1], par["d_G"] / par["c_G"])):
         if not element.active:
             continue
-        speed = lambda s: abs(float(plan(np.array([s]))[row][1][0])) - element.velocity  # noqa: E731
-        g = np.abs(plan(t)[row][1]) - element.velocity
-        for i in np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0):
-            out.append((brentq(speed, t[i], t[i + 1], xtol=1e-15), tau))
+        x0 = float(plan(t[:1])[row][0][0])
+
+        def excess(jet):
+            return np.abs(element.stiffness * (jet[0] - x0) + element.damping * jet[1]) - element.force
+
+        g = excess(plan(t)[row])
+        first = np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)
+        if first.size:
+            i = int(first[0])
+            out.append((brentq(lambda s: float(excess(plan(np.array([s]))[row])[0]), t[i], t[i + 1], xtol=1e-15),
+                        tau))
     return out
 
 

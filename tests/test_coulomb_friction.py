@@ -1,7 +1,7 @@
-"""Regularised Coulomb friction of the Y guides and the A bearings, and its compensation.
+"""Coulomb friction with pre-sliding of the Y guides and the A bearings, and its compensation.
 
 Analytic references: the force balance of a slide pushed by a constant force (below the friction
-force it creeps at the regularisation's velocity ``v = v_c F / F_c``; above it accelerates with
+force it stands on the bristle, displaced by ``F / sigma_0``; above it accelerates with
 ``(F - F_c) / m``), the exact inversion of the lumped model (its forward simulation under the
 feedforward follows the planned outputs), and the steady sliding balance ``M = k F_c`` of a
 constant-velocity segment.
@@ -20,14 +20,17 @@ from feeddrive.config.pose import Pose
 from feeddrive.simulation.exudyn_engine import simulate
 from feeddrive.simulation.lumped_plant import machine_plant
 
-F_C, V_C = 300.0, 1e-3  # N, m/s: guide Coulomb friction and its regularisation (test values)
+#: guide Coulomb friction, its pre-sliding range and bristle damping (test values: the damping
+#: settles the slide on the bristle, 17 Hz, at a damping ratio of 0.53)
+F_C, Z_C, D_C = 300.0, 5e-6, 6e5  # N, m, N s/m
 
 
 @pytest.fixture(scope="module")
 def machine():
     # viscous guide friction off so that the balance is the Coulomb law alone; the reference
     # machine's A-bearing friction and the compensation off, so that only the guides' law acts
-    return fd.load_machine("reference").with_values({"y_axis.guide_coulomb": F_C, "y_axis.coulomb_velocity": V_C,
+    return fd.load_machine("reference").with_values({"y_axis.guide_coulomb": F_C, "y_axis.presliding_range": Z_C,
+                                                     "y_axis.presliding_damping": D_C,
                                                      "y_axis.guide_friction": 0.0, "a_axis.bearing_coulomb": 0.0,
                                                      "axes.Y.control.friction_ffw": 0.0,
                                                      "axes.A.control.friction_ffw": 0.0})
@@ -52,31 +55,41 @@ def _m_eff(machine):
                                                           for n in machine.axis_drives("Y")) / k ** 2
 
 
-def test_below_breakaway_the_slide_creeps_at_the_regularisation_velocity(machine):
+def test_below_breakaway_the_slide_stands_on_the_bristle(machine):
+    """Pushed by 200 N (2/3 of F_c) the slide sticks: the bristles carry the push (within 3 % at
+    150 ms, measured 1.2 %: the pre-sliding resonance, 17 Hz at a damping ratio 0.53, has decayed,
+    the machine's slower vibration not yet), and the slide settles at F / sigma_0 = 3.33 um (within 3 % over the last
+    30 ms: the scale, on the slide away from the guides' coordinate, also reads the slide's pitch
+    on its guides, measured 1.2 %), never travelling its pre-sliding range."""
+    import exudyn as exu
+
     (t, y), model = _push(machine, 200.0, 0.15)
-    # time constant m_eff v_c / F_c = 18 ms: after 150 ms (8 of them) the creep is steady; its
-    # velocity from a line through the last 30 ms, to 1 % (the screw vibration's share)
     late = t > 0.12
-    v = np.polyfit(t[late], y[late], 1)[0]
-    assert v == pytest.approx(V_C * 200.0 / F_C, rel=0.01)
+    dy = y - y[0]
+    np.testing.assert_allclose(dy[late], 200.0 * Z_C / F_C, rtol=0.03)
+    assert np.max(np.abs(dy)) < Z_C
     assert {"guides_left", "guides_right"} <= set(model.coulomb)
+    carried = sum(float(np.atleast_1d(model.mbs.GetObjectOutput(c, exu.OutputVariableType.Force))[0])
+                  for n, c in model.coulomb.items() if n.startswith("guides"))
+    assert abs(carried) == pytest.approx(200.0, rel=0.03)
 
 
 def test_above_breakaway_the_slide_accelerates_with_the_force_less_friction(machine):
     (t, y), _ = _push(machine, 900.0, 0.08)
-    # sliding (v > v_c) after ~6 ms; the parabola through 20..80 ms gives the mean acceleration
+    # sliding after ~3 ms (the pre-sliding range travelled); the parabola through 20..80 ms gives the mean acceleration
     late = t > 0.02
     a = 2.0 * np.polyfit(t[late], y[late], 2)[0]
     assert a == pytest.approx((900.0 - F_C) / _m_eff(machine), rel=0.01)
 
 
-def test_linearisation_at_rest_leaves_the_friction_out(machine):
+def test_linearisation_about_sliding_leaves_the_friction_out(machine):
     ref = fd.load_machine("reference").with_values({"y_axis.guide_friction": 0.0, "y_axis.guide_coulomb": 0.0,
                                                     "a_axis.bearing_coulomb": 0.0})
-    D0 = linearize(build_machine(ref, Pose(y=0.0, a_deg=0.0), model="rigid")).D
-    D1 = linearize(build_machine(machine, Pose(y=0.0, a_deg=0.0), model="rigid")).D
-    # the regularisation's slope F_c / v_c = 3e5 N s/m would otherwise appear as a damper
-    assert np.allclose(D1, D0, rtol=0, atol=1e-6 * np.max(np.abs(D0)))
+    lin0 = linearize(build_machine(ref, Pose(y=0.0, a_deg=0.0), model="rigid"))
+    lin1 = linearize(build_machine(machine, Pose(y=0.0, a_deg=0.0), model="rigid"), "sliding")
+    # the bristle's sigma_0 = 6e7 N/m and sigma_1 = 6e5 N s/m would otherwise appear
+    assert np.allclose(lin1.D, lin0.D, rtol=0, atol=1e-6 * np.max(np.abs(lin0.D)))
+    assert np.allclose(lin1.K, lin0.K, rtol=0, atol=1e-9 * np.max(np.abs(lin0.K)))
 
 
 def test_lumped_plant_carries_the_friction_on_the_load(machine):
@@ -85,7 +98,8 @@ def test_lumped_plant_carries_the_friction_on_the_load(machine):
     plant = machine_plant(machine)
     assert len(plant.friction) == 1
     i, element, mass = plant.friction[0]
-    assert element == machine.friction("Y") and (element.force, element.velocity) == (F_C, V_C)
+    assert element == machine.friction("Y") and (element.force, element.presliding_range, element.damping) == \
+        (F_C, Z_C, D_C)
     assert mass == machine.slide.mass + machine.bridge.mass
     with pytest.raises(ValueError, match="friction"):
         LinearPlant(plant.A, plant.B, plant.C_angle, plant.C_speed, plant.C_load, friction=((i, element, 0.0),))
@@ -97,11 +111,11 @@ def test_exact_feedforward_with_friction_is_an_exact_inversion_and_holds_k_F_c_w
     friction at every sample (the model's own right-hand side against the derivative rows the
     feedforward gives: rounding of the generated code, 1e-9 of the accelerations), and a
     forward simulation follows the plan to the integration tolerance while both loads stay in the
-    friction's linear zone (a move of 0.2 mm and 1.5 mrad, peak speeds below v_c and w_c), where
-    the law is smooth. (Beyond it the law's slope jumps where the speed crosses v_c: the torque
-    then jumps behind a damped coupling, or needs an impulse behind an undamped one; the
-    feedforward study's forward check resolves that, tests/test_feedforward_study.py.)"""
-    lp = {**machine.lumped(), "F_c": F_C, "v_c": V_C, "T_c": 20.0, "w_c": 1e-2}
+    friction's pre-sliding (a move of 2.5 um and 5 urad, within 5 um and 1e-5 rad), where the law
+    is a smooth spring-damper. (Where a contact breaks away the force's rate jumps: the torque then
+    jumps behind a damped coupling, or needs an impulse behind an undamped one; the feedforward
+    study's forward check resolves that, tests/test_feedforward_study.py.)"""
+    lp = {**machine.lumped(), "F_c": F_C, "z_F": Z_C, "d_F": D_C, "T_c": 20.0, "z_T": 1e-5, "d_T": 50.0}
     if not damped:
         lp.update(d_N=0.0, d_G=0.0)
     assert (lp["d_N"] > 0 and lp["d_G"] > 0) == damped
@@ -112,16 +126,22 @@ def test_exact_feedforward_with_friction_is_an_exact_inversion_and_holds_k_F_c_w
     ff = model.feedforward(t, Y, PHI)
     x = ff["x"]
     dx = np.array([ff["dphi_Y"], ff["ddphi_Y"], Y[1], Y[2], ff["dphi_A"], ff["ddphi_A"], PHI[1], PHI[2]])
-    rhs = np.array([model.rhs(x[:, i], ff["M_Y"][i], ff["M_A"][i]) for i in range(t.size)]).T
+    # the bristle deflections along the motion, from the element's force along it (stick: (F -
+    # sigma_1 v) / sigma_0; slip: at the limit)
+    z = [np.where(np.abs(F) < e.force, (F - e.damping * v) / e.stiffness, np.sign(F) * e.presliding_range)
+         for e, q in zip(model.friction, (Y, PHI)) for v, F in [(q[1], e.along(t, list(q[1:4]))[0])]]
+    rhs = np.array([model.rhs(x[:, i], ff["M_Y"][i], ff["M_A"][i], [z[0][i], z[1][i]]) for i in range(t.size)]).T
     for row in (1, 3, 5, 7):  # the accelerations (rows 0, 2, 4, 6 are the velocities themselves)
         assert np.max(np.abs(rhs[row] - dx[row])) < 1e-9 * np.max(np.abs(dx[row])), row
     plain = YAModel(**{**lp, "F_c": 0.0, "T_c": 0.0}).feedforward(t, Y, PHI)
-    i = int(np.argmax(Y[1]))  # peak velocity: zero acceleration, sliding (v >> v_c): F = F_c exactly
+    i = int(np.argmax(Y[1]))  # peak velocity: zero acceleration, sliding (0.25 m travelled): F = F_c exactly
     assert ff["M_Y"][i] - plain["M_Y"][i] == pytest.approx(model.k * F_C, rel=1e-9)
     assert ff["M_A"][i] - plain["M_A"][i] == pytest.approx(20.0 / lp["i_G"], rel=1e-9)
     assert np.allclose(ff["M_Y"][:50], plain["M_Y"][:50], rtol=0, atol=1e-12)  # at rest: no friction
-    Ys, PHIs = Y * 2e-3, PHI * 3e-3          # within the linear zone
-    assert np.max(Ys[1]) < V_C and np.max(PHIs[1]) < lp["w_c"]
+    Ys, PHIs = Y * 5e-6, PHI * 1e-5          # within the pre-sliding ranges (stick throughout)
+    fy, fa = model.friction
+    assert np.max(np.abs(fy.stiffness * (Ys[0] - Ys[0][0]) + fy.damping * Ys[1])) < 0.9 * fy.force
+    assert np.max(np.abs(fa.stiffness * (PHIs[0] - PHIs[0][0]) + fa.damping * PHIs[1])) < 0.9 * fa.force
     ff = model.feedforward(t, Ys, PHIs)
     sim = model.simulate(t, ff["M_Y"], ff["M_A"], ff["x"][:, 0], rtol=1e-12, atol=1e-14)
     # open loop on the unstable rigid-body modes: 1e-12 m / 1e-11 rad is the integration tolerance
@@ -152,10 +172,11 @@ def test_standard_feedforward_friction_term_is_switched_by_its_key(machine):
 def test_flexible_exudyn_machine_slides_through_both_laws_at_the_default_step():
     """The shipped friction on the flexible Exudyn machine at its default settings (one current
     cycle per step, solver "lean"): a Y step of 50 um and an A swing of 1.5 deg, each in 20 ms
-    (setpoint speeds 2.5 mm/s and 1.3 rad/s; the slide reaches 31 mm/s, the bridge 0.86 rad/s,
-    well above both regularisation velocities), run to the end, and the run is converged in its
-    step: with half the step the control deviations move by less than 1 % of their peaks (the
-    impulse hold is second order; measured 0.58 % Y, 0.007 % A)."""
+    (setpoint speeds 2.5 mm/s and 1.3 rad/s: both travel 10 and 2600 times their pre-sliding
+    ranges, they slide), run to the end, and the run is converged in its step: with half the
+    step the control deviations move by less than 4 % (Y) and 1 % (A) of their peaks (the
+    impulse hold is second order, the connectors' switches between stick and slip, taken after
+    each converged step, first order; measured 2.2 % Y, 0.05 % A)."""
     from feeddrive.control.bank import ControllerBank
     from feeddrive.control.setpoints import AxisSetpoints
 
@@ -179,12 +200,14 @@ def test_flexible_exudyn_machine_slides_through_both_laws_at_the_default_step():
         if sub == 1:
             t, y, a = np.array(rec).T
             assert t[-1] >= T - 1.5 * m.sampling.current_cycle  # ran to the end (the monitor sees each step start)
-            assert np.max(np.abs(np.gradient(y, t))) > 2 * m.y_axis.coulomb_velocity
-            assert np.max(np.abs(np.gradient(a, t))) > 2 * m.a_axis.coulomb_velocity
+            assert np.max(np.abs(y - y[0])) > 5 * m.y_axis.presliding_range
+            assert np.max(np.abs(a - a[0])) > 5 * m.a_axis.presliding_range
     rows = runs[1].log.rows
+    moved = {}
     for n in ("Y1", "A_left_main"):
         e1, e2 = (runs[s].log.drive(n).control_deviation[:rows] for s in (1, 2))
-        assert np.max(np.abs(e1 - e2)) < 0.01 * np.max(np.abs(e2)), (n, np.max(np.abs(e1 - e2)) / np.max(np.abs(e2)))
+        moved[n] = np.max(np.abs(e1 - e2)) / np.max(np.abs(e2))
+    assert moved["Y1"] < 0.04 and moved["A_left_main"] < 0.01, moved
 
 
 def test_without_coulomb_friction_keeps_the_viscous_part():
@@ -199,27 +222,29 @@ def test_without_coulomb_friction_keeps_the_viscous_part():
 
 
 def test_quasi_static_friction_coupling_leaves_out_the_dampers_spike(machine):
-    """Where the slide's speed crosses v_c the law's slope jumps by F_c / v_c a (a the acceleration
-    there): through the damped screw the exact inverse needs the torque spike J_MY F_c a /
-    (v_c d_N k), decaying with d_N / c_N (113 N m per m/s^2 on the reference machine's Y axis); the
+    """Where the slide's friction breaks away (its bristle reaches the pre-sliding range) the
+    force's rate jumps from ``sigma_0 v + sigma_1 a`` to 0: through the damped screw the exact
+    inverse needs the torque spike ``-J_MY F'-jump / (d_N k)``, decaying with ``d_N / c_N``; the
     quasi-static coupling (the moves' setpoints) has none and otherwise equals it to the lag's
     share, d_N / c_N of the friction's rate."""
     ref = fd.load_machine("reference")
     lp = ref.lumped()
     k = lp["p"] / (2 * math.pi)
-    per_acceleration = lp["J_MY"] * lp["F_c"] / (lp["v_c"] * lp["d_N"] * k)
-    assert per_acceleration == pytest.approx(113.1, rel=1e-3)
     t = np.arange(0.0, 0.3, 2e-6)
     Y = rest_to_rest(4, t, 0.01, 0.29, 0.0, 0.05)
     PHI = np.zeros_like(Y)
     exact = YAModel(**lp).feedforward(t, Y, PHI)
     quasi = YAModel(**lp, friction_coupling="quasi_static").feedforward(t, Y, PHI)
-    i = int(np.flatnonzero(Y[1] >= lp["v_c"])[0])           # the first sample beyond the linear zone
+    law = YAModel(**lp).friction[0]
+    F, dF = law.along(t, [Y[1], Y[2]])
+    i = int(np.flatnonzero(np.abs(F) >= law.force)[0])       # the first sample in slip
+    jump = dF[i - 1]                                           # F' just before, 0 from there on
+    assert jump == pytest.approx(law.stiffness * Y[1][i] + law.damping * Y[2][i], rel=0.02)
     spike = exact["M_Y"] - quasi["M_Y"]
-    # the spike at the crossing: its size (the samples 2 us apart catch it within 2 % of its decay)
-    assert spike[i] == pytest.approx(-per_acceleration * Y[2][i], rel=0.05)
+    # the spike at the break-away: its size (the samples 2 us apart catch it within 5 % of its decay)
+    assert spike[i] == pytest.approx(-lp["J_MY"] * jump / (lp["d_N"] * k), rel=0.05)
     late = t > t[i] + 20 * lp["d_N"] / lp["c_N"]               # 20 time constants on: the spike has gone
     late &= t < t[i] + 0.01
-    assert np.max(np.abs(spike[late])) < 1e-3 * per_acceleration * Y[2][i]
+    assert np.max(np.abs(spike[late])) < 1e-3 * abs(spike[i])
     with pytest.raises(ValueError, match="friction_coupling"):
         YAModel(**lp, friction_coupling="smooth")

@@ -15,11 +15,12 @@ from feeddrive.config.machine import machine_from_dict
 from feeddrive.simulation.moves import design_model_for_move, plan_moves
 
 #: The hand-written [lumped] table the shipped reference file carried before the design model was
-#: derived (its values; d_N = d_G = 0 where the detailed data have dampers)
+#: derived (its values; d_N = d_G = 0 where the detailed data have dampers; the friction's
+#: pre-sliding keys in place of the regularisation velocities it had, at the shipped values)
 OLD_TABLE = {"J_MY": 0.024, "p": 0.02, "c_N": 857059424.0299156, "c_N_y": 0.4, "F_W": 25000.0, "m_Y": 1200.0,
              "m_L": 1800.0, "J_L": 250.0, "e": 0.04, "i_G": 120.0, "c_G": 5.0e7, "J_MA": 0.016, "d_y": 3000.0,
-             "d_L": 300.0, "d_N": 0.0, "d_G": 0.0, "d_MY": 0.0, "d_MA": 0.0, "F_c": 1200.0, "v_c": 2.0e-3,
-             "T_c": 250.0, "w_c": 0.03}
+             "d_L": 300.0, "d_N": 0.0, "d_G": 0.0, "d_MY": 0.0, "d_MA": 0.0, "F_c": 1200.0, "z_F": 5.0e-6,
+             "d_F": 2.0e4, "T_c": 250.0, "z_T": 1.0e-5, "d_T": 2.0e3}
 
 
 @pytest.fixture(scope="module")
@@ -106,10 +107,19 @@ def test_an_old_file_with_the_full_table_loads_its_keys_as_overrides(ref, tmp_pa
     assert {r["key"] for r in override_table(old) if r["differs"]} == {"d_N", "d_G"}
     text = describe(old)
     assert "d_N = 0 (derived 40000, -100.0%); d_G = 0 (derived 4000, -100.0%)" in text
-    assert "20 equal to their derived values" in text
+    assert "22 equal to their derived values" in text
     # the old table's c_N holds at its c_N_y and follows the screw law, as before
     law = ref.y_axis.screw_stiffness_at
     assert old.lumped(y_pos=0.05)["c_N"] == pytest.approx(OLD_TABLE["c_N"] * law(0.05) / law(0.4), rel=1e-12)
+
+
+@pytest.mark.parametrize("key, new", [("lumped.v_c", "lumped.z_F"), ("y_axis.coulomb_velocity", "y_axis.presliding_range")])
+def test_the_regularisation_velocity_of_an_old_file_names_its_replacement(ref, key, new):
+    data = ref.to_dict()
+    table, name = key.split(".")
+    data.setdefault(table, {})[name] = 2e-3
+    with pytest.raises(MachineConfigError, match=rf"old.toml: {key}: no longer a key: .*{new}"):
+        machine_from_dict(data, source="old.toml")
 
 
 def test_check_names_the_overrides_and_which_differ(capsys, tmp_path):

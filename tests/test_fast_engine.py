@@ -164,8 +164,8 @@ def test_large_move_converges_with_exudyn_substeps(machine, fm):
     # (4.94e8 N/m) the flexible Exudyn run at half a current cycle per step stops at t = 3.03 ms
     # (Newton, solvers "fast" and "lean" alike; one step per cycle runs), a solver matter
     # outside this comparison
-    # the shipped Coulomb friction: the engine's tanh law against Exudyn's linear zone (they
-    # differ by at most 0.24 F_c within a few v_c of rest)
+    # the shipped Coulomb friction with its pre-sliding: the engine's bristle step against Exudyn's
+    # sticking connector
     machine = load_machine(reference_machine_path()).with_values({"y_axis.screw_stiffness": 4.0e8})
     assert machine.y_axis.guide_coulomb > 0 and machine.a_axis.bearing_coulomb > 0
     fm = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)
@@ -233,7 +233,7 @@ def test_screw_stiffness_law_matches_the_lti_machine_with_that_stiffness(machine
 
 
 def test_weight_compensation_and_guide_friction_enter_as_parameters(machine, fm):
-    """A weight compensation force relieves the Y motors by F p / (2 pi) each at rest; regularised
+    """A weight compensation force relieves the Y motors by F p / (2 pi) each at rest; sliding
     Coulomb friction in the guides adds F_c p / (2 pi) of Y motor torque while the slide moves."""
     pose, T = Pose(y=0.0, a_deg=0.0), 0.2
     k = machine.y_axis.pitch / (2 * math.pi)
@@ -243,10 +243,11 @@ def test_weight_compensation_and_guide_friction_enter_as_parameters(machine, fm)
     assert np.allclose(hold[:2], hold0[:2] - 10000.0 * k, rtol=1e-9)
     r = wc.simulate(_bank(machine, hold, pose, 0.04, dy=0.0, da=0.0), 0.04, start=pose)
     assert np.max(np.abs(r["scale:Y1"] - pose.y)) < 2e-6  # at rest
-    steep = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS, guide_coulomb=2000.0, guide_velocity=1e-4)
-    with pytest.raises(ValueError, match="too steep for the explicit treatment"):
+    steep = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS, guide_coulomb=2000.0,
+                                 guide_presliding_range=1e-8)
+    with pytest.raises(ValueError, match="too stiff for the explicit treatment"):
         steep.simulate(_bank(machine, hold0, pose, T), T, start=pose)
-    fr = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS, guide_coulomb=2000.0, guide_velocity=5e-3)
+    fr = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS, guide_coulomb=2000.0)
     kw = dict(dy=8e-3, da=0.0, t_y=0.01, duration=0.2)  # 0.04 m/s from 10 ms on
     r0 = fm.simulate(_bank(machine, hold0, pose, T, **kw), T, start=pose)
     r1 = fr.simulate(_bank(machine, hold0, pose, T, **kw), T, start=pose)
@@ -344,22 +345,24 @@ def test_reduction_keeps_the_machine_modes_below_its_cut_off(machine):
     assert np.all(rel > -2e-4), rel  # Ritz: no mode below its true frequency (beyond the fit error)
 
 
-def test_shipped_friction_regularisation_meets_the_explicit_bound(machine, fm):
-    """docs/reference_machine.md: the engine treats the friction explicitly, which needs the slope
-    ``F_c / v_c`` times the step below half the modal mass it acts on (half the friction each on a
-    guide column, 67.2 kg, and a bearing's interface, 1.04 kg m^2): the shipped regularisation
-    (2e-3 m/s, 0.03 rad/s) runs, 0.45 times it is refused naming that mass."""
+def test_shipped_presliding_meets_the_explicit_bound(machine, fm):
+    """docs/reference_machine.md: the engine treats the friction's bristle explicitly, which needs
+    ``sigma_0 h^2`` below a quarter and ``sigma_1 h`` below half the modal mass it acts on (half the
+    friction each on a guide column, 67.2 kg, and a bearing's interface, 1.04 kg m^2; shipped: 0.007
+    and 0.047 of it): the shipped pre-sliding (5 um, 1e-5 rad) runs, a hundredth of it (bristles
+    100 times as stiff) is refused naming that mass."""
     ref = load_machine(reference_machine_path())
     ya, aa = ref.y_axis, ref.a_axis
-    shipped = dict(guide_coulomb=ya.guide_coulomb, guide_velocity=ya.coulomb_velocity,
-                   bearing_coulomb=aa.bearing_coulomb, bearing_velocity=aa.coulomb_velocity)
+    shipped = dict(guide_coulomb=ya.guide_coulomb, guide_presliding_range=ya.presliding_range,
+                   guide_presliding_damping=ya.presliding_damping, bearing_coulomb=aa.bearing_coulomb,
+                   bearing_presliding_range=aa.presliding_range, bearing_presliding_damping=aa.presliding_damping)
     pose, T = Pose(y=0.0, a_deg=0.0), 0.01
     hold = fm.start_model(pose).holding_torques
     r = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS, **shipped).simulate(
         _bank(machine, hold, pose, T), T, start=pose)
     assert r.t[-1] == pytest.approx(T, abs=machine.sampling.current_cycle)
-    for key, mass in (("guide_velocity", "67.2"), ("bearing_velocity", "1.04")):
+    for key, mass in (("guide_presliding_range", "67.2"), ("bearing_presliding_range", "1.04")):
         steep = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS,
-                                     **{**shipped, key: 0.45 * shipped[key]})
-        with pytest.raises(ValueError, match=rf"too steep .*\(effective mass {mass}\)"):
+                                     **{**shipped, key: 0.01 * shipped[key]})
+        with pytest.raises(ValueError, match=rf"too stiff .*\(effective mass {mass}\)"):
             steep.simulate(_bank(machine, hold, pose, T), T, start=pose)

@@ -39,7 +39,7 @@ def runs(truth_machine):
 
 def test_the_friction_model_meets_the_simulated_runs(truth_machine, runs):
     # the simulated runs (controller bank on the Exudyn machine, the mean torque over the second
-    # half of each 0.4 s run) against holding torque at rest + k (F_c sat(v / v_c) + d v): within
+    # half of each 0.4 s run) against holding torque at rest + k (F_c sign(v) + d v): within
     # 1e-2 N m of torques of 3-19 N m (measured 4e-6 on Y, 1.1e-3 on A: the bridge turns up to
     # 3.4 deg over the averaged half, the weight's torque changes along it)
     for fm in runs:

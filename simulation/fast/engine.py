@@ -54,14 +54,15 @@ every step, so the linear part only ever sees the deformation.
 
 *Dead band and friction*: state-dependent forces along sensor coordinates, held over the step
 (explicit): per gear mesh the difference of the dead-band torque (:mod:`feeddrive.mbs_models.
-backlash`) from the linear contact torque; per guide column and bearing a regularised Coulomb
-law ``-F_c sat(v / v_reg)``, linear below ``v_reg`` and saturated beyond as the Exudyn machine's
-(``guide_coulomb``, ``bearing_coulomb``; default: the machine's
-``y_axis.guide_coulomb``, ``a_axis.bearing_coulomb`` and their ``coulomb_velocity``, which the
-identified linearisation leaves out) and a constant force (``weight_compensation``, N upwards, split over the
-nuts of the Y drives).
-Explicit treatment is stable while ``force slope x step / mass`` stays small: the engine checks
-the friction regularisation against the smallest mass of the coordinate it acts on.
+backlash`) from the linear contact torque; per guide column and bearing the friction element's
+law, Coulomb friction with pre-sliding (:mod:`feeddrive.physics.friction`; ``guide_coulomb``,
+``bearing_coulomb`` and their pre-sliding settings, default: the machine's, which the identified
+linearisation leaves out): its bristle deflection, the channel's state, advanced exactly with the
+channel's speed held over the step, starting unloaded at rest, and its force (the force of the
+step's middle: symplectic, it leaves the bristle spring's energy unchanged, where a force held
+from the step's start would feed it); and a constant force (``weight_compensation``, N upwards, split over the nuts of the Y
+drives). Explicit treatment is stable while the bristle's ``omega h`` and ``damping x step /
+mass`` stay small: the engine checks them against the smallest mass of the coordinate it acts on.
 
 *Validity*: at the midpoint of every pair of neighbouring identification poses the machine is
 linearised afresh and compared with the fit: ``interpolation_error`` = the larger relative
@@ -326,18 +327,19 @@ class FastMachine(KernelTables):
 
     def friction_elements(self) -> tuple:
         """The Coulomb friction of the guides (whole slide) and of the bearings (both) as friction
-        elements (:mod:`feeddrive.physics.friction`): the machine's (:meth:`Machine.friction`), or the
-        settings' ``guide_coulomb``, ``guide_velocity``, ``bearing_coulomb``, ``bearing_velocity``
-        where given."""
+        elements (:mod:`feeddrive.physics.friction`): the machine's (:meth:`Machine.friction`), or
+        the settings' ``guide_coulomb``, ``guide_presliding_range``, ``guide_presliding_damping``,
+        ``bearing_coulomb``, ... where given."""
         from ...physics.friction import CoulombFriction
 
         s, m = self.settings, self.machine
-        guides, bearings = m.friction("Y"), m.friction("A")
-        return (CoulombFriction(guides.force if s.guide_coulomb is None else s.guide_coulomb,
-                                guides.velocity if s.guide_velocity is None else s.guide_velocity),
-                CoulombFriction(bearings.force if s.bearing_coulomb is None else s.bearing_coulomb,
-                                bearings.velocity if s.bearing_velocity is None else s.bearing_velocity))
 
+        def element(law, prefix):
+            given = [getattr(s, f"{prefix}_{k}") for k in ("coulomb", "presliding_range", "presliding_damping")]
+            own = (law.force, law.presliding_range, law.damping)
+            return CoulombFriction(*(o if g is None else g for g, o in zip(given, own)))
+
+        return element(m.friction("Y"), "guide"), element(m.friction("A"), "bearing")
 
     def start_state(self, pose: Pose, backlash: bool | None = None) -> np.ndarray:
         """``x0 = [w, 0]``: at rest at ``pose``, every loaded mesh seated on its flank."""

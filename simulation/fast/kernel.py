@@ -17,10 +17,13 @@ One loop over the plant steps (``substeps`` per current cycle); per step, with t
    its measured mode, the bank's own arithmetic);
 4. the state-dependent inputs of channel ``j``, acting along the sensor coordinate
    ``s_j = c_j w + s_off_j`` (generalised force ``F_j c_j^T``): gear dead band (the difference of
-   the dead-band torque from the linear contact torque of the mesh), regularised Coulomb
-   friction ``-F_c sat(s'/v_reg)`` (linear below ``v_reg``, saturated beyond: the friction
-   element's law, :func:`feeddrive.physics.friction.saturated_force` compiled) plus a constant force, a screw stiffness law ``k(Y)``
-   (``-(k(Y) - k_id) s`` on the screw deflection, ``k_id`` the identified stiffness);
+   the dead-band torque from the linear contact torque of the mesh), Coulomb friction with
+   pre-sliding (the friction element's law, :func:`feeddrive.physics.friction.bristle_step`
+   compiled: the bristle deflection of the channel, its state, advanced exactly with the speed
+   ``s'`` held over the step, and its force ``-F``, the force of the step's middle: symplectic)
+   plus a constant force, a
+   screw stiffness law ``k(Y)`` (``-(k(Y) - k_id) s`` on the screw deflection, ``k_id`` the
+   identified stiffness);
 5. ``x+ = [E; 0] + Phi (x - [E; 0]) + Gamma_u (u - u0) + Gamma_f F + g_h`` with the sampled
    matrices blended between the two nearest nodes of the pose table, and ``g_h`` the response to
    the velocity-quadratic forces (centripetal, Coriolis) of the pose-dependent mass matrix,
@@ -40,7 +43,7 @@ import numpy as np
 
 from ...control import bank_kernel, bank_state
 from ...control.bank_kernel import _njit
-from ...physics.friction import saturated_force
+from ...physics.friction import bristle_step
 
 __all__ = ["run_fast_loop", "CHANNEL_DEAD_BAND", "CHANNEL_FRICTION", "CHANNEL_STIFFNESS"]
 
@@ -50,8 +53,8 @@ _FASTMATH = frozenset({"reassoc", "contract"})
 _njit_fm = (bank_kernel.numba.njit(cache=True, nogil=True, fastmath=set(_FASTMATH)) if bank_kernel.numba is not None
             else _njit)
 
-#: the friction elements' law (:func:`feeddrive.physics.friction.saturated_force`), compiled into the loop
-_friction_force = _njit(saturated_force)
+#: the friction elements' law (:func:`feeddrive.physics.friction.bristle_step`), compiled into the loop
+_friction_step = _njit(bristle_step)
 
 #: channel kinds
 CHANNEL_DEAD_BAND = 0
@@ -116,7 +119,7 @@ def _mv(A, v, out):
 def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo, a_hi, y_ref, update_every,
           PHI, GU, GF, GQ, E_c, U0_c, MPR, r_y, r_a, S, s_off, i_chp, i_chv, i_meas, n_store, i_dep, D_E, Y0_c,
           rho_dep,
-          order, u_free, CH_kind, CH_par, LAW_Y, LAW_K, coriolis, i_bridge, x0, OUT, U, X, INFO2,
+          order, u_free, CH_kind, CH_par, CH_z, LAW_Y, LAW_K, coriolis, i_bridge, x0, OUT, U, X, INFO2,
           DP, DS, FC, FS, NF, DB, DL, DI, POS, DIRECT, INV_MPL, SP, SUBS, XM, XA, GG, GM, GN, GLIM, GEN, GD, CI, CPc, CS,
           KS, LOG, WORK, INFO, EXQ, EXL):
     nx = x0.shape[0]
@@ -127,6 +130,7 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
     nbasis = 2 * H + 1
     ndep = Y0_c.shape[1]
     keep_states = X.shape[0] == n_steps + 1
+    h = Tc / substeps
     x = x0.copy()
     xn = np.empty(nx)
     Ew = np.empty(nw)
@@ -274,8 +278,12 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
                     act = 0.0
                 F[j] = lin - act  # force along +s: minus the torque's excess over the linear mesh
             elif kind == CHANNEL_FRICTION:
-                # the friction element's law (feeddrive.physics.friction), compiled: linear below v_reg, saturated beyond
-                F[j] = -_friction_force(sv, CH_par[j, 0], CH_par[j, 1]) + CH_par[j, 2]
+                # the friction element's law (feeddrive.physics.friction), compiled: the bristle
+                # state CH_z[j] advanced with the speed held over the step, and its force
+                f = 0.0
+                if CH_par[j, 0] > 0.0:
+                    f, CH_z[j] = _friction_step(sv, h, CH_z[j], CH_par[j, 0], CH_par[j, 1], CH_par[j, 2])
+                F[j] = -f + CH_par[j, 3]
             else:
                 # spring of a pose-dependent stiffness law k(Y) (linear in the table, held beyond
                 # it) against the identified stiffness CH_par[j, 0]: the difference acts on s
@@ -307,7 +315,7 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
 
 
 def run_fast_loop(bank, n_steps: int, substeps: int, tables, rows, x0: np.ndarray, u_free: np.ndarray, order,
-                  keep_states: bool = False):
+                  keep_states: bool = False, friction_state: np.ndarray | None = None):
     """Run the compiled loop (module docstring) for ``n_steps`` plant steps from ``x0``.
 
     Parameters
@@ -330,6 +338,9 @@ def run_fast_loop(bank, n_steps: int, substeps: int, tables, rows, x0: np.ndarra
         Machine index of each bank drive.
     keep_states : bool
         Also return the states (else ``X`` is None).
+    friction_state : (n_channels,) ndarray, optional
+        The bristle deflection of every channel (0 but for the friction channels) at the start,
+        updated in place to the end of the run; default: at rest (unloaded).
 
     Returns
     -------
@@ -348,13 +359,17 @@ def run_fast_loop(bank, n_steps: int, substeps: int, tables, rows, x0: np.ndarra
     U = np.empty((n_steps, u_free.shape[0]))
     X = np.empty((n_steps + 1 if keep_states else 0, x0.shape[0]))
     INFO2 = np.zeros(3)
+    CH_z = np.zeros(t["CH_kind"].shape[0]) if friction_state is None else friction_state
+    if CH_z.shape != t["CH_kind"].shape or CH_z.dtype != np.float64:
+        raise ValueError(f"run_fast_loop: friction_state: expected a float array of shape {t['CH_kind'].shape}, "
+                         f"got {CH_z.dtype} {CH_z.shape}")
     status, k = _loop(n_steps, int(substeps), float(bank.cycle), int(t["H"]), bool(t["periodic"]),
                       float(t["a0"]), float(t["da"]), int(t["n_nodes"]), float(t["y_lo"]), float(t["y_hi"]),
                       float(t["a_lo"]), float(t["a_hi"]), float(t["y_ref"]), int(t["update_every"]),
                       t["PHI"], t["GU"], t["GF"], t["GQ"], t["E_c"], t["U0_c"], np.ascontiguousarray(MPR), t["r_y"],
                       t["r_a"], o["S"], o["s_off"], o["i_chp"], o["i_chv"], o["i_meas"], int(o["n_store"]),
                       int(o["i_dep"]), o["D_E"], o["Y0_c"], o["rho_dep"], np.asarray(order, np.int64), np.ascontiguousarray(u_free, float),
-                      t["CH_kind"], t["CH_par"], t["LAW_Y"], t["LAW_K"], bool(t["coriolis"]), int(t["i_bridge"]),
+                      t["CH_kind"], t["CH_par"], CH_z, t["LAW_Y"], t["LAW_K"], bool(t["coriolis"]), int(t["i_bridge"]),
                       np.ascontiguousarray(x0, float), OUT, U, X, INFO2, *(p[key] for key in bank_kernel._ORDER))
     bank_state.unpack(bank, p)
     if status == 1:

@@ -40,13 +40,14 @@ class FastSettings:
         Include the velocity-quadratic forces of ``M(A)``.
     backlash : bool
         Gear dead band per mesh (``a_axis.backlash``).
-    guide_coulomb, guide_velocity : float or None
-        Coulomb friction of the Y guides (N, whole slide, split over the columns) and its
-        regularisation velocity (m/s); None: the machine's ``y_axis.guide_coulomb``,
-        ``y_axis.coulomb_velocity``.
-    bearing_coulomb, bearing_velocity : float or None
-        Coulomb friction of the A bearings (N m, both together) and regularisation (rad/s); None:
-        the machine's ``a_axis.bearing_coulomb``, ``a_axis.coulomb_velocity``.
+    guide_coulomb, guide_presliding_range, guide_presliding_damping : float or None
+        Coulomb friction of the Y guides (N, whole slide, split over the columns), its pre-sliding
+        range (m) and bristle damping (N s/m); None: the machine's ``y_axis.guide_coulomb``,
+        ``y_axis.presliding_range``, ``y_axis.presliding_damping``.
+    bearing_coulomb, bearing_presliding_range, bearing_presliding_damping : float or None
+        Coulomb friction of the A bearings (N m, both together), its pre-sliding range (rad) and
+        bristle damping (N m s/rad); None: the machine's ``a_axis.bearing_coulomb``,
+        ``a_axis.presliding_range``, ``a_axis.presliding_damping``.
     weight_compensation : float
         Constant upward force on the slide (N, split over the nuts of the Y drives).
     screw_stiffness : tuple of (float, float) or None
@@ -72,9 +73,11 @@ class FastSettings:
     coriolis: bool = True
     backlash: bool = True
     guide_coulomb: float | None = None
-    guide_velocity: float | None = None
+    guide_presliding_range: float | None = None
+    guide_presliding_damping: float | None = None
     bearing_coulomb: float | None = None
-    bearing_velocity: float | None = None
+    bearing_presliding_range: float | None = None
+    bearing_presliding_damping: float | None = None
     weight_compensation: float = 0.0
     screw_stiffness: tuple | None = None
     y_ref: float | None = None

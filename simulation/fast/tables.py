@@ -41,7 +41,7 @@ class KernelTables:
                 drives = [n for n in m.axis_drives("A") if m.drives[n].location == side]
                 for n in drives:
                     add(f"mesh:{n}", CHANNEL_DEAD_BAND,
-                        (aa.gear_stiffness / len(drives), aa.gear_damping / len(drives), 0.5 * aa.backlash),
+                        (aa.gear_stiffness / len(drives), aa.gear_damping / len(drives), 0.5 * aa.backlash, 0.0),
                         f"dead_band:{n}")
         y_drives = m.axis_drives("Y")
         guides, bearings = self.friction_elements()
@@ -49,13 +49,13 @@ class KernelTables:
             guide = guides.scaled(0.5)
             for side in ("left", "right"):
                 add(f"column:{side}", CHANNEL_FRICTION, (*guide.kernel_parameters()[1:], 0.0), f"guide:{side}")
-        if s.weight_compensation:  # at the nuts, shared by the Y drives
+        if s.weight_compensation:  # at the nuts, shared by the Y drives: a constant force, no friction
             for n in y_drives:
-                add(f"scale:{n}", CHANNEL_FRICTION, (0.0, guides.velocity, s.weight_compensation / len(y_drives)),
+                add(f"scale:{n}", CHANNEL_FRICTION, (0.0, 0.0, 0.0, s.weight_compensation / len(y_drives)),
                     f"counterbalance:{n}")
         if self._law() is not None:
             for n in y_drives:
-                add(f"screw:{n}", CHANNEL_STIFFNESS, (float(m.y_axis.screw_stiffness_at(self.y_ref)), 0.0, 0.0),
+                add(f"screw:{n}", CHANNEL_STIFFNESS, (float(m.y_axis.screw_stiffness_at(self.y_ref)), 0.0, 0.0, 0.0),
                     f"screw_law:{n}")
         if bearings.active:
             bearing = bearings.scaled(0.5)
@@ -63,7 +63,7 @@ class KernelTables:
                 add(f"encoder:{side}", CHANNEL_FRICTION, (*bearing.kernel_parameters()[1:], 0.0), f"bearing:{side}")
         nw = len(self.names)
         return (np.array(rows, float).reshape(len(rows), nw), np.array(offs, float),
-                np.array(kinds, np.int64), np.array(pars, float).reshape(len(rows), 3), tuple(names))
+                np.array(kinds, np.int64), np.array(pars, float).reshape(len(rows), 4), tuple(names))
 
     def kernel_tables(self, backlash: bool | None = None) -> dict:
         """The arrays of the compiled loop (:mod:`.kernel`); built once per channel set."""
@@ -104,12 +104,15 @@ class KernelTables:
                     raise ValueError(f"{ch_names[j]}: the stiffness law departs by {dk:.3g} N/m from the identified "
                                      f"stiffness, too much for the explicit treatment at step {h:.3g} s")
             if CH_kind[j] == CHANNEL_FRICTION and CH_par[j, 0] > 0:
-                slope = CH_par[j, 0] / CH_par[j, 1]
-                if slope * h / min_mass[j] > 0.5:
-                    raise ValueError(f"{ch_names[j]}: the regularised friction slope {slope:.3g} N s/m is too steep "
-                                     f"for the explicit treatment at step {h:.3g} s (effective mass "
-                                     f"{min_mass[j]:.3g}); "
-                                     "raise the regularisation velocity or the substeps")
+                # the bristle spring-damper, explicit (symplectic): (omega h)^2 and the damper's
+                # d h / m against the smallest effective mass along the channel, well inside
+                # their stability limits 4 and 2
+                k, d = CH_par[j, 1], CH_par[j, 2]
+                if k * h * h / min_mass[j] > 0.25 or d * h / min_mass[j] > 0.5:
+                    raise ValueError(f"{ch_names[j]}: the friction's bristle (stiffness {k:.3g}, damping "
+                                     f"{CH_par[j, 2]:.3g}) is too stiff for the explicit treatment at step {h:.3g} s "
+                                     f"(effective mass {min_mass[j]:.3g}); raise the pre-sliding range or the "
+                                     "substeps")
         c = self.coef
         self._tables = {
             "backlash": backlash, "screw_stiffness": s.screw_stiffness, "H": s.harmonics,
