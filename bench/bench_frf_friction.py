@@ -1,21 +1,25 @@
 """The Coulomb friction of the shipped machine in the FRF: the simulated NC measurement (as
-``feeddrive frf``: PRBS, H1 / indirect estimate, rigid variant, Y = 0, A = 90 deg) against two
-linear models of the machine at rest.
+``feeddrive frf``: PRBS, H1 / indirect estimate, rigid variant, Y = 0, A = 90 deg) against the two
+linearisations of the machine's friction.
 
 Plain script, prints figures (CPU times by ``time.process_time``):
 
-    python bench/bench_frf_friction.py [--axes Y,A] [--settings frf|short] [--baseline]
+    python bench/bench_frf_friction.py [--axes Y,A] [--settings frf|short] [--offset SPEED]
+                                       [--engine exudyn|fast] [--kinds plant,...] [--scale S]
 
-``lin``: the linearised FRF of ``feeddrive frf`` (no Coulomb term: at rest the regularised law
-has no force and no pre-sliding stiffness is modelled). ``damper``: the same with the
-regularisation's slope as a viscous damper, ``y_axis.guide_friction + guide_coulomb /
-coulomb_velocity`` and ``a_axis.bearing_friction + bearing_coulomb / coulomb_velocity``: what
-the Exudyn law (linear below ``coulomb_velocity``) is while the excitation keeps the load speed
-below that velocity. Per frequency band the largest magnitude deviation (dB, with its
-frequency) and phase deviation (deg) of the measurement from each model, where the coherence is
-above 0.9. ``--settings frf``: the measurement settings of ``feeddrive frf`` (default);
-``short``: those of ``tests/test_studies_frf.py``. ``--baseline``: the same measurement with the
-Coulomb friction off (the method's own error).
+``rest``: the linearisation about rest (the guides and bearings stick within their pre-sliding
+range: the bristle stiffness ``F_c / z_c`` and damping), what a measurement at rest sees while the
+excitation's displacement stays within the pre-sliding range. ``sliding``: the linearisation
+without the Coulomb friction (its sliding force does not change with the speed), what a
+measurement with an offset speed (``--offset``, load side, m/s or rad/s) sees for the measured
+axis; with an offset the ``rest`` model is the measured axis sliding and the other at rest, as
+the study models it. Per frequency band the largest magnitude deviation (dB, with its frequency)
+and phase deviation (deg) of the measurement from each model where the coherence is above 0.9,
+and the peak displacement of the measured axis' load during the plant measurement against its
+pre-sliding range. ``--settings frf``: the measurement settings of ``feeddrive frf`` (default);
+``short``: those of ``tests/test_studies_frf.py``; ``--scale``: the excitation amplitudes times
+``S`` (default 1: those of ``feeddrive frf``). ``--engine fast`` measures on the fast engine
+(flexible model).
 """
 from __future__ import annotations
 
@@ -27,15 +31,6 @@ import numpy as np
 BANDS_HZ = ((0.0, 10.0), (10.0, 20.0), (20.0, 50.0), (50.0, 100.0), (100.0, 200.0), (200.0, 400.0),
             (400.0, 1000.0), (1000.0, 4000.0))
 KINDS = ("plant", "speed_closed", "position_closed")
-
-
-def damper_machine(machine):
-    """The machine with each Coulomb law replaced by its regularisation's slope as a damper."""
-    ya, aa = machine.y_axis, machine.a_axis
-    return machine.with_values({
-        "y_axis.guide_friction": ya.guide_friction + ya.guide_coulomb / ya.coulomb_velocity,
-        "a_axis.bearing_friction": aa.bearing_friction + aa.bearing_coulomb / aa.coulomb_velocity,
-        "y_axis.guide_coulomb": 0.0, "a_axis.bearing_coulomb": 0.0})
 
 
 def deviations(sim, lin_H):
@@ -58,33 +53,64 @@ def deviations(sim, lin_H):
     return out
 
 
+def plant_displacement(machine, axis, model, settings) -> float:
+    """Peak displacement of the measured axis' load (m or rad) from its start during the plant
+    measurement, its offset ramp removed."""
+    from feeddrive.studies.frf import measurement as meas
+    from feeddrive.studies.frf.excitation import excitation_plan
+    from feeddrive.studies.frf.result import DEFAULT_POSE
+
+    plan = excitation_plan(machine, axis, "all")
+    log, r, L, dt = meas._simulate_measurement(machine, DEFAULT_POSE, model, "plant", plan, settings,
+                                               settings.torque_amplitude[axis], {}, axis=axis)
+    x = log.drive(plan["measured"][0]).position_actual[:log.rows]
+    v = float(settings.offset_speed.get(axis, 0.0))
+    t = np.arange(x.size) * machine.sampling.current_cycle
+    x = x - x[0] - v * t
+    return float(np.max(np.abs(x - np.mean(x)))) if v else float(np.max(np.abs(x)))
+
+
 def main(argv=None) -> int:
     from feeddrive import load_machine
-    from feeddrive.studies.frf.measurement import MeasurementSettings, simulated_axis_frfs
-    from feeddrive.studies.frf.linearised import axis_frfs
+    from feeddrive.studies.frf.linearised import axis_frfs, linear_model
+    from feeddrive.studies.frf.measurement import MeasurementSettings, measurement_friction, simulated_axis_frfs
     from feeddrive.studies.frf.result import DEFAULT_POSE
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--axes", default="Y,A")
     ap.add_argument("--settings", choices=("frf", "short"), default="frf")
-    ap.add_argument("--baseline", action="store_true")
+    ap.add_argument("--offset", type=float, default=0.0)
+    ap.add_argument("--engine", choices=("exudyn", "fast"), default="exudyn")
+    ap.add_argument("--kinds", default=",".join(KINDS))
+    ap.add_argument("--scale", type=float, default=1.0)
     args = ap.parse_args(argv)
     machine = load_machine("reference")
-    if args.baseline:
-        machine = machine.with_values({"y_axis.guide_coulomb": 0.0, "a_axis.bearing_coulomb": 0.0})
-    models = {"lin": machine, "damper": damper_machine(machine)}
-    print(f"Coulomb friction: guides {machine.y_axis.guide_coulomb:g} N below {machine.y_axis.coulomb_velocity:g} m/s, "
-          f"bearings {machine.a_axis.bearing_coulomb:g} N m below {machine.a_axis.coulomb_velocity:g} rad/s; "
-          f"pose {DEFAULT_POSE}, rigid")
+    model = "flexible" if args.engine == "fast" else "rigid"
+    print(f"Coulomb friction: guides {machine.y_axis.guide_coulomb:g} N, pre-sliding {machine.y_axis.presliding_range:g} m; "
+          f"bearings {machine.a_axis.bearing_coulomb:g} N m, {machine.a_axis.presliding_range:g} rad; "
+          f"pose {DEFAULT_POSE}, {model}, engine {args.engine}, offset {args.offset:g}")
+    kinds = tuple(args.kinds.split(","))
     for axis in args.axes.split(","):
-        st = MeasurementSettings() if args.settings == "frf" else MeasurementSettings(
-            n_bits=10, n_bits_position=8, periods=2 if axis == "Y" else 4, settle_periods=1 if axis == "Y" else 6)
+        base = MeasurementSettings()
+        kw = dict(engine=args.engine, offset_speed={axis: args.offset} if args.offset else {},
+                  **{name: {ax: args.scale * x for ax, x in getattr(base, name).items()}
+                     for name in ("torque_amplitude", "speed_amplitude", "position_amplitude")})
+        st = MeasurementSettings(**kw) if args.settings == "frf" else MeasurementSettings(
+            n_bits=10, n_bits_position=8, periods=2 if axis == "Y" else 4, settle_periods=1 if axis == "Y" else 6, **kw)
         t0 = time.process_time()
-        sim = simulated_axis_frfs(machine, DEFAULT_POSE, axis, "rigid", settings=st)
+        sim = simulated_axis_frfs(machine, DEFAULT_POSE, axis, model, settings=st, kinds=kinds)
         print(f"\n{axis}: simulated measurement {time.process_time() - t0:.1f} CPU s")
-        for kind in KINDS:
-            for name, m in models.items():
-                H = axis_frfs(m, DEFAULT_POSE, axis, sim[kind].f, "rigid")[kind].H
+        if "plant" in kinds:
+            t0 = time.process_time()
+            z_c = machine.friction(axis).presliding_range
+            dx = plant_displacement(machine, axis, model, st)
+            print(f"  plant measurement: peak displacement {dx:.3g} ({dx / z_c:.1%} of the pre-sliding range), "
+                  f"{time.process_time() - t0:.1f} CPU s")
+        lins = {"rest": measurement_friction(axis, st), "sliding": "sliding"}
+        for name, fr in lins.items():
+            ml = linear_model(machine, DEFAULT_POSE, model, friction=fr)
+            for kind in kinds:
+                H = axis_frfs(machine, DEFAULT_POSE, axis, sim[kind].f, model, model_and_lin=ml)[kind].H
                 cells = []
                 for (lo, hi), d in zip(BANDS_HZ, deviations(sim[kind], H)):
                     if d is None:
@@ -92,7 +118,7 @@ def main(argv=None) -> int:
                     n_ok, n, db, f, deg = d
                     cells.append(f"{lo:g}-{hi:g} Hz: " + (f"{db:+.2f} dB at {f:.1f} Hz, {deg:.1f} deg" if n_ok
                                                            else f"coherence < 0.9 ({n})"))
-                print(f"  {kind:15s} {name:6s} " + "; ".join(cells))
+                print(f"  {kind:15s} {name:7s} " + "; ".join(cells))
     return 0
 
 

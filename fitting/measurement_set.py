@@ -12,7 +12,7 @@ settings it was taken with; paths are relative to the set file::
     excite = "all"                    # optional: all | guide (as frf --excite)
     offset_speed = 0.01               # optional, m/s or rad/s (load side): the measuring function's offset
     amplitude = 5.0                   # optional, as recorded (N m, rad/s motor, m or rad); reported
-    friction = "sliding"              # optional: the measured axis's friction in the model, sliding | rest
+    friction = "rest"                 # optional: the measured axis's friction in the model, rest | sliding
     weight = 1.0                      # optional: the measurement's weight in the objective
     control = { "drives.Y1.control.K_pn" = 12.0 }   # optional: controller settings while measuring
 
@@ -24,9 +24,11 @@ Keys
 ----
 ``file``, ``axis``, ``kind``, ``pose`` are required. A measurement with an ``offset_speed`` is
 modelled as the linearisation about sliding of the measured axis (its guides or bearings slide,
-their Coulomb friction is a constant force); one without is modelled so too unless ``friction =
-"rest"``, and the fit's report warns that the damping keys then absorb the friction. The other
-axis stands during a measurement: its friction is modelled at rest.
+their Coulomb friction is a constant force); one without as the linearisation about rest (they
+stick within their pre-sliding range: the bristle stiffness and damping), unless ``friction``
+says otherwise (``friction = "sliding"`` at rest: the fit's report warns that the stiffness and
+damping keys then absorb the pre-sliding). The other axis stands during a measurement: its
+friction is modelled at rest.
 
 Errors name the set file and the entry (``set.toml: measurement[2].kind: ...``) or, for a
 measured file, the file and its line (:class:`~feeddrive.analysis.measurements.MeasurementFileError`).
@@ -77,8 +79,9 @@ class Measurement:
         Load side, m/s or rad/s (0: at rest).
     amplitude : float or None
         As recorded (reported only).
-    friction : {"sliding", "rest"}
-        The state of the measured axis's friction in the model.
+    friction : {"sliding", "rest"} or None
+        The state of the measured axis's friction in the model; None (the default): ``"sliding"``
+        with an offset speed, ``"rest"`` without.
     weight : float
         Of the measurement in the objective (> 0).
     control : mapping
@@ -96,7 +99,7 @@ class Measurement:
     excite: str = "all"
     offset_speed: float = 0.0
     amplitude: float | None = None
-    friction: str = "sliding"
+    friction: str | None = None
     weight: float = 1.0
     control: Mapping[str, Any] = field(default_factory=dict)
     name: str = ""
@@ -112,6 +115,8 @@ class Measurement:
             raise FitInputError(f"{where}.pose: expected a Pose, got {self.pose!r}")
         if self.excite not in ("all", "guide"):
             raise FitInputError(f"{where}.excite: expected 'all' or 'guide', got {self.excite!r}")
+        if self.friction is None:
+            object.__setattr__(self, "friction", "sliding" if self.offset_speed else "rest")
         if self.friction not in ("sliding", "rest"):
             raise FitInputError(f"{where}.friction: expected 'sliding' or 'rest', got {self.friction!r}")
         for key in ("offset_speed", "weight"):
@@ -247,7 +252,7 @@ def _entry(table: Mapping[str, Any], where: str, base: Path) -> Measurement:
                        band=table.get("band"), excite=table.get("excite", "all"),
                        offset_speed=table.get("offset_speed", 0.0),
                        amplitude=None if amp is None else _number(where, "amplitude", amp),
-                       friction=table.get("friction", "sliding"), weight=table.get("weight", 1.0),
+                       friction=table.get("friction"), weight=table.get("weight", 1.0),
                        control=ctrl, name=path.name, where=where)
 
 

@@ -60,8 +60,8 @@ def _warnings(ms: MeasurementSet, model: str) -> list[str]:
         if not m.offset_speed and m.friction == "sliding":
             what = "guides" if m.axis == "Y" else "bearings"
             out.append(f"{m.name or f'measurement {i + 1}'} ({m.label}) was taken at rest (no offset speed) and is "
-                       f"modelled with the {what} sliding: their friction, which a measurement at rest sees as "
-                       f"stick and slip, is not in the model, and the damping keys absorb it")
+                       f"modelled with the {what} sliding: their pre-sliding, which a measurement at rest sees as "
+                       f"a spring-damper, is not in the model, and the stiffness and damping keys absorb it")
     return out
 
 

@@ -29,6 +29,7 @@ import scipy.linalg
 import exudyn as exu
 
 from .equilibrium import copy_state, static_settings
+from .friction_connectors import set_friction_active
 from .machine_model import MachineModel, apply_motor_torque, screw_stiffness
 from .._util.deprecation import renamed
 
@@ -283,10 +284,6 @@ def _with_derived_outputs(model: MachineModel, names: tuple, Cq: np.ndarray, Cv:
 FRICTION_STATES = ("sliding", "rest")
 
 
-#: the axis of each Coulomb friction connector of ``MachineModel.coulomb``, by its name's prefix
-_COULOMB_AXIS = {"guides": "Y", "bearings": "A"}
-
-
 def friction_states(friction) -> dict[str, str]:
     """``{"Y": state, "A": state}`` of a ``friction`` argument of :func:`linearize`: one state of
     :data:`FRICTION_STATES` for both axes, or a mapping axis -> state (a missing axis: ``"sliding"``)."""
@@ -309,11 +306,11 @@ def linearize(model: MachineModel, friction="sliding") -> LinearModel:
         The state of the Coulomb friction connectors (``model.coulomb``: the Y guides, the A
         bearings) that the small motions of the linearisation start from, for both axes or per
         axis (``{"Y": "rest", "A": "sliding"}``: an A measurement with an offset speed while Y
-        stands). ``"sliding"``: the guides or bearings slide at a constant speed beyond the
-        regularisation; the saturated law's force does not change with a small speed change, so
-        their connectors add nothing to ``D`` or ``K`` and are left out. ``"rest"``: the tangent
-        of the law at zero speed, the regularisation's slope ``F_c / v_r`` as a damper (what a
-        motion slower than ``v_r`` sees).
+        stands). ``"sliding"``: the guides or bearings slide at a constant speed; the sliding
+        force does not change with a small speed change, so their connectors add nothing to
+        ``D`` or ``K`` and are left out. ``"rest"``: they stick, unloaded, at the equilibrium (the
+        model's start): the pre-sliding, the bristle stiffness ``F_c / z_c`` in ``K`` and its
+        damping in ``D`` (what a motion within the pre-sliding range sees).
     """
     states = friction_states(friction)
     mbs = model.mbs
@@ -322,8 +319,8 @@ def linearize(model: MachineModel, friction="sliding") -> LinearModel:
     copy_state(mbs, ini, exu.ConfigurationType.Current)
     if model.dead_band is not None:
         model.dead_band.set_active(False)
-    for name, c in model.coulomb.items():  # sliding: the saturated law has no slope
-        mbs.SetObjectParameter(c, "activeConnector", states[_COULOMB_AXIS[name.split("_", 1)[0]]] == "rest")
+    # sliding: the constant force has no slope; rest: the sticking bristles (data: stick at q0)
+    set_friction_active(model, {axis: state == "rest" for axis, state in states.items()})
     saved = None if model.load_values is None else np.array(model.load_values)
     try:
         if model.holding_torques is not None:
@@ -341,8 +338,7 @@ def linearize(model: MachineModel, friction="sliding") -> LinearModel:
     finally:
         if model.dead_band is not None:
             model.dead_band.set_active(True)
-        for c in model.coulomb.values():
-            mbs.SetObjectParameter(c, "activeConnector", True)
+        set_friction_active(model, True)
         if saved is not None:
             model.set_motor_torques(saved)
     return LinearModel(M=np.asarray(M), K=np.asarray(K), D=np.asarray(D), B=B, C_q=Cq, C_v=Cv, nullspace=N,

@@ -41,7 +41,7 @@ LTI_A_EXCURSION_DEG = 2.0
 _OPTIONS = {
     "exudyn": ("step", "substeps", "solver", "hold", "compiled", "spectral_radius", "modified_newton", "predictor",
                "monitor", "monitor_every", "solution_file", "solution_period", "progress"),
-    "lti": ("step", "predictor", "compiled", "sampled", "progress"),
+    "lti": ("step", "predictor", "compiled", "sampled", "progress", "friction"),
     "fast": ("fast_settings", "progress"),
 }
 

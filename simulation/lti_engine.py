@@ -2,7 +2,8 @@
 
 For small motions about a pose (holding, small setpoint steps, FRF-type excitation) the machine
 model is its linearisation (:func:`~feeddrive.mbs_models.linearize.linearize`: same masses, stiffnesses, damping and
-modes, gravity pendulum and joint geometric stiffness included, meshes in tooth contact). The
+modes, gravity pendulum and joint geometric stiffness included, meshes in tooth contact; the
+Coulomb friction sliding, i.e. left out, or at rest, its pre-sliding stiffness and damping). The
 controllers hold the motor torques over each current cycle, so the mechanics between two
 controller calls is an LTI system with a constant input, and
 
@@ -71,12 +72,16 @@ def _equilibrium_outputs(model: MachineModel, names) -> np.ndarray:
     return np.array([float(vals[n]) for n in names])
 
 
-def sampled_linear_model(model: MachineModel, step: float | None = None, lin=None) -> SampledLinearModel:
-    """Linearise ``model`` (or use ``lin``) and discretise it exactly over ``step`` (default: current cycle)."""
+def sampled_linear_model(model: MachineModel, step: float | None = None, lin=None,
+                         friction="sliding") -> SampledLinearModel:
+    """Linearise ``model`` (or use ``lin``) and discretise it exactly over ``step`` (default: current
+    cycle); ``friction`` the state of the Coulomb friction the linearisation is about
+    (:func:`~feeddrive.mbs_models.linearize.linearize`: ``"sliding"``, no friction term; ``"rest"``,
+    the pre-sliding stiffness and damping; or per axis)."""
     from ..mbs_models.linearize import linearize
 
     h = float(model.machine.sampling.current_cycle if step is None else step)
-    lin = linearize(model) if lin is None else lin
+    lin = linearize(model, friction) if lin is None else lin
     A, Bs, Cs, _ = lin.state_space()
     Phi, Gamma = zoh(A, Bs, h)
     m = Bs.shape[1]
@@ -100,7 +105,8 @@ def _compiled(request: bool | None, possible: bool, needs: str) -> bool:
 
 def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=None,
                     sampled: SampledLinearModel | None = None, predictor: str = "held",
-                    step: float | None = None, compiled: bool | None = None, progress=None) -> SimulationResult:
+                    step: float | None = None, compiled: bool | None = None, progress=None,
+                    friction="sliding") -> SimulationResult:
     """Simulate the linearised ``model`` for ``t_end`` s from its equilibrium (see module docstring).
 
     ``torques`` / ``controller`` as in :func:`~.exudyn_engine.simulate` (``torques=None`` keeps the
@@ -116,6 +122,10 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
     measuring-function excitation) at one current cycle per step, or constant torques --, False
     never, True always (an error where it cannot).
 
+    ``friction``: the state of the Coulomb friction of the linearisation (:func:`sampled_linear_model`;
+    default ``"sliding"``, the friction left out: a move; ``"rest"``: the pre-sliding of a machine
+    that stays within it, e.g. an FRF measurement at rest); unused with ``sampled``.
+
     ``progress``: a progress bar of the run (:mod:`feeddrive.simulation.progress`; default silent),
     updated per step in the Python loops, at the start and the end of a compiled run.
     """
@@ -126,7 +136,7 @@ def simulate_linear(model: MachineModel, t_end: float, torques=None, controller=
     from .progress import make_progress
 
     if sampled is None:
-        sampled = sampled_linear_model(model, step)
+        sampled = sampled_linear_model(model, step, friction=friction)
     elif step is not None and abs(step - sampled.step) > 1e-12 * step:
         raise ValueError(f"step {step!r} differs from the sampled model's {sampled.step!r}")
     h = sampled.step

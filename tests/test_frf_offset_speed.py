@@ -1,7 +1,7 @@
 """The measuring function's offset speed and the linearisation about sliding or rest.
 
 The time simulation of the NC measurement (controller bank on the nonlinear Exudyn machine,
-regularised Coulomb friction, PRBS, H1 / indirect estimate) is the independent reference of
+Coulomb friction with pre-sliding, PRBS, H1 / indirect estimate) is the independent reference of
 the linearised FRF: with an offset speed the measured axis slides through the measurement and the
 other axis stands, and the linearisation about that state (measured axis sliding, the other at
 rest) must meet the measurement; without the offset the friction sticks and slips and it must not.
@@ -64,14 +64,15 @@ def test_the_start_pose_puts_the_middle_of_the_averaged_periods_at_the_pose(mach
         measurement_start_pose(machine, fd.Pose(y=0.0, a_deg=0.0), "Y", "plant", fast)
 
 
-def test_the_linearisation_at_rest_adds_the_regularisation_slope_as_a_damper(machine):
-    # "rest": the Coulomb connectors' tangent at zero speed, F_c / v_r on their coordinates; the
-    # expected damping matrix is assembled here from the connectors' markers and the machine data
+def test_the_linearisation_at_rest_adds_the_presliding_spring_damper(machine):
+    # "rest": the Coulomb connectors stick, their bristle stiffness and damping on their
+    # coordinates; the expected matrices are assembled here from the connectors' markers and the
+    # machine data
     model = build_machine(machine, POSE, model="rigid", backlash=False)
     mbs = model.mbs
     slide, rest = linearize(model, "sliding"), linearize(model, {"Y": "rest", "A": "sliding"})
     N = slide.nullspace
-    expected = np.zeros_like(slide.D)
+    expected_K, expected_D = np.zeros_like(slide.K), np.zeros_like(slide.D)
     for name, obj in model.coulomb.items():
         if not name.startswith("guides"):
             continue
@@ -81,15 +82,15 @@ def test_the_linearisation_at_rest_adds_the_regularisation_slope_as_a_damper(mac
             mkr = mbs.GetMarker(mk)
             if mbs.GetNode(mkr["nodeNumber"])["nodeType"] != "PointGround":
                 e[mbs.GetNodeODE2Index(mkr["nodeNumber"]) + mkr["coordinate"]] += sign
-        d = c["dynamicFrictionForce"] / c["frictionProportionalZone"]
-        expected += d * np.outer(N @ e, N @ e)
-    assert np.isclose(sum(mbs.GetObject(o)["dynamicFrictionForce"] / mbs.GetObject(o)["frictionProportionalZone"]
-                          for n, o in model.coulomb.items() if n.startswith("guides")),
-                      machine.y_axis.guide_coulomb / machine.y_axis.coulomb_velocity)
-    np.testing.assert_allclose(rest.D - slide.D, expected, atol=1e-6 * np.abs(expected).max())
-    np.testing.assert_array_equal(rest.K, slide.K)
-
-
+        expected_K += c["stickingStiffness"] * np.outer(N @ e, N @ e)
+        expected_D += c["stickingDamping"] * np.outer(N @ e, N @ e)
+    guides = machine.friction("Y")
+    assert np.isclose(sum(mbs.GetObject(o)["stickingStiffness"] for n, o in model.coulomb.items()
+                          if n.startswith("guides")), machine.y_axis.guide_coulomb / machine.y_axis.presliding_range)
+    assert np.isclose(sum(mbs.GetObject(o)["stickingDamping"] for n, o in model.coulomb.items()
+                          if n.startswith("guides")), guides.damping)
+    np.testing.assert_allclose(rest.K - slide.K, expected_K, atol=1e-6 * np.abs(expected_K).max())
+    np.testing.assert_allclose(rest.D - slide.D, expected_D, atol=1e-6 * np.abs(expected_D).max())
 def test_the_report_records_the_amplitudes_and_the_offset():
     from feeddrive.studies.frf.report import measurement_text
 

@@ -54,32 +54,38 @@ def test_linearised_and_simulated_measurement_agree(machine, axis):
         assert dm < 1.0 and dp < 10.0, (kind, dm, dp)
 
 
-@pytest.mark.parametrize("axis, settle, db, deg", [("Y", 1, -7.91, 67.9), ("A", 6, -0.49, 18.5)])
-def test_simulated_measurement_sees_the_friction_as_its_regularisation_damper(machine, axis, settle, db, deg):
-    """The shipped Coulomb friction in the simulated plant measurement (rigid, PRBS of 10 bits,
-    the default amplitudes). Exudyn's law is linear below ``coulomb_velocity``, the damper
-    ``F_c / v_c`` (Y 6e5 N s/m, A 8.3e3 N m s/rad): up to 20 Hz the excitation keeps the load
-    speed below it, and the measurement equals the linearised FRF with that damper added to the
-    viscous friction, within 0.1 dB and 2 deg (measured 0.01 dB, 1.3 deg: the estimate's leakage
-    over two periods). Against the linearised FRF without the Coulomb term (what ``frf``
-    computes) it lies lower and leads in phase at the first line, 7.8 Hz: Y -7.91 dB and
-    67.9 deg, A -0.49 dB and 18.5 deg (pinned to 0.3 dB and 2 deg: the estimate's spread; the
-    A loops need 6 settling periods, their slow poles)."""
-    ya, aa = machine.y_axis, machine.a_axis
-    assert ya.guide_coulomb > 0 and aa.bearing_coulomb > 0
-    damper = machine.with_values({"y_axis.guide_friction": ya.guide_friction + ya.guide_coulomb / ya.coulomb_velocity,
-                                  "a_axis.bearing_friction": aa.bearing_friction + aa.bearing_coulomb / aa.coulomb_velocity})
-    st = MeasurementSettings(n_bits=10, n_bits_position=8, periods=2, settle_periods=settle)
+@pytest.mark.parametrize("axis, settle, torque, db", [("Y", 1, 0.5, -22.4), ("A", 6, 0.06, -22.5)])
+def test_simulated_measurement_at_rest_meets_the_linearisation_with_the_presliding(machine, axis, settle, torque, db):
+    """The shipped Coulomb friction with its pre-sliding in the simulated plant measurement at rest
+    (rigid Exudyn machine, PRBS of 10 bits), at a torque amplitude (Y 0.5 N m, A 0.06 N m) whose
+    displacement of the load stays below 10 % of the pre-sliding range (measured 5.4 % and 7.0 %):
+    the guides and bearings stick, a spring-damper, and the measurement meets the linearisation
+    about rest (the bristle stiffness and damping) within 1 dB and 5 deg below 100 Hz (measured
+    0.01 dB and 0.1 deg: the estimate's leakage over two periods; the A loops need 6 settling
+    periods, their slow poles). The linearisation without the friction (about sliding) misses it:
+    at the first line, 7.8 Hz, the measurement lies ``db`` below it (pinned to 1 dB)."""
+    from feeddrive.studies.frf import measurement as meas
+    from feeddrive.studies.frf.linearised import linear_model
+
+    st = MeasurementSettings(n_bits=10, n_bits_position=8, periods=2, settle_periods=settle,
+                             torque_amplitude={axis: torque})
     fr = simulated_axis_frfs(machine, POSE, axis, "rigid", settings=st, kinds=("plant",))["plant"]
-    low = (fr.f <= 20.0) & (np.nan_to_num(fr.coherence) > 0.9)
-    assert low.sum() == 2
-    for m, check in ((damper, "damper"), (machine, "no Coulomb term")):
-        H = fr.H[low] / axis_frfs(m, POSE, axis, fr.f[low], "rigid")["plant"].H
+    low = (fr.f <= 100.0) & (np.nan_to_num(fr.coherence) > 0.9)
+    assert low.sum() >= 10
+    for friction in ("rest", "sliding"):
+        lin = axis_frfs(machine, POSE, axis, fr.f[low], "rigid",
+                        model_and_lin=linear_model(machine, POSE, "rigid", friction=friction))["plant"].H
+        H = fr.H[low] / lin
         dm, dp = 20 * np.log10(np.abs(H)), np.degrees(np.angle(H))
-        if check == "damper":
-            assert np.abs(dm).max() < 0.1 and np.abs(dp).max() < 2.0, (check, dm, dp)
+        if friction == "rest":
+            assert np.abs(dm).max() < 1.0 and np.abs(dp).max() < 5.0, (dm, dp)
         else:
-            assert dm[0] == pytest.approx(db, abs=0.3) and dp[0] == pytest.approx(deg, abs=2.0), (check, dm, dp)
+            assert dm[0] == pytest.approx(db, abs=1.0), dm
+    # the excitation's displacement of the load against the pre-sliding range
+    plan = excitation_plan(machine, axis, "all")
+    log, *_ = meas._simulate_measurement(machine, POSE, "rigid", "plant", plan, st, torque, {}, axis=axis)
+    x = log.drive(plan["measured"][0]).position_actual[:log.rows]
+    assert np.max(np.abs(x - x[0])) < 0.1 * machine.friction(axis).presliding_range
 
 
 @pytest.mark.parametrize("hold, lag_us", [("impulse", 0.0), ("step", 31.25)])
@@ -98,7 +104,9 @@ def test_simulated_plant_has_no_half_cycle_lag(machine, monkeypatch, hold, lag_u
     fr = simulated_axis_frfs(machine, POSE, "Y", "rigid", settings=st, kinds=("plant",))["plant"]
     ok = (fr.f <= 300.0) & (np.nan_to_num(fr.coherence) > 0.9)
     assert ok.sum() >= 20
-    lin = axis_frfs(machine, POSE, "Y", fr.f[ok], "rigid")["plant"].H
+    # the measurement at rest: the guides stick (the default amplitude stays within their
+    # pre-sliding range), the linearisation about rest
+    lin = axis_frfs(machine, POSE, "Y", fr.f[ok], "rigid", friction="rest")["plant"].H
     w = 2 * np.pi * fr.f[ok]
     dp = np.angle(fr.H[ok] / lin)
     delay = -np.sum(dp * w) / np.sum(w * w)  # least squares: phase difference = -w delay

@@ -53,14 +53,16 @@ def drive_parameters(machine):
     return drives, ms
 
 
-def linear_model(machine, pose: Pose, model: str = "rigid", *, friction: str = "sliding", **build_kw):
+def linear_model(machine, pose: Pose, model: str = "rigid", *, friction="sliding", **build_kw):
     """``(model, lin)``: the machine built at ``pose`` (static equilibrium) and its linearisation.
 
     The meshes are built linear (``backlash=False`` unless given): the linearisation assumes tooth
     contact anyway, and with the dead band's symbolic user function and one mesh per side the
     linearised mesh damping was found missing. ``friction``: the state of the Coulomb friction
     the linearisation is about (:func:`feeddrive.mbs_models.linearize.linearize`: ``"sliding"``,
-    as in a measurement with an offset speed, or ``"rest"``).
+    the mechanics without it, as in a measurement with an offset speed and as the tuner and the
+    pose sweeps see the machine, or ``"rest"``, its pre-sliding, as in a measurement at rest; or
+    per axis).
     """
     kind = model  # the model kind ("rigid" | "flexible")
     from ...mbs_models.assembly import build_machine
@@ -113,7 +115,7 @@ def frf_of(f, H, kind, method, coherence=None, label="") -> FRF:
 
 def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, model: str = "rigid", *,
               excite: str = "all", model_and_lin=None, build_kw: Mapping | None = None,
-              friction: str = "sliding") -> AxisFRFs:
+              friction="sliding") -> AxisFRFs:
     """Linearised FRFs of one axis (plant, closed speed loop, closed position loop, open loops).
 
     Parameters
@@ -132,9 +134,12 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, m
         Reuse a built and linearised model (e.g. for both axes).
     build_kw : mapping, optional
         Passed to :func:`~feeddrive.mbs_models.assembly.build_machine`.
-    friction : {"sliding", "rest"}
+    friction : {"sliding", "rest"} or mapping axis -> state
         The state of the Coulomb friction the linearisation is about (:func:`linear_model`;
-        ignored with ``model_and_lin``): ``"sliding"`` models a measurement with an offset speed.
+        ignored with ``model_and_lin``): ``"sliding"`` (the default) the mechanics without it, as
+        the tuner and the pose sweeps see the machine and as a measurement with an offset speed
+        sees the measured axis; ``"rest"`` a measurement at rest, the guides and bearings
+        sticking within their pre-sliding range.
 
     Returns
     -------

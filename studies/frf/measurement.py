@@ -67,11 +67,13 @@ class MeasurementSettings:
         the pose of the measurement is the pose at the middle of its averaged periods, and the
         simulated measurement starts :meth:`start_offset` before it (both inside the travel).
         A measurement with an offset is modelled by the linearisation about sliding
-        (``axis_frfs(..., friction="sliding")``).
+        (``axis_frfs(..., friction="sliding")``), one at rest by the linearisation about rest (the
+        pre-sliding stiffness and damping, :func:`measurement_friction`).
     engine : str
         The engine of the simulated machine (:data:`feeddrive.simulation.engines.ENGINES`):
         ``"exudyn"`` the nonlinear machine (backlash, the reference), ``"lti"`` its linearisation
-        at the pose (the measurement then meets the linearised FRF up to the estimate's own error),
+        at the pose about the measurement's friction states (:func:`measurement_friction`; the
+        measurement then meets the linearised FRF up to the estimate's own error),
         ``"fast"`` the fast engine of the flexible machine (:mod:`feeddrive.simulation.fast.engine`:
         sampled exactly at its own step, dead bands and friction included; the flexible model
         only).
@@ -182,15 +184,16 @@ def measurement_start_pose(machine, pose: Pose, axis: str, kind: str, settings: 
     return Pose(y=start, a_deg=pose.a_deg) if axis == "Y" else Pose.from_radians(pose.y, start)
 
 
-def measurement_friction(axis: str, settings: MeasurementSettings | None):
+def measurement_friction(axis: str, settings: MeasurementSettings | None) -> dict[str, str]:
     """The friction states a measurement of ``axis`` is linearised about, ``{"Y": ..., "A": ...}``
-    (:func:`feeddrive.mbs_models.linearize.linearize`): with an offset speed the measured axis
-    slides and the other axis stands (``"rest"``: its guides or bearings stick, and their
-    regularised law acts as its slope, a damper on that axis); None without an offset (the
-    linearisation's default, both ``"sliding"``)."""
+    (:func:`feeddrive.mbs_models.linearize.linearize`): at rest (no offset speed, or no
+    ``settings``) both axes ``"rest"``, their guides and bearings sticking within their pre-sliding
+    range (the bristle stiffness and damping); with an offset speed the measured axis
+    ``"sliding"`` (its friction a constant force) and the other axis ``"rest"``."""
+    other = "A" if axis == "Y" else "Y"
     if settings is None or not float(settings.offset_speed.get(axis, 0.0)):
-        return None
-    return {axis: "sliding", ("A" if axis == "Y" else "Y"): "rest"}
+        return {axis: "rest", other: "rest"}
+    return {axis: "sliding", other: "rest"}
 
 
 def _simulate_measurement(machine, pose, model_kind, kind, plan, settings, amplitude, model_kw, axis="Y"):
@@ -229,8 +232,11 @@ def _simulate_measurement(machine, pose, model_kind, kind, plan, settings, ampli
     bank = ControllerBank.from_machine(machine, hold, t_end=t_end + 2 * s.position_cycle, sync_check=False,
                                        initial_torque=dict(zip(model.drives, model.holding_torques)),
                                        excitation=exc)
-    # each engine gets the options it takes (the fast engine steps at its own identified step)
+    # each engine gets the options it takes (the fast engine steps at its own identified step; the
+    # lti engine is the linearisation about the measurement's friction states)
     options = {"step": settings.step} if "step" in engine_options(settings.engine) else {}
+    if "friction" in engine_options(settings.engine):
+        options["friction"] = measurement_friction(axis, settings)
     run_engine(settings.engine, model, bank, t_end, **options)
     return bank.log, r, L, dt
 

@@ -150,13 +150,19 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
     f = np.logspace(math.log10(f_min), math.log10(f_max), int(n_freqs))
     results: dict[str, dict[str, AxisFRFs]] = {}
     metrics: dict[str, dict[str, dict]] = {}
-    ml = linear_model(machine, pose, model_kind) if "linearised" in methods else None
+    # beside a simulated measurement the linearisation models its friction (at rest both axes
+    # sticking within their pre-sliding, with an offset speed the measured axis sliding); alone,
+    # the mechanics without it (sliding); one model per distinct state
+    lins: dict = {}
     for a in axes:
         results[a] = {}
         if "linearised" in methods:
-            fr = measurement_friction(a, measurement) if "simulated" in methods else None
+            fr = measurement_friction(a, measurement) if "simulated" in methods else {"Y": "sliding", "A": "sliding"}
+            key = tuple(sorted(fr.items()))
+            if key not in lins:
+                lins[key] = linear_model(machine, pose, model_kind, friction=fr)
             results[a]["linearised"] = axis_frfs(machine, pose, a, f, model_kind, excite=excite,
-                                                 model_and_lin=ml if fr is None else None, friction=fr or "sliding")
+                                                 model_and_lin=lins[key])
         if "simulated" in methods:
             results[a]["simulated"] = simulated_axis_frfs(machine, pose, a, sim_model or model_kind, excite=excite,
                                                           settings=measurement)
@@ -185,7 +191,8 @@ def compute_frf_study(machine, *, pose: Pose = DEFAULT_POSE,
 
 #: Settings of :func:`frf_case` and their defaults.
 FRF_CASE_SETTINGS: Mapping[str, Any] = {"y": 0.0, "a_deg": 90.0, "model": "rigid", "axes": ("Y", "A"),
-                                        "excite": "all", "f_min": 1.0, "f_max": None, "n_freqs": 400}
+                                        "excite": "all", "f_min": 1.0, "f_max": None, "n_freqs": 400,
+                                        "friction": "sliding"}
 
 
 def frf_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
@@ -193,7 +200,9 @@ def frf_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
 
     Settings (:data:`FRF_CASE_SETTINGS`, all optional; another key is an error): ``y`` (m,
     default 0), ``a_deg`` (default 90), ``model`` (``"rigid"``), ``axes`` (``["Y", "A"]``),
-    ``excite`` (``"all"``), ``f_min``/``f_max`` (Hz, 1 / None: :func:`default_f_max`), ``n_freqs`` (400). Returns
+    ``excite`` (``"all"``), ``f_min``/``f_max`` (Hz, 1 / None: :func:`default_f_max`), ``n_freqs`` (400),
+    ``friction`` (``"sliding"``, the mechanics without the Coulomb friction, or ``"rest"``, its
+    pre-sliding). Returns
     :func:`frf_metrics` of every axis (``Y_bw_speed_hz``, ``Y_pm_speed_deg``, ...).
     """
     from ...parameter_study.settings import study_settings
@@ -203,7 +212,7 @@ def frf_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
     model = str(s["model"])
     f_max = default_f_max(machine) if s["f_max"] is None else float(s["f_max"])
     f = np.logspace(math.log10(float(s["f_min"])), math.log10(f_max), int(s["n_freqs"]))
-    ml = linear_model(machine, pose, model)
+    ml = linear_model(machine, pose, model, friction=s["friction"])
     out: dict[str, float] = {}
     for a in s["axes"]:
         out.update(frf_metrics(axis_frfs(machine, pose, a, f, model, excite=str(s["excite"]), model_and_lin=ml)))
