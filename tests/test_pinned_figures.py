@@ -47,34 +47,36 @@ def _wcp(fig5, scenario, variant, part):
 def test_transition_time_is_the_optimised_one(fig5):
     res = fig5[("joint", "scurve_standard")]
     assert res.plan.t_T == pytest.approx(0.783, abs=5e-4) and res.plan.t_T_source == "optimal"
-    # docs/reference_machine.md: the peak speeds the Coulomb regularisation is small against
+    # the peak speeds of the default joint move
     m = fd.load_machine("reference")
     assert res.plan.limit_ratios["Y.velocity"] * m.y_axis.max_velocity == pytest.approx(0.31, rel=0.02)
     assert res.plan.limit_ratios["A.velocity"] * m.a_axis.max_velocity == pytest.approx(1.65, rel=0.01)
 
 
 def test_joint_move_peak_following_errors(fig5):
-    """README: Y 1.78 um (s-curve + standard feedforward) -> 0.112 um (exact); A 7.85 -> 0.186
+    """README: Y 1.79 um (s-curve + standard feedforward) -> 0.202 um (exact); A 7.85 -> 0.621
     arcsec (the main-sub tension keeps every mesh on its flank); the Coulomb friction
     compensated in both."""
     m = fd.load_machine("reference")
     assert m.y_axis.guide_coulomb == 1200.0 and m.a_axis.bearing_coulomb == 250.0
     assert all(d.control.friction_ffw == 1.0 for d in m.drives.values())
-    assert _m(fig5, "joint", "scurve_standard", "Y")["peak_following_error"] == pytest.approx(1.78 * UM, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "Y")["peak_following_error"] == pytest.approx(0.112 * UM, rel=0.02)
+    assert _m(fig5, "joint", "scurve_standard", "Y")["peak_following_error"] == pytest.approx(1.79 * UM, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "Y")["peak_following_error"] == pytest.approx(0.202 * UM, rel=0.02)
     assert _m(fig5, "joint", "scurve_standard", "A")["peak_following_error"] == pytest.approx(7.85 * ARCSEC, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "A")["peak_following_error"] == pytest.approx(0.186 * ARCSEC, rel=0.02)
+    assert _m(fig5, "joint", "poly_exact", "A")["peak_following_error"] == pytest.approx(0.621 * ARCSEC, rel=0.02)
 
 
 def test_joint_move_residual_vibration_and_settling(fig5):
-    """README: residual vibration Y 0.0991 -> 0.00216 um, A 0.399 -> 0.0481 arcsec; Y inside the 1 um
-    band when the move ends (0 ms) with both."""
-    assert _m(fig5, "joint", "scurve_standard", "Y")["residual_amplitude"] == pytest.approx(0.0991 * UM, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "Y")["residual_amplitude"] == pytest.approx(0.00216 * UM, rel=0.02)
-    assert _m(fig5, "joint", "scurve_standard", "A")["residual_amplitude"] == pytest.approx(0.399 * ARCSEC, rel=0.01)
-    assert _m(fig5, "joint", "poly_exact", "A")["residual_amplitude"] == pytest.approx(0.0481 * ARCSEC, rel=0.02)
+    """README: residual vibration Y 0.543 -> 0.00287 um, A 0.383 -> 0.0210 arcsec (the s-curve's Y
+    residual is the slide's vibration on its guides' pre-sliding spring, 34 Hz, after the move);
+    Y inside the 1 um band 4.9 ms after the move ends with the s-curve, when it ends (0 ms) with
+    the exact feedforward."""
+    assert _m(fig5, "joint", "scurve_standard", "Y")["residual_amplitude"] == pytest.approx(0.543 * UM, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "Y")["residual_amplitude"] == pytest.approx(0.00287 * UM, rel=0.02)
+    assert _m(fig5, "joint", "scurve_standard", "A")["residual_amplitude"] == pytest.approx(0.383 * ARCSEC, rel=0.01)
+    assert _m(fig5, "joint", "poly_exact", "A")["residual_amplitude"] == pytest.approx(0.0210 * ARCSEC, rel=0.02)
     assert _m(fig5, "joint", "poly_exact", "Y")["settling_time"] == pytest.approx(0.0, abs=2e-3)
-    assert _m(fig5, "joint", "scurve_standard", "Y")["settling_time"] == pytest.approx(0.0, abs=2e-3)
+    assert _m(fig5, "joint", "scurve_standard", "Y")["settling_time"] == pytest.approx(4.9e-3, abs=2e-3)
 
 
 def test_joint_move_wcp_dynamic_and_static(fig5):
@@ -113,17 +115,17 @@ def test_untimed_exact_feedforward_runs_ahead(fig5):
 
 
 def test_a_disturbance_while_y_moves(fig5):
-    """README: the disturbance of A while Y moves, 2.07 arcsec -> 0.0234 arcsec."""
-    assert _m(fig5, "y_only", "scurve_standard", "A")["peak_disturbance"] == pytest.approx(2.07 * ARCSEC, rel=0.01)
-    assert _m(fig5, "y_only", "poly_exact", "A")["peak_disturbance"] == pytest.approx(0.0234 * ARCSEC, rel=0.02)
+    """README: the disturbance of A while Y moves, 0.612 arcsec -> 0.0355 arcsec."""
+    assert _m(fig5, "y_only", "scurve_standard", "A")["peak_disturbance"] == pytest.approx(0.612 * ARCSEC, rel=0.01)
+    assert _m(fig5, "y_only", "poly_exact", "A")["peak_disturbance"] == pytest.approx(0.0355 * ARCSEC, rel=0.02)
 
 
 def test_emf_precontrol_effect():
     """README (rigid model): without the back-EMF precontrol the joint-move s-curve peaks are
-    1.93 um (Y) and 13.9 arcsec (A), with it 1.80 um and 7.6 arcsec."""
+    1.95 um (Y) and 13.9 arcsec (A), with it 1.89 um and 7.6 arcsec."""
     m = fd.load_machine("reference")
     off = m.with_values({"axes.Y.control.emf_precontrol": False, "axes.A.control.emf_precontrol": False})
-    for machine, y_um, a_arcsec in ((m, 1.80, 7.6), (off, 1.93, 13.9)):
+    for machine, y_um, a_arcsec in ((m, 1.89, 7.6), (off, 1.95, 13.9)):
         res = fd.Simulation(machine, model="rigid").move(y=0.1, a_deg=30.0, feedforward="scurve_standard")
         assert res.metrics()["Y"]["peak_following_error"] == pytest.approx(y_um * UM, rel=0.01)
         assert res.metrics()["A"]["peak_following_error"] == pytest.approx(a_arcsec * ARCSEC, rel=0.01)
@@ -131,35 +133,36 @@ def test_emf_precontrol_effect():
 
 def test_structural_variant_at_the_workpiece(fig5):
     """README: the structure-aware variant against the s-curve on the joint move: WCP dynamic
-    9.03 um (against 15.7), Y peak 0.139 um, A peak 0.246 arcsec, residual vibration Y 0.00325 um
-    and A 0.0499 arcsec; each part alone: the trajectory (``trapezoid_exact``) WCP dynamic 11.9 um
-    with A residual 0.193 arcsec, the flexible feedforward on the polynomial (``poly_flex``) A
-    residual 0.0199 arcsec, the deflection feedforward on the polynomial (``poly_deflection``) WCP
+    9.02 um (against 15.7), Y peak 0.0783 um, A peak 0.782 arcsec, residual vibration Y 0.0159 um
+    and A 0.00820 arcsec; each part alone: the trajectory (``trapezoid_exact``) WCP dynamic 11.9 um
+    with A residual 0.152 arcsec, the flexible feedforward on the polynomial (``poly_flex``) A
+    residual 0.00456 arcsec, the deflection feedforward on the polynomial (``poly_deflection``) WCP
     dynamic 12.8 um."""
-    assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(9.03 * UM, rel=0.01)
+    assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(9.02 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "trapezoid_exact", "dynamic") == pytest.approx(11.9 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "poly_deflection", "dynamic") == pytest.approx(12.8 * UM, rel=0.01)
-    assert _m(fig5, "joint", "trapezoid_exact", "A")["residual_amplitude"] == pytest.approx(0.193 * ARCSEC, rel=0.02)
-    assert _m(fig5, "joint", "poly_flex", "A")["residual_amplitude"] == pytest.approx(0.0199 * ARCSEC, rel=0.02)
+    assert _m(fig5, "joint", "trapezoid_exact", "A")["residual_amplitude"] == pytest.approx(0.152 * ARCSEC, rel=0.02)
+    assert _m(fig5, "joint", "poly_flex", "A")["residual_amplitude"] == pytest.approx(0.00456 * ARCSEC, rel=0.02)
     # README: what is left is the horizontal (z) deflection
     run = fig5[("joint", "poly_structural")].run
     sel = run.t >= run.t_S - 1e-12
     d = (run.wcp_error - run.wcp_static)[sel]
     assert np.max(np.abs(d[:, 1])) > 0.95 * np.max(np.hypot(d[:, 0], d[:, 1]))
     m = _m(fig5, "joint", "poly_structural", "Y")
-    assert m["peak_following_error"] == pytest.approx(0.139 * UM, rel=0.02)
-    assert m["residual_amplitude"] == pytest.approx(0.00325 * UM, rel=0.02)
+    assert m["peak_following_error"] == pytest.approx(0.0783 * UM, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.0159 * UM, rel=0.02)
     m = _m(fig5, "joint", "poly_structural", "A")
-    assert m["peak_following_error"] == pytest.approx(0.246 * ARCSEC, rel=0.02)
-    assert m["residual_amplitude"] == pytest.approx(0.0499 * ARCSEC, rel=0.02)
+    assert m["peak_following_error"] == pytest.approx(0.782 * ARCSEC, rel=0.02)
+    assert m["residual_amplitude"] == pytest.approx(0.00820 * ARCSEC, rel=0.02)
 
 
 def test_deflection_coefficients_match_the_simulated_move(fig5):
     """The quasi-static coefficients of the linearisation (:mod:`feeddrive.simulation.deflection`)
     against a forward simulation: on the Y-only move with the exact feedforward the dynamic WCP
     deviation is a linear function of the Y acceleration (least squares over the move; the
-    residual of that fit is below 5 % of the deviation in z, 12 % in y, where the drives' 0.08 um
-    following error is 7 % of the 1.2 um deviation), whose slope is ``H_a`` of the
+    residual of that fit is below 5 % of the deviation in z, 25 % in y, where the drives'
+    following error, larger with the slide's start through its guides' pre-sliding, shares the
+    1.2 um deviation; measured 20 %), whose slope is ``H_a`` of the
     linearisation at A = 0 within 2 % (the fit also takes the drives' small following error and
     the modes' dynamic response)."""
     from feeddrive.simulation.deflection import path_coefficients
@@ -185,7 +188,7 @@ def test_deflection_coefficients_match_the_simulated_move(fig5):
     assert T[2, 1, 1] == pytest.approx(T_l[2, 1, 1], rel=1e-3)  # the same rigid inertia
     # README: at A = 0 neither axis moves the workpiece point in z (A moves it along y there)
     assert abs(qs.J[1, 0]) < 1e-6 and abs(qs.J[1, 1]) < 1e-3 * abs(qs.J[0, 1])
-    for row, fit_tol in ((0, 0.12), (1, 0.05)):  # y: its 1.2 um peak holds the 0.08 um following error
+    for row, fit_tol in ((0, 0.25), (1, 0.05)):  # y: its 1.2 um peak holds the following error
         coef, *_ = np.linalg.lstsq(X, d[sel, row], rcond=None)
         assert np.max(np.abs(d[sel, row] - X @ coef)) < fit_tol * np.max(np.abs(d[sel, row]))
         assert coef[0] == pytest.approx(qs.H_a[row, 0], rel=0.02)
