@@ -133,10 +133,15 @@ def test_result_convention_and_files(twin, tmp_path):
     assert "## Parameters" in files["report"].read_text() and files["overview"].exists()
 
 
-def test_command_line_fit_writes_a_checked_machine_file(twin, machine, tmp_path, capsys):
+def test_command_line_fit_writes_a_checked_machine_file(machine, tmp_path, capsys):
     from feeddrive.cli.main import main
 
-    truth, ms, _ = twin
+    # the Y measurements of a twin off in the nut stiffness alone (with the A axis at rest its
+    # bearings' pre-sliding couples the bridge into the Y measurements: the twin's other keys,
+    # off too, would move the one fitted key by 0.5 %)
+    truth = _truth(machine, {"y_axis.screw.nut_stiffness": 0.7})
+    ms = synthesize(machine.with_values(truth), _plan(("Y",), (fd.Pose(y=0.2, a_deg=0.0),)), method="linearised",
+                    settings=SETTINGS)
     set_file = write_measurement_set(tmp_path / "meas" / "set.toml", ms[:2])
     assert len(read_measurement_set(set_file, machine)) == 2
     code = main(["fit", str(set_file), "--parameters", "y_axis.screw.nut_stiffness", "--no-figures",
