@@ -86,7 +86,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     machine = load_machine("reference")
     model = "flexible" if args.engine == "fast" else "rigid"
-    print(f"Coulomb friction: guides {machine.y_axis.guide_coulomb:g} N, pre-sliding {machine.y_axis.presliding_range:g} m; "
+    print(f"Coulomb friction: guides {machine.y_axis.guide_coulomb:g} N, "
+          f"pre-sliding {machine.y_axis.presliding_range:g} m; "
           f"bearings {machine.a_axis.bearing_coulomb:g} N m, {machine.a_axis.presliding_range:g} rad; "
           f"pose {DEFAULT_POSE}, {model}, engine {args.engine}, offset {args.offset:g}")
     kinds = tuple(args.kinds.split(","))

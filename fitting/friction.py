@@ -18,8 +18,8 @@ pose (the rigid Exudyn machine's static solution, :func:`holding_torque`: on Y t
 and bridge less the counterbalance, on A the bridge's weight on its eccentricity, ``m_L g e cos A``; the main-sub
 tension cancels in the sum), ``F`` the sliding force of the axis' Coulomb friction element
 (:meth:`Machine.friction`: ``y_axis.guide_coulomb``, ``a_axis.bearing_coulomb``, the law every
-engine applies, :meth:`~feeddrive.physics.friction.CoulombFriction.sliding_force`), ``d`` the viscous friction (``y_axis.guide_friction``,
-``a_axis.bearing_friction``) and ``k`` the load-to-motor factor (``pitch / 2 pi`` on Y, ``1 / i_G``
+engine applies, :meth:`~feeddrive.physics.friction.CoulombFriction.sliding_force`), ``d`` the
+viscous friction (``y_axis.guide_friction``, ``a_axis.bearing_friction``) and ``k`` the load-to-motor factor (``pitch / 2 pi`` on Y, ``1 / i_G``
 on A). So the runs in both directions separate the direction-independent part from the Coulomb
 and viscous parts, and runs at several A angles separate the eccentric weight.
 
