@@ -4,21 +4,22 @@ linearisations of the machine's friction.
 
 Plain script, prints figures (CPU times by ``time.process_time``):
 
-    python bench/bench_frf_friction.py [--axes Y,A] [--settings frf|short] [--offset SPEED]
+    python bench/bench_frf_friction.py [--axes Y,A] [--settings frf|short] [--offset SPEED] [--y Y]
                                        [--engine exudyn|fast] [--kinds plant,...] [--scale S]
 
-``rest``: the linearisation about rest (the guides and bearings stick within their pre-sliding
-range: the bristle stiffness ``F_c / z_c`` and damping), what a measurement at rest sees while the
-excitation's displacement stays within the pre-sliding range. ``sliding``: the linearisation
-without the Coulomb friction (its sliding force does not change with the speed), what a
-measurement with an offset speed (``--offset``, load side, m/s or rad/s) sees for the measured
-axis; with an offset the ``rest`` model is the measured axis sliding and the other at rest, as
-the study models it. Per frequency band the largest magnitude deviation (dB, with its frequency)
+``modelled``: the linearisation the FRF study models the measurement with
+(``measurement_friction``): at rest both axes about rest (the guides and bearings stick within
+their pre-sliding range: the bristle stiffness ``F_c / z_c`` and damping), what a measurement at
+rest sees while the excitation's displacement stays within the pre-sliding range; with an offset
+speed (``--offset``, load side, m/s or rad/s) the measured axis sliding and the other at rest.
+``sliding``: both axes about sliding, the linearisation without the Coulomb friction (its sliding
+force does not change with the speed). Per frequency band the largest magnitude deviation (dB, with its frequency)
 and phase deviation (deg) of the measurement from each model where the coherence is above 0.9,
 and the peak displacement of the measured axis' load during the plant measurement against its
 pre-sliding range. ``--settings frf``: the measurement settings of ``feeddrive frf`` (default);
 ``short``: those of ``tests/test_studies_frf.py``; ``--scale``: the excitation amplitudes times
-``S`` (default 1: those of ``feeddrive frf``). ``--engine fast`` measures on the fast engine
+``S`` (default 1: those of ``feeddrive frf``); ``--y``: the pose's Y (m; default 0, A = 90 deg;
+an offset speed on Y needs travel below it). ``--engine fast`` measures on the fast engine
 (flexible model).
 """
 from __future__ import annotations
@@ -53,15 +54,14 @@ def deviations(sim, lin_H):
     return out
 
 
-def plant_displacement(machine, axis, model, settings) -> float:
+def plant_displacement(machine, pose, axis, model, settings) -> float:
     """Peak displacement of the measured axis' load (m or rad) from its start during the plant
     measurement, its offset ramp removed."""
     from feeddrive.studies.frf import measurement as meas
     from feeddrive.studies.frf.excitation import excitation_plan
-    from feeddrive.studies.frf.result import DEFAULT_POSE
 
     plan = excitation_plan(machine, axis, "all")
-    log, r, L, dt = meas._simulate_measurement(machine, DEFAULT_POSE, model, "plant", plan, settings,
+    log, r, L, dt = meas._simulate_measurement(machine, pose, model, "plant", plan, settings,
                                                settings.torque_amplitude[axis], {}, axis=axis)
     x = log.drive(plan["measured"][0]).position_actual[:log.rows]
     v = float(settings.offset_speed.get(axis, 0.0))
@@ -71,11 +71,10 @@ def plant_displacement(machine, axis, model, settings) -> float:
 
 
 def main(argv=None) -> int:
-    from feeddrive import load_machine
+    from feeddrive import Pose, load_machine
     from feeddrive.studies.frf.linearised import axis_frfs, linear_model
     from feeddrive.studies.frf.measurement import MeasurementSettings, measurement_friction, simulated_axis_frfs
-    from feeddrive.studies.frf.result import DEFAULT_POSE
-
+    
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--axes", default="Y,A")
     ap.add_argument("--settings", choices=("frf", "short"), default="frf")
@@ -83,13 +82,15 @@ def main(argv=None) -> int:
     ap.add_argument("--engine", choices=("exudyn", "fast"), default="exudyn")
     ap.add_argument("--kinds", default=",".join(KINDS))
     ap.add_argument("--scale", type=float, default=1.0)
+    ap.add_argument("--y", type=float, default=0.0)
     args = ap.parse_args(argv)
     machine = load_machine("reference")
+    pose = Pose(y=args.y, a_deg=90.0)
     model = "flexible" if args.engine == "fast" else "rigid"
     print(f"Coulomb friction: guides {machine.y_axis.guide_coulomb:g} N, "
           f"pre-sliding {machine.y_axis.presliding_range:g} m; "
           f"bearings {machine.a_axis.bearing_coulomb:g} N m, {machine.a_axis.presliding_range:g} rad; "
-          f"pose {DEFAULT_POSE}, {model}, engine {args.engine}, offset {args.offset:g}")
+          f"pose {pose}, {model}, engine {args.engine}, offset {args.offset:g}")
     kinds = tuple(args.kinds.split(","))
     for axis in args.axes.split(","):
         base = MeasurementSettings()
@@ -99,19 +100,19 @@ def main(argv=None) -> int:
         st = MeasurementSettings(**kw) if args.settings == "frf" else MeasurementSettings(
             n_bits=10, n_bits_position=8, periods=2 if axis == "Y" else 4, settle_periods=1 if axis == "Y" else 6, **kw)
         t0 = time.process_time()
-        sim = simulated_axis_frfs(machine, DEFAULT_POSE, axis, model, settings=st, kinds=kinds)
+        sim = simulated_axis_frfs(machine, pose, axis, model, settings=st, kinds=kinds)
         print(f"\n{axis}: simulated measurement {time.process_time() - t0:.1f} CPU s")
         if "plant" in kinds:
             t0 = time.process_time()
             z_c = machine.friction(axis).presliding_range
-            dx = plant_displacement(machine, axis, model, st)
+            dx = plant_displacement(machine, pose, axis, model, st)
             print(f"  plant measurement: peak displacement {dx:.3g} ({dx / z_c:.1%} of the pre-sliding range), "
                   f"{time.process_time() - t0:.1f} CPU s")
-        lins = {"rest": measurement_friction(axis, st), "sliding": "sliding"}
+        lins = {"modelled": measurement_friction(axis, st), "sliding": "sliding"}
         for name, fr in lins.items():
-            ml = linear_model(machine, DEFAULT_POSE, model, friction=fr)
+            ml = linear_model(machine, pose, model, friction=fr)
             for kind in kinds:
-                H = axis_frfs(machine, DEFAULT_POSE, axis, sim[kind].f, model, model_and_lin=ml)[kind].H
+                H = axis_frfs(machine, pose, axis, sim[kind].f, model, model_and_lin=ml)[kind].H
                 cells = []
                 for (lo, hi), d in zip(BANDS_HZ, deviations(sim[kind], H)):
                     if d is None:
@@ -119,7 +120,7 @@ def main(argv=None) -> int:
                     n_ok, n, db, f, deg = d
                     cells.append(f"{lo:g}-{hi:g} Hz: " + (f"{db:+.2f} dB at {f:.1f} Hz, {deg:.1f} deg" if n_ok
                                                            else f"coherence < 0.9 ({n})"))
-                print(f"  {kind:15s} {name:7s} " + "; ".join(cells))
+                print(f"  {kind:15s} {name:8s} " + "; ".join(cells))
     return 0
 
 
