@@ -71,6 +71,9 @@ class FitResult:
         Their model torques (N m) at the start and fitted.
     residual_friction_start, residual_friction_fit : list of dict
         RMS and largest torque error per friction measurement, N m.
+    sensitivities : dict
+        Per key how its Jacobian column was computed: ``"matrix derivatives"`` or ``"finite
+        differences (why)"`` (:mod:`.sensitivity`).
     """
     machine: Any
     start_machine: Any
@@ -98,6 +101,7 @@ class FitResult:
     friction_fit: list = field(default_factory=list)
     residual_friction_start: list = field(default_factory=list)
     residual_friction_fit: list = field(default_factory=list)
+    sensitivities: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------------ access ---
     def __getitem__(self, key: str) -> ParameterEstimate:
@@ -133,7 +137,8 @@ class FitResult:
             "identifiability": self.identifiability.as_dict(),
             "model": self.model, "strategy": self.strategy, "stages": list(self.stages), "starts": list(self.starts),
             "cpu_seconds": self.cpu_seconds, "wall_seconds": self.wall_seconds,
-            "n_evaluations": self.n_evaluations, "executor": self.executor, "warnings": list(self.warnings),
+            "n_evaluations": self.n_evaluations, "executor": self.executor, "sensitivities": dict(self.sensitivities),
+            "warnings": list(self.warnings),
             "source": self.source, "machine": self.machine.name, "machine_digest": self.machine.digest(),
         }
 
@@ -233,25 +238,27 @@ class FitResult:
         ``report.md`` and, unless ``figures`` is false, ``fit_overview.png`` and one Bode figure
         ``fit_<n>.png`` per measurement into ``out_dir``. Returns name -> path."""
         from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
+        from .._util.output_folder import write_output_folder
         from .fitted_file import write_fitted_machine
         from .report import fit_report, fitted_notes
 
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        files: dict[str, Path] = {}
-        files["fitted"] = write_fitted_machine(self.machine, out / "fitted.toml", fitted_notes(self))
-        files["json"] = atomic_write_json(out / "fit.json", self.summary(), indent=2)
-        if figures:
-            from .._util.atomicio import new_figure
+        def write(out: Path) -> dict[str, Path]:
+            files: dict[str, Path] = {}
+            files["fitted"] = write_fitted_machine(self.machine, out / "fitted.toml", fitted_notes(self))
+            files["json"] = atomic_write_json(out / "fit.json", self.summary(), indent=2)
+            if figures:
+                from .._util.atomicio import new_figure
 
-            fig = self.plot(self._overview_axes(new_figure(True, figsize=self._overview_size(),
-                                                           layout="constrained")))
-            files["overview"] = atomic_save_figure(fig, out / "fit_overview.png")
-            for i in range(len(self.measurements)):
-                self.plot_measurement(i, out / f"fit_{i + 1}.png")
-                files[f"figure_{i + 1}"] = out / f"fit_{i + 1}.png"
-        files["report"] = atomic_write_text(out / "report.md", fit_report(self, files))
-        return files
+                fig = self.plot(self._overview_axes(new_figure(True, figsize=self._overview_size(),
+                                                               layout="constrained")))
+                files["overview"] = atomic_save_figure(fig, out / "fit_overview.png")
+                for i in range(len(self.measurements)):
+                    self.plot_measurement(i, out / f"fit_{i + 1}.png")
+                    files[f"figure_{i + 1}"] = out / f"fit_{i + 1}.png"
+            files["report"] = atomic_write_text(out / "report.md", fit_report(self, files))
+            return files
+        return write_output_folder(out_dir, write, facts={"machine": self.machine.name,
+                                                           "machine_digest": self.machine.digest(), "model": self.model})
 
     def _overview_size(self):
         n = len(self.measurements) + len(self.friction)

@@ -19,8 +19,8 @@ with the coupling rows ``a_N = [k, -1, 0, 0]`` (screw deflection ``k phi_Y - y``
 energy's Hessian at the pose (its derivative terms vanish at rest), the stiffness the potential's
 (the gravity pendulum of the eccentric bridge on ``phi_L``), the damping the dissipation
 function's, ``B`` the generalised forces' ``Q = [M_Y, F_W, M_A, 0]`` per input. The Coulomb
-friction is left out: at rest it has no stiffness, and its regularised slope is no damping of the
-machine (as the machine's own linearisation, docs/mbs_model.md). With ``c_N`` at the pose's slide
+friction is left out: the linearisation of sliding contacts, whose force does not change with a
+small speed change (as the machine's own linearisation by default, docs/mbs_model.md). With ``c_N`` at the pose's slide
 position the pose is the bridge angle alone.
 
 One function, :func:`lumped_linearization`, for every user: the model's resonances

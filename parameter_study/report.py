@@ -14,13 +14,14 @@ import json
 import math
 import os
 import re
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from .._util.atomicio import atomic_save_figure, atomic_write_json, atomic_write_text
-from .results import StudyResult, StudyTable
+from .timing import time_split, time_split_lines
 
-__all__ = ["write_study_outputs", "render_study_report", "study_figures", "write_run_report",
+__all__ = ["write_study_outputs", "render_study_report", "study_figures", "write_run_report", "run_report_files",
            "render_run_report", "MAX_REPORT_ROWS"]
 
 #: Rows of the metrics table shown in report.md (all of them are in cases.csv).
@@ -41,11 +42,11 @@ def _duration(s: float) -> str:
     return f"{s / 60:.1f} min" if s < 7200 else f"{s / 3600:.2f} h"
 
 
-def _distinct(table: StudyTable, key: str) -> int:
+def _distinct(table, key: str) -> int:
     return len({json.dumps(c.parameters.get(key), default=repr) for c in table.cases})
 
 
-def study_figures(table: StudyTable, out_dir: str | os.PathLike, *, max_parameters: int = 6,
+def study_figures(table, out_dir: str | os.PathLike, *, max_parameters: int = 6,
                   max_metrics: int = 8) -> list[Path]:
     """One PNG per varied numeric parameter, one panel per metric (``fig_<parameter>.png``).
 
@@ -84,7 +85,7 @@ def study_figures(table: StudyTable, out_dir: str | os.PathLike, *, max_paramete
     return paths
 
 
-def _is_numeric_column(table: StudyTable, key: str) -> bool:
+def _is_numeric_column(table, key: str) -> bool:
     col = table[key]
     return bool(len(col)) and all(math.isfinite(v) for v in col)
 
@@ -111,7 +112,7 @@ def _space_lines(space: Mapping[str, Any], n_cases: int) -> list[str]:
     return lines
 
 
-def render_study_report(result: StudyResult, files: Mapping[str, Path], out_dir: str | os.PathLike) -> str:
+def render_study_report(result, files: Mapping[str, Path], out_dir: str | os.PathLike) -> str:
     """Markdown text of ``report.md`` for a parameter study."""
     info, table = result.info, result.table
     out_dir = Path(out_dir)
@@ -151,7 +152,7 @@ def render_study_report(result: StudyResult, files: Mapping[str, Path], out_dir:
     lines += _space_lines(info.space, info.n_cases)
     lines += ["", "## Metrics", ""]
     if len(table) > MAX_REPORT_ROWS:
-        shown = StudyTable(table.parameters, table.cases[:MAX_REPORT_ROWS])
+        shown = type(table)(table.parameters, table.cases[:MAX_REPORT_ROWS])
         lines += [shown.to_markdown(), "", f"First {MAX_REPORT_ROWS} of {len(table)} cases; all of them are "
                   f"in [{rel(files['cases.csv'])}]({rel(files['cases.csv'])})."]
     else:
@@ -160,6 +161,8 @@ def render_study_report(result: StudyResult, files: Mapping[str, Path], out_dir:
         lines += ["", "## Failed cases", ""]
         lines += [f"- case {c.index} ({', '.join(f'{k}={v!r}' for k, v in c.parameters.items()) or '-'}): "
                   f"`{c.error_type}`: {c.error_message}" for c in table.failed]
+    lines += ["", "## Time per case", ""]
+    lines += time_split_lines(time_split(table.cases))
     figs = [k for k in files if k.endswith(".png")]
     lines += ["", "## Figures", ""]
     if figs:
@@ -172,7 +175,7 @@ def render_study_report(result: StudyResult, files: Mapping[str, Path], out_dir:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def write_study_outputs(result: StudyResult, out_dir: str | os.PathLike, *, figures: bool = True) -> dict[str, Path]:
+def write_study_outputs(result, out_dir: str | os.PathLike, *, figures: bool = True) -> dict[str, Path]:
     """Write ``cases.csv``, the figures, ``summary.json`` and ``report.md`` into ``out_dir``.
 
     Returns
@@ -180,19 +183,23 @@ def write_study_outputs(result: StudyResult, out_dir: str | os.PathLike, *, figu
     dict
         File name -> path of every file written.
     """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    files: dict[str, Path] = {"cases.csv": out_dir / "cases.csv"}
-    result.table.to_csv(files["cases.csv"])
-    if figures:
-        for p in study_figures(result.table, out_dir):
-            files[p.name] = p
-    files["summary.json"] = out_dir / "summary.json"
-    files["report.md"] = out_dir / "report.md"
-    full = StudyResult(result.table, result.info, out_dir, files)
-    atomic_write_json(files["summary.json"], full.summary())
-    atomic_write_text(files["report.md"], render_study_report(full, files, out_dir))
-    return files
+    from .._util.output_folder import write_output_folder
+
+    def write(out: Path) -> dict[str, Path]:
+        files: dict[str, Path] = {"cases.csv": out / "cases.csv"}
+        result.table.to_csv(files["cases.csv"])
+        if figures:
+            for p in study_figures(result.table, out):
+                files[p.name] = p
+        files["summary.json"] = out / "summary.json"
+        files["report.md"] = out / "report.md"
+        full = replace(result, out_dir=out, files=files)
+        atomic_write_json(files["summary.json"], full.summary())
+        atomic_write_text(files["report.md"], render_study_report(full, files, out))
+        return files
+    info = result.info
+    return write_output_folder(out_dir, write, facts={"study": info.study, "machine": info.machine_name,
+                                                       "machine_digest": info.machine_digest})
 
 
 # ------------------------------------------------------------------- any other study ---
@@ -262,11 +269,19 @@ def write_run_report(out_dir: str | os.PathLike, *, title: str, facts: Mapping[s
     dict
         ``{"report.md": path, "summary.json": path}``.
     """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    report, summ = out_dir / "report.md", out_dir / "summary.json"
+    from .._util.output_folder import write_output_folder
+
+    return write_output_folder(out_dir, lambda out: run_report_files(out, title=title, facts=facts, summary=summary,
+                                                                     figures=figures, files=files))
+
+
+def run_report_files(folder: Path, *, title: str, facts: Mapping[str, Any], summary: Any,
+                     figures: Sequence[Path] = (), files: Sequence[Path] = ()) -> dict[str, Path]:
+    """Write ``report.md`` and ``summary.json`` (:func:`write_run_report`) into ``folder``, a
+    result's folder being written (:func:`feeddrive._util.output_folder.write_output_folder`)."""
+    report, summ = folder / "report.md", folder / "summary.json"
     data = {"run": dict(facts), "summary": summary if isinstance(summary, Mapping) else str(summary),
             "figures": [str(f) for f in figures], "files": [str(f) for f in files]}
     atomic_write_json(summ, data)
-    atomic_write_text(report, render_run_report(title, facts, summary, figures, files, out_dir))
+    atomic_write_text(report, render_run_report(title, facts, summary, figures, files, folder))
     return {"report.md": report, "summary.json": summ}

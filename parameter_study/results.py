@@ -24,8 +24,9 @@ from typing import Any, Iterator, Mapping, Sequence
 import numpy as np
 
 from .._util.atomicio import atomic_write_text, json_text
-from .._util.cache import cache_dir, read_cache_json, reject_entry, stable_hash, write_cache_text
+from .._util.cache import cache_dir, read_cache_json, reject_entry, stable_hash, write_cache_json
 from .._util.undefined import Undefined
+from .timing import time_split
 
 __all__ = ["CaseResult", "StudyTable", "RunInfo", "StudyResult", "CaseCache", "case_key",
            "encode_metrics", "decode_metrics", "undefined_reasons", "TABLE_COLUMNS"]
@@ -57,6 +58,11 @@ class CaseResult:
         The cache key of the case.
     traceback : str
         Formatted traceback of a failed case (empty when ok).
+    timing : dict
+        Where the case's time went: CPU and wall seconds per phase (set-up, simulation,
+        metrics), the worker and the how-manieth case of it this was, what it built
+        (:attr:`feeddrive.parameter_study.tasks.CaseOutcome.timing`; of the original computation
+        for a cached case; empty when unknown).
     """
     index: int
     parameters: Mapping[str, Any]
@@ -68,6 +74,7 @@ class CaseResult:
     cached: bool = False
     key: str = ""
     traceback: str = ""
+    timing: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -249,9 +256,9 @@ class StudyTable:
 
         Returns
         -------
-        matplotlib.axes.Axes
+        matplotlib.figure.Figure
         """
-        import matplotlib.pyplot as plt
+        from .._util.atomicio import new_figure
 
         if not self.metrics:
             raise ValueError("StudyTable.plot: no metrics to plot (all cases failed?)")
@@ -267,7 +274,7 @@ class StudyTable:
             raise ValueError(f"StudyTable.plot: unknown parameter {over!r}; parameters: "
                              f"{', '.join(self.parameters) or '(none)'}")
         if ax is None:
-            _, ax = plt.subplots(figsize=(6.0, 4.0))
+            ax = new_figure(False, figsize=(6.0, 4.0), layout="constrained").subplots()
         if by is None:
             x, y = self.xy(over, metric)
             ax.plot(x, y, fmt, **kwargs)
@@ -282,15 +289,27 @@ class StudyTable:
         ax.set_xlabel(over)
         ax.set_ylabel(metric)
         ax.grid(True, alpha=0.3)
-        return ax
+        return ax.figure
+
+    def to_pandas(self):
+        """:attr:`rows` as a :class:`pandas.DataFrame` indexed by ``case`` (undefined metrics NaN)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("StudyTable.to_pandas needs pandas (pip install pandas)") from None
+        rows = [{k: (float(v) if isinstance(v, Undefined) else v) for k, v in r.items()} for r in self.rows]
+        return pd.DataFrame(rows, columns=list(self.columns)).set_index("case")
 
     @classmethod
     def from_csv(cls, path: str | os.PathLike) -> "StudyTable":
-        """Read a table written by :meth:`to_csv` (values as numbers where they parse)."""
-        with open(path, newline="", encoding="utf-8") as fh:
-            reader = csv.reader(fh)
-            header = next(reader)
-            rows = list(reader)
+        """Read a table written by :meth:`to_csv` (values as numbers where they parse); the header
+        lines ``# key: value`` of an output folder's CSV are skipped."""
+        from .._util.atomicio import read_small_text
+
+        text = read_small_text(path, 256 << 20, "study table")   # the one reader of input files
+        reader = csv.reader(line for line in io.StringIO(text, newline="") if not line.startswith("#"))
+        header = next(reader)
+        rows = list(reader)
         i_status, i_error = header.index("status"), header.index("error")
         params, metrics = header[1:i_status], header[i_status + 1:i_error]
         cases = []
@@ -398,16 +417,32 @@ class StudyResult:
                        "metrics": encode_metrics(c.metrics), "undefined": undefined_reasons(c.metrics),
                        "error_type": c.error_type,
                        "error_message": c.error_message, "seconds": c.seconds, "cached": c.cached,
-                       "key": c.key} for c in self.table.cases],
+                       "key": c.key, "timing": dict(c.timing)} for c in self.table.cases],
+            "timing": time_split(self.table.cases),
             "failed": [{"case": c.index, "error_type": c.error_type, "error_message": c.error_message}
                        for c in self.table.failed],
             "files": {k: str(v) for k, v in self.files.items()},
         }
 
-    def plot(self, metric: str | None = None, over: str | None = None, by: str | None = None, ax=None,
+    def plot(self, ax=None, *, metric: str | None = None, over: str | None = None, by: str | None = None,
              fmt: str = "o-", **kwargs):
-        """Shortcut for :meth:`StudyTable.plot`."""
+        """``metric`` over the parameter ``over``, one line per value of ``by``, into the Axes
+        ``ax`` or a new pyplot figure (:meth:`StudyTable.plot`); returns the figure."""
+        if isinstance(ax, str):
+            raise TypeError(f"StudyResult.plot(ax=None, *, metric=...): give the metric by name, metric={ax!r}")
         return self.table.plot(metric, over=over, by=by, ax=ax, fmt=fmt, **kwargs)
+
+    def to_pandas(self):
+        """The table (:meth:`StudyTable.to_pandas`)."""
+        return self.table.to_pandas()
+
+    def save(self, out_dir: str | os.PathLike, *, figures: bool = True) -> dict[str, Path]:
+        """Write ``cases.csv``, the figures (``fig_<parameter>.png``), ``summary.json`` and
+        ``report.md`` into ``out_dir`` (:func:`~feeddrive.parameter_study.report.write_study_outputs`).
+        Returns the paths by name."""
+        from .report import write_study_outputs
+
+        return write_study_outputs(self, out_dir, figures=figures)
 
 
 # ------------------------------------------------------------------------------ cache ---
@@ -502,14 +537,20 @@ class CaseCache:
 
     Only successful cases are stored (metrics in the order the study function returned them,
     undefined ones as ``null`` with their reasons); a failed case is computed again on the next
-    run. A file that cannot be read, belongs to another key or holds values that are not finite
-    numbers counts as missing (with a :class:`~feeddrive._util.cache.CacheWarning`). Entries are private
-    to the user (``0600``).
+    run. Every entry is sealed with its key and the digest of its content
+    (:func:`feeddrive._util.cache.write_cache_json`): a file that cannot be read, is sealed for
+    another key or by none, whose content does not match its digest (a value edited by hand) or
+    that holds values that are not finite numbers counts as missing (with a
+    :class:`~feeddrive._util.cache.CacheWarning` naming it). Entries are private to the user
+    (``0600``); a cache that cannot be written is a warning, and the study goes on.
     """
 
     def __init__(self, folder: str | os.PathLike | None = None):
         self.folder = Path(folder) if folder is not None else cache_dir("study_cases")
-        self.folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        try:
+            self.folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        except OSError:
+            pass  # a cache that cannot be written: every store warns, nothing is found
 
     def path(self, key: str) -> Path:
         return self.folder / f"{key}.json"
@@ -517,7 +558,7 @@ class CaseCache:
     def load(self, key: str) -> dict[str, Any] | None:
         """The stored record of ``key`` (with decoded ``metrics``), or None."""
         path = self.path(key)
-        rec = read_cache_json(path)
+        rec = read_cache_json(path, key)
         if rec is None:
             return None
         try:
@@ -529,14 +570,15 @@ class CaseCache:
             reject_entry(path, str(exc))
             return None
 
-    def store(self, key: str, record: Mapping[str, Any]) -> Path:
-        """Write ``record`` (``metrics`` are encoded for strict JSON) atomically, mode ``0600``."""
+    def store(self, key: str, record: Mapping[str, Any]) -> Path | None:
+        """Write ``record`` (``metrics`` are encoded for strict JSON) as the sealed entry of
+        ``key``, atomically, mode ``0600``; None when the cache cannot be written (a warning)."""
         rec = dict(record)
         rec["key"] = key
         metrics = rec.get("metrics", {})
         rec["metrics"] = encode_metrics(metrics)
         rec["undefined"] = undefined_reasons(metrics)
-        return write_cache_text(self.path(key), json_text(rec, what=str(self.path(key))))
+        return write_cache_json(self.path(key), rec, key, indent=1)
 
     def reject(self, key: str, reason: str) -> None:
         """Report the stored record of ``key`` as unusable (the case is computed again)."""

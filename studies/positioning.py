@@ -76,12 +76,15 @@ import math
 import os
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
+from .._util.phases import phase
 from ..simulation.moves import (DEFAULT_FEEDFORWARDS, DEFAULT_T_PRE, FEEDFORWARD_VARIANTS, METRIC_AXES, METRIC_FIELDS, SCENARIOS,
                                 MovePlan, MoveRun, MoveVariant, checked_number as _finite,
                                 checked_pair as _pair, plan_moves, simulate_move, variant_of as _variant)
 from .positioning_result import PANELS, PositioningStudyResult
+from .._util.output_folder import output_writer
 
 __all__ = ["MoveVariant", "FEEDFORWARD_VARIANTS", "DEFAULT_FEEDFORWARDS", "SCENARIOS", "PANELS", "METRIC_FIELDS",
            "MovePlan", "MoveRun", "PositioningStudyResult", "plan_moves", "simulate_move",
@@ -125,6 +128,7 @@ def _read_measured(measured) -> dict[str, tuple]:
     return out
 
 
+@output_writer("out_dir")
 def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=None,
                           y_move=(0.0, 0.1), a_move_deg=(0.0, 30.0),
                           scenarios: Sequence[str] = ("joint", "a_only", "y_only"),
@@ -249,10 +253,12 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
                              f"{'Y' if 'Y' in moving and y_move[0] == y_move[1] else 'A'} has zero length")
     plan = plan_moves(machine, y_move, a_move, t_T=t_T, t_pre=t_pre, keep_contact=keep_contact)
 
-    from ..mbs_models.assembly import build_machine
+    from ..simulation.rest_model import rest_model
     from ..simulation.static_path import static_path
 
-    model = build_machine(machine, pose, model=kind)
+    # the machine at rest at the pose as the engine starts from it (the fast engine: its own rest)
+    model = rest_model(machine, pose, model=kind, engine=engine,
+                       fast_settings=dict(simulation or {}).get("fast_settings"))
     centre = model.rest_axis_centre
     runs: dict[tuple, MoveRun] = {}
     rows: list[dict] = []
@@ -269,7 +275,8 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
                 failed[(sc, v.name)] = " ".join(str(exc).split())
                 continue
             runs[(sc, v.name)] = run
-            rows.extend(run.metrics(machine, tol, METRIC_AXES))
+            with phase("metrics"):
+                rows.extend(run.metrics(machine, tol, METRIC_AXES))
 
     deviations = {}
     if meas:
@@ -288,16 +295,11 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
             d = trace_deviation(trace, col, r.t - r.t_S, x)
             deviations[panel] = {"file": trace.name, "column": col, "feedforward": mv, **d.as_dict()}
 
+    run_settings = {"tolerance": tol, "t_settle": t_settle, "simulation": dict(simulation or {}), "command": command,
+                    "machine_file": machine_file, "started": started, "traces": meas}
     result = PositioningStudyResult(machine.name, kind, pose, plan, runs, tuple(rows), deviations,
-                                    time.time() - started, failed=failed)
-    if out_dir is None:
-        return result
-
-    from .positioning_report import write_positioning_study
-
-    return write_positioning_study(result, out_dir, machine=machine, started=started, meas=meas, figure=figure,
-                                   command=command, machine_file=machine_file, simulation=simulation,
-                                   tolerance=tol, t_settle=t_settle)
+                                    time.time() - started, failed=failed, machine=machine, run_settings=run_settings)
+    return result if out_dir is None else replace(result, files=result.save(out_dir, figure=figure))
 
 
 # --------------------------------------------------------------------- parameter study ---

@@ -64,7 +64,7 @@ def test_check_bad_file_one_line_naming_the_key(capsys, tmp_path, old, new, key)
 
 def test_check_missing_and_invalid_toml(capsys, tmp_path):
     code, _, err = run(capsys, "check", str(tmp_path / "none.toml"))
-    assert code == 1 and "cannot read file" in one_error_line(err)
+    assert code == 1 and "none.toml: no such file (expected a machine file)" in one_error_line(err)
     (tmp_path / "x.toml").write_text("[machine\n")
     code, _, err = run(capsys, "check", str(tmp_path / "x.toml"))
     assert code == 1 and "invalid TOML" in one_error_line(err)
@@ -134,12 +134,12 @@ def _fake_module(name: str, **attrs) -> types.ModuleType:
 def test_demo_and_feedforward_hand_off_and_report(capsys, tmp_path, monkeypatch):
     calls = []
 
-    class Result:
+    class Result:            # the result convention: summary() -> dict, str() the text
         def summary(self):
-            return "peak |e| 1.25 um"
-
-        def figures(self):
             return {"peak_error_um": 1.25, "axis": "Y", "ratios": {"Y.torque": 0.8401886540889141}}
+
+        def __str__(self):
+            return "peak |e| 1.25 um"
 
     def run_feedforward_study(machine, out_dir):
         calls.append((machine.name, Path(out_dir)))
@@ -152,14 +152,16 @@ def test_demo_and_feedforward_hand_off_and_report(capsys, tmp_path, monkeypatch)
     out = tmp_path / "ff"
     code, stdout, err = run(capsys, "feedforward", "--out", str(out))
     assert code == 0, err
-    assert calls == [("reference", out)] and "peak |e| 1.25 um" in stdout
+    # the study writes into the run's staging folder beside --out, which then takes --out's place
+    assert [c[0] for c in calls] == ["reference"] and calls[0][1].parent == out.parent
+    assert not calls[0][1].exists() and "peak |e| 1.25 um" in stdout
     report = (out / "report.md").read_text()
     assert "](errors.png)" in report and "](errors.csv)" in report and "| peak_error_um | 1.25 |" in report
     assert "```\npeak |e| 1.25 um\n```" in report and "| ratios | {Y.torque: 0.840189} |" in report
     assert "reference.toml" in report and feeddrive.__version__ in report
     assert json.loads((out / "summary.json").read_text())["summary"]["axis"] == "Y"
     code, _, err = run(capsys, "feedforward", "--machine", str(tmp_path / "no.toml"), "--out", str(out))
-    assert code == 1 and "cannot read file" in one_error_line(err)
+    assert code == 1 and "no.toml: no such file (expected a machine file)" in one_error_line(err)
 
 
 def test_feedforward_absent_is_a_one_line_error(capsys, tmp_path, monkeypatch):
@@ -186,7 +188,7 @@ def test_demo_hands_off_to_the_seed_study(capsys, tmp_path, monkeypatch):
     out = tmp_path / "demo"
     code, stdout, err = run(capsys, "demo", "--out", str(out))
     assert code == 0, err
-    assert calls == [("reference", out)]
+    assert [c[0] for c in calls] == ["reference"] and calls[0][1].parent == out.parent and not calls[0][1].exists()
     report = (out / "report.md").read_text()
     assert "](frf/frf_Y.png)" in report and "seed_study.run_seed_study" in report
     assert json.loads((out / "summary.json").read_text())["summary"]["t_T_feedforward_s"] == 1.5

@@ -173,10 +173,11 @@ def test_flexible_exudyn_machine_slides_through_both_laws_at_the_default_step():
     """The shipped friction on the flexible Exudyn machine at its default settings (one current
     cycle per step, solver "lean"): a Y step of 50 um and an A swing of 1.5 deg, each in 20 ms
     (setpoint speeds 2.5 mm/s and 1.3 rad/s: both travel 10 and 2600 times their pre-sliding
-    ranges, they slide), run to the end, and the run is converged in its step: with half the
-    step the control deviations move by less than 4 % (Y) and 1 % (A) of their peaks (the
-    impulse hold is second order, the connectors' switches between stick and slip, taken after
-    each converged step, first order; measured 2.2 % Y, 0.05 % A)."""
+    ranges, they slide), run to the end. That the run is converged in its step (with half the
+    step the control deviations move by less than 4 % (Y) and 1 % (A) of their peaks: the impulse
+    hold is second order, the connectors' switches between stick and slip, taken after each
+    converged step, first order; measured 2.2 % Y, 0.05 % A) is a long comparison:
+    ``bench/bench_convergence.py friction-step``."""
     from feeddrive.control.bank import ControllerBank
     from feeddrive.control.setpoints import AxisSetpoints
 
@@ -188,26 +189,19 @@ def test_flexible_exudyn_machine_slides_through_both_laws_at_the_default_step():
     def ramp(t0, dx):
         return np.array([0.0, t0, t0 + 0.02, 1e3]), np.array([0.0, 0.0, dx, dx])
 
-    runs = {}
-    for sub in (1, 2):
-        bank = ControllerBank.from_machine(
-            m, [AxisSetpoints("Y", position=ramp(0.002, 50e-6)), AxisSetpoints("A", position=ramp(0.004, math.radians(1.5)))],
-            t_end=T + 0.01, initial_torque=dict(zip(m.drives, (float(v) for v in ex.holding_torques))))
-        rec = []
-        simulate(ex, T, step=m.sampling.current_cycle / sub, controller=bank, monitor=lambda mdl, t: rec.append(
-            (t, read_sensor(mdl.mbs, mdl.sensors["scale:Y1"]), read_sensor(mdl.mbs, mdl.sensors["encoder:left"]))))
-        runs[sub] = bank
-        if sub == 1:
-            t, y, a = np.array(rec).T
-            assert t[-1] >= T - 1.5 * m.sampling.current_cycle  # ran to the end (the monitor sees each step start)
-            assert np.max(np.abs(y - y[0])) > 5 * m.y_axis.presliding_range
-            assert np.max(np.abs(a - a[0])) > 5 * m.a_axis.presliding_range
-    rows = runs[1].log.rows
-    moved = {}
-    for n in ("Y1", "A_left_main"):
-        e1, e2 = (runs[s].log.drive(n).control_deviation[:rows] for s in (1, 2))
-        moved[n] = np.max(np.abs(e1 - e2)) / np.max(np.abs(e2))
-    assert moved["Y1"] < 0.04 and moved["A_left_main"] < 0.01, moved
+    bank = ControllerBank.from_machine(
+        m, [AxisSetpoints("Y", position=ramp(0.002, 50e-6)), AxisSetpoints("A", position=ramp(0.004, math.radians(1.5)))],
+        t_end=T + 0.01, initial_torque=dict(zip(m.drives, (float(v) for v in ex.holding_torques))))
+    rec = []
+    simulate(ex, T, step=m.sampling.current_cycle, controller=bank, monitor=lambda mdl, t: rec.append(
+        (t, read_sensor(mdl.mbs, mdl.sensors["scale:Y1"]), read_sensor(mdl.mbs, mdl.sensors["encoder:left"]))))
+    t, y, a = np.array(rec).T
+    assert t[-1] >= T - 1.5 * m.sampling.current_cycle  # ran to the end (the monitor sees each step start)
+    assert np.max(np.abs(y - y[0])) > 5 * m.y_axis.presliding_range  # beyond the pre-sliding: they slide
+    assert np.max(np.abs(a - a[0])) > 5 * m.a_axis.presliding_range
+    for n in ("Y1", "A_left_main"):   # the loops ran: finite control deviations
+        e = bank.log.drive(n).control_deviation[:bank.log.rows]
+        assert np.all(np.isfinite(e)) and np.max(np.abs(e)) > 0.0
 
 
 def test_without_coulomb_friction_keeps_the_viscous_part():

@@ -108,7 +108,7 @@ def test_an_old_file_with_the_full_table_loads_its_keys_as_overrides(ref, tmp_pa
     text = describe(old)
     assert "d_N = 0 (derived 40000, -100.0%); d_G = 0 (derived 4000, -100.0%)" in text
     assert "22 equal to their derived values" in text
-    # the old table's c_N holds at its c_N_y and follows the screw law, as before
+    # the table's c_N holds at its c_N_y and follows the screw law from there
     law = ref.y_axis.screw_stiffness_at
     assert old.lumped(y_pos=0.05)["c_N"] == pytest.approx(OLD_TABLE["c_N"] * law(0.05) / law(0.4), rel=1e-12)
 
@@ -127,11 +127,12 @@ def test_check_names_the_overrides_and_which_differ(capsys, tmp_path):
 
     path = tmp_path / "mismatch.toml"
     fd.save_machine(fd.load_machine("reference").with_values({"lumped.J_MA": 0.016, "lumped.c_G": 4e7}), path)
-    assert main(["check", str(path), "--out", str(tmp_path)]) == 0
+    out_dir = tmp_path / "out"  # a new folder: the output folder holds one run, not the machine file
+    assert main(["check", str(path), "--out", str(out_dir)]) == 0
     out = capsys.readouterr().out
     assert ("design model: derived from the detailed data, with [lumped] overrides: c_G = 4e+07 (derived 5e+07, "
             "-20.0%); 1 equal to their derived values (J_MA)") in out
-    info = json.loads((tmp_path / "check.json").read_text())
+    info = json.loads((out_dir / "check.json").read_text())
     assert [(r["key"], r["differs"]) for r in info["lumped_overrides"]] == [("c_G", True), ("J_MA", False)]
 
 
@@ -150,7 +151,7 @@ def test_the_positioning_and_feedforward_reports_state_the_overrides(ref, tmp_pa
     ff = run_feedforward_study(m, tmp_path / "ff", samples=501, simulate=False)
     figures = json.loads(ff.files["json"].read_text())
     assert figures["design_model"]["overrides"] == {"m_L": {"value": 1700.0, "derived": 1800.0}}
-    assert "m_L = 1700" in ff.summary()
+    assert "m_L = 1700" in str(ff)
 
 
 def test_c_N_y_outside_the_travel_is_refused_naming_file_and_key(ref):

@@ -8,10 +8,9 @@
   model's equilibrium (holding torques, scales, encoders, workpiece point, screw and mesh
   deflections) -- the trigonometric fit of degree 2 is exact for the A dependence up to the
   linearisation's finite differences;
-* a short large move with backlash crossing: the nonlinear Exudyn machine with 1 and 2 mechanics
-  sub-steps per current cycle. Exudyn's held-torque coupling is first order in its step, so its
-  deviation from the exact-ZOH engine must halve from 1 to 2 sub-steps and its Richardson
-  extrapolation must meet the engine;
+* a short large move with backlash crossing against the nonlinear Exudyn machine with 1 and 2
+  mechanics sub-steps per current cycle, whose Richardson extrapolation must meet the engine: a
+  long comparison, in ``bench/bench_convergence.py fast-exudyn``;
 * the validity domain: a run that leaves the Y range or visits an A cell above the tolerance
   raises :class:`~feeddrive.simulation.fast.engine.FastDomainError`.
 
@@ -38,21 +37,22 @@ from feeddrive.simulation.fast.engine import FastDomainError, FastMachine, fit_t
 from feeddrive.simulation.fast.series import trig_basis
 from feeddrive.simulation.fast.identify import start_equilibrium  # noqa: E402
 
-SETTINGS = dict(n_a=6, table_step_deg=4.0)
+SETTINGS = dict(n_a=6, table_step_deg=4.0)  # FAST_TEST_SETTINGS of tests/conftest.py: one identification per run
 
 
 @pytest.fixture(scope="module")
-def machine():
+def machine(reference_without_coulomb):
     """The reference machine without its Coulomb friction: the references of the fixed-pose
     comparisons (the sampled LTI machine, the linearisation) have none; the friction enters as a
     parameter (``test_weight_compensation_and_guide_friction_enter_as_parameters``) and with the
-    shipped values in the comparison with the nonlinear Exudyn machine."""
-    return load_machine(reference_machine_path()).without_coulomb_friction()
+    shipped values in the comparison with the nonlinear Exudyn machine
+    (``bench/bench_convergence.py fast-exudyn``)."""
+    return reference_without_coulomb
 
 
 @pytest.fixture(scope="module")
-def fm(machine):
-    return FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)
+def fm(reference_fast_machine):
+    return reference_fast_machine
 
 
 def _bank(machine, holding, pose, t_end, dy=10e-6, da=2e-5, t_y=0.01, t_a=0.03, duration=0.0005):
@@ -89,6 +89,7 @@ def test_identification_states_its_error_and_meets_it(fm):
     assert v["row_variation_max"] < 1e-4  # scales, encoders, motors, meshes: rows independent of A
 
 
+@pytest.mark.slow
 def test_fixed_pose_matches_the_sampled_lti_machine(machine, fm):
     from feeddrive.simulation.lti_engine import simulate_linear
 
@@ -150,54 +151,57 @@ def test_rests_at_rest_with_backlash(machine, fm):
     assert np.max(np.abs(r["scale:Y1"] - pose.y)) < 1e-9
 
 
-def test_large_move_converges_with_exudyn_substeps(machine, fm):
-    """A fast A swing (1.5 deg in 25 ms, the sub motors cross their dead band) with a Y step, from
-    rest at the origin: Exudyn with 1 and 2 sub-steps per current cycle meets the engine within
-    1 % of the peak on A and 3 % on Y at both steps (the guides and bearings
-    stick and slip: Exudyn's connectors switch after each converged step, first order and not
-    monotonic in the step, so the deviation no longer falls with it)."""
-    from feeddrive.mbs_models.assembly import build_machine
-    from feeddrive.simulation.exudyn_engine import simulate
-
-    T = 0.035
-    pose = Pose(y=0.0, a_deg=0.0)
-    # the former constant screws (4e8 N/m): with the screws of the reference machine at Y = 0
-    # (4.94e8 N/m) the flexible Exudyn run at half a current cycle per step stops at t = 3.03 ms
-    # (Newton, solvers "fast" and "lean" alike; one step per cycle runs), a solver matter
-    # outside this comparison
-    # the shipped Coulomb friction with its pre-sliding: the engine's bristle step against Exudyn's
-    # sticking connector
-    machine = load_machine(reference_machine_path()).with_values({"y_axis.screw_stiffness": 4.0e8})
-    assert machine.y_axis.guide_coulomb > 0 and machine.a_axis.bearing_coulomb > 0
-    fm = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)
-    ex = build_machine(machine, pose, model="flexible", backlash=True)    # at rest: the same start
-    kw = dict(dy=50e-6, da=math.radians(1.5), t_y=0.002, t_a=0.004, duration=0.02)
-    Tc = machine.sampling.current_cycle
+def test_signals_at_an_output_step_are_the_samples_of_every_step(machine, fm):
+    """``output_step``: the loop forms the stored signals at those samples only; they are the
+    samples of the run that stores every step (the same state, the same rows: equal to rounding,
+    1e-12 of the signal), the torques those of every current cycle; a step that is no time > 0 is
+    refused."""
+    pose = Pose(y=0.3, a_deg=50.0)
+    T = 0.04
     runs = {}
-    for m in (1, 2):
-        b = _bank(machine, ex.holding_torques, pose, T, **kw)
-        simulate(ex, T, step=Tc / m, controller=b, solver="fast")
-        runs[m] = b
-    b_f = _bank(machine, fm.start_model(pose).holding_torques, pose, T, **kw)
-    r_f = fm.simulate(b_f, T, start=pose)
-    half = 0.5 * machine.a_axis.backlash
-    assert np.min(np.abs(r_f["mesh:A_left_sub"])) < half  # the sub motor's mesh crossed the dead band
-    rows = b_f.log.rows
-    for n in ("Y1", "A_left_main", "A_right_main"):
-        fe = {m: _fe(b, n, rows) for m, b in runs.items()}
-        f = _fe(b_f, n, rows)
-        peak = np.max(np.abs(f))
-        d1, d2 = (np.max(np.abs(fe[m] - f)) for m in (1, 2))
-        info = (n, d1 / peak, d2 / peak)
-        if n == "Y1":
-            # the guides stick and slip through the Y step: Exudyn's connectors switch after each
-            # converged step (first order, and not monotonic in the step), so its Y deviation from
-            # the engine does not fall with the step; within 3 % of the peak at both steps
-            # (measured 1.7 % at one step per cycle, 2.4 % at two)
-            assert d1 < 0.03 * peak and d2 < 0.03 * peak, info
-        else:  # the A drives: within 1 % at both steps (measured 0.02 % and 0.06 %: the bearings'
-            # switches likewise keep it from falling with the step)
-            assert d1 < 0.01 * peak and d2 < 0.01 * peak, info
+    for out in (None, 2.5e-4):
+        bank = _bank(machine, fm.start_model(pose).holding_torques, pose, T, t_y=0.002, t_a=0.004)
+        runs[out] = fm.simulate(bank, T, start=pose, output_step=out)
+    full, sub = runs[None], runs[2.5e-4]
+    k = int(round(2.5e-4 / full.step))
+    assert k > 1 and sub.step == pytest.approx(k * full.step, rel=1e-12)
+    np.testing.assert_allclose(sub.t, full.t[::k], rtol=0, atol=1e-12)
+    assert list(sub.signals) == list(full.signals)
+    for name, v in full.signals.items():
+        np.testing.assert_allclose(sub.signals[name], v[::k], rtol=1e-12, atol=1e-12 * (np.max(np.abs(v)) + 1e-300),
+                                   err_msg=name)
+    np.testing.assert_array_equal(sub.torque, full.torque)
+    for bad in (0.0, -1e-3, float("nan"), "1e-3"):
+        with pytest.raises(ValueError, match="output_step"):
+            fm.simulate(_bank(machine, fm.start_model(pose).holding_torques, pose, T), T, start=pose,
+                        output_step=bad)
+
+
+@pytest.mark.parametrize("y, a_deg", [(0.6, 50.0), (0.3, 130.0)])
+def test_linearization_at_a_nut_position_matches_exudyns_there(machine, fm, y, a_deg):
+    """The identification with the screws' stiffness law at ``y`` (``linearization(a, y)``) against
+    the Exudyn machine linearised at that pose (A off the grid): the Y drives' motor angle per axis
+    speed and acceleration (the inverse series' R_1, R_2, the screws' compliance) within 5e-4
+    (measured 2e-5 and 1.1e-4: the series over A), where the identification at its own Y (0) is
+    11-12 % off; the structure-aware gains (they do not pass through the screws: the scales sit on
+    the slide) within 1e-5 of the largest."""
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.mbs_models.linearize import linearize
+    from feeddrive.simulation.deflection import inverse_series, quasi_static
+
+    a = math.radians(a_deg)
+    lin = linearize(build_machine(machine, Pose(y=y, a_deg=a_deg), model="flexible"))
+    ex = (lin.M, lin.K, lin.D, lin.B, lin.C_q, lin.C_v, lin.inputs, lin.outputs, machine)
+    _, R = inverse_series(*ex)
+    G = quasi_static(*ex, a).gain()
+    _, R_y = inverse_series(*fm.linearization(a, y), fm.inputs, fm.outputs, machine)
+    _, R_0 = inverse_series(*fm.linearization(a), fm.inputs, fm.outputs, machine)
+    G_y = quasi_static(*fm.linearization(a, y), fm.inputs, fm.outputs, machine, a).gain()
+    for k in (1, 2):
+        assert R_y[k, 0, 0] == pytest.approx(R[k, 0, 0], rel=5e-4)
+        assert abs(R_0[k, 0, 0] / R[k, 0, 0] - 1) > 0.1      # the screws at Y = 0 are 15 % stiffer
+        assert R_y[k, 1, 1] == pytest.approx(R[k, 1, 1], rel=5e-4)
+    assert np.max(np.abs(G_y - G)) <= 1e-5 * np.max(np.abs(G))
 
 
 def test_screw_stiffness_law_matches_the_lti_machine_with_that_stiffness(machine, fm):
@@ -281,10 +285,10 @@ def test_domain_is_checked(machine, fm):
 def test_identification_is_cached_as_data(machine, fm, tmp_path, monkeypatch):
     from feeddrive.simulation.fast import cache as fast_cache
 
-    npz, meta = fast_cache.identification_files(machine, "flexible", fm.grid, fm.y_ref)
-    assert npz.exists() and meta.exists()
-    with np.load(npz, allow_pickle=False) as f:  # plain arrays, no objects
-        assert set(f.files) >= {"M", "K", "D", "B", "C_q", "C_v", "w0", "u0", "y0"}
+    npz = fast_cache.identification_file(machine, "flexible", fm.grid, fm.y_ref)
+    assert npz.exists()
+    with np.load(npz, allow_pickle=False) as f:  # plain arrays, no objects, and the seal
+        assert set(f.files) >= {"M", "K", "D", "B", "C_q", "C_v", "w0", "u0", "y0", "info", "__sha256__", "__key__"}
 
     def fail(*a, **k):
         raise AssertionError("identify_pose called although the identification is cached")
@@ -294,6 +298,7 @@ def test_identification_is_cached_as_data(machine, fm, tmp_path, monkeypatch):
     assert np.array_equal(again.coef["M"], fm.coef["M"])
 
 
+@pytest.mark.slow
 def test_engine_fast_through_the_simulation_entry(machine):
     """``Simulation(..., engine="fast")``: identified over the machine's travel, recorded as the
     engine, and on a small move equal to the lti engine (the linearisation at the pose, exact

@@ -48,6 +48,7 @@ def machine():
     return load_machine(reference_machine_path())
 
 
+@pytest.mark.slow
 def test_fast_measurement_agrees_with_the_linearised_flexible_frf(machine):
     """Y axis, no Coulomb friction, the fast engine's measurement against the linearised FRF
     where the coherence exceeds 0.99: plant and closed speed loop up to 1 kHz, closed position
@@ -78,16 +79,16 @@ def test_fast_measurement_agrees_with_the_linearised_flexible_frf(machine):
         assert dm < 0.6 and dp < 5.0, (kind, dm, dp)
 
 
+@pytest.mark.slow
 def test_fast_measurement_equals_exudyns_with_the_friction(machine):
     """Y axis with the shipped Coulomb friction, the fast engine's measurement against the Exudyn
     engine's (same PRBS, same settings) where both coherences exceed 0.99: plant and closed speed
     loop over the whole band (to the speed cycle's Nyquist frequency, 4 kHz), closed position
-    loop up to 100 Hz, within 0.3 dB and 3 deg. Measured: plant 0.13 dB / 1.7 deg (100-300 Hz,
-    where the friction saturates), speed loop 0.07 dB / 0.7 deg, position loop 0.04 dB / 0.4
-    deg; above 300 Hz the plant and the speed loop agree within 0.02 dB / 0.12 deg. The friction
-    is in both: the plant lies 7.9 dB below the linearised FRF without it at the first line
-    (7.8 Hz; the regularisation acts as a damper) and up to 24 dB away at 100-300 Hz (asserted:
-    more than 5 dB below 300 Hz)."""
+    loop up to 100 Hz, within 0.3 dB and 3 deg (docs/mbs_model.md, "In the FRF measurement":
+    plant 0.20 dB / 0.63 deg at 100-300 Hz, speed loop 0.12 dB / 0.39 deg, position loop 0.04 dB
+    / 0.20 deg). The friction is in both: at rest the guides stick on their pre-sliding spring,
+    and the plant departs from the linearised FRF without the friction (asserted: by more than
+    5 dB below 300 Hz)."""
     runs = {eng: simulated_axis_frfs(machine, POSE, "Y", "flexible", settings=_settings(eng))
             for eng in ("fast", "exudyn")}
     for kind, f_max in (("plant", 4000.0), ("speed_closed", 4000.0), ("position_closed", 100.0)):

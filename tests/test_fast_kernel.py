@@ -27,7 +27,6 @@ import pytest  # noqa: E402
 
 pytest.importorskip("numba")
 
-from feeddrive import load_machine, reference_machine_path  # noqa: E402
 from feeddrive.control import bank_kernel  # noqa: E402
 from feeddrive.control.bank import ControllerBank  # noqa: E402
 from feeddrive.control.setpoints import AxisSetpoints  # noqa: E402
@@ -35,20 +34,28 @@ from feeddrive.config.pose import Pose  # noqa: E402
 from feeddrive.simulation.fast.engine import FastMachine  # noqa: E402
 from feeddrive.simulation.fast.kernel import run_fast_loop  # noqa: E402
 
-SETTINGS = dict(n_a=6, table_step_deg=4.0)  # as tests/test_fast_engine.py: the identification is cached
 T = 0.03
 
 
 @pytest.fixture(scope="module")
-def machine():
-    return load_machine(reference_machine_path())
+def machine(reference_machine):
+    return reference_machine
 
 
 @pytest.fixture(scope="module")
-def run(machine):
+def run(machine, reference_without_coulomb, fast_test_settings):
     """A swing of A through the gear dead band with a Y step, from rest (the loop's arguments as
-    :meth:`FastMachine.simulate` builds them), states kept."""
-    fm = FastMachine.identify(machine, y_range=(0.0, 0.6), **SETTINGS)
+    :meth:`FastMachine.simulate` builds them), states kept. The identification of the test run
+    (``tests/conftest.py``, without the Coulomb friction) with the reference machine's friction as
+    the engine's settings: the friction channels of the reference machine."""
+    ya, aa = machine.y_axis, machine.a_axis
+    fm = FastMachine.identify(reference_without_coulomb, y_range=(0.0, 0.6), **fast_test_settings,
+                              guide_coulomb=ya.guide_coulomb, guide_presliding_range=ya.presliding_range,
+                              guide_presliding_damping=ya.presliding_damping,
+                              bearing_coulomb=aa.bearing_coulomb, bearing_presliding_range=aa.presliding_range,
+                              bearing_presliding_damping=aa.presliding_damping)
+    assert [n for n in fm.kernel_tables()["channel_names"] if n.startswith(("guide", "bearing"))] == \
+        ["guide:left", "guide:right", "bearing:left", "bearing:right"]
     pose = Pose(y=0.1, a_deg=20.0)
 
     def bank():
@@ -62,8 +69,7 @@ def run(machine):
             initial_torque=dict(zip(machine.drives, (float(v) for v in fm.start_model(pose).holding_torques))))
 
     b = bank()
-    t = dict(fm.kernel_tables())
-    t.update(y_lo=-1.0, y_hi=1.0, a_lo=-np.inf, a_hi=np.inf)
+    t = fm.fast_tables(y_lo=-1.0, y_hi=1.0)
     rows = fm.kernel_rows(b.drive_names)
     n = int(round(T / machine.sampling.current_cycle))
     x0 = fm.start_state(pose)
@@ -77,7 +83,7 @@ def run(machine):
 
 def test_stored_signals_equal_the_signals_of_the_states(run):
     fm, pose, rows, OUT, _, X, _, _ = run
-    got = fm._kernel_signals(OUT, rows, pose)
+    got = fm._kernel_signals(OUT, pose)
     ref = fm._signals(X, pose)
     assert list(got) == list(ref)
     half = 0.5 * fm.machine.a_axis.backlash

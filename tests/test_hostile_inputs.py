@@ -1,5 +1,6 @@
-"""Hostile and damaged inputs: cache files, result values, metric names, permissions, FE files,
-sleeping and dying study cases. Each test states the defect class it guards against."""
+"""Hostile and careless inputs: FE files, physically absurd machine data, input files that are not
+regular files or too large, ranges checked against what they mean. Each test states the defect
+class it guards against."""
 from __future__ import annotations
 
 import copy
@@ -11,390 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from feeddrive._util.cache import CacheWarning
-
-# ---------------------------------------------------------------------------------------------
-# Cached content is data, never code: flatness programs and modal arrays
-# ---------------------------------------------------------------------------------------------
-
-YA = dict(J_MY=0.024, p=0.02, c_N=8e8, m_Y=1200.0, m_L=1800.0, J_L=250.0, e=0.04,
-          i_G=120.0, c_G=5e7, J_MA=0.016, d_y=3000.0, d_L=300.0)
-
-
-class Touch:
-    """Unpickling this creates ``path`` (a stand-in for arbitrary code)."""
-
-    def __init__(self, path):
-        self.path = Path(path)
-
-    def __reduce__(self):
-        return (Path.touch, (self.path,))
-
-
-def _payload(marker: Path) -> str:
-    return f"__import__('pathlib').Path({str(marker)!r}).touch()"
-
-
-def _program():
-    import sympy as sp
-
-    from feeddrive.flatness.codegen import generate_program
-
-    x, a = sp.symbols("x a")
-    return generate_program("f", [x, a], [sp.sin(x) * a + sp.sqrt(a) / x, sp.Rational(1, 3) * sp.pi])
-
-
-@pytest.mark.parametrize("where", ["output", "argument", "name", "target", "operator", "format"])
-def test_expression_program_with_code_is_refused(tmp_path, where):
-    from feeddrive.flatness.codegen import InvalidProgram, compile_program
-
-    marker = tmp_path / "executed"
-    code = _payload(marker)
-    program = _program()
-    good = compile_program(copy.deepcopy(program))
-    assert good(2.0, 3.0)[0] == pytest.approx(np.sin(2.0) * 3.0 + np.sqrt(3.0) / 2.0, rel=1e-15)
-    bad = copy.deepcopy(program)
-    if where == "output":
-        bad["outputs"][0] = code
-    elif where == "argument":
-        bad["arguments"][0] = f"x=({code})"
-    elif where == "name":
-        bad["name"] = f"f(x, a): pass\n{code}\ndef f"
-    elif where == "target":
-        bad["assignments"] = [[f"_c0 = {code}; _c1", 1]]
-    elif where == "operator":
-        bad["outputs"][0] = ["__import__('pathlib').Path", str(marker)]
-    else:
-        bad = {"format": "python-source", "source": f"def f(x, a):\n    {code}\n"}
-    with pytest.raises(InvalidProgram):
-        compile_program(bad)
-    assert not marker.exists()
-
-
-@pytest.fixture(scope="module")
-def ya_cache(tmp_path_factory):
-    """A cache folder holding the derived dynamics bundle of the reference model, and its results."""
-    from feeddrive.flatness import YAModel
-    from feeddrive.flatness.codegen import CodeCache
-
-    folder = tmp_path_factory.mktemp("flatness")
-    reference = _ya_evaluate(YAModel(**YA, cache=CodeCache(folder)))
-    (path,) = folder.glob("*.json")
-    return folder, path, path.read_text(), reference
-
-
-def _ya_evaluate(model):
-    from feeddrive.flatness import rest_to_rest
-
-    t = np.linspace(0, 0.3, 301)
-    ff = model.feedforward(t, rest_to_rest(4, t, 0.0, 0.3, 0.0, 0.1), rest_to_rest(4, t, 0.0, 0.3, 0.0, 1.0))
-    return np.concatenate([ff["M_Y"], ff["M_A"], ff["phi_Y"]])
-
-
-@pytest.mark.parametrize("variant", ["source-text", "program-code", "nan"])
-def test_flatness_cache_with_code_is_rederived_not_run(tmp_path, ya_cache, variant):
-    from feeddrive.flatness import YAModel
-    from feeddrive.flatness.codegen import CodeCache
-
-    folder, path, pristine, reference = ya_cache
-    marker = tmp_path / "executed"
-    bundle = json.loads(pristine)
-    if variant == "source-text":  # the format of older versions: Python text to be exec'ed
-        bundle["rhs_source"] = f"def rhs(*a):\n    {_payload(marker)}\n    return ()\n"
-        del bundle["rhs_program"]
-        text = json.dumps(bundle)
-    elif variant == "program-code":
-        bundle["mass_program"]["outputs"][0] = _payload(marker)
-        text = json.dumps(bundle)
-    else:
-        text = pristine.replace('"backend": "math"', '"backend": "math", "x": NaN', 1)
-    path.write_text(text)
-    try:
-        with pytest.warns(CacheWarning, match=str(path.name)):
-            model = YAModel(**YA, cache=CodeCache(folder))
-        assert not marker.exists()
-        np.testing.assert_array_equal(_ya_evaluate(model), reference)
-        assert json.loads(path.read_text())["rhs_program"]["name"] == "rhs"  # overwritten with data
-    finally:
-        path.write_text(pristine)
-
-
-@pytest.fixture(scope="module")
-def small_fe(tmp_path_factory):
-    """A small Abaqus beam (files written by the FE import tests' helper)."""
-    from test_fem_import import beam as _beam_fixture, write_abaqus
-
-    folder = tmp_path_factory.mktemp("fe")
-    beam = _beam_fixture.__wrapped__()
-    return write_abaqus(folder, beam), beam
-
-
-def _modal(files, use_cache=True):
-    from feeddrive.mbs_models.fem_import import modal_model_from_abaqus
-    from test_fem_import import end_faces
-
-    return modal_model_from_abaqus("beam", *files, end_faces, n_eigenmodes=2, use_cache=use_cache)
-
-
-@pytest.mark.parametrize("variant", ["pickled-info", "pickled-array", "exudyn-format"])
-def test_modal_cache_with_pickle_is_rebuilt_not_unpickled(tmp_path, monkeypatch, small_fe, variant):
-    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
-    files, _ = small_fe
-    cold = _modal(files)
-    path = cold.cache_file
-    assert path.suffix == ".npz"
-    with np.load(path, allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
-    marker = tmp_path / "unpickled"
-    payload = np.empty((), dtype=object)
-    payload[()] = Touch(marker)
-    if variant == "pickled-info":
-        arrays["info"] = payload
-    elif variant == "pickled-array":
-        arrays["reduced_modeBasis"] = np.array([Touch(marker)], dtype=object)
-    else:  # exudyn's own NPZ stores dictionaries as pickled object arrays
-        arrays["reduced_postProcessingModes"] = payload
-        arrays["info"] = np.array(str(arrays["info"]).replace('"format": 3', '"format": 2'))
-    with open(path, "wb") as fh:
-        np.savez(fh, **arrays)
-    with pytest.raises(ValueError):  # the payload is live: loading it with pickle would run it
-        np.load(path, allow_pickle=False)[next(k for k in arrays if arrays[k].dtype == object)]
-    with pytest.warns(CacheWarning, match=path.name):
-        warm = _modal(files)
-    assert not marker.exists()
-    assert not warm.from_cache
-    np.testing.assert_array_equal(warm.free_free_frequencies, cold.free_free_frequencies)
-    uncached = _modal(files, use_cache=False)
-    np.testing.assert_allclose(warm.fixed_interface_frequencies, uncached.fixed_interface_frequencies, rtol=1e-9)
-    again = _modal(files)
-    assert again.from_cache
-    for k in ("modeBasis", "massMatrixReduced", "stiffnessMatrixReduced", "mPsiTildePsi", "chiU"):
-        assert np.array_equal(np.asarray(getattr(again.reduced, k)), np.asarray(getattr(warm.reduced, k))), k
-
-
-# ---------------------------------------------------------------------------------------------
-# Non-finite results: declared undefined -> null with the reason; anything else fails the case
-# ---------------------------------------------------------------------------------------------
-
-def _strict_json(path):
-    def refuse(constant):
-        raise AssertionError(f"{path}: bare {constant} is not JSON")
-
-    return json.loads(Path(path).read_text(), parse_constant=refuse)
-
-
-@pytest.fixture()
-def ref(tmp_path, monkeypatch):
-    from feeddrive import load_machine, reference_machine_path
-
-    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
-    return load_machine(reference_machine_path())
-
-
-def _study(ref, func, settings=None, **kw):
-    from feeddrive.parameter_study.study import ParameterStudy
-
-    return ParameterStudy(f"studyfuncs:{func}", ref, settings=settings or {},
-                          grid=kw.pop("grid", {"bridge.inertia": [250.0, 270.0]}), **kw)
-
-
-@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
-def test_non_finite_metric_fails_the_case_and_is_not_cached(tmp_path, ref, value):
-    from feeddrive.parameter_study.results import CaseCache
-
-    cache = CaseCache(tmp_path / "cases")
-    res = _study(ref, "value_metric", {"value": value, "marker_dir": str(tmp_path / "m")}).run(
-        tmp_path / "out", executor="serial", cache=cache, progress=False, figures=False)
-    assert [c.status for c in res.table.cases] == ["failed", "failed"]
-    assert res.table.cases[0].error == (f"ValueError: study 'studyfuncs:value_metric': metric 'x' is "
-                                        f"{float(value)!r}; expected a finite number (a metric that can have "
-                                        f"no value returns feeddrive.parameter_study.Undefined(reason))")
-    assert not list((tmp_path / "cases").glob("*.json"))  # nothing cached
-    summary = _strict_json(tmp_path / "out" / "summary.json")
-    assert summary["run"]["n_failed"] == 2
-
-
-def test_declared_undefined_metric_is_null_with_reason_everywhere(tmp_path, ref):
-    from feeddrive.parameter_study.results import CaseCache, StudyTable
-    from feeddrive._util.undefined import Undefined
-
-    cache = CaseCache(tmp_path / "cases")
-    study = _study(ref, "undefined_metric", {"marker_dir": str(tmp_path / "m")})
-    res = study.run(tmp_path / "out", executor="serial", cache=cache, progress=False, figures=False)
-    assert [c.status for c in res.table.cases] == ["ok", "ok"]
-    pm = res.table.rows[0]["pm_deg"]
-    assert isinstance(pm, Undefined) and pm == math.inf and pm.reason == "no gain crossover"
-    summary = _strict_json(tmp_path / "out" / "summary.json")
-    case = summary["cases"][0]
-    assert case["metrics"] == {"J_L": 250.0, "pm_deg": None}
-    assert case["undefined"] == {"pm_deg": {"reason": "no gain crossover", "value": "inf"}}
-    (entry, *_) = sorted((tmp_path / "cases").glob("*.json"))
-    assert _strict_json(entry)["metrics"]["pm_deg"] is None
-    assert "undefined" in (tmp_path / "out" / "report.md").read_text()
-    assert (tmp_path / "out" / "cases.csv").read_text().splitlines()[1].endswith(",250.0,,")
-    assert StudyTable.from_csv(tmp_path / "out" / "cases.csv").cases[0].metrics["J_L"] == 250.0
-    again = study.run(executor="serial", cache=cache, progress=False)  # from the cache: same reason
-    assert again.info.n_cached == 2 and again.table == res.table
-    assert again.table.rows[1]["pm_deg"].reason == "no gain crossover"
-
-
-def test_cached_non_finite_record_of_an_older_version_is_recomputed(tmp_path, ref):
-    from feeddrive.parameter_study.results import CaseCache
-
-    cache = CaseCache(tmp_path / "cases")
-    study = _study(ref, "value_metric", {"value": 2.0, "marker_dir": str(tmp_path / "m")})
-    study.run(executor="serial", cache=cache, progress=False)
-    for f in (tmp_path / "cases").glob("*.json"):  # the old encoding: non-finite floats as strings
-        rec = json.loads(f.read_text())
-        rec["metrics"]["x"] = "nan"
-        f.write_text(json.dumps(rec))
-    with pytest.warns(CacheWarning, match="expected a finite number"):
-        again = study.run(executor="serial", cache=cache, progress=False)
-    assert again.info.n_cached == 0 and again.table.rows[0]["x"] == 2.0
-
-
-def test_json_text_is_strict_and_names_the_place():
-    from feeddrive._util.atomicio import json_text
-    from feeddrive._util.undefined import Undefined
-
-    with pytest.raises(ValueError, match=r"out\.json: cases\[1\]\.metrics\.pm is nan"):
-        json_text({"cases": [{}, {"metrics": {"pm": float("nan")}}]}, what="out.json")
-    with pytest.raises(ValueError, match=r"a\[1\] is inf"):
-        json_text({"a": np.array([1.0, np.inf])})
-    text = json_text({"gm": Undefined("no phase crossover", math.inf), "f": np.float64(2.5)})
-    assert json.loads(text) == {"gm": None, "f": 2.5, "undefined": {"gm": "no phase crossover"}}
-    with pytest.raises(ValueError, match="finite"):
-        Undefined("finite values are not undefined", 1.0)
-
-
-def test_run_report_summary_is_strict(tmp_path):
-    from feeddrive.parameter_study.report import write_run_report
-    from feeddrive._util.undefined import Undefined
-
-    files = write_run_report(tmp_path, title="t", facts={}, summary={"bw_hz": Undefined("above range"), "x": 1.0})
-    assert _strict_json(files["summary.json"])["undefined"] == {"summary.bw_hz": "above range"}
-    with pytest.raises(ValueError, match="summary.bw_hz is nan"):
-        write_run_report(tmp_path / "b", title="t", facts={}, summary={"bw_hz": float("nan")})
-    assert not (tmp_path / "b" / "summary.json").exists()
-
-
-def test_no_json_writer_bypasses_the_strict_helper():
-    """Every JSON file or JSON print of the package goes through atomicio.json_text."""
-    import re
-
-    root = Path(__file__).resolve().parents[1]
-    offenders = []
-    for f in root.rglob("*.py"):
-        rel = f.relative_to(root).as_posix()
-        if rel.startswith(("tests/", ".")) or rel == "atomicio.py":
-            continue
-        for n, line in enumerate(f.read_text().splitlines(), 1):
-            if re.search(r"json\.dump\(|allow_nan\s*=\s*True", line) or (
-                    "json.dumps(" in line and re.search(r"write|print\(", line)):
-                offenders.append(f"{rel}:{n}: {line.strip()}")
-    assert not offenders, "\n".join(offenders)
-
-
-def test_metrics_from_the_margin_functions_are_declared():
-    from feeddrive.analysis.metrics import bandwidth, positioning_metrics, stability_margins
-    from feeddrive._util.undefined import Undefined
-
-    f = np.logspace(0, 2, 50)
-    m = stability_margins(f, 0.1 / (1 + 1j * f / 10))  # |L| < 1 everywhere, phase > -180
-    assert isinstance(m.phase_margin_deg, Undefined) and isinstance(m.gain_margin_db, Undefined)
-    assert isinstance(m.as_dict()["f_gain_crossover_hz"], Undefined)
-    assert isinstance(bandwidth(f, np.ones_like(f, dtype=complex)), Undefined)
-    t = np.linspace(0, 1, 101)
-    pm = positioning_metrics(t, np.zeros_like(t), 1e-3 * np.ones_like(t), 0.5)
-    assert isinstance(pm.settling_time, Undefined) and isinstance(pm.overshoot, Undefined)
-
-
-def test_frf_printer_says_undefined_with_the_reason():
-    from feeddrive.cli.frf import _value
-    from feeddrive._util.undefined import Undefined
-
-    assert _value(Undefined("no gain crossover", math.inf), "deg") == "undefined (no gain crossover)"
-    assert _value(12.345, "Hz") == "12.3 Hz"
-
-
-# ---------------------------------------------------------------------------------------------
-# Metric names never overwrite table columns
-# ---------------------------------------------------------------------------------------------
-
-@pytest.mark.parametrize("name, what", [("error", "the table column"), ("status", "the table column"),
-                                        ("case", "the table column"), ("bridge.inertia", "the varied key")])
-def test_metric_named_like_a_column_fails_the_case(tmp_path, ref, name, what):
-    res = _study(ref, "value_metric", {"name": name, "value": 7.0}).run(
-        tmp_path / "out", executor="serial", cache=False, progress=False)
-    assert [c.status for c in res.table.cases] == ["failed", "failed"]
-    assert res.table.cases[0].error_message == (
-        f"study 'studyfuncs:value_metric': metric {name!r} has the name of {what} {name!r}; metric names "
-        f"must differ from the table columns (case, status, error, bridge.inertia): rename the metric")
-    rows = res.table.rows
-    assert [r["case"] for r in rows] == [0, 1] and [r["bridge.inertia"] for r in rows] == [250.0, 270.0]
-    assert [r["status"] for r in rows] == ["failed", "failed"]
-    assert rows[0]["error"].startswith("ValueError: study")
-    lines = (tmp_path / "out" / "cases.csv").read_text().splitlines()
-    assert lines[0] == "case,bridge.inertia,status,error" and lines[1].startswith("0,250.0,failed,")
-
-
-def test_table_refuses_cases_whose_metrics_clash_with_columns():
-    from feeddrive.parameter_study.results import CaseResult, StudyTable
-
-    with pytest.raises(ValueError, match="metric 'status' has the name of a table column"):
-        StudyTable(["a"], [CaseResult(0, {"a": 1}, "ok", {"status": 1.0})])
-
-
-# ---------------------------------------------------------------------------------------------
-# Permissions: results follow the umask (can be handed on), caches are private
-# ---------------------------------------------------------------------------------------------
-
-@pytest.fixture()
-def umask():
-    old = os.umask(0o022)
-    yield lambda mask: os.umask(mask)
-    os.umask(old)
-
-
-def _mode(p) -> int:
-    return os.stat(p).st_mode & 0o777
-
-
-@pytest.mark.parametrize("mask, file_mode, dir_mode", [(0o022, 0o644, 0o755), (0o002, 0o664, 0o775),
-                                                       (0o077, 0o600, 0o700)])
-def test_results_follow_the_umask_and_caches_are_private(tmp_path, ref, umask, mask, file_mode, dir_mode):
-    umask(mask)
-    cache = tmp_path / "cache"  # FEEDDRIVE_CACHE (set by the ref fixture)
-    study = _study(ref, "inertia_metrics")
-    study.run(tmp_path / "out" / "run", executor="serial", progress=False)
-    out = tmp_path / "out" / "run"
-    written = sorted(out.iterdir())
-    assert {p.name for p in written} >= {"cases.csv", "summary.json", "report.md", "fig_bridge.inertia.png"}
-    assert {p.name: _mode(p) for p in written} == {p.name: file_mode for p in written}
-    assert _mode(out) == dir_mode and _mode(out.parent) == dir_mode
-    entries = list((cache / "study_cases").glob("*.json"))
-    assert len(entries) == 2 and all(_mode(p) == 0o600 for p in entries)
-    assert _mode(cache) == 0o700 and _mode(cache / "study_cases") == 0o700
-
-
-def test_atomic_writers_public_and_private(tmp_path, umask, monkeypatch):
-    from feeddrive._util.atomicio import atomic_write_bytes, atomic_write_json
-    from feeddrive._util.cache import cache_dir, write_cache_json
-
-    umask(0o027)
-    assert _mode(atomic_write_bytes(tmp_path / "r.bin", b"x")) == 0o640
-    assert _mode(atomic_write_json(tmp_path / "r.json", {"a": 1})) == 0o640
-    assert _mode(atomic_write_bytes(tmp_path / "p.bin", b"x", private=True)) == 0o600
-    assert _mode(atomic_write_bytes(tmp_path / "new" / "p.bin", b"x", private=True)) == 0o600
-    assert _mode(tmp_path / "new") == 0o700
-    shared = tmp_path / "shared"
-    shared.mkdir()
-    os.chmod(shared, 0o777)  # an existing cache folder open to others is made private
-    monkeypatch.setenv("FEEDDRIVE_CACHE", str(shared))
-    d = cache_dir("flatness")
-    assert _mode(shared) == 0o700 and _mode(d) == 0o700
-    assert _mode(write_cache_json(d / "e.json", {"a": 1})) == 0o600
-
+from hostile_support import ref  # noqa: F401 - fixture
 
 # ---------------------------------------------------------------------------------------------
 # FE import: bad node numbers, collinear interfaces, Tet10 variants
@@ -484,199 +102,6 @@ def test_abaqus_tet10_variants_are_read_as_tet10(tmp_path, etype):
     fem = import_abaqus(inp, tmp_path / "tet_MASS1.mtx", tmp_path / "tet_STIF1.mtx")
     assert fem.NumberOfNodes() == 10
     assert [list(e) for e in fem.elements[0]["Tet10"]] == [list(range(10))]
-
-
-# ---------------------------------------------------------------------------------------------
-# Per-case timeout; worker processes: parent death, regrowth, Ctrl-C, SystemExit, Dask without workers
-# ---------------------------------------------------------------------------------------------
-
-TESTS = Path(__file__).resolve().parent
-
-
-def _markers(folder: Path) -> list[tuple[str, int]]:
-    """(tag, pid) of the marker files the study functions wrote."""
-    out = []
-    for f in folder.glob("*.mark") if folder.exists() else ():
-        tag, pid, _ = f.name[:-5].rsplit("-", 2)
-        out.append((tag, int(pid)))
-    return out
-
-
-def test_processes_timeout_kills_the_case_not_the_study(tmp_path, ref):
-    import time
-
-    study = _study(ref, "sleep_above", {"limit": 260.0, "long": 60.0, "marker_dir": str(tmp_path / "m")},
-                   grid={"bridge.inertia": [270.0, 250.0, 251.0, 252.0]})
-    t0 = time.monotonic()
-    res = study.run(executor="processes", workers=2, cache=tmp_path / "cases", progress=False, timeout=1.5)
-    assert time.monotonic() - t0 < 30.0
-    assert [c.status for c in res.table.cases] == ["failed", "ok", "ok", "ok"]
-    assert res.table.cases[0].error == "TimeoutError: timeout after 1.5 s"
-    assert len(list((tmp_path / "cases").glob("*.json"))) == 3  # the timed-out case is not cached
-
-
-def test_serial_timeout_by_alarm_and_study_file_and_cli(tmp_path):
-    from feeddrive.cli.main import main
-
-    f = tmp_path / "s.toml"
-    f.write_text('study = "studyfuncs:sleep_above"\ntimeout_s = 30\n[settings]\nlimit = 260.0\nlong = 30.0\n'
-                 '[grid]\n"bridge.inertia" = [250.0, 270.0]\n')
-    out = tmp_path / "out"
-    code = main(["study", str(f), "--executor", "serial", "--timeout", "0.5", "--out", str(out), "--no-progress",
-                 "--no-figures", "--no-cache"])
-    assert code == 3
-    summary = _strict_json(out / "summary.json")
-    assert [c["status"] for c in summary["cases"]] == ["ok", "failed"]
-    assert summary["cases"][1]["error_type"] == "TimeoutError"
-    assert summary["cases"][1]["error_message"] == "timeout after 0.5 s"
-    f.write_text('study = "studyfuncs:sleep_above"\ntimeout_s = -1\n')
-    assert main(["study", str(f), "--executor", "serial", "--out", str(out), "--no-progress"]) == 1
-
-
-def test_timeout_is_checked():
-    from feeddrive.parameter_study.study import ParameterStudy, StudyConfigError
-
-    with pytest.raises(StudyConfigError, match=r"^<python>: timeout: expected a number of seconds > 0, got 0$"):
-        ParameterStudy("studyfuncs:nap", timeout=0)
-
-
-def test_pool_regrows_after_a_worker_dies(tmp_path, ref):
-    from feeddrive.parameter_study.executors import ProcessExecutor
-    from studyfuncs import nap_or_die
-
-    import multiprocessing
-    import time
-
-    def workers():
-        return {p.pid for p in multiprocessing.active_children() if p.is_alive()}
-
-    with ProcessExecutor(2) as ex:
-        it = ex.imap_unordered(nap_or_die, [-1, 0.5, 0.5, 0.5, 0.5])
-        pos, res, exc = next(it)  # the first case kills its worker at once
-        assert pos == 0 and type(exc).__name__ == "BrokenProcessPool" and "exit code 3" in str(exc)
-        deadline = time.monotonic() + 10.0
-        while len(workers()) != 2 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert len(workers()) == 2  # a fresh worker took the dead one's place: the pool keeps its size
-        rest = sorted(next(it)[:2] for _ in range(4))
-    assert rest == [(1, 0.5), (2, 0.5), (3, 0.5), (4, 0.5)]
-    study = _study(ref, "crash_or_mark", {"limit": 260.0, "sleep": 0.1},
-                   grid={"bridge.inertia": [300.0, 250.0, 251.0, 252.0]})
-    res = study.run(executor="processes", workers=2, cache=False, progress=False)
-    assert [c.status for c in res.table.cases] == ["failed", "ok", "ok", "ok"]
-    assert res.table.cases[0].error_type == "BrokenProcessPool"
-
-
-def test_a_study_function_calling_sys_exit_is_a_failed_case(ref):
-    res = _study(ref, "exits", {"limit": 260.0}).run(executor="serial", cache=False, progress=False)
-    assert [c.status for c in res.table.cases] == ["ok", "failed"]
-    assert res.table.cases[1].error == "SystemExit: 4"
-
-
-def test_ctrl_c_keeps_the_cases_that_finished_meanwhile(tmp_path, ref, monkeypatch):
-    import time
-
-    from feeddrive.parameter_study.study import ParameterStudy
-
-    record = ParameterStudy._record
-    calls = []
-    mdir = tmp_path / "m"
-
-    def slow_then_interrupt(*args):  # the user presses Ctrl-C while the first result is recorded
-        calls.append(args[0].index)
-        out = record(*args)
-        if len(calls) == 1:
-            deadline = time.monotonic() + 30  # meanwhile the other fast case finishes in its worker
-            while len([t for t, _ in _markers(mdir) if t in ("250.0", "251.0")]) < 2 and time.monotonic() < deadline:
-                time.sleep(0.05)
-            time.sleep(1.0)
-            raise KeyboardInterrupt
-        return out
-
-    monkeypatch.setattr(ParameterStudy, "_record", staticmethod(slow_then_interrupt))
-    study = _study(ref, "sleep_above", {"limit": 260.0, "long": 60.0, "short": 0.2, "marker_dir": str(mdir)},
-                   grid={"bridge.inertia": [250.0, 251.0, 270.0, 271.0]})
-    t0 = time.monotonic()
-    with pytest.raises(KeyboardInterrupt):
-        study.run(executor="processes", workers=2, cache=tmp_path / "cases", progress=False)
-    assert time.monotonic() - t0 < 30.0
-    assert sorted(calls) == [0, 1]
-    assert len(list((tmp_path / "cases").glob("*.json"))) == 2
-
-
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
-
-
-@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
-def test_workers_exit_when_the_study_is_killed(tmp_path):
-    import signal
-    import subprocess
-    import sys
-    import time
-
-    import feeddrive
-
-    mdir = tmp_path / "m"
-    script = ("from feeddrive.parameter_study.study import ParameterStudy\n"
-              f"ParameterStudy('studyfuncs:sleepy', settings={{'sleep': 120, 'marker_dir': {str(mdir)!r}}},\n"
-              "               grid={'bridge.inertia': [250.0, 260.0]}).run(executor='processes', workers=2,\n"
-              "               cache=False, progress=False)\n")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(TESTS), str(Path(feeddrive.__file__).parents[1])]))
-    proc = subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE)
-    pids: set[int] = set()
-    try:
-        deadline = time.monotonic() + 60
-        while len(pids) < 2:
-            assert proc.poll() is None, proc.stderr.read().decode()
-            assert time.monotonic() < deadline, "the workers did not start"
-            time.sleep(0.1)
-            pids = {pid for _, pid in _markers(mdir)}
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(10)
-        deadline = time.monotonic() + 10
-        while any(_alive(p) for p in pids) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert not any(_alive(p) for p in pids), "orphaned workers still running"
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        for p in pids:
-            if _alive(p):
-                os.kill(p, signal.SIGKILL)
-
-
-def test_dask_scheduler_without_workers_says_so_and_fails(tmp_path, capsys):
-    pytest.importorskip("distributed")
-    import subprocess
-    import sys
-    import time
-
-    from feeddrive.parameter_study.dask_executor import DaskExecutor
-
-    sched = tmp_path / "scheduler.json"
-    proc = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
-                             "--port", "0", "--no-dashboard", "--scheduler-file", str(sched)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    try:
-        deadline = time.monotonic() + 60
-        while not sched.exists() or not sched.read_text().strip():
-            assert proc.poll() is None and time.monotonic() < deadline, "scheduler did not start"
-            time.sleep(0.1)
-        time.sleep(0.2)
-        address = json.loads(sched.read_text())["address"]
-        with DaskExecutor(address, timeout=1.0) as ex:
-            with pytest.raises(ValueError, match=rf"no worker connected to scheduler {address} within 1 s"):
-                list(ex.imap_unordered(str, [1, 2]))
-        assert f"dask scheduler {address} has no workers; waiting up to 1 s" in capsys.readouterr().err
-    finally:
-        proc.terminate()
-        proc.wait(10)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -897,3 +322,170 @@ def test_study_file_that_is_not_a_regular_file_is_refused_before_reading(tmp_pat
     bom = tmp_path / "bom.toml"
     bom.write_bytes(b"\xef\xbb\xbf" + b'study = "lumped_modes"\nmachine = "reference"\n[grid]\n"bridge.inertia" = [200.0, 250.0]\n')
     assert len(load_study(bom).cases()) == 2
+
+
+# ---------------------------------------------------------------------------------------------
+# Measured-data files through the one bounded reader; --f-max checked against the sampled loops
+# ---------------------------------------------------------------------------------------------
+
+MOVE_TINY = ["--y-move", "0,0.002", "--a-move-deg", "0,0.5", "--t-pre", "0.03", "--t-settle", "0.05",
+             "--scenarios", "y_only", "--feedforwards", "poly_exact"]
+
+
+def _cli(capsys, *argv):
+    from feeddrive.cli.main import main
+
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, [ln for ln in err.splitlines() if ln.strip()]
+
+
+@pytest.mark.parametrize("kind", ["device", "fifo", "oversize", "folder"])
+def test_measured_data_file_is_checked_before_reading(tmp_path, capsys, monkeypatch, kind):
+    """``--measured a=/dev/zero`` grew to 24 GB until the kernel killed it: measured files go
+    through the reader of the machine and study files (a regular file of at most 64 MiB), and the
+    command fails with one line naming the file before the simulation starts."""
+    from feeddrive.analysis.measurements import (MAX_MEASUREMENT_FILE_BYTES, MeasurementFileError, read_frf_csv,
+                                                 read_trace_csv)
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    if kind == "device":
+        path, expect = Path("/dev/zero"), "expected a regular file"
+    elif kind == "fifo":
+        path, expect = tmp_path / "pipe.csv", "expected a regular file"
+        os.mkfifo(path)
+    elif kind == "folder":
+        path, expect = tmp_path, "expected a regular file"
+    else:
+        path, expect = tmp_path / "big.csv", f"expected at most {MAX_MEASUREMENT_FILE_BYTES} bytes"
+        with open(path, "wb") as fh:                  # sparse: no disk used
+            fh.truncate(MAX_MEASUREMENT_FILE_BYTES + 1)
+    for reader in (read_trace_csv, read_frf_csv):
+        with pytest.raises(MeasurementFileError, match=expect) as info:
+            reader(path)
+        assert str(path) in str(info.value)
+    code, _, err = _cli(capsys, "move", "--out", str(tmp_path / "o"), "--measured", f"a={path}", *MOVE_TINY)
+    assert code == 1 and len(err) == 1 and str(path) in err[0] and expect in err[0], err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("f_max", ["1e12", "8000", "4000.5"])
+def test_frf_f_max_above_the_speed_cycle_nyquist_frequency_is_refused(tmp_path, capsys, monkeypatch, f_max):
+    """``frf --f-max 1e12`` gave an A gain margin of 9.2 dB instead of 17.8 dB and ``8000`` ended in
+    "Singular matrix"; now one line with the reason, exit 2, nothing computed. The Python API the
+    same."""
+    from feeddrive import load_machine, reference_machine_path
+    from feeddrive.studies.frf.linearised import check_f_max
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    code, _, err = _cli(capsys, "frf", "--no-simulated", "--f-max", f_max, "--out", str(tmp_path / "o"))
+    assert code == 2 and len(err) == 1 and "Nyquist frequency 4000 Hz" in err[0], err
+    assert not (tmp_path / "o").exists()
+    machine = load_machine(reference_machine_path())
+    with pytest.raises(ValueError, match="Nyquist"):
+        check_f_max(machine, float(f_max))
+    assert check_f_max(machine, 4000.0) == 4000.0
+
+
+def test_margins_and_bandwidths_come_from_the_lines_below_each_loops_nyquist_frequency():
+    """Whatever the grid (one reaching 1e12 Hz, one ending just below twice the Nyquist frequency),
+    the margins and bandwidths are those of the default grid (which ends below the speed cycle's
+    Nyquist frequency): 0.01 dB / 0.01 deg / 0.01 Hz, the crossover interpolation on other lines.
+    The position loop's lines are cut at the position cycle's Nyquist frequency (500 Hz), the speed
+    loop's at the speed cycle's (4000 Hz)."""
+    from feeddrive import load_machine, reference_machine_path
+    from feeddrive.config.pose import Pose
+    from feeddrive.studies.frf.linearised import axis_frfs
+    from feeddrive.studies.frf.result import frf_metrics
+
+    machine = load_machine(reference_machine_path())
+    pose = Pose.from_radians(0.0, math.pi / 2)
+    ref_frfs = axis_frfs(machine, pose, "A")
+    assert ref_frfs.speed_open.nyquist_hz == 0.5 / machine.sampling.speed_cycle == 4000.0
+    assert ref_frfs.position_open.nyquist_hz == 0.5 / machine.sampling.position_cycle == 500.0
+    assert ref_frfs.plant.nyquist_hz == 4000.0
+    base = frf_metrics(ref_frfs)
+    assert base["A_gm_speed_db"] == pytest.approx(17.8, abs=0.05)   # the figure the command line prints
+    keys = [k for k in base if any(t in k for t in ("_gm_", "_pm_", "_bw_"))]
+    for freqs in (np.geomspace(1.0, 1e12, 3000), np.geomspace(1.0, 7999.0, 2000)):
+        got = frf_metrics(axis_frfs(machine, pose, "A", freqs=freqs))
+        for k in keys:
+            assert got[k] == pytest.approx(base[k], abs=0.01), k
+
+
+# ---------------------------------------------------------------------------------------------
+# The Python API's work guard: Simulation.move checks sample_time, t_settle, t_T like the command line
+# ---------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kw, expect", [
+    ({"sample_time": 0.0}, "sample_time: expected a finite number > 0, got 0.0"),
+    ({"sample_time": float("nan")}, "sample_time: expected a finite number > 0, got nan"),
+    ({"sample_time": -1e-3}, "sample_time: expected a finite number > 0"),
+    ({"t_settle": float("nan")}, "t_settle: expected a finite number > 0, got nan"),
+    ({"t_settle": 0.0}, "t_settle: expected a finite number > 0"),
+    ({"t_T": float("inf")}, "t_T: expected a finite number > 0, got inf"),
+])
+def test_simulation_move_refuses_meaningless_times_before_running(ref, monkeypatch, kw, expect):
+    """``Simulation.move(sample_time=0)`` silently became one solver step and ``nan`` failed after
+    the whole run: each is refused before any work, naming the argument."""
+    import feeddrive as fd
+    from feeddrive.simulation import simulation
+
+    monkeypatch.setattr(simulation, "simulate_move", lambda *a, **k: pytest.fail("the move ran"))
+    sim = fd.Simulation(ref, pose=fd.Pose(y=0.3, a_deg=0.0), model="rigid", engine="lti")
+    with pytest.raises(ValueError, match=expect.replace("(", r"\(").replace(")", r"\)")):
+        sim.move(y=0.31, **kw)
+
+
+@pytest.mark.parametrize("kw, what", [
+    ({"t_settle": 1e12}, "controller cycles, above the limit"),
+    ({"t_T": 1e6}, "controller cycles, above the limit"),
+    ({"sample_time": 1e-15}, "of memory"),
+])
+def test_simulation_move_has_the_work_limits_of_the_command_line(ref, monkeypatch, kw, what):
+    """``t_settle=1e12`` in the Python API ended in numpy's "Unable to allocate 114 PiB": the
+    limits of the command line apply (a WorkLimitError naming the inputs), ``force=True`` passes
+    them with a warning."""
+    import feeddrive as fd
+    from feeddrive._util.work_limits import WorkLimitError, WorkWarning
+    from feeddrive.simulation import simulation
+
+    ran = []
+    monkeypatch.setattr(simulation, "simulate_move", lambda *a, **k: ran.append(k) or pytest.skip("ran"))
+    sim = fd.Simulation(ref, pose=fd.Pose(y=0.3, a_deg=0.0), model="rigid", engine="lti")
+    with pytest.raises(WorkLimitError, match=what) as info:
+        sim.move(y=0.31, **kw)
+    assert "t_settle" in str(info.value) and "sample_time" in str(info.value)
+    assert str(info.value).endswith("(force=True runs it anyway)")
+    assert not ran
+    with pytest.warns(WorkWarning, match=what):
+        with pytest.raises(pytest.skip.Exception):
+            sim.move(y=0.31, force=True, **kw)
+    assert len(ran) == 1
+
+
+def test_simulation_move_within_the_limits_is_not_refused(ref):
+    """The default move and the command line's estimate agree: a usual move passes both."""
+    import feeddrive as fd
+
+    r = fd.Simulation(ref, pose=fd.Pose(y=0.3, a_deg=0.0), model="rigid", engine="lti").move(
+        y=0.302, t_settle=0.05, sample_time=1e-3)
+    assert r.plan.t_T > 0
+
+
+def test_fast_engine_without_numba_names_the_extra(ref, tmp_path, capsys, monkeypatch):
+    """Without numba (an optional dependency: the extra ``fast``) the fast engine failed with
+    "expected a ControllerBank, got ControllerBank, and numba (not installed)"; now one line
+    saying which extra to install, from the Python API and the command line, before any work."""
+    import feeddrive as fd
+    from feeddrive.control import bank_kernel
+    from feeddrive.simulation.engines import EngineError
+
+    monkeypatch.setattr(bank_kernel, "numba", None)
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    with pytest.raises(EngineError, match=r"^engine 'fast' needs numba, which is not installed: "
+                                          r"pip install 'feeddrive\[fast\]'"):
+        fd.Simulation(ref, pose=fd.Pose(y=0.3, a_deg=0.0), engine="fast")
+    code, _, err = _cli(capsys, "move", "--engine", "fast", "--out", str(tmp_path / "o"), *MOVE_TINY)
+    assert code == 1 and len(err) == 1 and "pip install 'feeddrive[fast]'" in err[0], err
+    fd.Simulation(ref, pose=fd.Pose(y=0.3, a_deg=0.0), engine="lti")      # the other engines need no numba

@@ -4,8 +4,8 @@ established and every controller state consistent with it.
 The reference is the definition of rest: the controllers hold the pose
 (:meth:`feeddrive.Simulation.hold`) and the measuring systems keep reading it, |pose - measured|
 below 1 nm on Y (mean of the linear scales) and 0.005 arcsec on A (mean of the bridge encoders)
-over the whole run. Before, the tension came in through its prefilter from zero and moved the
-meshes across their backlash: 8.2 arcsec and 0.4 um within the first 0.1 s. Cases: the reference
+over the whole run; a tension switched on through its prefilter from zero instead
+(``tension_start = "ramp"``) moves the meshes across their backlash within the first 0.1 s. Cases: the reference
 machine at rest at Y = 0, A = 0 in every engine and model (flexible: the coarse test machine), and
 cases the start was not tuned on (A = 60 deg where the bridge's gravity torque loads the meshes,
 Y = 0.5 m, a weighting of 0.7 with another tension, a tension below the gravity share so the
@@ -26,7 +26,7 @@ import feeddrive as fd  # noqa: E402
 
 ARCSEC = math.pi / 648000.0
 Y_REST, A_REST = 1e-9, 0.005 * ARCSEC      # m, rad: the targets of a start at rest
-T_HOLD = 0.1                               # s: the old transient peaked within it
+T_HOLD = 0.1                               # s: a ramped tension's switch-on transient peaks within it
 FAST = {"n_a": 6, "table_step_deg": 4.0}   # the fewest poses a degree-2 series allows, plus one
 
 
@@ -107,8 +107,8 @@ def test_tension_below_the_gravity_share_rests_on_the_load_flank(reference):
 
 def test_tension_ramp_is_the_switch_on(reference):
     """``tension_start = "ramp"``: the machine rests without tension, the tension comes in through
-    its prefilter from t = 0 and moves the meshes of each sub across the backlash (the old start,
-    kept for studying it): well above the rest targets; established: none of it."""
+    its prefilter from t = 0 and moves the meshes of each sub across the backlash (the switch-on,
+    for studying it): well above the rest targets; established: none of it."""
     ramp = fd.Simulation(_pairs(reference, tension_start="ramp"), model="rigid")
     hold = dict(zip(ramp.machine_model.drives, ramp.machine_model.holding_torques))
     assert hold["A_left_main"] == pytest.approx(hold["A_left_sub"], rel=1e-6)   # no tension in the statics
@@ -131,8 +131,12 @@ def _metrics(res):
 def test_move_metrics_do_not_depend_on_the_rest(coarse_flexible_machine, coarse_modal_models, feedback):
     """The default joint move (Y 0 -> 0.1 m, A 0 -> 30 deg) through the fast engine on the coarse
     flexible machine, rests of 0.05 and 0.6 s: every metric of every row within 0.5 % or 0.01 nm /
-    1e-4 arcsec (settling times and torque ratios 0.5 %), whichever is larger. Also with Y and the A
-    mains on their motor encoders (the follow-up, tests/test_rest_motor_feedback.py)."""
+    1e-4 arcsec (settling times and torque ratios 0.5 %), whichever is larger, the Y peak following
+    error within 1 %: the guides stick on their pre-sliding bristles through the rest, which keep
+    the sub-nm motions of the rest, and the slide breaks away from them as the rest left them
+    (measured 0.55 %, 0.4 nm, on ``poly_structural``'s 77 nm; without the Coulomb friction the
+    peaks differ by less than 1e-6). Also with Y and the A mains on their motor encoders (the follow-up,
+    tests/test_rest_motor_feedback.py)."""
     from feeddrive.simulation.moves import DEFAULT_FEEDFORWARDS, DEFAULT_T_PRE
 
     assert DEFAULT_T_PRE == 0.05
@@ -146,7 +150,8 @@ def test_move_metrics_do_not_depend_on_the_rest(coarse_flexible_machine, coarse_
         assert short.keys() == long.keys()
         for key, (ref, unit) in long.items():
             floor = {"m": 0.01e-9, "rad": 1e-4 * ARCSEC}.get(unit, 0.0) if key[1] != "settling_time" else 0.0
-            assert abs(short[key][0] - ref) <= max(0.005 * abs(ref), floor), (v, key, short[key][0], ref)
+            rel = 0.01 if key == ("Y", "peak_following_error") else 0.005
+            assert abs(short[key][0] - ref) <= max(rel * abs(ref), floor), (v, key, short[key][0], ref)
 
 
 def test_run_following_error_peaks_where_the_metrics_say(reference, tmp_path):

@@ -216,8 +216,8 @@ def test_report_and_outputs(machine, study):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"](bode_{axis}.png)" in text
     assert f"{machine.name}_tuned.toml" in text
-    rows = (out / "cases.csv").read_text().strip().splitlines()
-    assert len(rows) == 1 + 2 * len(POSES)
+    rows = [r for r in (out / "cases.csv").read_text().strip().splitlines() if not r.startswith("#")]
+    assert len(rows) == 1 + 2 * len(POSES)       # the header and one row per axis and pose
     summ = json.loads((out / "summary.json").read_text())
     assert summ["summary"]["K_v_1_per_s"] == pytest.approx(mt.K_v)
     for axis in ("Y", "A"):

@@ -8,20 +8,30 @@ import math
 import os
 from dataclasses import replace
 from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 
 from ..._util.atomicio import atomic_write_json, atomic_write_text
-from .result import AxisFRFs, FRFStudyResult, frf_figure
 
-__all__ = ["frf_report", "frf_csv", "write_frf_study"]
+__all__ = ["frf_report", "frf_csv", "write_frf_study", "csv_text"]
+
+
+def csv_text(columns: Mapping[str, Any]) -> str:
+    """CSV text of equal-length columns (numbers as the shortest round-tripping ``repr``)."""
+    cols = list(columns.values())
+    rows = [",".join(columns)]
+    for i in range(len(cols[0]) if cols else 0):
+        rows.append(",".join(repr(float(c[i])) if isinstance(c[i], (float, np.floating)) else str(c[i]) for c in cols))
+    return "\n".join(rows) + "\n"
 
 
 def _fmt(v: float, d: int = 1) -> str:
     return "-" if v is None or not math.isfinite(v) else f"{v:.{d}f}"
 
 
-def frf_report(res: FRFStudyResult) -> str:
+def frf_report(res) -> str:
+    """``report.md`` of the FRF study ``res`` (:class:`~.result.FRFStudyResult`)."""
     lines = [f"# FRF study: {res.pose.label()}, {res.model} model", ""]
     lines += ["Paper Fig. 3: (a) speed-controlled plant (motor speed over motor torque), (b) closed speed loop, "
               "(c) closed position loop; linearised model with the discrete controllers, and simulated NC "
@@ -89,40 +99,30 @@ def modal_check_text(mc) -> str:
             + (f" (FRF changes {', '.join(f'{c:.2f}' for c in mc.changes_db)} dB{worst})." if mc.changes_db else "."))
 
 
-def frf_csv(r: AxisFRFs) -> str:
-    rows = ["kind,frequency_hz,magnitude_db,phase_deg,coherence"]
-    for frf in list(r) + [r.speed_open, r.position_open]:
-        mag, ph = frf.magnitude_db(), frf.phase_deg()
-        coh = frf.coherence if frf.coherence is not None else np.full(frf.f.size, np.nan)
-        for i in range(frf.f.size):
-            rows.append(f"{frf.kind},{frf.f[i]:.9g},{mag[i]:.9g},{ph[i]:.9g},{coh[i]:.6g}")
-    return "\n".join(rows) + "\n"
+def frf_csv(r) -> str:
+    """``frf_<axis>_<method>.csv``: the five FRFs of ``r`` (:meth:`~.result.AxisFRFs.columns`)."""
+    return csv_text(r.columns())
 
 
-def write_frf_study(res: FRFStudyResult, out_dir: str | os.PathLike, *, figures: bool = True,
-                    coherence_min: float = 0.9) -> FRFStudyResult:
+def write_frf_study(res, out_dir: str | os.PathLike, *, figures: bool = True, coherence_min: float = 0.9):
     """Write ``res`` into ``out_dir`` (atomic writes): ``frf_<axis>_<method>.csv``, ``frf_<axis>.png``
     (unless ``figures`` is false), ``summary.json`` and ``report.md``.
 
     Returns ``res`` with ``files`` (name -> path) filled in.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    files: dict[str, Path] = {}
-    for a, by_method in res.results.items():
-        for meth, r in by_method.items():
-            p = out / f"frf_{a}_{meth}.csv"
-            atomic_write_text(p, frf_csv(r))
-            files[f"csv_{a}_{meth}"] = p
-        if figures:
-            p = out / f"frf_{a}.png"
-            frf_figure(res, a, p, coherence_min=coherence_min)
-            files[f"figure_{a}"] = p
-    res = replace(res, files=files)
-    p = out / "summary.json"
-    atomic_write_json(p, res.summary(), indent=2)
-    files["summary"] = p
-    p = out / "report.md"
-    atomic_write_text(p, frf_report(res))
-    files["report"] = p
-    return replace(res, files=files)
+    from ..._util.atomicio import atomic_save_figure, new_figure
+    from ..._util.output_folder import write_output_folder
+
+    def write(out: Path) -> dict[str, Path]:
+        files: dict[str, Path] = {}
+        for a, by_method in res.results.items():
+            for meth, r in by_method.items():
+                files[f"csv_{a}_{meth}"] = atomic_write_text(out / f"frf_{a}_{meth}.csv", frf_csv(r))
+            if figures:
+                fig = new_figure(True, figsize=(14, 6.5), layout="constrained")
+                res.plot(fig.subplots(2, 3, sharex="col"), axis=a, coherence_min=coherence_min)
+                files[f"figure_{a}"] = atomic_save_figure(fig, out / f"frf_{a}.png")
+        files["summary"] = atomic_write_json(out / "summary.json", res.summary(), indent=2)
+        files["report"] = atomic_write_text(out / "report.md", frf_report(replace(res, files=files)))
+        return files
+    return replace(res, files=write_output_folder(out_dir, write, facts={"pose": res.pose.label(), "model": res.model}))
