@@ -12,7 +12,7 @@ settings (solver "lean"), a Y step of 50 um and an A swing of 1.5 deg, each in 2
 10 and 2600 times their pre-sliding ranges: they slide), run at one current cycle per step and at
 half of it: the run is converged in its step when the control deviations move by less than 4 %
 (Y) and 1 % (A) of their peaks (the impulse hold is second order, the connectors' switches between
-stick and slip, taken after each converged step, first order; measured 2.2 % Y, 0.05 % A). The run
+stick and slip, taken after each converged step, first order; measured 1.15 % Y, 0.047 % A). The run
 at the default step alone is a test (``tests/test_coulomb_friction.py``: it runs to the end and
 slides in both laws).
 
@@ -23,8 +23,8 @@ step against Exudyn's sticking connector): Exudyn with 1 and 2 sub-steps per cur
 the engine within 3 % of the peak control deviation on Y and 1 % on A at both steps. The guides
 and bearings stick and slip: Exudyn's connectors switch after each converged step (first order,
 and not monotonic in the step), so the deviation no longer falls with the step and a Richardson
-extrapolation does not apply (measured 1.7 % and 2.4 % on Y at one and two sub-steps, 0.02 % and
-0.06 % on A).
+extrapolation does not apply (measured 2.1 % and 1.4 % on Y at one and two sub-steps, 0.018 % and
+0.057 % on A).
 """
 from __future__ import annotations
 

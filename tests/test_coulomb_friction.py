@@ -176,7 +176,7 @@ def test_flexible_exudyn_machine_slides_through_both_laws_at_the_default_step():
     ranges, they slide), run to the end. That the run is converged in its step (with half the
     step the control deviations move by less than 4 % (Y) and 1 % (A) of their peaks: the impulse
     hold is second order, the connectors' switches between stick and slip, taken after each
-    converged step, first order; measured 2.2 % Y, 0.05 % A) is a long comparison:
+    converged step, first order; measured 1.15 % Y, 0.047 % A) is a long comparison:
     ``bench/bench_convergence.py friction-step``."""
     from feeddrive.control.bank import ControllerBank
     from feeddrive.control.setpoints import AxisSetpoints
