@@ -14,7 +14,8 @@ Friction: the measured axis's guides or bearings are linearised as the measureme
 A measurement with an offset speed covers a travel while it is taken; it is modelled at its
 pose, the pose at the middle of the averaged periods (the mean pose), which holds while the
 plant changes little over the travel (a short excitation: the simulated measurement travels
-``offset_speed`` times its duration, about 1.3 s at the default settings).
+``offset_speed`` times its duration, about 1.3 s at the default settings, less a quarter
+of the first settling period: the offset is brought in over its first half).
 
 For the flexible model the reduced bodies are computed once for the start machine; a change of
 a material key is a scaling of their matrices (:mod:`.modal_scaling`), never a new reduction.

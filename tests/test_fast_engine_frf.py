@@ -105,6 +105,33 @@ def test_fast_measurement_equals_exudyns_with_the_friction(machine):
     assert _deviation(plant.H, lin, low)[0] > 5.0
 
 
+@pytest.mark.slow
+def test_fast_measurement_with_an_offset_speed_meets_the_linearisation_about_sliding(machine):
+    """Y axis with the shipped friction at Y = 0.3 m, A = 90 deg, an offset speed of 0.01 m/s, the
+    short settings (one settling period of 0.128 s): the plant measurement meets the linearised
+    flexible FRF with the guides sliding and the bearings at rest (``measurement_friction``)
+    within 1 dB and 5 deg below 100 Hz where the coherence exceeds 0.99. Measured 0.17 dB and
+    2.3 deg at 39 Hz (without the friction and the offset the measurement's own error there is
+    2.5 deg). The offset is brought in smoothly over the first half of the settling period
+    (``offset_profile``); brought in as a step of the speed setpoint it rang the flexible
+    machine's 39 Hz mode (damping about 2 %) into the averaged periods, with or without the
+    friction, in the Exudyn engine's flexible measurement as in the fast engine's: 2.1 dB at
+    39 Hz and 12 deg at 7.8 Hz."""
+    from feeddrive import Pose
+    from feeddrive.studies.frf import measurement_friction
+
+    pose = Pose(y=0.3, a_deg=90.0)
+    st = MeasurementSettings(n_bits=10, n_bits_position=8, periods=2, settle_periods=1, engine="fast",
+                             offset_speed={"Y": 0.01})
+    plant = simulated_axis_frfs(machine, pose, "Y", "flexible", settings=st, kinds=("plant",))["plant"]
+    band = plant.f < 100.0
+    ok = band & (np.nan_to_num(plant.coherence) > COHERENCE_MIN)
+    assert ok.sum() >= 0.9 * band.sum(), (ok.sum(), band.sum())
+    lin = axis_frfs(machine, pose, "Y", plant.f, "flexible", friction=measurement_friction("Y", st))["plant"].H
+    dm, dp = _deviation(plant.H, lin, ok)
+    assert dm < 1.0 and dp < 5.0, (dm, dp)
+
+
 def test_fast_engine_takes_no_solver_step_and_runs_the_flexible_model_only(machine):
     with pytest.raises(ValueError, match="engine 'fast' takes no solver step"):
         MeasurementSettings(engine="fast", step=machine.sampling.current_cycle / 2)

@@ -16,7 +16,7 @@ from feeddrive.mbs_models.assembly import build_machine
 from feeddrive.mbs_models.linearize import linearize
 from feeddrive.studies.frf.linearised import axis_frfs
 from feeddrive.studies.frf.measurement import (MeasurementSettings, measurement_friction, measurement_start_pose,
-                                               simulated_axis_frfs)
+                                               offset_profile, simulated_axis_frfs)
 
 POSE = fd.Pose(y=0.3, a_deg=30.0)
 SHORT = dict(n_bits=10, periods=2, settle_periods=3, backlash=False)
@@ -54,24 +54,53 @@ def test_the_start_pose_puts_the_middle_of_the_averaged_periods_at_the_pose(mach
     st = MeasurementSettings(offset_speed={"Y": 0.01, "A": 0.1}, **SHORT)
     T = st.duration(machine, "plant")
     y0 = measurement_start_pose(machine, POSE, "Y", "plant", st).y
-    # start + v (settle + periods / 2) / (settle + periods) T == the pose
-    assert np.isclose(y0 + 0.01 * T * (3 + 1) / 5, POSE.y, rtol=0, atol=1e-12)
+    # the travel to the middle of the averaged periods, integrated here from the offset's speed
+    # (brought in over the first half of the first of the five periods): the pose
+    assert st.offset_ramp(machine, "plant") == pytest.approx(T / 10, rel=1e-12)
+    t = np.linspace(0.0, T * (3 + 1) / 5, 400001)
+    speed, _ = offset_profile(1.0, t, T / 10)
+    to_middle = np.trapezoid(speed, t)
+    assert np.isclose(y0 + 0.01 * to_middle, POSE.y, rtol=0, atol=1e-9)
     a0 = measurement_start_pose(machine, POSE, "A", "plant", st).a
-    assert np.isclose(a0 + 0.1 * T * 4 / 5, POSE.a, rtol=0, atol=1e-12)
+    assert np.isclose(a0 + 0.1 * to_middle, POSE.a, rtol=0, atol=1e-9)
+    # the closed position loop: its position setpoint ramps from the start (no ramp of the speed)
+    Tp = st.duration(machine, "position_closed")
+    assert st.offset_ramp(machine, "position_closed") == 0.0
+    yp = measurement_start_pose(machine, POSE, "Y", "position_closed", st).y
+    assert np.isclose(yp + 0.01 * Tp * (3 + 1) / 5, POSE.y, rtol=0, atol=1e-12)
     # a travel that leaves y_axis.travel is refused, naming the key
     fast = MeasurementSettings(offset_speed={"Y": 5.0}, **SHORT)
     with pytest.raises(ValueError, match="y_axis.travel"):
         measurement_start_pose(machine, fd.Pose(y=0.0, a_deg=0.0), "Y", "plant", fast)
 
 
-def test_the_default_measurement_travels_13_mm_or_7_3_deg(machine):
+def test_the_offset_starts_from_rest_without_a_step_and_its_travel_is_its_integral():
+    # the speed rises from 0 to v over the ramp, its first three derivatives 0 at both ends
+    # (finite differences of the profile itself), then holds v; the travel is the speed's
+    # integral (trapezoidal rule on a fine grid: error O(h^2) ~ 1e-12 of v T)
+    v, T = 0.01, 0.128
+    t = np.linspace(0.0, 2 * T, 800001)
+    speed, travel = offset_profile(v, t, T)
+    assert speed[0] == 0.0 and np.all(speed[t >= T] == v) and np.all(np.diff(speed) >= 0.0)
+    h = t[1] - t[0]
+    for k in (1, 2, 3):
+        d = np.diff(speed, k) / h ** k
+        scale = np.abs(d).max()
+        assert abs(d[0]) < 1e-3 * scale and abs(d[np.searchsorted(t, T) - k - 1]) < 1e-3 * scale, k
+    integral = np.concatenate([[0.0], np.cumsum(0.5 * h * (speed[1:] + speed[:-1]))])
+    np.testing.assert_allclose(travel, integral, rtol=0, atol=1e-9 * v * T)
+    assert travel[-1] == pytest.approx(v * (2 * T - T / 2), rel=1e-12)
+
+
+def test_the_default_measurement_travels_12_2_mm_or_7_0_deg(machine):
     # docs/commissioning.md: at its defaults the simulated measurement of a plant or a speed loop
     # lasts five periods (three settling, two averaged) of a PRBS of 2^11 - 1 speed cycles of
-    # 125 us: 1.28 s, over which an offset of 0.01 m/s travels 12.8 mm and one of 0.1 rad/s 7.33 deg
-    st = MeasurementSettings()
+    # 125 us: 1.28 s, over which an offset of 0.01 m/s, brought in over the first half period
+    # (0.128 s, half of it lost), travels 12.15 mm and one of 0.1 rad/s 6.96 deg
+    st = MeasurementSettings(offset_speed={"Y": 0.01, "A": 0.1})
     assert st.duration(machine, "plant") == pytest.approx(5 * 2047 * 125e-6, rel=1e-12)
-    assert 0.01 * st.duration(machine, "speed_closed") == pytest.approx(0.0128, abs=5e-5)
-    assert np.degrees(0.1 * st.duration(machine, "plant")) == pytest.approx(7.33, abs=5e-3)
+    assert st.travel(machine, "speed_closed", "Y") == pytest.approx(0.012154, abs=5e-7)
+    assert np.degrees(st.travel(machine, "plant", "A")) == pytest.approx(6.964, abs=5e-4)
 
 
 def test_the_linearisation_at_rest_adds_the_presliding_spring_damper(machine):

@@ -25,7 +25,8 @@ from .excitation import excitation_plan
 from .linearised import drive_parameters, frf_of, position_open_loop, speed_open_loop
 from .result import DEFAULT_POSE, KINDS, AxisFRFs
 
-__all__ = ["MeasurementSettings", "simulated_axis_frfs", "measurement_start_pose", "measurement_friction"]
+__all__ = ["MeasurementSettings", "simulated_axis_frfs", "measurement_start_pose", "measurement_friction",
+           "offset_profile"]
 
 
 @dataclass(frozen=True)
@@ -61,10 +62,17 @@ class MeasurementSettings:
         measurement, load side (m/s, rad/s; 0 at rest, the default), so that the axis's guides or
         bearings slide through the whole measurement and their Coulomb friction is a constant
         force instead of the stick and slip of a measurement at rest. The speed controllers of
-        every drive of the axis get it as a constant speed setpoint (plant, closed speed loop),
-        the position controllers as a ramp (closed position loop, removed from the recorded
-        position before the estimate). The axis moves by ``offset_speed`` times the duration:
-        the pose of the measurement is the pose at the middle of its averaged periods, and the
+        every drive of the axis get it as a speed setpoint (plant, closed speed loop), brought in
+        over the first half of the first settling period (:meth:`offset_ramp`,
+        :func:`offset_profile`: a rest-to-rest polynomial of degree 7 from rest to the offset
+        speed; a step of the speed setpoint rings the flexible machine's lightly damped modes,
+        39 Hz on the reference machine's Y axis, into the averaged periods; the second half lets
+        the speed loop settle on the sliding friction) and held from there; the position
+        controllers get it as a ramp of the position setpoint from the start (closed position
+        loop; removed from the recorded position before the estimate): the position controller
+        brings the speed in with its own lag, which must settle within the settling periods (its
+        following error ``offset_speed / K_v`` is large against the excitation).
+        The pose of the measurement is the pose at the middle of its averaged periods, and the
         simulated measurement starts :meth:`start_offset` before it (both inside the travel).
         A measurement with an offset is modelled by the linearisation about sliding
         (``axis_frfs(..., friction="sliding")``), one at rest by the linearisation about rest (the
@@ -126,10 +134,25 @@ class MeasurementSettings:
 
     def start_offset(self, machine, kind: str, axis: str) -> float:
         """How far the measured axis travels from the start of a measurement to the middle of its
-        averaged periods (its pose), load units (m, rad): ``offset_speed`` times that time."""
-        periods = self.periods + self.settle_periods
-        return float(self.offset_speed.get(axis, 0.0)) * self.duration(machine, kind) \
-            * (self.settle_periods + 0.5 * self.periods) / periods
+        averaged periods (its pose), load units (m, rad): ``offset_speed`` times that time less
+        half the offset's ramp (:meth:`offset_ramp`, :func:`offset_profile`)."""
+        period = self.duration(machine, kind) / (self.periods + self.settle_periods)
+        return float(self.offset_speed.get(axis, 0.0)) * (period * (self.settle_periods + 0.5 * self.periods)
+                                                          - 0.5 * self.offset_ramp(machine, kind))
+
+    def travel(self, machine, kind: str, axis: str) -> float:
+        """How far the measured axis travels over the whole measurement, load units (m, rad):
+        ``offset_speed`` times the duration less half the offset's ramp."""
+        return float(self.offset_speed.get(axis, 0.0)) * (self.duration(machine, kind)
+                                                          - 0.5 * self.offset_ramp(machine, kind))
+
+    def offset_ramp(self, machine, kind: str) -> float:
+        """The time over which the offset speed is brought in from rest, s: half of the first
+        settling period for the measurements in the speed loop (plant, closed speed loop), 0 (a
+        ramp of the position setpoint from the start) for the closed position loop."""
+        if kind == "position_closed":
+            return 0.0
+        return 0.5 * self.duration(machine, kind) / (self.periods + self.settle_periods)
 
     def as_dict(self) -> dict[str, Any]:
         """The settings as plain data (for reports): the amplitudes and offset speeds per axis."""
@@ -157,6 +180,30 @@ def _signal(settings: MeasurementSettings, n_bits: int, amplitude: float, dt: fl
     return u, L
 
 
+def offset_profile(v: float, t, t_ramp: float) -> tuple[np.ndarray, np.ndarray]:
+    """The measuring function's offset at the times ``t`` (s, from the start of the measurement):
+    ``(speed, travel)``, load units (m/s and m, rad/s and rad).
+
+    The speed rises from rest to ``v`` over ``t_ramp`` seconds along the rest-to-rest polynomial
+    of degree 7 (:func:`feeddrive.flatness.rest_to_rest`, ``r = 3``: acceleration, jerk and its
+    derivative start and end at 0) and is ``v`` from there; the travel is its integral (exact:
+    the polynomial's, ``v t_ramp / 2`` at the end of the ramp, ``v (t - t_ramp / 2)`` after it).
+    A step of the speed setpoint would excite every mode of the machine; the ramp's spectrum
+    falls with the seventh power of ``f t_ramp``. ``t_ramp = 0``: the speed ``v`` from the start.
+    """
+    from ...flatness import rest_to_rest, rest_to_rest_coefficients
+
+    t = np.asarray(t, dtype=float)
+    if t_ramp <= 0.0:
+        return np.full(t.shape, float(v)), float(v) * t
+    speed = rest_to_rest(3, t, 0.0, t_ramp, 0.0, float(v), n_derivs=0)[0]
+    tau = np.clip(t / t_ramp, 0.0, 1.0)
+    # the integral of sum_i gamma_i tau^i, i = 4..7, on the ramp; the constant speed beyond it
+    inside = sum(float(g) * tau ** (i + 1) / (i + 1) for g, i in zip(rest_to_rest_coefficients(3), range(4, 8)))
+    travel = float(v) * np.where(t < t_ramp, t_ramp * inside, t - 0.5 * t_ramp)
+    return speed, travel
+
+
 def _welch(settings: MeasurementSettings, L: int) -> dict:
     if settings.signal == "prbs":
         return {"nperseg": L, "window": "boxcar", "overlap": 0.0}
@@ -172,11 +219,11 @@ def measurement_start_pose(machine, pose: Pose, axis: str, kind: str, settings: 
     if d == 0.0:
         return pose
     v = float(settings.offset_speed[axis])
-    T = settings.duration(machine, kind)
+    travel = settings.travel(machine, kind, axis)
     if axis == "Y":
-        start, end, unit = pose.y - d, pose.y - d + v * T, "m/s"
+        start, end, unit = pose.y - d, pose.y - d + travel, "m/s"
     else:
-        start, end, unit = pose.a - d, pose.a - d + v * T, "rad/s"
+        start, end, unit = pose.a - d, pose.a - d + travel, "rad/s"
     for x, what in ((start, "start"), (end, "end")):
         machine.check_position(axis, x if axis == "Y" else math.degrees(x),
                                f"the {what} of the {kind} measurement at {pose.label()} with offset speed "
@@ -213,16 +260,17 @@ def _simulate_measurement(machine, pose, model_kind, kind, plan, settings, ampli
     v = float(settings.offset_speed.get(axis, 0.0))
     pose = measurement_start_pose(machine, pose, axis, kind, settings)
     on_axis = set(machine.axis_drives(axis))
+    offset_speed, offset_travel = offset_profile(v, dt * np.arange(r.size), settings.offset_ramp(machine, kind))
     exc = {}
     for n in machine.drives:
         kw = {"position_loop": pos_kind}       # plant and speed loop: every drive speed-controlled
         if n in plan[kind]:
             kw[key] = r
         if v and n in on_axis:
-            if pos_kind and n in plan["position_closed"]:        # a ramp of the position setpoint
-                kw["position"] = kw.get("position", 0.0) + v * dt * np.arange(r.size)
-            elif not pos_kind:                                  # a constant speed setpoint (motor side)
-                kw["speed"] = kw.get("speed", 0.0) + np.full(r.size, v * machine.motor_per_load(axis))
+            if pos_kind and n in plan["position_closed"]:        # the offset's travel as position setpoint
+                kw["position"] = kw.get("position", 0.0) + offset_travel
+            elif not pos_kind:                                  # its speed as speed setpoint (motor side)
+                kw["speed"] = kw.get("speed", 0.0) + offset_speed * machine.motor_per_load(axis)
         exc[n] = DriveExcitation(**kw)
     model = build_machine(machine, pose, model=model_kind, backlash=settings.backlash, **model_kw)
     from ...control.setpoints import AxisSetpoints
@@ -294,8 +342,9 @@ def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", mod
             sk = L * settings.settle_periods
             est = frf_estimate(r[sk:], y[sk:], dt, **_welch(settings, L))
         else:
-            # the position less the offset's ramp (the setpoint's ramp at the position cycle)
-            y = rec.position_actual[::n_pos][:r.size] - v * dt * np.arange(r.size)
+            # the position less the offset's travel (the setpoint's at the position cycle)
+            ramp = settings.offset_ramp(machine, kind)
+            y = rec.position_actual[::n_pos][:r.size] - offset_profile(v, dt * np.arange(r.size), ramp)[1]
             sk = L * settings.settle_periods
             est = frf_estimate(r[sk:], y[sk:], dt, **_welch(settings, L))
         keep = (est.f > 0) & (est.f < 0.5 / dt)
