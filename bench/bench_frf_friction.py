@@ -6,6 +6,7 @@ Plain script, prints figures (CPU times by ``time.process_time``):
 
     python bench/bench_frf_friction.py [--axes Y,A] [--settings frf|short] [--offset SPEED] [--y Y]
                                        [--engine exudyn|fast] [--kinds plant,...] [--scale S]
+                                       [--offset-step] [--no-coulomb] [--flexible]
 
 ``modelled``: the linearisation the FRF study models the measurement with
 (``measurement_friction``): at rest both axes about rest (the guides and bearings stick within
@@ -20,7 +21,10 @@ pre-sliding range. ``--settings frf``: the measurement settings of ``feeddrive f
 ``short``: those of ``tests/test_studies_frf.py``; ``--scale``: the excitation amplitudes times
 ``S`` (default 1: those of ``feeddrive frf``); ``--y``: the pose's Y (m; default 0, A = 90 deg;
 an offset speed on Y needs travel below it). ``--engine fast`` measures on the fast engine
-(flexible model).
+(flexible model); ``--flexible`` the Exudyn engine's flexible model. ``--offset-step``: the offset's speed as a step at the start instead of its
+smooth ramp (``MeasurementSettings.offset_ramp`` 0 for every measurement), to show what the ramp
+removes; ``--no-coulomb``: the machine without its Coulomb friction (both models are then the
+linearisation without it).
 """
 from __future__ import annotations
 
@@ -83,10 +87,17 @@ def main(argv=None) -> int:
     ap.add_argument("--kinds", default=",".join(KINDS))
     ap.add_argument("--scale", type=float, default=1.0)
     ap.add_argument("--y", type=float, default=0.0)
+    ap.add_argument("--offset-step", action="store_true")
+    ap.add_argument("--no-coulomb", action="store_true")
+    ap.add_argument("--flexible", action="store_true")
     args = ap.parse_args(argv)
     machine = load_machine("reference")
+    if args.no_coulomb:
+        machine = machine.without_coulomb_friction()
+    if args.offset_step:
+        MeasurementSettings.offset_ramp = lambda self, machine, kind: 0.0
     pose = Pose(y=args.y, a_deg=90.0)
-    model = "flexible" if args.engine == "fast" else "rigid"
+    model = "flexible" if args.engine == "fast" or args.flexible else "rigid"
     print(f"Coulomb friction: guides {machine.y_axis.guide_coulomb:g} N, "
           f"pre-sliding {machine.y_axis.presliding_range:g} m; "
           f"bearings {machine.a_axis.bearing_coulomb:g} N m, {machine.a_axis.presliding_range:g} rad; "
