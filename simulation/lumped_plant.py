@@ -232,7 +232,8 @@ class LumpedPlantResult:
 
 
 def simulate_lumped_plant(bank, plant: LinearPlant, t_end: float, x0=None,
-             disturbance: Callable[[float], np.ndarray] | None = None, n_cycles: int = 1) -> LumpedPlantResult:
+             disturbance: Callable[[float], np.ndarray] | None = None, n_cycles: int = 1,
+             load_forces: Sequence[tuple[int, float, Callable[[float], float]]] = ()) -> LumpedPlantResult:
     """Run ``bank`` on ``plant`` from ``bank``'s current state for ``t_end`` seconds.
 
     ``x0``: the plant's initial state; None: at rest under the bank's present torques with the
@@ -240,20 +241,29 @@ def simulate_lumped_plant(bank, plant: LinearPlant, t_end: float, x0=None,
     main-sub pair's tension), so that a bank at rest starts a plant at rest.
     ``disturbance(t)`` adds motor torques (N m, per drive) held over each step. ``n_cycles``
     current cycles are taken per bank call (the plant is stepped with the returned mean torque).
+    ``load_forces``: per entry ``(i, m, F)`` a force ``F(t)`` (N or N m, a function of the step's
+    start time, held over the step) acting as ``-F / m`` on the velocity state ``x_i`` of a body of
+    mass (or inertia) ``m``, as a friction element of :attr:`LinearPlant.friction` does: a given
+    friction force in place of the law.
     """
     if plant.n_drives != len(bank.drive_names):
         raise ValueError(f"simulate_lumped_plant: the plant has {plant.n_drives} inputs, the bank {len(bank.drive_names)} drives")
     T = bank.cycle * n_cycles
     Ad, Bd = plant.discretize(T)
     idx = [i for i, _, _ in plant.friction]
-    if idx:
-        E = np.zeros((plant.A.shape[0], len(idx)))
-        E[idx, range(len(idx))] = 1.0
+    given = [(int(i), float(m), F) for i, m, F in load_forces]
+    if any(not (0 <= i < plant.A.shape[0] and m > 0 and callable(F)) for i, m, F in given):
+        raise ValueError(f"simulate_lumped_plant: load_forces: expected (state index, mass > 0, function of t), "
+                         f"got {list(load_forces)!r}")
+    cols = idx + [i for i, _, _ in given]
+    if cols:
+        E = np.zeros((plant.A.shape[0], len(cols)))
+        E[cols, range(len(cols))] = 1.0
         _, Ed = zoh(plant.A, E, T)
         elements = [f for _, f, _ in plant.friction]
-        inv_mass = np.array([1.0 / m for _, _, m in plant.friction])
+        inv_mass = np.array([1.0 / m for _, _, m in plant.friction] + [1.0 / m for _, m, _ in given])
         states = [f.initial_state() for f in elements]
-        acc = np.empty(len(idx))
+        acc = np.empty(len(cols))
     n = int(round(t_end / T))
     x = plant.rest_state(bank.torques) if x0 is None else np.asarray(x0, dtype=float).copy()
     xs = np.empty((n, x.size))
@@ -267,10 +277,12 @@ def simulate_lumped_plant(bank, plant: LinearPlant, t_end: float, x0=None,
         ts[k], xs[k], tq[k] = t, x, M
         if disturbance is not None:
             M = M + np.asarray(disturbance(t), dtype=float)
-        if idx:
+        if cols:
             for j, (i, f) in enumerate(zip(idx, elements)):
                 force, states[j] = f.step(x[i], T, states[j])
                 acc[j] = force * inv_mass[j]
+            for j, (_, _, F) in enumerate(given, start=len(idx)):
+                acc[j] = float(F(t)) * inv_mass[j]
             x = Ad @ x + Bd @ M - Ed @ acc
         else:
             x = Ad @ x + Bd @ M

@@ -105,6 +105,35 @@ def test_lumped_plant_carries_the_friction_on_the_load(machine):
         LinearPlant(plant.A, plant.B, plant.C_angle, plant.C_speed, plant.C_load, friction=((i, element, 0.0),))
 
 
+def test_a_given_load_force_acts_on_the_lumped_plant_as_the_friction_law_did(machine):
+    # a 1 mm move of Y on the lumped plant with the guides' law, then the same move on the plant
+    # without it and the law's forces of the first run (the element replayed on the slide's speed,
+    # as the plant steps it) given as load forces: the same run to rounding
+    from feeddrive.control import AxisSetpoints, ControllerBank
+    from feeddrive.simulation.lumped_plant import LinearPlant, simulate_lumped_plant
+
+    t = np.arange(0.0, 0.15, 1e-4)
+    y = rest_to_rest(4, t, 0.0, 0.1, 0.0, 1e-3)[0]
+
+    def bank():
+        return ControllerBank.from_machine(machine, [AxisSetpoints("Y", (t, y)), AxisSetpoints("A", 0.0)], t_end=0.15)
+
+    plant = machine_plant(machine)
+    i, element, mass = plant.friction[0]
+    run = simulate_lumped_plant(bank(), plant, 0.14)
+    z, force = element.initial_state(), np.empty(run.t.size)
+    for k in range(run.t.size):
+        force[k], z = element.step(run.x[k, i], run.t[1] - run.t[0], z)
+    # it pre-slides on the bristle and slides with the full force
+    assert np.abs(force).max() == pytest.approx(F_C, rel=1e-12)
+    assert np.any((np.abs(force) > 0.01 * F_C) & (np.abs(force) < 0.99 * F_C))
+    bare = LinearPlant(plant.A, plant.B, plant.C_angle, plant.C_speed, plant.C_load)
+    given = simulate_lumped_plant(bank(), bare, 0.14, load_forces=((i, mass, lambda s: np.interp(s, run.t, force)),))
+    np.testing.assert_allclose(given.x, run.x, rtol=0, atol=1e-9 * np.abs(run.x).max())
+    with pytest.raises(ValueError, match="load_forces"):
+        simulate_lumped_plant(bank(), bare, 0.01, load_forces=((i, 0.0, lambda s: 0.0),))
+
+
 @pytest.mark.parametrize("damped", [True, False], ids=["damped couplings", "undamped couplings"])
 def test_exact_feedforward_with_friction_is_an_exact_inversion_and_holds_k_F_c_when_sliding(machine, damped):
     """The feedforward's state and torques satisfy the lumped model's equations of motion with the

@@ -21,7 +21,24 @@ from .plan import MovePlan, design_model_for_move, trajectory_limit_ratios
 from .result import MoveRun, axis_measurement
 from .variants import MoveVariant
 
-__all__ = ["simulate_move"]
+__all__ = ["simulate_move", "exact_setpoints"]
+
+
+def exact_setpoints(machine, t_grid, ff, traj, timing: str) -> list:
+    """The controller bank's setpoints of both axes for the exact feedforward ``ff``
+    (:meth:`feeddrive.flatness.YAModel.feedforward` on ``t_grid``, s) along the trajectories
+    ``traj`` (``{"Y": (k, N), "A": (k, N)}``, rows the derivatives), with the bank's ``timing``
+    (``"aligned"`` or ``"none"``): :class:`~feeddrive.control.setpoints.AxisSetpoints` per axis.
+    The speed integrators start with the holding torques, so the torques fed are the exact
+    torques' change from the rest (their static part, gravity, is held already)."""
+    from ...control import AxisSetpoints
+    from ...control.feedforward import exact_feedforward
+    from ...control.setpoints import ExactFeedforward
+
+    ex = exact_feedforward(machine, t_grid, ff, traj["Y"], traj["A"])
+    ex = ExactFeedforward(ex.t, ex.position, ex.speed, {n: v - v[0] for n, v in ex.torque.items()})
+    return [AxisSetpoints(axis, (t_grid, traj[axis][0]), feedforward="exact", exact=ex, timing=timing)
+            for axis in ("Y", "A")]
 
 
 # ----------------------------------------------------------------------------- planning ---
@@ -67,8 +84,6 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     MoveRun
     """
     from ...control import AxisSetpoints, ControllerBank
-    from ...control.feedforward import exact_feedforward
-    from ...control.setpoints import ExactFeedforward
     from ...flatness import YAModel
     from ..engines import run_engine
 
@@ -113,14 +128,7 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
             ff = dict(ff)
             for key, extra in feedforward_correction(coeffs, t_grid, traj["Y"], traj["A"]).items():
                 ff[key] = ff[key] + extra
-        ex = exact_feedforward(machine, t_grid, ff, traj["Y"], traj["A"])
-        # the speed integrators start with the holding torques: feed the change of the exact
-        # torque from the rest (its static part is gravity, held already)
-        torque = {n: v - v[0] for n, v in ex.torque.items()}
-        ex = ExactFeedforward(ex.t, ex.position, ex.speed, torque)
-        for axis in ("Y", "A"):
-            setpoints.append(AxisSetpoints(axis, (t_grid, traj[axis][0]), feedforward="exact", exact=ex,
-                                           timing=timing))
+        setpoints = exact_setpoints(machine, t_grid, ff, traj, timing)
     else:
         for axis in ("Y", "A"):
             setpoints.append(AxisSetpoints(axis, (t_grid, traj[axis][0]), feedforward=variant.feedforward,
