@@ -25,7 +25,9 @@ coupling second order in the step), post-processed as any run.
 ``table``: the same moves with the fast engine; per machine, move, variant and figure (peak and
 RMS following error of Y, A and the WCP's dynamic deviation, residual vibration of Y and A) the
 deviation from the converged reference in % of the reference's figure, and where the figure is
-small the allowance of 0.2 % of the s-curve's figure (``table.csv``, ``table.json``).
+small the allowance of 0.2 % of the s-curve's figure (``table.csv``, ``table.json``); per move and
+variant first the largest difference of the two following-error traces of Y and A up to 10 ms
+before the planned end of the move (while the axes move), in % of the reference's peak.
 
 ``newton``: one move's reference figures with modified and with full Newton at the same step.
 
@@ -320,6 +322,9 @@ def deviation_rows(names, moves, variants=VARIANTS, levels=(1, 2), newton="full"
                     continue
                 fast = fast_move(name, move, vn, fast_settings)
                 fr, ff = figures_of(refs[vn], machine), figures_of(fast, machine)
+                log(f"{name}/{move}/{vn}: the traces up to 10 ms before the planned end, largest |fast - reference| in % of "
+                    "the reference's peak: " + ", ".join(
+                        f"{ax} {100 * trace_deviation(refs[vn], fast, ax):.3f}" for ax in ("Y", "A")))
                 for _, _, label in FIGURES:
                     allowance = 0.002 * fs[label] if fs is not None else 0.0
                     dev = ff[label] - fr[label]
@@ -330,6 +335,17 @@ def deviation_rows(names, moves, variants=VARIANTS, levels=(1, 2), newton="full"
                                  "within": abs(dev) <= max(0.02 * abs(fr[label]), allowance),
                                  "cpu_fast": fast.cpu_time})
     return rows
+
+
+def trace_deviation(ref, fast, axis: str, before_end: float = 0.01) -> float:
+    """The largest difference of the fast engine's following error of ``axis`` from the
+    reference's up to ``before_end`` seconds before the planned end of the move (``t_E``: while
+    the axes still move), over the reference's peak."""
+    er = ref.actual[axis] - ref.reference[axis]
+    ef = fast.actual[axis] - fast.reference[axis]
+    n = min(er.size, ef.size)
+    before = ref.t[:n] <= ref.t_E - before_end
+    return float(np.max(np.abs(er[:n] - ef[:n])[before]) / np.max(np.abs(er)))
 
 
 def print_table(rows) -> None:
