@@ -85,7 +85,7 @@ def main() -> int:
     t_law = t[1:]
     x_stop = float(np.interp(T_STOP, t_law, x_law))
     print(f"friction {law.force:g} N, pre-sliding {law.presliding_range:g} m; mass {MASS:g} kg from {SPEED:g} m/s "
-          f"to rest at {T_STOP:g} s (Exudyn {cpu_exu:.1f} CPU s)")
+          f"to rest at {T_STOP:g} s (Exudyn {cpu_exu:.2f} CPU s)")
     for s in (0.07, 0.08, 0.085, 0.1, 0.15, 0.2):
         i = min(int(np.searchsorted(x_exu[:, 0], s - 1e-12)), len(x_exu) - 1)
         print(f"t {s:5.3f} s: Exudyn travel {1e6 * (x_exu[i, 1] - x_stop):+9.3f} um, friction {f_exu[i, 1]:+8.1f} N; "
