@@ -114,7 +114,7 @@ def test_fast_measurement_with_an_offset_speed_meets_the_linearisation_about_sli
     2.3 deg at 39 Hz (without the friction and the offset the measurement's own error there is
     2.5 deg). The offset is brought in smoothly over the first half of the settling period
     (``offset_profile``); brought in as a step of the speed setpoint it rang the flexible
-    machine's 39 Hz mode (damping about 2 %) into the averaged periods, with or without the
+    machine's lightly damped 39 Hz mode into the averaged periods, with or without the
     friction, in the Exudyn engine's flexible measurement as in the fast engine's: 2.1 dB at
     39 Hz and 12 deg at 7.8 Hz."""
     from feeddrive import Pose
