@@ -15,7 +15,8 @@ output sample time to ``results/fast_fidelity/ref_<machine>_<move>_<variant>_m<m
 ``key`` is what an Exudyn run depends on: the machine's digest, the setpoints the controller bank
 is given (trajectory, feedforward and deflection commands: a change of the planning makes new
 references, a change of the fast engine does not), the run's length and solver options, the
-sources of the mechanics (``mbs_models``, ``physics``, ``config``) and :data:`REFERENCE_VERSION`
+sources of the mechanics (``mbs_models``, ``physics``, ``config``, the friction's stepping
+``simulation/exudyn_friction.py``) and :data:`REFERENCE_VERSION`
 (bump it when the controllers' arithmetic or the Exudyn coupling change: the compiled bank and
 the Python bank are checked equal by the tests, so their refactorings keep the references).
 Existing files are reused; the folder is not versioned. The converged run is the Richardson extrapolation of the
@@ -103,10 +104,10 @@ FIGURES = (("Y", "peak_following_error", "Y peak"), ("Y", "rms_following_error",
 NEWTON = {"full": {"solver": "default", "modified_newton": False}, "modified": {"solver": "fast"}}
 #: the signals of a run the move's post-processing reads (plus the torques)
 _SIGNALS = ("scale:", "encoder:", "motor_angle:", "wcp:y", "wcp:z")
-#: the sources of the mechanics an Exudyn reference depends on (hashed into its key)
-_MECHANICS = ("mbs_models", "physics", "config")
+#: the sources of the mechanics an Exudyn reference depends on (hashed into its key): folders and files
+_MECHANICS = ("mbs_models", "physics", "config", "simulation/exudyn_friction.py")
 #: the version of the controllers' arithmetic, the Exudyn coupling and the reference files
-REFERENCE_VERSION = 1
+REFERENCE_VERSION = 2
 
 
 @functools.lru_cache(maxsize=None)
@@ -121,7 +122,8 @@ def machine_of(name: str):
 def _sources_digest() -> str:
     h = hashlib.sha256(str(REFERENCE_VERSION).encode())
     for entry in _MECHANICS:
-        for f in sorted((REPO / entry).rglob("*.py")):
+        path = REPO / entry
+        for f in ([path] if path.is_file() else sorted(path.rglob("*.py"))):
             h.update(f.relative_to(REPO).as_posix().encode())
             h.update(hashlib.sha256(f.read_bytes()).digest())
     return h.hexdigest()

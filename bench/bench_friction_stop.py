@@ -1,21 +1,29 @@
-"""A contact that comes to rest without reversing: Exudyn's friction connector against the
-friction element's law.
+"""The Exudyn machine's friction items against the friction element's law: a contact that comes to
+rest without reversing, and one that reverses (the law's hysteresis loop).
 
 Plain script, prints figures (CPU times by ``time.process_time``):
 
     python bench/bench_friction_stop.py
 
 One mass (5000 kg) on the guides' friction element of the reference machine (1200 N, pre-sliding
-5 um, bristle damping 2e4 N s/m), sliding at 0.01 m/s, brought to rest between 0.02 s and 0.08 s
-by a force that follows a rest-to-rest deceleration (degree 7) plus the friction's sliding force,
-which stays applied after the stop, as a feedforward's friction compensation does. The law
-(:mod:`feeddrive.physics.friction`): the motion does not reverse, so the bristle stays at its
-limit, the friction force stays ``F_c`` and balances the applied force: the mass stays where it
-stopped. Printed at some instants: the mass's travel from where the law stops it and the friction
-force, in Exudyn (``ObjectConnectorCoordinateSpringDamperExt`` in its bristle mode with
-:meth:`~feeddrive.physics.friction.CoulombFriction.connector_parameters`, the connector of the
-Exudyn machine, step 0.1 ms) and in the law stepped as the lumped plant steps it
-(:meth:`~feeddrive.physics.friction.CoulombFriction.step`, the same step).
+5 um, bristle damping 2e4 N s/m), with the Exudyn machine's items
+(:func:`feeddrive.mbs_models.friction_connectors.add_friction_contact`: a spring-damper for the
+stick mode, a load for the slip mode) stepped by the law once per solver step
+(:class:`feeddrive.simulation.exudyn_friction.ExudynFriction`), step 0.1 ms, against the law
+stepped as the lumped plant steps it (:meth:`~feeddrive.physics.friction.CoulombFriction.step`,
+the same step and applied force).
+
+* stop: sliding at 0.01 m/s, brought to rest between 0.02 s and 0.08 s by a force that follows a
+  rest-to-rest deceleration (degree 7) plus the friction's sliding force, which stays applied
+  after the stop, as a feedforward's friction compensation does. The motion does not reverse, so
+  the bristle stays at its limit, the friction force stays ``F_c`` and balances the applied
+  force. Printed at some instants: the mass's travel from where the law stops it and the friction
+  force, in Exudyn and in the law.
+* reversal: from rest (bristle unloaded), the speed ramped to +1 mm/s, reversed to -1 mm/s and
+  brought to rest (rest-to-rest speed changes of degree 7) by the force of that motion's inertia
+  and the law's force along it (:meth:`~feeddrive.physics.friction.CoulombFriction.along`). Printed:
+  the friction force against the displacement through the reversal, and the largest difference of
+  the force between Exudyn and the law at the same instant over the run (per cent of ``F_c``).
 """
 from __future__ import annotations
 
@@ -26,70 +34,128 @@ sys.exudynFast = True  # before the first import of exudyn
 
 import numpy as np  # noqa: E402
 
-MASS, SPEED, STEP, T_END, T_BRAKE, T_STOP = 5000.0, 0.01, 1e-4, 0.2, 0.02, 0.08
+MASS, STEP, SPECTRAL_RADIUS = 5000.0, 1e-4, 0.9
+STOP = dict(speed=0.01, t_end=0.2, t_brake=0.02, t_stop=0.08)
+REVERSAL = dict(speed=1e-3, t_end=0.2)
 
 
-def main() -> int:
+def exudyn_run(law, applied, t_end: float, speed: float = 0.0):
+    """The mass on the Exudyn machine's friction items: (t, x, friction force), the force ``applied(t)``
+    (N) held over each step from its start, the mass starting at ``speed`` (m/s), the contact at
+    rest (sliding in the sense of a non-zero ``speed``)."""
     import exudyn as exu
     import exudyn.itemInterface as eii
 
+    from feeddrive.mbs_models.friction_connectors import add_friction_contact, contact_force
+    from feeddrive.simulation.exudyn_coupling import ImpulseHold
+    from feeddrive.simulation.exudyn_friction import ExudynFriction
+
+    sc = exu.SystemContainer()
+    mbs = sc.AddSystem()
+    node = mbs.AddNode(eii.Node1D(referenceCoordinates=[0.0], initialCoordinates=[0.0], initialVelocities=[speed]))
+    mbs.AddObject(eii.ObjectMass1D(nodeNumber=node, mass=MASS))
+    contact = add_friction_contact(mbs, "probe", law, (None, 0), (node, 0))
+    load = mbs.AddLoad(eii.LoadCoordinate(markerNumber=mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node,
+                                                                                             coordinate=0)), load=0.0))
+    mbs.Assemble()
+    # a sliding start: the bristle at its limit in the sense of the speed
+    contact.rest_anchor = -np.sign(speed) * law.presliding_range
+    friction = ExudynFriction(mbs, [contact], STEP)
+    settings = exu.SimulationSettings()
+    settings.timeIntegration.generalizedAlpha.spectralRadius = SPECTRAL_RADIUS
+    mbs.SetLoadParameter(load, "load", applied(0.0))
+    hold = ImpulseHold(SPECTRAL_RADIUS, [applied(0.0)])  # the applied force held over each step, exactly
+    rec = []
+
+    def pre_step(mbs, s):
+        rec.append((s - STEP, float(mbs.systemData.GetODE2Coordinates()[0]), contact_force(mbs, contact)))
+        friction(mbs)
+        mbs.SetLoadParameter(load, "load", hold([applied(s - STEP)])[0])  # the force of the step ending at s
+        return True
+
+    mbs.SetPreStepUserFunction(pre_step)
+    settings.timeIntegration.numberOfSteps = int(round(t_end / STEP))
+    settings.timeIntegration.endTime = t_end
+    settings.timeIntegration.verboseMode = 0
+    settings.solution.file.write = False
+    exu.SolveDynamic(mbs, settings)
+    # the force of each step as the step's start sees it: the friction decided for the step ending there
+    t, x, f = np.array(rec).T
+    return t[1:], x[1:], f[1:], friction.switches
+
+
+def law_run(law, applied, t_end: float, speed: float = 0.0):
+    """The same mass with the law stepped as the lumped plant steps it: (t, x, force), at each step's end."""
+    t = np.arange(0.0, t_end, STEP)
+    x, v = 0.0, speed
+    z = np.array([np.sign(speed) * law.presliding_range])
+    xs, fs = np.empty(t.size), np.empty(t.size)
+    for k in range(t.size):
+        f, z = law.step(v, STEP, z)
+        a = (applied(t[k]) - f) / MASS
+        x, v = x + v * STEP + 0.5 * a * STEP ** 2, v + a * STEP
+        xs[k], fs[k] = x, f
+    return t + STEP, xs, fs
+
+
+def main() -> int:
     from feeddrive import load_machine, reference_machine_path
     from feeddrive.flatness import rest_to_rest
 
     law = load_machine(reference_machine_path()).friction("Y")
-    t = np.arange(0.0, T_END + STEP, STEP)
-    deceleration = rest_to_rest(3, t, T_BRAKE, T_STOP, SPEED, 0.0)[1]
+    print(f"friction {law.force:g} N, pre-sliding {law.presliding_range:g} m, bristle damping {law.damping:g} N s/m; "
+          f"mass {MASS:g} kg, step {STEP:g} s")
 
-    def applied(s: float) -> float:
+    # ---- stop without reversal
+    p = STOP
+    t = np.arange(0.0, p["t_end"] + STEP, STEP)
+    deceleration = rest_to_rest(3, t, p["t_brake"], p["t_stop"], p["speed"], 0.0)[1]
+
+    def braking(s: float) -> float:
         return law.force + MASS * float(np.interp(s, t, deceleration))
 
     c0 = time.process_time()
-    sc = exu.SystemContainer()
-    mbs = sc.AddSystem()
-    node = mbs.AddNode(eii.Node1D(referenceCoordinates=[0.0], initialCoordinates=[0.0], initialVelocities=[SPEED]))
-    mbs.AddObject(eii.ObjectMass1D(nodeNumber=node, mass=MASS))
-    ground = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=mbs.AddNode(eii.NodePointGround()), coordinate=0))
-    marker = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node, coordinate=0))
-    data = mbs.AddNode(eii.NodeGenericData(initialCoordinates=[1.0, 0.0, 0.0], numberOfDataCoordinates=3))
-    connector = mbs.AddObject(eii.ObjectConnectorCoordinateSpringDamperExt(
-        markerNumbers=[ground, marker], nodeNumber=data, **law.connector_parameters()))
-    load = mbs.AddLoad(eii.LoadCoordinate(markerNumber=marker, load=0.0))
-
-    def pre_step(mbs, s):
-        mbs.SetLoadParameter(load, "load", applied(s - STEP))  # the force of the step ending at s
-        return True
-
-    mbs.SetPreStepUserFunction(pre_step)
-    s_x = mbs.AddSensor(eii.SensorNode(nodeNumber=node, outputVariableType=exu.OutputVariableType.Coordinates,
-                                       storeInternal=True))
-    s_f = mbs.AddSensor(eii.SensorObject(objectNumber=connector, outputVariableType=exu.OutputVariableType.Force,
-                                         storeInternal=True))
-    mbs.Assemble()
-    settings = exu.SimulationSettings()
-    settings.timeIntegration.numberOfSteps = int(round(T_END / STEP))
-    settings.timeIntegration.endTime = T_END
-    settings.solution.sensors.writePeriod = STEP
-    settings.timeIntegration.verboseMode = 0
-    exu.SolveDynamic(mbs, settings)
-    x_exu, f_exu = mbs.GetSensorStoredData(s_x), mbs.GetSensorStoredData(s_f)
-    cpu_exu = time.process_time() - c0
-
-    # the law, stepped with the speed of each step's start and its force held over the step
-    x, v, z = 0.0, SPEED, law.initial_state()
-    x_law, f_law = np.empty(t.size - 1), np.empty(t.size - 1)
-    for k in range(t.size - 1):
-        f, z = law.step(v, STEP, z)
-        a = (applied(t[k]) - f) / MASS
-        x, v = x + v * STEP + 0.5 * a * STEP ** 2, v + a * STEP
-        x_law[k], f_law[k] = x, f
-    t_law = t[1:]
-    x_stop = float(np.interp(T_STOP, t_law, x_law))
-    print(f"friction {law.force:g} N, pre-sliding {law.presliding_range:g} m; mass {MASS:g} kg from {SPEED:g} m/s "
-          f"to rest at {T_STOP:g} s (Exudyn {cpu_exu:.2f} CPU s)")
+    t_exu, x_exu, f_exu, switches = exudyn_run(law, braking, p["t_end"], p["speed"])
+    cpu = time.process_time() - c0
+    t_law, x_law, f_law = law_run(law, braking, p["t_end"], p["speed"])
+    x_stop = float(np.interp(p["t_stop"], t_law, x_law))
+    print(f"stop: from {p['speed']:g} m/s to rest at {p['t_stop']:g} s (Exudyn {cpu:.2f} CPU s, {switches} switches)")
     for s in (0.07, 0.08, 0.085, 0.1, 0.15, 0.2):
-        i = min(int(np.searchsorted(x_exu[:, 0], s - 1e-12)), len(x_exu) - 1)
-        print(f"t {s:5.3f} s: Exudyn travel {1e6 * (x_exu[i, 1] - x_stop):+9.3f} um, friction {f_exu[i, 1]:+8.1f} N; "
-              f"law {1e6 * (np.interp(s, t_law, x_law) - x_stop):+7.3f} um, {np.interp(s, t_law, f_law):+8.1f} N")
+        print(f"t {s:5.3f} s: Exudyn travel {1e6 * (np.interp(s, t_exu, x_exu) - x_stop):+9.3f} um, friction "
+              f"{np.interp(s, t_exu, f_exu):+8.1f} N; law {1e6 * (np.interp(s, t_law, x_law) - x_stop):+7.3f} um, "
+              f"{np.interp(s, t_law, f_law):+8.1f} N")
+    after = t_exu >= p["t_stop"]
+    print(f"after the stop: Exudyn travel at most {1e6 * np.max(np.abs(x_exu[after] - x_stop)):.3f} um "
+          f"({100 * np.max(np.abs(x_exu[after] - x_stop)) / law.presliding_range:.1f} % of the pre-sliding range), "
+          f"friction force {np.min(f_exu[after]):.1f}..{np.max(f_exu[after]):.1f} N "
+          f"(at most {100 * np.max(np.abs(f_exu[after] - law.force)) / law.force:.2f} % off F_c)")
+
+    # ---- reversal: the hysteresis loop
+    p = REVERSAL
+    t = np.arange(0.0, p["t_end"] + STEP, STEP)
+    v = sum(rest_to_rest(3, t, t0, t1, v0, v1)[0] - v0 for t0, t1, v0, v1 in
+            ((0.01, 0.03, 0.0, p["speed"]), (0.07, 0.11, p["speed"], -p["speed"]), (0.15, 0.17, -p["speed"], 0.0)))
+    a = np.gradient(v, t)
+    friction_along = law.along(t, [v, a])[0]
+
+    def driving(s: float) -> float:
+        return MASS * float(np.interp(s, t, a)) + float(np.interp(s, t, friction_along))
+
+    c0 = time.process_time()
+    t_exu, x_exu, f_exu, switches = exudyn_run(law, driving, p["t_end"])
+    cpu = time.process_time() - c0
+    t_law, x_law, f_law = law_run(law, driving, p["t_end"])
+    i_rev = int(np.argmax(x_exu))
+    print(f"reversal: +-{1e3 * p['speed']:g} mm/s, reversing at {t_exu[i_rev]:.4f} s (Exudyn {cpu:.2f} CPU s, "
+          f"{switches} switches); the friction force against the displacement from the reversal point")
+    for dx in (0.0, -1e-6, -2.5e-6, -5e-6, -7.5e-6, -1e-5, -1.5e-5):
+        j = i_rev + int(np.argmax(x_exu[i_rev:] - x_exu[i_rev] <= dx))
+        k = int(np.argmax((t_law >= t_exu[i_rev]) & (x_law - x_law.max() <= dx)))
+        print(f"  {1e6 * dx:+6.1f} um: Exudyn {f_exu[j]:+8.1f} N, law {f_law[k]:+8.1f} N")
+    f_law_at = np.interp(t_exu, t_law, f_law)
+    print(f"the friction force, Exudyn against the law at the same instant: at most "
+          f"{100 * np.max(np.abs(f_exu - f_law_at)) / law.force:.2f} % of F_c; the travel at most "
+          f"{1e6 * np.max(np.abs(x_exu - np.interp(t_exu, t_law, x_law))):.3f} um apart")
     return 0
 
 

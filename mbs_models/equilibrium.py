@@ -172,7 +172,7 @@ def solve_equilibrium(model: MachineModel, motor_offsets: Mapping[str, float] | 
         _seat_meshes(model)
         model.dead_band.set_active(True)
     set_friction_active(model, True)
-    stick_at_current_state(model, initial=False)
+    stick_at_current_state(model)
     set_state_as_initial(mbs)
     model.sub_torques = {n: float(holding[names.index(n)]) for n in subs}
     model.holding_torques = holding

@@ -53,8 +53,7 @@ __all__ = ["DERIVABLE_PARAMETERS", "DERIVABLE_OBJECTS", "NotDerivable", "ObjectC
 
 #: the object parameters whose change :class:`ParameterSensitivity` takes into the matrices
 DERIVABLE_PARAMETERS = ("stiffness", "damping", "mass", "inertia", "centerOfMass", "physicsMass", "physicsInertia",
-                        "physicsCenterOfMass", "dynamicFrictionForce", "frictionProportionalZone", "stickingStiffness",
-                        "stickingDamping")
+                        "physicsCenterOfMass")
 #: the object types whose parameters may change: connectors and rigid bodies (a reduced flexible
 #: body's matrices are set at assembly; a change of them needs a new linearisation)
 DERIVABLE_OBJECTS = ("Connector", "RigidBody", "Mass1D", "MassPoint", "Rotor1D")

@@ -17,17 +17,16 @@ is the pre-sliding range, the displacement from rest (or from a reversal, half o
 the contact slides. The law is rate-independent except for the bristle damper: its force along a
 motion depends on the travelled displacement, not on the speed.
 
-Exudyn's ``ObjectConnectorCoordinateSpringDamperExt`` implements this law in its bristle mode
-(``frictionProportionalZone = 0``: sticking stiffness and damping, its data coordinates the
-stick/slip mode and the last sticking position; :meth:`CoulombFriction.connector_parameters`).
-
 Its users, each through one method of the element:
 
 * time-stepping engines: :meth:`CoulombFriction.step`, the bristle advanced over one step with the
   velocity held over it and its force, held over the step (the lumped plant); the compiled fast engine
   calls :func:`bristle_step`, the same arithmetic compiled by numba, with
-  :meth:`~CoulombFriction.kernel_parameters`; the Exudyn assembly takes its connector's
-  parameters from :meth:`~CoulombFriction.connector_parameters`;
+  :meth:`~CoulombFriction.kernel_parameters`; the Exudyn machine applies the stick mode as a
+  compiled spring-damper (:attr:`~CoulombFriction.stiffness`, :attr:`~CoulombFriction.damping`)
+  from an anchor and the slip mode as a load, the mode and the anchor decided before each solver
+  step by :meth:`~CoulombFriction.step` and :meth:`~CoulombFriction.sliding`
+  (:mod:`feeddrive.simulation.exudyn_friction`);
 * the lumped model's forward simulation: :meth:`~CoulombFriction.value` and
   :meth:`~CoulombFriction.state_rate` (the bristle state integrated with the model's);
 * the linearisation: :meth:`~CoulombFriction.rest_stiffness` and
@@ -179,14 +178,6 @@ class CoulombFriction:
         """The damping of the linearisation about a state at rest (stick): ``sigma_1``."""
         return self.damping if self.active else 0.0
 
-    def connector_parameters(self) -> dict[str, float]:
-        """The parameters of Exudyn's ``ObjectConnectorCoordinateSpringDamperExt`` that apply this
-        law between two coordinates: its bristle mode (no proportional zone), the dynamic friction
-        force, the sticking stiffness and damping. The connector needs a ``NodeGenericData`` of
-        three data coordinates (``[0, q, 0]``: sticking at the relative coordinate ``q``)."""
-        return {"dynamicFrictionForce": self.force, "stickingStiffness": self.stiffness,
-                "stickingDamping": self.damping, "frictionProportionalZone": 0.0}
-
     def kernel_parameters(self) -> tuple[int, float, float, float]:
         """``(law code, F_c, sigma_0, sigma_1)`` of the compiled loops (:func:`bristle_step`)."""
         return KERNEL_BRISTLE, self.force, self.stiffness, self.damping
@@ -208,20 +199,27 @@ class CoulombFriction:
         """The force of steady sliding at ``v`` (array or float): ``F_c sign(v)`` (0 at ``v = 0``)."""
         return self.force * np.sign(np.asarray(v, dtype=float))
 
+    def sliding(self, v: float, state) -> bool:
+        """True where the contact slips at the relative velocity ``v`` and the bristle deflection
+        ``state`` (a float or :meth:`initial_state`'s shape): the stick force ``sigma_0 z + sigma_1
+        v`` stands at ``F_c`` in the sense of a non-zero ``v``; False where it sticks (and for an
+        inactive element)."""
+        if not self.active:
+            return False
+        z = float(np.asarray(state, dtype=float).reshape(-1)[0])
+        v = float(v)
+        f = self.stiffness * z + self.damping * v
+        return (v > 0.0 and f >= self.force) or (v < 0.0 and f <= -self.force)
+
     def state_rate(self, v, state):
         """Time derivative of the bristle deflection at ``v`` (``(n_states,)``): ``v`` while the
         contact sticks, 0 while the stick force stands at ``+-F_c`` in the sense of ``v`` (slip).
         The forward simulation of a model integrates it: the deflection then stays at the point
         where the stick force reached ``F_c``, which gives the same force as the law's jump to the
         limit (the damper's share ``sigma_1 v`` is then held by the deflection)."""
-        z = float(np.asarray(state, dtype=float).reshape(-1)[0])
-        v = float(v)
-        if not self.active:
+        if not self.active or self.sliding(v, state):
             return np.zeros(1)
-        f = self.stiffness * z + self.damping * v
-        if (v > 0.0 and f >= self.force) or (v < 0.0 and f <= -self.force):
-            return np.zeros(1)
-        return np.array([v])
+        return np.array([float(v)])
 
     def step(self, v: float, h: float, state):
         """One time step of an engine that holds the velocity over the step: ``(F, next state)``.

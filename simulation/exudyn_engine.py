@@ -91,10 +91,13 @@ def _last_values(model: MachineModel) -> str:
 
 
 class _PreStep:
-    """The pre-step function of a run: controller coupling or torque schedule, then a monitor."""
+    """The pre-step function of a run: the friction contacts' modes, controller coupling or torque
+    schedule, then a monitor."""
 
-    def __init__(self, model, step, coupling=None, torque_fn=None, monitor=None, monitor_every=1, hold=None):
+    def __init__(self, model, step, coupling=None, torque_fn=None, monitor=None, monitor_every=1, hold=None,
+                 friction=None):
         self.model, self.step = model, step
+        self.friction = friction  # ExudynFriction of the model's friction contacts, or None
         self.coupling, self.torque_fn = coupling, torque_fn
         self.hold = hold  # ImpulseHold of a torque schedule, or None (written as it is)
         self.jacobian_period = 0  # steps between requested Jacobian updates (0: as the solver decides)
@@ -110,6 +113,8 @@ class _PreStep:
             solver = mbs.sys.get("dynamicSolver")  # the running solver (SolveDynamic stores it)
             if solver is not None:
                 solver.conv.jacobianUpdateRequested = True
+        if self.friction is not None:
+            self.friction(mbs)
         if self.coupling is not None:
             ok = self.coupling(mbs, t)
         elif self.torque_fn is not None:
@@ -182,6 +187,7 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
     from ..mbs_models.solver_settings import (apply_solver, deactivate_idle_connectors, jacobian_period,
                                               lean_tolerance, restore_connectors)
     from .exudyn_coupling import HOLDS, ExudynCoupling, ImpulseHold, steps_for
+    from .exudyn_friction import ExudynFriction
     from .progress import make_progress
 
     mbs = model.mbs
@@ -221,13 +227,15 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         model.set_motor_torques(torques)
     pre = None
     bar = make_progress(progress, t_end, "exudyn")
-    if coupling is not None or torque_fn is not None or monitor is not None:
+    friction = ExudynFriction(mbs, model.coulomb.values(), step)
+    friction = friction if friction.contacts else None
+    if coupling is not None or torque_fn is not None or monitor is not None or friction is not None:
         fn_hold = None
         if torque_fn is not None and hold == "impulse":
             fn_hold = ImpulseHold(spectral_radius, model.load_values)
         elif hold not in HOLDS:
             raise ValueError(f"hold: expected one of {', '.join(HOLDS)}, got {hold!r}")
-        pre = _PreStep(model, step, coupling, torque_fn, monitor, monitor_every, fn_hold)
+        pre = _PreStep(model, step, coupling, torque_fn, monitor, monitor_every, fn_hold, friction)
         pre.jacobian_period = jacobian_period(solver, step)
         pre.progress = bar
         mbs.SetPreStepUserFunction(pre)
@@ -263,6 +271,8 @@ def simulate(model: MachineModel, t_end: float, step: float | None = None, torqu
         if pre is not None and pre.hold is not None and model.load_values is not None:
             model.set_motor_torques(model.load_values)  # the held torque, not the integrator's value
         restore_connectors(model, idle)
+        if friction is not None:
+            friction.finish()
         if pre is not None:
             mbs.SetPreStepUserFunction(0)
         if bar is not None:

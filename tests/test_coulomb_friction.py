@@ -14,6 +14,7 @@ import pytest
 import feeddrive as fd
 from feeddrive.flatness import YAModel, rest_to_rest
 from feeddrive.mbs_models.assembly import build_machine
+from feeddrive.mbs_models.friction_connectors import contact_force
 from feeddrive.mbs_models.linearize import linearize
 from feeddrive.mbs_models.machine_model import read_sensor
 from feeddrive.config.pose import Pose
@@ -61,16 +62,13 @@ def test_below_breakaway_the_slide_stands_on_the_bristle(machine):
     the machine's slower vibration not yet), and the slide settles at F / sigma_0 = 3.33 um (within 3 % over the last
     30 ms: the scale, on the slide away from the guides' coordinate, also reads the slide's pitch
     on its guides, measured 1.2 %), never travelling its pre-sliding range."""
-    import exudyn as exu
-
     (t, y), model = _push(machine, 200.0, 0.15)
     late = t > 0.12
     dy = y - y[0]
     np.testing.assert_allclose(dy[late], 200.0 * Z_C / F_C, rtol=0.03)
     assert np.max(np.abs(dy)) < Z_C
     assert {"guides_left", "guides_right"} <= set(model.coulomb)
-    carried = sum(float(np.atleast_1d(model.mbs.GetObjectOutput(c, exu.OutputVariableType.Force))[0])
-                  for n, c in model.coulomb.items() if n.startswith("guides"))
+    carried = sum(contact_force(model.mbs, c) for n, c in model.coulomb.items() if n.startswith("guides"))
     assert abs(carried) == pytest.approx(200.0, rel=0.03)
 
 
@@ -271,3 +269,94 @@ def test_quasi_static_friction_coupling_leaves_out_the_dampers_spike(machine):
     assert np.max(np.abs(spike[late])) < 1e-3 * abs(spike[i])
     with pytest.raises(ValueError, match="friction_coupling"):
         YAModel(**lp, friction_coupling="smooth")
+
+
+def _mass_on_contact(law, applied, t_end, speed=0.0, mass=5000.0, step=1e-4, rho=0.9):
+    """One mass on the Exudyn machine's friction items (a spring-damper and a load stepped by the
+    law): ``(t, x, v, F)`` at each step's start, the force ``applied(t)`` held over each step
+    (written through the impulse hold), the contact at rest or, with a ``speed``, sliding."""
+    import exudyn as exu
+    import exudyn.itemInterface as eii
+
+    from feeddrive.mbs_models.friction_connectors import add_friction_contact
+    from feeddrive.simulation.exudyn_coupling import ImpulseHold
+    from feeddrive.simulation.exudyn_friction import ExudynFriction
+
+    sc = exu.SystemContainer()
+    mbs = sc.AddSystem()
+    node = mbs.AddNode(eii.Node1D(referenceCoordinates=[0.0], initialCoordinates=[0.0], initialVelocities=[speed]))
+    mbs.AddObject(eii.ObjectMass1D(nodeNumber=node, mass=mass))
+    contact = add_friction_contact(mbs, "probe", law, (None, 0), (node, 0))
+    load = mbs.AddLoad(eii.LoadCoordinate(markerNumber=mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node,
+                                                                                             coordinate=0)),
+                                          load=applied(0.0)))
+    mbs.Assemble()
+    contact.rest_anchor = -np.sign(speed) * law.presliding_range  # sliding: the bristle at its limit
+    friction = ExudynFriction(mbs, [contact], step)
+    hold = ImpulseHold(rho, [applied(0.0)])
+    rec = []
+
+    def pre_step(mbs, s):
+        q, v = mbs.systemData.GetODE2Coordinates(), mbs.systemData.GetODE2Coordinates_t()
+        rec.append((s - step, q[0], v[0], contact_force(mbs, contact)))
+        friction(mbs)
+        mbs.SetLoadParameter(load, "load", hold([applied(s - step)])[0])
+        return True
+
+    mbs.SetPreStepUserFunction(pre_step)
+    ss = exu.SimulationSettings()
+    ss.timeIntegration.numberOfSteps = int(round(t_end / step))
+    ss.timeIntegration.endTime = t_end
+    ss.timeIntegration.verboseMode = 0
+    ss.timeIntegration.generalizedAlpha.spectralRadius = rho
+    ss.solution.file.write = False
+    exu.SolveDynamic(mbs, ss)
+    t, x, v, f = np.array(rec).T
+    return t[1:], x[1:], v[1:], f[1:]  # the force of each row: the friction of the step ending there
+
+
+def test_exudyn_friction_holds_a_contact_that_comes_to_rest_without_reversing():
+    """A mass (5000 kg) on the guides' element (1200 N, 5 um) sliding at 0.01 m/s, brought to rest
+    at 0.08 s by the sliding force plus a rest-to-rest deceleration, the sliding force held on
+    after the stop (a friction compensation): the law keeps the bristle at its limit, its force
+    ``F_c`` balances the push and the mass stays. The Exudyn items: after the stop the mass moves
+    by less than 10 % of the pre-sliding range (measured 4.3 %: the bristle mode's oscillation
+    from the stop ratchets on), the force stays within 1 % of ``F_c`` (measured 0.18 %). (The
+    former connector dropped its force to -38.5 N at the stop; the mass slid 45 um by 0.1 s.)"""
+    law = fd.load_machine("reference").friction("Y")
+    t_plan = np.arange(0.0, 0.2001, 1e-4)
+    deceleration = rest_to_rest(3, t_plan, 0.02, 0.08, 0.01, 0.0)[1]
+    t, x, v, f = _mass_on_contact(law, lambda s: law.force + 5000.0 * float(np.interp(s, t_plan, deceleration)),
+                                  0.2, speed=0.01)
+    after = t >= 0.08
+    assert np.max(np.abs(x[after] - np.interp(0.08, t, x))) < 0.1 * law.presliding_range
+    assert np.max(np.abs(f[after] - law.force)) < 0.01 * law.force
+    assert np.max(x) > 50 * law.presliding_range  # it slid before (0.5 mm)
+
+
+def test_exudyn_friction_runs_the_laws_hysteresis_through_a_reversal():
+    """From rest, +1 mm/s, reversed to -1 mm/s, back to rest (rest-to-rest speed changes, the
+    force of that motion's inertia and the law's force along it): the Exudyn items' friction force
+    against the law integrated along Exudyn's own motion (:meth:`CoulombFriction.along` of its
+    velocity trace: independent of the items) at every step, and on the return branch from the
+    reversal against the closed form of the loop, ``F_c - sigma_0 (x_rev - x) + sigma_1 v`` until
+    the contact has travelled twice the pre-sliding range back, ``-F_c`` after it; both within
+    0.5 % of ``F_c`` (measured 0.009 % for both; a step's travel at 1 mm/s moves the stick force
+    by ``sigma_0 v h`` = 2 % of ``F_c``: the check resolves a quarter of a step in the switches)."""
+    law = fd.load_machine("reference").friction("Y")
+    t_plan = np.arange(0.0, 0.2001, 1e-4)
+    v_plan = sum(rest_to_rest(3, t_plan, t0, t1, v0, v1)[0] - v0 for t0, t1, v0, v1 in
+                 ((0.01, 0.03, 0.0, 1e-3), (0.07, 0.11, 1e-3, -1e-3), (0.15, 0.17, -1e-3, 0.0)))
+    a_plan = np.gradient(v_plan, t_plan)
+    f_plan = law.along(t_plan, [v_plan, a_plan])[0]
+    t, x, v, f = _mass_on_contact(law, lambda s: 5000.0 * float(np.interp(s, t_plan, a_plan))
+                                  + float(np.interp(s, t_plan, f_plan)), 0.2)
+    tol = 0.005 * law.force
+    assert np.max(np.abs(f - law.along(t, [v])[0])) < tol
+    i = int(np.argmax(x))
+    back = (x[i] - x)[i:t.searchsorted(0.15)]
+    stick = back < 1.95 * law.presliding_range
+    loop = law.force - law.stiffness * back[stick] + law.damping * v[i:i + back.size][stick]
+    assert stick.sum() > 20 and np.max(np.abs(f[i:i + back.size][stick] - loop)) < tol
+    slid = back > 2.05 * law.presliding_range
+    assert slid.sum() > 20 and np.max(np.abs(f[i:i + back.size][slid] + law.force)) < tol

@@ -115,18 +115,18 @@ def test_the_linearisation_at_rest_adds_the_presliding_spring_damper(machine):
     for name, obj in model.coulomb.items():
         if not name.startswith("guides"):
             continue
-        c = mbs.GetObject(obj)
+        c = mbs.GetObject(obj.spring)
         e = np.zeros(N.shape[1])
         for sign, mk in zip((-1.0, 1.0), c["markerNumbers"]):
             mkr = mbs.GetMarker(mk)
             if mbs.GetNode(mkr["nodeNumber"])["nodeType"] != "PointGround":
                 e[mbs.GetNodeODE2Index(mkr["nodeNumber"]) + mkr["coordinate"]] += sign
-        expected_K += c["stickingStiffness"] * np.outer(N @ e, N @ e)
-        expected_D += c["stickingDamping"] * np.outer(N @ e, N @ e)
+        expected_K += c["stiffness"] * np.outer(N @ e, N @ e)
+        expected_D += c["damping"] * np.outer(N @ e, N @ e)
     guides = machine.friction("Y")
-    assert np.isclose(sum(mbs.GetObject(o)["stickingStiffness"] for n, o in model.coulomb.items()
+    assert np.isclose(sum(mbs.GetObject(o.spring)["stiffness"] for n, o in model.coulomb.items()
                           if n.startswith("guides")), machine.y_axis.guide_coulomb / machine.y_axis.presliding_range)
-    assert np.isclose(sum(mbs.GetObject(o)["stickingDamping"] for n, o in model.coulomb.items()
+    assert np.isclose(sum(mbs.GetObject(o.spring)["damping"] for n, o in model.coulomb.items()
                           if n.startswith("guides")), guides.damping)
     np.testing.assert_allclose(rest.K - slide.K, expected_K, atol=1e-6 * np.abs(expected_K).max())
     np.testing.assert_allclose(rest.D - slide.D, expected_D, atol=1e-6 * np.abs(expected_D).max())

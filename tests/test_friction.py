@@ -194,11 +194,10 @@ def test_engines_take_their_parameters_from_the_element():
                                                         m.y_axis.presliding_damping)
     assert (a.force, a.presliding_range, a.damping) == (m.a_axis.bearing_coulomb, m.a_axis.presliding_range,
                                                         m.a_axis.presliding_damping)
-    # Exudyn's CoordinateSpringDamperExt in its bristle mode: the sliding force, the sticking
-    # stiffness and damping, no proportional zone
+    # a contact carrying half of the element: half the force, stiffness and damping, the same range
     half = y.scaled(0.5)
-    assert half.connector_parameters() == {"dynamicFrictionForce": 600.0, "stickingStiffness": half.stiffness,
-                                           "stickingDamping": 0.5 * y.damping, "frictionProportionalZone": 0.0}
+    assert (half.force, half.stiffness, half.damping, half.presliding_range) == (
+        0.5 * y.force, 0.5 * y.stiffness, 0.5 * y.damping, y.presliding_range)
     assert y.kernel_parameters()[1:] == (y.force, y.stiffness, y.damping)
     with pytest.raises(ValueError, match="unknown axis"):
         m.friction("Z")
