@@ -35,8 +35,9 @@ Parts
   floating bearing (y, z); rotations free; together a revolute joint about A (non-redundant for
   the rigid bridge). Bearing friction ``bearing_friction`` as rotational damping, half per bearing
   (torsional spring-dampers, also the rotary encoders: continuous angle bridge vs slide).
-* **Coulomb friction** of the guides and the bearings with its pre-sliding: compiled connectors
-  per guide column and bearing (:mod:`.friction_connectors`).
+* **Coulomb friction** of the guides and the bearings with its pre-sliding: per guide column and
+  bearing a compiled spring-damper (stick) and a load pair (slip), the mode decided by the
+  friction element's law before each solver step (:mod:`.friction_connectors`).
 * **Workpiece**: rigid, so that structure + workpiece have ``bridge.mass``, COM at
   ``bridge.eccentricity`` and inertia ``bridge.inertia`` (see :mod:`.rigid_bodies`); in the rigid
   variant merged with the bridge into one rigid body, in the flexible variant a rigid body fixed

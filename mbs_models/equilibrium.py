@@ -126,7 +126,7 @@ def solve_equilibrium(model: MachineModel, motor_offsets: Mapping[str, float] | 
     holding torques (N m, motor side, drive order; the subs' also in :attr:`MachineModel.
     sub_torques`); the motors are free afterwards (drive them with the holding torques to stay).
     The penalty locks yield by load / (``LOCK_STIFFNESS_FACTOR`` x the supporting stiffness): the
-    held motor positions are read from the encoders, not assumed. The friction connectors are off
+    held motor positions are read from the encoders, not assumed. The friction contacts are off
     during the solve and stick, unloaded, at the solution
     (:func:`~.friction_connectors.stick_at_current_state`).
     """

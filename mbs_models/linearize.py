@@ -302,14 +302,15 @@ def friction_states(friction) -> dict[str, str]:
 def linearisation_state(model: MachineModel, friction="sliding") -> Iterator[None]:
     """Inside the block, ``model`` is in the state :func:`linearize` linearises at: its initial
     state (the static equilibrium) as the current one, the gear meshes in tooth contact (dead band
-    off), the Coulomb friction connectors active or not by ``friction`` (as :func:`linearize`) and
+    off), the Coulomb friction contacts active or not by ``friction`` (as :func:`linearize`) and
     the holding torques applied; all of it undone after the block."""
     states = friction_states(friction)
     mbs = model.mbs
     copy_state(mbs, exu.ConfigurationType.Initial, exu.ConfigurationType.Current)
     if model.dead_band is not None:
         model.dead_band.set_active(False)
-    # sliding: the constant force has no slope; rest: the sticking bristles (data: stick at q0)
+    # sliding: the constant force has no slope; rest: the sticking bristles (the spring-dampers
+    # from their rest anchors)
     set_friction_active(model, {axis: state == "rest" for axis, state in states.items()})
     saved = None if model.load_values is None else np.array(model.load_values)
     try:
@@ -338,11 +339,11 @@ def linearize(model: MachineModel, friction="sliding") -> LinearModel:
     ----------
     model : MachineModel
     friction : {"sliding", "rest"} or mapping axis -> state
-        The state of the Coulomb friction connectors (``model.coulomb``: the Y guides, the A
+        The state of the Coulomb friction contacts (``model.coulomb``: the Y guides, the A
         bearings) that the small motions of the linearisation start from, for both axes or per
         axis (``{"Y": "rest", "A": "sliding"}``: an A measurement with an offset speed while Y
         stands). ``"sliding"``: the guides or bearings slide at a constant speed; the sliding
-        force does not change with a small speed change, so their connectors add nothing to
+        force does not change with a small speed change, so their contacts add nothing to
         ``D`` or ``K`` and are left out. ``"rest"``: they stick, unloaded, at the equilibrium (the
         model's start): the pre-sliding, the bristle stiffness ``F_c / z_c`` in ``K`` and its
         damping in ``D`` (what a motion within the pre-sliding range sees).
