@@ -23,7 +23,8 @@ the same step and applied force).
   brought to rest (rest-to-rest speed changes of degree 7) by the force of that motion's inertia
   and the law's force along it (:meth:`~feeddrive.physics.friction.CoulombFriction.along`). Printed:
   the friction force against the displacement through the reversal, and the largest difference of
-  the force between Exudyn and the law at the same instant over the run (per cent of ``F_c``).
+  the force between Exudyn and the law at the same instant over the run (per cent of ``F_c``), the
+  law stepped and the law integrated along Exudyn's own motion.
 """
 from __future__ import annotations
 
@@ -40,7 +41,8 @@ REVERSAL = dict(speed=1e-3, t_end=0.2)
 
 
 def exudyn_run(law, applied, t_end: float, speed: float = 0.0):
-    """The mass on the Exudyn machine's friction items: (t, x, friction force), the force ``applied(t)``
+    """The mass on the Exudyn machine's friction items: (t, x, v, friction force, mode switches) at
+    each step's start (the force: of the step ending there), the force ``applied(t)``
     (N) held over each step from its start, the mass starting at ``speed`` (m/s), the contact at
     rest (sliding in the sense of a non-zero ``speed``)."""
     import exudyn as exu
@@ -68,7 +70,8 @@ def exudyn_run(law, applied, t_end: float, speed: float = 0.0):
     rec = []
 
     def pre_step(mbs, s):
-        rec.append((s - STEP, float(mbs.systemData.GetODE2Coordinates()[0]), contact_force(mbs, contact)))
+        sd = mbs.systemData
+        rec.append((s - STEP, sd.GetODE2Coordinates()[0], sd.GetODE2Coordinates_t()[0], contact_force(mbs, contact)))
         friction(mbs)
         mbs.SetLoadParameter(load, "load", hold([applied(s - STEP)])[0])  # the force of the step ending at s
         return True
@@ -80,8 +83,8 @@ def exudyn_run(law, applied, t_end: float, speed: float = 0.0):
     settings.solution.file.write = False
     exu.SolveDynamic(mbs, settings)
     # the force of each step as the step's start sees it: the friction decided for the step ending there
-    t, x, f = np.array(rec).T
-    return t[1:], x[1:], f[1:], friction.switches
+    t, x, v, f = np.array(rec).T
+    return t[1:], x[1:], v[1:], f[1:], friction.switches
 
 
 def law_run(law, applied, t_end: float, speed: float = 0.0):
@@ -115,7 +118,7 @@ def main() -> int:
         return law.force + MASS * float(np.interp(s, t, deceleration))
 
     c0 = time.process_time()
-    t_exu, x_exu, f_exu, switches = exudyn_run(law, braking, p["t_end"], p["speed"])
+    t_exu, x_exu, _, f_exu, switches = exudyn_run(law, braking, p["t_end"], p["speed"])
     cpu = time.process_time() - c0
     t_law, x_law, f_law = law_run(law, braking, p["t_end"], p["speed"])
     x_stop = float(np.interp(p["t_stop"], t_law, x_law))
@@ -125,9 +128,11 @@ def main() -> int:
               f"{np.interp(s, t_exu, f_exu):+8.1f} N; law {1e6 * (np.interp(s, t_law, x_law) - x_stop):+7.3f} um, "
               f"{np.interp(s, t_law, f_law):+8.1f} N")
     after = t_exu >= p["t_stop"]
-    print(f"after the stop: Exudyn travel at most {1e6 * np.max(np.abs(x_exu[after] - x_stop)):.3f} um "
-          f"({100 * np.max(np.abs(x_exu[after] - x_stop)) / law.presliding_range:.1f} % of the pre-sliding range), "
-          f"friction force {np.min(f_exu[after]):.1f}..{np.max(f_exu[after]):.1f} N "
+    x_exu_stop = float(np.interp(p["t_stop"], t_exu, x_exu))
+    travel = np.max(np.abs(x_exu[after] - x_exu_stop))
+    print(f"after the stop: Exudyn's mass stops {1e6 * (x_exu_stop - x_stop):+.3f} um from the law's and travels "
+          f"at most {1e6 * travel:.3f} um from there ({100 * travel / law.presliding_range:.1f} % of the pre-sliding "
+          f"range), friction force {np.min(f_exu[after]):.1f}..{np.max(f_exu[after]):.1f} N "
           f"(at most {100 * np.max(np.abs(f_exu[after] - law.force)) / law.force:.2f} % off F_c)")
 
     # ---- reversal: the hysteresis loop
@@ -142,7 +147,7 @@ def main() -> int:
         return MASS * float(np.interp(s, t, a)) + float(np.interp(s, t, friction_along))
 
     c0 = time.process_time()
-    t_exu, x_exu, f_exu, switches = exudyn_run(law, driving, p["t_end"])
+    t_exu, x_exu, v_exu, f_exu, switches = exudyn_run(law, driving, p["t_end"])
     cpu = time.process_time() - c0
     t_law, x_law, f_law = law_run(law, driving, p["t_end"])
     i_rev = int(np.argmax(x_exu))
@@ -155,7 +160,11 @@ def main() -> int:
     f_law_at = np.interp(t_exu, t_law, f_law)
     print(f"the friction force, Exudyn against the law at the same instant: at most "
           f"{100 * np.max(np.abs(f_exu - f_law_at)) / law.force:.2f} % of F_c; the travel at most "
-          f"{1e6 * np.max(np.abs(x_exu - np.interp(t_exu, t_law, x_law))):.3f} um apart")
+          f"{1e6 * np.max(np.abs(x_exu - np.interp(t_exu, t_law, x_law))):.3f} um apart (the stepped law's force "
+          f"is the step's middle, the spring-damper's the step's end: sigma_0 v h / 2 = "
+          f"{50 * law.stiffness * p['speed'] * STEP / law.force:.1f} % of F_c at {1e3 * p['speed']:g} mm/s); against "
+          f"the law integrated along Exudyn's own motion (CoulombFriction.along of its velocity): at most "
+          f"{100 * np.max(np.abs(f_exu - law.along(t_exu, [v_exu])[0])) / law.force:.3f} % of F_c")
     return 0
 
 
