@@ -25,8 +25,8 @@ Its users, each through one method of the element:
   :meth:`~CoulombFriction.kernel_parameters`; the Exudyn machine applies the stick mode as a
   compiled spring-damper (:attr:`~CoulombFriction.stiffness`, :attr:`~CoulombFriction.damping`)
   from an anchor and the slip mode as a load, the mode and the anchor decided before each solver
-  step by :meth:`~CoulombFriction.step` and :meth:`~CoulombFriction.sliding`
-  (:mod:`feeddrive.simulation.exudyn_friction`);
+  step by the same arithmetic (:func:`bristle_step`, :func:`bristle_slides`;
+  :mod:`feeddrive.simulation.exudyn_friction`);
 * the lumped model's forward simulation: :meth:`~CoulombFriction.value` and
   :meth:`~CoulombFriction.state_rate` (the bristle state integrated with the model's);
 * the linearisation: :meth:`~CoulombFriction.rest_stiffness` and
@@ -48,7 +48,7 @@ from typing import ClassVar
 
 import numpy as np
 
-__all__ = ["CoulombFriction", "bristle_advance", "bristle_force", "bristle_step", "KERNEL_BRISTLE"]
+__all__ = ["CoulombFriction", "bristle_advance", "bristle_force", "bristle_slides", "bristle_step", "KERNEL_BRISTLE"]
 
 #: Code of the law in the compiled loops' channel tables.
 KERNEL_BRISTLE = 1
@@ -74,6 +74,13 @@ def bristle_advance(z: float, dx: float, v: float, force: float, stiffness: floa
     if v < 0.0 and f <= -force:
         return -limit
     return z1
+
+
+def bristle_slides(z: float, v: float, force: float, stiffness: float, damping: float) -> bool:
+    """True where the contact slips at the bristle deflection ``z`` and the velocity ``v``: the
+    stick force ``stiffness z + damping v`` stands at ``force`` in the sense of a non-zero ``v``."""
+    f = stiffness * z + damping * v
+    return (v > 0.0 and f >= force) or (v < 0.0 and f <= -force)
 
 
 def bristle_step(v: float, h: float, z: float, force: float, stiffness: float, damping: float):
@@ -207,9 +214,7 @@ class CoulombFriction:
         if not self.active:
             return False
         z = float(np.asarray(state, dtype=float).reshape(-1)[0])
-        v = float(v)
-        f = self.stiffness * z + self.damping * v
-        return (v > 0.0 and f >= self.force) or (v < 0.0 and f <= -self.force)
+        return bristle_slides(z, float(v), self.force, self.stiffness, self.damping)
 
     def state_rate(self, v, state):
         """Time derivative of the bristle deflection at ``v`` (``(n_states,)``): ``v`` while the

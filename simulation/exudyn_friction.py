@@ -10,9 +10,11 @@ Exudyn engine's pre-step (:func:`feeddrive.simulation.exudyn_engine.simulate`) c
 2. takes the bristle deflection ``z`` of the law: ``q - anchor`` in stick (limited to the
    pre-sliding range ``+-z_c``: where the implicit spring went beyond it within the last step the
    law slides at the limit), ``sign z_c`` in slip,
-3. advances the law over the step with ``v`` held (:meth:`CoulombFriction.step
-   <feeddrive.physics.friction.CoulombFriction.step>`) and asks it whether the step ends in slip
-   (:meth:`~feeddrive.physics.friction.CoulombFriction.sliding` of the advanced deflection),
+3. advances the law over the step with ``v`` held (:func:`~feeddrive.physics.friction.bristle_step`,
+   the arithmetic of :meth:`CoulombFriction.step <feeddrive.physics.friction.CoulombFriction.step>`,
+   with the element's :meth:`~feeddrive.physics.friction.CoulombFriction.kernel_parameters`) and
+   asks it whether the step ends in slip (:func:`~feeddrive.physics.friction.bristle_slides` of the
+   advanced deflection, :meth:`~feeddrive.physics.friction.CoulombFriction.sliding`),
 4. runs the step in slip with the law's force ``+-F_c``, or in stick with the anchor ``q - z``, so
    that the spring-damper's force continues from the law's: unchanged while the contact sticks,
    from ``+-F_c`` where a sliding contact reverses or comes to rest (the velocity changes sign or
@@ -27,6 +29,7 @@ from __future__ import annotations
 import math
 
 from ..mbs_models.friction_connectors import SLIP, STICK, set_slip, set_stick
+from ..physics.friction import bristle_slides, bristle_step
 
 __all__ = ["ExudynFriction"]
 
@@ -49,7 +52,9 @@ class ExudynFriction:
         self.mbs = mbs
         self.step = float(step)
         self.contacts = [c for c in contacts if c.active and c.element.active]
-        self._index = [c.ode2_indices(mbs) for c in self.contacts]
+        # per contact: the ODE2 indices, the law's (F_c, sigma_0, sigma_1) and its pre-sliding range
+        self._data = [(c, *c.ode2_indices(mbs), *c.element.kernel_parameters()[1:], c.element.presliding_range)
+                      for c in self.contacts]
         self.switches = 0  # mode changes over the run
         self.reset()
 
@@ -63,18 +68,16 @@ class ExudynFriction:
         q, qt = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
         h = self.step
         switched = False
-        for c, (i0, i1) in zip(self.contacts, self._index):
+        for c, i0, i1, force_c, stiffness, damping, limit in self._data:
             qr, vr = float(q[i1]), float(qt[i1])
             if i0 >= 0:
                 qr, vr = qr - float(q[i0]), vr - float(qt[i0])
-            law = c.element
-            limit = law.presliding_range
             if c.mode == STICK:
                 z = min(max(qr - c.anchor, -limit), limit)
             else:
                 z = c.sign * limit
-            force, z1 = law.step(vr, h, z)
-            if law.sliding(vr, z1):
+            force, z1 = bristle_step(vr, h, z, force_c, stiffness, damping)
+            if bristle_slides(z1, vr, force_c, stiffness, damping):
                 if c.mode != SLIP or c.sign != math.copysign(1.0, force):
                     set_slip(mbs, c, force)
                     switched = True
