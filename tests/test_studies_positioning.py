@@ -3,6 +3,10 @@
 The machine is the reference machine with the A speed-loop gain lowered to K_pn = 1.0 N m s/rad:
 with the committed 2.1 N m s/rad the A loops of the rigid Exudyn machine (guides 2e9 N/m) go into
 a 12.5 Hz limit cycle at standstill (found here; reported). Every other value is the reference.
+Where a claim is one of the machine without its Coulomb friction (the static rest and the
+coupling's lumped order: the friction's pre-sliding makes the rest after a move depend on how it
+ended, and the lumped estimate has no guides), it is checked on the same study of the machine
+without it (``study_without_coulomb``).
 """
 import csv
 import json
@@ -20,7 +24,11 @@ from feeddrive.parameter_study.registry import default_registry
 
 Y_MOVE = (0.0, 0.01)          # m
 A_MOVE_DEG = (0.0, 3.0)       # deg
-T_PRE, T_SETTLE = 0.2, 0.15   # s
+# the record after the move: the bearings' Coulomb friction doubles the untimed variant's A
+# error after its overshoot (the axis reverses against the held sliding force of the friction
+# feedforward: 17.1 against 8.9 arcsec 50 ms after the move) and it settles 0.160 s after the
+# move (0.135 s without the friction)
+T_PRE, T_SETTLE = 0.2, 0.2    # s
 ARCSEC = math.pi / 648000.0
 
 
@@ -41,6 +49,13 @@ def study(machine, tmp_path_factory):
     res = run_positioning_study(machine, out, y_move=Y_MOVE, a_move_deg=A_MOVE_DEG, t_pre=T_PRE,
                                 t_settle=T_SETTLE, feedforwards=("scurve_standard", "poly_exact_untimed", "poly_exact"))
     return res, out
+
+
+@pytest.fixture(scope="module")
+def study_without_coulomb(machine):
+    return run_positioning_study(machine.without_coulomb_friction(), None, y_move=Y_MOVE, a_move_deg=A_MOVE_DEG,
+                                 t_pre=T_PRE, t_settle=T_SETTLE, figure=False,
+                                 feedforwards=("scurve_standard", "poly_exact_untimed", "poly_exact"))
 
 
 def _rows(path):
@@ -149,16 +164,25 @@ def test_exact_variants_settle_into_the_tolerance_band(study, ff):
             assert np.all(np.abs(run.actual[axis][after] - end) <= tol), (scenario, axis)
 
 
-def test_wcp_split_static_part_is_where_the_machine_comes_to_rest(study, machine):
+def test_wcp_split_static_part_is_where_the_machine_comes_to_rest(study, study_without_coulomb, machine):
     """The static part of the WCP deviation is the machine at rest at each reference pose
-    (static solutions); the forward simulation must settle onto it: at the end of the record the
-    whole deviation equals the static one at the end pose of a model built there (an independent
-    static solve) to what the axes' own final errors move the WCP (|e_Y| + |r| |e_A|, r the WCP's
-    distance from the A axis) plus 0.1 nm, and the dynamic part is zero at the start. The split is
-    a vector one: whole <= dynamic + static at every sample."""
+    (static solutions, the friction's bristles unloaded); the forward simulation of the machine
+    without Coulomb friction must settle onto it: at the end of the record the whole deviation
+    equals the static one at the end pose of a model built there (an independent static solve)
+    to what the axes' own final errors move the WCP (|e_Y| + |r| |e_A|, r the WCP's distance from
+    the A axis) plus 0.1 nm, and the dynamic part is zero at the start. The split is a vector one:
+    whole <= dynamic + static at every sample, with the friction too. With the friction a move
+    that ends without reversing leaves the bristles at their limit (measured after the Y moves:
+    the guides hold 597 N per column, 99.5 % of F_c / 2), and the machine rests there: the WCP
+    0.95 um (z) off the static solution after the joint and the Y move, not after the A move
+    (the guides then hold 8 N)."""
     from feeddrive.mbs_models.assembly import build_machine
 
     res, _ = study
+    for scenario in ("joint", "a_only", "y_only"):
+        run = res.runs[(scenario, "poly_exact")]
+        assert np.all(run.error("WCP") <= run.error("WCP_dynamic") + run.error("WCP_static") + 1e-15)
+    res = study_without_coulomb
     for scenario in ("joint", "a_only", "y_only"):
         run = res.runs[(scenario, "poly_exact")]
         mv = res.plan.moves(scenario)
@@ -217,17 +241,22 @@ def _lumped_cross_disturbance(machine, plan, moving):
     return float(np.max(np.abs(load_pos[:, drives[0]])))
 
 
-def test_cross_axis_disturbance_is_physical_and_of_the_lumped_order(study, machine):
+def test_cross_axis_disturbance_is_physical_and_of_the_lumped_order(study_without_coulomb, machine):
     """The s-curve of one axis disturbs the other through m_L e cos(phi_L): measured on the rigid
-    machine 1.41 um (Y while A moves) and 1.75 arcsec (A while Y moves); the plant-free lumped
-    estimate gives 1.16 um and 1.60 arcsec (ratios 1.21 and 1.09; the rigid machine adds the
-    guides, canting and the slide's reaction to the A motors). The exact feedforward includes the
-    coupling and cuts it (measured to 0.31 / 0.066 um and 0.21 / 0.11 arcsec, paper-like / aligned)."""
-    res, _ = study
+    machine without its Coulomb friction 1.05 um (Y while A moves) and 3.58 arcsec (A while Y
+    moves); the plant-free lumped estimate gives 0.79 um and 3.41 arcsec (ratios 1.33 and 1.05;
+    the rigid machine adds the guides, canting and the slide's reaction to the A motors). The
+    exact feedforward includes the coupling and cuts it (measured to 0.097 / 0.052 um and 0.31 /
+    0.17 arcsec, paper-like / aligned). On the machine without its Coulomb friction (the lumped
+    estimate has no guides to stand on); with it the standing Y stands on the guides' bristles,
+    which carry the coupling force (412 N at the peak, the slide 1.86 um on them), and reads
+    2.51 um against the lumped 0.61 um."""
+    res = study_without_coulomb
+    bare = machine.without_coulomb_friction()
     for moving, standing, scale in (("A", "Y", 1e-6), ("Y", "A", ARCSEC)):
         scenario = "a_only" if moving == "A" else "y_only"
         d_std = res.metric(scenario, "scurve_standard", standing, "peak_disturbance")
-        estimate = _lumped_cross_disturbance(machine, res.plan, moving)
+        estimate = _lumped_cross_disturbance(bare, res.plan, moving)
         assert d_std > 0.3 * scale                                           # clearly non-zero
         assert 0.6 < d_std / estimate < 1.6, (standing, d_std, estimate)
         for ff in ("poly_exact_untimed", "poly_exact"):
