@@ -174,7 +174,7 @@ def test_wcp_split_static_part_is_where_the_machine_comes_to_rest(study, study_w
     whole <= dynamic + static at every sample, with the friction too. With the friction a move
     that ends without reversing leaves the bristles at their limit (measured after the Y moves:
     the guides hold 597 N per column, 99.5 % of F_c / 2), and the machine rests there: the WCP
-    0.95 um (z) off the static solution after the joint and the Y move, not after the A move
+    0.93 to 0.95 um (z) off the static solution after the joint and the Y move, not after the A move
     (the guides then hold 8 N)."""
     from feeddrive.mbs_models.assembly import build_machine
 
@@ -249,7 +249,7 @@ def test_cross_axis_disturbance_is_physical_and_of_the_lumped_order(study_withou
     exact feedforward includes the coupling and cuts it (measured to 0.097 / 0.052 um and 0.31 /
     0.17 arcsec, paper-like / aligned). On the machine without its Coulomb friction (the lumped
     estimate has no guides to stand on); with it the standing Y stands on the guides' bristles,
-    which carry the coupling force (412 N at the peak, the slide 1.86 um on them), and reads
+    which carry the coupling force (448 N at the peak, the slide 1.86 um on them), and reads
     2.51 um against the lumped 0.61 um."""
     res = study_without_coulomb
     bare = machine.without_coulomb_friction()
