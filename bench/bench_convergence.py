@@ -11,20 +11,18 @@ Plain script (CPU times by ``time.process_time``):
 settings (solver "lean"), a Y step of 50 um and an A swing of 1.5 deg, each in 20 ms (both travel
 10 and 2600 times their pre-sliding ranges: they slide), run at one current cycle per step and at
 half of it: the run is converged in its step when the control deviations move by less than 4 %
-(Y) and 1 % (A) of their peaks (the impulse hold is second order, the connectors' switches between
-stick and slip, taken after each converged step, first order; measured 1.15 % Y, 0.047 % A). The run
+(Y) and 1 % (A) of their peaks (the impulse hold is second order, the friction contacts' modes are
+decided once per step; measured 0.68 % Y, 0.0065 % A). The run
 at the default step alone is a test (``tests/test_coulomb_friction.py``: it runs to the end and
 slides in both laws).
 
 ``fast-exudyn``: the fast engine against the nonlinear Exudyn machine on a fast A swing (1.5 deg in
 25 ms, the sub motors cross their gear dead band) with a Y step, from rest at the origin (screws
 as a constant 4e8 N/m, the shipped Coulomb friction with its pre-sliding: the engine's bristle
-step against Exudyn's sticking connector): Exudyn with 1 and 2 sub-steps per current cycle meets
-the engine within 3 % of the peak control deviation on Y and 1 % on A at both steps. The guides
-and bearings stick and slip: Exudyn's connectors switch after each converged step (first order,
-and not monotonic in the step), so the deviation no longer falls with the step and a Richardson
-extrapolation does not apply (measured 2.1 % and 1.4 % on Y at one and two sub-steps, 0.018 % and
-0.057 % on A).
+step against Exudyn's friction contacts, stepped by the same law): Exudyn with 1 and 2 sub-steps
+per current cycle meets the engine within 3 % of the peak control deviation on Y and 1 % on A at
+both steps. The guides and bearings stick and slip (measured 0.98 % and 0.24 % on Y at one and two
+sub-steps, 0.022 % and 0.019 % on A).
 """
 from __future__ import annotations
 

@@ -202,8 +202,8 @@ def test_flexible_exudyn_machine_slides_through_both_laws_at_the_default_step():
     (setpoint speeds 2.5 mm/s and 1.3 rad/s: both travel 10 and 2600 times their pre-sliding
     ranges, they slide), run to the end. That the run is converged in its step (with half the
     step the control deviations move by less than 4 % (Y) and 1 % (A) of their peaks: the impulse
-    hold is second order, the connectors' switches between stick and slip, taken after each
-    converged step, first order; measured 1.15 % Y, 0.047 % A) is a long comparison:
+    hold is second order, the contacts' modes are decided once per step; measured 0.68 % Y,
+    0.0065 % A) is a long comparison:
     ``bench/bench_convergence.py friction-step``."""
     from feeddrive.control.bank import ControllerBank
     from feeddrive.control.setpoints import AxisSetpoints
