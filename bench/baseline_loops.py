@@ -20,11 +20,11 @@ from feeddrive.control.bank_state import (CAP, DEC, D_ICMD, D_IFFW, D_IM, D_U, D
 
 
 from feeddrive.control import bank_state
-from feeddrive.physics.friction import saturated_force
+from feeddrive.physics.friction import bristle_step
 
 _njit = numba.njit(cache=True, nogil=True)
 _njit_fm = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
-_friction_force = _njit(saturated_force)
+_friction_step = _njit(bristle_step)
 CHANNEL_DEAD_BAND = 0
 CHANNEL_FRICTION = 1
 CHANNEL_STIFFNESS = 2
@@ -407,8 +407,10 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
     nbasis = 2 * H + 1
     ndep = Y0_c.shape[1]
     keep_states = X.shape[0] == n_steps + 1
+    h = Tc / substeps
     x = x0.copy()
     xn = np.empty(nx)
+    Z = np.zeros(nch)  # the friction channels' bristle deflections, unloaded at rest
     Ew = np.empty(nw)
     u0 = np.empty(nd)
     u = u_free.copy()
@@ -554,8 +556,12 @@ def _loop(n_steps, substeps, Tc, H, periodic, a0, da, n_nodes, y_lo, y_hi, a_lo,
                     act = 0.0
                 F[j] = lin - act  # force along +s: minus the torque's excess over the linear mesh
             elif kind == CHANNEL_FRICTION:
-                # the friction element's law (feeddrive.physics.friction), compiled: linear below v_reg, saturated beyond
-                F[j] = -_friction_force(sv, CH_par[j, 0], CH_par[j, 1]) + CH_par[j, 2]
+                # the friction element's law (feeddrive.physics.friction), compiled: the bristle
+                # state Z[j] advanced with the speed held over the step, and its force
+                f = 0.0
+                if CH_par[j, 0] > 0.0:
+                    f, Z[j] = _friction_step(sv, h, Z[j], CH_par[j, 0], CH_par[j, 1], CH_par[j, 2])
+                F[j] = -f + CH_par[j, 3]
             else:
                 # spring of a pose-dependent stiffness law k(Y) (linear in the table, held beyond
                 # it) against the identified stiffness CH_par[j, 0]: the difference acts on s

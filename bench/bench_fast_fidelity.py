@@ -15,7 +15,8 @@ output sample time to ``results/fast_fidelity/ref_<machine>_<move>_<variant>_m<m
 ``key`` is what an Exudyn run depends on: the machine's digest, the setpoints the controller bank
 is given (trajectory, feedforward and deflection commands: a change of the planning makes new
 references, a change of the fast engine does not), the run's length and solver options, the
-sources of the mechanics (``mbs_models``, ``physics``, ``config``) and :data:`REFERENCE_VERSION`
+sources of the mechanics (``mbs_models``, ``physics``, ``config``, the friction's stepping
+``simulation/exudyn_friction.py``) and :data:`REFERENCE_VERSION`
 (bump it when the controllers' arithmetic or the Exudyn coupling change: the compiled bank and
 the Python bank are checked equal by the tests, so their refactorings keep the references).
 Existing files are reused; the folder is not versioned. The converged run is the Richardson extrapolation of the
@@ -25,7 +26,9 @@ coupling second order in the step), post-processed as any run.
 ``table``: the same moves with the fast engine; per machine, move, variant and figure (peak and
 RMS following error of Y, A and the WCP's dynamic deviation, residual vibration of Y and A) the
 deviation from the converged reference in % of the reference's figure, and where the figure is
-small the allowance of 0.2 % of the s-curve's figure (``table.csv``, ``table.json``).
+small the allowance of 0.2 % of the s-curve's figure (``table.csv``, ``table.json``); per move and
+variant first the largest difference of the two following-error traces of Y and A up to 10 ms
+before the planned end of the move (while the axes move), in % of the reference's peak.
 
 ``newton``: one move's reference figures with modified and with full Newton at the same step.
 
@@ -101,10 +104,10 @@ FIGURES = (("Y", "peak_following_error", "Y peak"), ("Y", "rms_following_error",
 NEWTON = {"full": {"solver": "default", "modified_newton": False}, "modified": {"solver": "fast"}}
 #: the signals of a run the move's post-processing reads (plus the torques)
 _SIGNALS = ("scale:", "encoder:", "motor_angle:", "wcp:y", "wcp:z")
-#: the sources of the mechanics an Exudyn reference depends on (hashed into its key)
-_MECHANICS = ("mbs_models", "physics", "config")
+#: the sources of the mechanics an Exudyn reference depends on (hashed into its key): folders and files
+_MECHANICS = ("mbs_models", "physics", "config", "simulation/exudyn_friction.py")
 #: the version of the controllers' arithmetic, the Exudyn coupling and the reference files
-REFERENCE_VERSION = 1
+REFERENCE_VERSION = 2
 
 
 @functools.lru_cache(maxsize=None)
@@ -119,7 +122,8 @@ def machine_of(name: str):
 def _sources_digest() -> str:
     h = hashlib.sha256(str(REFERENCE_VERSION).encode())
     for entry in _MECHANICS:
-        for f in sorted((REPO / entry).rglob("*.py")):
+        path = REPO / entry
+        for f in ([path] if path.is_file() else sorted(path.rglob("*.py"))):
             h.update(f.relative_to(REPO).as_posix().encode())
             h.update(hashlib.sha256(f.read_bytes()).digest())
     return h.hexdigest()
@@ -320,6 +324,9 @@ def deviation_rows(names, moves, variants=VARIANTS, levels=(1, 2), newton="full"
                     continue
                 fast = fast_move(name, move, vn, fast_settings)
                 fr, ff = figures_of(refs[vn], machine), figures_of(fast, machine)
+                log(f"{name}/{move}/{vn}: the traces up to 10 ms before the planned end, largest |fast - reference| in % of "
+                    "the reference's peak: " + ", ".join(
+                        f"{ax} {100 * trace_deviation(refs[vn], fast, ax):.3f}" for ax in ("Y", "A")))
                 for _, _, label in FIGURES:
                     allowance = 0.002 * fs[label] if fs is not None else 0.0
                     dev = ff[label] - fr[label]
@@ -330,6 +337,17 @@ def deviation_rows(names, moves, variants=VARIANTS, levels=(1, 2), newton="full"
                                  "within": abs(dev) <= max(0.02 * abs(fr[label]), allowance),
                                  "cpu_fast": fast.cpu_time})
     return rows
+
+
+def trace_deviation(ref, fast, axis: str, before_end: float = 0.01) -> float:
+    """The largest difference of the fast engine's following error of ``axis`` from the
+    reference's up to ``before_end`` seconds before the planned end of the move (``t_E``: while
+    the axes still move), over the reference's peak."""
+    er = ref.actual[axis] - ref.reference[axis]
+    ef = fast.actual[axis] - fast.reference[axis]
+    n = min(er.size, ef.size)
+    before = ref.t[:n] <= ref.t_E - before_end
+    return float(np.max(np.abs(er[:n] - ef[:n])[before]) / np.max(np.abs(er)))
 
 
 def print_table(rows) -> None:

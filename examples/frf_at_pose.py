@@ -8,7 +8,10 @@ Run ``python examples/frf_at_pose.py [MEASURED.csv]``. The file holds the measur
 axis (columns ``frequency_hz, magnitude_db, phase_deg[, coherence]``, ``#`` comment lines;
 :mod:`feeddrive.analysis.measurements`). Without one the example makes a stand-in: the simulated
 NC measurement (PRBS at the speed cycle on the Exudyn machine, friction and backlash included,
-H1 estimate) of the reference machine with a softer A gear, a machine that is not the model.
+H1 estimate) of the reference machine with a softer A gear, a machine that is not the model,
+taken with an offset speed of 0.1 rad/s, so that the bearings slide through it as the
+linearisation has them (at rest they stick on their pre-sliding spring, and at the default
+amplitude they stick and slip: docs/mbs_model.md, "Coulomb friction").
 Prints the model's speed-loop bandwidth and margins and the plant resonance of model and
 measurement; writes the study (``report.md``, ``frf_A.png``, ...) to ``results/examples/frf/study``
 (on the command line: ``feeddrive frf --pose Y=0,A=90 --no-simulated --measured A:plant=MEASURED.csv``).
@@ -24,6 +27,9 @@ from feeddrive.studies.frf.measurement import MeasurementSettings
 POSE = fd.Pose(y=0.0, a_deg=90.0)
 #: where the A drive train's resonance of the plant lies, Hz
 DRIVE_BAND = (80.0, 200.0)
+#: the stand-in measurement's settings: the measuring function's offset speed on A (rad/s, load
+#: side), its bearings sliding
+STAND_IN = MeasurementSettings(offset_speed={"A": 0.1})
 
 
 def drive_resonance(f, H) -> float:
@@ -33,7 +39,7 @@ def drive_resonance(f, H) -> float:
     return max(plant_resonances(f, H, f_range=DRIVE_BAND), key=lambda r: r.prominence_db).f_hz
 
 
-def stand_in_measurement(path, gear_factor=0.7, settings=MeasurementSettings()):
+def stand_in_measurement(path, gear_factor=0.7, settings=STAND_IN):
     """Write the simulated NC measurement of the A plant of the reference machine with its gear
     stiffness times ``gear_factor`` to ``path`` (the measured-FRF format); returns the path."""
     m = fd.load_machine("reference")
@@ -44,7 +50,7 @@ def stand_in_measurement(path, gear_factor=0.7, settings=MeasurementSettings()):
     return write_frf_csv(path, frf)
 
 
-def main(measured=None, out_dir="results/examples/frf", settings=MeasurementSettings(), show=False):
+def main(measured=None, out_dir="results/examples/frf", settings=STAND_IN, show=False):
     out = Path(out_dir)
     if measured is None:
         measured = stand_in_measurement(out / "measured" / "A_plant.csv", settings=settings)

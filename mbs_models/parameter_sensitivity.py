@@ -23,7 +23,7 @@ torque factor or a sensor, e.g. a gear ratio or a screw pitch, is refused).
 The difference is exact for parameters the matrices depend on linearly (a connector's stiffness
 or damping, a body's mass, first moment and inertia), whatever ``delta``; a key that sets a
 parameter through a function of its own (a nut stiffness in series with the screw shaft, the
-regularisation ``F_c / v_c`` of a friction at rest) has an error ``O(delta^2)``. The static state
+bristle stiffness ``F_c / z_c`` of a friction at rest) has an error ``O(delta^2)``. The static state
 is held: the change of the equilibrium with the key (the sag of a heavier bridge, its holding
 torques) is left out: against central differences of the rebuilt machine the plant's derivative
 deviates by 2e-7 to 8e-5 for the connectors, the inertias and the slide's mass, by 3e-4 to 5e-4
@@ -53,7 +53,7 @@ __all__ = ["DERIVABLE_PARAMETERS", "DERIVABLE_OBJECTS", "NotDerivable", "ObjectC
 
 #: the object parameters whose change :class:`ParameterSensitivity` takes into the matrices
 DERIVABLE_PARAMETERS = ("stiffness", "damping", "mass", "inertia", "centerOfMass", "physicsMass", "physicsInertia",
-                        "physicsCenterOfMass", "dynamicFrictionForce", "frictionProportionalZone")
+                        "physicsCenterOfMass")
 #: the object types whose parameters may change: connectors and rigid bodies (a reduced flexible
 #: body's matrices are set at assembly; a change of them needs a new linearisation)
 DERIVABLE_OBJECTS = ("Connector", "RigidBody", "Mass1D", "MassPoint", "Rotor1D")

@@ -41,11 +41,11 @@ def test_large_move_flexible(tmp_path):
     um, arcsec = 1e-6, math.pi / 648000.0
     m = {v: r.metrics() for v, r in res.items()}
     assert res["scurve_standard"].plan.t_T == pytest.approx(2.663, abs=5e-4)
-    assert m["scurve_standard"]["Y"]["peak_following_error"] == pytest.approx(1.08 * um, rel=0.01)
+    assert m["scurve_standard"]["Y"]["peak_following_error"] == pytest.approx(1.20 * um, rel=0.01)
     assert m["scurve_standard"]["A"]["peak_following_error"] == pytest.approx(3.89 * arcsec, rel=0.01)
-    assert m["poly_exact"]["Y"]["peak_following_error"] == pytest.approx(0.0656 * um, rel=0.02)
-    assert m["poly_exact"]["A"]["peak_following_error"] == pytest.approx(0.0661 * arcsec, rel=0.02)
-    assert m["scurve_standard"]["WCP_dynamic"]["peak_following_error"] == pytest.approx(9.32 * um, rel=0.01)
+    assert m["poly_exact"]["Y"]["peak_following_error"] == pytest.approx(0.118 * um, rel=0.02)
+    assert m["poly_exact"]["A"]["peak_following_error"] == pytest.approx(0.235 * arcsec, rel=0.02)
+    assert m["scurve_standard"]["WCP_dynamic"]["peak_following_error"] == pytest.approx(9.33 * um, rel=0.01)
     assert m["poly_structural"]["WCP_dynamic"]["peak_following_error"] == pytest.approx(4.75 * um, rel=0.01)
     for axis in ("Y", "A"):
         assert m["scurve_standard"][axis]["peak_following_error"] > 10 * m["poly_exact"][axis]["peak_following_error"]
@@ -64,7 +64,7 @@ def test_move_with_plots(tmp_path):
     # machines. The peak over the whole run is the move's (the machine starts at rest: the rest
     # before the move adds nothing). The saved trace carries the same following error.
     t, e = res.following_error("Y")
-    assert np.max(np.abs(e)) == pytest.approx(0.101e-6, rel=0.01)
+    assert np.max(np.abs(e)) == pytest.approx(0.237e-6, rel=0.01)
     assert np.max(np.abs(e)) == res.metrics()["Y"]["peak_following_error"]
     lines = [l for l in (tmp_path / "move" / "trace.csv").read_text().splitlines() if not l.startswith("#")]
     data = np.array([l.split(",") for l in lines[1:]], float)
@@ -74,7 +74,8 @@ def test_move_with_plots(tmp_path):
 def test_frf_at_pose(tmp_path):
     """Fig. 3 of the A axis at Y = 0, A = 90 deg with a measured plant overlaid: the stand-in
     measurement (the simulated NC measurement of the machine with a 30 % softer gear; a shorter
-    PRBS here than the example's default) shows its drive-train resonance where the linearised FRF
+    PRBS here than the example's default, its offset speed: the bearings slide, as the linearisation
+    has them) shows its drive-train resonance where the linearised FRF
     of that softer machine has it, within the measurement's line spacing (an independent path:
     time simulation and estimation against the linearisation), and not where the model has it.
     The model's closed speed loop meets the tuner's requirements at the pose (PM >= 45 deg,
@@ -82,7 +83,7 @@ def test_frf_at_pose(tmp_path):
     from feeddrive.studies.frf.measurement import MeasurementSettings
 
     ex = _load("frf_at_pose")
-    settings = MeasurementSettings(n_bits=10, settle_periods=2)
+    settings = MeasurementSettings(n_bits=10, settle_periods=2, offset_speed=ex.STAND_IN.offset_speed)
     res = ex.main(out_dir=tmp_path / "frf", settings=settings)
     mt = res.metrics["A"]["linearised"]
     assert mt["A_pm_speed_deg"] >= 45.0 and mt["A_gm_speed_db"] >= 6.0

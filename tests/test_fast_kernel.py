@@ -50,8 +50,10 @@ def run(machine, reference_without_coulomb, fast_test_settings):
     the engine's settings: the friction channels of the reference machine."""
     ya, aa = machine.y_axis, machine.a_axis
     fm = FastMachine.identify(reference_without_coulomb, y_range=(0.0, 0.6), **fast_test_settings,
-                              guide_coulomb=ya.guide_coulomb, guide_velocity=ya.coulomb_velocity,
-                              bearing_coulomb=aa.bearing_coulomb, bearing_velocity=aa.coulomb_velocity)
+                              guide_coulomb=ya.guide_coulomb, guide_presliding_range=ya.presliding_range,
+                              guide_presliding_damping=ya.presliding_damping,
+                              bearing_coulomb=aa.bearing_coulomb, bearing_presliding_range=aa.presliding_range,
+                              bearing_presliding_damping=aa.presliding_damping)
     assert [n for n in fm.kernel_tables()["channel_names"] if n.startswith(("guide", "bearing"))] == \
         ["guide:left", "guide:right", "bearing:left", "bearing:right"]
     pose = Pose(y=0.1, a_deg=20.0)

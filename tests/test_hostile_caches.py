@@ -261,8 +261,9 @@ def test_compiled_loop_is_recompiled_when_a_source_it_inlines_changes(tmp_path):
     assert first["package"] == str(pkg / "__init__.py") and first["steps"] > 0
     law = pkg / "physics" / "friction.py"
     text = law.read_text()
-    assert "    return force * r\n" in text
-    law.write_text(text.replace("    return force * r\n", "    return 50.0 * force * r\n"))
+    line = "    return min(max(stiffness * z1 + damping * v, -force), force), z1\n"  # the bristle step's force
+    assert line in text
+    law.write_text(text.replace(line, line.replace("return min(", "return 2.0 * min(")))
     changed = _probe(tmp_path)
     assert changed["misses"] >= 1 and changed["hits"] == 0, changed           # compiled afresh
     assert changed["cache"] != first["cache"]                                 # another digest folder

@@ -14,7 +14,7 @@ from feeddrive.mbs_models.parameter_sensitivity import (NotDerivable, ParameterS
 
 POSE = fd.Pose(y=0.6, a_deg=60.0)
 #: the friction states of an A measurement with an offset speed: the bridge's bearings sliding,
-#: the slide's guides at rest (their regularised friction a damper)
+#: the slide's guides at rest (their friction's pre-sliding bristle a spring-damper)
 FRICTION = {"Y": "rest", "A": "sliding"}
 F = np.linspace(5.0, 2000.0, 200)
 

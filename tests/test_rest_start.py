@@ -131,8 +131,12 @@ def _metrics(res):
 def test_move_metrics_do_not_depend_on_the_rest(coarse_flexible_machine, coarse_modal_models, feedback):
     """The default joint move (Y 0 -> 0.1 m, A 0 -> 30 deg) through the fast engine on the coarse
     flexible machine, rests of 0.05 and 0.6 s: every metric of every row within 0.5 % or 0.01 nm /
-    1e-4 arcsec (settling times and torque ratios 0.5 %), whichever is larger. Also with Y and the A
-    mains on their motor encoders (the follow-up, tests/test_rest_motor_feedback.py)."""
+    1e-4 arcsec (settling times and torque ratios 0.5 %), whichever is larger, the Y peak following
+    error within 1 %: the guides stick on their pre-sliding bristles through the rest, which keep
+    the sub-nm motions of the rest, and the slide breaks away from them as the rest left them
+    (measured 0.55 %, 0.4 nm, on ``poly_structural``'s 77 nm; without the Coulomb friction the
+    peaks differ by less than 1e-6). Also with Y and the A mains on their motor encoders (the follow-up,
+    tests/test_rest_motor_feedback.py)."""
     from feeddrive.simulation.moves import DEFAULT_FEEDFORWARDS, DEFAULT_T_PRE
 
     assert DEFAULT_T_PRE == 0.05
@@ -146,7 +150,8 @@ def test_move_metrics_do_not_depend_on_the_rest(coarse_flexible_machine, coarse_
         assert short.keys() == long.keys()
         for key, (ref, unit) in long.items():
             floor = {"m": 0.01e-9, "rad": 1e-4 * ARCSEC}.get(unit, 0.0) if key[1] != "settling_time" else 0.0
-            assert abs(short[key][0] - ref) <= max(0.005 * abs(ref), floor), (v, key, short[key][0], ref)
+            rel = 0.01 if key == ("Y", "peak_following_error") else 0.005
+            assert abs(short[key][0] - ref) <= max(rel * abs(ref), floor), (v, key, short[key][0], ref)
 
 
 def test_run_following_error_peaks_where_the_metrics_say(reference, tmp_path):

@@ -25,8 +25,9 @@ __all__ = ["CACHE_VERSION", "identification_file", "identify_grid", "derived_fil
            "store_derived", "load_validity", "store_validity"]
 
 
-#: version of the cached identification data (6: one sealed entry per identification)
-CACHE_VERSION = 6
+#: version of the cached identification data (6: one sealed entry per identification; 7: the
+#: equilibrium solved with the friction connectors off, their bristles stuck unloaded at it)
+CACHE_VERSION = 7
 
 #: the identified quantities of one pose, stacked over the grid
 POSE_FIELDS = ("M", "K", "D", "B", "C_q", "C_v", "w0", "u0", "y0", "axis_centre")

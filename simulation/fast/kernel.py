@@ -19,11 +19,12 @@ One loop over the plant steps (``substeps`` per current cycle); per step, with t
    packed arrays, :class:`~feeddrive.control.bank_state.BankArrays`);
 4. the state-dependent inputs of channel ``j``, acting along the sensor coordinate
    ``s_j = c_j w + s_off_j`` (generalised force ``F_j c_j^T``): gear dead band (the difference of
-   the dead-band torque from the linear contact torque of the mesh), regularised Coulomb
-   friction ``-F_c sat(s'/v_reg)`` (linear below ``v_reg``, saturated beyond: the friction
-   element's law, :func:`feeddrive.physics.friction.saturated_force` compiled) plus a constant
-   force, a screw stiffness law ``k(Y)`` (``-(k(Y) - k_id) s`` on the screw deflection, ``k_id``
-   the identified stiffness);
+   the dead-band torque from the linear contact torque of the mesh), Coulomb friction with
+   pre-sliding (the friction element's law, :func:`feeddrive.physics.friction.bristle_step`
+   compiled: the bristle deflection of the channel, its state, advanced exactly with the speed
+   ``s'`` held over the step, and its force ``-F``, the force of the step's middle: symplectic)
+   plus a constant force, a screw stiffness law ``k(Y)`` (``-(k(Y) - k_id) s`` on the screw
+   deflection, ``k_id`` the identified stiffness);
 5. ``x+ = [E; 0] + Phi (x - [E; 0]) + Gamma_u (u - u0) + Gamma_f F + g_h`` with the sampled
    matrices blended between the two nearest nodes of the pose table, and ``g_h`` the response to
    the velocity-quadratic forces (centripetal, Coriolis) of the pose-dependent mass matrix,
@@ -53,7 +54,7 @@ from ..._util.compiled import matvec as _mv
 from ..._util.compiled import cached_njit, njit_inline
 from ...control import bank_kernel, bank_state
 from ...control.bank_kernel import bank_cycle
-from ...physics.friction import saturated_force
+from ...physics.friction import bristle_step
 
 __all__ = ["run_fast_loop", "FastTables", "FastRows", "CHANNEL_DEAD_BAND", "CHANNEL_FRICTION", "CHANNEL_STIFFNESS"]
 
@@ -62,10 +63,8 @@ __all__ = ["run_fast_loop", "FastTables", "FastRows", "CHANNEL_DEAD_BAND", "CHAN
 #: reference counting (``_nrt=False``, :mod:`feeddrive._util.compiled`)
 _njit_loop = cached_njit(__file__, nogil=True, _nrt=False)
 
-#: the friction elements' law (:func:`feeddrive.physics.friction.saturated_force`), compiled into the loop
-_friction_force = njit_inline(saturated_force)
-
-#: the sources the loop inlines or calls (module docstring)
+#: the friction elements' law (:func:`feeddrive.physics.friction.bristle_step`), compiled into the loop
+_friction_step = njit_inline(bristle_step)
 
 #: channel kinds
 CHANNEL_DEAD_BAND = 0
@@ -78,7 +77,9 @@ CHANNEL_STIFFNESS = 2
 #: ``update_every`` (steps), ``PHI``, ``GU``, ``GF``, ``GQ`` the sampled matrices per node, ``E_c``,
 #: ``U0_c`` the series of the equilibrium and the holding torques, ``MPR`` the mass matrix's series
 #: but its constant term (rows (b, r)), ``r_y``, ``r_a`` the rigid motions, ``CH_kind``, ``CH_par``
-#: the channels, ``LAW_Y``, ``LAW_K`` the screw stiffness law, ``coriolis``, ``i_bridge``.
+#: the channels (their kinds, four parameters each: of a friction channel ``F_c``, the bristle's
+#: stiffness and damping and a constant force), ``LAW_Y``, ``LAW_K`` the screw stiffness law,
+#: ``coriolis``, ``i_bridge``.
 FastTables = namedtuple("FastTables", ("H", "periodic", "a0", "da", "n_nodes", "y_lo", "y_hi", "a_lo", "a_hi",
                                        "y_ref", "update_every", "PHI", "GU", "GF", "GQ", "E_c", "U0_c", "MPR", "r_y",
                                        "r_a", "CH_kind", "CH_par", "LAW_Y", "LAW_K", "coriolis", "i_bridge"))
@@ -97,13 +98,14 @@ FastRows = namedtuple("FastRows", ("S", "s_off", "n_step", "n_tick", "i_store", 
 #: equilibrium ``Ew``, holding torques ``u0`` and torques ``u``, the series' basis ``bas`` and its
 #: derivative ``dbas``, the blended ``PG = [Phi, Gamma_u, Gamma_f]`` and its input ``vin``, the
 #: velocity-quadratic response ``gh`` (``gh0``, ``gh1`` at the nodes, ``hv``, ``mv``, ``mvb``, ``wv``
-#: on the way), the channel forces ``F``, the sensor values ``s``, the bank's measurements ``ym`` and
-#: torques ``tq``.
+#: on the way), the channel forces ``F``, the channels' bristle deflections ``z`` (the friction
+#: channels' state, 0 on the others; the caller's array, advanced in place), the sensor values
+#: ``s``, the bank's measurements ``ym`` and torques ``tq``.
 FastWork = namedtuple("FastWork", ("x", "xn", "Ew", "u0", "u", "bas", "dbas", "PG", "vin", "gh", "gh0", "gh1", "hv",
-                                   "mv", "mvb", "wv", "F", "s", "ym", "tq"))
+                                   "mv", "mvb", "wv", "F", "z", "s", "ym", "tq"))
 
 
-def _work(tables, rows, x0, u_free, n_bank) -> FastWork:
+def _work(tables, rows, x0, u_free, n_bank, z_channels) -> FastWork:
     nx = x0.shape[0]
     nw = nx // 2
     nd, nch = u_free.shape[0], tables.CH_kind.shape[0]
@@ -111,8 +113,8 @@ def _work(tables, rows, x0, u_free, n_bank) -> FastWork:
     z = np.zeros
     return FastWork(x=np.array(x0, float), xn=z(nx), Ew=z(nw), u0=z(nd), u=np.array(u_free, float), bas=z(nbasis),
                     dbas=z(nbasis), PG=z((nx, nx + nd + nch)), vin=z(nx + nd + nch), gh=z(nx), gh0=z(nx), gh1=z(nx),
-                    hv=z(nw), mv=z(nw), mvb=z(tables.MPR.shape[0]), wv=z(nw), F=z(nch), s=z(rows.S.shape[0]),
-                    ym=z(3 * n_bank), tq=z(n_bank))
+                    hv=z(nw), mv=z(nw), mvb=z(tables.MPR.shape[0]), wv=z(nw), F=z(nch), z=z_channels,
+                    s=z(rows.S.shape[0]), ym=z(3 * n_bank), tq=z(n_bank))
 
 
 @njit_inline
@@ -142,8 +144,10 @@ def _dtrig(a, H, out):
 
 
 @njit_inline
-def _channel_forces(T, R, s, Y, F):
-    """The channels' generalised forces ``F`` (along their sensor coordinates) at the sensor values ``s``."""
+def _channel_forces(T, R, s, Y, h, Z, F):
+    """The channels' generalised forces ``F`` (along their sensor coordinates) at the sensor values
+    ``s`` over a step of ``h`` seconds; the friction channels' bristle deflections ``Z`` advanced
+    over it."""
     CH_kind, CH_par, s_off = T.CH_kind, T.CH_par, R.s_off
     for j in range(CH_kind.shape[0]):
         sp = s_off[R.i_chp[j]] + s[R.i_chp[j]]
@@ -162,8 +166,12 @@ def _channel_forces(T, R, s, Y, F):
                 act = 0.0
             F[j] = lin - act  # force along +s: minus the torque's excess over the linear mesh
         elif kind == CHANNEL_FRICTION:
-            # the friction element's law (feeddrive.physics.friction), compiled: linear below v_reg, saturated beyond
-            F[j] = -_friction_force(sv, CH_par[j, 0], CH_par[j, 1]) + CH_par[j, 2]
+            # the friction element's law (feeddrive.physics.friction), compiled: the bristle
+            # state Z[j] advanced with the speed held over the step, and its force
+            f = 0.0
+            if CH_par[j, 0] > 0.0:
+                f, Z[j] = _friction_step(sv, h, Z[j], CH_par[j, 0], CH_par[j, 1], CH_par[j, 2])
+            F[j] = -f + CH_par[j, 3]
         else:
             # spring of a pose-dependent stiffness law k(Y) (linear in the table, held beyond it)
             # against the identified stiffness CH_par[j, 0]: the difference acts on s
@@ -212,6 +220,8 @@ def _store(T, R, s, bas, A, dYr, OUT, col):
 def _loop(n_steps, substeps, out_every, Tc, T, R, b, W, order, OUT, U, X, INFO2):
     x, xn, Ew, u0, u, bas, dbas, PG, vin = W.x, W.xn, W.Ew, W.u0, W.u, W.bas, W.dbas, W.PG, W.vin
     gh, gh0, gh1, hv, mv, mvb, wv, F, s, ym, tq = W.gh, W.gh0, W.gh1, W.hv, W.mv, W.mvb, W.wv, W.F, W.s, W.ym, W.tq
+    Z = W.z
+    h = Tc / substeps
     nx = x.shape[0]
     nw = nx // 2
     nd = u.shape[0]
@@ -325,7 +335,7 @@ def _loop(n_steps, substeps, out_every, Tc, T, R, b, W, order, OUT, U, X, INFO2)
             for j in range(nb):
                 u[order[j]] = tq[j]
         # ---- state-dependent inputs ----
-        _channel_forces(T, R, s, Y, F)
+        _channel_forces(T, R, s, Y, h, Z, F)
         # ---- mechanics step ----
         for c in range(nd):
             vin[nx + c] = u[c] - u0[c]
@@ -345,7 +355,8 @@ def _loop(n_steps, substeps, out_every, Tc, T, R, b, W, order, OUT, U, X, INFO2)
 
 
 def run_fast_loop(bank, n_steps: int, substeps: int, tables: FastTables, rows: FastRows, x0: np.ndarray,
-                  u_free: np.ndarray, order, keep_states: bool = False, out_every: int = 1):
+                  u_free: np.ndarray, order, keep_states: bool = False, out_every: int = 1,
+                  friction_state: np.ndarray | None = None):
     """Run the compiled loop (module docstring) for ``n_steps`` plant steps from ``x0``.
 
     Parameters
@@ -369,6 +380,9 @@ def run_fast_loop(bank, n_steps: int, substeps: int, tables: FastTables, rows: F
         Also return the states of every step (else ``X`` is None).
     out_every : int
         Plant steps between two stored samples (the first is step 0).
+    friction_state : (n_channels,) ndarray, optional
+        The bristle deflection of every channel (0 but for the friction channels) at the start,
+        updated in place to the end of the run; default: at rest (unloaded).
 
     Returns
     -------
@@ -389,7 +403,12 @@ def run_fast_loop(bank, n_steps: int, substeps: int, tables: FastTables, rows: F
     U = np.empty((n_steps, u_free.shape[0]))
     X = np.empty((n_steps + 1 if keep_states else 0, x0.shape[0]))
     INFO2 = np.zeros(3)
-    W = _work(t, o, np.ascontiguousarray(x0, float), np.ascontiguousarray(u_free, float), len(order))
+    CH_z = np.zeros(t.CH_kind.shape[0]) if friction_state is None else friction_state
+    if not isinstance(CH_z, np.ndarray) or CH_z.shape != t.CH_kind.shape or CH_z.dtype != np.float64 \
+            or not CH_z.flags.c_contiguous:
+        raise ValueError(f"run_fast_loop: friction_state: expected a contiguous float array of shape "
+                         f"{t.CH_kind.shape}, got {getattr(CH_z, 'dtype', type(CH_z))} {np.shape(CH_z)}")
+    W = _work(t, o, np.ascontiguousarray(x0, float), np.ascontiguousarray(u_free, float), len(order), CH_z)
     status, k = _loop(n_steps, int(substeps), out_every, float(bank.cycle), t, o, p, W, np.asarray(order, np.int64),
                       OUT, U, X, INFO2)
     bank_state.unpack(bank, p)
