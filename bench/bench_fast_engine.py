@@ -161,12 +161,18 @@ def _fast_static_path(machine, fm, plan, scenario, start):
     comparison itself uses the whole WCP deviation)."""
     from types import SimpleNamespace
 
+    import feeddrive.simulation.engines as engines
     from feeddrive.simulation.static_path import static_path
 
-    view = SimpleNamespace(machine=machine, pose=start.pose, backlash=True,
+    view = SimpleNamespace(machine=machine, model="flexible", pose=start.pose, backlash=True,
                            rest_axis_centre=fm.axis_centre(start.pose))
     mv = plan.moves(scenario)
-    return static_path(machine, view, mv["Y"], mv["A"], engine="fast")
+    identified = engines.fast_machine_of
+    engines.fast_machine_of = lambda model, fast_settings=None: fm   # the bench's own identification
+    try:
+        return static_path(machine, view, mv["Y"], mv["A"], engine="fast")
+    finally:
+        engines.fast_machine_of = identified
 
 
 def engine(fm, cpu: list | None = None):
