@@ -14,7 +14,9 @@ compiled function). Their SHA-256 (with the numba and Python versions) names the
 (numba reads it then). A changed source gives another folder, hence a fresh compilation; the
 folders of other digests not used for :data:`KEEP_DAYS` days are removed. A cache folder that
 cannot be written gives kernels without a disk cache (compiled in every process) and a
-:class:`~feeddrive._util.cache.CacheWarning`.
+:class:`~feeddrive._util.cache.CacheWarning`. A kernel is compiled by one process at a time
+(a lock per kernel in its cache folder, :mod:`~feeddrive._util.build_lock`): a second process
+that needs it meanwhile waits and loads the first one's compilation.
 
 The digest is computed once per module per process (a few source files: well below a
 millisecond each).
@@ -206,8 +208,25 @@ def cached_njit(module_file: str | os.PathLike, **options):
 
     def decorate(func):
         with _numba_cache_folder(folder):
-            return plain(func)
+            dispatcher = plain(func)
+        _compile_once(dispatcher, folder / func.__name__)
+        return dispatcher
     return decorate
+
+
+def _compile_once(dispatcher, entry: Path) -> None:
+    """Make ``dispatcher``'s compilation of a new signature hold the build lock of ``entry``
+    (:func:`~feeddrive._util.build_lock.entry_lock`): a second process that needs the same kernel
+    at the same time waits and then loads the first one's compilation from the disk cache (numba
+    reads its cache first when it compiles), instead of compiling it too."""
+    from .build_lock import entry_lock
+
+    compile_signature = dispatcher.compile
+
+    def compile(sig):
+        with entry_lock(entry):
+            return compile_signature(sig)
+    dispatcher.compile = compile
 
 
 if numba is not None:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import sympy as sp
 
 from .analysis import relative_degree
+from .._util.build_lock import exclusive_entry
 from .codegen import CodeCache, InvalidProgram, generate_program
 from .flat import flat_parametrisation
 from .lagrange import LagrangeModel, affine_system, equations_of_motion
@@ -120,12 +121,13 @@ def cached(product: str, screw_damped: bool, gear_damped: bool, cache: CodeCache
 
 
 def _load_or_derive(key: str, product: str, screw_damped: bool, gear_damped: bool, cache: CodeCache, derive, build):
-    bundle = cache.load(key)
-    if bundle is not None:
-        try:
-            return build(bundle)
-        except (InvalidProgram, KeyError, TypeError) as exc:
-            cache.reject(key, f"not a {product} bundle ({type(exc).__name__}: {exc})")
-    bundle = derive(screw_damped, gear_damped)
-    cache.store(key, bundle)
+    # a second process that misses the same bundle waits for this one's derivation
+    with exclusive_entry(cache.path(key), lambda: cache.load(key)) as bundle:
+        if bundle is not None:
+            try:
+                return build(bundle)
+            except (InvalidProgram, KeyError, TypeError) as exc:
+                cache.reject(key, f"not a {product} bundle ({type(exc).__name__}: {exc})")
+        bundle = derive(screw_damped, gear_damped)
+        cache.store(key, bundle)
     return build(bundle)

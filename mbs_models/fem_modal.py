@@ -47,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._util.build_lock import exclusive_entry
 from .._util.cache import cache_dir, stable_hash
 from .fem_modal_cache import load_reduced, save_reduced
 from .fem_mesh import FEMesh, bridge_mesh, slide_mesh
@@ -340,8 +341,6 @@ def modal_model_from_fem(name: str, fem, interface_names, n_eigenmodes: int, mod
     feeddrive._util.work_limits.WorkLimitError
         The ``feeddrive`` reduction's estimate is beyond the limits (unless ``force``).
     """
-    from exudyn.FEM import HCBstaticModeSelection, ObjectFFRFreducedOrderInterface
-
     names = list(interface_names)
     if not names:
         raise ValueError(f"{name}: at least one interface is needed (the floating frame)")
@@ -361,9 +360,21 @@ def modal_model_from_fem(name: str, fem, interface_names, n_eigenmodes: int, mod
     if cache_key is not None:
         own = [] if reduction == "exudyn" else [{"reduction": _REDUCTION_TAG, "free_free": bool(free_free)}]
         key = _model_key([cache_key] + own if own else cache_key, n_eigenmodes, names, modal_damping)
-        cached = _load_cache(name, key)
-        if cached is not None:
-            return cached
+        # a second process that needs the same model waits for this one's entry
+        with exclusive_entry(_cache_path(name, key), lambda: _load_cache(name, key)) as cached:
+            if cached is not None:
+                return cached
+            return _reduce(name, fem, names, sets, n_eigenmodes, modal_damping, key, reduction, solver, progress,
+                           force, free_free, spill, on_stage)
+    return _reduce(name, fem, names, sets, n_eigenmodes, modal_damping, key, reduction, solver, progress,
+                   force, free_free, spill, on_stage)
+
+
+def _reduce(name, fem, names, sets, n_eigenmodes, modal_damping, key, reduction, solver, progress, force,
+            free_free, spill, on_stage) -> ModalModel:
+    """The Craig-Bampton reduction of :func:`modal_model_from_fem`, stored under ``key`` unless None."""
+    from exudyn.FEM import HCBstaticModeSelection, ObjectFFRFreducedOrderInterface
+
     t0 = time.perf_counter()
     fem.nodeSets = [sets[n] for n in names] + [s for s in fem.nodeSets if s["Name"] not in names]
     boundary = [np.asarray(sets[n]["NodeNumbers"], dtype=np.int64) for n in names]
@@ -452,10 +463,16 @@ def _structure_modal_model(kind, mesher, structure, material, settings, n_eigenm
         if free_free is None:
             free_free = reduction == "exudyn"
         own = [] if reduction == "exudyn" else [{"reduction": _REDUCTION_TAG, "free_free": bool(free_free)}]
-        cached = _load_cache(kind, _model_key([key] + own if own else key, n_eigenmodes, names,
-                                              settings.modal_damping))
-        if cached is not None:
-            return cached
+        entry = _model_key([key] + own if own else key, n_eigenmodes, names, settings.modal_damping)
+        # a second process that needs the same model waits for this one's entry (no meshing)
+        with exclusive_entry(_cache_path(kind, entry), lambda: _load_cache(kind, entry)) as cached:
+            if cached is not None:
+                return cached
+            return _mesh_and_reduce(mesher, structure, material, settings, n_eigenmodes, names, key, options)
+    return _mesh_and_reduce(mesher, structure, material, settings, n_eigenmodes, names, key, options)
+
+
+def _mesh_and_reduce(mesher, structure, material, settings, n_eigenmodes, names, key, options):
     t0 = time.perf_counter()
     model = modal_model_from_mesh(mesher(structure, material, settings), n_eigenmodes, settings.modal_damping,
                                   list(names), key, **options)
