@@ -1,6 +1,9 @@
 """The on-disk cache of the fast engine: the identification at the poses of a grid (keyed on the
-machine digest, the model, the grid, Y of the poses and :data:`CACHE_VERSION`) and the data derived
-from it (sampled tables, validity), keyed on the settings they depend on too.
+digest of the machine without its Coulomb friction, :func:`identified_digest`, the model, the grid,
+Y of the poses and :data:`CACHE_VERSION`) and the data derived from it (sampled tables, validity),
+keyed on the settings they depend on too. The identification and the tables are built by one
+process at a time (:mod:`feeddrive._util.build_lock`): a second process that misses the same entry
+waits and reads the first one's.
 
 Every entry is one sealed file (:mod:`feeddrive._util.cache`: its key and the digest of its
 content, checked on read): arrays in an ``.npz`` read with ``np.load(allow_pickle=False)``, JSON
@@ -18,10 +21,11 @@ from pathlib import Path
 import numpy as np
 
 from ..._util.atomicio import json_text
+from ..._util.build_lock import exclusive_entry
 from ..._util.cache import cache_dir, read_cache_arrays, read_cache_json, stable_hash, write_cache_arrays, write_cache_json
 from ...config.pose import Pose
 
-__all__ = ["CACHE_VERSION", "identification_file", "identify_grid", "derived_file", "derived_key", "load_derived",
+__all__ = ["CACHE_VERSION", "identified_digest", "identification_file", "identify_grid", "derived_file", "derived_key", "load_derived",
            "store_derived", "load_validity", "store_validity"]
 
 
@@ -32,8 +36,18 @@ CACHE_VERSION = 6
 POSE_FIELDS = ("M", "K", "D", "B", "C_q", "C_v", "w0", "u0", "y0", "axis_centre")
 
 
+def identified_digest(machine) -> str:
+    """The digest of what an identification of ``machine`` depends on: the machine without its
+    Coulomb friction. The identification linearises the guides and bearings as sliding (their
+    saturated law adds nothing to ``K`` and ``D``) at a static equilibrium, where the regularised
+    law is zero: the Coulomb friction enters a fast machine as its settings at run time, so a
+    machine with and without it (or with another one) shares one identification, its tables and
+    its validity check."""
+    return machine.without_coulomb_friction().digest()
+
+
 def _identification_key(machine, model: str, grid, y_ref: float) -> str:
-    return stable_hash({"machine": machine.digest(), "model": model,
+    return stable_hash({"machine": identified_digest(machine), "model": model,
                         "grid_deg": [round(math.degrees(a), 9) for a in grid],
                         "y_ref": y_ref, "version": CACHE_VERSION})
 
@@ -51,17 +65,22 @@ def identify_grid(machine, model: str, grid, y_ref: float):
 
     key = _identification_key(machine, model, grid, y_ref)
     path = cache_dir("fast_engine") / f"ident-{key}.npz"
-    data = read_cache_arrays(path, key)
-    if data is not None and "info" in data:
-        info = json.loads(str(data.pop("info")))
-        return data, info
-    ids = [identify_pose(machine, Pose.from_radians(y_ref, float(a)), model) for a in grid]
-    data = {k: np.stack([getattr(i, k) for i in ids]) for k in POSE_FIELDS}
-    data["rigid_y"] = ids[0].rigid_y
-    data["rigid_a"] = ids[0].rigid_a
-    data["cond_V"] = np.array([i.cond_V for i in ids])
-    info = {"outputs": list(ids[0].outputs), "inputs": list(ids[0].inputs), "names": list(ids[0].names)}
-    write_cache_arrays(path, {**data, "info": np.array(json_text(info, indent=None))}, key)
+
+    def read():
+        data = read_cache_arrays(path, key)
+        return data if data is not None and "info" in data else None
+
+    with exclusive_entry(path, read) as data:   # a second process waits for this one's entry
+        if data is not None:
+            info = json.loads(str(data.pop("info")))
+            return data, info
+        ids = [identify_pose(machine, Pose.from_radians(y_ref, float(a)), model) for a in grid]
+        data = {k: np.stack([getattr(i, k) for i in ids]) for k in POSE_FIELDS}
+        data["rigid_y"] = ids[0].rigid_y
+        data["rigid_a"] = ids[0].rigid_a
+        data["cond_V"] = np.array([i.cond_V for i in ids])
+        info = {"outputs": list(ids[0].outputs), "inputs": list(ids[0].inputs), "names": list(ids[0].names)}
+        write_cache_arrays(path, {**data, "info": np.array(json_text(info, indent=None))}, key)
     return data, info
 
 
@@ -69,7 +88,7 @@ def derived_key(fm, what: str) -> str:
     """The key of the derived data ``what`` ("tables", "validity") of the identified machine ``fm``
     (a :class:`~.engine.FastMachine`) and the settings it depends on."""
     s = fm.settings
-    return stable_hash({"what": what, "machine": fm.machine.digest(), "model": fm.model,
+    return stable_hash({"what": what, "machine": identified_digest(fm.machine), "model": fm.model,
                         "grid_deg": [round(math.degrees(a), 9) for a in fm.grid], "y_ref": fm.y_ref,
                         "harmonics": s.harmonics, "table_step_deg": s.table_step_deg, "substeps": s.substeps,
                         "a_range": fm.a_range, "reduction": None if fm.reduction is None else fm.reduction.digest(),

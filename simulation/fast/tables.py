@@ -9,7 +9,8 @@ import math
 import numpy as np
 
 from ...config.pose import Pose
-from .cache import load_derived, store_derived
+from ..._util.build_lock import exclusive_entry
+from .cache import derived_file, load_derived, store_derived
 from .series import trig_basis, zoh_sampled
 
 __all__ = ["KernelTables"]
@@ -80,17 +81,18 @@ class KernelTables:
         GU = np.empty((len(nodes), 2 * nw, len(self.inputs)))
         GQ = np.empty((len(nodes), 2 * nw, nw))
         min_mass = np.full(len(CH_row), np.inf)  # per channel: the smallest effective mass along it
-        cached = load_derived(self, "tables")
-        for i, a in enumerate(nodes):
-            M, K, D, B = self._matrices(a)
+        # a second process that needs the same tables waits for this one's entry
+        with exclusive_entry(derived_file(self, "tables"), lambda: load_derived(self, "tables")) as cached:
+            for i, a in enumerate(nodes):
+                M, K, D, B = self._matrices(a)
+                if cached is None:
+                    PHI[i], GU[i], GQ[i] = zoh_sampled(M, K, D, B, h)
+                if len(CH_row):
+                    Mi = np.linalg.inv(M)
+                    min_mass = np.minimum(min_mass, 1.0 / np.einsum("jw,wv,jv->j", CH_row, Mi, CH_row))
             if cached is None:
-                PHI[i], GU[i], GQ[i] = zoh_sampled(M, K, D, B, h)
-            if len(CH_row):
-                Mi = np.linalg.inv(M)
-                min_mass = np.minimum(min_mass, 1.0 / np.einsum("jw,wv,jv->j", CH_row, Mi, CH_row))
-        if cached is None:
-            store_derived(self, "tables", {"PHI": PHI, "GU": GU, "GQ": GQ})
-        else:
+                store_derived(self, "tables", {"PHI": PHI, "GU": GU, "GQ": GQ})
+        if cached is not None:
             PHI, GU, GQ = cached["PHI"], cached["GU"], cached["GQ"]
         GF = (np.ascontiguousarray(np.einsum("nxw,jw->nxj", GQ, CH_row)) if len(CH_row)
               else np.zeros((len(nodes), 2 * nw, 0)))
