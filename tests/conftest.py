@@ -9,11 +9,19 @@ identification of the reference machine without its Coulomb friction at the test
 lumped derivation, move plans), and the on-disk caches hold the modal models and
 identifications.
 
+A test that keeps its cache apart (its outputs, logs and study cases its own: ``FEEDDRIVE_CACHE``
+in its ``tmp_path``) starts it from :func:`seeded_cache`: the reference machine's modal models and
+the lumped derivations of its design model, built once per run, are copied in, so that a test of
+what a command prints does not rebuild them (their building and their cache entries are tested
+where they are the subject: tests/test_fem_modal.py, tests/test_hostile_caches.py).
+
 The slowest physics checks carry the marker ``slow``: ``make test`` runs them with the others and
 ``--durations`` lists the slowest of a run; ``pytest -m "not slow"`` leaves them out while
 developing.
 """
 import os
+import shutil
+from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -69,3 +77,35 @@ def coarse_modal_models(coarse_flexible_machine):
     s = coarse_flexible_machine.structure
     return {"slide": slide_modal_model(s.slide, s.material, s.modal),
             "bridge": bridge_modal_model(s.bridge, s.material, s.modal)}
+
+
+@pytest.fixture(scope="session")
+def cache_seed(reference_machine):
+    """``{cache kind: [entry files]}`` of the run's cache that :func:`seeded_cache` copies: the
+    reference machine's two modal models (at its own element size and eigenmode counts) and the
+    lumped derivations its design model for moves needs (built here if the run has not yet)."""
+    from feeddrive._util.cache import cache_dir
+    from feeddrive.mbs_models.fem_modal import bridge_modal_model, slide_modal_model
+    from feeddrive.flatness import YAModel
+    from feeddrive.simulation.moves import DEFAULT_Y_MOVE, design_model_for_move
+
+    s = reference_machine.structure
+    models = (slide_modal_model(s.slide, s.material, s.modal), bridge_modal_model(s.bridge, s.material, s.modal))
+    YAModel(**design_model_for_move(reference_machine, DEFAULT_Y_MOVE))
+    return {"modal": [Path(m.cache_file) for m in models if m.cache_file is not None],
+            "flatness": sorted(cache_dir("flatness").glob("*.json"))}
+
+
+@pytest.fixture(scope="session")
+def seeded_cache(cache_seed):
+    """``seeded_cache(folder)``: make ``folder`` a cache holding copies of :func:`cache_seed`'s
+    entries (copies, not links: a test may change its entries in place) and return it."""
+    def seed(folder):
+        folder = Path(folder)
+        for kind, files in cache_seed.items():
+            d = folder / kind
+            d.mkdir(mode=0o700, parents=True, exist_ok=True)
+            for f in files:
+                shutil.copy2(f, d / f.name)
+        return folder
+    return seed

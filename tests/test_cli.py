@@ -19,8 +19,8 @@ REF = reference_machine_path().read_text()
 
 
 @pytest.fixture(autouse=True)
-def _isolated(tmp_path, monkeypatch):
-    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+def _isolated(tmp_path, tmp_path_factory, monkeypatch, seeded_cache):
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(seeded_cache(tmp_path_factory.mktemp("cache"))))
     monkeypatch.setenv("MPLBACKEND", "Agg")
 
 
@@ -38,7 +38,7 @@ def one_error_line(err: str) -> str:
 
 
 def test_check_reference_ok(capsys, tmp_path):
-    code, out, err = run(capsys, "check", "--out", str(tmp_path / "out"))   # tmp_path holds the cache
+    code, out, err = run(capsys, "check", "--out", str(tmp_path / "out"))   # a cache of its own (_isolated)
     assert code == 0 and err == ""
     assert out.startswith("OK ") and "reference" in out and "Y 128.4 Hz" in out
     info = json.loads((tmp_path / "out" / "check.json").read_text())

@@ -139,11 +139,11 @@ def test_a_second_run_leaves_no_file_of_the_first(tmp_path):
     assert not any(p.name.startswith(".move.writing") for p in tmp_path.iterdir())   # no staging left
 
 
-def test_a_command_replaces_the_earlier_run_whole(tmp_path, capsys, monkeypatch):
+def test_a_command_replaces_the_earlier_run_whole(tmp_path, capsys, monkeypatch, seeded_cache, tmp_path_factory):
     """The same through the command line: ``check --out`` into a folder of an earlier run."""
     from feeddrive._util.output_folder import write_output_folder
 
-    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(seeded_cache(tmp_path_factory.mktemp("cache"))))
     out = tmp_path / "o"
     write_output_folder(out, lambda f: (f / "stale.csv").write_text("a\n1\n"))
     code, _, err = _cli(capsys, "check", "--out", str(out))
@@ -232,11 +232,11 @@ def test_every_csv_says_what_produced_it(tmp_path):
     assert list(frf.f) == [1.0, 2.0] and frf.metadata["machine_digest"] == "abc123"
 
 
-def test_output_folders_of_a_second_battery(tmp_path, capsys, monkeypatch):
+def test_output_folders_of_a_second_battery(tmp_path, capsys, monkeypatch, seeded_cache, tmp_path_factory):
     """A link to a folder of someone else's files is refused (not followed); a folder below a file
     is one line, not a traceback; a run written into a sub-folder of a run counts as feeddrive's
     when the outer run is replaced; names with spaces and non-ASCII letters work."""
-    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(seeded_cache(tmp_path_factory.mktemp("cache"))))
     monkeypatch.chdir(tmp_path)
     foreign = tmp_path / "foreign"
     foreign.mkdir()

@@ -84,10 +84,10 @@ def test_findings_name_the_keys_and_the_counterbalance_clears_them(machines):
         CheckSettings(holding_share=1.5)
 
 
-def test_feeddrive_check_prints_the_warnings(machines, tmp_path, capsys, monkeypatch):
+def test_feeddrive_check_prints_the_warnings(machines, tmp_path, capsys, monkeypatch, seeded_cache, tmp_path_factory):
     from feeddrive.cli.main import main
 
-    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(seeded_cache(tmp_path_factory.mktemp("cache"))))
     path = fd.save_machine(machines["without"], tmp_path / "m.toml")
     assert main(["check", "--machine", str(path)]) == 0
     out = capsys.readouterr().out

@@ -11,8 +11,8 @@ TINY = ["--y-move", "0,0.002", "--a-move-deg", "0,0.5", "--t-pre", "0.03", "--t-
 
 
 @pytest.fixture(autouse=True)
-def _isolated(tmp_path, monkeypatch):
-    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+def _isolated(tmp_path, tmp_path_factory, monkeypatch, seeded_cache):
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(seeded_cache(tmp_path_factory.mktemp("cache"))))
     monkeypatch.setenv("MPLBACKEND", "Agg")
 
 
