@@ -249,12 +249,13 @@ def _probe(package_parent: Path) -> dict:
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
-def test_compiled_loop_is_recompiled_when_a_source_it_inlines_changes(tmp_path):
+def test_compiled_loop_is_recompiled_when_a_source_it_inlines_changes(tmp_path, reference_fast_machine):
     """A copy of the package runs the fast loop; then the friction law the loop inlines
     (physics/friction.py) is changed in the copy, the loop's own file (simulation/fast/kernel.py)
     is not: the next run compiles the loop afresh and its torques show the change; a further run
     loads that compilation from the disk. With numba's own check only the stale loop would be
-    loaded (the file of the cached function is unchanged)."""
+    loaded (the file of the cached function is unchanged). The runs read the identification of
+    the run's cache (``reference_fast_machine``: the probe's machine, settings and travel)."""
     pytest.importorskip("numba")
     pkg = _package_copy(tmp_path)
     first = _probe(tmp_path)
