@@ -1,5 +1,5 @@
 """The on-disk cache of the fast engine: the identification at the poses of a grid (keyed on the
-digest of the machine without its Coulomb friction, :func:`identified_digest`, the model, the grid,
+digest of the machine without what it does not see, :func:`identified_digest`, the model, the grid,
 Y of the poses and :data:`CACHE_VERSION`) and the data derived from it (sampled tables, validity),
 keyed on the settings they depend on too. The identification and the tables are built by one
 process at a time (:mod:`feeddrive._util.build_lock`): a second process that misses the same entry
@@ -38,12 +38,17 @@ POSE_FIELDS = ("M", "K", "D", "B", "C_q", "C_v", "w0", "u0", "y0", "axis_centre"
 
 def identified_digest(machine) -> str:
     """The digest of what an identification of ``machine`` depends on: the machine without its
-    Coulomb friction. The identification linearises the guides and bearings as sliding (their
-    saturated law adds nothing to ``K`` and ``D``) at a static equilibrium, where the regularised
-    law is zero: the Coulomb friction enters a fast machine as its settings at run time, so a
-    machine with and without it (or with another one) shares one identification, its tables and
+    Coulomb friction and with every drive's position loop on its motor encoder.
+
+    The identification linearises the guides and bearings as sliding (their saturated law adds
+    nothing to ``K`` and ``D``) at a static equilibrium, where the regularised law is zero: the
+    Coulomb friction enters a fast machine as its settings at run time. Which encoder a position
+    loop closes on (``position_feedback``) is the controller bank's choice: the mechanics, the
+    equilibrium (the load-side measuring points read the pose either way) and the measured outputs
+    are the same. So machines that differ only in these share one identification, its tables and
     its validity check."""
-    return machine.without_coulomb_friction().digest()
+    return machine.without_coulomb_friction().with_values(
+        {f"drives.{n}.position_feedback": "motor" for n in machine.drives}).digest()
 
 
 def _identification_key(machine, model: str, grid, y_ref: float) -> str:
