@@ -80,7 +80,11 @@ def test_disturbed_gantry_axis_trips_the_synchronism_limit(machine):
 
 @pytest.mark.parametrize("w", [0.5, 0.7])
 def test_equalisation_steady_split_follows_the_weighting(machine, w):
-    m = machine.with_values({"main_sub.A_left.weighting": w, "main_sub.A_right.weighting": w})
+    # without the Coulomb friction: at rest the bearings stick on their pre-sliding bristles, a
+    # spring to ground that carries a share of a constant load (2.08 N m of the 8 N m after 2 s,
+    # measured), so the motors' total would not balance the load; the split is the controllers'
+    m = machine.without_coulomb_friction().with_values(
+        {"main_sub.A_left.weighting": w, "main_sub.A_right.weighting": w})
     i = list(m.drives).index("A_right_main")
     load = np.zeros(len(m.drives))
     load[i] = 8.0                      # a constant external torque on one motor of the A axis

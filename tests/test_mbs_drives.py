@@ -90,7 +90,11 @@ def test_symbolic_dead_band_equals_reference_law(machine):
 def test_controller_bank_holds_the_pose_with_the_holding_torques(machine):
     from feeddrive.control.bank import ControllerBank
 
-    # motors held at their nominal pose positions (not at rest): the scales start sagged
+    # motors held at their nominal pose positions (not at rest): the scales start sagged. Without
+    # the Coulomb friction: with it the sagged slide starts stuck on the guides' pre-sliding
+    # bristles (240 MN/m), which the position loops pull against (2.29 of the 4.50 um left at
+    # 40 ms, measured); the claim here is the bank's coupling with the holding torques
+    machine = machine.without_coulomb_friction()
     model = build_machine(machine, Pose(y=0.0, a_deg=0.0), at_rest=False)
     bank = ControllerBank.from_machine(machine, t_end=0.05,
                                        initial_torque=dict(zip(model.drives, model.holding_torques)))

@@ -64,6 +64,10 @@ def test_y_resonance_moves_with_the_nut_as_the_screw_stiffness(machine):
 
 
 def test_screw_stiffness_follows_the_measured_slide_during_a_move(machine):
+    # without the Coulomb friction: a Y move that ends without reversing leaves the guides'
+    # pre-sliding bristles loaded near F_c / 2 per column, so at rest the screws would carry the
+    # weight less that (the load ratio 1.35 against the stiffness ratio 1.063, measured)
+    machine = machine.without_coulomb_friction()
     rec = []
 
     def monitor(model, t):

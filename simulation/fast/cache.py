@@ -41,9 +41,10 @@ def identified_digest(machine) -> str:
     """The digest of what an identification of ``machine`` depends on: the machine without its
     Coulomb friction and with every drive's position loop on its motor encoder.
 
-    The identification linearises the guides and bearings as sliding (their saturated law adds
-    nothing to ``K`` and ``D``) at a static equilibrium, where the regularised law is zero: the
-    Coulomb friction enters a fast machine as its settings at run time. Which encoder a position
+    The identification leaves the guides' and bearings' friction contacts out (the static
+    equilibrium is solved with them off, the linearisation holds no bristle): the fast engine adds
+    the machine's friction elements as channels of its own loop at run time
+    (:meth:`~.engine.FastMachine.friction_elements`). Which encoder a position
     loop closes on (``position_feedback``) is the controller bank's choice: the mechanics, the
     equilibrium (the load-side measuring points read the pose either way) and the measured outputs
     are the same. So machines that differ only in these share one identification, its tables and
