@@ -132,10 +132,14 @@ def test_move_metrics_do_not_depend_on_the_rest(coarse_flexible_machine, coarse_
     """The default joint move (Y 0 -> 0.1 m, A 0 -> 30 deg) through the fast engine on the coarse
     flexible machine, rests of 0.05 and 0.6 s: every metric of every row within 0.5 % or 0.01 nm /
     1e-4 arcsec (settling times and torque ratios 0.5 %), whichever is larger, the Y peak following
-    error within 1 %: the guides stick on their pre-sliding bristles through the rest, which keep
-    the sub-nm motions of the rest, and the slide breaks away from them as the rest left them
-    (measured 0.55 %, 0.4 nm, on ``poly_structural``'s 77 nm; without the Coulomb friction the
-    peaks differ by less than 1e-6). Also with Y and the A mains on their motor encoders (the follow-up,
+    error within 1 % and the A one within 2 %: the guides and bearings stick on their pre-sliding
+    bristles through the rest, which keep the sub-nm motions of the rest, and the axes break away
+    from them as the rest left them (measured 0.55 %, 0.4 nm, on ``poly_structural``'s 77 nm of
+    Y). The exact feedforward's A peak sits at the bearings' break-away, which the stepped law
+    decides once per step: with two modal models of the coarse slide that differ by 2.7e-8 in
+    their mode basis (computed with one and with two BLAS threads) the two rests' ``poly_exact``
+    A peaks differ by 0.44 % and 1.16 % (measured). Without the Coulomb friction the peaks differ
+    by less than 1e-6. Also with Y and the A mains on their motor encoders (the follow-up,
     tests/test_rest_motor_feedback.py)."""
     from feeddrive.simulation.moves import DEFAULT_FEEDFORWARDS, DEFAULT_T_PRE
 
@@ -150,7 +154,7 @@ def test_move_metrics_do_not_depend_on_the_rest(coarse_flexible_machine, coarse_
         assert short.keys() == long.keys()
         for key, (ref, unit) in long.items():
             floor = {"m": 0.01e-9, "rad": 1e-4 * ARCSEC}.get(unit, 0.0) if key[1] != "settling_time" else 0.0
-            rel = 0.01 if key == ("Y", "peak_following_error") else 0.005
+            rel = {("Y", "peak_following_error"): 0.01, ("A", "peak_following_error"): 0.02}.get(key, 0.005)
             assert abs(short[key][0] - ref) <= max(rel * abs(ref), floor), (v, key, short[key][0], ref)
 
 
