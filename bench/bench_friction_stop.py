@@ -4,6 +4,8 @@ rest without reversing, and one that reverses (the law's hysteresis loop).
 Plain script, prints figures (CPU times by ``time.process_time``):
 
     python bench/bench_friction_stop.py
+    python bench/bench_friction_stop.py --axis A --mass 483 --speed 0.05 --steps 2e-4,1e-4,5e-5,2.5e-5
+    python bench/bench_friction_stop.py --scale 0.75 --mass 2000 --speed 0.03 --steps 2e-4,1e-4,5e-5,2.5e-5
 
 One mass (5000 kg) on the guides' friction element of the reference machine (1200 N, pre-sliding
 5 um, bristle damping 2e4 N s/m), with the Exudyn machine's items
@@ -25,9 +27,16 @@ the same step and applied force).
   the friction force against the displacement through the reversal, and the largest difference of
   the force between Exudyn and the law at the same instant over the run (per cent of ``F_c``), the
   law stepped and the law integrated along Exudyn's own motion.
+
+Options (other cases than the shipped one): ``--axis A`` the bearings' element (N m, rad; the
+mass an inertia, kg m^2), ``--scale`` its force, stiffness and damping scaled
+(:meth:`~feeddrive.physics.friction.CoulombFriction.scaled`), ``--mass``, ``--speed`` (the stop's
+sliding speed); ``--steps`` a list of steps: the stop alone at each, its travel after the stop and
+its force (how the items' departure from the law falls with the step).
 """
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 
@@ -40,7 +49,7 @@ STOP = dict(speed=0.01, t_end=0.2, t_brake=0.02, t_stop=0.08)
 REVERSAL = dict(speed=1e-3, t_end=0.2)
 
 
-def exudyn_run(law, applied, t_end: float, speed: float = 0.0):
+def exudyn_run(law, applied, t_end: float, speed: float = 0.0, mass: float = MASS, step: float = STEP):
     """The mass on the Exudyn machine's friction items: (t, x, v, friction force, mode switches) at
     each step's start (the force: of the step ending there), the force ``applied(t)``
     (N) held over each step from its start, the mass starting at ``speed`` (m/s), the contact at
@@ -55,14 +64,14 @@ def exudyn_run(law, applied, t_end: float, speed: float = 0.0):
     sc = exu.SystemContainer()
     mbs = sc.AddSystem()
     node = mbs.AddNode(eii.Node1D(referenceCoordinates=[0.0], initialCoordinates=[0.0], initialVelocities=[speed]))
-    mbs.AddObject(eii.ObjectMass1D(nodeNumber=node, mass=MASS))
+    mbs.AddObject(eii.ObjectMass1D(nodeNumber=node, mass=mass))
     contact = add_friction_contact(mbs, "probe", law, (None, 0), (node, 0))
     load = mbs.AddLoad(eii.LoadCoordinate(markerNumber=mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node,
                                                                                              coordinate=0)), load=0.0))
     mbs.Assemble()
     # a sliding start: the bristle at its limit in the sense of the speed
     contact.rest_anchor = -np.sign(speed) * law.presliding_range
-    friction = ExudynFriction(mbs, [contact], STEP)
+    friction = ExudynFriction(mbs, [contact], step)
     settings = exu.SimulationSettings()
     settings.timeIntegration.generalizedAlpha.spectralRadius = SPECTRAL_RADIUS
     mbs.SetLoadParameter(load, "load", applied(0.0))
@@ -71,13 +80,13 @@ def exudyn_run(law, applied, t_end: float, speed: float = 0.0):
 
     def pre_step(mbs, s):
         sd = mbs.systemData
-        rec.append((s - STEP, sd.GetODE2Coordinates()[0], sd.GetODE2Coordinates_t()[0], contact_force(mbs, contact)))
+        rec.append((s - step, sd.GetODE2Coordinates()[0], sd.GetODE2Coordinates_t()[0], contact_force(mbs, contact)))
         friction(mbs)
-        mbs.SetLoadParameter(load, "load", hold([applied(s - STEP)])[0])  # the force of the step ending at s
+        mbs.SetLoadParameter(load, "load", hold([applied(s - step)])[0])  # the force of the step ending at s
         return True
 
     mbs.SetPreStepUserFunction(pre_step)
-    settings.timeIntegration.numberOfSteps = int(round(t_end / STEP))
+    settings.timeIntegration.numberOfSteps = int(round(t_end / step))
     settings.timeIntegration.endTime = t_end
     settings.timeIntegration.verboseMode = 0
     settings.solution.file.write = False
@@ -87,25 +96,65 @@ def exudyn_run(law, applied, t_end: float, speed: float = 0.0):
     return t[1:], x[1:], v[1:], f[1:], friction.switches
 
 
-def law_run(law, applied, t_end: float, speed: float = 0.0):
+def law_run(law, applied, t_end: float, speed: float = 0.0, mass: float = MASS, step: float = STEP):
     """The same mass with the law stepped as the lumped plant steps it: (t, x, force), at each step's end."""
-    t = np.arange(0.0, t_end, STEP)
+    t = np.arange(0.0, t_end, step)
     x, v = 0.0, speed
     z = np.array([np.sign(speed) * law.presliding_range])
     xs, fs = np.empty(t.size), np.empty(t.size)
     for k in range(t.size):
-        f, z = law.step(v, STEP, z)
-        a = (applied(t[k]) - f) / MASS
-        x, v = x + v * STEP + 0.5 * a * STEP ** 2, v + a * STEP
+        f, z = law.step(v, step, z)
+        a = (applied(t[k]) - f) / mass
+        x, v = x + v * step + 0.5 * a * step ** 2, v + a * step
         xs[k], fs[k] = x, f
-    return t + STEP, xs, fs
+    return t + step, xs, fs
 
 
-def main() -> int:
+def stop_convergence(law, mass: float, speed: float, steps) -> None:
+    """The stop alone at each step of ``steps``: the Exudyn items' travel after the stop (per cent
+    of the pre-sliding range; the stepped law's) and their force's largest departure from ``F_c``."""
+    from feeddrive.flatness import rest_to_rest
+
+    p = STOP
+    for step in steps:
+        t = np.arange(0.0, p["t_end"] + step, step / 4)
+        deceleration = rest_to_rest(3, t, p["t_brake"], p["t_stop"], speed, 0.0)[1]
+
+        def braking(s: float) -> float:
+            return law.force + mass * float(np.interp(s, t, deceleration))
+
+        t_exu, x_exu, _, f_exu, switches = exudyn_run(law, braking, p["t_end"], speed, mass, step)
+        t_law, x_law, _ = law_run(law, braking, p["t_end"], speed, mass, step)
+        after, after_law = t_exu >= p["t_stop"], t_law >= p["t_stop"]
+        travel = np.max(np.abs(x_exu[after] - np.interp(p["t_stop"], t_exu, x_exu)))
+        travel_law = np.max(np.abs(x_law[after_law] - np.interp(p["t_stop"], t_law, x_law)))
+        print(f"step {step:g} s: after the stop Exudyn's mass travels {100 * travel / law.presliding_range:.2f} % "
+              f"of the pre-sliding range (the stepped law's {100 * travel_law / law.presliding_range:.2f} %), its "
+              f"friction force at most {100 * np.max(np.abs(f_exu[after] - law.force)) / law.force:.3f} % off F_c "
+              f"({switches} switches)")
+
+
+def main(argv=None) -> int:
     from feeddrive import load_machine, reference_machine_path
     from feeddrive.flatness import rest_to_rest
 
-    law = load_machine(reference_machine_path()).friction("Y")
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--axis", choices=("Y", "A"), default="Y")
+    ap.add_argument("--scale", type=float, default=1.0)
+    ap.add_argument("--mass", type=float, default=MASS)
+    ap.add_argument("--speed", type=float, default=STOP["speed"])
+    ap.add_argument("--steps", default="", help="comma-separated steps, s: the stop alone at each")
+    args = ap.parse_args(argv)
+    law = load_machine(reference_machine_path()).friction(args.axis)
+    if args.scale != 1.0:
+        law = law.scaled(args.scale)
+    if args.steps:
+        print(f"friction {law.force:g}, pre-sliding {law.presliding_range:g}, bristle damping {law.damping:g} "
+              f"({args.axis}: N, m, N s/m or N m, rad, N m s/rad); mass {args.mass:g}, stop from {args.speed:g}")
+        stop_convergence(law, args.mass, args.speed, [float(v) for v in args.steps.split(",")])
+        return 0
+    if (args.axis, args.scale, args.mass, args.speed) != ("Y", 1.0, MASS, STOP["speed"]):
+        raise SystemExit("bench_friction_stop: --axis, --scale, --mass and --speed need --steps")
     print(f"friction {law.force:g} N, pre-sliding {law.presliding_range:g} m, bristle damping {law.damping:g} N s/m; "
           f"mass {MASS:g} kg, step {STEP:g} s")
 
