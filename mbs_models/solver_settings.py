@@ -37,7 +37,7 @@ from __future__ import annotations
 import exudyn as exu
 
 __all__ = ["SOLVERS", "LEAN_JACOBIAN_PERIOD", "LEAN_TOLERANCE", "apply_solver", "lean_tolerance", "jacobian_period",
-           "deactivate_idle_connectors", "restore_connectors"]
+           "request_jacobian_update", "deactivate_idle_connectors", "restore_connectors"]
 
 SOLVERS = ("default", "fast", "reference", "lean")
 #: s of simulated time between two Jacobian updates of solver "lean" (measured on the flexible
@@ -82,6 +82,15 @@ def jacobian_period(name: str, step: float) -> int:
     if name != "lean":
         return 0
     return max(1, int(round(LEAN_JACOBIAN_PERIOD / float(step))))
+
+
+def request_jacobian_update(mbs) -> None:
+    """Ask the running dynamic solver of ``mbs`` for a new Jacobian at its next step (from a
+    pre-step function; ``SolveDynamic`` keeps the solver in ``mbs.sys``). Nothing while no solver
+    runs."""
+    solver = mbs.sys.get("dynamicSolver") if hasattr(mbs, "sys") else None
+    if solver is not None:
+        solver.conv.jacobianUpdateRequested = True
 
 
 def deactivate_idle_connectors(model) -> list:

@@ -24,6 +24,7 @@ import exudyn as exu
 
 from ..mbs_models.machine_model import MachineModel, apply_motor_torque, read_sensor
 from ..mbs_models.sensors import derived_signals
+from ..mbs_models.solver_settings import request_jacobian_update
 from .result import SimulationError, SimulationResult
 
 __all__ = ["SimulationError", "SimulationResult", "simulate", "dynamic_settings"]
@@ -110,9 +111,7 @@ class _PreStep:
     def __call__(self, mbs, t):
         ok = True
         if self.jacobian_period and self.calls % self.jacobian_period == 0 and self.calls:
-            solver = mbs.sys.get("dynamicSolver")  # the running solver (SolveDynamic stores it)
-            if solver is not None:
-                solver.conv.jacobianUpdateRequested = True
+            request_jacobian_update(mbs)
         if self.friction is not None:
             self.friction(mbs)
         if self.coupling is not None:

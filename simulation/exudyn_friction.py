@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 
 from ..mbs_models.friction_connectors import SLIP, STICK, set_slip, set_stick
+from ..mbs_models.solver_settings import request_jacobian_update
 from ..physics.friction import bristle_slides, bristle_step
 
 __all__ = ["ExudynFriction"]
@@ -88,9 +89,7 @@ class ExudynFriction:
                 set_stick(mbs, c, qr - z)
         if switched:
             self.switches += 1
-            solver = mbs.sys.get("dynamicSolver") if hasattr(mbs, "sys") else None
-            if solver is not None:
-                solver.conv.jacobianUpdateRequested = True
+            request_jacobian_update(mbs)
 
     def finish(self) -> None:
         """Leave every contact in its rest state (sticking at its rest anchor) after a run."""
