@@ -110,24 +110,37 @@ def law_run(law, applied, t_end: float, speed: float = 0.0, mass: float = MASS, 
     return t + step, xs, fs
 
 
-def stop_convergence(law, mass: float, speed: float, steps) -> None:
-    """The stop alone at each step of ``steps``: the Exudyn items' travel after the stop (per cent
-    of the pre-sliding range; the stepped law's) and their force's largest departure from ``F_c``."""
+def stop_runs(law, mass: float, speed: float, step: float):
+    """The stop of :data:`STOP` from ``speed``: ``(exudyn, law, cpu)``, the traces of
+    :func:`exudyn_run` and :func:`law_run` under the same braking force (the sliding force plus a
+    rest-to-rest deceleration of degree 7, sampled at ``step``) and Exudyn's CPU time, s."""
     from feeddrive.flatness import rest_to_rest
 
     p = STOP
+    t = np.arange(0.0, p["t_end"] + step, step)
+    deceleration = rest_to_rest(3, t, p["t_brake"], p["t_stop"], speed, 0.0)[1]
+
+    def braking(s: float) -> float:
+        return law.force + mass * float(np.interp(s, t, deceleration))
+
+    c0 = time.process_time()
+    exudyn = exudyn_run(law, braking, p["t_end"], speed, mass, step)
+    cpu = time.process_time() - c0
+    return exudyn, law_run(law, braking, p["t_end"], speed, mass, step), cpu
+
+
+def travel_after_stop(t, x) -> float:
+    """The largest travel from the position at ``STOP["t_stop"]`` after it, m."""
+    return float(np.max(np.abs(x[t >= STOP["t_stop"]] - np.interp(STOP["t_stop"], t, x))))
+
+
+def stop_convergence(law, mass: float, speed: float, steps) -> None:
+    """The stop alone at each step of ``steps``: the Exudyn items' travel after the stop (per cent
+    of the pre-sliding range; the stepped law's) and their force's largest departure from ``F_c``."""
     for step in steps:
-        t = np.arange(0.0, p["t_end"] + step, step / 4)
-        deceleration = rest_to_rest(3, t, p["t_brake"], p["t_stop"], speed, 0.0)[1]
-
-        def braking(s: float) -> float:
-            return law.force + mass * float(np.interp(s, t, deceleration))
-
-        t_exu, x_exu, _, f_exu, switches = exudyn_run(law, braking, p["t_end"], speed, mass, step)
-        t_law, x_law, _ = law_run(law, braking, p["t_end"], speed, mass, step)
-        after, after_law = t_exu >= p["t_stop"], t_law >= p["t_stop"]
-        travel = np.max(np.abs(x_exu[after] - np.interp(p["t_stop"], t_exu, x_exu)))
-        travel_law = np.max(np.abs(x_law[after_law] - np.interp(p["t_stop"], t_law, x_law)))
+        (t_exu, x_exu, _, f_exu, switches), (t_law, x_law, _), _ = stop_runs(law, mass, speed, step)
+        after = t_exu >= STOP["t_stop"]
+        travel, travel_law = travel_after_stop(t_exu, x_exu), travel_after_stop(t_law, x_law)
         print(f"step {step:g} s: after the stop Exudyn's mass travels {100 * travel / law.presliding_range:.2f} % "
               f"of the pre-sliding range (the stepped law's {100 * travel_law / law.presliding_range:.2f} %), its "
               f"friction force at most {100 * np.max(np.abs(f_exu[after] - law.force)) / law.force:.3f} % off F_c "
@@ -160,16 +173,7 @@ def main(argv=None) -> int:
 
     # ---- stop without reversal
     p = STOP
-    t = np.arange(0.0, p["t_end"] + STEP, STEP)
-    deceleration = rest_to_rest(3, t, p["t_brake"], p["t_stop"], p["speed"], 0.0)[1]
-
-    def braking(s: float) -> float:
-        return law.force + MASS * float(np.interp(s, t, deceleration))
-
-    c0 = time.process_time()
-    t_exu, x_exu, _, f_exu, switches = exudyn_run(law, braking, p["t_end"], p["speed"])
-    cpu = time.process_time() - c0
-    t_law, x_law, f_law = law_run(law, braking, p["t_end"], p["speed"])
+    (t_exu, x_exu, _, f_exu, switches), (t_law, x_law, f_law), cpu = stop_runs(law, MASS, p["speed"], STEP)
     x_stop = float(np.interp(p["t_stop"], t_law, x_law))
     print(f"stop: from {p['speed']:g} m/s to rest at {p['t_stop']:g} s (Exudyn {cpu:.2f} CPU s, {switches} switches)")
     for s in (0.07, 0.08, 0.085, 0.1, 0.15, 0.2):
@@ -178,7 +182,7 @@ def main(argv=None) -> int:
               f"{np.interp(s, t_law, f_law):+8.1f} N")
     after = t_exu >= p["t_stop"]
     x_exu_stop = float(np.interp(p["t_stop"], t_exu, x_exu))
-    travel = np.max(np.abs(x_exu[after] - x_exu_stop))
+    travel = travel_after_stop(t_exu, x_exu)
     print(f"after the stop: Exudyn's mass stops {1e6 * (x_exu_stop - x_stop):+.3f} um from the law's and travels "
           f"at most {1e6 * travel:.3f} um from there ({100 * travel / law.presliding_range:.1f} % of the pre-sliding "
           f"range), friction force {np.min(f_exu[after]):.1f}..{np.max(f_exu[after]):.1f} N "
