@@ -30,11 +30,12 @@ __all__ = ["CACHE_VERSION", "identified_digest", "identification_file", "identif
 
 
 #: version of the cached identification data (6: one sealed entry per identification; 7: the
-#: equilibrium solved with the friction connectors off, their bristles stuck unloaded at it)
-CACHE_VERSION = 7
+#: equilibrium solved with the friction connectors off, their bristles stuck unloaded at it; 8: the
+#: velocity-quadratic forces of the rigid motions, ``Q_AA`` and ``Q_AY``)
+CACHE_VERSION = 8
 
 #: the identified quantities of one pose, stacked over the grid
-POSE_FIELDS = ("M", "K", "D", "B", "C_q", "C_v", "w0", "u0", "y0", "axis_centre")
+POSE_FIELDS = ("M", "K", "D", "B", "C_q", "C_v", "w0", "u0", "y0", "axis_centre", "Q_AA", "Q_AY")
 
 
 def identified_digest(machine) -> str:

@@ -194,7 +194,8 @@ class FastMachine(KernelTables):
         rho_a = np.mean(data["C_q"] @ ra, axis=0)
         rho_a[[i for i, n in enumerate(info["outputs"]) if n.startswith(("wcp", "tcp_wcp"))]] = 0.0
         rho_y = Cq0 @ ry
-        coef = {k: fit_trig(grid, data[k], H) for k in ("M", "K", "D", "B", "C_q", "C_v", "u0", "axis_centre")}
+        coef = {k: fit_trig(grid, data[k], H)
+                for k in ("M", "K", "D", "B", "C_q", "C_v", "u0", "axis_centre", "Q_AA", "Q_AY")}
         coef["E"] = fit_trig(grid, data["w0"] - np.outer(grid, ra), H)
         coef["y0"] = fit_trig(grid, data["y0"] - np.outer(grid, rho_a), H)
         coef["rho_a"], coef["rho_y"] = rho_a, rho_y

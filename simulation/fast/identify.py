@@ -36,8 +36,9 @@ import exudyn as exu
 
 from ...mbs_models.assembly import build_machine
 from ...mbs_models.machine_model import MachineModel
-from ...mbs_models.linearize import linearize
+from ...mbs_models.linearize import linearisation_state, linearize
 from ...config.pose import Pose
+from .quadratic import quadratic_forces
 
 __all__ = ["CoordinateMap", "PoseIdentification", "coordinate_map", "start_equilibrium", "identify_pose",
            "FastIdentificationError"]
@@ -196,6 +197,10 @@ class PoseIdentification:
         Names of the coordinates ``w``.
     axis_centre : (2,) ndarray
         Global (y, z) of the A axis in the equilibrium (mean of the bridge's bearing points), m.
+    Q_AA, Q_AY : (n_w,) ndarray
+        The velocity-quadratic generalised forces of the machine at rest in ``w``
+        (:mod:`.quadratic`): per unit A rate squared (``w' = r_A``; (rad/s)^-2) and the cross
+        term per unit A rate times unit Y rate (``Q(r_A + r_Y) - Q(r_A) - Q(r_Y)``; (rad/s m/s)^-1).
     """
 
     pose: Pose
@@ -215,6 +220,8 @@ class PoseIdentification:
     cond_V: float
     names: tuple
     axis_centre: np.ndarray
+    Q_AA: np.ndarray
+    Q_AY: np.ndarray
 
 
 def identify_pose(machine, pose: Pose, variant: str = "flexible") -> PoseIdentification:
@@ -242,12 +249,6 @@ def identify_pose(machine, pose: Pose, variant: str = "flexible") -> PoseIdentif
     B = Vi.T @ lin.B
     Cq = lin.C_q @ Vi
     Cv = lin.C_v @ Vi
-    y0 = _equilibrium_outputs(model, lin.outputs)
-    bridge = model.parts["bridge"]
-    centre = np.mean([np.asarray(mbs.GetMarkerOutput(bridge.add_marker(mbs, side, rotation=bridge.rotation.T),
-                                                     exu.OutputVariableType.Position), float)
-                      for side in ("left", "right")], axis=0)[1:3]
-    w0 = w_of_q(cmap, q_abs, pose.a)
     ry = np.zeros(cmap.n)
     ry[cmap.i_slide_y] = 1.0
     ra = np.zeros(cmap.n)
@@ -256,7 +257,16 @@ def identify_pose(machine, pose: Pose, variant: str = "flexible") -> PoseIdentif
     k = cmap.i_bridge + 1 + nb
     ry[k:k + len(cmap.y_masses)] = 1.0
     ra[k + len(cmap.y_masses):] = 1.0
+    with linearisation_state(model):   # the forces of the rigid motions' velocities at rest
+        q_aa, q_yy, q_sum = quadratic_forces(model, N, lambda q: w_of_q(cmap, q, pose.a),
+                                             lambda q: w_jacobian(cmap, q, N.shape[1]), (ra, ry, ra + ry))
+    y0 = _equilibrium_outputs(model, lin.outputs)
+    bridge = model.parts["bridge"]
+    centre = np.mean([np.asarray(mbs.GetMarkerOutput(bridge.add_marker(mbs, side, rotation=bridge.rotation.T),
+                                                     exu.OutputVariableType.Position), float)
+                      for side in ("left", "right")], axis=0)[1:3]
+    w0 = w_of_q(cmap, q_abs, pose.a)
     return PoseIdentification(pose=pose, M=0.5 * (M + M.T), K=K, D=0.5 * (D + D.T), B=B, C_q=Cq, C_v=Cv, w0=w0,
                               u0=np.asarray(model.holding_torques, float).copy(), y0=y0, outputs=tuple(lin.outputs),
                               inputs=tuple(lin.inputs), rigid_y=ry, rigid_a=ra, cond_V=cond, names=cmap.names,
-                              axis_centre=centre)
+                              axis_centre=centre, Q_AA=q_aa, Q_AY=q_sum - q_aa - q_yy)

@@ -28,8 +28,13 @@ One loop over the plant steps (``substeps`` per current cycle); per step, with t
 5. ``x+ = [E; 0] + Phi (x - [E; 0]) + Gamma_u (u - u0) + Gamma_f F + g_h`` with the sampled
    matrices blended between the two nearest nodes of the pose table, and ``g_h`` the response to
    the velocity-quadratic forces (centripetal, Coriolis) of the pose-dependent mass matrix,
-   ``h = M'(A) w' A' - 1/2 e_A w'^T M'(A) w'``; matrices, blend and ``g_h`` are renewed every
-   ``update_every`` steps.
+   ``h = M'(A) w' A' - 1/2 e_A w'^T M'(A) w'``, and to the rigid motions' velocity-quadratic
+   forces that ``M(A)`` does not hold (it changes with A, not with the deformation), measured on
+   the Exudyn machine: ``Q_AA(A) A'^2 + Q_AY(A) A' Y'`` less the same velocities' ``-h``
+   (:meth:`~.tables.KernelTables.rigid_quadratic_correction`; ``A'``, ``Y'`` the rates of the
+   bridge angle and the slide's y in ``w``): the centrifugal load of the turning bridge on its
+   deformation, and no force of ``A' Y'`` on the bridge's modes; matrices, blend and ``g_h`` are
+   renewed every ``update_every`` steps.
 
 The products (:func:`feeddrive._util.compiled.matvec`) sum in the order that vectorises (numba
 ``fastmath`` reassociation and fused multiply-adds only): the results differ from a BLAS product
@@ -79,10 +84,14 @@ CHANNEL_STIFFNESS = 2
 #: but its constant term (rows (b, r)), ``r_y``, ``r_a`` the rigid motions, ``CH_kind``, ``CH_par``
 #: the channels (their kinds, four parameters each: of a friction channel ``F_c``, the bristle's
 #: stiffness and damping and a constant force), ``LAW_Y``, ``LAW_K`` the screw stiffness law,
-#: ``coriolis``, ``i_bridge``.
+#: ``coriolis``, ``QV_c`` the series of the rigid motions' velocity-quadratic forces beyond those of
+#: ``M(A)`` (rows (b, [A'^2, A' Y'], r):
+#: :meth:`~.tables.KernelTables.rigid_quadratic_correction`), ``i_bridge``, ``i_slide_y`` the
+#: indices of the bridge angle and the slide's y in ``w``.
 FastTables = namedtuple("FastTables", ("H", "periodic", "a0", "da", "n_nodes", "y_lo", "y_hi", "a_lo", "a_hi",
                                        "y_ref", "update_every", "PHI", "GU", "GF", "GQ", "E_c", "U0_c", "MPR", "r_y",
-                                       "r_a", "CH_kind", "CH_par", "LAW_Y", "LAW_K", "coriolis", "i_bridge"))
+                                       "r_a", "CH_kind", "CH_par", "LAW_Y", "LAW_K", "coriolis", "QV_c", "i_bridge",
+                                       "i_slide_y"))
 
 #: The sensor rows of a run (:meth:`~.tables.KernelTables.kernel_rows`): ``S`` and ``s_off`` in
 #: three blocks, rows ``[0, n_step)`` every step (pose Y, pose A first), ``[n_step, n_tick)`` at the
@@ -319,6 +328,15 @@ def _loop(n_steps, substeps, out_every, Tc, T, R, b, W, order, OUT, U, X, INFO2)
                 for r in range(nw):
                     hv[r] = -mv[r] * wa  # generalised force -h
                 hv[T.i_bridge] += 0.5 * quad
+                # the rigid motions' forces that M(A) does not hold (centrifugal load of the
+                # bridge's deformation; the A' Y' term on its modes cancelled)
+                QV = T.QV_c
+                wy = x[nw + T.i_slide_y]
+                for q in range(nbasis):
+                    caa = bas[q] * wa * wa
+                    cay = bas[q] * wa * wy
+                    for r in range(nw):
+                        hv[r] += caa * QV[q, 0, r] + cay * QV[q, 1, r]
                 _mv(GQ[i0], hv, gh0, 0, nx)
                 _mv(GQ[i1], hv, gh1, 0, nx)
                 for r in range(nx):

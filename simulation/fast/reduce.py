@@ -123,6 +123,8 @@ def reduce_pose_data(data: dict, red: ModalReduction) -> dict:
     for k in ("M", "K", "D"):
         out[k] = np.einsum("wi,nwv,vj->nij", T, data[k], T)
     out["B"] = np.einsum("wi,nwd->nid", T, data["B"])
+    for k in ("Q_AA", "Q_AY"):   # generalised forces
+        out[k] = data[k] @ T
     out["C_q"] = data["C_q"] @ T
     out["C_v"] = data["C_v"] @ T
     out["w0"] = data["w0"] @ T

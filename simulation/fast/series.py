@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-__all__ = ["trig_basis", "fit_trig", "trig_value", "zoh_sampled"]
+__all__ = ["trig_basis", "fit_trig", "trig_value", "trig_derivative", "zoh_sampled"]
 
 
 def trig_basis(a, harmonics: int) -> np.ndarray:
@@ -31,6 +31,17 @@ def trig_value(coef, a) -> np.ndarray:
     """Value of a series ``coef`` (2H+1, ...) at one angle ``a``."""
     H = (coef.shape[0] - 1) // 2
     return np.tensordot(trig_basis(a, H)[0], coef, axes=1)
+
+
+def trig_derivative(coef) -> np.ndarray:
+    """The series of the derivative with respect to A of the series ``coef`` (2H+1, ...):
+    ``d/dA (c_k cos kA + s_k sin kA) = k s_k cos kA - k c_k sin kA``."""
+    coef = np.asarray(coef, float)
+    out = np.zeros_like(coef)
+    for k in range(1, (coef.shape[0] - 1) // 2 + 1):
+        out[2 * k - 1] = k * coef[2 * k]
+        out[2 * k] = -k * coef[2 * k - 1]
+    return out
 
 
 def zoh_sampled(M, K, D, Bu, h):

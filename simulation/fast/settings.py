@@ -42,6 +42,13 @@ class FastSettings:
         0.08 % at 8 (``bench/bench_fast_fidelity.py``); each renewal costs about three plant steps.
     coriolis : bool
         Include the velocity-quadratic forces of ``M(A)``.
+    rigid_quadratic : bool
+        With ``coriolis``: include the velocity-quadratic forces of the axes' rigid motions that
+        ``M(A)`` does not hold, measured on the Exudyn machine (:mod:`.quadratic`): the centrifugal
+        load of the turning bridge on its deformation, and the cancellation of the force of a Y
+        rate with an A rate on the bridge's modes. Without them, ``poly_structural``'s WCP
+        dynamic RMS deviation on the joint move Y 0.2 -> 0.35 m with A 60 -> 100 deg is 19 %
+        below converged Exudyn (``bench/bench_fast_fidelity.py table``).
     backlash : bool
         Gear dead band per mesh (``a_axis.backlash``).
     guide_coulomb, guide_presliding_range, guide_presliding_damping : float or None
@@ -75,6 +82,7 @@ class FastSettings:
     substeps: int = 1
     update_every: int = 16
     coriolis: bool = True
+    rigid_quadratic: bool = True
     backlash: bool = True
     guide_coulomb: float | None = None
     guide_presliding_range: float | None = None

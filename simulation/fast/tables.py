@@ -11,7 +11,7 @@ import numpy as np
 from ...config.pose import Pose
 from ..._util.build_lock import exclusive_entry
 from .cache import derived_file, load_derived, store_derived
-from .series import trig_basis, zoh_sampled
+from .series import trig_basis, trig_derivative, zoh_sampled
 
 __all__ = ["KernelTables"]
 
@@ -71,7 +71,8 @@ class KernelTables:
         s = self.settings
         backlash = s.backlash if backlash is None else bool(backlash)
         if self._tables is not None and self._tables["backlash"] == backlash \
-                and self._tables["screw_stiffness"] == s.screw_stiffness:
+                and self._tables["screw_stiffness"] == s.screw_stiffness \
+                and self._tables["rigid_quadratic"] == s.rigid_quadratic:
             return self._tables
         CH_row, CH_off, CH_kind, CH_par, ch_names = self._channels(backlash)
         h = self.machine.sampling.current_cycle / s.substeps
@@ -116,8 +117,10 @@ class KernelTables:
                                      f"(effective mass {min_mass[j]:.3g}); raise the pre-sliding range or the "
                                      "substeps")
         c = self.coef
+        i_y = self.names.index("slide:y")
         self._tables = {
-            "backlash": backlash, "screw_stiffness": s.screw_stiffness, "H": s.harmonics,
+            "backlash": backlash, "screw_stiffness": s.screw_stiffness, "rigid_quadratic": s.rigid_quadratic,
+            "H": s.harmonics,
             "periodic": self.a_range is None, "a0": float(nodes[0]), "da": float(nodes[1] - nodes[0]),
             "n_nodes": len(nodes), "y_ref": self.y_ref, "update_every": s.update_every,
             "PHI": np.ascontiguousarray(PHI), "GU": np.ascontiguousarray(GU), "GF": np.ascontiguousarray(GF),
@@ -127,9 +130,37 @@ class KernelTables:
             "r_y": self.rigid_y.copy(), "r_a": self.rigid_a.copy(), "P_pose": np.ascontiguousarray(c["P_pose"]),
             "p_off": c["p_off"].copy(), "CH_row": np.ascontiguousarray(CH_row), "CH_off": CH_off, "CH_kind": CH_kind,
             "CH_par": np.ascontiguousarray(CH_par), "LAW_Y": law_y, "LAW_K": law_k, "channel_names": ch_names,
-            "coriolis": s.coriolis,
-            "i_bridge": int(np.argmax(self.rigid_a)), "step": h}
+            "coriolis": s.coriolis, "QV_c": np.ascontiguousarray(self.rigid_quadratic_correction(s.rigid_quadratic)),
+            "i_bridge": int(np.argmax(self.rigid_a)), "i_slide_y": i_y, "step": h}
         return self._tables
+
+    def rigid_quadratic_correction(self, on: bool = True) -> np.ndarray:
+        """The series (2H+1, 2, n_w) of the velocity-quadratic generalised forces of the axes'
+        rigid motions that the forces of ``M(A)`` (:mod:`.kernel`, ``h``) do not hold: per unit A
+        rate squared (``[:, 0]``) and per unit A rate times unit Y rate (``[:, 1]``), the identified
+        forces of the Exudyn machine (``Q_AA``, ``Q_AY``, :mod:`.quadratic`) less the same
+        velocities' ``-h``. ``M(A)`` holds the mass matrix's change with A only, not with the
+        deformation: so it misses the centrifugal load of the turning bridge on its deformation
+        (``-1/2 dM_AA/dq A'^2``) and holds a force on the bridge's modes of a Y rate with an A rate
+        (``dM_qY/dA A' Y'``) without the term that cancels it in the kinetic energy
+        (``-dM_AY/dq A' Y'``). Zero if not ``on``."""
+        c = self.coef
+        nb, nw = c["M"].shape[0], len(self.names)
+        out = np.zeros((nb, 2, nw))
+        if not on:
+            return out
+        dM = trig_derivative(0.5 * (c["M"] + c["M"].transpose(0, 2, 1)))
+        ra, ry = self.rigid_a, self.rigid_y
+        ib = int(np.argmax(ra))
+        for b in range(nb):
+            # -h of w' = r_A A' + r_Y Y' (kernel): M' w' A' less 1/2 e_A w'^T M' w', per A'^2 and A' Y'
+            h_aa = -dM[b] @ ra
+            h_aa[ib] += 0.5 * ra @ dM[b] @ ra
+            h_ay = -dM[b] @ ry
+            h_ay[ib] += ra @ dM[b] @ ry
+            out[b, 0] = c["Q_AA"][b] - h_aa
+            out[b, 1] = c["Q_AY"][b] - h_ay
+        return out
 
     def _stiffness_law(self):
         """The screw stiffness law as arrays (Y m ascending, k N/m); the identified constant without one."""
@@ -263,7 +294,8 @@ class KernelTables:
                           PHI=t["PHI"], GU=t["GU"], GF=t["GF"], GQ=t["GQ"], E_c=t["E_c"], U0_c=t["U0_c"],
                           MPR=np.ascontiguousarray(MP[1:].reshape(-1, MP.shape[2])), r_y=t["r_y"], r_a=t["r_a"],
                           CH_kind=t["CH_kind"], CH_par=t["CH_par"], LAW_Y=t["LAW_Y"], LAW_K=t["LAW_K"],
-                          coriolis=bool(t["coriolis"]), i_bridge=int(t["i_bridge"]))
+                          coriolis=bool(t["coriolis"]), QV_c=t["QV_c"], i_bridge=int(t["i_bridge"]),
+                          i_slide_y=int(t["i_slide_y"]))
 
     def _kernel_signals(self, OUT, start: Pose) -> dict:
         """The signals of the loop's outputs ``OUT`` (a row per stored signal), as :meth:`_signals`."""
