@@ -4,6 +4,7 @@
                   [--moves default,issue,a_fast,y_high,y_down] [--variants scurve_standard,poly_exact,poly_structural]
                   [--substeps 1,2] [--newton full]
     PYTHONPATH=.. python bench/bench_fast_fidelity.py table [--machines ...] [--moves ...] [--out results/fast_fidelity]
+                  [--fast-settings '{"rigid_quadratic": false}']
     PYTHONPATH=.. python bench/bench_fast_fidelity.py newton [--machine reference] [--move default]
     PYTHONPATH=.. python bench/bench_fast_fidelity.py poses [--machine reference] [--ys 0,0.2,0.4,0.6] [--a-step 20]
 
@@ -28,7 +29,10 @@ RMS following error of Y, A and the WCP's dynamic deviation, residual vibration 
 deviation from the converged reference in % of the reference's figure, and where the figure is
 small the allowance of 0.2 % of the s-curve's figure (``table.csv``, ``table.json``); per move and
 variant first the largest difference of the two following-error traces of Y and A up to 10 ms
-before the planned end of the move (while the axes move), in % of the reference's peak.
+before the planned end of the move (while the axes move), in % of the reference's peak, and of
+the WCP's dynamic deviation vectors (nm); ``--fast-settings`` (JSON) runs the fast engine with
+other settings, e.g. ``'{"rigid_quadratic": false}'`` without the rigid motions'
+velocity-quadratic forces that its mass matrix does not hold.
 
 ``newton``: one move's reference figures with modified and with full Newton at the same step.
 
@@ -326,7 +330,8 @@ def deviation_rows(names, moves, variants=VARIANTS, levels=(1, 2), newton="full"
                 fr, ff = figures_of(refs[vn], machine), figures_of(fast, machine)
                 log(f"{name}/{move}/{vn}: the traces up to 10 ms before the planned end, largest |fast - reference| in % of "
                     "the reference's peak: " + ", ".join(
-                        f"{ax} {100 * trace_deviation(refs[vn], fast, ax):.3f}" for ax in ("Y", "A")))
+                        f"{ax} {100 * trace_deviation(refs[vn], fast, ax):.3f}" for ax in ("Y", "A"))
+                    + f"; of the WCP's dynamic deviation (y, z) {1e9 * wcp_trace_deviation(refs[vn], fast):.1f} nm")
                 for _, _, label in FIGURES:
                     allowance = 0.002 * fs[label] if fs is not None else 0.0
                     dev = ff[label] - fr[label]
@@ -348,6 +353,16 @@ def trace_deviation(ref, fast, axis: str, before_end: float = 0.01) -> float:
     n = min(er.size, ef.size)
     before = ref.t[:n] <= ref.t_E - before_end
     return float(np.max(np.abs(er[:n] - ef[:n])[before]) / np.max(np.abs(er)))
+
+
+def wcp_trace_deviation(ref, fast, before_end: float = 0.01) -> float:
+    """The largest length of the difference of the fast engine's WCP dynamic deviation vector
+    (global y, z: the deviation from the nominal path less the static one) from the reference's,
+    up to ``before_end`` seconds before the planned end of the move, m."""
+    n = min(ref.t.size, fast.t.size)
+    d = (fast.wcp_error - fast.wcp_static)[:n] - (ref.wcp_error - ref.wcp_static)[:n]
+    before = ref.t[:n] <= ref.t_E - before_end
+    return float(np.max(np.hypot(d[before, 0], d[before, 1])))
 
 
 def print_table(rows) -> None:
@@ -373,9 +388,29 @@ def print_table(rows) -> None:
 def cmd_table(args) -> None:
     load0 = os.getloadavg()
     rows = deviation_rows(args.machines.split(","), args.moves.split(","), args.variants.split(","),
-                          [int(v) for v in args.substeps.split(",")], args.newton)
+                          [int(v) for v in args.substeps.split(",")], args.newton,
+                          fast_settings=_fast_settings(args.fast_settings))
     print_table(rows)
     write_rows(Path(args.out), "table", rows, {"load": {"start": load0, "end": os.getloadavg()}})
+
+
+def _fast_settings(text: str | None) -> dict | None:
+    """``--fast-settings``: a JSON object of :class:`~feeddrive.simulation.fast.settings.FastSettings` fields."""
+    import json
+    from dataclasses import fields
+
+    from feeddrive.simulation.fast.settings import FastSettings
+
+    if not text:
+        return None
+    try:
+        value = json.loads(text)
+    except ValueError as exc:
+        raise SystemExit(f"--fast-settings: expected a JSON object, got {text!r} ({exc})") from None
+    known = {f.name for f in fields(FastSettings)}
+    if not isinstance(value, dict) or set(value) - known:
+        raise SystemExit(f"--fast-settings: expected a JSON object of the fields {sorted(known)}, got {text!r}")
+    return value
 
 
 def write_rows(out: Path, name: str, rows, extra: dict) -> None:
@@ -455,6 +490,8 @@ def main(argv=None) -> None:
         p.add_argument("--newton", default="full", choices=tuple(NEWTON))
         if name == "table":
             p.add_argument("--out", default=str(OUT))
+            p.add_argument("--fast-settings", default=None,
+                           help='the fast engine\'s settings as JSON, e.g. \'{"rigid_quadratic": false}\'')
     p = sub.add_parser("newton")
     p.add_argument("--machine", default="reference")
     p.add_argument("--move", default="default")

@@ -43,7 +43,15 @@ eccentric bridge, its pose-dependent static deflection); the mass matrix ``M(A)`
 y''-A coupling ``m_L e cos A``, and its derivative gives the velocity-quadratic forces
 ``h = M'(A) w' A' - 1/2 e_A w'^T M'(A) w'`` (centripetal ``-m_L e sin A A'^2`` on Y among them)
 -- the structure of the lumped model's ``T = m_L (y'^2 + 2 e cos A y' A' + e^2 A'^2)/2``,
-``V = m_L g e sin A``, with the coefficients of the Exudyn model.
+``V = m_L g e sin A``, with the coefficients of the Exudyn model. ``M(A)`` changes with A only,
+not with the deformation, so ``h`` misses the centrifugal load of the turning bridge (and its
+workpiece) on its own deformation, ``-1/2 dM_AA/dq A'^2``, and holds a force ``dM_qY/dA A' Y'``
+on the bridge's modes without ``-dM_AY/dq A' Y'``, which cancels it (a translating frame has no
+Coriolis force): the identification measures the rigid motions' velocity-quadratic forces on the
+Exudyn machine at every pose (:mod:`.quadratic`, ``Q_AA`` per A'^2, ``Q_AY`` per A' Y'), and the
+loop adds what ``h`` does not hold of them (``rigid_quadratic``). On the joint move Y 0.2 -> 0.35 m
+with A 60 -> 100 deg the two bend the bridge by up to 0.18 um at the workpiece point, 19 % of
+``poly_structural``'s WCP dynamic RMS deviation (``bench/bench_fast_fidelity.py table``).
 
 *Integrator*: per plant step (one current cycle, or ``substeps`` per cycle) the mechanics is the
 linearisation at the present pose with the torques held, sampled exactly (ZOH):
