@@ -50,8 +50,10 @@ on the bridge's modes without ``-dM_AY/dq A' Y'``, which cancels it (a translati
 Coriolis force): the identification measures the rigid motions' velocity-quadratic forces on the
 Exudyn machine at every pose (:mod:`.quadratic`, ``Q_AA`` per A'^2, ``Q_AY`` per A' Y'), and the
 loop adds what ``h`` does not hold of them (``rigid_quadratic``). On the joint move Y 0.2 -> 0.35 m
-with A 60 -> 100 deg the two bend the bridge by up to 0.18 um at the workpiece point, 19 % of
-``poly_structural``'s WCP dynamic RMS deviation (``bench/bench_fast_fidelity.py table``).
+with A 60 -> 100 deg of the reference machine they move the workpiece point by up to 0.18 um:
+without them ``poly_structural``'s WCP dynamic RMS deviation is 19.5 % below converged Exudyn,
+with them 0.19 % (``bench/bench_fast_fidelity.py table --machines reference --moves issue``, with
+and without ``--fast-settings '{"rigid_quadratic": false}'``).
 
 *Integrator*: per plant step (one current cycle, or ``substeps`` per cycle) the mechanics is the
 linearisation at the present pose with the torques held, sampled exactly (ZOH):

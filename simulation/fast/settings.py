@@ -47,8 +47,9 @@ class FastSettings:
         ``M(A)`` does not hold, measured on the Exudyn machine (:mod:`.quadratic`): the centrifugal
         load of the turning bridge on its deformation, and the cancellation of the force of a Y
         rate with an A rate on the bridge's modes. Without them, ``poly_structural``'s WCP
-        dynamic RMS deviation on the joint move Y 0.2 -> 0.35 m with A 60 -> 100 deg is 19 %
-        below converged Exudyn (``bench/bench_fast_fidelity.py table``).
+        dynamic RMS deviation on the joint move Y 0.2 -> 0.35 m with A 60 -> 100 deg is 19.5 %
+        below converged Exudyn, with them 0.19 % (``bench/bench_fast_fidelity.py table
+        --machines reference --moves issue [--fast-settings '{"rigid_quadratic": false}']``).
     backlash : bool
         Gear dead band per mesh (``a_axis.backlash``).
     guide_coulomb, guide_presliding_range, guide_presliding_damping : float or None
