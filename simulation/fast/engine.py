@@ -43,7 +43,17 @@ eccentric bridge, its pose-dependent static deflection); the mass matrix ``M(A)`
 y''-A coupling ``m_L e cos A``, and its derivative gives the velocity-quadratic forces
 ``h = M'(A) w' A' - 1/2 e_A w'^T M'(A) w'`` (centripetal ``-m_L e sin A A'^2`` on Y among them)
 -- the structure of the lumped model's ``T = m_L (y'^2 + 2 e cos A y' A' + e^2 A'^2)/2``,
-``V = m_L g e sin A``, with the coefficients of the Exudyn model.
+``V = m_L g e sin A``, with the coefficients of the Exudyn model. ``M(A)`` changes with A only,
+not with the deformation, so ``h`` misses the centrifugal load of the turning bridge (and its
+workpiece) on its own deformation, ``-1/2 dM_AA/dq A'^2``, and holds a force ``dM_qY/dA A' Y'``
+on the bridge's modes without ``-dM_AY/dq A' Y'``, which cancels it (a translating frame has no
+Coriolis force): the identification measures the rigid motions' velocity-quadratic forces on the
+Exudyn machine at every pose (:mod:`.quadratic`, ``Q_AA`` per A'^2, ``Q_AY`` per A' Y'), and the
+loop adds what ``h`` does not hold of them (``rigid_quadratic``). On the joint move Y 0.2 -> 0.35 m
+with A 60 -> 100 deg of the reference machine they move the workpiece point by up to 0.18 um:
+without them ``poly_structural``'s WCP dynamic RMS deviation is 19.5 % below converged Exudyn,
+with them 0.19 % (``bench/bench_fast_fidelity.py table --machines reference --moves issue``, with
+and without ``--fast-settings '{"rigid_quadratic": false}'``).
 
 *Integrator*: per plant step (one current cycle, or ``substeps`` per cycle) the mechanics is the
 linearisation at the present pose with the torques held, sampled exactly (ZOH):
@@ -194,7 +204,8 @@ class FastMachine(KernelTables):
         rho_a = np.mean(data["C_q"] @ ra, axis=0)
         rho_a[[i for i, n in enumerate(info["outputs"]) if n.startswith(("wcp", "tcp_wcp"))]] = 0.0
         rho_y = Cq0 @ ry
-        coef = {k: fit_trig(grid, data[k], H) for k in ("M", "K", "D", "B", "C_q", "C_v", "u0", "axis_centre")}
+        coef = {k: fit_trig(grid, data[k], H)
+                for k in ("M", "K", "D", "B", "C_q", "C_v", "u0", "axis_centre", "Q_AA", "Q_AY")}
         coef["E"] = fit_trig(grid, data["w0"] - np.outer(grid, ra), H)
         coef["y0"] = fit_trig(grid, data["y0"] - np.outer(grid, rho_a), H)
         coef["rho_a"], coef["rho_y"] = rho_a, rho_y
