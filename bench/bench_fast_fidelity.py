@@ -274,8 +274,10 @@ def reference_move(machine_name, move, variant, levels=(1, 2), newton="full", co
         return None
 
 
-def fast_move(machine_name, move, variant, fast_settings=None):
-    """The move through the fast engine (its start model, its static path, the package's planning)."""
+def fast_move(machine_name, move, variant, fast_settings=None, error_estimate="off", timing=None):
+    """The move through the fast engine (its start model, its static path, the package's planning),
+    with the engine's ``error_estimate`` (:mod:`feeddrive.simulation.moves.estimate`); ``timing``
+    (a dict): its ``"cpu"`` set to the CPU time of :func:`simulate_move` alone."""
     from feeddrive.mbs_models.assembly import build_machine
     from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, simulate_move
 
@@ -284,8 +286,13 @@ def fast_move(machine_name, move, variant, fast_settings=None):
     scenario = MOVES[move][2]
     model = build_machine(machine, start_pose(move), model="flexible")
     opts = {"fast_settings": dict(fast_settings)} if fast_settings else None
-    return simulate_move(machine, model, plan, scenario, FEEDFORWARD_VARIANTS[variant], t_settle=T_SETTLE,
-                         sample_time=SAMPLE_TIME, axis_centre=model.rest_axis_centre, engine="fast", simulation=opts)
+    c0 = time.process_time()
+    run = simulate_move(machine, model, plan, scenario, FEEDFORWARD_VARIANTS[variant], t_settle=T_SETTLE,
+                        sample_time=SAMPLE_TIME, axis_centre=model.rest_axis_centre, engine="fast", simulation=opts,
+                        error_estimate=error_estimate)
+    if timing is not None:
+        timing["cpu"] = time.process_time() - c0
+    return run
 
 
 def figures_of(run, machine) -> dict:
@@ -378,6 +385,144 @@ def cmd_table(args) -> None:
     write_rows(Path(args.out), "table", rows, {"load": {"start": load0, "end": os.getloadavg()}})
 
 
+#: the estimate's column of a figure's metric field
+_EST_KEY = {"peak_following_error": "peak", "rms_following_error": "rms", "residual_amplitude": "residual"}
+
+
+def estimates_of(run, machine) -> tuple[dict, dict]:
+    """The fast engine's estimated error of each figure of ``run`` (:data:`FIGURES`; signed, SI)
+    and whether it is flagged."""
+    from feeddrive.analysis.metrics import tolerance_for
+
+    rows = run.metrics(machine, {"Y": tolerance_for("Y"), "A": tolerance_for("A")}, axes=("Y", "A", "WCP_dynamic"))
+    by = {r["axis"]: r for r in rows}
+    est = {label: float(by[ax][f"estimated_error_{_EST_KEY[fld]}"]) for ax, fld, label in FIGURES}
+    flag = {label: fld in by[ax]["error_flag"].split(";") for ax, fld, label in FIGURES}
+    return est, flag
+
+
+def _perturbed(kind: str):
+    """The plant tables of a candidate estimate (``cmd_estimate --candidates``): the Coulomb
+    thresholds of the friction channels 1e-3 up (``friction``), the sampled matrices ``Phi - I``,
+    ``Gamma`` scaled by 1 + the largest cell error of the validity check (``model``, set per
+    machine), the blend and velocity-quadratic renewal every 4 steps (``update4``)."""
+    from feeddrive.simulation.fast.kernel import CHANNEL_FRICTION
+
+    def plant(t, eps=None):
+        if kind == "friction":
+            par = t.CH_par.copy()
+            par[t.CH_kind == CHANNEL_FRICTION, 0] *= 1.0 + 1e-3
+            return t._replace(CH_par=par)
+        if kind == "update4":
+            return t._replace(update_every=4)
+        eye = np.eye(t.PHI.shape[1])
+        return t._replace(PHI=np.ascontiguousarray(eye + (t.PHI - eye) * (1 + eps)),
+                          GU=np.ascontiguousarray(t.GU * (1 + eps)), GF=np.ascontiguousarray(t.GF * (1 + eps)))
+    return plant
+
+
+@contextlib.contextmanager
+def plant_changed(kind: str):
+    """Every fast-engine run inside with the plant tables of candidate ``kind`` (:func:`_perturbed`)."""
+    from feeddrive.simulation.fast.engine import FastMachine
+
+    original = FastMachine.simulate
+    change = _perturbed(kind)
+
+    def simulate(self, bank, t_end, start=None, backlash=None, output_step=None, plant=None):
+        eps = max(self.validity["cell_error"])
+        return original(self, bank, t_end, start=start, backlash=backlash, output_step=output_step,
+                        plant=lambda t: change(t, eps))
+    FastMachine.simulate = simulate
+    try:
+        yield
+    finally:
+        FastMachine.simulate = original
+
+
+#: the candidate estimates beside the chosen one (``estimate --candidates``)
+CANDIDATES = ("friction", "model", "update4")
+
+
+def score(rows, key: str) -> dict:
+    """The three shares of an estimate column ``key`` of the ``estimate`` rows: of the figures whose
+    true deviation exceeds 0.5 % of the reference, the share whose estimate is 0.5-2x of it; of the
+    figures within the tolerance, the share flagged; and the counts."""
+    big = [r for r in rows if abs(r["deviation_pct"]) > 0.5]
+    hit = [r for r in big if 0.5 <= abs(r[key]) / abs(r["deviation"]) <= 2.0]
+    inside = [r for r in rows if r["within"]]
+    flag = key.replace("estimate", "flag")
+    flagged = [r for r in inside if r[flag]]
+    return {"above_0.5pct": len(big), "estimate_in_0.5_2x": len(hit), "share_in_0.5_2x": len(hit) / max(len(big), 1),
+            "within": len(inside), "flagged_within": len(flagged), "share_flagged_within": len(flagged) / max(len(inside), 1)}
+
+
+def cmd_estimate(args) -> None:
+    """The fast engine's error estimate against the true deviation (module docstring)."""
+    from feeddrive.simulation.moves.estimate import ALLOWANCE_SHARE, ErrorEstimate
+
+    load0, c_all = os.getloadavg(), time.process_time()
+    tol = float(args.tolerance)
+    rows, costs = [], []
+    for name in args.machines.split(","):
+        machine = machine_of(name)
+        for move in args.moves.split(","):
+            refs = {vn: reference_move(name, move, vn, log=print) for vn in VARIANTS}
+            if any(r is None for r in refs.values()):
+                continue
+            fast_move(name, move, "scurve_standard")            # the identification, out of the timing
+            s_fast = figures_of(fast_move(name, move, "scurve_standard"), machine)
+            s_ref = figures_of(refs["scurve_standard"], machine)
+            allowance = {(ax, fld): ALLOWANCE_SHARE * s_fast[label] for ax, fld, label in FIGURES}
+            for vn in VARIANTS:
+                t_off, t_mark = {}, {}
+                fast_move(name, move, vn, error_estimate=ErrorEstimate("mark", tol, allowance), timing=t_mark)
+                run = fast_move(name, move, vn, error_estimate=ErrorEstimate("mark", tol, allowance), timing=t_mark)
+                plain = fast_move(name, move, vn, timing=t_off)
+                costs.append({"case": f"{name}/{move}/{vn}", "cpu_off": t_off["cpu"], "cpu_mark": t_mark["cpu"],
+                              "loop": plain.cpu_time})
+                fr, ff = figures_of(refs[vn], machine), figures_of(run, machine)
+                est, flag = estimates_of(run, machine)
+                cand = {}
+                for kind in (CANDIDATES if args.candidates else ()):
+                    with plant_changed(kind):
+                        fc = figures_of(fast_move(name, move, vn), machine)
+                    cand[kind] = {k: abs(fc[k] - ff[k]) for k in ff}
+                for _, _, label in FIGURES:
+                    dev = ff[label] - fr[label]
+                    lim = max(tol * abs(ff[label]), ALLOWANCE_SHARE * s_fast[label])
+                    row = {"machine": name, "move": move, "variant": vn, "figure": label, "reference": fr[label],
+                           "fast": ff[label], "deviation": dev, "deviation_pct": 100 * dev / abs(fr[label]),
+                           "estimate": est[label], "estimate_pct": 100 * est[label] / abs(fr[label]),
+                           "ratio": est[label] / dev if dev else math.inf, "flag": flag[label],
+                           "within": abs(dev) <= max(0.02 * abs(fr[label]), ALLOWANCE_SHARE * abs(s_ref[label]))}
+                    for kind, c in cand.items():
+                        row[f"estimate_{kind}"] = c[label]
+                        row[f"flag_{kind}"] = c[label] > lim
+                    rows.append(row)
+                    print(f"{name:9s} {move:7s} {vn:16s} {label:13s} true {row['deviation_pct']:+8.3f} % estimate "
+                          f"{row['estimate_pct']:+8.3f} % ratio {row['ratio']:+7.2f} {'FLAG' if flag[label] else '    '}"
+                          f"{'' if row['within'] else ' (outside tolerance)'}", flush=True)
+    summary = {"estimate": score(rows, "estimate")}
+    for kind in (CANDIDATES if args.candidates else ()):
+        summary[kind] = score(rows, f"estimate_{kind}")
+    late = costs[1:] if len(costs) > 1 else costs
+    share = [(c["cpu_mark"] - c["cpu_off"]) / c["cpu_off"] for c in late]
+    share_loop = [(c["cpu_mark"] - c["cpu_off"]) / c["loop"] for c in late]
+    summary["cost"] = {"median_share_of_case": float(np.median(share)), "max_share_of_case": float(np.max(share)),
+                       "median_share_of_loop": float(np.median(share_loop)), "cases": costs}
+    for k, v in summary.items():
+        if k != "cost":
+            print(f"{k:9s}: {v['estimate_in_0.5_2x']}/{v['above_0.5pct']} figures above 0.5 % with the estimate in "
+                  f"0.5-2x ({100 * v['share_in_0.5_2x']:.0f} %); {v['flagged_within']}/{v['within']} figures within "
+                  f"tolerance flagged ({100 * v['share_flagged_within']:.1f} %)")
+    c = summary["cost"]
+    print(f"cost of the estimate: median {100 * c['median_share_of_case']:.0f} % (max {100 * c['max_share_of_case']:.0f} %) "
+          f"of a case's simulate_move CPU, {100 * c['median_share_of_loop']:.0f} % of its compiled loop; "
+          f"CPU {time.process_time() - c_all:.0f} s, load {load0[0]:.2f} -> {os.getloadavg()[0]:.2f}")
+    write_rows(Path(args.out), "estimate", rows, {"summary": summary, "load": {"start": load0, "end": os.getloadavg()}})
+
+
 def write_rows(out: Path, name: str, rows, extra: dict) -> None:
     """``rows`` (dicts of one set of keys) to ``out/<name>.csv`` and, with ``extra``, ``out/<name>.json``."""
     out.mkdir(parents=True, exist_ok=True)
@@ -455,6 +600,12 @@ def main(argv=None) -> None:
         p.add_argument("--newton", default="full", choices=tuple(NEWTON))
         if name == "table":
             p.add_argument("--out", default=str(OUT))
+    p = sub.add_parser("estimate")
+    p.add_argument("--machines", default=",".join(MACHINES))
+    p.add_argument("--moves", default=",".join(MOVES))
+    p.add_argument("--tolerance", default="0.02", help="the estimate's tolerance, share of the figure")
+    p.add_argument("--candidates", action="store_true", help="also the candidate estimates of CANDIDATES")
+    p.add_argument("--out", default=str(OUT))
     p = sub.add_parser("newton")
     p.add_argument("--machine", default="reference")
     p.add_argument("--move", default="default")
@@ -467,7 +618,8 @@ def main(argv=None) -> None:
     p.add_argument("--variants", default=",".join(VARIANTS))
     p.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
-    {"reference": cmd_reference, "table": cmd_table, "newton": cmd_newton, "poses": cmd_poses}[args.cmd](args)
+    {"reference": cmd_reference, "table": cmd_table, "newton": cmd_newton, "poses": cmd_poses,
+     "estimate": cmd_estimate}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -5,13 +5,17 @@
                    [--t-settle S] [--t-pre S] [--t-T S] [--scenarios joint,a_only,y_only]
                    [--feedforwards scurve_standard,poly_exact]
                    [--substeps N] [--spectral-radius R] [--measured a=FILE ...] [--no-progress]
+                   [--error-estimate off|mark|refine|refuse] [--error-tolerance SHARE]
 
 Simulates rest-to-rest moves of Y and A on the machine model (default rigid; ``--model flexible``
 for the modal bodies) with the s-curve + standard feedforward and the polynomial + exact
 feedforward (the paper's method; ``poly_exact_untimed`` is its untimed ablation), and writes ``positioning.png``, ``metrics.csv``, ``metrics.md``,
 ``traces/*.csv``, ``summary.json`` and ``report.md`` into ``--out`` (see
 :mod:`feeddrive.studies.positioning`). A run that fails (diverges, trips the synchronism
-supervision) is reported in the summary and the report, and the others are written. Exit codes:
+supervision) is reported in the summary and the report, and the others are written. With
+``--engine fast`` every figure carries the engine's own error estimate (``--error-estimate``,
+default ``mark``: the run again at twice the plant substeps; :mod:`feeddrive.simulation.moves.estimate`),
+a metric above ``--error-tolerance`` flagged in ``metrics.csv``, ``metrics.md`` and the report. Exit codes:
 0 success, 1 an error (one line on stderr), 2 bad arguments, 3 some runs failed. Each simulation
 run shows a progress bar (simulated time, percentage, ETA) on stderr when it is a terminal;
 ``--no-progress``: none.
@@ -105,6 +109,16 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--measured", type=_measured, action="append", default=[], metavar="PANEL=FILE",
                    help="measured trace for a panel of paper Fig. 5 (a joint/Y, b joint/A, c A moves/Y, "
                         "d Y moves/A), time 0 at the move start; repeatable")
+    from ..simulation.moves.estimate import DEFAULT_TOLERANCE, ESTIMATE_MODES
+
+    p.add_argument("--error-estimate", choices=ESTIMATE_MODES, default=None,
+                   help="engine fast: its own error estimate of every figure (the run again at twice the plant "
+                        "substeps): off; mark (default) the figures above the tolerance in metrics.csv, metrics.md and "
+                        "the report; refine: rerun a flagged run at finer steps and report that; refuse: a flagged run "
+                        "fails, naming the metric, its estimate and the tolerance")
+    p.add_argument("--error-tolerance", type=unit_interval, default=None, metavar="SHARE",
+                   help=f"the estimate's tolerance, share of the figure (default {DEFAULT_TOLERANCE:g}; at least 0.2 %% "
+                        "of the s-curve's figure of the same scenario and axis)")
     add_progress_argument(p)
     p.set_defaults(_run=run_move)
     return p
@@ -131,6 +145,14 @@ def run_move(args) -> int:
     if options and args.engine != "exudyn":
         print("feeddrive: error: --spectral-radius and --substeps are options of --engine exudyn", file=sys.stderr)
         return 2
+    if args.engine != "fast" and args.error_estimate not in (None, "off"):
+        print(f"feeddrive: error: --error-estimate {args.error_estimate}: the error estimate is the fast engine's "
+              "(--engine fast)", file=sys.stderr)
+        return 2
+    if args.error_tolerance is not None and not 0 < args.error_tolerance < 1:
+        print(f"feeddrive: error: --error-tolerance {args.error_tolerance:g}: expected a share between 0 and 1 "
+              "(0.02 = 2 %)", file=sys.stderr)
+        return 2
     path = args.machine or reference_machine_path()
     machine = load_machine(path)
     with progress_default(progress_setting(args)):
@@ -139,11 +161,13 @@ def run_move(args) -> int:
             y_move=args.y_move, a_move_deg=args.a_move_deg, scenarios=args.scenarios,
             feedforwards=args.feedforwards, t_T=args.t_T, t_settle=args.t_settle, t_pre=args.t_pre,
             keep_contact=args.keep_contact, measured=dict(args.measured), command=command, machine_file=path,
-            simulation=options)
+            simulation=options, error_estimate=args.error_estimate, error_tolerance=args.error_tolerance)
     print(result)
     print(f"report: {result.files['report.md']}")
     for (sc, vn), msg in result.failed.items():
         print(f"feeddrive: run {sc}/{vn} failed: {one_line(msg)}", file=sys.stderr)
     for line in result.flag_lines():
         print(f"feeddrive: {line}", file=sys.stderr)
+    for line in result.error_lines():
+        print(f"feeddrive: estimated error above the tolerance: {line}", file=sys.stderr)
     return 3 if result.failed or result.flagged else 0

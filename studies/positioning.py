@@ -141,7 +141,8 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
                           command: str | None = None,
                           machine_file: str | os.PathLike | None = None,
                           simulation: Mapping[str, Any] | None = None,
-                          engine: str = "exudyn", keep_contact: bool = False) -> PositioningStudyResult:
+                          engine: str = "exudyn", keep_contact: bool = False, error_estimate: str | None = None,
+                          error_tolerance: float | None = None) -> PositioningStudyResult:
     """Positioning study of paper Fig. 5 (module docstring).
 
     Parameters
@@ -198,6 +199,17 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     keep_contact : bool
         Optimise the default ``t_T`` also so that both meshes of every A main-sub side stay in
         contact (:func:`plan_moves`).
+    error_estimate : {"off", "mark", "refine", "refuse"} or None
+        The fast engine's error estimate of every figure (:mod:`feeddrive.simulation.moves.estimate`:
+        the run again at twice the plant substeps, Richardson's rule); None: ``"mark"`` on the fast
+        engine, ``"off"`` on the others. The metric rows then carry ``estimated_error_peak``,
+        ``estimated_error_rms``, ``estimated_error_residual`` and ``error_flag``; ``"refine"``
+        reports a flagged run at finer steps, ``"refuse"`` lists it among the failed runs with the
+        metric, its estimate and the tolerance.
+    error_tolerance : float or None
+        The estimate's tolerance, share of the figure (default 0.02); its floor is
+        :data:`~feeddrive.simulation.moves.estimate.ALLOWANCE_SHARE` of the s-curve's figure of the
+        same scenario and axis when ``scurve_standard`` is run (it runs first then).
 
     Returns
     -------
@@ -240,6 +252,11 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     if len({v.name for v in variants}) != len(variants):
         raise ValueError("feedforwards: two variants with the same name")
     tol = _tolerances(tolerance)
+    from ..simulation.moves.estimate import DEFAULT_TOLERANCE, error_estimate_of
+
+    estimate = error_estimate_of(error_estimate, engine)
+    estimate = replace(estimate, tolerance=DEFAULT_TOLERANCE if error_tolerance is None
+                       else _finite("error_tolerance", error_tolerance, positive=True))
     s = machine.sampling
     t_settle = _finite("t_settle", t_settle, positive=True)
     if t_settle <= s.setpoint_delay * s.position_cycle + 2 * sample_time:
@@ -267,17 +284,22 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     for sc in scenarios:
         mv = plan.moves(sc)
         static = static_path(machine, model, mv["Y"], mv["A"], engine=engine, simulation=simulation)
-        for v in variants:
+        # with the estimate the s-curve runs first: its figures are the floor of the others' tolerance
+        for v in sorted(variants, key=lambda v: not (estimate.active and v.name == "scurve_standard")):
             try:
                 run = simulate_move(machine, model, plan, sc, v, t_settle=t_settle, sample_time=sample_time,
-                                    axis_centre=centre, engine=engine, simulation=simulation, static=static)
+                                    axis_centre=centre, engine=engine, simulation=simulation, static=static,
+                                    error_estimate=_with_allowance(estimate, runs.get((sc, "scurve_standard")),
+                                                                   machine, tol))
             except (SimulationError, SynchronismError) as exc:
                 # one run that diverges or trips the supervision does not take the others with it
                 failed[(sc, v.name)] = " ".join(str(exc).split())
                 continue
             runs[(sc, v.name)] = run
-            with phase("metrics"):
-                rows.extend(run.metrics(machine, tol, METRIC_AXES))
+        for v in variants:
+            if (sc, v.name) in runs:
+                with phase("metrics"):
+                    rows.extend(runs[(sc, v.name)].metrics(machine, tol, METRIC_AXES))
 
     deviations = {}
     if meas:
@@ -296,11 +318,25 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
             d = trace_deviation(trace, col, r.t - r.t_S, x)
             deviations[panel] = {"file": trace.name, "column": col, "feedforward": mv, **d.as_dict()}
 
-    run_settings = {"tolerance": tol, "t_settle": t_settle, "simulation": dict(simulation or {}), "command": command,
+    runs = {k: runs[k] for sc in scenarios for k in [(sc, v.name) for v in variants] if k in runs}
+    run_settings = {"error_estimate": estimate, "tolerance": tol, "t_settle": t_settle, "simulation": dict(simulation or {}), "command": command,
                     "machine_file": machine_file, "started": started, "traces": meas}
     result = PositioningStudyResult(machine.name, kind, pose, plan, runs, tuple(rows), deviations,
                                     time.time() - started, failed=failed, machine=machine, run_settings=run_settings)
     return result if out_dir is None else replace(result, files=result.save(out_dir, figure=figure))
+
+
+def _with_allowance(estimate, scurve, machine, tol):
+    """``estimate`` with the floor of its tolerance from the s-curve's run ``scurve`` of the same
+    scenario (None: none): :data:`~feeddrive.simulation.moves.estimate.ALLOWANCE_SHARE` of its
+    figure per metric row and estimated metric."""
+    from ..simulation.moves.estimate import ALLOWANCE_SHARE, ESTIMATED_METRICS
+
+    if not estimate.active or scurve is None:
+        return estimate
+    allowance = {(r["axis"], m): ALLOWANCE_SHARE * abs(r[m]) for r in scurve.metrics(machine, tol, METRIC_AXES)
+                 for m in ESTIMATED_METRICS.values() if isinstance(r[m], float) and math.isfinite(r[m])}
+    return replace(estimate, allowance=allowance)
 
 
 # --------------------------------------------------------------------- parameter study ---
@@ -340,7 +376,7 @@ def positioning_case(machine, settings: Mapping[str, Any]) -> dict[str, float]:
             raise ValueError(f"positioning: settings.axes: unknown axis {a!r}; expected one of {', '.join(METRIC_AXES)}")
     for k in ("y_move", "a_move_deg", "scenarios", "feedforwards"):
         kw[k] = tuple(kw[k])
-    res = run_positioning_study(machine, None, **kw)
+    res = run_positioning_study(machine, None, error_estimate="off", **kw)
     if res.failed:
         raise RuntimeError("positioning: " + "; ".join(f"{sc}/{vn} failed: {msg}" for (sc, vn), msg in res.failed.items()))
     out: dict[str, float] = {"t_T": res.plan.t_T}

@@ -154,6 +154,20 @@ def _report_tables(result) -> str:
         text += ("\n## Flagged runs\n\nA run that ends off its target or runs at its torque limit is a "
                  "finding, not a success (`feeddrive move` exits 3):\n\n")
         text += "".join(f"- {line}\n" for line in result.flag_lines())
+    est = result.run_settings.get("error_estimate")
+    if est is not None and est.active:
+        from ..simulation.moves.estimate import ALLOWANCE_SHARE
+
+        lines = result.error_lines()
+        text += ("\n## Error estimate\n\nThe fast engine's own estimate of each figure's error against the "
+                 "converged solution: every run again at twice the plant substeps on the same setpoints, the "
+                 "error of a figure 4/3 of the difference (Richardson, second order in the step). It does not "
+                 "see what the step does not change (a term the identified model lacks). Tolerance "
+                 f"{100 * est.tolerance:g} % of the figure, at least {100 * ALLOWANCE_SHARE:g} % of the s-curve's "
+                 f"(mode `{est.mode}`). ")
+        text += ("Every estimate is within its tolerance.\n" if not lines else
+                 "Metrics whose estimate exceeds it (`error_flag` in `metrics.csv`):\n\n"
+                 + "".join(f"- {line}\n" for line in lines))
     if result.measured:
         text += ("\n## Measured traces\n\n| panel | file | column | variant | RMS | max | mean |\n"
                  "|:---|:---|:---|:---|---:|---:|---:|\n")

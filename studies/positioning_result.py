@@ -22,6 +22,15 @@ PANELS: Mapping[str, tuple[str, str]] = {"a": ("joint", "Y"), "b": ("joint", "A"
 
 __all__ = ["PANELS", "PositioningStudyResult"]
 
+
+def _largest_share(row) -> str:
+    """The largest estimated error of the row's estimated metrics, in % of the figure."""
+    from ..simulation.moves.estimate import ESTIMATED_METRICS
+
+    shares = [abs(row[f"estimated_error_{k}"] / row[m]) for k, m in ESTIMATED_METRICS.items()
+              if isinstance(row[m], float) and row[m] and math.isfinite(row[f"estimated_error_{k}"])]
+    return f"{100 * max(shares):.2g}" if shares else ""
+
 @dataclass(frozen=True, eq=False)
 class PositioningStudyResult:
     """Result of :func:`run_positioning_study`; unpacks as ``rows, runs = result``.
@@ -109,6 +118,19 @@ class PositioningStudyResult:
                 return r[name]
         raise KeyError(f"no row for scenario {scenario!r}, feedforward {feedforward!r}, axis {axis!r}")
 
+    def error_lines(self) -> list[str]:
+        """One line per metric whose estimated error (the fast engine's, :mod:`feeddrive.simulation.
+        moves.estimate`) exceeds its tolerance: the run, the metric, its estimate and the tolerance."""
+        from ..simulation.moves.estimate import flagged_metrics
+
+        out = []
+        for (sc, vn), run in self.runs.items():
+            if run.estimate is None:
+                continue
+            rows = [r for r in self.rows if (r["scenario"], r["feedforward"]) == (sc, vn)]
+            out += [f"run {sc}/{vn}, {line}" for line in flagged_metrics(rows, run.estimate)]
+        return out
+
     def to_csv(self) -> str:
         """The metrics table as CSV text (SI units, shortest round-tripping floats)."""
         cols = list(self.rows[0]) if self.rows else []
@@ -119,8 +141,11 @@ class PositioningStudyResult:
 
     def to_markdown(self) -> str:
         """The metrics table in display units (um for Y and WCP, arcsec for A; ms)."""
+        estimated = bool(self.rows) and "error_flag" in self.rows[0]
         head = ["scenario", "feedforward", "axis", "peak FE", "RMS FE", "overshoot", "residual",
                 "settling (ms)", "final", "peak disturbance", "peak torque / limit", "time at limit", "flags"]
+        if estimated:  # the fast engine's error estimate: the largest of peak, RMS, residual in %
+            head += ["estimated error (%)", "error flag"]
         lines = ["| " + " | ".join(head) + " |", "|:---|:---|:---|" + "---:|" * (len(head) - 3)]
 
         def f(v, scale=1.0):
@@ -132,6 +157,8 @@ class PositioningStudyResult:
                                              "residual_amplitude")]
             cells += [f(r["settling_time"], 1e3), f(r["final_error"], sc), f(r["peak_disturbance"], sc),
                       f(r["peak_torque_ratio"]), f(r["saturated_fraction"]), r.get("flags", "")]
+            if estimated:
+                cells += [_largest_share(r), r["error_flag"].replace(";", ", ")]
             lines.append("| " + " | ".join(cells) + " |")
         return "\n".join(lines) + "\n"
 
@@ -157,6 +184,14 @@ class PositioningStudyResult:
             "failed": {f"{s}/{v}": msg for (s, v), msg in self.failed.items()},
             "flagged": self.flag_lines(),
         }
+        est = self.run_settings.get("error_estimate")
+        if est is not None and est.active:
+            first = next((r.estimate for r in self.runs.values() if r.estimate is not None), None)
+            out["error_estimate"] = {"mode": est.mode, "tolerance": est.tolerance,
+                                     "method": first.summary()["method"] if first is not None else None,
+                                     "reported_substeps": {f"{s}/{v}": r.estimate.substeps
+                                                           for (s, v), r in self.runs.items() if r.estimate is not None},
+                                     "flagged": self.error_lines()}
         if self.machine is not None:
             from ..config.design_model import describe, override_table
 

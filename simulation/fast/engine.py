@@ -375,7 +375,7 @@ class FastMachine(KernelTables):
                                   f"{math.degrees(self.a_range[0]):g}..{math.degrees(self.a_range[1]):g} deg")
 
     def simulate(self, bank, t_end: float, start: Pose = Pose(), backlash: bool | None = None,
-                 output_step: float | None = None) -> SimulationResult:
+                 output_step: float | None = None, plant=None) -> SimulationResult:
         """Closed-loop run of ``t_end`` s from rest at ``start`` with the controller bank ``bank``.
 
         The bank (a :class:`feeddrive.control.bank.ControllerBank`, with or without
@@ -387,7 +387,9 @@ class FastMachine(KernelTables):
         ``"flexible-fast"``; its ``coupling`` attribute holds the engine name, settings, domain
         and the run's domain check. ``output_step`` (s; rounded to a whole number of plant steps,
         at least one): the signals at that step only (the result's ``step``); None: at every plant
-        step. The torques are those of every current cycle.
+        step. The torques are those of every current cycle. ``plant``: a function of the run's
+        plant tables (:class:`~.kernel.FastTables`) returning the tables to run, e.g. the model
+        perturbed within its uncertainty (:mod:`.estimate`); None: the identified ones.
 
         Raises
         ------
@@ -420,6 +422,8 @@ class FastMachine(KernelTables):
         a_lo, a_hi = self.a_range if self.a_range is not None else (-np.inf, np.inf)
         tables = self.fast_tables(backlash, y_lo=self.y_range[0] - s.y_margin, y_hi=self.y_range[1] + s.y_margin,
                                   a_lo=a_lo - 1e-9, a_hi=a_hi + 1e-9)
+        if plant is not None:
+            tables = plant(tables)
         rows = self.kernel_rows(bank.drive_names, backlash)
         h = self.kernel_tables(backlash)["step"]
         out_every = 1

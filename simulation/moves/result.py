@@ -129,6 +129,9 @@ class MoveRun:
         The engine that ran it.
     cpu_time : float
         CPU time of the simulation, s.
+    estimate : RunEstimate or None
+        The error estimate of the fast engine's run (:mod:`.estimate`): the metric rows carry
+        its columns; None: none.
     """
     scenario: str
     variant: MoveVariant
@@ -144,6 +147,7 @@ class MoveRun:
     cpu_time: float = float("nan")
     wcp_static: np.ndarray | None = None
     path: Mapping[str, np.ndarray] | None = None
+    estimate: Any = None
 
     def path_deviation(self, axis: str) -> np.ndarray:
         """The programmed path (delayed as the reference) minus the measured value, m or rad: the
@@ -191,7 +195,9 @@ class MoveRun:
     def metrics(self, machine, tolerance: Mapping[str, float],
                 axes=("Y", "A", "WCP")) -> list[dict[str, Any]]:
         """Metric rows (fields :data:`METRIC_FIELDS`, see the module docstring) for ``axes`` (of
-        :data:`METRIC_AXES`; the WCP rows take the settling band of Y)."""
+        :data:`METRIC_AXES`; the WCP rows take the settling band of Y); with an :attr:`estimate`
+        also its columns (:func:`~.estimate.estimate_columns`: the estimated error of the peak,
+        RMS and residual, and ``error_flag``)."""
         from ...analysis.metrics import positioning_metrics
 
         sel = self.t >= self.t_S - 1e-12
@@ -236,4 +242,6 @@ class MoveRun:
             row.update({k: vals[k] if isinstance(vals[k], Undefined) else float(vals[k]) for k in METRIC_FIELDS})
             row["flags"] = ";".join(found)
             rows.append(row)
+        if self.estimate is not None:
+            rows = self.estimate.annotate(rows, self.estimate.other.metrics(machine, tolerance, axes))
         return rows

@@ -49,7 +49,7 @@ def exact_setpoints(machine, t_grid, ff, traj, timing: str) -> list:
 
 def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVariant, *,
                   t_settle: float, sample_time: float = 2.5e-4, axis_centre=None, engine: str = "exudyn",
-                  simulation: Mapping[str, Any] | None = None, static=None) -> MoveRun:
+                  simulation: Mapping[str, Any] | None = None, static=None, error_estimate="off") -> MoveRun:
     """Simulate one move of ``plan`` on ``model`` (built by the study at the move's start pose).
 
     Parameters
@@ -78,15 +78,28 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     static : feeddrive.simulation.static_path.StaticPath, optional
         The static WCP deviation over the scenario's poses (shared by its variants); default
         computed here (:func:`feeddrive.simulation.static_path.static_path`).
+    error_estimate : ErrorEstimate or str or None
+        The fast engine's error estimate of the figures (:mod:`.estimate`): a mode
+        (``"off"``, ``"mark"``, ``"refine"``, ``"refuse"``) or an :class:`~.estimate.ErrorEstimate`;
+        None: ``"mark"`` on the fast engine, ``"off"`` on the others. On: the same move again
+        with twice the fast engine's ``substeps`` on the same controller bank, the run's
+        ``estimate`` set.
 
     Returns
     -------
     MoveRun
+
+    Raises
+    ------
+    ErrorEstimateExceeded
+        Mode ``"refuse"``: a figure's estimated error exceeds the tolerance.
     """
     from ...control import AxisSetpoints, ControllerBank
     from ...flatness import YAModel
     from ..engines import run_engine
+    from .estimate import error_estimate_of, estimated_run
 
+    estimate = error_estimate_of(error_estimate, engine)
     if engine == "lti" and any(d.control.friction_ffw for d in machine.drives.values()):
         # the linearisation at rest has no Coulomb friction: compensating it would be an error
         machine = machine.without_coulomb_friction()
@@ -146,6 +159,27 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     if engine == "fast":  # the fast engine forms the signals at the output samples only
         options.setdefault("output_step", sample_time)
     res = run_engine(engine, model, bank, t_end, a_excursion_deg=math.degrees(abs(a1 - a0)), **options)
+    run = _move_run(res, model, bank, machine, plan, scenario, variant, traj, programmed, offsets, t_grid, static,
+                    sample_time, axis_centre, delay)
+    if not estimate.active:
+        return run
+    fast = dict(options.get("fast_settings") or {})
+
+    def rerun(substeps: int) -> MoveRun:
+        again = dict(options, fast_settings={**fast, "substeps": substeps})
+        r = run_engine(engine, model, bank, t_end, a_excursion_deg=math.degrees(abs(a1 - a0)), **again)
+        return _move_run(r, model, bank, machine, plan, scenario, variant, traj, programmed, offsets, t_grid, static,
+                         sample_time, axis_centre, delay)
+
+    from ..fast.settings import FastSettings
+
+    return estimated_run(run, rerun, int(fast.get("substeps", FastSettings.substeps)), estimate, machine)
+
+
+def _move_run(res, model, bank, machine, plan, scenario, variant, traj, programmed, offsets, t_grid, static,
+              sample_time, axis_centre, delay) -> MoveRun:
+    """The :class:`MoveRun` of the engine's result ``res`` (the signals at the output samples
+    against the reference, the WCP deviation and its static part, the axes' torques)."""
     with phase("metrics"):      # what follows is computed from the response
         k = max(1, int(round(sample_time / res.step)))
         t = res.t[::k]
