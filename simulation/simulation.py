@@ -206,7 +206,7 @@ class Simulation:
 
     def move(self, y=None, a_deg=None, feedforward: str | MoveVariant = "poly_exact", *,
              t_T: float | None = None, t_settle: float = 0.3, t_pre: float = DEFAULT_T_PRE,
-             sample_time: float = 2.5e-4, force: bool = False) -> "MoveResult":
+             sample_time: float = 2.5e-4, force: bool = False, error_estimate=None) -> "MoveResult":
         """Simulate one rest-to-rest move from the pose.
 
         Parameters
@@ -231,6 +231,10 @@ class Simulation:
             Run a move beyond the work limits of the command line
             (:mod:`feeddrive._util.work_limits`: controller cycles, memory of the log and the
             signals) with a warning instead of refusing it (``WorkLimitError``) before it starts.
+        error_estimate : {"off", "mark", "refine", "refuse"} or ErrorEstimate or None
+            The fast engine's own error estimate of the figures (:mod:`.moves.estimate`: the move
+            again at twice the plant substeps; :meth:`MoveResult.metrics` then carries its
+            columns); None: ``"mark"`` on the fast engine, ``"off"`` on the others.
         """
         variant = variant_of(feedforward)
         t_settle = checked_number("t_settle", t_settle, positive=True)
@@ -240,5 +244,6 @@ class Simulation:
         moving = tuple(ax for ax, (s, e) in plan.moves("joint").items() if s != e)
         scenario = {("Y", "A"): "joint", ("Y",): "y_only", ("A",): "a_only"}[moving]
         run = simulate_move(self.machine, self.machine_model, plan, scenario, variant, t_settle=t_settle,
-                            sample_time=sample_time, engine=self.engine, simulation=self.engine_options)
+                            sample_time=sample_time, engine=self.engine, simulation=self.engine_options,
+                            error_estimate=error_estimate)
         return MoveResult(run=run, plan=plan, machine=self.machine, pose=self.pose, model=self.model)
