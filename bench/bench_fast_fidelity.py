@@ -4,6 +4,8 @@
                   [--moves default,issue,a_fast,y_high,y_down] [--variants scurve_standard,poly_exact,poly_structural]
                   [--substeps 1,2] [--newton full]
     PYTHONPATH=.. python bench/bench_fast_fidelity.py table [--machines ...] [--moves ...] [--out results/fast_fidelity]
+    PYTHONPATH=.. python bench/bench_fast_fidelity.py estimate [--machines ...] [--moves ...] [--candidates]
+                  [--study-cost N] [--tolerance 0.02]
     PYTHONPATH=.. python bench/bench_fast_fidelity.py newton [--machine reference] [--move default]
     PYTHONPATH=.. python bench/bench_fast_fidelity.py poses [--machine reference] [--ys 0,0.2,0.4,0.6] [--a-step 20]
 
@@ -29,6 +31,19 @@ deviation from the converged reference in % of the reference's figure, and where
 small the allowance of 0.2 % of the s-curve's figure (``table.csv``, ``table.json``); per move and
 variant first the largest difference of the two following-error traces of Y and A up to 10 ms
 before the planned end of the move (while the axes move), in % of the reference's peak.
+
+``estimate``: the fast engine's own error estimate (:mod:`feeddrive.simulation.moves.estimate`,
+mode ``mark``: the run again at twice the plant substeps, Richardson of order 2) against the true
+deviation, per figure (the true deviation and the estimate in % of the reference's figure, their
+ratio, the flag), where a reference exists; the shares the estimate is judged by: of the figures
+whose true deviation exceeds 0.5 %, those whose estimate lies in 0.5-2x of it; of the figures
+within the tolerance (2 %, or 0.2 % of the s-curve's figure), those flagged; and its cost, the CPU
+of :func:`simulate_move` with and without it (the second and later runs) and against the compiled
+loop (``estimate.csv``, ``estimate.json``). ``--candidates``: also the candidate estimates
+:data:`CANDIDATES` (the spread of one run with the model changed within its uncertainty: the
+friction's break-away thresholds 1e-3 up, the sampled matrices by the validity check's largest cell
+error, the blend renewed every 4 steps), judged alike with the spread as the estimate.
+``--study-cost N``: the CPU of ``feeddrive move``'s study on the fast engine with and without it.
 
 ``newton``: one move's reference figures with modified and with full Newton at the same step.
 
@@ -520,7 +535,34 @@ def cmd_estimate(args) -> None:
     print(f"cost of the estimate: median {100 * c['median_share_of_case']:.0f} % (max {100 * c['max_share_of_case']:.0f} %) "
           f"of a case's simulate_move CPU, {100 * c['median_share_of_loop']:.0f} % of its compiled loop; "
           f"CPU {time.process_time() - c_all:.0f} s, load {load0[0]:.2f} -> {os.getloadavg()[0]:.2f}")
+    if args.study_cost:
+        summary["study_cost"] = study_cost(int(args.study_cost))
     write_rows(Path(args.out), "estimate", rows, {"summary": summary, "load": {"start": load0, "end": os.getloadavg()}})
+
+
+def study_cost(repeat: int) -> dict:
+    """CPU of the positioning study of ``feeddrive move --engine fast --model flexible`` (the
+    default move, three scenarios x three variants, no files) without and with the error
+    estimate, ``repeat`` times each in turn after one of each (identification, tables, compiled
+    loop): the medians and the estimate's share."""
+    from feeddrive.studies.positioning import run_positioning_study
+
+    machine = machine_of("reference")
+
+    def study(mode):
+        c0 = time.process_time()
+        run_positioning_study(machine, None, model="flexible", engine="fast", figure=False, error_estimate=mode)
+        return time.process_time() - c0
+    study("mark"), study("off")
+    got = {"off": [], "mark": []}
+    for _ in range(repeat):
+        for mode in got:
+            got[mode].append(study(mode))
+    off, mark = float(np.median(got["off"])), float(np.median(got["mark"]))
+    print(f"feeddrive move --engine fast --model flexible (default move, 9 runs), median of {repeat}: CPU "
+          f"{off:.2f} s without the estimate, {mark:.2f} s with it (+{100 * (mark - off) / off:.0f} %), "
+          f"load {os.getloadavg()[0]:.2f}", flush=True)
+    return {"off": got["off"], "mark": got["mark"], "share": (mark - off) / off}
 
 
 def write_rows(out: Path, name: str, rows, extra: dict) -> None:
@@ -605,6 +647,8 @@ def main(argv=None) -> None:
     p.add_argument("--moves", default=",".join(MOVES))
     p.add_argument("--tolerance", default="0.02", help="the estimate's tolerance, share of the figure")
     p.add_argument("--candidates", action="store_true", help="also the candidate estimates of CANDIDATES")
+    p.add_argument("--study-cost", default="0", metavar="N",
+                   help="also the CPU of feeddrive move's study without and with the estimate, N times each")
     p.add_argument("--out", default=str(OUT))
     p = sub.add_parser("newton")
     p.add_argument("--machine", default="reference")
