@@ -199,7 +199,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     keep_contact : bool
         Optimise the default ``t_T`` also so that both meshes of every A main-sub side stay in
         contact (:func:`plan_moves`).
-    error_estimate : {"off", "mark", "refine", "refuse"} or None
+    error_estimate : {"off", "mark", "refine", "refuse"} or ErrorEstimate or None
         The fast engine's error estimate of every figure (:mod:`feeddrive.simulation.moves.estimate`:
         the run again at twice the plant substeps, Richardson's rule); None: ``"mark"`` on the fast
         engine, ``"off"`` on the others. The metric rows then carry ``estimated_error_peak``,
@@ -207,7 +207,7 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
         reports a flagged run at finer steps, ``"refuse"`` lists it among the failed runs with the
         metric, its estimate and the tolerance.
     error_tolerance : float or None
-        The estimate's tolerance, share of the figure (default 0.02); its floor is
+        The estimate's tolerance, share of the figure (default: the estimate's, 0.02); its floor is
         :data:`~feeddrive.simulation.moves.estimate.ALLOWANCE_SHARE` of the s-curve's figure of the
         same scenario and axis when ``scurve_standard`` is run (it runs first then).
 
@@ -252,11 +252,11 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
     if len({v.name for v in variants}) != len(variants):
         raise ValueError("feedforwards: two variants with the same name")
     tol = _tolerances(tolerance)
-    from ..simulation.moves.estimate import DEFAULT_TOLERANCE, error_estimate_of
+    from ..simulation.moves.estimate import error_estimate_of
 
     estimate = error_estimate_of(error_estimate, engine)
-    estimate = replace(estimate, tolerance=DEFAULT_TOLERANCE if error_tolerance is None
-                       else _finite("error_tolerance", error_tolerance, positive=True))
+    if error_tolerance is not None:
+        estimate = replace(estimate, tolerance=_finite("error_tolerance", error_tolerance, positive=True))
     s = machine.sampling
     t_settle = _finite("t_settle", t_settle, positive=True)
     if t_settle <= s.setpoint_delay * s.position_cycle + 2 * sample_time:
@@ -319,7 +319,8 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
             deviations[panel] = {"file": trace.name, "column": col, "feedforward": mv, **d.as_dict()}
 
     runs = {k: runs[k] for sc in scenarios for k in [(sc, v.name) for v in variants] if k in runs}
-    run_settings = {"error_estimate": estimate, "tolerance": tol, "t_settle": t_settle, "simulation": dict(simulation or {}), "command": command,
+    run_settings = {"error_estimate": estimate, "tolerance": tol, "t_settle": t_settle,
+                    "simulation": dict(simulation or {}), "command": command,
                     "machine_file": machine_file, "started": started, "traces": meas}
     result = PositioningStudyResult(machine.name, kind, pose, plan, runs, tuple(rows), deviations,
                                     time.time() - started, failed=failed, machine=machine, run_settings=run_settings)

@@ -28,7 +28,7 @@ def _largest_share(row) -> str:
     from ..simulation.moves.estimate import ESTIMATED_METRICS
 
     shares = [abs(row[f"estimated_error_{k}"] / row[m]) for k, m in ESTIMATED_METRICS.items()
-              if isinstance(row[m], float) and row[m] and math.isfinite(row[f"estimated_error_{k}"])]
+              if isinstance(row[m], float) and row[m] and isinstance(row[f"estimated_error_{k}"], float)]
     return f"{100 * max(shares):.2g}" if shares else ""
 
 @dataclass(frozen=True, eq=False)

@@ -76,7 +76,7 @@ def test_the_estimate_is_deterministic_and_off_adds_no_columns(move):
     m, run = move
     a, b = _rows(m, run(estimate="mark")), _rows(m, run(estimate="mark"))
     cols = estimate_columns()
-    assert all(a[ax][c] == b[ax][c] for ax in a for c in cols if c != "error_flag" and not math.isnan(a[ax][c]))
+    assert all(a[ax][c] == b[ax][c] for ax in a for c in cols)
     assert a["WCP_static"]["estimated_error_peak"] == 0.0     # the static path is no run's
     off = _rows(m, run())
     assert not set(cols) & set(off["Y"])
@@ -132,6 +132,15 @@ def test_the_study_marks_the_metrics_above_the_tolerance(coarse_flexible_machine
     assert all(line in report for line in res.error_lines())
     summary = json.loads((tmp_path / "summary.json").read_text())["summary"]
     assert summary["error_estimate"]["mode"] == "mark" and summary["error_estimate"]["tolerance"] == tol
+
+
+def test_the_command_line_takes_the_estimate_with_the_fast_engine_only(capsys):
+    from feeddrive.cli.main import main
+
+    assert main(["move", "--engine", "exudyn", "--error-estimate", "mark"]) == 2
+    assert "--engine fast" in capsys.readouterr().err
+    assert main(["move", "--engine", "fast", "--error-tolerance", "0"]) == 2
+    assert "--error-tolerance" in capsys.readouterr().err
 
 
 def test_the_estimate_is_the_fast_engines(coarse_flexible_machine):

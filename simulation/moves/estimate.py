@@ -43,6 +43,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from ..._util.undefined import Undefined
 from ..result import SimulationError
 
 __all__ = ["ErrorEstimate", "RunEstimate", "ErrorEstimateExceeded", "ESTIMATE_MODES", "ESTIMATED_METRICS",
@@ -167,7 +168,7 @@ def annotate_rows(rows: list[dict], other_rows: list[dict], estimate: RunEstimat
                 if abs(e) > _limit(estimate.settings, r["axis"], metric, v):
                     flagged.append(metric)
             else:
-                e = math.nan
+                e = Undefined(f"no estimate: {metric} of the run or of its pair is not a number")
             r[f"estimated_error_{key}"] = e
         r["error_flag"] = ";".join(flagged)
         out.append(r)
