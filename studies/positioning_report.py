@@ -161,7 +161,8 @@ def _report_tables(result) -> str:
         lines = result.error_lines()
         text += ("\n## Error estimate\n\nThe fast engine's own estimate of each figure's error against the "
                  "converged solution: every run again at twice the plant substeps on the same setpoints, the "
-                 "error of a figure 4/3 of the difference (Richardson, second order in the step). It does not "
+                 "error of a figure 4/3 of the difference (Richardson, second order in the step; a run refined "
+                 "to finer steps: a third of its difference from the run before). It does not "
                  "see what the step does not change (a term the identified model lacks). Tolerance "
                  f"{100 * est.tolerance:g} % of the figure, at least {100 * ALLOWANCE_SHARE:g} % of the s-curve's "
                  f"(mode `{est.mode}`). ")

@@ -69,7 +69,8 @@ BAD_ARGUMENTS = {
 def test_bad_arguments_exit_2(capsys, command, argv):
     code, _, err = run(capsys, command, *argv)
     assert code == 2, err
-    assert "error" in err and len([ln for ln in err.splitlines() if "error" in ln]) == 1
+    # one error line ("feeddrive ...: error: ..."); the usage lines above it name options, not errors
+    assert "error" in err and len([ln for ln in err.splitlines() if "error:" in ln]) == 1
 
 
 def _absurd(tmp_path) -> Path:
