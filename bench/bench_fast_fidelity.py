@@ -16,10 +16,13 @@ a Jacobian in every iteration; ``--newton modified`` for the solver ``"fast"`` o
 ``bench/bench_fast_engine.py``), the signals the move's post-processing reads written at the
 output sample time to ``results/fast_fidelity/ref_<machine>_<move>_<variant>_m<m>_<newton>_<key>.npz``.
 ``key`` is what an Exudyn run depends on: the machine's digest, the setpoints the controller bank
-is given (trajectory, feedforward and deflection commands: a change of the planning makes new
-references, a change of the fast engine does not), the run's length and solver options, the
-sources of the mechanics (``mbs_models``, ``physics``, ``config``, the friction's stepping
-``simulation/exudyn_friction.py``) and :data:`REFERENCE_VERSION`
+is given (trajectory, feedforward and deflection commands, rounded to 36 bits of mantissa, about
+1e-11 relative, so that a last-bit change of the planning keeps the references and a change of the
+planning makes new ones; a change of the fast engine does not), the run's length and solver
+options, the modal models the machine's bodies use (their reduced matrices and mode bases: what
+the finite-element reduction gives the run, so its code, :data:`_REDUCTION`, is not hashed), the
+sources of the rest of the mechanics (``mbs_models``, ``physics``, ``config``, the friction's
+stepping ``simulation/exudyn_friction.py``) and :data:`REFERENCE_VERSION`
 (bump it when the controllers' arithmetic or the Exudyn coupling change: the compiled bank and
 the Python bank are checked equal by the tests, so their refactorings keep the references).
 Existing files are reused; the folder is not versioned. The converged run is the Richardson extrapolation of the
@@ -125,8 +128,13 @@ NEWTON = {"full": {"solver": "default", "modified_newton": False}, "modified": {
 _SIGNALS = ("scale:", "encoder:", "motor_angle:", "wcp:y", "wcp:z")
 #: the sources of the mechanics an Exudyn reference depends on (hashed into its key): folders and files
 _MECHANICS = ("mbs_models", "physics", "config", "simulation/exudyn_friction.py")
+#: the finite-element reduction's sources among them: a reference depends on the modal models they
+#: compute (:func:`_modal_digest`), not on how (solvers, factorisations, meshers, imports, plots)
+_REDUCTION = frozenset(f"mbs_models/{n}.py" for n in (
+    "fem_generate", "fem_import", "fem_mesh", "fem_reduction", "fem_solvers", "fem_mode_type", "cholmod_inplace",
+    "mode_plot"))
 #: the version of the controllers' arithmetic, the Exudyn coupling and the reference files
-REFERENCE_VERSION = 2
+REFERENCE_VERSION = 3
 
 
 @functools.lru_cache(maxsize=None)
@@ -143,16 +151,41 @@ def _sources_digest() -> str:
     for entry in _MECHANICS:
         path = REPO / entry
         for f in ([path] if path.is_file() else sorted(path.rglob("*.py"))):
-            h.update(f.relative_to(REPO).as_posix().encode())
+            rel = f.relative_to(REPO).as_posix()
+            if rel in _REDUCTION:
+                continue
+            h.update(rel.encode())
             h.update(hashlib.sha256(f.read_bytes()).digest())
     return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=None)
+def _modal_digest(machine_name: str) -> str:
+    """Digest of the modal models of the machine's slide and bridge (reduced mass and stiffness
+    matrices, mode basis, reference positions), as its Exudyn model loads them."""
+    from feeddrive.mbs_models.fem_modal import bridge_modal_model, slide_modal_model
+
+    s = machine_of(machine_name).structure
+    h = hashlib.sha256()
+    for model in (slide_modal_model(s.slide, s.material, s.modal), bridge_modal_model(s.bridge, s.material, s.modal)):
+        r = model.reduced
+        for arr in (r.massMatrixReduced, r.stiffnessMatrixReduced, r.modeBasis, r.xRef):
+            a = arr.toarray() if hasattr(arr, "toarray") else np.asarray(arr, float)
+            h.update(np.ascontiguousarray(a, float).tobytes())
+    return h.hexdigest()
+
+
+def _rounded(arr) -> np.ndarray:
+    """``arr`` rounded to 36 bits of mantissa (about 1e-11 relative)."""
+    m, e = np.frexp(np.asarray(arr, float))
+    return np.ldexp(np.round(m * 2.0 ** 36) / 2.0 ** 36, e)
 
 
 def _bank_digest(bank) -> str:
     h = hashlib.sha256()
     for drive in bank._sp:
         for arr in drive:
-            h.update(np.asarray(arr, float).tobytes())
+            h.update(_rounded(arr).tobytes())
     h.update(repr((bank.drive_names, bank.t_end, bank.cycle)).encode())
     return h.hexdigest()
 
@@ -221,7 +254,7 @@ def reference_runner(machine_name, move, variant, levels, newton: str, compute: 
     def run(model, t_end, bank):
         machine = model.machine
         key = hashlib.sha256(json_text({"machine": machine.digest(), "bank": _bank_digest(bank), "t_end": t_end,
-                                        "sources": _sources_digest(), "sample_time": SAMPLE_TIME,
+                                        "sources": _sources_digest(), "modal": _modal_digest(machine_name), "sample_time": SAMPLE_TIME,
                                         "newton": NEWTON[newton]}, indent=None).encode()).hexdigest()
         data = {}
         for m in levels:
@@ -262,7 +295,8 @@ def _exudyn_static(machine_name, machine, model, plan, scenario):
     from feeddrive.simulation.static_path import StaticPath, static_path
 
     mv = plan.moves(scenario)
-    key = hashlib.sha256(json_text({"machine": machine.digest(), "moves": mv, "sources": _sources_digest()},
+    key = hashlib.sha256(json_text({"machine": machine.digest(), "moves": mv, "sources": _sources_digest(),
+                                    "modal": _modal_digest(machine_name)},
                                    indent=None).encode()).hexdigest()[:12]
     p = OUT / f"static_{machine_name}_{key}.npz"
     if p.exists():
