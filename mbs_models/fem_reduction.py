@@ -455,8 +455,11 @@ def craig_bampton_rbe2(mass_matrix, stiffness_matrix, nodes, boundary_nodes, bou
             K_ii = permute_upper(K_ii, perm)
         release_free_memory()  # the holes the mesher or the import left in the heap, for the factor
         t = stage("order", t)
-        factor = [factorize_spd(K_ii, est.solver, triangle="upper", permutation=perm)]
-        del K_ii, perm  # the factor holds what the solves need
+        # handed over: with CHOLMOD the matrix is moved into the factor's memory and consumed there
+        handed_over = [K_ii]
+        del K_ii
+        factor = [factorize_spd(handed_over, est.solver, triangle="upper", permutation=perm)]
+        del handed_over, perm  # the factor holds what the solves need
         t = stage("factorise", t)
         nnz = factor[0].nnz
         solver_name = factor[0].name
@@ -486,7 +489,8 @@ def craig_bampton_rbe2(mass_matrix, stiffness_matrix, nodes, boundary_nodes, bou
                          sigma=0.0, which="LM", ncv=ncv, v0=v0,
                          OPinv=LinearOperator((n_i, n_i), matvec=op_inv, dtype=float))
         del v0
-        m_red = vec.T @ mass_product(vec)
+        # one Lanczos vector at a time (no n x k temporaries beside the factor)
+        m_red = np.column_stack([vec.T @ mass_product(vec[:, j]) for j in range(vec.shape[1])])
         del M_ii, M_ii_t, M_diag
         store.discard("M_ii")
         cpu["arpack"] = time.process_time() - t

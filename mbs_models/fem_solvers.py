@@ -29,7 +29,10 @@ Memory: CHOLMOD copies a matrix it factorises with a fill-reducing ordering (the
 triangle, twice for a moment) and keeps the copy while the factor is built. Ordered first
 (:func:`fill_reducing_ordering`, CHOLMOD's own analysis) and permuted by the caller
 (:func:`permute_upper`), the matrix is factorised in its natural order, which CHOLMOD reads as it
-is: the factor then needs the factor's memory and the one matrix the caller holds (and can free).
+is. Handed over (a one-element list that :func:`factorize_spd` empties), the ordered matrix is
+moved into the factor's own memory and consumed there
+(:mod:`~feeddrive.mbs_models.cholmod_inplace`): the factorisation then needs the factor's memory
+and its row indices, not the matrix beside the factor.
 """
 from __future__ import annotations
 
@@ -95,7 +98,9 @@ class SPDFactor:
         Size of ``A``.
     nnz : int
         Nonzeros of the stored factor (L for Cholesky, L + U for SuperLU); -1 when the library
-        does not report them without a copy (CHOLMOD: see :meth:`factor_nnz`).
+        does not report them without a copy (CHOLMOD through scikit-sparse: see
+        :meth:`factor_nnz`, which counts the relaxed supernodes' explicit zeros too; CHOLMOD in
+        place: the exact count of L's pattern, 2 % fewer on the bridge).
     """
 
     def __init__(self, name: str, n: int, solve, nnz: int = -1, nnz_counter=None):
@@ -136,6 +141,23 @@ def _cholmod(upper, ordered: bool = False):
     del lower
     return SPDFactor("cholmod", upper.shape[0], lambda b: np.ascontiguousarray(f(b)),
                      nnz_counter=lambda: f.L().nnz)
+
+
+def _inplace_fits(upper) -> bool:
+    """Whether the ordered upper triangle can be factorised in the factor's memory here."""
+    from . import cholmod_inplace
+
+    return (cholmod_inplace.available() and upper.format == "csr" and upper.dtype == np.float64
+            and upper.indices.dtype == np.int32 and upper.indptr.dtype == np.int32)
+
+
+def _cholmod_inplace(holder):
+    """CHOLMOD's factor of the ordered upper triangle in ``holder`` (emptied), built in its memory."""
+    from .cholmod_inplace import InplaceCholesky
+
+    chol = InplaceCholesky(holder.pop())  # the matrix now lives in the factor's buffer only
+    chol.factorize()
+    return SPDFactor("cholmod", chol.n, chol.solve, nnz=chol.nnz)
 
 
 def fill_reducing_ordering(A, solver: str = "auto", triangle: str = "upper"):
@@ -268,10 +290,12 @@ def factorize_spd(A, solver: str = "auto", triangle: str = "full", permutation=N
 
     Parameters
     ----------
-    A : scipy.sparse matrix, shape (n, n)
+    A : scipy.sparse matrix, shape (n, n), or a list holding it alone
         Symmetric positive definite: both triangles (``triangle="full"``) or the upper triangle
         with the diagonal (``triangle="upper"``, CSR: the factorisations then copy nothing but
-        SuperLU, which symmetrises it).
+        SuperLU, which symmetrises it). A list is emptied: the matrix is handed over, and with
+        ``permutation`` and CHOLMOD its memory is freed before the factor is built (the caller
+        keeps no other reference to it).
     solver : str
         One of :data:`SOLVERS`.
     triangle : {"full", "upper"}
@@ -294,14 +318,25 @@ def factorize_spd(A, solver: str = "auto", triangle: str = "full", permutation=N
         ``A`` is not positive definite (CHOLMOD, PARDISO, MUMPS) or singular (SuperLU).
     """
     name = resolve_solver(solver)
+    if isinstance(A, list):
+        if len(A) != 1:
+            raise ValueError(f"factorize_spd: expected a list holding one matrix, got {len(A)} items")
+        handed_over, A = True, A.pop()
+    else:
+        handed_over = False
     upper = _upper(A, triangle)
+    del A
     if permutation is not None:
         permutation = np.asarray(permutation, dtype=np.int64)
         if permutation.shape != (upper.shape[0],):
             raise ValueError(f"factorize_spd: permutation: expected {upper.shape[0]} indices, got shape "
                              f"{permutation.shape}")
     try:
-        if name == "cholmod":
+        if name == "cholmod" and handed_over and permutation is not None and _inplace_fits(upper):
+            holder = [upper]
+            del upper
+            factor = _cholmod_inplace(holder)
+        elif name == "cholmod":
             factor = _cholmod(upper, ordered=permutation is not None)
         else:
             factor = {"pardiso": _pardiso, "mumps": _mumps, "superlu": _superlu}[name](upper)
