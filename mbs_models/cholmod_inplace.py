@@ -168,6 +168,10 @@ class InplaceCholesky:
     upper : scipy.sparse.csr_matrix, shape (n, n)
         The upper triangle with the diagonal, CSR with sorted indices (its arrays, read as CSC,
         are the lower triangle CHOLMOD reads); float64 values, int32 indices.
+    relaxed : bool
+        CHOLMOD's relaxed amalgamation (its defaults: supernodes merged at the cost of explicit
+        zeros in the factor); False (the default here): the fundamental supernodes only, 1.7 %
+        fewer stored values on the Hex27 slide at 298k DOF for the same factorisation time.
 
     Attributes
     ----------
@@ -188,7 +192,7 @@ class InplaceCholesky:
         (False: it allocated another, and the matrix stayed beside it).
     """
 
-    def __init__(self, upper):
+    def __init__(self, upper, relaxed: bool = False):
         lib, _, _ = _load()
         n = upper.shape[0]
         if upper.shape != (n, n) or upper.format != "csr" or not upper.has_sorted_indices:
@@ -210,6 +214,9 @@ class InplaceCholesky:
         struct.pack_into("=i", c, _NMETHODS, 1)
         struct.pack_into("=i", c, _METHOD + _METHOD_ORDERING, _CHOLMOD_NATURAL)
         struct.pack_into("=i", c, _POSTORDER, 0)
+        if not relaxed:
+            struct.pack_into("=3d", c, _ZRELAX, 0.0, 0.0, 0.0)
+            struct.pack_into("=3Q", c, _NRELAX, 0, 0, 0)
         self._indptr = np.ascontiguousarray(upper.indptr)
         nnz_a = int(self._indptr[-1])
         self._nnz_a = nnz_a

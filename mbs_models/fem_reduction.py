@@ -20,8 +20,10 @@ static modes (one interface's six right-hand sides per solve); exudyn factorises
 with SuperLU's default ordering.
 
 Memory, stage by stage (the factor is the largest object by far): ``K_ii``'s upper triangle is
-split off K, ordered (CHOLMOD's fill-reducing ordering) and permuted, so that CHOLMOD factorises
-the one copy held here; the eigen-solver multiplies with ``M_ii``'s upper triangle (half of
+split off K, ordered (CHOLMOD's fill-reducing ordering) and permuted, and handed over to the
+factorisation, which moves it into the factor's own memory and consumes it there
+(:mod:`~feeddrive.mbs_models.cholmod_inplace`; without it CHOLMOD reads the one copy held here
+beside the factor); the eigen-solver multiplies with ``M_ii``'s upper triangle (half of
 ``M_ii``) beside the factor; the factor is freed before K comes back for the Rayleigh-Ritz step.
 With a :class:`MatrixStore` that spills, M and K wait on disk meanwhile. :func:`feeddrive.mbs_models.ffrf_data.ffrf_reduced_data` computes, from the basis, the arrays of
 exudyn's ``ObjectFFRFreducedOrderInterface`` without its per-node Python loops and dense skew matrices.
@@ -45,6 +47,7 @@ import scipy.sparse as sp
 
 from .._util.heap import release_free_memory
 from .._util.work_limits import WorkEstimate, check_work
+from . import cholmod_inplace
 from .fem_solvers import factorize_spd, fill_reducing_ordering, permute_upper, resolve_solver
 
 __all__ = ["CraigBamptonBasis", "ReductionEstimate", "MatrixStore", "craig_bampton_rbe2", "estimate_reduction",
@@ -165,6 +168,8 @@ def estimate_reduction(n_dof: int, nnz_k: int, nnz_m: int, n_boundary: int, n_st
     ncv = max(2 * n_eigenmodes + 1, 20)
     solves = n_static + 1.7 * ncv  # ARPACK: about 1.6 ncv solves for 20 modes (66 at ncv = 41)
     kii = 6.0 * nnz_kii * (2.0 if name == "superlu" else 1.0)  # K_ii's upper triangle (SuperLU: both)
+    if name == "cholmod" and cholmod_inplace.available():
+        kii = 2.0 * nnz_kii  # in the factor's memory: only its row indices beside the factor's values
     lu = 9.5 * factor  # factor values (+ 18 % supernodal padding: 6.6 GB for 6.95e8 at 1M DOF) and indices
     dense = 8.0 * n_dof * (2 * n_modes + ncv + 6)  # mode basis, M Psi, Lanczos vectors
     if spill:

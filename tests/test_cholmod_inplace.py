@@ -65,6 +65,8 @@ def test_factor_in_place_is_cholmods_factor(ordered_kii):
     L.eliminate_zeros()
     assert L.nnz <= chol.nnz <= stored and chol.nnz - L.nnz <= 1e-4 * chol.nnz
     assert chol.stored >= chol.nnz and chol.buffer_bytes >= 8 * chol.stored
+    relaxed = cholmod_inplace.InplaceCholesky(upper.copy(), relaxed=True)  # CHOLMOD's defaults
+    assert relaxed.nnz == chol.nnz and chol.stored < relaxed.stored
     assert np.abs(_full(upper) @ x - rhs).max() <= 1e-6 * np.abs(rhs).max()
 
 
