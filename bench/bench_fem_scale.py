@@ -42,7 +42,8 @@ Parts (``--parts``):
 ``orderings``
     At each ``--target-dof``, the C3D10 box beam and the built-in slide: the nonzeros of CHOLMOD's
     factor of ``K_ii`` for each of ``--orderings`` (default, AMD, METIS, NESDIS) and the CPU time
-    of its analysis.
+    of its analysis; the values CHOLMOD stores for it (dense supernodes, relaxed or fundamental),
+    its update workspace and the buffer of the factorisation in place.
 
 CPU times are ``time.process_time`` of the child process (2 cores: OpenBLAS/MKL/OpenMP threads set
 to 1); the load average is printed with every table.
@@ -236,9 +237,29 @@ def _child_orderings(args) -> dict:
     lower = sp.csc_matrix((K_ii.data, K_ii.indices, K_ii.indptr), shape=K_ii.shape)
     for ordering in args.orderings:
         t = time.process_time()
-        analyze(lower, mode="simplicial", ordering_method=ordering)
+        P = analyze(lower, mode="simplicial", ordering_method=ordering).P()
         cpu = time.process_time() - t
         out[ordering] = {"factor_nnz": cholmod_factor_nnz(K_ii, ordering), "analyse_cpu_s": cpu}
+        out[ordering].update(_stored_values(K_ii, P))
+    return out
+
+
+def _stored_values(upper, perm) -> dict:
+    """What CHOLMOD stores for the factor in ``perm``'s order (its symbolic analysis, in place:
+    :class:`~feeddrive.mbs_models.cholmod_inplace.InplaceCholesky`, the numerical factorisation not
+    run): values with the relaxed and with the fundamental supernodes, the update workspace in bytes."""
+    from feeddrive.mbs_models import cholmod_inplace
+    from feeddrive.mbs_models.fem_solvers import permute_upper
+
+    if not cholmod_inplace.available():
+        return {}
+    ordered = permute_upper(upper, np.asarray(perm))
+    relaxed = cholmod_inplace.InplaceCholesky(ordered, relaxed=True)
+    out = {"stored_relaxed": relaxed.stored}
+    del relaxed
+    fundamental = cholmod_inplace.InplaceCholesky(ordered)
+    out.update(stored=fundamental.stored, workspace_bytes=fundamental.workspace_bytes,
+               buffer_bytes=fundamental.buffer_bytes)
     return out
 
 
@@ -258,6 +279,16 @@ def part_orderings(args) -> None:
             continue
         print(f"| {r['case']} | {r['dof']} | " + " | ".join(
             f"{r[o]['factor_nnz']:.3g} ({r[o]['analyse_cpu_s']:.1f} s)" for o in args.orderings) + " |")
+    if any("stored" in r.get(o, {}) for r in rows for o in args.orderings):
+        print("\nCHOLMOD's stored values of the factor (dense supernodes) with its relaxed amalgamation / "
+              "with the fundamental supernodes (feeddrive's), update workspace GB, in-place buffer GB:")
+        print("| body | DOF | " + " | ".join(args.orderings) + " |")
+        print("|---|---|" + "---|" * len(args.orderings))
+        for r in rows:
+            if "error" not in r:
+                print(f"| {r['case']} | {r['dof']} | " + " | ".join(
+                    f"{r[o]['stored_relaxed']:.4g} / {r[o]['stored']:.4g}, {r[o]['workspace_bytes'] / 1e9:.2f}, "
+                    f"{r[o]['buffer_bytes'] / 1e9:.2f}" if "stored" in r[o] else "-" for o in args.orderings) + " |")
 
 
 def _lobpcg_amg(nodes, M, K, b, w, n_eig):

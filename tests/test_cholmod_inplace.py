@@ -37,27 +37,30 @@ def _reference(upper):
     return cholesky(lower, mode="supernodal", ordering_method="natural")
 
 
-def _solved_in_place(upper, rhs):
+def _solved_in_place(upper, rhs, relaxed=False):
     copy = upper.copy()
-    chol = cholmod_inplace.InplaceCholesky(copy)
+    chol = cholmod_inplace.InplaceCholesky(copy, relaxed=relaxed)
     del copy  # the buffer holds the matrix now
     chol.factorize()
     return chol, chol.solve(rhs)
 
 
 def test_factor_in_place_is_cholmods_factor(ordered_kii):
-    """The same supernodal factor as scikit-sparse's (same order, same arithmetic: solutions to
-    1e-13 of their size, where the conditioning of K_ii, about 1e8, would allow 1e-8 between
-    different elimination orders), its nonzeros (the pattern of L without the relaxed
-    supernodes' explicit zeros), and the residual."""
+    """With CHOLMOD's relaxed supernodes, the same factor as scikit-sparse's (same order, same
+    supernodes, same arithmetic: solutions to 1e-13 of their size); with the fundamental
+    supernodes (the default) the same solution within the conditioning of K_ii (about 1e8: 1e-7);
+    its nonzeros (the pattern of L without the relaxed supernodes' explicit zeros), and the residual."""
     upper, _ = ordered_kii
     rhs = np.random.default_rng(0).standard_normal((upper.shape[0], 4))
-    chol, x = _solved_in_place(upper, rhs)
-    assert chol.in_place
     ref = _reference(upper)
     x_ref = ref(rhs)
-    assert np.abs(x - x_ref).max() <= 1e-13 * np.abs(x_ref).max()
-    assert np.abs(chol.solve(rhs[:, 1]) - x_ref[:, 1]).max() <= 1e-13 * np.abs(x_ref).max()
+    relaxed, x_relaxed = _solved_in_place(upper, rhs, relaxed=True)
+    assert relaxed.in_place
+    assert np.abs(x_relaxed - x_ref).max() <= 1e-13 * np.abs(x_ref).max()
+    chol, x = _solved_in_place(upper, rhs)
+    assert chol.in_place
+    assert np.abs(x - x_ref).max() <= 1e-7 * np.abs(x_ref).max()
+    assert np.abs(chol.solve(rhs[:, 1]) - x[:, 1]).max() <= 1e-13 * np.abs(x).max()  # one column alone
     # L's pattern: scikit-sparse's L() keeps the relaxed supernodes' explicit zeros (an upper
     # bound), with every zero dropped it loses the few entries that cancel exactly (a lower one)
     L = ref.L()
@@ -65,7 +68,6 @@ def test_factor_in_place_is_cholmods_factor(ordered_kii):
     L.eliminate_zeros()
     assert L.nnz <= chol.nnz <= stored and chol.nnz - L.nnz <= 1e-4 * chol.nnz
     assert chol.stored >= chol.nnz and chol.buffer_bytes >= 8 * chol.stored
-    relaxed = cholmod_inplace.InplaceCholesky(upper.copy(), relaxed=True)  # CHOLMOD's defaults
     assert relaxed.nnz == chol.nnz and chol.stored < relaxed.stored
     assert np.abs(_full(upper) @ x - rhs).max() <= 1e-6 * np.abs(rhs).max()
 
@@ -107,7 +109,7 @@ def test_handed_over_matrix_through_factorize_spd(ordered_kii):
     factor = factorize_spd(held, "cholmod", triangle="upper", permutation=perm)
     assert held == []
     x_ref = factorize_spd(upper, "cholmod", triangle="upper", permutation=perm).solve(rhs)
-    assert np.abs(factor.solve(rhs) - x_ref).max() <= 1e-13 * np.abs(x_ref).max()
+    assert np.abs(factor.solve(rhs) - x_ref).max() <= 1e-7 * np.abs(x_ref).max()  # conditioning 1e8
     # the exact count of L's pattern, at most scikit-sparse's L() with the supernodes' zeros
     assert 0.97 * factorize_spd(upper, "cholmod", triangle="upper", permutation=perm).factor_nnz() <= \
         factor.factor_nnz() <= factorize_spd(upper, "cholmod", triangle="upper", permutation=perm).factor_nnz()
