@@ -32,6 +32,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import struct
+import threading
 
 import numpy as np
 
@@ -93,6 +94,8 @@ class _Dense(ctypes.Structure):
 
 _MALLOC = ctypes.CFUNCTYPE(ctypes.c_void_p, ctypes.c_size_t)
 _LIB = None  # (cholmod, libc, the allocator hook's address) once loaded and checked, or the error
+#: one factorisation at a time sets SuiteSparse's (process-wide) allocator hook
+_HOOK_LOCK = threading.Lock()
 
 
 def _read(buffer, offset: int, fmt: str):
@@ -282,12 +285,13 @@ class InplaceCholesky:
 
         hook = _MALLOC(malloc)
         slot = ctypes.c_void_p.from_address(hook_at)  # SuiteSparse_config.malloc_func
-        previous = slot.value
-        slot.value = ctypes.cast(hook, ctypes.c_void_p).value
-        try:
-            lib.cholmod_factorize(ctypes.byref(self._matrix), self._factor, self._common)
-        finally:
-            slot.value = previous
+        with _HOOK_LOCK:
+            previous = slot.value
+            slot.value = ctypes.cast(hook, ctypes.c_void_p).value
+            try:
+                lib.cholmod_factorize(ctypes.byref(self._matrix), self._factor, self._common)
+            finally:
+                slot.value = previous
         self.in_place = handed[0]
         self._buffer = None
         if handed[0]:

@@ -129,3 +129,16 @@ def test_not_positive_definite_and_bad_input():
         cholmod_inplace.InplaceCholesky(wide)
     with pytest.raises(ValueError, match="CSR"):
         cholmod_inplace.InplaceCholesky(A.tocsc())
+
+
+def test_another_cholmod_layout_falls_back_to_scikit_sparse(ordered_kii, monkeypatch):
+    """Where the library's layout check fails, the handed-over matrix is factorised by
+    scikit-sparse's CHOLMOD: the same solution within the conditioning of K_ii."""
+    upper, perm = ordered_kii
+    rhs = np.random.default_rng(2).standard_normal(upper.shape[0])
+    x_in_place = factorize_spd([upper.copy()], "cholmod", triangle="upper", permutation=perm).solve(rhs)
+    monkeypatch.setattr(cholmod_inplace, "_LIB", cholmod_inplace.CholmodLayoutError("another layout"))
+    assert not cholmod_inplace.available()
+    factor = factorize_spd([upper.copy()], "cholmod", triangle="upper", permutation=perm)
+    assert factor.nnz == -1  # scikit-sparse's factor: counted only on request
+    assert np.abs(factor.solve(rhs) - x_in_place).max() <= 1e-7 * np.abs(x_in_place).max()
