@@ -120,7 +120,7 @@ def test_move_shows_the_bar_on_a_terminal_and_no_progress_prints_nothing(model, 
     def study(*args, **kwargs):
         simulate_linear(model, 0.02, torques="holding", sampled=sampled, compiled=False)
         return SimpleNamespace(summary=lambda: "ok", files={"report.md": tmp_path / "report.md"}, failed={},
-                               flagged={}, flag_lines=lambda: [])
+                               flagged={}, flag_lines=lambda: [], error_lines=lambda: [])
 
     monkeypatch.setattr(positioning, "run_positioning_study", study)
     err = FakeTerminal()
