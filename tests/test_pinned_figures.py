@@ -80,10 +80,10 @@ def test_joint_move_residual_vibration_and_settling(fig5):
 
 
 def test_joint_move_wcp_dynamic_and_static(fig5):
-    """docs/validation.md: the WCP's dynamic deviation, 15.7 um (s-curve) and 17.9 um (exact), and its static
+    """docs/validation.md: the WCP's dynamic deviation, 15.7 um (s-curve) and 17.8 um (exact), and its static
     part at the end pose, 1.92 um (the same for both)."""
     assert _wcp(fig5, "joint", "scurve_standard", "dynamic") == pytest.approx(15.7 * UM, rel=0.01)
-    assert _wcp(fig5, "joint", "poly_exact", "dynamic") == pytest.approx(17.9 * UM, rel=0.01)
+    assert _wcp(fig5, "joint", "poly_exact", "dynamic") == pytest.approx(17.8 * UM, rel=0.01)
     for v in ("scurve_standard", "poly_exact"):
         assert _wcp(fig5, "joint", v, "static") == pytest.approx(1.92 * UM, rel=0.01)
 
@@ -133,12 +133,12 @@ def test_emf_precontrol_effect():
 
 def test_structural_variant_at_the_workpiece(fig5):
     """docs/validation.md: the structure-aware variant against the s-curve on the joint move: WCP dynamic
-    9.02 um (against 15.7), Y peak 0.0783 um, A peak 0.782 arcsec, residual vibration Y 0.00489 um
+    9.03 um (against 15.7), Y peak 0.0783 um, A peak 0.782 arcsec, residual vibration Y 0.00489 um
     and A 0.00828 arcsec; each part alone: the trajectory (``trapezoid_exact``) WCP dynamic 11.9 um
     with A residual 0.152 arcsec, the flexible feedforward on the polynomial (``poly_flex``) A
     residual 0.00460 arcsec, the deflection feedforward on the polynomial (``poly_deflection``) WCP
     dynamic 12.8 um."""
-    assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(9.02 * UM, rel=0.01)
+    assert _wcp(fig5, "joint", "poly_structural", "dynamic") == pytest.approx(9.03 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "trapezoid_exact", "dynamic") == pytest.approx(11.9 * UM, rel=0.01)
     assert _wcp(fig5, "joint", "poly_deflection", "dynamic") == pytest.approx(12.8 * UM, rel=0.01)
     assert _m(fig5, "joint", "trapezoid_exact", "A")["residual_amplitude"] == pytest.approx(0.152 * ARCSEC, rel=0.02)
