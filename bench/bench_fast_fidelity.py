@@ -602,7 +602,7 @@ def cmd_estimate(args) -> None:
     print(f"cost of the estimate: median {100 * c['median_share_of_case']:.0f} % (max {100 * c['max_share_of_case']:.0f} %) "
           f"of a case's simulate_move CPU, {100 * c['median_share_of_loop']:.0f} % of its compiled loop; "
           f"CPU {time.process_time() - c_all:.0f} s, load {load0[0]:.2f} -> {os.getloadavg()[0]:.2f}")
-    if args.study_cost:
+    if int(args.study_cost) > 0:
         summary["study_cost"] = study_cost(int(args.study_cost))
     write_rows(Path(args.out), "estimate", rows, {"summary": summary, "load": {"start": load0, "end": os.getloadavg()}})
 
