@@ -53,47 +53,11 @@ def exudyn_run(law, applied, t_end: float, speed: float = 0.0, mass: float = MAS
     """The mass on the Exudyn machine's friction items: (t, x, v, friction force, mode switches) at
     each step's start (the force: of the step ending there), the force ``applied(t)``
     (N) held over each step from its start, the mass starting at ``speed`` (m/s), the contact at
-    rest (sliding in the sense of a non-zero ``speed``)."""
-    import exudyn as exu
-    import exudyn.itemInterface as eii
+    rest (sliding in the sense of a non-zero ``speed``);
+    :func:`feeddrive.simulation.friction_probe.mass_on_friction_contact`."""
+    from feeddrive.simulation.friction_probe import mass_on_friction_contact
 
-    from feeddrive.mbs_models.friction_connectors import add_friction_contact, contact_force
-    from feeddrive.simulation.exudyn_coupling import ImpulseHold
-    from feeddrive.simulation.exudyn_friction import ExudynFriction
-
-    sc = exu.SystemContainer()
-    mbs = sc.AddSystem()
-    node = mbs.AddNode(eii.Node1D(referenceCoordinates=[0.0], initialCoordinates=[0.0], initialVelocities=[speed]))
-    mbs.AddObject(eii.ObjectMass1D(nodeNumber=node, mass=mass))
-    contact = add_friction_contact(mbs, "probe", law, (None, 0), (node, 0))
-    load = mbs.AddLoad(eii.LoadCoordinate(markerNumber=mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node,
-                                                                                             coordinate=0)), load=0.0))
-    mbs.Assemble()
-    # a sliding start: the bristle at its limit in the sense of the speed
-    contact.rest_anchor = -np.sign(speed) * law.presliding_range
-    friction = ExudynFriction(mbs, [contact], step)
-    settings = exu.SimulationSettings()
-    settings.timeIntegration.generalizedAlpha.spectralRadius = SPECTRAL_RADIUS
-    mbs.SetLoadParameter(load, "load", applied(0.0))
-    hold = ImpulseHold(SPECTRAL_RADIUS, [applied(0.0)])  # the applied force held over each step, exactly
-    rec = []
-
-    def pre_step(mbs, s):
-        sd = mbs.systemData
-        rec.append((s - step, sd.GetODE2Coordinates()[0], sd.GetODE2Coordinates_t()[0], contact_force(mbs, contact)))
-        friction(mbs)
-        mbs.SetLoadParameter(load, "load", hold([applied(s - step)])[0])  # the force of the step ending at s
-        return True
-
-    mbs.SetPreStepUserFunction(pre_step)
-    settings.timeIntegration.numberOfSteps = int(round(t_end / step))
-    settings.timeIntegration.endTime = t_end
-    settings.timeIntegration.verboseMode = 0
-    settings.solution.file.write = False
-    exu.SolveDynamic(mbs, settings)
-    # the force of each step as the step's start sees it: the friction decided for the step ending there
-    t, x, v, f = np.array(rec).T
-    return t[1:], x[1:], v[1:], f[1:], friction.switches
+    return mass_on_friction_contact(law, applied, t_end, speed, mass, step, SPECTRAL_RADIUS)
 
 
 def law_run(law, applied, t_end: float, speed: float = 0.0, mass: float = MASS, step: float = STEP):

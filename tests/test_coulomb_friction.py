@@ -275,44 +275,9 @@ def _mass_on_contact(law, applied, t_end, speed=0.0, mass=5000.0, step=1e-4, rho
     """One mass on the Exudyn machine's friction items (a spring-damper and a load stepped by the
     law): ``(t, x, v, F)`` at each step's start, the force ``applied(t)`` held over each step
     (written through the impulse hold), the contact at rest or, with a ``speed``, sliding."""
-    import exudyn as exu
-    import exudyn.itemInterface as eii
+    from feeddrive.simulation.friction_probe import mass_on_friction_contact
 
-    from feeddrive.mbs_models.friction_connectors import add_friction_contact
-    from feeddrive.simulation.exudyn_coupling import ImpulseHold
-    from feeddrive.simulation.exudyn_friction import ExudynFriction
-
-    sc = exu.SystemContainer()
-    mbs = sc.AddSystem()
-    node = mbs.AddNode(eii.Node1D(referenceCoordinates=[0.0], initialCoordinates=[0.0], initialVelocities=[speed]))
-    mbs.AddObject(eii.ObjectMass1D(nodeNumber=node, mass=mass))
-    contact = add_friction_contact(mbs, "probe", law, (None, 0), (node, 0))
-    load = mbs.AddLoad(eii.LoadCoordinate(markerNumber=mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node,
-                                                                                             coordinate=0)),
-                                          load=applied(0.0)))
-    mbs.Assemble()
-    contact.rest_anchor = -np.sign(speed) * law.presliding_range  # sliding: the bristle at its limit
-    friction = ExudynFriction(mbs, [contact], step)
-    hold = ImpulseHold(rho, [applied(0.0)])
-    rec = []
-
-    def pre_step(mbs, s):
-        q, v = mbs.systemData.GetODE2Coordinates(), mbs.systemData.GetODE2Coordinates_t()
-        rec.append((s - step, q[0], v[0], contact_force(mbs, contact)))
-        friction(mbs)
-        mbs.SetLoadParameter(load, "load", hold([applied(s - step)])[0])
-        return True
-
-    mbs.SetPreStepUserFunction(pre_step)
-    ss = exu.SimulationSettings()
-    ss.timeIntegration.numberOfSteps = int(round(t_end / step))
-    ss.timeIntegration.endTime = t_end
-    ss.timeIntegration.verboseMode = 0
-    ss.timeIntegration.generalizedAlpha.spectralRadius = rho
-    ss.solution.file.write = False
-    exu.SolveDynamic(mbs, ss)
-    t, x, v, f = np.array(rec).T
-    return t[1:], x[1:], v[1:], f[1:]  # the force of each row: the friction of the step ending there
+    return mass_on_friction_contact(law, applied, t_end, speed, mass, step, rho)[:4]
 
 
 def test_exudyn_friction_holds_a_contact_that_comes_to_rest_without_reversing():
