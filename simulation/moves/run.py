@@ -158,18 +158,19 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     options = dict(simulation or {})
     if engine == "fast":  # the fast engine forms the signals at the output samples only
         options.setdefault("output_step", sample_time)
-    res = run_engine(engine, model, bank, t_end, a_excursion_deg=math.degrees(abs(a1 - a0)), **options)
-    run = _move_run(res, model, bank, machine, plan, scenario, variant, traj, programmed, offsets, t_grid, static,
-                    sample_time, axis_centre, delay)
+
+    def run_with(opts) -> MoveRun:
+        res = run_engine(engine, model, bank, t_end, a_excursion_deg=math.degrees(abs(a1 - a0)), **opts)
+        return _move_run(res, model, bank, machine, plan, scenario, variant, traj, programmed, offsets, t_grid,
+                         static, sample_time, axis_centre, delay)
+
+    run = run_with(options)
     if not estimate.active:
         return run
     fast = dict(options.get("fast_settings") or {})
 
     def rerun(substeps: int) -> MoveRun:
-        again = dict(options, fast_settings={**fast, "substeps": substeps})
-        r = run_engine(engine, model, bank, t_end, a_excursion_deg=math.degrees(abs(a1 - a0)), **again)
-        return _move_run(r, model, bank, machine, plan, scenario, variant, traj, programmed, offsets, t_grid, static,
-                         sample_time, axis_centre, delay)
+        return run_with(dict(options, fast_settings={**fast, "substeps": substeps}))
 
     from ..fast.settings import FastSettings
 
