@@ -81,10 +81,15 @@ def coarse_modal_models(coarse_flexible_machine):
 
 @pytest.fixture(scope="session")
 def cache_seed(reference_machine):
-    """``{cache kind: [entry files]}`` of the run's cache that :func:`seeded_cache` copies: the
-    reference machine's two modal models (at its own element size and eigenmode counts) and the
-    lumped derivations its design model for moves needs (built here if the run has not yet)."""
+    """``{cache kind: [entry files or folders]}`` of the run's cache that :func:`seeded_cache`
+    copies: the reference machine's two modal models (at its own element size and eigenmode
+    counts), the lumped derivations its design model for moves needs (built here if the run has
+    not yet) and the numba cache folders of the compiled kernels (their present sources' digests:
+    what the run has compiled when a test seeds its cache, so that a command the test starts in a
+    new process loads the kernels instead of compiling them)."""
+    import feeddrive
     from feeddrive._util.cache import cache_dir
+    from feeddrive._util.compiled import kernel_cache_folder
     from feeddrive.mbs_models.fem_modal import bridge_modal_model, slide_modal_model
     from feeddrive.flatness import YAModel
     from feeddrive.simulation.moves import DEFAULT_Y_MOVE, design_model_for_move
@@ -92,8 +97,10 @@ def cache_seed(reference_machine):
     s = reference_machine.structure
     models = (slide_modal_model(s.slide, s.material, s.modal), bridge_modal_model(s.bridge, s.material, s.modal))
     YAModel(**design_model_for_move(reference_machine, DEFAULT_Y_MOVE))
+    kernels = [kernel_cache_folder(Path(feeddrive.__file__).parent / f)
+               for f in ("control/bank_kernel.py", "simulation/fast/kernel.py")]
     return {"modal": [Path(m.cache_file) for m in models if m.cache_file is not None],
-            "flatness": sorted(cache_dir("flatness").glob("*.json"))}
+            "flatness": sorted(cache_dir("flatness").glob("*.json")), "numba": kernels}
 
 
 @pytest.fixture(scope="session")
@@ -106,6 +113,9 @@ def seeded_cache(cache_seed):
             d = folder / kind
             d.mkdir(mode=0o700, parents=True, exist_ok=True)
             for f in files:
-                shutil.copy2(f, d / f.name)
+                if f.is_dir():  # a kernel folder: what is compiled by now, the build locks left out
+                    shutil.copytree(f, d / f.name, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.lock"))
+                elif f.exists():
+                    shutil.copy2(f, d / f.name)
         return folder
     return seed

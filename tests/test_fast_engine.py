@@ -315,7 +315,9 @@ def test_engine_fast_through_the_simulation_entry(machine):
     # 4.91e8 N/m over the 10 mm, 27 nm of static screw deflection, 10 % of the peak): compare
     # them on the screws as a constant
     machine = machine.with_values({"y_axis.screw_stiffness": float(machine.y_axis.screw_stiffness_at(0.0))})
-    fast = fd.Simulation(machine, model="flexible", engine="fast").move(**kw)
+    # the estimate off: the comparison is with the lti engine (the estimate's tests:
+    # tests/test_error_estimate.py)
+    fast = fd.Simulation(machine, model="flexible", engine="fast").move(**kw, error_estimate="off")
     lti = fd.Simulation(machine, model="flexible", engine="lti").move(**kw)
     assert fast.engine == "fast" and fast.run.cpu_time > 0
     for axis in ("Y", "A"):

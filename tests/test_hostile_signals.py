@@ -78,7 +78,7 @@ MOVE_TINY = ["--y-move", "0,0.002", "--a-move-deg", "0,0.5", "--t-pre", "0.03", 
 
 @pytest.mark.parametrize("signame, code, word", [("SIGINT", 130, "interrupted"), ("SIGTERM", 143, "terminated")])
 def test_a_signal_in_the_exudyn_pre_step_ends_with_one_line_and_keeps_the_previous_run(
-        tmp_path, signame, code, word):
+        tmp_path, signame, code, word, seeded_cache):
     """Ctrl-C during the Exudyn pre-step exited 1 with a ~1000-character message with source frames
     (Exudyn reports the exception raised in the pre-step as a solver failure); SIGTERM gave 143 and
     no message. Now: the shell's exit code, one line naming ``<out>.partial``, ``<out>`` whole."""
@@ -91,7 +91,8 @@ def test_a_signal_in_the_exudyn_pre_step_ends_with_one_line_and_keeps_the_previo
     out = tmp_path / "move"
     write_output_folder(out, lambda f: (f / "report.md").write_text("the previous run"))
     before = sorted(p.name for p in out.iterdir())
-    env = dict(os.environ, FEEDDRIVE_CACHE=str(tmp_path / "cache"), MPLBACKEND="Agg", OPENBLAS_NUM_THREADS="1",
+    # a cache of its own, seeded: the command loads the compiled controllers instead of compiling them
+    env = dict(os.environ, FEEDDRIVE_CACHE=str(seeded_cache(tmp_path / "cache")), MPLBACKEND="Agg", OPENBLAS_NUM_THREADS="1",
                PYTHONPATH=str(Path(feeddrive.__file__).parents[1]))
     run = subprocess.run([sys.executable, "-c", _INTERRUPTING.replace("{signal}", signame), "move",
                           "--out", str(out), *MOVE_TINY], env=env, capture_output=True, text=True, timeout=600)

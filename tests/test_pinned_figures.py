@@ -24,11 +24,13 @@ UM = 1e-6
 def fig5():
     sim = fd.Simulation(fd.load_machine("reference"), pose=fd.Pose(y=0.0, a_deg=0.0), model="flexible",
                         engine="fast")
-    runs = {("joint", v): sim.move(y=0.1, a_deg=30.0, feedforward=v)
+    # the figures of the runs at the engine's step, the error estimate off (it does not change them;
+    # its tests: tests/test_error_estimate.py)
+    runs = {("joint", v): sim.move(y=0.1, a_deg=30.0, feedforward=v, error_estimate="off")
             for v in ("scurve_standard", "poly_exact_untimed", "poly_exact", "poly_structural", "trapezoid_exact",
                       "poly_flex", "poly_deflection")}
     t_T = runs[("joint", "scurve_standard")].plan.t_T           # equal t_T in every scenario, as the study
-    runs.update({("y_only", v): sim.move(y=0.1, feedforward=v, t_T=t_T)
+    runs.update({("y_only", v): sim.move(y=0.1, feedforward=v, t_T=t_T, error_estimate="off")
                  for v in ("scurve_standard", "poly_exact")})
     return runs
 
@@ -93,7 +95,8 @@ def test_wcp_dynamic_part_is_quasi_static(fig5):
     twice the transition time (a quarter of the accelerations) it is 4.00 times smaller."""
     res = fig5[("joint", "poly_exact")]
     slow = fd.Simulation(fd.load_machine("reference"), pose=fd.Pose(y=0.0, a_deg=0.0), model="flexible",
-                         engine="fast").move(y=0.1, a_deg=30.0, feedforward="poly_exact", t_T=2 * res.plan.t_T)
+                         engine="fast").move(y=0.1, a_deg=30.0, feedforward="poly_exact", t_T=2 * res.plan.t_T,
+                                            error_estimate="off")
     sel = slow.run.t >= slow.run.t_S - 1e-12
     ratio = _wcp(fig5, "joint", "poly_exact", "dynamic") / float(slow.run.error("WCP_dynamic")[sel].max())
     assert ratio == pytest.approx(4.00, rel=0.01)

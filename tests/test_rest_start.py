@@ -150,7 +150,8 @@ def test_move_metrics_do_not_depend_on_the_rest(coarse_flexible_machine, coarse_
                            for n in ("Y1", "Y2", "A_left_main", "A_right_main")})
     sim = fd.Simulation(m, model="flexible", engine="fast", modal_models=coarse_modal_models, fast_settings=FAST)
     for v in DEFAULT_FEEDFORWARDS:
-        short, long = (_metrics(sim.move(y=0.1, a_deg=30.0, feedforward=v, t_pre=tp)) for tp in (0.05, 0.6))
+        short, long = (_metrics(sim.move(y=0.1, a_deg=30.0, feedforward=v, t_pre=tp, error_estimate="off"))
+                       for tp in (0.05, 0.6))
         assert short.keys() == long.keys()
         for key, (ref, unit) in long.items():
             floor = {"m": 0.01e-9, "rad": 1e-4 * ARCSEC}.get(unit, 0.0) if key[1] != "settling_time" else 0.0

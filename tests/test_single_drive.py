@@ -159,7 +159,7 @@ def test_move_fast_flexible(capsys, coarse, tmp_path):
     pytest.importorskip("numba")
     out = run(capsys, "move", "--machine", coarse, "--flexible", "--engine", "fast", "--scenarios", "joint",
               "--feedforwards", "poly_exact", "--t-pre", "0.05", "--t-settle", "0.05", "--no-progress",
-              "--out", tmp_path)
+              "--error-estimate", "off", "--out", tmp_path)
     assert "flexible model, engine fast" in out
     rows = metrics(tmp_path)
     assert float(rows[("joint", "poly_exact", "Y")]["peak_following_error"]) < 1e-6
