@@ -15,7 +15,8 @@ def result(tmp_path_factory):
     m = load_machine(reference_machine_path())
     return run_seed_study(m, out, flexible_frf=False,
                           positioning=dict(y_move=(0.0, 0.01), a_move_deg=(0.0, 3.0), scenarios=("joint",),
-                                           feedforwards=("scurve_standard", "poly_exact"), t_settle=0.15))
+                                           feedforwards=("scurve_standard", "poly_exact"), t_settle=0.15,
+                                           error_estimate="off"))
 
 
 def test_parts_write_their_files(result):
