@@ -27,7 +27,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import make_interp_spline
 
-from ..physics.friction import CoulombFriction
+from ..physics.friction import CoulombFriction, bristle_slides
 from .codegen import CodeCache, InvalidProgram, compile_program
 from .flat import CompiledFlatParametrisation
 from .lumped_linear import lumped_linearization
@@ -492,7 +492,7 @@ class YAModel:
             Output times, s (strictly increasing); the simulation runs from ``t[0]`` to ``t[-1]``.
         M_Y, M_A : (N,) arrays or callables
             Motor torques (N m) sampled at ``t`` (interpolated by a quintic spline) or functions
-            of time.
+            of time; or ``M_Y`` a function of time giving both, ``(M_Y, M_A)``, and ``M_A`` None.
         x0 : (8,) array
             Initial state in the order :data:`STATE_NAMES`.
         rtol, atol : float
@@ -506,7 +506,9 @@ class YAModel:
         x0 = np.asarray(x0, dtype=float)
         if x0.shape != (8,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"x0 must be a finite array of shape (8,), got {x0.shape}")
-        if callable(M_Y) and callable(M_A):
+        if callable(M_Y) and M_A is None:
+            torques = M_Y
+        elif callable(M_Y) and callable(M_A):
             torques = lambda s: (M_Y(s), M_A(s))  # noqa: E731
         else:
             samples = np.column_stack([np.asarray(M_Y, dtype=float), np.asarray(M_A, dtype=float)])
@@ -522,20 +524,28 @@ class YAModel:
 
         fy, fa = self.friction
         friction = fy.active or fa.active
-        n_z = fy.n_states + fa.n_states  # the friction elements' internal states ride along
-        x0 = np.concatenate([x0, fy.initial_state(), fa.initial_state()])
+        x0 = np.concatenate([x0, fy.initial_state(), fa.initial_state()])   # the bristles ride along
+        if fy.n_states != 1 or fa.n_states != 1:
+            raise TypeError("simulate: friction elements of one internal state (a bristle deflection) expected")
+        mass = self._mass
+        # the friction elements' laws in scalars (CoulombFriction.value, .state_rate): the
+        # right-hand side is evaluated some 10^5 times per second simulated
+        law = [(e.active, e.force, e.stiffness, e.damping) for e in (fy, fa)]
+        (on_y, f_y, k_y, d_y), (on_a, f_a, k_a, d_a) = law
 
         def fun(s, x):
             m_y, m_a = torques(s)
-            out = rhs(*x[:8], m_y + m_w, m_a, *par)
+            out = np.empty(10)
+            out[:8] = rhs(*x[:8], m_y + m_w, m_a, *par)
+            v_y, v_a, z_y, z_a = x[3], x[7], x[8], x[9]
             if friction:
-                acc = self._friction_accelerations(x[:8], par, x[8:])
-                if acc is not None:
-                    out = np.asarray(out, dtype=float)
-                    out[1::2] += acc
-            if n_z:
-                zy, za = self._friction_states(x[8:])
-                out = np.concatenate([out, fy.state_rate(x[3], zy), fa.state_rate(x[7], za)])
+                F_f = min(max(k_y * z_y + d_y * v_y, -f_y), f_y)
+                T_f = min(max(k_a * z_a + d_a * v_a, -f_a), f_a)
+                if F_f or T_f:           # M(q)^-1 Q_f on the accelerations of q
+                    m = np.array([float(v) for v in mass(x[0], x[2], x[4], x[6], *par)]).reshape(4, 4)
+                    out[1:8:2] += np.linalg.solve(m, np.array([0.0, -F_f, 0.0, -T_f]))
+            out[8] = 0.0 if not on_y or bristle_slides(z_y, v_y, f_y, k_y, d_y) else v_y
+            out[9] = 0.0 if not on_a or bristle_slides(z_a, v_a, f_a, k_a, d_a) else v_a
             return out
 
         sol = solve_ivp(fun, (t[0], t[-1]), x0, method=method, t_eval=t, rtol=rtol, atol=atol)

@@ -260,7 +260,7 @@ def _friction_crossings(model, plan, t) -> list[tuple[float, float]]:
 
 
 def _broken_spline(t, values, breaks):
-    """A quintic spline through ``values`` at ``t`` in pieces that end at the ``breaks`` (s): each
+    """A quintic spline through ``values`` ((N,) or (N, k)) at ``t`` in pieces that end at the ``breaks`` (s): each
     break starts a new piece, so that a jump between a break's two samples stays a jump."""
     from scipy.interpolate import make_interp_spline
 
@@ -287,8 +287,8 @@ def _forward_check(model, plan, t) -> dict[str, float]:
     Y, PHI = plan(t_c)
     ff = model.feedforward(t_c, Y[:5], PHI[:5])
     breaks = [t_k for t_k, _ in crossings]
-    torques = _broken_spline(t_c, ff["M_Y"], breaks), _broken_spline(t_c, ff["M_A"], breaks)
-    sim = model.simulate(t_c, *torques, ff["x"][:, 0])
+    torques = _broken_spline(t_c, np.column_stack([ff["M_Y"], ff["M_A"]]), breaks)   # (M_Y, M_A) at once
+    sim = model.simulate(t_c, torques, None, ff["x"][:, 0])
     return {"y": float(np.max(np.abs(sim["y"] - Y[0]))), "phi_L": float(np.max(np.abs(sim["phi_L"] - PHI[0])))}
 
 
