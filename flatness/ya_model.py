@@ -523,15 +523,15 @@ class YAModel:
         x0[0] += shift
 
         fy, fa = self.friction
-        friction = fy.active or fa.active
-        x0 = np.concatenate([x0, fy.initial_state(), fa.initial_state()])   # the bristles ride along
         if fy.n_states != 1 or fa.n_states != 1:
             raise TypeError("simulate: friction elements of one internal state (a bristle deflection) expected")
+        friction = fy.active or fa.active
+        x0 = np.concatenate([x0, fy.initial_state(), fa.initial_state()])   # the bristles ride along
         mass = self._mass
-        # the friction elements' laws in scalars (CoulombFriction.value, .state_rate): the
-        # right-hand side is evaluated some 10^5 times per second simulated
-        law = [(e.active, e.force, e.stiffness, e.damping) for e in (fy, fa)]
-        (on_y, f_y, k_y, d_y), (on_a, f_a, k_a, d_a) = law
+        # the friction elements' laws in scalars (CoulombFriction.value and .state_rate; the
+        # right-hand side is evaluated some 10^5 times per simulated second)
+        on_y, f_y, k_y, d_y = fy.active, fy.force, fy.stiffness, fy.damping
+        on_a, f_a, k_a, d_a = fa.active, fa.force, fa.stiffness, fa.damping
 
         def fun(s, x):
             m_y, m_a = torques(s)

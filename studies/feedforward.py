@@ -260,8 +260,9 @@ def _friction_crossings(model, plan, t) -> list[tuple[float, float]]:
 
 
 def _broken_spline(t, values, breaks):
-    """A quintic spline through ``values`` ((N,) or (N, k)) at ``t`` in pieces that end at the ``breaks`` (s): each
-    break starts a new piece, so that a jump between a break's two samples stays a jump."""
+    """A quintic spline through ``values`` ((N,) or (N, k)) at ``t`` in pieces that end at the
+    ``breaks`` (s): each break starts a new piece, so that a jump between a break's two samples
+    stays a jump."""
     from scipy.interpolate import make_interp_spline
 
     starts = np.concatenate([[t[0]], np.sort(breaks)])

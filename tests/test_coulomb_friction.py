@@ -325,3 +325,37 @@ def test_exudyn_friction_runs_the_laws_hysteresis_through_a_reversal():
     assert stick.sum() > 20 and np.max(np.abs(f[i:i + back.size][stick] - loop)) < tol
     slid = back > 2.05 * law.presliding_range
     assert slid.sum() > 20 and np.max(np.abs(f[i:i + back.size][slid] + law.force)) < tol
+
+
+def test_forward_simulation_steps_the_models_own_right_hand_side_and_bristle_law(machine):
+    """:meth:`YAModel.simulate` evaluates the friction laws in scalars; against an integration of
+    the model's public right-hand side (:meth:`YAModel.rhs`) with the elements' own bristle law
+    (:meth:`CoulombFriction.state_rate`), same method and tolerances, over a move whose loads
+    break away and slide (0.15 s of the exact feedforward's torques): the states agree within
+    1e-9 of their range (measured: equal to the rounding of the step control)."""
+    from scipy.integrate import solve_ivp
+
+    lp = {**machine.lumped(), "F_c": F_C, "z_F": Z_C, "d_F": D_C, "T_c": 20.0, "z_T": 1e-5, "d_T": 50.0}
+    model = YAModel(**lp)
+    t = np.linspace(0.0, 0.15, 301)
+    Y = rest_to_rest(4, t, 0.05, 0.35, 0.0, 0.1)
+    PHI = rest_to_rest(4, t, 0.05, 0.35, 0.0, 0.5)
+    ff = model.feedforward(t, Y, PHI)
+    fast = model.simulate(t, ff["M_Y"], ff["M_A"], ff["x"][:, 0], rtol=1e-10, atol=1e-12)
+    from scipy.interpolate import make_interp_spline
+
+    torque = make_interp_spline(t, np.column_stack([ff["M_Y"], ff["M_A"]]), k=5)
+    fy, fa = model.friction
+
+    def fun(s, x):
+        m_y, m_a = torque(s)
+        z = x[8:]
+        return np.concatenate([model.rhs(x[:8], m_y, m_a, z), fy.state_rate(x[3], z[:1]), fa.state_rate(x[7], z[1:])])
+
+    ref = solve_ivp(fun, (t[0], t[-1]), np.concatenate([ff["x"][:, 0], [0.0, 0.0]]), method="DOP853", t_eval=t,
+                    rtol=1e-10, atol=1e-12)
+    assert ref.success
+    assert Y[0][-1] - Y[0][0] > 100 * Z_C and PHI[0][-1] - PHI[0][0] > 100 * 1e-5   # far beyond the pre-sliding
+    for i, name in enumerate(("phi_Y", "dphi_Y", "y", "dy", "phi_A", "dphi_A", "phi_L", "dphi_L")):
+        scale = np.max(np.abs(ref.y[i])) + 1e-300
+        assert np.max(np.abs(fast[name] - ref.y[i])) <= 1e-9 * scale, name
