@@ -8,8 +8,8 @@ large can have a small dynamic part and the other way round; only the dynamic pa
 feedforward can change.
 
 :func:`static_path` evaluates the machine at rest (static equilibrium, the direct measuring
-systems reading the pose) on a tensor grid of poses spanning the move -- ``n_y`` values of Y,
-``n_a`` of A, one where an axis does not move -- with the engine's own mechanics: for
+systems reading the pose) on a tensor grid of poses spanning the move -- up to ``n_y`` values of Y
+and ``n_a`` of A (fewer on a short travel), one where an axis does not move -- with the engine's own mechanics: for
 ``engine="fast"`` the identified equilibrium of :class:`feeddrive.simulation.fast.engine.
 FastMachine` (the state the fast engine starts from, at that pose), else the Exudyn model built
 and brought to rest at each pose (:func:`feeddrive.mbs_models.assembly.build_machine`). The
@@ -71,9 +71,17 @@ def _spline_1d(x, v):
     return make_interp_spline(x, v, k=min(3, x.size - 1))
 
 
-def _nodes(move, n) -> np.ndarray:
+#: the widest spacing of the grid's nodes: Y (m) and A (rad); a shorter travel takes fewer nodes
+Y_SPACING = 0.025
+A_SPACING = math.radians(2.5)
+
+
+def _nodes(move, n, spacing, fewest) -> np.ndarray:
+    """At most ``n`` nodes over ``move``, as few as keep them ``spacing`` apart, at least ``fewest``."""
     lo, hi = sorted(map(float, move))
-    return np.array([lo]) if lo == hi else np.linspace(lo, hi, n)
+    if lo == hi:
+        return np.array([lo])
+    return np.linspace(lo, hi, min(n, max(fewest, 1 + math.ceil((hi - lo) / spacing - 1e-9))))
 
 
 def static_path(machine, model, y_move, a_move, *, engine: str = "exudyn", n_y: int = 3, n_a: int = 7,
@@ -93,7 +101,12 @@ def static_path(machine, model, y_move, a_move, *, engine: str = "exudyn", n_y: 
     engine : str
         ``"fast"``: the fast engine's identified equilibria; any other: Exudyn static solutions.
     n_y, n_a : int
-        Grid nodes over the Y and A travel (where the axis moves), >= 2.
+        The most grid nodes over the Y and A travel (where the axis moves), >= 2; a short travel
+        takes as few as keep them :data:`Y_SPACING` (25 mm, the spacing of the screws' sampled
+        stiffness law) and :data:`A_SPACING` (2.5 deg) apart, at least 2 in Y and 3 in A (the
+        static deviation curves with A: on moves of 0.5 to 5 deg a straight line between two
+        nodes misses it by 0.1 to 3 % of its value, a parabola through three by at most 4e-4;
+        tests/test_fast_rest_model.py).
     simulation : mapping, optional
         The engine options of the runs (``fast_settings`` for the fast engine).
 
@@ -108,7 +121,7 @@ def static_path(machine, model, y_move, a_move, *, engine: str = "exudyn", n_y: 
         if isinstance(n, bool) or not isinstance(n, int) or n < 2:
             raise ValueError(f"static_path: {name}: expected a whole number >= 2, got {n!r}")
     y0, a0 = float(y_move[0]), float(a_move[0])
-    yn, an = _nodes(y_move, n_y), _nodes(a_move, n_a)
+    yn, an = _nodes(y_move, n_y, Y_SPACING, 2), _nodes(a_move, n_a, A_SPACING, min(3, n_a))
     wcp = np.empty((yn.size, an.size, 2))
     if engine == "fast":
         from .engines import fast_machine_of

@@ -106,3 +106,26 @@ def test_later_cases_of_a_worker_build_nothing_and_reuse_changes_no_result(coars
         for k in a:    # equal, or both undefined for the same reason
             assert a[k] == b[k] or (isinstance(a[k], Undefined) and isinstance(b[k], Undefined)
                                     and a[k].reason == b[k].reason), (a["feedforward"], a["axis"], k, a[k], b[k])
+
+
+def test_a_short_travel_takes_fewer_static_nodes_and_meets_the_rest_between_them(coarse_flexible_machine):
+    """The static path of a short move (Y 8 mm, A 2 deg: 2 x 3 nodes, at most 25 mm and 2.5 deg
+    apart, at least 3 in A) against the machine brought to rest between its nodes (30 % of the
+    way): the interpolated static WCP deviation within 2e-3 of its value (measured 2.5e-5, where a
+    straight line between 2 nodes in A misses it by 1.1 %); the default move keeps its 3 x 7 nodes."""
+    m = coarse_flexible_machine
+    sim = {"fast_settings": FAST}
+    model = rest_model(m, fd.Pose(y=0.2, a_deg=40.0), model="flexible", engine="fast", fast_settings=FAST)
+    y_move, a_move = (0.2, 0.208), (math.radians(40.0), math.radians(42.0))
+    st = static_path(m, model, y_move, a_move, engine="fast", simulation=sim)
+    assert (st.y_nodes.size, st.a_nodes.size) == (2, 3)
+    few = static_path(m, model, y_move, a_move, engine="fast", simulation=sim, n_y=2, n_a=2)
+    assert (few.y_nodes.size, few.a_nodes.size) == (2, 2)        # n_y, n_a: the most nodes
+    # a pose between the nodes from a path ending there: the same start rest, its last node the pose
+    y, a = 0.2 + 0.3 * 0.008, math.radians(40.0 + 0.3 * 2.0)
+    exact = static_path(m, model, (0.2, y), (a_move[0], a), engine="fast", simulation=sim).deviation_nodes[-1, -1]
+    assert np.max(np.abs(exact)) > 1e-8                           # a deviation to interpolate
+    assert np.max(np.abs(st.deviation(y, a) - exact)) < 2e-3 * np.max(np.abs(exact))
+    assert np.max(np.abs(few.deviation(y, a) - exact)) > 5e-3 * np.max(np.abs(exact))   # why 3 in A
+    wide = static_path(m, model, (0.0, 0.1), (0.0, math.radians(30.0)), engine="fast", simulation=sim)
+    assert (wide.y_nodes.size, wide.a_nodes.size) == (3, 7)
