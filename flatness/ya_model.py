@@ -259,8 +259,13 @@ class YAModel:
         F_f, T_f = self.coulomb(x[3], x[7], state)
         if not (F_f or T_f):
             return None
+        return self._load_force_accelerations(x, par, float(F_f), float(T_f))
+
+    def _load_force_accelerations(self, x, par, F_f: float, T_f: float) -> np.ndarray:
+        """Accelerations (4,) of ``q`` at state ``x`` from the friction force ``F_f`` (N) on the
+        slide and torque ``T_f`` (N m) on the bridge, in the sense of the motion: M(q)^-1 Q_f."""
         m = np.array([float(v) for v in self._mass(x[0], x[2], x[4], x[6], *par)]).reshape(4, 4)
-        return np.linalg.solve(m, np.array([0.0, -float(F_f), 0.0, -float(T_f)]))
+        return np.linalg.solve(m, np.array([0.0, -F_f, 0.0, -T_f]))
 
     @property
     def _phi_shift(self) -> float:
@@ -527,7 +532,7 @@ class YAModel:
             raise TypeError("simulate: friction elements of one internal state (a bristle deflection) expected")
         friction = fy.active or fa.active
         x0 = np.concatenate([x0, fy.initial_state(), fa.initial_state()])   # the bristles ride along
-        mass = self._mass
+        accelerations = self._load_force_accelerations
         # the friction elements' laws in scalars (CoulombFriction.value and .state_rate; the
         # right-hand side is evaluated some 10^5 times per simulated second)
         on_y, f_y, k_y, d_y = fy.active, fy.force, fy.stiffness, fy.damping
@@ -541,9 +546,8 @@ class YAModel:
             if friction:
                 F_f = min(max(k_y * z_y + d_y * v_y, -f_y), f_y)
                 T_f = min(max(k_a * z_a + d_a * v_a, -f_a), f_a)
-                if F_f or T_f:           # M(q)^-1 Q_f on the accelerations of q
-                    m = np.array([float(v) for v in mass(x[0], x[2], x[4], x[6], *par)]).reshape(4, 4)
-                    out[1:8:2] += np.linalg.solve(m, np.array([0.0, -F_f, 0.0, -T_f]))
+                if F_f or T_f:
+                    out[1:8:2] += accelerations(x, par, F_f, T_f)
             out[8] = 0.0 if not on_y or bristle_slides(z_y, v_y, f_y, k_y, d_y) else v_y
             out[9] = 0.0 if not on_a or bristle_slides(z_a, v_a, f_a, k_a, d_a) else v_a
             return out

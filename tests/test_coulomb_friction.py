@@ -334,6 +334,7 @@ def test_forward_simulation_steps_the_models_own_right_hand_side_and_bristle_law
     break away and slide (0.15 s of the exact feedforward's torques): the states agree within
     1e-9 of their range (measured: equal to the rounding of the step control)."""
     from scipy.integrate import solve_ivp
+    from scipy.interpolate import make_interp_spline
 
     lp = {**machine.lumped(), "F_c": F_C, "z_F": Z_C, "d_F": D_C, "T_c": 20.0, "z_T": 1e-5, "d_T": 50.0}
     model = YAModel(**lp)
@@ -342,8 +343,6 @@ def test_forward_simulation_steps_the_models_own_right_hand_side_and_bristle_law
     PHI = rest_to_rest(4, t, 0.05, 0.35, 0.0, 0.5)
     ff = model.feedforward(t, Y, PHI)
     fast = model.simulate(t, ff["M_Y"], ff["M_A"], ff["x"][:, 0], rtol=1e-10, atol=1e-12)
-    from scipy.interpolate import make_interp_spline
-
     torque = make_interp_spline(t, np.column_stack([ff["M_Y"], ff["M_A"]]), k=5)
     fy, fa = model.friction
 
