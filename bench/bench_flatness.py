@@ -2,6 +2,13 @@
 
 Plain script, prints figures; run ``python bench/bench_flatness.py``. The cold derivation uses an
 empty temporary cache folder; the warm start reads the code that the cold run stored there.
+
+``python bench/bench_flatness.py forward-check`` measures the feedforward study's forward check
+(:func:`feeddrive.studies.feedforward.run_feedforward_study`) on the reference machine and two
+machines of its class (``bench/bench_fast_fidelity.py``'s ``heavy`` and ``light``) over three
+moves, with the bristle deflections held to :data:`~feeddrive.studies.feedforward.BRISTLE_ATOL_SHARE`
+of their pre-sliding ranges and, for comparison, to 1e-12 like the mechanical states: CPU s of
+the check and its tracking errors.
 """
 from __future__ import annotations
 
@@ -15,6 +22,7 @@ import time
 import numpy as np
 
 import feeddrive
+from feeddrive.studies import feedforward as feedforward_study
 from feeddrive.flatness import YAModel, rest_to_rest
 from feeddrive.flatness.codegen import CodeCache
 from feeddrive.flatness.transition import optimal_transition_time
@@ -49,7 +57,47 @@ def fresh_process_start(cache_folder: str) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+#: the forward check's moves: (Y start, end m; A start, end deg)
+FORWARD_MOVES = {"demo": ((0.0, 0.3), (0.0, 90.0)), "issue": ((0.2, 0.35), (60.0, 100.0)),
+                 "y_down": ((0.6, 0.15), (120.0, 170.0))}
+
+
+def forward_check() -> None:
+    """CPU s and tracking errors of the feedforward study's forward check (module docstring)."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from bench_fast_fidelity import machine_of
+
+    share = feedforward_study.BRISTLE_ATOL_SHARE
+    print(f"load {os.getloadavg()[0]:.2f}")
+    print(f"{'machine':10s} {'move':7s} {'bristle atol':>22s} {'CPU s':>7s} {'y (m)':>9s} {'phi_L (rad)':>11s}")
+    for name in ("reference", "heavy", "light"):
+        machine = machine_of(name)
+        for move, (y_move, a_move) in FORWARD_MOVES.items():
+            for label, value in ((f"{share:g} of the range", share), ("1e-12", None)):
+                feedforward_study.BRISTLE_ATOL_SHARE = share if value is not None else 0.0
+                if value is None:   # the bristles' bound equal to the mechanical states' 1e-12
+                    original = feedforward_study.YAModel.simulate
+
+                    def tight(self, t, m_y, m_a, x0, rtol=1e-12, atol=1e-12, method="DOP853"):
+                        return original(self, t, m_y, m_a, x0, rtol=rtol, atol=1e-12, method=method)
+                    feedforward_study.YAModel.simulate = tight
+                try:
+                    start = time.process_time()
+                    res = feedforward_study.run_feedforward_study(machine, None, y_move, a_move)
+                    cpu = time.process_time() - start
+                finally:
+                    feedforward_study.BRISTLE_ATOL_SHARE = share
+                    if value is None:
+                        feedforward_study.YAModel.simulate = original
+                print(f"{name:10s} {move:7s} {label:>22s} {cpu:7.2f} {res.tracking['y']:9.2e} "
+                      f"{res.tracking['phi_L']:11.2e}")
+    print(f"load {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
+    if sys.argv[1:] == ["forward-check"]:
+        forward_check()
+        return
     with tempfile.TemporaryDirectory() as folder:
         cold = fresh_process_start(folder)
         warm = fresh_process_start(folder)

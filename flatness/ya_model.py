@@ -487,7 +487,7 @@ class YAModel:
                 out[2 * i + 1] += acc[i]
         return out
 
-    def simulate(self, t, M_Y, M_A, x0, rtol: float = 1e-12, atol: float = 1e-12,
+    def simulate(self, t, M_Y, M_A, x0, rtol: float = 1e-12, atol=1e-12,
                  method: str = "DOP853") -> LumpedSimulation:
         """Forward simulation of the full nonlinear model with scipy ``solve_ivp``.
 
@@ -500,8 +500,12 @@ class YAModel:
             of time; or ``M_Y`` a function of time giving both, ``(M_Y, M_A)``, and ``M_A`` None.
         x0 : (8,) array
             Initial state in the order :data:`STATE_NAMES`.
-        rtol, atol : float
-            Integration tolerances.
+        rtol : float
+            Relative integration tolerance.
+        atol : float or (10,) array
+            Absolute integration tolerance: one for every state, or one per state in the order
+            :data:`STATE_NAMES` followed by the two bristle deflections of the friction elements
+            (m of the guides, rad of the bearings).
         method : str
             ``solve_ivp`` method.
         """
@@ -532,6 +536,11 @@ class YAModel:
             raise TypeError("simulate: friction elements of one internal state (a bristle deflection) expected")
         friction = fy.active or fa.active
         x0 = np.concatenate([x0, fy.initial_state(), fa.initial_state()])   # the bristles ride along
+        atol = np.asarray(atol, dtype=float)
+        if atol.shape not in ((), (10,)) or not np.all(np.isfinite(atol)) or np.any(atol <= 0):
+            raise ValueError(f"atol must be a positive number or 10 positive numbers (the states and the two "
+                             f"bristle deflections), got {atol!r}")
+        atol = np.broadcast_to(atol, (10,))
         accelerations = self._load_force_accelerations
         # the friction elements' laws in scalars (CoulombFriction.value and .state_rate; the
         # right-hand side is evaluated some 10^5 times per simulated second)

@@ -18,7 +18,10 @@ there and, behind a damped coupling, a transient of the coupling's time constant
 50 us) follows. A torque sampled on the move's grid cannot carry either; the forward check
 therefore runs on the move's grid refined there (the break-away on a sample, steps of
 ``0.05 d / c`` over ``20 d / c``), the torques between the samples interpolated by quintic splines
-that break at the break-aways.
+that break at the break-aways. The integration holds the mechanical states to 1e-12 (relative and
+absolute, rad and m) and the two bristle deflections to :data:`BRISTLE_ATOL_SHARE` of their
+pre-sliding ranges: a tighter bound there takes several times the steps without a smaller tracking
+error (``bench/bench_flatness.py forward-check``).
 """
 from __future__ import annotations
 
@@ -36,7 +39,11 @@ from .._util.output_folder import output_writer
 from ..flatness import YAModel
 from ..flatness.transition import AxisLimits, TransitionResult, joint_move, optimal_transition_time
 
-__all__ = ["FeedforwardStudyResult", "run_feedforward_study", "CSV_COLUMNS"]
+__all__ = ["FeedforwardStudyResult", "run_feedforward_study", "CSV_COLUMNS", "BRISTLE_ATOL_SHARE"]
+
+#: The forward check's absolute tolerance of a bristle deflection, a share of its pre-sliding
+#: range (5 um and 10 urad on the reference machine: 1e-10 m and 2e-10 rad).
+BRISTLE_ATOL_SHARE = 2e-5
 
 #: Columns of ``feedforward.csv`` and their units.
 CSV_COLUMNS = {
@@ -289,7 +296,9 @@ def _forward_check(model, plan, t) -> dict[str, float]:
     ff = model.feedforward(t_c, Y[:5], PHI[:5])
     breaks = [t_k for t_k, _ in crossings]
     torques = _broken_spline(t_c, np.column_stack([ff["M_Y"], ff["M_A"]]), breaks)   # (M_Y, M_A) at once
-    sim = model.simulate(t_c, torques, None, ff["x"][:, 0])
+    atol = np.full(10, 1e-12)
+    atol[8:] = [BRISTLE_ATOL_SHARE * f.presliding_range for f in model.friction]
+    sim = model.simulate(t_c, torques, None, ff["x"][:, 0], rtol=1e-12, atol=atol)
     return {"y": float(np.max(np.abs(sim["y"] - Y[0]))), "phi_L": float(np.max(np.abs(sim["phi_L"] - PHI[0])))}
 
 

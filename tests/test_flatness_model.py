@@ -57,6 +57,13 @@ def test_bad_trajectories_raise(model):
         model.feedforward(t, Y_late, PHI)
 
 
+@pytest.mark.parametrize("atol", [0.0, -1e-12, np.full(8, 1e-12), [1e-12] * 9 + [np.nan]])
+def test_bad_tolerance_of_the_forward_simulation_is_named(model, atol):
+    t = np.linspace(0, 0.4, 101)
+    with pytest.raises(ValueError, match="atol must be a positive number or 10"):
+        model.simulate(t, np.zeros_like(t), np.zeros_like(t), model.static_state(), atol=atol)
+
+
 # ---------------------------------------------------------------------------- statics ---
 @pytest.mark.parametrize("params", [REFERENCE, DAMPED])
 def test_static_holding_torques_and_offsets(params):
