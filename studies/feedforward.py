@@ -16,12 +16,18 @@ Where the Coulomb friction of a load breaks away (its bristle reaches the pre-sl
 the contact slides) the force's rate jumps from ``sigma_0 v`` to 0: the feedforward torque jumps
 there and, behind a damped coupling, a transient of the coupling's time constant ``d / c`` (about
 50 us) follows. A torque sampled on the move's grid cannot carry either; the forward check
-therefore runs on the move's grid refined there (the break-away on a sample, steps of
-``0.05 d / c`` over ``20 d / c``), the torques between the samples interpolated by quintic splines
-that break at the break-aways. The integration holds the mechanical states to 1e-12 (relative and
-absolute, rad and m) and the two bristle deflections to :data:`BRISTLE_ATOL_SHARE` of their
-pre-sliding ranges: a tighter bound there takes several times the steps without a smaller tracking
-error (``bench/bench_flatness.py forward-check``).
+therefore runs on the move's grid refined there (a sample :data:`BREAK_MARGIN` before and one
+after the break-away, steps of ``0.05 d / c`` over ``20 d / c``), the torques between the samples
+interpolated by quintic splines that break at the break-aways. No sample lies on a break-away
+itself: there the stick force equals ``F_c`` only to rounding (the plan's and the feedforward's
+bristle, integrated over the samples, differ by some 1e-11 of ``F_c``), so whether the
+feedforward's sample there carries the torque before or after the jump is a matter of rounding,
+and a spline piece that starts on the torque before the jump smears it over the next step (an
+impulse of some 1e-5 N m s, a lasting speed error of the undamped rigid-body motion). The
+integration holds the mechanical states to 1e-12 (relative and absolute, rad and m) and the two
+bristle deflections to :data:`BRISTLE_ATOL_SHARE` of their pre-sliding ranges: a tighter bound
+there takes several times the steps without a smaller tracking error
+(``bench/bench_flatness.py forward-check``).
 """
 from __future__ import annotations
 
@@ -39,11 +45,16 @@ from .._util.output_folder import output_writer
 from ..flatness import YAModel
 from ..flatness.transition import AxisLimits, TransitionResult, joint_move, optimal_transition_time
 
-__all__ = ["FeedforwardStudyResult", "run_feedforward_study", "CSV_COLUMNS", "BRISTLE_ATOL_SHARE"]
+__all__ = ["FeedforwardStudyResult", "run_feedforward_study", "CSV_COLUMNS", "BRISTLE_ATOL_SHARE", "BREAK_MARGIN"]
 
 #: The forward check's absolute tolerance of a bristle deflection, a share of its pre-sliding
 #: range (5 um and 10 urad on the reference machine: 1e-10 m and 2e-10 rad).
 BRISTLE_ATOL_SHARE = 2e-5
+
+#: The forward check's samples either side of a friction break-away, s: the stick force there is
+#: ``F_c`` less or more its rate times this (about 1e-7 of ``F_c`` on the machines and moves of
+#: ``bench/bench_flatness.py forward-check``), far beyond the feedforward's rounding of it.
+BREAK_MARGIN = 1e-9
 
 #: Columns of ``feedforward.csv`` and their units.
 CSV_COLUMNS = {
@@ -288,7 +299,8 @@ def _forward_check(model, plan, t) -> dict[str, float]:
     """Max tracking error of the lumped model's forward simulation under its own feedforward, on
     ``t`` refined at the friction crossings (module docstring)."""
     crossings = [(t_k, tau) for t_k, tau in _friction_crossings(model, plan, t) if t[0] + 1e-6 < t_k < t[-1] - 1e-6]
-    extra = [np.array([t_k - 1e-9, t_k]) for t_k, _ in crossings]  # the torque's jump between two samples
+    # the torque's jump between two samples, each on its side by far more than rounding
+    extra = [np.array([t_k - BREAK_MARGIN, t_k + BREAK_MARGIN]) for t_k, _ in crossings]
     extra += [t_k + np.arange(1, 401) * 0.05 * tau for t_k, tau in crossings if tau > 0]
     t_c = np.union1d(t, np.concatenate(extra)) if extra else t
     t_c = t_c[t_c <= t[-1]]

@@ -1,4 +1,4 @@
-"""Feedforward study on the reference machine."""
+"""Feedforward study on the reference machine and a machine of its class."""
 import json
 import math
 
@@ -76,3 +76,23 @@ def test_dict_machine_and_errors(reference, tmp_path):
     assert res.PHI[0, -1] == pytest.approx(math.pi / 6)
     with pytest.raises(ValueError, match="limits"):
         run_feedforward_study({"lumped": reference.lumped()}, tmp_path)
+
+
+#: a machine of the reference's class: bridge +40 % mass and inertia, eccentricity 0.08 m, gear
+#: stiffness -30 %, a 40 mm screw, friction +50 % (bench/bench_fast_fidelity.py's ``heavy``)
+HEAVY = {"bridge.mass": 2520.0, "bridge.inertia": 350.0, "bridge.eccentricity": 0.08,
+         "a_axis.gear_stiffness": 1.75e7, "y_axis.screw.diameter": 0.0355,
+         "y_axis.guide_coulomb": 1800.0, "a_axis.bearing_coulomb": 375.0}
+
+
+@pytest.mark.parametrize("y_move, a_move_deg", [((0.2, 0.35), (60.0, 100.0)), ((0.6, 0.15), (120.0, 170.0))],
+                         ids=["guide", "bearing"])
+def test_forward_check_exact_at_any_break_away(reference, y_move, a_move_deg):
+    # on these moves the feedforward's bristle puts the stick force at the planned break-away of
+    # the Y guide ("guide") or the A bearing ("bearing") a few 1e-9 N below F_c: a sample on the
+    # break-away itself carries the torque before the jump, and the spline piece after the break
+    # smears the jump over the next step (1.2e-6 m; 3.5e-6 rad); the check's samples either side
+    # of the break-away keep it exact to the integration (measured 1.3e-11 m, 3.3e-11 rad;
+    # 1.3e-11 m, 6.0e-11 rad)
+    res = run_feedforward_study(reference.with_values(HEAVY), None, y_move, a_move_deg)
+    assert res.tracking["y"] < 1e-9 and res.tracking["phi_L"] < 1e-9
