@@ -45,8 +45,10 @@ import warnings
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
+
 __all__ = ["cached_njit", "kernel_sources", "kernel_digest", "kernel_cache_folder", "KEEP_DAYS", "numba",
-           "njit_inline", "njit_products", "matvec"]
+           "njit_inline", "njit_products", "matvec", "matvec_stream", "line_rows", "CACHE_LINE"]
 
 try:  # numba is a dependency; without it (a broken installation) the kernels stay Python functions
     import numba
@@ -240,6 +242,22 @@ else:  # pragma: no cover - the kernels stay plain Python functions, and are not
     njit_products = njit_inline
 
 
+#: bytes of a cache line: the row length :func:`line_rows` pads a matrix to
+CACHE_LINE = 64
+
+
+def line_rows(n_rows: int, n_cols: int) -> np.ndarray:
+    """A zero float64 matrix ``(n_rows, m)`` whose rows start on cache lines: ``m >= n_cols`` the
+    next whole number of lines (8 doubles), the base aligned to a line. :func:`matvec` over it
+    reads every row in whole lines (a row of 134 doubles straddles lines, and a vector load that
+    crosses two costs two); the caller keeps the padding columns, and the vector's, at 0."""
+    per_line = CACHE_LINE // 8
+    m = -(-int(n_cols) // per_line) * per_line
+    buf = np.zeros(int(n_rows) * m + per_line)
+    start = (-buf.ctypes.data % CACHE_LINE) // 8
+    return buf[start:start + int(n_rows) * m].reshape(int(n_rows), m)
+
+
 @njit_products
 def matvec(A, v, out, r0, r1):
     """``out[r0:r1] = A[r0:r1] v`` (rows of ``A``; the sums reassociated, four rows at a time)."""
@@ -266,3 +284,17 @@ def matvec(A, v, out, r0, r1):
             s += A[r, c] * v[c]
         out[r] = s
 
+
+@njit_products
+def matvec_stream(A, v, out, r0, r1):
+    """``out[r0:r1] = A[r0:r1] v`` one row at a time (the sums reassociated): for a matrix beyond
+    the first-level cache, read as one stream; on :func:`line_rows` in whole lines. The plant
+    product of the fast engine (118 x 136 on the reference machine, 128 kB) takes 0.8 of the time of
+    :func:`matvec` this way; a matrix that fits the first-level cache is quicker four rows at a time
+    (``bench/bench_fast_engine.py products``)."""
+    C = A.shape[1]
+    for r in range(r0, r1):
+        s = 0.0
+        for c in range(C):
+            s += A[r, c] * v[c]
+        out[r] = s

@@ -6,6 +6,7 @@
     PYTHONPATH=.. python bench/bench_fast_engine.py speed [--repeat 5] [--table-step-deg 2] [--update-every 64]
     PYTHONPATH=.. python bench/bench_fast_engine.py front [--cutoffs none,1500,800,400,200,1]
     PYTHONPATH=.. python bench/bench_fast_engine.py modal [--eigenmodes 8,32,64]
+    PYTHONPATH=.. python bench/bench_fast_engine.py products [--repeat 11]
 
 ``reference``: converged Exudyn references of the positioning moves on the flexible reference
 machine: each move (scenario x feedforward variant, :mod:`feeddrive.studies.positioning`) with 2, 4
@@ -38,6 +39,13 @@ the residual vibration from the unreduced engine, in % of its peak (``front.json
 with ``--eigenmodes`` per body (the first: the machine file's count): per count the engine's
 coordinates, identification CPU time and speed, the metrics and their change from the first
 count in % of its peak.
+
+``products``: the compiled matrix-vector products (:func:`feeddrive._util.compiled.matvec`, four
+rows at a time, and :func:`~feeddrive._util.compiled.matvec_stream`, one row at a time) on the
+shapes of the reference machine's fast engine (the plant product 118 x 134, the step and output
+sensor rows 28 and 41 x 118, the velocity-quadratic matrices 118 and 236 x 59), each on a plain
+array and on rows padded to whole cache lines (:func:`~feeddrive._util.compiled.line_rows`):
+microseconds per product, the median of ``--repeat`` interleaved rounds of 20,000 products.
 
 Moves: ``default`` Y 0 -> 0.1 m with A 0 -> 30 deg (scenarios joint, a_only, y_only),
 ``a180`` A 0 -> 180 deg (a_only), ``y06a90`` Y 0 -> 0.6 m with A 0 -> 90 deg (joint).
@@ -489,6 +497,52 @@ def cmd_modal(args) -> None:
             base = got
 
 
+#: the products' shapes on the reference machine's fast engine (``products``)
+PRODUCT_SHAPES = {"plant": (118, 134), "sensors, every step": (28, 118), "sensors, output": (41, 118),
+                  "velocity-quadratic GQ": (118, 59), "mass series MPR": (236, 59)}
+
+
+def cmd_products(args) -> None:
+    """Microseconds per product of :func:`matvec` and :func:`matvec_stream` (module docstring)."""
+    import numba
+
+    from feeddrive._util.compiled import line_rows, matvec, matvec_stream
+
+    def repeated(product):
+        @numba.njit(nogil=True)
+        def run(A, v, out, n):
+            for _ in range(n):
+                v[0] += 1e-12          # a new product every time
+                product(A, v, out, 0, A.shape[0])
+        return run
+
+    kernels = {"matvec": repeated(matvec), "matvec_stream": repeated(matvec_stream)}
+    rng = np.random.default_rng(0)
+    n = 20000
+    print(f"load {os.getloadavg()[0]:.2f}")
+    print(f"{'product':24s} {'shape':>10s} {'matvec':>8s} {'stream':>8s} {'matvec, lines':>14s} {'stream, lines':>14s}  (us)")
+    for name, shape in PRODUCT_SHAPES.items():
+        plain = rng.standard_normal(shape)
+        lines = line_rows(*shape)
+        lines[:, :shape[1]] = plain
+        v_plain = rng.standard_normal(shape[1])
+        v_lines = np.zeros(lines.shape[1])
+        v_lines[:shape[1]] = v_plain
+        out = np.zeros(shape[0])
+        cases = [(k, A, v) for A, v in ((plain, v_plain), (lines, v_lines)) for k in kernels]
+        times = [[] for _ in cases]
+        for k, A, v in cases:
+            kernels[k](A, v, out, 10)  # compiled outside the timing
+        for _ in range(args.repeat):
+            for i, (k, A, v) in enumerate(cases):
+                start = time.perf_counter()
+                kernels[k](A, v, out, n)
+                times[i].append((time.perf_counter() - start) / n * 1e6)
+        med = [sorted(t)[len(t) // 2] for t in times]
+        print(f"{name:24s} {f'{shape[0]}x{shape[1]}':>10s} {med[0]:8.3f} {med[1]:8.3f} {med[2]:14.3f} {med[3]:14.3f}")
+    print(f"load {os.getloadavg()[0]:.2f}")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -517,9 +571,11 @@ def main(argv=None) -> None:
     md = sub.add_parser("modal")
     md.add_argument("--eigenmodes", default="8,32,64")
     md.add_argument("--t-settle", type=float, default=0.1)
+    pr = sub.add_parser("products")
+    pr.add_argument("--repeat", type=int, default=11)
     args = ap.parse_args(argv)
     {"reference": cmd_reference, "compare": cmd_compare, "speed": cmd_speed, "front": cmd_front,
-     "modal": cmd_modal}[args.cmd](args)
+     "modal": cmd_modal, "products": cmd_products}[args.cmd](args)
 
 
 if __name__ == "__main__":

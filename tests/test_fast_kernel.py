@@ -105,3 +105,31 @@ def test_bank_in_the_loop_reads_the_sensors_of_the_states(run):
     # measurements equal but for rounding, fed through the same compiled bank: 1e-9 of the peak
     assert np.max(np.abs(U[:, order] - tq)) <= 1e-9 * peak
     assert np.max(np.abs(np.diff(tq, axis=0))) > 1e-3 * peak  # the torques do move
+
+
+@pytest.mark.parametrize("shape", [(118, 134), (28, 118), (7, 5), (3, 64)])
+def test_products_on_whole_cache_lines_are_the_matrix_products(shape):
+    """The loop's products (:func:`matvec` four rows at a time, :func:`matvec_stream` one row at
+    a time) over a block of rows, on a plain array and on rows padded to whole cache lines
+    (:func:`line_rows`: zero beyond the columns, each row starting on a 64-byte line), equal
+    numpy's product to rounding (1e-13 of the largest term's size); rows outside the block stay."""
+    from feeddrive._util.compiled import CACHE_LINE, line_rows, matvec, matvec_stream
+
+    rng = np.random.default_rng(7)
+    A = rng.standard_normal(shape)
+    v = rng.standard_normal(shape[1])
+    padded = line_rows(*shape)
+    assert padded.shape[0] == shape[0] and padded.shape[1] % 8 == 0 and shape[1] <= padded.shape[1] < shape[1] + 8
+    assert padded.ctypes.data % CACHE_LINE == 0 and not padded.any()
+    padded[:, :shape[1]] = A
+    v_padded = np.zeros(padded.shape[1])
+    v_padded[:shape[1]] = v
+    r0, r1 = 1, shape[0] - 1
+    exact = A[r0:r1] @ v
+    scale = np.abs(A).max() * np.abs(v).max() * shape[1]
+    for product in (matvec, matvec_stream):
+        for M, x in ((A, v), (padded, v_padded)):
+            out = np.full(shape[0], 7.0)
+            product(M, x, out, r0, r1)
+            np.testing.assert_allclose(out[r0:r1], exact, rtol=0, atol=1e-13 * scale)
+            assert out[0] == 7.0 and out[-1] == 7.0

@@ -36,9 +36,10 @@ One loop over the plant steps (``substeps`` per current cycle); per step, with t
    deformation, and no force of ``A' Y'`` on the bridge's modes; matrices, blend and ``g_h`` are
    renewed every ``update_every`` steps.
 
-The products (:func:`feeddrive._util.compiled.matvec`) sum in the order that vectorises (numba
-``fastmath`` reassociation and fused multiply-adds only): the results differ from a BLAS product
-by rounding. The states are not kept (``keep_states`` for a check). The loop allocates nothing
+The products (:func:`feeddrive._util.compiled.matvec`, and for the plant's 128 kB matrix
+:func:`~feeddrive._util.compiled.matvec_stream`, one row at a time over rows padded to whole cache
+lines) sum in the order that vectorises (numba ``fastmath`` reassociation and fused multiply-adds
+only): the results differ from a BLAS product by rounding. The states are not kept (``keep_states`` for a check). The loop allocates nothing
 (its scratch arrays, :class:`FastWork`, come from :func:`run_fast_loop`) and counts no
 references (``_nrt=False``, :mod:`feeddrive._util.compiled`).
 
@@ -56,7 +57,8 @@ from collections import namedtuple
 import numpy as np
 
 from ..._util.compiled import matvec as _mv
-from ..._util.compiled import cached_njit, njit_inline
+from ..._util.compiled import matvec_stream as _mv_stream
+from ..._util.compiled import cached_njit, line_rows, njit_inline
 from ...control import bank_kernel, bank_state
 from ...control.bank_kernel import bank_cycle
 from ...physics.friction import bristle_step
@@ -103,9 +105,10 @@ FastRows = namedtuple("FastRows", ("S", "s_off", "n_step", "n_tick", "i_store", 
                                    "D_E", "Y0_c", "rho_dep"))
 
 
-#: The scratch arrays of a run (the loop allocates nothing): state ``x`` and next state ``xn``, the
-#: equilibrium ``Ew``, holding torques ``u0`` and torques ``u``, the series' basis ``bas`` and its
-#: derivative ``dbas``, the blended ``PG = [Phi, Gamma_u, Gamma_f]`` and its input ``vin``, the
+#: The scratch arrays of a run (the loop allocates nothing): state ``x`` (padded with 0 to the rows
+#: of ``S``) and next state ``xn``, the equilibrium ``Ew``, holding torques ``u0`` and torques ``u``,
+#: the series' basis ``bas`` and its derivative ``dbas``, the blended ``PG = [Phi, Gamma_u, Gamma_f, 0]`` (rows padded to whole cache
+#: lines, :func:`~feeddrive._util.compiled.line_rows`) and its input ``vin`` (0 in the padding), the
 #: velocity-quadratic response ``gh`` (``gh0``, ``gh1`` at the nodes, ``hv``, ``mv``, ``mvb``, ``wv``
 #: on the way), the channel forces ``F``, the channels' bristle deflections ``z`` (the friction
 #: channels' state, 0 on the others; the caller's array, advanced in place), the sensor values
@@ -120,8 +123,11 @@ def _work(tables, rows, x0, u_free, n_bank, z_channels) -> FastWork:
     nd, nch = u_free.shape[0], tables.CH_kind.shape[0]
     nbasis = 2 * tables.H + 1
     z = np.zeros
-    return FastWork(x=np.array(x0, float), xn=z(nx), Ew=z(nw), u0=z(nd), u=np.array(u_free, float), bas=z(nbasis),
-                    dbas=z(nbasis), PG=z((nx, nx + nd + nch)), vin=z(nx + nd + nch), gh=z(nx), gh0=z(nx), gh1=z(nx),
+    PG = line_rows(nx, nx + nd + nch)   # padded to whole cache lines: its last columns, and vin's, stay 0
+    x = z(rows.S.shape[1])              # as long as the rows of S (padded too): 0 beyond nx
+    x[:nx] = x0
+    return FastWork(x=x, xn=z(nx), Ew=z(nw), u0=z(nd), u=np.array(u_free, float), bas=z(nbasis),
+                    dbas=z(nbasis), PG=PG, vin=z(PG.shape[1]), gh=z(nx), gh0=z(nx), gh1=z(nx),
                     hv=z(nw), mv=z(nw), mvb=z(tables.MPR.shape[0]), wv=z(nw), F=z(nch), z=z_channels,
                     s=z(rows.S.shape[0]), ym=z(3 * n_bank), tq=z(n_bank))
 
@@ -231,7 +237,7 @@ def _loop(n_steps, substeps, out_every, Tc, T, R, b, W, order, OUT, U, X, INFO2)
     gh, gh0, gh1, hv, mv, mvb, wv, F, s, ym, tq = W.gh, W.gh0, W.gh1, W.hv, W.mv, W.mvb, W.wv, W.F, W.s, W.ym, W.tq
     Z = W.z
     h = Tc / substeps
-    nx = x.shape[0]
+    nx = T.PHI.shape[1]
     nw = nx // 2
     nd = u.shape[0]
     nb = order.shape[0]
@@ -359,7 +365,7 @@ def _loop(n_steps, substeps, out_every, Tc, T, R, b, W, order, OUT, U, X, INFO2)
             vin[nx + c] = u[c] - u0[c]
         for c in range(nch):
             vin[nx + nd + c] = F[c]
-        _mv(PG, vin, xn, 0, nx)
+        _mv_stream(PG, vin, xn, 0, nx)
         for r in range(nw):
             x[r] = xn[r] + gh[r] + Ew[r]
             x[nw + r] = xn[nw + r] + gh[nw + r]
@@ -426,6 +432,9 @@ def run_fast_loop(bank, n_steps: int, substeps: int, tables: FastTables, rows: F
             or not CH_z.flags.c_contiguous:
         raise ValueError(f"run_fast_loop: friction_state: expected a contiguous float array of shape "
                          f"{t.CH_kind.shape}, got {getattr(CH_z, 'dtype', type(CH_z))} {np.shape(CH_z)}")
+    S = line_rows(*o.S.shape)     # the sensor rows in whole cache lines (the state padded with 0 to them)
+    S[:, :o.S.shape[1]] = o.S
+    o = o._replace(S=S)
     W = _work(t, o, np.ascontiguousarray(x0, float), np.ascontiguousarray(u_free, float), len(order), CH_z)
     status, k = _loop(n_steps, int(substeps), out_every, float(bank.cycle), t, o, p, W, np.asarray(order, np.int64),
                       OUT, U, X, INFO2)
