@@ -7,6 +7,7 @@
     PYTHONPATH=.. python bench/bench_fast_engine.py front [--cutoffs none,1500,800,400,200,1]
     PYTHONPATH=.. python bench/bench_fast_engine.py modal [--eigenmodes 8,32,64]
     PYTHONPATH=.. python bench/bench_fast_engine.py products [--repeat 11]
+    PYTHONPATH=.. python bench/bench_fast_engine.py identify
 
 ``reference``: converged Exudyn references of the positioning moves on the flexible reference
 machine: each move (scenario x feedforward variant, :mod:`feeddrive.studies.positioning`) with 2, 4
@@ -47,6 +48,12 @@ sensor rows 28 and 41 x 118, the velocity-quadratic matrices 118 and 236 x 59), 
 array and on rows padded to whole cache lines (:func:`~feeddrive._util.compiled.line_rows`):
 microseconds per product, the median of ``--repeat`` interleaved rounds of 20,000 products.
 
+``identify``: the fast engine's identification of the reference machine over Y 0 .. 0.6 m and the
+whole A circle at the default settings, and its plant tables, each from an empty cache in a
+process of its own (the modal models copied in), with the BLAS libraries' default threads and
+with one thread (:mod:`feeddrive._util.blas_threads`): CPU s and wall s of both steps, the two
+processes one after the other.
+
 Moves: ``default`` Y 0 -> 0.1 m with A 0 -> 30 deg (scenarios joint, a_only, y_only),
 ``a180`` A 0 -> 180 deg (a_only), ``y06a90`` Y 0 -> 0.6 m with A 0 -> 90 deg (joint).
 Variants:
@@ -65,6 +72,7 @@ import argparse  # noqa: E402
 import contextlib  # noqa: E402
 import csv  # noqa: E402
 import functools  # noqa: E402
+import json  # noqa: E402
 import math  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -543,6 +551,45 @@ def cmd_products(args) -> None:
     print(f"load {os.getloadavg()[0]:.2f}")
 
 
+IDENTIFY_CHILD = """
+import json, sys, time
+import feeddrive.simulation.fast.engine as engine, feeddrive.simulation.fast.tables as tables
+if sys.argv[1] == "default":   # the libraries' default threads
+    import contextlib
+    engine.one_blas_thread = tables.one_blas_thread = contextlib.nullcontext
+from feeddrive import load_machine, reference_machine_path
+machine = load_machine(reference_machine_path())
+c, w = time.process_time(), time.perf_counter()
+fm = engine.FastMachine.identify(machine, y_range=(0.0, 0.6))
+c1, w1 = time.process_time(), time.perf_counter()
+fm.kernel_tables()
+c2, w2 = time.process_time(), time.perf_counter()
+print(json.dumps({"identify_cpu": c1 - c, "identify_wall": w1 - w, "tables_cpu": c2 - c1, "tables_wall": w2 - w1}))
+"""
+
+
+def cmd_identify(args) -> None:
+    """The identification and tables with the BLAS threads of the libraries and with one (module docstring)."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    from feeddrive._util.cache import cache_dir
+
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    print(f"load {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores")
+    for mode in ("default", "one"):
+        with tempfile.TemporaryDirectory() as folder:
+            shutil.copytree(cache_dir("modal"), Path(folder) / "modal")
+            out = subprocess.run([sys.executable, "-c", IDENTIFY_CHILD, mode], env=dict(env, FEEDDRIVE_CACHE=folder),
+                                 check=True, capture_output=True, text=True)
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        label = "library default threads" if mode == "default" else "one BLAS thread"
+        print(f"{label:24s} identification {r['identify_cpu']:6.2f} CPU s {r['identify_wall']:6.2f} s wall; "
+              f"tables {r['tables_cpu']:6.2f} CPU s {r['tables_wall']:6.2f} s wall")
+    print(f"load {os.getloadavg()[0]:.2f}")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -573,9 +620,11 @@ def main(argv=None) -> None:
     md.add_argument("--t-settle", type=float, default=0.1)
     pr = sub.add_parser("products")
     pr.add_argument("--repeat", type=int, default=11)
+    sub.add_parser("identify")
     args = ap.parse_args(argv)
     {"reference": cmd_reference, "compare": cmd_compare, "speed": cmd_speed, "front": cmd_front,
-     "modal": cmd_modal, "products": cmd_products}[args.cmd](args)
+     "modal": cmd_modal, "products": cmd_products,
+     "identify": cmd_identify}[args.cmd](args)
 
 
 if __name__ == "__main__":

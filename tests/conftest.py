@@ -15,6 +15,9 @@ the lumped derivations of its design model, built once per run, are copied in, s
 what a command prints does not rebuild them (their building and their cache entries are tested
 where they are the subject: tests/test_fem_modal.py, tests/test_hostile_caches.py).
 
+The suite runs one worker process per core (``make test``): each runs its BLAS with one thread
+(the environment of the commands it starts too), as two threads per worker would only take turns.
+
 The slowest physics checks carry the marker ``slow``: ``make test`` runs them with the others and
 ``--durations`` lists the slowest of a run; ``pytest -m "not slow"`` leaves them out while
 developing.
@@ -24,12 +27,26 @@ import shutil
 from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# one worker process per core (make test): BLAS threads would only take turns with the other
+# worker; the commands the tests start inherit this
+for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_threads, "1")
 
 import pytest  # noqa: E402
 
 #: The fast engine's identification settings of the tests: the fewest A poses a series of degree 2
 #: allows, plus one, and a 4 deg table (the engine's defaults: 12 poses, 1 deg).
 FAST_TEST_SETTINGS = {"n_a": 6, "table_step_deg": 4.0}
+
+
+@pytest.fixture(scope="session", autouse=True)
+def one_blas_thread_per_worker():
+    """One BLAS thread in the whole run (:mod:`feeddrive._util.blas_threads`), also where numpy was
+    imported before this file set the environment."""
+    from feeddrive._util.blas_threads import one_blas_thread
+
+    with one_blas_thread():
+        yield
 
 
 @pytest.fixture(scope="session")

@@ -89,6 +89,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from ..._util.blas_threads import one_blas_thread
 from ..._util.deprecation import renamed
 from ...config.pose import Pose
 from ..result import SimulationError, SimulationResult
@@ -152,7 +153,8 @@ class FastMachine(KernelTables):
     @classmethod
     def identify(cls, machine, model: str = "flexible", y_range=(0.0, 0.6), a_range_deg=None,
                  **settings) -> "FastMachine":
-        """Identify ``machine`` (Exudyn model ``model``) on the pose range and check the fit.
+        """Identify ``machine`` (Exudyn model ``model``) on the pose range and check the fit (with
+        one BLAS thread: :mod:`feeddrive._util.blas_threads`).
 
         Parameters
         ----------
@@ -166,6 +168,11 @@ class FastMachine(KernelTables):
         **settings
             Fields of :class:`FastSettings`.
         """
+        with one_blas_thread():
+            return cls._identify(machine, model, y_range, a_range_deg, settings)
+
+    @classmethod
+    def _identify(cls, machine, model, y_range, a_range_deg, settings) -> "FastMachine":
         c0 = time.process_time()
         s = FastSettings(**settings)
         if model != "flexible":

@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from ...config.pose import Pose
+from ..._util.blas_threads import one_blas_thread
 from ..._util.build_lock import exclusive_entry
 from .cache import derived_file, load_derived, store_derived
 from .series import trig_basis, trig_derivative, zoh_sampled
@@ -83,7 +84,8 @@ class KernelTables:
         GQ = np.empty((len(nodes), 2 * nw, nw))
         min_mass = np.full(len(CH_row), np.inf)  # per channel: the smallest effective mass along it
         # a second process that needs the same tables waits for this one's entry
-        with exclusive_entry(derived_file(self, "tables"), lambda: load_derived(self, "tables")) as cached:
+        with exclusive_entry(derived_file(self, "tables"), lambda: load_derived(self, "tables")) as cached, \
+                one_blas_thread():   # matrices of a few hundred rows (feeddrive._util.blas_threads)
             for i, a in enumerate(nodes):
                 M, K, D, B = self._matrices(a)
                 if cached is None:
