@@ -552,7 +552,8 @@ def cmd_products(args) -> None:
 
 
 IDENTIFY_CHILD = """
-import json, sys, time
+import sys, time
+from feeddrive._util.atomicio import json_text
 import feeddrive.simulation.fast.engine as engine, feeddrive.simulation.fast.tables as tables
 if sys.argv[1] == "default":   # the libraries' default threads
     import contextlib
@@ -564,7 +565,8 @@ fm = engine.FastMachine.identify(machine, y_range=(0.0, 0.6))
 c1, w1 = time.process_time(), time.perf_counter()
 fm.kernel_tables()
 c2, w2 = time.process_time(), time.perf_counter()
-print(json.dumps({"identify_cpu": c1 - c, "identify_wall": w1 - w, "tables_cpu": c2 - c1, "tables_wall": w2 - w1}))
+print(json_text({"identify_cpu": c1 - c, "identify_wall": w1 - w, "tables_cpu": c2 - c1, "tables_wall": w2 - w1},
+                indent=None))
 """
 
 

@@ -110,12 +110,17 @@ def _watch_parent(parent_pid: int, poll: float) -> None:
             os._exit(70)  # orphaned: the study that started us is gone
 
 
-def _start_watchdog(parent_pid: int, poll: float) -> None:
-    """Initializer of a worker process: notes the worker's own descriptors, which a study function
-    then cannot write into (:mod:`.worker_descriptors`), and starts a daemon thread that ends the
-    process when its parent is gone (``kill -9`` of the study), also while a case runs."""
+def _start_watchdog(parent_pid: int, poll: float, blas_threads: int | None = None) -> None:
+    """Initializer of a worker process: limits its BLAS to ``blas_threads`` threads (its share of
+    the cores, :mod:`feeddrive._util.blas_threads`), notes the worker's own descriptors, which a
+    study function then cannot write into (:mod:`.worker_descriptors`), and starts a daemon thread
+    that ends the process when its parent is gone (``kill -9`` of the study), also while a case
+    runs."""
+    from .._util.blas_threads import limit_blas_threads
     from .worker_descriptors import record_worker_descriptors
 
+    if blas_threads is not None:
+        limit_blas_threads(blas_threads)
     record_worker_descriptors()
     threading.Thread(target=_watch_parent, args=(parent_pid, poll), daemon=True,
                      name="feeddrive-parent-watchdog").start()
@@ -135,7 +140,8 @@ class ProcessExecutor(Executor):
     A case that kills its worker process (``os._exit``, a crash in compiled code, the OOM killer)
     fails alone (``BrokenProcessPool``); a fresh worker takes the dead one's place, so the pool
     keeps its size. With ``timeout``, a case running longer has its worker killed and fails with
-    ``TimeoutError: timeout after N s``; the pool regrows the same way. A case's clock starts when
+    ``TimeoutError: timeout after N s``; the pool regrows the same way. Each worker's BLAS takes its
+    share of the cores (``cpu_count // workers`` threads, at least one). A case's clock starts when
     its worker has taken it (worker start-up and the import of the study module do not count).
 
     Workers ignore Ctrl-C: on ``KeyboardInterrupt`` in this process, :meth:`drain` returns the
@@ -176,11 +182,14 @@ class ProcessExecutor(Executor):
                                  f"top level, or use executor='serial' or 'dask'") from None
         from pebble import ProcessPool
 
+        from .._util.blas_threads import blas_threads_per_worker
+
         n = min(self.workers or os.cpu_count() or 1, len(items))
         self._used = n
         self.close()
         self._pool = ProcessPool(max_workers=n, context=multiprocessing.get_context("spawn"),
-                                 initializer=_start_watchdog, initargs=(os.getpid(), PARENT_POLL_SECONDS))
+                                 initializer=_start_watchdog,
+                                 initargs=(os.getpid(), PARENT_POLL_SECONDS, blas_threads_per_worker(n)))
         self._futures = {self._pool.schedule(fn, (item,), timeout=timeout): i for i, item in enumerate(items)}
         try:
             for future in concurrent.futures.as_completed(list(self._futures)):

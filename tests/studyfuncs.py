@@ -171,3 +171,11 @@ def scribbles(machine, settings):
                                                        0o600)
         os.write(_OWN_FILES[settings["own_file"]], f"{machine.bridge.inertia:g}\n".encode())
     return {"J_L": machine.bridge.inertia}
+
+
+def blas_threads(_item):
+    """The thread counts of the BLAS libraries loaded in this worker process (threadpoolctl)."""
+    import numpy  # noqa: F401 - its BLAS
+    from threadpoolctl import threadpool_info
+
+    return sorted({int(i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"})

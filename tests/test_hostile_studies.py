@@ -158,6 +158,26 @@ def test_pool_regrows_after_a_worker_dies(tmp_path, ref):
     assert res.table.cases[0].error_type == "BrokenProcessPool"
 
 
+def test_each_worker_takes_its_share_of_the_cores_for_its_blas(monkeypatch):
+    """Defect class: worker processes whose BLAS each start a thread per core, taking turns on the
+    cores. A pool of as many workers as cores runs one BLAS thread per worker; one worker keeps
+    every core (or its library's own default, if that is fewer)."""
+    import os
+
+    from feeddrive._util.blas_threads import blas_threads_per_worker
+    from feeddrive.parameter_study.executors import ProcessExecutor
+    from studyfuncs import blas_threads
+
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # the workers' own defaults
+        monkeypatch.delenv(name, raising=False)
+    cores = os.cpu_count() or 1
+    assert blas_threads_per_worker(cores, cores) == 1 and blas_threads_per_worker(1, cores) == cores
+    assert blas_threads_per_worker(3, 8) == 2 and blas_threads_per_worker(16, 8) == 1
+    with ProcessExecutor(cores) as ex:
+        counts = [res for _, res, exc in ex.imap_unordered(blas_threads, list(range(cores))) if exc is None]
+    assert len(counts) == cores and all(c == [1] for c in counts), counts
+
+
 def test_a_study_function_calling_sys_exit_is_a_failed_case(ref):
     res = study_of(ref, "exits", {"limit": 260.0}).run(executor="serial", cache=False, progress=False)
     assert [c.status for c in res.table.cases] == ["ok", "failed"]
