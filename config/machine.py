@@ -22,6 +22,7 @@ from __future__ import annotations
 import collections.abc
 import copy
 import dataclasses
+import functools
 import math
 import re
 import types
@@ -365,13 +366,19 @@ REMOVED_KEYS = {
 }
 
 
+@functools.lru_cache(maxsize=None)
+def _schema_of(cls) -> tuple[dict, dict]:
+    """The resolved annotations of dataclass ``cls`` and its init fields but ``source`` (once per
+    class: resolving the annotations is most of the cost of building a machine)."""
+    return typing.get_type_hints(cls), {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "source"}
+
+
 def _build(cls, data, src: str, key: str):
     """Build dataclass ``cls`` from the TOML table ``data`` (strict: unknown/missing keys fail)."""
     where = key or "top level"
     if not isinstance(data, dict):
         _fail(src, key, f"expected a table, got {type(data).__name__} {data!r}")
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "source"}
+    hints, fields = _schema_of(cls)
     unknown = sorted(set(data) - set(fields))
     for name in unknown:
         sub = f"{key}.{name}" if key else name
