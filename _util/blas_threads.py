@@ -2,14 +2,15 @@
 
 NumPy's and SciPy's BLAS (OpenBLAS) start a thread per core for every product of matrices above a
 few dozen rows. On the matrices of a feed-drive model (a few hundred rows: the fast engine's
-sampled matrices, its identification's linearisations) the threads cost more than they share:
-the fast engine's identification and tables of the reference machine take 28.2 CPU s and 17.4 s
-wall with the library's two threads on 2 cores, 12.1 CPU s and 12.1 s with one
-(``bench/bench_fast_engine.py identify``, one run at a load of 0.5), and where two worker
-processes run on 2 cores (studies, the test suite) the threads only take turns. Large sparse factorisations (the Craig-Bampton reduction of a CAD-size body) keep
-the library's default. A pool of worker processes on the cores (the parameter studies' processes
-executor) gives each worker its share of the cores (:func:`blas_threads_per_worker`,
-:func:`limit_blas_threads` in the worker), as Dask's nanny does for its workers.
+sampled matrices, its identification's linearisations) the threads cost more than they share: the
+fast engine's identification and tables of the reference machine take 28.2 CPU s and 17.4 s wall
+with the library's two threads on 2 cores, 12.1 CPU s and 12.1 s with one
+(``bench/bench_fast_engine.py identify``, one run at a load of 0.5), and where two worker processes
+run on 2 cores (studies, the test suite) the threads only take turns. Large sparse factorisations
+(the Craig-Bampton reduction of a CAD-size body) keep the library's default. A pool of worker
+processes on the cores (the parameter studies' processes executor) gives each worker its share of
+the cores (:func:`blas_threads_per_worker`, :func:`limit_blas_threads` in the worker), as Dask's
+nanny does for its workers.
 
 The limit is set with threadpoolctl (the maintained library for it) and restored on exit; without
 threadpoolctl nothing is limited.

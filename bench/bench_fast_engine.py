@@ -528,7 +528,8 @@ def cmd_products(args) -> None:
     rng = np.random.default_rng(0)
     n = 20000
     print(f"load {os.getloadavg()[0]:.2f}")
-    print(f"{'product':24s} {'shape':>10s} {'matvec':>8s} {'stream':>8s} {'matvec, lines':>14s} {'stream, lines':>14s}  (us)")
+    print(f"{'product':24s} {'shape':>10s} {'matvec':>8s} {'stream':>8s} {'matvec, lines':>14s} "
+          f"{'stream, lines':>14s}  (us)")
     for name, shape in PRODUCT_SHAPES.items():
         plain = rng.standard_normal(shape)
         lines = line_rows(*shape)

@@ -39,9 +39,10 @@ One loop over the plant steps (``substeps`` per current cycle); per step, with t
 The products (:func:`feeddrive._util.compiled.matvec`, and for the plant's 128 kB matrix
 :func:`~feeddrive._util.compiled.matvec_stream`, one row at a time over rows padded to whole cache
 lines) sum in the order that vectorises (numba ``fastmath`` reassociation and fused multiply-adds
-only): the results differ from a BLAS product by rounding. The states are not kept (``keep_states`` for a check). The loop allocates nothing
-(its scratch arrays, :class:`FastWork`, come from :func:`run_fast_loop`) and counts no
-references (``_nrt=False``, :mod:`feeddrive._util.compiled`).
+only): the results differ from a BLAS product by rounding. The states are not kept
+(``keep_states`` for a check). The loop allocates nothing (its scratch arrays, :class:`FastWork`,
+come from :func:`run_fast_loop`) and counts no references (``_nrt=False``,
+:mod:`feeddrive._util.compiled`).
 
 numba's on-disk cache: the loop inlines the bank's cycle and the friction law and calls the
 product from other modules; its cache folder is named by a digest of every source it compiles in
@@ -107,10 +108,10 @@ FastRows = namedtuple("FastRows", ("S", "s_off", "n_step", "n_tick", "i_store", 
 
 #: The scratch arrays of a run (the loop allocates nothing): state ``x`` (padded with 0 to the rows
 #: of ``S``) and next state ``xn``, the equilibrium ``Ew``, holding torques ``u0`` and torques ``u``,
-#: the series' basis ``bas`` and its derivative ``dbas``, the blended ``PG = [Phi, Gamma_u, Gamma_f, 0]`` (rows padded to whole cache
-#: lines, :func:`~feeddrive._util.compiled.line_rows`) and its input ``vin`` (0 in the padding), the
-#: velocity-quadratic response ``gh`` (``gh0``, ``gh1`` at the nodes, ``hv``, ``mv``, ``mvb``, ``wv``
-#: on the way), the channel forces ``F``, the channels' bristle deflections ``z`` (the friction
+#: the series' basis ``bas`` and its derivative ``dbas``, the blended ``PG = [Phi, Gamma_u,
+#: Gamma_f, 0]`` (rows padded to whole cache lines, :func:`~feeddrive._util.compiled.line_rows`)
+#: and its input ``vin`` (0 in the padding), the velocity-quadratic response ``gh`` (``gh0``,
+#: ``gh1`` at the nodes, ``hv``, ``mv``, ``mvb``, ``wv`` on the way), the channel forces ``F``, the channels' bristle deflections ``z`` (the friction
 #: channels' state, 0 on the others; the caller's array, advanced in place), the sensor values
 #: ``s``, the bank's measurements ``ym`` and torques ``tq``.
 FastWork = namedtuple("FastWork", ("x", "xn", "Ew", "u0", "u", "bas", "dbas", "PG", "vin", "gh", "gh0", "gh1", "hv",
