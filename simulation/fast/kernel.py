@@ -111,9 +111,10 @@ FastRows = namedtuple("FastRows", ("S", "s_off", "n_step", "n_tick", "i_store", 
 #: the series' basis ``bas`` and its derivative ``dbas``, the blended ``PG = [Phi, Gamma_u,
 #: Gamma_f, 0]`` (rows padded to whole cache lines, :func:`~feeddrive._util.compiled.line_rows`)
 #: and its input ``vin`` (0 in the padding), the velocity-quadratic response ``gh`` (``gh0``,
-#: ``gh1`` at the nodes, ``hv``, ``mv``, ``mvb``, ``wv`` on the way), the channel forces ``F``, the channels' bristle deflections ``z`` (the friction
-#: channels' state, 0 on the others; the caller's array, advanced in place), the sensor values
-#: ``s``, the bank's measurements ``ym`` and torques ``tq``.
+#: ``gh1`` at the nodes, ``hv``, ``mv``, ``mvb``, ``wv`` on the way), the channel forces ``F``,
+#: the channels' bristle deflections ``z`` (the friction channels' state, 0 on the others; the
+#: caller's array, advanced in place), the sensor values ``s``, the bank's measurements ``ym`` and
+#: torques ``tq``.
 FastWork = namedtuple("FastWork", ("x", "xn", "Ew", "u0", "u", "bas", "dbas", "PG", "vin", "gh", "gh0", "gh1", "hv",
                                    "mv", "mvb", "wv", "F", "z", "s", "ym", "tq"))
 
