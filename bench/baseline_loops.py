@@ -596,11 +596,11 @@ def _packed(bank) -> dict:
     return bank_state.pack(bank)._asdict()
 
 
-def _old_rows(rows):
+def _old_rows(rows, n_x):
     """The former rows (every row applied at every step: pose, stored sensors, the further channel and
     measurement rows, the workpiece point's) from the rows of :class:`~feeddrive.simulation.fast.
-    kernel.FastRows`."""
-    S, off = rows.S, rows.s_off
+    kernel.FastRows`, without their padding beyond the ``n_x`` states."""
+    S, off = rows.S[:, :n_x], rows.s_off
     n_step, n_tick, i_dep = rows.n_step, rows.n_tick, rows.i_dep
     stored = list(range(n_tick, i_dep))
     order = [0, 1] + stored + list(range(2, n_tick)) + list(range(i_dep, S.shape[0]))
@@ -618,7 +618,7 @@ def run_fast_loop(bank, n_steps, substeps, tables, rows, x0, u_free, order, keep
     (every sample computed and stored; ``out_every`` subsamples afterwards)."""
     from feeddrive.control import bank_kernel
 
-    t, o = tables, _old_rows(rows)
+    t, o = tables, _old_rows(rows, x0.shape[0])
     p = _packed(bank)
     n_steps = int(n_steps)
     OUT = np.empty((int(o["n_store"]) + o["Y0_c"].shape[1], n_steps + 1))

@@ -96,7 +96,8 @@ FastTables = namedtuple("FastTables", ("H", "periodic", "a0", "da", "n_nodes", "
                                        "r_a", "CH_kind", "CH_par", "LAW_Y", "LAW_K", "coriolis", "QV_c", "i_bridge",
                                        "i_slide_y"))
 
-#: The sensor rows of a run (:meth:`~.tables.KernelTables.kernel_rows`): ``S`` and ``s_off`` in
+#: The sensor rows of a run (:meth:`~.tables.KernelTables.kernel_rows`): ``S`` (its rows padded
+#: with 0 to whole cache lines, :func:`~feeddrive._util.compiled.line_rows`) and ``s_off`` in
 #: three blocks, rows ``[0, n_step)`` every step (pose Y, pose A first), ``[n_step, n_tick)`` at the
 #: position ticks, ``[n_tick, ...)`` at the output samples: the stored sensors from ``i_store``,
 #: the workpiece point's rows from ``i_dep``; ``i_chp``, ``i_chv`` the channels' positions and
@@ -434,9 +435,6 @@ def run_fast_loop(bank, n_steps: int, substeps: int, tables: FastTables, rows: F
             or not CH_z.flags.c_contiguous:
         raise ValueError(f"run_fast_loop: friction_state: expected a contiguous float array of shape "
                          f"{t.CH_kind.shape}, got {getattr(CH_z, 'dtype', type(CH_z))} {np.shape(CH_z)}")
-    S = line_rows(*o.S.shape)     # the sensor rows in whole cache lines (the state padded with 0 to them)
-    S[:, :o.S.shape[1]] = o.S
-    o = o._replace(S=S)
     W = _work(t, o, np.ascontiguousarray(x0, float), np.ascontiguousarray(u_free, float), len(order), CH_z)
     status, k = _loop(n_steps, int(substeps), out_every, float(bank.cycle), t, o, p, W, np.asarray(order, np.int64),
                       OUT, U, X, INFO2)

@@ -11,6 +11,7 @@ import numpy as np
 from ...config.pose import Pose
 from ..._util.blas_threads import one_blas_thread
 from ..._util.build_lock import exclusive_entry
+from ..._util.compiled import line_rows
 from .cache import derived_file, load_derived, store_derived
 from .series import trig_basis, trig_derivative, zoh_sampled
 
@@ -275,7 +276,10 @@ class KernelTables:
         i_dep = len(R)
         Dq = D[:, :nw]
         D_E = np.vstack([c["E"] @ Dq.T, Dq @ self.rigid_a, Dq @ self.rigid_y])  # D on [E(p); 0]: series, r_A, r_Y
-        return FastRows(S=np.ascontiguousarray(np.vstack([np.array(R, float), D])),
+        rows = np.vstack([np.array(R, float), D])
+        S = line_rows(*rows.shape)   # in whole cache lines: the loop pads the state with 0 to them
+        S[:, :rows.shape[1]] = rows
+        return FastRows(S=S,
                         s_off=np.concatenate([off, np.zeros(len(D))]), n_step=n_step, n_tick=n_tick,
                         i_store=n_tick, i_dep=i_dep, i_chp=np.array(i_chp, np.int64), i_chv=np.array(i_chv, np.int64),
                         i_meas=np.array(i_meas, np.int64), D_E=np.ascontiguousarray(D_E),
