@@ -12,6 +12,7 @@ the check and its tracking errors.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import subprocess
@@ -62,6 +63,20 @@ FORWARD_MOVES = {"demo": ((0.0, 0.3), (0.0, 90.0)), "issue": ((0.2, 0.35), (60.0
                  "y_down": ((0.6, 0.15), (120.0, 170.0))}
 
 
+@contextlib.contextmanager
+def _all_states_at_1e_12():
+    """The forward check with the bristle deflections held to 1e-12 like the mechanical states."""
+    original = feedforward_study.YAModel.simulate
+
+    def tight(self, t, m_y, m_a, x0, rtol=1e-12, atol=1e-12, method="DOP853"):
+        return original(self, t, m_y, m_a, x0, rtol=rtol, atol=1e-12, method=method)
+    feedforward_study.YAModel.simulate = tight
+    try:
+        yield
+    finally:
+        feedforward_study.YAModel.simulate = original
+
+
 def forward_check() -> None:
     """CPU s and tracking errors of the feedforward study's forward check (module docstring)."""
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -73,22 +88,11 @@ def forward_check() -> None:
     for name in ("reference", "heavy", "light"):
         machine = machine_of(name)
         for move, (y_move, a_move) in FORWARD_MOVES.items():
-            for label, value in ((f"{share:g} of the range", share), ("1e-12", None)):
-                feedforward_study.BRISTLE_ATOL_SHARE = share if value is not None else 0.0
-                if value is None:   # the bristles' bound equal to the mechanical states' 1e-12
-                    original = feedforward_study.YAModel.simulate
-
-                    def tight(self, t, m_y, m_a, x0, rtol=1e-12, atol=1e-12, method="DOP853"):
-                        return original(self, t, m_y, m_a, x0, rtol=rtol, atol=1e-12, method=method)
-                    feedforward_study.YAModel.simulate = tight
-                try:
+            for label, bound in ((f"{share:g} of the range", contextlib.nullcontext), ("1e-12", _all_states_at_1e_12)):
+                with bound():
                     start = time.process_time()
                     res = feedforward_study.run_feedforward_study(machine, None, y_move, a_move)
                     cpu = time.process_time() - start
-                finally:
-                    feedforward_study.BRISTLE_ATOL_SHARE = share
-                    if value is None:
-                        feedforward_study.YAModel.simulate = original
                 print(f"{name:10s} {move:7s} {label:>22s} {cpu:7.2f} {res.tracking['y']:9.2e} "
                       f"{res.tracking['phi_L']:11.2e}")
     print(f"load {os.getloadavg()[0]:.2f}")
