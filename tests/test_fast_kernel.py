@@ -133,3 +133,53 @@ def test_products_on_whole_cache_lines_are_the_matrix_products(shape):
             product(M, x, out, r0, r1)
             np.testing.assert_allclose(out[r0:r1], exact, rtol=0, atol=1e-13 * scale)
             assert out[0] == 7.0 and out[-1] == 7.0
+
+
+def test_node_buffers_hold_the_two_nodes_of_the_blend():
+    """The blend's node buffers (:func:`_node_slots`) after moves to the next interval, the
+    previous one, a jump, the same interval, and over the end of a periodic table (the last node
+    with the first): the slot returned holds node ``i0`` (``[Phi, Gamma_u, Gamma_f]`` side by side,
+    0 in the padding, and its ``GQ``), the other slot node ``i1``; exactly the tables' numbers."""
+    from feeddrive._util.compiled import line_rows
+    from feeddrive.simulation.fast import kernel
+
+    rng = np.random.default_rng(3)
+    n, nx, nd, nch, nw = 6, 4, 2, 3, 2
+    PHI, GU, GF, GQ = (rng.standard_normal(s) for s in ((n, nx, nx), (n, nx, nd), (n, nx, nch), (n, nx, nw)))
+    T = kernel.FastTables(**{f: None for f in kernel.FastTables._fields} | dict(PHI=PHI, GU=GU, GF=GF, GQ=GQ))
+    m = line_rows(nx, nx + nd + nch).shape[1]
+    NB = line_rows(2 * nx, m).reshape(2, nx, m)
+    GB = np.zeros((2, nx, nw))
+    NODE = np.array([-1, -1, 0], np.int64)
+    for i0, i1 in ((0, 1), (1, 2), (2, 3), (2, 3), (1, 2), (0, 1), (4, 5), (5, 0), (0, 1), (5, 0), (3, 4)):
+        lo = kernel._node_slots(T, NODE, NB, GB, i0, i1)
+        for slot, i in ((lo, i0), (1 - lo, i1)):
+            assert np.array_equal(NB[slot], np.hstack([PHI[i], GU[i], GF[i], np.zeros((nx, m - nx - nd - nch))]))
+            assert np.array_equal(GB[slot], GQ[i])
+
+
+def test_every_step_rows_on_the_halves_of_the_state_are_the_rows_on_the_state():
+    """The every-step sensor rows as two products on the halves of the state
+    (:func:`~feeddrive.simulation.fast.tables.step_row_halves`, :func:`_step_rows`), rows of
+    positions, of speeds, of both and of neither in any order, and the block of the rows that the
+    reference machine gives (positions first, then speeds): equal to numpy's product of the rows
+    with the state to rounding (1e-13 of the largest term's size)."""
+    from feeddrive.simulation.fast import kernel
+    from feeddrive.simulation.fast.tables import step_row_halves
+
+    rng = np.random.default_rng(5)
+    nw = 9
+    kinds = {"q": (1, 0), "v": (0, 1), "b": (1, 1), "0": (0, 0)}
+    for order in ("qqqvvv", "vqbq0v", "0qvqv", "qqq", "vvv", "bvq"):
+        rows = np.hstack([np.vstack([rng.standard_normal(nw) * kinds[k][0] for k in order]),
+                          np.vstack([rng.standard_normal(nw) * kinds[k][1] for k in order])])
+        SQ, SV, n_q, v0 = step_row_halves(rows, nw)
+        R = kernel.FastRows(**{f: None for f in kernel.FastRows._fields} | dict(SQ=SQ, SV=SV, n_q=n_q, v0=v0,
+                                                                                n_step=len(order)))
+        x = np.zeros(nw + SV.shape[1] + 8)
+        x[:2 * nw] = rng.standard_normal(2 * nw)
+        s = np.full(len(order) + 2, 7.0)
+        kernel._step_rows(R, x, s, np.zeros(SV.shape[0]), nw)
+        scale = np.abs(rows).max() * np.abs(x).max() * nw
+        np.testing.assert_allclose(s[:len(order)], rows @ x[:2 * nw], rtol=0, atol=1e-13 * scale, err_msg=order)
+        assert s[-1] == 7.0

@@ -7,7 +7,8 @@ One loop over the plant steps (``substeps`` per current cycle); per step, with t
 1. the sensor rows the step needs, ``s = s_off + S x`` (:class:`FastRows`, each row once, in
    three blocks by the rate they are needed at): every step the pose ``p = (Y, A)`` (mean of the
    linear scales, mean of the bridge encoders), the channels' sensor coordinates and speeds and
-   the bank's motor speeds; at the bank's position ticks the motor angles and load positions
+   the bank's motor speeds (as two products on the halves of the state: each of these rows reads
+   the positions ``w`` or the speeds ``w'`` only); at the bank's position ticks the motor angles and load positions
    (the only cycles it reads them); at the output samples (every ``out_every`` steps) every
    sensor the run stores and the rows of the workpiece point;
 2. the equilibrium at ``p``: ``E(p) = E_per(A) + r_A A + r_Y (Y - Y_ref)`` and the holding torques
@@ -26,7 +27,8 @@ One loop over the plant steps (``substeps`` per current cycle); per step, with t
    plus a constant force, a screw stiffness law ``k(Y)`` (``-(k(Y) - k_id) s`` on the screw
    deflection, ``k_id`` the identified stiffness);
 5. ``x+ = [E; 0] + Phi (x - [E; 0]) + Gamma_u (u - u0) + Gamma_f F + g_h`` with the sampled
-   matrices blended between the two nearest nodes of the pose table, and ``g_h`` the response to
+   matrices blended between the two nearest nodes of the pose table (the two nodes copied out of
+   the tables into buffers of their own when the pose enters their interval), and ``g_h`` the response to
    the velocity-quadratic forces (centripetal, Coriolis) of the pose-dependent mass matrix,
    ``h = M'(A) w' A' - 1/2 e_A w'^T M'(A) w'``, and to the rigid motions' velocity-quadratic
    forces that ``M(A)`` does not hold (it changes with A, not with the deformation), measured on
@@ -100,10 +102,12 @@ FastTables = namedtuple("FastTables", ("H", "periodic", "a0", "da", "n_nodes", "
 #: with 0 to whole cache lines, :func:`~feeddrive._util.compiled.line_rows`) and ``s_off`` in
 #: three blocks, rows ``[0, n_step)`` every step (pose Y, pose A first), ``[n_step, n_tick)`` at the
 #: position ticks, ``[n_tick, ...)`` at the output samples: the stored sensors from ``i_store``,
-#: the workpiece point's rows from ``i_dep``; ``i_chp``, ``i_chv`` the channels' positions and
+#: the workpiece point's rows from ``i_dep``; ``SQ``, ``SV``, ``n_q``, ``v0`` the every-step rows
+#: as products on the halves of the state (:func:`~.tables.step_row_halves`); ``i_chp``, ``i_chv``
+#: the channels' positions and
 #: speeds and ``i_meas`` the bank's measurements (indices into the first two blocks); ``D_E``,
 #: ``Y0_c``, ``rho_dep`` the workpiece point about the equilibrium.
-FastRows = namedtuple("FastRows", ("S", "s_off", "n_step", "n_tick", "i_store", "i_dep", "i_chp", "i_chv", "i_meas",
+FastRows = namedtuple("FastRows", ("S", "SQ", "SV", "n_q", "v0", "s_off", "n_step", "n_tick", "i_store", "i_dep", "i_chp", "i_chv", "i_meas",
                                    "D_E", "Y0_c", "rho_dep"))
 
 
@@ -111,13 +115,16 @@ FastRows = namedtuple("FastRows", ("S", "s_off", "n_step", "n_tick", "i_store", 
 #: of ``S``) and next state ``xn``, the equilibrium ``Ew``, holding torques ``u0`` and torques ``u``,
 #: the series' basis ``bas`` and its derivative ``dbas``, the blended ``PG = [Phi, Gamma_u,
 #: Gamma_f, 0]`` (rows padded to whole cache lines, :func:`~feeddrive._util.compiled.line_rows`)
-#: and its input ``vin`` (0 in the padding), the velocity-quadratic response ``gh`` (``gh0``,
+#: and its input ``vin`` (0 in the padding), the two nodes the blend is between (:func:`_node_slots`:
+#: ``nb`` their ``[Phi, Gamma_u, Gamma_f, 0]`` in the rows of ``PG``, ``gb`` their velocity-quadratic
+#: matrices, ``node`` which nodes and slots), the velocity-quadratic response ``gh`` (``gh0``,
 #: ``gh1`` at the nodes, ``hv``, ``mv``, ``mvb``, ``wv`` on the way), the channel forces ``F``,
 #: the channels' bristle deflections ``z`` (the friction channels' state, 0 on the others; the
-#: caller's array, advanced in place), the sensor values ``s``, the bank's measurements ``ym`` and
+#: caller's array, advanced in place), the sensor values ``s`` (``sv`` the speed half of the
+#: every-step rows on the way), the bank's measurements ``ym`` and
 #: torques ``tq``.
-FastWork = namedtuple("FastWork", ("x", "xn", "Ew", "u0", "u", "bas", "dbas", "PG", "vin", "gh", "gh0", "gh1", "hv",
-                                   "mv", "mvb", "wv", "F", "z", "s", "ym", "tq"))
+FastWork = namedtuple("FastWork", ("x", "xn", "Ew", "u0", "u", "bas", "dbas", "PG", "vin", "nb", "gb", "node", "gh",
+                                   "gh0", "gh1", "hv", "mv", "mvb", "wv", "F", "z", "s", "sv", "ym", "tq"))
 
 
 def _work(tables, rows, x0, u_free, n_bank, z_channels) -> FastWork:
@@ -127,12 +134,75 @@ def _work(tables, rows, x0, u_free, n_bank, z_channels) -> FastWork:
     nbasis = 2 * tables.H + 1
     z = np.zeros
     PG = line_rows(nx, nx + nd + nch)   # padded to whole cache lines: its last columns, and vin's, stay 0
-    x = z(rows.S.shape[1])              # as long as the rows of S (padded too): 0 beyond nx
+    x = z(max(rows.S.shape[1], nw + rows.SV.shape[1]))  # as long as the rows (padded too): 0 beyond nx
     x[:nx] = x0
+    nodes = line_rows(2 * nx, PG.shape[1]).reshape(2, nx, PG.shape[1])  # two nodes in the rows of PG
     return FastWork(x=x, xn=z(nx), Ew=z(nw), u0=z(nd), u=np.array(u_free, float), bas=z(nbasis),
-                    dbas=z(nbasis), PG=PG, vin=z(PG.shape[1]), gh=z(nx), gh0=z(nx), gh1=z(nx),
+                    dbas=z(nbasis), PG=PG, vin=z(PG.shape[1]), nb=nodes, gb=z((2,) + tables.GQ.shape[1:]),
+                    node=np.array([-1, -1, 0], np.int64), gh=z(nx), gh0=z(nx), gh1=z(nx),
                     hv=z(nw), mv=z(nw), mvb=z(tables.MPR.shape[0]), wv=z(nw), F=z(nch), z=z_channels,
-                    s=z(rows.S.shape[0]), ym=z(3 * n_bank), tq=z(n_bank))
+                    s=z(rows.S.shape[0]), sv=z(rows.SV.shape[0]), ym=z(3 * n_bank), tq=z(n_bank))
+
+
+@njit_inline
+def _node_slots(T, NODE, NB, GB, i0, i1):
+    """The slot (0 or 1) that holds node ``i0`` of the pose table in the node buffers ``NB``
+    (``[Phi, Gamma_u, Gamma_f]`` in the padded rows of the blend) and ``GB`` (``GQ``); node ``i1``
+    is in the other. ``NODE`` = (node of slot ``NODE[2]``, the other node, ``NODE[2]``) of the last
+    call. A node not held is copied in from the tables; a move to the next or the previous
+    interval copies one node, the other stays: the blend reads the two nodes from these buffers
+    (in the second-level cache) instead of from the tables of every node (tens of MB)."""
+    a = NODE[2]
+    if NODE[0] == i0 and NODE[1] == i1:
+        return a
+    if NODE[1] == i0:        # the next interval: the node held as i1 is now i0
+        a = 1 - a
+        _load_node(T, NB, GB, i1, 1 - a)
+    elif NODE[0] == i1:      # the previous interval: the node held as i0 is now i1
+        a = 1 - a
+        _load_node(T, NB, GB, i0, a)
+    else:
+        a = 0
+        _load_node(T, NB, GB, i0, 0)
+        _load_node(T, NB, GB, i1, 1)
+    NODE[0] = i0
+    NODE[1] = i1
+    NODE[2] = a
+    return a
+
+
+@njit_inline
+def _load_node(T, NB, GB, i, slot):
+    """Node ``i`` of the tables into ``slot`` of the node buffers (:func:`_node_slots`)."""
+    PHI, GU, GF, GQ = T.PHI, T.GU, T.GF, T.GQ
+    nx, nd, nch = PHI.shape[1], GU.shape[2], GF.shape[2]
+    for r in range(nx):
+        for c in range(nx):
+            NB[slot, r, c] = PHI[i, r, c]
+        for c in range(nd):
+            NB[slot, r, nx + c] = GU[i, r, c]
+        for c in range(nch):
+            NB[slot, r, nx + nd + c] = GF[i, r, c]
+    for r in range(GQ.shape[1]):
+        for c in range(GQ.shape[2]):
+            GB[slot, r, c] = GQ[i, r, c]
+
+
+@njit_inline
+def _step_rows(R, x, s, sv, nw):
+    """The every-step sensor rows ``s[:n_step] = S[:n_step] x`` from their products on the halves
+    of the state (``FastRows.SQ`` on ``w``, ``SV`` on ``w'`` into ``sv``): the terms of each row,
+    without the zeros of the other half."""
+    n_q, v0, n_step = R.n_q, R.v0, R.n_step
+    _mv(R.SQ, x, s, 0, n_q)
+    _mv(R.SV, x[nw:], sv, 0, n_step - v0)
+    for r in range(n_q, v0):
+        s[r] = 0.0
+    for r in range(v0, n_step):
+        if r < n_q:
+            s[r] += sv[r - v0]
+        else:
+            s[r] = sv[r - v0]
 
 
 @njit_inline
@@ -239,24 +309,26 @@ def _loop(n_steps, substeps, out_every, Tc, T, R, b, W, order, OUT, U, X, INFO2)
     x, xn, Ew, u0, u, bas, dbas, PG, vin = W.x, W.xn, W.Ew, W.u0, W.u, W.bas, W.dbas, W.PG, W.vin
     gh, gh0, gh1, hv, mv, mvb, wv, F, s, ym, tq = W.gh, W.gh0, W.gh1, W.hv, W.mv, W.mvb, W.wv, W.F, W.s, W.ym, W.tq
     Z = W.z
+    NB, GB, NODE = W.nb, W.gb, W.node
     h = Tc / substeps
     nx = T.PHI.shape[1]
     nw = nx // 2
     nd = u.shape[0]
     nb = order.shape[0]
     nch = T.CH_kind.shape[0]
+    n_pg = PG.shape[1]
     H = T.H
     nbasis = 2 * H + 1
     S, s_off = R.S, R.s_off
     n_step, n_tick, n_rows = R.n_step, R.n_tick, S.shape[0]
     i_meas = R.i_meas
-    PHI, GU, GF, GQ, E_c, U0_c, MPR = T.PHI, T.GU, T.GF, T.GQ, T.E_c, T.U0_c, T.MPR
+    E_c, U0_c, MPR = T.E_c, T.U0_c, T.MPR
     r_y, r_a = T.r_y, T.r_a
     keep_states = X.shape[0] == n_steps + 1
     for r in range(nx):
         gh[r] = 0.0
     KS = b.KS
-    _mv(S, x, s, 0, n_step)
+    _step_rows(R, x, s, W.sv, nw)
     for k in range(n_steps + 1):
         # ---- pose and equilibrium of sample k ----
         Y = s_off[0] + s[0]
@@ -311,13 +383,11 @@ def _loop(n_steps, substeps, out_every, Tc, T, R, b, W, order, OUT, U, X, INFO2)
                     i0, f = T.n_nodes - 2, 1.0
                 i1 = i0 + 1
             g = 1.0 - f
+            lo = _node_slots(T, NODE, NB, GB, i0, i1)
+            hi = 1 - lo
             for r in range(nx):
-                for c in range(nx):
-                    PG[r, c] = g * PHI[i0, r, c] + f * PHI[i1, r, c]
-                for c in range(nd):
-                    PG[r, nx + c] = g * GU[i0, r, c] + f * GU[i1, r, c]
-                for c in range(nch):
-                    PG[r, nx + nd + c] = g * GF[i0, r, c] + f * GF[i1, r, c]
+                for c in range(n_pg):
+                    PG[r, c] = g * NB[lo, r, c] + f * NB[hi, r, c]
             if T.coriolis:
                 # M'(A) w' without forming M'(A): the series' derivative term by term
                 _dtrig(A, H, dbas)
@@ -346,8 +416,8 @@ def _loop(n_steps, substeps, out_every, Tc, T, R, b, W, order, OUT, U, X, INFO2)
                     cay = bas[q] * wa * wy
                     for r in range(nw):
                         hv[r] += caa * QV[q, 0, r] + cay * QV[q, 1, r]
-                _mv(GQ[i0], hv, gh0, 0, nx)
-                _mv(GQ[i1], hv, gh1, 0, nx)
+                _mv(GB[lo], hv, gh0, 0, nx)
+                _mv(GB[hi], hv, gh1, 0, nx)
                 for r in range(nx):
                     gh[r] = g * gh0[r] + f * gh1[r]
         # ---- controller: one current cycle at the first plant step of the cycle ----
@@ -374,7 +444,7 @@ def _loop(n_steps, substeps, out_every, Tc, T, R, b, W, order, OUT, U, X, INFO2)
             x[nw + r] = xn[nw + r] + gh[nw + r]
         for i in range(nd):
             U[k, i] = u[i]
-        _mv(S, x, s, 0, n_step)
+        _step_rows(R, x, s, W.sv, nw)
     return 0, n_steps
 
 

@@ -18,6 +18,29 @@ from .series import trig_basis, trig_derivative, zoh_sampled
 __all__ = ["KernelTables"]
 
 
+def step_row_halves(rows: np.ndarray, nw: int):
+    """The every-step sensor rows ``rows`` (on ``x = [w, w']``) as two products on the halves of
+    the state: most of them read ``w`` only (positions) or ``w'`` only (speeds), and half of a
+    product over the whole state is a sum of zeros.
+
+    Returns ``SQ`` (the first half of rows ``[0, n_q)``), ``SV`` (the second half of rows ``[v0,
+    n)``), ``n_q`` (one past the last row with a position term) and ``v0`` (the first row with a
+    speed term), both in whole cache lines (:func:`~feeddrive._util.compiled.line_rows`; ``SV`` is
+    applied to ``x[nw:]``): row ``r`` is ``SQ[r] w`` (``r < n_q``) plus ``SV[r - v0] w'``
+    (``r >= v0``), exactly the row's terms, whatever the order of the rows.
+    """
+    rows = np.asarray(rows, float)
+    q = np.flatnonzero(np.any(rows[:, :nw] != 0.0, axis=1))
+    v = np.flatnonzero(np.any(rows[:, nw:2 * nw] != 0.0, axis=1))
+    n_q = int(q[-1]) + 1 if q.size else 0
+    v0 = int(v[0]) if v.size else len(rows)
+    SQ = line_rows(max(n_q, 1), nw)
+    SQ[:n_q, :nw] = rows[:n_q, :nw]
+    SV = line_rows(max(len(rows) - v0, 1), nw)
+    SV[:len(rows) - v0, :nw] = rows[v0:, nw:2 * nw]
+    return SQ, SV, n_q, v0
+
+
 class KernelTables:
     """The compiled loop's inputs of an identified machine (the methods of
     :class:`~.engine.FastMachine` that build them; the fields they read are the machine's)."""
@@ -279,7 +302,8 @@ class KernelTables:
         rows = np.vstack([np.array(R, float), D])
         S = line_rows(*rows.shape)   # in whole cache lines: the loop pads the state with 0 to them
         S[:, :rows.shape[1]] = rows
-        return FastRows(S=S,
+        SQ, SV, n_q, v0 = step_row_halves(rows[:n_step], nw)
+        return FastRows(S=S, SQ=SQ, SV=SV, n_q=n_q, v0=v0,
                         s_off=np.concatenate([off, np.zeros(len(D))]), n_step=n_step, n_tick=n_tick,
                         i_store=n_tick, i_dep=i_dep, i_chp=np.array(i_chp, np.int64), i_chv=np.array(i_chv, np.int64),
                         i_meas=np.array(i_meas, np.int64), D_E=np.ascontiguousarray(D_E),
