@@ -627,7 +627,8 @@ def run_fast_loop(bank, n_steps, substeps, tables, rows, x0, u_free, order, keep
     INFO2 = np.zeros(3)
     status, k = _loop(n_steps, int(substeps), float(bank.cycle), int(t.H), bool(t.periodic), float(t.a0), float(t.da),
                       int(t.n_nodes), float(t.y_lo), float(t.y_hi), float(t.a_lo), float(t.a_hi), float(t.y_ref),
-                      int(t.update_every), t.PHI, t.GU, t.GF, t.GQ, t.E_c, t.U0_c, t.MPR, t.r_y, t.r_a, o["S"],
+                      int(t.update_every), t.PHI, t.GU, t.GF, t.GQ, t.E_c, t.U0_c,
+                      np.ascontiguousarray(t.MPR[:, :t.PHI.shape[1] // 2]), t.r_y, t.r_a, o["S"],
                       o["s_off"], o["i_chp"], o["i_chv"], o["i_meas"], int(o["n_store"]), int(o["i_dep"]), o["D_E"],
                       o["Y0_c"], o["rho_dep"], np.asarray(order, np.int64), np.ascontiguousarray(u_free, float),
                       t.CH_kind, t.CH_par, t.LAW_Y, t.LAW_K, bool(t.coriolis), int(t.i_bridge),

@@ -7,6 +7,7 @@
     PYTHONPATH=.. python bench/bench_fast_engine.py front [--cutoffs none,1500,800,400,200,1]
     PYTHONPATH=.. python bench/bench_fast_engine.py modal [--eigenmodes 8,32,64]
     PYTHONPATH=.. python bench/bench_fast_engine.py products [--repeat 11]
+    PYTHONPATH=.. python bench/bench_fast_engine.py parts [--repeat 11]
     PYTHONPATH=.. python bench/bench_fast_engine.py identify
 
 ``reference``: converged Exudyn references of the positioning moves on the flexible reference
@@ -47,6 +48,12 @@ shapes of the reference machine's fast engine (the plant product 118 x 134, the 
 sensor rows 28 and 41 x 118, the velocity-quadratic matrices 118 and 236 x 59), each on a plain
 array and on rows padded to whole cache lines (:func:`~feeddrive._util.compiled.line_rows`):
 microseconds per product, the median of ``--repeat`` interleaved rounds of 20,000 products.
+
+``parts``: the compiled loop on the default joint move, and variants of it compiled from its
+source with one part left out (the renewals, the blend, the velocity-quadratic forces, the plant
+product, the sensor rows of every step, the pose series, the channels, the bank, the output
+samples: :data:`LOOP_PARTS`): microseconds per plant step of each and what each part costs, the
+median of ``--repeat`` interleaved runs.
 
 ``identify``: the fast engine's identification of the reference machine over Y 0 .. 0.6 m and the
 whole A circle at the default settings, and its plant tables, each from an empty cache in a
@@ -507,7 +514,110 @@ def cmd_modal(args) -> None:
 
 #: the products' shapes on the reference machine's fast engine (``products``)
 PRODUCT_SHAPES = {"plant": (118, 134), "sensors, every step": (28, 118), "sensors, output": (41, 118),
+                  "sensors, every step, positions": (12, 59), "sensors, every step, speeds": (16, 59),
                   "velocity-quadratic GQ": (118, 59), "mass series MPR": (236, 59)}
+
+#: ``parts``: what each variant of the loop leaves out (a snippet of its source and the text in
+#: its place); the bank's trip is ignored in every variant, the base included
+LOOP_PARTS = {
+    "base": (),
+    "renewals (blend and velocity-quadratic forces)": (
+        ("        if k % T.update_every == 0:\n", "        if k == 0:\n"),),
+    "blend": (("                    PG[r, c] = g * NB[lo, r, c] + f * NB[hi, r, c]\n", "                    pass\n"),),
+    "velocity-quadratic forces": (("            if T.coriolis:\n", "            if False:\n"),),
+    "plant product": (("        _mv_stream(PG, vin, xn, 0, nx)\n",
+                       "        for r in range(nx):\n            xn[r] = vin[r]\n"),),
+    "sensor rows of every step": (("        _step_rows(R, x, s, W.sv, nw)\n    return 0", "    return 0"),),
+    "equilibrium and holding-torque series": (
+        ("            for r in range(nw):\n                Ew[r] += bb * E_c[q, r]\n", "            pass\n"),
+        ("            for i in range(nd):\n                u0[i] += bb * U0_c[q, i]\n", "            pass\n")),
+    "channels (dead bands, friction, screw law)": (("        _channel_forces(T, R, s, Y, h, Z, F)\n", ""),),
+    "bank": (("            if bank_cycle(b, Tc, ym, tq):\n                return 1, k\n", ""),),
+    "output samples": (("            _mv(S, x, s, n_tick, n_rows)\n            _store(T, R, s, bas, A, dYr, OUT, k // out_every)\n",
+                        "            pass\n"),),
+}
+
+
+def cmd_parts(args) -> None:
+    """Microseconds per plant step of the compiled loop and of variants of it that leave one part
+    out (:data:`LOOP_PARTS`: compiled from the loop's source with the part replaced), on the
+    default joint move's run with the s-curve (the loop's arguments taken from one run of the
+    move): what each part costs, the median of ``--repeat`` interleaved runs. A variant's
+    dynamics differ from the run's (no product: the state stands), but its steps are the run's."""
+    import copy
+    import inspect
+    import textwrap
+
+    import numba
+
+    from feeddrive.config.pose import Pose
+    from feeddrive.control import bank_state
+    from feeddrive.mbs_models.assembly import build_machine
+    from feeddrive.simulation.fast import kernel
+    from feeddrive.simulation.fast.engine import FastMachine
+    from feeddrive.simulation.moves import FEEDFORWARD_VARIANTS, simulate_move
+
+    machine = _machine()
+    fm = FastMachine.identify(machine, y_range=(0.0, 0.6), **_settings(args))
+    plan = _plan(machine, "default")
+    pose = Pose(y=0.0, a_deg=0.0)
+    captured = []
+    original = kernel.run_fast_loop
+
+    def capture(bank, *a, **kw):
+        captured.append((copy.deepcopy(bank), a, kw))
+        return original(bank, *a, **kw)
+    kernel.run_fast_loop = capture
+    try:
+        with routed(lambda model, t_end, bank: fm.simulate(bank, t_end, start=pose, output_step=SAMPLE_TIME)):
+            simulate_move(machine, fm.start_model(pose), plan, "joint", FEEDFORWARD_VARIANTS["scurve_standard"],
+                          t_settle=0.1, sample_time=SAMPLE_TIME,
+                          axis_centre=build_machine(machine, pose, model="flexible").rest_axis_centre,
+                          static=_fast_static_path(machine, fm, plan, "joint", fm.start_model(pose)))
+    finally:
+        kernel.run_fast_loop = original
+    bank0, (n_steps, substeps, tables, rows, x0, u_free, order), kw = captured[0]
+    out_every = int(kw.get("out_every", 1))
+    source = textwrap.dedent(inspect.getsource(kernel._loop.py_func)).split("\n", 1)[1]  # without the decorator
+    source = source.replace("            if bank_cycle(b, Tc, ym, tq):\n                return 1, k\n",
+                            "            bank_cycle(b, Tc, ym, tq)\n")
+    loops = {}
+    for name, edits in LOOP_PARTS.items():
+        text = source
+        for old, new in edits:
+            if name == "bank":
+                old = "            bank_cycle(b, Tc, ym, tq)\n"
+            if old not in text:
+                raise SystemExit(f"parts: {name!r}: the loop's source no longer has {old.strip()!r}: update LOOP_PARTS")
+            text = text.replace(old, new)
+        namespace = dict(vars(kernel))
+        exec(text, namespace)
+        loops[name] = numba.njit(nogil=True, _nrt=False)(namespace["_loop"])
+
+    def run(loop):
+        bank = copy.deepcopy(bank0)
+        packed = bank_state.pack(bank)
+        OUT = np.empty((2 + rows.i_dep - rows.i_store + rows.Y0_c.shape[1], n_steps // out_every + 1))
+        U, X, INFO2 = np.empty((n_steps, u_free.shape[0])), np.empty((0, x0.shape[0])), np.zeros(3)
+        W = kernel._work(tables, rows, np.ascontiguousarray(x0, float), np.ascontiguousarray(u_free, float),
+                         len(order), np.zeros(tables.CH_kind.shape[0]))
+        c0 = time.process_time()
+        _, k = loop(n_steps, int(substeps), out_every, float(bank.cycle), tables, rows, packed, W,
+                    np.asarray(order, np.int64), OUT, U, X, INFO2)
+        return (time.process_time() - c0) / max(k, 1) * 1e6
+    for loop in loops.values():
+        run(loop)   # compiled outside the timing
+    load0 = os.getloadavg()[0]
+    times = {name: [] for name in loops}
+    for _ in range(args.repeat):
+        for name, loop in loops.items():
+            times[name].append(run(loop))
+    med = {name: float(np.median(t)) for name, t in times.items()}
+    print(f"the loop on the default joint move ({n_steps} plant steps), us per step, median of {args.repeat}; "
+          f"load {load0:.2f} -> {os.getloadavg()[0]:.2f}")
+    print(f"  whole loop {med['base']:.3f}")
+    for name in list(loops)[1:]:
+        print(f"  without {name}: {med[name]:.3f} (the part {med['base'] - med[name]:+.3f})")
 
 
 def cmd_products(args) -> None:
@@ -623,10 +733,12 @@ def main(argv=None) -> None:
     md.add_argument("--t-settle", type=float, default=0.1)
     pr = sub.add_parser("products")
     pr.add_argument("--repeat", type=int, default=11)
+    pa = sub.add_parser("parts")
+    pa.add_argument("--repeat", type=int, default=11)
     sub.add_parser("identify")
     args = ap.parse_args(argv)
     {"reference": cmd_reference, "compare": cmd_compare, "speed": cmd_speed, "front": cmd_front,
-     "modal": cmd_modal, "products": cmd_products,
+     "modal": cmd_modal, "products": cmd_products, "parts": cmd_parts,
      "identify": cmd_identify}[args.cmd](args)
 
 

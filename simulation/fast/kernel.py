@@ -117,8 +117,9 @@ FastRows = namedtuple("FastRows", ("S", "SQ", "SV", "n_q", "v0", "s_off", "n_ste
 #: Gamma_f, 0]`` (rows padded to whole cache lines, :func:`~feeddrive._util.compiled.line_rows`)
 #: and its input ``vin`` (0 in the padding), the two nodes the blend is between (:func:`_node_slots`:
 #: ``nb`` their ``[Phi, Gamma_u, Gamma_f, 0]`` in the rows of ``PG``, ``gb`` their velocity-quadratic
-#: matrices, ``node`` which nodes and slots), the velocity-quadratic response ``gh`` (``gh0``,
-#: ``gh1`` at the nodes, ``hv``, ``mv``, ``mvb``, ``wv`` on the way), the channel forces ``F``,
+#: matrices, rows padded to whole lines too, ``node`` which nodes and slots), the velocity-quadratic
+#: response ``gh`` (``gh0``, ``gh1`` at the nodes, ``hv``, ``mv``, ``mvb``, ``wv`` on the way; ``hv``
+#: and ``wv`` 0 beyond ``n_w``, as long as the padded rows), the channel forces ``F``,
 #: the channels' bristle deflections ``z`` (the friction channels' state, 0 on the others; the
 #: caller's array, advanced in place), the sensor values ``s`` (``sv`` the speed half of the
 #: every-step rows on the way), the bank's measurements ``ym`` and
@@ -137,10 +138,12 @@ def _work(tables, rows, x0, u_free, n_bank, z_channels) -> FastWork:
     x = z(max(rows.S.shape[1], nw + rows.SV.shape[1]))  # as long as the rows (padded too): 0 beyond nx
     x[:nx] = x0
     nodes = line_rows(2 * nx, PG.shape[1]).reshape(2, nx, PG.shape[1])  # two nodes in the rows of PG
+    line = max(nw, tables.MPR.shape[1])   # the velocities and forces of w, as long as the padded rows
     return FastWork(x=x, xn=z(nx), Ew=z(nw), u0=z(nd), u=np.array(u_free, float), bas=z(nbasis),
-                    dbas=z(nbasis), PG=PG, vin=z(PG.shape[1]), nb=nodes, gb=z((2,) + tables.GQ.shape[1:]),
+                    dbas=z(nbasis), PG=PG, vin=z(PG.shape[1]), nb=nodes,
+                    gb=line_rows(2 * nx, nw).reshape(2, nx, -1),
                     node=np.array([-1, -1, 0], np.int64), gh=z(nx), gh0=z(nx), gh1=z(nx),
-                    hv=z(nw), mv=z(nw), mvb=z(tables.MPR.shape[0]), wv=z(nw), F=z(nch), z=z_channels,
+                    hv=z(line), mv=z(nw), mvb=z(tables.MPR.shape[0]), wv=z(line), F=z(nch), z=z_channels,
                     s=z(rows.S.shape[0]), sv=z(rows.SV.shape[0]), ym=z(3 * n_bank), tq=z(n_bank))
 
 

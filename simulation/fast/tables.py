@@ -322,10 +322,21 @@ class KernelTables:
                           n_nodes=int(t["n_nodes"]), y_lo=float(y_lo), y_hi=float(y_hi), a_lo=float(a_lo),
                           a_hi=float(a_hi), y_ref=float(t["y_ref"]), update_every=int(t["update_every"]),
                           PHI=t["PHI"], GU=t["GU"], GF=t["GF"], GQ=t["GQ"], E_c=t["E_c"], U0_c=t["U0_c"],
-                          MPR=np.ascontiguousarray(MP[1:].reshape(-1, MP.shape[2])), r_y=t["r_y"], r_a=t["r_a"],
+                          MPR=self._mass_series_rows(t), r_y=t["r_y"], r_a=t["r_a"],
                           CH_kind=t["CH_kind"], CH_par=t["CH_par"], LAW_Y=t["LAW_Y"], LAW_K=t["LAW_K"],
                           coriolis=bool(t["coriolis"]), QV_c=t["QV_c"], i_bridge=int(t["i_bridge"]),
                           i_slide_y=int(t["i_slide_y"]))
+
+    @staticmethod
+    def _mass_series_rows(t):
+        """The mass matrix's series but its constant term, rows ``(b, r)``, padded to whole cache
+        lines (:func:`~feeddrive._util.compiled.line_rows`; built once with the tables)."""
+        if "MPR" not in t:
+            MP = t["MP_c"]
+            rows = MP[1:].reshape(-1, MP.shape[2])
+            t["MPR"] = line_rows(*rows.shape)
+            t["MPR"][:, :rows.shape[1]] = rows
+        return t["MPR"]
 
     def _kernel_signals(self, OUT, start: Pose) -> dict:
         """The signals of the loop's outputs ``OUT`` (a row per stored signal), as :meth:`_signals`."""
