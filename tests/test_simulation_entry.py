@@ -89,6 +89,24 @@ def test_lti_engine_agrees_on_a_small_move(machine):
         assert a == pytest.approx(b, rel=tol), axis
 
 
+def test_lti_engine_workpiece_point_agrees_away_from_a_zero(machine):
+    """The workpiece point of the linearisation on an A move within its domain (0.5 deg at
+    A = 217 deg, Y = 0.3 m) against the nonlinear machine: the linearised WCP sensor is first
+    order in the rotation, so its deviation is taken against the first-order nominal path;
+    against the exact rotation it held the second-order term |r| da^2 / 2 (+72 %: 14.8 against
+    8.58 um). Measured: WCP peak +0.6 %, Y +3.1 %, A +0.1 %; tolerance 3 % (the axes' own
+    agreement), far below the missing term. Without the Coulomb friction and the dead band, as
+    above."""
+    kw = dict(y=(0.3, 0.3), a_deg=(217.0, 217.5), feedforward="poly_exact", t_settle=0.1, t_pre=0.05)
+    machine = machine.without_coulomb_friction()
+    pose = fd.Pose(y=0.3, a_deg=217.0)
+    lti = fd.Simulation(machine, pose=pose, engine="lti").move(**kw).metrics()
+    exu = fd.Simulation(machine, pose=pose, engine="exudyn", backlash=False).move(**kw).metrics()
+    for axis in ("WCP", "WCP_dynamic"):
+        assert lti[axis]["peak_following_error"] == pytest.approx(exu[axis]["peak_following_error"], rel=0.03), axis
+        assert lti[axis]["rms_following_error"] == pytest.approx(exu[axis]["rms_following_error"], rel=0.03), axis
+
+
 def test_lti_engine_warns_outside_its_domain(machine, capsys):
     sim = fd.Simulation(machine, engine="lti")
     sim.move(a_deg=5.0, feedforward="scurve_standard", t_settle=0.05, t_pre=0.02)

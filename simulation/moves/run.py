@@ -71,7 +71,8 @@ def simulate_move(machine, model, plan: MovePlan, scenario: str, variant: MoveVa
     engine : str
         Name of the engine (:data:`feeddrive.simulation.engines.ENGINES`). On ``"lti"`` (the
         linearisation at rest, without Coulomb friction) the feedforward's friction compensation
-        (``control.friction_ffw``) is off.
+        (``control.friction_ffw``) is off, and the nominal WCP path is the first-order
+        kinematics of the pose, as the linearised WCP sensor is.
     simulation : mapping, optional
         Further keywords of the engine (:func:`feeddrive.simulation.engines.run_engine`, e.g.
         ``spectral_radius``, ``modified_newton``).
@@ -194,7 +195,13 @@ def _move_run(res, model, bank, machine, plan, scenario, variant, traj, programm
         c_y, c_z = (actual["Y"][0], 0.0) if axis_centre is None else map(float, axis_centre)
         r_y, r_z = wy[0] - c_y, wz[0] - c_z
         da = path["A"] - actual["A"][0]
-        c, sn = np.cos(da), np.sin(da)
+        if res.engine == "lti":
+            # the linearised machine's WCP is first order in its A rotation (y0 + C x): its
+            # nominal path is the same first-order kinematics, else the deviation holds the
+            # rotation's second-order term |r| da^2 / 2 (7.6 um at |r| = 0.2 m and 0.5 deg)
+            c, sn = np.ones_like(da), da
+        else:
+            c, sn = np.cos(da), np.sin(da)
         nom_y = c_y + (path["Y"] - actual["Y"][0]) + c * r_y - sn * r_z
         nom_z = c_z + sn * r_y + c * r_z
         wcp_error = np.column_stack([wy - nom_y, wz - nom_z])
