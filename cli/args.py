@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
+import sys
 from typing import Callable, Sequence
 
 __all__ = ["pose", "finite_float", "unit_interval", "positive_float", "nonnegative_float", "whole_number",
            "number_range", "parse_number_range", "add_machine_argument", "add_progress_argument", "progress_setting",
-           "parse_standalone", "machine_path", "common_options"]
+           "parse_standalone", "machine_path", "common_options", "joined_negative_values"]
 
 
 def pose(text: str):
@@ -169,6 +171,28 @@ def add_engine_argument(p: argparse.ArgumentParser, engines: Sequence[str], defa
                         "machine through large moves, identified from the Exudyn model")
 
 
+#: a value that starts with a minus sign and a digit: a negative number, pair, list or range
+#: (``-30,-120``, ``-90:90:10``); no option of the command line starts so
+_NEGATIVE_VALUE = re.compile(r"-\.?\d")
+
+
+def joined_negative_values(argv: Sequence[str]) -> list[str]:
+    """``argv`` with each negative value joined to the long option before it (``--a-move-deg
+    -30,-120`` -> ``--a-move-deg=-30,-120``): argparse takes a token that starts with ``-`` and is
+    not a plain number for an option, and refused such a value with "expected one argument".
+    Nothing after ``--`` is touched."""
+    out: list[str] = []
+    options = True
+    for tok in argv:
+        prev = out[-1] if out else ""
+        if options and _NEGATIVE_VALUE.match(tok) and prev.startswith("--") and len(prev) > 2 and "=" not in prev:
+            out[-1] = f"{prev}={tok}"
+        else:
+            out.append(tok)
+            options = options and tok != "--"
+    return out
+
+
 def parse_standalone(prog: str, description: str, add_arguments: Callable[[argparse.ArgumentParser], None],
                      argv: Sequence[str] | None):
     """Parse ``argv`` for a subcommand run alone: the namespace, or the exit code of ``--help``
@@ -176,7 +200,7 @@ def parse_standalone(prog: str, description: str, add_arguments: Callable[[argpa
     p = argparse.ArgumentParser(prog=prog, description=description)
     add_arguments(p)
     try:
-        return p.parse_args(argv)
+        return p.parse_args(joined_negative_values(sys.argv[1:] if argv is None else argv))
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else 0
 

@@ -34,6 +34,7 @@ from typing import Callable, Sequence
 
 from .. import __version__
 from .._util.atomicio import atomic_write_text
+from .args import joined_negative_values
 from .check import add_check_parser
 from .demo import add_demo_parser
 from .errorlog import print_error, print_warning
@@ -111,7 +112,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``feeddrive`` command line; returns the exit code."""
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(joined_negative_values(sys.argv[1:] if argv is None else argv))
     except SystemExit as exc:  # --help, --version, bad arguments
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     args._argv = list(sys.argv[1:] if argv is None else argv)

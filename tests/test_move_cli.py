@@ -64,6 +64,30 @@ def test_bad_arguments_exit_2(capsys, args, expect):
     assert code == 2 and expect in err
 
 
+@pytest.mark.parametrize("argv, dest, value", [
+    (["move", "--a-move-deg", "-30,-120"], "a_move_deg", (-30.0, -120.0)),
+    (["move", "--y-move", "0.5,0.4", "--a-move-deg", "-.5,10"], "a_move_deg", (-0.5, 10.0)),
+    (["move", "--t-pre", "-1e-3"], None, None),
+    (["sweep", "--a-deg", "-90:90:30"], "a_deg", [-90.0, -60.0, -30.0, 0.0, 30.0, 60.0]),
+])
+def test_a_negative_value_after_its_option_is_read_as_its_value(argv, dest, value, capsys):
+    """A value that starts with a minus sign (a negative A, a range from a negative angle) is the
+    option's value, as a plain negative number is, not an unknown option ("expected one
+    argument"); a negative value the option refuses is that option's own bad argument."""
+    from feeddrive.cli.args import joined_negative_values
+    from feeddrive.cli.main import build_parser
+
+    if dest is None:
+        code, _, err = run(capsys, *argv)
+        assert code == 2 and "--t-pre: expected a number >= 0, got '-1e-3'" in err
+        return
+    args = build_parser(plugin_warnings=False).parse_args(joined_negative_values(argv))
+    assert getattr(args, dest) == value
+    # nothing after "--" is joined, nor a value already given with "="
+    assert joined_negative_values(["--a", "--", "--b", "-1"]) == ["--a", "--", "--b", "-1"]
+    assert joined_negative_values(["--a=-1", "-2"]) == ["--a=-1", "-2"]
+
+
 def one_error_line(err: str) -> str:
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1, err
