@@ -6,8 +6,10 @@
 Motors free, no controller (rigid-body modes at 0 Hz, then drive-train and structural
 resonances), linearised in the static equilibrium of the pose (Y in m, A in degrees). Model:
 ``--model rigid`` (default, as every subcommand) or ``flexible`` (modal bodies of slide and
-bridge). Text output: one line per mode (frequency in Hz and label); ``--json``: a JSON object
-with ``frequencies_hz`` (list of numbers), ``labels``, ``pose``, ``model``. With ``--out DIR`` the JSON is also written
+bridge). Text output: one line per mode (frequency in Hz and label, ``unstable`` where the mode
+diverges: the bridge's inverted gravity pendulum for A between 0 and 180 deg, its figure the rate
+sqrt(-lambda) / 2 pi); ``--json``: a JSON object with ``frequencies_hz`` (list of numbers),
+``labels``, ``unstable`` (booleans), ``pose``, ``model``. With ``--out DIR`` the JSON is also written
 to ``DIR/modes.json``. Exit codes: 0 success, 1 error (one line on stderr), 2 bad arguments.
 """
 from __future__ import annotations
@@ -68,6 +70,7 @@ def run_modes(args) -> int:
     data["frequencies_hz"] = [data["frequencies_hz"][i] for i in keep]
     data["labels"] = [data["labels"][i] for i in keep]
     data["energy"] = [data["energy"][i] for i in keep]
+    data["unstable"] = [data["unstable"][i] for i in keep]
     data["machine"] = machine.name
     if getattr(args, "out", None):
         from .._util.output_folder import write_output_folder
@@ -79,8 +82,8 @@ def run_modes(args) -> int:
     else:
         print(f"# {machine.name}: open-loop modes at {pose.label()}, {variant} variant"
               f"{f', {result.n_modal_coordinates} modal coordinates' if result.n_modal_coordinates else ''}")
-        for f, label in zip(data["frequencies_hz"], data["labels"]):
-            print(f"{f:12.3f} Hz  {label}")
+        for f, label, unstable in zip(data["frequencies_hz"], data["labels"], data["unstable"]):
+            print(f"{f:12.3f} Hz  {label}{', unstable (diverges at this rate, lambda < 0)' if unstable else ''}")
     return 0
 
 

@@ -41,6 +41,9 @@ __all__ = ["LinearModel", "ModesResult", "linearize", "linearisation_state", "sy
 #: Hz, modes below this are reported as rigid-body modes (free motors: 0 Hz; gravity pendulum of the
 #: eccentric bridge well below)
 RIGID_BODY_LIMIT_HZ = 1.0
+#: Hz: a mode with lambda < 0 diverges at the rate sqrt(-lambda); below this rate (an e-folding
+#: time above 16 s) it is the numerical rest of a zero eigenvalue, not reported as unstable
+NEUTRAL_LIMIT_HZ = 0.01
 
 
 @dataclass
@@ -125,6 +128,16 @@ class ModesResult:
         """Indices of the modes with ``label``."""
         return [i for i, l in enumerate(self.labels) if l == label]
 
+    @property
+    def unstable(self) -> list:
+        """Per mode: True where it diverges (lambda < 0, its ``frequencies_hz`` the rate
+        sqrt(-lambda) / 2 pi of an exponential, not of an oscillation; the bridge's inverted
+        gravity pendulum for A in (0, 180) deg), beyond :data:`NEUTRAL_LIMIT_HZ`."""
+        if self.eigenvalues is None:
+            return [False] * len(self.frequencies_hz)
+        limit = (2.0 * np.pi * NEUTRAL_LIMIT_HZ) ** 2
+        return [bool(v < -limit) for v in np.asarray(self.eigenvalues, float)]
+
     def to_dict(self) -> dict:
         return {
             "pose": {"Y": self.pose.y, "A_deg": self.pose.a_deg} if self.pose is not None else None,
@@ -132,6 +145,7 @@ class ModesResult:
             "n_modal_coordinates": self.n_modal_coordinates,
             "frequencies_hz": [float(f) for f in self.frequencies_hz],
             "labels": list(self.labels),
+            "unstable": self.unstable,
             "energy": [{k: float(v) for k, v in e.items()} for e in self.energy],
         }
 

@@ -277,3 +277,27 @@ def test_canting_and_torsion_outputs_of_the_linear_model(machine):
     # a rigid bridge cannot twist: both encoders sit on one body (the flexible test checks torsion)
     i = lin.output_index("torsion")
     assert np.abs(lin.C_q[i]).max() < 1e-9 and np.abs(lin.C_q[lin.output_index("encoder:left")]).max() > 0.1
+
+
+def test_the_inverted_gravity_pendulum_is_reported_unstable(machine, capsys):
+    """Motors free, the bridge's centre of mass above the A axis (A = 90 deg) is an inverted
+    pendulum: lambda = -m_L g e / J_A with J_A = J_L + m_L e^2 + i_G^2 J_MA (the A axis' inertia
+    with its motors; at A = 90 deg it does not couple with the Y rigid-body motion, cos A = 0),
+    measured within 1e-4 (the rotor carriers); at A = 270 deg the same pendulum hangs, stable.
+    ``feeddrive modes`` marks the divergent one, in its text and its JSON, and only that one."""
+    import json
+
+    from feeddrive.cli.main import main
+
+    p = machine.derived_lumped(0.3)
+    lam = -p["m_L"] * p["g"] * p["e"] / (p["J_L"] + p["m_L"] * p["e"] ** 2 + p["i_G"] ** 2 * p["J_MA"])
+    up, down = (modal_analysis(build_machine(machine, Pose(y=0.3, a_deg=a), model="rigid")) for a in (90.0, 270.0))
+    assert up.eigenvalues[1] == pytest.approx(lam, rel=1e-4) and down.eigenvalues[1] == pytest.approx(-lam, rel=1e-4)
+    assert up.unstable == [False, True] + [False] * (len(up.unstable) - 2)
+    assert not any(down.unstable)
+    assert main(["modes", "--pose", "Y=0.3,A=90", "--max-frequency", "50"]) == 0
+    lines = capsys.readouterr().out.splitlines()[1:]
+    assert ["unstable" in ln for ln in lines] == [False, True] + [False] * (len(lines) - 2)
+    assert main(["modes", "--pose", "Y=0.3,A=270", "--json", "--max-frequency", "50"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["unstable"] == [False] * len(data["frequencies_hz"])
