@@ -11,6 +11,16 @@ def _g(v: float) -> str:
     return "-inf" if v == -math.inf else "inf" if v == math.inf else f"{v:.4g}"
 
 
+def _interval(lo: float, hi: float) -> str:
+    """``[lo, hi]`` with 4 significant digits, more where 4 would print a narrow interval as one
+    value (a well-determined key: ``[1619.9, 1620.5]``, not ``[1620, 1620]``)."""
+    for digits in range(4, 13):
+        a, b = (_g(v) if not math.isfinite(v) else f"{v:.{digits}g}" for v in (lo, hi))
+        if a != b:
+            break
+    return f"[{a}, {b}]"
+
+
 def fitted_notes(result) -> dict[str, str]:
     """``{dotted key: comment}`` for ``fitted.toml``: start value and 95 % interval of every fitted
     key (an axis-level key on every drive of its axis)."""
@@ -19,7 +29,7 @@ def fitted_notes(result) -> dict[str, str]:
     notes = {}
     for p in result.parameters:
         unit = f" {p.unit}" if p.unit and p.unit != "-" else ""
-        text = (f"fitted (start {_g(p.start)}{unit}, 95 % interval [{_g(p.ci95[0])}, {_g(p.ci95[1])}]{unit}"
+        text = (f"fitted (start {_g(p.start)}{unit}, 95 % interval {_interval(*p.ci95)}{unit}"
                 f"{'' if p.determined else ', not determined by the measurements'})")
         keys = list(expand_axis_keys({p.key: 0.0}, result.machine.drives)) if p.key.startswith("axes.") else [p.key]
         for k in keys:
@@ -33,7 +43,7 @@ def parameter_table(result, truth: Mapping[str, float] | None = None) -> list[st
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for p in result.parameters:
         true = f"{_g(truth[p.key])} | " if truth else ""
-        lines.append(f"| {p.key} | {true}{_g(p.start)} | {_g(p.value)} | [{_g(p.ci95[0])}, {_g(p.ci95[1])}] | "
+        lines.append(f"| {p.key} | {true}{_g(p.start)} | {_g(p.value)} | {_interval(*p.ci95)} | "
                      f"{100 * p.change:+.1f} % | {'yes' if p.determined else '**no**'} |")
     return lines
 

@@ -126,6 +126,12 @@ def test_result_convention_and_files(twin, tmp_path):
     assert back.digest() == res.machine.digest()
     text = files["fitted"].read_text()
     assert text.count("# fitted (start") == 3
+    # the noise-free fit's intervals are narrow (a few 1e-5 of the value): the comment prints
+    # them with the digits that tell their ends apart, around the fitted value
+    for line in (ln for ln in text.splitlines() if "# fitted (start" in ln):
+        value = float(line.split("=")[1].split("#")[0])
+        lo, hi = (float(v.split()[0]) for v in line.split("95 % interval [")[1].split("]")[0].split(", "))
+        assert lo < hi and lo <= value * (1 + 1e-12) and value <= hi * (1 + 1e-12), line
     for key in truth:
         assert math.isclose(machine_value(back, key), res[key].value, rel_tol=1e-12)
     data = json.loads(files["json"].read_text())
