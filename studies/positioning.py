@@ -264,11 +264,14 @@ def run_positioning_study(machine, out_dir=None, *, model: str = "rigid", pose=N
                          f"({s.setpoint_delay * s.position_cycle:g} s)")
     sample_time = _finite("sample_time", sample_time, positive=True)
     meas = _read_measured(measured)
+    still = {ax for ax, (start, end) in (("Y", y_move), ("A", a_move)) if start == end}
     for sc in scenarios:
         moving = SCENARIOS[sc]
-        if ("Y" in moving and y_move[0] == y_move[1]) or ("A" in moving and a_move[0] == a_move[1]):
-            raise ValueError(f"scenario {sc!r} moves {' and '.join(moving)}, but the move of "
-                             f"{'Y' if 'Y' in moving and y_move[0] == y_move[1] else 'A'} has zero length")
+        if still & set(moving):
+            ax = "Y" if "Y" in still & set(moving) else "A"
+            fits = [k for k, axes in SCENARIOS.items() if axes and not still & set(axes)]
+            raise ValueError(f"scenario {sc!r} moves {' and '.join(moving)}, but the move of {ax} has zero length: "
+                             f"give a move of {ax}" + (f", or only the scenarios {', '.join(fits)}" if fits else ""))
     plan = plan_moves(machine, y_move, a_move, t_T=t_T, t_pre=t_pre, keep_contact=keep_contact)
 
     from ..simulation.rest_model import rest_model

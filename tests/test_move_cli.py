@@ -98,6 +98,10 @@ def one_error_line(err: str) -> str:
 def test_errors_exit_1_with_one_line(capsys, tmp_path):
     code, _, err = run(capsys, "move", "--out", str(tmp_path / "o"), "--y-move", "0,0", "--scenarios", "y_only")
     assert code == 1 and "move of Y has zero length" in one_error_line(err)
+    # an A-only move with the default scenarios: the error says which scenarios fit it
+    code, _, err = run(capsys, "move", "--out", str(tmp_path / "o"), "--y-move", "0.6,0.6", "--a-move-deg", "100,160")
+    assert code == 1 and ("scenario 'joint' moves Y and A, but the move of Y has zero length: give a move of Y, "
+                          "or only the scenarios a_only") in one_error_line(err)
     bad = tmp_path / "bad.toml"
     bad.write_text("[machine]\nname = 1\n")
     code, _, err = run(capsys, "move", "--machine", str(bad), "--out", str(tmp_path / "o"), *TINY)
