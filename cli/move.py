@@ -84,7 +84,8 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--y-move", type=_pair, default=DEFAULT_Y_MOVE, metavar="START,END",
                    help="Y move, m (default {:g},{:g})".format(*DEFAULT_Y_MOVE))
     p.add_argument("--a-move-deg", type=_pair, default=DEFAULT_A_MOVE_DEG, metavar="START,END",
-                   help="A move, degrees (default {:g},{:g})".format(*DEFAULT_A_MOVE_DEG))
+                   help="A move, degrees (default {:g},{:g}), as written: 330,390 crosses 360 deg forwards, "
+                        "350,10 turns back 340 deg; a negative angle as -30,-120".format(*DEFAULT_A_MOVE_DEG))
     p.add_argument("--t-settle", type=_positive, default=0.3, metavar="S",
                    help="simulated time after the end of the move, s (default 0.3)")
     p.add_argument("--t-pre", type=_nonnegative, default=DEFAULT_T_PRE, metavar="S",
