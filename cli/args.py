@@ -178,9 +178,9 @@ _NEGATIVE_VALUE = re.compile(r"-\.?\d")
 
 def joined_negative_values(argv: Sequence[str]) -> list[str]:
     """``argv`` with each negative value joined to the long option before it (``--a-move-deg
-    -30,-120`` -> ``--a-move-deg=-30,-120``): argparse takes a token that starts with ``-`` and is
-    not a plain number for an option, and refused such a value with "expected one argument".
-    Nothing after ``--`` is touched."""
+    -30,-120`` -> ``--a-move-deg=-30,-120``), as argparse takes a token that starts with ``-``
+    and is not a plain number for an option ("expected one argument"). Nothing after ``--`` is
+    touched."""
     out: list[str] = []
     options = True
     for tok in argv:
