@@ -174,18 +174,22 @@ def add_engine_argument(p: argparse.ArgumentParser, engines: Sequence[str], defa
 #: a value that starts with a minus sign and a digit: a negative number, pair, list or range
 #: (``-30,-120``, ``-90:90:10``); no option of the command line starts so
 _NEGATIVE_VALUE = re.compile(r"-\.?\d")
+#: what argparse itself reads as a negative number (also as one of several values of an option)
+_ARGPARSE_NUMBER = re.compile(r"^-\d+$|^-\d*\.\d+$")
 
 
 def joined_negative_values(argv: Sequence[str]) -> list[str]:
     """``argv`` with each negative value joined to the long option before it (``--a-move-deg
     -30,-120`` -> ``--a-move-deg=-30,-120``), as argparse takes a token that starts with ``-``
-    and is not a plain number for an option ("expected one argument"). Nothing after ``--`` is
-    touched."""
+    and is not a plain number for an option ("expected one argument"); a plain number
+    (``-30``, ``-.5``) argparse reads itself, also as one of several values of an option
+    (``feedforward --a-move-deg -30 -120``). Nothing after ``--`` is touched."""
     out: list[str] = []
     options = True
     for tok in argv:
         prev = out[-1] if out else ""
-        if options and _NEGATIVE_VALUE.match(tok) and prev.startswith("--") and len(prev) > 2 and "=" not in prev:
+        if (options and _NEGATIVE_VALUE.match(tok) and not _ARGPARSE_NUMBER.match(tok)
+                and prev.startswith("--") and len(prev) > 2 and "=" not in prev):
             out[-1] = f"{prev}={tok}"
         else:
             out.append(tok)

@@ -69,6 +69,7 @@ def test_bad_arguments_exit_2(capsys, args, expect):
     (["move", "--y-move", "0.5,0.4", "--a-move-deg", "-.5,10"], "a_move_deg", (-0.5, 10.0)),
     (["move", "--t-pre", "-1e-3"], None, None),
     (["sweep", "--a-deg", "-90:90:30"], "a_deg", [-90.0, -60.0, -30.0, 0.0, 30.0, 60.0]),
+    (["feedforward", "--a-move-deg", "-30", "-120.5"], "a_move_deg", [-30.0, -120.5]),
 ])
 def test_a_negative_value_after_its_option_is_read_as_its_value(argv, dest, value, capsys):
     """A value that starts with a minus sign (a negative A, a range from a negative angle) is the
