@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import time
+import warnings
 from typing import Any
 
 from .result import SimulationResult
@@ -86,7 +86,7 @@ def run_engine(engine: str, model, bank, t_end: float, *, a_excursion_deg: float
         Simulated time, s.
     a_excursion_deg : float, optional
         The largest planned A excursion from the pose, deg, for the ``lti`` engine's domain
-        check (a warning on stderr beyond :data:`LTI_A_EXCURSION_DEG`).
+        check (a ``UserWarning`` beyond :data:`LTI_A_EXCURSION_DEG`).
     **options
         Options of the engine (:func:`engine_options`); an option it does not take is an error.
     """
@@ -109,9 +109,10 @@ def run_engine(engine: str, model, bank, t_end: float, *, a_excursion_deg: float
             return _run_fast(model, bank, t_end, **options)
         from .lti_engine import simulate_linear
         if a_excursion_deg is not None and math.isfinite(a_excursion_deg) and abs(a_excursion_deg) > LTI_A_EXCURSION_DEG:
-            print(f"feeddrive: warning: engine 'lti' is the linearisation at {model.pose.label()}; the A axis "
-                  f"moves {abs(a_excursion_deg):.3g} deg from it (valid up to about {LTI_A_EXCURSION_DEG:g} deg): "
-                  "use engine 'exudyn' for large moves", file=sys.stderr)
+            # a warning (the command line prints each distinct one once, not once per run)
+            warnings.warn(f"engine 'lti' is the linearisation at {model.pose.label()}; the A axis "
+                          f"moves {abs(a_excursion_deg):.3g} deg from it (valid up to about {LTI_A_EXCURSION_DEG:g} "
+                          "deg): use engine 'exudyn' for large moves", UserWarning, stacklevel=2)
         return simulate_linear(model, t_end, controller=bank, **options)
 
 

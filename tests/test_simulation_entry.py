@@ -107,10 +107,25 @@ def test_lti_engine_workpiece_point_agrees_away_from_a_zero(machine):
         assert lti[axis]["rms_following_error"] == pytest.approx(exu[axis]["rms_following_error"], rel=0.03), axis
 
 
-def test_lti_engine_warns_outside_its_domain(machine, capsys):
+def test_lti_engine_warns_outside_its_domain(machine):
     sim = fd.Simulation(machine, engine="lti")
-    sim.move(a_deg=5.0, feedforward="scurve_standard", t_settle=0.05, t_pre=0.02)
-    assert "engine 'lti' is the linearisation" in capsys.readouterr().err
+    with pytest.warns(UserWarning, match="engine 'lti' is the linearisation at Y=0 m, A=0 deg; the A axis moves 5 deg"):
+        sim.move(a_deg=5.0, feedforward="scurve_standard", t_settle=0.05, t_pre=0.02)
+
+
+def test_lti_domain_warning_is_one_line_per_command(capsys, tmp_path, monkeypatch, seeded_cache):
+    """``feeddrive move --engine lti`` beyond the lti domain: four runs move A by 5 deg, the
+    warning is one line (the command line prints a repeated warning once)."""
+    from feeddrive.cli.main import main
+
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(seeded_cache(tmp_path / "cache")))
+    code = main(["move", "--engine", "lti", "--y-move", "0,0.002", "--a-move-deg", "0,5", "--scenarios", "joint,a_only",
+                 "--feedforwards", "scurve_standard,poly_exact", "--t-pre", "0.02", "--t-settle", "0.05",
+                 "--no-progress", "--out", str(tmp_path / "move")])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    lines = [ln for ln in err.splitlines() if "engine 'lti' is the linearisation" in ln]
+    assert len(lines) == 1 and lines[0].startswith("feeddrive: warning: "), err
 
 
 def test_input_errors(machine, sim):
