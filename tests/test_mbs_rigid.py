@@ -71,10 +71,13 @@ def test_main_sub_and_torsion_modes_follow_from_one_mesh(machine):
     modes = modal_analysis(model)
     J = machine.a_axis.gear_ratio ** 2 * machine.drives["A_left_main"].motor.inertia
     f_ms = math.sqrt(0.5 * machine.a_axis.gear_stiffness / J) / (2 * math.pi)
-    for i in modes.find("A drive train, main/sub antiphase"):
+    # with the bridge rigid the left/right torsion of the motors is the same rotor on the same mesh:
+    # the three antiphase modes are one threefold eigenvalue, so their labels split it in any way
+    # (the shapes of a repeated eigenvalue are any basis of its space); every one of them is at f_ms
+    antiphase = modes.find("A drive train, main/sub antiphase") + modes.find("A drive train, left/right antiphase (torsion)")
+    assert len(antiphase) == 3
+    for i in antiphase:
         assert modes.frequencies_hz[i] == pytest.approx(f_ms, rel=1e-3)
-    assert len(modes.find("A drive train, main/sub antiphase")) + \
-        len(modes.find("A drive train, left/right antiphase (torsion)")) == 3
 
 
 def test_static_equilibrium_holding_torques(machine):
