@@ -14,7 +14,8 @@ from typing import Callable, Sequence
 
 __all__ = ["pose", "finite_float", "unit_interval", "positive_float", "nonnegative_float", "whole_number",
            "number_range", "parse_number_range", "add_machine_argument", "add_progress_argument", "progress_setting",
-           "parse_standalone", "machine_path", "common_options", "joined_negative_values"]
+           "parse_standalone", "machine_path", "common_options", "joined_negative_values", "number_pair",
+           "PairAction"]
 
 
 def pose(text: str):
@@ -55,6 +56,37 @@ def whole_number(low: int = 1, high: int = 10**9):
         return v
     parse.__name__ = "whole number"
     return parse
+
+
+def number_pair(text: str) -> tuple[float, float]:
+    """argparse type: ``START,END``, two finite numbers (a move: ``--y-move 0,0.1``)."""
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        a, b = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START,END (two numbers), got {text!r}") from None
+    if not all(math.isfinite(v) for v in (a, b)):
+        raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
+    return a, b
+
+
+class PairAction(argparse.Action):
+    """``--option START,END`` (the spelling of every move option) or ``--option START END``: the
+    pair as a tuple of two floats (add with ``nargs="+"``)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        try:
+            if len(values) == 1:
+                pair = number_pair(values[0])
+            elif len(values) == 2:
+                pair = tuple(_finite(v) for v in values)
+            else:
+                raise argparse.ArgumentTypeError(f"expected START,END (two numbers), got {' '.join(values)!r}")
+        except argparse.ArgumentTypeError as exc:
+            raise argparse.ArgumentError(self, str(exc)) from None
+        setattr(namespace, self.dest, pair)
 
 
 def parse_number_range(text: str, limit: float | None = None) -> list[float]:

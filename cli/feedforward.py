@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .args import common_options, finite_float, machine_path
+from .args import PairAction, common_options, machine_path
 from .reported import run_reported
 
 __all__ = ["add_feedforward_parser", "run_feedforward"]
@@ -25,9 +25,9 @@ def add_feedforward_parser(sub) -> argparse.ArgumentParser:
                        parents=[common_options("results/feedforward", "output folder (default: results/feedforward)")],
                        description="Run the feedforward study of feeddrive.studies.feedforward on the machine "
                                    "and write its tables, figures and report.md into --out.")
-    p.add_argument("--y-move", nargs=2, type=finite_float, metavar=("START", "END"), default=None,
-                   help="slide move y, m (default: the study's own, 0 -> 0.3)")
-    p.add_argument("--a-move-deg", nargs=2, type=finite_float, metavar=("START", "END"), default=None,
-                   help="bridge move phi_L, degrees (default: the study's own, 0 -> 90)")
+    p.add_argument("--y-move", nargs="+", action=PairAction, metavar=("START,END", "END"), default=None,
+                   help="slide move y, m (default: the study's own, 0,0.3; also START END)")
+    p.add_argument("--a-move-deg", nargs="+", action=PairAction, metavar=("START,END", "END"), default=None,
+                   help="bridge move phi_L, degrees (default: the study's own, 0,90; also START END)")
     p.set_defaults(_run=run_feedforward)
     return p

@@ -27,29 +27,12 @@ import shlex
 import sys
 
 from .args import add_engine_argument, add_machine_argument, add_model_argument, nonnegative_float as _nonnegative, positive_float as _positive, unit_interval, whole_number
-from .args import add_progress_argument, progress_setting
+from .args import add_progress_argument, number_pair, progress_setting
 
 from ..simulation.engines import DEFAULT_ENGINE, ENGINES
 from ..simulation.moves import DEFAULT_A_MOVE_DEG, DEFAULT_T_PRE, DEFAULT_Y_MOVE
 
 __all__ = ["add_move_parser", "run_move"]
-
-
-def _pair(text: str) -> tuple[float, float]:
-    parts = text.split(",")
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        a, b = (float(p) for p in parts)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected START,END (two numbers), got {text!r}") from None
-    if not all(map(lambda v: v == v and abs(v) != float("inf"), (a, b))):
-        raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
-    return a, b
-
-
-
-
 
 
 def _names(choices):
@@ -81,9 +64,9 @@ def add_move_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="results/move", help="output folder (default: results/move)")
     add_model_argument(p)
     add_engine_argument(p, ENGINES, DEFAULT_ENGINE, "the moves")
-    p.add_argument("--y-move", type=_pair, default=DEFAULT_Y_MOVE, metavar="START,END",
+    p.add_argument("--y-move", type=number_pair, default=DEFAULT_Y_MOVE, metavar="START,END",
                    help="Y move, m (default {:g},{:g})".format(*DEFAULT_Y_MOVE))
-    p.add_argument("--a-move-deg", type=_pair, default=DEFAULT_A_MOVE_DEG, metavar="START,END",
+    p.add_argument("--a-move-deg", type=number_pair, default=DEFAULT_A_MOVE_DEG, metavar="START,END",
                    help="A move, degrees (default {:g},{:g}), as written: 330,390 crosses 360 deg forwards, "
                         "350,10 turns back 340 deg; a negative angle as -30,-120".format(*DEFAULT_A_MOVE_DEG))
     p.add_argument("--t-settle", type=_positive, default=0.3, metavar="S",

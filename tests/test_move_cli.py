@@ -69,7 +69,11 @@ def test_bad_arguments_exit_2(capsys, args, expect):
     (["move", "--y-move", "0.5,0.4", "--a-move-deg", "-.5,10"], "a_move_deg", (-0.5, 10.0)),
     (["move", "--t-pre", "-1e-3"], None, None),
     (["sweep", "--a-deg", "-90:90:30"], "a_deg", [-90.0, -60.0, -30.0, 0.0, 30.0, 60.0]),
-    (["feedforward", "--a-move-deg", "-30", "-120.5"], "a_move_deg", [-30.0, -120.5]),
+    (["feedforward", "--a-move-deg", "-30", "-120.5"], "a_move_deg", (-30.0, -120.5)),
+    # the move's spelling of every subcommand (docs/vocabulary.md): START,END
+    (["feedforward", "--a-move-deg", "0,30", "--y-move", "0.6,0.2"], "a_move_deg", (0.0, 30.0)),
+    (["feedforward", "--y-move", "0.6,0.2"], "y_move", (0.6, 0.2)),
+    (["feedforward", "--a-move-deg", "-30,-120"], "a_move_deg", (-30.0, -120.0)),
 ])
 def test_a_negative_value_after_its_option_is_read_as_its_value(argv, dest, value, capsys):
     """A value that starts with a minus sign (a negative A, a range from a negative angle) is the
@@ -87,6 +91,12 @@ def test_a_negative_value_after_its_option_is_read_as_its_value(argv, dest, valu
     # nothing after "--" is joined, nor a value already given with "="
     assert joined_negative_values(["--a", "--", "--b", "-1"]) == ["--a", "--", "--b", "-1"]
     assert joined_negative_values(["--a=-1", "-2"]) == ["--a=-1", "-2"]
+
+
+@pytest.mark.parametrize("value", [["0,30,60"], ["0", "30", "60"], ["0,x"], ["nan,1"]])
+def test_feedforward_move_is_a_pair(capsys, value):
+    code, _, err = run(capsys, "feedforward", "--a-move-deg", *value)
+    assert code == 2 and "argument --a-move-deg: expected" in err, err
 
 
 def one_error_line(err: str) -> str:
