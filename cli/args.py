@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
+import sys
 from typing import Callable, Sequence
 
 __all__ = ["pose", "finite_float", "unit_interval", "positive_float", "nonnegative_float", "whole_number",
            "number_range", "parse_number_range", "add_machine_argument", "add_progress_argument", "progress_setting",
-           "parse_standalone", "machine_path", "common_options"]
+           "parse_standalone", "machine_path", "common_options", "joined_negative_values", "number_pair",
+           "PairAction"]
 
 
 def pose(text: str):
@@ -53,6 +56,37 @@ def whole_number(low: int = 1, high: int = 10**9):
         return v
     parse.__name__ = "whole number"
     return parse
+
+
+def number_pair(text: str) -> tuple[float, float]:
+    """argparse type: ``START,END``, two finite numbers (a move: ``--y-move 0,0.1``)."""
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        a, b = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START,END (two numbers), got {text!r}") from None
+    if not all(math.isfinite(v) for v in (a, b)):
+        raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
+    return a, b
+
+
+class PairAction(argparse.Action):
+    """``--option START,END`` (the spelling of every move option) or ``--option START END``: the
+    pair as a tuple of two floats (add with ``nargs="+"``)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        try:
+            if len(values) == 1:
+                pair = number_pair(values[0])
+            elif len(values) == 2:
+                pair = tuple(_finite(v) for v in values)
+            else:
+                raise argparse.ArgumentTypeError(f"expected START,END (two numbers), got {' '.join(values)!r}")
+        except argparse.ArgumentTypeError as exc:
+            raise argparse.ArgumentError(self, str(exc)) from None
+        setattr(namespace, self.dest, pair)
 
 
 def parse_number_range(text: str, limit: float | None = None) -> list[float]:
@@ -169,6 +203,32 @@ def add_engine_argument(p: argparse.ArgumentParser, engines: Sequence[str], defa
                         "machine through large moves, identified from the Exudyn model")
 
 
+#: a value that starts with a minus sign and a digit: a negative number, pair, list or range
+#: (``-30,-120``, ``-90:90:10``); no option of the command line starts so
+_NEGATIVE_VALUE = re.compile(r"-\.?\d")
+#: what argparse itself reads as a negative number (also as one of several values of an option)
+_ARGPARSE_NUMBER = re.compile(r"^-\d+$|^-\d*\.\d+$")
+
+
+def joined_negative_values(argv: Sequence[str]) -> list[str]:
+    """``argv`` with each negative value joined to the long option before it (``--a-move-deg
+    -30,-120`` -> ``--a-move-deg=-30,-120``), as argparse takes a token that starts with ``-``
+    and is not a plain number for an option ("expected one argument"); a plain number
+    (``-30``, ``-.5``) argparse reads itself, also as one of several values of an option
+    (``feedforward --a-move-deg -30 -120``). Nothing after ``--`` is touched."""
+    out: list[str] = []
+    options = True
+    for tok in argv:
+        prev = out[-1] if out else ""
+        if (options and _NEGATIVE_VALUE.match(tok) and not _ARGPARSE_NUMBER.match(tok)
+                and prev.startswith("--") and len(prev) > 2 and "=" not in prev):
+            out[-1] = f"{prev}={tok}"
+        else:
+            out.append(tok)
+            options = options and tok != "--"
+    return out
+
+
 def parse_standalone(prog: str, description: str, add_arguments: Callable[[argparse.ArgumentParser], None],
                      argv: Sequence[str] | None):
     """Parse ``argv`` for a subcommand run alone: the namespace, or the exit code of ``--help``
@@ -176,7 +236,7 @@ def parse_standalone(prog: str, description: str, add_arguments: Callable[[argpa
     p = argparse.ArgumentParser(prog=prog, description=description)
     add_arguments(p)
     try:
-        return p.parse_args(argv)
+        return p.parse_args(joined_negative_values(sys.argv[1:] if argv is None else argv))
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else 0
 

@@ -64,6 +64,41 @@ def test_bad_arguments_exit_2(capsys, args, expect):
     assert code == 2 and expect in err
 
 
+@pytest.mark.parametrize("argv, dest, value", [
+    (["move", "--a-move-deg", "-30,-120"], "a_move_deg", (-30.0, -120.0)),
+    (["move", "--y-move", "0.5,0.4", "--a-move-deg", "-.5,10"], "a_move_deg", (-0.5, 10.0)),
+    (["move", "--t-pre", "-1e-3"], None, None),
+    (["sweep", "--a-deg", "-90:90:30"], "a_deg", [-90.0, -60.0, -30.0, 0.0, 30.0, 60.0]),
+    (["feedforward", "--a-move-deg", "-30", "-120.5"], "a_move_deg", (-30.0, -120.5)),
+    # the move's spelling of every subcommand (docs/vocabulary.md): START,END
+    (["feedforward", "--a-move-deg", "0,30", "--y-move", "0.6,0.2"], "a_move_deg", (0.0, 30.0)),
+    (["feedforward", "--y-move", "0.6,0.2"], "y_move", (0.6, 0.2)),
+    (["feedforward", "--a-move-deg", "-30,-120"], "a_move_deg", (-30.0, -120.0)),
+])
+def test_a_negative_value_after_its_option_is_read_as_its_value(argv, dest, value, capsys):
+    """A value that starts with a minus sign (a negative A, a range from a negative angle) is the
+    option's value, as a plain negative number is, not an unknown option ("expected one
+    argument"); a negative value the option refuses is that option's own bad argument."""
+    from feeddrive.cli.args import joined_negative_values
+    from feeddrive.cli.main import build_parser
+
+    if dest is None:
+        code, _, err = run(capsys, *argv)
+        assert code == 2 and "--t-pre: expected a number >= 0, got '-1e-3'" in err
+        return
+    args = build_parser(plugin_warnings=False).parse_args(joined_negative_values(argv))
+    assert getattr(args, dest) == value
+    # nothing after "--" is joined, nor a value already given with "="
+    assert joined_negative_values(["--a", "--", "--b", "-1"]) == ["--a", "--", "--b", "-1"]
+    assert joined_negative_values(["--a=-1", "-2"]) == ["--a=-1", "-2"]
+
+
+@pytest.mark.parametrize("value", [["0,30,60"], ["0", "30", "60"], ["0,x"], ["nan,1"]])
+def test_feedforward_move_is_a_pair(capsys, value):
+    code, _, err = run(capsys, "feedforward", "--a-move-deg", *value)
+    assert code == 2 and "argument --a-move-deg: expected" in err, err
+
+
 def one_error_line(err: str) -> str:
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1, err
@@ -74,6 +109,10 @@ def one_error_line(err: str) -> str:
 def test_errors_exit_1_with_one_line(capsys, tmp_path):
     code, _, err = run(capsys, "move", "--out", str(tmp_path / "o"), "--y-move", "0,0", "--scenarios", "y_only")
     assert code == 1 and "move of Y has zero length" in one_error_line(err)
+    # an A-only move with the default scenarios: the error says which scenarios fit it
+    code, _, err = run(capsys, "move", "--out", str(tmp_path / "o"), "--y-move", "0.6,0.6", "--a-move-deg", "100,160")
+    assert code == 1 and ("scenario 'joint' moves Y and A, but the move of Y has zero length: give a move of Y, "
+                          "or only the scenarios a_only") in one_error_line(err)
     bad = tmp_path / "bad.toml"
     bad.write_text("[machine]\nname = 1\n")
     code, _, err = run(capsys, "move", "--machine", str(bad), "--out", str(tmp_path / "o"), *TINY)
