@@ -16,9 +16,10 @@ demo: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m feeddrive.cli demo --out results/demo
 
 # the suite on every core (one worker process per core; a test file stays on one worker, so
-# that its module fixtures are built once)
+# that its module fixtures are built once; the files in the order of the collection, the longest
+# first: tests/conftest.py)
 test: $(STAMP)
-	MPLBACKEND=Agg $(PY) -m pytest -q -n auto --dist loadfile
+	MPLBACKEND=Agg $(PY) -m pytest -q -n auto --dist loadfile --no-loadscope-reorder
 
 bench: $(STAMP)
 	MPLBACKEND=Agg $(PY) bench/run_all.py

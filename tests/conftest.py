@@ -20,7 +20,10 @@ The suite runs one worker process per core (``make test``): each runs its BLAS w
 
 The slowest physics checks carry the marker ``slow``: ``make test`` runs them with the others and
 ``--durations`` lists the slowest of a run; ``pytest -m "not slow"`` leaves them out while
-developing.
+developing. The files that take longest run first (:data:`LONGEST_FILES`): ``make test`` hands
+whole files to its workers in the order of the collection (``--dist loadfile
+--no-loadscope-reorder``), so that the workers finish together instead of one of them ending the
+run alone on a long file.
 """
 import os
 import shutil
@@ -33,6 +36,25 @@ for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_threads, "1")
 
 import pytest  # noqa: E402
+
+#: The test files that take longest, longest first (CPU s of their tests and fixtures in a run of
+#: the suite, ``pytest --durations=0``, summed per file): collected first, the rest after them
+#: in their own order (:func:`pytest_collection_modifyitems`).
+LONGEST_FILES = (
+    "test_hostile_caches.py", "test_fit_twin.py", "test_studies_frf.py", "test_hostile_check.py",
+    "test_result_convention.py", "test_studies_sweep.py", "test_single_drive.py", "test_examples.py",
+    "test_fit_friction.py", "test_seed_study.py", "test_fast_engine_frf.py", "test_studies_positioning.py",
+    "test_rest_motor_feedback.py", "test_fit_sensitivity.py", "test_topologies.py", "test_tune_study.py",
+    "test_hostile_studies.py", "test_studies_dask.py", "test_fem_reduction.py", "test_loop_asymptote.py",
+    "test_fast_engine.py", "test_hostile_inputs.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """The files of :data:`LONGEST_FILES` first, longest first; the tests of a file in their order."""
+    rank = {name: i for i, name in enumerate(LONGEST_FILES)}
+    items.sort(key=lambda item: rank.get(Path(str(item.path)).name, len(rank)))
+
 
 #: The fast engine's identification settings of the tests: the fewest A poses a series of degree 2
 #: allows, plus one, and a 4 deg table (the engine's defaults: 12 poses, 1 deg).
