@@ -41,12 +41,13 @@ import pytest  # noqa: E402
 #: the suite, ``pytest --durations=0``, summed per file): collected first, the rest after them
 #: in their own order (:func:`pytest_collection_modifyitems`).
 LONGEST_FILES = (
-    "test_hostile_caches.py", "test_fit_twin.py", "test_studies_frf.py", "test_hostile_check.py",
-    "test_result_convention.py", "test_studies_sweep.py", "test_single_drive.py", "test_examples.py",
-    "test_fit_friction.py", "test_seed_study.py", "test_fast_engine_frf.py", "test_studies_positioning.py",
-    "test_rest_motor_feedback.py", "test_fit_sensitivity.py", "test_topologies.py", "test_tune_study.py",
-    "test_hostile_studies.py", "test_studies_dask.py", "test_fem_reduction.py", "test_loop_asymptote.py",
-    "test_fast_engine.py", "test_hostile_inputs.py",
+    "test_studies_frf.py", "test_hostile_caches.py", "test_fit_twin.py", "test_hostile_check.py",
+    "test_studies_sweep.py", "test_fem_reduction.py", "test_loop_asymptote.py", "test_fit_progress.py",
+    "test_examples.py", "test_fast_engine.py", "test_single_drive.py", "test_studies_positioning.py",
+    "test_parameter_sensitivity.py", "test_result_convention.py", "test_seed_study.py",
+    "test_fit_friction.py", "test_feedforward_study.py", "test_fit_sensitivity.py",
+    "test_fast_engine_frf.py", "test_hostile_studies.py", "test_studies_dask.py", "test_studies_resume.py",
+    "test_frf_offset_speed.py", "test_tune_study.py", "test_tune_autotune.py", "test_hostile_outputs.py",
 )
 
 

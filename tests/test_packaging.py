@@ -159,3 +159,16 @@ def test_installed_wheel_runs(dists, tmp_path):
                        timeout=BUILD_TIMEOUT_S)
     shipped = target / "feeddrive" / "machines" / "reference.toml"
     assert r.returncode == 0 and r.stdout.startswith(f"OK {shipped}:"), r.stdout + r.stderr[-3000:]
+
+
+def test_the_longest_files_run_first_exist():
+    """Every file :data:`tests.conftest.LONGEST_FILES` puts first is a test file of the suite (a
+    renamed file would drop out of the order silently), and ``make test`` keeps that order."""
+    from pathlib import Path
+
+    from conftest import LONGEST_FILES
+
+    here = Path(__file__).parent
+    assert len(set(LONGEST_FILES)) == len(LONGEST_FILES)
+    assert [n for n in LONGEST_FILES if not (here / n).is_file()] == []
+    assert "--no-loadscope-reorder" in (here.parent / "Makefile").read_text()
