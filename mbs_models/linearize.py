@@ -36,7 +36,7 @@ from .machine_model import MachineModel, apply_motor_torque, screw_stiffness
 from .._util.deprecation import renamed
 
 __all__ = ["LinearModel", "ModesResult", "linearize", "linearisation_state", "system_matrices", "FRICTION_STATES", "friction_states", "modal_analysis", "modes", "RIGID_BODY_LIMIT_HZ",
-           "modal_damping_ratios", "coordinate_masses"]
+           "modal_damping_ratios", "modal_damping_matrix", "coordinate_masses"]
 
 #: Hz, modes below this are reported as rigid-body modes (free motors: 0 Hz; gravity pendulum of the
 #: eccentric bridge well below)
@@ -381,7 +381,7 @@ def linearize(model: MachineModel, friction="sliding") -> LinearModel:
                        K_analytic=K_exudyn)
 
 
-def _label(f, e_screw, e_mesh, screws, meshes, model) -> str:
+def _label(f, e_screw, e_mesh, screws, meshes, model, km) -> str:
     if f < RIGID_BODY_LIMIT_HZ:
         return "rigid body"
     if e_screw >= 0.5:
@@ -400,8 +400,38 @@ def _label(f, e_screw, e_mesh, screws, meshes, model) -> str:
         if len(sums) == 2 and sums["left"] * sums["right"] < 0 and \
                 min(abs(sums["left"]), abs(sums["right"])) > 0.1 * np.max(np.abs(vals)):
             return "A drive train, left/right antiphase (torsion)"
-        return "A drive train, main/sub antiphase"
+        side_energy = {k: sum(km[n] * meshes[n] ** 2 for n in meshes if model.drives[n.split(":", 1)[1]].side == k)
+                       for k in sums}
+        total = sum(side_energy.values())
+        side = max(side_energy, key=side_energy.get)
+        return (f"A drive train, main/sub antiphase ({side})" if total > 0 and side_energy[side] >= 0.9 * total
+                else "A drive train, main/sub antiphase")
     return "structure" if model.model == "flexible" else "guide shoes / slide"
+
+
+def _side_basis(f, Phi, lin: LinearModel, model: MachineModel, stiffness: dict) -> np.ndarray:
+    """``Phi`` with the basis of every repeated elastic eigenvalue (frequencies within
+    :data:`~feeddrive.analysis.mode_clusters.CLUSTER_RTOL`) turned into the shapes that the sides of
+    the machine distinguish: the drive-train strain energy on the first side (drive order), then
+    on the next, stationary (:func:`~feeddrive.analysis.mode_clusters.split_by_forms`; a
+    mass-normalised basis of the same eigenspace, in descending energy on the first side)."""
+    from ..analysis.mode_clusters import frequency_clusters, split_by_forms
+
+    clusters = [c for c in frequency_clusters(f) if len(c) > 1 and f[c[0]] >= RIGID_BODY_LIMIT_HZ]
+    if not clusters:
+        return Phi
+    sides = list(dict.fromkeys(d.side for d in model.drives.values()))
+    rows = {side: [(lin.output_index(n), k) for n, k in stiffness.items()
+                   if model.drives[n.split(":", 1)[1]].side == side] for side in sides}
+    Phi = Phi.copy()
+    for c in clusters:
+        P = Phi[:, c]
+        forms = []
+        for side in sides:
+            C = np.array([lin.C_q[i] for i, _ in rows[side]]).reshape(-1, P.shape[0]) @ P
+            forms.append(C.T @ (np.array([k for _, k in rows[side]])[:, None] * C))
+        Phi[:, c] = P @ split_by_forms(forms)
+    return Phi
 
 
 def modal_analysis(model: MachineModel, lin: LinearModel | None = None) -> ModesResult:
@@ -410,7 +440,14 @@ def modal_analysis(model: MachineModel, lin: LinearModel | None = None) -> Modes
     Labels: ``rigid body`` (below :data:`RIGID_BODY_LIMIT_HZ`), ``Y drive train, in phase`` /
     ``antiphase (canting)`` (at least half the strain energy in the screws), ``A drive train, in
     phase`` / ``left/right antiphase (torsion)`` / ``main/sub antiphase`` (at least half in the
-    meshes), else ``guide shoes / slide`` (rigid) or ``structure`` (flexible).
+    meshes; ``main/sub antiphase (left)`` / ``(right)`` where one side holds at least 90 % of the
+    meshes' energy), else ``guide shoes / slide`` (rigid) or ``structure`` (flexible).
+
+    A repeated eigenvalue (frequencies within
+    :data:`~feeddrive.analysis.mode_clusters.CLUSTER_RTOL`) has no unique shapes: its basis is
+    the one the machine's sides distinguish (``_side_basis``: on the rigid reference machine the
+    three A antiphase modes at one frequency come out as main against sub on the left side, the
+    left against the right side, main against sub on the right side), not the solver's.
     """
     lin = linearize(model) if lin is None else lin
     Ks = 0.5 * (lin.K + lin.K.T)
@@ -423,6 +460,7 @@ def modal_analysis(model: MachineModel, lin: LinearModel | None = None) -> Modes
     mesh_names = [n for n in lin.outputs if n.startswith("mesh:")]
     ks = {n: screw_stiffness(model, n.split(":", 1)[1]) for n in screw_names}
     km = {n: model.drives[n.split(":", 1)[1]].mesh_stiffness for n in mesh_names}
+    Phi = _side_basis(f, Phi, lin, model, {**ks, **km})
     labels, energy, defl = [], [], []
     for i in range(len(f)):
         phi = Phi[:, i]
@@ -434,7 +472,7 @@ def modal_analysis(model: MachineModel, lin: LinearModel | None = None) -> Modes
         e_m = sum(km[n] * v * v for n, v in meshes.items()) / total
         if f[i] < RIGID_BODY_LIMIT_HZ:
             e_s = e_m = 0.0
-        labels.append(_label(f[i], e_s, e_m, screws, meshes, model))
+        labels.append(_label(f[i], e_s, e_m, screws, meshes, model, km))
         energy.append({"screws": min(e_s, 1.0), "meshes": min(e_m, 1.0), "other": max(0.0, 1.0 - e_s - e_m)})
         defl.append({**screws, **meshes})
     return ModesResult(frequencies_hz=f, labels=labels, energy=energy, shapes=lin.nullspace.T @ Phi,
@@ -464,15 +502,24 @@ def modal_damping_ratios(modes: ModesResult) -> np.ndarray:
     Exact for proportional damping; otherwise the first-order estimate of the damped mode's
     damping (light damping, well separated modes).
     """
-    lin = modes.linear_model
-    if lin is None:
-        raise ValueError("modes: expected a ModesResult of modal_analysis (it has no linear model)")
-    Phi = lin.nullspace @ modes.shapes          # back into the nullspace coordinates z
-    d = np.einsum("ij,ik,kj->j", Phi, 0.5 * (lin.D + lin.D.T), Phi)
+    d = np.diag(modal_damping_matrix(modes))
     w = 2.0 * np.pi * np.asarray(modes.frequencies_hz, float)
     with np.errstate(divide="ignore", invalid="ignore"):
         zeta = d / (2.0 * w)
     return np.where(np.asarray(modes.frequencies_hz) >= RIGID_BODY_LIMIT_HZ, zeta, np.nan)
+
+
+def modal_damping_matrix(modes: ModesResult, keep=None) -> np.ndarray:
+    """The modal damping matrix ``Phi^T D Phi`` (1/s) of the mass-normalised undamped shapes of
+    ``modes`` (of the modes ``keep``, default all): its diagonal over ``2 omega`` are the
+    :func:`modal_damping_ratios`; a rotated basis ``Phi R`` of a repeated eigenvalue has
+    ``R^T (Phi^T D Phi) R``."""
+    lin = modes.linear_model
+    if lin is None:
+        raise ValueError("modes: expected a ModesResult of modal_analysis (it has no linear model)")
+    shapes = modes.shapes if keep is None else modes.shapes[:, keep]
+    Phi = lin.nullspace @ shapes          # back into the nullspace coordinates z
+    return Phi.T @ (0.5 * (lin.D + lin.D.T)) @ Phi
 
 
 def coordinate_masses(lin: LinearModel) -> np.ndarray:

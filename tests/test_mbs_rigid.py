@@ -72,12 +72,22 @@ def test_main_sub_and_torsion_modes_follow_from_one_mesh(machine):
     J = machine.a_axis.gear_ratio ** 2 * machine.drives["A_left_main"].motor.inertia
     f_ms = math.sqrt(0.5 * machine.a_axis.gear_stiffness / J) / (2 * math.pi)
     # with the bridge rigid the left/right torsion of the motors is the same rotor on the same mesh:
-    # the three antiphase modes are one threefold eigenvalue, so their labels split it in any way
-    # (the shapes of a repeated eigenvalue are any basis of its space); every one of them is at f_ms
-    antiphase = modes.find("A drive train, main/sub antiphase") + modes.find("A drive train, left/right antiphase (torsion)")
-    assert len(antiphase) == 3
-    for i in antiphase:
+    # the three antiphase modes are one threefold eigenvalue, every one of them at f_ms; its basis
+    # is the one the sides distinguish (closed form, bridge at rest, rotors r = mesh twists):
+    # r = (1, -1, 0, 0) main against sub on the left, (0, 0, 1, -1) on the right, (1, 1, -1, -1)
+    # the left against the right side (order: left main, left sub, right main, right sub)
+    expect = {"A drive train, main/sub antiphase (left)": [1, -1, 0, 0],
+              "A drive train, left/right antiphase (torsion)": [1, 1, -1, -1],
+              "A drive train, main/sub antiphase (right)": [0, 0, 1, -1]}
+    names = [f"mesh:{d}" for d in ("A_left_main", "A_left_sub", "A_right_main", "A_right_sub")]
+    for label, r in expect.items():
+        (i,) = modes.find(label)
         assert modes.frequencies_hz[i] == pytest.approx(f_ms, rel=1e-3)
+        d = np.array([modes.deflections[i][n] for n in names])
+        r = np.asarray(r, float)
+        # 1e-8: the twists off the closed form are ~1e-9 of the largest (measured at A = 45 and
+        # 200 deg; the linearisation's central differences split the eigenvalue by ~3e-9 too)
+        assert abs(d @ r) ** 2 / ((d @ d) * (r @ r)) == pytest.approx(1.0, abs=1e-8), (label, d)
 
 
 def test_static_equilibrium_holding_torques(machine):

@@ -182,7 +182,7 @@ def test_drive_train_modes_equal_the_lumped_model_of_the_topology(name):
     J_rotor = m.a_axis.gear_ratio ** 2 * m.drives[m.axis_drives("A")[0]].motor.inertia
     k_per_side = m.a_axis.gear_stiffness
     torsion = modes.find("A drive train, left/right antiphase (torsion)")
-    main_sub = modes.find("A drive train, main/sub antiphase")
+    main_sub = modes.find("A drive train, main/sub antiphase") + modes.find("A drive train, main/sub antiphase (left)")
     if name == "gantry_a_one_motor_per_side":
         # the rigid bridge stands still while the two rotors turn against it, each on its mesh
         assert len(torsion) == 1 and not main_sub
