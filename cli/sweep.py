@@ -5,7 +5,8 @@
                     [--modal-check-hz HZ] [--no-modal-check] --out DIR
 
 Per pose (Y x A grid): open-loop eigenfrequencies, the modes tracked by their shapes (stable
-labels T1, T2, ...; frequency, damping, MAC), plant resonances, speed- and position-loop
+labels T1, T2, ...; frequency, damping, MAC; a repeated eigenvalue followed as a subspace,
+subspace MAC), plant resonances, speed- and position-loop
 bandwidth, peaks and margins per axis, up to the speed cycle's Nyquist frequency;
 pose_sweep.csv, lines-over-A figures, maps over Y x A (with several Y and A: frequency, damping,
 bandwidth, margins), summary.json (with the wall time) and report.md in --out. With --flexible the

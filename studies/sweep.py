@@ -56,6 +56,11 @@ class PoseModes:
         Modal damping ratios, 1 (:func:`~feeddrive.mbs_models.linearize.modal_damping_ratios`).
     labels : tuple of str
         The modal analysis' label of each mode (where its strain energy is).
+    damping_matrix : ndarray (m, m), optional
+        Modal damping matrix of ``shapes`` (1/s,
+        :func:`~feeddrive.mbs_models.linearize.modal_damping_matrix`): the damping ratio of a
+        rotated basis of a repeated eigenvalue. None: ``damping`` only (a rotated shape gets the
+        mean of its members' ratios weighted by the squared coefficients).
     """
     pose: Pose
     frequencies_hz: np.ndarray
@@ -63,17 +68,28 @@ class PoseModes:
     weight: np.ndarray
     damping: np.ndarray
     labels: tuple
+    damping_matrix: np.ndarray | None = None
+
+    def rotated_damping(self, r: np.ndarray, frequency_hz: float) -> float:
+        """Damping ratio (1) of the shape ``shapes @ r`` (``r`` unit coefficients, e.g. a column
+        of a tracking rotation) at ``frequency_hz``."""
+        r = np.asarray(r)
+        if self.damping_matrix is None:
+            return float(np.abs(r) ** 2 @ self.damping)
+        return float(np.real(r.conj() @ self.damping_matrix @ r) / (4.0 * np.pi * frequency_hz))
 
 
 def pose_modes(model, lin, n_max: int | None = None) -> PoseModes:
     """:class:`PoseModes` of a built and linearised machine (its first ``n_max`` elastic modes)."""
-    from ..mbs_models.linearize import RIGID_BODY_LIMIT_HZ, coordinate_masses, modal_analysis, modal_damping_ratios
+    from ..mbs_models.linearize import RIGID_BODY_LIMIT_HZ, coordinate_masses, modal_analysis, modal_damping_matrix
 
     modes = modal_analysis(model, lin)
     keep = np.nonzero(modes.frequencies_hz >= RIGID_BODY_LIMIT_HZ)[0]
     keep = keep if n_max is None else keep[:int(n_max)]
-    return PoseModes(model.pose, modes.frequencies_hz[keep], modes.shapes[:, keep], coordinate_masses(lin),
-                     modal_damping_ratios(modes)[keep], tuple(modes.labels[i] for i in keep))
+    f = modes.frequencies_hz[keep]
+    Dm = modal_damping_matrix(modes, keep)
+    return PoseModes(model.pose, f, modes.shapes[:, keep], coordinate_masses(lin), np.diag(Dm) / (4.0 * np.pi * f),
+                     tuple(modes.labels[i] for i in keep), Dm)
 
 
 def _pose_metrics(machine, s: Mapping[str, Any], model, lin) -> dict[str, float]:
@@ -153,12 +169,19 @@ def tracked_metrics(modes: Sequence[PoseModes], parents: Sequence[int] | None = 
     """Track the modes of ``modes`` (one per pose) by their shapes
     (:func:`feeddrive.analysis.mode_tracking.track_modes`, MAC weighted by the coordinate masses).
 
+    A repeated eigenvalue (the rigid machine's three A antiphase modes) is followed as a subspace
+    and its basis rotated from pose to pose to match the previous one
+    (:mod:`feeddrive.analysis.mode_tracking`); the frequency, damping and MAC of its branches are
+    those of the rotated shapes.
+
     Returns
     -------
     (TrackedModes, list of dict)
         The branches, and per pose the metrics ``f_T<k>_hz``, ``zeta_T<k>`` (modal damping ratio, 1),
-        ``mac_T<k>`` (MAC with the parent pose), and ``f_<name>_tracked_hz`` / ``zeta_<name>_tracked``
-        for the branches of :data:`NAMED_BRANCHES` (the branch that is that mode at the first pose).
+        ``mac_T<k>`` (MAC with the parent pose), ``mac_subspace_T<k>`` (subspace MAC of the
+        branch's cluster of repeated eigenvalues with the parent pose; the MAC for a branch alone
+        at its frequency), and ``f_<name>_tracked_hz`` / ``zeta_<name>_tracked`` for the branches of
+        :data:`NAMED_BRANCHES` (the branch that is that mode at the first pose).
     """
     from ..analysis.mode_tracking import track_modes
 
@@ -172,9 +195,10 @@ def tracked_metrics(modes: Sequence[PoseModes], parents: Sequence[int] | None = 
         row: dict[str, float] = {}
         for k, lab in enumerate(tr.labels):
             i = tr.index[p, k]
-            row[f"f_{lab}_hz"] = float(m.frequencies_hz[i])
-            row[f"zeta_{lab}"] = float(m.damping[i])
+            row[f"f_{lab}_hz"] = float(tr.frequencies_hz[p, k])
+            row[f"zeta_{lab}"] = m.rotated_damping(tr.rotations[p][:, i], tr.frequencies_hz[p, k])
             row[f"mac_{lab}"] = float(tr.mac[p, k])
+            row[f"mac_subspace_{lab}"] = float(tr.subspace_mac[p, k])
         for name, root in NAMED_BRANCHES.items():
             try:
                 lab = tr.branch_of(root)
@@ -285,10 +309,13 @@ class PoseSweepResult:
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready: machine, model kind, the grid, executor and wall time, the tracked modes
-        (per branch its label at the first pose, frequency range and smallest MAC) and the modal
+        (per branch its label at the first pose, frequency range, smallest MAC and subspace MAC,
+        the branches it shares a repeated eigenvalue with at every pose) and the modal
         basis checks (the content of ``summary.json``; the metrics per pose are the table's)."""
         tr = self.tracked
         branches = ({lab: {"root_label": root, "min_mac": float(np.min(tr.mac[:, k])),
+                           "min_subspace_mac": float(np.min(tr.subspace_mac[:, k])),
+                           "shares_frequency_with": list(tr.shared_frequency(lab)),
                            "f_min_hz": float(np.min(tr.frequencies_hz[:, k])),
                            "f_max_hz": float(np.max(tr.frequencies_hz[:, k]))}
                      for k, (lab, root) in enumerate(zip(tr.labels, tr.root_labels))} if tr is not None else {})

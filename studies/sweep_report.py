@@ -167,9 +167,12 @@ def _write(res, d: Path, kinds, machine_name: str, model: str):
         lines += ["Modal basis: " + " ".join(modal_check_text(mc) for mc in res.modal), ""]
     if branches:
         lines += ["Tracked modes (followed by their shapes, MAC with the neighbouring pose; labels at the "
-                  "first pose):", "", "| branch | at the first pose | f min Hz | f max Hz | min MAC |",
-                  "|---|---|---|---|---|"]
-        lines += [f"| {k} | {b['root_label']} | {b['f_min_hz']:.1f} | {b['f_max_hz']:.1f} | {b['min_mac']:.3f} |"
+                  "first pose; a repeated eigenvalue followed as a subspace, its basis rotated to match the "
+                  "neighbouring pose's):", "",
+                  "| branch | at the first pose | f min Hz | f max Hz | min MAC | min subspace MAC | "
+                  "same eigenvalue as |", "|---|---|---|---|---|---|---|"]
+        lines += [f"| {k} | {b['root_label']} | {b['f_min_hz']:.1f} | {b['f_max_hz']:.1f} | {b['min_mac']:.3f} | "
+                  f"{b['min_subspace_mac']:.3f} | {', '.join(b['shares_frequency_with']) or '-'} |"
                   for k, b in branches.items()]
         lines.append("")
     for k, v in files.items():
