@@ -13,9 +13,10 @@ Loops
 -----
 From a frequency response (frequencies in Hz, complex values):
 
-* :func:`stability_margins` of an open loop: gain margin (dB) at the phase crossovers, phase margin
-  (deg) at the gain crossovers, interpolated linearly in log frequency (magnitude in dB, unwrapped
-  phase); of several crossings the worst (smallest) margin is reported.
+* :func:`stability_margins` of an open loop: the nominal stability by the Nyquist criterion (given
+  the open loop's unstable poles), gain margin (dB) at the phase crossovers, phase margin (deg) at
+  the gain crossovers, interpolated linearly in log frequency (magnitude in dB, unwrapped phase);
+  of several crossings the worst (smallest) margin is reported.
 * :func:`bandwidth` of a closed loop: first frequency where the magnitude falls below
   ``level_db`` (-3 dB) relative to the low-frequency asymptote of the transfer function
   (:mod:`.asymptote`: from the model where there is one, else fitted to the lowest lines), not
@@ -41,7 +42,9 @@ from scipy.signal import find_peaks
 from .._util.undefined import Undefined
 from .asymptote import LowFrequencyAsymptote, as_asymptote
 from .line_interpolation import cubic_crossing, cubic_peak, parabolic_peak
-from .phase import unwrap_finite, wrap_phase_deg
+from .margins import Margins, stability_margins
+from .phase import unwrap_finite
+from .records import FloatRecord as _FloatRecord, frf_arrays as _frf_arrays
 
 __all__ = ["LINEAR_TOLERANCE_M", "ROTARY_TOLERANCE_RAD", "tolerance_for",
            "PositioningMetrics", "positioning_metrics", "StandstillMetrics", "standstill_metrics",
@@ -114,14 +117,6 @@ def end_of_move(t: ArrayLike, setpoint: ArrayLike, rtol: float = 1e-9) -> float:
         return float(t[0])
     off = np.nonzero(np.abs(s - s[-1]) > rtol * stroke)[0]
     return float(t[min(off[-1] + 1, t.size - 1)])
-
-
-class _FloatRecord:
-    """Base of the metric records whose fields are all numbers: ``as_dict`` gives floats."""
-
-    def as_dict(self) -> dict[str, float]:
-        """Field name -> float (a declared :class:`~feeddrive._util.undefined.Undefined` kept as it is)."""
-        return {k: v if isinstance(v, Undefined) else float(v) for k, v in asdict(self).items()}
 
 
 @dataclass(frozen=True)
@@ -291,131 +286,6 @@ def standstill_metrics(t: ArrayLike, actual: ArrayLike, reference: float | None 
 
 
 # -------------------------------------------------------------------- frequency domain ---
-def _frf_arrays(f, H, name="H"):
-    f = np.asarray(f, float)
-    H = np.asarray(H, complex)
-    if f.ndim != 1 or f.size < 2:
-        raise ValueError(f"f must be a 1-D array of at least 2 frequencies in Hz, got shape {f.shape}")
-    if H.shape != f.shape:
-        raise ValueError(f"{name} must have the shape of f {f.shape}, got {H.shape}")
-    keep = (f > 0) & np.isfinite(f) & np.isfinite(H) & (H != 0)
-    f, H = f[keep], H[keep]
-    if f.size < 2:
-        raise ValueError(f"{name} needs at least 2 finite, nonzero values at f > 0 Hz")
-    if np.any(np.diff(f) <= 0):
-        raise ValueError("f must be strictly increasing")
-    return f, H
-
-
-def _crossings(logf: np.ndarray, g: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
-    """Interpolated positions (in logf) where g crosses level, and the interval indices."""
-    d = g - level
-    idx = np.nonzero((d[:-1] == 0) | (np.sign(d[:-1]) * np.sign(d[1:]) < 0))[0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        frac = np.where(d[idx] == 0, 0.0, d[idx] / (d[idx] - d[idx + 1]))
-    return logf[idx] + frac * (logf[idx + 1] - logf[idx]), idx
-
-
-def _interp_at(logf, x, at):
-    return np.interp(at, logf, x)
-
-
-@dataclass(frozen=True)
-class Margins(_FloatRecord):
-    """Stability margins of an open loop.
-
-    Attributes
-    ----------
-    gain_margin_db : float
-        ``-20 log10 |L|`` at the phase crossover with the smallest margin, dB (``inf`` if there is
-        none; negative if the loop encircles -1, see :func:`stability_margins`).
-    phase_margin_deg : float
-        Angular distance of ``L`` from -1 at the gain crossover with the smallest one, 0..180 deg
-        (``inf`` if |L| never crosses 1).
-    f_phase_crossover_hz : float
-        Frequency of that phase crossover, Hz (nan if none).
-    f_gain_crossover_hz : float
-        Frequency of that gain crossover, Hz (nan if none).
-    n_phase_crossovers, n_gain_crossovers : int
-        Number of crossings found.
-    """
-    gain_margin_db: float
-    phase_margin_deg: float
-    f_phase_crossover_hz: float
-    f_gain_crossover_hz: float
-    n_phase_crossovers: int
-    n_gain_crossovers: int
-
-
-def stability_margins(f: ArrayLike, L: ArrayLike) -> Margins:
-    """Gain and phase margins of an open-loop frequency response (negative feedback).
-
-    Parameters
-    ----------
-    f : array_like (n,)
-        Frequencies, Hz, increasing (points at f <= 0 or non-finite values are ignored).
-    L : array_like complex (n,)
-        Open-loop response (the closed loop is ``L / (1 + L)``).
-
-    Returns
-    -------
-    Margins
-
-    Notes
-    -----
-    * Phase margin: at every gain crossover ``|L| = 1`` the angular distance of ``L`` from -1,
-      ``180 - |wrap(angle L)|`` deg (0..180); the smallest counts. A resonance that crosses
-      0 dB with phase lead (phase-stabilised) is as good as its distance from -1.
-    * Nominal stability on the grid (Nyquist): the crossings of the unwrapped phase with
-      -180 + k 360 deg where ``|L| > 1`` must cancel (as many downwards as upwards); they do for
-      a phase-stabilised resonance or a conditionally stable loop, not when -1 is encircled.
-    * Gain margin: if stable, ``-20 log10 |L|`` at the phase crossovers with ``|L| < 1``, the
-      smallest counts (``inf`` if none); if not, the (negative) margin at the crossing with the
-      largest ``|L|``.
-
-    Magnitude (dB) and unwrapped phase (deg) are interpolated linearly in ``log10 f`` between
-    the grid points; the grid must resolve the phase (no jumps of 180 deg between neighbours).
-    A loop that is zero at every frequency (no coupling at all) has infinite margins.
-    """
-    La = np.asarray(L, complex)
-    if La.shape == np.shape(f) and not np.any(np.isfinite(La) & (La != 0)):
-        why = "the loop is zero at every frequency"
-        return Margins(Undefined(why, math.inf), Undefined(why, math.inf), Undefined(why), Undefined(why), 0, 0)
-    f, L = _frf_arrays(f, L, "L")
-    lf = np.log10(f)
-    mag = 20.0 * np.log10(np.maximum(np.abs(L), 1e-300))
-    ph = np.degrees(unwrap_finite(np.angle(L)))
-    x_gc, _ = _crossings(lf, mag, 0.0)
-    if x_gc.size:
-        dist = 180.0 - np.abs(wrap_phase_deg(_interp_at(lf, ph, x_gc)))
-        i = int(np.argmin(dist))
-        pm, f_gc = float(dist[i]), float(10 ** x_gc[i])
-    else:
-        pm = Undefined("no gain crossover (|L| never crosses 1)", math.inf)
-        f_gc = Undefined("no gain crossover (|L| never crosses 1)")
-    xs, gms, net = [], [], 0
-    for k in range(math.floor((ph.min() - 180.0) / 360.0), math.ceil((ph.max() + 180.0) / 360.0) + 1):
-        x, _ = _crossings(lf, ph, -180.0 + 360.0 * k)
-        g = -_interp_at(lf, mag, x)
-        slope = _interp_at(lf, ph, x + 1e-9) - _interp_at(lf, ph, x - 1e-9)
-        net += int(np.sum((g < 0) & (slope < 0))) - int(np.sum((g < 0) & (slope > 0)))
-        xs.extend(x)
-        gms.extend(g)
-    xs, gms = np.array(xs), np.array(gms)
-    if net != 0:
-        j = int(np.argmin(gms))
-    else:
-        ok = np.nonzero(gms >= 0)[0]
-        j = int(ok[np.argmin(gms[ok])]) if ok.size else -1
-    if j >= 0:
-        gm, f_pc = float(gms[j]), float(10 ** xs[j])
-    else:
-        why = "no phase crossover (the phase never reaches -180 deg)" if not xs.size else \
-            "no phase crossover with |L| < 1"
-        gm, f_pc = Undefined(why, math.inf), Undefined(why)
-    return Margins(gm, pm, f_pc, f_gc, int(xs.size), int(x_gc.size))
-
-
 def _relative_db(f: np.ndarray, T: np.ndarray, reference) -> tuple[np.ndarray, LowFrequencyAsymptote]:
     """``20 log10 |T / asymptote|`` at the lines, dB, and the asymptote (:func:`~.asymptote.as_asymptote`)."""
     ref = as_asymptote(reference, f, T)

@@ -257,6 +257,78 @@ def test_worst_of_three_gain_crossovers():
     assert m.f_gain_crossover_hz == pytest.approx(roots[worst], rel=1e-4)
 
 
+def _speed_loop(K_p, f_r, zeta_r, f_z, zeta_z):
+    """Numerator and denominator (descending powers of s, rad/s) of the open speed loop
+    ``L = K_p (1 + 1/(T_n s)) / (J s) / (1 + s tau)^2 * (s^2/w_z^2 + 2 zeta_z s/w_z + 1)
+    / (s^2/w_r^2 + 2 zeta_r s/w_r + 1)``: PI on an inertia (the plant's integrator and the PI's,
+    two at s = 0), a current loop's lag and a resonance pair; ``zeta_r < 0`` puts its poles into
+    the right half-plane."""
+    J, tau, T_n = 0.05, 1e-4, 0.01
+    w_r, w_z = 2 * np.pi * f_r, 2 * np.pi * f_z
+    num = np.polymul([K_p * T_n, K_p], [1 / w_z ** 2, 2 * zeta_z / w_z, 1])
+    den = np.polymul(np.polymul([T_n * J, 0, 0], np.polymul([tau, 1], [tau, 1])),
+                     [1 / w_r ** 2, 2 * zeta_r / w_r, 1])
+    return num, den
+
+
+def _max_real_pole(num, den, k):
+    """Largest real part of the closed-loop poles with the loop gain times ``k``: the roots of
+    ``den + k num``, 1/s."""
+    return float(np.roots(np.polyadd(den, k * np.asarray(num))).real.max())
+
+
+def _true_gain_margin_db(num, den, k_lo, k_hi):
+    """The gain factor in [k_lo, k_hi] where a closed-loop pole crosses the imaginary axis, dB."""
+    return 20 * math.log10(brentq(lambda k: _max_real_pole(num, den, k), k_lo, k_hi, xtol=1e-12))
+
+
+def _response(num, den, f):
+    return np.polyval(num, jw(f)) / np.polyval(den, jw(f))
+
+
+def test_phase_crossings_inside_a_resonance_above_0_db_that_do_not_destabilise():
+    """A lightly damped resonance at 20 Hz (antiresonance at 26 Hz) far below the 300 Hz
+    crossover: the phase falls through -180 deg at its peak and comes back above it before the
+    antiresonance, both where |L| > 1. The crossings cancel: the closed loop is stable
+    (closed-loop poles) and the gain margin is the gain increase at which a pole crosses the
+    imaginary axis (roots of den + k num, brentq), near 1.6 kHz where the lag turns the phase.
+
+    Tolerance 0.01 dB: magnitude and phase are interpolated linearly in log f between lines
+    0.23 % apart where both are smooth (the crossover is far from the resonance)."""
+    num, den = _speed_loop(100.0, 20.0, 0.01, 26.0, 0.1)
+    assert _max_real_pole(num, den, 1.0) < 0
+    m = stability_margins(F, _response(num, den, F))
+    assert m.stable and m.encirclements == 0 and m.n_phase_crossovers == 3
+    assert m.gain_margin_db == pytest.approx(_true_gain_margin_db(num, den, 1.0, 100.0), abs=0.01)
+    assert 1400 < m.f_phase_crossover_hz < 1700
+    # the loop is conditionally stable: lowering the gain enough makes it unstable (the lobe),
+    # which the reported (upper) gain margin does not say
+    assert _max_real_pole(num, den, 0.1) > 0
+
+
+def test_open_loop_with_unstable_poles_needs_their_count():
+    """A plant with a lightly unstable resonance pair (zeta -0.005 at 120 Hz, a zero pair below
+    it at 102 Hz): its phase rises by 180 deg over the peak, above 0 dB, so the crossing of
+    -180 + 360 deg is counter-clockwise and nothing cancels it. Counted as a stable open loop the
+    criterion calls the closed loop unstable with a grid-dependent negative margin; told the two
+    unstable poles, it finds the closed loop stable (as its poles are) and the gain margin where a
+    pole crosses the imaginary axis (roots of den + k num, brentq; tolerance as above)."""
+    num, den = _speed_loop(100.0, 120.0, -0.005, 102.0, 0.01)
+    assert _max_real_pole(num, den, 1.0) < 0
+    L = _response(num, den, F)
+    m0 = stability_margins(F, L)
+    assert not m0.stable and m0.encirclements == -2 and m0.gain_margin_db < -30
+    m = stability_margins(F, L, unstable_poles=2)
+    assert m.stable and m.unstable_poles == 2 and m.encirclements == -2
+    assert m.gain_margin_db == pytest.approx(_true_gain_margin_db(num, den, 1.0, 100.0), abs=0.01)
+    # the same loop with the gain raised past the margin: unstable by its poles and by the criterion
+    k = 10 ** ((m.gain_margin_db + 1.0) / 20)
+    assert _max_real_pole(num, den, k) > 0
+    assert not stability_margins(F, k * L, unstable_poles=2).stable
+    with pytest.raises(ValueError, match="unstable_poles"):
+        stability_margins(F, L, unstable_poles=-1)
+
+
 def test_no_crossings_give_infinite_margins():
     w = 2 * np.pi * F
     m = stability_margins(F, 0.5 / (1j * w + 1))

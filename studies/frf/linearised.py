@@ -143,14 +143,16 @@ def position_open_loop(T: np.ndarray, f: np.ndarray, pars) -> np.ndarray:
         return Mp * T / (1.0 - Mp * T)
 
 
-def frf_of(f, H, kind, method, coherence=None, label="", machine=None, asymptote=None) -> FRF:
+def frf_of(f, H, kind, method, coherence=None, label="", machine=None, asymptote=None,
+           unstable_poles=None) -> FRF:
     """An :class:`~.result.FRF` of ``kind`` (its unit) from frequencies ``f`` (Hz) and values ``H``;
     given the ``machine``, with the Nyquist frequency of the loop it measures
     (:func:`loop_nyquist_hz`); ``asymptote``: its low-frequency asymptote, if known, or a callable
-    computing it (:attr:`~.result.FRF.asymptote`)."""
+    computing it (:attr:`~.result.FRF.asymptote`); ``unstable_poles``: of an open loop, its number
+    of unstable poles or a callable computing it (:attr:`~.result.FRF.unstable_poles`)."""
     return FRF(np.asarray(f, float), np.asarray(H, complex), kind, method,
                UNITS.get(kind, ""), None if coherence is None else np.asarray(coherence, float), label,
-               None if machine is None else loop_nyquist_hz(machine, kind), asymptote)
+               None if machine is None else loop_nyquist_hz(machine, kind), asymptote, unstable_poles)
 
 
 def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, model: str = "rigid", *,
@@ -208,10 +210,21 @@ def axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", freqs=None, m
                                         asymptote=lambda: asymptotes()["speed_closed"]),
                     position_closed=frf_of(f, T_pos, "position_closed", meth, machine=machine,
                                            asymptote=lambda: asymptotes()["position_closed"]),
-                    speed_open=frf_of(f, speed_open_loop(P, f, d), "speed_open", meth, machine=machine),
+                    speed_open=frf_of(f, speed_open_loop(P, f, d), "speed_open", meth, machine=machine,
+                                      unstable_poles=lambda: _open_loop_unstable_poles(machine, model, lin, plan, f[0])),
                     position_open=frf_of(f, position_open_loop(T_pos, f, d), "position_open", meth, machine=machine),
                     measured_drive=plan["measured"][0],
                     excited={k: plan[k] for k in KINDS}, wall_seconds=time.perf_counter() - t0)
+
+
+def _open_loop_unstable_poles(machine, model, lin, plan, f_min: float) -> int:
+    """The unstable poles of the open speed loop ``L`` of the plan's measured drive on a grid from
+    ``f_min`` (Hz) (:func:`~.loop_poles.open_loop_unstable_poles`: the machine with that drive's
+    torque held at zero by the excitation), the linearisation sampled at the current cycle."""
+    from ...simulation.lti_engine import sampled_linear_model
+    from .loop_poles import open_loop_unstable_poles
+
+    return open_loop_unstable_poles(machine, model, sampled_linear_model(model, lin=lin), plan, f_min)
 
 
 def _closed_loop_asymptotes(model, lin, drives, ms, plan, where: str) -> dict:

@@ -6,6 +6,7 @@
 """
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -51,9 +52,13 @@ class FRF:
         The Nyquist frequency of the sampled loop the FRF measures (the speed cycle's for the
         plant and the speed loop, the position cycle's for the position loop), Hz: above it a
         sampled loop has no response of its own (it repeats), so margins, peaks and bandwidths
-        are computed below it (:func:`frf_metrics`), whatever the grid. None: not known.    asymptote_source : LowFrequencyAsymptote, callable or None
+        are computed below it (:func:`frf_metrics`), whatever the grid. None: not known.
+    asymptote_source : LowFrequencyAsymptote, callable or None
         The low-frequency asymptote of the transfer function, or a callable that computes it when
         :attr:`asymptote` is first read (the many FRFs of a model fit need none).
+    unstable_poles_source : int, callable or None
+        Of an open loop: its number of unstable poles (:attr:`unstable_poles`), or a callable that
+        computes it from the model when first read.
     """
     f: np.ndarray
     H: np.ndarray
@@ -64,6 +69,7 @@ class FRF:
     label: str = ""
     nyquist_hz: float | None = None
     asymptote_source: Any = field(default=None, repr=False)
+    unstable_poles_source: Any = field(default=None, repr=False)
 
     @property
     def asymptote(self):
@@ -78,9 +84,25 @@ class FRF:
             object.__setattr__(self, "asymptote_source", a)
         return a
 
+    @property
+    def unstable_poles(self) -> int | None:
+        """Of an open loop: the number of its poles outside the stability region (a complex pair
+        counting twice), the ``unstable_poles`` of its Nyquist criterion
+        (:func:`feeddrive.analysis.metrics.stability_margins`), computed from the model when first
+        read (:func:`~.loop_poles.open_loop_unstable_poles`); None: not known (a measured FRF, or one
+        pickled before it was read)."""
+        n = self.unstable_poles_source
+        if callable(n):
+            n = int(n())
+            object.__setattr__(self, "unstable_poles_source", n)
+        return n
+
     def __getstate__(self) -> dict:
-        # pickled with its asymptote computed (a callable of a model does not travel)
-        return dict(self.__dict__, asymptote_source=self.asymptote)
+        # pickled with its asymptote computed (a callable of a model does not travel); the count of
+        # an open loop's unstable poles only if it was read (it costs a model evaluation)
+        n = self.unstable_poles_source
+        return dict(self.__dict__, asymptote_source=self.asymptote,
+                    unstable_poles_source=None if callable(n) else n)
 
     def __iter__(self) -> Iterator[np.ndarray]:
         return iter((self.f, self.H))
@@ -449,7 +471,10 @@ def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 
     (fitted to the lowest lines where the FRF has none), so that they do not depend on the grid,
     ``gm_speed_db``, ``pm_speed_deg`` and ``fc_speed_hz``: the margins the tuner meets
     (:func:`feeddrive.analysis.metrics.stability_margins`: the smallest gain margin over the phase
-    crossovers, the smallest phase margin, the angular distance from -1, over all gain crossovers,
+    crossovers; where the phase crossings above 0 dB do not cancel, the Nyquist criterion with the
+    open loop's unstable poles from the model, :attr:`FRF.unstable_poles`, and of a closed loop it
+    finds unstable ``-inf``, undefined with the reason; the smallest phase margin, the angular
+    distance from -1, over all gain crossovers,
     e.g. also those around a resonance, and the frequency of that gain crossover; every metric from
     the lines below the Nyquist frequency of the loop, :attr:`FRF.nyquist_hz`), the same for
     ``position``, and the first ``n_resonances`` plant resonances
@@ -484,7 +509,17 @@ def frf_metrics(r: AxisFRFs, *, coherence_min: float = 0.9, n_resonances: int = 
         f, H = sel(frf)
         if f.size >= 2:
             mg = stability_margins(f, H)
-            out[f"{a}_gm_{tag}_db"], out[f"{a}_pm_{tag}_deg"] = mg.gain_margin_db, mg.phase_margin_deg
+            if not mg.stable and frf.unstable_poles_source is not None:
+                # the crossings do not cancel: a stable open loop's closed loop is unstable, but an
+                # open loop with unstable poles (from the model) is stable with that many
+                # counter-clockwise encirclements
+                mg = stability_margins(f, H, unstable_poles=frf.unstable_poles)
+            gm = mg.gain_margin_db
+            if not mg.stable and not isinstance(gm, Undefined):
+                gm = Undefined(f"the closed {tag} loop is unstable: its open loop encircles -1 {mg.encirclements} "
+                               f"times clockwise with {mg.unstable_poles} unstable open-loop poles"
+                               + ("" if frf.unstable_poles is not None else " (assumed: not known)"), -math.inf)
+            out[f"{a}_gm_{tag}_db"], out[f"{a}_pm_{tag}_deg"] = gm, mg.phase_margin_deg
             out[f"{a}_fc_{tag}_hz"] = mg.f_gain_crossover_hz
         else:
             why = nan(f"fewer than 2 usable frequency lines in the {tag} open loop")
