@@ -8,6 +8,8 @@ rest) must meet the measurement; without the offset the friction sticks and slip
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -15,8 +17,8 @@ import feeddrive as fd
 from feeddrive.mbs_models.assembly import build_machine
 from feeddrive.mbs_models.linearize import linearize
 from feeddrive.studies.frf.linearised import axis_frfs
-from feeddrive.studies.frf.measurement import (MeasurementSettings, measurement_friction, measurement_start_pose,
-                                               offset_profile, simulated_axis_frfs)
+from feeddrive.studies.frf.measurement import (BeyondPreslidingWarning, MeasurementSettings, measurement_friction,
+                                               measurement_start_pose, offset_profile, simulated_axis_frfs)
 
 POSE = fd.Pose(y=0.3, a_deg=30.0)
 SHORT = dict(n_bits=10, periods=2, settle_periods=3, backlash=False)
@@ -28,8 +30,16 @@ def machine():
 
 
 def _deviation(machine, axis, offset):
+    """RMS deviation (dB, deg) of the simulated plant from the linearisation about sliding. At rest
+    (``offset`` 0) the A axis's measurement warns that its load leaves the bearings' pre-sliding
+    range (measured: a travel of 6.0 times the range), the Y axis's does not (0.83 of the guides'
+    range: they hold the slide on their pre-sliding spring); with the offset neither warns."""
     st = MeasurementSettings(offset_speed={axis: offset}, **SHORT)
-    S = simulated_axis_frfs(machine, POSE, axis, "rigid", settings=st, kinds=("plant",))["plant"]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        S = simulated_axis_frfs(machine, POSE, axis, "rigid", settings=st, kinds=("plant",))["plant"]
+    beyond = [w for w in caught if issubclass(w.category, BeyondPreslidingWarning)]
+    assert len(beyond) == (1 if offset == 0 and axis == "A" else 0), [str(w.message) for w in beyond]
     ok = (S.f > 10) & (S.f < 1000) & (S.coherence > 0.9)
     fr = measurement_friction(axis, MeasurementSettings(offset_speed={axis: 1.0}))
     L = axis_frfs(machine, POSE, axis, S.f[ok], "rigid", friction=fr).plant
@@ -43,7 +53,8 @@ def test_a_measurement_with_offset_speed_meets_the_linearisation_about_sliding(m
     # own error (the integrator at the current cycle, the pose travelled: 6.4 mm or 3.7 deg, the
     # friction's zone touched by the vibration near the A resonances at 270-350 Hz) stays below
     # 0.3 dB and 1.5 deg; measured Y 0.05 dB / 0.08 deg, A 0.17 dB / 0.73 deg. At rest the
-    # friction sticks and slips: measured Y 1.9 dB / 13 deg, A 0.6 dB / 4.8 deg.
+    # guides hold the slide on their pre-sliding spring and the bearings stick and slip: measured
+    # Y 1.9 dB / 13 deg, A 0.6 dB / 4.8 deg.
     mag, ph = _deviation(machine, axis, offset)
     assert mag < 0.3 and ph < 1.5, (mag, ph)
     mag0, ph0 = _deviation(machine, axis, 0.0)

@@ -6,6 +6,7 @@ flexible one 40-77 s (too slow for a test); the linearised functions are the sam
 """
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -70,7 +71,9 @@ def test_simulated_measurement_at_rest_meets_the_linearisation_with_the_preslidi
 
     st = MeasurementSettings(n_bits=10, n_bits_position=8, periods=2, settle_periods=settle,
                              torque_amplitude={axis: torque})
-    fr = simulated_axis_frfs(machine, POSE, axis, "rigid", settings=st, kinds=("plant",))["plant"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", meas.BeyondPreslidingWarning)   # within the range: no warning
+        fr = simulated_axis_frfs(machine, POSE, axis, "rigid", settings=st, kinds=("plant",))["plant"]
     low = (fr.f <= 100.0) & (np.nan_to_num(fr.coherence) > 0.9)
     assert low.sum() >= 10
     for friction in ("rest", "sliding"):

@@ -16,6 +16,7 @@ from __future__ import annotations
 import functools
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
@@ -26,7 +27,7 @@ from .excitation import excitation_plan
 from .linearised import drive_parameters, frf_of, linearised_asymptotes, position_open_loop, speed_open_loop
 from .result import DEFAULT_POSE, KINDS, AxisFRFs
 
-__all__ = ["MeasurementSettings", "simulated_axis_frfs", "measurement_start_pose", "measurement_friction",
+__all__ = ["MeasurementSettings", "BeyondPreslidingWarning", "simulated_axis_frfs", "measurement_start_pose", "measurement_friction",
            "offset_profile"]
 
 
@@ -244,6 +245,32 @@ def measurement_friction(axis: str, settings: MeasurementSettings | None) -> dic
     return {axis: "sliding", other: "rest"}
 
 
+class BeyondPreslidingWarning(UserWarning):
+    """A simulated measurement at rest whose excitation moves the axis beyond its friction's
+    pre-sliding range (:func:`_warn_beyond_presliding`)."""
+
+
+def _warn_beyond_presliding(machine, axis: str, kind: str, offset_speed: float, position, skip: int) -> None:
+    """Warn where a measurement at rest (no offset speed) moves the load of ``axis`` over more than
+    twice its friction's pre-sliding range (``position``: the measured drive's load position per
+    current cycle, m or rad; the first ``skip`` samples, the settling periods, left out): the
+    guides or bearings then break loose and stick again within the periods averaged, and the FRF
+    is that of a stick-slip plant, neither the linearisation about rest (the pre-sliding spring)
+    nor the one about sliding."""
+    fric = machine.friction(axis)
+    x = np.asarray(position, float)[skip:]
+    if offset_speed or not fric.active or x.size < 2:
+        return
+    travel = float(np.max(x) - np.min(x))
+    if travel > 2.0 * fric.presliding_range:
+        unit = "m" if axis == "Y" else "rad"
+        warnings.warn(f"simulated {kind} measurement of {axis} at rest: the load travels {travel:.3g} {unit}, "
+                      f"{travel / fric.presliding_range:.3g} times the friction's pre-sliding range "
+                      f"({fric.presliding_range:.3g} {unit}): it sticks and slips, and the FRF is that of neither "
+                      "linearisation (a smaller excitation amplitude keeps it within the range, an offset speed "
+                      "keeps it sliding)", BeyondPreslidingWarning, stacklevel=3)
+
+
 def _simulate_measurement(machine, pose, model_kind, kind, plan, settings, amplitude, model_kw, axis="Y"):
     """One simulated measurement: returns ``(log, excitation array, L, dt_signal)``."""
     from ...control.bank import ControllerBank, DriveExcitation
@@ -359,6 +386,8 @@ def simulated_axis_frfs(machine, pose: Pose = DEFAULT_POSE, axis: str = "Y", mod
             y = rec.position_actual[::n_pos][:r.size] - offset_profile(v, dt * np.arange(r.size), ramp)[1]
             sk = L * settings.settle_periods
             est = frf_estimate(r[sk:], y[sk:], dt, **_welch(settings, L))
+        _warn_beyond_presliding(machine, axis, kind, v, rec.position_actual[:log.rows],
+                                skip=L * settings.settle_periods * (n_sp if kind != "position_closed" else n_pos))
         keep = (est.f > 0) & (est.f < 0.5 / dt)
         out[kind] = frf_of(est.f[keep], est.H[keep], kind, meth, est.coherence[keep], machine=machine,
                            asymptote=(lambda k=kind: asymptotes()[k]) if kind != "plant" else None)
