@@ -8,6 +8,7 @@ rest) must meet the measurement; without the offset the friction sticks and slip
 """
 from __future__ import annotations
 
+import re
 import warnings
 
 import numpy as np
@@ -40,6 +41,8 @@ def _deviation(machine, axis, offset):
         S = simulated_axis_frfs(machine, POSE, axis, "rigid", settings=st, kinds=("plant",))["plant"]
     beyond = [w for w in caught if issubclass(w.category, BeyondPreslidingWarning)]
     assert len(beyond) == (1 if offset == 0 and axis == "A" else 0), [str(w.message) for w in beyond]
+    if beyond:   # the load's travel in pre-sliding ranges, as the warning states it: 6.0 measured
+        assert float(re.search(r"([0-9.]+) times", str(beyond[0].message)).group(1)) == pytest.approx(6.0, rel=0.05)
     ok = (S.f > 10) & (S.f < 1000) & (S.coherence > 0.9)
     fr = measurement_friction(axis, MeasurementSettings(offset_speed={axis: 1.0}))
     L = axis_frfs(machine, POSE, axis, S.f[ok], "rigid", friction=fr).plant
