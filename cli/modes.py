@@ -52,18 +52,13 @@ def add_modes_parser(subparsers) -> argparse.ArgumentParser:
 def run_modes(args) -> int:
     """Run ``modes`` for parsed ``args``; prints the result; returns the exit code."""
     from .. import load_machine, reference_machine_path
-    from ..config.machine import MachineConfigError
-    from ..mbs_models.machine_model import ModelAssemblyError
     from ..mbs_models.linearize import modes
 
     pose = args.pose if not isinstance(args.pose, str) else _pose(args.pose)
     variant = args.model
-    try:
-        machine = load_machine(args.machine or reference_machine_path())
-        result = modes(machine, pose, variant)
-    except (MachineConfigError, ModelAssemblyError, ValueError, OSError) as exc:
-        print(f"feeddrive: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 1
+    # an error goes to the command line's handler: one line with its log (details: <log>)
+    machine = load_machine(args.machine or reference_machine_path())
+    result = modes(machine, pose, variant)
     keep = [i for i, f in enumerate(result.frequencies_hz)
             if args.max_frequency is None or f <= args.max_frequency]
     data = result.to_dict()
@@ -92,7 +87,9 @@ def main(argv=None) -> int:
                             lambda p: _add_arguments(p, with_common=True), argv)
     if isinstance(args, int):
         return args
-    return run_modes(args)
+    from .main import run_guarded
+
+    return run_guarded(run_modes, args)
 
 
 if __name__ == "__main__":

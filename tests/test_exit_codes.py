@@ -286,3 +286,14 @@ def test_a_warning_repeated_within_one_command_prints_once(capsys, tmp_path):
     code, _, err = run(capsys, "modes", "--machine", unusual, "--out", tmp_path / "o")
     lines = [ln for ln in err.splitlines() if "a_axis.gear_ratio: 5000 is unusual" in ln]
     assert code == 0 and len(lines) == 1, err
+
+
+def test_an_error_of_modes_itself_names_its_log(capsys, tmp_path, monkeypatch):
+    """``modes`` at a pose outside the travel (an error of the model, after the machine file is
+    read): one line naming the log (details: <log>) that holds the traceback, as every subcommand."""
+    monkeypatch.setenv("FEEDDRIVE_CACHE", str(tmp_path / "cache"))
+    code, _, err = run(capsys, "modes", "--pose", "Y=5,A=0")
+    line = error_line(err)
+    assert code == 1 and "pose Y = 5 m is outside y_axis.travel" in line, line
+    log = Path(line.rsplit("(details: ", 1)[1].rstrip(")"))
+    assert "Traceback (most recent call last)" in log.read_text()
