@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["cached_njit", "kernel_sources", "kernel_digest", "kernel_cache_folder", "KEEP_DAYS", "numba",
-           "njit_inline", "njit_products", "matvec", "matvec_stream", "line_rows", "CACHE_LINE"]
+           "njit_inline", "njit_products", "matvec", "matvec_stream", "line_rows", "padded_rows", "CACHE_LINE"]
 
 try:  # numba is a dependency; without it (a broken installation) the kernels stay Python functions
     import numba
@@ -256,6 +256,15 @@ def line_rows(n_rows: int, n_cols: int) -> np.ndarray:
     buf = np.zeros(int(n_rows) * m + per_line)
     start = (-buf.ctypes.data % CACHE_LINE) // 8
     return buf[start:start + int(n_rows) * m].reshape(int(n_rows), m)
+
+
+def padded_rows(a) -> np.ndarray:
+    """The matrix ``a`` (2-D) in a :func:`line_rows` matrix: its rows in whole cache lines, 0 in
+    the padding columns."""
+    a = np.asarray(a, float)
+    out = line_rows(*a.shape)
+    out[:, :a.shape[1]] = a
+    return out
 
 
 @njit_products

@@ -624,7 +624,7 @@ def cmd_products(args) -> None:
     """Microseconds per product of :func:`matvec` and :func:`matvec_stream` (module docstring)."""
     import numba
 
-    from feeddrive._util.compiled import line_rows, matvec, matvec_stream
+    from feeddrive._util.compiled import matvec, matvec_stream, padded_rows
 
     def repeated(product):
         @numba.njit(nogil=True)
@@ -642,8 +642,7 @@ def cmd_products(args) -> None:
           f"{'stream, lines':>14s}  (us)")
     for name, shape in PRODUCT_SHAPES.items():
         plain = rng.standard_normal(shape)
-        lines = line_rows(*shape)
-        lines[:, :shape[1]] = plain
+        lines = padded_rows(plain)
         v_plain = rng.standard_normal(shape[1])
         v_lines = np.zeros(lines.shape[1])
         v_lines[:shape[1]] = v_plain

@@ -104,11 +104,10 @@ FastTables = namedtuple("FastTables", ("H", "periodic", "a0", "da", "n_nodes", "
 #: position ticks, ``[n_tick, ...)`` at the output samples: the stored sensors from ``i_store``,
 #: the workpiece point's rows from ``i_dep``; ``SQ``, ``SV``, ``n_q``, ``v0`` the every-step rows
 #: as products on the halves of the state (:func:`~.tables.step_row_halves`); ``i_chp``, ``i_chv``
-#: the channels' positions and
-#: speeds and ``i_meas`` the bank's measurements (indices into the first two blocks); ``D_E``,
-#: ``Y0_c``, ``rho_dep`` the workpiece point about the equilibrium.
-FastRows = namedtuple("FastRows", ("S", "SQ", "SV", "n_q", "v0", "s_off", "n_step", "n_tick", "i_store", "i_dep", "i_chp", "i_chv", "i_meas",
-                                   "D_E", "Y0_c", "rho_dep"))
+#: the channels' positions and speeds and ``i_meas`` the bank's measurements (indices into the
+#: first two blocks); ``D_E``, ``Y0_c``, ``rho_dep`` the workpiece point about the equilibrium.
+FastRows = namedtuple("FastRows", ("S", "SQ", "SV", "n_q", "v0", "s_off", "n_step", "n_tick", "i_store", "i_dep",
+                                   "i_chp", "i_chv", "i_meas", "D_E", "Y0_c", "rho_dep"))
 
 
 #: The scratch arrays of a run (the loop allocates nothing): state ``x`` (padded with 0 to the rows

@@ -11,7 +11,7 @@ import numpy as np
 from ...config.pose import Pose
 from ..._util.blas_threads import one_blas_thread
 from ..._util.build_lock import exclusive_entry
-from ..._util.compiled import line_rows
+from ..._util.compiled import padded_rows
 from .cache import derived_file, load_derived, store_derived
 from .series import trig_basis, trig_derivative, zoh_sampled
 
@@ -34,11 +34,7 @@ def step_row_halves(rows: np.ndarray, nw: int):
     v = np.flatnonzero(np.any(rows[:, nw:2 * nw] != 0.0, axis=1))
     n_q = int(q[-1]) + 1 if q.size else 0
     v0 = int(v[0]) if v.size else len(rows)
-    SQ = line_rows(max(n_q, 1), nw)
-    SQ[:n_q, :nw] = rows[:n_q, :nw]
-    SV = line_rows(max(len(rows) - v0, 1), nw)
-    SV[:len(rows) - v0, :nw] = rows[v0:, nw:2 * nw]
-    return SQ, SV, n_q, v0
+    return padded_rows(rows[:n_q, :nw]), padded_rows(rows[v0:, nw:2 * nw]), n_q, v0
 
 
 class KernelTables:
@@ -300,8 +296,7 @@ class KernelTables:
         Dq = D[:, :nw]
         D_E = np.vstack([c["E"] @ Dq.T, Dq @ self.rigid_a, Dq @ self.rigid_y])  # D on [E(p); 0]: series, r_A, r_Y
         rows = np.vstack([np.array(R, float), D])
-        S = line_rows(*rows.shape)   # in whole cache lines: the loop pads the state with 0 to them
-        S[:, :rows.shape[1]] = rows
+        S = padded_rows(rows)   # in whole cache lines: the loop pads the state with 0 to them
         SQ, SV, n_q, v0 = step_row_halves(rows[:n_step], nw)
         return FastRows(S=S, SQ=SQ, SV=SV, n_q=n_q, v0=v0,
                         s_off=np.concatenate([off, np.zeros(len(D))]), n_step=n_step, n_tick=n_tick,
@@ -317,7 +312,6 @@ class KernelTables:
         from .kernel import FastTables
 
         t = self.kernel_tables(backlash)
-        MP = t["MP_c"]
         return FastTables(H=int(t["H"]), periodic=bool(t["periodic"]), a0=float(t["a0"]), da=float(t["da"]),
                           n_nodes=int(t["n_nodes"]), y_lo=float(y_lo), y_hi=float(y_hi), a_lo=float(a_lo),
                           a_hi=float(a_hi), y_ref=float(t["y_ref"]), update_every=int(t["update_every"]),
@@ -333,9 +327,7 @@ class KernelTables:
         lines (:func:`~feeddrive._util.compiled.line_rows`; built once with the tables)."""
         if "MPR" not in t:
             MP = t["MP_c"]
-            rows = MP[1:].reshape(-1, MP.shape[2])
-            t["MPR"] = line_rows(*rows.shape)
-            t["MPR"][:, :rows.shape[1]] = rows
+            t["MPR"] = padded_rows(MP[1:].reshape(-1, MP.shape[2]))
         return t["MPR"]
 
     def _kernel_signals(self, OUT, start: Pose) -> dict:
