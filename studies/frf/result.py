@@ -78,11 +78,7 @@ class FRF:
         bandwidth and the relative peak (:func:`frf_metrics`): of a linearised closed loop from its
         model, of a simulated one from the linearised model of the same machine at the same pose.
         None: fitted to the FRF's own lowest lines when a metric needs it (a measured FRF)."""
-        a = self.asymptote_source
-        if callable(a):
-            a = a()
-            object.__setattr__(self, "asymptote_source", a)
-        return a
+        return self._computed("asymptote_source")
 
     @property
     def unstable_poles(self) -> int | None:
@@ -91,11 +87,17 @@ class FRF:
         (:func:`feeddrive.analysis.metrics.stability_margins`), computed from the model when first
         read (:func:`~.loop_poles.open_loop_unstable_poles`); None: not known (a measured FRF, or one
         pickled before it was read)."""
-        n = self.unstable_poles_source
-        if callable(n):
-            n = int(n())
-            object.__setattr__(self, "unstable_poles_source", n)
-        return n
+        n = self._computed("unstable_poles_source")
+        return None if n is None else int(n)
+
+    def _computed(self, name: str):
+        """The field ``name``; where it holds a callable, its value, computed when first read and
+        kept in its place."""
+        v = getattr(self, name)
+        if callable(v):
+            v = v()
+            object.__setattr__(self, name, v)
+        return v
 
     def __getstate__(self) -> dict:
         # pickled with its asymptote computed (a callable of a model does not travel); the count of
