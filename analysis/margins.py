@@ -26,6 +26,30 @@ def _crossings(logf: np.ndarray, g: np.ndarray, level: float) -> tuple[np.ndarra
     return logf[idx] + frac * (logf[idx + 1] - logf[idx]), idx
 
 
+def _phase_crossings(logf: np.ndarray, ph: np.ndarray) -> np.ndarray:
+    """Interpolated positions (in logf) where the unwrapped phase ``ph`` (deg) crosses
+    ``-180 + 360 k`` for any whole ``k``, ordered by ``k``, then by frequency: the crossings of
+    :func:`_crossings` at each level, level by level, in one pass over the grid (each interval is
+    tested against the few levels its two ends can bracket, with the same arithmetic)."""
+    a, b = ph[:-1], ph[1:]
+    with np.errstate(invalid="ignore"):
+        k_lo = np.floor((np.minimum(a, b) + 180.0) / 360.0)
+        k_hi = np.ceil((np.maximum(a, b) + 180.0) / 360.0)
+    ok = np.isfinite(k_lo) & np.isfinite(k_hi)
+    counts = np.where(ok, k_hi - k_lo + 1.0, 0.0).astype(np.int64)
+    i = np.repeat(np.arange(a.size), counts)
+    k = np.repeat(k_lo, counts) + (np.arange(i.size) - np.repeat(np.cumsum(counts) - counts, counts))
+    level = -180.0 + 360.0 * k
+    d0, d1 = ph[i] - level, ph[i + 1] - level
+    hit = (d0 == 0) | (np.sign(d0) * np.sign(d1) < 0)
+    i, k, d0, d1 = i[hit], k[hit], d0[hit], d1[hit]
+    order = np.lexsort((i, k))
+    i, d0, d1 = i[order], d0[order], d1[order]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(d0 == 0, 0.0, d0 / (d0 - d1))
+    return logf[i] + frac * (logf[i + 1] - logf[i])
+
+
 def _interp_at(logf, x, at):
     return np.interp(at, logf, x)
 
@@ -135,15 +159,10 @@ def stability_margins(f: ArrayLike, L: ArrayLike, *, unstable_poles: int = 0) ->
     else:
         pm = Undefined("no gain crossover (|L| never crosses 1)", math.inf)
         f_gc = Undefined("no gain crossover (|L| never crosses 1)")
-    xs, gms, net = [], [], 0
-    for k in range(math.floor((ph.min() - 180.0) / 360.0), math.ceil((ph.max() + 180.0) / 360.0) + 1):
-        x, _ = _crossings(lf, ph, -180.0 + 360.0 * k)
-        g = -_interp_at(lf, mag, x)
-        slope = _interp_at(lf, ph, x + 1e-9) - _interp_at(lf, ph, x - 1e-9)
-        net += int(np.sum((g < 0) & (slope < 0))) - int(np.sum((g < 0) & (slope > 0)))
-        xs.extend(x)
-        gms.extend(g)
-    xs, gms = np.array(xs), np.array(gms)
+    xs = _phase_crossings(lf, ph)
+    gms = -_interp_at(lf, mag, xs)
+    slope = _interp_at(lf, ph, xs + 1e-9) - _interp_at(lf, ph, xs - 1e-9)
+    net = int(np.sum((gms < 0) & (slope < 0))) - int(np.sum((gms < 0) & (slope > 0)))
     stable = 2 * net == -P
     if P % 2:
         why = (f"{P} unstable open-loop poles: an odd number (a real one), whose half encirclement lies at the "

@@ -25,6 +25,8 @@ def unwrap_finite(phase: ArrayLike, period: float = 2.0 * np.pi) -> np.ndarray:
     """``phase`` unwrapped along its last axis over the finite entries only (``np.unwrap`` with
     ``period``: 2 pi for radians, 360 for degrees); non-finite entries stay as they are."""
     out = np.array(phase, float, copy=True, ndmin=1)
+    if out.ndim == 1 and np.isfinite(out).all():   # the common case: one row, every entry finite
+        return np.unwrap(out, period=period) if np.ndim(phase) else out[0]
     for row in out.reshape(-1, out.shape[-1]):
         ok = np.isfinite(row)
         row[ok] = np.unwrap(row[ok], period=period)

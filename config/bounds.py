@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any, Iterator, Mapping
 
 __all__ = ["Bound", "BoundIssue", "MachineWarning", "BOUNDS", "MAX_TEXT_LENGTH", "pattern_of",
@@ -237,6 +238,7 @@ BOUNDS: Mapping[str, Bound] = {
 _NAMED_TABLES = ("drives", "gantry", "main_sub")
 
 
+@lru_cache(maxsize=4096)
 def pattern_of(key: str) -> str:
     """The :data:`BOUNDS` pattern of a dotted key: ``drives.Y1.motor.inertia`` ->
     ``drives.*.motor.inertia``, ``...current_filters[2].frequency`` -> ``...current_filters[*].frequency``."""
@@ -249,20 +251,23 @@ def pattern_of(key: str) -> str:
 
 
 def flatten(data: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
-    """Dotted leaf keys and values of a nested machine dict (array items as ``key[i]``)."""
+    """Dotted leaf keys and values of a nested machine dict (array items as ``key[i]``), in the
+    dict's order."""
+    out: list[tuple[str, Any]] = []
     for k, v in data.items():
-        key = f"{prefix}.{k}" if prefix else str(k)
-        yield from _leaves(key, v)
+        _leaves(f"{prefix}.{k}" if prefix else str(k), v, out)
+    return iter(out)
 
 
-def _leaves(key: str, v: Any) -> Iterator[tuple[str, Any]]:
+def _leaves(key: str, v: Any, out: list) -> None:
     if isinstance(v, Mapping):
-        yield from flatten(v, key)
+        for k, w in v.items():
+            _leaves(f"{key}.{k}", w, out)
     elif isinstance(v, (list, tuple)):
         for i, item in enumerate(v):
-            yield from _leaves(f"{key}[{i}]", item)
+            _leaves(f"{key}[{i}]", item, out)
     else:
-        yield key, v
+        out.append((key, v))
 
 
 def bound_for(key: str) -> Bound | None:

@@ -126,13 +126,17 @@ class Machine:
 
     # -- conversion ------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """Plain nested dict with the file's keys (the inverse of :func:`machine_from_dict`)."""
-        out = _to_plain(self)
-        out.pop("source", None)
-        out["lumped"] = out.pop("lumped_overrides")
-        for k in _SLIDE_OWNED:
-            out["structure"]["slide"].pop(k)
-        return out
+        """Plain nested dict with the file's keys (the inverse of :func:`machine_from_dict`); a
+        new dict at every call (formed once per object: a machine does not change)."""
+        plain = self.__dict__.get("_plain")
+        if plain is None:
+            plain = _to_plain(self)
+            plain.pop("source", None)
+            plain["lumped"] = plain.pop("lumped_overrides")
+            for k in _SLIDE_OWNED:
+                plain["structure"]["slide"].pop(k)
+            object.__setattr__(self, "_plain", plain)
+        return _plain_copy(plain)
 
     def digest(self) -> str:
         """Stable hash of the description (not of the file's formatting); computed once per
@@ -301,20 +305,36 @@ def _fail(src: str, key: str, msg: str) -> typing.NoReturn:
     raise MachineConfigError(src, key, msg)
 
 
-def _convert(value, tp, src: str, key: str, meta: Mapping[str, Any]):
-    """Convert a TOML value to the annotated type ``tp``, validating it."""
+@functools.lru_cache(maxsize=None)
+def _type_plan(tp) -> tuple[str, Any]:
+    """``(kind, type)`` of an annotated schema type (once per type): ``("table", cls)`` for a
+    dataclass, ``("mapping", value type)``, ``("array", element type)``, else ``("leaf", tp)``;
+    an optional type is its non-None member."""
     if typing.get_origin(tp) in (typing.Union, types.UnionType):
         (tp,) = [a for a in typing.get_args(tp) if a is not type(None)]
     if dataclasses.is_dataclass(tp):
-        return _build(tp, value, src, key)
+        return "table", tp
     inner = _mapping_value(tp)
     if inner is not None:
+        return "mapping", inner
+    if typing.get_origin(tp) is tuple:
+        (elem, _ellipsis) = typing.get_args(tp)
+        return "array", elem
+    return "leaf", tp
+
+
+def _convert(value, tp, src: str, key: str, meta: Mapping[str, Any]):
+    """Convert a TOML value to the annotated type ``tp``, validating it."""
+    kind, tp = _type_plan(tp)
+    if kind == "table":
+        return _build(tp, value, src, key)
+    if kind == "mapping":
+        inner = tp
         if not isinstance(value, dict):
             _fail(src, key, f"expected a table of {inner.__name__} entries, got {type(value).__name__}")
         return MappingProxyType({str(k): _convert(v, inner, src, f"{key}.{k}", {}) for k, v in value.items()})
-    origin = typing.get_origin(tp)
-    if origin is tuple:
-        (elem, _ellipsis) = typing.get_args(tp)
+    if kind == "array":
+        elem = tp
         if isinstance(value, (str, dict)) or not isinstance(value, (list, tuple)):
             _fail(src, key, f"expected an array, got {type(value).__name__} {value!r}")
         return tuple(_convert(v, elem, src, f"{key}[{i}]", {}) for i, v in enumerate(value))
@@ -526,9 +546,27 @@ def _check_topology(fs: _FileSchema, src: str) -> None:
 _SLIDE_OWNED = ("mass", "screw_distance")
 
 
+#: leaves a copy of a nested dict can share with the original
+_IMMUTABLE_LEAVES = (str, int, float, bool, type(None))
+
+
+def _plain_copy(data):
+    """A copy of a nested dict of tables and arrays (dicts, lists, tuples as lists are kept as
+    they are): new containers, the immutable leaves shared, any other leaf deep-copied."""
+    if isinstance(data, dict):
+        return {k: v if v.__class__ in _IMMUTABLE_LEAVES else _plain_copy(v) for k, v in data.items()}
+    if isinstance(data, list):
+        return [v if v.__class__ in _IMMUTABLE_LEAVES else _plain_copy(v) for v in data]
+    if isinstance(data, tuple):
+        return tuple(v if v.__class__ in _IMMUTABLE_LEAVES else _plain_copy(v) for v in data)
+    if data.__class__ in _IMMUTABLE_LEAVES:
+        return data
+    return copy.deepcopy(data)
+
+
 def machine_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Machine:
     """Validate a nested dict (as read from TOML) into a :class:`Machine`."""
-    data = copy.deepcopy(dict(data))
+    data = _plain_copy(dict(data))
     _apply_axes_table(data, source)
     slide_struct = data.get("structure", {}).get("slide", {}) if isinstance(data.get("structure"), dict) else {}
     if isinstance(slide_struct, dict):

@@ -44,6 +44,9 @@ RIGID_BODY_LIMIT_HZ = 1.0
 #: Hz: a mode with lambda < 0 diverges at the rate sqrt(-lambda); below this rate (an e-folding
 #: time above 16 s) it is the numerical rest of a zero eigenvalue, not reported as unstable
 NEUTRAL_LIMIT_HZ = 0.01
+#: bytes of the dynamic stiffness matrices :meth:`LinearModel.frf` forms and factorises in one call
+#: (a block of frequencies that stays in the cache)
+_FRF_CHUNK_BYTES = 2**20
 
 
 @dataclass
@@ -83,11 +86,16 @@ class LinearModel:
         oo = [self.output_index(n) for n in (self.outputs if outputs is None else outputs)]
         B = self.B[:, ii]
         Cq, Cv = self.C_q[oo], self.C_v[oo]
-        out = np.empty((len(np.atleast_1d(frequencies_hz)), len(oo), len(ii)), complex)
-        for k, f in enumerate(np.atleast_1d(frequencies_hz)):
-            w = 2.0 * np.pi * f
-            X = np.linalg.solve(self.K - w * w * self.M + 1j * w * self.D, B)
-            out[k] = (Cq + 1j * w * Cv) @ X
+        f = np.atleast_1d(np.asarray(frequencies_hz, float))
+        out = np.empty((f.size, len(oo), len(ii)), complex)
+        n = self.M.shape[0]
+        chunk = max(1, _FRF_CHUNK_BYTES // (16 * n * n))  # dynamic stiffness matrices per solve
+        for k0 in range(0, f.size, chunk):
+            w = 2.0 * np.pi * f[k0:k0 + chunk]
+            Z = self.K[None] - (w * w)[:, None, None] * self.M[None] + (1j * w)[:, None, None] * self.D[None]
+            X = np.linalg.solve(Z, np.broadcast_to(B, (w.size,) + B.shape))
+            for j, wj in enumerate(w):
+                out[k0 + j] = (Cq + 1j * wj * Cv) @ X[j]
         return out
 
     def state_space(self):

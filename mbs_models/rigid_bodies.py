@@ -14,6 +14,7 @@ taken isotropic (a compact workpiece; only its x component is fixed by the data)
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -47,17 +48,28 @@ def _box_inertia(mass: float, size: np.ndarray) -> np.ndarray:
 
 
 def blocks_mass_properties(blocks: list[Block], density: float) -> MassProperties:
-    """Exact mass properties of the union of (possibly overlapping) axis-aligned ``blocks``."""
-    lo = np.array([b.lower for b in blocks], float)
-    up = np.array([b.upper for b in blocks], float)
+    """Exact mass properties of the union of (possibly overlapping) axis-aligned ``blocks``.
+
+    The figures of a set of blocks are computed once per process (every model build of a machine
+    asks for them) and handed out as copies."""
+    key = tuple((tuple(map(float, b.lower)), tuple(map(float, b.upper))) for b in blocks)
+    mass, com, J = _union_mass_properties(key, float(density))
+    return MassProperties(mass, com.copy(), J.copy())
+
+
+@lru_cache(maxsize=64)
+def _union_mass_properties(blocks: tuple, density: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """``(mass, com, inertia about the com)`` of the union of ``blocks`` ((lower, upper) per block)."""
+    lo = np.array([b[0] for b in blocks], float)
+    up = np.array([b[1] for b in blocks], float)
     grids = [np.unique(np.round(np.concatenate([lo[:, k], up[:, k]]), 12)) for k in range(3)]
     cx, cy, cz = (0.5 * (g[1:] + g[:-1]) for g in grids)
     dx, dy, dz = (np.diff(g) for g in grids)
     C = np.stack(np.meshgrid(cx, cy, cz, indexing="ij"), axis=-1).reshape(-1, 3)
     S = np.stack(np.meshgrid(dx, dy, dz, indexing="ij"), axis=-1).reshape(-1, 3)
     inside = np.zeros(len(C), bool)
-    for b in blocks:
-        inside |= np.all((C > np.asarray(b.lower)) & (C < np.asarray(b.upper)), axis=1)
+    for b_lo, b_up in blocks:
+        inside |= np.all((C > np.asarray(b_lo)) & (C < np.asarray(b_up)), axis=1)
     C, S = C[inside], S[inside]
     m = density * np.prod(S, axis=1)
     mass = float(m.sum())
@@ -66,7 +78,9 @@ def blocks_mass_properties(blocks: list[Block], density: float) -> MassPropertie
     for mi, ci, si in zip(m, C, S):
         r = ci - com
         J += _box_inertia(mi, si) + mi * (r @ r * np.eye(3) - np.outer(r, r))
-    return MassProperties(mass, com, J)
+    com.flags.writeable = False
+    J.flags.writeable = False
+    return mass, com, J
 
 
 def combine(*parts: MassProperties) -> MassProperties:
