@@ -252,10 +252,11 @@ def _probe(package_parent: Path) -> dict:
 def test_compiled_loop_is_recompiled_when_a_source_it_inlines_changes(tmp_path, reference_fast_machine):
     """A copy of the package runs the fast loop; then the friction law the loop inlines
     (physics/friction.py) is changed in the copy, the loop's own file (simulation/fast/kernel.py)
-    is not: the next run compiles the loop afresh and its torques show the change; a further run
-    loads that compilation from the disk. With numba's own check only the stale loop would be
-    loaded (the file of the cached function is unchanged). The runs read the identification of
-    the run's cache (``reference_fast_machine``: the probe's machine, settings and travel)."""
+    is not: the next run compiles the loop afresh and its torques show the change; with the law
+    restored, the next run loads the first compilation from the disk. With numba's own check
+    only the stale loop would be loaded (the file of the cached function is unchanged). The runs
+    read the identification of the run's cache (``reference_fast_machine``: the probe's
+    machine, settings and travel)."""
     pytest.importorskip("numba")
     pkg = _package_copy(tmp_path)
     first = _probe(tmp_path)
@@ -269,11 +270,9 @@ def test_compiled_loop_is_recompiled_when_a_source_it_inlines_changes(tmp_path, 
     assert changed["misses"] >= 1 and changed["hits"] == 0, changed           # compiled afresh
     assert changed["cache"] != first["cache"]                                 # another digest folder
     assert changed["torque_checksum"] != pytest.approx(first["torque_checksum"], rel=1e-6)  # the new law acts
-    again = _probe(tmp_path)
-    assert again["hits"] >= 1 and again["misses"] == 0, again                 # and is cached
-    assert again["torque_checksum"] == changed["torque_checksum"]
-    law.write_text(text)                                                      # back: the first compilation
-    back = _probe(tmp_path)
+    law.write_text(text)                                                      # back: the first compilation,
+    back = _probe(tmp_path)                                                   # loaded from the disk
+    assert back["hits"] >= 1 and back["misses"] == 0, back
     assert back["cache"] == first["cache"] and back["torque_checksum"] == first["torque_checksum"]
 
 
