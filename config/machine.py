@@ -19,23 +19,19 @@ expected a positive finite number, got -1.0``.
 """
 from __future__ import annotations
 
-import collections.abc
-import copy
 import dataclasses
-import functools
 import math
 import re
-import types
 import typing
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Any, Mapping
 
 from .._util.cache import stable_hash
 from ..physics.friction import CoulombFriction
 from .bounds import check_values, cross_checks
+from .strict_tables import _mapping_value, build_table as _build, fail as _fail, plain_copy as _plain_copy, to_plain as _to_plain
 from .schema import (AAxisCfg, AxisLimits, BridgeCfg, DriveCfg, EnvironmentCfg, GantryCfg, LumpedCfg, MachineConfigError,
-                     MachineInfo, MainSubCfg, SamplingCfg, SlideCfg, StructureCfg, YAxisCfg, _to_plain)
+                     MachineInfo, MainSubCfg, SamplingCfg, SlideCfg, StructureCfg, YAxisCfg)
 
 __all__ = ["Machine", "machine_from_dict", "expand_axis_keys"]
 
@@ -294,138 +290,6 @@ class _FileSchema:
     structure: StructureCfg = StructureCfg()
 
 
-def _mapping_value(tp):
-    """The value type of ``dict[str, X]`` / ``Mapping[str, X]``, else None."""
-    if typing.get_origin(tp) in (dict, collections.abc.Mapping):
-        return typing.get_args(tp)[1]
-    return None
-
-
-def _fail(src: str, key: str, msg: str) -> typing.NoReturn:
-    raise MachineConfigError(src, key, msg)
-
-
-@functools.lru_cache(maxsize=None)
-def _type_plan(tp) -> tuple[str, Any]:
-    """``(kind, type)`` of an annotated schema type (once per type): ``("table", cls)`` for a
-    dataclass, ``("mapping", value type)``, ``("array", element type)``, else ``("leaf", tp)``;
-    an optional type is its non-None member."""
-    if typing.get_origin(tp) in (typing.Union, types.UnionType):
-        (tp,) = [a for a in typing.get_args(tp) if a is not type(None)]
-    if dataclasses.is_dataclass(tp):
-        return "table", tp
-    inner = _mapping_value(tp)
-    if inner is not None:
-        return "mapping", inner
-    if typing.get_origin(tp) is tuple:
-        (elem, _ellipsis) = typing.get_args(tp)
-        return "array", elem
-    return "leaf", tp
-
-
-def _convert(value, tp, src: str, key: str, meta: Mapping[str, Any]):
-    """Convert a TOML value to the annotated type ``tp``, validating it."""
-    kind, tp = _type_plan(tp)
-    if kind == "table":
-        return _build(tp, value, src, key)
-    if kind == "mapping":
-        inner = tp
-        if not isinstance(value, dict):
-            _fail(src, key, f"expected a table of {inner.__name__} entries, got {type(value).__name__}")
-        return MappingProxyType({str(k): _convert(v, inner, src, f"{key}.{k}", {}) for k, v in value.items()})
-    if kind == "array":
-        elem = tp
-        if isinstance(value, (str, dict)) or not isinstance(value, (list, tuple)):
-            _fail(src, key, f"expected an array, got {type(value).__name__} {value!r}")
-        return tuple(_convert(v, elem, src, f"{key}[{i}]", {}) for i, v in enumerate(value))
-    if tp is str:
-        if not isinstance(value, str):
-            _fail(src, key, f"expected a string, got {type(value).__name__} {value!r}")
-        choices = meta.get("choices")
-        if choices and value not in choices:
-            _fail(src, key, f"expected one of {', '.join(map(repr, choices))}, got {value!r}")
-        return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            _fail(src, key, f"expected true or false, got {value!r}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            _fail(src, key, f"expected a whole number, got {type(value).__name__} {value!r}")
-        _check_range(value, meta.get("check", "nonnegative"), src, key)
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            _fail(src, key, f"expected a number, got {type(value).__name__} {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            _fail(src, key, f"expected a finite number, got {value!r}")
-        _check_range(value, meta.get("check", "any"), src, key)
-        return value
-    raise TypeError(f"unsupported schema type {tp!r} at {key}")  # a bug in the schema, not the file
-
-
-def _check_range(value, check: str, src: str, key: str) -> None:
-    ok = {"positive": value > 0, "nonnegative": value >= 0, "unit": 0 <= value <= 1, "any": True}[check]
-    if not ok:
-        what = {"positive": "a positive", "nonnegative": "a non-negative", "unit": "a"}[check]
-        rng = " in [0, 1]" if check == "unit" else ""
-        _fail(src, key, f"expected {what} finite number{rng}, got {value!r}")
-
-
-#: keys of earlier versions of the file format and what replaced them
-REMOVED_KEYS = {
-    "y_axis.coulomb_velocity": "the Coulomb friction has no regularisation velocity; its pre-sliding is "
-                               "y_axis.presliding_range (m) and y_axis.presliding_damping (N s/m)",
-    "a_axis.coulomb_velocity": "the Coulomb friction has no regularisation velocity; its pre-sliding is "
-                               "a_axis.presliding_range (rad) and a_axis.presliding_damping (N m s/rad)",
-    "lumped.v_c": "the Coulomb friction has no regularisation velocity; its pre-sliding is lumped.z_F (m) and "
-                  "lumped.d_F (N s/m)",
-    "lumped.w_c": "the Coulomb friction has no regularisation velocity; its pre-sliding is lumped.z_T (rad) and "
-                  "lumped.d_T (N m s/rad)",
-}
-
-
-@functools.lru_cache(maxsize=None)
-def _schema_of(cls) -> tuple[dict, dict]:
-    """The resolved annotations of dataclass ``cls`` and its init fields but ``source`` (once per
-    class: resolving the annotations is most of the cost of building a machine)."""
-    return typing.get_type_hints(cls), {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "source"}
-
-
-def _build(cls, data, src: str, key: str):
-    """Build dataclass ``cls`` from the TOML table ``data`` (strict: unknown/missing keys fail)."""
-    where = key or "top level"
-    if not isinstance(data, dict):
-        _fail(src, key, f"expected a table, got {type(data).__name__} {data!r}")
-    hints, fields = _schema_of(cls)
-    unknown = sorted(set(data) - set(fields))
-    for name in unknown:
-        sub = f"{key}.{name}" if key else name
-        if sub in REMOVED_KEYS:
-            _fail(src, sub, f"no longer a key: {REMOVED_KEYS[sub]}")
-    if unknown:
-        _fail(src, f"{key}.{unknown[0]}" if key else unknown[0],
-              f"unknown key in {where}; expected one of: {', '.join(fields)}")
-    kwargs = {}
-    for name, f in fields.items():
-        sub = f"{key}.{name}" if key else name
-        if name not in data:
-            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                _fail(src, sub, "missing key")
-            continue
-        kwargs[name] = _convert(data[name], hints[name], src, sub, f.metadata)
-    try:
-        return cls(**kwargs)
-    except ValueError as exc:  # __post_init__ checks of subsystem dataclasses: "Class.field: problem"
-        m = re.match(r"^\w+\.(\w+): (.*)$", str(exc), re.S)
-        if m and m.group(1) in fields:
-            _fail(src, f"{key}.{m.group(1)}" if key else m.group(1), m.group(2))
-        _fail(src, key, str(exc))
-    except TypeError as exc:
-        _fail(src, key, f"missing or invalid entries: {exc}")
-
-
 def _cross_check(fs: _FileSchema, src: str) -> None:
     """Relations between tables: cycles, drive names, couplings."""
     s = fs.sampling
@@ -544,24 +408,6 @@ def _check_topology(fs: _FileSchema, src: str) -> None:
 
 #: keys of SlideStructure that the [slide] table owns (stated once, injected into the structure)
 _SLIDE_OWNED = ("mass", "screw_distance")
-
-
-#: leaves a copy of a nested dict can share with the original
-_IMMUTABLE_LEAVES = (str, int, float, bool, type(None))
-
-
-def _plain_copy(data):
-    """A copy of a nested dict of tables and arrays (dicts, lists, tuples as lists are kept as
-    they are): new containers, the immutable leaves shared, any other leaf deep-copied."""
-    if isinstance(data, dict):
-        return {k: v if v.__class__ in _IMMUTABLE_LEAVES else _plain_copy(v) for k, v in data.items()}
-    if isinstance(data, list):
-        return [v if v.__class__ in _IMMUTABLE_LEAVES else _plain_copy(v) for v in data]
-    if isinstance(data, tuple):
-        return tuple(v if v.__class__ in _IMMUTABLE_LEAVES else _plain_copy(v) for v in data)
-    if data.__class__ in _IMMUTABLE_LEAVES:
-        return data
-    return copy.deepcopy(data)
 
 
 def machine_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Machine:

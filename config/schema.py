@@ -386,14 +386,3 @@ class AxisLimits:
                 raise ValueError(f"limit {axis}.{name} must be positive and finite, got {value}")
             values[name] = value
         return cls(**values)
-
-
-def _to_plain(obj):
-    if dataclasses.is_dataclass(obj):  # an absent optional table (None) is left out
-        return {f.name: _to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)
-                if getattr(obj, f.name) is not None}
-    if isinstance(obj, Mapping):
-        return {k: _to_plain(v) for k, v in obj.items()}
-    if isinstance(obj, tuple):
-        return [_to_plain(v) for v in obj]
-    return obj
