@@ -11,10 +11,12 @@ module that defines the kernels and, transitively, every module of the package i
 module level (:func:`kernel_sources`; only module-level imports can put code or constants into a
 compiled function). Their SHA-256 (with the numba and Python versions) names the cache folder,
 ``$FEEDDRIVE_CACHE/numba/<digest>``, set as numba's cache folder while the kernels are decorated
-(numba reads it then). A changed source gives another folder, hence a fresh compilation; the
-folders of other digests not used for :data:`KEEP_DAYS` days are removed. A cache folder that
-cannot be written gives kernels without a disk cache (compiled in every process) and a
-:class:`~feeddrive._util.cache.CacheWarning`. A kernel is compiled by one process at a time
+(numba reads it then), with a cache locator of its own (:class:`_DigestFolderLocator`): the
+folder holds the compilations of those sources wherever the package lies, so another checkout or
+installation of the same sources loads them. A changed source gives another folder, hence a
+fresh compilation; the folders of other digests not used for :data:`KEEP_DAYS` days are removed.
+A cache folder that cannot be written gives kernels without a disk cache (compiled in every
+process) and a :class:`~feeddrive._util.cache.CacheWarning`. A kernel is compiled by one process at a time
 (a lock per kernel in its cache folder, :mod:`~feeddrive._util.build_lock`): a second process
 that needs it meanwhile waits and loads the first one's compilation.
 
@@ -48,7 +50,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["cached_njit", "kernel_sources", "kernel_digest", "kernel_cache_folder", "KEEP_DAYS", "numba",
-           "njit_inline", "njit_products", "matvec", "matvec_stream", "line_rows", "padded_rows", "CACHE_LINE"]
+           "njit_inline", "njit_products", "matvec", "matvec_stream", "line_rows", "padded_rows", "CACHE_LINE",
+           "location_independent"]
 
 try:  # numba is a dependency; without it (a broken installation) the kernels stay Python functions
     import numba
@@ -176,17 +179,74 @@ def _writable(folder: Path) -> bool:
     return True
 
 
-@contextlib.contextmanager
-def _numba_cache_folder(folder: Path):
-    """numba's cache folder while the kernels are decorated (numba takes it at decoration)."""
+if numba is not None:
+    from numba.core.caching import _CacheLocator
+
+    class _DigestFolderLocator(_CacheLocator):
+        """numba's cache locator of the kernels: their digest folder itself, whatever the path of
+        the package (numba's own locators add a folder per source path and stamp the index with
+        the source file's modification time): a copy of the package elsewhere (another checkout
+        or installation of the same sources) loads the same compilations. The digest names the
+        sources' content, so it is the index's stamp."""
+
+        def __init__(self, py_func, py_file):
+            from numba.core import config
+
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            self._cache_path = str(config.CACHE_DIR)
+
+        def get_cache_path(self):
+            return self._cache_path
+
+        def get_source_stamp(self):
+            return os.path.basename(self._cache_path)
+
+        def get_disambiguator(self):
+            return str(self._lineno)
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            from numba.core import config
+
+            if not config.CACHE_DIR:
+                return None
+            self = cls(py_func, py_file)
+            try:
+                self.ensure_cache_path()
+            except OSError:
+                return None
+            return self
+
+
+def location_independent() -> bool:
+    """True if the kernels' disk cache is shared by every copy of their sources wherever it lies
+    (:class:`_DigestFolderLocator`: numba takes a cache locator of ours); False without numba or
+    where numba has no ``CACHE_LOCATOR_CLASSES`` (a folder per source path then)."""
+    if numba is None:
+        return False
     from numba.core import config
 
-    previous = config.CACHE_DIR
+    return hasattr(config, "CACHE_LOCATOR_CLASSES")
+
+
+@contextlib.contextmanager
+def _numba_cache_folder(folder: Path):
+    """numba's cache folder and, where numba takes one (``CACHE_LOCATOR_CLASSES``), the locator
+    :class:`_DigestFolderLocator` while the kernels are decorated (numba takes them at decoration);
+    other numba versions keep their own locator (a folder per source path in ``folder``)."""
+    from numba.core import config
+
+    previous = config.CACHE_DIR, getattr(config, "CACHE_LOCATOR_CLASSES", None)
     config.CACHE_DIR = str(folder)
+    if location_independent():
+        config.CACHE_LOCATOR_CLASSES = f"{__name__}._DigestFolderLocator"
     try:
         yield
     finally:
-        config.CACHE_DIR = previous
+        config.CACHE_DIR = previous[0]
+        if location_independent():
+            config.CACHE_LOCATOR_CLASSES = previous[1]
 
 
 def cached_njit(module_file: str | os.PathLike, **options):

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import os
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -238,11 +238,14 @@ def _package_copy(dest: Path) -> Path:
     return pkg
 
 
-def _probe(package_parent: Path) -> dict:
+def _probe(package_parent: Path | None) -> dict:
+    """The probe's JSON line, run on the package found in ``package_parent`` (None: the installed one)."""
     import subprocess
     import sys
 
-    env = dict(os.environ, PYTHONPATH=str(package_parent), OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    if package_parent is not None:
+        env["PYTHONPATH"] = str(package_parent)
     run = subprocess.run([sys.executable, str(TESTS / "kernel_probe.py")], env=env, capture_output=True,
                          text=True, timeout=900)
     assert run.returncode == 0, run.stderr[-3000:]
@@ -250,7 +253,8 @@ def _probe(package_parent: Path) -> dict:
 
 
 def test_compiled_loop_is_recompiled_when_a_source_it_inlines_changes(tmp_path, reference_fast_machine):
-    """A copy of the package runs the fast loop; then the friction law the loop inlines
+    """The package runs the fast loop, then a copy of it elsewhere: the copy loads the package's
+    compilation (the same sources, another path). Then the friction law the loop inlines
     (physics/friction.py) is changed in the copy, the loop's own file (simulation/fast/kernel.py)
     is not: the next run compiles the loop afresh and its torques show the change; with the law
     restored, the next run loads the first compilation from the disk. With numba's own check
@@ -258,14 +262,24 @@ def test_compiled_loop_is_recompiled_when_a_source_it_inlines_changes(tmp_path, 
     read the identification of the run's cache (``reference_fast_machine``: the probe's
     machine, settings and travel)."""
     pytest.importorskip("numba")
+    own = _probe(None)                                  # the package: compiled by now, or loaded
     pkg = _package_copy(tmp_path)
     first = _probe(tmp_path)
     assert first["package"] == str(pkg / "__init__.py") and first["steps"] > 0
+    from feeddrive._util.compiled import location_independent
+
+    if location_independent():                                                # the package's compilation
+        assert first["hits"] >= 1 and first["misses"] == 0, first
+        assert first["cache"] == own["cache"]
+    assert first["torque_checksum"] == own["torque_checksum"]
     law = pkg / "physics" / "friction.py"
     text = law.read_text()
     line = "    return min(max(stiffness * z1 + damping * v, -force), force), z1\n"  # the bristle step's force
     assert line in text
-    law.write_text(text.replace(line, line.replace("return min(", "return 2.0 * min(")))
+    # a factor no earlier run compiled: a kept run cache holds the loops of earlier runs' edits,
+    # wherever their copies lay
+    factor = 2.0 + int(uuid.uuid4().hex[:8], 16) / 2**32
+    law.write_text(text.replace(line, line.replace("return min(", f"return {factor!r} * min(")))
     changed = _probe(tmp_path)
     assert changed["misses"] >= 1 and changed["hits"] == 0, changed           # compiled afresh
     assert changed["cache"] != first["cache"]                                 # another digest folder
