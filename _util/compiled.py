@@ -16,9 +16,9 @@ folder holds the compilations of those sources wherever the package lies, so ano
 installation of the same sources loads them. A changed source gives another folder, hence a
 fresh compilation; the folders of other digests not used for :data:`KEEP_DAYS` days are removed.
 A cache folder that cannot be written gives kernels without a disk cache (compiled in every
-process) and a :class:`~feeddrive._util.cache.CacheWarning`. A kernel is compiled by one process at a time
-(a lock per kernel in its cache folder, :mod:`~feeddrive._util.build_lock`): a second process
-that needs it meanwhile waits and loads the first one's compilation.
+process) and a :class:`~feeddrive._util.cache.CacheWarning`. A kernel is compiled by one process
+at a time (a lock per kernel in its cache folder, :mod:`~feeddrive._util.build_lock`): a second
+process that needs it meanwhile waits and loads the first one's compilation.
 
 The digest is computed once per module per process (a few source files: well below a
 millisecond each).
@@ -237,15 +237,16 @@ def _numba_cache_folder(folder: Path):
     other numba versions keep their own locator (a folder per source path in ``folder``)."""
     from numba.core import config
 
+    shared = location_independent()
     previous = config.CACHE_DIR, getattr(config, "CACHE_LOCATOR_CLASSES", None)
     config.CACHE_DIR = str(folder)
-    if location_independent():
+    if shared:
         config.CACHE_LOCATOR_CLASSES = f"{__name__}._DigestFolderLocator"
     try:
         yield
     finally:
         config.CACHE_DIR = previous[0]
-        if location_independent():
+        if shared:
             config.CACHE_LOCATOR_CLASSES = previous[1]
 
 

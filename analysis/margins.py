@@ -27,16 +27,14 @@ def _crossings(logf: np.ndarray, g: np.ndarray, level: float) -> tuple[np.ndarra
 
 
 def _phase_crossings(logf: np.ndarray, ph: np.ndarray) -> np.ndarray:
-    """Interpolated positions (in logf) where the unwrapped phase ``ph`` (deg) crosses
+    """Interpolated positions (in logf) where the unwrapped phase ``ph`` (deg, finite) crosses
     ``-180 + 360 k`` for any whole ``k``, ordered by ``k``, then by frequency: the crossings of
     :func:`_crossings` at each level, level by level, in one pass over the grid (each interval is
     tested against the few levels its two ends can bracket, with the same arithmetic)."""
     a, b = ph[:-1], ph[1:]
-    with np.errstate(invalid="ignore"):
-        k_lo = np.floor((np.minimum(a, b) + 180.0) / 360.0)
-        k_hi = np.ceil((np.maximum(a, b) + 180.0) / 360.0)
-    ok = np.isfinite(k_lo) & np.isfinite(k_hi)
-    counts = np.where(ok, k_hi - k_lo + 1.0, 0.0).astype(np.int64)
+    k_lo = np.floor((np.minimum(a, b) + 180.0) / 360.0)
+    k_hi = np.ceil((np.maximum(a, b) + 180.0) / 360.0)
+    counts = (k_hi - k_lo + 1.0).astype(np.int64)
     i = np.repeat(np.arange(a.size), counts)
     k = np.repeat(k_lo, counts) + (np.arange(i.size) - np.repeat(np.cumsum(counts) - counts, counts))
     level = -180.0 + 360.0 * k

@@ -29,7 +29,7 @@ from typing import Any, Mapping
 from .._util.cache import stable_hash
 from ..physics.friction import CoulombFriction
 from .bounds import check_values, cross_checks
-from .strict_tables import _mapping_value, build_table as _build, fail as _fail, plain_copy as _plain_copy, to_plain as _to_plain
+from .strict_tables import _mapping_value, build_table, fail, plain_copy, to_plain
 from .schema import (AAxisCfg, AxisLimits, BridgeCfg, DriveCfg, EnvironmentCfg, GantryCfg, LumpedCfg, MachineConfigError,
                      MachineInfo, MainSubCfg, SamplingCfg, SlideCfg, StructureCfg, YAxisCfg)
 
@@ -126,13 +126,13 @@ class Machine:
         new dict at every call (formed once per object: a machine does not change)."""
         plain = self.__dict__.get("_plain")
         if plain is None:
-            plain = _to_plain(self)
+            plain = to_plain(self)
             plain.pop("source", None)
             plain["lumped"] = plain.pop("lumped_overrides")
             for k in _SLIDE_OWNED:
                 plain["structure"]["slide"].pop(k)
             object.__setattr__(self, "_plain", plain)
-        return _plain_copy(plain)
+        return plain_copy(plain)
 
     def digest(self) -> str:
         """Stable hash of the description (not of the file's formatting); computed once per
@@ -231,16 +231,16 @@ def _apply_axes_table(data: dict, source: str) -> None:
     if axes is None:
         return
     if not isinstance(axes, Mapping):
-        _fail(source, "axes", f"expected a table of axes (axes.Y, axes.A), got {axes!r}")
+        fail(source, "axes", f"expected a table of axes (axes.Y, axes.A), got {axes!r}")
     drives = data.get("drives")
     if not isinstance(drives, Mapping):
-        _fail(source, "axes", "axis-level keys need a [drives] table")
+        fail(source, "axes", "axis-level keys need a [drives] table")
     for key, value in expand_axis_keys(_flatten(axes, "axes"), drives, source).items():
         parts = key.split(".")
         node = drives[parts[1]]
         for part in parts[2:-1]:
             if not isinstance(node, dict):
-                _fail(source, key, "expected a table")
+                fail(source, key, "expected a table")
             node = node.setdefault(part, {})
         node.setdefault(parts[-1], value)
 
@@ -297,77 +297,77 @@ def _cross_check(fs: _FileSchema, src: str) -> None:
                        ("interpolator_cycle", "position_cycle")):
         r = getattr(s, slow) / getattr(s, fast)
         if abs(r - round(r)) > 1e-9 * r or round(r) < 1:
-            _fail(src, f"sampling.{slow}",
-                  f"expected a whole multiple (>= 1) of sampling.{fast} = {getattr(s, fast)!r}, "
-                  f"got {getattr(s, slow)!r} (ratio {r:.6g})")
+            fail(src, f"sampling.{slow}",
+                 f"expected a whole multiple (>= 1) of sampling.{fast} = {getattr(s, fast)!r}, "
+                 f"got {getattr(s, slow)!r} (ratio {r:.6g})")
     if not fs.drives:
-        _fail(src, "drives", "expected at least one drive")
+        fail(src, "drives", "expected at least one drive")
     for name, d in fs.drives.items():
         nyquist = 0.5 / s.speed_cycle
         for i, flt in enumerate(d.control.current_filters):
             for attr in ("frequency", "zero_frequency"):
                 fval = getattr(flt, attr)
                 if fval >= nyquist:
-                    _fail(src, f"drives.{name}.control.current_filters[{i}].{attr}",
-                          f"expected below the speed-loop Nyquist frequency {nyquist:g} Hz, got {fval!r}")
+                    fail(src, f"drives.{name}.control.current_filters[{i}].{attr}",
+                         f"expected below the speed-loop Nyquist frequency {nyquist:g} Hz, got {fval!r}")
     for name, d in fs.drives.items():
         if d.axis == "A" and d.location == "centre":
-            _fail(src, f"drives.{name}.location", "expected 'left' or 'right' for an A drive (its pinion drives "
+            fail(src, f"drives.{name}.location", "expected 'left' or 'right' for an A drive (its pinion drives "
                                                   "the gear wheel at that end of the bridge), got 'centre'")
     used: dict[str, str] = {}
     for gname, g in fs.gantry.items():
         members = (g.guide, *g.synchronized)
         if not g.synchronized:
-            _fail(src, f"gantry.{gname}.synchronized",
-                  f"expected at least one synchronized drive (an axis with one position-controlled drive "
-                  f"needs no gantry group: leave out [gantry.{gname}])")
+            fail(src, f"gantry.{gname}.synchronized",
+                 f"expected at least one synchronized drive (an axis with one position-controlled drive "
+                 f"needs no gantry group: leave out [gantry.{gname}])")
         for i, m in enumerate(members):
             k = f"gantry.{gname}.guide" if i == 0 else f"gantry.{gname}.synchronized[{i - 1}]"
             if m not in fs.drives:
-                _fail(src, k, f"unknown drive {m!r}; drives are: {', '.join(fs.drives)}")
+                fail(src, k, f"unknown drive {m!r}; drives are: {', '.join(fs.drives)}")
             if m in used:
-                _fail(src, k, f"drive {m!r} is already in gantry group {used[m]!r}")
+                fail(src, k, f"drive {m!r} is already in gantry group {used[m]!r}")
             used[m] = gname
             if fs.drives[m].axis != fs.drives[g.guide].axis:
-                _fail(src, k, f"drive {m!r} is on axis {fs.drives[m].axis}, the guide on {fs.drives[g.guide].axis}")
+                fail(src, k, f"drive {m!r} is on axis {fs.drives[m].axis}, the guide on {fs.drives[g.guide].axis}")
     subs: set[str] = set()
     for pname, p in fs.main_sub.items():
         for role in ("main", "sub"):
             n = getattr(p, role)
             if n not in fs.drives:
-                _fail(src, f"main_sub.{pname}.{role}", f"unknown drive {n!r}; drives are: {', '.join(fs.drives)}")
+                fail(src, f"main_sub.{pname}.{role}", f"unknown drive {n!r}; drives are: {', '.join(fs.drives)}")
         if p.main == p.sub:
-            _fail(src, f"main_sub.{pname}.sub", f"expected a drive other than the main {p.main!r}")
+            fail(src, f"main_sub.{pname}.sub", f"expected a drive other than the main {p.main!r}")
         if p.sub in subs or p.sub in used:
-            _fail(src, f"main_sub.{pname}.sub", f"drive {p.sub!r} is already coupled elsewhere")
+            fail(src, f"main_sub.{pname}.sub", f"drive {p.sub!r} is already coupled elsewhere")
         subs.add(p.sub)
         if fs.drives[p.main].axis != fs.drives[p.sub].axis:
-            _fail(src, f"main_sub.{pname}.sub", "main and sub must be on the same axis")
+            fail(src, f"main_sub.{pname}.sub", "main and sub must be on the same axis")
         if fs.drives[p.main].location != fs.drives[p.sub].location:
-            _fail(src, f"main_sub.{pname}.sub",
-                  f"drive {p.sub!r} is at {fs.drives[p.sub].location!r}, its main {p.main!r} at "
-                  f"{fs.drives[p.main].location!r} (a main-sub pair drives one gear wheel)")
+            fail(src, f"main_sub.{pname}.sub",
+                 f"drive {p.sub!r} is at {fs.drives[p.sub].location!r}, its main {p.main!r} at "
+                 f"{fs.drives[p.main].location!r} (a main-sub pair drives one gear wheel)")
     for axis in ("Y", "A"):
         if not any(d.axis == axis for d in fs.drives.values()):
-            _fail(src, "drives", f"expected at least one drive on axis {axis}")
+            fail(src, "drives", f"expected at least one drive on axis {axis}")
     _check_topology(fs, src)
     ya = fs.y_axis
     if ya.screw_stiffness == 0.0 and ya.screw is None:
-        _fail(src, "y_axis.screw_stiffness", "expected a positive number (N/m per drive), or a [y_axis.screw] "
+        fail(src, "y_axis.screw_stiffness", "expected a positive number (N/m per drive), or a [y_axis.screw] "
                                              "table with the screw geometry")
     if ya.screw is not None and ya.travel:
         for y in ya.travel:
             x = ya.screw.nut_distance(y)
             if not 0.0 < x < ya.screw.length:
-                _fail(src, "y_axis.screw.nut_position",
-                      f"expected the nut on the screw (0 < x < length = {ya.screw.length:g} m) over "
-                      f"y_axis.travel; at Y = {y:g} m it is at x = {x:g} m from the fixed bearing")
+                fail(src, "y_axis.screw.nut_position",
+                     f"expected the nut on the screw (0 < x < length = {ya.screw.length:g} m) over "
+                     f"y_axis.travel; at Y = {y:g} m it is at x = {x:g} m from the fixed bearing")
     for key, lim in (("y_axis.travel", fs.y_axis.travel), ("a_axis.range", fs.a_axis.range)):
         if lim and (len(lim) != 2 or not lim[0] < lim[1]):
-            _fail(src, key, f"expected [min, max] with min < max (or [] for unlimited), got {list(lim)}")
+            fail(src, key, f"expected [min, max] with min < max (or [] for unlimited), got {list(lim)}")
     c_N_y, travel = fs.lumped.c_N_y, fs.y_axis.travel
     if c_N_y is not None and travel and not travel[0] <= c_N_y <= travel[1]:
-        _fail(src, "lumped.c_N_y", f"expected a slide position within y_axis.travel = [{travel[0]:g}, {travel[1]:g}] m, "
+        fail(src, "lumped.c_N_y", f"expected a slide position within y_axis.travel = [{travel[0]:g}, {travel[1]:g}] m, "
                                    f"got {c_N_y!r}")
 
 
@@ -383,27 +383,27 @@ def _check_topology(fs: _FileSchema, src: str) -> None:
     for n in y:
         loc = fs.drives[n].location
         if loc in at:
-            _fail(src, f"drives.{n}.location", f"drive {n!r} is at {loc!r} like {at[loc]!r} "
+            fail(src, f"drives.{n}.location", f"drive {n!r} is at {loc!r} like {at[loc]!r} "
                                                f"(one ball screw per place: 'left', 'right' or 'centre')")
         at[loc] = n
     if len(y) > 2:
-        _fail(src, f"drives.{y[2]}.location", f"expected one or two Y drives (one ball screw, or one per guide "
+        fail(src, f"drives.{y[2]}.location", f"expected one or two Y drives (one ball screw, or one per guide "
                                               f"column), got {len(y)}: {', '.join(y)}")
     if len(y) == 2 and "centre" in at:
-        _fail(src, f"drives.{at['centre']}.location",
-              f"expected 'left' or 'right' with two Y drives (the screws sit on the guide columns; 'centre' is "
-              f"for a single screw), got 'centre'")
+        fail(src, f"drives.{at['centre']}.location",
+             "expected 'left' or 'right' with two Y drives (the screws sit on the guide columns; 'centre' is "
+             "for a single screw), got 'centre'")
     subs = {p.sub: p.main for p in fs.main_sub.values()}
     for side in ("left", "right"):
         a = [n for n, d in fs.drives.items() if d.axis == "A" and d.location == side]
         if len(a) > 2:
-            _fail(src, f"drives.{a[2]}.location", f"expected at most two A motors on the gear wheel at {side!r} "
+            fail(src, f"drives.{a[2]}.location", f"expected at most two A motors on the gear wheel at {side!r} "
                                                   f"(a main-sub pair), got {len(a)}: {', '.join(a)}")
         if len(a) == 2 and subs.get(a[0]) != a[1] and subs.get(a[1]) != a[0]:
-            _fail(src, f"drives.{a[1]}.location",
-                  f"drives {a[0]!r} and {a[1]!r} share the gear wheel at {side!r} but are no main-sub pair "
-                  f"(two motors on one wheel need a [main_sub] pair: one position-controlled main, one "
-                  f"speed-controlled sub)")
+            fail(src, f"drives.{a[1]}.location",
+                 f"drives {a[0]!r} and {a[1]!r} share the gear wheel at {side!r} but are no main-sub pair "
+                 f"(two motors on one wheel need a [main_sub] pair: one position-controlled main, one "
+                 f"speed-controlled sub)")
 
 
 #: keys of SlideStructure that the [slide] table owns (stated once, injected into the structure)
@@ -412,24 +412,24 @@ _SLIDE_OWNED = ("mass", "screw_distance")
 
 def machine_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Machine:
     """Validate a nested dict (as read from TOML) into a :class:`Machine`."""
-    data = _plain_copy(dict(data))
+    data = plain_copy(dict(data))
     _apply_axes_table(data, source)
     slide_struct = data.get("structure", {}).get("slide", {}) if isinstance(data.get("structure"), dict) else {}
     if isinstance(slide_struct, dict):
         for k in _SLIDE_OWNED:
             if k in slide_struct:
-                _fail(source, f"structure.slide.{k}", f"set it once, as slide.{k}")
+                fail(source, f"structure.slide.{k}", f"set it once, as slide.{k}")
     structure = data.get("structure")
     if isinstance(structure, dict):  # before the geometry's relation checks, for positive numbers
         positive = {k: v for k, v in structure.items() if isinstance(v, dict)}
         for issue in check_values({"structure": positive}):
             value = _leaf(data, issue.key)
             if issue.severity == "error" and isinstance(value, (int, float)) and value > 0:
-                _fail(source, issue.key, issue.message)
-    fs = _build(_FileSchema, data, source, "")
+                fail(source, issue.key, issue.message)
+    fs = build_table(_FileSchema, data, source, "")
     for issue in check_values(data):  # hard plausibility bounds, on the keys as written
         if issue.severity == "error":
-            _fail(source, issue.key, issue.message)
+            fail(source, issue.key, issue.message)
     _cross_check(fs, source)
     try:
         slide = dataclasses.replace(fs.structure.slide, **{k: getattr(fs.slide, k) for k in _SLIDE_OWNED})
@@ -438,15 +438,15 @@ def machine_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Machin
         m = re.match(r"^\w+\.(\w+): (.*)$", str(exc), re.S)
         field_name, problem = (m.group(1), m.group(2)) if m else ("", str(exc))
         keys = [f"slide.{k}" for k in _SLIDE_OWNED if k in problem] or [f"slide.{k}" for k in _SLIDE_OWNED]
-        _fail(source, ", ".join(keys) or "slide",
-              f"inconsistent with structure.slide{'.' + field_name if field_name else ''}: {problem}")
+        fail(source, ", ".join(keys) or "slide",
+             f"inconsistent with structure.slide{'.' + field_name if field_name else ''}: {problem}")
     fs = dataclasses.replace(fs, structure=structure)
     kw = {f.name: getattr(fs, f.name) for f in dataclasses.fields(fs)}
     kw["lumped_overrides"] = kw.pop("lumped")
     machine = Machine(**kw, source=source)
     for issue in cross_checks(machine.to_dict()):
         if issue.severity == "error":
-            _fail(source, issue.key, issue.message)
+            fail(source, issue.key, issue.message)
     return machine
 
 

@@ -33,6 +33,7 @@ def _mapping_value(tp):
 
 
 def fail(src: str, key: str, msg: str) -> typing.NoReturn:
+    """Raise the :class:`~.schema.MachineConfigError` of file ``src``, dotted ``key``: ``msg``."""
     raise MachineConfigError(src, key, msg)
 
 
@@ -160,7 +161,7 @@ def build_table(cls, data, src: str, key: str):
 def to_plain(obj):
     """``obj`` (a schema dataclass, a mapping, a tuple) as plain dicts and lists; an absent optional
     table (None) is left out."""
-    if dataclasses.is_dataclass(obj):  # an absent optional table (None) is left out
+    if dataclasses.is_dataclass(obj):
         return {f.name: to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)
                 if getattr(obj, f.name) is not None}
     if isinstance(obj, Mapping):
@@ -175,8 +176,9 @@ _IMMUTABLE_LEAVES = (str, int, float, bool, type(None))
 
 
 def plain_copy(data):
-    """A copy of a nested dict of tables and arrays (dicts, lists, tuples as lists are kept as
-    they are): new containers, the immutable leaves shared, any other leaf deep-copied."""
+    """A copy of a nested dict of tables and arrays: new dicts, lists and tuples, the immutable
+    leaves (str, int, float, bool, None) shared, any other leaf deep-copied. The leaves are tested
+    in the containers' loops, not by a call per leaf (a machine has a few hundred of them)."""
     if isinstance(data, dict):
         return {k: v if v.__class__ in _IMMUTABLE_LEAVES else plain_copy(v) for k, v in data.items()}
     if isinstance(data, list):
